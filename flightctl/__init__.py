@@ -1,0 +1,1 @@
+"""hytrack flight controller: the hybrid global trajectory tracker of Casau et al. and its shell."""

@@ -1,0 +1,66 @@
+"""The one place that decides how the math kernels are compiled.
+
+Why numba, with every kernel written over tuples of floats
+-----------------------------------------------------------
+The tracker and the vehicle model are small-vector math (3-vectors, quaternions). In CPython
+such code is dominated by call overhead: one RK4 step of the 13-state model costs about 11 µs
+in plain floats and over 100 µs with numpy 3-vectors. Two uses must share one copy of the math:
+
+* the single control loop (one vehicle, one step at a time, called from Python), and
+* batch studies (a thousand initial conditions flown at once).
+
+Kernels written over float tuples and compiled with ``numba.njit`` serve both: a single call
+from Python costs about a microsecond, and a batch loop compiled around the same kernels runs
+without any Python in between. Tuples are values (no heap allocation), so the code reads like
+the paper's vector algebra and stays fast. Every kernel is also plain Python: ``kernel.py_func``
+runs the identical source uncompiled (the benchmark shows both).
+
+``fastmath`` stays off: results must be reproducible and IEEE-exact.
+
+The compile cache
+-----------------
+Compiling the tracker takes seconds, so machine code is cached on disk. Numba's own cache
+does not notice when a kernel *called* by a cached kernel changes in another file; a stale
+cache would run old math. The cache directory is therefore named after a hash of every
+source file of the packages that define kernels: any edit starts a fresh cache.
+``NUMBA_CACHE_DIR``, when set, is respected as it is.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numba
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+_KERNEL_PACKAGES = ("flightctl", "sitl", "hytrack")
+
+
+def _source_digest() -> str:
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256(numba.__version__.encode())
+    for package in _KERNEL_PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _configure_cache() -> None:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    numba.config.CACHE_DIR = str(base / "hytrack" / f"numba-{_source_digest()}")
+
+
+_configure_cache()
+
+
+def kernel(fn: F) -> F:
+    """Compile ``fn`` as a math kernel (nopython mode, cached, no fastmath)."""
+    return numba.njit(cache=True, fastmath=False, nogil=True)(fn)  # type: ignore[return-value]

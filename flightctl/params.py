@@ -1,0 +1,254 @@
+"""Tracker parameters: Section V defaults, TOML loading, validation with named ranges.
+
+TOML table ``[tracker]`` (all SI):
+
+=============  =========  ==================================================================
+key            default    meaning and allowed range
+=============  =========  ==================================================================
+kp             1.0        position gain [1/s^2], > 0 (Section V); ``c = kp`` (Appendix A)
+kv             2.0        velocity gain [1/s], > 0 (Section V); ``kv = a c / b``
+b              1.0        ``P = [[a, -b], [-b, c]]`` (16); ``0 < b < kv`` so that P > 0
+K              5.0        saturation [m/s^2], ``0 < K < g - max |pd''_z|`` (Assumption 2)
+k              2.0        attitude gain, > 0 (Section V)
+Gamma          20.0       rate gain [1/s]: a number (times I), 3 diagonal values or a 3x3
+                          symmetric positive definite matrix (Section V: 20 I)
+delta          1.0        hysteresis of (13), ``0 < delta < 4k``
+jump_rule      "paper"    "paper" (rule A) or "measured" (rule B), see tracker.hybrid
+rate_hz        250.0      controller rate [Hz], in (0, 100000]
+=============  =========  ==================================================================
+
+``a = kv b / kp`` follows from ``kv = a c / b`` and ``c = kp``.
+
+``K`` and ``delta`` are not given in the paper. ``K = 5`` (half of ``g``, so
+``|F| >= g - K = 4.8 m/s^2`` keeps Assumption 2 with margin): with Section V's gains the loop
+from velocity error to tilt rate through ``omega1*`` (9) has a lightly damped mode near
+30 rad/s (``(2/k) |F| d(dV0/dv0)/dv0`` is about 90 rad/s per m/s). Sampled at 250 Hz that mode
+shows as coning bursts of ``omega - omega0`` late in the run; ``K = 5`` keeps them small
+(about 0.2 rad/s at most after 20 s), while ``K <= 4`` lets them reach over 1 rad/s and
+``K = 1`` also has a burst in continuous time. Under the paper jump rule ``K = 5`` jumps once at
+the Section V start. ``delta = 1`` is an eighth of the allowed ``(0, 4k)``: rule A jumps when
+``h eta1 <= -1/8``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from flightctl.errors import ConfigError
+from flightctl.tracker.gains import JUMP_RULE_MEASURED, JUMP_RULE_PAPER, Gains
+from flightctl.vec3 import Mat3
+
+JUMP_RULES = {"paper": JUMP_RULE_PAPER, "measured": JUMP_RULE_MEASURED}
+
+
+def as_matrix3(value: Any, parameter: str) -> Mat3:
+    """A 3x3 matrix from a number (times I), 3 diagonal values, or 3 rows of 3."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(parameter, "must be a number, 3 numbers or a 3x3 matrix") from None
+    if arr.ndim == 0:
+        arr = float(arr) * np.eye(3)
+    elif arr.shape == (3,):
+        arr = np.diag(arr)
+    elif arr.shape != (3, 3):
+        raise ConfigError(
+            parameter, f"must be a number, 3 numbers or a 3x3 matrix, got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(parameter, "must be finite")
+    rows = tuple(tuple(float(x) for x in row) for row in arr)
+    return rows  # type: ignore[return-value]
+
+
+def require_spd(matrix: Mat3, parameter: str) -> None:
+    """Refuse a matrix that is not symmetric positive definite."""
+    arr = np.array(matrix)
+    scale = max(1.0, float(np.max(np.abs(arr))))
+    if not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * scale):
+        raise ConfigError(parameter, "must be symmetric (a symmetric positive definite matrix)")
+    if float(np.min(np.linalg.eigvalsh(arr))) <= 0.0:
+        raise ConfigError(parameter, "must be positive definite (all eigenvalues > 0)")
+
+
+def require_range(
+    value: float, parameter: str, low: float, high: float = math.inf, *, low_open: bool = True
+) -> None:
+    """Refuse a value outside ``(low, high)`` (or ``[low, high)``), naming the range."""
+    ok_low = value > low if low_open else value >= low
+    if not (math.isfinite(value) and ok_low and value < high):
+        bracket = "(" if low_open else "["
+        hi = "inf" if math.isinf(high) else f"{high:g}"
+        raise ConfigError(parameter, f"must be in {bracket}{low:g}, {hi}), got {value!r}")
+
+
+def check_keys(table: Mapping[str, Any], allowed: set[str], section: str) -> None:
+    """Refuse keys a table does not know, naming them."""
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        names = ", ".join(f"{section}.{k}" for k in unknown)
+        raise ConfigError(names, f"unknown key; allowed: {', '.join(sorted(allowed))}")
+
+
+def as_float(value: Any, parameter: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(parameter, f"must be a number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerParams:
+    """Validated tracker parameters (see the module table for ranges and defaults).
+
+    Gravity, mass and inertia come from the vehicle the torque law inverts (eq. 2); they are
+    passed in by whoever builds the run (:meth:`from_dict`).
+    """
+
+    kp: float = 1.0
+    kv: float = 2.0
+    b: float = 1.0
+    K: float = 5.0
+    k: float = 2.0
+    Gamma: Mat3 = ((20.0, 0.0, 0.0), (0.0, 20.0, 0.0), (0.0, 0.0, 20.0))
+    delta: float = 1.0
+    jump_rule: str = "paper"
+    rate_hz: float = 250.0
+    mass_kg: float = 1.5
+    inertia_kg_m2: Mat3 = ((0.029125, 0.0, 0.0), (0.0, 0.029125, 0.0), (0.0, 0.0, 0.055225))
+    gravity_m_s2: float = 9.81
+    gains: Gains = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self._validate()
+        object.__setattr__(self, "gains", self._gains())
+
+    @property
+    def a(self) -> float:
+        """``a = kv b / c`` with ``c = kp`` (Appendix A: ``kv = a c / b``)."""
+        return self.kv * self.b / self.kp
+
+    @property
+    def c(self) -> float:
+        return self.kp
+
+    def _validate(self) -> None:
+        require_range(self.kp, "tracker.kp", 0.0)
+        require_range(self.kv, "tracker.kv", 0.0)
+        require_range(
+            self.b,
+            f"tracker.b (P = [[a, -b], [-b, c]] > 0 needs b < kv = {self.kv:g})",
+            0.0,
+            self.kv,
+        )
+        require_range(self.k, "tracker.k", 0.0)
+        require_range(self.gravity_m_s2, "vehicle.gravity_m_s2", 0.0)
+        require_range(self.K, "tracker.K", 0.0, self.gravity_m_s2)
+        require_range(
+            self.delta, f"tracker.delta (0 < delta < 4k = {4 * self.k:g})", 0.0, 4.0 * self.k
+        )
+        require_spd(self.Gamma, "tracker.Gamma")
+        if self.jump_rule not in JUMP_RULES:
+            raise ConfigError(
+                "tracker.jump_rule", f"must be one of {sorted(JUMP_RULES)}, got {self.jump_rule!r}"
+            )
+        require_range(self.rate_hz, "tracker.rate_hz", 0.0, 100_000.0 + 1e-9)
+        require_range(self.mass_kg, "vehicle.mass_kg", 0.0)
+        require_spd(self.inertia_kg_m2, "vehicle.inertia_kg_m2")
+
+    def check_reference(self, max_abs_accel_z_m_s2: float) -> None:
+        """Assumption 2 (eq. 5) for a reference: ``K < g - max |pd''_z|``.
+
+        With ``u0_z in (-K, K)`` the z part of ``F = u0 + g e3 + pd''`` is then bounded away
+        from zero, so ``|F| > 0`` for every error: ``T0 > 0`` and ``R0 e3`` is defined.
+        """
+        bound = self.gravity_m_s2 - max_abs_accel_z_m_s2
+        if not bound > self.K:
+            raise ConfigError(
+                "tracker.K",
+                f"must be < g - max|pd''_z| = {self.gravity_m_s2:g} - {max_abs_accel_z_m_s2:g}"
+                f" = {bound:g} for this reference (Assumption 2), got {self.K:g}",
+            )
+
+    def _gains(self) -> Gains:
+        return Gains(
+            K=self.K,
+            kp=self.kp,
+            kv=self.kv,
+            a=self.a,
+            b=self.b,
+            c=self.c,
+            k=self.k,
+            Gamma=self.Gamma,
+            delta=self.delta,
+            jump_rule=JUMP_RULES[self.jump_rule],
+            mass_kg=self.mass_kg,
+            J=self.inertia_kg_m2,
+            g=self.gravity_m_s2,
+        )
+
+    @classmethod
+    def from_dict(
+        cls,
+        table: Mapping[str, Any],
+        *,
+        mass_kg: float,
+        inertia_kg_m2: Mat3,
+        gravity_m_s2: float,
+    ) -> TrackerParams:
+        """Build from a ``[tracker]`` TOML table; the vehicle model comes from ``[vehicle]``."""
+        tunable = {f.name for f in fields(cls) if f.init} - {
+            "mass_kg",
+            "inertia_kg_m2",
+            "gravity_m_s2",
+        }
+        # ``a`` and ``c`` are derived (c = kp, a = kv b / c); they may be written out, as in a
+        # resolved configuration, and are then checked against the gains.
+        check_keys(table, tunable | {"a", "c"}, "tracker")
+        kwargs: dict[str, Any] = {}
+        for key, value in table.items():
+            name = f"tracker.{key}"
+            if key in ("a", "c"):
+                continue
+            if key == "Gamma":
+                kwargs[key] = as_matrix3(value, name)
+            elif key == "jump_rule":
+                if not isinstance(value, str):
+                    raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
+                kwargs[key] = value
+            else:
+                kwargs[key] = as_float(value, name)
+        params = cls(
+            **kwargs, mass_kg=mass_kg, inertia_kg_m2=inertia_kg_m2, gravity_m_s2=gravity_m_s2
+        )
+        for key, derived, rule in (
+            ("c", params.c, "c = kp (Appendix A)"),
+            ("a", params.a, "a = kv b / c, from kv = a c / b (Appendix A)"),
+        ):
+            if key in table:
+                given = as_float(table[key], f"tracker.{key}")
+                if not math.isclose(given, derived, rel_tol=1e-12, abs_tol=0.0):
+                    raise ConfigError(
+                        f"tracker.{key}", f"must equal {derived!r} ({rule}), got {given!r}"
+                    )
+        return params
+
+    def to_dict(self) -> dict[str, Any]:
+        """The values in use, as they would be written in TOML (plus derived ``a``, ``c``)."""
+        return {
+            "kp": self.kp,
+            "kv": self.kv,
+            "a": self.a,
+            "b": self.b,
+            "c": self.c,
+            "K": self.K,
+            "k": self.k,
+            "Gamma": [list(r) for r in self.Gamma],
+            "delta": self.delta,
+            "jump_rule": self.jump_rule,
+            "rate_hz": self.rate_hz,
+        }

@@ -1,0 +1,202 @@
+"""The tracker as one pure function:
+
+    step(state, reference, memory, params) -> (command, memory, diagnostics)
+
+State, reference and memory in; command, new memory and diagnostics out; no I/O, no clock,
+no hidden state. ``memory`` holds the controller's own states of the paper: the reference
+attitude ``q0`` and the logic variable ``h`` (Section III-IV). All values are SI, in the
+paper's frames (world z up, thrust along body +z); see :mod:`flightctl.quat`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from flightctl.quat import IDENTITY, Quat
+from flightctl.tracker import law
+from flightctl.vec3 import Vec3
+
+if TYPE_CHECKING:
+    from flightctl.params import TrackerParams
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Measured vehicle state (eq. 2): world position, velocity, attitude, body rate."""
+
+    p_w: Vec3
+    """Position [m], world frame."""
+    v_w: Vec3
+    """Velocity [m/s], world frame."""
+    q_wb: Quat
+    """Attitude, body to world, scalar first."""
+    omega_b: Vec3
+    """Angular rate [rad/s], body frame."""
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceSample:
+    """``pd`` and its first four time derivatives at one instant, world frame."""
+
+    p_w: Vec3
+    """[m]"""
+    v_w: Vec3
+    """[m/s]"""
+    a_w: Vec3
+    """[m/s^2]"""
+    jerk_w: Vec3
+    """[m/s^3]"""
+    snap_w: Vec3
+    """[m/s^4]"""
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerMemory:
+    """The controller's states: ``q0`` (None before the first step) and ``h`` in {-1, +1}."""
+
+    q0_wb: Quat | None
+    h: int
+
+
+def initial_memory(h: int = 1) -> TrackerMemory:
+    """Memory of a controller that has not run yet: ``q0`` is set at the first step."""
+    if h not in (-1, 1):
+        raise ValueError(f"h must be -1 or +1, got {h!r}")
+    return TrackerMemory(q0_wb=None, h=h)
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """Actuator command: thrust along body +z [N] and body torque [N m]."""
+
+    thrust_n: float
+    torque_b_nm: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostics:
+    """What one step computed, for telemetry and tests (frames as in :mod:`~.law`)."""
+
+    h: int
+    """``h`` after the jump logic of this step."""
+    h_before: int
+    jumped: bool
+    jump_gap: float
+    """``V2(h_before) - min V2`` under the jump rule, compared with ``delta`` (13)."""
+    V0: float
+    V1: float
+    V2: float
+    """Physical ``V2`` with the ``h`` in use after this step."""
+    V2_before: float
+    """Physical ``V2`` with ``h_before``."""
+    p0_w: Vec3
+    v0_w: Vec3
+    q0_wb: Quat
+    q1: Quat
+    omega0_b: Vec3
+    omega0_dot_b: Vec3
+    omega1_star_w: Vec3
+    omega1_star_dot_w: Vec3
+    omega1_w: Vec3
+    u2_w: Vec3
+    T0_n: float
+    thrust_dir_w: Vec3
+    """``r3 = R0 e3`` (6b)."""
+    position_error_m: float
+    omega_error_rad_s: float
+
+
+def step(
+    state: VehicleState,
+    reference: ReferenceSample,
+    memory: TrackerMemory,
+    params: TrackerParams,
+) -> tuple[Command, TrackerMemory, Diagnostics]:
+    """Run one sample of the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A).
+
+    Parameters
+    ----------
+    state
+        The measured vehicle state.
+    reference
+        ``pd`` and its derivatives at the same instant.
+    memory
+        ``q0`` from the previous step (None at the first) and ``h``.
+    params
+        Validated tracker parameters.
+
+    Returns
+    -------
+    command
+        ``T = T0`` and the torque of the input transformation of Section IV.
+    memory
+        ``q0`` carried to this step and ``h`` after the jump logic (13).
+    diagnostics
+        See :class:`Diagnostics`.
+    """
+    has_q0 = memory.q0_wb is not None
+    out = law.step(
+        state.p_w,
+        state.v_w,
+        state.q_wb,
+        state.omega_b,
+        reference.p_w,
+        reference.v_w,
+        reference.a_w,
+        reference.jerk_w,
+        reference.snap_w,
+        memory.q0_wb if has_q0 else IDENTITY,
+        has_q0,
+        float(memory.h),
+        params.gains,
+    )
+    terms, fb = out.terms, out.law
+    h = int(fb.h)
+    command = Command(thrust_n=fb.thrust_n, torque_b_nm=fb.torque_b_nm)
+    diagnostics = Diagnostics(
+        h=h,
+        h_before=int(out.h_before),
+        jumped=out.jumped,
+        jump_gap=out.gap,
+        V0=terms.V0,
+        V1=fb.V1,
+        V2=fb.V2,
+        V2_before=out.V2_before,
+        p0_w=terms.p0,
+        v0_w=terms.v0,
+        q0_wb=terms.q0,
+        q1=terms.q1,
+        omega0_b=terms.omega0,
+        omega0_dot_b=terms.omega0_d,
+        omega1_star_w=fb.omega1_star,
+        omega1_star_dot_w=fb.omega1_star_d,
+        omega1_w=fb.omega1,
+        u2_w=fb.u2,
+        T0_n=terms.thrust.T0,
+        thrust_dir_w=terms.thrust.r3,
+        position_error_m=law.norm(terms.p0),
+        omega_error_rad_s=law.omega_error(state.omega_b, terms.omega0),
+    )
+    return command, TrackerMemory(q0_wb=terms.q0, h=h), diagnostics
+
+
+def initial_reference_attitude(
+    state: VehicleState, reference: ReferenceSample, params: TrackerParams
+) -> Quat:
+    """``q0`` that :func:`step` sets at its first call from ``state`` (``R0(0)``, yaw zero).
+
+    The thrust direction (6b) depends on position and velocity only, so the attitude and
+    rate of ``state`` do not matter here. Section V starts the vehicle at ``q(0) = -q0(0)``.
+    """
+    thrust = law.thrust_reference(
+        law.sub(state.p_w, reference.p_w),
+        law.sub(state.v_w, reference.v_w),
+        state.q_wb,
+        state.omega_b,
+        reference.a_w,
+        reference.jerk_w,
+        reference.snap_w,
+        params.gains,
+    )
+    return law.initial_q0(thrust.r3)

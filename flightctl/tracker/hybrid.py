@@ -1,0 +1,47 @@
+"""The hybrid logic of eq. (13): flow set, jump set, jump map, with ``delta`` in ``(0, 4k)``.
+
+    C = {V2(h) - min_h' V2(h') <= delta}   flow (13c)
+    D = {V2(h) - min_h' V2(h') >= delta}   jump (13e), to the minimizing h (13d)
+
+The choice at a jump (NOTES.md, "The subtlety at a jump")
+----------------------------------------------------------
+In the paper's proof ``omega1`` is a state that a jump leaves alone. On the vehicle
+``omega`` is continuous and ``omega1* `` carries the factor ``h``, so ``omega1`` computed
+from the vehicle changes when ``h`` flips. Two rules are implemented:
+
+* **paper** (rule A, the default): the abstract form. With ``omega1`` held, the ``h``-difference
+  of ``V2`` is ``V2(h) - V2(-h) = -4 k h eta1``, so the gap is ``max(0, -4 k h eta1)`` and the
+  tracker jumps when ``h eta1 <= -delta / (4k)``. Promise: at a jump ``h eta1`` goes from
+  ``<= -delta/(4k)`` to ``>= +delta/(4k)``, and ``V1`` drops by ``4k |eta1| >= delta``. The
+  physical ``V2`` may rise at a jump (``omega1*`` changes sign).
+* **measured** (rule B): ``V2`` is evaluated for both ``h`` from the measured state, each with
+  its own ``omega1``. Promise: the physical ``V2`` drops by at least ``delta`` at every jump, so
+  with ``V2`` non-increasing along flows the number of jumps is finite. Measured on the paper's
+  scenario it fires bursts of jumps in the first fraction of a second when ``K >= 2``.
+
+Rule A is the default because it jumps rarely (once at the Section V start) and its promise
+is the paper's own; both rules report the gap they compared with ``delta``.
+
+In both rules a jump (gap >= ``delta > 0``) means the other value of ``h`` is the minimizer,
+so the jump map (13d) is ``h -> -h``. Jumping takes priority on the common boundary of C and D.
+"""
+
+from __future__ import annotations
+
+from flightctl._jit import kernel
+from flightctl.tracker.gains import JUMP_RULE_PAPER
+
+
+@kernel
+def jump_gap(rule: int, h: float, eta1: float, V2_plus: float, V2_minus: float, k: float) -> float:
+    """``V2(h) - min_h' V2(h')`` under the chosen rule (module notes)."""
+    if rule == JUMP_RULE_PAPER:
+        return max(0.0, -4.0 * k * h * eta1)
+    own = V2_plus if h > 0.0 else V2_minus
+    return own - min(V2_plus, V2_minus)
+
+
+@kernel
+def in_jump_set(gap: float, delta: float) -> bool:
+    """``(ς, h) ∈ D`` of (13e)."""
+    return gap >= delta

@@ -1,0 +1,214 @@
+"""One controller step, assembled from the paper's parts and compiled as one kernel.
+
+:func:`evaluate` is the continuous-time feedback of Section IV at a given controller state
+``(q0, h)``; :func:`step` is what runs at each sample: propagate ``q0`` to the measured state,
+apply the hybrid logic (13), then evaluate the feedback with the resulting ``h``.
+
+Frames: ``p, v, pd...`` world (paper frame, z up); ``q_wb`` body to world; ``omega_b``,
+``omega0`` and the torque in body axes (``omega0`` in the reference body frame ``R0``);
+``omega1``, ``omega1*`` and ``eps1`` in world axes (``q1 = q ⊗ q0^-1`` is a world-frame error).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from flightctl._jit import kernel
+from flightctl.quat import Quat
+from flightctl.tracker import backstepping as bs
+from flightctl.tracker import saturated as sat
+from flightctl.tracker.attitude import initial_q0, omega0_and_rate, transport_q0
+from flightctl.tracker.gains import Gains
+from flightctl.tracker.hybrid import in_jump_set, jump_gap
+from flightctl.tracker.thrust import ThrustReference, thrust_reference
+from flightctl.vec3 import Vec3, norm, scale, sub
+
+
+class AttitudeTerms(NamedTuple):
+    """Everything of one step that does not depend on ``h``."""
+
+    p0: Vec3
+    v0: Vec3
+    thrust: ThrustReference
+    q0: Quat
+    q1: Quat
+    omega0: Vec3
+    omega0_d: Vec3
+    V0: float
+    omega1_star_unit: Vec3
+    """``omega1*`` for ``h = +1`` (world)."""
+    omega1_star_unit_d: Vec3
+    rel: Vec3
+    """``R0 (omega - omega0)`` (world)."""
+
+
+class LawOutput(NamedTuple):
+    """Command and diagnostics of one evaluation of the feedback."""
+
+    thrust_n: float
+    torque_b_nm: Vec3
+    h: float
+    V1: float
+    V2: float
+    omega1_star: Vec3
+    omega1_star_d: Vec3
+    omega1: Vec3
+    u2: Vec3
+
+
+class StepOutput(NamedTuple):
+    """A controller step: the new memory, the jump decision and the feedback."""
+
+    terms: AttitudeTerms
+    law: LawOutput
+    h_before: float
+    jumped: bool
+    gap: float
+    V2_before: float
+    """Physical ``V2`` with the ``h`` the step started with."""
+
+
+@kernel
+def attitude_terms(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    pd: Vec3,
+    pd_d: Vec3,
+    pd_dd: Vec3,
+    pd_ddd: Vec3,
+    pd_dddd: Vec3,
+    q0_prev: Quat,
+    propagate_q0: bool,
+    gains: Gains,
+) -> AttitudeTerms:
+    """Errors, eq. (6), ``q0``, ``q1``, ``omega0``, ``omega1*`` and their exact rates.
+
+    With ``propagate_q0`` the given ``q0_prev`` is carried to this step's thrust direction
+    (:func:`~flightctl.tracker.attitude.transport_q0`); otherwise it is used as it is.
+    """
+    p0 = sub(p_w, pd)  # eq. (4) context
+    v0 = sub(v_w, pd_d)
+    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains)
+    q0 = transport_q0(q0_prev, thr.r3) if propagate_q0 else q0_prev
+    q1 = bs.error_quaternion(q_wb, q0)
+    omega0, omega0_d = omega0_and_rate(q0, thr.r3_d, thr.r3_dd)
+
+    K, kp, kv, a, b, c, k = gains.K, gains.kp, gains.kv, gains.a, gains.b, gains.c, gains.k
+    _, g_v = sat.grad_V0(p0, v0, K, kp, kv, a, b, c)
+    g_v_d = sat.grad_V0_v_rate(p0, v0, thr.r_d, thr.v0_d, K, kp, kv, a, b, c)
+    rel = bs.relative_rate(q0, omega_b, omega0)
+    q1_d = bs.error_quaternion_rate(q1, rel)
+    w1 = bs.omega1_star_unit(thr.F, q1, g_v, k)
+    w1_d = bs.omega1_star_unit_rate(thr.F, thr.F_d, q1, q1_d, g_v, g_v_d, k)
+    return AttitudeTerms(
+        p0, v0, thr, q0, q1, omega0, omega0_d, sat.V0(p0, v0, K, kp, kv, a, b, c), w1, w1_d, rel
+    )
+
+
+@kernel
+def feedback(terms: AttitudeTerms, omega_b: Vec3, h: float, gains: Gains) -> LawOutput:
+    """The feedback of Section IV for a given ``h``: ``T = T0`` and the torque law."""
+    k = gains.k
+    omega1_star = scale(h, terms.omega1_star_unit)
+    omega1_star_d = scale(h, terms.omega1_star_unit_d)
+    omega1 = bs.omega1_for(h, terms.omega1_star_unit, terms.rel)
+    V1 = bs.V1(terms.V0, terms.q1[0], h, k)
+    V2 = bs.V2(V1, omega1)
+    u2 = bs.kappa2(omega1, terms.q1, h, k, gains.Gamma)
+    M = bs.torque(omega_b, terms.omega0, terms.omega0_d, terms.q0, omega1_star_d, u2, gains.J)
+    return LawOutput(terms.thrust.T0, M, h, V1, V2, omega1_star, omega1_star_d, omega1, u2)
+
+
+@kernel
+def evaluate(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    pd: Vec3,
+    pd_d: Vec3,
+    pd_dd: Vec3,
+    pd_ddd: Vec3,
+    pd_dddd: Vec3,
+    q0: Quat,
+    h: float,
+    gains: Gains,
+) -> tuple[AttitudeTerms, LawOutput]:
+    """The continuous-time feedback at the controller state ``(q0, h)``: no jump, no update."""
+    terms = attitude_terms(
+        p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, q0, False, gains
+    )
+    return terms, feedback(terms, omega_b, h, gains)
+
+
+@kernel
+def step(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    pd: Vec3,
+    pd_d: Vec3,
+    pd_dd: Vec3,
+    pd_ddd: Vec3,
+    pd_dddd: Vec3,
+    q0_prev: Quat,
+    has_q0: bool,
+    h_prev: float,
+    gains: Gains,
+) -> StepOutput:
+    """One sample of the hybrid controller (13) with the feedback (14).
+
+    ``has_q0`` false starts the controller: ``q0`` is set to ``R0(0)`` of
+    :func:`~flightctl.tracker.attitude.initial_q0` before the jump logic runs.
+    """
+    if has_q0:
+        q0_start = q0_prev
+        propagate = True
+    else:
+        # R0(0): the thrust direction does not depend on q0, so evaluate it with any q0.
+        thr0 = thrust_reference(
+            sub(p_w, pd),
+            sub(v_w, pd_d),
+            q_wb,
+            omega_b,
+            pd_dd,
+            pd_ddd,
+            pd_dddd,
+            gains,
+        )
+        q0_start = initial_q0(thr0.r3)
+        propagate = False
+    terms = attitude_terms(
+        p_w,
+        v_w,
+        q_wb,
+        omega_b,
+        pd,
+        pd_d,
+        pd_dd,
+        pd_ddd,
+        pd_dddd,
+        q0_start,
+        propagate,
+        gains,
+    )
+    k = gains.k
+    eta1 = terms.q1[0]
+    w1, rel = terms.omega1_star_unit, terms.rel
+    V2_plus = bs.V2(bs.V1(terms.V0, eta1, 1.0, k), bs.omega1_for(1.0, w1, rel))
+    V2_minus = bs.V2(bs.V1(terms.V0, eta1, -1.0, k), bs.omega1_for(-1.0, w1, rel))
+    gap = jump_gap(gains.jump_rule, h_prev, eta1, V2_plus, V2_minus, k)
+    jumped = in_jump_set(gap, gains.delta)
+    h = -h_prev if jumped else h_prev  # jump map (13d): the other h is the minimizer
+    law = feedback(terms, omega_b, h, gains)
+    V2_before = V2_plus if h_prev > 0.0 else V2_minus
+    return StepOutput(terms, law, h_prev, jumped, gap, V2_before)
+
+
+@kernel
+def omega_error(omega_b: Vec3, omega0_b: Vec3) -> float:
+    """``|omega - omega0|`` [rad/s] (Fig. 1)."""
+    return norm(sub(omega_b, omega0_b))

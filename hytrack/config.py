@@ -1,0 +1,252 @@
+"""The configuration of a run: scenario defaults, TOML file, command-line overrides.
+
+A TOML file may hold these tables (every key optional; the scenario fills the rest)::
+
+    scenario = "paper"           # a name from hytrack.scenarios
+
+    [tracker]                    # flightctl.params (gains, delta, jump_rule, rate_hz)
+    [vehicle]                    # sitl.params (mass_kg, inertia_kg_m2, physics_rate_hz, limits)
+    [reference]                  # flightctl.reference: kind = "paper_ellipse", ...
+    [initial]                    # the initial state, paper frame (world z up, body thrust +z)
+    p = [2.0, 0.0, 1.0]          #   position [m]; or p_offset = [...] from pd(0)
+    v = [0.0, 0.0, 0.0]          #   velocity [m/s]
+    q = [1.0, 0.0, 0.0, 0.0]     #   attitude q_wb [eta, eps1, eps2, eps3], unit; or "q0", "-q0"
+    omega = [0.0, 0.0, 0.0]      #   body rate [rad/s]
+    h = 1                        #   the tracker's logic variable, -1 or 1
+    [sim]
+    duration_s = 20.0
+
+``"q0"`` and ``"-q0"`` name the reference attitude ``q0(0)`` the tracker sets at its first step
+and its negation (Section V uses ``q(0) = -q0(0)``). Every value is checked when the file is
+loaded; an error names the parameter and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from flightctl import quat
+from flightctl.errors import ConfigError
+from flightctl.params import TrackerParams, check_keys, require_range
+from flightctl.quat import Quat
+from flightctl.reference import Reference, reference_from_dict
+from flightctl.tracker.core import ReferenceSample, VehicleState, initial_reference_attitude
+from flightctl.vec3 import Vec3, add
+from hytrack import tomlwrite
+from hytrack.scenarios import SCENARIOS
+from sitl.params import VehicleParams
+
+TOP_LEVEL = {"scenario", "tracker", "vehicle", "reference", "initial", "sim"}
+INITIAL_KEYS = {"p", "p_offset", "v", "q", "omega", "h"}
+SIM_KEYS = {"duration_s"}
+MAX_DURATION_S = 1.0e6
+
+
+@dataclass(frozen=True)
+class InitialCondition:
+    """The initial vehicle state (paper frame) and ``h(0)``."""
+
+    p_w: Vec3
+    v_w: Vec3
+    q_wb: Quat
+    omega_b: Vec3
+    h: int
+
+    def state(self) -> VehicleState:
+        return VehicleState(self.p_w, self.v_w, self.q_wb, self.omega_b)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A validated run: everything a simulation needs, nothing it must guess."""
+
+    scenario: str
+    tracker: TrackerParams
+    vehicle: VehicleParams
+    reference: Reference
+    initial: InitialCondition
+    duration_s: float
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per controller step."""
+        return round(self.vehicle.physics_rate_hz / self.tracker.rate_hz)
+
+    @property
+    def control_dt_s(self) -> float:
+        return 1.0 / self.tracker.rate_hz
+
+    @property
+    def n_steps(self) -> int:
+        """Controller steps after t = 0 (the run has ``n_steps + 1`` samples)."""
+        return round(self.duration_s * self.tracker.rate_hz)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved configuration, as TOML tables (what the run actually used)."""
+        v = self.vehicle
+        return {
+            "scenario": self.scenario,
+            "tracker": self.tracker.to_dict(),
+            "vehicle": {
+                "mass_kg": v.mass_kg,
+                "inertia_kg_m2": [list(r) for r in v.inertia_kg_m2],
+                "gravity_m_s2": v.gravity_m_s2,
+                "physics_rate_hz": v.physics_rate_hz,
+                "max_thrust_n": v.max_thrust_n,
+                "max_torque_nm": None if v.max_torque_nm is None else list(v.max_torque_nm),
+            },
+            "reference": {"kind": self.reference.name, **_fields(self.reference)},
+            "initial": {
+                "p": list(self.initial.p_w),
+                "v": list(self.initial.v_w),
+                "q": list(self.initial.q_wb),
+                "omega": list(self.initial.omega_b),
+                "h": self.initial.h,
+            },
+            "sim": {"duration_s": self.duration_s},
+        }
+
+    def to_toml(self) -> str:
+        return tomlwrite.dumps(self.to_dict())
+
+
+def _fields(ref: Reference) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(ref).items()}  # type: ignore[call-overload]
+
+
+def _vec(value: Any, parameter: str, n: int = 3) -> tuple[float, ...]:
+    if not isinstance(value, list | tuple) or len(value) != n:
+        raise ConfigError(parameter, f"must be a list of {n} numbers")
+    out = []
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            raise ConfigError(parameter, f"must be a list of {n} finite numbers, got {value!r}")
+        out.append(float(x))
+    return tuple(out)
+
+
+def _initial(
+    table: Mapping[str, Any], reference: Reference, tracker: TrackerParams
+) -> InitialCondition:
+    check_keys(table, INITIAL_KEYS, "initial")
+    pd0 = reference.at(0.0)
+    if "p" in table and "p_offset" in table:
+        raise ConfigError("initial.p", "give either p or p_offset, not both")
+    if "p" in table:
+        p = _vec(table["p"], "initial.p")
+    else:
+        p = add(pd0[0], _vec(table.get("p_offset", (0.0, 0.0, 0.0)), "initial.p_offset"))
+    v = _vec(table.get("v", (0.0, 0.0, 0.0)), "initial.v")
+    omega = _vec(table.get("omega", (0.0, 0.0, 0.0)), "initial.omega")
+    h = table.get("h", 1)
+    if h not in (-1, 1) or isinstance(h, bool):
+        raise ConfigError("initial.h", f"must be -1 or 1, got {h!r}")
+    q_spec = table.get("q", (1.0, 0.0, 0.0, 0.0))
+    if isinstance(q_spec, str):
+        if q_spec not in ("q0", "-q0"):
+            raise ConfigError("initial.q", f'must be 4 numbers, "q0" or "-q0", got {q_spec!r}')
+        probe = VehicleState(p, v, quat.IDENTITY, omega)  # type: ignore[arg-type]
+        q0 = initial_reference_attitude(probe, ReferenceSample(*pd0), tracker)
+        q = quat.negate(q0) if q_spec == "-q0" else q0
+    else:
+        q = _vec(q_spec, "initial.q", 4)
+        n = quat.norm(q)  # type: ignore[arg-type]
+        if abs(n - 1.0) > 1e-6:
+            raise ConfigError(
+                "initial.q", f"must be a unit quaternion (|q| within 1e-6 of 1), |q| = {n:.9g}"
+            )
+        q = quat.normalize(q)  # type: ignore[arg-type]
+    return InitialCondition(p, v, q, omega, int(h))  # type: ignore[arg-type]
+
+
+def _table(config: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    value = config.get(key, {})
+    if not isinstance(value, Mapping):
+        raise ConfigError(key, "must be a table")
+    return value
+
+
+def build(
+    config: Mapping[str, Any],
+    *,
+    scenario: str | None = None,
+    duration_s: float | None = None,
+    rate_hz: float | None = None,
+    physics_rate_hz: float | None = None,
+) -> RunConfig:
+    """Validate a configuration mapping (parsed TOML) with command-line overrides."""
+    check_keys(config, TOP_LEVEL, "config")
+    name = scenario if scenario is not None else config.get("scenario", "paper")
+    if name not in SCENARIOS:
+        raise ConfigError("scenario", f"must be one of {', '.join(SCENARIOS)}, got {name!r}")
+    sc = SCENARIOS[name]
+
+    vehicle_table = dict(_table(config, "vehicle"))
+    if physics_rate_hz is not None:
+        vehicle_table["physics_rate_hz"] = physics_rate_hz
+    vehicle = VehicleParams.from_dict(vehicle_table)
+
+    tracker_table = dict(_table(config, "tracker"))
+    if rate_hz is not None:
+        tracker_table["rate_hz"] = rate_hz
+    tracker = TrackerParams.from_dict(
+        tracker_table,
+        mass_kg=vehicle.mass_kg,
+        inertia_kg_m2=vehicle.inertia_kg_m2,
+        gravity_m_s2=vehicle.gravity_m_s2,
+    )
+
+    ref_table = dict(_table(config, "reference"))
+    if "kind" not in ref_table or ref_table["kind"] == sc.reference["kind"]:
+        ref_table = {**sc.reference, **ref_table}
+    reference = reference_from_dict(ref_table)
+    tracker.check_reference(reference.max_abs_accel_z_m_s2())
+
+    ratio = vehicle.physics_rate_hz / tracker.rate_hz
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError(
+            "vehicle.physics_rate_hz",
+            f"must be a whole multiple (>= 1) of tracker.rate_hz = {tracker.rate_hz:g} Hz,"
+            f" got {vehicle.physics_rate_hz:g} Hz",
+        )
+
+    initial_table = dict(_table(config, "initial"))
+    defaults = dict(sc.initial)
+    if "p" in initial_table:
+        defaults.pop("p_offset", None)
+    if "p_offset" in initial_table:
+        defaults.pop("p", None)
+    initial = _initial({**defaults, **initial_table}, reference, tracker)
+
+    sim = _table(config, "sim")
+    check_keys(sim, SIM_KEYS, "sim")
+    duration = duration_s if duration_s is not None else sim.get("duration_s", 20.0)
+    if isinstance(duration, bool) or not isinstance(duration, int | float):
+        raise ConfigError("sim.duration_s", "must be a number of seconds")
+    require_range(float(duration), "sim.duration_s", 0.0, MAX_DURATION_S)
+    return RunConfig(name, tracker, vehicle, reference, initial, float(duration))
+
+
+def load(
+    path: Path | str | None,
+    **overrides: Any,
+) -> RunConfig:
+    """Read a TOML file (or nothing) and :func:`build` the run configuration."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        p = Path(path)
+        try:
+            with p.open("rb") as f:
+                data = tomllib.load(f)
+        except FileNotFoundError:
+            raise ConfigError("--config", f"file not found: {p}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError("--config", f"{p} is not valid TOML: {exc}") from None
+    return build(data, **overrides)

@@ -1,0 +1,146 @@
+"""In-process simulation: the vehicle (``sitl``) and the tracker (``flightctl``) in one loop.
+
+No network: at each controller period the tracker sees the exact vehicle state, its command
+is held (zero-order hold) over ``substeps`` RK4 steps of eq. (2). The tracker is the same
+:func:`flightctl.tracker.step` the controller process runs.
+
+Timing: sample ``k`` is at ``t_k = k / rate_hz``; the run has samples ``k = 0 .. n_steps``
+and the vehicle is propagated between them, so the last command is logged but not applied.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from flightctl import telemetry
+from flightctl.errors import HytrackError
+from flightctl.reference import evaluate as reference_at
+from flightctl.tracker.core import (
+    Diagnostics,
+    ReferenceSample,
+    TrackerMemory,
+    VehicleState,
+    initial_memory,
+    step,
+)
+from hytrack.config import RunConfig
+from logs import schemas
+from logs.writer import TelemetryWriter
+from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.dynamics import pack, unpack
+from sitl.integrate import propagate
+
+
+class NonFiniteCommandError(HytrackError):
+    """The tracker produced a NaN or infinite command; the run stops rather than apply it."""
+
+
+@dataclass
+class SimResult:
+    """What a finished run reports (the MCAP log holds everything else)."""
+
+    steps: int = 0
+    jumps: list[tuple[float, int, int]] = field(default_factory=list)
+    """``(t_s, h_before, h_after)`` of each jump."""
+    final_state: VehicleState | None = None
+    final_memory: TrackerMemory | None = None
+    final_diagnostics: Diagnostics | None = None
+    saturated_steps: int = 0
+
+
+ProgressCallback = Callable[[int, float, Diagnostics], None]
+"""Called after each step with ``(k, t_s, diagnostics)``."""
+
+
+def simulate(
+    config: RunConfig,
+    *,
+    writer: TelemetryWriter | None = None,
+    on_step: ProgressCallback | None = None,
+) -> SimResult:
+    """Fly ``config`` in one process; log every sample to ``writer`` if given."""
+    tracker = config.tracker
+    model = config.vehicle.model()
+    limits = ActuatorLimits.from_params(config.vehicle)
+    kind, coeffs = config.reference.kind, config.reference.coeffs()
+    dt_phys = config.vehicle.physics_dt_s
+    substeps = config.substeps
+    rate_hz = tracker.rate_hz
+    ic = config.initial
+    x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+    memory = initial_memory(ic.h)
+    result = SimResult()
+
+    for k in range(config.n_steps + 1):
+        t_s = k / rate_hz
+        p, v, q, w = unpack(x)
+        state = VehicleState(p, v, q, w)
+        ref = ReferenceSample(*reference_at(kind, coeffs, t_s))
+        command, memory, diag = step(state, ref, memory, tracker)
+        if not (math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm))):
+            raise NonFiniteCommandError(
+                f"tracker produced a non-finite command at t = {t_s:.6f} s: {command}"
+            )
+        thrust, torque, _ = apply_limits(
+            command.thrust_n, command.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
+        )
+        saturated = thrust != command.thrust_n or torque != command.torque_b_nm
+        result.saturated_steps += saturated
+        if diag.jumped:
+            result.jumps.append((t_s, diag.h_before, diag.h))
+        if writer is not None:
+            _log_sample(
+                writer,
+                k,
+                t_s,
+                state,
+                ref,
+                command,
+                thrust,
+                torque,
+                saturated,
+                diag,
+                tracker.jump_rule,
+            )
+        if on_step is not None:
+            on_step(k, t_s, diag)
+        if k < config.n_steps:
+            x = propagate(x, thrust, torque, model, dt_phys, substeps)
+        result.final_state, result.final_diagnostics = state, diag
+    result.steps = config.n_steps + 1
+    result.final_memory = memory
+    return result
+
+
+def _log_sample(
+    writer: TelemetryWriter,
+    k: int,
+    t_s: float,
+    state: VehicleState,
+    ref: ReferenceSample,
+    command: telemetry.Command,
+    thrust: float,
+    torque: tuple[float, float, float],
+    saturated: bool,
+    diag: Diagnostics,
+    rule: str,
+) -> None:
+    t_ns = round(t_s * 1e9)
+    write = writer.write
+    write(schemas.VEHICLE_STATE, t_ns, telemetry.vehicle_state_message(t_s, state))
+    write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))
+    write(schemas.COMMAND, t_ns, telemetry.command_message(t_s, command, thrust, torque, saturated))
+    write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
+    write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
+    write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
+    if diag.jumped:
+        write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule))
+        writer.write_log(
+            t_ns,
+            schemas.LogLevel.INFO,
+            f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}"
+            f" (gap {diag.jump_gap:.3f} >= delta)",
+            name="tracker",
+        )

@@ -1,0 +1,6 @@
+"""hytrack telemetry: the MCAP log contract, its writer, reader, review summary and plots.
+
+``logs.schemas`` is the single source of the topics and their JSON Schemas (docs/telemetry.md
+documents them). ``logs.writer`` and ``logs.reader`` are the only modules of hytrack that
+import ``mcap``. Importing this package imports nothing heavy; import the submodules.
+"""

@@ -1,0 +1,350 @@
+"""Read a hytrack MCAP log, complete or truncated, into plain Python and numpy.
+
+A run that crashed leaves a file without summary and footer: ``make_reader(...).get_summary()``
+raises on it and ``NonSeekingReader`` with its default ``log_time_order=True`` yields nothing.
+:func:`read_log` therefore streams the records in file order with mcap's ``StreamReader``
+(what ``NonSeekingReader(log_time_order=False)`` does underneath, but also keeping the metadata
+and attachment records) and stops at the first incomplete record, flagging the log as
+truncated. Messages of a topic are returned sorted by log time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.reader import make_reader
+from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from logs import schemas
+
+__all__ = ["LogData", "LogReadError", "TopicData", "read_log", "summary_message_counts"]
+
+
+class LogReadError(Exception):
+    """The file cannot be read as a hytrack log (missing, not MCAP, unreadable)."""
+
+
+@dataclass
+class TopicData:
+    """All messages of one topic, in log-time order.
+
+    Attributes
+    ----------
+    log_time_ns : ndarray of int64, shape (N,)
+        MCAP log time of each message: simulated time [ns].
+    publish_time_ns : ndarray of int64, shape (N,)
+        MCAP publish time of each message [ns] (hytrack writes ``publish_time = log_time``).
+    sequence : ndarray of int64, shape (N,)
+        MCAP sequence numbers (1, 2, ... per channel as written by ``logs.writer``).
+    messages : list of dict
+        The decoded JSON messages.
+    schema_name : str
+        MCAP schema name of the channel, e.g. ``"hytrack.VehicleState"``.
+    """
+
+    log_time_ns: np.ndarray
+    publish_time_ns: np.ndarray
+    sequence: np.ndarray
+    messages: list[dict[str, Any]]
+    schema_name: str = ""
+
+    def __len__(self) -> int:
+        return len(self.messages)
+
+    @property
+    def t_s(self) -> np.ndarray:
+        """Log time of each message as simulated time [s]."""
+        return self.log_time_ns.astype(np.float64) * 1e-9
+
+
+@dataclass
+class LogData:
+    """The content of a hytrack MCAP log.
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    topics : dict[str, TopicData]
+        Every channel found, including those without messages.
+    metadata : dict[str, dict[str, str]]
+        Metadata records by name (hytrack writes one, ``"hytrack.run"``).
+    attachments : dict[str, bytes]
+        Attachment data by name (hytrack writes one, ``"config.toml"``).
+    truncated : bool
+        True if the file has no footer (the writing process did not finish it), ends in an
+        incomplete or corrupt record, or lacks its closing magic; the messages read are those
+        before that point.
+    stop_reason : str or None
+        Why reading stopped before the footer, for truncated logs.
+    library : str
+        The writer's library string from the MCAP header.
+    """
+
+    path: Path
+    topics: dict[str, TopicData]
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+    truncated: bool
+    stop_reason: str | None = None
+    library: str = ""
+    _series_cache: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, repr=False
+    )
+
+    # -- convenience -----------------------------------------------------------------------
+    def messages(self, topic: str) -> list[dict[str, Any]]:
+        """Decoded messages of ``topic`` in log-time order (empty if the topic is absent)."""
+        data = self.topics.get(topic)
+        return [] if data is None else data.messages
+
+    def count(self, topic: str) -> int:
+        """Number of messages of ``topic`` (0 if absent)."""
+        data = self.topics.get(topic)
+        return 0 if data is None else len(data)
+
+    @property
+    def run_metadata(self) -> dict[str, str]:
+        """The ``hytrack.run`` metadata record (empty if absent)."""
+        return self.metadata.get(schemas.RUN_METADATA_NAME, {})
+
+    @property
+    def config(self) -> dict[str, Any] | None:
+        """The run's resolved config parsed from ``config_json``; None if absent or invalid."""
+        text = self.run_metadata.get("config_json")
+        if text is None:
+            return None
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            return None
+        return value if isinstance(value, dict) else None
+
+    @property
+    def config_toml(self) -> str | None:
+        """The ``config.toml`` attachment as text (None if absent)."""
+        data = self.attachments.get(schemas.CONFIG_ATTACHMENT_NAME)
+        return None if data is None else data.decode("utf-8", errors="replace")
+
+    def time_range_s(self) -> tuple[float, float] | None:
+        """(first, last) log time over all messages [s]; None if the log has no messages."""
+        firsts = [d.log_time_ns[0] for d in self.topics.values() if len(d)]
+        lasts = [d.log_time_ns[-1] for d in self.topics.values() if len(d)]
+        if not firsts:
+            return None
+        return int(min(firsts)) * 1e-9, int(max(lasts)) * 1e-9
+
+    def series(self, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
+        """A field of every message of ``topic`` as a numpy array over log time.
+
+        Parameters
+        ----------
+        topic : str
+            e.g. ``"/tracker"``.
+        field : str
+            A key, a dotted path into nested objects and optionally an index, in Foxglove's
+            notation: ``"position_error_m"``, ``"p_w_m"``, ``"p_w_m[2]"``,
+            ``"pose.position.z"``.
+
+        Returns
+        -------
+        t_s : ndarray, shape (N,)
+            Log time of each message [s].
+        values : ndarray, shape (N,) or (N, k)
+            The field's values (float for numbers, bool for booleans; arrays give a column per
+            element).
+
+        Raises
+        ------
+        KeyError
+            If the topic is absent or a message lacks the field.
+        """
+        key = (topic, field)
+        cached = self._series_cache.get(key)
+        if cached is not None:
+            return cached
+        if topic not in self.topics:
+            raise KeyError(f"topic {topic!r} not in log {self.path}; topics: {list(self.topics)}")
+        data = self.topics[topic]
+        getter = _field_getter(field)
+        try:
+            values = [getter(m) for m in data.messages]
+        except (KeyError, IndexError, TypeError) as e:
+            raise KeyError(f"{topic}: field {field!r} not found in a message ({e})") from None
+        if values and all(isinstance(v, bool) for v in values):
+            arr = np.asarray(values, dtype=bool)
+        elif values:
+            arr = np.asarray(values, dtype=np.float64)
+        else:
+            arr = np.empty((0,), dtype=np.float64)
+        result = (data.t_s, arr)
+        self._series_cache[key] = result
+        return result
+
+
+_PART = re.compile(r"^([^.\[\]]+)((?:\[\d+\])*)$")
+
+
+def _field_getter(path: str) -> Any:
+    """Compile ``"a.b[1]"`` into a function of a message."""
+    steps: list[str | int] = []
+    for part in path.split("."):
+        m = _PART.match(part)
+        if m is None:
+            raise KeyError(f"malformed field path {path!r}")
+        steps.append(m.group(1))
+        steps += [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
+
+    def get(message: Any) -> Any:
+        for s in steps:
+            message = message[s]
+        return message
+
+    return get
+
+
+def _records(stream: Any) -> Iterator[Any]:
+    return StreamReader(stream, validate_crcs=True, record_size_limit=2**31).records
+
+
+def read_log(path: str | os.PathLike[str]) -> LogData:
+    """Read every message, the metadata and the attachments of a hytrack MCAP log.
+
+    Works on complete files and on files whose writer died (no summary, no footer, possibly a
+    partial last record): those are read up to the last complete record and flagged
+    ``truncated``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file.
+
+    Returns
+    -------
+    LogData
+
+    Raises
+    ------
+    LogReadError
+        If the file is missing, unreadable, not an MCAP file, or breaks before its header.
+    """
+    p = Path(path)
+    try:
+        stream = open(p, "rb")  # noqa: SIM115 (closed below)
+    except FileNotFoundError:
+        raise LogReadError(f"no such file: {p}") from None
+    except IsADirectoryError:
+        raise LogReadError(f"is a directory, not an MCAP file: {p}") from None
+    except OSError as e:
+        raise LogReadError(f"cannot open {p}: {e.strerror or e}") from None
+
+    schema_names: dict[int, str] = {}
+    channels: dict[int, Channel] = {}
+    raw: dict[int, list[Message]] = {}
+    metadata: dict[str, dict[str, str]] = {}
+    attachments: dict[str, bytes] = {}
+    header: Header | None = None
+    footer_seen = False
+    stop_reason: str | None = None
+    with stream:
+        try:
+            for record in _records(stream):
+                if isinstance(record, Message):
+                    raw.setdefault(record.channel_id, []).append(record)
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                    raw.setdefault(record.id, [])
+                elif isinstance(record, Schema):
+                    schema_names[record.id] = record.name
+                elif isinstance(record, Metadata):
+                    metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Attachment):
+                    attachments[record.name] = bytes(record.data)
+                elif isinstance(record, Header):
+                    header = record
+                elif isinstance(record, Footer):
+                    footer_seen = True
+        except InvalidMagic as e:
+            if header is None:
+                raise LogReadError(f"not an MCAP file: {p} ({e})") from None
+            stop_reason = f"bad magic: {e}"
+        except EndOfFile:
+            stop_reason = "file ends inside a record (the writer did not finish the file)"
+        except (McapError, ValueError, struct.error, UnicodeDecodeError) as e:
+            # ValueError covers CRC mismatches and zstd decompression errors.
+            stop_reason = f"corrupt record: {type(e).__name__}: {e}"
+        except OSError as e:
+            raise LogReadError(f"cannot read {p}: {e.strerror or e}") from None
+    if header is None:
+        raise LogReadError(f"not a readable MCAP file (no header): {p}")
+    if footer_seen and stop_reason is not None:
+        stop_reason = f"after the footer: {stop_reason}"
+    elif not footer_seen and stop_reason is None:
+        stop_reason = "no footer (the writer did not finish the file)"
+
+    topics: dict[str, TopicData] = {}
+    for cid, msgs in raw.items():
+        channel = channels.get(cid)
+        if channel is None:  # a message before its channel: only in a corrupt file
+            continue
+        if channel.message_encoding != schemas.MESSAGE_ENCODING:
+            raise LogReadError(
+                f"{p}: topic {channel.topic} uses message encoding "
+                f"{channel.message_encoding!r}; only JSON is supported"
+            )
+        msgs.sort(key=lambda m: m.log_time)
+        try:
+            decoded = [json.loads(m.data) for m in msgs]
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise LogReadError(f"{p}: topic {channel.topic} holds invalid JSON: {e}") from None
+        topics[channel.topic] = TopicData(
+            log_time_ns=np.fromiter((m.log_time for m in msgs), np.int64, len(msgs)),
+            publish_time_ns=np.fromiter((m.publish_time for m in msgs), np.int64, len(msgs)),
+            sequence=np.fromiter((m.sequence for m in msgs), np.int64, len(msgs)),
+            messages=decoded,
+            schema_name=schema_names.get(channel.schema_id, ""),
+        )
+    return LogData(
+        path=p,
+        topics=topics,
+        metadata=metadata,
+        attachments=attachments,
+        truncated=stop_reason is not None,
+        stop_reason=stop_reason,
+        library=header.library,
+    )
+
+
+def summary_message_counts(path: str | os.PathLike[str]) -> dict[str, int]:
+    """Message count per topic from the file's summary section (its Statistics record).
+
+    This is what seeking readers (Foxglove, PlotJuggler, ``mcap info``) rely on; a file the
+    writer did not finish has no summary.
+
+    Raises
+    ------
+    LogReadError
+        If the file is missing or has no readable summary or statistics (a truncated log).
+    """
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except FileNotFoundError:
+        raise LogReadError(f"no such file: {p}") from None
+    except (McapError, ValueError, struct.error) as e:
+        raise LogReadError(f"{p}: no readable summary ({type(e).__name__}: {e})") from None
+    if summary is None or summary.statistics is None:
+        raise LogReadError(f"{p}: the file has no summary statistics")
+    counts = summary.statistics.channel_message_counts
+    return {ch.topic: int(counts.get(cid, 0)) for cid, ch in summary.channels.items()}

@@ -1,0 +1,369 @@
+"""``hytrack review LOG.mcap [--json] [--plot DIR]``: what a run did, in numbers and figures.
+
+:func:`summarize` reduces a log to the quantities of the paper's Section V (errors over time,
+jumps, height loss, thrust range) plus the run's parameters; :func:`format_summary` prints them;
+:func:`main` is the command line. Sources: ``/tracker`` for the errors and ``omega0``,
+``/vehicle/state`` and ``/reference`` for the height loss, ``/command`` for the thrust,
+``/events/jump`` for the jumps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from logs import schemas
+from logs.reader import LogData, LogReadError, read_log
+
+__all__ = ["SERIES_TIMES_S", "format_summary", "main", "settle_time", "summarize"]
+
+#: Times at which ``summary["series"]`` samples the errors [s] (those within the run).
+SERIES_TIMES_S: tuple[float, ...] = (0.0, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0)
+#: Thresholds of the settling times ``t_below_<threshold>``: position [m], rate [rad/s].
+POSITION_THRESHOLDS_M: tuple[float, ...] = (0.1, 0.01)
+OMEGA_THRESHOLDS_RAD_S: tuple[float, ...] = (0.1, 0.01)
+
+
+def settle_time(t_s: np.ndarray, error: np.ndarray, threshold: float) -> float | None:
+    """First logged time after which ``error`` stays below ``threshold`` to the end of the log.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+        Sample times [s], increasing.
+    error : ndarray, shape (N,)
+        Error samples (any unit, the threshold's).
+    threshold : float
+        Strict upper bound the error must stay under.
+
+    Returns
+    -------
+    float or None
+        ``t_s[k]`` of the first sample of the final run of samples below the threshold
+        (``t_s[0]`` if all are); None if the last sample is not below it or there are none.
+    """
+    if len(error) == 0:
+        return None
+    above = np.flatnonzero(error >= threshold)
+    if len(above) == 0:
+        return float(t_s[0])
+    last = int(above[-1])
+    if last == len(error) - 1:
+        return None
+    return float(t_s[last + 1])
+
+
+def _f(x: Any) -> float | None:
+    """A finite Python float, or None."""
+    if x is None:
+        return None
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def _error_stats(
+    t: np.ndarray, e: np.ndarray, thresholds: Sequence[float]
+) -> dict[str, float | None]:
+    if len(e) == 0:
+        stats: dict[str, float | None] = dict.fromkeys(("initial", "final", "max", "t_max_s"))
+    else:
+        k = int(np.argmax(e))
+        stats = {"initial": _f(e[0]), "final": _f(e[-1]), "max": _f(e[k]), "t_max_s": _f(t[k])}
+    for thr in thresholds:
+        stats[f"t_below_{thr:g}"] = settle_time(t, e, thr)
+    return stats
+
+
+def _nearest_index(t: np.ndarray, when: float) -> int:
+    k = int(np.searchsorted(t, when))
+    if k == 0:
+        return 0
+    if k == len(t):
+        return len(t) - 1
+    return k if t[k] - when < when - t[k - 1] else k - 1
+
+
+def _series(log: LogData) -> list[dict[str, float | None]]:
+    if log.count(schemas.TRACKER) == 0:
+        return []
+    t, pe = log.series(schemas.TRACKER, "position_error_m")
+    _, we = log.series(schemas.TRACKER, "omega_error_rad_s")
+    t0, t1 = float(t[0]), float(t[-1])
+    wanted = [w for w in SERIES_TIMES_S if t0 <= w <= t1 + 1e-9]
+    if not wanted or abs(wanted[-1] - t1) > 1e-9:
+        wanted.append(t1)
+    rows = []
+    for w in wanted:
+        k = _nearest_index(t, w)
+        rows.append(
+            {
+                "t_s": _f(w),
+                "t_logged_s": _f(t[k]),
+                "position_error_m": _f(pe[k]),
+                "omega_error_rad_s": _f(we[k]),
+            }
+        )
+    return rows
+
+
+def _height_loss(log: LogData) -> tuple[float | None, float | None]:
+    """max over t of (pd_z - p_z), floored at 0 [m], and when it happened [s]."""
+    if log.count(schemas.VEHICLE_STATE) == 0 or log.count(schemas.REFERENCE) == 0:
+        return None, None
+    ts, pz = log.series(schemas.VEHICLE_STATE, "p_w_m[2]")
+    tr, pdz = log.series(schemas.REFERENCE, "p_w_m[2]")
+    inside = (ts >= tr[0]) & (ts <= tr[-1])  # compare where the reference is known
+    if not inside.any():
+        return None, None
+    ts, pz = ts[inside], pz[inside]
+    drop = np.interp(ts, tr, pdz) - pz  # the reference is logged at the same steps
+    k = int(np.argmax(drop))
+    if drop[k] <= 0.0:
+        return 0.0, None
+    return _f(drop[k]), _f(ts[k])
+
+
+def summarize(log: LogData) -> dict[str, Any]:
+    """The review summary of a log (JSON-serialisable; see docs/telemetry.md).
+
+    Keys: ``file``, ``truncated``, ``stop_reason``, ``params`` (the resolved config from
+    ``config_json``, None if absent), ``versions``, ``t_start_s``, ``t_end_s``, ``duration_s``,
+    ``jumps`` (``[{t_s, h_before, h_after, V2_before, V2_after, eta1, rule}]``), ``jump_count``,
+    ``tracker_jump_flags`` (steps with ``/tracker.jump`` set, a cross-check),
+    ``position_error_m`` and ``omega_error_rad_s`` (``initial``, ``final``, ``max``,
+    ``t_max_s``, ``t_below_0.1``, ``t_below_0.01``: the time after which the error stays below
+    the threshold, None if it never settles), ``max_abs_e3_omega0`` [rad/s], ``thrust_n``
+    (``min``, ``max`` commanded; ``applied_min``, ``applied_max``; ``saturated_steps``),
+    ``height_loss_m`` (max of ``pd_z - p_z``, floored at 0) and ``height_loss_t_s``,
+    ``series`` (errors at ``SERIES_TIMES_S`` within the run and at its end, each the logged step
+    nearest that time) and ``messages`` (count per topic). Values absent from the log are None.
+    """
+    rng = log.time_range_s()
+    meta = dict(log.run_metadata)
+    meta.pop("config_json", None)
+    summary: dict[str, Any] = {
+        "file": str(log.path),
+        "truncated": log.truncated,
+        "stop_reason": log.stop_reason,
+        "params": log.config,
+        "versions": meta,
+        "t_start_s": None if rng is None else _f(rng[0]),
+        "t_end_s": None if rng is None else _f(rng[1]),
+        "duration_s": None if rng is None else _f(rng[1] - rng[0]),
+    }
+
+    jumps = [
+        {
+            "t_s": _f(m.get("t_s")),
+            "h_before": m.get("h_before"),
+            "h_after": m.get("h_after"),
+            "V2_before": _f(m.get("V2_before")),
+            "V2_after": _f(m.get("V2_after")),
+            "eta1": _f(m.get("eta1")),
+            "rule": m.get("rule"),
+        }
+        for m in log.messages(schemas.JUMP_EVENT)
+    ]
+    summary["jumps"] = jumps
+    summary["jump_count"] = len(jumps)
+
+    if log.count(schemas.TRACKER):
+        t, pe = log.series(schemas.TRACKER, "position_error_m")
+        _, we = log.series(schemas.TRACKER, "omega_error_rad_s")
+        _, w0z = log.series(schemas.TRACKER, "omega0_b_rad_s[2]")
+        _, flags = log.series(schemas.TRACKER, "jump")
+        summary["tracker_jump_flags"] = int(np.count_nonzero(flags))
+        summary["position_error_m"] = _error_stats(t, pe, POSITION_THRESHOLDS_M)
+        summary["omega_error_rad_s"] = _error_stats(t, we, OMEGA_THRESHOLDS_RAD_S)
+        summary["max_abs_e3_omega0"] = _f(np.max(np.abs(w0z)))
+    else:
+        empty = np.empty(0)
+        summary["tracker_jump_flags"] = 0
+        summary["position_error_m"] = _error_stats(empty, empty, POSITION_THRESHOLDS_M)
+        summary["omega_error_rad_s"] = _error_stats(empty, empty, OMEGA_THRESHOLDS_RAD_S)
+        summary["max_abs_e3_omega0"] = None
+
+    if log.count(schemas.COMMAND):
+        _, thrust = log.series(schemas.COMMAND, "thrust_n")
+        _, applied = log.series(schemas.COMMAND, "thrust_applied_n")
+        _, sat = log.series(schemas.COMMAND, "saturated")
+        summary["thrust_n"] = {
+            "min": _f(thrust.min()),
+            "max": _f(thrust.max()),
+            "applied_min": _f(applied.min()),
+            "applied_max": _f(applied.max()),
+            "saturated_steps": int(np.count_nonzero(sat)),
+        }
+    else:
+        summary["thrust_n"] = {
+            "min": None,
+            "max": None,
+            "applied_min": None,
+            "applied_max": None,
+            "saturated_steps": 0,
+        }
+
+    summary["height_loss_m"], summary["height_loss_t_s"] = _height_loss(log)
+    summary["series"] = _series(log)
+    counts = dict.fromkeys(schemas.TOPICS, 0)
+    counts.update({topic: len(data) for topic, data in log.topics.items()})
+    summary["messages"] = counts
+    return summary
+
+
+# ---------------------------------------------------------------------------------------------
+# Text
+# ---------------------------------------------------------------------------------------------
+def _num(x: Any, fmt: str = ".4g", unit: str = "") -> str:
+    if x is None:
+        return "-"
+    return f"{x:{fmt}}{(' ' + unit) if unit else ''}"
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    items: list[tuple[str, Any]] = []
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            items += _flatten(v, key + ".")
+        else:
+            items.append((key, v))
+    return items
+
+
+def _settle(stats: dict[str, Any], unit: str) -> str:
+    if stats.get("final") is None:
+        return "no data"
+    parts = []
+    for key, value in stats.items():
+        if key.startswith("t_below_"):
+            thr = key.removeprefix("t_below_")
+            when = "never" if value is None else f"after {value:.3f} s"
+            parts.append(f"< {thr} {unit} {when}")
+    return ", ".join(parts)
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A readable multi-line text of a :func:`summarize` result."""
+    lines: list[str] = [f"hytrack review: {summary.get('file', '?')}"]
+    state = "TRUNCATED: " + str(summary.get("stop_reason")) if summary["truncated"] else "complete"
+    lines.append(
+        f"  run          {_num(summary['duration_s'], '.3f', 's')} of simulated time"
+        f" (t = {_num(summary['t_start_s'], '.3f')} .. {_num(summary['t_end_s'], '.3f')} s),"
+        f" {state}"
+    )
+    versions = summary.get("versions") or {}
+    if versions:
+        lines.append("  versions     " + ", ".join(f"{k} {v}" for k, v in versions.items()))
+    params = summary.get("params")
+    if params:
+        lines.append("  params")
+        lines += [f"    {k} = {json.dumps(v)}" for k, v in _flatten(params)]
+    else:
+        lines.append("  params       (no config_json in the log)")
+
+    jumps = summary["jumps"]
+    lines.append(f"  jumps        {len(jumps)}")
+    for j in jumps[:20]:
+        lines.append(
+            f"    t = {_num(j['t_s'], '.4f')} s  h {j['h_before']} -> {j['h_after']}"
+            f"  V2 {_num(j['V2_before'])} -> {_num(j['V2_after'])}"
+            f"  eta1 {_num(j['eta1'])}  ({j['rule']})"
+        )
+    if len(jumps) > 20:
+        lines.append(f"    ... {len(jumps) - 20} more")
+
+    pe, we = summary["position_error_m"], summary["omega_error_rad_s"]
+    lines.append(
+        f"  |p - pd|     initial {_num(pe['initial'], unit='m')}, max {_num(pe['max'], unit='m')}"
+        f", final {_num(pe['final'], unit='m')}; {_settle(pe, 'm')}"
+    )
+    lines.append(
+        f"  |w - w0|     initial {_num(we['initial'], unit='rad/s')}, max "
+        f"{_num(we['max'], unit='rad/s')}, final {_num(we['final'], unit='rad/s')}; "
+        f"{_settle(we, 'rad/s')}"
+    )
+    lines.append(f"  max|e3.w0|   {_num(summary['max_abs_e3_omega0'], unit='rad/s')}")
+    th = summary["thrust_n"]
+    lines.append(
+        f"  thrust       commanded {_num(th['min'], unit='N')} .. {_num(th['max'], unit='N')},"
+        f" applied {_num(th['applied_min'], unit='N')} .. {_num(th['applied_max'], unit='N')},"
+        f" saturated at {th['saturated_steps']} steps"
+    )
+    when = summary.get("height_loss_t_s")
+    lines.append(
+        f"  height loss  {_num(summary['height_loss_m'], unit='m')}"
+        + ("" if when is None else f" (at t = {when:.3f} s)")
+    )
+    if summary["series"]:
+        lines.append("  errors over time")
+        lines.append("       t [s]     |p - pd| [m]   |w - w0| [rad/s]")
+        for row in summary["series"]:
+            lines.append(
+                f"    {row['t_logged_s']:8.3f}   {_num(row['position_error_m'], '12.4e')}"
+                f"   {_num(row['omega_error_rad_s'], '12.4e')}"
+            )
+    lines.append("  messages     " + ", ".join(f"{k} {v}" for k, v in summary["messages"].items()))
+    if summary.get("plots"):
+        lines.append("  plots        " + ", ".join(summary["plots"]))
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hytrack review",
+        description="Summarise a hytrack MCAP log (errors, jumps, height loss, thrust) and "
+        "optionally plot the paper's Figs. 1-3.",
+    )
+    parser.add_argument("log", metavar="LOG.mcap", type=Path, help="the run's MCAP log")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument(
+        "--plot", metavar="DIR", type=Path, help="write fig1/fig2/fig3 PNGs into DIR"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``hytrack review``; returns the exit status (0 ok, 2 usage or unreadable log)."""
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as e:  # argparse already printed the usage line
+        return e.code if isinstance(e.code, int) else 2
+    try:
+        log = read_log(args.log)
+    except LogReadError as e:
+        print(f"hytrack review: error: {e}", file=sys.stderr)
+        return 2
+    summary = summarize(log)
+    if log.truncated:
+        print(
+            f"hytrack review: warning: {args.log} is truncated: {log.stop_reason}", file=sys.stderr
+        )
+    if args.plot is not None:
+        from logs.plots import write_plots  # matplotlib is slow to import: only when asked
+
+        try:
+            paths = write_plots(log, args.plot, summary=summary)
+        except OSError as e:
+            print(f"hytrack review: error: cannot write plots to {args.plot}: {e}", file=sys.stderr)
+            return 2
+        summary["plots"] = [str(p) for p in paths]
+    if args.json:
+        print(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

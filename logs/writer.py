@@ -1,0 +1,357 @@
+"""MCAP telemetry writer: one JSON message per topic and controller step.
+
+The simulation calls :meth:`TelemetryWriter.write` once per topic and step with plain dicts
+(the shapes of :mod:`logs.schemas`). The file is a standard MCAP: zstd-compressed chunks, all
+indexes, statistics and summary, one ``hytrack.run`` metadata record and one ``config.toml``
+attachment (what ``pymcap-cli doctor`` wants to see).
+
+Crash safety
+------------
+mcap's Python ``Writer`` keeps the open chunk in memory; a killed process loses it unless
+``Writer.flush()`` is called (checked on mcap 1.6.0, which has it; older releases may not, and
+the writer refuses to start without it). The writer calls it
+whenever ``flush_interval_s`` of *wall* time has passed since the last flush, checked at each
+:meth:`~TelemetryWriter.write`, so a crash loses at most about that much telemetry. The
+metadata and attachment are written and flushed at the start. Without the summary and footer
+(written by :meth:`~TelemetryWriter.close`), ``logs.reader.read_log`` still reads every
+complete chunk and flags the log as truncated.
+
+Notes
+-----
+Serialisation is ``json.dumps(message, separators=(",", ":"), allow_nan=False)`` through one
+pre-built ``json.JSONEncoder`` with those options (``json.dumps`` with non-default options
+builds a new encoder per call). The cost per message is dominated by formatting floats
+(shortest round-trip repr, ~0.6 µs per number on the development machine) and by mcap's
+record building (~4 µs); ``python -m logs.writer`` prints the cost per topic on this machine.
+"""
+
+from __future__ import annotations
+
+import json
+import operator
+import os
+import shlex
+import sys
+import time
+from collections.abc import Callable, Mapping
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from types import TracebackType
+from typing import Any, BinaryIO
+
+from mcap.writer import CompressionType, Writer
+
+from logs import schemas
+
+__all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
+
+
+_MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
+
+
+def _checked_time(topic: str, log_time_ns: Any) -> int:
+    """``log_time_ns`` as an int in [0, 2^64) (numpy integers accepted), else ValueError."""
+    try:
+        if isinstance(log_time_ns, bool):
+            raise TypeError
+        t = operator.index(log_time_ns)
+    except TypeError:
+        raise ValueError(
+            f"{topic}: log_time_ns must be an integer [ns], got {log_time_ns!r}"
+        ) from None
+    if not 0 <= t < _MAX_TIME_NS:
+        raise ValueError(f"{topic}: log_time_ns must be in [0, 2^64) ns, got {t}")
+    return t
+
+
+def _to_builtin(obj: Any) -> Any:
+    """JSON fallback for numpy arrays and scalars (anything with ``tolist``)."""
+    tolist = getattr(obj, "tolist", None)
+    if tolist is not None:
+        return tolist()
+    raise TypeError(f"object of type {type(obj).__name__} is not JSON serialisable")
+
+
+class TelemetryWriter:
+    """Write a hytrack MCAP log; a context manager.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file; overwritten if it exists.
+    metadata : dict[str, str]
+        The ``hytrack.run`` metadata record: ``config_json`` (the resolved config as JSON) and
+        the versions ``hytrack``, ``python``, ``numpy``, ``numba``, ``mcap`` and ``command``
+        (see :func:`run_metadata`). MCAP metadata is str -> str; other value types are refused.
+    config_toml : str or None
+        The resolved config as TOML text, stored as the attachment ``config.toml``.
+    flush_interval_s : float
+        Maximum wall time between chunk flushes [s]; bounds what a crash can lose.
+    validate : bool
+        Check every message against its schema before writing (slow; for tests and debugging).
+    clock : callable
+        Wall clock for the flush interval, ``time.monotonic`` by default [s].
+
+    Examples
+    --------
+    >>> with TelemetryWriter("run.mcap", metadata=run_metadata(cfg), config_toml=text) as w:
+    ...     w.write(schemas.VEHICLE_STATE, t_ns, state_dict)  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        metadata: Mapping[str, str],
+        config_toml: str | None,
+        flush_interval_s: float = 1.0,
+        validate: bool = False,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not callable(getattr(Writer, "flush", None)):  # pragma: no cover - old mcap
+            raise RuntimeError(
+                f"mcap {_version('mcap')} has no Writer.flush(): a crash would lose the open "
+                "chunk; install mcap >= 1.6"
+            )
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush_interval_s must be > 0 s, got {flush_interval_s!r}")
+        bad = {k: v for k, v in metadata.items() if not (isinstance(k, str) and isinstance(v, str))}
+        if bad:
+            raise TypeError(f"MCAP metadata must map str to str; offending entries: {bad!r}")
+        self.path = Path(path)
+        self.flush_interval_s = float(flush_interval_s)
+        self._validate = validate
+        self._clock = clock
+        self._encode = json.JSONEncoder(
+            separators=(",", ":"), allow_nan=False, default=_to_builtin
+        ).encode
+        self._closed = False
+        self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        try:
+            self._writer = Writer(self._stream, compression=CompressionType.ZSTD)
+            self._writer.start(profile="", library=f"hytrack logs.writer; {_mcap_library()}")
+            self._writer.add_metadata(schemas.RUN_METADATA_NAME, dict(metadata))
+            if config_toml is not None:
+                self._writer.add_attachment(
+                    create_time=time.time_ns(),  # wall time of the run [ns since Unix epoch]
+                    log_time=0,  # simulated time [ns]
+                    name=schemas.CONFIG_ATTACHMENT_NAME,
+                    media_type=schemas.CONFIG_ATTACHMENT_MEDIA_TYPE,
+                    data=config_toml.encode(),
+                )
+            schema_ids: dict[str, int] = {}
+            self._channel_ids: dict[str, int] = {}
+            for spec in schemas.TOPICS.values():
+                if spec.schema_name not in schema_ids:
+                    schema_ids[spec.schema_name] = self._writer.register_schema(
+                        spec.schema_name, schemas.SCHEMA_ENCODING, spec.schema_bytes
+                    )
+                self._channel_ids[spec.topic] = self._writer.register_channel(
+                    spec.topic, schemas.MESSAGE_ENCODING, schema_ids[spec.schema_name]
+                )
+            # Sequence numbers per channel (MCAP Message.sequence), to spot gaps.
+            self._sequence = dict.fromkeys(self._channel_ids.values(), 0)
+            self._stream.flush()
+        except BaseException:
+            self._stream.close()
+            raise
+        self.message_count = 0
+        self.flush_count = 0
+        self._next_flush = self._clock() + self.flush_interval_s
+
+    # -- context manager -------------------------------------------------------------------
+    def __enter__(self) -> TelemetryWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # -- writing ---------------------------------------------------------------------------
+    def write(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> None:
+        """Append one message.
+
+        Parameters
+        ----------
+        topic : str
+            One of :data:`logs.schemas.TOPICS`.
+        log_time_ns : int
+            Simulated time of the message [ns], >= 0; also used as publish time.
+        message : dict
+            The message; numpy arrays and scalars are accepted and stored as JSON numbers.
+
+        Raises
+        ------
+        ValueError
+            Unknown topic, a non-finite number (NaN or infinity) anywhere in the message, a
+            negative or non-integer time, a message that breaks its schema (with
+            ``validate=True``), or a closed writer.
+        TypeError
+            A value JSON cannot represent.
+        """
+        try:
+            channel_id = self._channel_ids[topic]
+        except KeyError:
+            raise ValueError(
+                f"unknown telemetry topic {topic!r}; known topics: {', '.join(self._channel_ids)}"
+            ) from None
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        try:
+            text = self._encode(message)
+        except ValueError as e:  # allow_nan=False: NaN and +-inf must not reach the file
+            raise ValueError(f"{topic} at t = {log_time_ns} ns: {e}") from None
+        if self._validate:  # check what lands in the file (numpy arrays become lists)
+            problems = schemas.validate_message(topic, json.loads(text))
+            if problems:
+                raise ValueError(f"{topic}: message breaks its schema: " + "; ".join(problems))
+        data = text.encode()
+        if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
+            # checked before mcap sees it: a bad time would corrupt the open chunk
+            log_time_ns = _checked_time(topic, log_time_ns)
+        seq = self._sequence[channel_id] + 1
+        self._sequence[channel_id] = seq
+        self._writer.add_message(channel_id, log_time_ns, data, log_time_ns, seq)
+        self.message_count += 1
+        now = self._clock()
+        if now >= self._next_flush:
+            self._flush(now)
+
+    def write_log(
+        self,
+        log_time_ns: int,
+        level: schemas.LogLevel | int,
+        message: str,
+        *,
+        name: str = "hytrack",
+        file: str = "",
+        line: int = 0,
+    ) -> None:
+        """Write a human-readable ``foxglove.Log`` entry on ``/log`` at ``log_time_ns`` [ns]."""
+        entry = schemas.log_entry(log_time_ns, level, message, name=name, file=file, line=line)
+        self.write(schemas.LOG, log_time_ns, entry)
+
+    def flush(self) -> None:
+        """Close the open chunk and push everything to the OS (no fsync)."""
+        if not self._closed:
+            self._flush(self._clock())
+
+    def _flush(self, now: float) -> None:
+        self._writer.flush()
+        self.flush_count += 1
+        self._next_flush = now + self.flush_interval_s
+
+    def close(self) -> None:
+        """Finish the file (last chunk, summary, footer) and close it. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._stream.close()
+
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run."""
+        return self._closed
+
+
+# ---------------------------------------------------------------------------------------------
+# Run metadata
+# ---------------------------------------------------------------------------------------------
+def _version(dist: str) -> str:
+    try:
+        return importlib_metadata.version(dist)
+    except importlib_metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def _mcap_library() -> str:
+    return f"mcap-python {_version('mcap')}"
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of hytrack, Python, numpy, numba and mcap as strings."""
+    return {
+        "hytrack": _version("hytrack"),
+        "python": sys.version.split()[0],
+        "numpy": _version("numpy"),
+        "numba": _version("numba"),
+        "mcap": _version("mcap"),
+    }
+
+
+def run_metadata(config: Mapping[str, Any], command: list[str] | None = None) -> dict[str, str]:
+    """The ``hytrack.run`` metadata record for a run.
+
+    Parameters
+    ----------
+    config : mapping
+        The resolved config (JSON-serialisable; NaN refused), stored as ``config_json``.
+    command : list of str, optional
+        The command line, ``sys.argv`` by default; stored as ``shlex.join(command)``.
+    """
+    argv = sys.argv if command is None else command
+    return {
+        "config_json": json.dumps(config, sort_keys=True, allow_nan=False, default=_to_builtin),
+        **package_versions(),
+        "command": shlex.join(argv),
+    }
+
+
+def _benchmark(n: int = 20_000) -> dict[str, float]:
+    """Mean cost of :meth:`TelemetryWriter.write` per topic on this machine [µs]."""
+    import random
+    import tempfile
+
+    rnd = random.Random(1)
+
+    def v(k: int) -> list[float]:
+        return [rnd.uniform(-2, 2) for _ in range(k)]
+
+    msgs: dict[str, dict[str, Any]] = {
+        schemas.VEHICLE_STATE: {
+            "t_s": 0.0, "p_w_m": v(3), "v_w_m_s": v(3), "q_wb": v(4), "omega_b_rad_s": v(3)
+        },
+        schemas.REFERENCE: {
+            "t_s": 0.0, "p_w_m": v(3), "v_w_m_s": v(3), "a_w_m_s2": v(3),
+            "jerk_w_m_s3": v(3), "snap_w_m_s4": v(3),
+        },
+        schemas.COMMAND: {
+            "t_s": 0.0, "thrust_n": 9.81, "torque_b_nm": v(3), "thrust_applied_n": 9.81,
+            "torque_applied_b_nm": v(3), "saturated": False,
+        },
+        schemas.TRACKER: {
+            "t_s": 0.0, "h": 1, "jump": False, "V0": 1.1, "V1": 2.2, "V2": 3.3,
+            "jump_gap": 0.0, "p0_w_m": v(3), "v0_w_m_s": v(3), "position_error_m": 1.2,
+            "q0_wb": v(4), "q1": v(4), "omega0_b_rad_s": v(3), "omega0_dot_b_rad_s2": v(3),
+            "omega1_star_rad_s": v(3), "omega1_rad_s": v(3), "omega_error_rad_s": 0.3,
+            "T0_n": 9.9, "thrust_dir_w": v(3),
+        },
+        schemas.VEHICLE_POSE: schemas.pose_in_frame(0, v(3), v(4)),
+    }  # fmt: skip
+    for m in msgs.values():
+        for key, val in m.items():
+            if isinstance(val, float) and key != "t_s":
+                m[key] = rnd.uniform(-2, 2)
+    result: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as d:
+        with TelemetryWriter(Path(d) / "bench.mcap", metadata={}, config_toml=None) as w:
+            for topic, msg in msgs.items():
+                t0 = time.perf_counter()
+                for i in range(n):
+                    msg["t_s"] = i * 1e-3
+                    w.write(topic, i * 1_000_000, msg)
+                result[topic] = (time.perf_counter() - t0) / n * 1e6
+        result["mean"] = sum(result.values()) / len(msgs)
+    return result
+
+
+if __name__ == "__main__":  # pragma: no cover
+    for name, us in _benchmark().items():
+        print(f"{name:20s} {us:7.2f} µs per write")

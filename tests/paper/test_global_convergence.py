@@ -1,0 +1,99 @@
+"""Global convergence (Theorem 1) from a seeded set of hard initial conditions.
+
+Each flight is 30 s of the Section V reference at the default rates, flown by the batch
+kernels (the same math as :func:`hytrack.sim.simulate`, checked bit for bit below).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flightctl import quat
+from hytrack.batch import fly_batch, initial_state
+from hytrack.config import RunConfig, build, load
+from hytrack.sim import simulate
+from sitl.dynamics import pack
+
+DURATION_S = 30.0
+
+
+def hard_starts(config: RunConfig, n_random: int = 60) -> tuple[np.ndarray, np.ndarray, list]:
+    """Named hard cases plus seeded random ones: (x0s, h0s, labels)."""
+    base = initial_state(config)
+    pd0 = np.array(config.reference.at(0.0)[0])
+    q0 = np.array(quat.negate(config.initial.q_wb))  # the scenario starts at -q0
+    rows, hs, labels = [], [], []
+
+    def add(label: str, p=None, v=None, q=None, w=None, h=1.0) -> None:
+        x = base.copy()
+        if p is not None:
+            x[0:3] = pd0 + np.asarray(p)
+        if v is not None:
+            x[3:6] = v
+        if q is not None:
+            x[6:10] = np.asarray(q) / np.linalg.norm(q)
+        if w is not None:
+            x[10:13] = w
+        rows.append(x)
+        hs.append(h)
+        labels.append(label)
+
+    add("section V (q = -q0)")
+    add("q = +q0, h = -1", q=q0, h=-1.0)
+    add("upside down", q=(0.0, 1.0, 0.0, 0.0))
+    add("upside down, h = -1", q=(0.0, 0.0, 1.0, 0.0), h=-1.0)
+    add("spinning 5 rad/s", w=(5.0, -5.0, 5.0))
+    add("spinning about thrust axis 8 rad/s", w=(0.0, 0.0, 8.0))
+    add("5 m off", p=(5.0, -5.0, 5.0))
+    add("5 m below, falling 3 m/s", p=(0.0, 0.0, -5.0), v=(0.0, 0.0, -3.0))
+    add(
+        "everything",
+        p=(-4.0, 3.0, -2.0),
+        v=(2.0, -2.0, 2.0),
+        q=(0.1, 0.2, 0.9, -0.3),
+        w=(-4.0, 6.0, -3.0),
+        h=-1.0,
+    )
+    rng = np.random.default_rng(20261214)
+    for i in range(n_random):
+        q = rng.normal(size=4)
+        add(
+            f"random {i}",
+            p=rng.uniform(-5, 5, 3),
+            v=rng.uniform(-3, 3, 3),
+            q=q,
+            w=rng.uniform(-6, 6, 3),
+            h=float(rng.choice([-1.0, 1.0])),
+        )
+    return np.array(rows), np.array(hs), labels
+
+
+@pytest.mark.parametrize("rule", ["paper", "measured"])
+def test_converges_from_every_start(rule: str) -> None:
+    config = build({"tracker": {"jump_rule": rule}}, duration_s=DURATION_S)
+    x0s, h0s, labels = hard_starts(config)
+    result = fly_batch(config, x0s, h0s)
+    failures = [
+        (label, float(e), float(j))
+        for label, e, j in zip(labels, result.position_error_m, result.jumps, strict=True)
+        if not e < 0.01
+    ]
+    assert not failures, failures
+    assert result.finite.all()
+    # Jumps are finite and few: most starts jump at most twice. A tumbling start can set off
+    # a burst in the first half second (measured: 16 under the paper rule for one start; the
+    # measured rule bursts more often, as NOTES.md warns).
+    assert result.jumps.max() <= 20
+    assert np.mean(result.jumps <= 2) >= (0.9 if rule == "paper" else 0.7)
+    assert np.all(result.t_below_0_01_m_s < DURATION_S - 1.0)
+
+
+def test_batch_flight_equals_in_process_simulation_bit_for_bit() -> None:
+    config = load(None, duration_s=5.0)
+    result = fly_batch(config, initial_state(config)[None, :], np.array([1.0]))
+    sim = simulate(config)
+    s = sim.final_state
+    assert s is not None
+    assert np.array_equal(result.final_state[0], pack(s.p_w, s.v_w, s.q_wb, s.omega_b))
+    assert result.jumps[0] == len(sim.jumps)
