@@ -22,7 +22,8 @@ The compile cache
 Compiling the tracker takes seconds, so machine code is cached on disk. Numba's own cache
 does not notice when a kernel *called* by a cached kernel changes in another file; a stale
 cache would run old math. The cache directory is therefore named after a hash of every
-source file of the packages that define kernels: any edit starts a fresh cache.
+source file that defines or compiles kernels (those mentioning ``kernel`` or ``numba``): any
+edit to the math starts a fresh cache.
 ``NUMBA_CACHE_DIR``, when set, is respected as it is.
 """
 
@@ -46,8 +47,10 @@ def _source_digest() -> str:
     digest = hashlib.sha256(numba.__version__.encode())
     for package in _KERNEL_PACKAGES:
         for path in sorted((root / package).rglob("*.py")):
-            digest.update(path.relative_to(root).as_posix().encode())
-            digest.update(path.read_bytes())
+            text = path.read_bytes()
+            if b"kernel" in text or b"numba" in text:
+                digest.update(path.relative_to(root).as_posix().encode())
+                digest.update(text)
     return digest.hexdigest()[:16]
 
 

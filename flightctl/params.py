@@ -147,7 +147,7 @@ class TrackerParams:
         )
         require_range(self.k, "tracker.k", 0.0)
         require_range(self.gravity_m_s2, "vehicle.gravity_m_s2", 0.0)
-        require_range(self.K, "tracker.K", 0.0, self.gravity_m_s2)
+        require_range(self.K, "tracker.K (Assumption 2 needs 0 < K < g)", 0.0, self.gravity_m_s2)
         require_range(
             self.delta, f"tracker.delta (0 < delta < 4k = {4 * self.k:g})", 0.0, 4.0 * self.k
         )

@@ -178,8 +178,8 @@ TRACKER_SCHEMA = _hytrack_schema(
             "body frame; its third component is zero [rad/s]."
         ),
         "omega0_dot_b_rad_s2": _vec3("Time derivative of omega0 [rad/s^2]."),
-        "omega1_star_rad_s": _vec3("Virtual control omega1*, eq. (9) [rad/s]."),
-        "omega1_rad_s": _vec3("omega1 = omega1* + R0 (omega - omega0), eq. (8) [rad/s]."),
+        "omega1_star_rad_s": _vec3("Virtual control omega1*, eq. (9), world axes [rad/s]."),
+        "omega1_rad_s": _vec3("omega1 = omega1* + R0 (omega - omega0), eq. (8), world [rad/s]."),
         "omega_error_rad_s": _number("|omega - omega0| (the paper's Fig. 1) [rad/s]."),
         "T0_n": _number("Thrust reference T0 = m |F|, eq. (6) [N]."),
         "thrust_dir_w": _vec3("Desired thrust direction r3 = F / |F| in the world frame [-]."),

@@ -18,11 +18,13 @@ complete chunk and flags the log as truncated.
 
 Notes
 -----
-Serialisation is ``json.dumps(message, separators=(",", ":"), allow_nan=False)`` through one
-pre-built ``json.JSONEncoder`` with those options (``json.dumps`` with non-default options
-builds a new encoder per call). The cost per message is dominated by formatting floats
-(shortest round-trip repr, ~0.6 µs per number on the development machine) and by mcap's
-record building (~4 µs); ``python -m logs.writer`` prints the cost per topic on this machine.
+Serialisation uses ``orjson``: compact JSON with shortest round-trip floats, about twenty times
+faster than the standard library's encoder here (whose float formatting costs ~0.6 µs per
+number; a controller step writes about a hundred). ``orjson`` writes NaN and infinities as
+``null``; no field of any hytrack schema may be null, so a ``null`` in the encoded bytes means a
+non-finite number reached the message and the write is refused (the message never lands in the
+file). mcap's record building (~4 µs) is the rest; ``python -m logs.writer`` prints the cost per
+topic on this machine.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
 
+import orjson
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
@@ -47,6 +50,8 @@ __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 
 
 _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
+_FREE_TEXT_TOPICS = frozenset({schemas.LOG})
+"""Topics whose strings are free text, encoded by the standard library (``allow_nan=False``)."""
 
 
 def _checked_time(topic: str, log_time_ns: Any) -> int:
@@ -62,6 +67,10 @@ def _checked_time(topic: str, log_time_ns: Any) -> int:
     if not 0 <= t < _MAX_TIME_NS:
         raise ValueError(f"{topic}: log_time_ns must be in [0, 2^64) ns, got {t}")
     return t
+
+
+def _strict_json(message: Mapping[str, Any]) -> str:
+    return json.dumps(message, separators=(",", ":"), allow_nan=False, default=_to_builtin)
 
 
 def _to_builtin(obj: Any) -> Any:
@@ -122,9 +131,6 @@ class TelemetryWriter:
         self.flush_interval_s = float(flush_interval_s)
         self._validate = validate
         self._clock = clock
-        self._encode = json.JSONEncoder(
-            separators=(",", ":"), allow_nan=False, default=_to_builtin
-        ).encode
         self._closed = False
         self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
@@ -202,14 +208,22 @@ class TelemetryWriter:
         if self._closed:
             raise ValueError(f"TelemetryWriter for {self.path} is closed")
         try:
-            text = self._encode(message)
-        except ValueError as e:  # allow_nan=False: NaN and +-inf must not reach the file
-            raise ValueError(f"{topic} at t = {log_time_ns} ns: {e}") from None
+            if topic in _FREE_TEXT_TOPICS:  # text could hold "null": the strict, slower encoder
+                data = _strict_json(message).encode()
+            else:
+                data = orjson.dumps(message, default=_to_builtin, option=orjson.OPT_SERIALIZE_NUMPY)
+                if b"null" in data:  # orjson writes NaN and +-inf as null; no field is nullable
+                    raise ValueError("Out of range float values are not JSON compliant")
+        except ValueError as e:
+            raise ValueError(
+                f"{topic} at t = {log_time_ns} ns: non-finite number (NaN or infinity): {e}"
+            ) from None
+        except TypeError as e:
+            raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
         if self._validate:  # check what lands in the file (numpy arrays become lists)
-            problems = schemas.validate_message(topic, json.loads(text))
+            problems = schemas.validate_message(topic, json.loads(data))
             if problems:
                 raise ValueError(f"{topic}: message breaks its schema: " + "; ".join(problems))
-        data = text.encode()
         if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
             # checked before mcap sees it: a bad time would corrupt the open chunk
             log_time_ns = _checked_time(topic, log_time_ns)

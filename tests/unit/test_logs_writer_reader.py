@@ -476,6 +476,7 @@ while True:
     assert data.sequence.tolist() == list(range(1, n + 1))
     assert [m["t_s"] for m in data.messages] == [float(i) for i in range(n)]
     assert data.log_time_ns[0] <= t_start + 50_000_000
+    assert (data.log_time_ns[-1] - data.log_time_ns[0]) * 1e-9 > 1.4  # wrote for > 1.5 s
     lost_s = (t_kill - int(data.log_time_ns[-1])) * 1e-9
     # at most one flush interval, plus scheduling slack on a loaded machine
     assert lost_s < flush_interval_s + 0.25, lost_s

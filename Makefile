@@ -1,0 +1,35 @@
+# Two commands on a fresh machine:  make fly  (the paper's Section V, logged and summarized)
+#                                   make test (lint, format check, the whole test suite)
+# Both create .venv and install the project on first use.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+RUNS   := runs
+
+.PHONY: fly test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+fly: $(STAMP)
+	$(BIN)/hytrack sim --scenario paper --duration 20 --log $(RUNS)/paper.mcap
+	$(BIN)/hytrack review $(RUNS)/paper.mcap --plot $(RUNS)/paper-plots > /dev/null
+	@echo "plots: $(RUNS)/paper-plots/"
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: lint
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_tracker.py
+
+clean:
+	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache

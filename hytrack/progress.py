@@ -1,0 +1,63 @@
+"""Live progress of a run on the terminal: sim time, real-time factor and the tracker's state."""
+
+from __future__ import annotations
+
+import time
+from types import TracebackType
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from flightctl.tracker.core import Diagnostics
+
+
+class RunProgress:
+    """A progress bar updated every ``every`` steps (cheap enough for the control loop)."""
+
+    def __init__(self, duration_s: float, n_steps: int, *, enabled: bool, every: int = 25) -> None:
+        self._enabled = enabled
+        self._every = max(1, every)
+        self._n_steps = n_steps
+        self._jumps = 0
+        self._start = time.perf_counter()
+        self._progress = Progress(
+            TextColumn("[bold]t[/] {task.fields[t]:>7.2f} / {task.fields[total_s]:.2f} s"),
+            BarColumn(),
+            TextColumn("{task.fields[rtf]:>6.1f}x RT"),
+            TextColumn("|p-pd| {task.fields[pos]:.4f} m"),
+            TextColumn("h {task.fields[h]:+d}  jumps {task.fields[jumps]}"),
+            TimeRemainingColumn(),
+            console=Console(stderr=True),
+            transient=False,
+            disable=not enabled,
+        )
+        self._task = self._progress.add_task(
+            "run", total=n_steps + 1, t=0.0, total_s=duration_s, rtf=0.0, pos=0.0, h=1, jumps=0
+        )
+
+    def __enter__(self) -> RunProgress:
+        self._progress.__enter__()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self._progress.__exit__(exc_type, exc, tb)
+
+    def __call__(self, k: int, t_s: float, diag: Diagnostics) -> None:
+        self._jumps += diag.jumped
+        if not self._enabled or (k % self._every and k != self._n_steps):
+            return
+        wall = time.perf_counter() - self._start
+        self._progress.update(
+            self._task,
+            completed=k + 1,
+            t=t_s,
+            rtf=t_s / wall if wall > 0 else 0.0,
+            pos=diag.position_error_m,
+            h=diag.h,
+            jumps=self._jumps,
+        )
