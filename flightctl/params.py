@@ -37,68 +37,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-import numpy as np
-
 from flightctl.errors import ConfigError
 from flightctl.tracker.gains import JUMP_RULE_MEASURED, JUMP_RULE_PAPER, Gains
+from flightctl.validation import check_keys, finite_number, matrix3, require_range, require_spd
 from flightctl.vec3 import Mat3
 
 JUMP_RULES = {"paper": JUMP_RULE_PAPER, "measured": JUMP_RULE_MEASURED}
-
-
-def as_matrix3(value: Any, parameter: str) -> Mat3:
-    """A 3x3 matrix from a number (times I), 3 diagonal values, or 3 rows of 3."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(parameter, "must be a number, 3 numbers or a 3x3 matrix") from None
-    if arr.ndim == 0:
-        arr = float(arr) * np.eye(3)
-    elif arr.shape == (3,):
-        arr = np.diag(arr)
-    elif arr.shape != (3, 3):
-        raise ConfigError(
-            parameter, f"must be a number, 3 numbers or a 3x3 matrix, got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(parameter, "must be finite")
-    rows = tuple(tuple(float(x) for x in row) for row in arr)
-    return rows  # type: ignore[return-value]
-
-
-def require_spd(matrix: Mat3, parameter: str) -> None:
-    """Refuse a matrix that is not symmetric positive definite."""
-    arr = np.array(matrix)
-    scale = max(1.0, float(np.max(np.abs(arr))))
-    if not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * scale):
-        raise ConfigError(parameter, "must be symmetric (a symmetric positive definite matrix)")
-    if float(np.min(np.linalg.eigvalsh(arr))) <= 0.0:
-        raise ConfigError(parameter, "must be positive definite (all eigenvalues > 0)")
-
-
-def require_range(
-    value: float, parameter: str, low: float, high: float = math.inf, *, low_open: bool = True
-) -> None:
-    """Refuse a value outside ``(low, high)`` (or ``[low, high)``), naming the range."""
-    ok_low = value > low if low_open else value >= low
-    if not (math.isfinite(value) and ok_low and value < high):
-        bracket = "(" if low_open else "["
-        hi = "inf" if math.isinf(high) else f"{high:g}"
-        raise ConfigError(parameter, f"must be in {bracket}{low:g}, {hi}), got {value!r}")
-
-
-def check_keys(table: Mapping[str, Any], allowed: set[str], section: str) -> None:
-    """Refuse keys a table does not know, naming them."""
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        names = ", ".join(f"{section}.{k}" for k in unknown)
-        raise ConfigError(names, f"unknown key; allowed: {', '.join(sorted(allowed))}")
-
-
-def as_float(value: Any, parameter: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(parameter, f"must be a number, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,24 +85,30 @@ class TrackerParams:
         require_range(self.kv, "tracker.kv", 0.0)
         require_range(
             self.b,
-            f"tracker.b (P = [[a, -b], [-b, c]] > 0 needs b < kv = {self.kv:g})",
+            "tracker.b",
             0.0,
             self.kv,
+            reason=f"P = [[a, -b], [-b, c]] > 0 needs b < kv = {self.kv:g}",
         )
         require_range(self.k, "tracker.k", 0.0)
-        require_range(self.gravity_m_s2, "vehicle.gravity_m_s2", 0.0)
-        require_range(self.K, "tracker.K (Assumption 2 needs 0 < K < g)", 0.0, self.gravity_m_s2)
+        require_range(self.gravity_m_s2, "vehicle.gravity_m_s2", 0.0, unit="m/s^2")
         require_range(
-            self.delta, f"tracker.delta (0 < delta < 4k = {4 * self.k:g})", 0.0, 4.0 * self.k
+            self.K,
+            "tracker.K",
+            0.0,
+            self.gravity_m_s2,
+            unit="m/s^2",
+            reason="Assumption 2 needs 0 < K < g",
         )
+        require_range(self.delta, "tracker.delta", 0.0, 4.0 * self.k, reason="0 < delta < 4k")
         require_spd(self.Gamma, "tracker.Gamma")
         if self.jump_rule not in JUMP_RULES:
             raise ConfigError(
                 "tracker.jump_rule", f"must be one of {sorted(JUMP_RULES)}, got {self.jump_rule!r}"
             )
-        require_range(self.rate_hz, "tracker.rate_hz", 0.0, 100_000.0 + 1e-9)
-        require_range(self.mass_kg, "vehicle.mass_kg", 0.0)
-        require_spd(self.inertia_kg_m2, "vehicle.inertia_kg_m2")
+        require_range(self.rate_hz, "tracker.rate_hz", 0.0, 100_000.0, high_open=False, unit="Hz")
+        require_range(self.mass_kg, "vehicle.mass_kg", 0.0, unit="kg")
+        require_spd(self.inertia_kg_m2, "vehicle.inertia_kg_m2", unit="kg m^2")
 
     def check_reference(self, max_abs_accel_z_m_s2: float) -> None:
         """Assumption 2 (eq. 5) for a reference: ``K < g - max |pd''_z|``.
@@ -215,13 +165,13 @@ class TrackerParams:
             if key in ("a", "c"):
                 continue
             if key == "Gamma":
-                kwargs[key] = as_matrix3(value, name)
+                kwargs[key] = matrix3(value, name)
             elif key == "jump_rule":
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
                 kwargs[key] = value
             else:
-                kwargs[key] = as_float(value, name)
+                kwargs[key] = finite_number(value, name)
         params = cls(
             **kwargs, mass_kg=mass_kg, inertia_kg_m2=inertia_kg_m2, gravity_m_s2=gravity_m_s2
         )
@@ -230,7 +180,7 @@ class TrackerParams:
             ("a", params.a, "a = kv b / c, from kv = a c / b (Appendix A)"),
         ):
             if key in table:
-                given = as_float(table[key], f"tracker.{key}")
+                given = finite_number(table[key], f"tracker.{key}")
                 if not math.isclose(given, derived, rel_tol=1e-12, abs_tol=0.0):
                     raise ConfigError(
                         f"tracker.{key}", f"must equal {derived!r} ({rule}), got {given!r}"

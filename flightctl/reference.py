@@ -33,14 +33,14 @@ the figure eight is flown with the same law, but it lies outside the letter of t
 from __future__ import annotations
 
 import math
-import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from types import MappingProxyType
 from typing import Any, ClassVar
 
 from flightctl._jit import kernel
 from flightctl.errors import ConfigError
+from flightctl.validation import check_keys, finite_number, require_nonzero, require_range, vector3
 from flightctl.vec3 import Vec3
 
 Derivatives = tuple[Vec3, Vec3, Vec3, Vec3, Vec3]
@@ -221,45 +221,12 @@ def _param(name: str) -> str:
     return f"{_SECTION}.{name}"
 
 
-def _real(name: str, value: object) -> float:
-    """``value`` as a finite float, or :class:`ConfigError` naming ``reference.<name>``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ConfigError(_param(name), f"must be a finite number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise ConfigError(_param(name), f"must be a finite number, got {value!r}")
-    return x
+_REVERSES = "negative reverses the direction"
 
 
-def _positive(name: str, value: object, unit: str) -> float:
-    x = _real(name, value)
-    if not x > 0.0:
-        raise ConfigError(_param(name), f"must be a finite number > 0 [{unit}], got {value!r}")
-    return x
-
-
-def _nonzero(name: str, value: object, unit: str) -> float:
-    x = _real(name, value)
-    if x == 0.0:
-        raise ConfigError(
-            _param(name),
-            f"must be a finite nonzero number [{unit}] (negative reverses the direction), "
-            f"got {value!r}",
-        )
-    return x
-
-
-def _vec3(name: str, value: object, unit: str) -> Vec3:
-    """``value`` as 3 finite floats, or :class:`ConfigError` naming ``reference.<name>``."""
-    message = f"must be 3 finite numbers [{unit}], got {value!r}"
-    if not isinstance(value, list | tuple) or len(value) != 3:
-        raise ConfigError(_param(name), message)
-    for item in value:
-        if isinstance(item, bool) or not isinstance(item, numbers.Real):
-            raise ConfigError(_param(name), message)
-        if not math.isfinite(float(item)):
-            raise ConfigError(_param(name), message)
-    return (float(value[0]), float(value[1]), float(value[2]))
+def _store(ref: object, field: str, parse: Callable[..., object], *args: Any, **kw: Any) -> None:
+    """Set ``ref.field`` (frozen) to ``parse(ref.field, "reference.<field>", *args, **kw)``."""
+    object.__setattr__(ref, field, parse(getattr(ref, field), _param(field), *args, **kw))
 
 
 def _pad(values: tuple[float, ...]) -> tuple[float, ...]:
@@ -308,9 +275,9 @@ class PaperEllipse(Reference):
     """``pd'(0)`` [m/s], world frame (Section V: ``[0, 1.8, 0]``)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "nu0_rad_s", _positive("nu0_rad_s", self.nu0_rad_s, "rad/s"))
-        object.__setattr__(self, "p0_m", _vec3("p0_m", self.p0_m, "m"))
-        object.__setattr__(self, "v0_m_s", _vec3("v0_m_s", self.v0_m_s, "m/s"))
+        _store(self, "nu0_rad_s", require_range, 0.0, unit="rad/s")
+        _store(self, "p0_m", vector3, unit="m")
+        _store(self, "v0_m_s", vector3, unit="m/s")
 
     @property
     def omega_rad_s(self) -> float:
@@ -340,7 +307,7 @@ class Hover(Reference):
     """Hover position [m], world frame (ENU, z up)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "p_m", _vec3("p_m", self.p_m, "m"))
+        _store(self, "p_m", vector3, unit="m")
 
     def coeffs(self) -> tuple[float, ...]:
         return _pad(self.p_m)
@@ -369,10 +336,10 @@ class Circle(Reference):
     """Angle of ``pd(0)`` from the +x (east) axis [rad]."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center_m", _vec3("center_m", self.center_m, "m"))
-        object.__setattr__(self, "radius_m", _positive("radius_m", self.radius_m, "m"))
-        object.__setattr__(self, "omega_rad_s", _nonzero("omega_rad_s", self.omega_rad_s, "rad/s"))
-        object.__setattr__(self, "phase_rad", _real("phase_rad", self.phase_rad))
+        _store(self, "center_m", vector3, unit="m")
+        _store(self, "radius_m", require_range, 0.0, unit="m")
+        _store(self, "omega_rad_s", require_nonzero, unit="rad/s", reason=_REVERSES)
+        _store(self, "phase_rad", finite_number, unit="rad")
 
     def coeffs(self) -> tuple[float, ...]:
         return _pad((*self.center_m, self.radius_m, self.omega_rad_s, self.phase_rad))
@@ -403,14 +370,10 @@ class FigureEight(Reference):
     """Angular frequency ``w`` of the x motion [rad/s], nonzero (y runs at ``2 w``)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center_m", _vec3("center_m", self.center_m, "m"))
-        object.__setattr__(
-            self, "amplitude_x_m", _positive("amplitude_x_m", self.amplitude_x_m, "m")
-        )
-        object.__setattr__(
-            self, "amplitude_y_m", _positive("amplitude_y_m", self.amplitude_y_m, "m")
-        )
-        object.__setattr__(self, "omega_rad_s", _nonzero("omega_rad_s", self.omega_rad_s, "rad/s"))
+        _store(self, "center_m", vector3, unit="m")
+        _store(self, "amplitude_x_m", require_range, 0.0, unit="m")
+        _store(self, "amplitude_y_m", require_range, 0.0, unit="m")
+        _store(self, "omega_rad_s", require_nonzero, unit="rad/s", reason=_REVERSES)
 
     def coeffs(self) -> tuple[float, ...]:
         return _pad((*self.center_m, self.amplitude_x_m, self.amplitude_y_m, self.omega_rad_s))
@@ -432,8 +395,8 @@ class Line(Reference):
     """Velocity [m/s], world frame."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "p0_m", _vec3("p0_m", self.p0_m, "m"))
-        object.__setattr__(self, "v_m_s", _vec3("v_m_s", self.v_m_s, "m/s"))
+        _store(self, "p0_m", vector3, unit="m")
+        _store(self, "v_m_s", vector3, unit="m/s")
 
     def coeffs(self) -> tuple[float, ...]:
         return _pad((*self.p0_m, *self.v_m_s))
@@ -467,12 +430,7 @@ def reference_from_dict(d: Mapping[str, Any]) -> Reference:
     if not isinstance(kind, str) or kind not in REFERENCES:
         raise ConfigError(_param("kind"), f"unknown reference {kind!r}; one of: {allowed_kinds}")
     cls = REFERENCES[kind]
-    names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
-    for key in d:
-        if key != "kind" and key not in names:
-            raise ConfigError(
-                _param(str(key)),
-                f"unknown parameter for kind {kind!r}; allowed: kind, {', '.join(names)}",
-            )
+    names = ["kind", *(f.name for f in fields(cls))]  # type: ignore[arg-type]
+    check_keys(d, names, _SECTION, context=f"for kind {kind!r}")
     kwargs = {key: value for key, value in d.items() if key != "kind"}
     return cls(**kwargs)

@@ -21,6 +21,7 @@ from hytrack import __version__
 from hytrack.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
+    from flightctl.pair import PairPorts
     from hytrack.config import RunConfig
 
 
@@ -58,7 +59,7 @@ def _default_log_path(scenario: str) -> Path:
 
 def sim_main(args: argparse.Namespace) -> int:
     from hytrack.progress import RunProgress
-    from hytrack.sim import simulate
+    from hytrack.sim import simulate, warm_up
     from logs.reader import read_log
     from logs.review import format_summary, summarize
     from logs.writer import TelemetryWriter, run_metadata
@@ -67,6 +68,9 @@ def sim_main(args: argparse.Namespace) -> int:
     log_path: Path = args.log or _default_log_path(config.scenario)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and sys.stderr.isatty()
+    start = time.perf_counter()
+    warm_up(config)  # compiles the kernels on a first run (cached afterwards)
+    startup = time.perf_counter() - start
     start = time.perf_counter()
     with (
         TelemetryWriter(
@@ -80,16 +84,107 @@ def sim_main(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - start
     summary = summarize(read_log(log_path))
     summary["wall_time_s"] = wall
+    summary["startup_s"] = startup
     summary["real_time_factor"] = config.duration_s / wall if wall > 0 else None
     summary["log"] = str(log_path)
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         print(format_summary(summary))
-        print(f"\nwall time {wall:.2f} s ({config.duration_s / wall:.0f}x real time)")
+        print(
+            f"\nwall time {wall:.2f} s ({config.duration_s / wall:.0f}x real time),"
+            f" start-up {startup:.1f} s"
+        )
         print(f"log: {log_path}")
         print(f"review it: hytrack review {log_path} --plot {log_path.with_suffix('')}-plots")
     return 0
+
+
+def _pair_options(args: argparse.Namespace) -> PairPorts:
+    from flightctl.pair import PairPorts
+
+    return PairPorts.from_base(args.base_port, gcs_out=args.gcs_out_port)
+
+
+def sitl_main(args: argparse.Namespace) -> int:
+    from sitl.app import VehicleOptions, pin_to_cpu, run
+
+    config = _load(args)
+    pin_to_cpu(args.pin_cpu)
+    options = VehicleOptions(ports=_pair_options(args), lockstep=args.lockstep, log_path=args.log)
+    return run(config, options)
+
+
+def ctl_main(args: argparse.Namespace) -> int:
+    from flightctl.app import ControllerOptions, run
+    from sitl.app import pin_to_cpu
+
+    config = _load(args)
+    pin_to_cpu(args.pin_cpu)
+    options = ControllerOptions(
+        ports=_pair_options(args), lockstep=args.lockstep, log_path=args.log
+    )
+    return run(config, options)
+
+
+def fly_main(args: argparse.Namespace) -> int:
+    from hytrack.fly import FlyOptions, fly
+    from logs.reader import read_log
+    from logs.review import format_summary, summarize
+
+    config = _load(args)
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+    run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{stamp}"
+    options = FlyOptions(
+        ports=_pair_options(args),
+        lockstep=args.lockstep,
+        run_dir=run_dir,
+        pin_cpu=args.pin_cpu,
+        show_progress=not args.quiet and sys.stderr.isatty(),
+    )
+    start = time.perf_counter()
+    code, merged = fly(config, options)
+    wall = time.perf_counter() - start
+    if merged.exists():
+        summary = summarize(read_log(merged))
+        summary["log"] = str(merged)
+        if args.json:
+            print(json.dumps(summary, indent=2, allow_nan=False))
+        else:
+            print(format_summary(summary))
+            print(f"\nwall time {wall:.2f} s (start-up and merge included)")
+            print(f"log: {merged}")
+    return code
+
+
+def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        default=True,
+        help="advance only when the command for the last state arrived (default)",
+    )
+    mode.add_argument(
+        "--realtime",
+        dest="lockstep",
+        action="store_false",
+        help="pace the vehicle by the wall clock",
+    )
+    p.add_argument(
+        "--base-port",
+        type=int,
+        default=14600,
+        help="vehicle port; controller +1, ground-station socket +2 (default 14600)",
+    )
+    p.add_argument(
+        "--gcs-out-port",
+        type=int,
+        default=14550,
+        help="where ground-station telemetry goes (default 14550: QGroundControl, MAVProxy)",
+    )
+    p.add_argument("--pin-cpu", type=int, help="pin the process(es) to this CPU")
 
 
 def config_main(args: argparse.Namespace) -> int:
@@ -112,6 +207,24 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=sim_main)
+
+    fly = sub.add_parser("fly", help="fly the vehicle and controller processes over MAVLink/UDP")
+    _add_run_arguments(fly)
+    _add_pair_arguments(fly)
+    fly.add_argument("--run-dir", type=Path, help="folder of the run (default: runs/fly-...)")
+    fly.add_argument("--json", action="store_true", help="print the summary as JSON")
+    fly.add_argument("--quiet", action="store_true", help="no progress bar")
+    fly.set_defaults(func=fly_main)
+
+    for name, func, helptext in (
+        ("sitl", sitl_main, "the vehicle process (eq. 2 over MAVLink/UDP)"),
+        ("ctl", ctl_main, "the controller process (the tracker over MAVLink/UDP)"),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        _add_run_arguments(p)
+        _add_pair_arguments(p)
+        p.add_argument("--log", type=Path, help="MCAP log of this process")
+        p.set_defaults(func=func)
 
     review = sub.add_parser("review", help="summarize and plot an MCAP log", add_help=False)
     review.set_defaults(func=None)

@@ -32,10 +32,11 @@ from typing import Any
 
 from flightctl import quat
 from flightctl.errors import ConfigError
-from flightctl.params import TrackerParams, check_keys, require_range
+from flightctl.params import TrackerParams
 from flightctl.quat import Quat
 from flightctl.reference import Reference, reference_from_dict
 from flightctl.tracker.core import ReferenceSample, VehicleState, initial_reference_attitude
+from flightctl.validation import check_keys, require_range
 from flightctl.vec3 import Vec3, add
 from hytrack import tomlwrite
 from hytrack.scenarios import SCENARIOS
@@ -80,6 +81,11 @@ class RunConfig:
     @property
     def control_dt_s(self) -> float:
         return 1.0 / self.tracker.rate_hz
+
+    @property
+    def control_period_us(self) -> int:
+        """Controller period in whole microseconds (MAVLink ``time_usec``)."""
+        return round(1e6 / self.tracker.rate_hz)
 
     @property
     def n_steps(self) -> int:
@@ -215,6 +221,14 @@ def build(
             "vehicle.physics_rate_hz",
             f"must be a whole multiple (>= 1) of tracker.rate_hz = {tracker.rate_hz:g} Hz,"
             f" got {vehicle.physics_rate_hz:g} Hz",
+        )
+
+    period_us = 1e6 / tracker.rate_hz
+    if abs(period_us - round(period_us)) > 1e-6:
+        raise ConfigError(
+            "tracker.rate_hz",
+            f"must give a whole number of microseconds per period (MAVLink time_usec):"
+            f" 1e6 / {tracker.rate_hz:g} = {period_us:.6g} us",
         )
 
     initial_table = dict(_table(config, "initial"))

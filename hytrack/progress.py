@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from types import TracebackType
 
@@ -60,4 +61,58 @@ class RunProgress:
             pos=diag.position_error_m,
             h=diag.h,
             jumps=self._jumps,
+        )
+
+
+class LiveFigures:
+    """The latest tracker figures a ground station receives (NAMED_VALUE_FLOAT)."""
+
+    def __init__(self) -> None:
+        self.values: dict[str, float] = {}
+
+    def update(self, name: str, value: float) -> None:
+        self.values[name.rstrip("\x00")] = value
+
+    def get(self, name: str, default: float = math.nan) -> float:
+        return self.values.get(name, default)
+
+
+class PairProgress:
+    """Progress of a two-process flight, fed from the controller's telemetry."""
+
+    def __init__(self, duration_s: float, *, enabled: bool) -> None:
+        self._duration = duration_s
+        self._start = time.perf_counter()
+        self._progress = Progress(
+            TextColumn("[bold]t[/] {task.fields[t]:>7.2f} / {task.fields[total_s]:.2f} s"),
+            BarColumn(),
+            TextColumn("{task.fields[rtf]:>6.1f}x RT"),
+            TextColumn("|p-pd| {task.fields[pos]:.4f} m"),
+            TextColumn("h {task.fields[h]:+.0f}  jumps {task.fields[jumps]:.0f}"),
+            console=Console(stderr=True),
+            disable=not enabled,
+        )
+        self._task = self._progress.add_task(
+            "fly", total=duration_s, t=0.0, total_s=duration_s, rtf=0.0, pos=0.0, h=1, jumps=0
+        )
+
+    def __enter__(self) -> PairProgress:
+        self._progress.__enter__()
+        self._start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._progress.__exit__(None, None, None)
+
+    def update(self, figures: LiveFigures, *, done: bool = False) -> None:
+        t = self._duration if done else figures.get("t", 0.0)
+        wall = time.perf_counter() - self._start
+        self._progress.update(
+            self._task,
+            completed=t,
+            t=t,
+            rtf=t / wall if wall > 0 else 0.0,
+            pos=figures.get("pos_err", 0.0),
+            h=figures.get("h", 1.0),
+            jumps=figures.get("jumps", 0.0),
         )

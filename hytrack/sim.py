@@ -4,15 +4,16 @@ No network: at each controller period the tracker sees the exact vehicle state, 
 is held (zero-order hold) over ``substeps`` RK4 steps of eq. (2). The tracker is the same
 :func:`flightctl.tracker.step` the controller process runs.
 
-Timing: sample ``k`` is at ``t_k = k / rate_hz``; the run has samples ``k = 0 .. n_steps``
-and the vehicle is propagated between them, so the last command is logged but not applied.
+Timing: sample ``k`` is at ``t_k = k * period_us`` microseconds (integer, as MAVLink's
+``time_usec`` carries it), ``t_s = t_us / 1e6``; the run has samples ``k = 0 .. n_steps`` and the
+vehicle is propagated between them, so the last command is logged but not applied.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from flightctl import telemetry
 from flightctl.errors import HytrackError
@@ -54,37 +55,56 @@ ProgressCallback = Callable[[int, float, Diagnostics], None]
 """Called after each step with ``(k, t_s, diagnostics)``."""
 
 
+def warm_up(config: RunConfig) -> None:
+    """Compile (or load from the cache) every kernel a run uses, outside any timing."""
+    simulate(replace(config, duration_s=config.control_dt_s))
+
+
 def simulate(
     config: RunConfig,
     *,
     writer: TelemetryWriter | None = None,
     on_step: ProgressCallback | None = None,
+    quantize_wire: bool = False,
 ) -> SimResult:
-    """Fly ``config`` in one process; log every sample to ``writer`` if given."""
+    """Fly ``config`` in one process; log every sample to ``writer`` if given.
+
+    With ``quantize_wire`` the tracker sees the state as the controller process decodes it
+    from ODOMETRY, and the vehicle applies the command as it decodes HIL_ACTUATOR_CONTROLS
+    (float32 on the wire, :mod:`flightctl.wire`): a lockstep pair then flies exactly this.
+    """
+    if quantize_wire:
+        from flightctl import wire
+
+        scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     tracker = config.tracker
     model = config.vehicle.model()
     limits = ActuatorLimits.from_params(config.vehicle)
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     dt_phys = config.vehicle.physics_dt_s
     substeps = config.substeps
-    rate_hz = tracker.rate_hz
+    period_us = config.control_period_us
     ic = config.initial
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     memory = initial_memory(ic.h)
     result = SimResult()
 
     for k in range(config.n_steps + 1):
-        t_s = k / rate_hz
+        t_us = k * period_us
+        t_s = t_us / 1e6
         p, v, q, w = unpack(x)
         state = VehicleState(p, v, q, w)
+        if quantize_wire:
+            state = wire.state_roundtrip(state)
         ref = ReferenceSample(*reference_at(kind, coeffs, t_s))
         command, memory, diag = step(state, ref, memory, tracker)
         if not (math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm))):
             raise NonFiniteCommandError(
                 f"tracker produced a non-finite command at t = {t_s:.6f} s: {command}"
             )
+        applied = wire.command_roundtrip(command, scale) if quantize_wire else command
         thrust, torque, _ = apply_limits(
-            command.thrust_n, command.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
+            applied.thrust_n, applied.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
         )
         saturated = thrust != command.thrust_n or torque != command.torque_b_nm
         result.saturated_steps += saturated
@@ -93,8 +113,7 @@ def simulate(
         if writer is not None:
             _log_sample(
                 writer,
-                k,
-                t_s,
+                t_us,
                 state,
                 ref,
                 command,
@@ -108,7 +127,8 @@ def simulate(
             on_step(k, t_s, diag)
         if k < config.n_steps:
             x = propagate(x, thrust, torque, model, dt_phys, substeps)
-        result.final_state, result.final_diagnostics = state, diag
+        result.final_diagnostics = diag
+    result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1
     result.final_memory = memory
     return result
@@ -116,8 +136,7 @@ def simulate(
 
 def _log_sample(
     writer: TelemetryWriter,
-    k: int,
-    t_s: float,
+    t_us: int,
     state: VehicleState,
     ref: ReferenceSample,
     command: telemetry.Command,
@@ -127,7 +146,8 @@ def _log_sample(
     diag: Diagnostics,
     rule: str,
 ) -> None:
-    t_ns = round(t_s * 1e9)
+    t_s = t_us / 1e6
+    t_ns = t_us * 1000
     write = writer.write
     write(schemas.VEHICLE_STATE, t_ns, telemetry.vehicle_state_message(t_s, state))
     write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))

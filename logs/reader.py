@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
@@ -50,6 +51,10 @@ class TopicData:
         The decoded JSON messages.
     schema_name : str
         MCAP schema name of the channel, e.g. ``"hytrack.VehicleState"``.
+    file_index : ndarray of int64, shape (N,)
+        Position of each message among all messages of the file, in file order (0, 1, ...
+        over every topic): the order the writer wrote them in. ``logs.merge`` uses it to keep
+        a file's own order among messages of equal log time.
     """
 
     log_time_ns: np.ndarray
@@ -57,6 +62,7 @@ class TopicData:
     sequence: np.ndarray
     messages: list[dict[str, Any]]
     schema_name: str = ""
+    file_index: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
 
     def __len__(self) -> int:
         return len(self.messages)
@@ -192,6 +198,10 @@ class LogData:
         return result
 
 
+_loads = orjson.loads
+"""JSON decoder of the messages: ``orjson`` (~2.5x faster than ``json.loads`` here, same
+values; it refuses the non-standard ``NaN``/``Infinity`` that hytrack never writes)."""
+
 _PART = re.compile(r"^([^.\[\]]+)((?:\[\d+\])*)$")
 
 
@@ -250,7 +260,8 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
 
     schema_names: dict[int, str] = {}
     channels: dict[int, Channel] = {}
-    raw: dict[int, list[Message]] = {}
+    raw: dict[int, list[tuple[int, Message]]] = {}  # (position in the file, message)
+    n_messages = 0
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
     header: Header | None = None
@@ -260,7 +271,8 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
         try:
             for record in _records(stream):
                 if isinstance(record, Message):
-                    raw.setdefault(record.channel_id, []).append(record)
+                    raw.setdefault(record.channel_id, []).append((n_messages, record))
+                    n_messages += 1
                 elif isinstance(record, Channel):
                     channels[record.id] = record
                     raw.setdefault(record.id, [])
@@ -293,7 +305,7 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
         stop_reason = "no footer (the writer did not finish the file)"
 
     topics: dict[str, TopicData] = {}
-    for cid, msgs in raw.items():
+    for cid, indexed in raw.items():
         channel = channels.get(cid)
         if channel is None:  # a message before its channel: only in a corrupt file
             continue
@@ -302,10 +314,11 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
                 f"{p}: topic {channel.topic} uses message encoding "
                 f"{channel.message_encoding!r}; only JSON is supported"
             )
-        msgs.sort(key=lambda m: m.log_time)
+        indexed.sort(key=lambda im: im[1].log_time)  # stable: file order among equal times
+        msgs = [m for _, m in indexed]
         try:
-            decoded = [json.loads(m.data) for m in msgs]
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            decoded = [_loads(m.data) for m in msgs]
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:  # orjson's is a subclass
             raise LogReadError(f"{p}: topic {channel.topic} holds invalid JSON: {e}") from None
         topics[channel.topic] = TopicData(
             log_time_ns=np.fromiter((m.log_time for m in msgs), np.int64, len(msgs)),
@@ -313,6 +326,7 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
             sequence=np.fromiter((m.sequence for m in msgs), np.int64, len(msgs)),
             messages=decoded,
             schema_name=schema_names.get(channel.schema_id, ""),
+            file_index=np.fromiter((i for i, _ in indexed), np.int64, len(indexed)),
         )
     return LogData(
         path=p,

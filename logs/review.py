@@ -4,7 +4,8 @@
 jumps, height loss, thrust range) plus the run's parameters; :func:`format_summary` prints them;
 :func:`main` is the command line. Sources: ``/tracker`` for the errors and ``omega0``,
 ``/vehicle/state`` and ``/reference`` for the height loss, ``/command`` for the thrust,
-``/events/jump`` for the jumps.
+``/events/jump`` for the jumps; for runs of the two-process pair also ``/sitl/timing`` (latency),
+``/ctl/timing`` (loop jitter) and ``/link`` (link and process events).
 """
 
 from __future__ import annotations
@@ -143,7 +144,11 @@ def summarize(log: LogData) -> dict[str, Any]:
     (``min``, ``max`` commanded; ``applied_min``, ``applied_max``; ``saturated_steps``),
     ``height_loss_m`` (max of ``pd_z - p_z``, floored at 0) and ``height_loss_t_s``,
     ``series`` (errors at ``SERIES_TIMES_S`` within the run and at its end, each the logged step
-    nearest that time) and ``messages`` (count per topic). Values absent from the log are None.
+    nearest that time), ``messages`` (count per topic) and ``link_events`` (count per event
+    name on ``/link``; empty for a single-process run). Values absent from the log are None.
+    Runs of the pair with real-time timing (messages on ``/sitl/timing`` or ``/ctl/timing``) also
+    get ``timing``: ``latency_ms`` (``p50``, ``p99``, ``max``, ``count`` of ``latency_s``) and
+    ``jitter_ms`` (``p50``, ``p99``, ``max`` of ``|jitter_s|``, ``count``), in ms.
     """
     rng = log.time_range_s()
     meta = dict(log.run_metadata)
@@ -215,7 +220,42 @@ def summarize(log: LogData) -> dict[str, Any]:
     counts = dict.fromkeys(schemas.TOPICS, 0)
     counts.update({topic: len(data) for topic, data in log.topics.items()})
     summary["messages"] = counts
+    timing = _timing(log)
+    if timing is not None:
+        summary["timing"] = timing
+    events: dict[str, int] = {}
+    for m in log.messages(schemas.LINK_EVENT):
+        name = str(m.get("event"))
+        events[name] = events.get(name, 0) + 1
+    summary["link_events"] = events
     return summary
+
+
+def _percentiles_ms(values_s: np.ndarray) -> dict[str, float | int | None]:
+    """``p50``, ``p99``, ``max`` [ms] and ``count`` of a sample in seconds."""
+    if len(values_s) == 0:
+        return {"p50": None, "p99": None, "max": None, "count": 0}
+    ms = values_s * 1e3
+    p50, p99 = np.percentile(ms, [50.0, 99.0])
+    return {"p50": _f(p50), "p99": _f(p99), "max": _f(ms.max()), "count": len(ms)}
+
+
+def _timing(log: LogData) -> dict[str, Any] | None:
+    """Latency and loop jitter of a real-time pair run; None without timing messages."""
+    if log.count(schemas.VEHICLE_TIMING) == 0 and log.count(schemas.CONTROLLER_TIMING) == 0:
+        return None
+    empty = np.empty(0)
+    latency = (
+        log.series(schemas.VEHICLE_TIMING, "latency_s")[1]
+        if log.count(schemas.VEHICLE_TIMING)
+        else empty
+    )
+    jitter = (
+        log.series(schemas.CONTROLLER_TIMING, "jitter_s")[1]
+        if log.count(schemas.CONTROLLER_TIMING)
+        else empty
+    )
+    return {"latency_ms": _percentiles_ms(latency), "jitter_ms": _percentiles_ms(np.abs(jitter))}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,6 +288,10 @@ def _settle(stats: dict[str, Any], unit: str) -> str:
             when = "never" if value is None else f"after {value:.3f} s"
             parts.append(f"< {thr} {unit} {when}")
     return ", ".join(parts)
+
+
+def _pct_ms(stats: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {_num(stats[k], '.3f', 'ms')}" for k in ("p50", "p99", "max"))
 
 
 def format_summary(summary: dict[str, Any]) -> str:
@@ -310,6 +354,17 @@ def format_summary(summary: dict[str, Any]) -> str:
                 f"    {row['t_logged_s']:8.3f}   {_num(row['position_error_m'], '12.4e')}"
                 f"   {_num(row['omega_error_rad_s'], '12.4e')}"
             )
+    timing = summary.get("timing")
+    if timing is not None:
+        lat, jit = timing["latency_ms"], timing["jitter_ms"]
+        lines.append(
+            f"  latency      {_pct_ms(lat)} ({lat['count']} commands; state sent -> command"
+            " applied, wall time)"
+        )
+        lines.append(f"  |jitter|     {_pct_ms(jit)} ({jit['count']} controller ticks)")
+    events = summary.get("link_events")
+    if events:
+        lines.append("  link events  " + ", ".join(f"{k} {v}" for k, v in events.items()))
     lines.append("  messages     " + ", ".join(f"{k} {v}" for k, v in summary["messages"].items()))
     if summary.get("plots"):
         lines.append("  plots        " + ", ".join(summary["plots"]))

@@ -45,6 +45,10 @@ JUMP_EVENT = "/events/jump"
 VEHICLE_POSE = "/vehicle/pose"
 REFERENCE_POSE = "/reference/pose"
 LOG = "/log"
+GROUND_TRUTH = "/sitl/ground_truth"
+VEHICLE_TIMING = "/sitl/timing"
+CONTROLLER_TIMING = "/ctl/timing"
+LINK_EVENT = "/link"
 
 #: Name of the single MCAP metadata record of a run.
 RUN_METADATA_NAME = "hytrack.run"
@@ -200,6 +204,39 @@ JUMP_EVENT_SCHEMA = _hytrack_schema(
     },
 )
 
+VEHICLE_TIMING_SCHEMA = _hytrack_schema(
+    "hytrack.VehicleTiming",
+    "Real-time mode, vehicle side: one command applied (the pair's latency).",
+    {
+        "t_s": _T_S,
+        "latency_s": _number(
+            "Wall time from sending the state at t_s to applying the command answering it [s]."
+        ),
+        "wall_time_s": _number("Wall clock when the command was applied [s since the Unix epoch]."),
+    },
+)
+
+CONTROLLER_TIMING_SCHEMA = _hytrack_schema(
+    "hytrack.ControllerTiming",
+    "Real-time mode, controller side: one tick of the control loop.",
+    {
+        "t_s": _T_S,
+        "jitter_s": _number("Tick interval minus the nominal period 1/rate_hz [s]."),
+        "wall_time_s": _number("Wall clock at the tick [s since the Unix epoch]."),
+    },
+)
+
+LINK_EVENT_SCHEMA = _hytrack_schema(
+    "hytrack.LinkEvent",
+    "Something that happened on a link or to a process: resend, stale, arm, rejection, ...",
+    {
+        "t_s": _T_S,
+        "source": _string("Which process saw it: vehicle or controller."),
+        "event": _string("Short name of the event (resend, stale_command, armed, ...)."),
+        "detail": _string("Free text."),
+    },
+)
+
 _FOXGLOVE_TIME: JsonSchema = {
     "type": "object",
     "title": "time",
@@ -329,6 +366,10 @@ TOPICS: dict[str, TopicSpec] = {
         _spec(VEHICLE_POSE, POSE_IN_FRAME_SCHEMA),
         _spec(REFERENCE_POSE, POSE_IN_FRAME_SCHEMA),
         _spec(LOG, LOG_SCHEMA),
+        _spec(GROUND_TRUTH, VEHICLE_STATE_SCHEMA),
+        _spec(VEHICLE_TIMING, VEHICLE_TIMING_SCHEMA),
+        _spec(CONTROLLER_TIMING, CONTROLLER_TIMING_SCHEMA),
+        _spec(LINK_EVENT, LINK_EVENT_SCHEMA),
     )
 }
 

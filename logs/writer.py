@@ -50,7 +50,7 @@ __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 
 
 _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
-_FREE_TEXT_TOPICS = frozenset({schemas.LOG})
+_FREE_TEXT_TOPICS = frozenset({schemas.LOG, schemas.LINK_EVENT})
 """Topics whose strings are free text, encoded by the standard library (``allow_nan=False``)."""
 
 

@@ -13,14 +13,20 @@ turns it into :class:`VehicleModel`, the plain tuple of floats the compiled kern
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from flightctl.errors import ConfigError
+from flightctl.validation import (
+    SYMMETRY_RTOL,
+    check_keys,
+    require_range,
+    require_spd,
+    vector3,
+)
 from flightctl.vec3 import Mat3, Vec3
 
 TABLE = "vehicle"
@@ -29,8 +35,9 @@ TABLE = "vehicle"
 MAX_PHYSICS_RATE_HZ = 1e6
 """Upper bound of ``physics_rate_hz`` (a 1 µs step; anything faster is a typo)."""
 
-SYMMETRY_RTOL = 1e-12
-"""``J`` must equal ``J^T`` to this tolerance, relative to its largest entry."""
+TRIANGLE_RTOL = 1e-9
+"""Relative tolerance of the triangle inequality of the principal moments (a flat plate has
+``J3 = J1 + J2`` exactly, which rounding may overshoot by a few ulps)."""
 
 IRIS_INERTIA_KG_M2: Mat3 = (
     (0.029125, 0.0, 0.0),
@@ -76,7 +83,9 @@ class VehicleParams:
         Vehicle mass ``m`` of eq. (2b), kg; > 0.
     inertia_kg_m2
         Inertia tensor ``J`` of eq. (2d) about the centre of mass in body axes (paper body frame:
-        thrust along ``+z``), kg m², as three row tuples; symmetric positive definite.
+        thrust along ``+z``), kg m², as three row tuples (a number, times ``I``, or 3 diagonal
+        values are accepted); symmetric positive definite, each principal moment at most the sum
+        of the other two.
     gravity_m_s2
         Gravitational acceleration ``g`` of eq. (2b), m/s²; > 0. Gravity is ``-g e3`` (z-up).
     physics_rate_hz
@@ -96,37 +105,40 @@ class VehicleParams:
     max_torque_nm: Vec3 | None = None
 
     def __post_init__(self) -> None:
-        self._coerce()
         self.validate()
 
-    def _coerce(self) -> None:
-        """Check types and store plain floats and row tuples (the frozen fields are set once)."""
-        set_ = object.__setattr__
-        set_(self, "mass_kg", _number(self.mass_kg, "mass_kg"))
-        set_(self, "inertia_kg_m2", _matrix3(self.inertia_kg_m2, "inertia_kg_m2"))
-        set_(self, "gravity_m_s2", _number(self.gravity_m_s2, "gravity_m_s2"))
-        set_(self, "physics_rate_hz", _number(self.physics_rate_hz, "physics_rate_hz"))
-        if self.max_thrust_n is not None:
-            set_(self, "max_thrust_n", _number(self.max_thrust_n, "max_thrust_n"))
-        if self.max_torque_nm is not None:
-            set_(self, "max_torque_nm", _vector3(self.max_torque_nm, "max_torque_nm"))
-
     def validate(self) -> None:
-        """Refuse values outside their allowed range with a :class:`ConfigError`."""
-        _require_positive(self.mass_kg, "mass_kg", "kg")
-        _require_inertia(self.inertia_kg_m2)
-        _require_positive(self.gravity_m_s2, "gravity_m_s2", "m/s²")
-        rate = self.physics_rate_hz
-        if not (math.isfinite(rate) and 0.0 < rate <= MAX_PHYSICS_RATE_HZ):
-            raise ConfigError(
-                _name("physics_rate_hz"),
-                f"must be in (0, {MAX_PHYSICS_RATE_HZ:.0f}] Hz, got {rate!r}",
-            )
+        """Parse and check every field, storing plain floats and row tuples.
+
+        Refuses a value of the wrong type or outside its allowed range with a
+        :class:`ConfigError`. The frozen fields are set here, once, at construction.
+        """
+        set_ = object.__setattr__
+        set_(self, "mass_kg", require_range(self.mass_kg, _name("mass_kg"), 0.0, unit="kg"))
+        set_(self, "inertia_kg_m2", _require_inertia(self.inertia_kg_m2))
+        g = require_range(self.gravity_m_s2, _name("gravity_m_s2"), 0.0, unit="m/s²")
+        set_(self, "gravity_m_s2", g)
+        rate = require_range(
+            self.physics_rate_hz,
+            _name("physics_rate_hz"),
+            0.0,
+            MAX_PHYSICS_RATE_HZ,
+            high_open=False,
+            unit="Hz",
+        )
+        set_(self, "physics_rate_hz", rate)
+        unlimited = "omit for unlimited"
         if self.max_thrust_n is not None:
-            _require_positive(self.max_thrust_n, "max_thrust_n", "N (omit for unlimited)")
+            thrust = require_range(
+                self.max_thrust_n, _name("max_thrust_n"), 0.0, unit="N", reason=unlimited
+            )
+            set_(self, "max_thrust_n", thrust)
         if self.max_torque_nm is not None:
-            for value in self.max_torque_nm:
-                _require_positive(value, "max_torque_nm", "N m on each axis (omit for unlimited)")
+            name = _name("max_torque_nm")
+            torque = vector3(self.max_torque_nm, name, unit="N m")
+            for value in torque:
+                require_range(value, name, 0.0, unit="N m on each axis", reason=unlimited)
+            set_(self, "max_torque_nm", torque)
 
     @property
     def physics_dt_s(self) -> float:
@@ -137,23 +149,13 @@ class VehicleParams:
     def from_dict(cls, table: Mapping[str, Any]) -> VehicleParams:
         """Build from the ``[vehicle]`` TOML table; missing keys take the defaults.
 
-        Keys are the field names. ``inertia_kg_m2`` is either a 3x3 list of rows or 3 numbers
-        meaning the diagonal (principal moments). Unknown keys are refused with a
-        :class:`ConfigError` naming them (a misspelt key must not silently fall back to a
+        Keys are the field names. ``inertia_kg_m2`` is a 3x3 list of rows, 3 numbers meaning
+        the diagonal (principal moments) or one number (times ``I``). Unknown keys are refused
+        with a :class:`ConfigError` naming them (a misspelt key must not silently fall back to a
         default).
         """
-        allowed = [f.name for f in fields(cls)]
-        unknown = sorted(str(key) for key in table if key not in allowed)
-        if unknown:
-            parameter = _name(unknown[0]) if len(unknown) == 1 else TABLE
-            raise ConfigError(
-                parameter,
-                f"unknown key(s) {', '.join(unknown)}; allowed keys: {', '.join(allowed)}",
-            )
-        values = dict(table)
-        if "inertia_kg_m2" in values:
-            values["inertia_kg_m2"] = _inertia_from_toml(values["inertia_kg_m2"])
-        return cls(**values)
+        check_keys(table, [f.name for f in fields(cls)], TABLE)
+        return cls(**table)
 
     def model(self) -> VehicleModel:
         """The constants of eq. (2) for the kernels, with ``J^-1`` precomputed."""
@@ -170,64 +172,26 @@ def _name(field: str) -> str:
     return f"{TABLE}.{field}"
 
 
-def _number(value: object, field: str) -> float:
-    """``value`` as a float; refuses non-numbers (and booleans, which Python counts as ints)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(_name(field), f"must be a number, got {value!r}")
-    return float(value)
+def _require_inertia(value: object) -> Mat3:
+    """``value`` (any form of :func:`~flightctl.validation.matrix3`) as the rows of ``J``.
 
-
-def _vector3(value: object, field: str) -> Vec3:
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence) or len(value) != 3:
-        raise ConfigError(_name(field), f"must be 3 numbers (x, y, z), got {value!r}")
-    x, y, z = (_number(v, field) for v in value)
-    return (x, y, z)
-
-
-def _matrix3(value: object, field: str) -> Mat3:
-    shape_error = ConfigError(_name(field), f"must be a 3x3 matrix given as rows, got {value!r}")
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence) or len(value) != 3:
-        raise shape_error
-    for row in value:
-        if isinstance(row, str | bytes) or not isinstance(row, Sequence) or len(row) != 3:
-            raise shape_error
-    r0, r1, r2 = (_vector3(row, field) for row in value)
-    return (r0, r1, r2)
-
-
-def _inertia_from_toml(value: object) -> object:
-    """Expand the diagonal shorthand ``[Jxx, Jyy, Jzz]``; anything else is passed on as is."""
-    is_list = isinstance(value, Sequence) and not isinstance(value, str | bytes)
-    if is_list and len(value) == 3 and all(not isinstance(v, Sequence) for v in value):
-        jx, jy, jz = value
-        return ((jx, 0.0, 0.0), (0.0, jy, 0.0), (0.0, 0.0, jz))
-    return value
-
-
-def _require_positive(value: float, field: str, unit: str) -> None:
-    if not (math.isfinite(value) and value > 0.0):
-        raise ConfigError(_name(field), f"must be finite and > 0 {unit}, got {value!r}")
-
-
-def _require_inertia(J: Mat3) -> None:
-    """``J`` finite, symmetric (to :data:`SYMMETRY_RTOL` relative) and positive definite."""
-    field = "inertia_kg_m2"
-    A = np.array(J, dtype=float)
-    if not np.all(np.isfinite(A)):
-        raise ConfigError(_name(field), f"must be finite, got {J!r}")
-    scale = float(np.max(np.abs(A)))
-    if float(np.max(np.abs(A - A.T))) > SYMMETRY_RTOL * scale:
+    ``J`` must be symmetric positive definite (to :data:`SYMMETRY_RTOL`), and its principal
+    moments (eigenvalues) ``J1, J2, J3`` must be those of a rigid body: each at most the sum of
+    the other two (in principal axes ``Jx + Jy - Jz = 2 sum m z² >= 0``), checked on the
+    largest to :data:`TRIANGLE_RTOL` relative.
+    """
+    parameter = _name("inertia_kg_m2")
+    J = require_spd(value, parameter, unit="kg m²", rtol=SYMMETRY_RTOL)
+    moments = np.linalg.eigvalsh(np.array(J, dtype=float))
+    largest, others = float(moments[2]), float(moments[0] + moments[1])
+    if largest > others * (1.0 + TRIANGLE_RTOL):
         raise ConfigError(
-            _name(field),
-            f"must be symmetric (J = J^T to {SYMMETRY_RTOL:g} relative) kg m², got {J!r}",
+            parameter,
+            f"principal moments (eigenvalues, kg m²) must each be <= the sum of the other two"
+            f" (triangle inequality, to {TRIANGLE_RTOL:g} relative), got"
+            f" {tuple(float(m) for m in moments)!r} for {J!r}",
         )
-    smallest = float(np.linalg.eigvalsh(A)[0]) if scale > 0.0 else 0.0
-    if not smallest > 0.0:
-        raise ConfigError(
-            _name(field),
-            f"must be positive definite (all eigenvalues > 0 kg m²), smallest eigenvalue "
-            f"{smallest!r}, got {J!r}",
-        )
+    return J
 
 
 def _rows(A: np.ndarray) -> Mat3:

@@ -340,3 +340,99 @@ def test_review_of_truncated_log(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert out["messages"][schemas.TRACKER] == 201
     assert "truncated" in captured.err
     w.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Runs of the two-process pair: /sitl/timing, /ctl/timing, /link
+# ---------------------------------------------------------------------------------------------
+def write_pair_extras(
+    w: TelemetryWriter, *, latency: bool = True, jitter: bool = True, events: bool = True
+) -> None:
+    """Latencies 1, 2, ..., 100 ms; jitters +-0.01, +-0.02, ..., +-1 ms; a few link events."""
+    for k in range(1, 101):
+        t_ns = k * 10_000_000
+        t = t_ns * 1e-9
+        if latency:
+            w.write(
+                schemas.VEHICLE_TIMING,
+                t_ns,
+                {"t_s": t, "latency_s": k * 1e-3, "wall_time_s": 1.7e9 + t},
+            )
+        if jitter:
+            w.write(
+                schemas.CONTROLLER_TIMING,
+                t_ns,
+                {"t_s": t, "jitter_s": (-1) ** k * k * 1e-5, "wall_time_s": 1.7e9 + t},
+            )
+    if events:
+        for t_ns, source, event in [
+            (0, "controller", "armed"),
+            (20_000_000, "vehicle", "resend"),
+            (30_000_000, "vehicle", "stale_command"),
+            (40_000_000, "vehicle", "resend"),
+            (50_000_000, "vehicle", "resend"),
+            (60_000_000, "vehicle", "stale_command"),
+        ]:
+            msg = {"t_s": t_ns * 1e-9, "source": source, "event": event, "detail": "x"}
+            w.write(schemas.LINK_EVENT, t_ns, msg)
+
+
+def test_pair_run_summary_has_timing_and_link_events(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "pair.mcap"
+    w = write_run(path, duration_s=1.0, dt_s=0.01, close=False)
+    write_pair_extras(w)
+    w.close()
+    s = summarize(read_log(path))
+    # numpy's default (linear) percentiles of 1..100 ms: p50 = 50.5, p99 = 99.01
+    assert s["timing"]["latency_ms"] == {
+        "p50": pytest.approx(50.5),
+        "p99": pytest.approx(99.01),
+        "max": pytest.approx(100.0),
+        "count": 100,
+    }
+    # |jitter| = 0.01, 0.02, ..., 1 ms whatever the sign
+    assert s["timing"]["jitter_ms"] == {
+        "p50": pytest.approx(0.505),
+        "p99": pytest.approx(0.9901),
+        "max": pytest.approx(1.0),
+        "count": 100,
+    }
+    assert s["link_events"] == {"armed": 1, "resend": 3, "stale_command": 2}
+    # everything else is as for a single-process run
+    assert s["jump_count"] == 1 and s["messages"][schemas.TRACKER] == 101
+    assert s["messages"][schemas.VEHICLE_TIMING] == s["messages"][schemas.CONTROLLER_TIMING] == 100
+    json.dumps(s, allow_nan=False)
+
+    text = format_summary(s)
+    assert "latency      p50 50.500 ms, p99 99.010 ms, max 100.000 ms (100 commands" in text
+    assert "|jitter|     p50 0.505 ms, p99 0.990 ms, max 1.000 ms (100 controller ticks)" in text
+    assert "link events  armed 1, resend 3, stale_command 2" in text
+
+    assert main([str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["timing"]["latency_ms"]["count"] == 100
+    assert out["link_events"]["resend"] == 3
+
+
+def test_pair_run_with_one_timing_topic(tmp_path: Path) -> None:
+    path = tmp_path / "ctl_only.mcap"
+    w = write_run(path, duration_s=0.5, dt_s=0.05, close=False)
+    write_pair_extras(w, latency=False, events=False)
+    w.close()
+    s = summarize(read_log(path))
+    assert s["timing"]["latency_ms"] == {"p50": None, "p99": None, "max": None, "count": 0}
+    assert s["timing"]["jitter_ms"]["count"] == 100
+    assert s["link_events"] == {}
+    text = format_summary(s)
+    assert "latency      p50 -, p99 -, max - (0 commands" in text
+    assert "link events" not in text
+
+
+def test_single_process_run_has_no_timing(exp_run: Path) -> None:
+    s = summarize(read_log(exp_run))
+    assert "timing" not in s
+    assert s["link_events"] == {}
+    text = format_summary(s)
+    assert "latency" not in text and "jitter" not in text and "link events" not in text

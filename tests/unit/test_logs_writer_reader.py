@@ -85,6 +85,29 @@ def sample_messages(t_ns: int) -> dict[str, dict[str, Any]]:
         schemas.VEHICLE_POSE: schemas.pose_in_frame(t_ns, [2.0, 0.0, 1.0], q),
         schemas.REFERENCE_POSE: schemas.pose_in_frame(t_ns, [1.0, 0.0, 0.0], [1.0, 0, 0, 0]),
         schemas.LOG: schemas.log_entry(t_ns, schemas.LogLevel.WARNING, "jump at t = 0", line=7),
+        schemas.GROUND_TRUTH: {
+            "t_s": t,
+            "p_w_m": [2.0 + 1e-17, 0.1 + t, 1.0 / 7.0],
+            "v_w_m_s": [0.0, -5e-324, 9007199254740993.0],
+            "q_wb": q,
+            "omega_b_rad_s": [0.1, -0.2, math.pi],
+        },
+        schemas.VEHICLE_TIMING: {
+            "t_s": t,
+            "latency_s": 4.123456789e-4,
+            "wall_time_s": 1754000000.123456,
+        },
+        schemas.CONTROLLER_TIMING: {
+            "t_s": t,
+            "jitter_s": -1.25e-5,
+            "wall_time_s": 1754000000.125,
+        },
+        schemas.LINK_EVENT: {
+            "t_s": t,
+            "source": "vehicle",
+            "event": "resend",
+            "detail": 'no command for t = 4000 us: "null" NaN ±∞ \u00e9\n',
+        },
     }
 
 
@@ -119,6 +142,10 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         "/vehicle/pose",
         "/reference/pose",
         "/log",
+        "/sitl/ground_truth",
+        "/sitl/timing",
+        "/ctl/timing",
+        "/link",
     ]
     for topic, spec in schemas.TOPICS.items():
         assert spec.topic == topic
@@ -136,6 +163,12 @@ def test_every_topic_has_a_well_formed_schema() -> None:
     assert names["/events/jump"] == "hytrack.JumpEvent"
     assert names["/vehicle/pose"] == names["/reference/pose"] == "foxglove.PoseInFrame"
     assert names["/log"] == "foxglove.Log"
+    assert names["/sitl/ground_truth"] == "hytrack.VehicleState"
+    assert names["/sitl/timing"] == "hytrack.VehicleTiming"
+    assert names["/ctl/timing"] == "hytrack.ControllerTiming"
+    assert names["/link"] == "hytrack.LinkEvent"
+    # the vehicle's ground truth has the controller's state schema: one schema record in a file
+    assert schemas.TOPICS["/sitl/ground_truth"].schema is schemas.TOPICS["/vehicle/state"].schema
 
 
 def test_hytrack_schemas_are_closed_and_documented() -> None:
@@ -170,6 +203,10 @@ def test_schema_field_lists_match_the_contract() -> None:
     assert props["/events/jump"] == [
         "t_s", "h_before", "h_after", "V2_before", "V2_after", "eta1", "rule",
     ]  # fmt: skip
+    assert props["/sitl/ground_truth"] == props["/vehicle/state"]
+    assert props["/sitl/timing"] == ["t_s", "latency_s", "wall_time_s"]
+    assert props["/ctl/timing"] == ["t_s", "jitter_s", "wall_time_s"]
+    assert props["/link"] == ["t_s", "source", "event", "detail"]
 
 
 def test_sample_messages_conform() -> None:
@@ -192,6 +229,10 @@ def test_sample_messages_conform() -> None:
         (schemas.JUMP_EVENT, {"rule": 3}, "expected string"),
         (schemas.LOG, {"level": 9}, "oneOf"),
         (schemas.VEHICLE_POSE, {"frame_id": None}, "expected string"),
+        (schemas.GROUND_TRUTH, {"q_wb": [1.0, 0.0, 0.0]}, "minItems"),
+        (schemas.VEHICLE_TIMING, {"latency_s": "1 ms"}, "expected number"),
+        (schemas.CONTROLLER_TIMING, {"jitter_ms": 0.1}, "unexpected key"),
+        (schemas.LINK_EVENT, {"detail": None}, "expected string"),
     ],
 )
 def test_validator_catches_bad_messages(topic: str, change: dict, expected: str) -> None:
@@ -243,6 +284,10 @@ def test_round_trip_of_every_topic(tmp_path: Path) -> None:
         assert data.log_time_ns.tolist() == [t for t, _ in expected]
         assert data.publish_time_ns.tolist() == data.log_time_ns.tolist()
         assert data.sequence.tolist() == list(range(1, len(expected) + 1))
+        # file_index: the position among all messages of the file, in the order written
+        assert data.file_index.tolist() == [
+            i for i, (tp, _, _) in enumerate(written) if tp == topic
+        ]
         for msg in data.messages:
             assert schemas.validate_message(topic, msg) == []
     # the file is finished: its summary agrees (what Foxglove and PlotJuggler read)
@@ -313,6 +358,16 @@ def test_non_finite_numbers_are_refused(tmp_path: Path, bad: float) -> None:
     assert log.topics[schemas.VEHICLE_STATE].log_time_ns.tolist() == [0, 2]
     assert log.topics[schemas.VEHICLE_STATE].sequence.tolist() == [1, 2]  # no gap left behind
     assert log.count(schemas.TRACKER) == 0
+
+
+def test_link_events_are_free_text_but_numbers_stay_finite(tmp_path: Path) -> None:
+    path = tmp_path / "link.mcap"
+    event = sample_messages(0)[schemas.LINK_EVENT]
+    with TelemetryWriter(path, metadata={}, config_toml=None, validate=True) as w:
+        w.write(schemas.LINK_EVENT, 0, {**event, "detail": "null"})  # text, not a null
+        with pytest.raises(ValueError, match="/link"):
+            w.write(schemas.LINK_EVENT, 1, {**event, "t_s": math.nan})
+    assert [m["detail"] for m in read_log(path).messages(schemas.LINK_EVENT)] == ["null"]
 
 
 def test_unknown_topic_is_refused(tmp_path: Path) -> None:

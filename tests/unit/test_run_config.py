@@ -55,6 +55,7 @@ BAD = [
     ({"tracker": {"jump_rule": "sometimes"}}, "tracker.jump_rule"),
     ({"tracker": {"rate_hz": 0.0}}, "tracker.rate_hz"),
     ({"tracker": {"rate_hz": 300.0}}, "vehicle.physics_rate_hz"),
+    ({"tracker": {"rate_hz": 300.0}, "vehicle": {"physics_rate_hz": 3000.0}}, "tracker.rate_hz"),
     ({"tracker": {"gain": 1.0}}, "tracker.gain"),
     ({"vehicle": {"mass_kg": -1.5}}, "vehicle.mass_kg"),
     ({"vehicle": {"inertia_kg_m2": [1.0, -1.0, 1.0]}}, "vehicle.inertia_kg_m2"),

@@ -48,10 +48,10 @@ BAD_J_ZERO = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 @pytest.mark.parametrize(
     ("field", "value", "range_text"),
     [
-        ("mass_kg", 0.0, "> 0"),
-        ("mass_kg", -1.5, "> 0"),
-        ("mass_kg", math.nan, "> 0"),
-        ("mass_kg", math.inf, "> 0"),
+        ("mass_kg", 0.0, "(0, inf)"),
+        ("mass_kg", -1.5, "(0, inf)"),
+        ("mass_kg", math.nan, "(0, inf)"),
+        ("mass_kg", math.inf, "(0, inf)"),
         ("mass_kg", "1.5", "number"),
         ("mass_kg", True, "number"),
         ("inertia_kg_m2", BAD_J_NOT_SYMMETRIC, "symmetric"),
@@ -60,21 +60,21 @@ BAD_J_ZERO = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         ("inertia_kg_m2", BAD_J_ZERO, "positive definite"),
         ("inertia_kg_m2", BAD_J_NAN, "finite"),
         ("inertia_kg_m2", BAD_J_SHAPE, "3x3"),
-        ("gravity_m_s2", 0.0, "> 0"),
-        ("gravity_m_s2", -9.81, "> 0"),
-        ("gravity_m_s2", math.nan, "> 0"),
+        ("gravity_m_s2", 0.0, "(0, inf)"),
+        ("gravity_m_s2", -9.81, "(0, inf)"),
+        ("gravity_m_s2", math.nan, "(0, inf)"),
         ("physics_rate_hz", 0.0, "(0, 1000000] Hz"),
         ("physics_rate_hz", -100.0, "(0, 1000000] Hz"),
         ("physics_rate_hz", 2e6, "(0, 1000000] Hz"),
         ("physics_rate_hz", math.inf, "(0, 1000000] Hz"),
         ("physics_rate_hz", math.nan, "(0, 1000000] Hz"),
-        ("max_thrust_n", 0.0, "> 0"),
-        ("max_thrust_n", -5.0, "> 0"),
-        ("max_thrust_n", math.inf, "> 0"),
-        ("max_torque_nm", (0.0, 1.0, 1.0), "> 0"),
-        ("max_torque_nm", (1.0, -1.0, 1.0), "> 0"),
-        ("max_torque_nm", (1.0, 1.0, math.nan), "> 0"),
-        ("max_torque_nm", (1.0, 1.0), "3 numbers"),
+        ("max_thrust_n", 0.0, "(0, inf)"),
+        ("max_thrust_n", -5.0, "(0, inf)"),
+        ("max_thrust_n", math.inf, "(0, inf)"),
+        ("max_torque_nm", (0.0, 1.0, 1.0), "(0, inf)"),
+        ("max_torque_nm", (1.0, -1.0, 1.0), "(0, inf)"),
+        ("max_torque_nm", (1.0, 1.0, math.nan), "3 finite numbers"),
+        ("max_torque_nm", (1.0, 1.0), "3 finite numbers"),
     ],
 )
 def test_invalid_value_is_refused_naming_the_parameter(
@@ -96,6 +96,34 @@ def test_symmetry_is_checked_to_1e_12_relative() -> None:
     J_bad = ((0.03, 0.001 + off, 0.0), (0.001, 0.03, 0.0), (0.0, 0.0, 0.05))
     with pytest.raises(ConfigError, match="symmetric"):
         VehicleParams(inertia_kg_m2=J_bad)
+
+
+def _rotated(moments: tuple[float, float, float], angle_rad: float) -> tuple:
+    """``R diag(moments) R^T`` for a rotation about x, symmetrised exactly."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    R = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    A = R @ np.diag(moments) @ R.T
+    A = (A + A.T) / 2.0
+    return tuple(tuple(float(x) for x in row) for row in A)
+
+
+def test_principal_moments_must_satisfy_the_triangle_inequality() -> None:
+    # A flat plate has J3 = J1 + J2 exactly: allowed, also when rounding blurs it (rotated).
+    assert VehicleParams(inertia_kg_m2=(0.01, 0.02, 0.03)).inertia_kg_m2[2][2] == 0.03
+    VehicleParams(inertia_kg_m2=_rotated((0.01, 0.02, 0.03), 0.7))
+    VehicleParams(inertia_kg_m2=(0.01, 0.02, 0.03 * (1.0 + 1e-10)))  # within 1e-9 relative
+    for J in (
+        (0.01, 0.01, 0.05),  # a diagonal that no rigid body has
+        (0.01, 0.02, 0.03 * (1.0 + 1e-8)),  # just outside the 1e-9 tolerance
+        (0.05, 0.01, 0.01),  # whichever axis carries the largest moment
+        # Diagonal entries 0.01, 0.03, 0.03 pass, the eigenvalues 0.01, 0.01, 0.05 do not.
+        _rotated((0.01, 0.01, 0.05), math.pi / 4.0),
+    ):
+        with pytest.raises(ConfigError) as excinfo:
+            VehicleParams(inertia_kg_m2=J)
+        assert excinfo.value.parameter == "vehicle.inertia_kg_m2"
+        assert "triangle inequality" in str(excinfo.value)
+        assert "sum of the other two" in str(excinfo.value)
 
 
 def test_from_toml_table_with_diagonal_shorthand() -> None:

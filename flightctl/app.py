@@ -1,0 +1,405 @@
+"""``hytrack ctl``: the controller process.
+
+Runs :func:`flightctl.tracker.step` on each vehicle state it receives (ODOMETRY), answers with
+HIL_ACTUATOR_CONTROLS carrying the same ``time_usec``, serves ground stations on a separate UDP
+socket (heartbeat, status, attitude, position, reference, tracker internals, parameters,
+commands), and logs everything to MCAP.
+
+* Lockstep: the tracker runs once per new state; a resent state (same ``time_usec``) gets the
+  same command again without stepping the tracker twice; an older state is stale (counted).
+* Real time: the tracker runs at its own rate on the latest state (a tick with no new state
+  resends the last command); loop jitter is logged.
+
+A disarmed controller commands zero thrust and does not run the tracker. Arming starts the
+tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import signal
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from flightctl import telemetry, wire
+from flightctl.gcs import GroundStationServer
+from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, PairPorts
+from flightctl.params import TrackerParams
+from flightctl.reference import evaluate as reference_at
+from flightctl.tracker.core import (
+    Command,
+    Diagnostics,
+    ReferenceSample,
+    TrackerMemory,
+    VehicleState,
+    initial_memory,
+    step,
+)
+from flightctl.udp import Address, UdpEndpoint
+from hytrack.config import RunConfig
+from logs import schemas
+from logs.writer import TelemetryWriter, run_metadata
+
+log = logging.getLogger(__name__)
+
+ZERO_COMMAND = Command(0.0, (0.0, 0.0, 0.0))
+VEHICLE_TIMEOUT_S = 1.0
+"""The vehicle link counts as lost after this long without a state."""
+
+
+@dataclass(frozen=True)
+class ControllerOptions:
+    ports: PairPorts = field(default_factory=PairPorts)
+    lockstep: bool = True
+    log_path: Path | None = None
+    arm_on_start: bool = False
+
+
+@dataclass
+class ControllerReport:
+    steps: int = 0
+    jumps: int = 0
+    stale_states: int = 0
+    duplicate_states: int = 0
+    rejected_states: int = 0
+    nonfinite_commands: int = 0
+    ticks_without_state: int = 0
+    jitter_s: list[float] = field(default_factory=list)
+    time_tracker_s: float = 0.0
+    time_wire_s: float = 0.0
+    time_logging_s: float = 0.0
+    time_gcs_s: float = 0.0
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+
+class Controller:
+    """The tracker behind its MAVLink links."""
+
+    def __init__(self, config: RunConfig, options: ControllerOptions) -> None:
+        self.config = config
+        self.options = options
+        self.params: TrackerParams = config.tracker
+        self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+        self.codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
+        self.gcs_codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
+        ports = options.ports
+        self.link = UdpEndpoint(ports.host, ports.controller)
+        try:
+            self.gcs = UdpEndpoint(ports.host, ports.gcs)
+        except OSError:
+            self.link.close()
+            raise
+        self.vehicle_addr: Address = (ports.host, ports.vehicle)
+        self.gcs_peers: dict[Address, float] = {(ports.host, ports.gcs_out): math.inf}
+        self.report = ControllerReport()
+        self.writer: TelemetryWriter | None = None
+        self.armed = False
+        self.memory: TrackerMemory | None = None
+        self.last_t_us: int | None = None
+        self.last_packet: bytes | None = None
+        self.latest: tuple[int, VehicleState] | None = None
+        self.latest_stepped: int | None = None
+        self.last_state_wall = -math.inf
+        self.last_diag: Diagnostics | None = None
+        self.last_ref: ReferenceSample | None = None
+        self.last_state: VehicleState | None = None
+        self.last_command = ZERO_COMMAND
+        self.boot = time.monotonic()
+        self.server = GroundStationServer(
+            self.params,
+            on_arm=self._on_arm,
+            on_params=self._on_params,
+        )
+        if options.arm_on_start:
+            self.armed = True
+
+    # -- ground-station callbacks ----------------------------------------------------------
+    def _on_arm(self, armed: bool) -> tuple[bool, str]:
+        if armed and not self.vehicle_connected:
+            return False, "no vehicle state yet"
+        if armed and not self.armed:
+            self.memory = None  # fresh q0 and h at the next state
+        self.armed = armed
+        self._event("armed" if armed else "disarmed", "")
+        return True, ""
+
+    def _on_params(self, params: TrackerParams) -> None:
+        self.params = params
+        self._event("params", str(params.to_dict()))
+
+    @property
+    def vehicle_connected(self) -> bool:
+        return time.monotonic() - self.last_state_wall < VEHICLE_TIMEOUT_S
+
+    # -- the control step -----------------------------------------------------------------
+    def control(self, t_us: int, state: VehicleState) -> bytes:
+        """The packet answering the state at ``t_us`` (steps the tracker when armed)."""
+        if not self.armed:
+            command = ZERO_COMMAND
+        else:
+            if self.memory is None:
+                self.memory = initial_memory(self.config.initial.h)
+            start = time.perf_counter()
+            t_s = t_us / 1e6
+            ref = ReferenceSample(
+                *reference_at(self.config.reference.kind, self.config.reference.coeffs(), t_s)
+            )
+            command, memory, diag = step(state, ref, self.memory, self.params)
+            self.report.time_tracker_s += time.perf_counter() - start
+            if not (
+                math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm))
+            ):
+                self.report.nonfinite_commands += 1
+                self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")
+                command = ZERO_COMMAND
+            else:
+                self.memory = memory
+            self.report.steps += 1
+            self.report.jumps += diag.jumped
+            self.last_diag, self.last_ref = diag, ref
+            self._log_step(t_us, state, ref, command, diag)
+        self.last_state = state
+        self.last_command = command
+        start = time.perf_counter()
+        msg = wire.actuator_controls(t_us, command, self.armed, self.options.lockstep, self.scale)
+        packet = self.codec.pack(msg)
+        self.report.time_wire_s += time.perf_counter() - start
+        return packet
+
+    def _log_step(
+        self,
+        t_us: int,
+        state: VehicleState,
+        ref: ReferenceSample,
+        command: Command,
+        diag: Diagnostics,
+    ) -> None:
+        if self.writer is None:
+            return
+        start = time.perf_counter()
+        t_ns = t_us * 1000
+        t_s = t_us / 1e6
+        write = self.writer.write
+        write(schemas.VEHICLE_STATE, t_ns, telemetry.vehicle_state_message(t_s, state))
+        write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))
+        write(
+            schemas.COMMAND,
+            t_ns,
+            telemetry.command_message(t_s, command, command.thrust_n, command.torque_b_nm, False),
+        )
+        write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
+        write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
+        write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
+        if diag.jumped:
+            write(
+                schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, self.params.jump_rule)
+            )
+            self.writer.write_log(
+                t_ns,
+                schemas.LogLevel.INFO,
+                f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}",
+                name="tracker",
+            )
+            self._statustext(f"jump at t={t_s:.3f}s: h {diag.h_before:+d} -> {diag.h:+d}")
+        self.report.time_logging_s += time.perf_counter() - start
+
+    # -- vehicle link ----------------------------------------------------------------------
+    def _vehicle_states(self) -> list[tuple[int, VehicleState]]:
+        start = time.perf_counter()
+        states = []
+        for data, _sender in self.link.receive():
+            for msg in self.codec.parse(data):
+                if msg.get_msgId() != wire.ODOMETRY_ID:
+                    continue
+                try:
+                    states.append(wire.state_from_odometry(msg))
+                except wire.WireError as exc:
+                    self.report.rejected_states += 1
+                    self._event("state_rejected", str(exc))
+        self.report.time_wire_s += time.perf_counter() - start
+        if states:
+            self.last_state_wall = time.monotonic()
+        return states
+
+    def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
+        if self.last_t_us is not None and t_us == self.last_t_us and self.last_packet is not None:
+            self.report.duplicate_states += 1
+            if self.armed or self.last_diag is None:
+                self.link.send(self.last_packet, self.vehicle_addr)
+                return
+        if self.last_t_us is not None and t_us < self.last_t_us:
+            self.report.stale_states += 1
+            return
+        packet = self.control(t_us, state)
+        if self.armed:
+            self.last_t_us, self.last_packet = t_us, packet
+        self.link.send(packet, self.vehicle_addr)
+
+    # -- ground stations -------------------------------------------------------------------
+    def _gcs_send(self, msg: Any) -> None:
+        data = self.gcs_codec.pack(msg)
+        for peer in list(self.gcs_peers):
+            self.gcs.send(data, peer)
+
+    def _statustext(self, text: str, severity: int = 6) -> None:
+        for msg in wire.statustext(severity, text):
+            self._gcs_send(msg)
+
+    def _event(self, event: str, detail: str) -> None:
+        log.info("%s %s", event, detail)
+        if self.writer is not None:
+            t_us = self.last_t_us or 0
+            self.writer.write(
+                schemas.LINK_EVENT,
+                t_us * 1000,
+                {"t_s": t_us / 1e6, "source": "controller", "event": event, "detail": detail},
+            )
+
+    def _serve_gcs(self, now: float) -> None:
+        start = time.perf_counter()
+        for data, sender in self.gcs.receive():
+            self.gcs_peers[sender] = now
+            for msg in self.gcs_codec.parse(data):
+                for reply in self.server.handle(msg, now_s=now - self.boot):
+                    self.gcs.send(self.gcs_codec.pack(reply), sender)
+        for msg_id in self.server.due(now - self.boot):
+            msg = self._telemetry(msg_id, now)
+            if msg is not None:
+                for m in msg if isinstance(msg, list) else [msg]:
+                    self._gcs_send(m)
+        self.report.time_gcs_s += time.perf_counter() - start
+
+    def system_status(self) -> int:
+        if not self.vehicle_connected:
+            return wire.MAV_STATE_BOOT if self.last_state is None else wire.MAV_STATE_CRITICAL
+        return wire.MAV_STATE_ACTIVE if self.armed else wire.MAV_STATE_STANDBY
+
+    def _telemetry(self, msg_id: int, now: float) -> Any:
+        ms = int((now - self.boot) * 1000)
+        if msg_id == wire.HEARTBEAT_ID:
+            return wire.heartbeat(self.armed, self.system_status(), 0)
+        if msg_id == wire.SYS_STATUS_ID:
+            return wire.sys_status(healthy=self.vehicle_connected)
+        state, diag, ref = self.last_state, self.last_diag, self.last_ref
+        if state is None:
+            return None
+        if msg_id == wire.ATTITUDE_ID:
+            return wire.attitude(ms, state)
+        if msg_id == wire.ATTITUDE_QUATERNION_ID:
+            return wire.attitude_quaternion(ms, state)
+        if msg_id == wire.LOCAL_POSITION_NED_ID:
+            return wire.local_position_ned(ms, state)
+        if diag is None or ref is None:
+            return None
+        if msg_id == wire.POSITION_TARGET_LOCAL_NED_ID:
+            return wire.position_target_local_ned(ms, ref)
+        if msg_id == wire.ATTITUDE_TARGET_ID:
+            return wire.attitude_target(
+                ms, diag.q0_wb, diag.omega0_b, diag.T0_n / self.scale.thrust_scale_n
+            )
+        if msg_id == wire.NAMED_VALUE_FLOAT_ID:
+            return [
+                wire.named_value_float(ms, "t", (self.last_t_us or 0) / 1e6),
+                wire.named_value_float(ms, "h", float(diag.h)),
+                wire.named_value_float(ms, "V2", diag.V2),
+                wire.named_value_float(ms, "jumps", float(self.report.jumps)),
+                wire.named_value_float(ms, "pos_err", diag.position_error_m),
+                wire.named_value_float(ms, "w_err", diag.omega_error_rad_s),
+            ]
+        return None
+
+    # -- loops ------------------------------------------------------------------------------
+    def run(self, stop: _Stop) -> ControllerReport:
+        if self.options.log_path is not None:
+            self.writer = TelemetryWriter(
+                self.options.log_path,
+                metadata=run_metadata(self.config.to_dict(), ["hytrack", "ctl"]),
+                config_toml=self.config.to_toml(),
+            )
+        try:
+            if self.options.lockstep:
+                self._run_lockstep(stop)
+            else:
+                self._run_realtime(stop)
+        finally:
+            if self.writer is not None:
+                self.writer.close()
+            self.link.close()
+            self.gcs.close()
+        return self.report
+
+    def _run_lockstep(self, stop: _Stop) -> None:
+        while not stop.requested:
+            ready, _, _ = select.select([self.link, self.gcs], [], [], 0.01)
+            now = time.monotonic()
+            if self.link in ready:
+                for t_us, state in self._vehicle_states():
+                    self._on_state_lockstep(t_us, state)
+            self._serve_gcs(now)
+
+    def _run_realtime(self, stop: _Stop) -> None:
+        period = 1.0 / self.params.rate_hz
+        next_tick = time.perf_counter() + period
+        last_tick: float | None = None
+        while not stop.requested:
+            wait = next_tick - time.perf_counter()
+            if wait > 0:
+                ready, _, _ = select.select([self.link, self.gcs], [], [], wait)
+                if self.link in ready:
+                    states = self._vehicle_states()
+                    if states:
+                        newest = max(states, key=lambda s: s[0])
+                        if self.latest is None or newest[0] > self.latest[0]:
+                            self.latest = newest
+                        self.report.stale_states += len(states) - 1
+                if self.gcs in ready:
+                    self._serve_gcs(time.monotonic())
+                continue
+            tick = time.perf_counter()
+            if last_tick is not None:
+                jitter = (tick - last_tick) - period
+                self.report.jitter_s.append(jitter)
+                if self.writer is not None and self.armed:
+                    t_us = self.latest[0] if self.latest else 0
+                    self.writer.write(
+                        schemas.CONTROLLER_TIMING,
+                        t_us * 1000,
+                        {"t_s": t_us / 1e6, "jitter_s": jitter, "wall_time_s": time.time()},
+                    )
+            last_tick = tick
+            next_tick += period
+            if next_tick < tick:  # fell behind by more than a period: resynchronize
+                next_tick = tick + period
+            if self.latest is not None:
+                t_us, state = self.latest
+                if t_us != self.latest_stepped:
+                    packet = self.control(t_us, state)
+                    self.latest_stepped = t_us
+                    self.last_packet = packet
+                else:
+                    self.report.ticks_without_state += 1
+                    packet = self.last_packet or self.control(t_us, state)
+                self.link.send(packet, self.vehicle_addr)
+            self._serve_gcs(time.monotonic())
+
+
+def run(config: RunConfig, options: ControllerOptions) -> int:
+    stop = _Stop()
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    controller = Controller(config, options)
+    report = controller.run(stop)
+    log.info("controller: %s", replace(report, jitter_s=[]))
+    return 0

@@ -1,0 +1,916 @@
+"""The MAVLink codec shared by the vehicle and controller processes (no sockets, no clocks).
+
+Only link modules and process shells may import pymavlink; this is the codec they share. It uses
+MAVLink 2 through :mod:`pymavlink.dialects.v20.common` directly, never the ``MAVLINK20``
+environment switch. Inside hytrack everything is in the paper's frames (world ENU z up, body
+FLU, thrust along body ``+z``, see :mod:`flightctl.frames`); on the wire everything is NED/FRD.
+Every axis flip goes through :mod:`flightctl.frames`.
+
+Builders are pure: dataclasses in, pymavlink message objects out; :class:`Codec` turns them
+into bytes and back. Decoders refuse what they cannot trust with :class:`WireError`.
+
+Vehicle state: ODOMETRY (#331)
+------------------------------
+=================================  =============================================================
+field                              value
+=================================  =============================================================
+``time_usec``                      simulated time of the state [us]
+``frame_id``                       ``MAV_FRAME_LOCAL_NED`` (the pose: ``x, y, z``, ``q``)
+``child_frame_id``                 ``MAV_FRAME_BODY_FRD`` (the twist: ``vx..vz`` and the rates)
+``x, y, z``                        position NED [m]
+``q``                              ``q_ned_frd`` (w, x, y, z), FRD -> NED, **sign kept**
+``vx, vy, vz``                     velocity in body FRD [m/s]: ``R(q_ned_frd)^T v_ned``
+``rollspeed..yawspeed``            body rate FRD [rad/s]
+``pose_covariance[0]``,            NaN: unknown (the rest zero), as MAVLink prescribes
+``velocity_covariance[0]``
+``reset_counter``                  caller's counter (bump it when the state jumps, e.g. a reset)
+``estimator_type``                 ``MAV_ESTIMATOR_TYPE_NAIVE`` (below)
+``quality``                        100 [%]
+=================================  =============================================================
+
+ODOMETRY follows ROS REP 147: the twist is expressed in ``child_frame_id``, so with
+``MAV_FRAME_BODY_FRD`` the linear velocity is a *body* vector. ``estimator_type`` is
+``MAV_ESTIMATOR_TYPE_NAIVE`` ("a naive estimator without any real covariance feedback"): the
+simulator sends its exact state with unknown covariance. ``MOCAP`` or ``VISION`` would be
+wrong, and PX4 would fuse them as external vision.
+
+Quantization. pymavlink packs floats with ``struct`` format ``f`` (IEEE binary32, round to
+nearest) and unpacks them exactly. :func:`encode_state_floats` does the same rounding, and the
+decoder of a received message (:func:`state_from_odometry`) and :func:`state_roundtrip` both
+call :func:`decode_state_floats`. So ``state_roundtrip(s)`` equals, bit for bit, what the
+controller rebuilds from the bytes of ``odometry(t, s)``. The in-process simulation uses it to
+reproduce the wire's quantization.
+
+Actuator command: HIL_ACTUATOR_CONTROLS (#93), PX4 simulator convention
+----------------------------------------------------------------------
+===============  ====================================================================
+field            value
+===============  ====================================================================
+``time_usec``    the ``time_usec`` of the ODOMETRY this command answers [us]
+``controls[0]``  ``thrust_n / thrust_scale_n``: thrust along body ``+z`` FLU (``-z``
+                 FRD); the magnitude, 0..1 up to full scale
+``controls[1]``  ``torque_frd[0] / torque_scale_nm[0]`` (roll, about body x)
+``controls[2]``  ``torque_frd[1] / torque_scale_nm[1]`` (pitch, about body y FRD)
+``controls[3]``  ``torque_frd[2] / torque_scale_nm[2]`` (yaw, about body z FRD)
+``controls[4:]`` 0
+``mode``         ``MAV_MODE_FLAG_CUSTOM_MODE_ENABLED``, plus ``MAV_MODE_FLAG_SAFETY_ARMED``
+                 when armed (as PX4's simulator interface sets it)
+``flags``        bit 0 (``HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP``): lockstep; PX4 sets
+                 ``flags |= 1`` in lockstep builds and simulators test ``flags & 1``
+===============  ====================================================================
+
+``torque_frd = frames.flu_to_frd(torque_flu)``. The values are **not** clipped to ``[-1, 1]``
+(MAVLink's nominal range): the vehicle's actuator model applies its own limits, and the
+controller's unsaturated request stays visible on the wire. PX4 instead sends per-motor outputs
+with ``time_usec`` its own clock; here there is no mixer on the controller side.
+
+Ground-station views
+--------------------
+ATTITUDE_QUATERNION, ATTITUDE (Euler angles, display only), LOCAL_POSITION_NED, HEARTBEAT,
+SYS_STATUS, POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET, NAMED_VALUE_FLOAT, DEBUG_FLOAT_ARRAY,
+STATUSTEXT, COMMAND_ACK, AUTOPILOT_VERSION, TIMESYNC: see each builder.
+
+pymavlink quirks handled here
+-----------------------------
+* Its parser keeps an unfinished frame in its buffer and glues it to the next input; UDP
+  datagrams are independent, so :meth:`Codec.parse` counts such a tail as a bad frame and drops
+  it.
+* Frames with an unknown message id are returned without a CRC check (``MAVLink_unknown``);
+  :meth:`Codec.parse` drops and counts them (``unknown_frames``).
+* The environment variable ``MAV_IGNORE_CRC`` (any value, even ``"0"``) silently disables CRC
+  checks at import; :class:`Codec` refuses to run with it.
+* ``MAVLink.send`` needs a file and is what advances the sequence number; :meth:`Codec.pack`
+  advances it itself.
+* ``char[]`` fields must be given as ``bytes``.
+
+Cost
+----
+The frame conversions of ODOMETRY run as one compiled kernel each way (:mod:`flightctl._jit`;
+calling the :mod:`flightctl.frames` kernels one by one from Python cost three times as much).
+Measured on the development machine (CPython 3.11, pymavlink 2.4.50 with fastcrc, best of
+7; a busy machine doubles them): build ODOMETRY 3.4 us, :meth:`Codec.pack` 3.6 us,
+:meth:`Codec.parse` 11 us (pymavlink's Python parser dominates), :func:`state_from_odometry`
+2.4 us, :func:`state_roundtrip` 3.5 us; HIL_ACTUATOR_CONTROLS pack 2.5 us, parse 6.4 us.
+
+For the shells
+--------------
+Message ids (``ODOMETRY_ID``, ...) and the few enum values the shells compare against are
+re-exported, with :func:`gcs_heartbeat` and :func:`arm_command` for a ground-station client.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+from pymavlink.dialects.v20 import common as ml
+
+from flightctl import quat
+from flightctl._jit import kernel
+from flightctl.frames import (
+    attitude_enu_flu_to_ned_frd,
+    attitude_ned_frd_to_enu_flu,
+    enu_to_ned,
+    flu_to_frd,
+    frd_to_flu,
+    ned_to_enu,
+)
+from flightctl.quat import Quat
+from flightctl.tracker.core import Command, ReferenceSample, VehicleState
+from flightctl.vec3 import Vec3
+
+__all__ = [
+    "ATTITUDE_ID",
+    "ATTITUDE_QUATERNION_ID",
+    "ATTITUDE_TARGET_ID",
+    "AUTOPILOT_VERSION_ID",
+    "COMMAND_ACK_ID",
+    "COMMAND_LONG_ID",
+    "CONTROLLER_COMPONENT_ID",
+    "DEBUG_FLOAT_ARRAY_ID",
+    "HEARTBEAT_ID",
+    "HIL_ACTUATOR_CONTROLS_ID",
+    "LOCAL_POSITION_NED_ID",
+    "MAV_CMD_COMPONENT_ARM_DISARM",
+    "MAV_RESULT_ACCEPTED",
+    "MAV_STATE_ACTIVE",
+    "MAV_STATE_BOOT",
+    "MAV_STATE_CRITICAL",
+    "MAV_STATE_STANDBY",
+    "NAMED_VALUE_FLOAT_ID",
+    "ODOMETRY_ID",
+    "POSITION_TARGET_LOCAL_NED_ID",
+    "QUAT_NORM_TOLERANCE",
+    "SIMULATOR_COMPONENT_ID",
+    "STATUSTEXT_ID",
+    "SYS_STATUS_ID",
+    "SYS_STATUS_SENSORS",
+    "TIMESYNC_ID",
+    "ActuatorScale",
+    "Codec",
+    "OdometryFloats",
+    "VehicleLimits",
+    "WireError",
+    "actuator_controls",
+    "arm_command",
+    "attitude",
+    "attitude_quaternion",
+    "attitude_target",
+    "autopilot_version",
+    "command_ack",
+    "command_from_actuator_controls",
+    "command_roundtrip",
+    "debug_float_array",
+    "decode_command_floats",
+    "decode_state_floats",
+    "encode_command_floats",
+    "encode_state_floats",
+    "gcs_heartbeat",
+    "heartbeat",
+    "local_position_ned",
+    "named_value_float",
+    "odometry",
+    "position_target_local_ned",
+    "state_from_odometry",
+    "state_roundtrip",
+    "statustext",
+    "sys_status",
+    "timesync_reply",
+    "vehicle_heartbeat",
+]
+
+
+class WireError(ValueError):
+    """A message that cannot be encoded, or a received one that must not be trusted.
+
+    The message says why (wrong frame, non-finite field, quaternion norm, ...).
+    """
+
+
+CONTROLLER_COMPONENT_ID: int = ml.MAV_COMP_ID_AUTOPILOT1
+"""Component id of the controller: ground stations only take compid 1 as a vehicle."""
+SIMULATOR_COMPONENT_ID: int = ml.MAV_COMP_ID_ONBOARD_COMPUTER
+"""Suggested component id of the simulator process: not 1, so that QGC ignores it."""
+
+QUAT_NORM_TOLERANCE: float = 1e-3
+"""Largest ``| |q| - 1 |`` accepted from the wire; float32 rounding gives about 1e-7."""
+
+# Message ids and enum values the shells need, so that they can dispatch without pymavlink.
+ODOMETRY_ID: int = ml.MAVLINK_MSG_ID_ODOMETRY
+HIL_ACTUATOR_CONTROLS_ID: int = ml.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
+HEARTBEAT_ID: int = ml.MAVLINK_MSG_ID_HEARTBEAT
+SYS_STATUS_ID: int = ml.MAVLINK_MSG_ID_SYS_STATUS
+ATTITUDE_ID: int = ml.MAVLINK_MSG_ID_ATTITUDE
+ATTITUDE_QUATERNION_ID: int = ml.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+LOCAL_POSITION_NED_ID: int = ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+POSITION_TARGET_LOCAL_NED_ID: int = ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
+ATTITUDE_TARGET_ID: int = ml.MAVLINK_MSG_ID_ATTITUDE_TARGET
+NAMED_VALUE_FLOAT_ID: int = ml.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
+DEBUG_FLOAT_ARRAY_ID: int = ml.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY
+STATUSTEXT_ID: int = ml.MAVLINK_MSG_ID_STATUSTEXT
+COMMAND_LONG_ID: int = ml.MAVLINK_MSG_ID_COMMAND_LONG
+COMMAND_ACK_ID: int = ml.MAVLINK_MSG_ID_COMMAND_ACK
+TIMESYNC_ID: int = ml.MAVLINK_MSG_ID_TIMESYNC
+AUTOPILOT_VERSION_ID: int = ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+MAV_STATE_BOOT: int = ml.MAV_STATE_BOOT
+MAV_STATE_STANDBY: int = ml.MAV_STATE_STANDBY
+MAV_STATE_ACTIVE: int = ml.MAV_STATE_ACTIVE
+MAV_STATE_CRITICAL: int = ml.MAV_STATE_CRITICAL
+MAV_CMD_COMPONENT_ARM_DISARM: int = ml.MAV_CMD_COMPONENT_ARM_DISARM
+MAV_RESULT_ACCEPTED: int = ml.MAV_RESULT_ACCEPTED
+_FORCE_ARM_MAGIC = 21196
+"""``param2`` of MAV_CMD_COMPONENT_ARM_DISARM that forces arming/disarming."""
+
+_UINT64_MAX = 2**64 - 1
+_UINT32_MASK = 0xFFFFFFFF
+_NAN = float("nan")
+_COVARIANCE_UNKNOWN: tuple[float, ...] = (_NAN,) + (0.0,) * 20
+"""MAVLink: "If unknown, assign NaN value to first element in the array"."""
+_ODOMETRY_QUALITY_PCT = 100
+_N_CONTROLS = 16
+
+_F32_STATE = struct.Struct("<13f")
+_F32_COMMAND = struct.Struct("<4f")
+
+
+# --- codec ------------------------------------------------------------------------------------
+
+
+class Codec:
+    """One MAVLink 2 endpoint without I/O: messages to bytes and datagrams to messages.
+
+    Parameters
+    ----------
+    system_id
+        Source system id written into every packed frame (1..255).
+    component_id
+        Source component id (``CONTROLLER_COMPONENT_ID``, ``SIMULATOR_COMPONENT_ID``, ...).
+
+    Attributes
+    ----------
+    bad_frames
+        Count of rejected inputs: bytes before a frame start, frames with a bad CRC, length or
+        flags, and a frame cut off at the end of a datagram.
+    unknown_frames
+        Count of well-formed frames whose message id is not in the common dialect (their CRC
+        cannot be checked); they are dropped.
+    """
+
+    def __init__(self, system_id: int, component_id: int) -> None:
+        if ml.MAVLINK_IGNORE_CRC:
+            raise WireError(
+                "the environment sets MAV_IGNORE_CRC: pymavlink would accept corrupt frames"
+            )
+        if not (1 <= system_id <= 255 and 0 <= component_id <= 255):
+            raise WireError(f"bad ids: system {system_id!r}, component {component_id!r}")
+        self.mav = ml.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self.mav.robust_parsing = True
+        self.bad_frames = 0
+        self.unknown_frames = 0
+
+    def pack(self, msg: ml.MAVLink_message) -> bytes:
+        """One MAVLink 2 frame for ``msg`` with this endpoint's ids and the next sequence number.
+
+        Raises :class:`WireError` when a field does not fit its wire type.
+        """
+        try:
+            frame = msg.pack(self.mav)
+        except (struct.error, OverflowError, TypeError, AttributeError, IndexError) as exc:
+            raise WireError(f"cannot pack {msg.get_type()}: {exc}") from exc
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return frame
+
+    def parse(self, datagram: bytes) -> list[ml.MAVLink_message]:
+        """Every valid message in one datagram, in order; bad bytes are counted, never raised.
+
+        The datagram is taken as complete: a frame cut off at its end counts as bad and is
+        not carried over to the next call.
+        """
+        try:
+            found = self.mav.parse_buffer(datagram) or []
+        except Exception:
+            found = []
+            self.bad_frames += 1
+            self._reset()
+        out: list[ml.MAVLink_message] = []
+        for msg in found:
+            if isinstance(msg, ml.MAVLink_bad_data):
+                self.bad_frames += 1
+            elif isinstance(msg, ml.MAVLink_unknown):
+                self.unknown_frames += 1
+            else:
+                out.append(msg)
+        if self.mav.buf_len() > 0:
+            self.bad_frames += 1
+            self._reset()
+        return out
+
+    def _reset(self) -> None:
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        self.mav.expected_length = ml.HEADER_LEN_V1 + 2
+
+
+# --- float32 helpers --------------------------------------------------------------------------
+
+
+def _to_f32(values: Sequence[float], packer: struct.Struct, what: str) -> tuple[float, ...]:
+    """``values`` rounded to binary32 exactly as pymavlink's ``struct`` format ``f`` does."""
+    try:
+        out: tuple[float, ...] = packer.unpack(packer.pack(*values))
+    except OverflowError:
+        raise WireError(f"{what}: a value exceeds the float32 range") from None
+    if not all(map(math.isfinite, out)):
+        raise WireError(f"{what}: non-finite value")
+    return out
+
+
+def _check_time_usec(time_usec: int) -> int:
+    if not 0 <= time_usec <= _UINT64_MAX:
+        raise WireError(f"time_usec out of uint64 range: {time_usec!r}")
+    return int(time_usec)
+
+
+def _ms(time_boot_ms: int) -> int:
+    """``time_boot_ms`` wraps at 2^32 ms (49.7 days), as MAVLink's uint32 does."""
+    return int(time_boot_ms) & _UINT32_MASK
+
+
+def _check_finite(values: Sequence[float], what: str) -> None:
+    if not all(map(math.isfinite, values)):
+        raise WireError(f"{what}: non-finite value")
+
+
+# --- vehicle state: ODOMETRY ------------------------------------------------------------------
+
+
+class OdometryFloats(NamedTuple):
+    """The float fields of ODOMETRY that carry the state, float32-rounded, in wire frames."""
+
+    x_m: float
+    """Position north [m], MAV_FRAME_LOCAL_NED."""
+    y_m: float
+    """Position east [m]."""
+    z_m: float
+    """Position down [m]."""
+    q_w: float
+    """``q_ned_frd`` scalar part (FRD -> NED), sign kept."""
+    q_x: float
+    q_y: float
+    q_z: float
+    vx_m_s: float
+    """Velocity along body forward [m/s], MAV_FRAME_BODY_FRD."""
+    vy_m_s: float
+    """Velocity along body right [m/s]."""
+    vz_m_s: float
+    """Velocity along body down [m/s]."""
+    rollspeed_rad_s: float
+    """Body rate about forward [rad/s], FRD."""
+    pitchspeed_rad_s: float
+    """Body rate about right [rad/s]."""
+    yawspeed_rad_s: float
+    """Body rate about down [rad/s]."""
+
+
+@kernel
+def _state_to_wire(p_w: Vec3, v_w: Vec3, q_wb: Quat, omega_b: Vec3) -> tuple[float, ...]:
+    """ENU/FLU -> the 13 ODOMETRY floats in float64 (one compiled call: see _jit.py)."""
+    q_ned_frd = attitude_enu_flu_to_ned_frd(q_wb)
+    p = enu_to_ned(p_w)
+    # ODOMETRY's twist is in child_frame_id (BODY_FRD): v_frd = R(q_ned_frd)^T v_ned
+    v = quat.rotate_inverse(q_ned_frd, enu_to_ned(v_w))
+    w = flu_to_frd(omega_b)
+    q = q_ned_frd
+    return (p[0], p[1], p[2], q[0], q[1], q[2], q[3], v[0], v[1], v[2], w[0], w[1], w[2])
+
+
+@kernel
+def _wire_to_state(f: tuple[float, ...]) -> tuple[Vec3, Vec3, Quat, Vec3]:
+    """The 13 ODOMETRY floats -> ENU/FLU ``(p_w, v_w, q_wb, omega_b)``; renormalizes ``q``."""
+    q_ned_frd = quat.normalize((f[3], f[4], f[5], f[6]))  # divides by |q| > 0: sign kept
+    # v_ned = R(q_ned_frd) v_frd (the twist is in BODY_FRD)
+    v_ned = quat.rotate(q_ned_frd, (f[7], f[8], f[9]))
+    return (
+        ned_to_enu((f[0], f[1], f[2])),
+        ned_to_enu(v_ned),
+        attitude_ned_frd_to_enu_flu(q_ned_frd),
+        frd_to_flu((f[10], f[11], f[12])),
+    )
+
+
+def encode_state_floats(state: VehicleState) -> OdometryFloats:
+    """ENU/FLU state -> the ODOMETRY floats (NED / FRD), rounded to float32 like pymavlink.
+
+    ``state.q_wb`` is assumed unit norm. Raises :class:`WireError` for non-finite values or
+    values beyond the float32 range.
+    """
+    f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
+    return OdometryFloats._make(_to_f32(f, _F32_STATE, "ODOMETRY"))
+
+
+def decode_state_floats(f: OdometryFloats) -> VehicleState:
+    """ODOMETRY floats (NED / FRD) -> ENU/FLU state; the inverse of :func:`encode_state_floats`.
+
+    The quaternion is renormalized (dividing by its positive norm: the sign is kept) when
+    ``| |q| - 1 | <= QUAT_NORM_TOLERANCE`` and refused otherwise. Raises :class:`WireError`.
+    """
+    _check_finite(f, "ODOMETRY")
+    n = math.sqrt(f.q_w * f.q_w + f.q_x * f.q_x + f.q_y * f.q_y + f.q_z * f.q_z)
+    if not abs(n - 1.0) <= QUAT_NORM_TOLERANCE:
+        raise WireError(f"ODOMETRY: quaternion norm {n!r} is not 1 within {QUAT_NORM_TOLERANCE}")
+    p_w, v_w, q_wb, omega_b = _wire_to_state(tuple(f))
+    return VehicleState(p_w=p_w, v_w=v_w, q_wb=q_wb, omega_b=omega_b)
+
+
+def state_roundtrip(state: VehicleState) -> VehicleState:
+    """What the controller reconstructs from ``odometry(t, state)``, bit for bit, without bytes."""
+    return decode_state_floats(encode_state_floats(state))
+
+
+def odometry(
+    time_usec: int, state: VehicleState, *, reset_counter: int = 0
+) -> ml.MAVLink_odometry_message:
+    """ODOMETRY (#331) for ``state`` at simulated time ``time_usec`` [us] (module docstring).
+
+    ``reset_counter`` is taken modulo 256. Raises :class:`WireError` (see
+    :func:`encode_state_floats`).
+    """
+    f = encode_state_floats(state)
+    return ml.MAVLink_odometry_message(
+        time_usec=_check_time_usec(time_usec),
+        frame_id=ml.MAV_FRAME_LOCAL_NED,
+        child_frame_id=ml.MAV_FRAME_BODY_FRD,
+        x=f.x_m,
+        y=f.y_m,
+        z=f.z_m,
+        q=(f.q_w, f.q_x, f.q_y, f.q_z),
+        vx=f.vx_m_s,
+        vy=f.vy_m_s,
+        vz=f.vz_m_s,
+        rollspeed=f.rollspeed_rad_s,
+        pitchspeed=f.pitchspeed_rad_s,
+        yawspeed=f.yawspeed_rad_s,
+        pose_covariance=_COVARIANCE_UNKNOWN,
+        velocity_covariance=_COVARIANCE_UNKNOWN,
+        reset_counter=reset_counter % 256,
+        estimator_type=ml.MAV_ESTIMATOR_TYPE_NAIVE,
+        quality=_ODOMETRY_QUALITY_PCT,
+    )
+
+
+def state_from_odometry(msg: ml.MAVLink_message) -> tuple[int, VehicleState]:
+    """``(time_usec [us], state)`` from a received ODOMETRY, in the paper's frames.
+
+    Refuses (:class:`WireError`) other messages, frames other than ``LOCAL_NED`` /
+    ``BODY_FRD``, non-finite state fields and a quaternion norm off by more than
+    ``QUAT_NORM_TOLERANCE``. The covariances, reset counter and quality are not used.
+    """
+    if msg.get_type() != "ODOMETRY":
+        raise WireError(f"expected ODOMETRY, got {msg.get_type()}")
+    if msg.frame_id != ml.MAV_FRAME_LOCAL_NED:
+        raise WireError(f"ODOMETRY: frame_id {msg.frame_id} is not MAV_FRAME_LOCAL_NED")
+    if msg.child_frame_id != ml.MAV_FRAME_BODY_FRD:
+        raise WireError(f"ODOMETRY: child_frame_id {msg.child_frame_id} is not MAV_FRAME_BODY_FRD")
+    q = msg.q
+    f = OdometryFloats(
+        msg.x, msg.y, msg.z, q[0], q[1], q[2], q[3], msg.vx, msg.vy, msg.vz,
+        msg.rollspeed, msg.pitchspeed, msg.yawspeed,
+    )  # fmt: skip
+    return int(msg.time_usec), decode_state_floats(f)
+
+
+# --- standard views ---------------------------------------------------------------------------
+
+
+def attitude_quaternion(
+    time_boot_ms: int, state: VehicleState
+) -> ml.MAVLink_attitude_quaternion_message:
+    """ATTITUDE_QUATERNION (#31): ``q_ned_frd`` (sign kept) and body rates FRD [rad/s]."""
+    q = attitude_enu_flu_to_ned_frd(state.q_wb)
+    w = flu_to_frd(state.omega_b)
+    return ml.MAVLink_attitude_quaternion_message(
+        _ms(time_boot_ms), q[0], q[1], q[2], q[3], w[0], w[1], w[2]
+    )
+
+
+def attitude(time_boot_ms: int, state: VehicleState) -> ml.MAVLink_attitude_message:
+    """ATTITUDE (#30): roll, pitch, yaw [rad] (ZYX of ``q_ned_frd``) and rates FRD [rad/s].
+
+    For display only: Euler angles lose the sign of ``q``.
+    """
+    roll, pitch, yaw = quat.euler_zyx_deg(attitude_enu_flu_to_ned_frd(state.q_wb))
+    w = flu_to_frd(state.omega_b)
+    return ml.MAVLink_attitude_message(
+        _ms(time_boot_ms), math.radians(roll), math.radians(pitch), math.radians(yaw), *w
+    )
+
+
+def local_position_ned(
+    time_boot_ms: int, state: VehicleState
+) -> ml.MAVLink_local_position_ned_message:
+    """LOCAL_POSITION_NED (#32): position [m] and velocity [m/s], both world NED."""
+    p = enu_to_ned(state.p_w)
+    v = enu_to_ned(state.v_w)
+    return ml.MAVLink_local_position_ned_message(_ms(time_boot_ms), *p, *v)
+
+
+# --- actuator command: HIL_ACTUATOR_CONTROLS --------------------------------------------------
+
+
+class VehicleLimits(Protocol):
+    """What :meth:`ActuatorScale.from_vehicle` reads (``sitl.params.VehicleParams`` has it)."""
+
+    @property
+    def mass_kg(self) -> float: ...
+    @property
+    def gravity_m_s2(self) -> float: ...
+    @property
+    def max_thrust_n(self) -> float | None: ...
+    @property
+    def max_torque_nm(self) -> Vec3 | None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorScale:
+    """Full-scale values that map the command to ``controls[0..3]`` (module docstring).
+
+    Both sides of the link must use the same scale.
+    """
+
+    thrust_scale_n: float
+    """Thrust [N] sent as ``controls[0] = 1``."""
+    torque_scale_nm: tuple[float, float, float]
+    """Torques [N m] about body FRD x, y, z sent as ``controls[1..3] = 1``."""
+
+    def __post_init__(self) -> None:
+        values = (self.thrust_scale_n, *self.torque_scale_nm)
+        if len(self.torque_scale_nm) != 3 or not all(math.isfinite(v) and v > 0 for v in values):
+            raise ValueError(f"actuator scales must be finite and > 0, got {values!r}")
+
+    @classmethod
+    def from_vehicle(cls, vehicle: VehicleLimits) -> ActuatorScale:
+        """The scale both processes derive from the same vehicle parameters.
+
+        Full scale is the vehicle's limit where it has one: ``max_thrust_n`` [N] and
+        ``max_torque_nm`` [N m per body axis]. Unlimited (``None``) thrust is scaled by
+        ``2 m g`` (hover at 0.5) and unlimited torque by 1 N m; any positive scale is exact on
+        the wire since nothing is clipped.
+        """
+        thrust = vehicle.max_thrust_n
+        if thrust is None:
+            thrust = 2.0 * vehicle.mass_kg * vehicle.gravity_m_s2
+        torque = vehicle.max_torque_nm
+        if torque is None:
+            torque = (1.0, 1.0, 1.0)
+        return cls(float(thrust), (float(torque[0]), float(torque[1]), float(torque[2])))
+
+
+def encode_command_floats(command: Command, scale: ActuatorScale) -> tuple[float, ...]:
+    """``controls[0..3]`` for ``command``, float32-rounded like pymavlink (not clipped).
+
+    Raises :class:`WireError` for non-finite or out-of-float32-range values.
+    """
+    t_frd = flu_to_frd(command.torque_b_nm)
+    s = scale.torque_scale_nm
+    return _to_f32(
+        (
+            command.thrust_n / scale.thrust_scale_n,  # magnitude along body +z FLU (-z FRD)
+            t_frd[0] / s[0],
+            t_frd[1] / s[1],
+            t_frd[2] / s[2],
+        ),
+        _F32_COMMAND,
+        "HIL_ACTUATOR_CONTROLS",
+    )
+
+
+def decode_command_floats(controls: Sequence[float], scale: ActuatorScale) -> Command:
+    """``controls[0..3]`` -> :class:`Command` (thrust [N] along body +z, torque FLU [N m])."""
+    c = controls
+    _check_finite(c[:4], "HIL_ACTUATOR_CONTROLS")
+    s = scale.torque_scale_nm
+    torque_frd: Vec3 = (c[1] * s[0], c[2] * s[1], c[3] * s[2])
+    return Command(thrust_n=c[0] * scale.thrust_scale_n, torque_b_nm=frd_to_flu(torque_frd))
+
+
+def command_roundtrip(command: Command, scale: ActuatorScale) -> Command:
+    """What the vehicle reconstructs from ``actuator_controls(...)``, bit for bit."""
+    return decode_command_floats(encode_command_floats(command, scale), scale)
+
+
+def actuator_controls(
+    time_usec: int, command: Command, armed: bool, lockstep: bool, scale: ActuatorScale
+) -> ml.MAVLink_hil_actuator_controls_message:
+    """HIL_ACTUATOR_CONTROLS (#93) for ``command`` (layout in the module docstring).
+
+    ``time_usec`` [us] echoes the ODOMETRY the command answers.
+    """
+    c = encode_command_floats(command, scale)
+    mode = ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (ml.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    flags = ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if lockstep else 0
+    return ml.MAVLink_hil_actuator_controls_message(
+        _check_time_usec(time_usec), (*c, *(0.0,) * (_N_CONTROLS - 4)), mode, flags
+    )
+
+
+def command_from_actuator_controls(
+    msg: ml.MAVLink_message, scale: ActuatorScale
+) -> tuple[int, Command, bool, bool]:
+    """``(time_usec [us], command, armed, lockstep)`` from a received HIL_ACTUATOR_CONTROLS.
+
+    Refuses (:class:`WireError`) other messages and non-finite controls. No clipping.
+    """
+    if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
+        raise WireError(f"expected HIL_ACTUATOR_CONTROLS, got {msg.get_type()}")
+    _check_finite(msg.controls, "HIL_ACTUATOR_CONTROLS")
+    command = decode_command_floats(msg.controls, scale)
+    armed = bool(msg.mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    lockstep = bool(msg.flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+    return int(msg.time_usec), command, armed, lockstep
+
+
+# --- ground-station telemetry -----------------------------------------------------------------
+
+
+def heartbeat(armed: bool, system_status: int, custom_mode: int) -> ml.MAVLink_heartbeat_message:
+    """HEARTBEAT (#0) of the controller: the vehicle ground stations show (send at 1 Hz).
+
+    ``MAV_TYPE_QUADROTOR`` with ``MAV_AUTOPILOT_GENERIC`` (claiming PX4 or ArduPilot would make
+    ground stations expect those stacks' parameters and modes); ``base_mode`` is
+    ``CUSTOM_MODE_ENABLED | HIL_ENABLED``, plus ``SAFETY_ARMED`` when armed. ``system_status``
+    is a ``MAV_STATE`` (STANDBY or ACTIVE); ``custom_mode`` is hytrack's mode number.
+    Send it from component ``CONTROLLER_COMPONENT_ID`` (1).
+    """
+    base_mode = ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | ml.MAV_MODE_FLAG_HIL_ENABLED
+    if armed:
+        base_mode |= ml.MAV_MODE_FLAG_SAFETY_ARMED
+    return ml.MAVLink_heartbeat_message(
+        ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, base_mode, custom_mode, system_status, 3
+    )
+
+
+def vehicle_heartbeat() -> ml.MAVLink_heartbeat_message:
+    """HEARTBEAT (#0) of the simulator process, which ground stations must not take as a vehicle.
+
+    ``MAV_TYPE_ONBOARD_CONTROLLER`` (QGC ignores heartbeats of that type) with
+    ``MAV_AUTOPILOT_INVALID`` (MAVProxy ignores autopilot INVALID, and it marks the sender as
+    "not a flight controller" for everyone else), ``base_mode`` 0, ``MAV_STATE_ACTIVE``. Send it
+    from a component other than 1 (``SIMULATOR_COMPONENT_ID``), which QGC also ignores.
+    """
+    return ml.MAVLink_heartbeat_message(
+        ml.MAV_TYPE_ONBOARD_CONTROLLER, ml.MAV_AUTOPILOT_INVALID, 0, 0, ml.MAV_STATE_ACTIVE, 3
+    )
+
+
+def gcs_heartbeat() -> ml.MAVLink_heartbeat_message:
+    """HEARTBEAT (#0) of a ground-station client (e.g. ``hytrack fly``): ``MAV_TYPE_GCS``,
+    ``MAV_AUTOPILOT_INVALID``; send it from ids 255/190 like QGC and MAVProxy."""
+    return ml.MAVLink_heartbeat_message(
+        ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, ml.MAV_STATE_ACTIVE, 3
+    )
+
+
+def arm_command(
+    arm: bool,
+    *,
+    force: bool = False,
+    target_system: int = 1,
+    target_component: int = CONTROLLER_COMPONENT_ID,
+) -> ml.MAVLink_command_long_message:
+    """COMMAND_LONG ``MAV_CMD_COMPONENT_ARM_DISARM`` (400): ``param1`` 1 arm / 0 disarm,
+    ``param2`` 21196 when ``force``. The controller answers with COMMAND_ACK."""
+    return ml.MAVLink_command_long_message(
+        target_system,
+        target_component,
+        ml.MAV_CMD_COMPONENT_ARM_DISARM,
+        0,
+        1.0 if arm else 0.0,
+        float(_FORCE_ARM_MAGIC) if force else 0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
+
+
+SYS_STATUS_SENSORS: int = (
+    ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | ml.MAV_SYS_STATUS_AHRS
+    | ml.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | ml.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | ml.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | ml.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | ml.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
+"""What the controller has: the state from the simulator (gyro, accelerometer, AHRS stand for
+it), rate, attitude, altitude and position control (the tracker), and motor outputs."""
+_STATE_SENSORS = (
+    ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL | ml.MAV_SYS_STATUS_AHRS
+)
+
+
+def sys_status(
+    *,
+    healthy: bool = True,
+    load_permille: int = 0,
+    drop_rate_comm_cpct: int = 0,
+    errors_comm: int = 0,
+) -> ml.MAVLink_sys_status_message:
+    """SYS_STATUS (#1) with coherent sensor bits.
+
+    ``present = enabled = SYS_STATUS_SENSORS``; ``health`` is the same set (minus gyro,
+    accelerometer and AHRS when ``healthy`` is False: the state stream from the vehicle is
+    stale or absent),
+    plus ``MAV_SYS_STATUS_GEOFENCE``: "no fence breach", as ArduPilot reports it. MAVProxy's
+    fence module starts out "healthy" and announces "fence breach" at the first SYS_STATUS
+    whose geofence health bit is clear, even with no fence present. ``load_permille`` is the
+    main-loop load [0.1 %]; ``drop_rate_comm_cpct`` the drop rate [0.01 %]. No battery
+    (voltage UINT16_MAX, current and remaining -1).
+    """
+    health = SYS_STATUS_SENSORS | ml.MAV_SYS_STATUS_GEOFENCE
+    if not healthy:
+        health &= ~_STATE_SENSORS
+    return ml.MAVLink_sys_status_message(
+        SYS_STATUS_SENSORS,
+        SYS_STATUS_SENSORS,
+        health,
+        max(0, min(1000, int(load_permille))),
+        0xFFFF,
+        -1,
+        -1,
+        max(0, min(10000, int(drop_rate_comm_cpct))),
+        max(0, min(0xFFFF, int(errors_comm))),
+        0,
+        0,
+        0,
+        0,
+    )
+
+
+_POSITION_TARGET_PVA: int = (
+    ml.POSITION_TARGET_TYPEMASK_YAW_IGNORE | ml.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+"""Position, velocity and acceleration valid; yaw and yaw rate ignored (the tracker's
+reference is a position trajectory only)."""
+
+
+def position_target_local_ned(
+    time_boot_ms: int, reference: ReferenceSample
+) -> ml.MAVLink_position_target_local_ned_message:
+    """POSITION_TARGET_LOCAL_NED (#85): the reference ``pd, pd', pd''`` in world NED.
+
+    ``coordinate_frame = MAV_FRAME_LOCAL_NED``; position [m], velocity [m/s], acceleration
+    [m/s^2] set, yaw and yaw rate ignored (``type_mask`` bits 10, 11).
+    """
+    p = enu_to_ned(reference.p_w)
+    v = enu_to_ned(reference.v_w)
+    a = enu_to_ned(reference.a_w)
+    return ml.MAVLink_position_target_local_ned_message(
+        _ms(time_boot_ms), ml.MAV_FRAME_LOCAL_NED, _POSITION_TARGET_PVA, *p, *v, *a, 0.0, 0.0
+    )
+
+
+def attitude_target(
+    time_boot_ms: int, q0_wb: Quat, omega0_b: Vec3, thrust_normalized: float
+) -> ml.MAVLink_attitude_target_message:
+    """ATTITUDE_TARGET (#83): the tracker's reference attitude ``q0`` and rate ``omega0``.
+
+    ``q0_wb`` (ENU/FLU) goes out as ``q_ned_frd`` with its sign kept (``h`` picks the
+    hemisphere), ``omega0_b`` [rad/s] FLU as FRD body rates. ``thrust_normalized`` is the
+    thrust magnitude over full scale (e.g. ``T0 / thrust_scale_n``), 0..1 nominal, not clipped.
+    ``type_mask`` 0: every field valid.
+    """
+    q = attitude_enu_flu_to_ned_frd(q0_wb)
+    w = flu_to_frd(omega0_b)
+    return ml.MAVLink_attitude_target_message(
+        _ms(time_boot_ms), 0, q, w[0], w[1], w[2], float(thrust_normalized)
+    )
+
+
+def _ascii_name(name: str, max_len: int) -> bytes:
+    try:
+        raw = name.encode("ascii")
+    except UnicodeEncodeError:
+        raise WireError(f"name {name!r} is not ASCII") from None
+    if not 1 <= len(raw) <= max_len or b"\x00" in raw:
+        raise WireError(f"name {name!r} must be 1..{max_len} characters without NUL")
+    return raw
+
+
+def named_value_float(
+    time_boot_ms: int, name: str, value: float
+) -> ml.MAVLink_named_value_float_message:
+    """NAMED_VALUE_FLOAT (#251): a scalar for plots (``"h"``, ``"V2"``, ``"jumps"``, ...).
+
+    ``name``: ASCII, 1..10 characters (the wire field is ``char[10]``); else :class:`WireError`.
+    """
+    return ml.MAVLink_named_value_float_message(
+        _ms(time_boot_ms), _ascii_name(name, 10), float(value)
+    )
+
+
+def debug_float_array(
+    time_usec: int, name: str, array_id: int, data: Sequence[float]
+) -> ml.MAVLink_debug_float_array_message:
+    """DEBUG_FLOAT_ARRAY (#350): up to 58 floats under one name (e.g. a diagnostics vector).
+
+    ``time_usec`` [us]; ``name`` ASCII 1..10 characters; ``array_id`` 0..65535; ``data`` is
+    zero-padded to 58 (MAVLink 2 then trims trailing zeros from the frame).
+    """
+    if len(data) > 58:
+        raise WireError(f"DEBUG_FLOAT_ARRAY holds 58 floats, got {len(data)}")
+    if not 0 <= array_id <= 0xFFFF:
+        raise WireError(f"array_id out of uint16 range: {array_id!r}")
+    padded = (*map(float, data), *(0.0,) * (58 - len(data)))
+    return ml.MAVLink_debug_float_array_message(
+        _check_time_usec(time_usec), _ascii_name(name, 10), array_id, padded
+    )
+
+
+_STATUSTEXT_LEN = 50
+
+
+def statustext(
+    severity: int, text: str, *, chunk_id: int | None = None
+) -> list[ml.MAVLink_statustext_message]:
+    """STATUSTEXT (#253) messages for ``text``: one if it fits 50 characters, else chunks.
+
+    Non-ASCII characters become ``?``. A text of up to 50 characters is one message with
+    ``id = 0`` ("emit immediately"). A longer one is split in 50-character chunks with
+    ``chunk_seq = 0, 1, ...`` and a common non-zero ``id`` (``chunk_id``, by default derived
+    from the text's CRC-32); receivers take a chunk with a NUL in its text as the last, so
+    a text whose length is a multiple of 50 gets an empty final chunk. ``severity`` is a
+    ``MAV_SEVERITY``.
+    """
+    raw = text.encode("ascii", errors="replace")
+    if len(raw) <= _STATUSTEXT_LEN:
+        return [ml.MAVLink_statustext_message(severity, raw, 0, 0)]
+    if chunk_id is None:
+        chunk_id = (zlib.crc32(raw) & 0xFFFF) or 1
+    if not 1 <= chunk_id <= 0xFFFF:
+        raise WireError(f"statustext chunk_id must be 1..65535, got {chunk_id!r}")
+    chunks = [raw[i : i + _STATUSTEXT_LEN] for i in range(0, len(raw), _STATUSTEXT_LEN)]
+    if len(chunks[-1]) == _STATUSTEXT_LEN:
+        chunks.append(b"")
+    if len(chunks) > 256:
+        raise WireError(f"statustext too long: {len(raw)} characters")
+    return [
+        ml.MAVLink_statustext_message(severity, chunk, chunk_id, seq)
+        for seq, chunk in enumerate(chunks)
+    ]
+
+
+def command_ack(
+    command: int,
+    result: int,
+    *,
+    target_system: int = 0,
+    target_component: int = 0,
+    progress: int = 0,
+    result_param2: int = 0,
+) -> ml.MAVLink_command_ack_message:
+    """COMMAND_ACK (#77) for ``command`` (``MAV_CMD``) with ``result`` (``MAV_RESULT``).
+
+    Set ``target_system`` / ``target_component`` to the sender of the command.
+    """
+    return ml.MAVLink_command_ack_message(
+        command, result, progress, result_param2, target_system, target_component
+    )
+
+
+def autopilot_version(
+    version: tuple[int, int, int] = (0, 1, 0),
+    *,
+    capabilities: int = ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+    custom_version: bytes = b"",
+    uid: int = 0,
+) -> ml.MAVLink_autopilot_version_message:
+    """AUTOPILOT_VERSION (#148), which QGC requests on connect.
+
+    ``flight_sw_version = major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_DEV``;
+    ``capabilities`` a ``MAV_PROTOCOL_CAPABILITY`` bitmask (default: MAVLink 2 only; add the
+    parameter-encoding bit the parameter server implements); ``custom_version`` up to 8
+    bytes (e.g. a git hash prefix) as ``flight_custom_version``; ``uid`` the 64-bit vehicle id.
+    """
+    major, minor, patch = version
+    if not all(0 <= v <= 255 for v in version):
+        raise WireError(f"version parts must be 0..255, got {version!r}")
+    if len(custom_version) > 8:
+        raise WireError("custom_version holds at most 8 bytes")
+    sw = (major << 24) | (minor << 16) | (patch << 8) | ml.FIRMWARE_VERSION_TYPE_DEV
+    custom = tuple(custom_version.ljust(8, b"\x00"))
+    zeros8 = (0,) * 8
+    return ml.MAVLink_autopilot_version_message(
+        capabilities, sw, 0, 0, 0, custom, zeros8, zeros8, 0, 0, uid
+    )
+
+
+def timesync_reply(tc1_ns: int, ts1: int) -> ml.MAVLink_timesync_message:
+    """TIMESYNC (#111) answering a request: ``tc1`` = own time [ns], ``ts1`` echoed as received."""
+    return ml.MAVLink_timesync_message(int(tc1_ns), int(ts1))

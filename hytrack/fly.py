@@ -1,0 +1,246 @@
+"""``hytrack fly``: the vehicle and the controller as two OS processes over loopback UDP.
+
+1. resolve the configuration once and write it into the run folder, so both processes fly
+   exactly the same numbers;
+2. compile the kernels in this process (both children then load them from the cache);
+3. start ``hytrack ctl`` and ``hytrack sitl``; talk to the controller as a ground station would
+   (its GCS port): wait for its heartbeat saying the vehicle link is up, arm it, watch the
+   flight;
+4. when the vehicle has flown the scenario, stop the controller (SIGTERM: it closes its log),
+   merge both logs into ``run.mcap`` and print the review summary.
+
+Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period); the
+logs are merged as far as they go. The exit code is non-zero when a process failed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+
+from flightctl import wire
+from flightctl.errors import HytrackError
+from flightctl.pair import PairPorts
+from flightctl.udp import UdpEndpoint
+from hytrack.config import RunConfig
+from hytrack.progress import LiveFigures, PairProgress
+
+START_TIMEOUT_S = 120.0
+"""How long the children may take to come up (a first run compiles the kernels)."""
+STOP_GRACE_S = 5.0
+
+
+class FlightError(HytrackError):
+    """A process of the pair failed or never came up."""
+
+
+@dataclass(frozen=True)
+class FlyOptions:
+    ports: PairPorts
+    lockstep: bool = True
+    run_dir: Path = Path("runs")
+    pin_cpu: int | None = None
+    show_progress: bool = True
+
+
+class _Interrupt:
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signal = signum
+
+
+def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path) -> list[str]:
+    p = options.ports
+    argv = [
+        sys.executable, "-m", "hytrack.cli", command,
+        "--config", str(config_path),
+        "--base-port", str(p.vehicle),
+        "--gcs-out-port", str(p.gcs_out),
+        "--log", str(log_path),
+        "--lockstep" if options.lockstep else "--realtime",
+    ]  # fmt: skip
+    if options.pin_cpu is not None:
+        argv += ["--pin-cpu", str(options.pin_cpu)]
+    return argv
+
+
+class GroundLink:
+    """This process as a ground station on the controller's GCS port."""
+
+    def __init__(self, ports: PairPorts) -> None:
+        self.endpoint = UdpEndpoint(ports.host, 0)
+        self.controller = (ports.host, ports.gcs)
+        self.codec = wire.Codec(255, 190)  # a ground station's ids
+        self.last_heartbeat: object | None = None
+        self.figures = LiveFigures()
+        self.acks: list[object] = []
+        self._sent_heartbeat = -math.inf
+
+    def poll(self, timeout_s: float) -> None:
+        now = time.monotonic()
+        if now - self._sent_heartbeat >= 1.0:
+            self.endpoint.send(self.codec.pack(wire.gcs_heartbeat()), self.controller)
+            self._sent_heartbeat = now
+        import select
+
+        ready, _, _ = select.select([self.endpoint], [], [], timeout_s)
+        if not ready:
+            return
+        for data, _ in self.endpoint.receive():
+            for msg in self.codec.parse(data):
+                kind = msg.get_type()
+                if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+                    self.last_heartbeat = msg
+                elif kind == "COMMAND_ACK":
+                    self.acks.append(msg)
+                elif kind == "NAMED_VALUE_FLOAT":
+                    self.figures.update(msg.name, msg.value)
+
+    def vehicle_link_up(self) -> bool:
+        hb = self.last_heartbeat
+        return hb is not None and hb.system_status in (  # type: ignore[attr-defined]
+            wire.MAV_STATE_STANDBY,
+            wire.MAV_STATE_ACTIVE,
+        )
+
+    def arm(self) -> bool:
+        self.acks.clear()
+        self.endpoint.send(self.codec.pack(wire.arm_command(True)), self.controller)
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            self.poll(0.05)
+            for ack in self.acks:
+                if ack.command == wire.MAV_CMD_COMPONENT_ARM_DISARM:  # type: ignore[attr-defined]
+                    return ack.result == wire.MAV_RESULT_ACCEPTED  # type: ignore[attr-defined]
+        return False
+
+    def close(self) -> None:
+        self.endpoint.close()
+
+
+def _readable(path: Path) -> bool:
+    """A log that exists and has at least its header (a process killed at start may leave none)."""
+    from logs.reader import LogReadError, read_log
+
+    if not path.exists():
+        return False
+    try:
+        read_log(path)
+    except LogReadError:
+        return False
+    return True
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> int:
+    """SIGTERM, then SIGKILL after the grace period; returns the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(STOP_GRACE_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
+    """Fly the pair; returns ``(exit code, merged log path)``."""
+    from hytrack.sim import warm_up
+    from logs.merge import merge_logs
+    from logs.writer import run_metadata
+
+    run_dir = options.run_dir
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config_path = run_dir / "config.toml"
+    config_path.write_text(config.to_toml())
+    warm_up(config)
+
+    interrupt = _Interrupt()
+    previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    ctl_log, veh_log, merged = (
+        run_dir / "controller.mcap",
+        run_dir / "vehicle.mcap",
+        run_dir / "run.mcap",
+    )
+    ground = GroundLink(options.ports)
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    outputs = {name: (run_dir / f"{name}.out").open("wb") for name in ("ctl", "sitl")}
+    failure: str | None = None
+    try:
+        procs["ctl"] = subprocess.Popen(
+            _child("ctl", config_path, options, ctl_log),
+            stdout=outputs["ctl"],
+            stderr=subprocess.STDOUT,
+        )
+        procs["sitl"] = subprocess.Popen(
+            _child("sitl", config_path, options, veh_log),
+            stdout=outputs["sitl"],
+            stderr=subprocess.STDOUT,
+        )
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while not ground.vehicle_link_up():
+            ground.poll(0.05)
+            if interrupt.signal is not None:
+                raise KeyboardInterrupt
+            for name, proc in procs.items():
+                if proc.poll() is not None:
+                    raise FlightError(
+                        f"{name} exited with code {proc.returncode} at start-up"
+                        f" (see {run_dir / (name + '.out')})"
+                    )
+            if time.monotonic() > deadline:
+                raise FlightError(
+                    f"no heartbeat with the vehicle link up within {START_TIMEOUT_S:g} s"
+                )
+        for _ in range(5):
+            if ground.arm():
+                break
+        else:
+            raise FlightError("the controller did not accept arming")
+        with PairProgress(config.duration_s, enabled=options.show_progress) as progress:
+            while procs["sitl"].poll() is None:
+                ground.poll(0.1)
+                progress.update(ground.figures)
+                if interrupt.signal is not None:
+                    raise KeyboardInterrupt
+                if procs["ctl"].poll() is not None:
+                    raise FlightError(f"ctl exited with code {procs['ctl'].returncode} mid-flight")
+            progress.update(ground.figures, done=True)
+        if procs["sitl"].returncode != 0:
+            failure = f"sitl exited with code {procs['sitl'].returncode}"
+    except KeyboardInterrupt:
+        failure = "interrupted"
+    except FlightError as exc:
+        failure = str(exc)
+    finally:
+        codes = {name: _stop(proc) for name, proc in procs.items()}
+        ground.close()
+        for f in outputs.values():
+            f.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    inputs = [p for p in (ctl_log, veh_log) if _readable(p)]
+    if inputs:
+        merge_logs(
+            inputs,
+            merged,
+            metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
+            config_toml=config.to_toml(),
+        )
+    if failure is not None:
+        print(f"hytrack: error: {failure}; exit codes {json.dumps(codes)}", file=sys.stderr)
+        return (130 if failure == "interrupted" else 1), merged
+    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGTERM)}
+    if bad:
+        print(f"hytrack: error: process failed: {bad}", file=sys.stderr)
+        return 1, merged
+    return 0, merged

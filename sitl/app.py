@@ -1,0 +1,348 @@
+"""``hytrack sitl``: the vehicle process.
+
+The eq. (2) model at its physics rate, talking MAVLink over UDP to the controller:
+
+* sends ODOMETRY (#331, pose NED, twist body FRD, ``time_usec`` = simulated time) once per
+  control period, ATTITUDE_QUATERNION and LOCAL_POSITION_NED at a lower rate for anyone
+  listening, and a HEARTBEAT every wall second;
+* applies HIL_ACTUATOR_CONTROLS (#93) it receives, after its actuator model.
+
+Lockstep (default): the vehicle advances one control period only when the command answering
+its last state (same ``time_usec``) has arrived. Nobody reads the wall clock for the dynamics,
+so a run is deterministic. A lost state or command is recovered by resending the state after
+``resend_timeout_s`` (counted); stale and duplicate commands are recognized by ``time_usec``
+and dropped (counted).
+
+Real time: the physics advances with the wall clock; the latest command applies from its
+arrival; latency (state sent -> command applied) is recorded.
+
+Both modes hold the vehicle at ``t = 0`` until the first *armed* command arrives, so a run
+starts when the controller is armed, not when the process starts.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import select
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+
+from flightctl import wire
+from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
+from flightctl.tracker.core import Command, VehicleState
+from flightctl.udp import UdpEndpoint
+from hytrack.config import RunConfig
+from logs import schemas
+from logs.writer import TelemetryWriter, run_metadata
+from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.dynamics import pack, unpack
+from sitl.integrate import propagate
+
+log = logging.getLogger(__name__)
+
+STANDARD_VIEW_EVERY = 5
+"""ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out every this many control periods."""
+
+
+@dataclass(frozen=True)
+class VehicleOptions:
+    ports: PairPorts = field(default_factory=PairPorts)
+    lockstep: bool = True
+    resend_timeout_s: float = 0.02
+    log_path: Path | None = None
+    hold_until_armed: bool = True
+    give_up_s: float = 30.0
+    """Stop (exit code 3) after this long without any command from the controller."""
+
+
+@dataclass
+class VehicleReport:
+    steps: int = 0
+    resends: int = 0
+    stale_commands: int = 0
+    rejected_commands: int = 0
+    bad_frames: int = 0
+    overruns: int = 0
+    latencies_s: list[float] = field(default_factory=list)
+    finished: bool = False
+    gave_up: bool = False
+    time_physics_s: float = 0.0
+    time_wire_s: float = 0.0
+    time_logging_s: float = 0.0
+
+
+class _Stop:
+    """Set by SIGINT/SIGTERM: the loop ends at the next iteration and the log is closed."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+
+class Vehicle:
+    """The simulated vehicle: state, actuator model, and its side of the link."""
+
+    def __init__(self, config: RunConfig, options: VehicleOptions) -> None:
+        self.config = config
+        self.options = options
+        ic = config.initial
+        self.x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+        self.model = config.vehicle.model()
+        self.limits = ActuatorLimits.from_params(config.vehicle)
+        self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+        self.codec = wire.Codec(VEHICLE_SYSID, VEHICLE_COMPID)
+        self.endpoint = UdpEndpoint(options.ports.host, options.ports.vehicle)
+        self.controller = (options.ports.host, options.ports.controller)
+        self.period_us = config.control_period_us
+        self.substeps = config.substeps
+        self.dt_phys = config.vehicle.physics_dt_s
+        self.k = 0  # control periods elapsed
+        self.report = VehicleReport()
+        self.writer: TelemetryWriter | None = None
+        self._last_heartbeat = -math.inf
+        self._last_command_wall = time.monotonic()
+        self._armed_seen = False
+
+    # -- wire ----------------------------------------------------------------------------
+    @property
+    def t_us(self) -> int:
+        return self.k * self.period_us
+
+    def state(self) -> VehicleState:
+        p, v, q, w = unpack(self.x)
+        return VehicleState(p, v, q, w)
+
+    def send_state(self) -> float:
+        """Send the state at ``t_us``; returns the wall time it left."""
+        start = time.perf_counter()
+        state = self.state()
+        data = self.codec.pack(wire.odometry(self.t_us, state))
+        if self.k % STANDARD_VIEW_EVERY == 0:
+            ms = self.t_us // 1000
+            data += self.codec.pack(wire.attitude_quaternion(ms, state))
+            data += self.codec.pack(wire.local_position_ned(ms, state))
+        self.endpoint.send(data, self.controller)
+        now = time.perf_counter()
+        self.report.time_wire_s += now - start
+        return now
+
+    def heartbeat(self, now: float) -> None:
+        if now - self._last_heartbeat >= 1.0:
+            self.endpoint.send(self.codec.pack(wire.vehicle_heartbeat()), self.controller)
+            self._last_heartbeat = now
+
+    def commands(self) -> list[tuple[int, Command, bool]]:
+        """Decoded HIL_ACTUATOR_CONTROLS waiting now: ``(time_usec, command, armed)``."""
+        start = time.perf_counter()
+        out = []
+        for data, _ in self.endpoint.receive():
+            for msg in self.codec.parse(data):
+                if msg.get_msgId() != wire.HIL_ACTUATOR_CONTROLS_ID:
+                    continue
+                try:
+                    t_us, command, armed, _ = wire.command_from_actuator_controls(msg, self.scale)
+                except wire.WireError as exc:
+                    self.report.rejected_commands += 1
+                    self._event("command_rejected", str(exc))
+                    continue
+                out.append((t_us, command, armed))
+        self.report.bad_frames = self.codec.bad_frames
+        self.report.time_wire_s += time.perf_counter() - start
+        if out:
+            self._last_command_wall = time.monotonic()
+        return out
+
+    # -- physics and log -------------------------------------------------------------------
+    def apply(self, command: Command, n_phys_steps: int) -> None:
+        thrust, torque, _ = apply_limits(
+            command.thrust_n,
+            command.torque_b_nm,
+            self.limits.max_thrust_n,
+            self.limits.max_torque_nm,
+        )
+        start = time.perf_counter()
+        self.x = propagate(self.x, thrust, torque, self.model, self.dt_phys, n_phys_steps)
+        self.report.time_physics_s += time.perf_counter() - start
+
+    def log_truth(self, t_us: int) -> None:
+        if self.writer is None:
+            return
+        start = time.perf_counter()
+        state = self.state()
+        t_s = t_us / 1e6
+        self.writer.write(
+            schemas.GROUND_TRUTH,
+            t_us * 1000,
+            {
+                "t_s": t_s,
+                "p_w_m": state.p_w,
+                "v_w_m_s": state.v_w,
+                "q_wb": state.q_wb,
+                "omega_b_rad_s": state.omega_b,
+            },
+        )
+        self.report.time_logging_s += time.perf_counter() - start
+
+    def log_latency(self, t_us: int, latency_s: float) -> None:
+        self.report.latencies_s.append(latency_s)
+        if self.writer is not None:
+            self.writer.write(
+                schemas.VEHICLE_TIMING,
+                t_us * 1000,
+                {"t_s": t_us / 1e6, "latency_s": latency_s, "wall_time_s": time.time()},
+            )
+
+    def _event(self, event: str, detail: str) -> None:
+        log.debug("%s: %s", event, detail)
+        if self.writer is not None:
+            self.writer.write(
+                schemas.LINK_EVENT,
+                self.t_us * 1000,
+                {"t_s": self.t_us / 1e6, "source": "vehicle", "event": event, "detail": detail},
+            )
+
+    def _controller_silent(self) -> bool:
+        return time.monotonic() - self._last_command_wall > self.options.give_up_s
+
+    # -- loops ------------------------------------------------------------------------------
+    def run(self, stop: _Stop) -> VehicleReport:
+        with self._log():
+            if self.options.lockstep:
+                self._run_lockstep(stop)
+            else:
+                self._run_realtime(stop)
+        self.report.steps = self.k
+        return self.report
+
+    def _log(self) -> TelemetryWriter | _NoLog:
+        if self.options.log_path is None:
+            return _NoLog()
+        self.writer = TelemetryWriter(
+            self.options.log_path,
+            metadata=run_metadata(self.config.to_dict(), ["hytrack", "sitl"]),
+            config_toml=self.config.to_toml(),
+        )
+        return self.writer
+
+    def _run_lockstep(self, stop: _Stop) -> None:
+        n_steps = self.config.n_steps
+        self.log_truth(0)
+        sent = self.send_state()
+        while not stop.requested:
+            now = time.perf_counter()
+            self.heartbeat(now)
+            wait = self.options.resend_timeout_s - (now - sent)
+            if wait <= 0:
+                if self._controller_silent():
+                    self.report.gave_up = True
+                    self._event("gave_up", "no command from the controller")
+                    return
+                if self._armed_seen:
+                    self.report.resends += 1
+                    self._event("resend", f"no command for t = {self.t_us} us")
+                sent = self.send_state()
+                continue
+            ready, _, _ = select.select([self.endpoint], [], [], wait)
+            if not ready:
+                continue
+            for t_us, command, armed in self.commands():
+                if t_us != self.t_us:
+                    self.report.stale_commands += 1
+                    continue
+                if not armed and not self._armed_seen and self.options.hold_until_armed:
+                    continue  # hold at t = 0 until the controller arms
+                self._armed_seen = True
+                if self.k >= n_steps:
+                    self.report.finished = True
+                    return
+                self.apply(command, self.substeps)
+                self.k += 1
+                self.log_truth(self.t_us)
+                sent = self.send_state()
+
+    def _run_realtime(self, stop: _Stop) -> None:
+        n_phys = self.config.n_steps * self.substeps
+        j = 0  # physics steps elapsed
+        command = Command(0.0, (0.0, 0.0, 0.0))
+        sent_at: dict[int, float] = {}
+        self.log_truth(0)
+        sent_at[0] = self.send_state()
+        start_wall: float | None = None
+        while not stop.requested and j < n_phys:
+            now = time.perf_counter()
+            self.heartbeat(now)
+            if start_wall is None:
+                deadline = now + self.options.resend_timeout_s
+            else:
+                deadline = start_wall + (j + 1) * self.dt_phys
+            wait = deadline - now
+            if wait > 0:
+                ready, _, _ = select.select([self.endpoint], [], [], wait)
+                if ready:
+                    for t_us, cmd, armed in self.commands():
+                        if t_us not in sent_at:
+                            self.report.stale_commands += 1
+                            continue
+                        if not armed and start_wall is None and self.options.hold_until_armed:
+                            continue
+                        if start_wall is None:
+                            start_wall = time.perf_counter()
+                            self._armed_seen = True
+                        latency = time.perf_counter() - sent_at.pop(t_us)
+                        for old in [t for t in sent_at if t < t_us]:
+                            del sent_at[old]  # superseded: never applied
+                        self.log_latency(t_us, latency)
+                        command = cmd
+                continue
+            if start_wall is None:
+                if self._controller_silent():
+                    self.report.gave_up = True
+                    return
+                sent_at[0] = self.send_state()  # still waiting to be armed
+                continue
+            if now - deadline > self.dt_phys:
+                self.report.overruns += 1
+            self.apply(command, 1)
+            j += 1
+            if j % self.substeps == 0:
+                self.k = j // self.substeps
+                self.log_truth(self.t_us)
+                sent_at[self.t_us] = self.send_state()
+        self.report.finished = j >= n_phys
+
+
+class _NoLog:
+    def __enter__(self) -> _NoLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+
+def run(config: RunConfig, options: VehicleOptions) -> int:
+    """Run the vehicle until the scenario's end or a signal; returns the exit code."""
+    stop = _Stop()
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    vehicle = Vehicle(config, options)
+    try:
+        report = vehicle.run(stop)
+    finally:
+        vehicle.endpoint.close()
+    log.info("vehicle: %s", report)
+    if report.gave_up:
+        return 3
+    return 0
+
+
+def pin_to_cpu(cpu: int | None) -> None:
+    """Pin this process to one CPU (both processes of a lockstep pair share one core)."""
+    if cpu is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {cpu})
