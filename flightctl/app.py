@@ -16,12 +16,14 @@ tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration
 
 from __future__ import annotations
 
+import gc
+import json
 import logging
 import math
 import select
 import signal
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -40,7 +42,7 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
-from flightctl.udp import Address, UdpEndpoint
+from flightctl.udp import Address, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from logs import schemas
 from logs.writer import TelemetryWriter, run_metadata
@@ -48,6 +50,8 @@ from logs.writer import TelemetryWriter, run_metadata
 log = logging.getLogger(__name__)
 
 ZERO_COMMAND = Command(0.0, (0.0, 0.0, 0.0))
+LOCKSTEP_SPIN_S = 0.0003
+"""In lockstep, poll this long for the next state before sleeping (udp.wait_readable)."""
 VEHICLE_TIMEOUT_S = 1.0
 """The vehicle link counts as lost after this long without a state."""
 
@@ -116,6 +120,9 @@ class Controller:
         self.last_ref: ReferenceSample | None = None
         self.last_state: VehicleState | None = None
         self.last_command = ZERO_COMMAND
+        self._pending_log: (
+            tuple[int, VehicleState, ReferenceSample, Command, Diagnostics] | None
+        ) = None
         self.boot = time.monotonic()
         self.server = GroundStationServer(
             self.params,
@@ -131,6 +138,8 @@ class Controller:
             return False, "no vehicle state yet"
         if armed and not self.armed:
             self.memory = None  # fresh q0 and h at the next state
+            self.latest_stepped = None  # answer the current state again, armed this time
+            self.last_packet = None
         self.armed = armed
         self._event("armed" if armed else "disarmed", "")
         return True, ""
@@ -169,7 +178,7 @@ class Controller:
             self.report.steps += 1
             self.report.jumps += diag.jumped
             self.last_diag, self.last_ref = diag, ref
-            self._log_step(t_us, state, ref, command, diag)
+            self._pending_log = (t_us, state, ref, command, diag)
         self.last_state = state
         self.last_command = command
         start = time.perf_counter()
@@ -177,6 +186,13 @@ class Controller:
         packet = self.codec.pack(msg)
         self.report.time_wire_s += time.perf_counter() - start
         return packet
+
+    def send_command(self, packet: bytes) -> None:
+        """Send a command to the vehicle, then log the step that made it (off the latency path)."""
+        self.link.send(packet, self.vehicle_addr)
+        if self._pending_log is not None:
+            pending, self._pending_log = self._pending_log, None
+            self._log_step(*pending)
 
     def _log_step(
         self,
@@ -245,7 +261,7 @@ class Controller:
         packet = self.control(t_us, state)
         if self.armed:
             self.last_t_us, self.last_packet = t_us, packet
-        self.link.send(packet, self.vehicle_addr)
+        self.send_command(packet)
 
     # -- ground stations -------------------------------------------------------------------
     def _gcs_send(self, msg: Any) -> None:
@@ -328,12 +344,15 @@ class Controller:
                 metadata=run_metadata(self.config.to_dict(), ["hytrack", "ctl"]),
                 config_toml=self.config.to_toml(),
             )
+        gc.collect()
+        gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
         try:
             if self.options.lockstep:
                 self._run_lockstep(stop)
             else:
                 self._run_realtime(stop)
         finally:
+            gc.enable()
             if self.writer is not None:
                 self.writer.close()
             self.link.close()
@@ -342,7 +361,7 @@ class Controller:
 
     def _run_lockstep(self, stop: _Stop) -> None:
         while not stop.requested:
-            ready, _, _ = select.select([self.link, self.gcs], [], [], 0.01)
+            ready = wait_readable([self.link, self.gcs], 0.01, LOCKSTEP_SPIN_S)
             now = time.monotonic()
             if self.link in ready:
                 for t_us, state in self._vehicle_states():
@@ -350,49 +369,62 @@ class Controller:
             self._serve_gcs(now)
 
     def _run_realtime(self, stop: _Stop) -> None:
+        """Step on each new state as it arrives, at most about ``rate_hz``.
+
+        Like a flight stack's control module woken by its estimator, the step follows the
+        arrival of a new state (latency is then the wire and the step, not a timer's phase);
+        a state arriving sooner than 3/4 of a period after the last step waits for it, and a
+        period and a half without any new state resends the last command (counted).
+        """
         period = 1.0 / self.params.rate_hz
-        next_tick = time.perf_counter() + period
-        last_tick: float | None = None
+        last_step: float | None = None
+        last_was_state = False
         while not stop.requested:
-            wait = next_tick - time.perf_counter()
-            if wait > 0:
-                ready, _, _ = select.select([self.link, self.gcs], [], [], wait)
-                if self.link in ready:
-                    states = self._vehicle_states()
-                    if states:
-                        newest = max(states, key=lambda s: s[0])
-                        if self.latest is None or newest[0] > self.latest[0]:
-                            self.latest = newest
-                        self.report.stale_states += len(states) - 1
-                if self.gcs in ready:
-                    self._serve_gcs(time.monotonic())
-                continue
-            tick = time.perf_counter()
-            if last_tick is not None:
-                jitter = (tick - last_tick) - period
-                self.report.jitter_s.append(jitter)
-                if self.writer is not None and self.armed:
-                    t_us = self.latest[0] if self.latest else 0
-                    self.writer.write(
-                        schemas.CONTROLLER_TIMING,
-                        t_us * 1000,
-                        {"t_s": t_us / 1e6, "jitter_s": jitter, "wall_time_s": time.time()},
-                    )
-            last_tick = tick
-            next_tick += period
-            if next_tick < tick:  # fell behind by more than a period: resynchronize
-                next_tick = tick + period
-            if self.latest is not None:
+            now = time.perf_counter()
+            fallback = (last_step + 1.5 * period) if last_step is not None else now + period
+            earliest = (last_step + 0.75 * period) if last_step is not None else now
+            has_new = self.latest is not None and self.latest[0] != self.latest_stepped
+            wake = earliest if has_new else fallback
+            ready, _, _ = select.select([self.link, self.gcs], [], [], max(0.0, wake - now))
+            if self.link in ready:
+                states = self._vehicle_states()
+                if states:
+                    newest = max(states, key=lambda s: s[0])
+                    if self.latest is None or newest[0] > self.latest[0]:
+                        self.latest = newest
+                    self.report.stale_states += len(states) - 1
+            if self.gcs in ready:
+                self._serve_gcs(time.monotonic())
+            now = time.perf_counter()
+            has_new = self.latest is not None and self.latest[0] != self.latest_stepped
+            if has_new and now >= earliest:
+                assert self.latest is not None
                 t_us, state = self.latest
-                if t_us != self.latest_stepped:
-                    packet = self.control(t_us, state)
-                    self.latest_stepped = t_us
-                    self.last_packet = packet
-                else:
-                    self.report.ticks_without_state += 1
-                    packet = self.last_packet or self.control(t_us, state)
-                self.link.send(packet, self.vehicle_addr)
+                self.last_packet = self.control(t_us, state)
+                self.latest_stepped = t_us
+                if last_was_state and last_step is not None:
+                    self._log_jitter(now - last_step - period)
+                last_was_state = True
+            elif self.latest is not None and now >= fallback:
+                self.report.ticks_without_state += 1
+                if self.last_packet is None:
+                    self.last_packet = self.control(*self.latest)
+                last_was_state = False
+            else:
+                continue
+            self.send_command(self.last_packet)
+            last_step = now
             self._serve_gcs(time.monotonic())
+
+    def _log_jitter(self, jitter_s: float) -> None:
+        self.report.jitter_s.append(jitter_s)
+        if self.writer is not None and self.armed:
+            t_us = self.latest[0] if self.latest else 0
+            self.writer.write(
+                schemas.CONTROLLER_TIMING,
+                t_us * 1000,
+                {"t_s": t_us / 1e6, "jitter_s": jitter_s, "wall_time_s": time.time()},
+            )
 
 
 def run(config: RunConfig, options: ControllerOptions) -> int:
@@ -400,6 +432,9 @@ def run(config: RunConfig, options: ControllerOptions) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     controller = Controller(config, options)
+    start = time.perf_counter()
     report = controller.run(stop)
-    log.info("controller: %s", replace(report, jitter_s=[]))
+    summary = {k: v for k, v in asdict(report).items() if k != "jitter_s"}
+    summary["wall_s"] = time.perf_counter() - start
+    print("controller report " + json.dumps(summary), flush=True)
     return 0

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import select
 import socket
+import time
 from collections.abc import Iterator
 
 Address = tuple[str, int]
@@ -69,3 +71,24 @@ def free_port(host: str = LOOPBACK) -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
+
+
+def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float = 0.0) -> list:
+    """The endpoints with data within ``timeout_s``; polls without sleeping for ``spin_s`` first.
+
+    A lockstep pair hands the turn back and forth every few tens of microseconds; a process
+    that sleeps in ``select`` between turns wakes on a cold, slowed-down core. Spinning for a
+    short while keeps the turn-around short and costs only the time the peer takes anyway.
+    """
+    if spin_s > 0.0:
+        end = time.perf_counter() + min(spin_s, timeout_s)
+        while True:
+            ready, _, _ = select.select(endpoints, [], [], 0.0)
+            if ready:
+                return ready
+            now = time.perf_counter()
+            if now >= end:
+                timeout_s -= spin_s
+                break
+    ready, _, _ = select.select(endpoints, [], [], max(0.0, timeout_s))
+    return ready

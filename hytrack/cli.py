@@ -80,7 +80,7 @@ def sim_main(args: argparse.Namespace) -> int:
         ) as writer,
         RunProgress(config.duration_s, config.n_steps, enabled=show) as progress,
     ):
-        simulate(config, writer=writer, on_step=progress)
+        simulate(config, writer=writer, on_step=progress, quantize_wire=args.quantize_wire)
     wall = time.perf_counter() - start
     summary = summarize(read_log(log_path))
     summary["wall_time_s"] = wall
@@ -206,6 +206,11 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--log", type=Path, help="MCAP log path (default: runs/sim-...mcap)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.add_argument(
+        "--quantize-wire",
+        action="store_true",
+        help="pass state and command through the wire's float32 (what a lockstep pair flies)",
+    )
     sim.set_defaults(func=sim_main)
 
     fly = sub.add_parser("fly", help="fly the vehicle and controller processes over MAVLink/UDP")

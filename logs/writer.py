@@ -50,6 +50,9 @@ __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 
 
 _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
+CHUNK_SIZE = 32 * 1024
+"""Bytes of messages per chunk. Closing a chunk compresses it in the writing thread: 32 KiB
+takes well under a millisecond, where mcap's default 1 MiB stalled a real-time loop ~10 ms."""
 _FREE_TEXT_TOPICS = frozenset({schemas.LOG, schemas.LINK_EVENT})
 """Topics whose strings are free text, encoded by the standard library (``allow_nan=False``)."""
 
@@ -96,6 +99,8 @@ class TelemetryWriter:
         The resolved config as TOML text, stored as the attachment ``config.toml``.
     flush_interval_s : float
         Maximum wall time between chunk flushes [s]; bounds what a crash can lose.
+    chunk_size : int
+        Uncompressed bytes per chunk (:data:`CHUNK_SIZE`).
     validate : bool
         Check every message against its schema before writing (slow; for tests and debugging).
     clock : callable
@@ -114,6 +119,7 @@ class TelemetryWriter:
         metadata: Mapping[str, str],
         config_toml: str | None,
         flush_interval_s: float = 1.0,
+        chunk_size: int = CHUNK_SIZE,
         validate: bool = False,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -134,7 +140,9 @@ class TelemetryWriter:
         self._closed = False
         self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
-            self._writer = Writer(self._stream, compression=CompressionType.ZSTD)
+            self._writer = Writer(
+                self._stream, compression=CompressionType.ZSTD, chunk_size=chunk_size
+            )
             self._writer.start(profile="", library=f"hytrack logs.writer; {_mcap_library()}")
             self._writer.add_metadata(schemas.RUN_METADATA_NAME, dict(metadata))
             if config_toml is not None:

@@ -22,20 +22,22 @@ starts when the controller is armed, not when the process starts.
 
 from __future__ import annotations
 
+import gc
+import json
 import logging
 import math
 import os
 import select
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import FrameType
 
 from flightctl import wire
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
 from flightctl.tracker.core import Command, VehicleState
-from flightctl.udp import UdpEndpoint
+from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from logs import schemas
 from logs.writer import TelemetryWriter, run_metadata
@@ -45,8 +47,10 @@ from sitl.integrate import propagate
 
 log = logging.getLogger(__name__)
 
-STANDARD_VIEW_EVERY = 5
-"""ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out every this many control periods."""
+LOCKSTEP_SPIN_S = 0.0003
+"""In lockstep, poll this long for the controller's answer before sleeping (udp.wait_readable)."""
+STANDARD_VIEW_EVERY = 25
+"""ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out every this many control periods (10 Hz)."""
 
 
 @dataclass(frozen=True)
@@ -213,11 +217,16 @@ class Vehicle:
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: _Stop) -> VehicleReport:
-        with self._log():
-            if self.options.lockstep:
-                self._run_lockstep(stop)
-            else:
-                self._run_realtime(stop)
+        gc.collect()
+        gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
+        try:
+            with self._log():
+                if self.options.lockstep:
+                    self._run_lockstep(stop)
+                else:
+                    self._run_realtime(stop)
+        finally:
+            gc.enable()
         self.report.steps = self.k
         return self.report
 
@@ -249,7 +258,7 @@ class Vehicle:
                     self._event("resend", f"no command for t = {self.t_us} us")
                 sent = self.send_state()
                 continue
-            ready, _, _ = select.select([self.endpoint], [], [], wait)
+            ready = wait_readable([self.endpoint], wait, LOCKSTEP_SPIN_S)
             if not ready:
                 continue
             for t_us, command, armed in self.commands():
@@ -264,8 +273,8 @@ class Vehicle:
                     return
                 self.apply(command, self.substeps)
                 self.k += 1
-                self.log_truth(self.t_us)
                 sent = self.send_state()
+                self.log_truth(self.t_us)
 
     def _run_realtime(self, stop: _Stop) -> None:
         n_phys = self.config.n_steps * self.substeps
@@ -275,13 +284,11 @@ class Vehicle:
         self.log_truth(0)
         sent_at[0] = self.send_state()
         start_wall: float | None = None
+        next_resend = sent_at[0] + self.options.resend_timeout_s
         while not stop.requested and j < n_phys:
             now = time.perf_counter()
             self.heartbeat(now)
-            if start_wall is None:
-                deadline = now + self.options.resend_timeout_s
-            else:
-                deadline = start_wall + (j + 1) * self.dt_phys
+            deadline = next_resend if start_wall is None else start_wall + (j + 1) * self.dt_phys
             wait = deadline - now
             if wait > 0:
                 ready, _, _ = select.select([self.endpoint], [], [], wait)
@@ -306,6 +313,7 @@ class Vehicle:
                     self.report.gave_up = True
                     return
                 sent_at[0] = self.send_state()  # still waiting to be armed
+                next_resend = sent_at[0] + self.options.resend_timeout_s
                 continue
             if now - deadline > self.dt_phys:
                 self.report.overruns += 1
@@ -313,8 +321,8 @@ class Vehicle:
             j += 1
             if j % self.substeps == 0:
                 self.k = j // self.substeps
-                self.log_truth(self.t_us)
                 sent_at[self.t_us] = self.send_state()
+                self.log_truth(self.t_us)
         self.report.finished = j >= n_phys
 
 
@@ -332,11 +340,14 @@ def run(config: RunConfig, options: VehicleOptions) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     vehicle = Vehicle(config, options)
+    start = time.perf_counter()
     try:
         report = vehicle.run(stop)
     finally:
         vehicle.endpoint.close()
-    log.info("vehicle: %s", report)
+    summary = {k: v for k, v in asdict(report).items() if k != "latencies_s"}
+    summary["wall_s"] = time.perf_counter() - start
+    print("vehicle report " + json.dumps(summary), flush=True)
     if report.gave_up:
         return 3
     return 0

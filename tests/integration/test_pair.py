@@ -1,0 +1,303 @@
+"""The vehicle and controller processes over real loopback UDP sockets."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import free_base_port, run_hytrack, spawn_hytrack
+from pymavlink.dialects.v20 import common as mavlink
+
+from hytrack.config import load
+from hytrack.sim import simulate
+from logs.reader import read_log
+from logs.review import summarize
+
+
+class Peer:
+    """A raw MAVLink endpoint for the test: a plain pymavlink codec on a bound socket."""
+
+    def __init__(self, port: int, system: int = 255, component: int = 190) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", port))
+        self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.mav.robust_parsing = True
+
+    def send(self, msg: mavlink.MAVLink_message, port: int) -> None:
+        self.sock.sendto(msg.pack(self.mav), ("127.0.0.1", port))
+
+    def receive(self, timeout_s: float) -> list[tuple[mavlink.MAVLink_message, bytes]]:
+        ready, _, _ = select.select([self.sock], [], [], timeout_s)
+        if not ready:
+            return []
+        data, _ = self.sock.recvfrom(65535)
+        return [(m, data) for m in (self.mav.parse_buffer(data) or [])]
+
+    def wait_for(self, kind: str, timeout_s: float = 60.0, where=lambda m: True):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for msg, _ in self.receive(0.05):
+                if msg.get_type() == kind and where(msg):
+                    return msg
+        raise AssertionError(f"no {kind} within {timeout_s} s")
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def stop(proc: subprocess.Popen[bytes]) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    d = tmp_path_factory.mktemp("fly")
+    proc = run_hytrack(
+        "fly", "--duration", "3", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(d / "run"), "--json",
+        "--quiet", cwd=d,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return d / "run", json.loads(proc.stdout)
+
+
+def test_lockstep_pair_flies_exactly_the_wire_quantized_simulation(lockstep_run) -> None:
+    run_dir, _ = lockstep_run
+    log = read_log(run_dir / "run.mcap")
+    states_seen: list[dict] = []
+
+    class Tap:
+        def write(self, topic: str, t_ns: int, msg: dict) -> None:
+            if topic == "/vehicle/state":
+                states_seen.append(msg)
+
+        def write_log(self, *a: object, **k: object) -> None:
+            pass
+
+    result = simulate(load(run_dir / "config.toml"), writer=Tap(), quantize_wire=True)  # type: ignore[arg-type]
+    pair_states = log.topics["/vehicle/state"].messages
+    assert len(pair_states) == len(states_seen) == 751
+    for mine, theirs in zip(states_seen, pair_states, strict=True):
+        for key in ("p_w_m", "v_w_m_s", "q_wb", "omega_b_rad_s"):
+            assert tuple(theirs[key]) == tuple(mine[key])  # bit for bit
+    truth = log.topics["/sitl/ground_truth"].messages[-1]
+    assert result.final_state is not None
+    assert tuple(truth["p_w_m"]) == result.final_state.p_w
+    assert tuple(truth["q_wb"]) == result.final_state.q_wb
+
+
+def test_fly_log_is_complete(lockstep_run) -> None:
+    run_dir, summary = lockstep_run
+    log = read_log(run_dir / "run.mcap")
+    assert not log.truncated
+    for topic in ("/vehicle/state", "/reference", "/command", "/tracker", "/vehicle/pose",
+                  "/reference/pose", "/sitl/ground_truth"):  # fmt: skip
+        assert log.count(topic) == 751, topic
+        t = log.topics[topic].log_time_ns
+        assert np.all(np.diff(t) > 0) and t[0] == 0 and t[-1] == 3_000_000_000
+    assert log.count("/events/jump") == 1
+    assert log.config["tracker"]["K"] == 5.0
+    assert log.config_toml and "[tracker]" in log.config_toml
+    assert json.loads(log.metadata["hytrack.run"]["merged_from"])[0]["truncated"] is False
+    assert summary["jumps"][0]["t_s"] == 0.0
+    assert summary["link_events"].get("armed") == 1
+    assert summary["position_error_m"]["final"] < 0.6
+
+
+def test_realtime_pair_converges_with_latency_and_jitter_recorded(tmp_path: Path) -> None:
+    proc = run_hytrack(
+        "fly", "--realtime", "--duration", "6", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(tmp_path / "rt"), "--json",
+        "--quiet", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["position_error_m"]["final"] < 0.15
+    assert s["position_error_m"]["t_below_0.1"] is not None
+    timing = s["timing"]
+    assert timing["latency_ms"]["count"] > 1000
+    assert timing["jitter_ms"]["count"] > 1000
+    assert timing["latency_ms"]["p50"] < 5.0  # generous: CI machines are shared
+
+
+def test_vehicle_puts_known_ned_frd_values_on_the_wire(tmp_path: Path) -> None:
+    """ENU (1, 2, 3) m, level with the nose east, flying east, rates FLU (0.1, 0.2, 0.3)."""
+    base = free_base_port()
+    cfg = tmp_path / "known.toml"
+    cfg.write_text(
+        'scenario = "hover"\n[initial]\np = [1.0, 2.0, 3.0]\nv = [1.0, 0.0, 0.0]\n'
+        "q = [1.0, 0.0, 0.0, 0.0]\nomega = [0.1, 0.2, 0.3]\n"
+    )
+    controller = Peer(base + 1, system=1, component=1)  # stand in for the controller
+    proc = spawn_hytrack("sitl", "--config", str(cfg), "--base-port", str(base), cwd=tmp_path)
+    try:
+        odo = controller.wait_for("ODOMETRY")
+        hb = controller.wait_for("HEARTBEAT")
+    finally:
+        code = stop(proc)
+        controller.close()
+    assert code == 0
+    assert odo.frame_id == mavlink.MAV_FRAME_LOCAL_NED
+    assert odo.child_frame_id == mavlink.MAV_FRAME_BODY_FRD
+    assert odo.time_usec == 0
+    np.testing.assert_allclose((odo.x, odo.y, odo.z), (2.0, 1.0, -3.0), rtol=0, atol=1e-6)
+    r = math.sqrt(0.5)
+    np.testing.assert_allclose(odo.q, (r, 0.0, 0.0, r), atol=1e-7)  # yaw 90 deg: nose east
+    np.testing.assert_allclose((odo.vx, odo.vy, odo.vz), (1.0, 0.0, 0.0), atol=1e-6)  # forward
+    np.testing.assert_allclose(
+        (odo.rollspeed, odo.pitchspeed, odo.yawspeed), (0.1, -0.2, -0.3), atol=1e-7
+    )
+    assert math.isnan(odo.pose_covariance[0])
+    assert hb.get_srcComponent() != 1  # the simulator is not a second autopilot
+    assert hb.type != mavlink.MAV_TYPE_QUADROTOR
+
+
+def test_controller_heartbeat_link_detection_arming_and_parameters(tmp_path: Path) -> None:
+    base = free_base_port()
+    gcs = Peer(free_base_port())
+    vehicle = Peer(base, system=1, component=191)
+    gcs_out = str(gcs.sock.getsockname()[1])
+    proc = spawn_hytrack("ctl", "--base-port", str(base), "--gcs-out-port", gcs_out, cwd=tmp_path)
+    ctl_port, gcs_port = base + 1, base + 2
+    r = math.sqrt(0.5)
+    nan21 = [math.nan] + [0.0] * 20
+    odometry = mavlink.MAVLink_odometry_message(
+        int(1e6), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, 0.0, 0.0, -1.0,
+        [r, 0.0, 0.0, r], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan21, nan21, 0, 0, 100,
+    )  # fmt: skip
+
+    def heartbeat(status: int, feed: bool = False) -> mavlink.MAVLink_message:
+        """The next controller heartbeat with ``status``; ``feed`` keeps states coming."""
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if feed:
+                vehicle.send(odometry, ctl_port)
+                vehicle.receive(0.0)
+            for msg, _ in gcs.receive(0.1):
+                if (
+                    msg.get_type() == "HEARTBEAT"
+                    and msg.get_srcComponent() == 1
+                    and msg.system_status == status
+                ):
+                    return msg
+        raise AssertionError(f"no heartbeat with status {status}")
+
+    def arm(value: bool) -> int:
+        command = mavlink.MAVLink_command_long_message(1, 1, 400, 0, float(value), 0, 0, 0, 0, 0, 0)
+        gcs.send(command, gcs_port)
+        return gcs.wait_for("COMMAND_ACK", 10, where=lambda m: m.command == 400).result
+
+    def send_state() -> mavlink.MAVLink_message:
+        vehicle.send(odometry, ctl_port)
+        return vehicle.wait_for("HIL_ACTUATOR_CONTROLS", 10)
+
+    try:
+        hb = heartbeat(mavlink.MAV_STATE_BOOT)  # up, but no vehicle yet
+        assert hb.type == mavlink.MAV_TYPE_QUADROTOR
+        assert hb.autopilot == mavlink.MAV_AUTOPILOT_GENERIC
+        assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        assert arm(True) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+        cmd = send_state()
+        assert cmd.time_usec == int(1e6) and cmd.controls[0] == 0.0
+        assert not cmd.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        heartbeat(mavlink.MAV_STATE_STANDBY, feed=True)
+        vehicle.send(odometry, ctl_port)
+        assert arm(True) == mavlink.MAV_RESULT_ACCEPTED
+        hb = heartbeat(mavlink.MAV_STATE_ACTIVE, feed=True)
+        assert hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        odometry.time_usec += 4000  # a new state, so the tracker steps
+        cmd = send_state()
+        assert cmd.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and cmd.flags & 1
+        assert cmd.controls[0] > 0.2  # the tracker's thrust, normalized
+        vehicle.send(odometry, ctl_port)
+        assert arm(False) == mavlink.MAV_RESULT_ACCEPTED
+        heartbeat(mavlink.MAV_STATE_STANDBY, feed=True)
+        gcs.send(mavlink.MAVLink_param_request_list_message(1, 1), gcs_port)
+        assert gcs.wait_for("PARAM_VALUE", 10).param_count >= 8
+        gcs.send(mavlink.MAVLink_mission_request_list_message(1, 1, 0), gcs_port)
+        assert gcs.wait_for("MISSION_COUNT", 10).count == 0
+        heartbeat(mavlink.MAV_STATE_CRITICAL)  # no more states: vehicle link lost
+    finally:
+        code = stop(proc)
+        gcs.close()
+        vehicle.close()
+    assert code == 0
+
+
+def test_two_pairs_fly_side_by_side(tmp_path: Path) -> None:
+    procs = []
+    for name in ("a", "b"):
+        procs.append(
+            spawn_hytrack(
+                "fly",
+                "--duration",
+                "1",
+                "--base-port",
+                str(free_base_port()),
+                "--gcs-out-port",
+                str(free_base_port()),
+                "--run-dir",
+                str(tmp_path / name),
+                "--quiet",
+                cwd=tmp_path,
+            )
+        )
+    for p in procs:
+        out, _ = p.communicate(timeout=300)
+        assert p.returncode == 0, out.decode()
+    for name in ("a", "b"):
+        assert read_log(tmp_path / name / "run.mcap").count("/tracker") == 251
+
+
+def _children_of_run(run_dir: Path) -> list[int]:
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        if str(run_dir) in cmdline and ("\0ctl\0" in cmdline or "\0sitl\0" in cmdline):
+            pids.append(int(entry.name))
+    return pids
+
+
+def test_sigterm_stops_the_pair_cleanly_and_keeps_the_log(tmp_path: Path) -> None:
+    run_dir = tmp_path / "stopped"
+    proc = spawn_hytrack(
+        "fly", "--realtime", "--duration", "60", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(run_dir), "--quiet",
+        cwd=tmp_path,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if (run_dir / "controller.mcap").exists() and len(_children_of_run(run_dir)) == 2:
+            break
+        time.sleep(0.1)
+    time.sleep(2.0)  # fly for a while
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert _children_of_run(run_dir) == []  # no orphans
+    log = read_log(run_dir / "run.mcap")
+    assert not log.truncated  # both children finished their logs before the merge
+    assert log.count("/tracker") > 100
+    assert summarize(log)["duration_s"] > 0.5
+    assert os.path.exists(run_dir / "config.toml")
