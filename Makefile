@@ -1,4 +1,4 @@
-# Two commands on a fresh machine:  make fly  (the paper's Section V, logged and summarized)
+# Two commands on a fresh machine:  make fly  (the paper's Section V flown by the process pair)
 #                                   make test (lint, format check, the whole test suite)
 # Both create .venv and install the project on first use.
 
@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: fly test lint bench clean
+.PHONY: fly sim test lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,9 +17,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 fly: $(STAMP)
-	$(BIN)/hytrack sim --scenario paper --duration 20 --log $(RUNS)/paper.mcap
-	$(BIN)/hytrack review $(RUNS)/paper.mcap --plot $(RUNS)/paper-plots > /dev/null
-	@echo "plots: $(RUNS)/paper-plots/"
+	$(BIN)/hytrack fly --scenario paper --duration 20 --run-dir $(RUNS)/paper
+	$(BIN)/hytrack review $(RUNS)/paper/run.mcap --plot $(RUNS)/paper/plots > /dev/null
+	@echo "plots: $(RUNS)/paper/plots/"
+
+sim: $(STAMP)
+	$(BIN)/hytrack sim --scenario paper --duration 20 --log $(RUNS)/paper-sim.mcap
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -30,6 +33,7 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_tracker.py
+	$(BIN)/python benchmarks/bench_pair.py
 
 clean:
 	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache

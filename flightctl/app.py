@@ -217,6 +217,7 @@ class Controller:
         )
         write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
         write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
+        write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
         write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
         if diag.jumped:
             write(
@@ -360,13 +361,18 @@ class Controller:
         return self.report
 
     def _run_lockstep(self, stop: _Stop) -> None:
+        next_gcs = 0.0
         while not stop.requested:
             ready = wait_readable([self.link, self.gcs], 0.01, LOCKSTEP_SPIN_S)
             now = time.monotonic()
             if self.link in ready:
                 for t_us, state in self._vehicle_states():
                     self._on_state_lockstep(t_us, state)
-            self._serve_gcs(now)
+            # Ground stations are served on wall time: every 2 ms is enough for 50 Hz streams
+            # and keeps the fast lockstep turn-around free of it.
+            if self.gcs in ready or now >= next_gcs:
+                self._serve_gcs(now)
+                next_gcs = now + 0.002
 
     def _run_realtime(self, stop: _Stop) -> None:
         """Step on each new state as it arrives, at most about ``rate_hz``.

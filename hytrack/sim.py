@@ -154,6 +154,7 @@ def _log_sample(
     write(schemas.COMMAND, t_ns, telemetry.command_message(t_s, command, thrust, torque, saturated))
     write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
     write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
+    write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
     write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
     if diag.jumped:
         write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule))

@@ -267,17 +267,6 @@ def _num(x: Any, fmt: str = ".4g", unit: str = "") -> str:
     return f"{x:{fmt}}{(' ' + unit) if unit else ''}"
 
 
-def _flatten(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    items: list[tuple[str, Any]] = []
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            items += _flatten(v, key + ".")
-        else:
-            items.append((key, v))
-    return items
-
-
 def _settle(stats: dict[str, Any], unit: str) -> str:
     if stats.get("final") is None:
         return "no data"
@@ -305,11 +294,22 @@ def format_summary(summary: dict[str, Any]) -> str:
     )
     versions = summary.get("versions") or {}
     if versions:
-        lines.append("  versions     " + ", ".join(f"{k} {v}" for k, v in versions.items()))
+        shown = {k: v for k, v in versions.items() if k != "merged_from"}
+        lines.append("  versions     " + ", ".join(f"{k} {v}" for k, v in shown.items()))
     params = summary.get("params")
     if params:
-        lines.append("  params")
-        lines += [f"    {k} = {json.dumps(v)}" for k, v in _flatten(params)]
+        # The figures a reader compares runs by; --json has the whole configuration.
+        t, v = params.get("tracker", {}), params.get("vehicle", {})
+        keys = [("kp", t), ("kv", t), ("k", t), ("K", t), ("delta", t), ("jump_rule", t)]
+        gains = ", ".join(f"{k} {src[k]}" for k, src in keys if k in src)
+        gamma = t.get("Gamma")
+        if isinstance(gamma, list) and gamma and isinstance(gamma[0], list):
+            gains += f", Gamma diag {[row[i] for i, row in enumerate(gamma)]}"
+        lines.append(f"  scenario     {params.get('scenario', '?')}; {gains}")
+        lines.append(
+            f"  rates        controller {t.get('rate_hz', '?')} Hz, physics"
+            f" {v.get('physics_rate_hz', '?')} Hz; mass {v.get('mass_kg', '?')} kg"
+        )
     else:
         lines.append("  params       (no config_json in the log)")
 

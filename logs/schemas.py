@@ -49,6 +49,8 @@ GROUND_TRUTH = "/sitl/ground_truth"
 VEHICLE_TIMING = "/sitl/timing"
 CONTROLLER_TIMING = "/ctl/timing"
 LINK_EVENT = "/link"
+TRANSFORM = "/tf"
+BODY_FRAME_ID = "base_link"
 
 #: Name of the single MCAP metadata record of a run.
 RUN_METADATA_NAME = "hytrack.run"
@@ -323,6 +325,21 @@ LOG_SCHEMA: JsonSchema = {
 }
 
 
+FRAME_TRANSFORM_SCHEMA: JsonSchema = {
+    "title": "foxglove.FrameTransform",
+    "description": "A transform between two reference frames in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": {**_FOXGLOVE_TIME, "description": "Timestamp of transform"},
+        "parent_frame_id": {"type": "string", "description": "Name of the parent frame"},
+        "child_frame_id": {"type": "string", "description": "Name of the child frame"},
+        "translation": _xyz("foxglove.Vector3", "xyz", "Translation component of the transform"),
+        "rotation": _xyz("foxglove.Quaternion", "xyzw", "Rotation component of the transform"),
+    },
+    "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"],
+}
+
+
 # ---------------------------------------------------------------------------------------------
 # The topic table
 # ---------------------------------------------------------------------------------------------
@@ -370,6 +387,7 @@ TOPICS: dict[str, TopicSpec] = {
         _spec(VEHICLE_TIMING, VEHICLE_TIMING_SCHEMA),
         _spec(CONTROLLER_TIMING, CONTROLLER_TIMING_SCHEMA),
         _spec(LINK_EVENT, LINK_EVENT_SCHEMA),
+        _spec(TRANSFORM, FRAME_TRANSFORM_SCHEMA),
     )
 }
 
@@ -383,6 +401,29 @@ def foxglove_time(t_ns: int) -> dict[str, int]:
         raise ValueError(f"foxglove time must be non-negative, got {t_ns} ns")
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     return {"sec": sec, "nsec": nsec}
+
+
+def frame_transform(
+    t_ns: int,
+    p_w_m: Sequence[float],
+    q_wb: Sequence[float],
+    parent: str = WORLD_FRAME_ID,
+    child: str = BODY_FRAME_ID,
+) -> dict[str, Any]:
+    """A ``foxglove.FrameTransform`` from ``world`` to the body frame ``base_link``.
+
+    Same conventions as :func:`pose_in_frame`: scalar-first ``q_wb`` reordered to Foxglove's
+    ``x, y, z, w``, the sign kept.
+    """
+    eta, ex, ey, ez = q_wb
+    px, py, pz = p_w_m
+    return {
+        "timestamp": foxglove_time(t_ns),
+        "parent_frame_id": parent,
+        "child_frame_id": child,
+        "translation": {"x": float(px), "y": float(py), "z": float(pz)},
+        "rotation": {"x": float(ex), "y": float(ey), "z": float(ez), "w": float(eta)},
+    }
 
 
 def pose_in_frame(

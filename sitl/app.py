@@ -75,6 +75,8 @@ class VehicleReport:
     latencies_s: list[float] = field(default_factory=list)
     finished: bool = False
     gave_up: bool = False
+    flight_wall_s: float = 0.0
+    """Wall time from the first armed command to the end (the hold before arming excluded)."""
     time_physics_s: float = 0.0
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
@@ -113,6 +115,7 @@ class Vehicle:
         self._last_heartbeat = -math.inf
         self._last_command_wall = time.monotonic()
         self._armed_seen = False
+        self._armed_at: float | None = None
 
     # -- wire ----------------------------------------------------------------------------
     @property
@@ -227,6 +230,8 @@ class Vehicle:
                     self._run_realtime(stop)
         finally:
             gc.enable()
+        if self._armed_at is not None:
+            self.report.flight_wall_s = time.perf_counter() - self._armed_at
         self.report.steps = self.k
         return self.report
 
@@ -267,7 +272,8 @@ class Vehicle:
                     continue
                 if not armed and not self._armed_seen and self.options.hold_until_armed:
                     continue  # hold at t = 0 until the controller arms
-                self._armed_seen = True
+                if not self._armed_seen:
+                    self._armed_seen, self._armed_at = True, time.perf_counter()
                 if self.k >= n_steps:
                     self.report.finished = True
                     return
@@ -300,7 +306,7 @@ class Vehicle:
                         if not armed and start_wall is None and self.options.hold_until_armed:
                             continue
                         if start_wall is None:
-                            start_wall = time.perf_counter()
+                            start_wall = self._armed_at = time.perf_counter()
                             self._armed_seen = True
                         latency = time.perf_counter() - sent_at.pop(t_us)
                         for old in [t for t in sent_at if t < t_us]:

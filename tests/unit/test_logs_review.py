@@ -260,7 +260,7 @@ def test_format_summary_is_readable(exp_run: Path) -> None:
     text = format_summary(summarize(read_log(exp_run)))
     assert "hytrack review:" in text
     assert "jumps        2" in text
-    assert "tracker.K = 1.0" in text
+    assert "K 1.0" in text and "delta" in text
     assert "< 0.1 m after 2.3" in text
     assert "height loss  0 m" in text
     assert "complete" in text

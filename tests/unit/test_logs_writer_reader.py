@@ -108,6 +108,7 @@ def sample_messages(t_ns: int) -> dict[str, dict[str, Any]]:
             "event": "resend",
             "detail": 'no command for t = 4000 us: "null" NaN ±∞ \u00e9\n',
         },
+        schemas.TRANSFORM: schemas.frame_transform(t_ns, [1.0, -2.5, 1e-9], q),
     }
 
 
@@ -146,6 +147,7 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         "/sitl/timing",
         "/ctl/timing",
         "/link",
+        "/tf",
     ]
     for topic, spec in schemas.TOPICS.items():
         assert spec.topic == topic
@@ -163,6 +165,7 @@ def test_every_topic_has_a_well_formed_schema() -> None:
     assert names["/events/jump"] == "hytrack.JumpEvent"
     assert names["/vehicle/pose"] == names["/reference/pose"] == "foxglove.PoseInFrame"
     assert names["/log"] == "foxglove.Log"
+    assert names["/tf"] == "foxglove.FrameTransform"
     assert names["/sitl/ground_truth"] == "hytrack.VehicleState"
     assert names["/sitl/timing"] == "hytrack.VehicleTiming"
     assert names["/ctl/timing"] == "hytrack.ControllerTiming"

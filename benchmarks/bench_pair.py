@@ -1,0 +1,113 @@
+"""Speed and timing of the two-process pair (issue: the SITL pair).
+
+Lockstep real-time factor of the paper scenario over UDP at 250 Hz control / 1 kHz physics
+with MCAP logging on, with a per-step breakdown (wire, physics, tracker, logging) from the
+processes' own reports, as the median of repeated runs, against the in-process simulation
+with logging measured in the same run; then a real-time run's latency and jitter.
+
+    .venv/bin/python benchmarks/bench_pair.py           # 20 s flights, 3 repeats, 10 s real time
+    .venv/bin/python benchmarks/bench_pair.py --quick   # a smoke run
+
+Targets on 2-core machines: lockstep >= 30x real time (about 130 us per control step all-in);
+real time latency p99 <= 1 ms, jitter p99 <= 0.5 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from hytrack.config import load
+from hytrack.sim import simulate, warm_up
+from logs.reader import read_log
+from logs.review import summarize
+from logs.writer import TelemetryWriter, run_metadata
+
+
+def fly(run_dir: Path, duration: float, *extra: str) -> dict:
+    cmd = [sys.executable, "-m", "hytrack.cli", "fly", "--duration", str(duration),
+           "--run-dir", str(run_dir), "--quiet", *extra]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"fly failed: {proc.stderr}")
+    reports = {}
+    for name in ("ctl", "sitl"):
+        for line in (run_dir / f"{name}.out").read_text().splitlines():
+            if " report " in line:
+                reports[name] = json.loads(line.split(" report ", 1)[1])
+    return reports
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    duration = 3.0 if args.quick else 20.0
+    repeats = 1 if args.quick else 3
+    rt_duration = 3.0 if args.quick else 10.0
+
+    config = load(None, duration_s=duration)
+    warm_up(config)
+    sim_rtf = []
+    with tempfile.TemporaryDirectory() as d:
+        for i in range(repeats):
+            start = time.perf_counter()
+            with TelemetryWriter(
+                Path(d) / f"sim{i}.mcap", metadata=run_metadata(config.to_dict()), config_toml=""
+            ) as writer:
+                simulate(config, writer=writer)
+            sim_rtf.append(duration / (time.perf_counter() - start))
+
+        runs = [fly(Path(d) / f"lock{i}", duration) for i in range(repeats)]
+        rt = Path(d) / "rt"
+        fly(rt, rt_duration, "--realtime")
+        timing = summarize(read_log(rt / "run.mcap"))["timing"]
+
+    steps = config.n_steps + 1
+    loop_s = statistics.median(r["sitl"]["flight_wall_s"] for r in runs)
+
+    def per_step(proc: str, key: str) -> float:
+        return statistics.median(r[proc][key] for r in runs) / steps * 1e6
+
+    rtf = duration / loop_s
+    print(
+        f"hytrack pair benchmark ({'quick' if args.quick else 'full'}), medians of {repeats} runs"
+    )
+    print(
+        f"  in-process sim with MCAP log (baseline)   {statistics.median(sim_rtf):7.1f} x real time"
+    )
+    print(
+        f"  lockstep pair over UDP with MCAP logs     {rtf:7.1f} x real time"
+        f"   ({loop_s / steps * 1e6:.0f} us per control step; target >= 30x, ~130 us)"
+    )
+    print(f"    ratio pair / in-process                 {rtf / statistics.median(sim_rtf):7.2f}")
+    print("    per control step [us], each process's own time (they overlap partly):")
+    ctl = {k: per_step("ctl", f"time_{k}_s") for k in ("wire", "tracker", "logging", "gcs")}
+    veh = {k: per_step("sitl", f"time_{k}_s") for k in ("wire", "physics", "logging")}
+    print(
+        f"      controller: wire {ctl['wire']:5.1f}   tracker {ctl['tracker']:5.1f}"
+        f"   logging {ctl['logging']:5.1f}   ground stations {ctl['gcs']:5.1f}"
+    )
+    print(
+        f"      vehicle:    wire {veh['wire']:5.1f}   physics {veh['physics']:5.1f}"
+        f"   logging {veh['logging']:5.1f}"
+    )
+    lat, jit = timing["latency_ms"], timing["jitter_ms"]
+    print(
+        f"  real time {rt_duration:g} s: latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms,"
+        f" max {lat['max']:.3f} ms (target p99 <= 1 ms)"
+    )
+    print(
+        f"                jitter  p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms,"
+        f" max {jit['max']:.3f} ms (target p99 <= 0.5 ms)"
+    )
+
+
+if __name__ == "__main__":
+    main()
