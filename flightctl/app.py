@@ -172,6 +172,7 @@ class Controller:
             ):
                 self.report.nonfinite_commands += 1
                 self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")
+                self._statustext(f"fault: non-finite command at t={t_s:.3f}s, zero thrust", 3)
                 command = ZERO_COMMAND
             else:
                 self.memory = memory
