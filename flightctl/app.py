@@ -17,21 +17,19 @@ tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration
 from __future__ import annotations
 
 import gc
-import json
 import logging
 import math
 import select
-import signal
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from flightctl import telemetry, wire
 from flightctl.gcs import GroundStationServer
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, PairPorts
 from flightctl.params import TrackerParams
+from flightctl.process import StopFlag, print_report
 from flightctl.reference import evaluate as reference_at
 from flightctl.tracker.core import (
     Command,
@@ -78,14 +76,6 @@ class ControllerReport:
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
     time_gcs_s: float = 0.0
-
-
-class _Stop:
-    def __init__(self) -> None:
-        self.requested = False
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.requested = True
 
 
 class Controller:
@@ -339,7 +329,7 @@ class Controller:
         return None
 
     # -- loops ------------------------------------------------------------------------------
-    def run(self, stop: _Stop) -> ControllerReport:
+    def run(self, stop: StopFlag) -> ControllerReport:
         if self.options.log_path is not None:
             self.writer = TelemetryWriter(
                 self.options.log_path,
@@ -361,7 +351,7 @@ class Controller:
             self.gcs.close()
         return self.report
 
-    def _run_lockstep(self, stop: _Stop) -> None:
+    def _run_lockstep(self, stop: StopFlag) -> None:
         next_gcs = 0.0
         while not stop.requested:
             ready = wait_readable([self.link, self.gcs], 0.01, LOCKSTEP_SPIN_S)
@@ -375,7 +365,7 @@ class Controller:
                 self._serve_gcs(now)
                 next_gcs = now + 0.002
 
-    def _run_realtime(self, stop: _Stop) -> None:
+    def _run_realtime(self, stop: StopFlag) -> None:
         """Step on each new state as it arrives, at most about ``rate_hz``.
 
         Like a flight stack's control module woken by its estimator, the step follows the
@@ -435,13 +425,9 @@ class Controller:
 
 
 def run(config: RunConfig, options: ControllerOptions) -> int:
-    stop = _Stop()
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    stop = StopFlag.installed()
     controller = Controller(config, options)
     start = time.perf_counter()
     report = controller.run(stop)
-    summary = {k: v for k, v in asdict(report).items() if k != "jitter_s"}
-    summary["wall_s"] = time.perf_counter() - start
-    print("controller report " + json.dumps(summary), flush=True)
+    print_report("controller", report, time.perf_counter() - start, omit=("jitter_s",))
     return 0

@@ -107,7 +107,8 @@ def _pair_options(args: argparse.Namespace) -> PairPorts:
 
 
 def sitl_main(args: argparse.Namespace) -> int:
-    from sitl.app import VehicleOptions, pin_to_cpu, run
+    from flightctl.process import pin_to_cpu
+    from sitl.app import VehicleOptions, run
 
     config = _load(args)
     pin_to_cpu(args.pin_cpu)
@@ -117,7 +118,7 @@ def sitl_main(args: argparse.Namespace) -> int:
 
 def ctl_main(args: argparse.Namespace) -> int:
     from flightctl.app import ControllerOptions, run
-    from sitl.app import pin_to_cpu
+    from flightctl.process import pin_to_cpu
 
     config = _load(args)
     pin_to_cpu(args.pin_cpu)

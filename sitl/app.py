@@ -23,19 +23,16 @@ starts when the controller is armed, not when the process starts.
 from __future__ import annotations
 
 import gc
-import json
 import logging
 import math
-import os
 import select
-import signal
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 
 from flightctl import wire
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
+from flightctl.process import StopFlag, print_report
 from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
@@ -80,16 +77,6 @@ class VehicleReport:
     time_physics_s: float = 0.0
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
-
-
-class _Stop:
-    """Set by SIGINT/SIGTERM: the loop ends at the next iteration and the log is closed."""
-
-    def __init__(self) -> None:
-        self.requested = False
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.requested = True
 
 
 class Vehicle:
@@ -219,7 +206,7 @@ class Vehicle:
         return time.monotonic() - self._last_command_wall > self.options.give_up_s
 
     # -- loops ------------------------------------------------------------------------------
-    def run(self, stop: _Stop) -> VehicleReport:
+    def run(self, stop: StopFlag) -> VehicleReport:
         gc.collect()
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
         try:
@@ -245,7 +232,7 @@ class Vehicle:
         )
         return self.writer
 
-    def _run_lockstep(self, stop: _Stop) -> None:
+    def _run_lockstep(self, stop: StopFlag) -> None:
         n_steps = self.config.n_steps
         self.log_truth(0)
         sent = self.send_state()
@@ -282,7 +269,7 @@ class Vehicle:
                 sent = self.send_state()
                 self.log_truth(self.t_us)
 
-    def _run_realtime(self, stop: _Stop) -> None:
+    def _run_realtime(self, stop: StopFlag) -> None:
         n_phys = self.config.n_steps * self.substeps
         j = 0  # physics steps elapsed
         command = Command(0.0, (0.0, 0.0, 0.0))
@@ -342,24 +329,12 @@ class _NoLog:
 
 def run(config: RunConfig, options: VehicleOptions) -> int:
     """Run the vehicle until the scenario's end or a signal; returns the exit code."""
-    stop = _Stop()
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    stop = StopFlag.installed()
     vehicle = Vehicle(config, options)
     start = time.perf_counter()
     try:
         report = vehicle.run(stop)
     finally:
         vehicle.endpoint.close()
-    summary = {k: v for k, v in asdict(report).items() if k != "latencies_s"}
-    summary["wall_s"] = time.perf_counter() - start
-    print("vehicle report " + json.dumps(summary), flush=True)
-    if report.gave_up:
-        return 3
-    return 0
-
-
-def pin_to_cpu(cpu: int | None) -> None:
-    """Pin this process to one CPU (both processes of a lockstep pair share one core)."""
-    if cpu is not None and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {cpu})
+    print_report("vehicle", report, time.perf_counter() - start, omit=("latencies_s",))
+    return 3 if report.gave_up else 0
