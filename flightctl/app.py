@@ -40,7 +40,7 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
-from flightctl.udp import Address, UdpEndpoint, wait_readable
+from flightctl.udp import Address, LinkError, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from logs import schemas
 from logs.writer import TelemetryWriter, run_metadata
@@ -92,7 +92,7 @@ class Controller:
         self.link = UdpEndpoint(ports.host, ports.controller)
         try:
             self.gcs = UdpEndpoint(ports.host, ports.gcs)
-        except OSError:
+        except LinkError:
             self.link.close()
             raise
         self.vehicle_addr: Address = (ports.host, ports.vehicle)

@@ -7,10 +7,16 @@ import socket
 import time
 from collections.abc import Iterator
 
+from flightctl.errors import HytrackError
+
 Address = tuple[str, int]
 
 LOOPBACK = "127.0.0.1"
 MAX_DATAGRAM = 65535
+
+
+class LinkError(HytrackError):
+    """A socket could not be set up (a port in use, an address not on this machine)."""
 
 
 class UdpEndpoint:
@@ -26,7 +32,7 @@ class UdpEndpoint:
             self.sock.bind((host, port))
         except OSError as exc:
             self.sock.close()
-            raise OSError(f"cannot bind UDP {host}:{port}: {exc.strerror}") from None
+            raise LinkError(f"cannot bind UDP {host}:{port}: {exc.strerror}") from None
         self.sock.setblocking(False)
         self.sent = 0
         self.received = 0

@@ -193,9 +193,12 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
                 raise KeyboardInterrupt
             for name, proc in procs.items():
                 if proc.poll() is not None:
+                    out = run_dir / f"{name}.out"
+                    outputs[name].flush()
+                    last = out.read_text(errors="replace").strip().splitlines()[-1:] or [""]
                     raise FlightError(
-                        f"{name} exited with code {proc.returncode} at start-up"
-                        f" (see {run_dir / (name + '.out')})"
+                        f"{name} exited with code {proc.returncode} at start-up: {last[0]}"
+                        f" (see {out})"
                     )
             if time.monotonic() > deadline:
                 raise FlightError(

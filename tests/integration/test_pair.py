@@ -301,3 +301,20 @@ def test_sigterm_stops_the_pair_cleanly_and_keeps_the_log(tmp_path: Path) -> Non
     assert log.count("/tracker") > 100
     assert summarize(log)["duration_s"] > 0.5
     assert os.path.exists(run_dir / "config.toml")
+
+
+def test_a_port_in_use_is_one_clear_line(tmp_path: Path) -> None:
+    base = free_base_port()
+    blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    blocker.bind(("127.0.0.1", base + 1))  # the controller's vehicle-link port
+    try:
+        proc = run_hytrack(
+            "fly", "--duration", "1", "--base-port", str(base), "--gcs-out-port",
+            str(free_base_port()), "--run-dir", str(tmp_path / "busy"), "--quiet", cwd=tmp_path,
+        )  # fmt: skip
+    finally:
+        blocker.close()
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"cannot bind UDP 127.0.0.1:{base + 1}" in lines[0]
+    assert _children_of_run(tmp_path / "busy") == []
