@@ -318,3 +318,39 @@ def test_a_port_in_use_is_one_clear_line(tmp_path: Path) -> None:
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and f"cannot bind UDP 127.0.0.1:{base + 1}" in lines[0]
     assert _children_of_run(tmp_path / "busy") == []
+
+
+def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path) -> None:
+    """A lost command never hangs lockstep: the vehicle resends its state and counts it."""
+    from flightctl import wire
+    from flightctl.tracker.core import Command
+    from sitl.params import VehicleParams
+
+    base = free_base_port()
+    controller = Peer(base + 1, system=1, component=1)
+    scale = wire.ActuatorScale.from_vehicle(VehicleParams())
+    log = tmp_path / "vehicle.mcap"
+    proc = spawn_hytrack("sitl", "--base-port", str(base), "--log", str(log), cwd=tmp_path)
+    hover = Command(1.5 * 9.81, (0.0, 0.0, 0.0))
+    seen: list[int] = []
+    try:
+        deadline = time.monotonic() + 60
+        dropped = False
+        while time.monotonic() < deadline and len(seen) < 40:
+            for msg, _ in controller.receive(0.1):
+                if msg.get_type() != "ODOMETRY":
+                    continue
+                seen.append(msg.time_usec)
+                if msg.time_usec == 12000 and not dropped:
+                    dropped = True  # lose the command for this state
+                    continue
+                cmd = wire.actuator_controls(msg.time_usec, hover, True, True, scale)
+                controller.sock.sendto(cmd.pack(controller.mav), ("127.0.0.1", base))
+    finally:
+        code = stop(proc)
+        controller.close()
+    assert code == 0
+    assert seen.count(12000) >= 2  # resent after the timeout
+    assert seen.index(16000) > seen.index(12000) + 1  # and only then did time move on
+    events = [m["event"] for m in read_log(log).messages("/link")]
+    assert "resend" in events
