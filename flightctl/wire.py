@@ -105,7 +105,7 @@ import struct
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from pymavlink.dialects.v20 import common as ml
 
@@ -288,8 +288,14 @@ class Codec:
         """Every valid message in one datagram, in order; bad bytes are counted, never raised.
 
         The datagram is taken as complete: a frame cut off at its end counts as bad and is
-        not carried over to the next call.
+        not carried over to the next call. A datagram that is exactly one unsigned frame of a
+        hot message (ODOMETRY, HIL_ACTUATOR_CONTROLS) takes :class:`_FastDecoder`; anything
+        else goes through pymavlink's parser.
         """
+        if self.mav.signing.secret_key is None:
+            fast = _FAST_DECODER.decode(datagram)
+            if fast is not None:
+                return [fast]
         try:
             found = self.mav.parse_buffer(datagram) or []
         except Exception:
@@ -314,6 +320,69 @@ class Codec:
         self.mav.buf_index = 0
         self.mav.expected_length = ml.HEADER_LEN_V1 + 2
 
+
+def _mcrf4xx(buf: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX, pymavlink's own implementation (fastcrc when installed)."""
+    return int(ml.x25crc(buf).crc)
+
+
+class _FastDecoder:
+    """Decode one complete, unsigned MAVLink 2 frame of a few hot message types, quickly.
+
+    pymavlink's generic path (a byte-by-byte state machine, then a decode that regroups
+    array fields with list slicing) costs about 15 us per ODOMETRY here; a lockstep pair
+    parses one such frame per control step on each side. This does the same checks
+    (magic, length, flags, CRC with the message's CRC-extra) and builds the same message
+    object from the same ``struct`` layout, with the field grouping precomputed from
+    pymavlink's own tables, in a few microseconds. Any datagram that is not exactly one such
+    frame returns None and goes through pymavlink (tested to give identical messages).
+    """
+
+    def __init__(self, classes: Sequence[type[ml.MAVLink_message]]) -> None:
+        self._layouts: dict[int, tuple[Any, ...]] = {}
+        for cls in classes:
+            lengths = cls.lengths
+            starts = [sum(lengths[:i]) for i in range(len(lengths))]
+            groups = []
+            for i in range(len(cls.orders)):
+                order = cls.orders[i]
+                is_bytes = cls.fieldtypes[i] == "char"
+                groups.append((starts[order], lengths[order], is_bytes))
+            self._layouts[cls.id] = (cls, cls.unpacker, cls.crc_extra, tuple(groups))
+
+    def decode(self, data: bytes) -> ml.MAVLink_message | None:
+        n = len(data)
+        if n < 12 or data[0] != ml.PROTOCOL_MARKER_V2 or data[2] != 0:
+            return None
+        mlen = data[1]
+        if n != mlen + 12:
+            return None
+        layout = self._layouts.get(data[7] | (data[8] << 8) | (data[9] << 16))
+        if layout is None:
+            return None
+        cls, unpacker, crc_extra, groups = layout
+        crc = _mcrf4xx(data[1 : 10 + mlen] + bytes((crc_extra,)))
+        if crc != (data[n - 2] | (data[n - 1] << 8)):
+            return None  # pymavlink's parser then counts it as bad
+        payload = data[10 : 10 + mlen]
+        size = unpacker.size
+        if mlen < size:
+            payload += bytes(size - mlen)  # MAVLink 2 trims trailing zero bytes
+        elif mlen > size:
+            return None
+        t = unpacker.unpack(payload)
+        args = [t[s] if (L == 1 or is_bytes) else list(t[s : s + L]) for s, L, is_bytes in groups]
+        msg = cls(*args)
+        msg._msgbuf = bytearray(data)
+        msg._payload = payload
+        msg._crc = crc
+        msg._header = ml.MAVLink_header(cls.id, 0, data[3], mlen, data[4], data[5], data[6])
+        return msg
+
+
+_FAST_DECODER = _FastDecoder(
+    (ml.MAVLink_odometry_message, ml.MAVLink_hil_actuator_controls_message)
+)
 
 # --- float32 helpers --------------------------------------------------------------------------
 

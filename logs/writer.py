@@ -33,6 +33,7 @@ import json
 import operator
 import os
 import shlex
+import struct
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -42,6 +43,7 @@ from types import TracebackType
 from typing import Any, BinaryIO
 
 import orjson
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
@@ -70,6 +72,66 @@ def _checked_time(topic: str, log_time_ns: Any) -> int:
     if not 0 <= t < _MAX_TIME_NS:
         raise ValueError(f"{topic}: log_time_ns must be in [0, 2^64) ns, got {t}")
     return t
+
+
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
+"""An MCAP Message record's header: opcode 0x05, record length, channel, sequence, log and
+publish time."""
+_MESSAGE_OPCODE = 0x05
+
+
+class _MessageAppender:
+    """``Writer.add_message`` without mcap's per-message Python overhead.
+
+    mcap's writer spends about 7 us per message here building a record object and writing it
+    field by field; a controller step logs about ten messages. This appends the same Message
+    record with one ``struct.pack`` to the writer's open chunk and keeps the same statistics
+    and message indexes, so the file is byte for byte what ``add_message`` writes (tested). It
+    reaches into mcap's writer internals (mcap 1.6); if they are not there it falls back to
+    ``add_message``.
+    """
+
+    def __init__(self, writer: Writer, chunk_size: int) -> None:
+        self._writer = writer
+        self._chunk_size = chunk_size
+        try:
+            self._stats = writer._Writer__statistics  # type: ignore[attr-defined]
+            self._chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
+            self._finalize = writer._Writer__finalize_chunk  # type: ignore[attr-defined]
+            self.fast = self._chunk is not None and hasattr(self._chunk.record_writer, "_buffer")
+        except AttributeError:
+            self.fast = False
+
+    def add(self, channel_id: int, t_ns: int, data: bytes, sequence: int) -> None:
+        if not self.fast:
+            self._writer.add_message(channel_id, t_ns, data, t_ns, sequence)
+            return
+        stats = self._stats
+        if stats.message_count == 0 or t_ns < stats.message_start_time:
+            stats.message_start_time = t_ns
+        if t_ns > stats.message_end_time:
+            stats.message_end_time = t_ns
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._chunk
+        if chunk.num_messages == 0 or t_ns < chunk.message_start_time:
+            chunk.message_start_time = t_ns
+        if t_ns > chunk.message_end_time:
+            chunk.message_end_time = t_ns
+        index = chunk.message_indices.get(channel_id)
+        if not index:
+            index = chunk.message_indices[channel_id] = MessageIndex(
+                channel_id=channel_id, records=[]
+            )
+        buffer = chunk.record_writer._buffer
+        index.records.append((t_ns, buffer.tell()))
+        buffer.write(
+            _MESSAGE_HEADER.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, t_ns, t_ns)
+        )
+        buffer.write(data)
+        chunk.num_messages += 1
+        if buffer.tell() > self._chunk_size:
+            self._finalize()
 
 
 def _strict_json(message: Mapping[str, Any]) -> str:
@@ -144,6 +206,7 @@ class TelemetryWriter:
                 self._stream, compression=CompressionType.ZSTD, chunk_size=chunk_size
             )
             self._writer.start(profile="", library=f"hytrack logs.writer; {_mcap_library()}")
+            self._append = _MessageAppender(self._writer, chunk_size).add
             self._writer.add_metadata(schemas.RUN_METADATA_NAME, dict(metadata))
             if config_toml is not None:
                 self._writer.add_attachment(
@@ -237,7 +300,7 @@ class TelemetryWriter:
             log_time_ns = _checked_time(topic, log_time_ns)
         seq = self._sequence[channel_id] + 1
         self._sequence[channel_id] = seq
-        self._writer.add_message(channel_id, log_time_ns, data, log_time_ns, seq)
+        self._append(channel_id, log_time_ns, data, seq)
         self.message_count += 1
         now = self._clock()
         if now >= self._next_flush:

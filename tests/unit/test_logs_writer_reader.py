@@ -552,3 +552,28 @@ def test_docs_list_every_field_of_every_topic() -> None:
         assert spec.schema_name in section.splitlines()[0], topic
         for name in spec.schema["properties"]:
             assert f"`{name}`" in section, (topic, name)
+
+
+def test_fast_message_append_writes_the_same_bytes_as_mcap_add_message(tmp_path: Path) -> None:
+    """The writer's fast path (logs.writer._MessageAppender) is byte for byte mcap's own."""
+    paths = []
+    for fast in (True, False):
+        path = tmp_path / f"{'fast' if fast else 'mcap'}.mcap"
+        ticks = iter(range(10_000))  # a fake clock: flushes at the same messages in both files
+        with TelemetryWriter(
+            path,
+            metadata={"a": "b"},
+            config_toml=None,
+            clock=lambda ticks=ticks: next(ticks) * 0.01,
+            chunk_size=4096,
+        ) as w:
+            assert w._append.__self__.fast  # type: ignore[attr-defined]
+            if not fast:
+                w._append.__self__.fast = False  # type: ignore[attr-defined]
+            for i in range(600):
+                t_ns = 1_000_000 * (i // 3) + 5 * (i % 3)
+                for topic, msg in sample_messages(t_ns).items():
+                    w.write(topic, t_ns, msg)
+        paths.append(path)
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    assert read_log(paths[0]).count(schemas.TRACKER) == 600
