@@ -25,12 +25,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from flightctl import telemetry, wire
+from flightctl import wire
 from flightctl.gcs import GroundStationServer
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, PairPorts
 from flightctl.params import TrackerParams
 from flightctl.process import StopFlag, print_report
 from flightctl.reference import evaluate as reference_at
+from flightctl.steplog import log_step
 from flightctl.tracker.core import (
     Command,
     Diagnostics,
@@ -196,30 +197,10 @@ class Controller:
         if self.writer is None:
             return
         start = time.perf_counter()
-        t_ns = t_us * 1000
-        t_s = t_us / 1e6
-        write = self.writer.write
-        write(schemas.VEHICLE_STATE, t_ns, telemetry.vehicle_state_message(t_s, state))
-        write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))
-        write(
-            schemas.COMMAND,
-            t_ns,
-            telemetry.command_message(t_s, command, command.thrust_n, command.torque_b_nm, False),
-        )
-        write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
-        write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
-        write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
-        write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
+        applied = (command.thrust_n, command.torque_b_nm, False)
+        log_step(self.writer, t_us, state, ref, command, applied, diag, self.params.jump_rule)
         if diag.jumped:
-            write(
-                schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, self.params.jump_rule)
-            )
-            self.writer.write_log(
-                t_ns,
-                schemas.LogLevel.INFO,
-                f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}",
-                name="tracker",
-            )
+            t_s = t_us / 1e6
             self._statustext(f"jump at t={t_s:.3f}s: h {diag.h_before:+d} -> {diag.h:+d}")
         self.report.time_logging_s += time.perf_counter() - start
 

@@ -15,9 +15,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from flightctl import telemetry
 from flightctl.errors import HytrackError
 from flightctl.reference import evaluate as reference_at
+from flightctl.steplog import log_step
 from flightctl.tracker.core import (
     Diagnostics,
     ReferenceSample,
@@ -27,7 +27,6 @@ from flightctl.tracker.core import (
     step,
 )
 from hytrack.config import RunConfig
-from logs import schemas
 from logs.writer import TelemetryWriter
 from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import pack, unpack
@@ -111,15 +110,13 @@ def simulate(
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))
         if writer is not None:
-            _log_sample(
+            log_step(
                 writer,
                 t_us,
                 state,
                 ref,
                 command,
-                thrust,
-                torque,
-                saturated,
+                (thrust, torque, saturated),
                 diag,
                 tracker.jump_rule,
             )
@@ -132,36 +129,3 @@ def simulate(
     result.steps = config.n_steps + 1
     result.final_memory = memory
     return result
-
-
-def _log_sample(
-    writer: TelemetryWriter,
-    t_us: int,
-    state: VehicleState,
-    ref: ReferenceSample,
-    command: telemetry.Command,
-    thrust: float,
-    torque: tuple[float, float, float],
-    saturated: bool,
-    diag: Diagnostics,
-    rule: str,
-) -> None:
-    t_s = t_us / 1e6
-    t_ns = t_us * 1000
-    write = writer.write
-    write(schemas.VEHICLE_STATE, t_ns, telemetry.vehicle_state_message(t_s, state))
-    write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))
-    write(schemas.COMMAND, t_ns, telemetry.command_message(t_s, command, thrust, torque, saturated))
-    write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
-    write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
-    write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
-    write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
-    if diag.jumped:
-        write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule))
-        writer.write_log(
-            t_ns,
-            schemas.LogLevel.INFO,
-            f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}"
-            f" (gap {diag.jump_gap:.3f} >= delta)",
-            name="tracker",
-        )

@@ -1,0 +1,56 @@
+"""One controller step into the MCAP log: the same topics from the simulation and the process."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from flightctl import telemetry
+from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from flightctl.vec3 import Vec3
+from logs import schemas
+
+
+class StepWriter(Protocol):
+    def write(self, topic: str, log_time_ns: int, message: dict) -> None: ...
+
+    def write_log(
+        self, log_time_ns: int, level: schemas.LogLevel | int, message: str, *, name: str = ...
+    ) -> None: ...
+
+
+def log_step(
+    writer: StepWriter,
+    t_us: int,
+    state: VehicleState,
+    ref: ReferenceSample,
+    command: Command,
+    applied: tuple[float, Vec3, bool],
+    diag: Diagnostics,
+    rule: str,
+) -> None:
+    """Write the step at ``t_us`` [us]: state, reference, command, tracker, Foxglove poses and
+    transform, and on a jump the jump event and a ``/log`` line.
+
+    ``applied`` is ``(thrust_n, torque_b_nm, saturated)`` after the actuator model, where the
+    writer knows it (the in-process simulation); the controller process logs its command.
+    """
+    t_s = t_us / 1e6
+    t_ns = t_us * 1000
+    write = writer.write
+    thrust, torque, saturated = applied
+    write(schemas.VEHICLE_STATE, t_ns, telemetry.vehicle_state_message(t_s, state))
+    write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))
+    write(schemas.COMMAND, t_ns, telemetry.command_message(t_s, command, thrust, torque, saturated))
+    write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
+    write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
+    write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
+    write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
+    if diag.jumped:
+        write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule))
+        writer.write_log(
+            t_ns,
+            schemas.LogLevel.INFO,
+            f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}"
+            f" (gap {diag.jump_gap:.3f} >= delta)",
+            name="tracker",
+        )
