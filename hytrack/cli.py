@@ -185,7 +185,12 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
         default=14550,
         help="where ground-station telemetry goes (default 14550: QGroundControl, MAVProxy)",
     )
-    p.add_argument("--pin-cpu", type=int, help="pin the process(es) to this CPU")
+    p.add_argument(
+        "--pin-cpu",
+        type=int,
+        help="pin the process(es) to this CPU (fly: both on it; in lockstep that is slower,"
+        " since each polls briefly for the other's answer)",
+    )
 
 
 def config_main(args: argparse.Namespace) -> int:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import select
 import signal
 import subprocess
 import sys
@@ -90,8 +91,6 @@ class GroundLink:
         if now - self._sent_heartbeat >= 1.0:
             self.endpoint.send(self.codec.pack(wire.gcs_heartbeat()), self.controller)
             self._sent_heartbeat = now
-        import select
-
         ready, _, _ = select.select([self.endpoint], [], [], timeout_s)
         if not ready:
             return
