@@ -36,6 +36,8 @@ from hytrack.progress import LiveFigures, PairProgress
 START_TIMEOUT_S = 120.0
 """How long the children may take to come up (a first run compiles the kernels)."""
 STOP_GRACE_S = 5.0
+STALL_TIMEOUT_S = 30.0
+"""A flight whose simulated time has not moved for this long (wall) is stuck: stop it."""
 
 
 class FlightError(HytrackError):
@@ -209,9 +211,18 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
         else:
             raise FlightError("the controller did not accept arming")
         with PairProgress(config.duration_s, enabled=options.show_progress) as progress:
+            last_t, last_move = math.nan, time.monotonic()
             while procs["sitl"].poll() is None:
                 ground.poll(0.1)
                 progress.update(ground.figures)
+                t_sim = ground.figures.get("t")
+                if t_sim != last_t:
+                    last_t, last_move = t_sim, time.monotonic()
+                elif time.monotonic() - last_move > STALL_TIMEOUT_S:
+                    raise FlightError(
+                        f"no progress for {STALL_TIMEOUT_S:g} s at t = {last_t:.3f} s"
+                        " (is another pair using these ports?)"
+                    )
                 if interrupt.signal is not None:
                     raise KeyboardInterrupt
                 if procs["ctl"].poll() is not None:

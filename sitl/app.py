@@ -58,7 +58,7 @@ class VehicleOptions:
     log_path: Path | None = None
     hold_until_armed: bool = True
     give_up_s: float = 30.0
-    """Stop (exit code 3) after this long without any command from the controller."""
+    """Stop (exit code 3) after this long without a command answering one of our states."""
 
 
 @dataclass
@@ -149,8 +149,6 @@ class Vehicle:
                 out.append((t_us, command, armed))
         self.report.bad_frames = self.codec.bad_frames
         self.report.time_wire_s += time.perf_counter() - start
-        if out:
-            self._last_command_wall = time.monotonic()
         return out
 
     # -- physics and log -------------------------------------------------------------------
@@ -257,6 +255,7 @@ class Vehicle:
                 if t_us != self.t_us:
                     self.report.stale_commands += 1
                     continue
+                self._last_command_wall = time.monotonic()  # an answer to our state: alive
                 if not armed and not self._armed_seen and self.options.hold_until_armed:
                     continue  # hold at t = 0 until the controller arms
                 if not self._armed_seen:
@@ -290,6 +289,7 @@ class Vehicle:
                         if t_us not in sent_at:
                             self.report.stale_commands += 1
                             continue
+                        self._last_command_wall = time.monotonic()
                         if not armed and start_wall is None and self.options.hold_until_armed:
                             continue
                         if start_wall is None:
