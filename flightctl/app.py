@@ -19,14 +19,14 @@ from __future__ import annotations
 import gc
 import logging
 import math
-import select
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from flightctl import wire
 from flightctl.gcs import GroundStationServer
+from flightctl.impair import Impairment
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, PairPorts
 from flightctl.params import TrackerParams
 from flightctl.process import StopFlag, print_report
@@ -61,6 +61,9 @@ class ControllerOptions:
     lockstep: bool = True
     log_path: Path | None = None
     arm_on_start: bool = False
+    impairment: Impairment | None = None
+    """Seeded loss, delay, ... of what this process sends to the vehicle (``--impair``; the
+    ground-station socket stays clean)."""
 
 
 @dataclass
@@ -77,6 +80,8 @@ class ControllerReport:
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
     time_gcs_s: float = 0.0
+    link_impairment: dict[str, int] | None = None
+    """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
 
 
 class Controller:
@@ -90,7 +95,7 @@ class Controller:
         self.codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
         self.gcs_codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
         ports = options.ports
-        self.link = UdpEndpoint(ports.host, ports.controller)
+        self.link = UdpEndpoint(ports.host, ports.controller, impairment=options.impairment)
         try:
             self.gcs = UdpEndpoint(ports.host, ports.gcs)
         except LinkError:
@@ -328,6 +333,9 @@ class Controller:
             gc.enable()
             if self.writer is not None:
                 self.writer.close()
+            counters = self.link.impairment_counters
+            if counters is not None:
+                self.report.link_impairment = asdict(counters)
             self.link.close()
             self.gcs.close()
         return self.report
@@ -363,7 +371,7 @@ class Controller:
             earliest = (last_step + 0.75 * period) if last_step is not None else now
             has_new = self.latest is not None and self.latest[0] != self.latest_stepped
             wake = earliest if has_new else fallback
-            ready, _, _ = select.select([self.link, self.gcs], [], [], max(0.0, wake - now))
+            ready = wait_readable([self.link, self.gcs], max(0.0, wake - now))
             if self.link in ready:
                 states = self._vehicle_states()
                 if states:
@@ -380,6 +388,8 @@ class Controller:
                 t_us, state = self.latest
                 self.last_packet = self.control(t_us, state)
                 self.latest_stepped = t_us
+                if self.armed:
+                    self.last_t_us = t_us  # simulated time for telemetry and events
                 if last_was_state and last_step is not None:
                     self._log_jitter(now - last_step - period)
                 last_was_state = True

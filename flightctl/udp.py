@@ -1,4 +1,10 @@
-"""Loopback UDP endpoints for the process shells (non-blocking, bounded reads)."""
+"""Loopback UDP endpoints for the process shells (non-blocking, bounded reads).
+
+An endpoint built with an :class:`~flightctl.impair.Impairment` sends through a seeded
+:class:`~flightctl.impair.ImpairedSender`: held datagrams go out from inside ``send``,
+``receive`` and :func:`wait_readable` (which wakes up when the next one is due), so a process
+loop needs no extra call to release them.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +14,14 @@ import time
 from collections.abc import Iterator
 
 from flightctl.errors import HytrackError
+from flightctl.impair import ImpairedSender, Impairment, ImpairmentCounters
 
 Address = tuple[str, int]
 
 LOOPBACK = "127.0.0.1"
 MAX_DATAGRAM = 65535
+DUE_SPIN_S = 0.0006
+"""wait_readable polls, rather than sleeps, this long before a held datagram is due [s]."""
 
 
 class LinkError(HytrackError):
@@ -23,10 +32,14 @@ class UdpEndpoint:
     """A bound, non-blocking UDP socket.
 
     Binds to loopback unless told otherwise; ``port = 0`` picks a free port (``address``
-    tells which).
+    tells which). With ``impairment`` (and unless it is clean), every datagram sent goes
+    through a seeded :class:`~flightctl.impair.ImpairedSender`; ``sent`` then counts the
+    datagrams that reached the socket, ``impairment_counters`` what was done to them.
     """
 
-    def __init__(self, host: str = LOOPBACK, port: int = 0) -> None:
+    def __init__(
+        self, host: str = LOOPBACK, port: int = 0, impairment: Impairment | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind((host, port))
@@ -37,6 +50,9 @@ class UdpEndpoint:
         self.sent = 0
         self.received = 0
         self.send_errors = 0
+        self.impaired: ImpairedSender | None = None
+        if impairment is not None and not impairment.is_clean:
+            self.impaired = ImpairedSender(impairment, self._sendto)
 
     @property
     def address(self) -> Address:
@@ -46,8 +62,30 @@ class UdpEndpoint:
     def fileno(self) -> int:
         return self.sock.fileno()
 
+    @property
+    def impairment_counters(self) -> ImpairmentCounters | None:
+        return None if self.impaired is None else self.impaired.counters
+
+    def next_due(self) -> float | None:
+        """When the next held datagram is due (``time.perf_counter``), None if none is."""
+        return None if self.impaired is None else self.impaired.next_due()
+
+    def pump(self) -> None:
+        """Send the held datagrams that are due now (a no-op without impairment)."""
+        if self.impaired is not None:
+            self.impaired.pump(time.perf_counter())
+
     def send(self, data: bytes, to: Address) -> bool:
-        """Send one datagram; a refused or full socket is counted, never raised."""
+        """Send one datagram; a refused or full socket is counted, never raised.
+
+        Through an impairment, True means accepted (it may still be dropped or held).
+        """
+        if self.impaired is not None:
+            self.impaired.send(data, to, time.perf_counter())
+            return True
+        return self._sendto(data, to)
+
+    def _sendto(self, data: bytes, to: Address) -> bool:
         try:
             self.sock.sendto(data, to)
         except (BlockingIOError, ConnectionRefusedError, OSError):
@@ -58,6 +96,8 @@ class UdpEndpoint:
 
     def receive(self, limit: int = 256) -> Iterator[tuple[bytes, Address]]:
         """Every datagram waiting now (at most ``limit``), without blocking."""
+        if self.impaired is not None:
+            self.impaired.pump(time.perf_counter())
         for _ in range(limit):
             try:
                 data, sender = self.sock.recvfrom(MAX_DATAGRAM)
@@ -69,6 +109,8 @@ class UdpEndpoint:
             yield data, sender[:2]
 
     def close(self) -> None:
+        if self.impaired is not None:
+            self.impaired.discard()
         self.sock.close()
 
 
@@ -85,7 +127,30 @@ def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float 
     A lockstep pair hands the turn back and forth every few tens of microseconds; a process
     that sleeps in ``select`` between turns wakes on a cold, slowed-down core. Spinning for a
     short while keeps the turn-around short and costs only the time the peer takes anyway.
+
+    An impaired endpoint holding datagrams shortens the wait to the next due time and the
+    due ones go out before this returns (possibly with nothing readable).
     """
+    dues = [d for d in (e.next_due() for e in endpoints) if d is not None]
+    if not dues:
+        return _wait(endpoints, timeout_s, spin_s)
+    due = min(dues)
+    until_due = due - time.perf_counter()
+    if until_due >= timeout_s:
+        ready = _wait(endpoints, timeout_s, spin_s)
+    else:
+        # select oversleeps by 0.1-0.5 ms: sleep until DUE_SPIN_S before the due time, then poll.
+        ready = []
+        if until_due > DUE_SPIN_S:
+            ready = _wait(endpoints, until_due - DUE_SPIN_S, min(spin_s, until_due - DUE_SPIN_S))
+        while not ready and time.perf_counter() < due:
+            ready, _, _ = select.select(endpoints, [], [], 0.0)
+    for e in endpoints:
+        e.pump()
+    return ready
+
+
+def _wait(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float) -> list:
     if spin_s > 0.0:
         end = time.perf_counter() + min(spin_s, timeout_s)
         while True:

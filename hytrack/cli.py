@@ -1,6 +1,9 @@
 """``hytrack``: the command line. Each subcommand parses its arguments and calls a library.
 
+hytrack fly      fly the vehicle and controller as two processes over MAVLink/UDP
 hytrack sim      fly a scenario in one process (no network), log to MCAP, print a summary
+hytrack sitl     the vehicle process alone; hytrack ctl: the controller process alone
+hytrack ground   watch a flight live in the terminal, arm and disarm it
 hytrack review   summarize a log, as text or JSON, and plot it
 hytrack config   print the resolved configuration of a scenario as TOML
 """
@@ -21,6 +24,7 @@ from hytrack import __version__
 from hytrack.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
+    from flightctl.impair import Impairment
     from flightctl.pair import PairPorts
     from hytrack.config import RunConfig
 
@@ -106,13 +110,24 @@ def _pair_options(args: argparse.Namespace) -> PairPorts:
     return PairPorts.from_base(args.base_port, gcs_out=args.gcs_out_port)
 
 
+def _impairment(args: argparse.Namespace) -> Impairment | None:
+    from flightctl.impair import parse_impairment
+
+    return None if args.impair is None else parse_impairment(args.impair)
+
+
 def sitl_main(args: argparse.Namespace) -> int:
     from flightctl.process import pin_to_cpu
     from sitl.app import VehicleOptions, run
 
     config = _load(args)
     pin_to_cpu(args.pin_cpu)
-    options = VehicleOptions(ports=_pair_options(args), lockstep=args.lockstep, log_path=args.log)
+    options = VehicleOptions(
+        ports=_pair_options(args),
+        lockstep=args.lockstep,
+        log_path=args.log,
+        impairment=_impairment(args),
+    )
     return run(config, options)
 
 
@@ -123,7 +138,10 @@ def ctl_main(args: argparse.Namespace) -> int:
     config = _load(args)
     pin_to_cpu(args.pin_cpu)
     options = ControllerOptions(
-        ports=_pair_options(args), lockstep=args.lockstep, log_path=args.log
+        ports=_pair_options(args),
+        lockstep=args.lockstep,
+        log_path=args.log,
+        impairment=_impairment(args),
     )
     return run(config, options)
 
@@ -134,6 +152,7 @@ def fly_main(args: argparse.Namespace) -> int:
     from logs.review import format_summary, summarize
 
     config = _load(args)
+    impairment = _impairment(args)  # a bad spec fails here, before anything starts
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{stamp}"
     options = FlyOptions(
@@ -142,6 +161,7 @@ def fly_main(args: argparse.Namespace) -> int:
         run_dir=run_dir,
         pin_cpu=args.pin_cpu,
         show_progress=not args.quiet and sys.stderr.isatty(),
+        impairment=impairment,
     )
     start = time.perf_counter()
     code, merged = fly(config, options)
@@ -191,6 +211,13 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
         help="pin the process(es) to this CPU (fly: both on it; in lockstep that is slower,"
         " since each polls briefly for the other's answer)",
     )
+    p.add_argument(
+        "--impair",
+        metavar="SPEC",
+        help="impair what the vehicle link sends, seeded: loss=P,delay=T,jitter=T,dup=P,"
+        "reorder=P,corrupt=P,seed=N (P in [0, 1], T in s, ms or us, e.g. loss=0.1,delay=5ms;"
+        " fly gives each process its own seed derived from N; ground stations stay clean)",
+    )
 
 
 def config_main(args: argparse.Namespace) -> int:
@@ -237,6 +264,7 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--log", type=Path, help="MCAP log of this process")
         p.set_defaults(func=func)
 
+    sub.add_parser("ground", help="live terminal dashboard of a flight (a ground station)")
     review = sub.add_parser("review", help="summarize and plot an MCAP log", add_help=False)
     review.set_defaults(func=None)
 
@@ -248,6 +276,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "ground":
+        from ground.monitor import main as ground_main
+
+        return ground_main(argv[1:])
     if argv and argv[0] == "review":
         from logs.review import main as review_main
 

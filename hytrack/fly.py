@@ -28,6 +28,7 @@ from types import FrameType
 
 from flightctl import wire
 from flightctl.errors import HytrackError
+from flightctl.impair import Impairment
 from flightctl.pair import PairPorts
 from flightctl.udp import UdpEndpoint
 from hytrack.config import RunConfig
@@ -51,6 +52,8 @@ class FlyOptions:
     run_dir: Path = Path("runs")
     pin_cpu: int | None = None
     show_progress: bool = True
+    impairment: Impairment | None = None
+    """``--impair``: each child gets it with its own seed derived from its seed and name."""
 
 
 class _Interrupt:
@@ -73,6 +76,8 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
     ]  # fmt: skip
     if options.pin_cpu is not None:
         argv += ["--pin-cpu", str(options.pin_cpu)]
+    if options.impairment is not None:
+        argv += ["--impair", options.impairment.with_derived_seed(command).to_spec()]
     return argv
 
 

@@ -25,12 +25,12 @@ from __future__ import annotations
 import gc
 import logging
 import math
-import select
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from flightctl import wire
+from flightctl.impair import Impairment
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
 from flightctl.process import StopFlag, print_report
 from flightctl.tracker.core import Command, VehicleState
@@ -59,6 +59,8 @@ class VehicleOptions:
     hold_until_armed: bool = True
     give_up_s: float = 30.0
     """Stop (exit code 3) after this long without a command answering one of our states."""
+    impairment: Impairment | None = None
+    """Seeded loss, delay, ... of what this process sends to the controller (``--impair``)."""
 
 
 @dataclass
@@ -77,6 +79,8 @@ class VehicleReport:
     time_physics_s: float = 0.0
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
+    link_impairment: dict[str, int] | None = None
+    """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
 
 
 class Vehicle:
@@ -91,7 +95,9 @@ class Vehicle:
         self.limits = ActuatorLimits.from_params(config.vehicle)
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
         self.codec = wire.Codec(VEHICLE_SYSID, VEHICLE_COMPID)
-        self.endpoint = UdpEndpoint(options.ports.host, options.ports.vehicle)
+        self.endpoint = UdpEndpoint(
+            options.ports.host, options.ports.vehicle, impairment=options.impairment
+        )
         self.controller = (options.ports.host, options.ports.controller)
         self.period_us = config.control_period_us
         self.substeps = config.substeps
@@ -218,6 +224,9 @@ class Vehicle:
         if self._armed_at is not None:
             self.report.flight_wall_s = time.perf_counter() - self._armed_at
         self.report.steps = self.k
+        counters = self.endpoint.impairment_counters
+        if counters is not None:
+            self.report.link_impairment = asdict(counters)
         return self.report
 
     def _log(self) -> TelemetryWriter | _NoLog:
@@ -283,8 +292,7 @@ class Vehicle:
             deadline = next_resend if start_wall is None else start_wall + (j + 1) * self.dt_phys
             wait = deadline - now
             if wait > 0:
-                ready, _, _ = select.select([self.endpoint], [], [], wait)
-                if ready:
+                if wait_readable([self.endpoint], wait):
                     for t_us, cmd, armed in self.commands():
                         if t_us not in sent_at:
                             self.report.stale_commands += 1

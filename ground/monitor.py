@@ -1,0 +1,537 @@
+"""``hytrack ground``: a live terminal dashboard of a flying controller.
+
+The monitor is a ground station on plain UDP. It listens on one port (``--port N`` or
+``--connect udpin:HOST:PORT``; by default ``127.0.0.1:14550``, where the controller sends its
+telemetry to, ``hytrack fly --gcs-out-port``), and from that same socket it sends a GCS
+HEARTBEAT at 1 Hz to the controller's ground-station port (``--controller``, base port + 2,
+by default ``127.0.0.1:14602``). The controller streams to every ground station that sends to
+that port, so any listening port works, and the one given to ``--gcs-out-port`` gets no
+duplicates (the controller keeps one peer per address).
+
+Datagrams are parsed by :class:`flightctl.wire.Codec` into a :class:`ground.telemetry.GroundState`;
+:func:`render` draws that state with rich, and :class:`rich.live.Live` shows it about
+:data:`RENDER_HZ` times a second.
+
+Keys (read without blocking, in cbreak mode, only when stdin is a terminal): ``a`` arms and
+``d`` disarms (COMMAND_LONG ``MAV_CMD_COMPONENT_ARM_DISARM`` to the controller; the
+COMMAND_ACK result is shown), ``q`` quits. Ctrl-C and SIGTERM quit too; the terminal is
+restored in every case.
+
+The controller may go away and come back (a new flight on the same ports): after
+:data:`ground.telemetry.LINK_TIMEOUT_S` without its heartbeat the dashboard shows LINK LOST
+with the heartbeat's age, keeps the last values (dimmed), and follows the new flight as soon as
+a heartbeat arrives. The exit status is 0 after ``q``, Ctrl-C or SIGTERM, 2 for bad arguments
+or a port that cannot be bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import select
+import signal
+import socket
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from types import FrameType
+from typing import Any
+
+from rich.console import Console, Group, RenderableType
+from rich.live import Live
+from rich.panel import Panel
+from rich.table import Table
+from rich.text import Text
+
+from flightctl import wire
+from ground.telemetry import GroundState, LinkState, mav_state_name, severity_name
+
+__all__ = [
+    "DEFAULT_CONNECT",
+    "DEFAULT_CONTROLLER",
+    "GCS_COMPONENT_ID",
+    "GCS_SYSTEM_ID",
+    "RENDER_HZ",
+    "Monitor",
+    "main",
+    "parse_endpoint",
+    "render",
+]
+
+DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
+DEFAULT_CONTROLLER = "127.0.0.1:14602"
+RENDER_HZ = 10.0
+WIDE_COLUMNS = 140
+"""From this terminal width on, the dashboard puts three panels side by side."""
+HEARTBEAT_PERIOD_S = 1.0
+GCS_SYSTEM_ID = 254
+"""Our MAVLink system id: a ground station's range, not 255, which ``hytrack fly`` uses."""
+GCS_COMPONENT_ID = 190
+"""``MAV_COMP_ID_MISSIONPLANNER``, what ground stations send from."""
+_MAX_DATAGRAM = 65535
+
+Address = tuple[str, int]
+
+
+class UsageError(ValueError):
+    """A command-line value that cannot be used (the message says which and why)."""
+
+
+def parse_endpoint(text: str, *, scheme: str | None = None) -> Address:
+    """``"udpin:127.0.0.1:14550"`` (with ``scheme="udpin"``) or ``"127.0.0.1:14602"``."""
+    rest = text
+    if scheme is not None:
+        prefix = scheme + ":"
+        if not text.startswith(prefix):
+            raise UsageError(f"{text!r}: only {prefix}HOST:PORT is supported")
+        rest = text[len(prefix) :]
+    host, sep, port_text = rest.rpartition(":")
+    if not sep or not host:
+        raise UsageError(f"{text!r}: expected HOST:PORT")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise UsageError(f"{text!r}: port {port_text!r} is not a number") from None
+    if not 1 <= port <= 65535:
+        raise UsageError(f"{text!r}: port {port} out of 1..65535")
+    return (host, port)
+
+
+# --- the link ---------------------------------------------------------------------------------
+
+
+class Monitor:
+    """The ground station without a screen: one UDP socket, the codec and the state.
+
+    Parameters
+    ----------
+    listen
+        Address to bind (the controller's telemetry comes here).
+    controller
+        The controller's ground-station port: heartbeats and commands go there.
+    """
+
+    def __init__(self, listen: Address, controller: Address) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind(listen)
+        except OSError as exc:
+            self.sock.close()
+            raise UsageError(f"cannot bind UDP {listen[0]}:{listen[1]}: {exc.strerror}") from None
+        self.sock.setblocking(False)
+        self.listen: Address = self.sock.getsockname()[:2]
+        self.controller = controller
+        self.codec = wire.Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self.state = GroundState()
+        self.started_s = time.monotonic()
+        self.send_errors = 0
+        self._next_heartbeat_s = self.started_s
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def send(self, msg: Any) -> bool:
+        """Pack and send one message to the controller; a refused send is counted."""
+        try:
+            self.sock.sendto(self.codec.pack(msg), self.controller)
+        except OSError:
+            self.send_errors += 1
+            return False
+        return True
+
+    def heartbeat_due(self, now_s: float) -> None:
+        """Send our GCS HEARTBEAT when a period has passed."""
+        if now_s >= self._next_heartbeat_s:
+            self.send(wire.gcs_heartbeat())
+            self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
+
+    def arm(self, arm: bool, now_s: float) -> None:
+        """COMMAND_LONG 400 (arm or disarm) to the controller; the ack lands in the state."""
+        label = "arm" if arm else "disarm"
+        self.state.command_sent(wire.MAV_CMD_COMPONENT_ARM_DISARM, label, now_s)
+        self.send(wire.arm_command(arm))
+
+    def receive(self, limit: int = 512) -> int:
+        """Parse every waiting datagram into the state (at most ``limit``); how many."""
+        n = 0
+        while n < limit:
+            try:
+                data, _ = self.sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:
+                continue  # an ICMP answer to a heartbeat sent while the controller was down
+            n += 1
+            now_s = time.monotonic()
+            for msg in self.codec.parse(data):
+                self.state.update(msg, now_s)
+        return n
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+# --- the screen -------------------------------------------------------------------------------
+
+
+def _num(value: float | None, fmt: str = "{:+.3f}", unit: str = "") -> str:
+    if value is None:
+        return "—"
+    return fmt.format(value) + (f" {unit}" if unit else "")
+
+
+def _vec(v: Sequence[float] | None, fmt: str = "{:+8.3f}", unit: str = "m") -> str:
+    if v is None:
+        return "—"
+    return " ".join(fmt.format(x) for x in v) + f"  {unit}"
+
+
+def _kv(rows: Sequence[tuple[str, RenderableType | str]]) -> Table:
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column(style="bold cyan", no_wrap=True)
+    grid.add_column()
+    for key, value in rows:
+        grid.add_row(key, value)
+    return grid
+
+
+def _error_style(value: float | None, good: float, fair: float) -> str:
+    if value is None:
+        return "dim"
+    if value < good:
+        return "bold green"
+    return "bold yellow" if value < fair else "bold red"
+
+
+_SEVERITY_STYLE = {0: "bold red", 1: "bold red", 2: "bold red", 3: "red", 4: "yellow"}
+
+
+def _row(cells: Sequence[RenderableType], ratios: Sequence[int]) -> Table:
+    grid = Table.grid(expand=True)
+    for ratio in ratios:
+        grid.add_column(ratio=ratio)
+    grid.add_row(*cells)
+    return grid
+
+
+def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> RenderableType:
+    """The dashboard of ``monitor`` at ``now_s`` (``keys``: keyboard handled).
+
+    ``width`` [columns] picks the layout: three panels side by side from
+    :data:`WIDE_COLUMNS` on, a taller one below.
+    """
+    s = monitor.state
+    link = s.link(now_s)
+    age = s.heartbeat_age_s(now_s)
+    up = link == LinkState.UP
+    stale = "" if up else "dim"
+    border = {"UP": "green", "LOST": "red", "WAITING": "yellow"}[link]
+
+    if link == LinkState.UP:
+        link_text = Text("UP", style="bold green")
+        banner = Text(" LINK UP ", style="bold black on green")
+    elif link == LinkState.LOST:
+        link_text = Text("LINK LOST", style="bold white on red")
+        banner = Text(f" LINK LOST: no heartbeat for {age:.1f} s ", style="bold white on red")
+    else:
+        link_text = Text("WAITING", style="bold yellow")
+        banner = Text(" WAITING for the controller's heartbeat ", style="bold black on yellow")
+    link_panel = Panel(
+        _kv(
+            [
+                ("link", link_text),
+                (
+                    "heartbeat",
+                    Text(
+                        "—" if age is None else f"{age:.1f} s ago",
+                        style="" if up else "bold red",
+                    ),
+                ),
+                ("listening", f"udp {monitor.listen[0]}:{monitor.listen[1]}"),
+                ("controller", f"udp {monitor.controller[0]}:{monitor.controller[1]}"),
+                ("link losses", str(s.link_losses)),
+                ("bad frames", str(monitor.codec.bad_frames + monitor.codec.unknown_frames)),
+            ]
+        ),
+        title="link",
+        border_style=border,
+    )
+
+    if s.armed is None:
+        armed = Text("—")
+    elif s.armed:
+        armed = Text("ARMED", style="bold red")
+    else:
+        armed = Text("disarmed", style="bold green")
+    status = "—" if s.system_status is None else mav_state_name(s.system_status)
+    mode = "—" if s.base_mode is None else f"custom {s.custom_mode}, base_mode 0x{s.base_mode:02X}"
+    sensors = {None: "—", True: "healthy", False: "UNHEALTHY (no vehicle state)"}[s.sensors_healthy]
+    euler = s.euler_deg
+    q = s.q_enu_flu
+    state_panel = Panel(
+        _kv(
+            [
+                ("armed", armed),
+                ("status", Text(status, style="bold red" if status == "CRITICAL" else "")),
+                ("mode", mode),
+                ("sensors", sensors),
+                ("sim time", Text(_num(s.t_s, "{:.3f}", "s"), style="bold")),
+                ("p  ENU", _vec(s.p_enu)),
+                ("pd ENU", _vec(s.pd_enu)),
+                ("p  NED", _vec(s.p_ned)),
+                ("q ENU/FLU", "—" if q is None else " ".join(f"{x:+.4f}" for x in q)),
+                (
+                    "roll pitch yaw",
+                    "—" if euler is None else _vec(euler, "{:+8.2f}", "deg (NED/FRD)"),
+                ),
+                ("thrust", _num(s.thrust_normalized, "{:.3f}", "of full scale")),
+            ]
+        ),
+        title="state" + ("" if up else " (last known)"),
+        border_style=border,
+        style=stale,
+    )
+
+    h_text = Text("—" if s.h is None else f"{s.h:+d}", style="bold magenta")
+    tracker_panel = Panel(
+        _kv(
+            [
+                ("h", h_text),
+                ("V2", _num(s.V2, "{:.4g}")),
+                ("jumps", Text("—" if s.jumps is None else str(s.jumps), style="bold")),
+                ("last jump", _num(s.last_jump_t_s, "t = {:.3f}", "s")),
+                (
+                    "q0 NED/FRD",
+                    "—" if s.q0_ned_frd is None else " ".join(f"{x:+.3f}" for x in s.q0_ned_frd),
+                ),
+            ]
+        ),
+        title="tracker (hybrid law)",
+        border_style=border,
+        style=stale,
+    )
+
+    pos_err = s.position_error_m
+    errors_panel = Panel(
+        _kv(
+            [
+                (
+                    "|p - pd|",
+                    Text(_num(pos_err, "{:.4f}", "m"), style=_error_style(pos_err, 0.1, 0.5)),
+                ),
+                (
+                    "|w - w0|",
+                    Text(
+                        _num(s.w_err_rad_s, "{:.4f}", "rad/s"),
+                        style=_error_style(s.w_err_rad_s, 0.1, 1.0),
+                    ),
+                ),
+            ]
+        ),
+        title="errors",
+        border_style=border,
+        style=stale,
+    )
+
+    rates = s.rates_hz(now_s)
+    rate_table = Table(box=None, padding=(0, 1), show_edge=False, header_style="bold cyan")
+    rate_table.add_column("message")
+    rate_table.add_column("Hz", justify="right")
+    rate_table.add_column("count", justify="right")
+    for kind in sorted(rates):
+        rate_table.add_row(kind, f"{rates[kind]:.1f}", str(s.counts.get(kind, 0)))
+    loss = f"received {s.received}, lost {s.lost} ({100.0 * s.loss_fraction:.2f} %)"
+    rates_panel = Panel(
+        Group(rate_table, Text(loss, style="bold")),
+        title="rates (2 s window) and loss",
+        border_style=border,
+    )
+
+    texts = Table.grid(padding=(0, 1))
+    texts.add_column(style="dim")
+    texts.add_column(no_wrap=True)
+    texts.add_column()
+    for t in s.status_texts:
+        wall = time.localtime(time.time() - (now_s - t.received_s))
+        texts.add_row(
+            time.strftime("%H:%M:%S", wall),
+            Text(severity_name(t.severity), style=_SEVERITY_STYLE.get(t.severity, "")),
+            t.text,
+        )
+    if not s.status_texts:
+        texts.add_row("", "", Text("none yet", style="dim"))
+    texts_panel = Panel(texts, title="status texts (last 8)", border_style=border)
+
+    command = s.last_command
+    footer = Text()
+    if keys:
+        footer.append(" keys: ", style="bold")
+        footer.append("a", style="bold reverse")
+        footer.append(" arm  ")
+        footer.append("d", style="bold reverse")
+        footer.append(" disarm  ")
+        footer.append("q", style="bold reverse")
+        footer.append(" quit")
+    else:
+        footer.append(" keys: none (stdin is not a terminal); Ctrl-C quits", style="dim")
+    if command is not None:
+        footer.append("    last command: ", style="bold")
+        footer.append(f"{command.describe(now_s)} ({now_s - command.sent_s:.1f} s ago)")
+
+    if width >= WIDE_COLUMNS:
+        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 5, 3])
+        body: list[RenderableType] = [top, _row([rates_panel, texts_panel], [2, 3])]
+    else:  # a narrow terminal: fewer columns, more rows
+        body = [
+            _row([link_panel, Group(tracker_panel, errors_panel)], [1, 1]),
+            state_panel,
+            rates_panel,
+            texts_panel,
+        ]
+    title = Text.assemble(
+        (" hytrack ground ", "bold reverse"),
+        "  ",
+        banner,
+        "  ",
+        ("armed" if s.armed else "disarmed" if s.armed is not None else "", "bold"),
+        ("" if s.t_s is None else f"   t = {s.t_s:.2f} s", "bold"),
+    )
+    return Group(title, *body, footer)
+
+
+# --- the terminal -----------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _cbreak(fd: int) -> Iterator[None]:
+    """Keys without Enter and without echo; the terminal's settings come back on exit."""
+    import termios
+    import tty
+
+    saved = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)
+        yield
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+
+
+class _Stop:
+    """Set by SIGINT/SIGTERM (the loop notices within one frame)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+
+def _read_keys(fd: int) -> str:
+    try:
+        return os.read(fd, 64).decode("ascii", errors="ignore")
+    except (BlockingIOError, InterruptedError):
+        return ""
+
+
+def run(listen: Address, controller: Address, *, console: Console | None = None) -> int:
+    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if the port cannot be bound."""
+    console = console or Console()
+    try:
+        monitor = Monitor(listen, controller)
+    except UsageError as exc:
+        console.print(f"hytrack ground: {exc}", style="bold red", highlight=False)
+        return 2
+    stop = _Stop()
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stdin_fd = sys.stdin.fileno() if sys.stdin is not None and sys.stdin.isatty() else None
+    keys = stdin_fd is not None
+    period = 1.0 / RENDER_HZ
+    try:
+        with contextlib.ExitStack() as stack:
+            if stdin_fd is not None:
+                stack.enter_context(_cbreak(stdin_fd))
+            now = time.monotonic()
+            live = stack.enter_context(
+                Live(
+                    render(monitor, now, keys, console.width),
+                    console=console,
+                    screen=console.is_terminal,
+                    auto_refresh=False,
+                    redirect_stdout=False,
+                    redirect_stderr=False,
+                )
+            )
+            next_frame = now
+            watched: list[Any] = [monitor] + ([stdin_fd] if stdin_fd is not None else [])
+            while not stop.requested:
+                now = time.monotonic()
+                monitor.heartbeat_due(now)
+                if now >= next_frame:
+                    live.update(render(monitor, now, keys, console.width), refresh=True)
+                    next_frame = now + period
+                ready, _, _ = select.select(watched, [], [], max(0.0, next_frame - now))
+                if monitor in ready:
+                    monitor.receive()
+                if stdin_fd is not None and stdin_fd in ready:
+                    for key in _read_keys(stdin_fd).lower():
+                        if key == "q":
+                            stop.requested = True
+                        elif key in "ad":
+                            monitor.arm(key == "a", time.monotonic())
+                            next_frame = 0.0  # show "waiting" at once
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        monitor.close()
+    s = monitor.state
+    console.print(
+        f"hytrack ground: {s.received} messages received, {s.lost} lost, "
+        f"link lost {s.link_losses} time(s)",
+        highlight=False,
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hytrack ground",
+        description="Live terminal dashboard of a flying hytrack controller (MAVLink over UDP).",
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--connect",
+        default=None,
+        metavar="udpin:HOST:PORT",
+        help=f"where to listen for telemetry (default {DEFAULT_CONNECT})",
+    )
+    where.add_argument(
+        "--port", type=int, default=None, metavar="N", help="listen on 127.0.0.1:N (UDP)"
+    )
+    parser.add_argument(
+        "--controller",
+        default=DEFAULT_CONTROLLER,
+        metavar="HOST:PORT",
+        help="the controller's ground-station port, base port + 2, where heartbeats and "
+        f"arm/disarm go (default {DEFAULT_CONTROLLER})",
+    )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``hytrack ground [--connect udpin:HOST:PORT | --port N] [--controller HOST:PORT]``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.port is not None:
+            listen = parse_endpoint(f"127.0.0.1:{args.port}")
+        else:
+            listen = parse_endpoint(args.connect or DEFAULT_CONNECT, scheme="udpin")
+        controller = parse_endpoint(args.controller)
+    except UsageError as exc:
+        parser.error(str(exc))
+    return run(listen, controller)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,409 @@
+"""What a ground station knows about the controller, from the MAVLink messages it received.
+
+:class:`GroundState` is the pure model behind ``hytrack ground``: the monitor's shell owns the
+socket, the keyboard and the clock, parses datagrams with :class:`flightctl.wire.Codec` and
+passes each message in with the time it arrived (``now_s``, any monotonic clock [s]). Nothing
+here reads a clock or touches a socket, so the tests feed synthetic messages and times.
+
+Fields
+------
+What is kept, and from which message (all from the controller, sysid 1 / compid 1, unless said):
+
+=========================  ======================================================================
+field                      source
+=========================  ======================================================================
+link, heartbeat age        HEARTBEAT from 1:1; the link is *lost* after :data:`LINK_TIMEOUT_S`
+                           without one (:meth:`GroundState.link`), and *up* again at the next
+armed, mode                HEARTBEAT ``base_mode`` (``SAFETY_ARMED`` bit), ``custom_mode``
+system_status              HEARTBEAT ``system_status`` (``MAV_STATE``: BOOT, STANDBY, ...)
+sensors healthy            SYS_STATUS: every present sensor healthy
+sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]
+position                   LOCAL_POSITION_NED [m] (``p_ned``), and the paper's world ENU
+                           (``p_enu``, through :func:`flightctl.frames.ned_to_enu`)
+reference                  POSITION_TARGET_LOCAL_NED (``pd_ned``, ``pd_enu``)
+``|p - pd|``               NAMED_VALUE_FLOAT ``pos_err`` (the controller's own figure); until
+                           one arrives, computed from the last position and reference
+attitude                   ATTITUDE_QUATERNION: ``q_ned_frd`` as sent (sign kept), ``q_enu_flu``
+                           (:func:`flightctl.frames.attitude_ned_frd_to_enu_flu`), and roll,
+                           pitch, yaw [deg] (ZYX of ``q_ned_frd``, display only: Euler angles
+                           lose the sign that the hybrid law depends on)
+``|omega - omega0|``       NAMED_VALUE_FLOAT ``w_err`` [rad/s]
+thrust, ``q0``             ATTITUDE_TARGET: thrust over full scale, ``q0`` as ``q_ned_frd``
+``h``, ``V2``, jumps       NAMED_VALUE_FLOAT ``h``, ``V2``, ``jumps``; STATUSTEXT
+                           ``jump at t=...s`` gives the time of the last jump (and the count,
+                           from the texts seen, as long as no ``jumps`` value has arrived)
+rates                      every message type, every source: messages in the last
+                           :data:`RATE_WINDOW_S` over the window [Hz]
+loss                       MAVLink sequence numbers per (sysid, compid): a gap of ``n`` frames
+                           (modulo 256) counts ``n`` lost
+status texts               the last :data:`STATUSTEXT_KEPT` STATUSTEXTs with severity
+                           (chunked texts reassembled)
+command acks               COMMAND_ACK for commands sent (:meth:`GroundState.command_sent`)
+=========================  ======================================================================
+
+Notes
+-----
+Sequence numbers restart when a sender restarts; a source silent for longer than
+:data:`LINK_TIMEOUT_S` starts a fresh count, so a restarted controller is not counted as
+hundreds of lost frames. Frames sent to another ground station from the same MAVLink endpoint
+(the controller answers a command only to its sender) look like loss from here: a few counts
+per command another station sends.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as ml
+
+from flightctl import quat
+from flightctl.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
+from flightctl.quat import Quat
+from flightctl.vec3 import Vec3
+
+__all__ = [
+    "CONTROLLER",
+    "LINK_TIMEOUT_S",
+    "RATE_WINDOW_S",
+    "STATUSTEXT_KEPT",
+    "CommandResult",
+    "GroundState",
+    "LinkState",
+    "StatusText",
+    "mav_result_name",
+    "mav_state_name",
+    "severity_name",
+]
+
+CONTROLLER: tuple[int, int] = (1, ml.MAV_COMP_ID_AUTOPILOT1)
+"""(sysid, compid) of the vehicle a ground station follows: the controller."""
+LINK_TIMEOUT_S = 3.0
+"""Without a HEARTBEAT from :data:`CONTROLLER` for this long [s] the link is lost."""
+RATE_WINDOW_S = 2.0
+"""Sliding window of the message rates [s]."""
+STATUSTEXT_KEPT = 8
+"""How many of the latest STATUSTEXTs are kept."""
+COMMAND_TIMEOUT_S = 1.5
+"""A command without COMMAND_ACK for this long [s] is shown as unanswered."""
+
+_JUMP_TEXT = re.compile(r"jump at t=([-+0-9.eE]+)\s*s")
+_STATUSTEXT_LEN = 50
+
+
+def _enum_name(enum: str, value: int, prefix: str) -> str:
+    entry = ml.enums.get(enum, {}).get(value)
+    if entry is None:
+        return str(value)
+    return entry.name.removeprefix(prefix)
+
+
+def mav_state_name(value: int) -> str:
+    """``MAV_STATE`` without prefix (``3`` -> ``"STANDBY"``); unknown values as a number."""
+    return _enum_name("MAV_STATE", value, "MAV_STATE_")
+
+
+def severity_name(value: int) -> str:
+    """``MAV_SEVERITY`` without prefix (``6`` -> ``"INFO"``)."""
+    return _enum_name("MAV_SEVERITY", value, "MAV_SEVERITY_")
+
+
+def mav_result_name(value: int) -> str:
+    """``MAV_RESULT`` without prefix (``0`` -> ``"ACCEPTED"``)."""
+    return _enum_name("MAV_RESULT", value, "MAV_RESULT_")
+
+
+class LinkState:
+    """Values of :meth:`GroundState.link`."""
+
+    WAITING = "WAITING"
+    """No HEARTBEAT from the controller yet."""
+    UP = "UP"
+    LOST = "LOST"
+    """The last HEARTBEAT is older than :data:`LINK_TIMEOUT_S`."""
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """One STATUSTEXT as received: ``severity`` is a ``MAV_SEVERITY`` (0 emergency .. 7 debug)."""
+
+    received_s: float
+    severity: int
+    text: str
+    source: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    """A command this station sent and its COMMAND_ACK (``result`` None: none yet)."""
+
+    command: int
+    label: str
+    sent_s: float
+    result: int | None = None
+    acked_s: float | None = None
+
+    def describe(self, now_s: float) -> str:
+        """``"arm: ACCEPTED"``, ``"arm: waiting"`` or ``"arm: no answer"``."""
+        if self.result is not None:
+            return f"{self.label}: {mav_result_name(self.result)}"
+        if now_s - self.sent_s > COMMAND_TIMEOUT_S:
+            return f"{self.label}: no answer"
+        return f"{self.label}: waiting"
+
+
+@dataclass
+class _Source:
+    last_seq: int | None = None
+    last_s: float = -math.inf
+    received: int = 0
+    lost: int = 0
+
+
+def _text(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+def _norm3(v: Iterable[float]) -> float:
+    return math.sqrt(sum(x * x for x in v))
+
+
+class GroundState:
+    """The ground station's picture of one controller, updated message by message.
+
+    Feed it with :meth:`update` (a parsed pymavlink message and its arrival time) and ask it
+    with the time of the question (:meth:`link`, :meth:`heartbeat_age_s`, :meth:`rates_hz`).
+    Attributes hold the last value received, ``None`` until the first one.
+    """
+
+    def __init__(self, controller: tuple[int, int] = CONTROLLER) -> None:
+        self.controller = controller
+        # link
+        self.last_heartbeat_s: float | None = None
+        self.link_losses = 0
+        """How many times the link went from up to lost (counted by :meth:`link`)."""
+        self._was_up = False
+        # vehicle state
+        self.armed: bool | None = None
+        self.base_mode: int | None = None
+        self.custom_mode: int | None = None
+        self.system_status: int | None = None
+        self.sensors_healthy: bool | None = None
+        self.t_s: float | None = None
+        self.p_ned: Vec3 | None = None
+        self.v_ned: Vec3 | None = None
+        self.pd_ned: Vec3 | None = None
+        self.q_ned_frd: Quat | None = None
+        self.omega_frd: Vec3 | None = None
+        self.q0_ned_frd: Quat | None = None
+        self.thrust_normalized: float | None = None
+        # tracker internals
+        self.h: int | None = None
+        self.V2: float | None = None
+        self.jumps: int | None = None
+        self.last_jump_t_s: float | None = None
+        self.named_pos_err_m: float | None = None
+        self.w_err_rad_s: float | None = None
+        self.named: dict[str, float] = {}
+        """Every NAMED_VALUE_FLOAT by name, latest value."""
+        # link statistics
+        self.sources: dict[tuple[int, int], _Source] = {}
+        self._arrivals: dict[str, deque[float]] = {}
+        self.counts: dict[str, int] = {}
+        """Messages received by type, since start."""
+        # texts, commands
+        self.status_texts: deque[StatusText] = deque(maxlen=STATUSTEXT_KEPT)
+        self._chunks: dict[tuple[tuple[int, int], int], list[bytes]] = {}
+        self._text_jumps = 0
+        self.last_command: CommandResult | None = None
+
+    # -- input ------------------------------------------------------------------------------
+    def update(self, msg: Any, now_s: float) -> None:
+        """Take one parsed message (pymavlink ``MAVLink_message``) received at ``now_s``."""
+        kind = msg.get_type()
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        self._count(kind, source, msg.get_seq(), now_s)
+        if source != self.controller:
+            return
+        handler = _HANDLERS.get(kind)
+        if handler is not None:
+            handler(self, msg, now_s)
+
+    def command_sent(self, command: int, label: str, now_s: float) -> None:
+        """Note a COMMAND_LONG sent to the controller; its COMMAND_ACK fills the result."""
+        self.last_command = CommandResult(command, label, now_s)
+
+    def _count(self, kind: str, source: tuple[int, int], seq: int, now_s: float) -> None:
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        arrivals = self._arrivals.setdefault(kind, deque())
+        arrivals.append(now_s)
+        src = self.sources.setdefault(source, _Source())
+        if src.last_seq is not None and now_s - src.last_s <= LINK_TIMEOUT_S:
+            src.lost += (seq - src.last_seq - 1) % 256
+        src.last_seq, src.last_s = seq, now_s
+        src.received += 1
+
+    def _on_heartbeat(self, msg: Any, now_s: float) -> None:
+        self.last_heartbeat_s = now_s
+        self._was_up = True
+        self.base_mode = int(msg.base_mode)
+        self.custom_mode = int(msg.custom_mode)
+        self.armed = bool(msg.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+        self.system_status = int(msg.system_status)
+
+    def _on_sys_status(self, msg: Any, now_s: float) -> None:
+        present = msg.onboard_control_sensors_present
+        self.sensors_healthy = (msg.onboard_control_sensors_health & present) == present
+
+    def _on_local_position(self, msg: Any, now_s: float) -> None:
+        self.p_ned = (float(msg.x), float(msg.y), float(msg.z))
+        self.v_ned = (float(msg.vx), float(msg.vy), float(msg.vz))
+
+    def _on_position_target(self, msg: Any, now_s: float) -> None:
+        self.pd_ned = (float(msg.x), float(msg.y), float(msg.z))
+
+    def _on_attitude_quaternion(self, msg: Any, now_s: float) -> None:
+        self.q_ned_frd = (float(msg.q1), float(msg.q2), float(msg.q3), float(msg.q4))
+        self.omega_frd = (float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed))
+
+    def _on_attitude_target(self, msg: Any, now_s: float) -> None:
+        q = msg.q
+        self.q0_ned_frd = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        self.thrust_normalized = float(msg.thrust)
+
+    def _on_named_value(self, msg: Any, now_s: float) -> None:
+        name = _text(msg.name)
+        value = float(msg.value)
+        self.named[name] = value
+        if name == "t":
+            self.t_s = value
+        elif name == "h":
+            self.h = round(value)
+        elif name == "V2":
+            self.V2 = value
+        elif name == "jumps":
+            self.jumps = round(value)
+        elif name == "pos_err":
+            self.named_pos_err_m = value
+        elif name == "w_err":
+            self.w_err_rad_s = value
+
+    def _on_statustext(self, msg: Any, now_s: float) -> None:
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        raw = msg.text if isinstance(msg.text, bytes) else str(msg.text).encode("ascii", "replace")
+        text_id = int(getattr(msg, "id", 0))
+        if text_id == 0:
+            text = _text(raw)
+        else:
+            key = (source, text_id)
+            if int(getattr(msg, "chunk_seq", 0)) == 0:
+                self._chunks[key] = []
+            parts = self._chunks.setdefault(key, [])
+            parts.append(raw)
+            if b"\x00" not in raw and len(raw) >= _STATUSTEXT_LEN:
+                return  # more chunks to come
+            text = _text(b"".join(self._chunks.pop(key)))
+        self.status_texts.append(StatusText(now_s, int(msg.severity), text, source))
+        match = _JUMP_TEXT.search(text)
+        if match is not None:
+            self._text_jumps += 1
+            self.last_jump_t_s = float(match.group(1))
+            if "jumps" not in self.named:  # a controller without the named value
+                self.jumps = self._text_jumps
+
+    def _on_command_ack(self, msg: Any, now_s: float) -> None:
+        cmd = self.last_command
+        if cmd is not None and cmd.command == msg.command:
+            self.last_command = CommandResult(
+                cmd.command, cmd.label, cmd.sent_s, int(msg.result), now_s
+            )
+
+    # -- questions --------------------------------------------------------------------------
+    def heartbeat_age_s(self, now_s: float) -> float | None:
+        """Seconds since the last HEARTBEAT from the controller (None: never)."""
+        return None if self.last_heartbeat_s is None else now_s - self.last_heartbeat_s
+
+    def link(self, now_s: float) -> str:
+        """:class:`LinkState` at ``now_s``; counts an up -> lost transition in ``link_losses``."""
+        age = self.heartbeat_age_s(now_s)
+        if age is None:
+            return LinkState.WAITING
+        if age > LINK_TIMEOUT_S:
+            if self._was_up:
+                self._was_up = False
+                self.link_losses += 1
+            return LinkState.LOST
+        return LinkState.UP
+
+    @property
+    def p_enu(self) -> Vec3 | None:
+        """Position in the paper's world frame (ENU, z up) [m]."""
+        return None if self.p_ned is None else ned_to_enu(self.p_ned)
+
+    @property
+    def pd_enu(self) -> Vec3 | None:
+        """Reference position in the paper's world frame (ENU) [m]."""
+        return None if self.pd_ned is None else ned_to_enu(self.pd_ned)
+
+    @property
+    def q_enu_flu(self) -> Quat | None:
+        """Attitude in the paper's frames (ENU/FLU), sign kept."""
+        return None if self.q_ned_frd is None else attitude_ned_frd_to_enu_flu(self.q_ned_frd)
+
+    @property
+    def euler_deg(self) -> tuple[float, float, float] | None:
+        """Roll, pitch, yaw [deg] of ``q_ned_frd`` (ZYX; display only)."""
+        return None if self.q_ned_frd is None else quat.euler_zyx_deg(self.q_ned_frd)
+
+    @property
+    def position_error_m(self) -> float | None:
+        """``|p - pd|`` [m]: the controller's ``pos_err``, else from position and reference."""
+        if self.named_pos_err_m is not None:
+            return self.named_pos_err_m
+        if self.p_ned is None or self.pd_ned is None:
+            return None
+        return _norm3(a - b for a, b in zip(self.p_ned, self.pd_ned, strict=True))
+
+    def rates_hz(self, now_s: float) -> dict[str, float]:
+        """Messages per second by type over the last :data:`RATE_WINDOW_S` (0 when silent)."""
+        out: dict[str, float] = {}
+        for kind, arrivals in self._arrivals.items():
+            while arrivals and arrivals[0] <= now_s - RATE_WINDOW_S:
+                arrivals.popleft()
+            out[kind] = len(arrivals) / RATE_WINDOW_S
+        return out
+
+    @property
+    def received(self) -> int:
+        """Frames received from every source."""
+        return sum(s.received for s in self.sources.values())
+
+    @property
+    def lost(self) -> int:
+        """Frames missing in the sequence numbers of every source."""
+        return sum(s.lost for s in self.sources.values())
+
+    @property
+    def loss_fraction(self) -> float:
+        """``lost / (received + lost)``, 0 before anything arrived."""
+        total = self.received + self.lost
+        return 0.0 if total == 0 else self.lost / total
+
+
+_HANDLERS = {
+    "HEARTBEAT": GroundState._on_heartbeat,
+    "SYS_STATUS": GroundState._on_sys_status,
+    "LOCAL_POSITION_NED": GroundState._on_local_position,
+    "POSITION_TARGET_LOCAL_NED": GroundState._on_position_target,
+    "ATTITUDE_QUATERNION": GroundState._on_attitude_quaternion,
+    "ATTITUDE_TARGET": GroundState._on_attitude_target,
+    "NAMED_VALUE_FLOAT": GroundState._on_named_value,
+    "STATUSTEXT": GroundState._on_statustext,
+    "COMMAND_ACK": GroundState._on_command_ack,
+}
