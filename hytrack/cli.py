@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from flightctl.errors import HytrackError
 from hytrack import __version__
@@ -225,14 +225,23 @@ def config_main(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Argument errors end with one line (and ``--help`` for the rest), not a usage dump."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"hytrack: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hytrack",
         description="SITL flight controller around the hybrid global trajectory tracker"
         " of Casau et al.",
     )
     parser.add_argument("--version", action="version", version=f"hytrack {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=_Parser
+    )
 
     sim = sub.add_parser("sim", help="fly a scenario in one process and log it to MCAP")
     _add_run_arguments(sim)

@@ -84,3 +84,15 @@ def test_review_of_a_missing_file_is_one_clear_line(tmp_path: Path) -> None:
     proc = hytrack("review", str(tmp_path / "none.mcap"), cwd=tmp_path)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "args",
+    [("sim", "--duration", "abc"), ("flyy",), ("fly", "--base-port", "x"), ()],
+)
+def test_bad_arguments_are_one_clear_line(tmp_path: Path, args: tuple[str, ...]) -> None:
+    proc = hytrack(*args, cwd=tmp_path)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hytrack: error: ")
+    assert "Traceback" not in proc.stderr
