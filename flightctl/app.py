@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from flightctl import wire
-from flightctl.gcs import GroundStationServer
+from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
-from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, PairPorts
+from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, GeodeticOrigin, PairPorts
 from flightctl.params import TrackerParams
 from flightctl.process import StopFlag, print_report
 from flightctl.reference import evaluate as reference_at
@@ -61,6 +61,8 @@ class ControllerOptions:
     lockstep: bool = True
     log_path: Path | None = None
     arm_on_start: bool = False
+    origin: GeodeticOrigin = field(default_factory=GeodeticOrigin)
+    """Geodetic origin of the paper frame, for GLOBAL_POSITION_INT and HOME_POSITION."""
     impairment: Impairment | None = None
     """Seeded loss, delay, ... of what this process sends to the vehicle (``--impair``; the
     ground-station socket stays clean)."""
@@ -124,6 +126,7 @@ class Controller:
             self.params,
             on_arm=self._on_arm,
             on_params=self._on_params,
+            rates_hz={**DEFAULT_RATES_HZ, wire.HOME_POSITION_ID: 0.2},
         )
         if options.arm_on_start:
             self.armed = True
@@ -286,9 +289,14 @@ class Controller:
             return wire.heartbeat(self.armed, self.system_status(), 0)
         if msg_id == wire.SYS_STATUS_ID:
             return wire.sys_status(healthy=self.vehicle_connected)
+        origin = self.options.origin
+        if msg_id == wire.HOME_POSITION_ID:
+            return wire.home_position(origin.lat_deg, origin.lon_deg, origin.alt_m)
         state, diag, ref = self.last_state, self.last_diag, self.last_ref
         if state is None:
             return None
+        if msg_id == wire.GLOBAL_POSITION_INT_ID:
+            return wire.global_position_int(ms, state, origin.lat_deg, origin.lon_deg, origin.alt_m)
         if msg_id == wire.ATTITUDE_ID:
             return wire.attitude(ms, state)
         if msg_id == wire.ATTITUDE_QUATERNION_ID:

@@ -101,3 +101,31 @@ def thrust_vector_frd(thrust_n: float) -> Vec3:
     """The thrust force [N] in the FRD body frame: ``T >= 0`` along body up is along ``-z``."""
     # flu_to_frd((0, 0, T)) = (0, 0, -T)
     return (0.0, 0.0, -thrust_n)
+
+
+# --- geodetic position, for ground stations that need a map --------------------------------
+
+WGS84_A_M = 6378137.0
+"""WGS-84 semi-major axis [m]."""
+WGS84_E2 = 6.69437999014e-3
+"""WGS-84 first eccentricity squared."""
+
+
+def ned_to_geodetic(
+    p_ned_m: Vec3, lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> tuple[float, float, float]:
+    """Latitude, longitude [deg] and altitude [m] of a local NED position around an origin.
+
+    Local tangent plane at the origin with the WGS-84 radii of curvature there (meridian
+    ``M`` and prime vertical ``N``): ``lat = lat0 + north / M``, ``lon = lon0 + east / (N cos
+    lat0)``, ``alt = alt0 - down``. For the tens of metres a flight here covers the error is
+    far below a millimetre; it only serves ground stations that place the vehicle on a map.
+    """
+    phi = math.radians(lat0_deg)
+    s2 = math.sin(phi) ** 2
+    w = math.sqrt(1.0 - WGS84_E2 * s2)
+    n_radius = WGS84_A_M / w
+    m_radius = WGS84_A_M * (1.0 - WGS84_E2) / (w * w * w)
+    lat = lat0_deg + math.degrees(p_ned_m[0] / m_radius)
+    lon = lon0_deg + math.degrees(p_ned_m[1] / (n_radius * math.cos(phi)))
+    return lat, lon, alt0_m - p_ned_m[2]

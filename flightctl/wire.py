@@ -118,6 +118,7 @@ from flightctl.frames import (
     flu_to_frd,
     frd_to_flu,
     ned_to_enu,
+    ned_to_geodetic,
 )
 from flightctl.quat import Quat
 from flightctl.tracker.core import Command, ReferenceSample, VehicleState
@@ -216,6 +217,8 @@ COMMAND_LONG_ID: int = ml.MAVLINK_MSG_ID_COMMAND_LONG
 COMMAND_ACK_ID: int = ml.MAVLINK_MSG_ID_COMMAND_ACK
 TIMESYNC_ID: int = ml.MAVLINK_MSG_ID_TIMESYNC
 AUTOPILOT_VERSION_ID: int = ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+GLOBAL_POSITION_INT_ID: int = ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+HOME_POSITION_ID: int = ml.MAVLINK_MSG_ID_HOME_POSITION
 MAV_STATE_BOOT: int = ml.MAV_STATE_BOOT
 MAV_STATE_STANDBY: int = ml.MAV_STATE_STANDBY
 MAV_STATE_ACTIVE: int = ml.MAV_STATE_ACTIVE
@@ -585,6 +588,45 @@ def local_position_ned(
     p = enu_to_ned(state.p_w)
     v = enu_to_ned(state.v_w)
     return ml.MAVLink_local_position_ned_message(_ms(time_boot_ms), *p, *v)
+
+
+def _clamped_int(x: float, low: int, high: int) -> int:
+    return max(low, min(high, round(x)))
+
+
+def global_position_int(
+    time_boot_ms: int, state: VehicleState, lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> ml.MAVLink_global_position_int_message:
+    """GLOBAL_POSITION_INT (#33) around a geodetic origin (``frames.ned_to_geodetic``).
+
+    lat/lon in 1e-7 deg, ``alt`` above mean sea level and ``relative_alt`` above the origin in
+    mm, velocity NED in cm/s, heading (yaw of the NED/FRD attitude) in cdeg, 0..35999.
+    QGroundControl and Mission Planner put a vehicle on the map from this message only.
+    """
+    p = enu_to_ned(state.p_w)
+    v = enu_to_ned(state.v_w)
+    lat, lon, alt = ned_to_geodetic(p, lat0_deg, lon0_deg, alt0_m)
+    yaw = quat.euler_zyx_deg(attitude_enu_flu_to_ned_frd(state.q_wb))[2] % 360.0
+    i16 = (-32768, 32767)
+    return ml.MAVLink_global_position_int_message(
+        _ms(time_boot_ms),
+        _clamped_int(lat * 1e7, -900_000_000, 900_000_000),
+        _clamped_int(lon * 1e7, -1_800_000_000, 1_800_000_000),
+        _clamped_int(alt * 1000.0, -(2**31), 2**31 - 1),
+        _clamped_int(-p[2] * 1000.0, -(2**31), 2**31 - 1),
+        *(_clamped_int(c * 100.0, *i16) for c in v),
+        _clamped_int(yaw * 100.0, 0, 35999),
+    )
+
+
+def home_position(
+    lat0_deg: float, lon0_deg: float, alt0_m: float
+) -> ml.MAVLink_home_position_message:
+    """HOME_POSITION (#242): the geodetic origin of the paper frame, local position zero."""
+    return ml.MAVLink_home_position_message(
+        round(lat0_deg * 1e7), round(lon0_deg * 1e7), round(alt0_m * 1000.0),
+        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+    )  # fmt: skip
 
 
 # --- actuator command: HIL_ACTUATOR_CONTROLS --------------------------------------------------

@@ -25,7 +25,7 @@ from hytrack.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
     from flightctl.impair import Impairment
-    from flightctl.pair import PairPorts
+    from flightctl.pair import GeodeticOrigin, PairPorts
     from hytrack.config import RunConfig
 
 
@@ -131,6 +131,12 @@ def sitl_main(args: argparse.Namespace) -> int:
     return run(config, options)
 
 
+def _origin(args: argparse.Namespace) -> GeodeticOrigin:
+    from flightctl.pair import GeodeticOrigin
+
+    return GeodeticOrigin() if args.origin is None else GeodeticOrigin.parse(args.origin)
+
+
 def ctl_main(args: argparse.Namespace) -> int:
     from flightctl.app import ControllerOptions, run
     from flightctl.process import pin_to_cpu
@@ -142,6 +148,7 @@ def ctl_main(args: argparse.Namespace) -> int:
         lockstep=args.lockstep,
         log_path=args.log,
         impairment=_impairment(args),
+        origin=_origin(args),
     )
     return run(config, options)
 
@@ -162,6 +169,7 @@ def fly_main(args: argparse.Namespace) -> int:
         pin_cpu=args.pin_cpu,
         show_progress=not args.quiet and sys.stderr.isatty(),
         impairment=impairment,
+        origin=_origin(args),
     )
     start = time.perf_counter()
     code, merged = fly(config, options)
@@ -210,6 +218,12 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         help="pin the process(es) to this CPU (fly: both on it; in lockstep that is slower,"
         " since each polls briefly for the other's answer)",
+    )
+    p.add_argument(
+        "--origin",
+        metavar="LAT,LON,ALT_M",
+        help="geodetic origin of the paper frame for GLOBAL_POSITION_INT and HOME_POSITION"
+        " (default: 38.736946,-9.142685,100, Lisbon)",
     )
     p.add_argument(
         "--impair",

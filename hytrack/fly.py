@@ -22,14 +22,14 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
 from flightctl import wire
 from flightctl.errors import HytrackError
 from flightctl.impair import Impairment
-from flightctl.pair import PairPorts
+from flightctl.pair import GeodeticOrigin, PairPorts
 from flightctl.udp import UdpEndpoint
 from hytrack.config import RunConfig
 from hytrack.progress import LiveFigures, PairProgress
@@ -54,6 +54,7 @@ class FlyOptions:
     show_progress: bool = True
     impairment: Impairment | None = None
     """``--impair``: each child gets it with its own seed derived from its seed and name."""
+    origin: GeodeticOrigin = field(default_factory=GeodeticOrigin)
 
 
 class _Interrupt:
@@ -78,6 +79,9 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
         argv += ["--pin-cpu", str(options.pin_cpu)]
     if options.impairment is not None:
         argv += ["--impair", options.impairment.with_derived_seed(command).to_spec()]
+    if command == "ctl":
+        o = options.origin
+        argv += ["--origin", f"{o.lat_deg!r},{o.lon_deg!r},{o.alt_m!r}"]
     return argv
 
 

@@ -232,6 +232,15 @@ def test_controller_heartbeat_link_detection_arming_and_parameters(tmp_path: Pat
         assert gcs.wait_for("PARAM_VALUE", 10).param_count >= 8
         gcs.send(mavlink.MAVLink_mission_request_list_message(1, 1, 0), gcs_port)
         assert gcs.wait_for("MISSION_COUNT", 10).count == 0
+        # A map position for QGroundControl: the default origin, 1 m up.
+        gpi = gcs.wait_for("GLOBAL_POSITION_INT", 10)
+        assert gpi.lat == 387369460 and gpi.lon == -91426850
+        assert gpi.relative_alt == 1000 and gpi.alt == 101000 and gpi.hdg == 9000
+        gcs.send(
+            mavlink.MAVLink_command_long_message(1, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0), gcs_port
+        )
+        home = gcs.wait_for("HOME_POSITION", 10)
+        assert (home.latitude, home.longitude, home.altitude) == (387369460, -91426850, 100000)
         heartbeat(mavlink.MAV_STATE_CRITICAL)  # no more states: vehicle link lost
     finally:
         code = stop(proc)

@@ -191,3 +191,17 @@ def test_python_source_matches_compiled() -> None:
     for q in _quaternions(RNG_SEED + 11)[:20]:
         assert attitude_enu_flu_to_ned_frd.py_func(q) == attitude_enu_flu_to_ned_frd(q)
         assert attitude_ned_frd_to_enu_flu.py_func(q) == attitude_ned_frd_to_enu_flu(q)
+
+
+def test_ned_to_geodetic_uses_the_wgs84_radii_at_the_origin() -> None:
+    from flightctl.frames import ned_to_geodetic
+
+    # Equator: one degree of longitude is a * pi / 180 = 111319.49 m.
+    _, lon, _ = ned_to_geodetic((0.0, 1000.0, 0.0), 0.0, 0.0, 0.0)
+    assert 1000.0 / lon == pytest.approx(111319.4908, rel=1e-9)
+    # 45 deg: meridian radius 6367381.816 m, so 1 deg of latitude is 111131.78 m locally.
+    lat, _, alt = ned_to_geodetic((1000.0, 0.0, -5.0), 45.0, 0.0, 10.0)
+    assert 1000.0 / (lat - 45.0) == pytest.approx(111131.777, rel=1e-8)
+    assert alt == 15.0  # down -5 m is 5 m up
+    lat, lon, alt = ned_to_geodetic((0.0, 0.0, 0.0), 38.7, -9.1, 100.0)
+    assert (lat, lon, alt) == (38.7, -9.1, 100.0)
