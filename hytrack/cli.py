@@ -57,8 +57,12 @@ def _load(args: argparse.Namespace) -> RunConfig:
 
 
 def _default_log_path(scenario: str) -> Path:
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"sim-{scenario}-{stamp}.mcap"
+    return Path("runs") / f"sim-{scenario}-{_stamp()}.mcap"
+
+
+def _stamp() -> str:
+    """UTC date and time for the names of runs: ``YYYYmmdd-HHMMSS``."""
+    return datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
 
 
 def sim_main(args: argparse.Namespace) -> int:
@@ -160,8 +164,7 @@ def fly_main(args: argparse.Namespace) -> int:
 
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{stamp}"
+    run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{_stamp()}"
     options = FlyOptions(
         ports=_pair_options(args),
         lockstep=args.lockstep,

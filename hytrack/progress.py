@@ -12,6 +12,20 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from flightctl.tracker.core import Diagnostics
 
 
+def _flight_bar(*, enabled: bool, time_remaining: bool) -> Progress:
+    """The bar both progress views show: sim time, RT factor, |p - pd|, h and jumps (stderr)."""
+    columns = [
+        TextColumn("[bold]t[/] {task.fields[t]:>7.2f} / {task.fields[total_s]:.2f} s"),
+        BarColumn(),
+        TextColumn("{task.fields[rtf]:>6.1f}x RT"),
+        TextColumn("|p-pd| {task.fields[pos]:.4f} m"),
+        TextColumn("h {task.fields[h]:+.0f}  jumps {task.fields[jumps]:.0f}"),
+    ]
+    if time_remaining:
+        columns.append(TimeRemainingColumn())
+    return Progress(*columns, console=Console(stderr=True), disable=not enabled)
+
+
 class RunProgress:
     """A progress bar updated every ``every`` steps (cheap enough for the control loop)."""
 
@@ -21,17 +35,7 @@ class RunProgress:
         self._n_steps = n_steps
         self._jumps = 0
         self._start = time.perf_counter()
-        self._progress = Progress(
-            TextColumn("[bold]t[/] {task.fields[t]:>7.2f} / {task.fields[total_s]:.2f} s"),
-            BarColumn(),
-            TextColumn("{task.fields[rtf]:>6.1f}x RT"),
-            TextColumn("|p-pd| {task.fields[pos]:.4f} m"),
-            TextColumn("h {task.fields[h]:+d}  jumps {task.fields[jumps]}"),
-            TimeRemainingColumn(),
-            console=Console(stderr=True),
-            transient=False,
-            disable=not enabled,
-        )
+        self._progress = _flight_bar(enabled=enabled, time_remaining=True)
         self._task = self._progress.add_task(
             "run", total=n_steps + 1, t=0.0, total_s=duration_s, rtf=0.0, pos=0.0, h=1, jumps=0
         )
@@ -83,15 +87,7 @@ class PairProgress:
     def __init__(self, duration_s: float, *, enabled: bool) -> None:
         self._duration = duration_s
         self._start = time.perf_counter()
-        self._progress = Progress(
-            TextColumn("[bold]t[/] {task.fields[t]:>7.2f} / {task.fields[total_s]:.2f} s"),
-            BarColumn(),
-            TextColumn("{task.fields[rtf]:>6.1f}x RT"),
-            TextColumn("|p-pd| {task.fields[pos]:.4f} m"),
-            TextColumn("h {task.fields[h]:+.0f}  jumps {task.fields[jumps]:.0f}"),
-            console=Console(stderr=True),
-            disable=not enabled,
-        )
+        self._progress = _flight_bar(enabled=enabled, time_remaining=False)
         self._task = self._progress.add_task(
             "fly", total=duration_s, t=0.0, total_s=duration_s, rtf=0.0, pos=0.0, h=1, jumps=0
         )
