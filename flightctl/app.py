@@ -27,11 +27,11 @@ from typing import Any
 from flightctl import wire
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
+from flightctl.logsink import OffloadedWriter
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, GeodeticOrigin, PairPorts
 from flightctl.params import TrackerParams
 from flightctl.process import StopFlag, print_report
 from flightctl.reference import evaluate as reference_at
-from flightctl.steplog import log_step
 from flightctl.tracker.core import (
     Command,
     Diagnostics,
@@ -44,7 +44,7 @@ from flightctl.tracker.core import (
 from flightctl.udp import Address, LinkError, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from logs import schemas
-from logs.writer import TelemetryWriter, run_metadata
+from logs.writer import run_metadata
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +84,8 @@ class ControllerReport:
     time_gcs_s: float = 0.0
     link_impairment: dict[str, int] | None = None
     """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
+    log_error: str | None = None
+    """Why the log ended early (its process went away), None when it was written whole."""
 
 
 class Controller:
@@ -106,7 +108,7 @@ class Controller:
         self.vehicle_addr: Address = (ports.host, ports.vehicle)
         self.gcs_peers: dict[Address, float] = {(ports.host, ports.gcs_out): math.inf}
         self.report = ControllerReport()
-        self.writer: TelemetryWriter | None = None
+        self.writer: OffloadedWriter | None = None
         self.armed = False
         self.memory: TrackerMemory | None = None
         self.last_t_us: int | None = None
@@ -182,8 +184,9 @@ class Controller:
         self.last_state = state
         self.last_command = command
         start = time.perf_counter()
-        msg = wire.actuator_controls(t_us, command, self.armed, self.options.lockstep, self.scale)
-        packet = self.codec.pack(msg)
+        packet = self.codec.pack_actuator_controls(
+            t_us, command, self.armed, self.options.lockstep, self.scale
+        )
         self.report.time_wire_s += time.perf_counter() - start
         return packet
 
@@ -206,7 +209,7 @@ class Controller:
             return
         start = time.perf_counter()
         applied = (command.thrust_n, command.torque_b_nm, False)
-        log_step(self.writer, t_us, state, ref, command, applied, diag, self.params.jump_rule)
+        self.writer.log_step(t_us, state, ref, command, applied, diag, self.params.jump_rule)
         if diag.jumped:
             t_s = t_us / 1e6
             self._statustext(f"jump at t={t_s:.3f}s: h {diag.h_before:+d} -> {diag.h:+d}")
@@ -325,10 +328,11 @@ class Controller:
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> ControllerReport:
         if self.options.log_path is not None:
-            self.writer = TelemetryWriter(
+            self.writer = OffloadedWriter(
                 self.options.log_path,
                 metadata=run_metadata(self.config.to_dict(), ["hytrack", "ctl"]),
                 config_toml=self.config.to_toml(),
+                name="controller",
             )
         gc.collect()
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
@@ -341,6 +345,7 @@ class Controller:
             gc.enable()
             if self.writer is not None:
                 self.writer.close()
+                self.report.log_error = self.writer.error
             counters = self.link.impairment_counters
             if counters is not None:
                 self.report.link_impairment = asdict(counters)

@@ -100,6 +100,7 @@ re-exported, with :func:`gcs_heartbeat` and :func:`arm_command` for a ground-sta
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 import zlib
@@ -287,6 +288,45 @@ class Codec:
         self.mav.seq = (self.mav.seq + 1) % 256
         return frame
 
+    def pack_odometry(
+        self, time_usec: int, state: VehicleState, *, reset_counter: int = 0
+    ) -> bytes:
+        """``pack(odometry(time_usec, state, reset_counter=...))``, byte for byte, faster.
+
+        The hot frame of the vehicle: packs the payload directly (see :class:`_FrameEncoder`).
+        Raises :class:`WireError` as :func:`odometry` does.
+        """
+        if self.mav.signing.sign_outgoing:
+            return self.pack(odometry(time_usec, state, reset_counter=reset_counter))
+        f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
+        floats = _f32_bytes(f, _F32_STATE, "ODOMETRY")
+        head = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec))
+        return self._framed(_ODOMETRY_FRAME, head + floats + _odometry_tail(reset_counter % 256))
+
+    def pack_actuator_controls(
+        self, time_usec: int, command: Command, armed: bool, lockstep: bool, scale: ActuatorScale
+    ) -> bytes:
+        """``pack(actuator_controls(...))``, byte for byte, faster (the controller's hot frame).
+
+        Raises :class:`WireError` as :func:`actuator_controls` does.
+        """
+        if self.mav.signing.sign_outgoing:
+            return self.pack(actuator_controls(time_usec, command, armed, lockstep, scale))
+        c = encode_command_floats(command, scale)
+        payload = _ACTUATOR_PAYLOAD.pack(
+            _check_time_usec(time_usec),
+            _actuator_flags(lockstep),
+            *c,
+            *_UNUSED_CONTROLS,
+            _actuator_mode(armed),
+        )  # pymavlink's field order: time_usec, flags, controls, mode
+        return self._framed(_ACTUATOR_FRAME, payload)
+
+    def _framed(self, encoder: _FrameEncoder, payload: bytes) -> bytes:
+        frame = encoder.frame(self.mav, payload)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return frame
+
     def parse(self, datagram: bytes) -> list[ml.MAVLink_message]:
         """Every valid message in one datagram, in order; bad bytes are counted, never raised.
 
@@ -325,8 +365,44 @@ class Codec:
 
 
 def _mcrf4xx(buf: bytes) -> int:
-    """MAVLink's CRC-16/MCRF4XX, pymavlink's own implementation (fastcrc when installed)."""
+    """MAVLink's CRC-16/MCRF4XX: fastcrc's function where pymavlink found it, else pymavlink's."""
+    if _MCRF4XX is not None:
+        return int(_MCRF4XX(buf, 0xFFFF))
     return int(ml.x25crc(buf).crc)
+
+
+_MCRF4XX = getattr(ml, "mcrf4xx", None)
+"""The CRC function pymavlink's own ``x25crc`` calls when fastcrc is installed (or None)."""
+
+
+class _FrameEncoder:
+    """Frame an already packed payload of one message type, as pymavlink's ``_pack`` does.
+
+    pymavlink packs through a message object (build it, pack its fields, build a header
+    object, CRC through a wrapper object): about 11 us for ODOMETRY here, once per control
+    step on each side of a lockstep pair. The frame is the same bytes: magic, length, flags
+    (0: unsigned), sequence, ids, 24-bit id, the payload with its trailing zero bytes trimmed
+    (at least one kept, MAVLink 2), CRC-16/MCRF4XX over all but the magic plus CRC-extra.
+    Tested byte for byte against pymavlink.
+    """
+
+    def __init__(self, cls: type[ml.MAVLink_message]) -> None:
+        self._id = cls.id.to_bytes(3, "little")
+        self._crc_extra = bytes((cls.crc_extra,))
+
+    def frame(self, mav: ml.MAVLink, payload: bytes) -> bytes:
+        payload = payload.rstrip(b"\0") or b"\0"
+        body = bytes((len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent))
+        body += self._id + payload
+        crc = _mcrf4xx(body + self._crc_extra)
+        return b"\xfd" + body + crc.to_bytes(2, "little")
+
+
+_ODOMETRY_FRAME = _FrameEncoder(ml.MAVLink_odometry_message)
+_ACTUATOR_FRAME = _FrameEncoder(ml.MAVLink_hil_actuator_controls_message)
+_ODOMETRY_HEAD = struct.Struct("<Q")
+_ODOMETRY_TAIL = struct.Struct("<21f21fBBBBb")
+_ACTUATOR_PAYLOAD = struct.Struct("<QQ16fB")
 
 
 class _FastDecoder:
@@ -399,6 +475,31 @@ def _to_f32(values: Sequence[float], packer: struct.Struct, what: str) -> tuple[
     if not all(map(math.isfinite, out)):
         raise WireError(f"{what}: non-finite value")
     return out
+
+
+def _f32_bytes(values: Sequence[float], packer: struct.Struct, what: str) -> bytes:
+    """``values`` packed as binary32 (what :func:`_to_f32` rounds to), checked the same way."""
+    try:
+        data: bytes = packer.pack(*values)
+    except OverflowError:
+        raise WireError(f"{what}: a value exceeds the float32 range") from None
+    if not all(map(math.isfinite, packer.unpack(data))):
+        raise WireError(f"{what}: non-finite value")
+    return data
+
+
+@functools.cache
+def _odometry_tail(reset_counter: int) -> bytes:
+    """ODOMETRY's payload after the state floats: covariances unknown, frames, counter, ..."""
+    return _ODOMETRY_TAIL.pack(
+        *_COVARIANCE_UNKNOWN,
+        *_COVARIANCE_UNKNOWN,
+        ml.MAV_FRAME_LOCAL_NED,
+        ml.MAV_FRAME_BODY_FRD,
+        reset_counter,
+        ml.MAV_ESTIMATOR_TYPE_NAIVE,
+        _ODOMETRY_QUALITY_PCT,
+    )
 
 
 def _check_time_usec(time_usec: int) -> int:
@@ -721,11 +822,23 @@ def actuator_controls(
     ``time_usec`` [us] echoes the ODOMETRY the command answers.
     """
     c = encode_command_floats(command, scale)
-    mode = ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (ml.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-    flags = ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if lockstep else 0
     return ml.MAVLink_hil_actuator_controls_message(
-        _check_time_usec(time_usec), (*c, *(0.0,) * (_N_CONTROLS - 4)), mode, flags
+        _check_time_usec(time_usec),
+        (*c, *_UNUSED_CONTROLS),
+        _actuator_mode(armed),
+        _actuator_flags(lockstep),
     )
+
+
+_UNUSED_CONTROLS = (0.0,) * (_N_CONTROLS - 4)
+
+
+def _actuator_mode(armed: bool) -> int:
+    return ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (ml.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+
+
+def _actuator_flags(lockstep: bool) -> int:
+    return ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if lockstep else 0
 
 
 def command_from_actuator_controls(

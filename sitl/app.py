@@ -31,13 +31,14 @@ from pathlib import Path
 
 from flightctl import wire
 from flightctl.impair import Impairment
+from flightctl.logsink import OffloadedWriter
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
 from flightctl.process import StopFlag, print_report
 from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from logs import schemas
-from logs.writer import TelemetryWriter, run_metadata
+from logs.writer import run_metadata
 from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import pack, unpack
 from sitl.integrate import propagate
@@ -81,6 +82,8 @@ class VehicleReport:
     time_logging_s: float = 0.0
     link_impairment: dict[str, int] | None = None
     """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
+    log_error: str | None = None
+    """Why the log ended early (its process went away), None when it was written whole."""
 
 
 class Vehicle:
@@ -104,7 +107,7 @@ class Vehicle:
         self.dt_phys = config.vehicle.physics_dt_s
         self.k = 0  # control periods elapsed
         self.report = VehicleReport()
-        self.writer: TelemetryWriter | None = None
+        self.writer: OffloadedWriter | None = None
         self._last_heartbeat = -math.inf
         self._last_command_wall = time.monotonic()
         self._armed_seen = False
@@ -123,7 +126,7 @@ class Vehicle:
         """Send the state at ``t_us``; returns the wall time it left."""
         start = time.perf_counter()
         state = self.state()
-        data = self.codec.pack(wire.odometry(self.t_us, state))
+        data = self.codec.pack_odometry(self.t_us, state)
         if self.k % STANDARD_VIEW_EVERY == 0:
             ms = self.t_us // 1000
             data += self.codec.pack(wire.attitude_quaternion(ms, state))
@@ -173,19 +176,7 @@ class Vehicle:
         if self.writer is None:
             return
         start = time.perf_counter()
-        state = self.state()
-        t_s = t_us / 1e6
-        self.writer.write(
-            schemas.GROUND_TRUTH,
-            t_us * 1000,
-            {
-                "t_s": t_s,
-                "p_w_m": state.p_w,
-                "v_w_m_s": state.v_w,
-                "q_wb": state.q_wb,
-                "omega_b_rad_s": state.omega_b,
-            },
-        )
+        self.writer.log_state(schemas.GROUND_TRUTH, t_us, self.state())
         self.report.time_logging_s += time.perf_counter() - start
 
     def log_latency(self, t_us: int, latency_s: float) -> None:
@@ -224,18 +215,21 @@ class Vehicle:
         if self._armed_at is not None:
             self.report.flight_wall_s = time.perf_counter() - self._armed_at
         self.report.steps = self.k
+        if self.writer is not None:
+            self.report.log_error = self.writer.error
         counters = self.endpoint.impairment_counters
         if counters is not None:
             self.report.link_impairment = asdict(counters)
         return self.report
 
-    def _log(self) -> TelemetryWriter | _NoLog:
+    def _log(self) -> OffloadedWriter | _NoLog:
         if self.options.log_path is None:
             return _NoLog()
-        self.writer = TelemetryWriter(
+        self.writer = OffloadedWriter(
             self.options.log_path,
             metadata=run_metadata(self.config.to_dict(), ["hytrack", "sitl"]),
             config_toml=self.config.to_toml(),
+            name="vehicle",
         )
         return self.writer
 

@@ -1,10 +1,11 @@
-"""The codec's direct decoder of hot frames gives exactly what pymavlink's parser gives."""
+"""The codec's direct encoder and decoder of hot frames give exactly what pymavlink gives."""
 
 from __future__ import annotations
 
 import math
 import random
 
+import pytest
 from pymavlink.dialects.v20 import common as ml
 
 from flightctl import wire
@@ -77,3 +78,42 @@ def test_fast_decoder_declines_what_it_does_not_check() -> None:
     assert wire._FAST_DECODER.decode(bytes(signed)) is None
     heartbeat = sender.pack(wire.vehicle_heartbeat())
     assert wire._FAST_DECODER.decode(heartbeat) is None  # not a hot message
+
+
+def test_fast_encoders_write_pymavlinks_bytes() -> None:
+    """Codec.pack_odometry / pack_actuator_controls == Codec.pack(builder(...)), seq included."""
+    rng = random.Random(7)
+    fast = wire.Codec(1, 191)
+    slow = wire.Codec(1, 191)
+    scale = wire.ActuatorScale(30.0, (1.0, 1.0, 0.5))
+    zero_state = VehicleState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    for i in range(600):  # > 256 frames: the sequence number wraps on both
+        state = zero_state if i % 10 == 0 else random_state(rng)
+        t_us = rng.randrange(1 << 60) if i % 7 else 0
+        assert fast.pack_odometry(t_us, state, reset_counter=i) == slow.pack(
+            wire.odometry(t_us, state, reset_counter=i)
+        )
+        command = (
+            Command(0.0, (0.0, 0.0, 0.0))
+            if i % 5 == 0
+            else (Command(rng.uniform(0, 40), (rng.uniform(-2, 2), rng.uniform(-2, 2), 0.1)))
+        )
+        armed, lockstep = i % 2 == 0, i % 3 == 0
+        assert fast.pack_actuator_controls(t_us, command, armed, lockstep, scale) == slow.pack(
+            wire.actuator_controls(t_us, command, armed, lockstep, scale)
+        )
+
+
+def test_fast_encoders_refuse_what_the_builders_refuse() -> None:
+    codec = wire.Codec(1, 1)
+    scale = wire.ActuatorScale(30.0, (1.0, 1.0, 0.5))
+    bad_state = VehicleState((math.nan, 0.0, 0.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    huge_state = VehicleState((1e300, 0.0, 0.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    for state in (bad_state, huge_state):
+        with pytest.raises(wire.WireError):
+            codec.pack_odometry(0, state)
+    with pytest.raises(wire.WireError):
+        codec.pack_actuator_controls(0, Command(math.inf, (0.0,) * 3), True, True, scale)
+    with pytest.raises(wire.WireError):
+        codec.pack_odometry(-1, VehicleState((0.0,) * 3, (0.0,) * 3, (1.0, 0, 0, 0), (0.0,) * 3))
+    assert codec.mav.seq == 0  # nothing refused used up a sequence number

@@ -1,0 +1,364 @@
+"""The MCAP log written by a helper process, off the control loop's core.
+
+Encoding and writing a controller step (seven JSON messages, zstd chunks) costs the loop
+about as much as the tracker and the wire together. :class:`OffloadedWriter` has the
+:class:`logs.writer.TelemetryWriter` interface the process shells use (``write``,
+``write_log``, ``close``) plus :meth:`OffloadedWriter.log_step`; it packs each call into a
+compact binary record, batches records, and pipes them to a child process (``python -m
+flightctl.logsink``) that runs the real writer. The child is a plain consumer:
+
+* A controller step travels as one ``struct`` record of its float fields (about 3 us to
+  pack, against about 60 us to log in place); the child rebuilds the frozen dataclasses
+  exactly (float64 in, float64 out) and calls :func:`flightctl.steplog.log_step`, so the file
+  holds the same messages as a log written in place (tested).
+* Records are flushed to the pipe every ``FLUSH_INTERVAL_S`` of wall time or 64 KiB. A full
+  pipe blocks the writer: a slow disk slows the run down rather than dropping data.
+* The child ignores SIGINT and SIGTERM and stops at the end of its input. When the producer
+  closes the writer it sends a close record; when the producer dies (``kill -9``) the input
+  just ends, and the child writes a ``/log`` error saying so and finishes the file, footer
+  and all. Either way at most the producer's unsent batch is lost.
+* A message the child's writer refuses (a NaN, a schema break) becomes a ``/log`` error
+  line instead of ending the log.
+* The child leaves any CPU pinning of its parent: it may run on whatever core is idle.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import pickle
+import signal
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+from flightctl.errors import HytrackError
+from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from logs import schemas
+
+FLUSH_INTERVAL_S = 0.05
+"""Longest wall time a record waits in the producer before it goes down the pipe [s]."""
+_FLUSH_BYTES = 1 << 16
+_PIPE_BYTES = 1 << 20
+
+_HEADER = struct.Struct("<IB")
+"""Record header: payload length [bytes], kind."""
+_OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = b"OSVWLC"
+_RULES = ("paper", "measured")
+
+
+class LogSinkError(HytrackError):
+    """The log process could not be started or went away."""
+
+
+# --- the step record ------------------------------------------------------------------------
+
+_SIZES = {"Vec3": 3, "Quat": 4, "float": 1, "int": 1, "bool": 1}
+
+
+def _layout(cls: type) -> list[tuple[str, str, int]]:
+    """``(field, type, width)`` of a frozen dataclass of floats, ints, bools and tuples."""
+    out = []
+    for f in dataclasses.fields(cls):
+        kind = str(f.type)
+        if kind not in _SIZES:
+            raise TypeError(f"{cls.__name__}.{f.name}: no record layout for type {kind}")
+        out.append((f.name, kind, _SIZES[kind]))
+    return out
+
+
+def _compile(source: str, namespace: dict[str, Any]) -> Callable[..., Any]:
+    return eval(source, namespace)  # source built from dataclass field names only
+
+
+def _flattener(cls: type, arg: str) -> str:
+    """Source of the tuple expression listing ``arg``'s fields, tuples spread."""
+    parts = [f"*{arg}.{n}" if w > 1 else f"{arg}.{n}" for n, _, w in _layout(cls)]
+    return ", ".join(parts)
+
+
+def _builder(cls: type, offset: int) -> tuple[str, int]:
+    """Source rebuilding a ``cls`` from the floats ``f[offset:]``, and the offset after it."""
+    args = []
+    for name, kind, width in _layout(cls):
+        if width > 1:
+            args.append(f"{name}=({', '.join(f'f[{offset + i}]' for i in range(width))},)")
+        elif kind in ("int", "bool"):
+            args.append(f"{name}={kind}(f[{offset}])")
+        else:
+            args.append(f"{name}=f[{offset}]")
+        offset += width
+    return f"{cls.__name__}({', '.join(args)})", offset
+
+
+def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes], tuple]]:
+    """The step record: ``t_us``, rule index, then every field of state, reference, command,
+    applied actuation and diagnostics as float64 (ints and bools are exact in float64)."""
+    classes = (VehicleState, ReferenceSample, Command, Diagnostics)
+    width = sum(w for c in classes for _, _, w in _layout(c)) + 5  # + applied (thrust, torque, sat)
+    record = struct.Struct(f"<qB{width}d")
+    pack_src = (
+        "lambda t_us, rule, s, r, c, a, d: pack(t_us, rule, "
+        f"{_flattener(VehicleState, 's')}, {_flattener(ReferenceSample, 'r')}, "
+        f"{_flattener(Command, 'c')}, a[0], *a[1], a[2], {_flattener(Diagnostics, 'd')})"
+    )
+    state_src, k = _builder(VehicleState, 0)
+    ref_src, k = _builder(ReferenceSample, k)
+    command_src, k = _builder(Command, k)
+    applied_src = f"(f[{k}], (f[{k + 1}], f[{k + 2}], f[{k + 3}]), bool(f[{k + 4}]))"
+    diag_src, k = _builder(Diagnostics, k + 5)
+    assert k == width
+    unpack_src = f"lambda f: ({state_src}, {ref_src}, {command_src}, {applied_src}, {diag_src})"
+    namespace = {c.__name__: c for c in classes}
+    pack = _compile(pack_src, {"pack": record.pack, **namespace})
+    unpack = _compile(unpack_src, namespace)
+    return record, pack, unpack
+
+
+_STEP_RECORD, _pack_step, _unpack_step = _step_codec()
+_STATE_RECORD = struct.Struct("<qB13d")
+"""A vehicle state on a state topic: ``t_us``, topic index, the 13 floats of VehicleState."""
+_STATE_TOPICS = (schemas.GROUND_TRUTH, schemas.VEHICLE_STATE)
+
+
+# --- the producer side ----------------------------------------------------------------------
+
+
+class OffloadedWriter:
+    """A :class:`logs.writer.TelemetryWriter` in a child process (module docstring).
+
+    Parameters
+    ----------
+    path
+        The MCAP file; created (or truncated) here, so a bad path fails at once.
+    metadata, config_toml
+        As for :class:`~logs.writer.TelemetryWriter`.
+    name
+        Who writes, for the child's messages (``"controller"``, ``"vehicle"``).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        metadata: dict[str, str],
+        config_toml: str | None,
+        name: str,
+    ) -> None:
+        self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_bytes(b"")
+        except OSError as exc:
+            raise LogSinkError(f"cannot write the log {self.path}: {exc.strerror}") from None
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "flightctl.logsink"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=None,
+            start_new_session=False,
+        )
+        assert self._proc.stdin is not None
+        self._pipe: IO[bytes] | None = self._proc.stdin
+        _grow_pipe(self._pipe)
+        self._buffer = bytearray()
+        self._next_flush = time.monotonic() + FLUSH_INTERVAL_S
+        self.message_count = 0
+        self.error: str | None = None
+        """Why the log process stopped taking records (None while all is well)."""
+        self._record(_OPEN, pickle.dumps((str(self.path), metadata, config_toml, name)))
+        self.flush()
+
+    def log_step(
+        self,
+        t_us: int,
+        state: VehicleState,
+        ref: ReferenceSample,
+        command: Command,
+        applied: tuple[float, tuple[float, float, float], bool],
+        diag: Diagnostics,
+        rule: str,
+    ) -> None:
+        """:func:`flightctl.steplog.log_step` in the log process."""
+        self._record(
+            _STEP, _pack_step(t_us, _RULES.index(rule), state, ref, command, applied, diag)
+        )
+
+    def log_state(self, topic: str, t_us: int, state: VehicleState) -> None:
+        """``write(topic, t_us * 1000, telemetry.vehicle_state_message(...))`` in the log process
+        (``topic`` is the ground truth or the measured state)."""
+        self._record(
+            _STATE,
+            _STATE_RECORD.pack(
+                t_us,
+                _STATE_TOPICS.index(topic),
+                *state.p_w,
+                *state.v_w,
+                *state.q_wb,
+                *state.omega_b,
+            ),
+        )
+
+    def write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:
+        self._record(_WRITE, pickle.dumps((topic, log_time_ns, message), protocol=5))
+
+    def write_log(self, log_time_ns: int, level: int, message: str, *, name: str = "") -> None:
+        self._record(_LOG, pickle.dumps((log_time_ns, int(level), message, name), protocol=5))
+
+    def _record(self, kind: int, payload: bytes) -> None:
+        if self._pipe is None:
+            return
+        buffer = self._buffer
+        buffer += _HEADER.pack(len(payload), kind)
+        buffer += payload
+        self.message_count += 1
+        if len(buffer) >= _FLUSH_BYTES or time.monotonic() >= self._next_flush:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send what is buffered down the pipe (blocks while the pipe is full)."""
+        self._next_flush = time.monotonic() + FLUSH_INTERVAL_S
+        if self._pipe is None or not self._buffer:
+            return
+        try:
+            self._pipe.write(self._buffer)
+            self._pipe.flush()
+        except (BrokenPipeError, OSError) as exc:
+            self._lost(f"the log process went away ({exc.__class__.__name__})")
+        self._buffer.clear()
+
+    def _lost(self, why: str) -> None:
+        self.error = why
+        pipe, self._pipe = self._pipe, None
+        if pipe is not None:
+            with contextlib.suppress(OSError):
+                pipe.close()
+        print(f"hytrack: warning: {why}; {self.path} ends here", file=sys.stderr)
+
+    def close(self, timeout_s: float = 30.0) -> None:
+        """Send the close record and wait for the log process to finish the file."""
+        if self._pipe is not None:
+            self._record(_CLOSE, b"")
+            self.flush()
+            pipe, self._pipe = self._pipe, None
+            if pipe is not None:
+                with contextlib.suppress(OSError):
+                    pipe.close()
+        try:
+            code = self._proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            code = self._proc.wait()
+            self.error = self.error or f"the log process did not finish within {timeout_s} s"
+        if code != 0 and self.error is None:
+            self.error = f"the log process exited with code {code}"
+
+    def __enter__(self) -> OffloadedWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _grow_pipe(pipe: IO[bytes]) -> None:
+    """Raise the pipe's capacity so a burst (a jump's /log line, a chunk flush) never blocks."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(pipe.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), _PIPE_BYTES)
+    except (ImportError, OSError):
+        pass
+
+
+# --- the log process ------------------------------------------------------------------------
+
+
+def _read_exact(stream: IO[bytes], n: int) -> bytes | None:
+    data = stream.read(n)
+    return data if data is not None and len(data) == n else None
+
+
+def serve(stream: IO[bytes]) -> int:
+    """Write the log described by the records on ``stream`` until it ends; the exit code."""
+    from flightctl.steplog import log_step
+    from flightctl.telemetry import vehicle_state_message
+    from logs.writer import TelemetryWriter
+
+    header = _read_exact(stream, _HEADER.size)
+    if header is None or header[4] != _OPEN:
+        print("hytrack logsink: no open record on input", file=sys.stderr)
+        return 2
+    payload = _read_exact(stream, _HEADER.unpack(header)[0])
+    if payload is None:
+        return 2
+    path, metadata, config_toml, name = pickle.loads(payload)
+    refused = 0
+    last_t_ns = 0
+    with TelemetryWriter(path, metadata=metadata, config_toml=config_toml) as writer:
+        clean = False
+        while True:
+            header = _read_exact(stream, _HEADER.size)
+            if header is None:
+                break
+            size, kind = _HEADER.unpack(header)
+            payload = _read_exact(stream, size)
+            if payload is None:
+                break
+            if kind == _CLOSE:
+                clean = True
+                break
+            try:
+                if kind == _STEP:
+                    t_us, rule, *floats = _STEP_RECORD.unpack(payload)
+                    state, ref, command, applied, diag = _unpack_step(floats)
+                    last_t_ns = t_us * 1000
+                    log_step(writer, t_us, state, ref, command, applied, diag, _RULES[rule])
+                elif kind == _STATE:
+                    t_us, topic, *f = _STATE_RECORD.unpack(payload)
+                    state = VehicleState(
+                        (f[0], f[1], f[2]), (f[3], f[4], f[5]), (f[6], f[7], f[8], f[9]),
+                        (f[10], f[11], f[12]),
+                    )  # fmt: skip
+                    last_t_ns = t_us * 1000
+                    message = vehicle_state_message(t_us / 1e6, state)
+                    writer.write(_STATE_TOPICS[topic], last_t_ns, message)
+                elif kind == _WRITE:
+                    topic, t_ns, message = pickle.loads(payload)
+                    last_t_ns = max(last_t_ns, t_ns)
+                    writer.write(topic, t_ns, message)
+                elif kind == _LOG:
+                    t_ns, level, text, log_name = pickle.loads(payload)
+                    writer.write_log(t_ns, level, text, name=log_name or name)
+            except (ValueError, TypeError) as exc:
+                refused += 1
+                if refused <= 100:
+                    writer.write_log(
+                        last_t_ns, schemas.LogLevel.ERROR, f"refused: {exc}", name="logsink"
+                    )
+        if not clean:
+            writer.write_log(
+                last_t_ns,
+                schemas.LogLevel.ERROR,
+                f"the {name} process ended without closing its log (killed?): the log ends"
+                " with the last records it sent",
+                name="logsink",
+            )
+    return 0
+
+
+def main() -> int:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the producer decides when the log ends
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if hasattr(os, "sched_setaffinity"):
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    return serve(sys.stdin.buffer)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

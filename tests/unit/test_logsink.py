@@ -1,0 +1,163 @@
+"""The log written by a helper process holds what a log written in place holds, and survives
+the death of the process that feeds it."""
+
+from __future__ import annotations
+
+import math
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from flightctl import logsink
+from flightctl.logsink import LogSinkError, OffloadedWriter
+from flightctl.params import TrackerParams
+from flightctl.reference import PaperEllipse
+from flightctl.steplog import log_step
+from flightctl.tracker.core import ReferenceSample, VehicleState, initial_memory, step
+from logs import schemas
+from logs.reader import read_log
+from logs.writer import TelemetryWriter
+
+REPO = Path(__file__).resolve().parents[2]
+META = {"config_json": "{}", "hytrack": "test", "command": "test"}
+
+
+def random_steps(n: int, seed: int = 3) -> list[tuple]:
+    """``n`` real tracker steps from random states along the paper's reference."""
+    rng = random.Random(seed)
+    params = TrackerParams()
+    memory = initial_memory(1)
+    out = []
+    reference = PaperEllipse()
+    for k in range(n):
+        q = [rng.gauss(0, 1) for _ in range(4)]
+        norm = math.sqrt(sum(x * x for x in q))
+        state = VehicleState(
+            (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3)),
+            (rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-2, 2)),
+            (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm),
+            (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-5, 5)),
+        )
+        t_us = 4000 * k
+        ref = ReferenceSample(*reference.at(t_us / 1e6))
+        command, memory, diag = step(state, ref, memory, params)
+        applied = (command.thrust_n * 0.5, command.torque_b_nm, k % 2 == 0)
+        out.append((t_us, state, ref, command, applied, diag))
+    return out
+
+
+def test_step_record_rebuilds_every_field_exactly() -> None:
+    for t_us, state, ref, command, applied, diag in random_steps(50):
+        record = logsink._pack_step(t_us, 1, state, ref, command, applied, diag)
+        back_t, rule, *floats = logsink._STEP_RECORD.unpack(record)
+        assert (back_t, rule) == (t_us, 1)
+        assert logsink._unpack_step(floats) == (state, ref, command, applied, diag)
+    assert any(diag.jumped for *_, diag in random_steps(50)), "no jump: h and jumped untested"
+
+
+def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tuple]) -> None:
+    for t_us, state, ref, command, applied, diag in steps:
+        if isinstance(writer, OffloadedWriter):
+            writer.log_step(t_us, state, ref, command, applied, diag, "measured")
+            writer.log_state(schemas.GROUND_TRUTH, t_us, state)
+        else:
+            log_step(writer, t_us, state, ref, command, applied, diag, "measured")
+            message = {
+                "t_s": t_us / 1e6,
+                "p_w_m": state.p_w,
+                "v_w_m_s": state.v_w,
+                "q_wb": state.q_wb,
+                "omega_b_rad_s": state.omega_b,
+            }
+            writer.write(schemas.GROUND_TRUTH, t_us * 1000, message)
+        event = {"t_s": t_us / 1e6, "source": "controller", "event": "e", "detail": "d"}
+        writer.write(schemas.LINK_EVENT, t_us * 1000, event)
+    writer.write_log(5, schemas.LogLevel.WARNING, "a line", name="tracker")
+
+
+def test_offloaded_log_equals_a_log_written_in_place(tmp_path: Path) -> None:
+    steps = random_steps(300)
+    with TelemetryWriter(tmp_path / "inline.mcap", metadata=META, config_toml="x = 1\n") as w:
+        _write_everything(w, steps)
+    offloaded = OffloadedWriter(
+        tmp_path / "offloaded.mcap", metadata=META, config_toml="x = 1\n", name="controller"
+    )
+    _write_everything(offloaded, steps)
+    offloaded.close()
+    assert offloaded.error is None
+    inline, off = read_log(tmp_path / "inline.mcap"), read_log(tmp_path / "offloaded.mcap")
+    assert not off.truncated
+    assert off.run_metadata == inline.run_metadata
+    assert off.config_toml == inline.config_toml
+    for topic in inline.topics:
+        assert off.messages(topic) == inline.messages(topic), topic
+    assert off.count(schemas.TRACKER) == 300
+
+
+def test_a_refused_message_becomes_a_log_line(tmp_path: Path) -> None:
+    writer = OffloadedWriter(tmp_path / "a.mcap", metadata=META, config_toml=None, name="vehicle")
+    bad = {"t_s": 0.0, "source": "vehicle", "event": "x", "detail": "y", "extra": math.nan}
+    writer.write(schemas.LINK_EVENT, 1000, bad)
+    writer.write(schemas.LINK_EVENT, 2000, {**bad, "extra": 1.0} | {"t_s": 2e-6})
+    writer.close()
+    log = read_log(tmp_path / "a.mcap")
+    lines = [m["message"] for m in log.messages(schemas.LOG)]
+    assert any("refused" in line for line in lines), lines
+    assert not log.truncated
+
+
+def test_bad_path_fails_at_once(tmp_path: Path) -> None:
+    (tmp_path / "file").write_text("")
+    with pytest.raises(LogSinkError, match="cannot write the log"):
+        OffloadedWriter(tmp_path / "file" / "x.mcap", metadata=META, config_toml=None, name="v")
+
+
+def test_log_is_whole_after_the_producer_is_killed(tmp_path: Path) -> None:
+    """kill -9 of the producer: the log process finishes the file with all records sent."""
+    path = tmp_path / "killed.mcap"
+    script = textwrap.dedent(
+        f"""
+        import os, signal, sys
+        sys.path.insert(0, {str(REPO)!r})
+        from flightctl.logsink import OffloadedWriter
+        from logs import schemas
+        w = OffloadedWriter({str(path)!r}, metadata={META!r}, config_toml=None, name="controller")
+        for k in range(2000):
+            w.write(schemas.LINK_EVENT, k * 1000,
+                    {{"t_s": k / 1e6, "source": "controller", "event": "e", "detail": ""}})
+        w.flush()
+        print(w._proc.pid, flush=True)
+        os.kill(os.getpid(), signal.SIGKILL)
+        """
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert proc.returncode == -signal.SIGKILL
+    sink_pid = int(proc.stdout.split()[0])
+    _wait_gone(sink_pid)
+    log = read_log(path)
+    assert not log.truncated
+    assert log.count(schemas.LINK_EVENT) == 2000
+    last = log.messages(schemas.LOG)[-1]["message"]
+    assert "ended without closing its log" in last
+
+
+def _wait_gone(pid: int, timeout_s: float = 20.0) -> None:
+    import time
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except FileNotFoundError:
+            return
+        if "\nState:\tZ" in status:
+            return  # exited, not yet reaped by whoever adopted it
+        time.sleep(0.02)
+    raise AssertionError(f"log process {pid} still running after {timeout_s} s")
