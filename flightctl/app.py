@@ -30,7 +30,7 @@ from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, GeodeticOrigin, PairPorts
 from flightctl.params import TrackerParams
-from flightctl.process import StopFlag, print_report
+from flightctl.process import StopFlag, lockstep_spin_s, print_report
 from flightctl.reference import evaluate as reference_at
 from flightctl.tracker.core import (
     Command,
@@ -50,7 +50,8 @@ log = logging.getLogger(__name__)
 
 ZERO_COMMAND = Command(0.0, (0.0, 0.0, 0.0))
 LOCKSTEP_SPIN_S = 0.0003
-"""In lockstep, poll this long for the next state before sleeping (udp.wait_readable)."""
+"""In lockstep, poll this long for the next state before sleeping (udp.wait_readable), unless
+pinned to one CPU (process.lockstep_spin_s)."""
 VEHICLE_TIMEOUT_S = 1.0
 """The vehicle link counts as lost after this long without a state."""
 
@@ -355,8 +356,9 @@ class Controller:
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         next_gcs = 0.0
+        spin_s = lockstep_spin_s(LOCKSTEP_SPIN_S)
         while not stop.requested:
-            ready = wait_readable([self.link, self.gcs], 0.01, LOCKSTEP_SPIN_S)
+            ready = wait_readable([self.link, self.gcs], 0.01, spin_s)
             now = time.monotonic()
             if self.link in ready:
                 for t_us, state in self._vehicle_states():

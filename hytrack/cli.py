@@ -219,8 +219,8 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--pin-cpu",
         type=int,
-        help="pin the process(es) to this CPU (fly: both on it; in lockstep that is slower,"
-        " since each polls briefly for the other's answer)",
+        help="pin the process(es) to this CPU (fly: both on it; pinned, a lockstep process"
+        " sleeps rather than polls for its peer's answer; the log processes stay unpinned)",
     )
     p.add_argument(
         "--origin",

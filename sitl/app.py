@@ -33,7 +33,7 @@ from flightctl import wire
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
-from flightctl.process import StopFlag, print_report
+from flightctl.process import StopFlag, lockstep_spin_s, print_report
 from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
@@ -46,7 +46,8 @@ from sitl.integrate import propagate
 log = logging.getLogger(__name__)
 
 LOCKSTEP_SPIN_S = 0.0003
-"""In lockstep, poll this long for the controller's answer before sleeping (udp.wait_readable)."""
+"""In lockstep, poll this long for the controller's answer before sleeping (udp.wait_readable),
+unless pinned to one CPU (process.lockstep_spin_s)."""
 STANDARD_VIEW_EVERY = 25
 """ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out every this many control periods (10 Hz)."""
 
@@ -235,6 +236,7 @@ class Vehicle:
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         n_steps = self.config.n_steps
+        spin_s = lockstep_spin_s(LOCKSTEP_SPIN_S)
         self.log_truth(0)
         sent = self.send_state()
         while not stop.requested:
@@ -251,7 +253,7 @@ class Vehicle:
                     self._event("resend", f"no command for t = {self.t_us} us")
                 sent = self.send_state()
                 continue
-            ready = wait_readable([self.endpoint], wait, LOCKSTEP_SPIN_S)
+            ready = wait_readable([self.endpoint], wait, spin_s)
             if not ready:
                 continue
             for t_us, command, armed in self.commands():
