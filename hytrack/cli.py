@@ -3,7 +3,7 @@
 hytrack fly      fly the vehicle and controller as two processes over MAVLink/UDP
 hytrack sim      fly a scenario in one process (no network), log to MCAP, print a summary
 hytrack sitl     the vehicle process alone; hytrack ctl: the controller process alone
-hytrack ground   watch a flight live in the terminal, arm and disarm it
+hytrack ground   watch a flight live in the terminal (or --web: in a browser), arm and disarm it
 hytrack review   summarize a log, as text or JSON, and plot it
 hytrack config   print the resolved configuration of a scenario as TOML
 """
@@ -249,6 +249,33 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"hytrack: error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
+def ground_main(argv: Sequence[str]) -> int:
+    """``hytrack ground``: the terminal dashboard, or with ``--web`` the web view."""
+    from ground import monitor, web
+
+    parser = _Parser(
+        prog="hytrack ground",
+        description="Live view of a flying hytrack controller (MAVLink over UDP): a terminal"
+        " dashboard, or with --web a page in the browser.",
+        parents=[monitor.build_parser()],
+        add_help=False,
+    )
+    web.add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        if args.port is not None:
+            listen = monitor.parse_endpoint(f"127.0.0.1:{args.port}")
+        else:
+            listen = monitor.parse_endpoint(args.connect or monitor.DEFAULT_CONNECT, scheme="udpin")
+        controller = monitor.parse_endpoint(args.controller)
+        web.check_arguments(args)
+    except monitor.UsageError as exc:
+        parser.error(str(exc))
+    if args.web:
+        return web.run(listen, controller, args.web_host, args.web_port)
+    return monitor.run(listen, controller)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="hytrack",
@@ -290,7 +317,9 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--log", type=Path, help="MCAP log of this process")
         p.set_defaults(func=func)
 
-    sub.add_parser("ground", help="live terminal dashboard of a flight (a ground station)")
+    sub.add_parser(
+        "ground", help="live dashboard of a flight, in the terminal or (--web) a browser"
+    )
     review = sub.add_parser("review", help="summarize and plot an MCAP log", add_help=False)
     review.set_defaults(func=None)
 
@@ -303,8 +332,6 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "ground":
-        from ground.monitor import main as ground_main
-
         return ground_main(argv[1:])
     if argv and argv[0] == "review":
         from logs.review import main as review_main

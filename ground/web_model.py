@@ -1,0 +1,221 @@
+"""What the web view shows, as plain data: the history of a flight and the state of the link.
+
+Pure, like :mod:`ground.telemetry`: no sockets, no clock. :class:`History` samples a
+:class:`ground.telemetry.GroundState` (the same model, hence the same numbers, as the terminal
+view) whenever the controller's simulated time has advanced, and :func:`status` turns the state
+into a JSON-ready dictionary. :mod:`ground.web` owns the clock and the WebSocket.
+
+A sample holds the latest value of each quantity when it is taken: ``t_s``, ``|p - pd|`` [m],
+``|omega - omega0|`` [rad/s], ``h``, ``V2``, thrust (fraction of full scale), ``p`` and ``pd``
+in the paper's world frame (ENU, z up) [m]. The controller sends its NAMED_VALUE_FLOATs at about
+10 Hz of wall time and its positions at 30 Hz, so a sampling period shorter than 0.1 s takes
+every named value once; values that have not arrived yet are ``None`` (JSON ``null``).
+
+Jumps of ``h`` (eq. 13) are taken from the STATUSTEXTs ``jump at t=...s`` that arrived since
+the last sample (the texts the terminal view lists). A simulated time going back by more than
+:data:`RESTART_BACK_S`, in the ``t`` value or in a jump's text, means a new flight on the same
+ports: the history starts over (:attr:`History.flight` counts the flights).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ground.telemetry import (
+    _JUMP_TEXT,
+    GroundState,
+    StatusText,
+    mav_state_name,
+    severity_name,
+)
+
+__all__ = [
+    "MAX_SAMPLES",
+    "RESTART_BACK_S",
+    "SERIES",
+    "History",
+    "Sample",
+    "status",
+]
+
+MAX_SAMPLES = 36_000
+"""Samples kept (an hour at 10 Hz); older ones are dropped."""
+RESTART_BACK_S = 0.5
+"""Simulated time going back by more than this [s] starts a new flight."""
+
+SERIES = ("t_s", "pos_err_m", "w_err_rad_s", "h", "V2", "thrust", "p_enu_m", "pd_enu_m")
+"""Column names of the history on the WebSocket, in :class:`Sample`'s order."""
+
+
+@dataclass(frozen=True)
+class Sample:
+    """The state at one simulated time; ``None``: not received yet."""
+
+    t_s: float
+    pos_err_m: float | None
+    w_err_rad_s: float | None
+    h: int | None
+    V2: float | None
+    thrust: float | None
+    p_enu_m: tuple[float, float, float] | None
+    pd_enu_m: tuple[float, float, float] | None
+
+
+class History:
+    """Samples of one flight in simulated-time order, each with a running number.
+
+    Numbers (``first + i`` for the ``i``-th kept sample) never repeat within a process, so a
+    client that has seen up to ``n`` can ask for what came after with :meth:`since`.
+    """
+
+    def __init__(self, max_samples: int = MAX_SAMPLES) -> None:
+        self.samples: deque[Sample] = deque(maxlen=max_samples)
+        self.jumps_t_s: list[float] = []
+        self.flight = 0
+        """Flights seen: 0 before the first sample, then 1, 2, ... at each restart."""
+        self.next_number = 0
+        """The number the next sample will get."""
+        self._last_text: StatusText | None = None
+
+    @property
+    def first(self) -> int:
+        """Number of the oldest kept sample (``next_number`` when there is none)."""
+        return self.next_number - len(self.samples)
+
+    def observe(self, state: GroundState) -> Sample | None:
+        """Sample ``state`` if its simulated time advanced; the new sample or None."""
+        new_jumps = self._new_jumps(state)
+        if state.t_s is None:
+            return None
+        last = self.samples[-1] if self.samples else None
+        earliest = min([state.t_s, *new_jumps])
+        if last is not None and earliest < last.t_s - RESTART_BACK_S:
+            self.samples.clear()
+            self.jumps_t_s.clear()
+            self.flight += 1
+            last = None
+        elif self.flight == 0:
+            self.flight = 1
+        self.jumps_t_s.extend(new_jumps)
+        if last is not None and state.t_s <= last.t_s:
+            return None
+        sample = Sample(
+            t_s=state.t_s,
+            pos_err_m=state.position_error_m,
+            w_err_rad_s=state.w_err_rad_s,
+            h=state.h,
+            V2=state.V2,
+            thrust=state.thrust_normalized,
+            p_enu_m=state.p_enu,
+            pd_enu_m=state.pd_enu,
+        )
+        self.samples.append(sample)
+        self.next_number += 1
+        return sample
+
+    def _new_jumps(self, state: GroundState) -> list[float]:
+        """Times [s] of the jump texts that arrived since the last call."""
+        texts = list(state.status_texts)
+        start = 0
+        for i in range(len(texts) - 1, -1, -1):
+            if texts[i] is self._last_text:
+                start = i + 1
+                break
+        if texts:
+            self._last_text = texts[-1]
+        out = []
+        for text in texts[start:]:
+            match = _JUMP_TEXT.search(text.text)
+            if match is not None:
+                out.append(float(match.group(1)))
+        return out
+
+    def since(self, number: int) -> tuple[int, list[Sample]]:
+        """``(first number, samples)`` of the kept samples numbered ``number`` and later."""
+        start = max(number, self.first)
+        skip = start - self.first
+        return start, [s for i, s in enumerate(self.samples) if i >= skip]
+
+
+def columns(samples: Sequence[Sample]) -> dict[str, list[Any]]:
+    """The samples as one list per :data:`SERIES` name (what the page plots)."""
+    return {
+        "t_s": [s.t_s for s in samples],
+        "pos_err_m": [s.pos_err_m for s in samples],
+        "w_err_rad_s": [s.w_err_rad_s for s in samples],
+        "h": [s.h for s in samples],
+        "V2": [s.V2 for s in samples],
+        "thrust": [s.thrust for s in samples],
+        "p_enu_m": [s.p_enu_m for s in samples],
+        "pd_enu_m": [s.pd_enu_m for s in samples],
+    }
+
+
+def status(
+    state: GroundState,
+    now_s: float,
+    wall_now_s: float,
+    *,
+    listen: tuple[str, int],
+    controller: tuple[str, int],
+    bad_frames: int,
+) -> dict[str, Any]:
+    """Everything the page shows besides the plots, at ``now_s`` (the monitor's clock [s]).
+
+    ``wall_now_s`` [s since the Unix epoch] puts the status texts' arrival on the wall clock.
+    """
+    link = state.link(now_s)
+    command = state.last_command
+    return {
+        "link": link,
+        "heartbeat_age_s": state.heartbeat_age_s(now_s),
+        "link_losses": state.link_losses,
+        "listen": f"udp {listen[0]}:{listen[1]}",
+        "controller": f"udp {controller[0]}:{controller[1]}",
+        "armed": state.armed,
+        "system_status": None
+        if state.system_status is None
+        else mav_state_name(state.system_status),
+        "sensors_healthy": state.sensors_healthy,
+        "t_s": state.t_s,
+        "pos_err_m": state.position_error_m,
+        "w_err_rad_s": state.w_err_rad_s,
+        "h": state.h,
+        "V2": state.V2,
+        "jumps": state.jumps,
+        "last_jump_t_s": state.last_jump_t_s,
+        "thrust": state.thrust_normalized,
+        "p_enu_m": state.p_enu,
+        "pd_enu_m": state.pd_enu,
+        "q_enu_flu": state.q_enu_flu,
+        "euler_deg": state.euler_deg,
+        "rates_hz": dict(sorted(state.rates_hz(now_s).items())),
+        "received": state.received,
+        "lost": state.lost,
+        "loss_fraction": state.loss_fraction,
+        "bad_frames": bad_frames,
+        "texts": [
+            {
+                "time": time.strftime(
+                    "%H:%M:%S", time.localtime(wall_now_s - (now_s - t.received_s))
+                ),
+                "severity": severity_name(t.severity),
+                "level": t.severity,
+                "text": t.text,
+            }
+            for t in state.status_texts
+        ],
+        "command": None
+        if command is None
+        else {
+            "label": command.label,
+            "text": command.describe(now_s),
+            "accepted": command.result == 0,
+            "answered": command.result is not None,
+            "age_s": now_s - command.sent_s,
+        },
+    }

@@ -1,0 +1,253 @@
+// hytrack ground, web view: the WebSocket to `hytrack ground --web`, the values and the buttons.
+// The server sends a snapshot on connect and what is new ten times a second (ground/web.py
+// describes the messages); every number shown comes from ground/telemetry.py's model.
+
+import { TimePlots, TopView } from "./plots.js";
+import { View3D } from "./view3d.js";
+
+const store = {
+  flight: null,
+  next: 0, // number of the next sample expected
+  t: [],
+  pos: [],
+  w: [],
+  h: [],
+  V2: [],
+  thrust: [],
+  p: [],
+  pd: [],
+  jumps: [],
+  status: null,
+  info: null,
+  messages: 0,
+};
+
+function reset(flight) {
+  store.flight = flight;
+  store.next = 0;
+  for (const k of ["t", "pos", "w", "h", "V2", "thrust", "p", "pd", "jumps"]) store[k] = [];
+}
+
+function ingest(msg) {
+  if (msg.flight !== store.flight) reset(msg.flight);
+  const hist = msg.history;
+  const skip = Math.max(0, store.next - msg.first);
+  const n = hist.t_s.length;
+  for (let i = skip; i < n; i++) {
+    store.t.push(hist.t_s[i]);
+    store.pos.push(hist.pos_err_m[i]);
+    store.w.push(hist.w_err_rad_s[i]);
+    store.h.push(hist.h[i]);
+    store.V2.push(hist.V2[i]);
+    store.thrust.push(hist.thrust[i]);
+    store.p.push(hist.p_enu_m[i]);
+    store.pd.push(hist.pd_enu_m[i]);
+  }
+  store.next = Math.max(store.next, msg.first + n);
+  store.jumps = msg.jumps_t_s;
+  store.status = msg.status;
+}
+
+// --- values -------------------------------------------------------------------------------
+
+const $ = (id) => document.getElementById(id);
+
+function show(id, raw, text, cls) {
+  const el = $(id);
+  el.textContent = raw === null || raw === undefined ? "—" : text;
+  el.dataset.value = raw === null || raw === undefined ? "" : JSON.stringify(raw);
+  if (cls !== undefined) {
+    el.classList.remove("good", "fair", "bad", "dim");
+    if (cls) el.classList.add(cls);
+  }
+}
+
+const fixed = (d) => (v) => v.toFixed(d);
+const signed = (d) => (v) => (v >= 0 ? "+" : "") + v.toFixed(d);
+const vec = (f) => (v) => v.map(f).join("  ");
+function g4(v) {
+  if (v === 0) return "0";
+  const a = Math.abs(v);
+  if (a >= 1e-4 && a < 1e4) return String(Number(v.toPrecision(4)));
+  return v.toExponential(3).replace(/\.?0+e/, "e");
+}
+function grade(v, good, fair) {
+  if (v === null || v === undefined) return "dim";
+  return v < good ? "good" : v < fair ? "fair" : "bad";
+}
+const fmt = (v, f, unit = "") => (v === null || v === undefined ? "—" : f(v) + (unit ? ` ${unit}` : ""));
+
+function showStatus(s) {
+  const link = s.link;
+  const badge = $("link-badge");
+  badge.className = `badge ${link === "UP" ? "up" : link === "LOST" ? "lost" : "waiting"}`;
+  badge.dataset.value = link;
+  badge.textContent =
+    link === "UP"
+      ? "LINK UP"
+      : link === "LOST"
+        ? `LINK LOST: no heartbeat for ${s.heartbeat_age_s.toFixed(1)} s`
+        : "WAITING for the controller's heartbeat";
+  document.body.classList.toggle("stale", link !== "UP");
+
+  const armed = $("armed-badge");
+  armed.className = `badge ${s.armed === null ? "none" : s.armed ? "armed" : "disarmed"}`;
+  armed.textContent = s.armed === null ? "—" : s.armed ? "ARMED" : "disarmed";
+  armed.dataset.value = s.armed === null ? "" : String(s.armed);
+
+  $("head-t").textContent = fmt(s.t_s, fixed(2));
+  show("v-t_s", s.t_s, fmt(s.t_s, fixed(3), "s"));
+  show("v-pos_err_m", s.pos_err_m, fmt(s.pos_err_m, fixed(4), "m"), grade(s.pos_err_m, 0.1, 0.5));
+  show(
+    "v-w_err_rad_s",
+    s.w_err_rad_s,
+    fmt(s.w_err_rad_s, fixed(4), "rad/s"),
+    grade(s.w_err_rad_s, 0.1, 1.0),
+  );
+  show("v-h", s.h, fmt(s.h, (v) => (v > 0 ? "+1" : v < 0 ? "−1" : String(v))));
+  show("v-V2", s.V2, fmt(s.V2, g4));
+  show("v-jumps", s.jumps, fmt(s.jumps, String));
+  show("v-last_jump_t_s", s.last_jump_t_s, fmt(s.last_jump_t_s, (v) => `t = ${v.toFixed(3)}`, "s"));
+  show("v-thrust", s.thrust, fmt(s.thrust, fixed(3), "of full scale"));
+  show("v-p_enu_m", s.p_enu_m, fmt(s.p_enu_m, vec(signed(3)), "m"));
+  show("v-pd_enu_m", s.pd_enu_m, fmt(s.pd_enu_m, vec(signed(3)), "m"));
+  show("v-q_enu_flu", s.q_enu_flu, fmt(s.q_enu_flu, vec(signed(4))));
+  show("v-euler_deg", s.euler_deg, fmt(s.euler_deg, vec(signed(1)), "deg"));
+
+  const age = s.heartbeat_age_s;
+  show("v-heartbeat", age, fmt(age, (v) => `${v.toFixed(1)} s ago`), link === "UP" ? "" : "bad");
+  show("v-system_status", s.system_status, s.system_status, s.system_status === "CRITICAL" ? "bad" : "");
+  const sensors = s.sensors_healthy;
+  show("v-sensors", sensors, sensors ? "healthy" : "UNHEALTHY (no vehicle state)", sensors ? "" : "bad");
+  $("v-listen").textContent = s.listen;
+  $("v-controller").textContent = s.controller;
+  show(
+    "v-received",
+    s.received,
+    `${s.received}, lost ${s.lost} (${(100 * s.loss_fraction).toFixed(2)} %), bad ${s.bad_frames}`,
+  );
+  show("v-link_losses", s.link_losses, String(s.link_losses));
+
+  const rates = $("rates");
+  rates.replaceChildren(
+    ...Object.entries(s.rates_hz).map(([kind, hz]) => {
+      const tr = document.createElement("tr");
+      for (const text of [kind, hz.toFixed(1)]) {
+        const td = document.createElement("td");
+        td.textContent = text;
+        tr.appendChild(td);
+      }
+      return tr;
+    }),
+  );
+
+  const texts = $("texts");
+  if (s.texts.length) {
+    texts.replaceChildren(
+      ...s.texts
+        .slice()
+        .reverse()
+        .map((t) => {
+          const li = document.createElement("li");
+          for (const [cls, text] of [
+            ["dim", t.time],
+            [`sev-${t.severity}`, t.severity],
+            ["", t.text],
+          ]) {
+            const span = document.createElement("span");
+            if (cls) span.className = cls;
+            span.textContent = text;
+            li.appendChild(span);
+          }
+          return li;
+        }),
+    );
+  }
+
+  const cmd = s.command;
+  const cmdEl = $("v-command");
+  cmdEl.textContent = cmd ? cmd.text : "—";
+  cmdEl.dataset.value = cmd ? cmd.text : "";
+  cmdEl.className = cmd ? (cmd.accepted ? "good" : cmd.answered ? "bad" : "fair") : "";
+}
+
+// --- plots ----------------------------------------------------------------------------------
+
+const plots = new TimePlots(() => store.jumps);
+const topView = new TopView($("topview"));
+const view3d = new View3D($("view3d"));
+let drawPending = false;
+
+function last(a) {
+  for (let i = a.length - 1; i >= 0; i--) if (a[i]) return a[i];
+  return null;
+}
+
+function draw() {
+  drawPending = false;
+  plots.setData(store);
+  topView.setData(store.p, store.pd);
+  view3d.setData(store.p, store.pd, last(store.p), last(store.pd), store.status?.q_enu_flu);
+  if (store.status) showStatus(store.status);
+}
+
+function scheduleDraw() {
+  if (!drawPending) {
+    drawPending = true;
+    requestAnimationFrame(draw);
+  }
+}
+
+// --- the socket -----------------------------------------------------------------------------
+
+let socket = null;
+
+function pageLink(state) {
+  const el = $("page-link");
+  el.dataset.value = state;
+  el.className = `badge ${state === "live" ? "up" : state === "connecting" ? "waiting" : "lost"}`;
+  el.textContent = state === "live" ? "page live" : state === "connecting" ? "connecting" : "server gone, retrying";
+  $("btn-arm").disabled = state !== "live";
+  $("btn-disarm").disabled = state !== "live";
+}
+
+function connect() {
+  pageLink("connecting");
+  const scheme = location.protocol === "https:" ? "wss" : "ws";
+  socket = new WebSocket(`${scheme}://${location.host}/ws`);
+  socket.onopen = () => pageLink("live");
+  socket.onmessage = (event) => {
+    const msg = JSON.parse(event.data);
+    store.messages++;
+    if (msg.type === "snapshot") {
+      store.info = msg.info;
+      reset(msg.flight);
+      ingest(msg);
+    } else if (msg.type === "update") {
+      ingest(msg);
+    } else if (msg.type === "error") {
+      console.warn(`hytrack ground: ${msg.message}`);
+      return;
+    }
+    scheduleDraw();
+  };
+  socket.onclose = () => {
+    pageLink("gone");
+    setTimeout(connect, 1000);
+  };
+}
+
+function sendArm(arm) {
+  if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify({ type: "arm", arm }));
+}
+$("btn-arm").addEventListener("click", () => sendArm(true));
+$("btn-disarm").addEventListener("click", () => sendArm(false));
+
+// For tests and the curious: the page's data, the plots' point counts.
+window.hytrack = {
+  store,
+  points: () => ({ ...plots.points(), top: store.p.length, view3d: view3d.ok ? view3d.points : null }),
+  webgl: () => view3d.ok,
+};
+
+connect();
