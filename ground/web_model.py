@@ -80,6 +80,7 @@ class History:
         self.next_number = 0
         """The number the next sample will get."""
         self._last_text: StatusText | None = None
+        self._old_t_s: float | None = None
 
     @property
     def first(self) -> int:
@@ -97,11 +98,14 @@ class History:
             self.samples.clear()
             self.jumps_t_s.clear()
             self.flight += 1
+            self._old_t_s = last.t_s  # the old flight's time, until the new one's arrives
             last = None
         elif self.flight == 0:
             self.flight = 1
         self.jumps_t_s.extend(new_jumps)
         if last is not None and state.t_s <= last.t_s:
+            return None
+        if last is None and state.t_s == self._old_t_s:
             return None
         sample = Sample(
             t_s=state.t_s,
