@@ -42,6 +42,8 @@ function jumpMarkers(getJumps) {
           ctx.lineWidth = 1.5 * px;
           ctx.setLineDash([5 * px, 4 * px]);
           ctx.font = `${11 * px}px system-ui, sans-serif`;
+          ctx.textAlign = "left"; // uPlot leaves its axes' alignment on the context
+          ctx.textBaseline = "alphabetic";
           for (const t of jumps) {
             const x = u.valToPos(t, "x", true);
             if (!(x >= left - 1 && x <= left + width + 1)) continue;

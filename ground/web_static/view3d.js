@@ -22,9 +22,12 @@ function lineOf(color, dashed) {
   return line;
 }
 
+// Copy the points into the line's buffer; the line's box (userData.box) covers them.
 function fill(line, points) {
   const attr = line.geometry.getAttribute("position");
   const a = attr.array;
+  const box = new THREE.Box3();
+  const v = new THREE.Vector3();
   let n = 0;
   const start = Math.max(0, points.length - MAX_POINTS);
   for (let i = start; i < points.length; i++) {
@@ -33,11 +36,12 @@ function fill(line, points) {
     a[3 * n] = q[0];
     a[3 * n + 1] = q[1];
     a[3 * n + 2] = q[2];
+    box.expandByPoint(v.set(q[0], q[1], q[2]));
     n++;
   }
   attr.needsUpdate = true;
   line.geometry.setDrawRange(0, n);
-  line.geometry.computeBoundingSphere();
+  line.userData.box = box;
   if (line.material.isLineDashedMaterial && n > 1) line.computeLineDistances();
   return n;
 }
@@ -136,7 +140,7 @@ export class View3D {
   frame() {
     const box = new THREE.Box3();
     for (const obj of [this.path, this.ref]) {
-      if (obj.geometry.drawRange.count > 0) box.expandByObject(obj);
+      if (obj.userData.box) box.union(obj.userData.box);
     }
     if (box.isEmpty()) return;
     box.expandByPoint(new THREE.Vector3(0, 0, 0));

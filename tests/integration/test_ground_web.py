@@ -213,9 +213,7 @@ def test_server_page_files_websocket_and_arm(tmp_path: Path) -> None:
 
                 ws.send(json.dumps({"type": "arm", "arm": False}))
                 cmd = wait_for(
-                    lambda: next(
-                        (m for m in ctl.received if m.get_type() == "COMMAND_LONG"), None
-                    ),
+                    lambda: next((m for m in ctl.received if m.get_type() == "COMMAND_LONG"), None),
                     10,
                     "COMMAND_LONG at the controller",
                     ctl.pump,
@@ -362,9 +360,11 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                 page = browser.new_page(viewport={"width": 1600, "height": 1000})
                 page.on(
                     "console",
-                    lambda m: problems.append(f"console {m.type}: {m.text}")
-                    if m.type == "error"
-                    else None,
+                    lambda m: (
+                        problems.append(f"console {m.type}: {m.text}")
+                        if m.type == "error"
+                        else None
+                    ),
                 )
                 page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
                 page.goto(url + "/")
@@ -441,8 +441,10 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                     timeout=10000,
                 )
                 wait_for(
-                    lambda: recorder.monitor.state.armed is False
-                    and page.get_attribute("#armed-badge", "data-value") == "false",
+                    lambda: (
+                        recorder.monitor.state.armed is False
+                        and page.get_attribute("#armed-badge", "data-value") == "false"
+                    ),
                     10,
                     "disarmed, seen by the test and the page",
                     recorder.pump,
@@ -453,8 +455,10 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                     timeout=10000,
                 )
                 wait_for(
-                    lambda: recorder.monitor.state.armed is True
-                    and page.get_attribute("#armed-badge", "data-value") == "true",
+                    lambda: (
+                        recorder.monitor.state.armed is True
+                        and page.get_attribute("#armed-badge", "data-value") == "true"
+                    ),
                     10,
                     "armed again",
                     recorder.pump,
@@ -484,6 +488,7 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                 assert 0.0 in jumps and len(jumps) == final.jumps
                 shots.append(tmp_path / "ground-web-end.png")
                 page.screenshot(path=str(shots[-1]))
+                assert ground.poll() is None, "the web view stopped with the flight"
             except BaseException:
                 shots.append(tmp_path / "ground-web-failure.png")
                 page.screenshot(path=str(shots[-1]))
