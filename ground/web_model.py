@@ -90,7 +90,8 @@ class History:
     def observe(self, state: GroundState) -> Sample | None:
         """Sample ``state`` if its simulated time advanced; the new sample or None."""
         new_jumps = self._new_jumps(state)
-        if state.t_s is None:
+        if state.t_s is None:  # a jump's text may come before the first time value
+            self.jumps_t_s.extend(new_jumps)
             return None
         last = self.samples[-1] if self.samples else None
         earliest = min([state.t_s, *new_jumps])

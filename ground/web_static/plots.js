@@ -66,6 +66,14 @@ function jumpMarkers(getJumps) {
   };
 }
 
+// Tick labels of a log axis: plain numbers in the middle, powers of ten at the ends.
+function logValues(u, splits) {
+  return splits.map((v) => {
+    if (v === null || v === undefined) return "";
+    return v >= 1e4 || v < 1e-3 ? `1e${Math.round(Math.log10(v))}` : String(Number(v.toPrecision(3)));
+  });
+}
+
 function positiveOrNull(values) {
   return values.map((v) => (v === null || v === undefined || !(v > 0) ? null : v));
 }
@@ -120,14 +128,14 @@ export class TimePlots {
       document.getElementById("plot-pos"),
       [{ label: "‖p − pd‖ [m]", stroke: COLORS.path, width: 1.5 }],
       { y: logY },
-      [axis({ size: 58 })],
+      [axis({ size: 58, values: logValues })],
       getJumps,
     );
     this.w = new TimePlot(
       document.getElementById("plot-w"),
       [{ label: "‖ω − ω0‖ [rad/s]", stroke: COLORS.ref, width: 1.5 }],
       { y: logY },
-      [axis({ size: 58 })],
+      [axis({ size: 58, values: logValues })],
       getJumps,
     );
     this.hv = new TimePlot(
@@ -144,7 +152,7 @@ export class TimePlots {
       ],
       { v2: logY, h: { range: [-1.4, 1.4] } },
       [
-        axis({ scale: "v2", size: 58, stroke: COLORS.v2 }),
+        axis({ scale: "v2", size: 58, stroke: COLORS.v2, values: logValues }),
         axis({
           scale: "h",
           side: 1,

@@ -60,6 +60,7 @@ def test_position_in_enu_and_jumps_from_status_texts() -> None:
         0, 1, 0, 0.5, 2.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0
     )
     ctl.to(ground, 1.0, ned, target, *wire.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    assert hist.observe(ground) is None and hist.jumps_t_s == [0.0]  # before any time value
     ctl.to(ground, 1.0, *named(0.1, 0.5))
     sample = hist.observe(ground)
     assert sample is not None
