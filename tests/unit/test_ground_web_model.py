@@ -123,3 +123,26 @@ def test_status_is_json_and_says_what_the_terminal_says() -> None:
     assert s["texts"][-1]["severity"] == "WARNING" and s["texts"][-1]["text"] == "vehicle link lost"
     assert s["command"]["text"] == "disarm: waiting" and s["bad_frames"] == 3
     assert s["rates_hz"]["NAMED_VALUE_FLOAT"] > 0
+
+
+def test_the_model_is_pure_and_only_the_server_imports_websockets() -> None:
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+
+    def imports(path: Path) -> set[str]:
+        names: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names.add(node.module.split(".")[0])
+        return names
+
+    assert not imports(root / "ground/web_model.py") & {"socket", "asyncio", "signal", "websockets"}
+    for path in root.glob("*/**/*.py"):
+        if {".venv", "tests"} & set(path.parts):
+            continue
+        if "websockets" in imports(path):
+            assert path.relative_to(root).as_posix() == "ground/web.py", path
