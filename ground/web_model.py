@@ -7,7 +7,8 @@ into a JSON-ready dictionary. :mod:`ground.web` owns the clock and the WebSocket
 
 A sample holds the latest value of each quantity when it is taken: ``t_s``, ``|p - pd|`` [m],
 ``|omega - omega0|`` [rad/s], ``h``, ``V2``, thrust (fraction of full scale), ``p`` and ``pd``
-in the paper's world frame (ENU, z up) [m]. The controller sends its NAMED_VALUE_FLOATs at about
+in the paper's world frame (ENU, z up) [m], and whether the controller was armed (its last
+HEARTBEAT). The controller sends its NAMED_VALUE_FLOATs at about
 10 Hz of wall time and its positions at 30 Hz, so a sampling period shorter than 0.1 s takes
 every named value once; values that have not arrived yet are ``None`` (JSON ``null``).
 
@@ -47,7 +48,17 @@ MAX_SAMPLES = 36_000
 RESTART_BACK_S = 0.5
 """Simulated time going back by more than this [s] starts a new flight."""
 
-SERIES = ("t_s", "pos_err_m", "w_err_rad_s", "h", "V2", "thrust", "p_enu_m", "pd_enu_m")
+SERIES = (
+    "t_s",
+    "pos_err_m",
+    "w_err_rad_s",
+    "h",
+    "V2",
+    "thrust",
+    "p_enu_m",
+    "pd_enu_m",
+    "armed",
+)
 """Column names of the history on the WebSocket, in :class:`Sample`'s order."""
 
 
@@ -63,6 +74,7 @@ class Sample:
     thrust: float | None
     p_enu_m: tuple[float, float, float] | None
     pd_enu_m: tuple[float, float, float] | None
+    armed: bool | None = None
 
 
 class History:
@@ -117,6 +129,7 @@ class History:
             thrust=state.thrust_normalized,
             p_enu_m=state.p_enu,
             pd_enu_m=state.pd_enu,
+            armed=state.armed,
         )
         self.samples.append(sample)
         self.next_number += 1
@@ -157,6 +170,7 @@ def columns(samples: Sequence[Sample]) -> dict[str, list[Any]]:
         "thrust": [s.thrust for s in samples],
         "p_enu_m": [s.p_enu_m for s in samples],
         "pd_enu_m": [s.pd_enu_m for s in samples],
+        "armed": [s.armed for s in samples],
     }
 
 

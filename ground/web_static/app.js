@@ -16,6 +16,7 @@ const store = {
   thrust: [],
   p: [],
   pd: [],
+  armed: [],
   jumps: [],
   status: null,
   info: null,
@@ -25,7 +26,7 @@ const store = {
 function reset(flight) {
   store.flight = flight;
   store.next = 0;
-  for (const k of ["t", "pos", "w", "h", "V2", "thrust", "p", "pd", "jumps"]) store[k] = [];
+  for (const k of ["t", "pos", "w", "h", "V2", "thrust", "p", "pd", "armed", "jumps"]) store[k] = [];
 }
 
 function ingest(msg) {
@@ -42,6 +43,7 @@ function ingest(msg) {
     store.thrust.push(hist.thrust[i]);
     store.p.push(hist.p_enu_m[i]);
     store.pd.push(hist.pd_enu_m[i]);
+    store.armed.push(hist.armed[i]);
   }
   store.next = Math.max(store.next, msg.first + n);
   store.jumps = msg.jumps_t_s;
@@ -173,7 +175,23 @@ function showStatus(s) {
 
 // --- plots ----------------------------------------------------------------------------------
 
-const plots = new TimePlots(() => store.jumps);
+// Intervals [t0, t1] of simulated time with the controller disarmed (shaded in the plots).
+function disarmedSpans() {
+  const spans = [];
+  let start = null;
+  for (let i = 0; i < store.t.length; i++) {
+    const off = store.armed[i] === false;
+    if (off && start === null) start = i > 0 ? store.t[i - 1] : store.t[i];
+    if (!off && start !== null) {
+      spans.push([start, store.t[i]]);
+      start = null;
+    }
+  }
+  if (start !== null && store.t.length) spans.push([start, store.t[store.t.length - 1]]);
+  return spans;
+}
+
+const plots = new TimePlots(() => store.jumps, disarmedSpans);
 const topView = new TopView($("topview"));
 const view3d = new View3D($("view3d"));
 let drawPending = false;

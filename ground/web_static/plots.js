@@ -74,12 +74,36 @@ function logValues(u, splits) {
   });
 }
 
+// Grey bands where the controller was disarmed, behind the curves.
+function disarmedBands(getSpans) {
+  return {
+    hooks: {
+      drawAxes: [
+        (u) => {
+          const spans = getSpans();
+          if (!spans.length) return;
+          const { left, top, width, height } = u.bbox;
+          const ctx = u.ctx;
+          ctx.save();
+          ctx.fillStyle = "rgba(125, 135, 150, 0.16)";
+          for (const [t0, t1] of spans) {
+            const x0 = Math.max(left, u.valToPos(t0, "x", true));
+            const x1 = Math.min(left + width, u.valToPos(t1, "x", true));
+            if (x1 > x0) ctx.fillRect(x0, top, x1 - x0, height);
+          }
+          ctx.restore();
+        },
+      ],
+    },
+  };
+}
+
 function positiveOrNull(values) {
   return values.map((v) => (v === null || v === undefined || !(v > 0) ? null : v));
 }
 
 class TimePlot {
-  constructor(el, series, scales, axes, getJumps) {
+  constructor(el, series, scales, axes, getJumps, getSpans) {
     this.el = el;
     const opts = {
       width: Math.max(100, el.clientWidth),
@@ -100,7 +124,7 @@ class TimePlot {
       },
       axes: [axis({ label: "t [s]", labelSize: 16, labelFont: "11px system-ui, sans-serif" }), ...axes],
       series: [{ label: "t [s]" }, ...series],
-      plugins: [jumpMarkers(getJumps)],
+      plugins: [disarmedBands(getSpans), jumpMarkers(getJumps)],
     };
     this.u = new uPlot(opts, [[], ...series.map(() => [])], el);
     new ResizeObserver(() => this.resize()).observe(el);
@@ -122,7 +146,7 @@ class TimePlot {
 }
 
 export class TimePlots {
-  constructor(getJumps) {
+  constructor(getJumps, getSpans) {
     const logY = { distr: 3, log: 10 };
     this.pos = new TimePlot(
       document.getElementById("plot-pos"),
@@ -130,6 +154,7 @@ export class TimePlots {
       { y: logY },
       [axis({ size: 58, values: logValues })],
       getJumps,
+      getSpans,
     );
     this.w = new TimePlot(
       document.getElementById("plot-w"),
@@ -137,6 +162,7 @@ export class TimePlots {
       { y: logY },
       [axis({ size: 58, values: logValues })],
       getJumps,
+      getSpans,
     );
     this.hv = new TimePlot(
       document.getElementById("plot-hv"),
@@ -164,6 +190,7 @@ export class TimePlots {
         }),
       ],
       getJumps,
+      getSpans,
     );
     this.thrust = new TimePlot(
       document.getElementById("plot-thrust"),
@@ -171,6 +198,7 @@ export class TimePlots {
       { y: { range: (u, min, max) => [Math.min(0, min), Math.max(max * 1.1, 0.05)] } },
       [axis({ size: 58 })],
       getJumps,
+      getSpans,
     );
   }
 
