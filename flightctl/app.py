@@ -43,6 +43,7 @@ from flightctl.tracker.core import (
 )
 from flightctl.udp import Address, LinkError, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
+from hytrack.sim import warm_up
 from logs import schemas
 from logs.writer import run_metadata
 
@@ -432,6 +433,7 @@ class Controller:
 
 def run(config: RunConfig, options: ControllerOptions) -> int:
     stop = StopFlag.installed()
+    warm_up(config)  # kernels loaded (or compiled) now, never in the middle of a flight
     controller = Controller(config, options)
     start = time.perf_counter()
     report = controller.run(stop)

@@ -37,6 +37,7 @@ from flightctl.process import StopFlag, lockstep_spin_s, print_report
 from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
+from hytrack.sim import warm_up
 from logs import schemas
 from logs.writer import run_metadata
 from sitl.actuators import ActuatorLimits, apply_limits
@@ -334,6 +335,7 @@ class _NoLog:
 def run(config: RunConfig, options: VehicleOptions) -> int:
     """Run the vehicle until the scenario's end or a signal; returns the exit code."""
     stop = StopFlag.installed()
+    warm_up(config)  # kernels loaded (or compiled) now, never in the middle of a flight
     vehicle = Vehicle(config, options)
     start = time.perf_counter()
     try:
