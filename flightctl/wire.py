@@ -931,11 +931,25 @@ SYS_STATUS_SENSORS: int = (
     | ml.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
     | ml.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
     | ml.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | ml.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | ml.MAV_SYS_STATUS_SENSOR_GPS
+    | ml.MAV_SYS_STATUS_PREARM_CHECK
 )
-"""What the controller has: the state from the simulator (gyro, accelerometer, AHRS stand for
-it), rate, attitude, altitude and position control (the tracker), and motor outputs."""
+"""What the controller has: the state from the simulator (gyro, accelerometer, magnetometer,
+AHRS and GPS stand for it: rates, attitude with heading, and the position that
+GLOBAL_POSITION_INT places around the geodetic origin), rate, attitude, altitude and position
+control (the tracker), motor outputs, and a pre-arm check (passed while vehicle states
+arrive, when an arm command is accepted). MAVSDK's ``Telemetry.health()`` reads these bits:
+GPS makes ``is_local_position_ok`` and ``is_global_position_ok``, 3D_MAG
+``is_magnetometer_calibration_ok``, PREARM_CHECK ``is_armable``, so ``health_all_ok()`` is
+true while the vehicle link is up."""
 _STATE_SENSORS = (
-    ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL | ml.MAV_SYS_STATUS_AHRS
+    ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | ml.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | ml.MAV_SYS_STATUS_AHRS
+    | ml.MAV_SYS_STATUS_SENSOR_GPS
+    | ml.MAV_SYS_STATUS_PREARM_CHECK
 )
 
 
@@ -948,9 +962,9 @@ def sys_status(
 ) -> ml.MAVLink_sys_status_message:
     """SYS_STATUS (#1) with coherent sensor bits.
 
-    ``present = enabled = SYS_STATUS_SENSORS``; ``health`` is the same set (minus gyro,
-    accelerometer and AHRS when ``healthy`` is False: the state stream from the vehicle is
-    stale or absent),
+    ``present = enabled = SYS_STATUS_SENSORS``; ``health`` is the same set (minus the state
+    sensors and the pre-arm check when ``healthy`` is False: the state stream from the vehicle
+    is stale or absent),
     plus ``MAV_SYS_STATUS_GEOFENCE``: "no fence breach", as ArduPilot reports it. MAVProxy's
     fence module starts out "healthy" and announces "fence breach" at the first SYS_STATUS
     whose geofence health bit is clear, even with no fence present. ``load_permille`` is the
