@@ -76,7 +76,7 @@ def pip_install(*args: str, timeout_s: float = 300.0) -> str | None:
     """``pip install ARGS`` into the running interpreter; None on success, else the reason."""
     try:
         done = subprocess.run(
-            [sys.executable, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *args],
+            [sys.executable, "-m", "pip", "install", "-q", "--disable-pip-version-check", *args],
             capture_output=True,
             text=True,
             timeout=timeout_s,

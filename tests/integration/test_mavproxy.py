@@ -15,6 +15,7 @@ fails the test is skipped with the reason.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import re
@@ -68,10 +69,8 @@ def fields(line: str) -> dict[str, float]:
     out: dict[str, float] = {}
     for item in body.split(", "):
         key, _, value = item.partition(" : ")
-        try:
+        with contextlib.suppress(ValueError):  # text fields are left out
             out[key.strip()] = float(value)
-        except ValueError:
-            pass
     return out
 
 
@@ -79,11 +78,9 @@ class Console:
     """MAVProxy with commands on its standard input and its output collected."""
 
     def __init__(self, command: list[str], port: int, folder: Path) -> None:
+        args = [f"--master=udpin:127.0.0.1:{port}", "--no-state", f"--default-modules={MODULES}"]
         self.proc = subprocess.Popen(
-            [
-                *command, f"--master=udpin:127.0.0.1:{port}", "--no-state",
-                f"--default-modules={MODULES}",
-            ],  # fmt: skip
+            [*command, *args],
             cwd=folder,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
