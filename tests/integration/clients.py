@@ -152,7 +152,13 @@ class RealtimePair:
     test listens, like 14550 by default) and answers whoever writes to its ``+2`` port.
     """
 
-    def __init__(self, folder: Path, gcs_out_port: int, duration_s: float = 60.0) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        gcs_out_port: int,
+        duration_s: float = 60.0,
+        controller_args: Sequence[str] = (),
+    ) -> None:
         self.folder = folder
         self.base_port = free_base_port()
         while gcs_out_port in range(self.base_port, self.base_port + 3):
@@ -166,7 +172,13 @@ class RealtimePair:
         common += ["--base-port", str(self.base_port)]
         self.vehicle = self._spawn("sitl", *common, "--log", str(self.vehicle_log))
         self.controller = self._spawn(
-            "ctl", *common, "--gcs-out-port", str(gcs_out_port), "--log", str(self.controller_log)
+            "ctl",
+            *common,
+            "--gcs-out-port",
+            str(gcs_out_port),
+            "--log",
+            str(self.controller_log),
+            *controller_args,
         )
 
     def _spawn(self, name: str, *args: str) -> subprocess.Popen[bytes]:
