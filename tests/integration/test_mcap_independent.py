@@ -1,0 +1,184 @@
+"""hytrack's MCAP logs read by an independent reader: ``@mcap/core`` (the one Foxglove uses).
+
+``mcap_read.cjs`` runs under node with ``@mcap/core``, ``@mcap/support`` (zstd) and
+``@mcap/nodejs`` installed by npm into a cache folder (``~/.cache/hytrack/node-mcap-*`` or
+under ``XDG_CACHE_HOME``) on first use. Without node or npm, or when the install fails, the
+tests skip and say why.
+
+Checked on a ``hytrack sim`` log and on a merged ``hytrack fly`` log: the file validates
+(CRCs of chunks and attachments, summary, statistics), the messages counted per topic equal
+what our reader counts and what the statistics record says, every payload parses as JSON,
+messages are in log-time order per topic, schemas are ``jsonschema`` with the well-known
+Foxglove names on the Foxglove topics, and every numeric leaf of every message is typed
+``number``/``integer`` by its schema (so plots can address it). A truncated file streams
+as far as its last complete record, the same messages as our reader recovers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import pytest
+from conftest import free_base_port, run_hytrack
+
+from logs import schemas
+from logs.reader import read_log
+
+SCRIPT = Path(__file__).with_name("mcap_read.cjs")
+PACKAGES = ("@mcap/core@^2", "@mcap/support@^1", "@mcap/nodejs@^1")
+NODE_TIMEOUT_S = 60.0
+NUMERIC = ("number", "integer")
+FOXGLOVE_TOPICS = {
+    schemas.VEHICLE_POSE: "foxglove.PoseInFrame",
+    schemas.REFERENCE_POSE: "foxglove.PoseInFrame",
+    schemas.TRANSFORM: "foxglove.FrameTransform",
+    schemas.LOG: "foxglove.Log",
+}
+
+
+def _cache_dir() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    tag = hashlib.sha256(" ".join(PACKAGES).encode()).hexdigest()[:12]
+    return base / "hytrack" / f"node-mcap-{tag}"
+
+
+@pytest.fixture(scope="session")
+def node_modules() -> Path:
+    """A node_modules folder with the MCAP packages (npm-installed once into a cache)."""
+    node, npm = shutil.which("node"), shutil.which("npm")
+    if node is None or npm is None:
+        pytest.skip("node and npm are needed for the independent MCAP reader (apt: nodejs npm)")
+    folder = _cache_dir()
+    modules = folder / "node_modules"
+    if not all((modules / p.rsplit("@", 1)[0] / "package.json").exists() for p in PACKAGES):
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            done = subprocess.run(
+                [npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund", *PACKAGES],
+                capture_output=True,
+                text=True,
+                timeout=300,
+                check=False,
+            )
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            pytest.skip(f"npm install {' '.join(PACKAGES)}: {exc}")
+        if done.returncode != 0:
+            tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+            pytest.skip(f"npm install {' '.join(PACKAGES)} failed: {tail}")
+    return modules
+
+
+def node_read(modules: Path, mode: str, path: Path) -> dict[str, Any]:
+    done = subprocess.run(
+        ["node", str(SCRIPT), mode, str(path)],
+        capture_output=True,
+        text=True,
+        timeout=NODE_TIMEOUT_S,
+        env={**os.environ, "NODE_PATH": str(modules)},
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+@pytest.fixture(scope="module")
+def logs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A ``hytrack sim`` log (1 s) and a merged ``hytrack fly`` log (0.5 s) of the paper."""
+    d = tmp_path_factory.mktemp("mcap")
+    sim = run_hytrack("sim", "--duration", "1", "--log", str(d / "sim.mcap"), cwd=d)
+    assert sim.returncode == 0, sim.stderr
+    fly = run_hytrack(
+        "fly", "--duration", "0.5", "--quiet", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(d / "fly"), cwd=d,
+    )  # fmt: skip
+    assert fly.returncode == 0, fly.stderr
+    return d
+
+
+def schema_type_at(schema: dict[str, Any], path: str) -> str | None:
+    """The JSON type the schema gives the leaf at ``a.b[2].c`` (None if it gives none)."""
+    node: dict[str, Any] = schema
+    for part in path.replace("[", ".[").split("."):
+        if part.startswith("["):
+            node = node.get("items", {})
+        else:
+            node = node.get("properties", {}).get(part, {})
+    if "type" in node:
+        return node["type"]
+    consts = [alt.get("const") for alt in node.get("oneOf", [])]
+    if consts and all(isinstance(c, int) and not isinstance(c, bool) for c in consts):
+        return "integer"  # an enumeration such as foxglove.LogLevel
+    return None
+
+
+@pytest.mark.parametrize("log_name", ["sim.mcap", "fly/run.mcap"])
+def test_node_reader_validates_and_counts_what_we_wrote(
+    node_modules: Path, logs_dir: Path, log_name: str
+) -> None:
+    path = logs_dir / log_name
+    report = node_read(node_modules, "indexed", path)
+    assert "error" not in report, report["error"]
+    ours = read_log(path)
+    assert not ours.truncated
+
+    counts = {topic: t["count"] for topic, t in report["topics"].items()}
+    assert counts == {topic: ours.count(topic) for topic in schemas.TOPICS if ours.count(topic)}
+    assert counts[schemas.TRACKER] > 100
+    assert report["statistics"]["by_topic"] == counts
+    assert report["statistics"]["message_count"] == sum(counts.values())
+    assert report["bad_json"] == 0
+    assert all(t["out_of_order"] == 0 for t in report["topics"].values())
+    assert report["compression"] == ["zstd"]
+    assert "hytrack.run" in report["metadata"]
+    assert [a["name"] for a in report["attachments"]] == [schemas.CONFIG_ATTACHMENT_NAME]
+
+    for channel in report["channels"]:
+        topic = channel["topic"]
+        assert channel["message_encoding"] == "json"
+        assert channel["schema"] == schemas.TOPICS[topic].schema_name
+        if topic in FOXGLOVE_TOPICS:
+            assert channel["schema"] == FOXGLOVE_TOPICS[topic]
+        else:
+            assert channel["schema"].startswith("hytrack.")
+    for schema in report["schemas"]:
+        assert schema["encoding"] == "jsonschema" and schema["valid_json"], schema
+
+    for topic, seen in report["topics"].items():
+        schema = schemas.TOPICS[topic].schema
+        untyped = [p for p in seen["numeric"] if schema_type_at(schema, p) not in NUMERIC]
+        assert not untyped, f"{topic}: numeric fields the schema does not type as numbers"
+
+
+def test_a_truncated_log_streams_as_far_as_it_goes(node_modules: Path, logs_dir: Path) -> None:
+    whole = (logs_dir / "sim.mcap").read_bytes()
+    cut = logs_dir / "cut.mcap"
+    cut.write_bytes(whole[: len(whole) * 3 // 5])  # as a killed writer leaves it, mid-chunk
+
+    indexed = node_read(node_modules, "indexed", cut)
+    assert "error" in indexed  # no footer, no summary: the indexed reader refuses it
+
+    report = node_read(node_modules, "stream", cut)
+    assert report["error"] is None and report["done"] is False
+    assert report["bad_json"] == 0
+    ours = read_log(cut)
+    assert ours.truncated
+    counts = {topic: t["count"] for topic, t in report["topics"].items()}
+    assert counts == {topic: ours.count(topic) for topic in schemas.TOPICS if ours.count(topic)}
+    full = read_log(logs_dir / "sim.mcap")
+    assert 0 < counts[schemas.TRACKER] < full.count(schemas.TRACKER)
+
+
+def test_schema_type_at_walks_objects_arrays_and_enumerations() -> None:
+    pose = schemas.TOPICS[schemas.VEHICLE_POSE].schema
+    assert schema_type_at(pose, "pose.position.x") == "number"
+    assert schema_type_at(pose, "timestamp.nsec") == "integer"
+    assert schema_type_at(pose, "frame_id") == "string"
+    assert schema_type_at(pose, "pose.nothing") is None
+    assert schema_type_at(schemas.TOPICS[schemas.VEHICLE_STATE].schema, "q_wb[3]") == "number"
+    assert schema_type_at(schemas.TOPICS[schemas.LOG].schema, "level") == "integer"
