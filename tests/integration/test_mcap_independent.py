@@ -182,3 +182,50 @@ def test_schema_type_at_walks_objects_arrays_and_enumerations() -> None:
     assert schema_type_at(pose, "pose.nothing") is None
     assert schema_type_at(schemas.TOPICS[schemas.VEHICLE_STATE].schema, "q_wb[3]") == "number"
     assert schema_type_at(schemas.TOPICS[schemas.LOG].schema, "level") == "integer"
+
+
+LAYOUT = Path(__file__).resolve().parents[2] / "docs" / "foxglove" / "hytrack.json"
+
+
+def _panel_ids(tree: Any) -> list[str]:
+    if isinstance(tree, str):
+        return [tree]
+    return _panel_ids(tree["first"]) + _panel_ids(tree["second"])
+
+
+def _split_path(value: str, topics: list[str]) -> tuple[str, str]:
+    """``/vehicle/state.p_w_m[0]`` -> (``/vehicle/state``, ``p_w_m[0]``): the longest topic."""
+    for topic in sorted(topics, key=len, reverse=True):
+        if value.startswith(topic + "."):
+            return topic, value[len(topic) + 1 :]
+    raise AssertionError(f"plot path {value!r} names no topic of the log")
+
+
+def test_the_foxglove_layout_addresses_what_the_log_holds(
+    node_modules: Path, logs_dir: Path
+) -> None:
+    """Every panel of docs/foxglove/hytrack.json shows a topic and field that a fly log has,
+    as Foxglove's reader decodes it: plot paths end on numeric leaves."""
+    layout = json.loads(LAYOUT.read_text())
+    panels = layout["configById"]
+    assert sorted(_panel_ids(layout["layout"])) == sorted(panels)
+    report = node_read(node_modules, "indexed", logs_dir / "fly" / "run.mcap")
+    schema_of = {c["topic"]: c["schema"] for c in report["channels"]}
+    plotted = []
+    for panel_id, config in panels.items():
+        kind = panel_id.split("!", 1)[0]
+        if kind == "Plot":
+            for path in config["paths"]:
+                topic, field = _split_path(path["value"], list(report["topics"]))
+                assert field in report["topics"][topic]["numeric"], path["value"]
+                plotted.append(path["value"])
+        elif kind == "3D":
+            assert config["followTf"] == schemas.WORLD_FRAME_ID
+            for topic in config["topics"]:
+                assert schema_of[topic] in ("foxglove.PoseInFrame", "foxglove.FrameTransform")
+        elif kind == "RosOut":  # the Log panel
+            assert schema_of[config["topicToRender"]] == "foxglove.Log"
+        else:
+            raise AssertionError(f"unexpected panel {panel_id}")
+    for wanted in ("position_error_m", "omega_error_rad_s", ".h", ".V2", "thrust_n"):
+        assert any(p.endswith(wanted) for p in plotted), wanted
