@@ -4,7 +4,8 @@ MAVProxy listens where the controller sends ground-station telemetry
 (``--master=udpin:127.0.0.1:PORT``, like 14550 by default) and is driven by commands on its
 standard input, as a person would type them. It must detect the vehicle from its heartbeat,
 show its mode, attitude and local position (the known pose of :mod:`clients`, which the
-disarmed vehicle holds), arm it with ``arm throttle`` (COMMAND_ACK ACCEPTED, the controller
+disarmed vehicle holds), read and set the tracker's parameters (a refused set names its
+range), arm it with ``arm throttle`` (COMMAND_ACK ACCEPTED, the controller
 armed), and report the link down once the controller stops. Its whole output is written to
 ``mavproxy.txt`` in the test's folder and printed (``pytest -s``).
 
@@ -21,6 +22,7 @@ import math
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -104,6 +106,18 @@ class Console:
         match = self.out.wait_for(rf"\d+: {message} \{{.*\}}", ANSWER_TIMEOUT_S, after=mark)
         return fields(match.group(0))
 
+    def until(self, command: str, pattern: str, timeout_s: float = ANSWER_TIMEOUT_S) -> None:
+        """Type ``command`` every second until a line after it matches ``pattern``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            mark = self.send(command)
+            try:
+                self.out.wait_for(pattern, 1.0, after=mark)
+                return
+            except AssertionError:
+                if time.monotonic() > deadline:
+                    raise
+
     def quit(self) -> int:
         """End of input ends MAVProxy (exit status 1 is its normal end of input)."""
         try:
@@ -140,6 +154,15 @@ def test_mavproxy_detects_shows_arms_and_sees_the_link_go_down(
 
             pos = console.status("LOCAL_POSITION_NED")
             assert (pos["x"], pos["y"], pos["z"]) == pytest.approx(EXPECTED_NED_M, abs=1e-5)
+
+            # The tracker's gains as parameters: one set accepted, one refused with the range.
+            out.wait_for(r"Received 9 parameters", ANSWER_TIMEOUT_S)
+            console.send("param set HT_DELTA 0.5")
+            console.until("param show HT_DELTA", r"^(\S+> )?HT_DELTA\s+0\.5$")
+            mark = console.send("param set HT_DELTA 9")
+            out.wait_for(
+                r"AP: HT_DELTA refused: tracker\.delta: .*\(0, 8\)", ANSWER_TIMEOUT_S, after=mark
+            )
 
             mark = console.send("arm throttle")
             out.wait_for(
