@@ -12,6 +12,10 @@ messages are in log-time order per topic, schemas are ``jsonschema`` with the we
 Foxglove names on the Foxglove topics, and every numeric leaf of every message is typed
 ``number``/``integer`` by its schema (so plots can address it). A truncated file streams
 as far as its last complete record, the same messages as our reader recovers.
+
+``pymcap-cli doctor`` (PyPI, in the ``dev`` extra; installed by the set-up when missing, else
+skipped), a checker of the MCAP container specification on its own reader, passes both logs
+with no error or warning and calls the truncated file what it is.
 """
 
 from __future__ import annotations
@@ -21,11 +25,13 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import free_base_port, run_hytrack
+from clients import pip_install
+from conftest import free_base_port, spawn_hytrack
 
 from logs import schemas
 from logs.reader import read_log
@@ -89,15 +95,24 @@ def node_read(modules: Path, mode: str, path: Path) -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def logs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A ``hytrack sim`` log (1 s) and a merged ``hytrack fly`` log (0.5 s) of the paper."""
+    """A ``hytrack sim`` log (1 s) and a merged ``hytrack fly`` log (0.5 s) of the paper,
+    made side by side."""
     d = tmp_path_factory.mktemp("mcap")
-    sim = run_hytrack("sim", "--duration", "1", "--log", str(d / "sim.mcap"), cwd=d)
-    assert sim.returncode == 0, sim.stderr
-    fly = run_hytrack(
+    fly_args = [
         "fly", "--duration", "0.5", "--quiet", "--base-port", str(free_base_port()),
-        "--gcs-out-port", str(free_base_port()), "--run-dir", str(d / "fly"), cwd=d,
-    )  # fmt: skip
-    assert fly.returncode == 0, fly.stderr
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(d / "fly"),
+    ]  # fmt: skip
+    procs = {
+        "sim": spawn_hytrack("sim", "--duration", "1", "--log", str(d / "sim.mcap"), cwd=d),
+        "fly": spawn_hytrack(*fly_args, cwd=d),
+    }
+    for name, proc in procs.items():
+        try:
+            out, _ = proc.communicate(timeout=300)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        assert proc.returncode == 0, f"hytrack {name}: {out.decode(errors='replace')}"
     return d
 
 
@@ -156,10 +171,7 @@ def test_node_reader_validates_and_counts_what_we_wrote(
 
 
 def test_a_truncated_log_streams_as_far_as_it_goes(node_modules: Path, logs_dir: Path) -> None:
-    whole = (logs_dir / "sim.mcap").read_bytes()
-    cut = logs_dir / "cut.mcap"
-    cut.write_bytes(whole[: len(whole) * 3 // 5])  # as a killed writer leaves it, mid-chunk
-
+    cut = _cut(logs_dir)
     indexed = node_read(node_modules, "indexed", cut)
     assert "error" in indexed  # no footer, no summary: the indexed reader refuses it
 
@@ -229,3 +241,76 @@ def test_the_foxglove_layout_addresses_what_the_log_holds(
             raise AssertionError(f"unexpected panel {panel_id}")
     for wanted in ("position_error_m", "omega_error_rad_s", ".h", ".V2", "thrust_n"):
         assert any(p.endswith(wanted) for p in plotted), wanted
+
+
+@pytest.fixture(scope="session")
+def mcap_doctor() -> str:
+    """The ``pymcap-cli`` executable (installed into this environment when missing)."""
+    here = Path(sys.executable).with_name("pymcap-cli")
+    if not here.exists() and shutil.which("pymcap-cli") is None:
+        reason = pip_install("pymcap-cli")
+        if reason is not None:
+            pytest.skip(f"pymcap-cli is not installed and could not be: {reason}")
+    return str(here) if here.exists() else str(shutil.which("pymcap-cli"))
+
+
+def _cut(logs_dir: Path) -> Path:
+    """The sim log cut at 3/5 of its bytes, as a killed writer leaves it: mid-chunk."""
+    cut = logs_dir / "cut.mcap"
+    if not cut.exists():
+        whole = (logs_dir / "sim.mcap").read_bytes()
+        cut.write_bytes(whole[: len(whole) * 3 // 5])
+    return cut
+
+
+@pytest.fixture(scope="module")
+def doctor_reports(mcap_doctor: str, logs_dir: Path) -> dict[str, tuple[list, dict]]:
+    """``pymcap-cli doctor --format jsonl`` on the logs and the cut one, run side by side:
+    by file name, its findings and its summary line."""
+    paths = {
+        "sim.mcap": logs_dir / "sim.mcap",
+        "fly/run.mcap": logs_dir / "fly" / "run.mcap",
+        "cut.mcap": _cut(logs_dir),
+    }
+    procs = {
+        name: subprocess.Popen(
+            [mcap_doctor, "doctor", "--format", "jsonl", str(path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name, path in paths.items()
+    }
+    reports = {}
+    for name, proc in procs.items():
+        try:
+            out, err = proc.communicate(timeout=NODE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+        records = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+        summaries = [r for r in records if r.get("type") == "summary"]
+        assert len(summaries) == 1, f"doctor {name}: {out}{err}"
+        reports[name] = ([r for r in records if r.get("type") == "finding"], summaries[0])
+    return reports
+
+
+@pytest.mark.parametrize("log_name", ["sim.mcap", "fly/run.mcap"])
+def test_mcap_doctor_passes_our_logs(
+    doctor_reports: dict[str, tuple[list, dict]], logs_dir: Path, log_name: str
+) -> None:
+    findings, summary = doctor_reports[log_name]
+    serious = [f for f in findings if f["severity"] in ("error", "warning")]
+    assert not serious, serious
+    assert (summary["errors"], summary["warnings"], summary["complete"]) == (0, 0, True)
+    ours = read_log(logs_dir / log_name)
+    assert summary["messages"] == sum(ours.count(topic) for topic in schemas.TOPICS)
+
+
+def test_mcap_doctor_calls_a_truncated_log_truncated(
+    doctor_reports: dict[str, tuple[list, dict]],
+) -> None:
+    findings, summary = doctor_reports["cut.mcap"]
+    codes = {f["code"] for f in findings if f["severity"] == "error"}
+    assert {"MISSING_FOOTER", "TRUNCATED_RECORD_BODY"} <= codes, codes
+    assert summary["errors"] > 0
