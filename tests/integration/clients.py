@@ -145,6 +145,25 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 15.0) -> int:
     return proc.returncode
 
 
+_kernels_warm = False
+
+
+def warm_kernels() -> None:
+    """Load (or, on a fresh machine, compile) the math kernels once, in this process.
+
+    They are compiled on first use and cached on disk. A real-time controller that compiled
+    them at its first armed step would stop answering for up to a minute while its vehicle
+    runs on; a short in-process flight first fills the cache the processes then load.
+    """
+    global _kernels_warm
+    if not _kernels_warm:
+        from hytrack.config import build
+        from hytrack.sim import simulate
+
+        simulate(build({}, scenario="hover", duration_s=0.02))
+        _kernels_warm = True
+
+
 class RealtimePair:
     """``hytrack sitl`` and ``hytrack ctl`` in real time, disarmed, on free loopback ports.
 
@@ -159,6 +178,7 @@ class RealtimePair:
         duration_s: float = 60.0,
         controller_args: Sequence[str] = (),
     ) -> None:
+        warm_kernels()
         self.folder = folder
         self.base_port = free_base_port()
         while gcs_out_port in range(self.base_port, self.base_port + 3):
