@@ -168,7 +168,7 @@ def test_mavproxy_detects_shows_arms_and_sees_the_link_go_down(
             out.wait_for(
                 r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", ANSWER_TIMEOUT_S, after=mark
             )
-            out.wait_for(r"^ARMED$", ANSWER_TIMEOUT_S, after=mark)
+            out.wait_for(r"(^|> )ARMED$", ANSWER_TIMEOUT_S, after=mark)
             assert int(console.status("HEARTBEAT")["base_mode"]) & ARMED_FLAG
 
             mark = console.out.mark()
