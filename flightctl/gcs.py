@@ -82,6 +82,12 @@ consistent with our empty mission and get ``MAV_MISSION_ACCEPTED`` (QGC's "clear
 MISSION_REQUEST(_INT) gets ``MAV_MISSION_INVALID_SEQUENCE``. A TIMESYNC request (``tc1 = 0``) is
 answered with ``tc1`` = our time in ns and ``ts1`` echoed; replies (``tc1 != 0``) are ignored.
 
+File transfer (MAVLink FTP) is not served (no ``MAV_PROTOCOL_CAPABILITY_FTP``), but clients
+try it regardless: MAVProxy's default modules fetch the parameters by FTP first and fall back
+to PARAM_REQUEST_LIST only after two timeouts (about 10 s). Every FILE_TRANSFER_PROTOCOL
+request therefore gets a NAK at once (opcode 129, ``req_opcode`` the request's, ``seq`` + 1,
+error ``UnknownCommand``), and the client falls back straight away; ACK/NAK replies are ignored.
+
 Identity
 --------
 Messages addressed to another system (``target_system`` not 0 or ours) or component
@@ -95,6 +101,7 @@ import dataclasses
 import importlib.metadata
 import math
 import re
+import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -141,6 +148,14 @@ DEFAULT_CAPABILITIES = (
 PARAM_FLOAT (float parameters), COMMAND_INT (handled like COMMAND_LONG). No mission, fence,
 FTP, terrain or setpoint bits: those protocols are not served. The shell may add bits it
 implements (e.g. ``SET_POSITION_TARGET_LOCAL_NED``) through the constructor."""
+
+FTP_OPCODE_ACK = 128
+FTP_OPCODE_NAK = 129
+FTP_ERROR_UNKNOWN_COMMAND = 7
+_FTP_HEADER = struct.Struct("<HBBBBBBI")
+"""MAVLink FTP payload header: seq, session, opcode, size, req_opcode, burst_complete,
+padding, offset; the data follow (the payload is 251 bytes)."""
+_FTP_PAYLOAD_LEN = 251
 
 STATUSTEXT_LEN = 50
 """Bytes of text in one STATUSTEXT; longer texts are sent in chunks (``id``, ``chunk_seq``)."""
@@ -291,6 +306,7 @@ COUNTER_KEYS = (
     "command_rejected",
     "mission_refused",
     "timesync_reply",
+    "ftp_refused",
 )
 """Keys of :attr:`GroundStationServer.counters` (all present from the start)."""
 
@@ -331,7 +347,7 @@ class GroundStationServer:
         system or component, undecodable (``bad_data``) or of a type we do not answer
         (``unhandled``); parameter sets accepted, refused and to unknown names or indices;
         commands answered UNSUPPORTED or refused (DENIED/TEMPORARILY_REJECTED); mission uploads
-        refused; TIMESYNC replies ignored.
+        refused; TIMESYNC replies ignored; file-transfer requests refused.
     last_gcs_heartbeat_s : float or None
         ``now_s`` of the last HEARTBEAT from a ground station (``MAV_TYPE_GCS``).
     """
@@ -503,6 +519,8 @@ class GroundStationServer:
             return self._command(msg)
         if msg_id == common.MAVLINK_MSG_ID_TIMESYNC:
             return self._timesync(msg, round(now_s * 1e9) if time_ns is None else time_ns)
+        if msg_id == common.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
+            return self._ftp_nak(msg)
         mission = self._mission(msg)
         if mission is not None:
             return mission
@@ -684,6 +702,25 @@ class GroundStationServer:
         if msg_id == common.MAVLINK_MSG_ID_MISSION_ACK:
             return []  # the end of a download of our empty mission
         return None
+
+    def _ftp_nak(self, msg: Message) -> list[Message]:
+        """A NAK (UnknownCommand) for a MAVLink FTP request: we serve no files."""
+        payload = bytes(msg.payload)
+        seq, session, opcode = _FTP_HEADER.unpack_from(payload)[:3]
+        if opcode in (FTP_OPCODE_ACK, FTP_OPCODE_NAK):
+            self.counters["unhandled"] += 1  # a reply, not a request
+            return []
+        self.counters["ftp_refused"] += 1
+        header = _FTP_HEADER.pack((seq + 1) & 0xFFFF, session, FTP_OPCODE_NAK, 1, opcode, 0, 0, 0)
+        data = (header + bytes([FTP_ERROR_UNKNOWN_COMMAND])).ljust(_FTP_PAYLOAD_LEN, b"\0")
+        return [
+            common.MAVLink_file_transfer_protocol_message(
+                target_network=0,
+                target_system=msg.get_srcSystem(),
+                target_component=msg.get_srcComponent(),
+                payload=list(data),
+            )
+        ]
 
     def _timesync(self, msg: Message, time_ns: int) -> list[Message]:
         if msg.tc1 != 0:
