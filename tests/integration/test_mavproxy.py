@@ -1,12 +1,13 @@
 """MAVProxy, headless, as a ground station of a real-time process pair.
 
-MAVProxy listens where the controller sends ground-station telemetry
-(``--master=udpin:127.0.0.1:PORT``, like 14550 by default) and is driven by commands on its
-standard input, as a person would type them. It must detect the vehicle from its heartbeat,
+MAVProxy, with its default modules, listens where the controller sends ground-station
+telemetry (``--master=udpin:127.0.0.1:PORT``, like 14550 by default) and is driven by commands
+on its standard input, as a person would type them. It must detect the vehicle from its heartbeat,
 show its mode, attitude and local position (the known pose of :mod:`clients`, which the
 disarmed vehicle holds), read and set the tracker's parameters (a refused set names its
 range), arm it with ``arm throttle`` (COMMAND_ACK ACCEPTED, the controller
-armed), and report the link down once the controller stops. Its whole output is written to
+armed), and report the link down once the controller stops, with no FTP timeouts or fence
+breaches from its modules on the way. Its whole output is written to
 ``mavproxy.txt`` in the test's folder and printed (``pytest -s``).
 
 MAVProxy is installed into the running environment when missing, without its GUI
@@ -39,7 +40,8 @@ from clients import (
 from logs.reader import read_log
 
 MAVPROXY = [sys.executable, "-m", "MAVProxy.mavproxy"]
-MODULES = "link,mode,arm,cmdlong,param"
+NOISE = ("FTP: request timed out", "fence breach", "Failed to connect")
+"""Lines that would mean the controller misleads MAVProxy's default modules."""
 DETECT_TIMEOUT_S = 60.0
 ANSWER_TIMEOUT_S = 15.0
 LINK_DOWN_TIMEOUT_S = 20.0  # MAVProxy calls a link down after about 5 s of silence
@@ -80,7 +82,7 @@ class Console:
     """MAVProxy with commands on its standard input and its output collected."""
 
     def __init__(self, command: list[str], port: int, folder: Path) -> None:
-        args = [f"--master=udpin:127.0.0.1:{port}", "--no-state", f"--default-modules={MODULES}"]
+        args = [f"--master=udpin:127.0.0.1:{port}", "--no-state"]  # its default modules
         self.proc = subprocess.Popen(
             [*command, *args],
             cwd=folder,
@@ -182,6 +184,9 @@ def test_mavproxy_detects_shows_arms_and_sees_the_link_go_down(
                 (tmp_path / "mavproxy.txt").write_text(capture + "\n")
                 print(f"--- MAVProxy output ---\n{capture}")
 
+    assert console is not None
+    noisy = [line for line in console.out.snapshot() if any(n in line for n in NOISE)]
+    assert not noisy, noisy
     # The controller's own log saw the arming come in from MAVProxy.
     events = read_log(pair.controller_log).messages("/link")
     assert [e["event"] for e in events if e["source"] == "controller"].count("armed") == 1
