@@ -2,9 +2,10 @@
 
 ``python mavsdk_client.py PORT`` listens on loopback ``PORT`` (``udpin://``) with MAVSDK 4's
 native C++ core, waits for an autopilot, reads its health, attitude, NED position and
-geodetic position, arms it with ``Action.arm()``, waits for it to report armed, and prints
-one JSON report on stdout. A failure prints ``{"error": ...}`` and exits 1. Its own process,
-because a crash of the C++ core must not take pytest with it; every wait is bounded.
+geodetic position, arms it with ``Action.arm()``, waits for it to report armed, reads the
+NED position again after a few seconds of flight, and prints one JSON report on stdout. A
+failure prints ``{"error": ...}`` and exits 1. Its own process, because a crash of the C++
+core must not take pytest with it; every wait is bounded.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from mavsdk.plugins.telemetry import Telemetry
 
 DISCOVERY_TIMEOUT_S = 30.0
 WAIT_TIMEOUT_S = 15.0
+FLY_S = 3.0
 
 
 def wait_until(ok: Callable[[], bool], what: str, timeout_s: float = WAIT_TIMEOUT_S) -> float:
@@ -82,6 +84,13 @@ def run(port: int) -> dict[str, Any]:
     report["arm_result"] = action.arm().name  # raises ActionError unless SUCCESS
     report["armed_wait_s"] = wait_until(telemetry.armed, "armed()")
     report["armed_after"] = telemetry.armed()
+    time.sleep(FLY_S)  # the tracker flies toward its reference meanwhile
+    pv = telemetry.position_velocity_ned()
+    report["position_ned_m_after"] = [
+        pv.position.north_m,
+        pv.position.east_m,
+        pv.position.down_m,
+    ]
     return report
 
 
