@@ -3,8 +3,9 @@
 * :func:`pip_install` installs a client into the running interpreter's environment (the test
   set-up does it when a client is missing; a failure becomes a skip that says why).
 * :class:`RealtimePair` runs ``hytrack sitl`` and ``hytrack ctl`` in real time as two
-  processes, disarmed: a ground station arms them. Until armed the vehicle holds its initial
-  state, so a client must read exactly :data:`KNOWN_STATE_TOML`'s pose.
+  processes (after :func:`warm_kernels`), disarmed: a ground station arms them. Until armed
+  the vehicle holds its initial state, so a client must read exactly
+  :data:`KNOWN_STATE_TOML`'s pose.
 * :class:`Lines` collects a child's output lines in a thread and waits for patterns.
 
 The known pose, derived by hand (no project code): ENU position (1, 2, 3) m is NED
@@ -151,16 +152,17 @@ _kernels_warm = False
 def warm_kernels() -> None:
     """Load (or, on a fresh machine, compile) the math kernels once, in this process.
 
-    They are compiled on first use and cached on disk. A real-time controller that compiled
-    them at its first armed step would stop answering for up to a minute while its vehicle
-    runs on; a short in-process flight first fills the cache the processes then load.
+    They are compiled on first use and cached on disk. Both processes of a pair load them
+    before they open their sockets; on a fresh machine both would compile them at once, for
+    about a minute each, while the client under test waits. Filling the cache here first keeps
+    the start of the pair short.
     """
     global _kernels_warm
     if not _kernels_warm:
         from hytrack.config import build
-        from hytrack.sim import simulate
+        from hytrack.sim import warm_up
 
-        simulate(build({}, scenario="hover", duration_s=0.02))
+        warm_up(build({}, scenario="hover"))
         _kernels_warm = True
 
 
