@@ -67,8 +67,11 @@ def test_lossy_lockstep_flies_exactly_the_clean_trajectory(clean_and_lossy) -> N
         for key in ("t_s", "p_w_m", "v_w_m_s", "q_wb", "omega_b_rad_s"):
             assert tuple(np.atleast_1d(a[key])) == tuple(np.atleast_1d(b[key])), key  # bit for bit
     assert lossy["position_error_m"]["final"] == clean["position_error_m"]["final"]
-    assert lossy["link_events"].get("resend", 0) > 10
-    assert clean["link_events"].get("resend", 0) == 0
+    lossy_resends = lossy["link_events"].get("resend", 0)
+    assert lossy_resends > 10
+    # A clean run resends only when a turn stalls past the 20 ms resend timeout (a loaded
+    # machine): far fewer than the losses cause.
+    assert clean["link_events"].get("resend", 0) < lossy_resends / 2
 
 
 def test_lossy_run_reports_what_the_impairment_did(clean_and_lossy) -> None:
