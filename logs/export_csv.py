@@ -100,8 +100,7 @@ def write_csv(
     missing = [t for t in chosen if t not in log.topics]
     if missing:
         raise KeyError(
-            f"--topic: no topic {missing[0]!r} in {log.path.name}; topics: "
-            + ", ".join(log.topics)
+            f"--topic: no topic {missing[0]!r} in {log.path.name}; topics: " + ", ".join(log.topics)
         )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -119,8 +118,6 @@ def write_csv(
             writer.writerow(["t_s", "log_time_ns", *columns])
             for row, t_ns in zip(rows, data.log_time_ns.tolist(), strict=True):
                 t_s = row.get("t_s", t_ns * 1e-9)
-                writer.writerow(
-                    [_cell(t_s), t_ns, *(_cell(row.get(c)) for c in columns)]
-                )
+                writer.writerow([_cell(t_s), t_ns, *(_cell(row.get(c)) for c in columns)])
         paths.append(path)
     return paths

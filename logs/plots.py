@@ -116,9 +116,7 @@ def _mark_jumps(
 def _mark_all_jumps(ax: Any, runs: Sequence[Run], *, label: bool) -> None:
     for i, run in enumerate(runs):
         name = "" if len(runs) == 1 else f" ({run.label})"
-        _mark_jumps(
-            ax, jump_times(run.log), label=label, color=_jump_color(runs, i), name=name
-        )
+        _mark_jumps(ax, jump_times(run.log), label=label, color=_jump_color(runs, i), name=name)
 
 
 def _set_time_limits(ax: Any, runs: Sequence[Run]) -> None:

@@ -1,8 +1,10 @@
-"""``hytrack review LOG.mcap [--json] [--plot DIR]``: what a run did, in numbers and figures.
+"""``hytrack review LOG.mcap [B.mcap] [options]``: what a run did, in numbers and figures.
 
 :func:`summarize` reduces a log to the quantities of the paper's Section V (errors over time,
 jumps, height loss, thrust range) plus the run's parameters; :func:`format_summary` prints them;
-:func:`main` is the command line. Sources: ``/tracker`` for the errors and ``omega0``,
+:func:`review_log` reads a log, selects a time range and adds the per-topic statistics;
+:func:`main` is the command line (one log: summary, figures, CSV, HTML; two logs: an A/B
+comparison, ``logs.compare``). Sources: ``/tracker`` for the errors and ``omega0``,
 ``/vehicle/state`` and ``/reference`` for the height loss, ``/command`` for the thrust,
 ``/events/jump`` for the jumps; for runs of the two-process pair also ``/sitl/timing`` (latency),
 ``/ctl/timing`` (loop jitter) and ``/link`` (link and process events).
@@ -16,14 +18,24 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from logs import schemas
 from logs.reader import LogData, LogReadError, read_log
+from logs.runs import Run, run_labels
+from logs.select import TimeRangeError, check_time_range, select_time_range
+from logs.stats import format_topic_stats, topic_stats
 
-__all__ = ["SERIES_TIMES_S", "format_summary", "main", "settle_time", "summarize"]
+__all__ = [
+    "SERIES_TIMES_S",
+    "format_summary",
+    "main",
+    "review_log",
+    "settle_time",
+    "summarize",
+]
 
 #: Times at which ``summary["series"]`` samples the errors [s] (those within the run).
 SERIES_TIMES_S: tuple[float, ...] = (0.0, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0)
@@ -97,7 +109,9 @@ def _series(log: LogData) -> list[dict[str, float | None]]:
     t, pe = log.series(schemas.TRACKER, "position_error_m")
     _, we = log.series(schemas.TRACKER, "omega_error_rad_s")
     t0, t1 = float(t[0]), float(t[-1])
-    wanted = [w for w in SERIES_TIMES_S if t0 <= w <= t1 + 1e-9]
+    wanted = [w for w in SERIES_TIMES_S if t0 - 1e-9 <= w <= t1 + 1e-9]
+    if not wanted or wanted[0] > t0 + 1e-9:  # a window (--from) that starts between them
+        wanted.insert(0, t0)
     if not wanted or abs(wanted[-1] - t1) > 1e-9:
         wanted.append(t1)
     rows = []
@@ -283,8 +297,11 @@ def _pct_ms(stats: dict[str, Any]) -> str:
     return ", ".join(f"{k} {_num(stats[k], '.3f', 'ms')}" for k in ("p50", "p99", "max"))
 
 
-def format_summary(summary: dict[str, Any]) -> str:
-    """A readable multi-line text of a :func:`summarize` result."""
+def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
+    """A readable multi-line text of a :func:`summarize` result.
+
+    With ``topics``, the per-topic statistics table (``summary["topic_stats"]``) follows.
+    """
     lines: list[str] = [f"hytrack review: {summary.get('file', '?')}"]
     state = "TRUNCATED: " + str(summary.get("stop_reason")) if summary["truncated"] else "complete"
     lines.append(
@@ -292,6 +309,13 @@ def format_summary(summary: dict[str, Any]) -> str:
         f" (t = {_num(summary['t_start_s'], '.3f')} .. {_num(summary['t_end_s'], '.3f')} s),"
         f" {state}"
     )
+    sel = summary.get("selection_s")
+    if sel is not None:
+        lines.append(
+            f"  selection    t in [{sel['from']:g}, {sel['to']:g}] s of the log's"
+            f" [{sel['log_t_start_s']:g}, {sel['log_t_end_s']:g}] s (--from/--to): every figure"
+            " below is of this window"
+        )
     versions = summary.get("versions") or {}
     if versions:
         shown = {k: v for k, v in versions.items() if k != "merged_from"}
@@ -366,58 +390,229 @@ def format_summary(summary: dict[str, Any]) -> str:
     if events:
         lines.append("  link events  " + ", ".join(f"{k} {v}" for k, v in events.items()))
     lines.append("  messages     " + ", ".join(f"{k} {v}" for k, v in summary["messages"].items()))
-    if summary.get("plots"):
-        lines.append("  plots        " + ", ".join(summary["plots"]))
+    for key, name in (("plots", "plots"), ("csv", "csv"), ("html", "html")):
+        if summary.get(key):
+            shown = summary[key] if isinstance(summary[key], list) else [summary[key]]
+            lines.append(f"  {name:<12} " + ", ".join(shown))
+    for note in summary.get("notes", []):
+        lines.append(f"  note         {note}")
+    if topics and summary.get("topic_stats"):
+        lines.append("  topics")
+        lines.append(format_topic_stats(summary["topic_stats"]))
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading a run
+# ---------------------------------------------------------------------------------------------
+def review_log(
+    path: Path,
+    *,
+    label: str | None = None,
+    t_from_s: float | None = None,
+    t_to_s: float | None = None,
+) -> Run:
+    """Read a log, select ``[t_from_s, t_to_s]`` of it and summarise that window.
+
+    The summary (:func:`summarize`) gains ``topic_stats`` (``logs.stats.topic_stats``) and
+    ``selection_s``: None for the whole log, else ``{from, to, log_t_start_s, log_t_end_s}``.
+
+    Raises
+    ------
+    LogReadError
+        The file cannot be read.
+    TimeRangeError
+        A bound outside the log's time span, or ``t_from_s`` not before ``t_to_s``.
+    """
+    log = read_log(path)
+    label = label or Path(path).name
+    span = log.time_range_s()
+    window = check_time_range(span, t_from_s, t_to_s, where=label)
+    if window is not None:
+        assert span is not None  # check_time_range refuses a window of an empty log
+        log = select_time_range(log, *window)
+    summary = summarize(log)
+    summary["selection_s"] = (
+        None
+        if window is None
+        else {"from": window[0], "to": window[1], "log_t_start_s": span[0], "log_t_end_s": span[1]}
+    )
+    summary["topic_stats"] = topic_stats(log)
+    return Run(label=label, log=log, summary=summary, window_s=window)
 
 
 # ---------------------------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    """Argument errors end with one line (and ``--help`` for the rest), not a usage dump."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"hytrack review: error: {message} (see hytrack review --help)\n")
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be a time in seconds of simulated time (a number), got {text!r}"
+        ) from None
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hytrack review",
-        description="Summarise a hytrack MCAP log (errors, jumps, height loss, thrust) and "
-        "optionally plot the paper's Figs. 1-3.",
+        description="Summarise a hytrack MCAP log (errors, jumps, height loss, thrust, topics),"
+        " plot it, export it as CSV or as one interactive HTML file; with two logs, compare them.",
     )
-    parser.add_argument("log", metavar="LOG.mcap", type=Path, help="the run's MCAP log")
+    parser.add_argument(
+        "logs",
+        metavar="LOG.mcap",
+        type=Path,
+        nargs="+",
+        help="the run's MCAP log; give two (A B) to compare them",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
-        "--plot", metavar="DIR", type=Path, help="write fig1/fig2/fig3 PNGs into DIR"
+        "--from", dest="t_from_s", metavar="S", type=_seconds,
+        help="start of the time range to review [s of simulated time] (default: the log's start)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--to", dest="t_to_s", metavar="S", type=_seconds,
+        help="end of the time range to review [s] (default: the log's end)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--topics", action="store_true",
+        help="print per-topic statistics: count, rate, first/last time, gaps",
+    )  # fmt: skip
+    parser.add_argument(
+        "--plot", metavar="DIR", type=Path, help="write the figures as PNG files into DIR"
     )
+    parser.add_argument(
+        "--html", metavar="FILE", type=Path,
+        help="write one self-contained interactive HTML report (opens offline)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--csv", metavar="DIR", type=Path,
+        help="write one CSV per topic into DIR (default: every numeric topic)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--topic", metavar="T", action="append", dest="csv_topics",
+        help="with --csv: export this topic (repeatable), e.g. --topic /tracker",
+    )  # fmt: skip
     return parser
+
+
+def _fail(message: str) -> int:
+    print(f"hytrack review: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _folder_name(label: str) -> str:
+    return label.replace("/", "_").removesuffix(".mcap")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``hytrack review``; returns the exit status (0 ok, 2 usage or unreadable log)."""
     try:
         args = _parser().parse_args(argv)
-    except SystemExit as e:  # argparse already printed the usage line
+    except SystemExit as e:  # the parser already printed its one line
         return e.code if isinstance(e.code, int) else 2
-    try:
-        log = read_log(args.log)
-    except LogReadError as e:
-        print(f"hytrack review: error: {e}", file=sys.stderr)
-        return 2
-    summary = summarize(log)
-    if log.truncated:
-        print(
-            f"hytrack review: warning: {args.log} is truncated: {log.stop_reason}", file=sys.stderr
-        )
+    if len(args.logs) > 2:
+        return _fail(f"LOG.mcap: give one log, or two to compare, not {len(args.logs)}")
+    if args.csv_topics and args.csv is None:
+        return _fail("--topic needs --csv DIR")
+    labels = run_labels(args.logs)
+    runs: list[Run] = []
+    for path, label in zip(args.logs, labels, strict=True):
+        try:
+            runs.append(review_log(path, label=label, t_from_s=args.t_from_s, t_to_s=args.t_to_s))
+        except (LogReadError, TimeRangeError) as e:
+            return _fail(str(e))
+    for path, run in zip(args.logs, runs, strict=True):
+        if run.log.truncated:
+            print(
+                f"hytrack review: warning: {path} is truncated: {run.log.stop_reason}",
+                file=sys.stderr,
+            )
+    outputs = _write_outputs(args, runs)
+    if isinstance(outputs, int):
+        return outputs
+    if len(runs) == 1:
+        summary = runs[0].summary
+        summary.update(outputs)
+        if args.json:
+            print(json.dumps(summary, indent=2, allow_nan=False))
+        else:
+            print(format_summary(summary, topics=args.topics))
+        return 0
+    from logs.compare import format_compare
+
+    comparison = _comparison(runs)
+    if args.json:
+        comparison["runs"] = [r.summary for r in runs]
+        comparison.update(outputs)
+        print(json.dumps(comparison, indent=2, allow_nan=False))
+        return 0
+    print(format_compare(comparison))
+    if args.topics:
+        for run in runs:
+            print(f"  topics of {run.label}")
+            print(format_topic_stats(run.summary["topic_stats"]))
+    for key in ("plots", "csv", "html"):
+        if outputs.get(key):
+            shown = outputs[key] if isinstance(outputs[key], list) else [outputs[key]]
+            print(f"  {key:<12} " + ", ".join(shown))
+    for note in outputs.get("notes", []):
+        print(f"  note         {note}")
+    return 0
+
+
+def _comparison(runs: list[Run]) -> dict[str, Any]:
+    from logs.compare import compare
+
+    return compare(runs[0].summary, runs[1].summary, runs[0].label, runs[1].label)
+
+
+def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any] | int:
+    """Write the PNGs, CSVs and HTML asked for; what was written, or an exit status."""
+    outputs: dict[str, Any] = {}
+    notes: list[str] = []
     if args.plot is not None:
-        from logs.plots import write_plots  # matplotlib is slow to import: only when asked
+        from logs.plots import write_figures  # matplotlib is slow to import: only when asked
 
         try:
-            paths = write_plots(log, args.plot, summary=summary)
+            paths, plot_notes = write_figures(runs, args.plot)
         except OSError as e:
-            print(f"hytrack review: error: cannot write plots to {args.plot}: {e}", file=sys.stderr)
-            return 2
-        summary["plots"] = [str(p) for p in paths]
-    if args.json:
-        print(json.dumps(summary, indent=2, allow_nan=False))
-    else:
-        print(format_summary(summary))
-    return 0
+            return _fail(f"--plot: cannot write plots to {args.plot}: {e}")
+        outputs["plots"] = [str(p) for p in paths]
+        notes += plot_notes
+    if args.csv is not None:
+        from logs.export_csv import write_csv
+
+        written: list[str] = []
+        for run in runs:
+            folder = args.csv if len(runs) == 1 else args.csv / _folder_name(run.label)
+            try:
+                written += [str(p) for p in write_csv(run.log, folder, args.csv_topics)]
+            except KeyError as e:
+                return _fail(str(e.args[0]))
+            except OSError as e:
+                return _fail(f"--csv: cannot write CSV files to {folder}: {e}")
+        outputs["csv"] = written
+    if args.html is not None:
+        from logs.report_html import write_html  # plotly is slow to import: only when asked
+
+        comparison = _comparison(runs) if len(runs) == 2 else None
+        try:
+            outputs["html"] = str(write_html(runs, args.html, comparison=comparison))
+        except OSError as e:
+            return _fail(f"--html: cannot write {args.html}: {e}")
+    if notes:
+        outputs["notes"] = notes
+    return outputs
 
 
 if __name__ == "__main__":  # pragma: no cover
