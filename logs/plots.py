@@ -39,7 +39,14 @@ from logs.reader import LogData
 from logs.review import OMEGA_THRESHOLDS_RAD_S, POSITION_THRESHOLDS_M, summarize
 from logs.runs import RUN_COLORS, Run
 
-__all__ = ["FIGURE_NAMES", "TIMING_FIGURE", "timing_note", "write_figures", "write_plots"]
+__all__ = [
+    "FIGURE_NAMES",
+    "TIMING_FIGURE",
+    "build_figures",
+    "timing_note",
+    "write_figures",
+    "write_plots",
+]
 
 FIGURE_NAMES = (
     "fig1_omega_error.png",
@@ -438,30 +445,12 @@ def _timing_figure(runs: Sequence[Run]) -> Figure:
     return fig
 
 
-def write_figures(
-    runs: Sequence[Run], out_dir: str | os.PathLike[str], *, dpi: int = 120
-) -> tuple[list[Path], list[str]]:
-    """Write the figures of one run, or of two runs overlaid, as PNG files.
+def build_figures(runs: Sequence[Run]) -> dict[str, Figure]:
+    """The figures of one run, or of two runs overlaid, by file name (nothing written).
 
-    Parameters
-    ----------
-    runs : sequence of Run
-        One or two runs (labels, time-windowed logs, summaries).
-    out_dir : str or Path
-        Directory for the PNGs; created if missing.
-    dpi : int
-        Resolution of the PNGs [dots per inch].
-
-    Returns
-    -------
-    paths : list of Path
-        The files written: :data:`FIGURE_NAMES` in order, then :data:`TIMING_FIGURE` if any run
-        has timing messages.
-    notes : list of str
-        What was skipped and why.
+    :data:`FIGURE_NAMES` in order, then :data:`TIMING_FIGURE` if any run has timing messages
+    (:func:`timing_note` says why it is missing otherwise).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     figures = {
         FIGURE_NAMES[0]: _error_figure(
             runs,
@@ -485,18 +474,41 @@ def write_figures(
         FIGURE_NAMES[3]: _thrust_torque_figure(runs),
         FIGURE_NAMES[4]: _h_v2_figure(runs),
     }
-    notes = []
-    note = timing_note(runs)
-    if note is None:
+    if timing_note(runs) is None:
         figures[TIMING_FIGURE] = _timing_figure(runs)
-    else:
-        notes.append(note)
+    return figures
+
+
+def write_figures(
+    runs: Sequence[Run], out_dir: str | os.PathLike[str], *, dpi: int = 120
+) -> tuple[list[Path], list[str]]:
+    """Write the figures of one run, or of two runs overlaid, as PNG files.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+        One or two runs (labels, time-windowed logs, summaries).
+    out_dir : str or Path
+        Directory for the PNGs; created if missing.
+    dpi : int
+        Resolution of the PNGs [dots per inch].
+
+    Returns
+    -------
+    paths : list of Path
+        The files written, in the order of :func:`build_figures`.
+    notes : list of str
+        What was skipped and why.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    note = timing_note(runs)
     paths = []
-    for name, fig in figures.items():
+    for name, fig in build_figures(runs).items():
         path = out / name
         fig.savefig(path, dpi=dpi)
         paths.append(path)
-    return paths, notes
+    return paths, [] if note is None else [note]
 
 
 def write_plots(

@@ -57,11 +57,20 @@ def write_run(
     omega_error: Callable[[float], float] = realistic_omega_error,
     jump_times_s: tuple[float, ...] = (0.0,),
     close: bool = True,
+    config: dict | None = None,
+    drop: Callable[[float], bool] | None = None,
+    thrust_scale: float = 1.0,
 ) -> TelemetryWriter:
-    """Write a synthetic but self-consistent run on every topic (validated against schemas)."""
+    """Write a synthetic but self-consistent run on every topic (validated against schemas).
+
+    ``config`` replaces ``CONFIG`` in the metadata; steps where ``drop(t)`` is true are left out
+    (a run of lost messages); ``thrust_scale`` scales the commanded thrust.
+    """
     w = TelemetryWriter(
         path,
-        metadata=run_metadata(CONFIG, ["hytrack", "sim", "--synthetic"]),
+        metadata=run_metadata(
+            CONFIG if config is None else config, ["hytrack", "sim", "--synthetic"]
+        ),
         config_toml="rate_hz = 100\n[tracker]\nK = 1.0\ndelta = 0.5\n",
         validate=True,
     )
@@ -80,6 +89,8 @@ def write_run(
         omega0 = [0.2 * math.cos(t), 0.2 * math.sin(t), 0.0]
         we = omega_error(t)
         omega = [omega0[0] + we, omega0[1], omega0[2]]
+        if drop is not None and drop(t):
+            continue
         jump = bool(jumps_left) and t >= jumps_left[0] - 1e-12
         if jump:
             jumps_left.pop(0)
@@ -104,7 +115,7 @@ def write_run(
             {"t_s": t, "p_w_m": p, "v_w_m_s": v, "q_wb": q, "omega_b_rad_s": omega},
         )
         w.write(schemas.REFERENCE, t_ns, {"t_s": t, **ref})
-        thrust = 9.81 * 0.5 * (1.0 + 0.5 * math.exp(-t))
+        thrust = thrust_scale * 9.81 * 0.5 * (1.0 + 0.5 * math.exp(-t))
         w.write(
             schemas.COMMAND,
             t_ns,
@@ -325,8 +336,13 @@ def test_main_not_mcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
 
 
 def test_main_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["--frobnicate"]) == 2
-    assert "usage: hytrack review" in capsys.readouterr().err
+    assert main(["run.mcap", "--frobnicate"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("hytrack review: error: ")
+    assert "--frobnicate" in err and "--help" in err
+    assert main([]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "LOG.mcap" in err
 
 
 def test_review_of_truncated_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
