@@ -45,12 +45,14 @@ def run_labels(paths: Sequence[Path]) -> list[str]:
     """Short distinct labels of log files: their names, with parent folders where names clash.
 
     ``a.mcap, b.mcap`` -> ``a.mcap, b.mcap``; ``runs/x/run.mcap, runs/y/run.mcap`` ->
-    ``x/run.mcap, y/run.mcap``.
+    ``x/run.mcap, y/run.mcap``; the same file twice: ``run.mcap (A), run.mcap (B)``.
     """
     parts = [Path(p).resolve().parts for p in paths]
     depth = 1
     while True:
         labels = ["/".join(ps[-depth:]) for ps in parts]
-        if len(set(labels)) == len(labels) or depth >= max(len(ps) for ps in parts):
+        if len(set(labels)) == len(labels):
             return labels
+        if depth >= max(len(ps) for ps in parts):  # the same file twice
+            return [f"{label} ({'AB'[i] if i < 2 else i + 1})" for i, label in enumerate(labels)]
         depth += 1

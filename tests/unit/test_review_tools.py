@@ -438,3 +438,4 @@ def test_run_labels_tell_same_names_apart(tmp_path: Path) -> None:
         "x/run.mcap",
         "y/run.mcap",
     ]
+    assert run_labels([tmp_path / "a.mcap", tmp_path / "a.mcap"]) == ["a.mcap (A)", "a.mcap (B)"]
