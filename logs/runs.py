@@ -54,5 +54,6 @@ def run_labels(paths: Sequence[Path]) -> list[str]:
         if len(set(labels)) == len(labels):
             return labels
         if depth >= max(len(ps) for ps in parts):  # the same file twice
-            return [f"{label} ({'AB'[i] if i < 2 else i + 1})" for i, label in enumerate(labels)]
+            names = [ps[-1] for ps in parts]
+            return [f"{name} ({'AB'[i] if i < 2 else i + 1})" for i, name in enumerate(names)]
         depth += 1
