@@ -30,6 +30,7 @@ from logs.stats import format_topic_stats, topic_stats
 
 __all__ = [
     "SERIES_TIMES_S",
+    "format_outputs",
     "format_summary",
     "main",
     "review_log",
@@ -297,6 +298,17 @@ def _pct_ms(stats: dict[str, Any]) -> str:
     return ", ".join(f"{k} {_num(stats[k], '.3f', 'ms')}" for k in ("p50", "p99", "max"))
 
 
+def format_outputs(outputs: dict[str, Any]) -> list[str]:
+    """Lines naming the files written (``plots``, ``csv``, ``html``) and the ``notes``."""
+    lines = []
+    for key in ("plots", "csv", "html"):
+        if outputs.get(key):
+            shown = outputs[key] if isinstance(outputs[key], list) else [outputs[key]]
+            lines.append(f"  {key:<12} " + ", ".join(shown))
+    lines += [f"  note         {note}" for note in outputs.get("notes", [])]
+    return lines
+
+
 def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     """A readable multi-line text of a :func:`summarize` result.
 
@@ -390,12 +402,7 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     if events:
         lines.append("  link events  " + ", ".join(f"{k} {v}" for k, v in events.items()))
     lines.append("  messages     " + ", ".join(f"{k} {v}" for k, v in summary["messages"].items()))
-    for key, name in (("plots", "plots"), ("csv", "csv"), ("html", "html")):
-        if summary.get(key):
-            shown = summary[key] if isinstance(summary[key], list) else [summary[key]]
-            lines.append(f"  {name:<12} " + ", ".join(shown))
-    for note in summary.get("notes", []):
-        lines.append(f"  note         {note}")
+    lines += format_outputs(summary)
     if topics and summary.get("topic_stats"):
         lines.append("  topics")
         lines.append(format_topic_stats(summary["topic_stats"]))
@@ -428,15 +435,13 @@ def review_log(
     label = label or Path(path).name
     span = log.time_range_s()
     window = check_time_range(span, t_from_s, t_to_s, where=label)
-    if window is not None:
-        assert span is not None  # check_time_range refuses a window of an empty log
+    selection: dict[str, float] | None = None
+    if window is not None and span is not None:  # a window implies a span (checked above)
         log = select_time_range(log, *window)
+        selection = {"from": window[0], "to": window[1]}
+        selection |= {"log_t_start_s": span[0], "log_t_end_s": span[1]}
     summary = summarize(log)
-    summary["selection_s"] = (
-        None
-        if window is None
-        else {"from": window[0], "to": window[1], "log_t_start_s": span[0], "log_t_end_s": span[1]}
-    )
+    summary["selection_s"] = selection
     summary["topic_stats"] = topic_stats(log)
     return Run(label=label, log=log, summary=summary, window_s=window)
 
@@ -537,6 +542,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"hytrack review: warning: {path} is truncated: {run.log.stop_reason}",
                 file=sys.stderr,
             )
+    for run in runs:  # before anything is written
+        missing = [t for t in args.csv_topics or () if t not in run.log.topics]
+        if missing:
+            return _fail(
+                f"--topic: no topic {missing[0]!r} in {run.label}; topics: "
+                + ", ".join(run.log.topics)
+            )
     outputs = _write_outputs(args, runs)
     if isinstance(outputs, int):
         return outputs
@@ -561,12 +573,8 @@ def main(argv: list[str] | None = None) -> int:
         for run in runs:
             print(f"  topics of {run.label}")
             print(format_topic_stats(run.summary["topic_stats"]))
-    for key in ("plots", "csv", "html"):
-        if outputs.get(key):
-            shown = outputs[key] if isinstance(outputs[key], list) else [outputs[key]]
-            print(f"  {key:<12} " + ", ".join(shown))
-    for note in outputs.get("notes", []):
-        print(f"  note         {note}")
+    for line in format_outputs(outputs):
+        print(line)
     return 0
 
 

@@ -49,7 +49,13 @@ def test_review_json_has_the_promised_figures(paper_log, tmp_path: Path) -> None
     assert [row["t_s"] for row in s["series"]][:4] == [0.0, 1.0, 2.0, 5.0]
     assert s["messages"]["/tracker"] == 1501
     pngs = sorted(p.name for p in (tmp_path / "plots").glob("*.png"))
-    assert pngs == ["fig1_omega_error.png", "fig2_position_error.png", "fig3_trajectory_3d.png"]
+    assert pngs == [
+        "fig1_omega_error.png",
+        "fig2_position_error.png",
+        "fig3_trajectory_3d.png",
+        "fig4_thrust_torque.png",
+        "fig5_h_V2.png",
+    ]  # no fig6_timing.png: a single-process run has no real-time timing
 
 
 def test_config_prints_toml_that_sim_accepts(tmp_path: Path) -> None:
