@@ -229,16 +229,29 @@ def _h_v2_figure(runs: Sequence[Run]) -> go.Figure:
     return _layout(fig, "logic variable h and hybrid Lyapunov function V2 (eqs. 10a, 13)", 560)
 
 
+def _common_bins(samples: Sequence[np.ndarray], n_bins: int = 60) -> dict[str, float] | None:
+    """One set of histogram bins for every run, so that overlaid bars line up."""
+    nonempty = [v for v in samples if len(v)]
+    if not nonempty:
+        return None
+    lo = min(float(v.min()) for v in nonempty)
+    hi = max(float(v.max()) for v in nonempty)
+    size = max(hi - lo, 1e-6) / n_bins
+    return {"start": lo, "end": hi + size, "size": size}
+
+
 def _timing_figure(runs: Sequence[Run]) -> go.Figure:
     fig = make_subplots(rows=1, cols=2, subplot_titles=(
         "/sitl/timing: latency, state sent -> command applied [ms]",
         "/ctl/timing: loop jitter, tick interval - 1/rate [ms]",
     ))  # fmt: skip
-    for i, run in enumerate(runs):
-        lat, jit = timing_samples_ms(run.log)
-        for col, values, what in ((1, lat, "latency"), (2, jit, "jitter")):
-            if len(values):
-                fig.add_trace(go.Histogram(x=values.tolist(), nbinsx=60, opacity=0.6,
+    samples = [timing_samples_ms(run.log) for run in runs]
+    for col, what in ((1, "latency"), (2, "jitter")):
+        values = [s[col - 1] for s in samples]
+        bins = _common_bins(values)
+        for i, v in enumerate(values):
+            if len(v):
+                fig.add_trace(go.Histogram(x=v.tolist(), xbins=bins, autobinx=False, opacity=0.6,
                                            marker_color=_color(runs, i),
                                            name=_name(runs, i, what)), row=1, col=col)  # fmt: skip
     fig.update_layout(barmode="overlay")
