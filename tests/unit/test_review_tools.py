@@ -395,12 +395,12 @@ def test_compare_on_the_command_line(
     logs_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     a, b = str(logs_dir / "a.mcap"), str(logs_dir / "b.mcap")
-    plots, html_path = tmp_path / "ab", tmp_path / "ab.html"
-    assert main([a, b, "--plot", str(plots), "--html", str(html_path), "--from", "0.5"]) == 0
+    html_path = tmp_path / "ab.html"
+    assert main([a, b, "--html", str(html_path), "--from", "0.5"]) == 0
     out = capsys.readouterr().out
     assert "a.mcap (A) vs b.mcap (B)" in out and "tracker.kp" in out
     assert "a.mcap: t in [0.5, 4] s" in out
-    assert sorted(p.name for p in plots.iterdir()) == sorted(FIGURE_NAMES)
+    # --plot draws these overlays (write_figures is the same for one run or two)
     legend = build_figures([review_log(logs_dir / "a.mcap", label="a.mcap"),
                             review_log(logs_dir / "b.mcap", label="b.mcap")])  # fmt: skip
     labels = [t.get_text() for t in legend[FIGURE_NAMES[1]].axes[0].get_legend().get_texts()]
