@@ -9,7 +9,10 @@ with logging measured in the same run; then a real-time run's latency and jitter
     .venv/bin/python benchmarks/bench_pair.py --quick   # a smoke run
 
 Targets on 2-core machines: lockstep >= 30x real time (about 130 us per control step all-in);
-real time latency p99 <= 1 ms, jitter p99 <= 0.5 ms.
+real time latency p99 <= 1 ms, jitter p99 <= 0.5 ms. The lockstep pair is measured twice,
+interleaved: as the scheduler places it (each process polls briefly for the other's answer)
+and with both processes pinned to CPU 0 (``--pin-cpu 0``: they sleep instead of polling; their
+log processes run on the other core).
 """
 
 from __future__ import annotations
@@ -64,7 +67,10 @@ def main() -> None:
                 simulate(config, writer=writer)
             sim_rtf.append(duration / (time.perf_counter() - start))
 
-        runs = [fly(Path(d) / f"lock{i}", duration) for i in range(repeats)]
+        runs, pinned = [], []
+        for i in range(repeats):  # interleaved, so both variants see the same machine
+            runs.append(fly(Path(d) / f"lock{i}", duration))
+            pinned.append(fly(Path(d) / f"pin{i}", duration, "--pin-cpu", "0"))
         rt = Path(d) / "rt"
         fly(rt, rt_duration, "--realtime")
         timing = summarize(read_log(rt / "run.mcap"))["timing"]
@@ -87,6 +93,11 @@ def main() -> None:
         f"   ({loop_s / steps * 1e6:.0f} us per control step; target >= 30x, ~130 us)"
     )
     print(f"    ratio pair / in-process                 {rtf / statistics.median(sim_rtf):7.2f}")
+    pinned_s = statistics.median(r["sitl"]["flight_wall_s"] for r in pinned)
+    print(
+        f"  the same, both processes on CPU 0         {duration / pinned_s:7.1f} x real time"
+        f"   ({pinned_s / steps * 1e6:.0f} us per control step; --pin-cpu 0, log processes free)"
+    )
     print("    per control step [us], each process's own time (they overlap partly):")
     ctl = {k: per_step("ctl", f"time_{k}_s") for k in ("wire", "tracker", "logging", "gcs")}
     veh = {k: per_step("sitl", f"time_{k}_s") for k in ("wire", "physics", "logging")}
