@@ -142,6 +142,7 @@ __all__ = [
     "MAV_STATE_ACTIVE",
     "MAV_STATE_BOOT",
     "MAV_STATE_CRITICAL",
+    "MAV_STATE_POWEROFF",
     "MAV_STATE_STANDBY",
     "NAMED_VALUE_FLOAT_ID",
     "ODOMETRY_ID",
@@ -224,6 +225,7 @@ MAV_STATE_BOOT: int = ml.MAV_STATE_BOOT
 MAV_STATE_STANDBY: int = ml.MAV_STATE_STANDBY
 MAV_STATE_ACTIVE: int = ml.MAV_STATE_ACTIVE
 MAV_STATE_CRITICAL: int = ml.MAV_STATE_CRITICAL
+MAV_STATE_POWEROFF: int = ml.MAV_STATE_POWEROFF
 MAV_CMD_COMPONENT_ARM_DISARM: int = ml.MAV_CMD_COMPONENT_ARM_DISARM
 MAV_RESULT_ACCEPTED: int = ml.MAV_RESULT_ACCEPTED
 _FORCE_ARM_MAGIC = 21196
@@ -877,16 +879,17 @@ def heartbeat(armed: bool, system_status: int, custom_mode: int) -> ml.MAVLink_h
     )
 
 
-def vehicle_heartbeat() -> ml.MAVLink_heartbeat_message:
+def vehicle_heartbeat(system_status: int = ml.MAV_STATE_ACTIVE) -> ml.MAVLink_heartbeat_message:
     """HEARTBEAT (#0) of the simulator process, which ground stations must not take as a vehicle.
 
     ``MAV_TYPE_ONBOARD_CONTROLLER`` (QGC ignores heartbeats of that type) with
     ``MAV_AUTOPILOT_INVALID`` (MAVProxy ignores autopilot INVALID, and it marks the sender as
-    "not a flight controller" for everyone else), ``base_mode`` 0, ``MAV_STATE_ACTIVE``. Send it
-    from a component other than 1 (``SIMULATOR_COMPONENT_ID``), which QGC also ignores.
+    "not a flight controller" for everyone else), ``base_mode`` 0, ``system_status``
+    ``MAV_STATE_ACTIVE`` (``CRITICAL`` in its failsafe, ``POWEROFF`` when its flight ended). Send
+    it from a component other than 1 (``SIMULATOR_COMPONENT_ID``), which QGC also ignores.
     """
     return ml.MAVLink_heartbeat_message(
-        ml.MAV_TYPE_ONBOARD_CONTROLLER, ml.MAV_AUTOPILOT_INVALID, 0, 0, ml.MAV_STATE_ACTIVE, 3
+        ml.MAV_TYPE_ONBOARD_CONTROLLER, ml.MAV_AUTOPILOT_INVALID, 0, 0, system_status, 3
     )
 
 

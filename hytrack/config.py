@@ -15,6 +15,8 @@ A TOML file may hold these tables (every key optional; the scenario fills the re
     h = 1                        #   the tracker's logic variable, -1 or 1
     [sim]
     duration_s = 20.0
+    [failsafe]                   # flightctl.failsafe: hold_s, failsafe_s, give_up_s,
+                                 #   min_thrust_accel_m_s2 (wall seconds; m/s^2)
 
 ``"q0"`` and ``"-q0"`` name the reference attitude ``q0(0)`` the tracker sets at its first step
 and its negation (Section V uses ``q(0) = -q0(0)``). Every value is checked when the file is
@@ -26,12 +28,13 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from flightctl import quat
 from flightctl.errors import ConfigError
+from flightctl.failsafe import FailsafeParams
 from flightctl.params import TrackerParams
 from flightctl.quat import Quat
 from flightctl.reference import Reference, reference_from_dict
@@ -42,7 +45,7 @@ from hytrack import tomlwrite
 from hytrack.scenarios import SCENARIOS
 from sitl.params import VehicleParams
 
-TOP_LEVEL = {"scenario", "tracker", "vehicle", "reference", "initial", "sim"}
+TOP_LEVEL = {"scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe"}
 INITIAL_KEYS = {"p", "p_offset", "v", "q", "omega", "h"}
 SIM_KEYS = {"duration_s"}
 MAX_DURATION_S = 1.0e6
@@ -72,6 +75,8 @@ class RunConfig:
     reference: Reference
     initial: InitialCondition
     duration_s: float
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    """Link-loss and Assumption 2 failsafes of the pair (``[failsafe]``)."""
 
     @property
     def substeps(self) -> int:
@@ -115,6 +120,7 @@ class RunConfig:
                 "h": self.initial.h,
             },
             "sim": {"duration_s": self.duration_s},
+            "failsafe": self.failsafe.to_dict(),
         }
 
     def to_toml(self) -> str:
@@ -243,7 +249,10 @@ def build(
     if isinstance(duration, bool) or not isinstance(duration, int | float):
         raise ConfigError("sim.duration_s", "must be a number of seconds")
     require_range(float(duration), "sim.duration_s", 0.0, MAX_DURATION_S)
-    return RunConfig(name, tracker, vehicle, reference, initial, float(duration))
+
+    failsafe = FailsafeParams.from_dict(_table(config, "failsafe"))
+    failsafe.check_margin(tracker.gravity_m_s2 - tracker.K - reference.max_abs_accel_z_m_s2())
+    return RunConfig(name, tracker, vehicle, reference, initial, float(duration), failsafe)
 
 
 def load(

@@ -18,6 +18,16 @@ arrival; latency (state sent -> command applied) is recorded.
 
 Both modes hold the vehicle at ``t = 0`` until the first *armed* command arrives, so a run
 starts when the controller is armed, not when the process starts.
+
+Failsafe (``[failsafe]``, :mod:`flightctl.failsafe`): a controller that has not answered for
+``failsafe_s`` of wall time is *lost*: reported (``/link`` event, STATUSTEXT and a CRITICAL
+heartbeat on this link, the report). In real time the vehicle then flies its own failsafe
+(:func:`flightctl.failsafe.level_hover` on its true state); in lockstep it keeps waiting and
+resending. Either way, once lost, it takes only an *armed* command back (a restarted controller
+answers disarmed until a ground station arms it): disarmed answers keep the failsafe (real
+time) or keep it waiting (lockstep). After ``give_up_s`` without any answer it stops (exit
+code 3). When its flight ends it sends a POWEROFF heartbeat, so the controller does not take
+the silence that follows for a lost link.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from flightctl import wire
+from flightctl.failsafe import LinkChange, LinkWatch, level_hover
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
@@ -60,8 +71,6 @@ class VehicleOptions:
     resend_timeout_s: float = 0.02
     log_path: Path | None = None
     hold_until_armed: bool = True
-    give_up_s: float = 30.0
-    """Stop (exit code 3) after this long without a command answering one of our states."""
     impairment: Impairment | None = None
     """Seeded loss, delay, ... of what this process sends to the controller (``--impair``)."""
 
@@ -77,6 +86,12 @@ class VehicleReport:
     latencies_s: list[float] = field(default_factory=list)
     finished: bool = False
     gave_up: bool = False
+    controller_losses: int = 0
+    """Times the controller was silent for ``failsafe.failsafe_s`` (wall)."""
+    failsafe_wall_s: float = 0.0
+    """Wall time in failsafe (real time: level hover; lockstep: waiting for an armed command)."""
+    longest_silence_s: float = 0.0
+    """Longest wall time between two answers of the controller, after the first."""
     flight_wall_s: float = 0.0
     """Wall time from the first armed command to the end (the hold before arming excluded)."""
     time_physics_s: float = 0.0
@@ -114,6 +129,10 @@ class Vehicle:
         self._last_command_wall = time.monotonic()
         self._armed_seen = False
         self._armed_at: float | None = None
+        self.failsafe = config.failsafe
+        self.controller_watch = LinkWatch(config.failsafe.failsafe_s)
+        self.failsafe_since: float | None = None
+        """Wall time (monotonic) the failsafe began; None when not in failsafe."""
 
     # -- wire ----------------------------------------------------------------------------
     @property
@@ -140,8 +159,68 @@ class Vehicle:
 
     def heartbeat(self, now: float) -> None:
         if now - self._last_heartbeat >= 1.0:
-            self.endpoint.send(self.codec.pack(wire.vehicle_heartbeat()), self.controller)
+            lost = self.failsafe_since is not None or self.controller_watch.lost
+            status = wire.MAV_STATE_CRITICAL if lost else wire.MAV_STATE_ACTIVE
+            self.endpoint.send(self.codec.pack(wire.vehicle_heartbeat(status)), self.controller)
             self._last_heartbeat = now
+
+    def statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT on this process's link (to the controller's port)."""
+        for msg in wire.statustext(severity, text):
+            self.endpoint.send(self.codec.pack(msg), self.controller)
+
+    # -- failsafe ----------------------------------------------------------------------------
+    def _heard_controller(self) -> None:
+        """An answer to one of our states arrived (armed or not): the controller is alive."""
+        now = time.monotonic()
+        if self.controller_watch.last_rx_s is not None:
+            gap = now - self.controller_watch.last_rx_s
+            self.report.longest_silence_s = max(self.report.longest_silence_s, gap)
+        self._last_command_wall = now
+        self.controller_watch, change = self.controller_watch.received(now)
+        if change is not None:
+            self._link_change(change)
+
+    def _watch_controller(self) -> None:
+        """Each loop turn: a silent controller becomes lost (and, once flying, the failsafe)."""
+        self.controller_watch, change = self.controller_watch.tick(time.monotonic())
+        if change is not None:
+            self._link_change(change)
+
+    def _link_change(self, change: LinkChange) -> None:
+        self._last_heartbeat = -math.inf  # the next turn tells the new status
+        if change.kind == "recovered":
+            self._event("controller_recovered", f"answering again after {change.silent_s:.3f} s")
+            self.statustext(5, f"controller back after {change.silent_s:.2f}s")
+            return
+        self.report.controller_losses += 1
+        self._event("controller_lost", f"no command for {change.silent_s:.3f} s (wall)")
+        if not self._armed_seen:
+            self.statustext(2, "controller lost before arming")
+            return
+        self.failsafe_since = time.monotonic()
+        if self.options.lockstep:
+            action = "waiting for an armed command"
+        else:
+            action = "failsafe: level hover"
+        self._event("failsafe_on", action)
+        self.statustext(2, f"controller lost: {action}")
+
+    def _end_failsafe(self) -> None:
+        """An armed command after a loss: back to the controller's commands."""
+        assert self.failsafe_since is not None
+        held = time.monotonic() - self.failsafe_since
+        self.report.failsafe_wall_s += held
+        self.failsafe_since = None
+        self._last_heartbeat = -math.inf
+        self._event("failsafe_off", f"armed commands again after {held:.3f} s")
+        self.statustext(5, f"failsafe off after {held:.2f}s")
+
+    def failsafe_command(self) -> Command:
+        """:func:`flightctl.failsafe.level_hover` on the true state (real-time failsafe)."""
+        v = self.config.vehicle
+        state = self.state()
+        return level_hover(state.q_wb, state.omega_b, v.mass_kg, v.gravity_m_s2, v.inertia_kg_m2)
 
     def commands(self) -> list[tuple[int, Command, bool]]:
         """Decoded HIL_ACTUATOR_CONTROLS waiting now: ``(time_usec, command, armed)``."""
@@ -200,7 +279,7 @@ class Vehicle:
             )
 
     def _controller_silent(self) -> bool:
-        return time.monotonic() - self._last_command_wall > self.options.give_up_s
+        return time.monotonic() - self._last_command_wall > self.failsafe.give_up_s
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> VehicleReport:
@@ -214,6 +293,12 @@ class Vehicle:
                     self._run_realtime(stop)
         finally:
             gc.enable()
+            # The flight is over (or stopped): say so, so the silence is not taken for a loss.
+            self.endpoint.send(
+                self.codec.pack(wire.vehicle_heartbeat(wire.MAV_STATE_POWEROFF)), self.controller
+            )
+        if self.failsafe_since is not None:
+            self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
         if self._armed_at is not None:
             self.report.flight_wall_s = time.perf_counter() - self._armed_at
         self.report.steps = self.k
@@ -243,15 +328,17 @@ class Vehicle:
         while not stop.requested:
             now = time.perf_counter()
             self.heartbeat(now)
+            self._watch_controller()
             wait = self.options.resend_timeout_s - (now - sent)
             if wait <= 0:
                 if self._controller_silent():
                     self.report.gave_up = True
-                    self._event("gave_up", "no command from the controller")
+                    self._event("gave_up", f"no command for {self.failsafe.give_up_s:g} s")
                     return
                 if self._armed_seen:
                     self.report.resends += 1
-                    self._event("resend", f"no command for t = {self.t_us} us")
+                    if not self.controller_watch.lost:  # one event for the loss, not per resend
+                        self._event("resend", f"no command for t = {self.t_us} us")
                 sent = self.send_state()
                 continue
             ready = wait_readable([self.endpoint], wait, spin_s)
@@ -261,9 +348,13 @@ class Vehicle:
                 if t_us != self.t_us:
                     self.report.stale_commands += 1
                     continue
-                self._last_command_wall = time.monotonic()  # an answer to our state: alive
+                self._heard_controller()  # an answer to our state: alive
                 if not armed and not self._armed_seen and self.options.hold_until_armed:
                     continue  # hold at t = 0 until the controller arms
+                if self.failsafe_since is not None:
+                    if not armed:
+                        continue  # after a loss, wait for an armed controller
+                    self._end_failsafe()
                 if not self._armed_seen:
                     self._armed_seen, self._armed_at = True, time.perf_counter()
                 if self.k >= n_steps:
@@ -279,6 +370,9 @@ class Vehicle:
         j = 0  # physics steps elapsed
         command = Command(0.0, (0.0, 0.0, 0.0))
         sent_at: dict[int, float] = {}
+        last_applied_us: int | None = None
+        """A command repeated for the state last answered still applies (the controller's
+        failsafe while it gets no states is such a repeat)."""
         self.log_truth(0)
         sent_at[0] = self.send_state()
         start_wall: float | None = None
@@ -286,26 +380,38 @@ class Vehicle:
         while not stop.requested and j < n_phys:
             now = time.perf_counter()
             self.heartbeat(now)
+            self._watch_controller()
             deadline = next_resend if start_wall is None else start_wall + (j + 1) * self.dt_phys
             wait = deadline - now
             if wait > 0:
                 if wait_readable([self.endpoint], wait):
                     for t_us, cmd, armed in self.commands():
-                        if t_us not in sent_at:
+                        repeat = t_us == last_applied_us
+                        if t_us not in sent_at and not repeat:
                             self.report.stale_commands += 1
                             continue
-                        self._last_command_wall = time.monotonic()
+                        self._heard_controller()
                         if not armed and start_wall is None and self.options.hold_until_armed:
                             continue
                         if start_wall is None:
                             start_wall = self._armed_at = time.perf_counter()
                             self._armed_seen = True
-                        latency = time.perf_counter() - sent_at.pop(t_us)
-                        for old in [t for t in sent_at if t < t_us]:
-                            del sent_at[old]  # superseded: never applied
-                        self.log_latency(t_us, latency)
+                        if not repeat:
+                            latency = time.perf_counter() - sent_at.pop(t_us)
+                            for old in [t for t in sent_at if t < t_us]:
+                                del sent_at[old]  # superseded: never applied
+                            self.log_latency(t_us, latency)
+                            last_applied_us = t_us
+                        if self.failsafe_since is not None:
+                            if not armed:
+                                continue  # after a loss, only an armed controller takes over
+                            self._end_failsafe()
                         command = cmd
                 continue
+            if self._armed_seen and self._controller_silent():
+                self.report.gave_up = True
+                self._event("gave_up", f"no command for {self.failsafe.give_up_s:g} s")
+                return
             if start_wall is None:
                 if self._controller_silent():
                     self.report.gave_up = True
@@ -315,6 +421,8 @@ class Vehicle:
                 continue
             if now - deadline > self.dt_phys:
                 self.report.overruns += 1
+            if self.failsafe_since is not None and j % self.substeps == 0:
+                command = self.failsafe_command()  # once per control period, like a controller
             self.apply(command, 1)
             j += 1
             if j % self.substeps == 0:

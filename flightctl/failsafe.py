@@ -1,0 +1,208 @@
+"""Failsafe policy of the pair: when a link counts as lost, and what is commanded then.
+
+Pure: wall times in (seconds on any monotonic clock), decisions and commands out. The process
+shells (:mod:`flightctl.app`, :mod:`sitl.app`) own the clocks and report what this decides.
+
+TOML table ``[failsafe]`` (all wall-clock seconds, SI):
+
+=======================  =======  ==============================================================
+key                      default  meaning and allowed range
+=======================  =======  ==============================================================
+hold_s                   0.1      controller, real time: the last command is held at most this
+                                  long without a fresh state, then the controller commands its
+                                  failsafe (:func:`open_loop_hover`); in (0, 10]
+failsafe_s               0.25     a peer silent this long is lost: the vehicle applies its own
+                                  failsafe (real time, :func:`level_hover`), both processes
+                                  report; in (0, 60]
+give_up_s                30.0     vehicle: stop (exit code 3) after this long without any
+                                  command; in (failsafe_s, 86400]
+min_thrust_accel_m_s2    1.0      Assumption 2 watch: ``|F|`` of (6) below this is a fault
+                                  (:mod:`flightctl.assumption2`); in (0, g - K - max|pd''_z|)
+=======================  =======  ==============================================================
+
+Notes
+-----
+*Controller without states* (:func:`open_loop_hover`): thrust ``m g``, zero torque. With no
+fresh state every feedback is open loop on stale data: a torque computed from the last known
+rate keeps pushing after the rate it damps has gone, and motors off drops the vehicle for what
+is most often a short glitch. The vehicle applies it only if the controller's commands still
+arrive (state path lost, command path up); otherwise the vehicle's own failsafe takes over.
+
+*Vehicle without commands* (:func:`level_hover`): the vehicle has its true state, so its
+failsafe closes the loop: a tilt PD that brings body +z to world up (yaw free, yaw rate damped)
+with the thrust whose vertical part is ``m g``. It is a local law (a vehicle upside down is
+turned about its body x axis first, thrust off), not the global tracker: it only has to keep
+the vehicle level and roughly at height until a controller comes back, which then starts the
+tracker afresh (fresh ``q0``, ``h`` chosen by the jump rule at its first step, as at arming).
+
+*Assumption 2 fault*: the controller has a fresh state, so it commands :func:`level_hover`
+too, instead of dividing by ``|F| ~ 0`` in (6b).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+from flightctl import quat
+from flightctl.errors import ConfigError
+from flightctl.quat import Quat
+from flightctl.tracker.core import Command
+from flightctl.validation import check_keys, finite_number, require_range
+from flightctl.vec3 import E3, Mat3, Vec3, cross, dot, matvec, norm, scale, sub
+
+LEVEL_ATTITUDE_GAIN_1_S2 = 36.0
+"""Tilt stiffness of :func:`level_hover` [1/s^2]: ``(6 rad/s)^2``."""
+LEVEL_RATE_GAIN_1_S = 12.0
+"""Rate damping of :func:`level_hover` [1/s]: ``2 * 6 rad/s`` (critically damped tilt)."""
+MIN_COS_TILT = 0.5
+""":func:`level_hover` scales the thrust by ``1 / cos(tilt)`` up to ``1 / MIN_COS_TILT``."""
+
+FAILSAFE_KEYS = frozenset({"hold_s", "failsafe_s", "give_up_s", "min_thrust_accel_m_s2"})
+
+
+@dataclass(frozen=True, slots=True)
+class FailsafeParams:
+    """Validated ``[failsafe]`` table (see the module table for ranges and defaults)."""
+
+    hold_s: float = 0.1
+    failsafe_s: float = 0.25
+    give_up_s: float = 30.0
+    min_thrust_accel_m_s2: float = 1.0
+
+    def __post_init__(self) -> None:
+        require_range(self.hold_s, "failsafe.hold_s", 0.0, 10.0, high_open=False, unit="s")
+        require_range(self.failsafe_s, "failsafe.failsafe_s", 0.0, 60.0, high_open=False, unit="s")
+        require_range(
+            self.give_up_s,
+            "failsafe.give_up_s",
+            self.failsafe_s,
+            86400.0,
+            high_open=False,
+            unit="s",
+            reason="longer than failsafe.failsafe_s",
+        )
+        require_range(self.min_thrust_accel_m_s2, "failsafe.min_thrust_accel_m_s2", 0.0)
+
+    def check_margin(self, bound_m_s2: float) -> None:
+        """Refuse a margin the tracker can never keep: ``|F| >= g - K - max|pd''_z|`` (5)."""
+        if not self.min_thrust_accel_m_s2 < bound_m_s2:
+            raise ConfigError(
+                "failsafe.min_thrust_accel_m_s2",
+                f"must be in (0, g - K - max|pd''_z|) = (0, {bound_m_s2:g}) m/s^2 for this"
+                f" tracker and reference (Assumption 2), got {self.min_thrust_accel_m_s2:g}",
+            )
+
+    @classmethod
+    def from_dict(cls, table: Mapping[str, Any]) -> FailsafeParams:
+        check_keys(table, FAILSAFE_KEYS, "failsafe")
+        values = {k: finite_number(v, f"failsafe.{k}") for k, v in table.items()}
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, float]:
+        return {
+            "hold_s": self.hold_s,
+            "failsafe_s": self.failsafe_s,
+            "give_up_s": self.give_up_s,
+            "min_thrust_accel_m_s2": self.min_thrust_accel_m_s2,
+        }
+
+
+# --- link watch ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class LinkChange:
+    """A transition of a :class:`LinkWatch`."""
+
+    kind: Literal["lost", "recovered"]
+    silent_s: float
+    """Wall time since the last reception: at ``lost`` about the timeout, at ``recovered``
+    the whole outage."""
+
+
+@dataclass(frozen=True, slots=True)
+class LinkWatch:
+    """Is a peer talking? Lost after ``timeout_s`` of silence, recovered at the next reception.
+
+    Nothing is lost before the first reception (a peer that never talked is not "lost", it is
+    not there yet). ``finished`` (the peer said it ended) stops the watch.
+    """
+
+    timeout_s: float
+    last_rx_s: float | None = None
+    lost: bool = False
+    finished: bool = False
+    losses: int = 0
+
+    def received(self, now_s: float) -> tuple[LinkWatch, LinkChange | None]:
+        """The peer was heard at ``now_s``."""
+        change = None
+        if self.lost and self.last_rx_s is not None:
+            change = LinkChange("recovered", now_s - self.last_rx_s)
+        return replace(self, last_rx_s=now_s, lost=False, finished=False), change
+
+    def tick(self, now_s: float) -> tuple[LinkWatch, LinkChange | None]:
+        """Check the silence at ``now_s`` (call it often: each loop iteration)."""
+        if self.lost or self.finished or self.last_rx_s is None:
+            return self, None
+        silent = now_s - self.last_rx_s
+        if silent <= self.timeout_s:
+            return self, None
+        return replace(self, lost=True, losses=self.losses + 1), LinkChange("lost", silent)
+
+    def silent_s(self, now_s: float) -> float:
+        """Wall time since the last reception (infinite before the first)."""
+        return math.inf if self.last_rx_s is None else now_s - self.last_rx_s
+
+
+# --- failsafe commands -------------------------------------------------------------------------
+
+
+def open_loop_hover(mass_kg: float, gravity_m_s2: float) -> Command:
+    """The controller's failsafe without a fresh state: thrust ``m g``, zero torque."""
+    return Command(mass_kg * gravity_m_s2, (0.0, 0.0, 0.0))
+
+
+def level_hover(
+    q_wb: Quat,
+    omega_b_rad_s: Vec3,
+    mass_kg: float,
+    gravity_m_s2: float,
+    inertia_kg_m2: Mat3,
+) -> Command:
+    """Level the vehicle and hold height: the failsafe of whoever has a fresh state.
+
+    With ``z_b = R(q)^T e3`` (world up in the body frame) and the tilt ``theta`` between body
+    +z and ``z_b``, the tilt error is ``e_b = theta (e3 x z_b) / |e3 x z_b|``; turning the body
+    at ``omega = e_b`` moves body +z toward world up. The torque is the PD
+
+        tau_b = J (k_att e_b - k_rate omega_b) + omega_b x J omega_b
+
+    (the last term cancels the gyroscopic term of eq. (2c)), yaw is left free and its rate
+    damped. Thrust: ``m g / cos(theta)`` (vertical part ``m g``), at most ``m g / MIN_COS_TILT``,
+    and zero while the body points down (``cos(theta) <= 0``): thrust there would push the
+    vehicle toward the ground.
+    """
+    z_b = quat.rotate_inverse(q_wb, E3)
+    axis = cross(E3, z_b)
+    s = norm(axis)
+    c = dot(E3, z_b)
+    theta = math.atan2(s, c)
+    if s > 1e-9:
+        e_b = scale(theta / s, axis)
+    elif c < 0.0:
+        e_b = (math.pi, 0.0, 0.0)  # upside down: any horizontal axis; take body x
+    else:
+        e_b = (0.0, 0.0, 0.0)
+    J = inertia_kg_m2
+    accel = sub(scale(LEVEL_ATTITUDE_GAIN_1_S2, e_b), scale(LEVEL_RATE_GAIN_1_S, omega_b_rad_s))
+    Jw = matvec(J, omega_b_rad_s)
+    wxJw = cross(omega_b_rad_s, Jw)
+    Ja = matvec(J, accel)
+    torque_b_nm = (Ja[0] + wxJw[0], Ja[1] + wxJw[1], Ja[2] + wxJw[2])
+    hover_n = mass_kg * gravity_m_s2
+    thrust_n = hover_n / max(c, MIN_COS_TILT) if c > 0.0 else 0.0
+    return Command(thrust_n, torque_b_nm)
