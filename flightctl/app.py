@@ -12,6 +12,20 @@ commands), and logs everything to MCAP.
 
 A disarmed controller commands zero thrust and does not run the tracker. Arming starts the
 tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration.
+
+Failsafes (``[failsafe]``, :mod:`flightctl.failsafe`):
+
+* Vehicle link: no state for ``hold_s`` (real time) or ``failsafe_s`` (lockstep) of wall time
+  is a lost link: ``/link`` event, STATUSTEXT (CRITICAL), heartbeat ``MAV_STATE_CRITICAL``,
+  SYS_STATUS without the state sensors' health, counted in the report. In real time an armed
+  controller then commands :func:`flightctl.failsafe.open_loop_hover` (the last command is
+  held until then) and, when states come back, starts the tracker afresh: fresh ``q0``, ``h``
+  by the jump rule at the first step, as a restarted controller would. In lockstep the vehicle
+  waits, simulated time stands still, and the tracker simply continues.
+* Assumption 2 (:mod:`flightctl.assumption2`): ``|F|`` of (6) below ``min_thrust_accel_m_s2``
+  is a fault: the tracker does not run, :func:`flightctl.failsafe.level_hover` is commanded on
+  the fresh state, and the tracker starts afresh when ``|F|`` is back above the margin.
+* A vehicle that says its flight ended (POWEROFF heartbeat) is not reported lost.
 """
 
 from __future__ import annotations
@@ -20,11 +34,13 @@ import gc
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from flightctl import wire
+from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
+from flightctl.failsafe import LinkChange, LinkWatch, level_hover, open_loop_hover
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
@@ -53,8 +69,6 @@ ZERO_COMMAND = Command(0.0, (0.0, 0.0, 0.0))
 LOCKSTEP_SPIN_S = 0.0003
 """In lockstep, poll this long for the next state before sleeping (udp.wait_readable), unless
 pinned to one CPU (process.lockstep_spin_s)."""
-VEHICLE_TIMEOUT_S = 1.0
-"""The vehicle link counts as lost after this long without a state."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +93,17 @@ class ControllerReport:
     rejected_states: int = 0
     nonfinite_commands: int = 0
     ticks_without_state: int = 0
+    states_missed: int = 0
+    """Control periods skipped by the ``time_usec`` of the states received (lost states)."""
+    vehicle_losses: int = 0
+    """Times the vehicle link was lost (no state for ``hold_s`` / ``failsafe_s``)."""
+    failsafe_commands: int = 0
+    """Failsafe commands sent (real time, armed, no fresh state)."""
+    failsafe_wall_s: float = 0.0
+    assumption2_faults: int = 0
+    """Times ``|F|`` fell below ``failsafe.min_thrust_accel_m_s2`` (Assumption 2 watch)."""
+    assumption2_steps: int = 0
+    """States answered with the safe command instead of the tracker's."""
     jitter_s: list[float] = field(default_factory=list)
     time_tracker_s: float = 0.0
     time_wire_s: float = 0.0
@@ -117,7 +142,15 @@ class Controller:
         self.last_packet: bytes | None = None
         self.latest: tuple[int, VehicleState] | None = None
         self.latest_stepped: int | None = None
-        self.last_state_wall = -math.inf
+        self.failsafe = config.failsafe
+        self.vehicle_watch = LinkWatch(
+            config.failsafe.failsafe_s if options.lockstep else config.failsafe.hold_s
+        )
+        self.failsafe_since: float | None = None
+        """Wall time (monotonic) the real-time failsafe began; None when not in failsafe."""
+        self.assumption2_fault = False
+        self._newest_t_us: int | None = None
+        self._states_new = 0
         self.last_diag: Diagnostics | None = None
         self.last_ref: ReferenceSample | None = None
         self.last_state: VehicleState | None = None
@@ -153,7 +186,81 @@ class Controller:
 
     @property
     def vehicle_connected(self) -> bool:
-        return time.monotonic() - self.last_state_wall < VEHICLE_TIMEOUT_S
+        return self.vehicle_watch.silent_s(time.monotonic()) <= self.vehicle_watch.timeout_s
+
+    # -- failsafes ------------------------------------------------------------------------
+    def _watch_vehicle(self, now: float) -> None:
+        """Each loop turn: a vehicle silent for the timeout is lost."""
+        self.vehicle_watch, change = self.vehicle_watch.tick(now)
+        if change is not None:
+            self._link_change(change)
+
+    def _link_change(self, change: LinkChange) -> None:
+        now = time.monotonic()
+        if change.kind == "recovered":
+            self._event("vehicle_recovered", f"states again after {change.silent_s:.3f} s")
+            self._statustext(f"vehicle link back after {change.silent_s:.2f}s", 5)
+            if self.failsafe_since is not None:
+                self.report.failsafe_wall_s += now - self.failsafe_since
+                self.failsafe_since = None
+                self._event("failsafe_off", "tracker restarts: fresh q0, h by the jump rule")
+            return
+        self.report.vehicle_losses += 1
+        self._event("vehicle_lost", f"no state for {change.silent_s:.3f} s (wall)")
+        if self.armed and not self.options.lockstep:
+            self.failsafe_since = now
+            self.memory = None  # states come back later in time: start the tracker afresh
+            self._event("failsafe_on", "hover thrust m g, zero torque")
+            self._statustext("vehicle link lost: failsafe hover", 2)
+        else:
+            self._statustext("vehicle link lost", 2)
+
+    def _failsafe_packet(self, t_us: int) -> bytes:
+        """The real-time failsafe without states, answering the last state seen (``t_us``)."""
+        command = open_loop_hover(self.params.mass_kg, self.params.gravity_m_s2)
+        self.last_command = command
+        self.report.failsafe_commands += 1
+        msg = wire.actuator_controls(t_us, command, self.armed, self.options.lockstep, self.scale)
+        return self.codec.pack(msg)
+
+    def _assumption2_command(self, t_s: float, state: VehicleState, f_norm: float) -> Command:
+        """The safe command while ``|F|`` is below the margin (no division by ``|F|``)."""
+        self.report.assumption2_steps += 1
+        if not self.assumption2_fault:
+            self.assumption2_fault = True
+            self.report.assumption2_faults += 1
+            margin = self.failsafe.min_thrust_accel_m_s2
+            self._event(
+                "assumption2_fault",
+                f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2 < {margin:g}; level hover",
+            )
+            self._statustext(f"fault: |F|={f_norm:.2f} m/s2 at t={t_s:.3f}s, level hover", 2)
+        self.memory = None  # the tracker starts afresh once |F| is back
+        p = self.params
+        return level_hover(state.q_wb, state.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2)
+
+    def _count_states(self, states: list[tuple[int, VehicleState]]) -> None:
+        """States lost on the way: gaps in ``time_usec`` (one state per control period)."""
+        period_us = self.config.control_period_us
+        for t_us, _ in sorted(states, key=lambda s: s[0]):
+            newest = self._newest_t_us
+            if newest is not None and t_us <= newest:
+                continue
+            if newest is not None:
+                self.report.states_missed += max(0, round((t_us - newest) / period_us) - 1)
+            self._newest_t_us = t_us
+            self._states_new += 1
+
+    @property
+    def errors_comm(self) -> int:
+        """SYS_STATUS ``errors_comm``: states missed or refused on the vehicle link."""
+        return self.report.states_missed + self.report.rejected_states
+
+    @property
+    def drop_rate_comm_cpct(self) -> int:
+        """SYS_STATUS ``drop_rate_comm`` [0.01 %]: ``errors_comm`` per state expected."""
+        expected = self.errors_comm + self._states_new
+        return round(10000 * self.errors_comm / expected) if expected else 0
 
     # -- the control step -----------------------------------------------------------------
     def control(self, t_us: int, state: VehicleState) -> bytes:
@@ -161,13 +268,21 @@ class Controller:
         if not self.armed:
             command = ZERO_COMMAND
         else:
-            if self.memory is None:
-                self.memory = initial_memory(self.config.initial.h)
             start = time.perf_counter()
             t_s = t_us / 1e6
             ref = ReferenceSample(
                 *reference_at(self.config.reference.kind, self.config.reference.coeffs(), t_s)
             )
+            f_norm = desired_thrust_accel_m_s2(state, ref, self.params.gains)
+            if not holds(f_norm, self.failsafe.min_thrust_accel_m_s2):
+                command = self._assumption2_command(t_s, state, f_norm)
+                return self._pack(t_us, state, command)
+            if self.assumption2_fault:
+                self.assumption2_fault = False
+                self._event("assumption2_cleared", f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2")
+                self._statustext(f"|F| back above margin at t={t_s:.3f}s", 5)
+            if self.memory is None:
+                self.memory = initial_memory(self.config.initial.h)
             command, memory, diag = step(state, ref, self.memory, self.params)
             self.report.time_tracker_s += time.perf_counter() - start
             if not (
@@ -183,6 +298,9 @@ class Controller:
             self.report.jumps += diag.jumped
             self.last_diag, self.last_ref = diag, ref
             self._pending_log = (t_us, state, ref, command, diag)
+        return self._pack(t_us, state, command)
+
+    def _pack(self, t_us: int, state: VehicleState, command: Command) -> bytes:
         self.last_state = state
         self.last_command = command
         start = time.perf_counter()
@@ -223,6 +341,8 @@ class Controller:
         states = []
         for data, _sender in self.link.receive():
             for msg in self.codec.parse(data):
+                if msg.get_msgId() == wire.HEARTBEAT_ID:
+                    self._vehicle_heartbeat(msg)
                 if msg.get_msgId() != wire.ODOMETRY_ID:
                     continue
                 try:
@@ -232,8 +352,17 @@ class Controller:
                     self._event("state_rejected", str(exc))
         self.report.time_wire_s += time.perf_counter() - start
         if states:
-            self.last_state_wall = time.monotonic()
+            self.vehicle_watch, change = self.vehicle_watch.received(time.monotonic())
+            if change is not None:
+                self._link_change(change)
+            self._count_states(states)
         return states
+
+    def _vehicle_heartbeat(self, msg: Any) -> None:
+        """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
+        if msg.system_status == wire.MAV_STATE_POWEROFF and not self.vehicle_watch.finished:
+            self.vehicle_watch = replace(self.vehicle_watch, finished=True)
+            self._event("vehicle_finished", "the vehicle ended its flight")
 
     def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
         if self.last_t_us is not None and t_us == self.last_t_us and self.last_packet is not None:
@@ -284,8 +413,12 @@ class Controller:
         self.report.time_gcs_s += time.perf_counter() - start
 
     def system_status(self) -> int:
+        if self.vehicle_watch.finished:
+            return wire.MAV_STATE_STANDBY
         if not self.vehicle_connected:
             return wire.MAV_STATE_BOOT if self.last_state is None else wire.MAV_STATE_CRITICAL
+        if self.assumption2_fault or self.failsafe_since is not None:
+            return wire.MAV_STATE_CRITICAL
         return wire.MAV_STATE_ACTIVE if self.armed else wire.MAV_STATE_STANDBY
 
     def _telemetry(self, msg_id: int, now: float) -> Any:
@@ -293,7 +426,11 @@ class Controller:
         if msg_id == wire.HEARTBEAT_ID:
             return wire.heartbeat(self.armed, self.system_status(), 0)
         if msg_id == wire.SYS_STATUS_ID:
-            return wire.sys_status(healthy=self.vehicle_connected)
+            return wire.sys_status(
+                healthy=self.vehicle_connected,
+                drop_rate_comm_cpct=self.drop_rate_comm_cpct,
+                errors_comm=self.errors_comm,
+            )
         origin = self.options.origin
         if msg_id == wire.HOME_POSITION_ID:
             return wire.home_position(origin.lat_deg, origin.lon_deg, origin.alt_m)
@@ -345,6 +482,8 @@ class Controller:
                 self._run_realtime(stop)
         finally:
             gc.enable()
+            if self.failsafe_since is not None:
+                self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
             if self.writer is not None:
                 self.writer.close()
                 self.report.log_error = self.writer.error
@@ -361,6 +500,7 @@ class Controller:
         while not stop.requested:
             ready = wait_readable([self.link, self.gcs], 0.01, spin_s)
             now = time.monotonic()
+            self._watch_vehicle(now)
             if self.link in ready:
                 for t_us, state in self._vehicle_states():
                     self._on_state_lockstep(t_us, state)
@@ -397,6 +537,7 @@ class Controller:
                     self.report.stale_states += len(states) - 1
             if self.gcs in ready:
                 self._serve_gcs(time.monotonic())
+            self._watch_vehicle(time.monotonic())
             now = time.perf_counter()
             has_new = self.latest is not None and self.latest[0] != self.latest_stepped
             if has_new and now >= earliest:
@@ -411,7 +552,9 @@ class Controller:
                 last_was_state = True
             elif self.latest is not None and now >= fallback:
                 self.report.ticks_without_state += 1
-                if self.last_packet is None:
+                if self.failsafe_since is not None:
+                    self.last_packet = self._failsafe_packet(self.latest[0])
+                elif self.last_packet is None:
                     self.last_packet = self.control(*self.latest)
                 last_was_state = False
             else:

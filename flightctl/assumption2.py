@@ -2,7 +2,7 @@
 
 The tracker computes ``r3 = F / |F|`` with ``F = u0(p0, v0) + g e3 + pd''`` (6) and divides by
 ``|F|`` again in the derivatives of ``r3``; near ``|F| = 0`` the torque grows without bound and
-at ``|F| = 0`` the compiled kernel raises. Assumption 2 (5), checked at load, keeps ``|F|``
+at ``|F| = 0`` the compiled step raises. Assumption 2 (5), checked at load, keeps ``|F|``
 away from zero: ``u0`` is saturated per axis at ``K``, so ``F_z >= g - K - max|pd''_z| > 0``.
 In flight that bound can still be lost: a ground station may raise ``K`` (``HT_KSAT``, checked
 against ``g`` only), or a reference may ask for more than the load-time check saw. This module
