@@ -237,7 +237,9 @@ class Controller:
             self._statustext(f"fault: |F|={f_norm:.2f} m/s2 at t={t_s:.3f}s, level hover", 2)
         self.memory = None  # the tracker starts afresh once |F| is back
         p = self.params
-        return level_hover(state.q_wb, state.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2)
+        return level_hover(
+            state.v_w, state.q_wb, state.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2
+        )
 
     def _count_states(self, states: list[tuple[int, VehicleState]]) -> None:
         """States lost on the way: gaps in ``time_usec`` (one state per control period)."""

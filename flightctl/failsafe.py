@@ -30,10 +30,11 @@ arrive (state path lost, command path up); otherwise the vehicle's own failsafe 
 
 *Vehicle without commands* (:func:`level_hover`): the vehicle has its true state, so its
 failsafe closes the loop: a tilt PD that brings body +z to world up (yaw free, yaw rate damped)
-with the thrust whose vertical part is ``m g``. It is a local law (a vehicle upside down is
-turned about its body x axis first, thrust off), not the global tracker: it only has to keep
-the vehicle level and roughly at height until a controller comes back, which then starts the
-tracker afresh (fresh ``q0``, ``h`` chosen by the jump rule at its first step, as at arming).
+with the thrust whose vertical part is ``m (g - k_vz v_z)`` (climb or sink rate damped). It is
+a local law (a vehicle upside down is turned about its body x axis first, thrust off), not the
+global tracker: it only has to keep the vehicle level and roughly at height until a controller
+comes back, which then starts the tracker afresh (fresh ``q0``, ``h`` chosen by the jump rule
+at its first step, as at arming).
 
 *Assumption 2 fault*: the controller has a fresh state, so it commands :func:`level_hover`
 too, instead of dividing by ``|F| ~ 0`` in (6b).
@@ -57,6 +58,10 @@ LEVEL_ATTITUDE_GAIN_1_S2 = 36.0
 """Tilt stiffness of :func:`level_hover` [1/s^2]: ``(6 rad/s)^2``."""
 LEVEL_RATE_GAIN_1_S = 12.0
 """Rate damping of :func:`level_hover` [1/s]: ``2 * 6 rad/s`` (critically damped tilt)."""
+VERTICAL_RATE_GAIN_1_S = 2.0
+"""Climb-rate damping of :func:`level_hover` [1/s]."""
+MAX_VERTICAL_ACCEL_G = 2.0
+""":func:`level_hover` asks at most this many ``g`` of vertical thrust acceleration."""
 MIN_COS_TILT = 0.5
 """:func:`level_hover` scales the thrust by ``1 / cos(tilt)`` up to ``1 / MIN_COS_TILT``."""
 
@@ -167,6 +172,7 @@ def open_loop_hover(mass_kg: float, gravity_m_s2: float) -> Command:
 
 
 def level_hover(
+    v_w_m_s: Vec3,
     q_wb: Quat,
     omega_b_rad_s: Vec3,
     mass_kg: float,
@@ -182,9 +188,10 @@ def level_hover(
         tau_b = J (k_att e_b - k_rate omega_b) + omega_b x J omega_b
 
     (the last term cancels the gyroscopic term of eq. (2c)), yaw is left free and its rate
-    damped. Thrust: ``m g / cos(theta)`` (vertical part ``m g``), at most ``m g / MIN_COS_TILT``,
-    and zero while the body points down (``cos(theta) <= 0``): thrust there would push the
-    vehicle toward the ground.
+    damped. Thrust: ``m a_z / cos(theta)`` with ``a_z = g - k_vz v_z`` clipped to
+    ``[0, MAX_VERTICAL_ACCEL_G g]`` (world z up: sinking asks for more), ``cos(theta)`` taken at
+    least ``MIN_COS_TILT``; zero while the body points down (``cos(theta) <= 0``): thrust there
+    would push the vehicle toward the ground.
     """
     z_b = quat.rotate_inverse(q_wb, E3)
     axis = cross(E3, z_b)
@@ -203,6 +210,7 @@ def level_hover(
     wxJw = cross(omega_b_rad_s, Jw)
     Ja = matvec(J, accel)
     torque_b_nm = (Ja[0] + wxJw[0], Ja[1] + wxJw[1], Ja[2] + wxJw[2])
-    hover_n = mass_kg * gravity_m_s2
-    thrust_n = hover_n / max(c, MIN_COS_TILT) if c > 0.0 else 0.0
+    a_z = gravity_m_s2 - VERTICAL_RATE_GAIN_1_S * v_w_m_s[2]
+    a_z = min(max(a_z, 0.0), MAX_VERTICAL_ACCEL_G * gravity_m_s2)
+    thrust_n = mass_kg * a_z / max(c, MIN_COS_TILT) if c > 0.0 else 0.0
     return Command(thrust_n, torque_b_nm)

@@ -10,11 +10,16 @@
    merge both logs into ``run.mcap`` and print the review summary.
 
 Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period); the
-logs are merged as far as they go. The exit code is non-zero when a process failed.
+logs are merged as far as they go. The exit code is non-zero when a process failed. A child that
+dies mid-flight ends the flight: the other is stopped the same way (the vehicle's failsafe
+covers the moments in between; ``fly`` does not restart a controller). On Linux each child also
+gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a ``kill -9`` of
+``fly`` leaves a process behind.
 """
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import select
@@ -83,6 +88,15 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
         o = options.origin
         argv += ["--origin", f"{o.lat_deg!r},{o.lon_deg!r},{o.alt_m!r}"]
     return argv
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """Run in the child before exec: SIGTERM when the parent dies (Linux; elsewhere nothing)."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 class GroundLink:
@@ -190,11 +204,13 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
             _child("ctl", config_path, options, ctl_log),
             stdout=outputs["ctl"],
             stderr=subprocess.STDOUT,
+            preexec_fn=_die_with_parent,
         )
         procs["sitl"] = subprocess.Popen(
             _child("sitl", config_path, options, veh_log),
             stdout=outputs["sitl"],
             stderr=subprocess.STDOUT,
+            preexec_fn=_die_with_parent,
         )
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():

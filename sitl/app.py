@@ -220,7 +220,9 @@ class Vehicle:
         """:func:`flightctl.failsafe.level_hover` on the true state (real-time failsafe)."""
         v = self.config.vehicle
         state = self.state()
-        return level_hover(state.q_wb, state.omega_b, v.mass_kg, v.gravity_m_s2, v.inertia_kg_m2)
+        return level_hover(
+            state.v_w, state.q_wb, state.omega_b, v.mass_kg, v.gravity_m_s2, v.inertia_kg_m2
+        )
 
     def commands(self) -> list[tuple[int, Command, bool]]:
         """Decoded HIL_ACTUATOR_CONTROLS waiting now: ``(time_usec, command, armed)``."""

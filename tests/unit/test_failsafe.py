@@ -1,0 +1,168 @@
+"""flightctl.failsafe: the [failsafe] table, the link watch, and the failsafe commands."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from flightctl import quat
+from flightctl.errors import ConfigError
+from flightctl.failsafe import (
+    MIN_COS_TILT,
+    FailsafeParams,
+    LinkChange,
+    LinkWatch,
+    level_hover,
+    open_loop_hover,
+)
+from flightctl.vec3 import norm
+from hytrack.config import build
+from sitl.dynamics import pack, unpack
+from sitl.integrate import propagate
+from sitl.params import VehicleParams
+
+VEHICLE = VehicleParams()
+M, G, J = VEHICLE.mass_kg, VEHICLE.gravity_m_s2, VEHICLE.inertia_kg_m2
+STILL = (0.0, 0.0, 0.0)
+
+
+# --- configuration ---------------------------------------------------------------------------
+
+
+def test_defaults_and_round_trip_through_the_run_config() -> None:
+    c = build({})
+    assert c.failsafe == FailsafeParams(0.1, 0.25, 30.0, 1.0)
+    assert c.to_dict()["failsafe"] == {
+        "hold_s": 0.1,
+        "failsafe_s": 0.25,
+        "give_up_s": 30.0,
+        "min_thrust_accel_m_s2": 1.0,
+    }
+    again = build({"failsafe": {"hold_s": 0.05, "failsafe_s": 0.5, "give_up_s": 5}})
+    assert (again.failsafe.hold_s, again.failsafe.failsafe_s, again.failsafe.give_up_s) == (
+        0.05,
+        0.5,
+        5.0,
+    )
+
+
+@pytest.mark.parametrize(
+    ("table", "parameter", "fragment"),
+    [
+        ({"hold_s": 0.0}, "failsafe.hold_s", "(0, 10] s"),
+        ({"hold_s": 11.0}, "failsafe.hold_s", "(0, 10] s"),
+        ({"failsafe_s": -1.0}, "failsafe.failsafe_s", "(0, 60] s"),
+        ({"failsafe_s": math.inf}, "failsafe.failsafe_s", "finite number"),
+        ({"give_up_s": 0.2}, "failsafe.give_up_s", "(0.25, 86400] s (longer than"),
+        ({"give_up_s": "long"}, "failsafe.give_up_s", "finite number"),
+        ({"min_thrust_accel_m_s2": 0.0}, "failsafe.min_thrust_accel_m_s2", "(0, inf)"),
+        ({"min_thrust_accel_m_s2": 5.0}, "failsafe.min_thrust_accel_m_s2", "(0, 4.81) m/s^2"),
+        ({"hold": 0.1}, "failsafe.hold", "failsafe"),
+    ],
+)
+def test_bad_values_are_refused_naming_the_parameter_and_range(
+    table: dict, parameter: str, fragment: str
+) -> None:
+    with pytest.raises(ConfigError) as info:
+        build({"failsafe": table})
+    assert info.value.parameter == parameter
+    assert fragment in str(info.value)
+
+
+def test_the_margin_must_be_below_the_bound_assumption_2_guarantees() -> None:
+    """g - K - max|pd''_z|: 9.81 - 5 - 0 = 4.81 for hover; a smaller K leaves more room."""
+    build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 4.8}})
+    with pytest.raises(ConfigError, match="min_thrust_accel_m_s2"):
+        build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 4.82}})
+    build({"scenario": "hover", "tracker": {"K": 4.0}, "failsafe": {"min_thrust_accel_m_s2": 5.8}})
+
+
+# --- link watch --------------------------------------------------------------------------------
+
+
+def test_a_peer_that_never_talked_is_not_lost() -> None:
+    w = LinkWatch(0.25)
+    w, change = w.tick(1000.0)
+    assert change is None and not w.lost and w.silent_s(1000.0) == math.inf
+
+
+def test_lost_once_after_the_timeout_then_recovered_with_the_outage() -> None:
+    w, _ = LinkWatch(0.25).received(10.0)
+    w, change = w.tick(10.25)
+    assert change is None  # exactly the timeout: not yet
+    w, change = w.tick(10.2501)
+    assert change == LinkChange("lost", pytest.approx(0.2501)) and w.lost and w.losses == 1
+    w, again = w.tick(12.0)
+    assert again is None  # one report per outage
+    w, change = w.received(13.5)
+    assert change is not None and change.kind == "recovered"
+    assert change.silent_s == pytest.approx(3.5) and not w.lost
+    w, change = w.received(13.6)
+    assert change is None
+    w, change = w.tick(14.0)
+    assert change is not None and change.kind == "lost" and w.losses == 2
+
+
+def test_a_finished_peer_is_never_reported_lost() -> None:
+    from dataclasses import replace
+
+    w, _ = LinkWatch(0.1).received(0.0)
+    w = replace(w, finished=True)
+    w, change = w.tick(100.0)
+    assert change is None and not w.lost
+
+
+# --- failsafe commands -------------------------------------------------------------------------
+
+
+def test_open_loop_hover_is_weight_and_no_torque() -> None:
+    c = open_loop_hover(M, G)
+    assert c.thrust_n == M * G and c.torque_b_nm == (0.0, 0.0, 0.0)
+
+
+def test_level_and_still_is_exact_hover() -> None:
+    c = level_hover(STILL, quat.IDENTITY, (0.0, 0.0, 0.0), M, G, J)
+    assert c.thrust_n == pytest.approx(M * G, rel=1e-15)
+    assert norm(c.torque_b_nm) == 0.0
+
+
+def test_tilt_and_rate_are_opposed_and_the_sign_of_q_does_not_matter() -> None:
+    q = quat.from_axis_angle((1.0, 0.0, 0.0), math.radians(30.0))  # rolled right about body x
+    c = level_hover(STILL, q, (0.0, 0.0, 0.0), M, G, J)
+    assert c.torque_b_nm[0] < 0 and abs(c.torque_b_nm[1]) < 1e-12 and abs(c.torque_b_nm[2]) < 1e-12
+    assert c.thrust_n == pytest.approx(M * G / math.cos(math.radians(30.0)))
+    flipped = level_hover(STILL, quat.negate(q), (0.0, 0.0, 0.0), M, G, J)
+    assert flipped == c  # q and -q are the same attitude
+    spinning = level_hover(STILL, quat.IDENTITY, (0.0, 0.0, 2.0), M, G, J)
+    assert spinning.torque_b_nm[2] < 0  # yaw rate damped, yaw itself free
+    sinking = level_hover((0.0, 0.0, -1.0), quat.IDENTITY, STILL, M, G, J)
+    assert sinking.thrust_n == pytest.approx(M * (G + 2.0))  # sink rate damped
+    assert level_hover((0.0, 0.0, 50.0), quat.IDENTITY, STILL, M, G, J).thrust_n == 0.0
+
+
+def test_steep_tilt_thrust_is_capped_and_upside_down_thrust_is_off() -> None:
+    steep = quat.from_axis_angle((0.0, 1.0, 0.0), math.radians(80.0))
+    assert level_hover(STILL, steep, (0.0, 0.0, 0.0), M, G, J).thrust_n == pytest.approx(
+        M * G / MIN_COS_TILT
+    )
+    inverted = quat.from_axis_angle((0.0, 1.0, 0.0), math.pi)
+    c = level_hover(STILL, inverted, (0.0, 0.0, 0.0), M, G, J)
+    assert c.thrust_n == 0.0 and norm(c.torque_b_nm) > 1.0  # turned over, not stuck
+
+
+@pytest.mark.parametrize("tilt_deg", [60.0, 179.0])
+def test_level_hover_rights_the_vehicle_on_the_model(tilt_deg: float) -> None:
+    """Closed loop on eq. (2): from a steep tilt and a spin, level within 3 s."""
+    model = VEHICLE.model()
+    q = quat.from_axis_angle((0.6, 0.8, 0.0), math.radians(tilt_deg))
+    x = pack((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), q, (1.0, -1.0, 3.0))
+    for _ in range(750):  # 3 s at 250 Hz, 4 physics steps each
+        _, v, q_wb, omega_b = unpack(x)
+        c = level_hover(v, q_wb, omega_b, M, G, J)
+        x = propagate(x, c.thrust_n, c.torque_b_nm, model, 0.001, 4)
+    _, v, q_wb, omega_b = unpack(x)
+    up = quat.rotate(q_wb, (0.0, 0.0, 1.0))
+    assert math.degrees(math.acos(min(1.0, up[2]))) < 1.0
+    assert norm(omega_b) < 0.05
+    assert abs(v[2]) < 0.2  # the fall while turning over is stopped
