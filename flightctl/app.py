@@ -23,7 +23,7 @@ Failsafes (``[failsafe]``, :mod:`flightctl.failsafe`):
   by the jump rule at the first step, as a restarted controller would. In lockstep the vehicle
   waits, simulated time stands still, and the tracker simply continues.
 * Assumption 2 (:mod:`flightctl.assumption2`): ``|F|`` of (6) below ``min_thrust_accel_m_s2``
-  is a fault: the tracker does not run, :func:`flightctl.failsafe.level_hover` is commanded on
+  is a fault: the tracker does not run, :func:`flightctl.failsafe.brake_hover` is commanded on
   the fresh state, and the tracker starts afresh when ``|F|`` is back above the margin.
 * A vehicle that says its flight ended (POWEROFF heartbeat) is not reported lost.
 """
@@ -40,7 +40,7 @@ from typing import Any
 
 from flightctl import wire
 from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
-from flightctl.failsafe import LinkChange, LinkWatch, level_hover, open_loop_hover
+from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
@@ -232,12 +232,12 @@ class Controller:
             margin = self.failsafe.min_thrust_accel_m_s2
             self._event(
                 "assumption2_fault",
-                f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2 < {margin:g}; level hover",
+                f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2 < {margin:g}; brake and hover",
             )
-            self._statustext(f"fault: |F|={f_norm:.2f} m/s2 at t={t_s:.3f}s, level hover", 2)
+            self._statustext(f"fault: |F|={f_norm:.2f} m/s2 at t={t_s:.3f}s, hover", 2)
         self.memory = None  # the tracker starts afresh once |F| is back
         p = self.params
-        return level_hover(
+        return brake_hover(
             state.v_w, state.q_wb, state.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2
         )
 

@@ -12,7 +12,7 @@ hold_s                   0.1      controller, real time: the last command is hel
                                   long without a fresh state, then the controller commands its
                                   failsafe (:func:`open_loop_hover`); in (0, 10]
 failsafe_s               0.25     a peer silent this long is lost: the vehicle applies its own
-                                  failsafe (real time, :func:`level_hover`), both processes
+                                  failsafe (real time, :func:`brake_hover`), both processes
                                   report; in (0, 60]
 give_up_s                30.0     vehicle: stop (exit code 3) after this long without any
                                   command; in (failsafe_s, 86400]
@@ -28,16 +28,16 @@ rate keeps pushing after the rate it damps has gone, and motors off drops the ve
 is most often a short glitch. The vehicle applies it only if the controller's commands still
 arrive (state path lost, command path up); otherwise the vehicle's own failsafe takes over.
 
-*Vehicle without commands* (:func:`level_hover`): the vehicle has its true state, so its
-failsafe closes the loop: a tilt PD that brings body +z to world up (yaw free, yaw rate damped)
-with the thrust whose vertical part is ``m (g - k_vz v_z)`` (climb or sink rate damped). It is
-a local law (a vehicle upside down is turned about its body x axis first, thrust off), not the
-global tracker: it only has to keep the vehicle level and roughly at height until a controller
-comes back, which then starts the tracker afresh (fresh ``q0``, ``h`` chosen by the jump rule
-at its first step, as at arming).
+*Vehicle without commands* (:func:`brake_hover`): the vehicle has its true state, so its
+failsafe closes the loop: it brakes its velocity (tilting at most 30 degrees), then stays level
+at the height where it stopped (yaw free, yaw rate damped). It is a local law (a vehicle upside
+down is turned over first, thrust off), not the global tracker: it only has to stop the vehicle
+and keep it in the air until a controller comes back, which then starts the tracker afresh
+(fresh ``q0``, ``h`` chosen by the jump rule at its first step, as at arming).
 
-*Assumption 2 fault*: the controller has a fresh state, so it commands :func:`level_hover`
-too, instead of dividing by ``|F| ~ 0`` in (6b).
+*Assumption 2 fault*: the controller has a fresh state, so it commands :func:`brake_hover`
+too, instead of dividing by ``|F| ~ 0`` in (6b); stopping and levelling is the one motion that
+needs no thrust direction from (6).
 """
 
 from __future__ import annotations
@@ -55,15 +55,17 @@ from flightctl.validation import check_keys, finite_number, require_range
 from flightctl.vec3 import E3, Mat3, Vec3, cross, dot, matvec, norm, scale, sub
 
 LEVEL_ATTITUDE_GAIN_1_S2 = 36.0
-"""Tilt stiffness of :func:`level_hover` [1/s^2]: ``(6 rad/s)^2``."""
+"""Tilt stiffness of :func:`brake_hover` [1/s^2]: ``(6 rad/s)^2``."""
 LEVEL_RATE_GAIN_1_S = 12.0
-"""Rate damping of :func:`level_hover` [1/s]: ``2 * 6 rad/s`` (critically damped tilt)."""
+"""Rate damping of :func:`brake_hover` [1/s]: ``2 * 6 rad/s`` (critically damped tilt)."""
 VERTICAL_RATE_GAIN_1_S = 2.0
-"""Climb-rate damping of :func:`level_hover` [1/s]."""
+"""Climb-rate damping of :func:`brake_hover` [1/s]."""
 MAX_VERTICAL_ACCEL_G = 2.0
-""":func:`level_hover` asks at most this many ``g`` of vertical thrust acceleration."""
-MIN_COS_TILT = 0.5
-""":func:`level_hover` scales the thrust by ``1 / cos(tilt)`` up to ``1 / MIN_COS_TILT``."""
+""":func:`brake_hover` asks at most this many ``g`` of vertical thrust acceleration."""
+HORIZONTAL_RATE_GAIN_1_S = 1.0
+"""Braking of :func:`brake_hover` [1/s]: the horizontal speed decays in about a second."""
+MAX_TILT_RAD = math.radians(30.0)
+""":func:`brake_hover` tilts at most this much to brake."""
 
 FAILSAFE_KEYS = frozenset({"hold_s", "failsafe_s", "give_up_s", "min_thrust_accel_m_s2"})
 
@@ -171,7 +173,7 @@ def open_loop_hover(mass_kg: float, gravity_m_s2: float) -> Command:
     return Command(mass_kg * gravity_m_s2, (0.0, 0.0, 0.0))
 
 
-def level_hover(
+def brake_hover(
     v_w_m_s: Vec3,
     q_wb: Quat,
     omega_b_rad_s: Vec3,
@@ -179,24 +181,41 @@ def level_hover(
     gravity_m_s2: float,
     inertia_kg_m2: Mat3,
 ) -> Command:
-    """Level the vehicle and hold height: the failsafe of whoever has a fresh state.
+    """Stop, level and hold height: the failsafe of whoever has a fresh state.
 
-    With ``z_b = R(q)^T e3`` (world up in the body frame) and the tilt ``theta`` between body
-    +z and ``z_b``, the tilt error is ``e_b = theta (e3 x z_b) / |e3 x z_b|``; turning the body
-    at ``omega = e_b`` moves body +z toward world up. The torque is the PD
+    The acceleration asked for brakes the velocity and holds the weight (world z up),
+
+        a_w = (-k_h v_x, -k_h v_y, g - k_vz v_z),
+
+    its horizontal part limited to ``tan(MAX_TILT_RAD)`` times its vertical part (clipped to
+    ``[0, MAX_VERTICAL_ACCEL_G g]``), so the thrust direction ``d_w = a_w / |a_w|`` stays
+    within ``MAX_TILT_RAD`` of vertical: once stopped, ``d_w = e3`` and the vehicle is level.
+    With ``d_b = R(q)^T d_w`` and ``theta`` the angle from body +z to ``d_b``, the tilt error is
+    ``e_b = theta (e3 x d_b) / |e3 x d_b|`` (turning the body at ``omega = e_b`` moves body +z
+    toward ``d``), and the torque the PD
 
         tau_b = J (k_att e_b - k_rate omega_b) + omega_b x J omega_b
 
-    (the last term cancels the gyroscopic term of eq. (2c)), yaw is left free and its rate
-    damped. Thrust: ``m a_z / cos(theta)`` with ``a_z = g - k_vz v_z`` clipped to
-    ``[0, MAX_VERTICAL_ACCEL_G g]`` (world z up: sinking asks for more), ``cos(theta)`` taken at
-    least ``MIN_COS_TILT``; zero while the body points down (``cos(theta) <= 0``): thrust there
-    would push the vehicle toward the ground.
+    (the last term cancels the gyroscopic term of eq. (2c)); yaw is left free and its rate
+    damped. The thrust is the part of ``m a_w`` along body +z, ``m (a_w . R e3)``, never
+    negative: zero while the body points away from ``d`` (upside down the torque turns it over
+    first; thrust would push it toward the ground).
     """
-    z_b = quat.rotate_inverse(q_wb, E3)
-    axis = cross(E3, z_b)
+    a_z = gravity_m_s2 - VERTICAL_RATE_GAIN_1_S * v_w_m_s[2]
+    a_z = min(max(a_z, 0.0), MAX_VERTICAL_ACCEL_G * gravity_m_s2)
+    a_x = -HORIZONTAL_RATE_GAIN_1_S * v_w_m_s[0]
+    a_y = -HORIZONTAL_RATE_GAIN_1_S * v_w_m_s[1]
+    a_h = math.hypot(a_x, a_y)
+    a_h_max = math.tan(MAX_TILT_RAD) * a_z
+    if a_h > a_h_max:
+        a_x, a_y = a_x * a_h_max / a_h, a_y * a_h_max / a_h
+    a_w = (a_x, a_y, a_z)
+    a_norm = norm(a_w)
+    d_w = scale(1.0 / a_norm, a_w) if a_norm > 0.0 else E3
+    d_b = quat.rotate_inverse(q_wb, d_w)
+    axis = cross(E3, d_b)
     s = norm(axis)
-    c = dot(E3, z_b)
+    c = dot(E3, d_b)
     theta = math.atan2(s, c)
     if s > 1e-9:
         e_b = scale(theta / s, axis)
@@ -210,7 +229,5 @@ def level_hover(
     wxJw = cross(omega_b_rad_s, Jw)
     Ja = matvec(J, accel)
     torque_b_nm = (Ja[0] + wxJw[0], Ja[1] + wxJw[1], Ja[2] + wxJw[2])
-    a_z = gravity_m_s2 - VERTICAL_RATE_GAIN_1_S * v_w_m_s[2]
-    a_z = min(max(a_z, 0.0), MAX_VERTICAL_ACCEL_G * gravity_m_s2)
-    thrust_n = mass_kg * a_z / max(c, MIN_COS_TILT) if c > 0.0 else 0.0
+    thrust_n = mass_kg * max(0.0, dot(a_w, quat.rotate(q_wb, E3)))
     return Command(thrust_n, torque_b_nm)

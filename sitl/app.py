@@ -22,7 +22,7 @@ starts when the controller is armed, not when the process starts.
 Failsafe (``[failsafe]``, :mod:`flightctl.failsafe`): a controller that has not answered for
 ``failsafe_s`` of wall time is *lost*: reported (``/link`` event, STATUSTEXT and a CRITICAL
 heartbeat on this link, the report). In real time the vehicle then flies its own failsafe
-(:func:`flightctl.failsafe.level_hover` on its true state); in lockstep it keeps waiting and
+(:func:`flightctl.failsafe.brake_hover` on its true state); in lockstep it keeps waiting and
 resending. Either way, once lost, it takes only an *armed* command back (a restarted controller
 answers disarmed until a ground station arms it): disarmed answers keep the failsafe (real
 time) or keep it waiting (lockstep). After ``give_up_s`` without any answer it stops (exit
@@ -40,7 +40,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from flightctl import wire
-from flightctl.failsafe import LinkChange, LinkWatch, level_hover
+from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
 from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
@@ -89,7 +89,8 @@ class VehicleReport:
     controller_losses: int = 0
     """Times the controller was silent for ``failsafe.failsafe_s`` (wall)."""
     failsafe_wall_s: float = 0.0
-    """Wall time in failsafe (real time: level hover; lockstep: waiting for an armed command)."""
+    """Wall time in failsafe (real time: brake and hover; lockstep: waiting for an armed
+    command)."""
     longest_silence_s: float = 0.0
     """Longest wall time between two answers of the controller, after the first."""
     flight_wall_s: float = 0.0
@@ -202,7 +203,7 @@ class Vehicle:
         if self.options.lockstep:
             action = "waiting for an armed command"
         else:
-            action = "failsafe: level hover"
+            action = "failsafe: brake and hover"
         self._event("failsafe_on", action)
         self.statustext(2, f"controller lost: {action}")
 
@@ -217,10 +218,10 @@ class Vehicle:
         self.statustext(5, f"failsafe off after {held:.2f}s")
 
     def failsafe_command(self) -> Command:
-        """:func:`flightctl.failsafe.level_hover` on the true state (real-time failsafe)."""
+        """:func:`flightctl.failsafe.brake_hover` on the true state (real-time failsafe)."""
         v = self.config.vehicle
         state = self.state()
-        return level_hover(
+        return brake_hover(
             state.v_w, state.q_wb, state.omega_b, v.mass_kg, v.gravity_m_s2, v.inertia_kg_m2
         )
 

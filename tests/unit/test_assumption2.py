@@ -13,7 +13,7 @@ import pytest
 from flightctl import quat, wire
 from flightctl.app import Controller, ControllerOptions
 from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
-from flightctl.failsafe import level_hover
+from flightctl.failsafe import brake_hover
 from flightctl.pair import PairPorts
 from flightctl.tracker.core import ReferenceSample, VehicleState, initial_memory, step
 from hytrack.config import build
@@ -86,7 +86,7 @@ def test_a_ground_station_raising_k_trips_the_watch_and_the_tracker_restarts(
     assert c.report.assumption2_faults == 1 and c.report.assumption2_steps == 3
     assert c.report.steps == 1  # the tracker did not run
     p = c.params
-    assert c.last_command == level_hover(
+    assert c.last_command == brake_hover(
         high.v_w, high.q_wb, high.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2
     )
     assert c.memory is None

@@ -9,11 +9,10 @@ import pytest
 from flightctl import quat
 from flightctl.errors import ConfigError
 from flightctl.failsafe import (
-    MIN_COS_TILT,
     FailsafeParams,
     LinkChange,
     LinkWatch,
-    level_hover,
+    brake_hover,
     open_loop_hover,
 )
 from flightctl.vec3 import norm
@@ -122,47 +121,52 @@ def test_open_loop_hover_is_weight_and_no_torque() -> None:
 
 
 def test_level_and_still_is_exact_hover() -> None:
-    c = level_hover(STILL, quat.IDENTITY, (0.0, 0.0, 0.0), M, G, J)
+    c = brake_hover(STILL, quat.IDENTITY, (0.0, 0.0, 0.0), M, G, J)
     assert c.thrust_n == pytest.approx(M * G, rel=1e-15)
     assert norm(c.torque_b_nm) == 0.0
 
 
 def test_tilt_and_rate_are_opposed_and_the_sign_of_q_does_not_matter() -> None:
     q = quat.from_axis_angle((1.0, 0.0, 0.0), math.radians(30.0))  # rolled right about body x
-    c = level_hover(STILL, q, (0.0, 0.0, 0.0), M, G, J)
+    c = brake_hover(STILL, q, STILL, M, G, J)
     assert c.torque_b_nm[0] < 0 and abs(c.torque_b_nm[1]) < 1e-12 and abs(c.torque_b_nm[2]) < 1e-12
-    assert c.thrust_n == pytest.approx(M * G / math.cos(math.radians(30.0)))
-    flipped = level_hover(STILL, quat.negate(q), (0.0, 0.0, 0.0), M, G, J)
+    assert c.thrust_n == pytest.approx(M * G * math.cos(math.radians(30.0)))  # m a . R e3
+    flipped = brake_hover(STILL, quat.negate(q), STILL, M, G, J)
     assert flipped == c  # q and -q are the same attitude
-    spinning = level_hover(STILL, quat.IDENTITY, (0.0, 0.0, 2.0), M, G, J)
+    spinning = brake_hover(STILL, quat.IDENTITY, (0.0, 0.0, 2.0), M, G, J)
     assert spinning.torque_b_nm[2] < 0  # yaw rate damped, yaw itself free
-    sinking = level_hover((0.0, 0.0, -1.0), quat.IDENTITY, STILL, M, G, J)
+    sinking = brake_hover((0.0, 0.0, -1.0), quat.IDENTITY, STILL, M, G, J)
     assert sinking.thrust_n == pytest.approx(M * (G + 2.0))  # sink rate damped
-    assert level_hover((0.0, 0.0, 50.0), quat.IDENTITY, STILL, M, G, J).thrust_n == 0.0
+    assert brake_hover((0.0, 0.0, 50.0), quat.IDENTITY, STILL, M, G, J).thrust_n == 0.0
 
 
-def test_steep_tilt_thrust_is_capped_and_upside_down_thrust_is_off() -> None:
-    steep = quat.from_axis_angle((0.0, 1.0, 0.0), math.radians(80.0))
-    assert level_hover(STILL, steep, (0.0, 0.0, 0.0), M, G, J).thrust_n == pytest.approx(
-        M * G / MIN_COS_TILT
-    )
+def test_moving_it_tilts_back_to_brake_at_most_30_degrees() -> None:
+    east = brake_hover((5.0, 0.0, 0.0), quat.IDENTITY, STILL, M, G, J)
+    assert east.torque_b_nm[1] < 0 and abs(east.torque_b_nm[0]) < 1e-12  # body z toward -x
+    at_limit = quat.from_axis_angle((0.0, 1.0, 0.0), -math.radians(30.0))
+    braking = brake_hover((50.0, 0.0, 0.0), at_limit, STILL, M, G, J)
+    assert norm(braking.torque_b_nm) < 1e-9  # already tilted as far as it may
+    assert braking.thrust_n == pytest.approx(M * G / math.cos(math.radians(30.0)))
+
+
+def test_upside_down_thrust_is_off_and_it_turns_over() -> None:
     inverted = quat.from_axis_angle((0.0, 1.0, 0.0), math.pi)
-    c = level_hover(STILL, inverted, (0.0, 0.0, 0.0), M, G, J)
+    c = brake_hover(STILL, inverted, STILL, M, G, J)
     assert c.thrust_n == 0.0 and norm(c.torque_b_nm) > 1.0  # turned over, not stuck
 
 
 @pytest.mark.parametrize("tilt_deg", [60.0, 179.0])
-def test_level_hover_rights_the_vehicle_on_the_model(tilt_deg: float) -> None:
-    """Closed loop on eq. (2): from a steep tilt and a spin, level within 3 s."""
+def test_brake_hover_stops_and_levels_the_vehicle_on_the_model(tilt_deg: float) -> None:
+    """Closed loop on eq. (2): from a steep tilt, a spin and 3.7 m/s, stopped and level in 5 s."""
     model = VEHICLE.model()
     q = quat.from_axis_angle((0.6, 0.8, 0.0), math.radians(tilt_deg))
-    x = pack((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), q, (1.0, -1.0, 3.0))
-    for _ in range(750):  # 3 s at 250 Hz, 4 physics steps each
+    x = pack((0.0, 0.0, 10.0), (3.0, -2.0, -1.0), q, (1.0, -1.0, 3.0))
+    for _ in range(1250):  # 5 s at 250 Hz, 4 physics steps each
         _, v, q_wb, omega_b = unpack(x)
-        c = level_hover(v, q_wb, omega_b, M, G, J)
+        c = brake_hover(v, q_wb, omega_b, M, G, J)
         x = propagate(x, c.thrust_n, c.torque_b_nm, model, 0.001, 4)
     _, v, q_wb, omega_b = unpack(x)
     up = quat.rotate(q_wb, (0.0, 0.0, 1.0))
     assert math.degrees(math.acos(min(1.0, up[2]))) < 1.0
     assert norm(omega_b) < 0.05
-    assert abs(v[2]) < 0.2  # the fall while turning over is stopped
+    assert norm(v) < 0.1

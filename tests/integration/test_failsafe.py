@@ -1,0 +1,225 @@
+"""Killed, stopped and restarted processes over loopback UDP: failsafes, reports, logs.
+
+Wall-clock figures are measured here against generous bounds (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from conftest import free_base_port, run_hytrack, spawn_hytrack
+from pymavlink.dialects.v20 import common as mavlink
+from test_pair import Peer, _children_of_run, stop
+
+from logs.reader import read_log
+
+DETECT_BOUND_S = 0.5
+"""The vehicle must go to failsafe within this long of a ``kill -9`` of the controller."""
+
+
+def _report(out: bytes, name: str) -> dict:
+    for line in out.decode(errors="replace").splitlines():
+        if line.startswith(f"{name} report "):
+            return json.loads(line.removeprefix(f"{name} report "))
+    raise AssertionError(f"no {name} report in {out[-2000:]!r}")
+
+
+def _arm(gcs: Peer, gcs_port: int) -> None:
+    """Wait for the controller's heartbeat with the vehicle link up, then arm it."""
+    gcs.wait_for(
+        "HEARTBEAT",
+        60,
+        where=lambda m: m.get_srcComponent() == 1 and m.system_status == mavlink.MAV_STATE_STANDBY,
+    )
+    command = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1.0, 0, 0, 0, 0, 0, 0)
+    for _ in range(5):
+        gcs.send(command, gcs_port)
+        try:
+            ack = gcs.wait_for("COMMAND_ACK", 2, where=lambda m: m.command == 400)
+        except AssertionError:
+            continue
+        if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+            return
+        time.sleep(0.1)
+    raise AssertionError("the controller did not accept arming")
+
+
+def _sim_time_reaches(gcs: Peer, t_s: float, timeout_s: float = 60.0) -> None:
+    gcs.wait_for("NAMED_VALUE_FLOAT", timeout_s, where=lambda m: m.name == "t" and m.value >= t_s)
+
+
+def _events(log_path: Path) -> list[tuple[float, str, str]]:
+    return [(m["t_s"], m["event"], m["detail"]) for m in read_log(log_path).messages("/link")]
+
+
+def _wait_statustext(port: int, fragment: str, timeout_s: float) -> float:
+    """Listen on ``port`` (the dead controller's) for the vehicle's STATUSTEXT; its wall time."""
+    listener = Peer(port, system=1, component=1)
+    try:
+        msg = listener.wait_for(
+            "STATUSTEXT", timeout_s, where=lambda m: fragment in m.text.rstrip("\0")
+        )
+        assert msg.severity == mavlink.MAV_SEVERITY_CRITICAL
+        return time.time()
+    finally:
+        listener.close()
+
+
+def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> None:
+    """kill -9 of the controller mid-flight; a new controller on the same ports takes over.
+
+    The vehicle detects the loss within 0.5 s and levels itself; the killed controller's log
+    is readable, flagged truncated and loses at most about a second; the restarted controller
+    (armed through its GCS port) tracks again from a fresh q0 with h by the jump rule; SIGINT to
+    the controller and SIGTERM to the vehicle then end both with finished logs.
+    """
+    base = free_base_port()
+    gcs = Peer(free_base_port())
+    gcs_out = str(gcs.sock.getsockname()[1])
+    common = ("--realtime", "--base-port", str(base), "--gcs-out-port", gcs_out)
+    veh_log, ctl1_log, ctl2_log = (tmp_path / f"{n}.mcap" for n in ("vehicle", "ctl1", "ctl2"))
+    sitl = spawn_hytrack("sitl", "--duration", "30", "--log", str(veh_log), *common, cwd=tmp_path)
+    ctl1 = spawn_hytrack("ctl", "--log", str(ctl1_log), *common, cwd=tmp_path)
+    ctl2: subprocess.Popen[bytes] | None = None
+    try:
+        _arm(gcs, base + 2)
+        _sim_time_reaches(gcs, 2.0)
+        ctl1.send_signal(signal.SIGKILL)
+        killed_at = time.time()
+        ctl1.wait(10)
+        detected_at = _wait_statustext(base + 1, "controller lost", 5.0)
+        detect_s = detected_at - killed_at
+        ctl2 = spawn_hytrack("ctl", "--log", str(ctl2_log), *common, cwd=tmp_path)
+        _arm(gcs, base + 2)
+        restarted_at = time.monotonic()
+        t_arm = gcs.wait_for("NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "t").value
+        _sim_time_reaches(gcs, t_arm + 5.0)
+        sitl.send_signal(signal.SIGTERM)  # the vehicle first: a controller stopping is a loss
+        sitl_out, _ = sitl.communicate(timeout=30)
+        ctl2.send_signal(signal.SIGINT)
+        ctl2_out, _ = ctl2.communicate(timeout=30)
+    finally:
+        for p in (ctl1, ctl2, sitl):
+            if p is not None:
+                stop(p)
+        gcs.close()
+    print(f"kill -9 -> vehicle failsafe: {detect_s * 1000:.0f} ms (wall)")
+    assert 0.0 < detect_s < DETECT_BOUND_S
+    assert ctl2.returncode == 0 and sitl.returncode == 0  # clean stops
+    assert time.monotonic() - restarted_at < 60
+
+    # The vehicle: lost once, level hover, then the new controller's armed commands.
+    events = _events(veh_log)
+    names = [e for _, e, _ in events]
+    i_lost = names.index("controller_lost")
+    assert names[i_lost : i_lost + 2] == ["controller_lost", "failsafe_on"]
+    assert names.index("controller_recovered") > i_lost
+    assert names.index("failsafe_off") > names.index("controller_recovered")
+    assert names.count("controller_lost") == 1
+    veh = read_log(veh_log)
+    assert not veh.truncated
+    report = _report(sitl_out, "vehicle")
+    assert report["controller_losses"] == 1 and report["failsafe_wall_s"] > 0.5
+    assert not report["gave_up"]
+
+    # The killed controller's log: readable, truncated, at most ~1 s short of the kill.
+    t_lost = events[i_lost][0]
+    applied = [m["t_s"] for m in veh.messages("/sitl/timing") if m["t_s"] < t_lost]
+    t_last_command = max(applied)  # the vehicle's time of the last command it applied
+    ctl1_data = read_log(ctl1_log)
+    assert ctl1_data.truncated
+    t_ctl1_last = ctl1_data.topics["/tracker"].t_s[-1]
+    print(f"killed controller's log ends {t_last_command - t_ctl1_last:.3f} s before the kill")
+    assert 0.0 <= t_last_command - t_ctl1_last < 1.3
+    review = run_hytrack("review", str(ctl1_log), cwd=tmp_path)
+    assert review.returncode == 0
+    assert "truncated" in review.stderr and "TRUNCATED" in review.stdout
+
+    # The restarted controller: a finished log, tracking from scratch.
+    ctl2_data = read_log(ctl2_log)
+    assert not ctl2_data.truncated
+    assert _report(ctl2_out, "controller")["steps"] > 500
+    tracker = ctl2_data.messages("/tracker")
+    assert tracker[0]["t_s"] > t_lost  # it started after the loss, where the vehicle was
+    first_err, last_err = tracker[0]["position_error_m"], tracker[-1]["position_error_m"]
+    print(f"after restart |p - pd|: {first_err:.3f} m -> {last_err:.3f} m")
+    assert last_err < 0.5 * first_err and last_err < 0.3
+    jumps = ctl2_data.messages("/events/jump")
+    assert not jumps or jumps[0]["t_s"] == pytest.approx(tracker[0]["t_s"])  # h by the rule
+
+
+def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> None:
+    """Lockstep: a killed controller is reported lost (wall time) while simulated time stands
+    still; a restarted one is armed and the flight ends as if nothing had happened."""
+    base = free_base_port()
+    gcs = Peer(free_base_port())
+    gcs_out = str(gcs.sock.getsockname()[1])
+    common = ("--base-port", str(base), "--gcs-out-port", gcs_out)
+    veh_log = tmp_path / "vehicle.mcap"
+    sitl = spawn_hytrack("sitl", "--duration", "2", "--log", str(veh_log), *common, cwd=tmp_path)
+    ctl1 = spawn_hytrack("ctl", "--log", str(tmp_path / "ctl1.mcap"), *common, cwd=tmp_path)
+    ctl2: subprocess.Popen[bytes] | None = None
+    try:
+        _arm(gcs, base + 2)
+        _sim_time_reaches(gcs, 0.2)
+        ctl1.send_signal(signal.SIGKILL)
+        ctl1.wait(10)
+        _wait_statustext(base + 1, "controller lost", 5.0)
+        ctl2 = spawn_hytrack("ctl", "--log", str(tmp_path / "ctl2.mcap"), *common, cwd=tmp_path)
+        _arm(gcs, base + 2)
+        sitl_out, _ = sitl.communicate(timeout=120)  # the vehicle flies to the end
+    finally:
+        for p in (ctl1, ctl2, sitl):
+            if p is not None:
+                stop(p)
+        gcs.close()
+    assert sitl.returncode == 0
+    assert ctl2 is not None and ctl2.returncode == 0  # SIGTERM from stop(): a clean end
+    report = _report(sitl_out, "vehicle")
+    assert report["finished"] and report["controller_losses"] == 1
+    log = read_log(veh_log)
+    names = [e for _, e, _ in _events(veh_log)]
+    assert names[names.index("controller_lost") :][:2] == ["controller_lost", "failsafe_on"]
+    assert "controller_recovered" in names and "failsafe_off" in names
+    t = log.topics["/sitl/ground_truth"].log_time_ns
+    assert len(t) == 501 and all(b - a == 4_000_000 for a, b in itertools.pairwise(t))
+    ctl2_log = read_log(tmp_path / "ctl2.mcap")
+    assert not ctl2_log.truncated and ctl2_log.count("/tracker") > 10
+    lost_events = [e for e in _events(tmp_path / "ctl2.mcap") if e[1] == "vehicle_lost"]
+    assert lost_events == []  # the vehicle said its flight ended (POWEROFF heartbeat)
+
+
+@pytest.mark.parametrize("victim", ["ctl", "sitl"])
+def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path, victim: str) -> None:
+    run_dir = tmp_path / "run"
+    proc = spawn_hytrack(
+        "fly", "--duration", "600", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(run_dir), "--quiet",
+        cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        pids: list[int] = []
+        while time.monotonic() < deadline:
+            pids = _children_of_run(run_dir)
+            if len(pids) == 2 and (run_dir / "controller.mcap").exists():
+                break
+            time.sleep(0.1)
+        time.sleep(1.0)  # flying
+        target = next(p for p in pids if f"\0{victim}\0" in Path(f"/proc/{p}/cmdline").read_text())
+        os.kill(target, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        stop(proc)
+    assert proc.returncode == 1
+    assert _children_of_run(run_dir) == []
+    assert f"{victim} exited with code -9" in out.decode(errors="replace")
+    assert math.isfinite(read_log(run_dir / "run.mcap").time_range_s()[1])
