@@ -19,12 +19,17 @@ Failsafes (``[failsafe]``, :mod:`flightctl.failsafe`):
   is a lost link: ``/link`` event, STATUSTEXT (CRITICAL), heartbeat ``MAV_STATE_CRITICAL``,
   SYS_STATUS without the state sensors' health, counted in the report. In real time an armed
   controller then commands :func:`flightctl.failsafe.open_loop_hover` (the last command is
-  held until then) and, when states come back, starts the tracker afresh: fresh ``q0``, ``h``
-  by the jump rule at the first step, as a restarted controller would. In lockstep the vehicle
-  waits, simulated time stands still, and the tracker simply continues.
+  held until then). In lockstep the vehicle waits and simulated time stands still.
 * Assumption 2 (:mod:`flightctl.assumption2`): ``|F|`` of (6) below ``min_thrust_accel_m_s2``
-  is a fault: the tracker does not run, :func:`flightctl.failsafe.brake_hover` is commanded on
-  the fresh state, and the tracker starts afresh when ``|F|`` is back above the margin.
+  is a fault: the tracker does not run and :func:`flightctl.failsafe.brake_hover` is commanded
+  on the fresh state until ``|F|`` is back above the margin.
+
+When states come back, or ``|F|`` does, the tracker resumes with its memory: ``q0`` is carried
+to the new thrust direction by parallel transport, which does not depend on the time elapsed
+(:mod:`flightctl.tracker.attitude`), and ``h`` is tested by the jump rule (13) at every step
+anyway, so the memory is as valid after a gap as after one period. Resetting it would set the
+free yaw of ``q0`` back to zero and start a yaw transient for nothing. Only a new process (a
+restart) or arming starts afresh: ``q0`` from the first state, ``h`` by the jump rule.
 * A vehicle that says its flight ended (POWEROFF heartbeat) is not reported lost.
 """
 
@@ -203,13 +208,12 @@ class Controller:
             if self.failsafe_since is not None:
                 self.report.failsafe_wall_s += now - self.failsafe_since
                 self.failsafe_since = None
-                self._event("failsafe_off", "tracker restarts: fresh q0, h by the jump rule")
+                self._event("failsafe_off", "the tracker resumes with its memory")
             return
         self.report.vehicle_losses += 1
         self._event("vehicle_lost", f"no state for {change.silent_s:.3f} s (wall)")
         if self.armed and not self.options.lockstep:
             self.failsafe_since = now
-            self.memory = None  # states come back later in time: start the tracker afresh
             self._event("failsafe_on", "hover thrust m g, zero torque")
             self._statustext("vehicle link lost: failsafe hover", 2)
         else:
@@ -235,7 +239,6 @@ class Controller:
                 f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2 < {margin:g}; brake and hover",
             )
             self._statustext(f"fault: |F|={f_norm:.2f} m/s2 at t={t_s:.3f}s, hover", 2)
-        self.memory = None  # the tracker starts afresh once |F| is back
         p = self.params
         return brake_hover(
             state.v_w, state.q_wb, state.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2

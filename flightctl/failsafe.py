@@ -32,8 +32,8 @@ arrive (state path lost, command path up); otherwise the vehicle's own failsafe 
 failsafe closes the loop: it brakes its velocity (tilting at most 30 degrees), then stays level
 at the height where it stopped (yaw free, yaw rate damped). It is a local law (a vehicle upside
 down is turned over first, thrust off), not the global tracker: it only has to stop the vehicle
-and keep it in the air until a controller comes back, which then starts the tracker afresh
-(fresh ``q0``, ``h`` chosen by the jump rule at its first step, as at arming).
+and keep it in the air until a controller comes back (the same one resumes its tracker, a
+restarted one starts afresh: fresh ``q0``, ``h`` by the jump rule at its first step).
 
 *Assumption 2 fault*: the controller has a fresh state, so it commands :func:`brake_hover`
 too, instead of dividing by ``|F| ~ 0`` in (6b); stopping and levelling is the one motion that

@@ -217,6 +217,13 @@ class Vehicle:
         self._event("failsafe_off", f"armed commands again after {held:.3f} s")
         self.statustext(5, f"failsafe off after {held:.2f}s")
 
+    def _goodbye(self) -> None:
+        """The flight is over (or stopped): say so, so the silence is not taken for a loss
+        (three copies: a lossy link may drop one)."""
+        goodbye = self.codec.pack(wire.vehicle_heartbeat(wire.MAV_STATE_POWEROFF))
+        for _ in range(3):
+            self.endpoint.send(goodbye, self.controller)
+
     def failsafe_command(self) -> Command:
         """:func:`flightctl.failsafe.brake_hover` on the true state (real-time failsafe)."""
         v = self.config.vehicle
@@ -290,16 +297,15 @@ class Vehicle:
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
         try:
             with self._log():
-                if self.options.lockstep:
-                    self._run_lockstep(stop)
-                else:
-                    self._run_realtime(stop)
+                try:
+                    if self.options.lockstep:
+                        self._run_lockstep(stop)
+                    else:
+                        self._run_realtime(stop)
+                finally:
+                    self._goodbye()  # before the log closes, which takes a while
         finally:
             gc.enable()
-            # The flight is over (or stopped): say so, so the silence is not taken for a loss.
-            self.endpoint.send(
-                self.codec.pack(wire.vehicle_heartbeat(wire.MAV_STATE_POWEROFF)), self.controller
-            )
         if self.failsafe_since is not None:
             self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
         if self._armed_at is not None:

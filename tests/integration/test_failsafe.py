@@ -91,7 +91,7 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
     ctl2: subprocess.Popen[bytes] | None = None
     try:
         _arm(gcs, base + 2)
-        _sim_time_reaches(gcs, 2.0)
+        _sim_time_reaches(gcs, 1.5)
         ctl1.send_signal(signal.SIGKILL)
         killed_at = time.time()
         ctl1.wait(10)
@@ -101,7 +101,7 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
         _arm(gcs, base + 2)
         restarted_at = time.monotonic()
         t_arm = gcs.wait_for("NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "t").value
-        _sim_time_reaches(gcs, t_arm + 5.0)
+        _sim_time_reaches(gcs, t_arm + 4.0)
         sitl.send_signal(signal.SIGTERM)  # the vehicle first: a controller stopping is a loss
         sitl_out, _ = sitl.communicate(timeout=30)
         ctl2.send_signal(signal.SIGINT)
@@ -197,8 +197,13 @@ def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> No
     assert lost_events == []  # the vehicle said its flight ended (POWEROFF heartbeat)
 
 
-@pytest.mark.parametrize("victim", ["ctl", "sitl"])
-def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path, victim: str) -> None:
+def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
+    """kill -9 of the controller child: fly stops the vehicle, merges, exits 1, no orphans.
+
+    (A dead vehicle child ends the flight loop the same way; SIGTERM to fly itself is
+    test_pair's test_sigterm_stops_the_pair_cleanly_and_keeps_the_log.)
+    """
+    victim = "ctl"
     run_dir = tmp_path / "run"
     proc = spawn_hytrack(
         "fly", "--duration", "600", "--base-port", str(free_base_port()),

@@ -67,17 +67,16 @@ def controller() -> Iterator[Controller]:
 def test_a_ground_station_raising_k_trips_the_watch_and_the_tracker_restarts(
     controller: Controller,
 ) -> None:
-    """K = 9.8 (HT_KSAT allows any K < g) with the vehicle 10 m above and climbing: u0_z ~ -K,
+    """K = 9.8 (HT_KSAT allows any K < g), the vehicle 10 m above, 0.3 m aside, climbing: u0_z ~ -K,
     so |F| falls far below the 1 m/s^2 margin (g - K = 0.01 at full saturation). The controller
-    commands level hover instead of the tracker, reports once, and starts the tracker afresh
-    when |F| is back."""
+    commands brake-and-hover instead of the tracker, reports once, and the tracker resumes with
+    its memory when |F| is back."""
     c = controller
     events: list[tuple[str, str]] = []
     c._event = lambda event, detail: events.append((event, detail))  # type: ignore[method-assign]
     ref0 = c.config.reference.at(0.0)
-    high = VehicleState(
-        (ref0[0][0], ref0[0][1], ref0[0][2] + 10.0), (0.0, 0.0, 5.0), quat.IDENTITY, (0.0,) * 3
-    )
+    p_high = (ref0[0][0] + 0.3, ref0[0][1], ref0[0][2] + 10.0)
+    high = VehicleState(p_high, (0.0, 0.0, 5.0), quat.IDENTITY, (0.0,) * 3)
     c.control(0, high)  # the tracker runs with the loaded K = 5
     assert c.report.steps == 1 and c.memory is not None
     c._on_params(replace(c.params, K=9.8))
@@ -89,7 +88,8 @@ def test_a_ground_station_raising_k_trips_the_watch_and_the_tracker_restarts(
     assert c.last_command == brake_hover(
         high.v_w, high.q_wb, high.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2
     )
-    assert c.memory is None
+    memory = c.memory
+    assert memory is not None and memory.q0_wb is not None  # kept, not reset
     c.vehicle_watch, _ = c.vehicle_watch.received(time.monotonic())  # states are arriving
     assert c.assumption2_fault and c.system_status() == wire.MAV_STATE_CRITICAL
     f = desired_thrust_accel_m_s2(high, HOVER_REF, p.gains)  # pd'' = 0 for hover
@@ -100,5 +100,5 @@ def test_a_ground_station_raising_k_trips_the_watch_and_the_tracker_restarts(
     c.control(16000, on_ref)
     assert not c.assumption2_fault and c.report.steps == 2
     assert c.system_status() == wire.MAV_STATE_ACTIVE
-    assert c.memory is not None and c.memory.q0_wb is not None  # fresh q0 from this state
+    assert c.memory is not None and c.memory.q0_wb != memory.q0_wb  # carried on to this state
     assert [e for e, _ in events].count("assumption2_cleared") == 1
