@@ -154,6 +154,7 @@ class Controller:
         self.failsafe_since: float | None = None
         """Wall time (monotonic) the real-time failsafe began; None when not in failsafe."""
         self.assumption2_fault = False
+        self._vehicle_said_goodbye = False
         self._newest_t_us: int | None = None
         self._states_new = 0
         self.last_diag: Diagnostics | None = None
@@ -361,13 +362,17 @@ class Controller:
             if change is not None:
                 self._link_change(change)
             self._count_states(states)
+        if self._vehicle_said_goodbye:  # after the states that came with it
+            self._vehicle_said_goodbye = False
+            if not self.vehicle_watch.finished:
+                self.vehicle_watch = replace(self.vehicle_watch, finished=True)
+                self._event("vehicle_finished", "the vehicle ended its flight")
         return states
 
     def _vehicle_heartbeat(self, msg: Any) -> None:
         """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
-        if msg.system_status == wire.MAV_STATE_POWEROFF and not self.vehicle_watch.finished:
-            self.vehicle_watch = replace(self.vehicle_watch, finished=True)
-            self._event("vehicle_finished", "the vehicle ended its flight")
+        if msg.system_status == wire.MAV_STATE_POWEROFF:
+            self._vehicle_said_goodbye = True
 
     def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
         if self.last_t_us is not None and t_us == self.last_t_us and self.last_packet is not None:
