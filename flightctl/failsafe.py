@@ -26,7 +26,11 @@ Notes
 fresh state every feedback is open loop on stale data: a torque computed from the last known
 rate keeps pushing after the rate it damps has gone, and motors off drops the vehicle for what
 is most often a short glitch. The vehicle applies it only if the controller's commands still
-arrive (state path lost, command path up); otherwise the vehicle's own failsafe takes over.
+arrive (state path lost, command path up), and only until its own failsafe takes over: a
+command repeated for an old state is no answer to a new one, so after ``failsafe_s`` without
+answers the vehicle flies :func:`brake_hover` on its true state. In real time a lost state
+path is thus met in three layers: the last command (up to ``hold_s``), the controller's open
+loop hover (up to ``failsafe_s``), then the vehicle's closed-loop brake and hover.
 
 *Vehicle without commands* (:func:`brake_hover`): the vehicle has its true state, so its
 failsafe closes the loop: it brakes its velocity (tilting at most 30 degrees), then stays level

@@ -381,7 +381,8 @@ class Vehicle:
         sent_at: dict[int, float] = {}
         last_applied_us: int | None = None
         """A command repeated for the state last answered still applies (the controller's
-        failsafe while it gets no states is such a repeat)."""
+        failsafe while it gets no states is such a repeat), but it is no answer: only answers
+        to new states keep the controller from being lost."""
         self.log_truth(0)
         sent_at[0] = self.send_state()
         start_wall: float | None = None
@@ -399,18 +400,21 @@ class Vehicle:
                         if t_us not in sent_at and not repeat:
                             self.report.stale_commands += 1
                             continue
+                        if repeat:  # no new answer: applies, but does not count as one
+                            if self.failsafe_since is None:
+                                command = cmd
+                            continue
                         self._heard_controller()
                         if not armed and start_wall is None and self.options.hold_until_armed:
                             continue
                         if start_wall is None:
                             start_wall = self._armed_at = time.perf_counter()
                             self._armed_seen = True
-                        if not repeat:
-                            latency = time.perf_counter() - sent_at.pop(t_us)
-                            for old in [t for t in sent_at if t < t_us]:
-                                del sent_at[old]  # superseded: never applied
-                            self.log_latency(t_us, latency)
-                            last_applied_us = t_us
+                        latency = time.perf_counter() - sent_at.pop(t_us)
+                        for old in [t for t in sent_at if t < t_us]:
+                            del sent_at[old]  # superseded: never applied
+                        self.log_latency(t_us, latency)
+                        last_applied_us = t_us
                         if self.failsafe_since is not None:
                             if not armed:
                                 continue  # after a loss, only an armed controller takes over
