@@ -158,7 +158,9 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
     assert tracker[0]["t_s"] > t_lost  # it started after the loss, where the vehicle was
     first_err, last_err = tracker[0]["position_error_m"], tracker[-1]["position_error_m"]
     print(f"after restart |p - pd|: {first_err:.3f} m -> {last_err:.3f} m")
-    assert last_err < 0.5 * first_err and last_err < 0.3
+    # From 0.6-2 m (the longer the restart took, the farther the reference went) to a
+    # fraction of it in 4 s: 1.06 -> 0.09, 0.65 -> 0.12, 2.00 -> 0.26 m in our runs.
+    assert last_err < 0.35 * first_err and last_err < 0.5
     jumps = ctl2_data.messages("/events/jump")
     assert not jumps or jumps[0]["t_s"] == pytest.approx(tracker[0]["t_s"])  # h by the rule
 
