@@ -146,12 +146,23 @@ def _height_loss(log: LogData) -> tuple[float | None, float | None]:
     return _f(drop[k]), _f(ts[k])
 
 
+def _ended_early(log: LogData) -> str | None:
+    """The log process's word that its producer died without closing the log, if any."""
+    for m in log.messages(schemas.LOG):
+        if m.get("name") == "logsink" and "ended without closing its log" in m.get("message", ""):
+            return str(m["message"])
+    return None
+
+
 def summarize(log: LogData) -> dict[str, Any]:
     """The review summary of a log (JSON-serialisable; see docs/telemetry.md).
 
-    Keys: ``file``, ``truncated``, ``stop_reason``, ``params`` (the resolved config from
-    ``config_json``, None if absent), ``versions``, ``t_start_s``, ``t_end_s``, ``duration_s``,
-    ``jumps`` (``[{t_s, h_before, h_after, V2_before, V2_after, eta1, rule}]``), ``jump_count``,
+    Keys: ``file``, ``truncated``, ``stop_reason``, ``ended_early`` (the log process's ``/log``
+    error when the process it logged for died without closing the log, e.g. ``kill -9``: the
+    file is complete but the run's telemetry stops there; None otherwise), ``params`` (the
+    resolved config from ``config_json``, None if absent), ``versions``, ``t_start_s``,
+    ``t_end_s``, ``duration_s``, ``jumps`` (``[{t_s, h_before, h_after, V2_before, V2_after,
+    eta1, rule}]``), ``jump_count``,
     ``tracker_jump_flags`` (steps with ``/tracker.jump`` set, a cross-check),
     ``position_error_m`` and ``omega_error_rad_s`` (``initial``, ``final``, ``max``,
     ``t_max_s``, ``t_below_0.1``, ``t_below_0.01``: the time after which the error stays below
@@ -172,6 +183,7 @@ def summarize(log: LogData) -> dict[str, Any]:
         "file": str(log.path),
         "truncated": log.truncated,
         "stop_reason": log.stop_reason,
+        "ended_early": _ended_early(log),
         "params": log.config,
         "versions": meta,
         "t_start_s": None if rng is None else _f(rng[0]),
@@ -315,7 +327,12 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     With ``topics``, the per-topic statistics table (``summary["topic_stats"]``) follows.
     """
     lines: list[str] = [f"hytrack review: {summary.get('file', '?')}"]
-    state = "TRUNCATED: " + str(summary.get("stop_reason")) if summary["truncated"] else "complete"
+    if summary["truncated"]:
+        state = "TRUNCATED: " + str(summary.get("stop_reason"))
+    elif summary.get("ended_early"):
+        state = "ENDED EARLY (truncated run, complete file): " + str(summary["ended_early"])
+    else:
+        state = "complete"
     lines.append(
         f"  run          {_num(summary['duration_s'], '.3f', 's')} of simulated time"
         f" (t = {_num(summary['t_start_s'], '.3f')} .. {_num(summary['t_end_s'], '.3f')} s),"
@@ -540,6 +557,12 @@ def main(argv: list[str] | None = None) -> int:
         if run.log.truncated:
             print(
                 f"hytrack review: warning: {path} is truncated: {run.log.stop_reason}",
+                file=sys.stderr,
+            )
+        elif run.summary.get("ended_early"):
+            print(
+                f"hytrack review: warning: {path} is truncated at the run's end:"
+                f" {run.summary['ended_early']}",
                 file=sys.stderr,
             )
     for run in runs:  # before anything is written

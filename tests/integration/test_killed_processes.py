@@ -25,6 +25,37 @@ DETECT_BOUND_S = 0.5
 """The vehicle must go to failsafe within this long of a ``kill -9`` of the controller."""
 
 
+def _parents() -> dict[int, int]:
+    """pid -> parent pid of every process (from /proc)."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            out[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    return out
+
+
+def _descendants(pid: int) -> set[int]:
+    parents = _parents()
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parents.items() if pp in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    """Running, not a zombie waiting for its parent."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def _report(out: bytes, name: str) -> dict:
     for line in out.decode(errors="replace").splitlines():
         if line.startswith(f"{name} report "):
@@ -60,24 +91,40 @@ def _events(log_path: Path) -> list[tuple[float, str, str]]:
     return [(m["t_s"], m["event"], m["detail"]) for m in read_log(log_path).messages("/link")]
 
 
-def _wait_statustext(port: int, fragment: str, timeout_s: float) -> float:
-    """Listen on ``port`` (the dead controller's) for the vehicle's STATUSTEXT; its wall time."""
-    listener = Peer(port, system=1, component=1)
+def _listen(port: int, timeout_s: float = 5.0) -> Peer:
+    """Bind ``port`` as soon as a killed process has let it go."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return Peer(port, system=1, component=1)
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.001)
+
+
+def _wait_statustext(port: int, fragment: str, timeout_s: float) -> float | None:
+    """Listen on ``port`` (the dead controller's) for the vehicle's STATUSTEXT: its wall time,
+    or None when it went out before the port could be bound (a very loaded machine)."""
+    listener = _listen(port)
     try:
         msg = listener.wait_for(
             "STATUSTEXT", timeout_s, where=lambda m: fragment in m.text.rstrip("\0")
         )
-        assert msg.severity == mavlink.MAV_SEVERITY_CRITICAL
-        return time.time()
+    except AssertionError:
+        return None
     finally:
         listener.close()
+    assert msg.severity == mavlink.MAV_SEVERITY_CRITICAL
+    return time.time()
 
 
 def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> None:
     """kill -9 of the controller mid-flight; a new controller on the same ports takes over.
 
     The vehicle detects the loss within 0.5 s and levels itself; the killed controller's log
-    is readable, flagged truncated and loses at most about a second; the restarted controller
+    (finished by its log process) is readable, says the run ended early and loses at most about
+    a second (in practice the log process's 50 ms batch); the restarted controller
     (armed through its GCS port) tracks again from a fresh q0 with h by the jump rule; SIGINT to
     the controller and SIGTERM to the vehicle then end both with finished logs.
     """
@@ -94,9 +141,8 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
         _sim_time_reaches(gcs, 1.5)
         ctl1.send_signal(signal.SIGKILL)
         killed_at = time.time()
+        detected_at = _wait_statustext(base + 1, "controller lost", 2.0)
         ctl1.wait(10)
-        detected_at = _wait_statustext(base + 1, "controller lost", 5.0)
-        detect_s = detected_at - killed_at
         ctl2 = spawn_hytrack("ctl", "--log", str(ctl2_log), *common, cwd=tmp_path)
         _arm(gcs, base + 2)
         restarted_at = time.monotonic()
@@ -111,8 +157,6 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
             if p is not None:
                 stop(p)
         gcs.close()
-    print(f"kill -9 -> vehicle failsafe: {detect_s * 1000:.0f} ms (wall)")
-    assert 0.0 < detect_s < DETECT_BOUND_S
     assert ctl2.returncode == 0 and sitl.returncode == 0  # clean stops
     assert time.monotonic() - restarted_at < 60
 
@@ -137,18 +181,27 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
     assert report["failsafe_wall_s"] > 0.5
     assert not report["gave_up"]
 
-    # The killed controller's log: readable, truncated, at most ~1 s short of the kill.
+    # The killed controller's log: readable, says it ended early, at most ~1 s short of the kill.
     t_lost = events[i_lost][0]
     applied = [m["t_s"] for m in veh.messages("/sitl/timing") if m["t_s"] < t_lost]
     t_last_command = max(applied)  # the vehicle's time of the last command it applied
+    # kill -> failsafe, wall: on the wire (kill to STATUSTEXT) when it could be caught, and
+    # from the vehicle's log (real time: simulated s = wall s), from its last command on
+    # (the kill came after that command left, so this bounds the delay from above).
+    detect_log_s = t_lost - t_last_command
+    detect_wire = "missed" if detected_at is None else f"{(detected_at - killed_at) * 1e3:.0f} ms"
+    print(f"kill -9 -> vehicle failsafe: {detect_wire} on the wire, <= {detect_log_s * 1e3:.0f} ms")
+    assert 0.0 < detect_log_s < DETECT_BOUND_S
+    if detected_at is not None:
+        assert 0.0 < detected_at - killed_at < DETECT_BOUND_S
     ctl1_data = read_log(ctl1_log)
-    assert ctl1_data.truncated
     t_ctl1_last = ctl1_data.topics["/tracker"].t_s[-1]
     print(f"killed controller's log ends {t_last_command - t_ctl1_last:.3f} s before the kill")
     assert 0.0 <= t_last_command - t_ctl1_last < 1.3
     review = run_hytrack("review", str(ctl1_log), cwd=tmp_path)
     assert review.returncode == 0
-    assert "truncated" in review.stderr and "TRUNCATED" in review.stdout
+    assert "is truncated at the run's end" in review.stderr and "killed?" in review.stderr
+    assert "ENDED EARLY" in review.stdout
 
     # The restarted controller: a finished log, tracking from scratch.
     ctl2_data = read_log(ctl2_log)
@@ -180,8 +233,8 @@ def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> No
         _arm(gcs, base + 2)
         _sim_time_reaches(gcs, 0.2)
         ctl1.send_signal(signal.SIGKILL)
+        _wait_statustext(base + 1, "controller lost", 2.0)
         ctl1.wait(10)
-        _wait_statustext(base + 1, "controller lost", 5.0)
         ctl2 = spawn_hytrack("ctl", "--log", str(tmp_path / "ctl2.mcap"), *common, cwd=tmp_path)
         _arm(gcs, base + 2)
         sitl_out, _ = sitl.communicate(timeout=120)  # the vehicle flies to the end
@@ -214,6 +267,7 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
     """
     victim = "ctl"
     run_dir = tmp_path / "run"
+    tree: set[int] = set()
     proc = spawn_hytrack(
         "fly", "--duration", "600", "--base-port", str(free_base_port()),
         "--gcs-out-port", str(free_base_port()), "--run-dir", str(run_dir), "--quiet",
@@ -228,6 +282,8 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
                 break
             time.sleep(0.1)
         time.sleep(1.0)  # flying
+        tree = _descendants(proc.pid)
+        assert len(tree) >= 4  # ctl and sitl, each with its log process
         target = next(p for p in pids if f"\0{victim}\0" in Path(f"/proc/{p}/cmdline").read_text())
         os.kill(target, signal.SIGKILL)
         out, _ = proc.communicate(timeout=60)
@@ -235,5 +291,6 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
         stop(proc)
     assert proc.returncode == 1
     assert _children_of_run(run_dir) == []
+    assert [p for p in tree if _alive(p)] == []  # log processes included
     assert f"{victim} exited with code -9" in out.decode(errors="replace")
     assert math.isfinite(read_log(run_dir / "run.mcap").time_range_s()[1])
