@@ -358,6 +358,30 @@ def test_review_of_truncated_log(tmp_path: Path, capsys: pytest.CaptureFixture[s
     w.close()
 
 
+def test_review_of_a_log_whose_process_was_killed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A complete file whose log process says its producer died: the run ended early."""
+    path = tmp_path / "killed.mcap"
+    w = write_run(path, duration_s=1.0, dt_s=0.01, close=False)
+    w.write_log(
+        1_000_000_000,
+        schemas.LogLevel.ERROR,
+        "the controller process ended without closing its log (killed?): the log ends with"
+        " the last records it sent",
+        name="logsink",
+    )
+    w.close()
+    assert main([str(path)]) == 0
+    captured = capsys.readouterr()
+    assert "ENDED EARLY (truncated run, complete file): the controller process" in captured.out
+    assert "is truncated at the run's end: the controller process ended" in captured.err
+    assert summarize(read_log(path))["truncated"] is False
+    clean = tmp_path / "clean.mcap"
+    write_run(clean, duration_s=1.0, dt_s=0.01)
+    assert summarize(read_log(clean))["ended_early"] is None
+
+
 # ---------------------------------------------------------------------------------------------
 # Runs of the two-process pair: /sitl/timing, /ctl/timing, /link
 # ---------------------------------------------------------------------------------------------
