@@ -196,7 +196,13 @@ class Controller:
 
     # -- failsafes ------------------------------------------------------------------------
     def _watch_vehicle(self, now: float) -> None:
-        """Each loop turn: a vehicle silent for the timeout is lost."""
+        """Each loop turn: a vehicle silent for the timeout is lost.
+
+        Not while datagrams wait to be read: after this process itself was kept off the CPU,
+        the states are in the socket, not missing.
+        """
+        if not self.vehicle_watch.due(now) or wait_readable([self.link], 0.0):
+            return
         self.vehicle_watch, change = self.vehicle_watch.tick(now)
         if change is not None:
             self._link_change(change)
@@ -221,12 +227,15 @@ class Controller:
             self._statustext("vehicle link lost", 2)
 
     def _failsafe_packet(self, t_us: int) -> bytes:
-        """The real-time failsafe without states, answering the last state seen (``t_us``)."""
-        command = open_loop_hover(self.params.mass_kg, self.params.gravity_m_s2)
+        """The real-time failsafe without states, answering the last state seen (``t_us``);
+        zero thrust once a ground station disarmed."""
+        p = self.params
+        command = open_loop_hover(p.mass_kg, p.gravity_m_s2) if self.armed else ZERO_COMMAND
         self.last_command = command
         self.report.failsafe_commands += 1
-        msg = wire.actuator_controls(t_us, command, self.armed, self.options.lockstep, self.scale)
-        return self.codec.pack(msg)
+        return self.codec.pack_actuator_controls(
+            t_us, command, self.armed, self.options.lockstep, self.scale
+        )
 
     def _assumption2_command(self, t_s: float, state: VehicleState, f_norm: float) -> Command:
         """The safe command while ``|F|`` is below the margin (no division by ``|F|``)."""

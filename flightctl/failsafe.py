@@ -155,13 +155,18 @@ class LinkWatch:
             change = LinkChange("recovered", now_s - self.last_rx_s)
         return replace(self, last_rx_s=now_s, lost=False, finished=False), change
 
+    def due(self, now_s: float) -> bool:
+        """Would :meth:`tick` report a loss at ``now_s``?"""
+        if self.lost or self.finished or self.last_rx_s is None:
+            return False
+        return now_s - self.last_rx_s > self.timeout_s
+
     def tick(self, now_s: float) -> tuple[LinkWatch, LinkChange | None]:
         """Check the silence at ``now_s`` (call it often: each loop iteration)."""
-        if self.lost or self.finished or self.last_rx_s is None:
+        if not self.due(now_s):
             return self, None
+        assert self.last_rx_s is not None
         silent = now_s - self.last_rx_s
-        if silent <= self.timeout_s:
-            return self, None
         return replace(self, lost=True, losses=self.losses + 1), LinkChange("lost", silent)
 
     def silent_s(self, now_s: float) -> float:

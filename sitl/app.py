@@ -183,8 +183,15 @@ class Vehicle:
             self._link_change(change)
 
     def _watch_controller(self) -> None:
-        """Each loop turn: a silent controller becomes lost (and, once flying, the failsafe)."""
-        self.controller_watch, change = self.controller_watch.tick(time.monotonic())
+        """Each loop turn: a silent controller becomes lost (and, once flying, the failsafe).
+
+        Not while datagrams wait to be read: after this process itself was kept off the CPU,
+        the answers are in the socket, not missing.
+        """
+        now = time.monotonic()
+        if not self.controller_watch.due(now) or wait_readable([self.endpoint], 0.0):
+            return
+        self.controller_watch, change = self.controller_watch.tick(now)
         if change is not None:
             self._link_change(change)
 

@@ -282,8 +282,10 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
                 break
             time.sleep(0.1)
         time.sleep(1.0)  # flying
-        tree = _descendants(proc.pid)
-        assert len(tree) >= 4  # ctl and sitl, each with its log process
+        while time.monotonic() < deadline and len(tree) < 4:
+            tree = _descendants(proc.pid)  # ctl and sitl, each with its log process
+            time.sleep(0.1)
+        assert len(tree) >= 4, tree
         target = next(p for p in pids if f"\0{victim}\0" in Path(f"/proc/{p}/cmdline").read_text())
         os.kill(target, signal.SIGKILL)
         out, _ = proc.communicate(timeout=60)

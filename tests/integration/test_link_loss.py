@@ -197,3 +197,45 @@ def test_vehicle_counts_only_new_answers_and_flies_its_own_failsafe(tmp_path: Pa
     assert names[-4:] == ["controller_lost", "failsafe_on", "controller_recovered", "failsafe_off"]
     report = _report(out, "vehicle")
     assert report["controller_losses"] == len(lost) and report["failsafe_wall_s"] > 0.5
+
+
+def test_lockstep_vehicle_reports_a_silent_controller_and_gives_up(tmp_path: Path) -> None:
+    """Lockstep, [failsafe] failsafe_s = 0.2, give_up_s = 1: a controller that stops answering
+    is reported lost (simulated time stands still) and the vehicle ends with exit code 3."""
+    base = free_base_port()
+    cfg = tmp_path / "quick.toml"
+    cfg.write_text("[failsafe]\nfailsafe_s = 0.2\ngive_up_s = 1.0\n")
+    log = tmp_path / "vehicle.mcap"
+    controller = Peer(base + 1, system=1, component=1)
+    proc = spawn_hytrack(
+        "sitl", "--config", str(cfg), "--base-port", str(base), "--log", str(log), cwd=tmp_path
+    )
+    hover = Command(HOVER_N, (0.0, 0.0, 0.0))
+    texts: list[tuple[float, str]] = []
+    answered = 0
+    last_answer = time.monotonic()
+    try:
+        while answered < 50:  # 50 control periods, then silence
+            for m, _ in controller.receive(1.0):
+                if m.get_type() == "ODOMETRY":
+                    cmd = wire.actuator_controls(m.time_usec, hover, True, True, SCALE)
+                    controller.sock.sendto(cmd.pack(controller.mav), ("127.0.0.1", base))
+                    answered, last_answer = answered + 1, time.monotonic()
+        deadline = time.monotonic() + 30
+        while proc.poll() is None and time.monotonic() < deadline:
+            for m, _ in controller.receive(0.05):
+                if m.get_type() == "STATUSTEXT":
+                    texts.append((time.monotonic(), m.text.rstrip("\0")))
+        ended = time.monotonic()
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        stop(proc)
+        controller.close()
+    assert proc.returncode == 3
+    assert 1.0 <= ended - last_answer < 10.0
+    lost_at = next(t for t, text in texts if "controller lost: waiting" in text)
+    assert 0.2 <= lost_at - last_answer < 0.8
+    events = [m["event"] for m in read_log(log).messages("/link")]
+    assert events[-3:] == ["controller_lost", "failsafe_on", "gave_up"]
+    report = _report(out, "vehicle")
+    assert report["gave_up"] and report["controller_losses"] == 1 and report["steps"] == 49

@@ -89,7 +89,8 @@ def test_a_peer_that_never_talked_is_not_lost() -> None:
 def test_lost_once_after_the_timeout_then_recovered_with_the_outage() -> None:
     w, _ = LinkWatch(0.25).received(10.0)
     w, change = w.tick(10.25)
-    assert change is None  # exactly the timeout: not yet
+    assert change is None and not w.due(10.25)  # exactly the timeout: not yet
+    assert w.due(10.2501)
     w, change = w.tick(10.2501)
     assert change == LinkChange("lost", pytest.approx(0.2501)) and w.lost and w.losses == 1
     w, again = w.tick(12.0)
