@@ -485,9 +485,6 @@ class Controller:
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> ControllerReport:
-        # Load the compiled math from its cache now: loaded at the first armed state, it would stall
-        # the loop for a tenth of a second or more, which the failsafe would take for a loss.
-        warm_up(self.config)
         if self.options.log_path is not None:
             self.writer = OffloadedWriter(
                 self.options.log_path,

@@ -300,9 +300,6 @@ class Vehicle:
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> VehicleReport:
-        # Load the compiled math from its cache now: loaded at the first step, it would stall
-        # the loop for a tenth of a second or more, which the controller would take for a loss.
-        warm_up(self.config)
         gc.collect()
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
         try:
