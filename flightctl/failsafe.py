@@ -14,8 +14,8 @@ hold_s                   0.1      controller, real time: the last command is hel
 failsafe_s               0.25     a peer silent this long is lost: the vehicle applies its own
                                   failsafe (real time, :func:`brake_hover`), both processes
                                   report; in (0, 60]
-give_up_s                30.0     vehicle: stop (exit code 3) after this long without any
-                                  command; in (failsafe_s, 86400]
+give_up_s                30.0     vehicle: stop (exit code 3) after this long without an
+                                  answer to a new state; in (failsafe_s, 86400]
 min_thrust_accel_m_s2    1.0      Assumption 2 watch: ``|F|`` of (6) below this is a fault
                                   (:mod:`flightctl.assumption2`); in (0, g - K - max|pd''_z|)
 =======================  =======  ==============================================================
