@@ -19,7 +19,8 @@ flightctl.logsink``) that runs the real writer. The child is a plain consumer:
   and all. Either way at most the producer's unsent batch is lost.
 * A message the child's writer refuses (a NaN, a schema break) becomes a ``/log`` error
   line instead of ending the log.
-* The child leaves any CPU pinning of its parent: it may run on whatever core is idle.
+* The child runs in the idle scheduling class, off its parent's CPU when the parent is pinned
+  to one: it writes on CPU time the control loop does not want.
 """
 
 from __future__ import annotations
@@ -351,12 +352,31 @@ def serve(stream: IO[bytes]) -> int:
     return 0
 
 
+def _stay_out_of_the_way() -> None:
+    """Run only on CPU time the control loop does not want.
+
+    Pinned to one CPU (inherited from a producer started with ``--pin-cpu``), move to the
+    others; and take the idle scheduling class (nice 19 where there is none), so a record
+    batch never preempts a control step. A full pipe makes the producer wait, which frees a
+    CPU for this process: the log cannot fall behind without bound.
+    """
+    if hasattr(os, "sched_getaffinity"):
+        inherited = os.sched_getaffinity(0)
+        others = set(range(os.cpu_count() or 1)) - inherited
+        if len(inherited) == 1 and others:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(0, others)
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # type: ignore[attr-defined]
+    except (AttributeError, OSError):
+        with contextlib.suppress(OSError):
+            os.nice(19)
+
+
 def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the producer decides when the log ends
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    if hasattr(os, "sched_setaffinity"):
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    _stay_out_of_the_way()
     return serve(sys.stdin.buffer)
 
 
