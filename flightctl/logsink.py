@@ -1,26 +1,28 @@
-"""The MCAP log written by a helper process, off the control loop's core.
+"""The MCAP log of a pair process, written by a log process once the run ends.
 
-Encoding and writing a controller step (seven JSON messages, zstd chunks) costs the loop
-about as much as the tracker and the wire together. :class:`OffloadedWriter` has the
-:class:`logs.writer.TelemetryWriter` interface the process shells use (``write``,
-``write_log``, ``close``) plus :meth:`OffloadedWriter.log_step`; it packs each call into a
-compact binary record, batches records, and pipes them to a child process (``python -m
-flightctl.logsink``) that runs the real writer. The child is a plain consumer:
+Encoding and writing a controller step (seven JSON messages, zstd chunks) costs about as much
+as the tracker and the wire together, and doing it in a second process *during* a lockstep
+run slows the pair down even from the other CPU (measured 2-3x on these 2-CPU machines).
+So :class:`OffloadedWriter`, which has the :class:`logs.writer.TelemetryWriter` interface the
+process shells use (``write``, ``write_log``, ``close``) plus :meth:`OffloadedWriter.log_step`
+and :meth:`OffloadedWriter.log_state`, packs each call into a compact binary record, batches
+records, and pipes them to a log process (:mod:`flightctl.logspool`) that only spools them to
+``<log>.spool`` while the run lasts and writes the MCAP file from the spool at its end:
 
 * A controller step travels as one ``struct`` record of its float fields (about 3 us to
-  pack, against about 60 us to log in place); the child rebuilds the frozen dataclasses
-  exactly (float64 in, float64 out) and calls :func:`flightctl.steplog.log_step`, so the file
-  holds the same messages as a log written in place (tested).
-* Records are flushed to the pipe every ``FLUSH_INTERVAL_S`` of wall time or 64 KiB. A full
-  pipe blocks the writer: a slow disk slows the run down rather than dropping data.
-* The child ignores SIGINT and SIGTERM and stops at the end of its input. When the producer
-  closes the writer it sends a close record; when the producer dies (``kill -9``) the input
-  just ends, and the child writes a ``/log`` error saying so and finishes the file, footer
-  and all. Either way at most the producer's unsent batch is lost.
-* A message the child's writer refuses (a NaN, a schema break) becomes a ``/log`` error
-  line instead of ending the log.
-* The child runs in the idle scheduling class, off its parent's CPU when the parent is pinned
-  to one: it writes on CPU time the control loop does not want.
+  pack, against about 60 us to log in place); :func:`write_log_from_spool` rebuilds the frozen
+  dataclasses exactly (float64 in, float64 out) and calls :func:`flightctl.steplog.log_step`,
+  so the file holds the same messages as a log written in place (tested).
+* Records go down the pipe every ``FLUSH_INTERVAL_S`` of wall time or 64 KiB, and the log
+  process hands them to the OS at once: a crash of either process loses at most that batch.
+* The log process ignores SIGINT and SIGTERM and stops at the end of its input. When the
+  producer closes the writer it sends a close record and waits for the log to be written;
+  when the producer dies (``kill -9``) the input just ends, and the log is written with a
+  ``/log`` error saying so, footer and all. A spool left by a log process killed itself is
+  written with ``python -m flightctl.logspool --recover SPOOL``.
+* A message the writer refuses (a NaN, a schema break) becomes a ``/log`` error line instead
+  of ending the log.
+* While the run lasts the MCAP file exists but is empty.
 """
 
 from __future__ import annotations
@@ -29,7 +31,6 @@ import contextlib
 import dataclasses
 import os
 import pickle
-import signal
 import struct
 import subprocess
 import sys
@@ -39,6 +40,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from flightctl.errors import HytrackError
+from flightctl.logspool import HEADER as _HEADER
+from flightctl.logspool import read_exact
 from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
 from logs import schemas
 
@@ -47,8 +50,6 @@ FLUSH_INTERVAL_S = 0.05
 _FLUSH_BYTES = 1 << 16
 _PIPE_BYTES = 1 << 20
 
-_HEADER = struct.Struct("<IB")
-"""Record header: payload length [bytes], kind."""
 _OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = b"OSVWLC"
 _RULES = ("paper", "measured")
 
@@ -158,7 +159,7 @@ class OffloadedWriter:
         except OSError as exc:
             raise LogSinkError(f"cannot write the log {self.path}: {exc.strerror}") from None
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "flightctl.logsink"],
+            [sys.executable, "-m", "flightctl.logspool"],
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
             stderr=None,
@@ -241,7 +242,7 @@ class OffloadedWriter:
                 pipe.close()
         print(f"hytrack: warning: {why}; {self.path} ends here", file=sys.stderr)
 
-    def close(self, timeout_s: float = 30.0) -> None:
+    def close(self, timeout_s: float = 600.0) -> None:
         """Send the close record and wait for the log process to finish the file."""
         if self._pipe is not None:
             self._record(_CLOSE, b"")
@@ -279,106 +280,79 @@ def _grow_pipe(pipe: IO[bytes]) -> None:
 # --- the log process ------------------------------------------------------------------------
 
 
-def _read_exact(stream: IO[bytes], n: int) -> bytes | None:
-    data = stream.read(n)
-    return data if data is not None and len(data) == n else None
+def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = False) -> Path:
+    """Write the MCAP log that a spool file describes; remove the spool; the log's path.
 
-
-def serve(stream: IO[bytes]) -> int:
-    """Write the log described by the records on ``stream`` until it ends; the exit code."""
+    ``recovered``: the spool was left by a log process that did not finish (``--recover``).
+    """
     from flightctl.steplog import log_step
     from flightctl.telemetry import vehicle_state_message
     from logs.writer import TelemetryWriter
 
-    header = _read_exact(stream, _HEADER.size)
-    if header is None or header[4] != _OPEN:
-        print("hytrack logsink: no open record on input", file=sys.stderr)
-        return 2
-    payload = _read_exact(stream, _HEADER.unpack(header)[0])
-    if payload is None:
-        return 2
-    path, metadata, config_toml, name = pickle.loads(payload)
-    refused = 0
-    last_t_ns = 0
-    with TelemetryWriter(path, metadata=metadata, config_toml=config_toml) as writer:
-        clean = False
-        while True:
-            header = _read_exact(stream, _HEADER.size)
-            if header is None:
-                break
-            size, kind = _HEADER.unpack(header)
-            payload = _read_exact(stream, size)
-            if payload is None:
-                break
-            if kind == _CLOSE:
-                clean = True
-                break
-            try:
-                if kind == _STEP:
-                    t_us, rule, *floats = _STEP_RECORD.unpack(payload)
-                    state, ref, command, applied, diag = _unpack_step(floats)
-                    last_t_ns = t_us * 1000
-                    log_step(writer, t_us, state, ref, command, applied, diag, _RULES[rule])
-                elif kind == _STATE:
-                    t_us, topic, *f = _STATE_RECORD.unpack(payload)
-                    state = VehicleState(
-                        (f[0], f[1], f[2]), (f[3], f[4], f[5]), (f[6], f[7], f[8], f[9]),
-                        (f[10], f[11], f[12]),
-                    )  # fmt: skip
-                    last_t_ns = t_us * 1000
-                    message = vehicle_state_message(t_us / 1e6, state)
-                    writer.write(_STATE_TOPICS[topic], last_t_ns, message)
-                elif kind == _WRITE:
-                    topic, t_ns, message = pickle.loads(payload)
-                    last_t_ns = max(last_t_ns, t_ns)
-                    writer.write(topic, t_ns, message)
-                elif kind == _LOG:
-                    t_ns, level, text, log_name = pickle.loads(payload)
-                    writer.write_log(t_ns, level, text, name=log_name or name)
-            except (ValueError, TypeError) as exc:
-                refused += 1
-                if refused <= 100:
-                    writer.write_log(
-                        last_t_ns, schemas.LogLevel.ERROR, f"refused: {exc}", name="logsink"
-                    )
-        if not clean:
-            writer.write_log(
-                last_t_ns,
-                schemas.LogLevel.ERROR,
-                f"the {name} process ended without closing its log (killed?): the log ends"
-                " with the last records it sent",
-                name="logsink",
-            )
-    return 0
-
-
-def _stay_out_of_the_way() -> None:
-    """Run only on CPU time the control loop does not want.
-
-    Pinned to one CPU (inherited from a producer started with ``--pin-cpu``), move to the
-    others; and take the idle scheduling class (nice 19 where there is none), so a record
-    batch never preempts a control step. A full pipe makes the producer wait, which frees a
-    CPU for this process: the log cannot fall behind without bound.
-    """
-    if hasattr(os, "sched_getaffinity"):
-        inherited = os.sched_getaffinity(0)
-        others = set(range(os.cpu_count() or 1)) - inherited
-        if len(inherited) == 1 and others:
-            with contextlib.suppress(OSError):
-                os.sched_setaffinity(0, others)
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # type: ignore[attr-defined]
-    except (AttributeError, OSError):
-        with contextlib.suppress(OSError):
-            os.nice(19)
-
-
-def main() -> int:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the producer decides when the log ends
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    _stay_out_of_the_way()
-    return serve(sys.stdin.buffer)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    with open(spool, "rb") as stream:
+        header = read_exact(stream, _HEADER.size)
+        payload = None if header is None else read_exact(stream, _HEADER.unpack(header)[0])
+        if header is None or header[4] != _OPEN or payload is None:
+            raise LogSinkError(f"{spool}: not a hytrack log spool")
+        path, metadata, config_toml, name = pickle.loads(payload)
+        refused = 0
+        last_t_ns = 0
+        with TelemetryWriter(path, metadata=metadata, config_toml=config_toml) as writer:
+            clean = False
+            while True:
+                header = read_exact(stream, _HEADER.size)
+                if header is None:
+                    break
+                size, kind = _HEADER.unpack(header)
+                payload = read_exact(stream, size)
+                if payload is None:
+                    break
+                if kind == _CLOSE:
+                    clean = True
+                    break
+                try:
+                    if kind == _STEP:
+                        t_us, rule, *floats = _STEP_RECORD.unpack(payload)
+                        state, ref, command, applied, diag = _unpack_step(floats)
+                        last_t_ns = t_us * 1000
+                        log_step(writer, t_us, state, ref, command, applied, diag, _RULES[rule])
+                    elif kind == _STATE:
+                        t_us, topic, *f = _STATE_RECORD.unpack(payload)
+                        state = VehicleState(
+                            (f[0], f[1], f[2]), (f[3], f[4], f[5]), (f[6], f[7], f[8], f[9]),
+                            (f[10], f[11], f[12]),
+                        )  # fmt: skip
+                        last_t_ns = t_us * 1000
+                        message = vehicle_state_message(t_us / 1e6, state)
+                        writer.write(_STATE_TOPICS[topic], last_t_ns, message)
+                    elif kind == _WRITE:
+                        topic, t_ns, message = pickle.loads(payload)
+                        last_t_ns = max(last_t_ns, t_ns)
+                        writer.write(topic, t_ns, message)
+                    elif kind == _LOG:
+                        t_ns, level, text, log_name = pickle.loads(payload)
+                        writer.write_log(t_ns, level, text, name=log_name or name)
+                except (ValueError, TypeError) as exc:
+                    refused += 1
+                    if refused <= 100:
+                        writer.write_log(
+                            last_t_ns, schemas.LogLevel.ERROR, f"refused: {exc}", name="logsink"
+                        )
+            if recovered:
+                writer.write_log(
+                    last_t_ns,
+                    schemas.LogLevel.ERROR,
+                    f"recovered from {Path(spool).name}: the log process of the {name} process"
+                    " did not finish it",
+                    name="logsink",
+                )
+            elif not clean:
+                writer.write_log(
+                    last_t_ns,
+                    schemas.LogLevel.ERROR,
+                    f"the {name} process ended without closing its log (killed?): the log ends"
+                    " with the last records it sent",
+                    name="logsink",
+                )
+    Path(spool).unlink()
+    return Path(path)

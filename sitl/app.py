@@ -94,7 +94,10 @@ class VehicleReport:
     longest_silence_s: float = 0.0
     """Longest wall time between two answers of the controller, after the first."""
     flight_wall_s: float = 0.0
-    """Wall time from the first armed command to the end (the hold before arming excluded)."""
+    """Wall time from the first armed command to the end of the flight (the hold before arming
+    and the writing of the log after it excluded)."""
+    log_finish_s: float = 0.0
+    """Wall time from the end of the flight until the log was written (0 without a log)."""
     time_physics_s: float = 0.0
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
@@ -311,12 +314,14 @@ class Vehicle:
                         self._run_realtime(stop)
                 finally:
                     self._goodbye()  # before the log closes, which takes a while
+                    loop_end = time.perf_counter()
         finally:
             gc.enable()
+        self.report.log_finish_s = time.perf_counter() - loop_end
         if self.failsafe_since is not None:
             self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
         if self._armed_at is not None:
-            self.report.flight_wall_s = time.perf_counter() - self._armed_at
+            self.report.flight_wall_s = loop_end - self._armed_at
         self.report.steps = self.k
         if self.writer is not None:
             self.report.log_error = self.writer.error

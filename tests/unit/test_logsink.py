@@ -4,17 +4,20 @@ the death of the process that feeds it."""
 from __future__ import annotations
 
 import math
+import os
 import random
 import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
 
 from flightctl import logsink
 from flightctl.logsink import LogSinkError, OffloadedWriter
+from flightctl.logspool import spool_path
 from flightctl.params import TrackerParams
 from flightctl.reference import PaperEllipse
 from flightctl.steplog import log_step
@@ -146,11 +149,38 @@ def test_log_is_whole_after_the_producer_is_killed(tmp_path: Path) -> None:
     assert log.count(schemas.LINK_EVENT) == 2000
     last = log.messages(schemas.LOG)[-1]["message"]
     assert "ended without closing its log" in last
+    assert not spool_path(path).exists()
+
+
+def test_a_leftover_spool_is_recovered(tmp_path: Path) -> None:
+    """A log process killed itself leaves its spool; --recover writes the log from it."""
+    path = tmp_path / "left.mcap"
+    writer = OffloadedWriter(path, metadata=META, config_toml=None, name="vehicle")
+    steps = random_steps(20)
+    for t_us, state, *_ in steps:
+        writer.log_state(schemas.GROUND_TRUTH, t_us, state)
+    writer.flush()
+    spool = spool_path(path)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and not (spool.exists() and spool.stat().st_size > 2000):
+        time.sleep(0.01)
+    os.kill(writer._proc.pid, signal.SIGKILL)
+    writer._proc.wait()
+    assert spool.exists() and path.read_bytes() == b""
+    proc = subprocess.run(
+        [sys.executable, "-m", "flightctl.logspool", "--recover", str(spool)],
+        capture_output=True, text=True, timeout=60, check=False, cwd=REPO,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    log = read_log(path)
+    assert [m["p_w_m"] for m in log.messages(schemas.GROUND_TRUTH)] == [
+        list(state.p_w) for _, state, *_ in steps
+    ]
+    assert "recovered from left.mcap.spool" in log.messages(schemas.LOG)[-1]["message"]
+    assert not spool.exists()
 
 
 def _wait_gone(pid: int, timeout_s: float = 20.0) -> None:
-    import time
-
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         try:
