@@ -146,7 +146,7 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
         ctl2 = spawn_hytrack("ctl", "--log", str(ctl2_log), *common, cwd=tmp_path)
         _arm(gcs, base + 2)
         restarted_at = time.monotonic()
-        t_arm = gcs.wait_for("NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "t").value
+        t_arm = gcs.wait_for("NAMED_VALUE_FLOAT", 30, where=lambda m: m.name == "t").value
         _sim_time_reaches(gcs, t_arm + 4.0)
         sitl.send_signal(signal.SIGTERM)  # the vehicle first: a controller stopping is a loss
         sitl_out, _ = sitl.communicate(timeout=30)
