@@ -36,6 +36,7 @@ restart) or arming starts afresh: ``q0`` from the first state, ``h`` by the jump
 from __future__ import annotations
 
 import gc
+import json
 import logging
 import math
 import time
@@ -49,10 +50,18 @@ from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hov
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
-from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, GeodeticOrigin, PairPorts
+from flightctl.pair import (
+    CONTROLLER_COMPID,
+    CONTROLLER_SYSID,
+    VEHICLE_COMPID,
+    VEHICLE_SYSID,
+    GeodeticOrigin,
+    PairPorts,
+)
 from flightctl.params import TrackerParams
 from flightctl.process import StopFlag, lockstep_spin_s, print_report
 from flightctl.reference import evaluate as reference_at
+from flightctl.rejections import RejectionCounter, summary
 from flightctl.tracker.core import (
     Command,
     Diagnostics,
@@ -74,6 +83,10 @@ ZERO_COMMAND = Command(0.0, (0.0, 0.0, 0.0))
 LOCKSTEP_SPIN_S = 0.0003
 """In lockstep, poll this long for the next state before sleeping (udp.wait_readable), unless
 pinned to one CPU (process.lockstep_spin_s)."""
+REJECTIONS_LOG_S = 1.0
+"""Changed rejection counters go to the log (``/link`` events) at most this often [s]."""
+REJECTIONS_STATUSTEXT_S = 10.0
+"""... and to ground stations as a STATUSTEXT at most this often [s]."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +109,10 @@ class ControllerReport:
     stale_states: int = 0
     duplicate_states: int = 0
     rejected_states: int = 0
+    rejections: dict[str, int] = field(default_factory=dict)
+    """What the vehicle link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
+    gcs_rejections: dict[str, int] = field(default_factory=dict)
+    """What the ground-station link refused, by reason."""
     nonfinite_commands: int = 0
     ticks_without_state: int = 0
     states_missed: int = 0
@@ -128,8 +145,13 @@ class Controller:
         self.options = options
         self.params: TrackerParams = config.tracker
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
-        self.codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
+        self.codec = wire.Codec(
+            CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID)
+        )
         self.gcs_codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
+        self.rejections = RejectionCounter(self.codec, interval_s=REJECTIONS_LOG_S)
+        self.gcs_rejections = RejectionCounter(self.gcs_codec, interval_s=REJECTIONS_LOG_S)
+        self._last_rejection_text = -math.inf
         ports = options.ports
         self.link = UdpEndpoint(ports.host, ports.controller, impairment=options.impairment)
         try:
@@ -268,14 +290,17 @@ class Controller:
 
     @property
     def errors_comm(self) -> int:
-        """SYS_STATUS ``errors_comm``: states missed or refused on the vehicle link."""
-        return self.report.states_missed + self.report.rejected_states
+        """SYS_STATUS ``errors_comm``: states missed on the vehicle link, plus everything
+        either link refused (bad frames, wrong sources, refused values, signing; see
+        :meth:`rejected_total`)."""
+        return self.report.states_missed + self.rejected_total()
 
     @property
     def drop_rate_comm_cpct(self) -> int:
-        """SYS_STATUS ``drop_rate_comm`` [0.01 %]: ``errors_comm`` per state expected."""
-        expected = self.errors_comm + self._states_new
-        return round(10000 * self.errors_comm / expected) if expected else 0
+        """SYS_STATUS ``drop_rate_comm`` [0.01 %]: states missed or refused per state expected."""
+        lost = self.report.states_missed + self.report.rejected_states
+        expected = lost + self._states_new
+        return round(10000 * lost / expected) if expected else 0
 
     # -- the control step -----------------------------------------------------------------
     def control(self, t_us: int, state: VehicleState) -> bytes:
@@ -364,7 +389,7 @@ class Controller:
                     states.append(wire.state_from_odometry(msg))
                 except wire.WireError as exc:
                     self.report.rejected_states += 1
-                    self._event("state_rejected", str(exc))
+                    self.rejections.refuse(exc)  # reported by _report_rejections, rate-limited
         self.report.time_wire_s += time.perf_counter() - start
         if states:
             self.vehicle_watch, change = self.vehicle_watch.received(time.monotonic())
@@ -420,16 +445,44 @@ class Controller:
     def _serve_gcs(self, now: float) -> None:
         start = time.perf_counter()
         for data, sender in self.gcs.receive():
-            self.gcs_peers[sender] = now
-            for msg in self.gcs_codec.parse(data):
+            msgs = self.gcs_codec.parse(data)
+            if msgs:
+                self.gcs_peers[sender] = now  # only a sender of valid MAVLink gets telemetry
+            for msg in msgs:
                 for reply in self.server.handle(msg, now_s=now - self.boot):
                     self.gcs.send(self.gcs_codec.pack(reply), sender)
+        self._report_rejections(now)
         for msg_id in self.server.due(now - self.boot):
             msg = self._telemetry(msg_id, now)
             if msg is not None:
                 for m in msg if isinstance(msg, list) else [msg]:
                     self._gcs_send(m)
         self.report.time_gcs_s += time.perf_counter() - start
+
+    def _report_rejections(self, now: float, final: bool = False) -> None:
+        """Changed rejection counters: a ``/link`` event per link at most every
+        ``REJECTIONS_LOG_S``, a STATUSTEXT at most every ``REJECTIONS_STATUSTEXT_S``."""
+        texts = []
+        for name, counter in (
+            ("rejections", self.rejections),
+            ("gcs_rejections", self.gcs_rejections),
+        ):
+            counts = counter.due(math.inf if final else now)
+            if counts is None:
+                continue
+            detail = {**counts, "last": counter.last_detail}
+            self._event(name, json.dumps(detail))
+            texts.append(
+                ("vehicle link " if name == "rejections" else "gcs link ") + summary(counts)
+            )
+        if texts and (final or now - self._last_rejection_text >= REJECTIONS_STATUSTEXT_S):
+            self._last_rejection_text = now
+            for text in texts:
+                self._statustext(text, 4)
+
+    def rejected_total(self) -> int:
+        """Everything both links refused (SYS_STATUS ``errors_comm``)."""
+        return self.rejections.total() + self.gcs_rejections.total()
 
     def system_status(self) -> int:
         if self.vehicle_watch.finished:
@@ -503,6 +556,9 @@ class Controller:
             gc.enable()
             if self.failsafe_since is not None:
                 self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
+            self._report_rejections(time.monotonic(), final=True)
+            self.report.rejections = self.rejections.counts()
+            self.report.gcs_rejections = self.gcs_rejections.counts()
             if self.writer is not None:
                 self.writer.close()
                 self.report.log_error = self.writer.error

@@ -144,10 +144,15 @@ __all__ = [
     "MAV_STATE_CRITICAL",
     "MAV_STATE_POWEROFF",
     "MAV_STATE_STANDBY",
+    "MAX_CONTROL",
+    "MAX_POSITION_M",
+    "MAX_RATE_RAD_S",
+    "MAX_SPEED_M_S",
     "NAMED_VALUE_FLOAT_ID",
     "ODOMETRY_ID",
     "POSITION_TARGET_LOCAL_NED_ID",
     "QUAT_NORM_TOLERANCE",
+    "REJECT_REASONS",
     "SIMULATOR_COMPONENT_ID",
     "STATUSTEXT_ID",
     "SYS_STATUS_ID",
@@ -190,8 +195,37 @@ __all__ = [
 class WireError(ValueError):
     """A message that cannot be encoded, or a received one that must not be trusted.
 
-    The message says why (wrong frame, non-finite field, quaternion norm, ...).
+    The message says why (wrong frame, non-finite field, quaternion norm, ...); ``reason`` is
+    one of :data:`REJECT_REASONS` (for the per-reason rejection counters of the shells).
     """
+
+    def __init__(self, message: str, reason: str = "bad_field") -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+REJECT_REASONS: tuple[str, ...] = (
+    "bad_frame",
+    "unknown_id",
+    "wrong_source",
+    "nonfinite",
+    "out_of_range",
+    "quaternion",
+    "bad_field",
+)
+"""Why a received datagram or message is dropped, as counted by the process shells:
+
+* ``bad_frame``: not MAVLink 2, a bad CRC, length or flags, a frame cut off by the datagram's
+  end (:attr:`Codec.bad_frames`);
+* ``unknown_id``: a well-formed frame of a message id outside the common dialect
+  (:attr:`Codec.unknown_frames`);
+* ``wrong_source``: a valid frame from a system/component other than the peer's
+  (:attr:`Codec.wrong_source`);
+* ``nonfinite``: a NaN or infinite state or command field;
+* ``out_of_range``: a finite but absurd value (:data:`MAX_POSITION_M`, ...);
+* ``quaternion``: a quaternion norm off by more than :data:`QUAT_NORM_TOLERANCE`;
+* ``bad_field``: another field the decoder refuses (``frame_id``, ...).
+"""
 
 
 CONTROLLER_COMPONENT_ID: int = ml.MAV_COMP_ID_AUTOPILOT1
@@ -201,6 +235,16 @@ SIMULATOR_COMPONENT_ID: int = ml.MAV_COMP_ID_ONBOARD_COMPUTER
 
 QUAT_NORM_TOLERANCE: float = 1e-3
 """Largest ``| |q| - 1 |`` accepted from the wire; float32 rounding gives about 1e-7."""
+MAX_POSITION_M: float = 1e6
+"""Largest ``|x|, |y|, |z|`` [m] accepted in a received ODOMETRY (1000 km from the origin)."""
+MAX_SPEED_M_S: float = 1e3
+"""Largest velocity component [m/s] accepted in a received ODOMETRY (about Mach 3)."""
+MAX_RATE_RAD_S: float = 1e3
+"""Largest body-rate component [rad/s] accepted in a received ODOMETRY (about 160 rev/s,
+some 30 times the full scale of a typical 2000 deg/s gyro)."""
+MAX_CONTROL: float = 1e6
+"""Largest ``|controls[i]|`` (full scales) accepted in a received HIL_ACTUATOR_CONTROLS. The
+controller's request is not clipped, so the bound only refuses the absurd."""
 
 # Message ids and enum values the shells need, so that they can dispatch without pymavlink.
 ODOMETRY_ID: int = ml.MAVLINK_MSG_ID_ODOMETRY
@@ -255,6 +299,10 @@ class Codec:
         Source system id written into every packed frame (1..255).
     component_id
         Source component id (``CONTROLLER_COMPONENT_ID``, ``SIMULATOR_COMPONENT_ID``, ...).
+    accept_from
+        ``(system id, component id)`` of the only peer whose frames :meth:`parse` returns;
+        frames from anyone else are dropped and counted (``wrong_source``). None: everyone
+        (a ground-station socket).
 
     Attributes
     ----------
@@ -264,9 +312,13 @@ class Codec:
     unknown_frames
         Count of well-formed frames whose message id is not in the common dialect (their CRC
         cannot be checked); they are dropped.
+    wrong_source
+        Count of valid frames from a source other than ``accept_from``; they are dropped.
     """
 
-    def __init__(self, system_id: int, component_id: int) -> None:
+    def __init__(
+        self, system_id: int, component_id: int, accept_from: tuple[int, int] | None = None
+    ) -> None:
         if ml.MAVLINK_IGNORE_CRC:
             raise WireError(
                 "the environment sets MAV_IGNORE_CRC: pymavlink would accept corrupt frames"
@@ -277,6 +329,8 @@ class Codec:
         self.mav.robust_parsing = True
         self.bad_frames = 0
         self.unknown_frames = 0
+        self.wrong_source = 0
+        self.accept_from = accept_from
 
     def pack(self, msg: ml.MAVLink_message) -> bytes:
         """One MAVLink 2 frame for ``msg`` with this endpoint's ids and the next sequence number.
@@ -340,6 +394,9 @@ class Codec:
         if self.mav.signing.secret_key is None:
             fast = _FAST_DECODER.decode(datagram)
             if fast is not None:
+                if self.accept_from is not None and (datagram[5], datagram[6]) != self.accept_from:
+                    self.wrong_source += 1
+                    return []
                 return [fast]
         try:
             found = self.mav.parse_buffer(datagram) or []
@@ -348,17 +405,28 @@ class Codec:
             self.bad_frames += 1
             self._reset()
         out: list[ml.MAVLink_message] = []
+        source = self.accept_from
         for msg in found:
             if isinstance(msg, ml.MAVLink_bad_data):
                 self.bad_frames += 1
             elif isinstance(msg, ml.MAVLink_unknown):
                 self.unknown_frames += 1
+            elif source is not None and (msg.get_srcSystem(), msg.get_srcComponent()) != source:
+                self.wrong_source += 1
             else:
                 out.append(msg)
         if self.mav.buf_len() > 0:
             self.bad_frames += 1
             self._reset()
         return out
+
+    def rejected(self) -> dict[str, int]:
+        """The frame-level counters by :data:`REJECT_REASONS` key."""
+        return {
+            "bad_frame": self.bad_frames,
+            "unknown_id": self.unknown_frames,
+            "wrong_source": self.wrong_source,
+        }
 
     def _reset(self) -> None:
         self.mav.buf = bytearray()
@@ -475,7 +543,7 @@ def _to_f32(values: Sequence[float], packer: struct.Struct, what: str) -> tuple[
     except OverflowError:
         raise WireError(f"{what}: a value exceeds the float32 range") from None
     if not all(map(math.isfinite, out)):
-        raise WireError(f"{what}: non-finite value")
+        raise WireError(f"{what}: non-finite value", "nonfinite")
     return out
 
 
@@ -517,7 +585,13 @@ def _ms(time_boot_ms: int) -> int:
 
 def _check_finite(values: Sequence[float], what: str) -> None:
     if not all(map(math.isfinite, values)):
-        raise WireError(f"{what}: non-finite value")
+        raise WireError(f"{what}: non-finite value", "nonfinite")
+
+
+def _check_bound(values: Sequence[float], bound: float, what: str) -> None:
+    """Refuse (``out_of_range``) a component beyond ``bound``; call after :func:`_check_finite`."""
+    if not max(map(abs, values)) <= bound:
+        raise WireError(f"{what} beyond {bound:g}: {tuple(values)!r}", "out_of_range")
 
 
 # --- vehicle state: ODOMETRY ------------------------------------------------------------------
@@ -594,9 +668,17 @@ def decode_state_floats(f: OdometryFloats) -> VehicleState:
     ``| |q| - 1 | <= QUAT_NORM_TOLERANCE`` and refused otherwise. Raises :class:`WireError`.
     """
     _check_finite(f, "ODOMETRY")
+    return _decode_finite_state(f)
+
+
+def _decode_finite_state(f: OdometryFloats) -> VehicleState:
     n = math.sqrt(f.q_w * f.q_w + f.q_x * f.q_x + f.q_y * f.q_y + f.q_z * f.q_z)
     if not abs(n - 1.0) <= QUAT_NORM_TOLERANCE:
-        raise WireError(f"ODOMETRY: quaternion norm {n!r} is not 1 within {QUAT_NORM_TOLERANCE}")
+        if not math.isfinite(n):
+            raise WireError("ODOMETRY: non-finite value", "nonfinite")
+        raise WireError(
+            f"ODOMETRY: quaternion norm {n!r} is not 1 within {QUAT_NORM_TOLERANCE}", "quaternion"
+        )
     p_w, v_w, q_wb, omega_b = _wire_to_state(tuple(f))
     return VehicleState(p_w=p_w, v_w=v_w, q_wb=q_wb, omega_b=omega_b)
 
@@ -640,9 +722,12 @@ def odometry(
 def state_from_odometry(msg: ml.MAVLink_message) -> tuple[int, VehicleState]:
     """``(time_usec [us], state)`` from a received ODOMETRY, in the paper's frames.
 
-    Refuses (:class:`WireError`) other messages, frames other than ``LOCAL_NED`` /
-    ``BODY_FRD``, non-finite state fields and a quaternion norm off by more than
-    ``QUAT_NORM_TOLERANCE``. The covariances, reset counter and quality are not used.
+    Refuses (:class:`WireError`, with its ``reason``) other messages, frames other than
+    ``LOCAL_NED`` / ``BODY_FRD`` (``bad_field``), non-finite state fields (``nonfinite``), a
+    position, velocity or rate component beyond :data:`MAX_POSITION_M`, :data:`MAX_SPEED_M_S`
+    or :data:`MAX_RATE_RAD_S` (``out_of_range``) and a quaternion norm off by more than
+    :data:`QUAT_NORM_TOLERANCE` (``quaternion``). The covariances, reset counter and quality
+    are not used.
     """
     if msg.get_type() != "ODOMETRY":
         raise WireError(f"expected ODOMETRY, got {msg.get_type()}")
@@ -655,7 +740,18 @@ def state_from_odometry(msg: ml.MAVLink_message) -> tuple[int, VehicleState]:
         msg.x, msg.y, msg.z, q[0], q[1], q[2], q[3], msg.vx, msg.vy, msg.vz,
         msg.rollspeed, msg.pitchspeed, msg.yawspeed,
     )  # fmt: skip
-    return int(msg.time_usec), decode_state_floats(f)
+    # One pass of comparisons, false for NaN too; the reason is sorted out only on failure.
+    p_max, v_max, w_max = MAX_POSITION_M, MAX_SPEED_M_S, MAX_RATE_RAD_S
+    if not (
+        abs(f[0]) <= p_max and abs(f[1]) <= p_max and abs(f[2]) <= p_max
+        and abs(f[7]) <= v_max and abs(f[8]) <= v_max and abs(f[9]) <= v_max
+        and abs(f[10]) <= w_max and abs(f[11]) <= w_max and abs(f[12]) <= w_max
+    ):  # fmt: skip
+        _check_finite(f, "ODOMETRY")
+        _check_bound(f[0:3], p_max, "ODOMETRY: position [m]")
+        _check_bound(f[7:10], v_max, "ODOMETRY: velocity [m/s]")
+        _check_bound(f[10:13], w_max, "ODOMETRY: body rate [rad/s]")
+    return int(msg.time_usec), _decode_finite_state(f)  # a NaN in q fails its norm check
 
 
 # --- standard views ---------------------------------------------------------------------------
@@ -804,8 +900,11 @@ def encode_command_floats(command: Command, scale: ActuatorScale) -> tuple[float
 
 def decode_command_floats(controls: Sequence[float], scale: ActuatorScale) -> Command:
     """``controls[0..3]`` -> :class:`Command` (thrust [N] along body +z, torque FLU [N m])."""
-    c = controls
-    _check_finite(c[:4], "HIL_ACTUATOR_CONTROLS")
+    _check_finite(controls[:4], "HIL_ACTUATOR_CONTROLS")
+    return _decode_finite_command(controls, scale)
+
+
+def _decode_finite_command(c: Sequence[float], scale: ActuatorScale) -> Command:
     s = scale.torque_scale_nm
     torque_frd: Vec3 = (c[1] * s[0], c[2] * s[1], c[3] * s[2])
     return Command(thrust_n=c[0] * scale.thrust_scale_n, torque_b_nm=frd_to_flu(torque_frd))
@@ -848,12 +947,16 @@ def command_from_actuator_controls(
 ) -> tuple[int, Command, bool, bool]:
     """``(time_usec [us], command, armed, lockstep)`` from a received HIL_ACTUATOR_CONTROLS.
 
-    Refuses (:class:`WireError`) other messages and non-finite controls. No clipping.
+    Refuses (:class:`WireError`, with its ``reason``) other messages, non-finite controls
+    (``nonfinite``) and ``controls[0..3]`` beyond :data:`MAX_CONTROL` (``out_of_range``). No
+    clipping.
     """
     if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
         raise WireError(f"expected HIL_ACTUATOR_CONTROLS, got {msg.get_type()}")
-    _check_finite(msg.controls, "HIL_ACTUATOR_CONTROLS")
-    command = decode_command_floats(msg.controls, scale)
+    controls = msg.controls
+    _check_finite(controls, "HIL_ACTUATOR_CONTROLS")
+    _check_bound(controls[:4], MAX_CONTROL, "HIL_ACTUATOR_CONTROLS: controls[0..3]")
+    command = _decode_finite_command(controls, scale)
     armed = bool(msg.mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
     lockstep = bool(msg.flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
     return int(msg.time_usec), command, armed, lockstep

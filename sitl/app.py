@@ -33,6 +33,7 @@ the silence that follows for a lost link.
 from __future__ import annotations
 
 import gc
+import json
 import logging
 import math
 import time
@@ -43,8 +44,15 @@ from flightctl import wire
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
 from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
-from flightctl.pair import VEHICLE_COMPID, VEHICLE_SYSID, PairPorts
+from flightctl.pair import (
+    CONTROLLER_COMPID,
+    CONTROLLER_SYSID,
+    VEHICLE_COMPID,
+    VEHICLE_SYSID,
+    PairPorts,
+)
 from flightctl.process import StopFlag, lockstep_spin_s, print_report
+from flightctl.rejections import RejectionCounter
 from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
@@ -82,6 +90,8 @@ class VehicleReport:
     stale_commands: int = 0
     rejected_commands: int = 0
     bad_frames: int = 0
+    rejections: dict[str, int] = field(default_factory=dict)
+    """What the link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
     overruns: int = 0
     latencies_s: list[float] = field(default_factory=list)
     finished: bool = False
@@ -118,7 +128,10 @@ class Vehicle:
         self.model = config.vehicle.model()
         self.limits = ActuatorLimits.from_params(config.vehicle)
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
-        self.codec = wire.Codec(VEHICLE_SYSID, VEHICLE_COMPID)
+        self.codec = wire.Codec(
+            VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
+        )
+        self.rejections = RejectionCounter(self.codec)
         self.endpoint = UdpEndpoint(
             options.ports.host, options.ports.vehicle, impairment=options.impairment
         )
@@ -162,11 +175,19 @@ class Vehicle:
         return now
 
     def heartbeat(self, now: float) -> None:
+        """A HEARTBEAT every wall second, and with it the rejection counters if they changed."""
         if now - self._last_heartbeat >= 1.0:
             lost = self.failsafe_since is not None or self.controller_watch.lost
             status = wire.MAV_STATE_CRITICAL if lost else wire.MAV_STATE_ACTIVE
             self.endpoint.send(self.codec.pack(wire.vehicle_heartbeat(status)), self.controller)
             self._last_heartbeat = now
+            self.log_rejections(now)
+
+    def log_rejections(self, now: float) -> None:
+        """The counters as one ``/link`` event ``rejections``, if they changed (at most 1 Hz)."""
+        counts = self.rejections.due(now)
+        if counts is not None:
+            self._event("rejections", json.dumps({**counts, "last": self.rejections.last_detail}))
 
     def statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT on this process's link (to the controller's port)."""
@@ -254,7 +275,7 @@ class Vehicle:
                     t_us, command, armed, _ = wire.command_from_actuator_controls(msg, self.scale)
                 except wire.WireError as exc:
                     self.report.rejected_commands += 1
-                    self._event("command_rejected", str(exc))
+                    self.rejections.refuse(exc)  # logged by heartbeat(), rate-limited
                     continue
                 out.append((t_us, command, armed))
         self.report.bad_frames = self.codec.bad_frames
@@ -314,12 +335,15 @@ class Vehicle:
                         self._run_realtime(stop)
                 finally:
                     self._goodbye()  # before the log closes, which takes a while
+                    self.log_rejections(math.inf)
                     loop_end = time.perf_counter()
         finally:
             gc.enable()
         self.report.log_finish_s = time.perf_counter() - loop_end
         if self.failsafe_since is not None:
             self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
+        self.report.rejections = self.rejections.counts()
+        self.report.bad_frames = self.codec.bad_frames
         if self._armed_at is not None:
             self.report.flight_wall_s = loop_end - self._armed_at
         self.report.steps = self.k

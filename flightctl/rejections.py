@@ -1,0 +1,96 @@
+"""What a process refused from one of its links, counted by reason, and when to report it.
+
+A flood of bad datagrams must neither crash a process nor blow up its log: every refusal is
+one integer increment, and the counters are reported (MCAP ``/link`` event, STATUSTEXT) at
+most once per interval of wall time, and only when they changed.
+
+The frame-level counts (``bad_frame``, ``unknown_id``, ``wrong_source``) live in the
+:class:`~flightctl.wire.Codec` as plain ``int`` attributes, so its hot path only adds; the
+value-level ones (a :class:`~flightctl.wire.WireError`'s ``reason``) and any the shell adds
+(e.g. the signing refusals of the ground-station link) are counted here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Protocol
+
+from flightctl.wire import REJECT_REASONS, WireError
+
+_FRAME_REASONS = ("bad_frame", "unknown_id", "wrong_source")
+_VALUE_REASONS = tuple(r for r in REJECT_REASONS if r not in _FRAME_REASONS)
+
+
+class FrameCounters(Protocol):
+    """What :class:`RejectionCounter` reads from a codec (``wire.Codec`` has it)."""
+
+    def rejected(self) -> dict[str, int]: ...
+
+
+class RejectionCounter:
+    """Refusals on one link by reason: the codec's frame counters plus the value refusals.
+
+    Parameters
+    ----------
+    codec
+        The link's codec (its :meth:`~flightctl.wire.Codec.rejected` counters).
+    extra_reasons
+        More reason keys the shell counts with :meth:`count` (all start at 0).
+    interval_s
+        Shortest wall time between two reports of :meth:`due` [s].
+    """
+
+    def __init__(
+        self, codec: FrameCounters, extra_reasons: Iterable[str] = (), interval_s: float = 1.0
+    ) -> None:
+        if not (math.isfinite(interval_s) and interval_s >= 0.0):
+            raise ValueError(f"interval_s must be >= 0 s, got {interval_s!r}")
+        self.codec = codec
+        self.values: dict[str, int] = dict.fromkeys((*_VALUE_REASONS, *extra_reasons), 0)
+        self.last_detail = ""
+        """The message of the last refusal counted here (empty if none)."""
+        self.interval_s = interval_s
+        self._reported_total = 0
+        self._last_report_s = -math.inf
+
+    def refuse(self, exc: WireError) -> None:
+        """Count a message a decoder refused, under its ``reason``."""
+        self.count(exc.reason, str(exc))
+
+    def count(self, reason: str, detail: str = "") -> None:
+        """Count one refusal under ``reason`` (a key of :meth:`counts`)."""
+        self.values[reason] = self.values.get(reason, 0) + 1
+        if detail:
+            self.last_detail = detail
+
+    def counts(self) -> dict[str, int]:
+        """Every counter by reason, the codec's first (all keys present, zeros included)."""
+        out = self.codec.rejected()
+        for reason, n in self.values.items():
+            out[reason] = out.get(reason, 0) + n
+        return out
+
+    def total(self) -> int:
+        return sum(self.counts().values())
+
+    def due(self, now_s: float) -> dict[str, int] | None:
+        """The counters if they changed since the last report and ``interval_s`` has passed.
+
+        ``now_s`` is any monotonic wall clock [s]. Returns None otherwise (the usual case).
+        """
+        if now_s - self._last_report_s < self.interval_s:
+            return None
+        counts = self.counts()
+        total = sum(counts.values())
+        if total == self._reported_total:
+            return None
+        self._reported_total = total
+        self._last_report_s = now_s
+        return counts
+
+
+def summary(counts: dict[str, int]) -> str:
+    """``"rejected 12: bad_frame 10, nonfinite 2"``: the total and the non-zero counters."""
+    parts = [f"{reason} {n}" for reason, n in counts.items() if n]
+    return f"rejected {sum(counts.values())}" + (": " + ", ".join(parts) if parts else "")
