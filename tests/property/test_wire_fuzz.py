@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import random
 import struct
+from collections import Counter
 
 import pytest
 from pymavlink.dialects.v20 import common as ml
@@ -45,6 +46,18 @@ def mutate(frame: bytes, rng: random.Random) -> bytes:
     return bytes(buf)
 
 
+def random_valid_frame(rng: random.Random) -> bytes:
+    """A well-formed, CRC-correct MAVLink 2 frame of a hot message with random payload bytes."""
+    cls = rng.choice([ml.MAVLink_odometry_message, ml.MAVLink_hil_actuator_controls_message])
+    n = rng.randint(1, cls.unpacker.size)
+    ids = rng.choice([(1, 191), (1, 1), (rng.randrange(256), rng.randrange(256))])
+    msg_id = cls.id
+    header = bytes((0xFD, n, 0, 0, rng.randrange(256), *ids, msg_id & 0xFF, msg_id >> 8, 0))
+    body = header[1:] + rng.randbytes(n)
+    crc = int(ml.x25crc(body + bytes((cls.crc_extra,))).crc)
+    return header[:1] + body + struct.pack("<H", crc)
+
+
 def hot_frames(rng: random.Random) -> list[bytes]:
     codec = wire.Codec(1, 191)
     odometry = ml.MAVLink_odometry_message(
@@ -82,9 +95,14 @@ def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
     plain = ml.MAVLink(None)
     plain.robust_parsing = True
     fast_hits = 0
+    reasons: Counter[str | None] = Counter()
     for i in range(6000):
-        frame = rng.choice(frames)
-        data = rng.randbytes(rng.randrange(300)) if i % 3 == 0 else mutate(frame, rng)
+        if i % 3 == 0:
+            data = rng.randbytes(rng.randrange(300))
+        elif i % 3 == 1:
+            data = random_valid_frame(rng)
+        else:
+            data = mutate(rng.choice(frames), rng)
         before = sum(codec.rejected().values())
         msgs = codec.parse(data)  # must not raise
         for msg in msgs:
@@ -92,6 +110,7 @@ def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
             decode(msg)  # must not raise anything but WireError
         if not msgs and data:
             assert sum(codec.rejected().values()) > before, data
+        reasons.update(decode(m) for m in msgs)
         fast = wire._FAST_DECODER.decode(data)
         if fast is not None:  # the direct decoder agrees with pymavlink's parser
             fast_hits += 1
@@ -99,7 +118,8 @@ def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
             plain.expected_length = ml.HEADER_LEN_V1 + 2
             (slow,) = plain.parse_buffer(data)
             assert repr(fast.to_dict()) == repr(slow.to_dict())  # NaN covariances included
-    assert fast_hits > 50
+    assert fast_hits > 1000
+    assert {None, "nonfinite", "out_of_range", "bad_field"} <= set(reasons), reasons
     assert [m.get_type() for m in codec.parse(frames[0])] == ["ODOMETRY"]  # still in sync
 
 
