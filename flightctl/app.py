@@ -44,7 +44,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from flightctl import wire
+from flightctl import signing, wire
 from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
@@ -100,6 +100,9 @@ class ControllerOptions:
     impairment: Impairment | None = None
     """Seeded loss, delay, ... of what this process sends to the vehicle (``--impair``; the
     ground-station socket stays clean)."""
+    signing_key: bytes | None = None
+    """MAVLink 2 signing of the ground-station link (``--signing-key``, 32 bytes): telemetry
+    goes out signed, commands and parameter sets must come in signed (flightctl.signing)."""
 
 
 @dataclass
@@ -112,7 +115,10 @@ class ControllerReport:
     rejections: dict[str, int] = field(default_factory=dict)
     """What the vehicle link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
     gcs_rejections: dict[str, int] = field(default_factory=dict)
-    """What the ground-station link refused, by reason."""
+    """What the ground-station link refused, by reason (with signing: ``unsigned``,
+    ``bad_signature``, ``replay`` too)."""
+    gcs_signing: dict[str, int] | None = None
+    """With signing: ``flightctl.signing.SignatureGate.counters``."""
     nonfinite_commands: int = 0
     ticks_without_state: int = 0
     states_missed: int = 0
@@ -150,7 +156,17 @@ class Controller:
         )
         self.gcs_codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
         self.rejections = RejectionCounter(self.codec, interval_s=REJECTIONS_LOG_S)
-        self.gcs_rejections = RejectionCounter(self.gcs_codec, interval_s=REJECTIONS_LOG_S)
+        self.gate: signing.SignatureGate | None = None
+        if options.signing_key is not None:
+            self.gate = signing.SignatureGate(options.signing_key)
+            self.gcs_codec.sign_outgoing(
+                options.signing_key, link_id=0, timestamp=signing.timestamp_now(time.time())
+            )
+        self.gcs_rejections = RejectionCounter(
+            self.gcs_codec,
+            extra_reasons=signing.REASONS if self.gate is not None else (),
+            interval_s=REJECTIONS_LOG_S,
+        )
         self._last_rejection_text = -math.inf
         ports = options.ports
         self.link = UdpEndpoint(ports.host, ports.controller, impairment=options.impairment)
@@ -449,6 +465,8 @@ class Controller:
             if msgs:
                 self.gcs_peers[sender] = now  # only a sender of valid MAVLink gets telemetry
             for msg in msgs:
+                if self.gate is not None and not self._signed_ok(msg):
+                    continue
                 for reply in self.server.handle(msg, now_s=now - self.boot):
                     self.gcs.send(self.gcs_codec.pack(reply), sender)
         self._report_rejections(now)
@@ -458,6 +476,16 @@ class Controller:
                 for m in msg if isinstance(msg, list) else [msg]:
                     self._gcs_send(m)
         self.report.time_gcs_s += time.perf_counter() - start
+
+    def _signed_ok(self, msg: Any) -> bool:
+        """The signing check of a ground-station message; a refusal is counted, not answered."""
+        assert self.gate is not None
+        refused = self.gate.check(msg, time.time())
+        if refused is None:
+            return True
+        source = f"{msg.get_srcSystem()}/{msg.get_srcComponent()}"
+        self.gcs_rejections.count(refused, f"{msg.get_type()} from {source}: {refused}")
+        return False
 
     def _report_rejections(self, now: float, final: bool = False) -> None:
         """Changed rejection counters: a ``/link`` event per link at most every
@@ -559,6 +587,8 @@ class Controller:
             self._report_rejections(time.monotonic(), final=True)
             self.report.rejections = self.rejections.counts()
             self.report.gcs_rejections = self.gcs_rejections.counts()
+            if self.gate is not None:
+                self.report.gcs_signing = dict(self.gate.counters)
             if self.writer is not None:
                 self.writer.close()
                 self.report.log_error = self.writer.error

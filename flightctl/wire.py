@@ -331,17 +331,38 @@ class Codec:
         self.unknown_frames = 0
         self.wrong_source = 0
         self.accept_from = accept_from
+        self._tx = self.mav
+
+    def sign_outgoing(self, key: bytes, *, link_id: int, timestamp: int) -> None:
+        """Sign every frame :meth:`pack` makes from now on (MAVLink 2 signing, pymavlink's).
+
+        ``key``: 32 bytes; ``link_id``: 0..255; ``timestamp``: the first signing timestamp
+        [10 us since 2015-01-01 UTC], advanced by one per frame. :meth:`parse` is not
+        affected: it decodes signed frames without checking them (the shell does, see
+        :mod:`flightctl.signing`).
+        """
+        if len(key) != 32 or not 0 <= link_id <= 255 or not 0 <= timestamp < 1 << 48:
+            raise WireError(f"bad signing setup: {len(key)}-byte key, link id {link_id!r}")
+        tx = ml.MAVLink(None, srcSystem=self.mav.srcSystem, srcComponent=self.mav.srcComponent)
+        tx.seq = self.mav.seq
+        tx.signing.secret_key = bytes(key)
+        tx.signing.sign_outgoing = True
+        tx.signing.link_id = link_id
+        tx.signing.timestamp = timestamp
+        self._tx = tx
 
     def pack(self, msg: ml.MAVLink_message) -> bytes:
-        """One MAVLink 2 frame for ``msg`` with this endpoint's ids and the next sequence number.
+        """One MAVLink 2 frame for ``msg`` with this endpoint's ids and the next sequence number
+        (signed after :meth:`sign_outgoing`).
 
         Raises :class:`WireError` when a field does not fit its wire type.
         """
+        tx = self._tx
         try:
-            frame = msg.pack(self.mav)
+            frame = msg.pack(tx)
         except (struct.error, OverflowError, TypeError, AttributeError, IndexError) as exc:
             raise WireError(f"cannot pack {msg.get_type()}: {exc}") from exc
-        self.mav.seq = (self.mav.seq + 1) % 256
+        tx.seq = (tx.seq + 1) % 256
         return frame
 
     def pack_odometry(

@@ -141,11 +141,18 @@ def _origin(args: argparse.Namespace) -> GeodeticOrigin:
     return GeodeticOrigin() if args.origin is None else GeodeticOrigin.parse(args.origin)
 
 
+def _signing_key(args: argparse.Namespace) -> bytes | None:
+    from flightctl.signing import load_key
+
+    return None if args.signing_key is None else load_key(args.signing_key)
+
+
 def ctl_main(args: argparse.Namespace) -> int:
     from flightctl.app import ControllerOptions, run
     from flightctl.process import pin_to_cpu
 
     config = _load(args)
+    signing_key = _signing_key(args)
     pin_to_cpu(args.pin_cpu)
     options = ControllerOptions(
         ports=_pair_options(args),
@@ -153,6 +160,7 @@ def ctl_main(args: argparse.Namespace) -> int:
         log_path=args.log,
         impairment=_impairment(args),
         origin=_origin(args),
+        signing_key=signing_key,
     )
     return run(config, options)
 
@@ -164,6 +172,7 @@ def fly_main(args: argparse.Namespace) -> int:
 
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
+    _signing_key(args)  # so does a bad key file
     run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{_stamp()}"
     options = FlyOptions(
         ports=_pair_options(args),
@@ -173,6 +182,7 @@ def fly_main(args: argparse.Namespace) -> int:
         show_progress=not args.quiet and sys.stderr.isatty(),
         impairment=impairment,
         origin=_origin(args),
+        signing_key_file=args.signing_key,
     )
     start = time.perf_counter()
     code, merged = fly(config, options)
@@ -234,6 +244,17 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
         help="impair what the vehicle link sends, seeded: loss=P,delay=T,jitter=T,dup=P,"
         "reorder=P,corrupt=P,seed=N (P in [0, 1], T in s, ms or us, e.g. loss=0.1,delay=5ms;"
         " fly gives each process its own seed derived from N; ground stations stay clean)",
+    )
+
+
+def _add_signing_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--signing-key",
+        type=Path,
+        metavar="FILE",
+        help="sign the ground-station link with MAVLink 2 signing: FILE holds a 32-byte key"
+        " (32 raw bytes or 64 hex digits); unsigned or badly signed commands and parameter"
+        " sets are then refused (default: no signing)",
     )
 
 
@@ -305,6 +326,7 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--run-dir", type=Path, help="folder of the run (default: runs/fly-...)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
     fly.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_signing_argument(fly)
     fly.set_defaults(func=fly_main)
 
     for name, func, helptext in (
@@ -315,6 +337,8 @@ def _parser() -> argparse.ArgumentParser:
         _add_run_arguments(p)
         _add_pair_arguments(p)
         p.add_argument("--log", type=Path, help="MCAP log of this process")
+        if name == "ctl":
+            _add_signing_argument(p)
         p.set_defaults(func=func)
 
     sub.add_parser(

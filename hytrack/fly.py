@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 
-from flightctl import wire
+from flightctl import signing, wire
 from flightctl.errors import HytrackError
 from flightctl.impair import Impairment
 from flightctl.pair import GeodeticOrigin, PairPorts
@@ -60,6 +60,9 @@ class FlyOptions:
     impairment: Impairment | None = None
     """``--impair``: each child gets it with its own seed derived from its seed and name."""
     origin: GeodeticOrigin = field(default_factory=GeodeticOrigin)
+    signing_key_file: Path | None = None
+    """``--signing-key``: the controller signs its ground-station link with this key file, and
+    this process (the ground station that arms it) signs what it sends."""
 
 
 class _Interrupt:
@@ -87,6 +90,8 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
     if command == "ctl":
         o = options.origin
         argv += ["--origin", f"{o.lat_deg!r},{o.lon_deg!r},{o.alt_m!r}"]
+        if options.signing_key_file is not None:
+            argv += ["--signing-key", str(options.signing_key_file.resolve())]
     return argv
 
 
@@ -102,10 +107,14 @@ def _die_with_parent() -> None:
 class GroundLink:
     """This process as a ground station on the controller's GCS port."""
 
-    def __init__(self, ports: PairPorts) -> None:
+    def __init__(self, ports: PairPorts, signing_key: bytes | None = None) -> None:
         self.endpoint = UdpEndpoint(ports.host, 0)
         self.controller = (ports.host, ports.gcs)
         self.codec = wire.Codec(255, 190)  # a ground station's ids
+        if signing_key is not None:
+            self.codec.sign_outgoing(
+                signing_key, link_id=1, timestamp=signing.timestamp_now(time.time())
+            )
         self.last_heartbeat: object | None = None
         self.figures = LiveFigures()
         self.acks: list[object] = []
@@ -195,7 +204,8 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
         run_dir / "vehicle.mcap",
         run_dir / "run.mcap",
     )
-    ground = GroundLink(options.ports)
+    key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
+    ground = GroundLink(options.ports, key)
     procs: dict[str, subprocess.Popen[bytes]] = {}
     outputs = {name: (run_dir / f"{name}.out").open("wb") for name in ("ctl", "sitl")}
     failure: str | None = None
