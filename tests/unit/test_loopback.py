@@ -1,0 +1,61 @@
+"""Everything binds loopback unless told otherwise (the running pair: test_fuzz_pair.py)."""
+
+from __future__ import annotations
+
+import socket
+
+from flightctl.app import Controller, ControllerOptions
+from flightctl.pair import PairPorts
+from flightctl.udp import LOOPBACK, UdpEndpoint, free_port
+from ground.monitor import DEFAULT_CONNECT, DEFAULT_CONTROLLER
+from hytrack.config import load
+from hytrack.fly import GroundLink
+from sitl.app import Vehicle, VehicleOptions
+
+
+def _free_base() -> int:
+    for _ in range(100):
+        base = free_port()
+        socks = []
+        try:
+            for port in range(base, base + 3):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind((LOOPBACK, port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no three free ports in a row")
+
+
+def test_defaults_are_loopback() -> None:
+    assert LOOPBACK == "127.0.0.1"
+    assert PairPorts().host == PairPorts.from_base(20000).host == LOOPBACK
+    assert DEFAULT_CONNECT == "udpin:127.0.0.1:14550"
+    assert DEFAULT_CONTROLLER.startswith("127.0.0.1:")
+    endpoint = UdpEndpoint()
+    try:
+        assert endpoint.address[0] == LOOPBACK
+    finally:
+        endpoint.close()
+
+
+def test_the_processes_and_the_launcher_bind_loopback() -> None:
+    config = load(None, scenario="paper", duration_s=1.0)
+    ports = PairPorts.from_base(_free_base())
+    controller = Controller(config, ControllerOptions(ports=ports))
+    vehicle = Vehicle(config, VehicleOptions(ports=ports))
+    ground = GroundLink(ports)
+    try:
+        bound = [controller.link.address, controller.gcs.address, vehicle.endpoint.address]
+        assert bound == [(LOOPBACK, ports.controller), (LOOPBACK, ports.gcs),
+                         (LOOPBACK, ports.vehicle)]  # fmt: skip
+        assert ground.endpoint.address[0] == LOOPBACK
+    finally:
+        controller.link.close()
+        controller.gcs.close()
+        vehicle.endpoint.close()
+        ground.close()
