@@ -52,7 +52,7 @@ class RejectionCounter:
         """The message of the last refusal counted here (empty if none)."""
         self.interval_s = interval_s
         self._reported_total = 0
-        self._last_report_s = -math.inf
+        self._last_check_s = -math.inf
 
     def refuse(self, exc: WireError) -> None:
         """Count a message a decoder refused, under its ``reason``."""
@@ -75,18 +75,20 @@ class RejectionCounter:
         return sum(self.counts().values())
 
     def due(self, now_s: float) -> dict[str, int] | None:
-        """The counters if they changed since the last report and ``interval_s`` has passed.
+        """The counters if they changed since the last report; looked at once per
+        ``interval_s`` at most (so a change is reported within about one interval).
 
-        ``now_s`` is any monotonic wall clock [s]. Returns None otherwise (the usual case).
+        ``now_s`` is any monotonic wall clock [s] (``math.inf``: a final report now). Returns
+        None otherwise (the usual case, a subtraction and a comparison).
         """
-        if now_s - self._last_report_s < self.interval_s:
+        if now_s - self._last_check_s < self.interval_s:
             return None
+        self._last_check_s = now_s
         counts = self.counts()
         total = sum(counts.values())
         if total == self._reported_total:
             return None
         self._reported_total = total
-        self._last_report_s = now_s
         return counts
 
 

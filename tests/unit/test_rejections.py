@@ -30,13 +30,15 @@ def test_due_reports_a_change_at_most_once_per_interval() -> None:
     assert counter.due(0.0) is None  # nothing yet
     for _ in range(1000):  # a flood ...
         codec.parse(b"junk")
-    first = counter.due(0.0)
+    assert counter.due(0.5) is None  # ... looked at once per interval
+    first = counter.due(1.0)
     assert first is not None and first["bad_frame"] == 1000
     codec.parse(b"more")
-    assert counter.due(0.5) is None  # ... reported once per interval
-    assert counter.due(1.0) == {**first, "bad_frame": 1001}
+    assert counter.due(1.5) is None
+    assert counter.due(2.0) == {**first, "bad_frame": 1001}
     assert counter.due(5.0) is None  # unchanged: no report
     codec.parse(b"again")
+    assert counter.due(5.1) is None
     assert counter.due(math.inf) is not None  # a final report ignores the interval
 
 
