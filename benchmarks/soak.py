@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import socket
 import subprocess
 import sys
 import tempfile
@@ -33,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flightctl import wire
-from flightctl.udp import UdpEndpoint, free_port, wait_readable
+from flightctl.udp import LOOPBACK, UdpEndpoint, free_port, wait_readable
 
 CONVERGED_M = 0.01
 """The final position error [m] below which the flight counts as converged."""
@@ -93,6 +94,25 @@ class SimClock:
         self.endpoint.close()
 
 
+def free_base_port() -> int:
+    """A base port with the next two free too (the pair binds base .. base + 2)."""
+    for _ in range(100):
+        base = free_port()
+        socks = []
+        try:
+            for port in range(base, base + 3):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind((LOOPBACK, port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise SystemExit("soak: no three free UDP ports in a row")
+
+
 def _status_kb(pid: int) -> tuple[int, int] | None:
     """``(VmRSS, VmHWM)`` [kB] of a live process, None once it is gone."""
     try:
@@ -134,7 +154,7 @@ def soak(run_dir: Path, duration_s: float, impair: str, sample_s: float) -> dict
     cmd = [
         sys.executable, "-m", "hytrack.cli", "fly", "--duration", repr(duration_s),
         "--impair", impair, "--run-dir", str(run_dir), "--json", "--quiet",
-        "--gcs-out-port", str(clock.port),
+        "--gcs-out-port", str(clock.port), "--base-port", str(free_base_port()),
     ]  # fmt: skip
     traces = {"ctl": MemoryTrace(), "sitl": MemoryTrace()}
     start = time.monotonic()
