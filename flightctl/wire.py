@@ -373,7 +373,7 @@ class Codec:
         The hot frame of the vehicle: packs the payload directly (see :class:`_FrameEncoder`).
         Raises :class:`WireError` as :func:`odometry` does.
         """
-        if self.mav.signing.sign_outgoing:
+        if self._tx is not self.mav:  # signing (sign_outgoing): through pymavlink
             return self.pack(odometry(time_usec, state, reset_counter=reset_counter))
         f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
         floats = _f32_bytes(f, _F32_STATE, "ODOMETRY")
@@ -387,7 +387,7 @@ class Codec:
 
         Raises :class:`WireError` as :func:`actuator_controls` does.
         """
-        if self.mav.signing.sign_outgoing:
+        if self._tx is not self.mav:  # signing (sign_outgoing): through pymavlink
             return self.pack(actuator_controls(time_usec, command, armed, lockstep, scale))
         c = encode_command_floats(command, scale)
         payload = _ACTUATOR_PAYLOAD.pack(

@@ -111,3 +111,20 @@ def test_signed_telemetry_verifies_with_pymavlink_and_the_key() -> None:
     assert [received(f).get_seq() for f in frames] == [0, 1, 2]
     with pytest.raises(wire.WireError, match="signing"):
         wire.Codec(1, 1).sign_outgoing(b"short", link_id=0, timestamp=0)
+
+
+def test_hot_frames_of_a_signing_codec_are_signed_too() -> None:
+    from flightctl.tracker.core import Command, VehicleState
+
+    codec = wire.Codec(1, 191)
+    codec.sign_outgoing(KEY, link_id=2, timestamp=signing.timestamp_now(NOW_UNIX_S))
+    state = VehicleState((1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    scale = wire.ActuatorScale(30.0, (1.0, 1.0, 1.0))
+    frames = [
+        codec.pack_odometry(5, state),
+        codec.pack_actuator_controls(5, Command(1.0, (0.0, 0.0, 0.0)), True, True, scale),
+    ]
+    gate = signing.SignatureGate(KEY)
+    for frame in frames:
+        assert frame[2] & ml.MAVLINK_IFLAG_SIGNED
+        assert gate.check(received(frame), NOW_UNIX_S) is None
