@@ -5,9 +5,10 @@ over a lossy, corrupting vehicle link (``--impair``, default 10 % loss and 10 % 
 way), samples the resident memory of both processes (``VmRSS`` and its peak ``VmHWM`` from
 ``/proc/PID/status``) every ``--sample-s`` wall seconds, and prints:
 
-* the memory of the controller and the vehicle at the start of the flight (the first sample
-  once simulated time runs, read from the controller's NAMED_VALUE_FLOAT ``t`` on the
-  ground-station port), half-way and at its end (last sample), peak included, and the growth;
+* the memory of the controller and the vehicle, and of their log processes, at the start of
+  the flight (the first sample once simulated time runs, read from the controller's
+  NAMED_VALUE_FLOAT ``t`` on the ground-station port), half-way and at its end (last
+  sample), peak included, and the growth;
 * the flight: final ``|p - pd|``, resends, rejection counters, wall time;
 * with ``--compare`` (default), the same flight in one process through the wire's float32
   (``hytrack sim --quantize-wire``): a lockstep pair flies it bit for bit, so the final errors
@@ -125,21 +126,32 @@ def _status_kb(pid: int) -> tuple[int, int] | None:
     return int(values["VmRSS"]), int(values["VmHWM"])
 
 
-def _children(pid: int) -> dict[str, int]:
-    """The ``ctl`` and ``sitl`` children of the launcher, by subcommand."""
-    out = {}
+def _kids(pid: int) -> list[tuple[int, list[bytes]]]:
+    """``(pid, argv)`` of the children of ``pid``."""
     try:
         kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
     except FileNotFoundError:
-        return out
+        return []
+    out = []
     for kid in map(int, kids):
         try:
-            argv = Path(f"/proc/{kid}/cmdline").read_bytes().split(b"\0")
+            out.append((kid, Path(f"/proc/{kid}/cmdline").read_bytes().split(b"\0")))
         except FileNotFoundError:
             continue
+    return out
+
+
+def _children(pid: int) -> dict[str, int]:
+    """The ``ctl`` and ``sitl`` children of the launcher, by subcommand, and their log
+    processes (``ctl-log``, ``sitl-log``: ``flightctl.logsink``)."""
+    out = {}
+    for kid, argv in _kids(pid):
         for name in ("ctl", "sitl"):
             if name.encode() in argv:
                 out[name] = kid
+                for grandchild, gargv in _kids(kid):
+                    if b"flightctl.logsink" in gargv:
+                        out[f"{name}-log"] = grandchild
     return out
 
 
@@ -156,7 +168,7 @@ def soak(run_dir: Path, duration_s: float, impair: str, sample_s: float) -> dict
         "--impair", impair, "--run-dir", str(run_dir), "--json", "--quiet",
         "--gcs-out-port", str(clock.port), "--base-port", str(free_base_port()),
     ]  # fmt: skip
-    traces = {"ctl": MemoryTrace(), "sitl": MemoryTrace()}
+    traces = {name: MemoryTrace() for name in ("ctl", "sitl", "ctl-log", "sitl-log")}
     start = time.monotonic()
     try:
         with subprocess.Popen(
@@ -220,10 +232,10 @@ def _print(result: dict, reference_m: float | None) -> None:
     print("  memory [MB]   process  RSS start  half-way    end  growth  peak VmHWM at end")
     for name, m in result["memory"].items():
         if not m["samples"]:
-            print(f"                {name:<7}  no samples in flight")
+            print(f"                {name:<8} no samples in flight")
             continue
         print(
-            f"                {name:<7}  {m['rss_start_mb']:9.1f}  {m['rss_mid_mb']:8.1f}"
+            f"                {name:<8} {m['rss_start_mb']:9.1f}  {m['rss_mid_mb']:8.1f}"
             f"  {m['rss_end_mb']:5.1f}  {m['rss_growth_mb']:+6.1f}  {m['hwm_end_mb']:8.1f}"
             f"   (t = {m['t_start_s']:.1f} .. {m['t_end_s']:.1f} s, {m['samples']} samples)"
         )
