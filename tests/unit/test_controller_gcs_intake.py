@@ -1,0 +1,44 @@
+"""The controller's ground-station socket: garbage is counted, and a sender of it gets no
+telemetry (real loopback sockets, driven in-process)."""
+
+from __future__ import annotations
+
+import time
+
+from test_loopback import _free_base
+
+from flightctl import wire
+from flightctl.app import Controller, ControllerOptions
+from flightctl.pair import PairPorts
+from flightctl.udp import UdpEndpoint, wait_readable
+from hytrack.config import load
+
+
+def _serve_until(controller: Controller, done, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < deadline:
+        wait_readable([controller.gcs], 0.01)
+        controller._serve_gcs(time.monotonic())
+
+
+def test_garbage_senders_are_counted_and_not_taken_as_ground_stations() -> None:
+    ports = PairPorts.from_base(_free_base())
+    controller = Controller(
+        load(None, scenario="paper", duration_s=1.0), ControllerOptions(ports=ports)
+    )
+    junk, station = UdpEndpoint(), UdpEndpoint()
+    try:
+        for i in range(50):
+            junk.send(bytes([0x55, i]) * 10, (ports.host, ports.gcs))
+        _serve_until(controller, lambda: controller.gcs_rejections.counts()["bad_frame"] >= 50)
+        assert controller.gcs_rejections.counts()["bad_frame"] == 50
+        assert junk.address not in controller.gcs_peers
+        station.send(wire.Codec(255, 190).pack(wire.gcs_heartbeat()), (ports.host, ports.gcs))
+        _serve_until(controller, lambda: station.address in controller.gcs_peers)
+        assert station.address in controller.gcs_peers
+        assert controller.rejected_total() == 50  # SYS_STATUS errors_comm
+        sys_status = controller._telemetry(wire.SYS_STATUS_ID, time.monotonic())
+        assert sys_status.errors_comm == 50
+    finally:
+        for endpoint in (junk, station, controller.link, controller.gcs):
+            endpoint.close()
