@@ -167,7 +167,6 @@ class Controller:
             extra_reasons=signing.REASONS if self.gate is not None else (),
             interval_s=REJECTIONS_LOG_S,
         )
-        self._last_rejection_text = -math.inf
         ports = options.ports
         self.link = UdpEndpoint(ports.host, ports.controller, impairment=options.impairment)
         try:
@@ -490,23 +489,17 @@ class Controller:
     def _report_rejections(self, now: float, final: bool = False) -> None:
         """Changed rejection counters: a ``/link`` event per link at most every
         ``REJECTIONS_LOG_S``, a STATUSTEXT at most every ``REJECTIONS_STATUSTEXT_S``."""
-        texts = []
-        for name, counter in (
-            ("rejections", self.rejections),
-            ("gcs_rejections", self.gcs_rejections),
+        when = math.inf if final else now
+        for name, link, counter in (
+            ("rejections", "vehicle link", self.rejections),
+            ("gcs_rejections", "gcs link", self.gcs_rejections),
         ):
-            counts = counter.due(math.inf if final else now)
-            if counts is None:
-                continue
-            detail = {**counts, "last": counter.last_detail}
-            self._event(name, json.dumps(detail))
-            texts.append(
-                ("vehicle link " if name == "rejections" else "gcs link ") + summary(counts)
-            )
-        if texts and (final or now - self._last_rejection_text >= REJECTIONS_STATUSTEXT_S):
-            self._last_rejection_text = now
-            for text in texts:
-                self._statustext(text, 4)
+            counts = counter.due(when)
+            if counts is not None:
+                self._event(name, json.dumps({**counts, "last": counter.last_detail}))
+            counts = counter.due(when, "statustext", REJECTIONS_STATUSTEXT_S)
+            if counts is not None:
+                self._statustext(f"{link} {summary(counts)}", 4)  # MAV_SEVERITY_WARNING
 
     def rejected_total(self) -> int:
         """Everything both links refused (SYS_STATUS ``errors_comm``)."""

@@ -51,8 +51,8 @@ class RejectionCounter:
         self.last_detail = ""
         """The message of the last refusal counted here (empty if none)."""
         self.interval_s = interval_s
-        self._reported_total = 0
-        self._last_check_s = -math.inf
+        self._reported_total: dict[str, int] = {}
+        self._last_check_s: dict[str, float] = {}
 
     def refuse(self, exc: WireError) -> None:
         """Count a message a decoder refused, under its ``reason``."""
@@ -74,21 +74,26 @@ class RejectionCounter:
     def total(self) -> int:
         return sum(self.counts().values())
 
-    def due(self, now_s: float) -> dict[str, int] | None:
-        """The counters if they changed since the last report; looked at once per
-        ``interval_s`` at most (so a change is reported within about one interval).
+    def due(
+        self, now_s: float, channel: str = "log", interval_s: float | None = None
+    ) -> dict[str, int] | None:
+        """The counters if they changed since the last report on ``channel``; looked at once
+        per ``interval_s`` (default: the constructor's) at most, so a change is reported
+        within about one interval.
 
-        ``now_s`` is any monotonic wall clock [s] (``math.inf``: a final report now). Returns
-        None otherwise (the usual case, a subtraction and a comparison).
+        ``now_s`` is any monotonic wall clock [s] (``math.inf``: a final report now). Each
+        channel (e.g. the log and the ground station) keeps its own pace. Returns None
+        otherwise (the usual case: a subtraction and a comparison).
         """
-        if now_s - self._last_check_s < self.interval_s:
+        interval = self.interval_s if interval_s is None else interval_s
+        if now_s - self._last_check_s.get(channel, -math.inf) < interval:
             return None
-        self._last_check_s = now_s
+        self._last_check_s[channel] = now_s
         counts = self.counts()
         total = sum(counts.values())
-        if total == self._reported_total:
+        if total == self._reported_total.get(channel, 0):
             return None
-        self._reported_total = total
+        self._reported_total[channel] = total
         return counts
 
 

@@ -53,3 +53,15 @@ def test_wire_error_reason_defaults_to_bad_field() -> None:
     assert wire.WireError("x").reason == "bad_field"
     with pytest.raises(ValueError, match="interval_s"):
         RejectionCounter(wire.Codec(1, 1), interval_s=-1.0)
+
+
+def test_each_channel_keeps_its_own_pace() -> None:
+    codec = wire.Codec(1, 1)
+    counter = RejectionCounter(codec, interval_s=1.0)
+    codec.parse(b"junk")
+    assert counter.due(0.0) is not None
+    assert counter.due(0.0, "statustext", 10.0) is not None  # not consumed by the log
+    codec.parse(b"more")
+    assert counter.due(1.0) is not None
+    assert counter.due(5.0, "statustext", 10.0) is None
+    assert counter.due(10.0, "statustext", 10.0) == counter.counts()  # the change, later
