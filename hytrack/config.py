@@ -131,13 +131,24 @@ def _fields(ref: Reference) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(ref).items()}  # type: ignore[call-overload]
 
 
+INITIAL_LIMITS = {"initial.p": 1e6, "initial.p_offset": 1e6, "initial.v": 1e3, "initial.omega": 1e3}
+"""Largest component of an initial position [m], velocity [m/s] and rate [rad/s]: what the
+wire carries (``flightctl.wire.MAX_POSITION_M``, ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``; a
+test keeps them equal). A state beyond them is refused by the controller."""
+
+
 def _vec(value: Any, parameter: str, n: int = 3) -> tuple[float, ...]:
     if not isinstance(value, list | tuple) or len(value) != n:
         raise ConfigError(parameter, f"must be a list of {n} numbers")
     out = []
+    limit = INITIAL_LIMITS.get(parameter, math.inf)
     for x in value:
         if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
             raise ConfigError(parameter, f"must be a list of {n} finite numbers, got {value!r}")
+        if abs(x) > limit:
+            raise ConfigError(
+                parameter, f"components must be in [-{limit:g}, {limit:g}], got {value!r}"
+            )
         out.append(float(x))
     return tuple(out)
 

@@ -65,6 +65,12 @@ class FlyOptions:
     this process (the ground station that arms it) signs what it sends."""
 
 
+_VEHICLE_EXIT_CODES = {
+    3: "no answer from the controller: gave up",
+    4: "the simulation diverged: the state left what the wire can carry",
+}
+
+
 class _Interrupt:
     def __init__(self) -> None:
         self.signal: int | None = None
@@ -264,7 +270,9 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
                     raise FlightError(f"ctl exited with code {procs['ctl'].returncode} mid-flight")
             progress.update(ground.figures, done=True)
         if procs["sitl"].returncode != 0:
-            failure = f"sitl exited with code {procs['sitl'].returncode}"
+            code = procs["sitl"].returncode
+            why = _VEHICLE_EXIT_CODES.get(code, "see sitl.out")
+            failure = f"sitl exited with code {code} ({why})"
     except KeyboardInterrupt:
         failure = "interrupted"
     except FlightError as exc:

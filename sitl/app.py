@@ -17,7 +17,15 @@ Real time: the physics advances with the wall clock; the latest command applies 
 arrival; latency (state sent -> command applied) is recorded.
 
 Both modes hold the vehicle at ``t = 0`` until the first *armed* command arrives, so a run
-starts when the controller is armed, not when the process starts.
+starts when the controller is armed, not when the process starts. In lockstep the vehicle also
+holds whenever the controller answers disarmed mid-flight: simulated time stands still until
+it is armed again (at tens of times real time, a second's disarm from a ground station would
+otherwise drop the vehicle for a minute of simulated time). In real time a disarmed vehicle
+gets zero thrust and falls, as a real one would.
+
+A state that leaves what the wire can carry (non-finite, or beyond ``wire.MAX_POSITION_M``,
+``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``: a simulation blown up) ends the run with a message and
+exit code 4.
 
 Failsafe (``[failsafe]``, :mod:`flightctl.failsafe`): a controller that has not answered for
 ``failsafe_s`` of wall time is *lost*: reported (``/link`` event, STATUSTEXT and a CRITICAL
@@ -106,6 +114,8 @@ class VehicleReport:
     flight_wall_s: float = 0.0
     """Wall time from the first armed command to the end of the flight (the hold before arming
     and the writing of the log after it excluded)."""
+    diverged: bool = False
+    """The state left what the wire can carry (the run stopped, exit code 4)."""
     log_finish_s: float = 0.0
     """Wall time from the end of the flight until the log was written (0 without a log)."""
     time_physics_s: float = 0.0
@@ -145,6 +155,8 @@ class Vehicle:
         self._last_heartbeat = -math.inf
         self._last_command_wall = time.monotonic()
         self._armed_seen = False
+        self._held = False
+        """Lockstep: the last answer was disarmed, so the vehicle holds (resends are no loss)."""
         self._armed_at: float | None = None
         self.failsafe = config.failsafe
         self.controller_watch = LinkWatch(config.failsafe.failsafe_s)
@@ -380,7 +392,7 @@ class Vehicle:
                     self.report.gave_up = True
                     self._event("gave_up", f"no command for {self.failsafe.give_up_s:g} s")
                     return
-                if self._armed_seen:
+                if self._armed_seen and not self._held:
                     self.report.resends += 1
                     if not self.controller_watch.lost:  # one event for the loss, not per resend
                         self._event("resend", f"no command for t = {self.t_us} us")
@@ -394,8 +406,9 @@ class Vehicle:
                     self.report.stale_commands += 1
                     continue
                 self._heard_controller()  # an answer to our state: alive
-                if not armed and not self._armed_seen and self.options.hold_until_armed:
-                    continue  # hold at t = 0 until the controller arms
+                self._held = not armed and self.options.hold_until_armed
+                if not armed and self.options.hold_until_armed:
+                    continue  # disarmed: hold (at t = 0 until the first arm, or mid-flight)
                 if self.failsafe_since is not None:
                     if not armed:
                         continue  # after a loss, wait for an armed controller
@@ -407,8 +420,31 @@ class Vehicle:
                     return
                 self.apply(command, self.substeps)
                 self.k += 1
+                if self._diverged():
+                    return
                 sent = self.send_state()
                 self.log_truth(self.t_us)
+
+    def _diverged(self) -> bool:
+        """True (and the run ends, reported) when the state left what the wire can carry.
+
+        A simulation blown up (non-finite, or beyond :data:`flightctl.wire.MAX_POSITION_M`,
+        ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``) cannot be sent, and the controller would refuse
+        it: the vehicle stops with a message (exit code 4) instead of failing on the wire.
+        """
+        p, v, _, w = unpack(self.x)
+        if (
+            all(map(math.isfinite, self.x))
+            and max(map(abs, p)) <= wire.MAX_POSITION_M
+            and max(map(abs, v)) <= wire.MAX_SPEED_M_S
+            and max(map(abs, w)) <= wire.MAX_RATE_RAD_S
+        ):
+            return False
+        detail = f"t = {self.t_us / 1e6:.3f} s: p_w {p}, v_w {v}, omega_b {w}"
+        self.report.diverged = True
+        self._event("diverged", detail)
+        log.error("the simulation diverged at %s", detail)
+        return True
 
     def _run_realtime(self, stop: StopFlag) -> None:
         n_phys = self.config.n_steps * self.substeps
@@ -476,6 +512,8 @@ class Vehicle:
             j += 1
             if j % self.substeps == 0:
                 self.k = j // self.substeps
+                if self._diverged():
+                    break
                 sent_at[self.t_us] = self.send_state()
                 self.log_truth(self.t_us)
         self.report.finished = j >= n_phys
@@ -500,4 +538,6 @@ def run(config: RunConfig, options: VehicleOptions) -> int:
     finally:
         vehicle.endpoint.close()
     print_report("vehicle", report, time.perf_counter() - start, omit=("latencies_s",))
+    if report.diverged:
+        return 4
     return 3 if report.gave_up else 0

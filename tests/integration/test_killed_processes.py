@@ -296,3 +296,37 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
     assert [p for p in tree if _alive(p)] == []  # log processes included
     assert f"{victim} exited with code -9" in out.decode(errors="replace")
     assert math.isfinite(read_log(run_dir / "run.mcap").time_range_s()[1])
+
+
+def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> None:
+    """Lockstep: a disarm mid-flight stops simulated time (the vehicle does not fall for the
+    tens of simulated seconds a wall-clock second is); arming again resumes the flight."""
+    base = free_base_port()
+    gcs = Peer(free_base_port())
+    common = ("--base-port", str(base), "--gcs-out-port", str(gcs.sock.getsockname()[1]))
+    veh_log = tmp_path / "vehicle.mcap"
+    sitl = spawn_hytrack("sitl", "--duration", "3", "--log", str(veh_log), *common, cwd=tmp_path)
+    ctl = spawn_hytrack("ctl", *common, cwd=tmp_path)
+    try:
+        _arm(gcs, base + 2)
+        _sim_time_reaches(gcs, 1.0)
+        disarm = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 0.0, 0, 0, 0, 0, 0, 0)
+        gcs.send(disarm, base + 2)
+        gcs.wait_for("COMMAND_ACK", 10, where=lambda m: m.command == 400)
+        gcs.wait_for("HEARTBEAT", 10, where=lambda m: m.get_srcComponent() == 1 and not (
+            m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))  # fmt: skip
+        held = [gcs.wait_for("NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "t").value]
+        time.sleep(1.0)  # 1 s of wall time: tens of simulated seconds if the vehicle ran on
+        held.append(gcs.wait_for("NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "t").value)
+        _arm(gcs, base + 2)
+        sitl_out, _ = sitl.communicate(timeout=120)
+    finally:
+        for p in (ctl, sitl):
+            stop(p)
+        gcs.close()
+    assert sitl.returncode == 0
+    assert held[1] - held[0] < 0.05, held  # simulated time stood still while disarmed
+    report = _report(sitl_out, "vehicle")
+    assert report["finished"] and not report["diverged"]
+    heights = [m["p_w_m"][2] for m in read_log(veh_log).messages("/sitl/ground_truth")]
+    assert len(heights) == 751 and min(heights) > -1.0  # it never fell

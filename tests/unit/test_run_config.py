@@ -68,6 +68,9 @@ BAD = [
     ({"initial": {"p": [1.0, 2.0]}}, "initial.p"),
     ({"initial": {"v": [1.0, float("nan"), 0.0]}}, "initial.v"),
     ({"initial": {"spin": 1}}, "initial.spin"),
+    ({"initial": {"omega": [2000.0, 0.0, 0.0]}}, "initial.omega"),  # beyond the wire's range
+    ({"initial": {"v": [0.0, 0.0, -1e4]}}, "initial.v"),
+    ({"initial": {"p_offset": [0.0, 2e6, 0.0]}}, "initial.p_offset"),
     ({"sim": {"duration_s": -1.0}}, "sim.duration_s"),
     ({"scenario": "moon"}, "scenario"),
     ({"trackers": {}}, "config.trackers"),
@@ -96,3 +99,15 @@ def test_missing_and_malformed_files(tmp_path: Path) -> None:
     bad.write_text("[tracker\nK = 1")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load(bad)
+
+
+def test_initial_limits_are_what_the_wire_carries() -> None:
+    from flightctl import wire
+    from hytrack.config import INITIAL_LIMITS
+
+    assert INITIAL_LIMITS == {
+        "initial.p": wire.MAX_POSITION_M,
+        "initial.p_offset": wire.MAX_POSITION_M,
+        "initial.v": wire.MAX_SPEED_M_S,
+        "initial.omega": wire.MAX_RATE_RAD_S,
+    }
