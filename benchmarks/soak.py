@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import socket
 import subprocess
 import sys
 import tempfile
@@ -35,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flightctl import wire
-from flightctl.udp import LOOPBACK, UdpEndpoint, free_port, wait_readable
+from flightctl.udp import UdpEndpoint, free_base_port, free_port, wait_readable
 
 CONVERGED_M = 0.01
 """The final position error [m] below which the flight counts as converged."""
@@ -93,25 +92,6 @@ class SimClock:
 
     def close(self) -> None:
         self.endpoint.close()
-
-
-def free_base_port() -> int:
-    """A base port with the next two free too (the pair binds base .. base + 2)."""
-    for _ in range(100):
-        base = free_port()
-        socks = []
-        try:
-            for port in range(base, base + 3):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind((LOOPBACK, port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise SystemExit("soak: no three free UDP ports in a row")
 
 
 def _status_kb(pid: int) -> tuple[int, int] | None:

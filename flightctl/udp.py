@@ -11,7 +11,7 @@ from __future__ import annotations
 import select
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 from flightctl.errors import HytrackError
 from flightctl.impair import ImpairedSender, Impairment, ImpairmentCounters
@@ -119,6 +119,32 @@ def free_port(host: str = LOOPBACK) -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
+
+
+def free_base_port(
+    candidates: Callable[[], int] | None = None, *, count: int = 3, tries: int = 200
+) -> int:
+    """A port whose next ``count - 1`` ports are free too (a pair binds base .. base + 2).
+
+    ``candidates`` proposes bases (default: a free port the OS picks). Raises
+    :class:`LinkError` when ``tries`` candidates all failed.
+    """
+    propose = candidates or free_port
+    for _ in range(tries):
+        base = propose()
+        socks = []
+        try:
+            for port in range(base, base + count):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind((LOOPBACK, port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise LinkError(f"no {count} free UDP ports in a row after {tries} tries")
 
 
 def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float = 0.0) -> list:

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import os
 import random
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from flightctl import udp
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -17,21 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def free_base_port() -> int:
     """A base port whose next two ports (the pair uses base .. base+2) are free now."""
     rng = random.Random()
-    for _ in range(200):
-        base = rng.randrange(20000, 60000)
-        socks = []
-        try:
-            for port in range(base, base + 3):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free ports")
+    return udp.free_base_port(lambda: rng.randrange(20000, 60000))
 
 
 def hytrack_command(*args: str) -> list[str]:

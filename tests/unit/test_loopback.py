@@ -2,33 +2,13 @@
 
 from __future__ import annotations
 
-import socket
-
 from flightctl.app import Controller, ControllerOptions
 from flightctl.pair import PairPorts
-from flightctl.udp import LOOPBACK, UdpEndpoint, free_port
+from flightctl.udp import LOOPBACK, UdpEndpoint, free_base_port
 from ground.monitor import DEFAULT_CONNECT, DEFAULT_CONTROLLER
 from hytrack.config import load
 from hytrack.fly import GroundLink
 from sitl.app import Vehicle, VehicleOptions
-
-
-def _free_base() -> int:
-    for _ in range(100):
-        base = free_port()
-        socks = []
-        try:
-            for port in range(base, base + 3):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind((LOOPBACK, port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no three free ports in a row")
 
 
 def test_defaults_are_loopback() -> None:
@@ -45,7 +25,7 @@ def test_defaults_are_loopback() -> None:
 
 def test_the_processes_and_the_launcher_bind_loopback() -> None:
     config = load(None, scenario="paper", duration_s=1.0)
-    ports = PairPorts.from_base(_free_base())
+    ports = PairPorts.from_base(free_base_port())
     controller = Controller(config, ControllerOptions(ports=ports))
     vehicle = Vehicle(config, VehicleOptions(ports=ports))
     ground = GroundLink(ports)
