@@ -123,8 +123,20 @@ def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes]
 
 
 _STEP_RECORD, _pack_step, _unpack_step = _step_codec()
-_STATE_RECORD = struct.Struct("<qB13d")
-"""A vehicle state on a state topic: ``t_us``, topic index, the 13 floats of VehicleState."""
+
+
+def _state_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes], VehicleState]]:
+    """A vehicle state on a state topic: ``t_us``, topic index, the fields of VehicleState."""
+    width = sum(w for _, _, w in _layout(VehicleState))
+    record = struct.Struct(f"<qB{width}d")
+    pack_src = f"lambda t_us, topic, s: pack(t_us, topic, {_flattener(VehicleState, 's')})"
+    state_src, _ = _builder(VehicleState, 0)
+    namespace = {"VehicleState": VehicleState}
+    pack = _compile(pack_src, {"pack": record.pack, **namespace})
+    return record, pack, _compile(f"lambda f: {state_src}", namespace)
+
+
+_STATE_RECORD, _pack_state, _unpack_state = _state_codec()
 _STATE_TOPICS = (schemas.GROUND_TRUTH, schemas.VEHICLE_STATE)
 
 
@@ -194,17 +206,7 @@ class OffloadedWriter:
     def log_state(self, topic: str, t_us: int, state: VehicleState) -> None:
         """``write(topic, t_us * 1000, telemetry.vehicle_state_message(...))`` in the log process
         (``topic`` is the ground truth or the measured state)."""
-        self._record(
-            _STATE,
-            _STATE_RECORD.pack(
-                t_us,
-                _STATE_TOPICS.index(topic),
-                *state.p_w,
-                *state.v_w,
-                *state.q_wb,
-                *state.omega_b,
-            ),
-        )
+        self._record(_STATE, _pack_state(t_us, _STATE_TOPICS.index(topic), state))
 
     def write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:
         self._record(_WRITE, pickle.dumps((topic, log_time_ns, message), protocol=5))
@@ -318,12 +320,8 @@ def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = Fal
                         log_step(writer, t_us, state, ref, command, applied, diag, _RULES[rule])
                     elif kind == _STATE:
                         t_us, topic, *f = _STATE_RECORD.unpack(payload)
-                        state = VehicleState(
-                            (f[0], f[1], f[2]), (f[3], f[4], f[5]), (f[6], f[7], f[8], f[9]),
-                            (f[10], f[11], f[12]),
-                        )  # fmt: skip
                         last_t_ns = t_us * 1000
-                        message = vehicle_state_message(t_us / 1e6, state)
+                        message = vehicle_state_message(t_us / 1e6, _unpack_state(f))
                         writer.write(_STATE_TOPICS[topic], last_t_ns, message)
                     elif kind == _WRITE:
                         topic, t_ns, message = pickle.loads(payload)
