@@ -761,18 +761,30 @@ def state_from_odometry(msg: ml.MAVLink_message) -> tuple[int, VehicleState]:
         msg.x, msg.y, msg.z, q[0], q[1], q[2], q[3], msg.vx, msg.vy, msg.vz,
         msg.rollspeed, msg.pitchspeed, msg.yawspeed,
     )  # fmt: skip
-    # One pass of comparisons, false for NaN too; the reason is sorted out only on failure.
+    if not _in_range(f):  # the reason is sorted out only on failure
+        _check_finite(f, "ODOMETRY")
+        _check_bound(f[0:3], MAX_POSITION_M, "ODOMETRY: position [m]")
+        _check_bound(f[7:10], MAX_SPEED_M_S, "ODOMETRY: velocity [m/s]")
+        _check_bound(f[10:13], MAX_RATE_RAD_S, "ODOMETRY: body rate [rad/s]")
+    return int(msg.time_usec), _decode_finite_state(f)  # a NaN in q fails its norm check
+
+
+def _in_range(f: Sequence[float]) -> bool:
+    """Position, velocity and rate of the 13 ODOMETRY floats within the bounds the decoder
+    takes: one pass of comparisons, false for NaN too (``q`` is checked by its norm)."""
     p_max, v_max, w_max = MAX_POSITION_M, MAX_SPEED_M_S, MAX_RATE_RAD_S
-    if not (
+    return (
         abs(f[0]) <= p_max and abs(f[1]) <= p_max and abs(f[2]) <= p_max
         and abs(f[7]) <= v_max and abs(f[8]) <= v_max and abs(f[9]) <= v_max
         and abs(f[10]) <= w_max and abs(f[11]) <= w_max and abs(f[12]) <= w_max
-    ):  # fmt: skip
-        _check_finite(f, "ODOMETRY")
-        _check_bound(f[0:3], p_max, "ODOMETRY: position [m]")
-        _check_bound(f[7:10], v_max, "ODOMETRY: velocity [m/s]")
-        _check_bound(f[10:13], w_max, "ODOMETRY: body rate [rad/s]")
-    return int(msg.time_usec), _decode_finite_state(f)  # a NaN in q fails its norm check
+    )  # fmt: skip
+
+
+def state_fits_the_wire(state: VehicleState) -> bool:
+    """True when ODOMETRY can carry ``state`` and :func:`state_from_odometry` would take it:
+    every field finite, position, velocity (body FRD, as sent) and rate within the bounds."""
+    f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
+    return _in_range(f) and all(map(math.isfinite, f))
 
 
 # --- standard views ---------------------------------------------------------------------------

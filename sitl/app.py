@@ -428,19 +428,16 @@ class Vehicle:
     def _diverged(self) -> bool:
         """True (and the run ends, reported) when the state left what the wire can carry.
 
-        A simulation blown up (non-finite, or beyond :data:`flightctl.wire.MAX_POSITION_M`,
-        ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``) cannot be sent, and the controller would refuse
-        it: the vehicle stops with a message (exit code 4) instead of failing on the wire.
+        A simulation blown up (:func:`flightctl.wire.state_fits_the_wire` false: non-finite,
+        or beyond ``wire.MAX_POSITION_M``, ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S`` as sent)
+        cannot be sent, or the controller would refuse it: the vehicle stops with a message
+        (exit code 4) instead of failing on the wire.
         """
-        p, v, _, w = unpack(self.x)
-        if (
-            all(map(math.isfinite, self.x))
-            and max(map(abs, p)) <= wire.MAX_POSITION_M
-            and max(map(abs, v)) <= wire.MAX_SPEED_M_S
-            and max(map(abs, w)) <= wire.MAX_RATE_RAD_S
-        ):
+        state = self.state()
+        if wire.state_fits_the_wire(state):
             return False
-        detail = f"t = {self.t_us / 1e6:.3f} s: p_w {p}, v_w {v}, omega_b {w}"
+        detail = f"t = {self.t_us / 1e6:.3f} s: p_w {state.p_w}, v_w {state.v_w},"
+        detail += f" omega_b {state.omega_b}"
         self.report.diverged = True
         self._event("diverged", detail)
         log.error("the simulation diverged at %s", detail)

@@ -589,3 +589,27 @@ def test_message_ids_match_the_builders() -> None:
     assert wire.attitude(0, LEVEL).get_msgId() == wire.ATTITUDE_ID
     assert wire.attitude_quaternion(0, LEVEL).get_msgId() == wire.ATTITUDE_QUATERNION_ID
     assert wire.local_position_ned(0, LEVEL).get_msgId() == wire.LOCAL_POSITION_NED_ID
+
+
+def test_state_fits_the_wire_as_the_decoder_takes_it() -> None:
+    """The vehicle's divergence check is the decoder's: body-frame velocity, as sent."""
+    c, s = math.cos(math.pi / 8), math.sin(math.pi / 8)
+    yawed = (c, 0.0, 0.0, s)  # 45 deg about z: world (900, 900, 0) is 1273 m/s along body x
+    codec = wire.Codec(1, 1)
+    cases = {
+        "hover": (
+            VehicleState((1.0, 2.0, 3.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3),
+            True,
+        ),
+        "fast in body x": (VehicleState((0.0,) * 3, (900.0, 900.0, 0.0), yawed, (0.0,) * 3), False),
+        "spinning": (VehicleState((0.0,) * 3, (0.0,) * 3, yawed, (0.0, 0.0, 1001.0)), False),
+        "far": (VehicleState((0.0, 2e6, 0.0), (0.0,) * 3, yawed, (0.0,) * 3), False),
+        "nan": (VehicleState((0.0,) * 3, (0.0,) * 3, (math.nan, 0.0, 0.0, 1.0), (0.0,) * 3), False),
+    }
+    for name, (state, fits) in cases.items():
+        assert wire.state_fits_the_wire(state) is fits, name
+        if fits:
+            wire.state_from_odometry(codec.parse(codec.pack_odometry(0, state))[0])
+        elif name != "nan":  # NaN cannot even be packed
+            with pytest.raises(wire.WireError):
+                wire.state_from_odometry(codec.parse(codec.pack_odometry(0, state))[0])
