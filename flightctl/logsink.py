@@ -174,15 +174,12 @@ class OffloadedWriter:
             [sys.executable, "-m", "flightctl.logspool"],
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
-            stderr=None,
-            start_new_session=False,
         )
         assert self._proc.stdin is not None
         self._pipe: IO[bytes] | None = self._proc.stdin
         _grow_pipe(self._pipe)
         self._buffer = bytearray()
         self._next_flush = time.monotonic() + FLUSH_INTERVAL_S
-        self.message_count = 0
         self.error: str | None = None
         """Why the log process stopped taking records (None while all is well)."""
         self._record(_OPEN, pickle.dumps((str(self.path), metadata, config_toml, name)))
@@ -220,7 +217,6 @@ class OffloadedWriter:
         buffer = self._buffer
         buffer += _HEADER.pack(len(payload), kind)
         buffer += payload
-        self.message_count += 1
         if len(buffer) >= _FLUSH_BYTES or time.monotonic() >= self._next_flush:
             self.flush()
 
@@ -238,21 +234,21 @@ class OffloadedWriter:
 
     def _lost(self, why: str) -> None:
         self.error = why
+        self._close_pipe()
+        print(f"hytrack: warning: {why}; {self.path} ends here", file=sys.stderr)
+
+    def _close_pipe(self) -> None:
         pipe, self._pipe = self._pipe, None
         if pipe is not None:
             with contextlib.suppress(OSError):
                 pipe.close()
-        print(f"hytrack: warning: {why}; {self.path} ends here", file=sys.stderr)
 
     def close(self, timeout_s: float = 600.0) -> None:
         """Send the close record and wait for the log process to finish the file."""
         if self._pipe is not None:
             self._record(_CLOSE, b"")
             self.flush()
-            pipe, self._pipe = self._pipe, None
-            if pipe is not None:
-                with contextlib.suppress(OSError):
-                    pipe.close()
+            self._close_pipe()
         try:
             code = self._proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
