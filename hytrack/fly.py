@@ -201,7 +201,7 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
     run_dir.mkdir(parents=True, exist_ok=True)
     config_path = run_dir / "config.toml"
     config_path.write_text(config.to_toml())
-    warm_up(config)
+    warm_up(config)  # compile once here on a cold cache; the children then only load it
 
     interrupt = _Interrupt()
     previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
