@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import time
 
-from test_loopback import _free_base
-
 from flightctl import wire
 from flightctl.app import Controller, ControllerOptions
 from flightctl.pair import PairPorts
-from flightctl.udp import UdpEndpoint, wait_readable
+from flightctl.udp import UdpEndpoint, free_base_port, wait_readable
 from hytrack.config import load
 
 
@@ -22,7 +20,7 @@ def _serve_until(controller: Controller, done, timeout_s: float = 5.0) -> None:
 
 
 def test_garbage_senders_are_counted_and_not_taken_as_ground_stations() -> None:
-    ports = PairPorts.from_base(_free_base())
+    ports = PairPorts.from_base(free_base_port())
     controller = Controller(
         load(None, scenario="paper", duration_s=1.0), ControllerOptions(ports=ports)
     )
