@@ -153,7 +153,8 @@ class LinkWatch:
         change = None
         if self.lost and self.last_rx_s is not None:
             change = LinkChange("recovered", now_s - self.last_rx_s)
-        return replace(self, last_rx_s=now_s, lost=False, finished=False), change
+        # The positional constructor, not dataclasses.replace: called once per control step.
+        return LinkWatch(self.timeout_s, now_s, False, False, self.losses), change
 
     def due(self, now_s: float) -> bool:
         """Would :meth:`tick` report a loss at ``now_s``?"""

@@ -331,6 +331,7 @@ class Codec:
         self.unknown_frames = 0
         self.wrong_source = 0
         self.accept_from = accept_from
+        self._accept_bytes = None if accept_from is None else bytes(accept_from)
         self._tx = self.mav
 
     def sign_outgoing(self, key: bytes, *, link_id: int, timestamp: int) -> None:
@@ -441,6 +442,19 @@ class Codec:
             self._reset()
         return out
 
+    def parse_hot(self, datagram: bytes) -> tuple[int, tuple[Any, ...]] | None:
+        """``(message id, payload fields in wire order)`` when ``datagram`` is exactly one
+        valid, unsigned ODOMETRY or HIL_ACTUATOR_CONTROLS frame from the accepted source;
+        None for anything else, which :meth:`parse` then handles and counts as it always does.
+
+        The lockstep turn's fast path: no message object is built (see :class:`_FastDecoder`).
+        """
+        if self.mav.signing.secret_key is not None:
+            return None
+        if self._accept_bytes is not None and datagram[5:7] != self._accept_bytes:
+            return None
+        return _FAST_DECODER.fields(datagram)
+
     def rejected(self) -> dict[str, int]:
         """The frame-level counters by :data:`REJECT_REASONS` key."""
         return {
@@ -520,7 +534,8 @@ class _FastDecoder:
                 groups.append((starts[order], lengths[order], is_bytes))
             self._layouts[cls.id] = (cls, cls.unpacker, cls.crc_extra, tuple(groups))
 
-    def decode(self, data: bytes) -> ml.MAVLink_message | None:
+    def _checked(self, data: bytes) -> tuple[tuple[Any, ...], bytes, int] | None:
+        """``(layout, payload padded to full size, crc)`` of a lone valid hot frame, or None."""
         n = len(data)
         if n < 12 or data[0] != ml.PROTOCOL_MARKER_V2 or data[2] != 0:
             return None
@@ -530,23 +545,42 @@ class _FastDecoder:
         layout = self._layouts.get(data[7] | (data[8] << 8) | (data[9] << 16))
         if layout is None:
             return None
-        cls, unpacker, crc_extra, groups = layout
-        crc = _mcrf4xx(data[1 : 10 + mlen] + bytes((crc_extra,)))
+        crc = _mcrf4xx(data[1 : 10 + mlen] + bytes((layout[2],)))
         if crc != (data[n - 2] | (data[n - 1] << 8)):
             return None  # pymavlink's parser then counts it as bad
         payload = data[10 : 10 + mlen]
-        size = unpacker.size
+        size = layout[1].size
         if mlen < size:
             payload += bytes(size - mlen)  # MAVLink 2 trims trailing zero bytes
         elif mlen > size:
             return None
+        return layout, payload, crc
+
+    def fields(self, data: bytes) -> tuple[int, tuple[Any, ...]] | None:
+        """``(message id, payload fields in wire order)`` of a lone valid hot frame, or None.
+
+        Wire order is pymavlink's ``unpacker`` order (fields sorted by type size, arrays
+        spread); :func:`state_from_odometry_fields` and :func:`command_from_actuator_fields`
+        take it as it is, without a message object.
+        """
+        checked = self._checked(data)
+        if checked is None:
+            return None
+        layout, payload, _ = checked
+        return layout[0].id, layout[1].unpack(payload)
+
+    def decode(self, data: bytes) -> ml.MAVLink_message | None:
+        checked = self._checked(data)
+        if checked is None:
+            return None
+        (cls, unpacker, _, groups), payload, crc = checked
         t = unpacker.unpack(payload)
         args = [t[s] if (L == 1 or is_bytes) else list(t[s : s + L]) for s, L, is_bytes in groups]
         msg = cls(*args)
         msg._msgbuf = bytearray(data)
         msg._payload = payload
         msg._crc = crc
-        msg._header = ml.MAVLink_header(cls.id, 0, data[3], mlen, data[4], data[5], data[6])
+        msg._header = ml.MAVLink_header(cls.id, 0, data[3], data[1], data[4], data[5], data[6])
         return msg
 
 
@@ -761,12 +795,45 @@ def state_from_odometry(msg: ml.MAVLink_message) -> tuple[int, VehicleState]:
         msg.x, msg.y, msg.z, q[0], q[1], q[2], q[3], msg.vx, msg.vy, msg.vz,
         msg.rollspeed, msg.pitchspeed, msg.yawspeed,
     )  # fmt: skip
+    return int(msg.time_usec), _checked_state(f)
+
+
+def state_from_odometry_fields(fields: Sequence[Any]) -> tuple[int, VehicleState]:
+    """:func:`state_from_odometry` of the payload fields :meth:`Codec.parse_hot` returns
+    (same checks, same refusals, same state)."""
+    if fields[_ODOMETRY_FRAME_AT] != ml.MAV_FRAME_LOCAL_NED:
+        raise WireError(
+            f"ODOMETRY: frame_id {fields[_ODOMETRY_FRAME_AT]} is not MAV_FRAME_LOCAL_NED"
+        )
+    if fields[_ODOMETRY_FRAME_AT + 1] != ml.MAV_FRAME_BODY_FRD:
+        child = fields[_ODOMETRY_FRAME_AT + 1]
+        raise WireError(f"ODOMETRY: child_frame_id {child} is not MAV_FRAME_BODY_FRD")
+    x = _ODOMETRY_X_AT
+    return int(fields[0]), _checked_state(OdometryFloats._make(fields[x : x + 13]))
+
+
+def _checked_state(f: OdometryFloats) -> VehicleState:
     if not _in_range(f):  # the reason is sorted out only on failure
         _check_finite(f, "ODOMETRY")
         _check_bound(f[0:3], MAX_POSITION_M, "ODOMETRY: position [m]")
         _check_bound(f[7:10], MAX_SPEED_M_S, "ODOMETRY: velocity [m/s]")
         _check_bound(f[10:13], MAX_RATE_RAD_S, "ODOMETRY: body rate [rad/s]")
-    return int(msg.time_usec), _decode_finite_state(f)  # a NaN in q fails its norm check
+    return _decode_finite_state(f)  # a NaN in q fails its norm check
+
+
+def _wire_order_index(cls: type[ml.MAVLink_message], name: str) -> int:
+    """Where field ``name`` starts in ``cls.unpacker``'s tuple (pymavlink's own tables:
+    ``lengths`` follow the wire order ``ordered_fieldnames``)."""
+    return sum(cls.lengths[: cls.ordered_fieldnames.index(name)])
+
+
+_ODOMETRY_X_AT = _wire_order_index(ml.MAVLink_odometry_message, "x")
+"""x, y, z, q[4], vx, vy, vz and the three rates follow: the 13 :class:`OdometryFloats`."""
+_ODOMETRY_FRAME_AT = _wire_order_index(ml.MAVLink_odometry_message, "frame_id")
+"""child_frame_id follows."""
+_ACTUATOR_FLAGS_AT = _wire_order_index(ml.MAVLink_hil_actuator_controls_message, "flags")
+_ACTUATOR_CONTROLS_AT = _wire_order_index(ml.MAVLink_hil_actuator_controls_message, "controls")
+_ACTUATOR_MODE_AT = _wire_order_index(ml.MAVLink_hil_actuator_controls_message, "mode")
 
 
 def _in_range(f: Sequence[float]) -> bool:
@@ -986,13 +1053,30 @@ def command_from_actuator_controls(
     """
     if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
         raise WireError(f"expected HIL_ACTUATOR_CONTROLS, got {msg.get_type()}")
-    controls = msg.controls
+    return _checked_command(msg.time_usec, msg.controls, msg.mode, msg.flags, scale)
+
+
+def command_from_actuator_fields(
+    fields: Sequence[Any], scale: ActuatorScale
+) -> tuple[int, Command, bool, bool]:
+    """:func:`command_from_actuator_controls` of the payload fields :meth:`Codec.parse_hot`
+    returns (same checks, same refusals, same command)."""
+    c = _ACTUATOR_CONTROLS_AT
+    controls = fields[c : c + _N_CONTROLS]
+    return _checked_command(
+        fields[0], controls, fields[_ACTUATOR_MODE_AT], fields[_ACTUATOR_FLAGS_AT], scale
+    )
+
+
+def _checked_command(
+    time_usec: int, controls: Sequence[float], mode: int, flags: int, scale: ActuatorScale
+) -> tuple[int, Command, bool, bool]:
     _check_finite(controls, "HIL_ACTUATOR_CONTROLS")
     _check_bound(controls[:4], MAX_CONTROL, "HIL_ACTUATOR_CONTROLS: controls[0..3]")
     command = _decode_finite_command(controls, scale)
-    armed = bool(msg.mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
-    lockstep = bool(msg.flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
-    return int(msg.time_usec), command, armed, lockstep
+    armed = bool(mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    lockstep = bool(flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+    return int(time_usec), command, armed, lockstep
 
 
 # --- ground-station telemetry -----------------------------------------------------------------

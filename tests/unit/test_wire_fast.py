@@ -117,3 +117,76 @@ def test_fast_encoders_refuse_what_the_builders_refuse() -> None:
     with pytest.raises(wire.WireError):
         codec.pack_odometry(-1, VehicleState((0.0,) * 3, (0.0,) * 3, (1.0, 0, 0, 0), (0.0,) * 3))
     assert codec.mav.seq == 0  # nothing refused used up a sequence number
+
+
+def outcome(decode, *args):  # type: ignore[no-untyped-def]
+    """What a decoder returns, or the reason and text of its refusal."""
+    try:
+        return decode(*args)
+    except wire.WireError as exc:
+        return ("refused", exc.reason, str(exc))
+
+
+def odometry_variants(rng: random.Random) -> list[ml.MAVLink_odometry_message]:
+    """Good states and every refusal the decoder knows (frames, NaN, ranges, quaternion)."""
+    out = [wire.odometry(rng.randrange(1 << 50), random_state(rng)) for _ in range(200)]
+    good = wire.odometry(4000, random_state(rng))
+    for field, value in (
+        ("frame_id", ml.MAV_FRAME_LOCAL_ENU),
+        ("child_frame_id", ml.MAV_FRAME_BODY_NED),
+        ("x", math.nan),
+        ("vy", math.inf),
+        ("z", 2e6),
+        ("vx", -2e3),
+        ("yawspeed", 5e3),
+        ("q", [0.5, 0.5, 0.5, 0.6]),
+        ("q", [math.nan, 0.0, 0.0, 0.0]),
+    ):
+        msg = wire.odometry(4000, random_state(rng))
+        msg.__dict__.update(good.__dict__)
+        setattr(msg, field, value)
+        out.append(msg)
+    return out
+
+
+def test_hot_fields_decode_like_the_message_path() -> None:
+    """parse_hot + *_fields: the same state, command or refusal as parse + the message
+    decoders, for every frame the fast path takes; anything else is left to parse."""
+    rng = random.Random(7)
+    sender = wire.Codec(1, 191)
+    receiver = wire.Codec(1, 1, accept_from=(1, 191))
+    scale = wire.ActuatorScale(30.0, (1.0, 1.0, 0.5))
+    frames = [sender.pack(m) for m in odometry_variants(rng)]
+    for i in range(200):
+        command = Command(rng.uniform(0, 40), (rng.uniform(-2, 2), 0.0, rng.uniform(-1, 1)))
+        frames.append(
+            sender.pack(wire.actuator_controls(i, command, i % 2 == 0, i % 3 == 0, scale))
+        )
+    bad = wire.actuator_controls(5, Command(1.0, (0.0, 0.0, 0.0)), True, True, scale)
+    for controls in ([math.nan] + [0.0] * 15, [2e6] + [0.0] * 15, [0.0] * 15 + [math.inf]):
+        bad.controls = controls
+        frames.append(sender.pack(bad))
+    reasons = set()
+    for frame in frames:
+        hot = receiver.parse_hot(frame)
+        assert hot is not None
+        msg_id, fields = hot
+        (msg,) = receiver.parse(frame)
+        assert msg_id == msg.get_msgId()
+        if msg_id == wire.ODOMETRY_ID:
+            fast = outcome(wire.state_from_odometry_fields, fields)
+            assert fast == outcome(wire.state_from_odometry, msg)
+        else:
+            fast = outcome(wire.command_from_actuator_fields, fields, scale)
+            assert fast == outcome(wire.command_from_actuator_controls, msg, scale)
+        if fast[0] == "refused":
+            reasons.add(fast[1])
+    assert reasons == {"bad_field", "nonfinite", "out_of_range", "quaternion"}
+    # not for the fast path: another source, signed, two frames, other messages, garbage
+    other = wire.Codec(2, 1).pack(wire.odometry(1, random_state(rng)))
+    assert receiver.parse_hot(other) is None
+    assert receiver.parse(other) == [] and receiver.wrong_source == 1
+    assert receiver.parse_hot(frames[0] + frames[1]) is None
+    assert receiver.parse_hot(sender.pack(wire.vehicle_heartbeat(ml.MAV_STATE_ACTIVE))) is None
+    assert receiver.parse_hot(b"\xfd\x01") is None
+    assert receiver.parse_hot(frames[0][:-1] + bytes((frames[0][-1] ^ 1,))) is None
