@@ -40,16 +40,17 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from flightctl import signing, wire
-from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
+from flightctl.assumption2 import holds
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
-from flightctl.logsink import OffloadedWriter
+from flightctl.logsink import OffloadedWriter, step_objects
 from flightctl.pair import (
     CONTROLLER_COMPID,
     CONTROLLER_SYSID,
@@ -60,8 +61,9 @@ from flightctl.pair import (
 )
 from flightctl.params import TrackerParams
 from flightctl.process import StopFlag, lockstep_spin_s, print_report
-from flightctl.reference import evaluate as reference_at
+from flightctl.quat import IDENTITY
 from flightctl.rejections import RejectionCounter, summary
+from flightctl.tracker import flat
 from flightctl.tracker.core import (
     Command,
     Diagnostics,
@@ -69,8 +71,9 @@ from flightctl.tracker.core import (
     TrackerMemory,
     VehicleState,
     initial_memory,
-    step,
 )
+from flightctl.tracker.flat import controller_step
+from flightctl.tracker.gains import gains_vector
 from flightctl.udp import Address, LinkError, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from hytrack.sim import warm_up
@@ -137,6 +140,9 @@ class ControllerReport:
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
     time_gcs_s: float = 0.0
+    cpu_s: float = 0.0
+    """CPU time (user + system) of this process over its loop [s]; in lockstep, divided by
+    the steps, what one control step costs the controller whatever the scheduler did."""
     link_impairment: dict[str, int] | None = None
     """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
     log_error: str | None = None
@@ -194,13 +200,16 @@ class Controller:
         self._vehicle_said_goodbye = False
         self._newest_t_us: int | None = None
         self._states_new = 0
-        self.last_diag: Diagnostics | None = None
-        self.last_ref: ReferenceSample | None = None
+        self._last_record: tuple[float, ...] | None = None
+        """The step record of the last tracker step (:mod:`flightctl.tracker.flat`)."""
+        self._objects: tuple[Any, ...] = ()
+        self._objects_of: tuple[float, ...] | None = None
+        """``step_objects`` of that record, and the record they were built from."""
         self.last_state: VehicleState | None = None
         self.last_command = ZERO_COMMAND
-        self._pending_log: (
-            tuple[int, VehicleState, ReferenceSample, Command, Diagnostics] | None
-        ) = None
+        self._pending_log: tuple[int, tuple[float, ...]] | None = None
+        self._reference = (config.reference.kind, config.reference.coeffs())
+        self._gains_vector = gains_vector(self.params.gains)
         self.boot = time.monotonic()
         self.server = GroundStationServer(
             self.params,
@@ -225,6 +234,7 @@ class Controller:
 
     def _on_params(self, params: TrackerParams) -> None:
         self.params = params
+        self._gains_vector = gains_vector(params.gains)
         self._event("params", str(params.to_dict()))
 
     @property
@@ -294,7 +304,9 @@ class Controller:
     def _count_states(self, states: list[tuple[int, VehicleState]]) -> None:
         """States lost on the way: gaps in ``time_usec`` (one state per control period)."""
         period_us = self.config.control_period_us
-        for t_us, _ in sorted(states, key=lambda s: s[0]):
+        if len(states) > 1:
+            states = sorted(states, key=lambda s: s[0])
+        for t_us, _ in states:
             newest = self._newest_t_us
             if newest is not None and t_us <= newest:
                 continue
@@ -318,41 +330,71 @@ class Controller:
         return round(10000 * lost / expected) if expected else 0
 
     # -- the control step -----------------------------------------------------------------
+    @property
+    def last_diag(self) -> Diagnostics | None:
+        """Diagnostics of the last tracker step (built from its record when first asked)."""
+        objects = self._last_objects()
+        return None if objects is None else objects[4]
+
+    @property
+    def last_ref(self) -> ReferenceSample | None:
+        """The reference of the last tracker step."""
+        objects = self._last_objects()
+        return None if objects is None else objects[1]
+
+    def _last_objects(self) -> tuple[Any, ...] | None:
+        record = self._last_record
+        if record is None:
+            return None
+        if self._objects_of is not record:
+            self._objects, self._objects_of = step_objects(record), record
+        return self._objects
+
     def control(self, t_us: int, state: VehicleState) -> bytes:
-        """The packet answering the state at ``t_us`` (steps the tracker when armed)."""
+        """The packet answering the state at ``t_us`` (steps the tracker when armed).
+
+        One compiled call (:func:`flightctl.tracker.flat.controller_step`) evaluates the
+        reference, the Assumption 2 watch's ``|F|`` and the tracker step (eqs. (6)-(14)) and
+        returns the step record the log takes as it is.
+        """
         if not self.armed:
-            command = ZERO_COMMAND
+            return self._pack(t_us, state, ZERO_COMMAND)
+        start = time.perf_counter()
+        t_s = t_us / 1e6
+        memory = self.memory or initial_memory(self.config.initial.h)
+        has_q0 = memory.q0_wb is not None
+        margin = self.failsafe.min_thrust_accel_m_s2
+        kind, coeffs = self._reference
+        f_norm, record = controller_step(
+            state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
+            memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
+            self._gains_vector, margin,
+        )  # fmt: skip
+        if not holds(f_norm, margin):
+            return self._pack(t_us, state, self._assumption2_command(t_s, state, f_norm))
+        if self.assumption2_fault:
+            self.assumption2_fault = False
+            self._event("assumption2_cleared", f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2")
+            self._statustext(f"|F| back above margin at t={t_s:.3f}s", 5)
+        c = flat.COMMAND_AT
+        command = Command(record[c], (record[c + 1], record[c + 2], record[c + 3]))
+        self.report.time_tracker_s += time.perf_counter() - start
+        if math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm)):
+            q = flat.Q0_AT
+            q0 = (record[q], record[q + 1], record[q + 2], record[q + 3])
+            self.memory = TrackerMemory(q0_wb=q0, h=int(record[flat.H_AT]))
         else:
-            start = time.perf_counter()
-            t_s = t_us / 1e6
-            ref = ReferenceSample(
-                *reference_at(self.config.reference.kind, self.config.reference.coeffs(), t_s)
-            )
-            f_norm = desired_thrust_accel_m_s2(state, ref, self.params.gains)
-            if not holds(f_norm, self.failsafe.min_thrust_accel_m_s2):
-                command = self._assumption2_command(t_s, state, f_norm)
-                return self._pack(t_us, state, command)
-            if self.assumption2_fault:
-                self.assumption2_fault = False
-                self._event("assumption2_cleared", f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2")
-                self._statustext(f"|F| back above margin at t={t_s:.3f}s", 5)
-            if self.memory is None:
-                self.memory = initial_memory(self.config.initial.h)
-            command, memory, diag = step(state, ref, self.memory, self.params)
-            self.report.time_tracker_s += time.perf_counter() - start
-            if not (
-                math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm))
-            ):
-                self.report.nonfinite_commands += 1
-                self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")
-                self._statustext(f"fault: non-finite command at t={t_s:.3f}s, zero thrust", 3)
-                command = ZERO_COMMAND
-            else:
-                self.memory = memory
-            self.report.steps += 1
-            self.report.jumps += diag.jumped
-            self.last_diag, self.last_ref = diag, ref
-            self._pending_log = (t_us, state, ref, command, diag)
+            self.report.nonfinite_commands += 1
+            self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")
+            self._statustext(f"fault: non-finite command at t={t_s:.3f}s, zero thrust", 3)
+            command = ZERO_COMMAND
+            zero = (0.0,) * (flat.DIAGNOSTICS_AT - c)  # zero command, zero applied
+            record = record[:c] + zero + record[flat.DIAGNOSTICS_AT :]
+            self.memory = memory
+        self.report.steps += 1
+        self.report.jumps += record[flat.JUMPED_AT] != 0.0
+        self._last_record = record
+        self._pending_log = (t_us, record)
         return self._pack(t_us, state, command)
 
     def _pack(self, t_us: int, state: VehicleState, command: Command) -> bytes:
@@ -372,22 +414,14 @@ class Controller:
             pending, self._pending_log = self._pending_log, None
             self._log_step(*pending)
 
-    def _log_step(
-        self,
-        t_us: int,
-        state: VehicleState,
-        ref: ReferenceSample,
-        command: Command,
-        diag: Diagnostics,
-    ) -> None:
+    def _log_step(self, t_us: int, record: tuple[float, ...]) -> None:
         if self.writer is None:
             return
         start = time.perf_counter()
-        applied = (command.thrust_n, command.torque_b_nm, False)
-        self.writer.log_step(t_us, state, ref, command, applied, diag, self.params.jump_rule)
-        if diag.jumped:
-            t_s = t_us / 1e6
-            self._statustext(f"jump at t={t_s:.3f}s: h {diag.h_before:+d} -> {diag.h:+d}")
+        self.writer.log_record(t_us, self.params.jump_rule, record)
+        if record[flat.JUMPED_AT] != 0.0:
+            h, h_before = int(record[flat.H_AT]), int(record[flat.H_BEFORE_AT])
+            self._statustext(f"jump at t={t_us / 1e6:.3f}s: h {h_before:+d} -> {h:+d}")
         self.report.time_logging_s += time.perf_counter() - start
 
     # -- vehicle link ----------------------------------------------------------------------
@@ -395,16 +429,17 @@ class Controller:
         start = time.perf_counter()
         states = []
         for data, _sender in self.link.receive():
+            hot = self.codec.parse_hot_frames(data)  # the usual datagrams: no message objects
+            if hot is not None:
+                for msg_id, fields in hot:  # the standard views ATTITUDE_QUATERNION, ...: not used
+                    if msg_id == wire.ODOMETRY_ID:
+                        self._take_state(states, wire.state_from_odometry_fields, fields)
+                continue
             for msg in self.codec.parse(data):
                 if msg.get_msgId() == wire.HEARTBEAT_ID:
                     self._vehicle_heartbeat(msg)
-                if msg.get_msgId() != wire.ODOMETRY_ID:
-                    continue
-                try:
-                    states.append(wire.state_from_odometry(msg))
-                except wire.WireError as exc:
-                    self.report.rejected_states += 1
-                    self.rejections.refuse(exc)  # reported by _report_rejections, rate-limited
+                if msg.get_msgId() == wire.ODOMETRY_ID:
+                    self._take_state(states, wire.state_from_odometry, msg)
         self.report.time_wire_s += time.perf_counter() - start
         if states:
             self.vehicle_watch, change = self.vehicle_watch.received(time.monotonic())
@@ -417,6 +452,19 @@ class Controller:
                 self.vehicle_watch = replace(self.vehicle_watch, finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
         return states
+
+    def _take_state(
+        self,
+        states: list[tuple[int, VehicleState]],
+        decode: Callable[[Any], tuple[int, VehicleState]],
+        source: Any,
+    ) -> None:
+        """Append the decoded state, or count its refusal (reported rate-limited)."""
+        try:
+            states.append(decode(source))
+        except wire.WireError as exc:
+            self.report.rejected_states += 1
+            self.rejections.refuse(exc)
 
     def _vehicle_heartbeat(self, msg: Any) -> None:
         """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
@@ -568,12 +616,14 @@ class Controller:
             )
         gc.collect()
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
+        cpu_start = time.process_time()
         try:
             if self.options.lockstep:
                 self._run_lockstep(stop)
             else:
                 self._run_realtime(stop)
         finally:
+            self.report.cpu_s = time.process_time() - cpu_start
             gc.enable()
             if self.failsafe_since is not None:
                 self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since

@@ -12,10 +12,11 @@ controller raises a fault and commands :func:`flightctl.failsafe.brake_hover` in
 
 from __future__ import annotations
 
+from flightctl._jit import kernel
 from flightctl.tracker.core import ReferenceSample, VehicleState
 from flightctl.tracker.gains import Gains
 from flightctl.tracker.saturated import u0_law
-from flightctl.vec3 import norm, sub
+from flightctl.vec3 import Vec3, norm, sub
 
 
 def desired_thrust_accel_m_s2(
@@ -27,8 +28,14 @@ def desired_thrust_accel_m_s2(
     """
     p0 = sub(state.p_w, reference.p_w)
     v0 = sub(state.v_w, reference.v_w)
-    u0 = u0_law(p0, v0, gains.K, gains.kp, gains.kv)
-    a = reference.a_w
+    return thrust_accel_norm(p0, v0, reference.a_w, gains)
+
+
+@kernel
+def thrust_accel_norm(p0_w: Vec3, v0_w: Vec3, pd_dd_w: Vec3, gains: Gains) -> float:
+    """``|F|`` [m/s^2] of eq. (6) from the errors ``p0``, ``v0`` and ``pd''`` (world)."""
+    u0 = u0_law(p0_w, v0_w, gains.K, gains.kp, gains.kv)
+    a = pd_dd_w
     return norm((u0[0] + a[0], u0[1] + a[1], u0[2] + gains.g + a[2]))
 
 

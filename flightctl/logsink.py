@@ -125,6 +125,14 @@ def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes]
 _STEP_RECORD, _pack_step, _unpack_step = _step_codec()
 
 
+def step_objects(
+    record: tuple[float, ...] | list[float],
+) -> tuple[VehicleState, ReferenceSample, Command, tuple, Diagnostics]:
+    """``(state, reference, command, applied, diagnostics)`` from the floats of a step record
+    (what :func:`flightctl.tracker.flat.controller_step` returns), exactly."""
+    return _unpack_step(record)  # type: ignore[no-any-return]
+
+
 def _state_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes], VehicleState]]:
     """A vehicle state on a state topic: ``t_us``, topic index, the fields of VehicleState."""
     width = sum(w for _, _, w in _layout(VehicleState))
@@ -199,6 +207,11 @@ class OffloadedWriter:
         self._record(
             _STEP, _pack_step(t_us, _RULES.index(rule), state, ref, command, applied, diag)
         )
+
+    def log_record(self, t_us: int, rule: str, record: tuple[float, ...]) -> None:
+        """:meth:`log_step` of a step record already flat
+        (:func:`flightctl.tracker.flat.controller_step`): one ``struct`` pack."""
+        self._record(_STEP, _STEP_RECORD.pack(t_us, _RULES.index(rule), *record))
 
     def log_state(self, topic: str, t_us: int, state: VehicleState) -> None:
         """``write(topic, t_us * 1000, telemetry.vehicle_state_message(...))`` in the log process

@@ -444,7 +444,8 @@ class Codec:
 
     def parse_hot(self, datagram: bytes) -> tuple[int, tuple[Any, ...]] | None:
         """``(message id, payload fields in wire order)`` when ``datagram`` is exactly one
-        valid, unsigned ODOMETRY or HIL_ACTUATOR_CONTROLS frame from the accepted source;
+        valid, unsigned hot frame (ODOMETRY, HIL_ACTUATOR_CONTROLS, ...) from the accepted
+        source;
         None for anything else, which :meth:`parse` then handles and counts as it always does.
 
         The lockstep turn's fast path: no message object is built (see :class:`_FastDecoder`).
@@ -454,6 +455,15 @@ class Codec:
         if self._accept_bytes is not None and datagram[5:7] != self._accept_bytes:
             return None
         return _FAST_DECODER.fields(datagram)
+
+    def parse_hot_frames(self, datagram: bytes) -> list[tuple[int, tuple[Any, ...]]] | None:
+        """:meth:`parse_hot` for a datagram of one or more frames: ``(message id, fields)``
+        of each when all are valid, unsigned frames of the hot messages (ODOMETRY,
+        HIL_ACTUATOR_CONTROLS, ATTITUDE_QUATERNION, LOCAL_POSITION_NED) from the accepted
+        source; None for anything else (then :meth:`parse`)."""
+        if self.mav.signing.secret_key is not None:
+            return None
+        return _FAST_DECODER.frames(datagram, self._accept_bytes)
 
     def rejected(self) -> dict[str, int]:
         """The frame-level counters by :data:`REJECT_REASONS` key."""
@@ -534,21 +544,25 @@ class _FastDecoder:
                 groups.append((starts[order], lengths[order], is_bytes))
             self._layouts[cls.id] = (cls, cls.unpacker, cls.crc_extra, tuple(groups))
 
-    def _checked(self, data: bytes) -> tuple[tuple[Any, ...], bytes, int] | None:
-        """``(layout, payload padded to full size, crc)`` of a lone valid hot frame, or None."""
-        n = len(data)
-        if n < 12 or data[0] != ml.PROTOCOL_MARKER_V2 or data[2] != 0:
+    def _checked(
+        self, data: bytes, at: int = 0, lone: bool = True
+    ) -> tuple[tuple[Any, ...], bytes, int] | None:
+        """``(layout, payload padded to full size, crc)`` of the valid hot frame at ``at``
+        (``lone``: the frame is the whole datagram), or None."""
+        n = len(data) - at
+        if n < 12 or data[at] != ml.PROTOCOL_MARKER_V2 or data[at + 2] != 0:
             return None
-        mlen = data[1]
-        if n != mlen + 12:
+        mlen = data[at + 1]
+        if n < mlen + 12 or (lone and n != mlen + 12):
             return None
-        layout = self._layouts.get(data[7] | (data[8] << 8) | (data[9] << 16))
+        layout = self._layouts.get(data[at + 7] | (data[at + 8] << 8) | (data[at + 9] << 16))
         if layout is None:
             return None
-        crc = _mcrf4xx(data[1 : 10 + mlen] + bytes((layout[2],)))
-        if crc != (data[n - 2] | (data[n - 1] << 8)):
+        crc = _mcrf4xx(data[at + 1 : at + 10 + mlen] + bytes((layout[2],)))
+        end = at + mlen + 12
+        if crc != (data[end - 2] | (data[end - 1] << 8)):
             return None  # pymavlink's parser then counts it as bad
-        payload = data[10 : 10 + mlen]
+        payload = data[at + 10 : at + 10 + mlen]
         size = layout[1].size
         if mlen < size:
             payload += bytes(size - mlen)  # MAVLink 2 trims trailing zero bytes
@@ -569,6 +583,22 @@ class _FastDecoder:
         layout, payload, _ = checked
         return layout[0].id, layout[1].unpack(payload)
 
+    def frames(self, data: bytes, source: bytes | None) -> list[tuple[int, tuple[Any, ...]]] | None:
+        """:meth:`fields` of every frame of ``data`` when it is nothing but valid hot frames
+        (from ``source``, the two id bytes, unless None); None otherwise."""
+        out = []
+        at, n = 0, len(data)
+        while at < n:
+            if source is not None and data[at + 5 : at + 7] != source:
+                return None
+            checked = self._checked(data, at, lone=False)
+            if checked is None:
+                return None
+            layout, payload, _ = checked
+            out.append((layout[0].id, layout[1].unpack(payload)))
+            at += data[at + 1] + 12
+        return out
+
     def decode(self, data: bytes) -> ml.MAVLink_message | None:
         checked = self._checked(data)
         if checked is None:
@@ -585,8 +615,15 @@ class _FastDecoder:
 
 
 _FAST_DECODER = _FastDecoder(
-    (ml.MAVLink_odometry_message, ml.MAVLink_hil_actuator_controls_message)
+    (
+        ml.MAVLink_odometry_message,
+        ml.MAVLink_hil_actuator_controls_message,
+        ml.MAVLink_attitude_quaternion_message,
+        ml.MAVLink_local_position_ned_message,
+    )
 )
+"""The lockstep pair's hot frames: the two of every step, and the standard views the vehicle
+adds to its state every few steps."""
 
 # --- float32 helpers --------------------------------------------------------------------------
 

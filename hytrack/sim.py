@@ -26,6 +26,8 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
+from flightctl.tracker.flat import controller_step
+from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig
 from logs.writer import TelemetryWriter
 from sitl.actuators import ActuatorLimits, apply_limits
@@ -55,8 +57,18 @@ ProgressCallback = Callable[[int, float, Diagnostics], None]
 
 
 def warm_up(config: RunConfig) -> None:
-    """Compile (or load from the cache) every kernel a run uses, outside any timing."""
-    simulate(replace(config, duration_s=config.control_dt_s))
+    """Compile (or load from the cache) every kernel a run uses, outside any timing: the
+    in-process simulation's, and the pair's fused controller step
+    (:func:`flightctl.tracker.flat.controller_step`)."""
+    result = simulate(replace(config, duration_s=config.control_dt_s))
+    state, memory = result.final_state, result.final_memory
+    assert state is not None and memory is not None and memory.q0_wb is not None
+    controller_step(
+        state.p_w, state.v_w, state.q_wb, state.omega_b,
+        config.reference.kind, config.reference.coeffs(), config.control_dt_s,
+        memory.q0_wb, True, float(memory.h), gains_vector(config.tracker.gains),
+        config.failsafe.min_thrust_accel_m_s2,
+    )  # fmt: skip
 
 
 def simulate(

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
+from flightctl._jit import kernel
 from flightctl.vec3 import Mat3
 
 JUMP_RULE_PAPER = 0
@@ -42,3 +45,32 @@ class Gains(NamedTuple):
     """Inertia tensor [kg m^2], body frame."""
     g: float
     """Gravity [m/s^2]."""
+
+
+GAINS_VECTOR_WIDTH = 29
+"""Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
+
+
+def gains_vector(gains: Gains) -> np.ndarray:
+    """:class:`Gains` as one float64 array (``jump_rule`` exact as a float).
+
+    Handing a kernel a named tuple of matrices costs a few microseconds per call to unbox;
+    an array costs a fraction of one. :func:`gains_from_vector` rebuilds the same tuple inside
+    the kernel (round trip tested).
+    """
+    g = gains
+    values = [g.K, g.kp, g.kv, g.a, g.b, g.c, g.k, *(x for row in g.Gamma for x in row)]
+    values += [g.delta, float(g.jump_rule), g.mass_kg, *(x for row in g.J for x in row), g.g]
+    out = np.array(values, dtype=np.float64)
+    assert out.shape == (GAINS_VECTOR_WIDTH,)
+    return out
+
+
+@kernel
+def gains_from_vector(a: np.ndarray) -> Gains:
+    """The :class:`Gains` that :func:`gains_vector` flattened."""
+    gamma = ((a[7], a[8], a[9]), (a[10], a[11], a[12]), (a[13], a[14], a[15]))
+    inertia = ((a[19], a[20], a[21]), (a[22], a[23], a[24]), (a[25], a[26], a[27]))
+    return Gains(
+        a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28]
+    )

@@ -47,6 +47,8 @@ def test_fast_decoder_equals_pymavlink_for_hot_messages() -> None:
         for msg in (
             wire.odometry(rng.randrange(1 << 50), state),
             wire.actuator_controls(rng.randrange(1 << 50), command, i % 2 == 0, True, scale),
+            wire.attitude_quaternion(rng.randrange(1 << 32), state),
+            wire.local_position_ned(rng.randrange(1 << 32), state),
         ):
             frame = sender.pack(msg)
             fast = wire._FAST_DECODER.decode(frame)
@@ -190,3 +192,34 @@ def test_hot_fields_decode_like_the_message_path() -> None:
     assert receiver.parse_hot(sender.pack(wire.vehicle_heartbeat(ml.MAV_STATE_ACTIVE))) is None
     assert receiver.parse_hot(b"\xfd\x01") is None
     assert receiver.parse_hot(frames[0][:-1] + bytes((frames[0][-1] ^ 1,))) is None
+
+
+def test_hot_frames_of_a_datagram_of_several() -> None:
+    """The vehicle's state with its standard views in one datagram: every frame's fields,
+    as parse decodes them; any bad, foreign, signed or unknown frame: None (parse then)."""
+    rng = random.Random(3)
+    sender = wire.Codec(1, 191)
+    receiver = wire.Codec(1, 1, accept_from=(1, 191))
+    state = random_state(rng)
+    datagram = (
+        sender.pack_odometry(4000, state)
+        + sender.pack(wire.attitude_quaternion(4, state))
+        + sender.pack(wire.local_position_ned(4, state))
+    )
+    hot = receiver.parse_hot_frames(datagram)
+    assert hot is not None
+    msgs = receiver.parse(datagram)
+    assert [m for m, _ in hot] == [m.get_msgId() for m in msgs]
+    assert [f[0] for _, f in hot] == [
+        m.time_usec if hasattr(m, "time_usec") else m.time_boot_ms for m in msgs
+    ]
+    assert wire.state_from_odometry_fields(hot[0][1]) == wire.state_from_odometry(msgs[0])
+    assert receiver.parse_hot_frames(datagram[:-1]) is None  # cut: the last frame is bad
+    corrupt = bytearray(datagram)
+    corrupt[-5] ^= 0xFF
+    assert receiver.parse_hot_frames(bytes(corrupt)) is None
+    foreign = wire.Codec(2, 1).pack(wire.local_position_ned(4, state))
+    assert receiver.parse_hot_frames(datagram + foreign) is None
+    beat = sender.pack(wire.vehicle_heartbeat(ml.MAV_STATE_ACTIVE))
+    assert receiver.parse_hot_frames(datagram + beat) is None
+    assert receiver.parse_hot_frames(datagram + b"\0") is None

@@ -1,0 +1,141 @@
+"""The controller's per-state math as one compiled call returning flat float tuples.
+
+:func:`flightctl.tracker.core.step` returns frozen dataclasses built from the nested
+named tuples of :func:`flightctl.tracker.law.step`: clear to read and test, but building
+those objects costs about as much as the math itself (the step from Python: ~35 us, the
+compiled law alone: ~17 us, most of it boxing nested tuples). A lockstep pair runs one step
+per control period on the critical path, so the controller process calls this instead:
+
+* :func:`controller_step`: the reference at ``t``, ``|F|`` of eq. (6) for the Assumption 2
+  watch and the law (:func:`flightctl.tracker.law.step`) at the same inputs, in one call,
+  returned as one tuple of floats laid out as the log's step record
+  (:mod:`flightctl.logsink`): state, reference, command, applied actuation, diagnostics.
+  The shell packs it for the log and reads the command and memory from it; dataclasses are
+  built from it only when someone asks (ground-station telemetry).
+
+Nothing here is new math: each value is the one ``core.step`` puts in its dataclasses
+(``tests/unit/test_tracker_flat.py`` checks bit equality over random states, both jump rules,
+with and without ``q0``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flightctl import reference
+from flightctl._jit import kernel
+from flightctl.assumption2 import thrust_accel_norm
+from flightctl.quat import Quat
+from flightctl.tracker import law
+from flightctl.tracker.gains import gains_from_vector
+from flightctl.vec3 import Vec3, sub
+
+STATE_AT = 0
+"""Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13 floats) ..."""
+REFERENCE_AT = 13
+"""... ``pd`` and four derivatives (15) ..."""
+COMMAND_AT = 28
+"""... the command: thrust [N], torque body [N m] (4) ..."""
+APPLIED_AT = 32
+"""... the actuation applied as the controller knows it: the command, not saturated (5) ..."""
+DIAGNOSTICS_AT = 37
+"""... then :class:`~flightctl.tracker.core.Diagnostics` field by field: ``h``,
+``h_before``, ``jumped`` (0/1), ``jump_gap``, ``V0``, ``V1``, ``V2``, ``V2_before``,
+``p0_w``, ``v0_w``, ``q0_wb``, ... (see :func:`_record`)."""
+H_AT = DIAGNOSTICS_AT
+H_BEFORE_AT = DIAGNOSTICS_AT + 1
+JUMPED_AT = DIAGNOSTICS_AT + 2
+Q0_AT = DIAGNOSTICS_AT + 14
+"""``q0_wb`` after the step: with ``h``, the tracker's memory."""
+
+
+@kernel
+def controller_step(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    kind: int,
+    coeffs: tuple[float, ...],
+    t_s: float,
+    q0_prev: Quat,
+    has_q0: bool,
+    h_prev: float,
+    gains_vector: np.ndarray,
+    min_thrust_accel_m_s2: float,
+) -> tuple[float, tuple[float, ...]]:
+    """``(|F|, record)`` for the state at ``t_s``: one sample of the hybrid tracker
+    (Section IV, eqs. (6)-(14), Appendix A) as the flat step record.
+
+    The reference is :func:`flightctl.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
+    :func:`flightctl.assumption2.thrust_accel_norm`; when it is below
+    ``min_thrust_accel_m_s2`` (or NaN) the tracker does not run (Assumption 2 watch) and the
+    record holds the state and reference, NaN elsewhere. Otherwise the record holds what
+    :func:`flightctl.tracker.law.step` computed, each value where
+    :func:`flightctl.tracker.core.step` reports it (``gains_vector``:
+    :func:`flightctl.tracker.gains.gains_vector`).
+    """
+    gains = gains_from_vector(gains_vector)
+    d = reference.evaluate(kind, coeffs, t_s)
+    f_norm = thrust_accel_norm(sub(p_w, d[0]), sub(v_w, d[1]), d[2], gains)
+    if not f_norm >= min_thrust_accel_m_s2:
+        n3, n4 = (_NAN, _NAN, _NAN), (_NAN, _NAN, _NAN, _NAN)
+        n6 = n3 + n3
+        unfilled = _record(
+            p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6
+        )
+        return f_norm, unfilled
+    out = law.step(
+        p_w, v_w, q_wb, omega_b, d[0], d[1], d[2], d[3], d[4], q0_prev, has_q0, h_prev, gains
+    )
+    terms, fb = out.terms, out.law
+    command = (fb.thrust_n,) + fb.torque_b_nm  # noqa: RUF005 (numba: concatenation, no star)
+    head = (fb.h, out.h_before, 1.0 if out.jumped else 0.0, out.gap)
+    energies = (terms.V0, fb.V1, fb.V2, out.V2_before)
+    tail = (terms.thrust.T0,) + terms.thrust.r3  # noqa: RUF005
+    tail = tail + (law.norm(terms.p0), law.omega_error(omega_b, terms.omega0))  # noqa: RUF005
+    record = _record(
+        p_w, v_w, q_wb, omega_b, d, command, head, energies,
+        terms.p0, terms.v0, terms.q0, terms.q1, terms.omega0, terms.omega0_d,
+        fb.omega1_star, fb.omega1_star_d, fb.omega1, fb.u2, tail,
+    )  # fmt: skip
+    return f_norm, record
+
+
+_NAN = float("nan")
+
+
+@kernel
+def _record(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    d: tuple[Vec3, Vec3, Vec3, Vec3, Vec3],
+    command: tuple[float, float, float, float],
+    head: tuple[float, float, float, float],
+    energies: tuple[float, float, float, float],
+    p0: Vec3,
+    v0: Vec3,
+    q0: Quat,
+    q1: Quat,
+    omega0: Vec3,
+    omega0_d: Vec3,
+    omega1_star: Vec3,
+    omega1_star_d: Vec3,
+    omega1: Vec3,
+    u2: Vec3,
+    tail: tuple[float, float, float, float, float, float],
+) -> tuple[float, ...]:
+    """The step record's floats in order (offsets above): state, reference, command, applied
+    (the command, not saturated), ``h, h_before, jumped, jump_gap``, ``V0, V1, V2,
+    V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors."""
+    return (
+        p_w + v_w + q_wb + omega_b
+        + d[0] + d[1] + d[2] + d[3] + d[4]
+        + command + command + (0.0,)
+        + head + energies
+        + p0 + v0 + q0 + q1 + omega0 + omega0_d
+        + omega1_star + omega1_star_d + omega1 + u2
+        + tail
+    )  # fmt: skip

@@ -1,0 +1,91 @@
+"""The controller's fused step (flightctl.tracker.flat) is core.step, bit for bit."""
+
+from __future__ import annotations
+
+import math
+import random
+
+from flightctl import reference
+from flightctl.assumption2 import desired_thrust_accel_m_s2
+from flightctl.logsink import step_objects
+from flightctl.reference import evaluate
+from flightctl.tracker import flat
+from flightctl.tracker.core import ReferenceSample, VehicleState, initial_memory, step
+from flightctl.tracker.gains import gains_from_vector, gains_vector
+from hytrack.config import build
+
+
+def random_state(rng: random.Random) -> VehicleState:
+    q = [rng.gauss(0, 1) for _ in range(4)]
+    n = math.sqrt(sum(x * x for x in q))
+    return VehicleState(
+        tuple(rng.uniform(-3, 3) for _ in range(3)),  # type: ignore[arg-type]
+        tuple(rng.uniform(-2, 2) for _ in range(3)),  # type: ignore[arg-type]
+        tuple(x / n for x in q),  # type: ignore[arg-type]
+        tuple(rng.uniform(-6, 6) for _ in range(3)),  # type: ignore[arg-type]
+    )
+
+
+def test_gains_vector_round_trip() -> None:
+    for rule in ("paper", "measured"):
+        gains = build({"tracker": {"jump_rule": rule}}).tracker.gains
+        assert gains_from_vector(gains_vector(gains)) == gains
+
+
+def test_controller_step_is_core_step_bit_for_bit() -> None:
+    rng = random.Random(20261214)
+    jumps = 0
+    for rule in ("paper", "measured"):
+        config = build({"tracker": {"jump_rule": rule}})
+        params = config.tracker
+        kind, coeffs = config.reference.kind, config.reference.coeffs()
+        vector = gains_vector(params.gains)
+        memory = initial_memory(1)
+        for i in range(300):
+            state = random_state(rng)
+            t_s = rng.uniform(0.0, 30.0)
+            if i % 7 == 0:
+                memory = initial_memory(rng.choice((-1, 1)))  # a start: q0 from the state
+            ref = ReferenceSample(*evaluate(kind, coeffs, t_s))
+            command, new_memory, diag = step(state, ref, memory, params)
+            has_q0 = memory.q0_wb is not None
+            f_norm, record = flat.controller_step(
+                state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
+                memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
+                vector, 1.0,
+            )  # fmt: skip
+            applied = (command.thrust_n, command.torque_b_nm, False)
+            assert step_objects(record) == (state, ref, command, applied, diag)
+            assert f_norm == desired_thrust_accel_m_s2(state, ref, params.gains)
+            q0 = tuple(record[flat.Q0_AT : flat.Q0_AT + 4])
+            assert (q0, int(record[flat.H_AT])) == (new_memory.q0_wb, new_memory.h)
+            assert bool(record[flat.JUMPED_AT]) == diag.jumped
+            jumps += diag.jumped
+            memory = new_memory
+    assert jumps > 10  # the jump branch is exercised
+
+
+def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
+    """|F| under the margin: the record keeps the state and reference, NaN in the rest."""
+    params = build({}).tracker
+    state = random_state(random.Random(1))
+    line = reference.Line(state.p_w, (0.0, 0.0, 0.0))
+    kind, coeffs = line.kind, line.coeffs()
+    d = evaluate(kind, coeffs, 0.0)
+    vector = gains_vector(params.gains)
+    for margin, runs in ((1.0, True), (100.0, False)):
+        f_norm, record = flat.controller_step(
+            state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, 0.0,
+            (1.0, 0.0, 0.0, 0.0), False, 1.0, vector, margin,
+        )  # fmt: skip
+        assert f_norm == desired_thrust_accel_m_s2(state, ReferenceSample(*d), params.gains)
+        assert (f_norm >= margin) == runs
+        head = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b, *sum(d, ()))
+        assert tuple(record[: flat.COMMAND_AT]) == head
+        rest = record[flat.COMMAND_AT :]
+        assert len(record) == 83
+        if runs:
+            assert all(map(math.isfinite, rest))
+        else:
+            applied_saturated = flat.APPLIED_AT + 4 - flat.COMMAND_AT
+            assert all(math.isnan(x) for i, x in enumerate(rest) if i != applied_saturated)
