@@ -426,6 +426,13 @@ class Controller:
 
     # -- vehicle link ----------------------------------------------------------------------
     def _vehicle_states(self) -> list[tuple[int, VehicleState]]:
+        """The states waiting now, decoded, and the link bookkeeping done for them."""
+        states = self._decode_vehicle_states()
+        self._heard_states(states)
+        return states
+
+    def _decode_vehicle_states(self) -> list[tuple[int, VehicleState]]:
+        """The states waiting now (refusals counted)."""
         start = time.perf_counter()
         states = []
         for data, _sender in self.link.receive():
@@ -441,6 +448,11 @@ class Controller:
                 if msg.get_msgId() == wire.ODOMETRY_ID:
                     self._take_state(states, wire.state_from_odometry, msg)
         self.report.time_wire_s += time.perf_counter() - start
+        return states
+
+    def _heard_states(self, states: list[tuple[int, VehicleState]]) -> None:
+        """The link watch, the missed-state count and the vehicle's goodbye, after the
+        states of one turn (in lockstep after they were answered: off the critical path)."""
         if states:
             self.vehicle_watch, change = self.vehicle_watch.received(time.monotonic())
             if change is not None:
@@ -451,7 +463,6 @@ class Controller:
             if not self.vehicle_watch.finished:
                 self.vehicle_watch = replace(self.vehicle_watch, finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
-        return states
 
     def _take_state(
         self,
@@ -650,8 +661,10 @@ class Controller:
             now = time.monotonic()
             self._watch_vehicle(now)
             if self.link in ready:
-                for t_us, state in self._vehicle_states():
+                states = self._decode_vehicle_states()
+                for t_us, state in states:
                     self._on_state_lockstep(t_us, state)
+                self._heard_states(states)
             # Ground stations are served on wall time: every 2 ms is enough for 50 Hz streams
             # and keeps the fast lockstep turn-around free of it.
             if self.gcs in ready or now >= next_gcs:
