@@ -9,6 +9,8 @@ from dataclasses import asdict
 from types import FrameType
 from typing import Any
 
+from flightctl.errors import HytrackError
+
 
 class StopFlag:
     """Set by SIGINT/SIGTERM: a loop checks it each iteration, ends and closes its log."""
@@ -34,6 +36,56 @@ def pin_to_cpu(cpu: int | None) -> None:
         os.sched_setaffinity(0, {cpu})
 
 
+RT_PRIORITY_RANGE = (1, 99)
+"""``SCHED_FIFO`` priorities Linux accepts."""
+
+
+def take_rt_priority(priority: int | None) -> str:
+    """Run this process under ``SCHED_FIFO`` at ``priority`` (``None``: leave it as it is);
+    returns the policy now in force, for the report (``"SCHED_FIFO 10"``, ``"SCHED_OTHER"``).
+
+    A real-time pair on a shared machine misses its deadlines whenever an ordinary process
+    takes the CPU: under ``SCHED_FIFO`` the pair's processes preempt them. Both loops sleep
+    in ``select`` between turns, so they never hold a CPU for long (and the kernel's RT
+    throttling keeps a share for everything else). Children (the log process) do not inherit
+    it (``SCHED_RESET_ON_FORK``). Raises :class:`HytrackError` when the system refuses
+    (it needs root, ``CAP_SYS_NICE`` or an ``rtprio`` limit).
+    """
+    check_rt_priority(priority)
+    if priority is not None:
+        if not hasattr(os, "SCHED_FIFO"):
+            raise HytrackError("--rt-priority: SCHED_FIFO is not available on this system")
+        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(priority))
+        except OSError as exc:
+            raise HytrackError(
+                f"--rt-priority {priority}: the system refused SCHED_FIFO ({exc.strerror});"
+                " it needs root, CAP_SYS_NICE or an rtprio limit (ulimit -r)"
+            ) from None
+    return scheduling()
+
+
+def check_rt_priority(priority: int | None) -> None:
+    """Refuse a priority outside :data:`RT_PRIORITY_RANGE` (before anything starts)."""
+    low, high = RT_PRIORITY_RANGE
+    if priority is not None and not low <= priority <= high:
+        raise HytrackError(f"--rt-priority must be in [{low}, {high}], got {priority}")
+
+
+def scheduling() -> str:
+    """This process's scheduling policy (and priority when real time), e.g. ``SCHED_FIFO 10``."""
+    if not hasattr(os, "sched_getscheduler"):
+        return "unknown"
+    policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+    names = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR", "SCHED_BATCH",
+                                          "SCHED_IDLE") if hasattr(os, n)}  # fmt: skip
+    name = names.get(policy, str(policy))
+    if policy in (getattr(os, "SCHED_FIFO", None), getattr(os, "SCHED_RR", None)):
+        return f"{name} {os.sched_getparam(0).sched_priority}"
+    return name
+
+
 def lockstep_spin_s(spin_s: float) -> float:
     """How long a lockstep loop polls for its peer's answer before sleeping [s].
 
@@ -51,4 +103,5 @@ def print_report(name: str, report: Any, wall_s: float, *, omit: tuple[str, ...]
     """One line ``<name> report {json}`` on stdout: counters and timings of a finished run."""
     summary = {k: v for k, v in asdict(report).items() if k not in omit}
     summary["wall_s"] = wall_s
+    summary["scheduling"] = scheduling()
     print(f"{name} report " + json.dumps(summary), flush=True)

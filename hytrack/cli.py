@@ -121,11 +121,12 @@ def _impairment(args: argparse.Namespace) -> Impairment | None:
 
 
 def sitl_main(args: argparse.Namespace) -> int:
-    from flightctl.process import pin_to_cpu
+    from flightctl.process import pin_to_cpu, take_rt_priority
     from sitl.app import VehicleOptions, run
 
     config = _load(args)
     pin_to_cpu(args.pin_cpu)
+    take_rt_priority(args.rt_priority)
     options = VehicleOptions(
         ports=_pair_options(args),
         lockstep=args.lockstep,
@@ -149,11 +150,12 @@ def _signing_key(args: argparse.Namespace) -> bytes | None:
 
 def ctl_main(args: argparse.Namespace) -> int:
     from flightctl.app import ControllerOptions, run
-    from flightctl.process import pin_to_cpu
+    from flightctl.process import pin_to_cpu, take_rt_priority
 
     config = _load(args)
     signing_key = _signing_key(args)
     pin_to_cpu(args.pin_cpu)
+    take_rt_priority(args.rt_priority)
     options = ControllerOptions(
         ports=_pair_options(args),
         lockstep=args.lockstep,
@@ -166,6 +168,7 @@ def ctl_main(args: argparse.Namespace) -> int:
 
 
 def fly_main(args: argparse.Namespace) -> int:
+    from flightctl.process import check_rt_priority
     from hytrack.fly import FlyOptions, fly
     from logs.reader import read_log
     from logs.review import format_summary, summarize
@@ -173,12 +176,14 @@ def fly_main(args: argparse.Namespace) -> int:
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
     _signing_key(args)  # so does a bad key file
+    check_rt_priority(args.rt_priority)
     run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{_stamp()}"
     options = FlyOptions(
         ports=_pair_options(args),
         lockstep=args.lockstep,
         run_dir=run_dir,
         pin_cpu=args.pin_cpu,
+        rt_priority=args.rt_priority,
         show_progress=not args.quiet and sys.stderr.isatty(),
         impairment=impairment,
         origin=_origin(args),
@@ -231,6 +236,13 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         help="pin the process(es) to this CPU (fly: both on it; pinned, a lockstep process"
         " sleeps rather than polls for its peer's answer; the log processes stay unpinned)",
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="run the pair's processes under SCHED_FIFO at priority N (1-99; needs root or"
+        " CAP_SYS_NICE): ordinary processes no longer delay a real-time flight",
     )
     p.add_argument(
         "--origin",

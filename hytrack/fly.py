@@ -56,6 +56,8 @@ class FlyOptions:
     lockstep: bool = True
     run_dir: Path = Path("runs")
     pin_cpu: int | None = None
+    rt_priority: int | None = None
+    """``--rt-priority``: both children run under SCHED_FIFO at this priority."""
     show_progress: bool = True
     impairment: Impairment | None = None
     """``--impair``: each child gets it with its own seed derived from its seed and name."""
@@ -91,6 +93,8 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
     ]  # fmt: skip
     if options.pin_cpu is not None:
         argv += ["--pin-cpu", str(options.pin_cpu)]
+    if options.rt_priority is not None:
+        argv += ["--rt-priority", str(options.rt_priority)]
     if options.impairment is not None:
         argv += ["--impair", options.impairment.with_derived_seed(command).to_spec()]
     if command == "ctl":
