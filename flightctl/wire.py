@@ -381,6 +381,23 @@ class Codec:
         head = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec))
         return self._framed(_ODOMETRY_FRAME, head + floats + _odometry_tail(reset_counter % 256))
 
+    def pack_odometry_floats(
+        self, time_usec: int, floats: Sequence[float], *, reset_counter: int = 0
+    ) -> bytes:
+        """:meth:`pack_odometry` of the state whose 13 wire floats (float64, NED/FRD, in
+        :class:`OdometryFloats` order) are ``floats``, byte for byte.
+
+        For a caller that already converted its state (:data:`state_to_wire_floats`), e.g. to
+        check it with :func:`floats_fit_the_wire` first. Raises :class:`WireError` as
+        :func:`odometry` does.
+        """
+        if self._tx is not self.mav:  # signing (sign_outgoing): through pymavlink
+            f32 = OdometryFloats._make(_to_f32(floats, _F32_STATE, "ODOMETRY"))
+            return self.pack(_odometry_of_floats(time_usec, f32, reset_counter % 256))
+        data = _f32_bytes(floats, _F32_STATE, "ODOMETRY")
+        head = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec))
+        return self._framed(_ODOMETRY_FRAME, head + data + _odometry_tail(reset_counter % 256))
+
     def pack_actuator_controls(
         self, time_usec: int, command: Command, armed: bool, lockstep: bool, scale: ActuatorScale
     ) -> bytes:
@@ -887,8 +904,38 @@ def _in_range(f: Sequence[float]) -> bool:
 def state_fits_the_wire(state: VehicleState) -> bool:
     """True when ODOMETRY can carry ``state`` and :func:`state_from_odometry` would take it:
     every field finite, position, velocity (body FRD, as sent) and rate within the bounds."""
-    f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
-    return _in_range(f) and all(map(math.isfinite, f))
+    return floats_fit_the_wire(_state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b))
+
+
+# --- the vehicle's hot path: one conversion per step -------------------------------------------
+
+state_to_wire_floats = _state_to_wire
+"""``(p_w, v_w, q_wb, omega_b)`` ENU/FLU -> the 13 ODOMETRY floats (float64, NED/FRD, in
+:class:`OdometryFloats` order, before the float32 rounding): the kernel :meth:`Codec.pack_odometry`
+runs, public so that a compiled caller converts once, checks the result with
+:func:`floats_fit_the_wire` and sends it with :meth:`Codec.pack_odometry_floats`."""
+
+
+def floats_fit_the_wire(floats: Sequence[float]) -> bool:
+    """:func:`state_fits_the_wire` of the state whose wire floats (:data:`state_to_wire_floats`)
+    are ``floats``."""
+    return _in_range(floats) and all(map(math.isfinite, floats))
+
+
+def _odometry_of_floats(
+    time_usec: int, f: OdometryFloats, reset_counter: int
+) -> ml.MAVLink_odometry_message:
+    """:func:`odometry` from float32-rounded wire floats (the signing path of
+    :meth:`Codec.pack_odometry_floats`)."""
+    msg = odometry(time_usec, _ZERO_STATE, reset_counter=reset_counter)
+    msg.x, msg.y, msg.z = f.x_m, f.y_m, f.z_m
+    msg.q = (f.q_w, f.q_x, f.q_y, f.q_z)
+    msg.vx, msg.vy, msg.vz = f.vx_m_s, f.vy_m_s, f.vz_m_s
+    msg.rollspeed, msg.pitchspeed, msg.yawspeed = f[10], f[11], f[12]
+    return msg
+
+
+_ZERO_STATE = VehicleState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
 # --- standard views ---------------------------------------------------------------------------

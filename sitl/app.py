@@ -45,8 +45,10 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from flightctl import wire
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
@@ -69,6 +71,7 @@ from logs import schemas
 from logs.writer import run_metadata
 from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import pack, unpack
+from sitl.hotstep import advance
 from sitl.integrate import propagate
 
 log = logging.getLogger(__name__)
@@ -154,6 +157,9 @@ class Vehicle:
         self.writer: OffloadedWriter | None = None
         self._last_heartbeat = -math.inf
         self._last_command_wall = time.monotonic()
+        self._last_answer_s: float | None = None
+        """Wall time (monotonic) of the controller's last answer; None before the first. The
+        link watch catches up with it only when it is asked (``_watch_controller``)."""
         self._armed_seen = False
         self._held = False
         """Lockstep: the last answer was disarmed, so the vehicle holds (resends are no loss)."""
@@ -173,18 +179,25 @@ class Vehicle:
         return VehicleState(p, v, q, w)
 
     def send_state(self) -> float:
-        """Send the state at ``t_us``; returns the wall time it left."""
+        """Send the state at ``t_us`` (and the standard views when due); returns the wall
+        time the state left."""
         start = time.perf_counter()
-        state = self.state()
-        data = self.codec.pack_odometry(self.t_us, state)
+        self.endpoint.send(self.codec.pack_odometry(self.t_us, self.state()), self.controller)
+        now = time.perf_counter()
+        self.send_standard_views()
+        self.report.time_wire_s += time.perf_counter() - start
+        return now
+
+    def send_standard_views(self) -> None:
+        """ATTITUDE_QUATERNION and LOCAL_POSITION_NED every ``STANDARD_VIEW_EVERY`` control
+        periods, in a datagram of their own that follows the state's (so the state's datagram
+        is one lone hot frame for the controller's fast decoder)."""
         if self.k % STANDARD_VIEW_EVERY == 0:
             ms = self.t_us // 1000
-            data += self.codec.pack(wire.attitude_quaternion(ms, state))
+            state = self.state()
+            data = self.codec.pack(wire.attitude_quaternion(ms, state))
             data += self.codec.pack(wire.local_position_ned(ms, state))
-        self.endpoint.send(data, self.controller)
-        now = time.perf_counter()
-        self.report.time_wire_s += now - start
-        return now
+            self.endpoint.send(data, self.controller)
 
     def heartbeat(self, now: float) -> None:
         """A HEARTBEAT every wall second, and with it the rejection counters if they changed."""
@@ -207,16 +220,21 @@ class Vehicle:
             self.endpoint.send(self.codec.pack(msg), self.controller)
 
     # -- failsafe ----------------------------------------------------------------------------
-    def _heard_controller(self) -> None:
-        """An answer to one of our states arrived (armed or not): the controller is alive."""
-        now = time.monotonic()
-        if self.controller_watch.last_rx_s is not None:
-            gap = now - self.controller_watch.last_rx_s
-            self.report.longest_silence_s = max(self.report.longest_silence_s, gap)
-        self._last_command_wall = now
-        self.controller_watch, change = self.controller_watch.received(now)
-        if change is not None:
-            self._link_change(change)
+    def _heard_controller(self, now: float) -> None:
+        """An answer to one of our states arrived (armed or not) at ``now`` (monotonic): the
+        controller is alive.
+
+        Once per control step: while the link is up, only the time is kept, and the link
+        watch takes it when it is next asked (:meth:`_watch_controller`).
+        """
+        last = self._last_answer_s
+        if last is not None and now - last > self.report.longest_silence_s:
+            self.report.longest_silence_s = now - last
+        self._last_command_wall = self._last_answer_s = now
+        if last is None or self.controller_watch.lost:
+            self.controller_watch, change = self.controller_watch.received(now)
+            if change is not None:
+                self._link_change(change)
 
     def _watch_controller(self) -> None:
         """Each loop turn: a silent controller becomes lost (and, once flying, the failsafe).
@@ -225,9 +243,15 @@ class Vehicle:
         the answers are in the socket, not missing.
         """
         now = time.monotonic()
-        if not self.controller_watch.due(now) or wait_readable([self.endpoint], 0.0):
+        watch = self.controller_watch
+        if now - self._last_command_wall <= watch.timeout_s:
+            return  # not due (LinkWatch.due), without building the caught-up watch
+        if self._last_answer_s is not None and watch.last_rx_s != self._last_answer_s:
+            watch, _ = watch.received(self._last_answer_s)  # not lost: no change
+        self.controller_watch = watch
+        if not watch.due(now) or wait_readable([self.endpoint], 0.0):
             return
-        self.controller_watch, change = self.controller_watch.tick(now)
+        self.controller_watch, change = watch.tick(now)
         if change is not None:
             self._link_change(change)
 
@@ -276,23 +300,46 @@ class Vehicle:
         )
 
     def commands(self) -> list[tuple[int, Command, bool]]:
-        """Decoded HIL_ACTUATOR_CONTROLS waiting now: ``(time_usec, command, armed)``."""
+        """Decoded HIL_ACTUATOR_CONTROLS waiting now: ``(time_usec, command, armed)``.
+
+        A datagram that is one lone valid command frame takes the codec's fast path
+        (``parse_hot``: no message object); anything else goes through ``parse``, which counts
+        what it drops. Both decoders make the same checks and refusals.
+        """
         start = time.perf_counter()
-        out = []
-        for data, _ in self.endpoint.receive():
-            for msg in self.codec.parse(data):
-                if msg.get_msgId() != wire.HIL_ACTUATOR_CONTROLS_ID:
-                    continue
-                try:
-                    t_us, command, armed, _ = wire.command_from_actuator_controls(msg, self.scale)
-                except wire.WireError as exc:
-                    self.report.rejected_commands += 1
-                    self.rejections.refuse(exc)  # logged by heartbeat(), rate-limited
-                    continue
-                out.append((t_us, command, armed))
-        self.report.bad_frames = self.codec.bad_frames
+        out = self._decoded_commands()
         self.report.time_wire_s += time.perf_counter() - start
         return out
+
+    def _decoded_commands(self) -> list[tuple[int, Command, bool]]:
+        out = []
+        codec = self.codec
+        for data, _ in self.endpoint.receive():
+            hot = codec.parse_hot(data)
+            if hot is not None:
+                if hot[0] == wire.HIL_ACTUATOR_CONTROLS_ID:
+                    self._take(out, wire.command_from_actuator_fields, hot[1])
+                continue  # a lone ODOMETRY frame: not for the vehicle, as below
+            for msg in codec.parse(data):
+                if msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
+                    self._take(out, wire.command_from_actuator_controls, msg)
+        self.report.bad_frames = codec.bad_frames
+        return out
+
+    def _take(
+        self,
+        out: list[tuple[int, Command, bool]],
+        decode: Callable[[Any, wire.ActuatorScale], tuple[int, Command, bool, bool]],
+        what: Any,
+    ) -> None:
+        """Append the command ``decode`` finds in ``what``, or count its refusal."""
+        try:
+            t_us, command, armed, _ = decode(what, self.scale)
+        except wire.WireError as exc:
+            self.report.rejected_commands += 1
+            self.rejections.refuse(exc)  # logged by heartbeat(), rate-limited
+            return
+        out.append((t_us, command, armed))
 
     # -- physics and log -------------------------------------------------------------------
     def apply(self, command: Command, n_phys_steps: int) -> None:
@@ -310,8 +357,49 @@ class Vehicle:
         if self.writer is None:
             return
         start = time.perf_counter()
-        self.writer.log_state(schemas.GROUND_TRUTH, t_us, self.state())
+        self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
         self.report.time_logging_s += time.perf_counter() - start
+
+    def lockstep_step(self, command: Command) -> float | None:
+        """Advance one control period with ``command`` and send the new state: the wall time
+        (``perf_counter``) it left, or None when the state left what the wire can carry.
+
+        The critical path of the lockstep pair, from the command to the state sent, is one
+        compiled call (:func:`sitl.hotstep.advance`: limits, eq. (2), the wire floats), the
+        divergence check on those floats and the ODOMETRY bytes made from them; the standard
+        views and the ground-truth log come after the state has left.
+        """
+        start = time.perf_counter()
+        limits = self.limits
+        self.x, floats = advance(
+            self.x,
+            command.thrust_n,
+            command.torque_b_nm,
+            limits.max_thrust_n,
+            limits.max_torque_nm,
+            self.model,
+            self.dt_phys,
+            self.substeps,
+        )
+        self.k += 1
+        if not wire.floats_fit_the_wire(floats):
+            self._report_divergence()
+            return None
+        t_us = self.k * self.period_us
+        physics_done = time.perf_counter()
+        self.endpoint.send(self.codec.pack_odometry_floats(t_us, floats), self.controller)
+        sent = time.perf_counter()
+        self.send_standard_views()
+        report = self.report
+        report.time_physics_s += physics_done - start
+        if self.writer is None:
+            report.time_wire_s += time.perf_counter() - physics_done
+            return sent
+        self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+        end = time.perf_counter()
+        report.time_wire_s += sent - physics_done
+        report.time_logging_s += end - sent
+        return sent
 
     def log_latency(self, t_us: int, latency_s: float) -> None:
         self.report.latencies_s.append(latency_s)
@@ -336,6 +424,7 @@ class Vehicle:
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> VehicleReport:
+        self._warm_up()
         gc.collect()
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
         try:
@@ -365,6 +454,12 @@ class Vehicle:
         if counters is not None:
             self.report.link_impairment = asdict(counters)
         return self.report
+
+    def _warm_up(self) -> None:
+        """Load (or compile) the lockstep step's kernel now, not at the first armed command."""
+        limits = self.limits
+        advance(self.x, 0.0, (0.0, 0.0, 0.0), limits.max_thrust_n, limits.max_torque_nm,
+                self.model, self.dt_phys, self.substeps)  # fmt: skip
 
     def _log(self) -> OffloadedWriter | _NoLog:
         if self.options.log_path is None:
@@ -405,7 +500,7 @@ class Vehicle:
                 if t_us != self.t_us:
                     self.report.stale_commands += 1
                     continue
-                self._heard_controller()  # an answer to our state: alive
+                self._heard_controller(time.monotonic())  # an answer to our state: alive
                 self._held = not armed and self.options.hold_until_armed
                 if not armed and self.options.hold_until_armed:
                     continue  # disarmed: hold (at t = 0 until the first arm, or mid-flight)
@@ -418,12 +513,10 @@ class Vehicle:
                 if self.k >= n_steps:
                     self.report.finished = True
                     return
-                self.apply(command, self.substeps)
-                self.k += 1
-                if self._diverged():
-                    return
-                sent = self.send_state()
-                self.log_truth(self.t_us)
+                step_sent = self.lockstep_step(command)
+                if step_sent is None:
+                    return  # diverged
+                sent = step_sent
 
     def _diverged(self) -> bool:
         """True (and the run ends, reported) when the state left what the wire can carry.
@@ -433,15 +526,18 @@ class Vehicle:
         cannot be sent, or the controller would refuse it: the vehicle stops with a message
         (exit code 4) instead of failing on the wire.
         """
-        state = self.state()
-        if wire.state_fits_the_wire(state):
+        if wire.state_fits_the_wire(self.state()):
             return False
+        self._report_divergence()
+        return True
+
+    def _report_divergence(self) -> None:
+        state = self.state()
         detail = f"t = {self.t_us / 1e6:.3f} s: p_w {state.p_w}, v_w {state.v_w},"
         detail += f" omega_b {state.omega_b}"
         self.report.diverged = True
         self._event("diverged", detail)
         log.error("the simulation diverged at %s", detail)
-        return True
 
     def _run_realtime(self, stop: StopFlag) -> None:
         n_phys = self.config.n_steps * self.substeps
@@ -473,7 +569,7 @@ class Vehicle:
                             if self.failsafe_since is None:
                                 command = cmd
                             continue
-                        self._heard_controller()
+                        self._heard_controller(time.monotonic())
                         if not armed and start_wall is None and self.options.hold_until_armed:
                             continue
                         if start_wall is None:
