@@ -938,6 +938,41 @@ def _odometry_of_floats(
 _ZERO_STATE = VehicleState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
+def controls_from_actuator_fields(
+    fields: Sequence[Any],
+) -> tuple[int, tuple[float, float, float, float], bool, bool]:
+    """:func:`command_from_actuator_fields` with ``controls[0..3]`` as sent in place of the
+    command (decode them with :data:`command_of_controls`, e.g. inside a compiled caller):
+    same checks, same refusals (:class:`WireError`)."""
+    c = _ACTUATOR_CONTROLS_AT
+    controls = c0, c1, c2, c3 = fields[c : c + 4]
+    m = MAX_CONTROL
+    # controls[4:] are float32 values: their sum is finite exactly when each of them is
+    if not (
+        abs(c0) <= m and abs(c1) <= m and abs(c2) <= m and abs(c3) <= m
+        and math.isfinite(sum(fields[c + 4 : c + _N_CONTROLS]))
+    ):  # fmt: skip
+        # refused: the message path's check raises the very error (the scale plays no part)
+        command_from_actuator_fields(fields, ActuatorScale(1.0, (1.0, 1.0, 1.0)))
+    flags, mode = fields[_ACTUATOR_FLAGS_AT], fields[_ACTUATOR_MODE_AT]
+    armed = bool(mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    lockstep = bool(flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+    return int(fields[0]), controls, armed, lockstep
+
+
+@kernel
+def command_of_controls(
+    controls: tuple[float, float, float, float],
+    thrust_scale_n: float,
+    torque_scale_nm: tuple[float, float, float],
+) -> tuple[float, Vec3]:
+    """``(thrust_n, torque_b_nm)`` (N along body +z, N m FLU) of checked ``controls[0..3]``:
+    the arithmetic of :func:`decode_command_floats`, as a kernel (bit for bit the same)."""
+    s = torque_scale_nm
+    torque_frd = (controls[1] * s[0], controls[2] * s[1], controls[3] * s[2])
+    return controls[0] * thrust_scale_n, frd_to_flu(torque_frd)
+
+
 # --- standard views ---------------------------------------------------------------------------
 
 

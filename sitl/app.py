@@ -45,10 +45,10 @@ import json
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from flightctl import wire
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
@@ -81,6 +81,13 @@ LOCKSTEP_SPIN_S = 0.0003
 unless pinned to one CPU (process.lockstep_spin_s)."""
 STANDARD_VIEW_EVERY = 25
 """ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out every this many control periods (10 Hz)."""
+
+Controls = tuple[float, float, float, float]
+"""HIL_ACTUATOR_CONTROLS ``controls[0..3]`` as sent (thrust, torque FRD, over their scales)."""
+A = TypeVar("A")
+T = TypeVar("T")
+Decoder = Callable[[A, wire.ActuatorScale], tuple[int, T, bool, bool]]
+"""A command decoder of :mod:`flightctl.wire`: ``(time_usec, command, armed, lockstep)``."""
 
 
 @dataclass(frozen=True)
@@ -307,31 +314,40 @@ class Vehicle:
         what it drops. Both decoders make the same checks and refusals.
         """
         start = time.perf_counter()
-        out = self._decoded_commands()
+        out = self._received(wire.command_from_actuator_fields, wire.command_from_actuator_controls)
         self.report.time_wire_s += time.perf_counter() - start
         return out
 
-    def _decoded_commands(self) -> list[tuple[int, Command, bool]]:
-        out = []
+    def answers(self) -> list[tuple[int, Controls, bool]]:
+        """:meth:`commands` for the lockstep step: ``(time_usec, controls[0..3], armed)``, the
+        controls as sent (:func:`sitl.hotstep.advance` decodes them); same checks, same
+        counts."""
+        start = time.perf_counter()
+        out = self._received(_controls_of_fields, _controls_of_message)
+        self.report.time_wire_s += time.perf_counter() - start
+        return out
+
+    def _received(
+        self, hot_decode: Decoder[Sequence[Any], T], msg_decode: Decoder[Any, T]
+    ) -> list[tuple[int, T, bool]]:
+        """Every HIL_ACTUATOR_CONTROLS waiting now through ``hot_decode`` (a lone valid
+        frame: ``parse_hot`` fields) or ``msg_decode`` (``parse``, which counts what it drops);
+        refusals counted."""
+        out: list[tuple[int, T, bool]] = []
         codec = self.codec
         for data, _ in self.endpoint.receive():
             hot = codec.parse_hot(data)
             if hot is not None:
                 if hot[0] == wire.HIL_ACTUATOR_CONTROLS_ID:
-                    self._take(out, wire.command_from_actuator_fields, hot[1])
+                    self._take(out, hot_decode, hot[1])
                 continue  # a lone ODOMETRY frame: not for the vehicle, as below
             for msg in codec.parse(data):
                 if msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
-                    self._take(out, wire.command_from_actuator_controls, msg)
+                    self._take(out, msg_decode, msg)
         self.report.bad_frames = codec.bad_frames
         return out
 
-    def _take(
-        self,
-        out: list[tuple[int, Command, bool]],
-        decode: Callable[[Any, wire.ActuatorScale], tuple[int, Command, bool, bool]],
-        what: Any,
-    ) -> None:
+    def _take(self, out: list[tuple[int, T, bool]], decode: Decoder[Any, T], what: Any) -> None:
         """Append the command ``decode`` finds in ``what``, or count its refusal."""
         try:
             t_us, command, armed, _ = decode(what, self.scale)
@@ -360,21 +376,24 @@ class Vehicle:
         self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
         self.report.time_logging_s += time.perf_counter() - start
 
-    def lockstep_step(self, command: Command) -> float | None:
-        """Advance one control period with ``command`` and send the new state: the wall time
+    def lockstep_step(self, controls: Controls) -> float | None:
+        """Advance one control period with the command whose HIL_ACTUATOR_CONTROLS
+        ``controls[0..3]`` (checked) are ``controls`` and send the new state: the wall time
         (``perf_counter``) it left, or None when the state left what the wire can carry.
 
         The critical path of the lockstep pair, from the command to the state sent, is one
-        compiled call (:func:`sitl.hotstep.advance`: limits, eq. (2), the wire floats), the
+        compiled call (:func:`sitl.hotstep.advance`: the command's decoding, limits, eq. (2),
+        the wire floats), the
         divergence check on those floats and the ODOMETRY bytes made from them; the standard
         views and the ground-truth log come after the state has left.
         """
         start = time.perf_counter()
-        limits = self.limits
+        limits, scale = self.limits, self.scale
         self.x, floats = advance(
             self.x,
-            command.thrust_n,
-            command.torque_b_nm,
+            controls,
+            scale.thrust_scale_n,
+            scale.torque_scale_nm,
             limits.max_thrust_n,
             limits.max_torque_nm,
             self.model,
@@ -389,16 +408,16 @@ class Vehicle:
         physics_done = time.perf_counter()
         self.endpoint.send(self.codec.pack_odometry_floats(t_us, floats), self.controller)
         sent = time.perf_counter()
-        self.send_standard_views()
+        views_done = sent
+        if self.k % STANDARD_VIEW_EVERY == 0:
+            self.send_standard_views()
+            views_done = time.perf_counter()
         report = self.report
         report.time_physics_s += physics_done - start
-        if self.writer is None:
-            report.time_wire_s += time.perf_counter() - physics_done
-            return sent
-        self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
-        end = time.perf_counter()
-        report.time_wire_s += sent - physics_done
-        report.time_logging_s += end - sent
+        report.time_wire_s += views_done - physics_done
+        if self.writer is not None:
+            self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+            report.time_logging_s += time.perf_counter() - views_done
         return sent
 
     def log_latency(self, t_us: int, latency_s: float) -> None:
@@ -458,8 +477,10 @@ class Vehicle:
     def _warm_up(self) -> None:
         """Load (or compile) the lockstep step's kernel now, not at the first armed command."""
         limits = self.limits
-        advance(self.x, 0.0, (0.0, 0.0, 0.0), limits.max_thrust_n, limits.max_torque_nm,
-                self.model, self.dt_phys, self.substeps)  # fmt: skip
+        scale = self.scale
+        advance(self.x, (0.0, 0.0, 0.0, 0.0), scale.thrust_scale_n, scale.torque_scale_nm,
+                limits.max_thrust_n, limits.max_torque_nm, self.model, self.dt_phys,
+                self.substeps)  # fmt: skip
 
     def _log(self) -> OffloadedWriter | _NoLog:
         if self.options.log_path is None:
@@ -496,7 +517,7 @@ class Vehicle:
             ready = wait_readable([self.endpoint], wait, spin_s)
             if not ready:
                 continue
-            for t_us, command, armed in self.commands():
+            for t_us, controls, armed in self.answers():
                 if t_us != self.t_us:
                     self.report.stale_commands += 1
                     continue
@@ -513,7 +534,7 @@ class Vehicle:
                 if self.k >= n_steps:
                     self.report.finished = True
                     return
-                step_sent = self.lockstep_step(command)
+                step_sent = self.lockstep_step(controls)
                 if step_sent is None:
                     return  # diverged
                 sent = step_sent
@@ -610,6 +631,19 @@ class Vehicle:
                 sent_at[self.t_us] = self.send_state()
                 self.log_truth(self.t_us)
         self.report.finished = j >= n_phys
+
+
+def _controls_of_fields(
+    fields: Sequence[Any], _scale: wire.ActuatorScale
+) -> tuple[int, Controls, bool, bool]:
+    return wire.controls_from_actuator_fields(fields)
+
+
+def _controls_of_message(msg: Any, scale: wire.ActuatorScale) -> tuple[int, Controls, bool, bool]:
+    """:func:`flightctl.wire.controls_from_actuator_fields` of a parsed message."""
+    t_us, _, armed, lockstep = wire.command_from_actuator_controls(msg, scale)  # the checks
+    c = msg.controls
+    return t_us, (c[0], c[1], c[2], c[3]), armed, lockstep
 
 
 class _NoLog:

@@ -68,6 +68,8 @@ def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tup
         if isinstance(writer, OffloadedWriter):
             writer.log_step(t_us, state, ref, command, applied, diag, "measured")
             writer.log_state(schemas.GROUND_TRUTH, t_us, state)
+            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # sitl.dynamics layout
+            writer.log_state_x(schemas.VEHICLE_STATE, t_us, x)
         else:
             log_step(writer, t_us, state, ref, command, applied, diag, "measured")
             message = {
@@ -78,6 +80,7 @@ def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tup
                 "omega_b_rad_s": state.omega_b,
             }
             writer.write(schemas.GROUND_TRUTH, t_us * 1000, message)
+            writer.write(schemas.VEHICLE_STATE, t_us * 1000, message)
         event = {"t_s": t_us / 1e6, "source": "controller", "event": "e", "detail": "d"}
         writer.write(schemas.LINK_EVENT, t_us * 1000, event)
     writer.write_log(5, schemas.LogLevel.WARNING, "a line", name="tracker")

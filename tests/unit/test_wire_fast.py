@@ -223,3 +223,65 @@ def test_hot_frames_of_a_datagram_of_several() -> None:
     beat = sender.pack(wire.vehicle_heartbeat(ml.MAV_STATE_ACTIVE))
     assert receiver.parse_hot_frames(datagram + beat) is None
     assert receiver.parse_hot_frames(datagram + b"\0") is None
+
+
+def test_odometry_from_wire_floats_is_pack_odometrys_bytes() -> None:
+    """pack_odometry_floats(t, state_to_wire_floats(state)) == pack_odometry(t, state), signed
+    too, and floats_fit_the_wire is state_fits_the_wire."""
+    rng = random.Random(11)
+    key = bytes(range(32))
+    pairs = [(wire.Codec(1, 191), wire.Codec(1, 191)) for _ in range(2)]
+    for fast, slow in pairs[1:]:
+        fast.sign_outgoing(key, link_id=3, timestamp=1000)
+        slow.sign_outgoing(key, link_id=3, timestamp=1000)
+    zero = VehicleState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    for i in range(300):  # > 256 frames: the sequence number wraps
+        state = zero if i % 10 == 0 else random_state(rng)
+        floats = wire.state_to_wire_floats(state.p_w, state.v_w, state.q_wb, state.omega_b)
+        assert wire.floats_fit_the_wire(floats) is wire.state_fits_the_wire(state)
+        t_us = rng.randrange(1 << 60)
+        for fast, slow in pairs:
+            assert fast.pack_odometry_floats(t_us, floats, reset_counter=i) == slow.pack_odometry(
+                t_us, state, reset_counter=i
+            )
+    far = VehicleState((0.0, 2e6, 0.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    nan = VehicleState((math.nan, 0.0, 0.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    for state in (far, nan):
+        floats = wire.state_to_wire_floats(state.p_w, state.v_w, state.q_wb, state.omega_b)
+        assert not wire.floats_fit_the_wire(floats)
+    with pytest.raises(wire.WireError):
+        pairs[0][0].pack_odometry_floats(0, floats)  # NaN: refused as pack_odometry does
+
+
+def test_controls_decode_like_the_command_decoder() -> None:
+    """controls_from_actuator_fields refuses exactly what command_from_actuator_fields does,
+    and command_of_controls of what it takes is that command, bit for bit."""
+    rng = random.Random(5)
+    sender = wire.Codec(1, 191)
+    receiver = wire.Codec(1, 1)
+    scale = wire.ActuatorScale(30.0, (1.0, 0.7, 0.5))
+    messages = []
+    for i in range(300):
+        command = Command(rng.uniform(-5, 40), tuple(rng.uniform(-3, 3) for _ in range(3)))
+        messages.append(wire.actuator_controls(i, command, i % 2 == 0, i % 3 == 0, scale))
+    for k, value in ((0, math.nan), (3, -2e6), (2, math.inf), (9, math.nan), (15, -math.inf)):
+        bad = wire.actuator_controls(7, Command(1.0, (0.0, 0.0, 0.0)), True, True, scale)
+        bad.controls = [0.0] * 16
+        bad.controls[k] = value
+        messages.append(bad)
+    refused = set()
+    for msg in messages:
+        _, fields = receiver.parse_hot(sender.pack(msg))
+        expected = outcome(wire.command_from_actuator_fields, fields, scale)
+        got = outcome(wire.controls_from_actuator_fields, fields)
+        if expected[0] == "refused":
+            assert got == expected
+            refused.add(expected[1])
+            continue
+        t_us, controls, armed, lockstep = got
+        assert (t_us, armed, lockstep) == (expected[0], expected[2], expected[3])
+        thrust_n, torque_b_nm = wire.command_of_controls(
+            controls, scale.thrust_scale_n, scale.torque_scale_nm
+        )
+        assert Command(thrust_n, torque_b_nm) == expected[1]
+    assert refused == {"nonfinite", "out_of_range"}

@@ -1,0 +1,72 @@
+"""The vehicle's fused lockstep step equals the separate calls it replaces, bit for bit."""
+
+from __future__ import annotations
+
+import math
+import random
+
+from flightctl import wire
+from flightctl.tracker.core import Command
+from hytrack.config import load
+from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.dynamics import pack, unpack
+from sitl.hotstep import advance
+from sitl.integrate import propagate
+
+
+def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
+    rng = random.Random(20261214)
+    vehicle = load(None, duration_s=1.0).vehicle
+    model = vehicle.model()
+    scale = wire.ActuatorScale(30.0, (0.8, 0.6, 0.4))
+    sender, receiver = wire.Codec(1, 191), wire.Codec(1, 1)
+    limited = ActuatorLimits(25.0, (0.3, 0.2, 0.1))
+    unlimited = ActuatorLimits.from_params(vehicle)
+    saturated = 0
+    for i in range(200):
+        q = [rng.gauss(0, 1) for _ in range(4)]
+        n = math.sqrt(sum(c * c for c in q))
+        x = pack(
+            tuple(rng.uniform(-5, 5) for _ in range(3)),
+            tuple(rng.uniform(-3, 3) for _ in range(3)),
+            tuple(c / n for c in q),
+            tuple(rng.uniform(-4, 4) for _ in range(3)),
+        )
+        command = Command(rng.uniform(-2, 35), tuple(rng.uniform(-0.5, 0.5) for _ in range(3)))
+        frame = sender.pack(wire.actuator_controls(4000, command, True, True, scale))
+        _, fields = receiver.parse_hot(frame)
+        _, decoded, _, _ = wire.command_from_actuator_fields(fields, scale)
+        _, controls, _, _ = wire.controls_from_actuator_fields(fields)
+        limits = limited if i % 2 else unlimited
+        thrust, torque, _ = apply_limits(
+            decoded.thrust_n, decoded.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
+        )
+        saturated += thrust != decoded.thrust_n or torque != decoded.torque_b_nm
+        substeps = 1 + i % 4
+        expected_x = propagate(x, thrust, torque, model, 0.001, substeps)
+        expected_f = wire.state_to_wire_floats(*unpack(expected_x))
+        got_x, got_f = advance(
+            x,
+            controls,
+            scale.thrust_scale_n,
+            scale.torque_scale_nm,
+            limits.max_thrust_n,
+            limits.max_torque_nm,
+            model,
+            0.001,
+            substeps,
+        )
+        assert got_x == expected_x  # == on floats: bit for bit (no NaN here)
+        assert got_f == expected_f
+    assert saturated > 20, "the limits were not exercised"
+
+
+def test_the_flat_state_is_the_logged_state_record() -> None:
+    """OffloadedWriter.log_state_x(x) writes log_state's record of the same state: the
+    sitl.dynamics layout lists VehicleState's fields in order."""
+    from flightctl import logsink
+    from flightctl.tracker.core import VehicleState
+
+    x = pack((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (0.5, -0.5, 0.5, -0.5), (7.0, 8.0, 9.0))
+    record = logsink._STATE_RECORD.pack(4000, 0, *x)
+    assert record == logsink._pack_state(4000, 0, VehicleState(*unpack(x)))
