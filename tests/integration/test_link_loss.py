@@ -217,7 +217,9 @@ def test_lockstep_vehicle_reports_a_silent_controller_and_gives_up(tmp_path: Pat
     try:
         while answered < 50:  # 50 control periods, then silence
             for m, _ in controller.receive(1.0):
-                if m.get_type() == "ODOMETRY":
+                # each state once: a resend (the vehicle kept off the CPU 20 ms, as the log
+                # process starts) answered again would be a stale command, not a step
+                if m.get_type() == "ODOMETRY" and m.time_usec == PERIOD_US * answered:
                     cmd = wire.actuator_controls(m.time_usec, hover, True, True, SCALE)
                     controller.sock.sendto(cmd.pack(controller.mav), ("127.0.0.1", base))
                     answered, last_answer = answered + 1, time.monotonic()
