@@ -71,7 +71,7 @@ from logs import schemas
 from logs.writer import run_metadata
 from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import pack, unpack
-from sitl.hotstep import advance
+from sitl.hotstep import advance, step_constants
 from sitl.integrate import propagate
 
 log = logging.getLogger(__name__)
@@ -159,6 +159,7 @@ class Vehicle:
         self.period_us = config.control_period_us
         self.substeps = config.substeps
         self.dt_phys = config.vehicle.physics_dt_s
+        self._step_constants = step_constants(self.model, self.scale, self.limits, self.dt_phys)
         self.k = 0  # control periods elapsed
         self.report = VehicleReport()
         self.writer: OffloadedWriter | None = None
@@ -388,18 +389,7 @@ class Vehicle:
         views and the ground-truth log come after the state has left.
         """
         start = time.perf_counter()
-        limits, scale = self.limits, self.scale
-        self.x, floats = advance(
-            self.x,
-            controls,
-            scale.thrust_scale_n,
-            scale.torque_scale_nm,
-            limits.max_thrust_n,
-            limits.max_torque_nm,
-            self.model,
-            self.dt_phys,
-            self.substeps,
-        )
+        self.x, floats = advance(self.x, controls, self._step_constants, self.substeps)
         self.k += 1
         if not wire.floats_fit_the_wire(floats):
             self._report_divergence()
@@ -476,11 +466,7 @@ class Vehicle:
 
     def _warm_up(self) -> None:
         """Load (or compile) the lockstep step's kernel now, not at the first armed command."""
-        limits = self.limits
-        scale = self.scale
-        advance(self.x, (0.0, 0.0, 0.0, 0.0), scale.thrust_scale_n, scale.torque_scale_nm,
-                limits.max_thrust_n, limits.max_torque_nm, self.model, self.dt_phys,
-                self.substeps)  # fmt: skip
+        advance(self.x, (0.0, 0.0, 0.0, 0.0), self._step_constants, self.substeps)
 
     def _log(self) -> OffloadedWriter | _NoLog:
         if self.options.log_path is None:

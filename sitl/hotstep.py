@@ -18,10 +18,12 @@ It calls the same kernels, so its results are bit-identical to the separate call
 
 from __future__ import annotations
 
+import numpy as np
+
 from flightctl._jit import kernel
 from flightctl.vec3 import Vec3
-from flightctl.wire import command_of_controls, state_to_wire_floats
-from sitl.actuators import apply_limits
+from flightctl.wire import ActuatorScale, command_of_controls, state_to_wire_floats
+from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import State, unpack
 from sitl.integrate import propagate
 from sitl.params import VehicleModel
@@ -31,28 +33,55 @@ WireFloats = tuple[
 ]
 """The 13 ODOMETRY floats in float64, NED/FRD (:class:`flightctl.wire.OdometryFloats` order)."""
 
+N_CONSTANTS = 29
+"""Length of :func:`step_constants`: m, J (9, rows), J^-1 (9), g, the thrust scale, the
+three torque scales, the thrust limit, the three torque limits, the physics step."""
+
+
+def step_constants(
+    model: VehicleModel, scale: ActuatorScale, limits: ActuatorLimits, dt_s: float
+) -> np.ndarray:
+    """What :func:`advance` holds constant over a run, as one float64 array.
+
+    One array instead of the named tuples: numba unboxes a :class:`VehicleModel` field by
+    field (about 3 us a call here), an array in a fraction of that. float64 holds every value
+    exactly, so the kernel sees the same numbers.
+    """
+    values = (
+        model.mass_kg, *model.J[0], *model.J[1], *model.J[2],
+        *model.J_inv[0], *model.J_inv[1], *model.J_inv[2], model.gravity_m_s2,
+        scale.thrust_scale_n, *scale.torque_scale_nm,
+        limits.max_thrust_n, *limits.max_torque_nm, dt_s,
+    )  # fmt: skip
+    out = np.array(values, dtype=np.float64)
+    assert out.shape == (N_CONSTANTS,)
+    return out
+
+
+@kernel
+def _row(c: np.ndarray, i: int) -> Vec3:
+    return (c[i], c[i + 1], c[i + 2])
+
 
 @kernel
 def advance(
     x: State,
     controls: tuple[float, float, float, float],
-    thrust_scale_n: float,
-    torque_scale_nm: Vec3,
-    max_thrust_n: float,
-    max_torque_nm: Vec3,
-    model: VehicleModel,
-    dt_s: float,
+    constants: np.ndarray,
     n_steps: int,
 ) -> tuple[State, WireFloats]:
     """HIL_ACTUATOR_CONTROLS ``controls[0..3]`` (checked, as sent) decoded to thrust [N] and
-    body torque [N m], through the actuator limits, held for ``n_steps`` RK4 steps of ``dt_s``
-    [s] of eq. (2); the new state and its wire floats.
+    body torque [N m], through the actuator limits, held for ``n_steps`` RK4 steps of eq. (2);
+    the new state and its wire floats. ``constants``: :func:`step_constants`.
 
     Equal, bit for bit, to ``command_from_actuator_fields``, ``apply_limits``, ``propagate``
     and ``state_to_wire_floats(*unpack(x))`` called one by one.
     """
-    thrust_n, torque_b_nm = command_of_controls(controls, thrust_scale_n, torque_scale_nm)
-    thrust, torque, _ = apply_limits(thrust_n, torque_b_nm, max_thrust_n, max_torque_nm)
-    x = propagate(x, thrust, torque, model, dt_s, n_steps)
+    c = constants
+    model = VehicleModel(c[0], (_row(c, 1), _row(c, 4), _row(c, 7)),
+                         (_row(c, 10), _row(c, 13), _row(c, 16)), c[19])  # fmt: skip
+    thrust_n, torque_b_nm = command_of_controls(controls, c[20], _row(c, 21))
+    thrust, torque, _ = apply_limits(thrust_n, torque_b_nm, c[24], _row(c, 25))
+    x = propagate(x, thrust, torque, model, c[28], n_steps)
     p_w, v_w, q_wb, omega_b = unpack(x)
     return x, state_to_wire_floats(p_w, v_w, q_wb, omega_b)

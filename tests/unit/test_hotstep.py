@@ -10,7 +10,7 @@ from flightctl.tracker.core import Command
 from hytrack.config import load
 from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import pack, unpack
-from sitl.hotstep import advance
+from sitl.hotstep import advance, step_constants
 from sitl.integrate import propagate
 
 
@@ -45,17 +45,8 @@ def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
         substeps = 1 + i % 4
         expected_x = propagate(x, thrust, torque, model, 0.001, substeps)
         expected_f = wire.state_to_wire_floats(*unpack(expected_x))
-        got_x, got_f = advance(
-            x,
-            controls,
-            scale.thrust_scale_n,
-            scale.torque_scale_nm,
-            limits.max_thrust_n,
-            limits.max_torque_nm,
-            model,
-            0.001,
-            substeps,
-        )
+        constants = step_constants(model, scale, limits, 0.001)
+        got_x, got_f = advance(x, controls, constants, substeps)
         assert got_x == expected_x  # == on floats: bit for bit (no NaN here)
         assert got_f == expected_f
     assert saturated > 20, "the limits were not exercised"
