@@ -394,9 +394,21 @@ class Codec:
         if self._tx is not self.mav:  # signing (sign_outgoing): through pymavlink
             f32 = OdometryFloats._make(_to_f32(floats, _F32_STATE, "ODOMETRY"))
             return self.pack(_odometry_of_floats(time_usec, f32, reset_counter % 256))
-        data = _f32_bytes(floats, _F32_STATE, "ODOMETRY")
-        head = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec))
-        return self._framed(_ODOMETRY_FRAME, head + data + _odometry_tail(reset_counter % 256))
+        mav = self.mav
+        try:
+            payload = _ODOMETRY_TIME_STATE.pack(time_usec, *floats)
+        except (OverflowError, struct.error):  # refused below, or a time_usec not an int
+            data = _f32_bytes(floats, _F32_STATE, "ODOMETRY")
+            payload = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec)) + data
+        if not all(map(math.isfinite, floats)):
+            _f32_bytes(floats, _F32_STATE, "ODOMETRY")  # raises (non-finite)
+        # float64 finite and packed as float32 without overflow: finite there too (_f32_bytes)
+        seq = mav.seq
+        body = _odometry_header(seq, mav.srcSystem, mav.srcComponent)
+        body += payload + _odometry_tail(reset_counter % 256)  # never trimmed: quality > 0
+        crc = _mcrf4xx(body + _ODOMETRY_CRC_EXTRA)
+        mav.seq = (seq + 1) % 256
+        return b"\xfd" + body + crc.to_bytes(2, "little")
 
     def pack_actuator_controls(
         self, time_usec: int, command: Command, armed: bool, lockstep: bool, scale: ActuatorScale
@@ -920,6 +932,20 @@ def floats_fit_the_wire(floats: Sequence[float]) -> bool:
     """:func:`state_fits_the_wire` of the state whose wire floats (:data:`state_to_wire_floats`)
     are ``floats``."""
     return _in_range(floats) and all(map(math.isfinite, floats))
+
+
+_ODOMETRY_TIME_STATE = struct.Struct("<Q13f")
+"""ODOMETRY's payload up to the state floats: ``time_usec`` and :class:`OdometryFloats`."""
+_ODOMETRY_CRC_EXTRA = bytes((ml.MAVLink_odometry_message.crc_extra,))
+_ODOMETRY_LEN = _ODOMETRY_TIME_STATE.size + _ODOMETRY_TAIL.size
+assert _odometry_tail(0)[-1] != 0  # quality: the payload's last byte, so it is never trimmed
+
+
+@functools.cache
+def _odometry_header(seq: int, system_id: int, component_id: int) -> bytes:
+    """An ODOMETRY frame's bytes after the magic and before the payload (see _FrameEncoder)."""
+    head = bytes((_ODOMETRY_LEN, 0, 0, seq, system_id, component_id))
+    return head + ml.MAVLink_odometry_message.id.to_bytes(3, "little")
 
 
 def _odometry_of_floats(

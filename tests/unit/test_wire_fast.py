@@ -249,8 +249,19 @@ def test_odometry_from_wire_floats_is_pack_odometrys_bytes() -> None:
     for state in (far, nan):
         floats = wire.state_to_wire_floats(state.p_w, state.v_w, state.q_wb, state.omega_b)
         assert not wire.floats_fit_the_wire(floats)
-    with pytest.raises(wire.WireError):
-        pairs[0][0].pack_odometry_floats(0, floats)  # NaN: refused as pack_odometry does
+    codec = pairs[0][0]
+    with pytest.raises(wire.WireError, match="non-finite"):
+        codec.pack_odometry_floats(0, floats)  # NaN: refused as pack_odometry does
+    huge = VehicleState((1e300, 0.0, 0.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+    floats = wire.state_to_wire_floats(huge.p_w, huge.v_w, huge.q_wb, huge.omega_b)
+    with pytest.raises(wire.WireError, match="float32 range"):
+        codec.pack_odometry_floats(0, floats)
+    floats = wire.state_to_wire_floats(zero.p_w, zero.v_w, zero.q_wb, zero.omega_b)
+    with pytest.raises(wire.WireError, match="time_usec"):
+        codec.pack_odometry_floats(-1, floats)
+    assert codec.mav.seq == 300 % 256  # nothing refused used up a sequence number
+    as_float = wire.Codec(1, 191).pack_odometry_floats(4000.0, floats)  # type: ignore[arg-type]
+    assert as_float == wire.Codec(1, 191).pack_odometry(4000, zero)  # time_usec taken as int
 
 
 def test_controls_decode_like_the_command_decoder() -> None:
