@@ -189,3 +189,57 @@ def _wait(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float) -> list
                 break
     ready, _, _ = select.select(endpoints, [], [], max(0.0, timeout_s))
     return ready
+
+
+class Turnstile:
+    """:func:`wait_readable` and :meth:`UdpEndpoint.receive` for one endpoint, cheaper per call.
+
+    A lockstep turn waits for one datagram and reads it, tens of thousands of times a second.
+    ``select`` builds its descriptor set from the endpoint's ``fileno()`` each call, and the
+    generator of :meth:`UdpEndpoint.receive` ends each batch on the error of an empty read: a
+    few microseconds a turn. Here an ``epoll`` registered once tells both when the socket is
+    readable and when a batch has been read; the results are the same. An impaired endpoint
+    (or a system without ``epoll``) goes through :func:`wait_readable` and ``receive``.
+    """
+
+    def __init__(self, endpoint: UdpEndpoint) -> None:
+        self.endpoint = endpoint
+        self._epoll: select.epoll | None = None
+        if endpoint.impaired is None and hasattr(select, "epoll"):
+            self._epoll = select.epoll()
+            self._epoll.register(endpoint.fileno(), select.EPOLLIN)
+
+    def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
+        """``bool(wait_readable([endpoint], timeout_s, spin_s))`` (epoll's timeout is whole
+        milliseconds, rounded up)."""
+        if self._epoll is None:
+            return bool(wait_readable([self.endpoint], timeout_s, spin_s))
+        poll = self._epoll.poll
+        if spin_s > 0.0:
+            end = time.perf_counter() + min(spin_s, timeout_s)
+            while True:
+                if poll(0.0):
+                    return True
+                if time.perf_counter() >= end:
+                    timeout_s -= spin_s
+                    break
+        return bool(poll(max(0.0, timeout_s)))
+
+    def receive(self, limit: int = 256) -> list[tuple[bytes, Address]]:
+        """``list(endpoint.receive(limit))``: every datagram waiting now, without blocking."""
+        if self._epoll is None:
+            return list(self.endpoint.receive(limit))
+        recvfrom, ready = self.endpoint.sock.recvfrom, self._epoll.poll
+        out = []
+        for _ in range(limit):
+            try:
+                data, sender = recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:
+                continue  # an ICMP error from an earlier send to a closed port
+            out.append((data, (sender[0], sender[1])))
+            if not ready(0.0):
+                break  # the batch is read: no empty read (and its error) to tell
+        self.endpoint.received += len(out)
+        return out

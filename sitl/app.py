@@ -64,7 +64,7 @@ from flightctl.pair import (
 from flightctl.process import StopFlag, lockstep_spin_s, print_report
 from flightctl.rejections import RejectionCounter
 from flightctl.tracker.core import Command, VehicleState
-from flightctl.udp import UdpEndpoint, wait_readable
+from flightctl.udp import Turnstile, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from hytrack.sim import warm_up
 from logs import schemas
@@ -124,6 +124,9 @@ class VehicleReport:
     flight_wall_s: float = 0.0
     """Wall time from the first armed command to the end of the flight (the hold before arming
     and the writing of the log after it excluded)."""
+    flight_cpu_s: float = 0.0
+    """CPU time of this process over ``flight_wall_s`` (its log process not included): with
+    both processes on one CPU (``--pin-cpu``), the two add up to the lockstep step time."""
     diverged: bool = False
     """The state left what the wire can carry (the run stopped, exit code 4)."""
     log_finish_s: float = 0.0
@@ -155,6 +158,7 @@ class Vehicle:
         self.endpoint = UdpEndpoint(
             options.ports.host, options.ports.vehicle, impairment=options.impairment
         )
+        self.turnstile = Turnstile(self.endpoint)
         self.controller = (options.ports.host, options.ports.controller)
         self.period_us = config.control_period_us
         self.substeps = config.substeps
@@ -172,6 +176,8 @@ class Vehicle:
         self._held = False
         """Lockstep: the last answer was disarmed, so the vehicle holds (resends are no loss)."""
         self._armed_at: float | None = None
+        self._armed_cpu_s = 0.0
+        """``time.process_time()`` at ``_armed_at``."""
         self.failsafe = config.failsafe
         self.controller_watch = LinkWatch(config.failsafe.failsafe_s)
         self.failsafe_since: float | None = None
@@ -257,7 +263,7 @@ class Vehicle:
         if self._last_answer_s is not None and watch.last_rx_s != self._last_answer_s:
             watch, _ = watch.received(self._last_answer_s)  # not lost: no change
         self.controller_watch = watch
-        if not watch.due(now) or wait_readable([self.endpoint], 0.0):
+        if not watch.due(now) or self.turnstile.wait(0.0):
             return
         self.controller_watch, change = watch.tick(now)
         if change is not None:
@@ -336,7 +342,7 @@ class Vehicle:
         refusals counted."""
         out: list[tuple[int, T, bool]] = []
         codec = self.codec
-        for data, _ in self.endpoint.receive():
+        for data, _ in self.turnstile.receive():
             hot = codec.parse_hot(data)
             if hot is not None:
                 if hot[0] == wire.HIL_ACTUATOR_CONTROLS_ID:
@@ -447,6 +453,7 @@ class Vehicle:
                     self._goodbye()  # before the log closes, which takes a while
                     self.log_rejections(math.inf)
                     loop_end = time.perf_counter()
+                    loop_end_cpu_s = time.process_time()
         finally:
             gc.enable()
         self.report.log_finish_s = time.perf_counter() - loop_end
@@ -456,6 +463,7 @@ class Vehicle:
         self.report.bad_frames = self.codec.bad_frames
         if self._armed_at is not None:
             self.report.flight_wall_s = loop_end - self._armed_at
+            self.report.flight_cpu_s = loop_end_cpu_s - self._armed_cpu_s
         self.report.steps = self.k
         if self.writer is not None:
             self.report.log_error = self.writer.error
@@ -500,8 +508,7 @@ class Vehicle:
                         self._event("resend", f"no command for t = {self.t_us} us")
                 sent = self.send_state()
                 continue
-            ready = wait_readable([self.endpoint], wait, spin_s)
-            if not ready:
+            if not self.turnstile.wait(wait, spin_s):
                 continue
             for t_us, controls, armed in self.answers():
                 if t_us != self.t_us:
@@ -517,6 +524,7 @@ class Vehicle:
                     self._end_failsafe()
                 if not self._armed_seen:
                     self._armed_seen, self._armed_at = True, time.perf_counter()
+                    self._armed_cpu_s = time.process_time()
                 if self.k >= n_steps:
                     self.report.finished = True
                     return
@@ -581,6 +589,7 @@ class Vehicle:
                             continue
                         if start_wall is None:
                             start_wall = self._armed_at = time.perf_counter()
+                            self._armed_cpu_s = time.process_time()
                             self._armed_seen = True
                         latency = time.perf_counter() - sent_at.pop(t_us)
                         for old in [t for t in sent_at if t < t_us]:

@@ -1,0 +1,38 @@
+"""Turnstile (epoll) waits and reads like wait_readable and UdpEndpoint.receive, on real
+loopback UDP."""
+
+from __future__ import annotations
+
+import time
+
+from flightctl.udp import Turnstile, UdpEndpoint
+
+
+def test_turnstile_waits_and_receives_whole_batches() -> None:
+    a, b, c = UdpEndpoint(), UdpEndpoint(), UdpEndpoint()
+    try:
+        gate = Turnstile(a)
+        start = time.perf_counter()
+        assert not gate.wait(0.01)
+        assert not gate.wait(0.005, spin_s=0.002)
+        assert time.perf_counter() - start >= 0.014  # it did wait
+        assert gate.receive() == []
+        for i in range(5):
+            b.send(bytes([i]) * (i + 1), a.address)
+        c.send(b"from c", a.address)
+        assert gate.wait(1.0, spin_s=0.0003)
+        deadline = time.monotonic() + 5.0
+        got: list[tuple[bytes, tuple[str, int]]] = []
+        while len(got) < 6 and time.monotonic() < deadline:
+            if gate.wait(0.1):
+                got += gate.receive(limit=4)
+        assert [d for d, _ in got] == [bytes([i]) * (i + 1) for i in range(5)] + [b"from c"]
+        assert [s for _, s in got] == [b.address] * 5 + [c.address]
+        assert a.received == 6
+        assert gate.receive() == [] and not gate.wait(0.0)
+        b.send(b"x", a.address)
+        assert gate.wait(1.0)
+        assert gate.receive() == [(b"x", b.address)]
+    finally:
+        for e in (a, b, c):
+            e.close()
