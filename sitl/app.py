@@ -390,9 +390,8 @@ class Vehicle:
 
         The critical path of the lockstep pair, from the command to the state sent, is one
         compiled call (:func:`sitl.hotstep.advance`: the command's decoding, limits, eq. (2),
-        the wire floats), the
-        divergence check on those floats and the ODOMETRY bytes made from them; the standard
-        views and the ground-truth log come after the state has left.
+        the wire floats), the divergence check on those floats and the ODOMETRY bytes made
+        from them; the standard views and the ground-truth log come after the state has left.
         """
         start = time.perf_counter()
         self.x, floats = advance(self.x, controls, self._step_constants, self.substeps)

@@ -61,3 +61,28 @@ def test_the_flat_state_is_the_logged_state_record() -> None:
     x = pack((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (0.5, -0.5, 0.5, -0.5), (7.0, 8.0, 9.0))
     record = logsink._STATE_RECORD.pack(4000, 0, *x)
     assert record == logsink._pack_state(4000, 0, VehicleState(*unpack(x)))
+
+
+def test_a_step_that_leaves_the_wire_ends_the_run_as_the_old_check_did() -> None:
+    """Vehicle.lockstep_step: a state beyond what ODOMETRY carries is not sent; the run is
+    reported diverged (exit code 4), the same verdict as wire.state_fits_the_wire."""
+    from flightctl.pair import PairPorts
+    from flightctl.tracker.core import VehicleState
+    from flightctl.udp import free_base_port
+    from sitl.app import Vehicle, VehicleOptions
+
+    config = load(None, duration_s=1.0)
+    vehicle = Vehicle(config, VehicleOptions(ports=PairPorts.from_base(free_base_port())))
+    try:
+        hover = (0.5, 0.0, 0.0, 0.0)  # half of full-scale thrust: 2 m g / 2
+        assert vehicle.lockstep_step(hover) is not None and not vehicle.report.diverged
+        assert vehicle.endpoint.sent == 1 and vehicle.k == 1
+        speed = wire.MAX_SPEED_M_S - 1e-3  # fits now, not after one more period of falling
+        vehicle.x = pack((0.0, 0.0, 0.0), (0.0, 0.0, -speed), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
+        before = VehicleState(*unpack(vehicle.x))
+        assert wire.state_fits_the_wire(before)
+        assert vehicle.lockstep_step((0.0, 0.0, 0.0, 0.0)) is None
+        assert vehicle.report.diverged and vehicle.endpoint.sent == 1  # nothing sent
+        assert not wire.state_fits_the_wire(VehicleState(*unpack(vehicle.x)))
+    finally:
+        vehicle.endpoint.close()
