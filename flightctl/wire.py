@@ -381,6 +381,35 @@ class Codec:
         head = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec))
         return self._framed(_ODOMETRY_FRAME, head + floats + _odometry_tail(reset_counter % 256))
 
+    def pack_odometry_floats(
+        self, time_usec: int, floats: Sequence[float], *, reset_counter: int = 0
+    ) -> bytes:
+        """:meth:`pack_odometry` of the state whose 13 wire floats (float64, NED/FRD, in
+        :class:`OdometryFloats` order) are ``floats``, byte for byte.
+
+        For a caller that already converted its state (:data:`state_to_wire_floats`), e.g. to
+        check it with :func:`floats_fit_the_wire` first. Raises :class:`WireError` as
+        :func:`odometry` does.
+        """
+        if self._tx is not self.mav:  # signing (sign_outgoing): through pymavlink
+            f32 = OdometryFloats._make(_to_f32(floats, _F32_STATE, "ODOMETRY"))
+            return self.pack(_odometry_of_floats(time_usec, f32, reset_counter % 256))
+        mav = self.mav
+        try:
+            payload = _ODOMETRY_TIME_STATE.pack(time_usec, *floats)
+        except (OverflowError, struct.error):  # refused below, or a time_usec not an int
+            data = _f32_bytes(floats, _F32_STATE, "ODOMETRY")
+            payload = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec)) + data
+        if not all(map(math.isfinite, floats)):
+            _f32_bytes(floats, _F32_STATE, "ODOMETRY")  # raises (non-finite)
+        # float64 finite and packed as float32 without overflow: finite there too (_f32_bytes)
+        seq = mav.seq
+        body = _odometry_header(seq, mav.srcSystem, mav.srcComponent)
+        body += payload + _odometry_tail(reset_counter % 256)  # never trimmed: quality > 0
+        crc = _mcrf4xx(body + _ODOMETRY_CRC_EXTRA)
+        mav.seq = (seq + 1) % 256
+        return b"\xfd" + body + crc.to_bytes(2, "little")
+
     def pack_actuator_controls(
         self, time_usec: int, command: Command, armed: bool, lockstep: bool, scale: ActuatorScale
     ) -> bytes:
@@ -887,8 +916,87 @@ def _in_range(f: Sequence[float]) -> bool:
 def state_fits_the_wire(state: VehicleState) -> bool:
     """True when ODOMETRY can carry ``state`` and :func:`state_from_odometry` would take it:
     every field finite, position, velocity (body FRD, as sent) and rate within the bounds."""
-    f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
-    return _in_range(f) and all(map(math.isfinite, f))
+    return floats_fit_the_wire(_state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b))
+
+
+# --- the vehicle's hot path: one conversion per step -------------------------------------------
+
+state_to_wire_floats = _state_to_wire
+"""``(p_w, v_w, q_wb, omega_b)`` ENU/FLU -> the 13 ODOMETRY floats (float64, NED/FRD, in
+:class:`OdometryFloats` order, before the float32 rounding): the kernel :meth:`Codec.pack_odometry`
+runs, public so that a compiled caller converts once, checks the result with
+:func:`floats_fit_the_wire` and sends it with :meth:`Codec.pack_odometry_floats`."""
+
+
+def floats_fit_the_wire(floats: Sequence[float]) -> bool:
+    """:func:`state_fits_the_wire` of the state whose wire floats (:data:`state_to_wire_floats`)
+    are ``floats``."""
+    return _in_range(floats) and all(map(math.isfinite, floats))
+
+
+_ODOMETRY_TIME_STATE = struct.Struct("<Q13f")
+"""ODOMETRY's payload up to the state floats: ``time_usec`` and :class:`OdometryFloats`."""
+_ODOMETRY_CRC_EXTRA = bytes((ml.MAVLink_odometry_message.crc_extra,))
+_ODOMETRY_LEN = _ODOMETRY_TIME_STATE.size + _ODOMETRY_TAIL.size
+assert _odometry_tail(0)[-1] != 0  # quality: the payload's last byte, so it is never trimmed
+
+
+@functools.cache
+def _odometry_header(seq: int, system_id: int, component_id: int) -> bytes:
+    """An ODOMETRY frame's bytes after the magic and before the payload (see _FrameEncoder)."""
+    head = bytes((_ODOMETRY_LEN, 0, 0, seq, system_id, component_id))
+    return head + ml.MAVLink_odometry_message.id.to_bytes(3, "little")
+
+
+def _odometry_of_floats(
+    time_usec: int, f: OdometryFloats, reset_counter: int
+) -> ml.MAVLink_odometry_message:
+    """:func:`odometry` from float32-rounded wire floats (the signing path of
+    :meth:`Codec.pack_odometry_floats`)."""
+    msg = odometry(time_usec, _ZERO_STATE, reset_counter=reset_counter)
+    msg.x, msg.y, msg.z = f.x_m, f.y_m, f.z_m
+    msg.q = (f.q_w, f.q_x, f.q_y, f.q_z)
+    msg.vx, msg.vy, msg.vz = f.vx_m_s, f.vy_m_s, f.vz_m_s
+    msg.rollspeed, msg.pitchspeed, msg.yawspeed = f[10], f[11], f[12]
+    return msg
+
+
+_ZERO_STATE = VehicleState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+def controls_from_actuator_fields(
+    fields: Sequence[Any],
+) -> tuple[int, tuple[float, float, float, float], bool, bool]:
+    """:func:`command_from_actuator_fields` with ``controls[0..3]`` as sent in place of the
+    command (decode them with :data:`command_of_controls`, e.g. inside a compiled caller):
+    same checks, same refusals (:class:`WireError`)."""
+    c = _ACTUATOR_CONTROLS_AT
+    controls = c0, c1, c2, c3 = fields[c : c + 4]
+    m = MAX_CONTROL
+    # controls[4:] are float32 values: their sum is finite exactly when each of them is
+    if not (
+        abs(c0) <= m and abs(c1) <= m and abs(c2) <= m and abs(c3) <= m
+        and math.isfinite(sum(fields[c + 4 : c + _N_CONTROLS]))
+    ):  # fmt: skip
+        # refused: the message path's check raises the very error (the scale plays no part)
+        command_from_actuator_fields(fields, ActuatorScale(1.0, (1.0, 1.0, 1.0)))
+    flags, mode = fields[_ACTUATOR_FLAGS_AT], fields[_ACTUATOR_MODE_AT]
+    armed = bool(mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    lockstep = bool(flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+    return int(fields[0]), controls, armed, lockstep
+
+
+@kernel
+def command_of_controls(
+    controls: tuple[float, float, float, float],
+    thrust_scale_n: float,
+    torque_scale_nm: tuple[float, float, float],
+) -> tuple[float, Vec3]:
+    """``(thrust_n, torque_b_nm)`` (N along body +z, N m FLU) of checked ``controls[0..3]``:
+    the arithmetic of :func:`decode_command_floats`, as a kernel (bit for bit the same)."""
+    s = torque_scale_nm
+    torque_frd = (controls[1] * s[0], controls[2] * s[1], controls[3] * s[2])
+    return controls[0] * thrust_scale_n, frd_to_flu(torque_frd)
 
 
 # --- standard views ---------------------------------------------------------------------------
