@@ -1,9 +1,11 @@
 """Speed and timing of the two-process pair (issue: the SITL pair).
 
 Lockstep real-time factor of the paper scenario over UDP at 250 Hz control / 1 kHz physics
-with MCAP logging on, with a per-step breakdown (wire, physics, tracker, logging) from the
-processes' own reports, as the median of repeated runs, against the in-process simulation
-with logging measured in the same run; then a real-time run's latency and jitter.
+with MCAP logging on, as the median of repeated runs, against two baselines measured in the
+same run: the in-process simulation with its log, and the bare pair (:mod:`bare_pair`: the
+same two processes' per-step work and nothing else, on one CPU). Then real-time runs' latency
+and jitter, as launched by default and with ``--pin-cpu 0 --rt-priority 10`` (SCHED_FIFO,
+when the system allows it).
 
     .venv/bin/python benchmarks/bench_pair.py           # 20 s flights, 3 repeats, 10 s real time
     .venv/bin/python benchmarks/bench_pair.py --quick   # a smoke run
@@ -12,13 +14,16 @@ Targets on 2-core machines: lockstep >= 30x real time (about 130 us per control 
 real time latency p99 <= 1 ms, jitter p99 <= 0.5 ms. The lockstep pair is measured twice,
 interleaved: as the scheduler places it (each process polls briefly for the other's answer)
 and with both processes pinned to CPU 0 (``--pin-cpu 0``: they sleep instead of polling; their
-log processes run on the other core).
+log processes run on the other core). Pinned, each process's CPU time per step (its report's
+``flight_cpu_s``) adds up to the step: that is the per-process breakdown to trust; the
+per-section times (wire, tracker, ...) are wall time and include being switched out.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -26,6 +31,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from bare_pair import bare_pair_step_us
+
+from flightctl.errors import HytrackError
+from flightctl.process import take_rt_priority
 from hytrack.config import load
 from hytrack.sim import simulate, warm_up
 from logs.reader import read_log
@@ -67,40 +76,56 @@ def main() -> None:
                 simulate(config, writer=writer)
             sim_rtf.append(duration / (time.perf_counter() - start))
 
-        runs, pinned = [], []
-        for i in range(repeats):  # interleaved, so both variants see the same machine
+        runs, pinned, bare = [], [], []
+        for i in range(repeats):  # interleaved, so every variant sees the same machine
             runs.append(fly(Path(d) / f"lock{i}", duration))
             pinned.append(fly(Path(d) / f"pin{i}", duration, "--pin-cpu", "0"))
-        rt = Path(d) / "rt"
-        fly(rt, rt_duration, "--realtime")
-        timing = summarize(read_log(rt / "run.mcap"))["timing"]
+            bare.append(bare_pair_step_us(config, config.n_steps))
+        timing = {}
+        fifo = ("--pin-cpu", "0", "--rt-priority", "10")
+        for name, extra in (("default", ()), ("pinned, SCHED_FIFO 10", fifo)):
+            if extra and not _fifo_allowed():
+                print(f"  (real time {name}: skipped, SCHED_FIFO not permitted here)")
+                continue
+            rt = Path(d) / f"rt-{len(timing)}"
+            fly(rt, rt_duration, "--realtime", *extra)
+            timing[name] = summarize(read_log(rt / "run.mcap"))["timing"]
 
     steps = config.n_steps + 1
     loop_s = statistics.median(r["sitl"]["flight_wall_s"] for r in runs)
+    pinned_s = statistics.median(r["sitl"]["flight_wall_s"] for r in pinned)
+    bare_us = statistics.median(bare)
 
-    def per_step(proc: str, key: str) -> float:
-        return statistics.median(r[proc][key] for r in runs) / steps * 1e6
+    def per_step(reports: list[dict], proc: str, key: str) -> float:
+        return statistics.median(r[proc][key] for r in reports) / steps * 1e6
 
     rtf = duration / loop_s
+    sim = statistics.median(sim_rtf)
+    print(f"hytrack pair benchmark ({'quick' if args.quick else 'full'}), medians of {repeats}")
+    print(f"  in-process sim with MCAP log (baseline)   {sim:7.1f} x real time")
     print(
-        f"hytrack pair benchmark ({'quick' if args.quick else 'full'}), medians of {repeats} runs"
-    )
-    print(
-        f"  in-process sim with MCAP log (baseline)   {statistics.median(sim_rtf):7.1f} x real time"
+        f"  bare pair on CPU 0 (baseline)             {duration / (bare_us * steps / 1e6):7.1f}"
+        f" x real time   ({bare_us:.0f} us per control step: the per-step work only)"
     )
     print(
         f"  lockstep pair over UDP with MCAP logs     {rtf:7.1f} x real time"
         f"   ({loop_s / steps * 1e6:.0f} us per control step; target >= 30x, ~130 us)"
     )
-    print(f"    ratio pair / in-process                 {rtf / statistics.median(sim_rtf):7.2f}")
-    pinned_s = statistics.median(r["sitl"]["flight_wall_s"] for r in pinned)
+    print(f"    ratio pair / in-process                 {rtf / sim:7.2f}")
+    print(f"    ratio pair / bare pair                  {bare_us * steps / 1e6 / loop_s:7.2f}")
     print(
         f"  the same, both processes on CPU 0         {duration / pinned_s:7.1f} x real time"
         f"   ({pinned_s / steps * 1e6:.0f} us per control step; --pin-cpu 0, log processes free)"
     )
-    print("    per control step [us], each process's own time (they overlap partly):")
-    ctl = {k: per_step("ctl", f"time_{k}_s") for k in ("wire", "tracker", "logging", "gcs")}
-    veh = {k: per_step("sitl", f"time_{k}_s") for k in ("wire", "physics", "logging")}
+    c_cpu = per_step(pinned, "ctl", "flight_cpu_s")
+    v_cpu = per_step(pinned, "sitl", "flight_cpu_s")
+    print(
+        f"    CPU per control step [us]: controller {c_cpu:5.1f}, vehicle {v_cpu:5.1f}"
+        f" (sum {c_cpu + v_cpu:.0f}; the rest is switching between them)"
+    )
+    print("    per control step [us], wall time in each process's sections (unpinned runs):")
+    ctl = {k: per_step(runs, "ctl", f"time_{k}_s") for k in ("wire", "tracker", "logging", "gcs")}
+    veh = {k: per_step(runs, "sitl", f"time_{k}_s") for k in ("wire", "physics", "logging")}
     print(
         f"      controller: wire {ctl['wire']:5.1f}   tracker {ctl['tracker']:5.1f}"
         f"   logging {ctl['logging']:5.1f}   ground stations {ctl['gcs']:5.1f}"
@@ -109,15 +134,28 @@ def main() -> None:
         f"      vehicle:    wire {veh['wire']:5.1f}   physics {veh['physics']:5.1f}"
         f"   logging {veh['logging']:5.1f}"
     )
-    lat, jit = timing["latency_ms"], timing["jitter_ms"]
-    print(
-        f"  real time {rt_duration:g} s: latency p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms,"
-        f" max {lat['max']:.3f} ms (target p99 <= 1 ms)"
-    )
-    print(
-        f"                jitter  p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms,"
-        f" max {jit['max']:.3f} ms (target p99 <= 0.5 ms)"
-    )
+    for name, t in timing.items():
+        lat, jit = t["latency_ms"], t["jitter_ms"]
+        print(
+            f"  real time {rt_duration:g} s, {name}: latency p50 {lat['p50']:.3f} ms,"
+            f" p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms (target p99 <= 1 ms)"
+        )
+        print(
+            f"      jitter p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms,"
+            f" max {jit['max']:.3f} ms (target p99 <= 0.5 ms)"
+        )
+
+
+def _fifo_allowed() -> bool:
+    """Can a child of this process take SCHED_FIFO? (Tried in a throwaway fork.)"""
+    pid = os.fork()
+    if pid == 0:
+        try:
+            take_rt_priority(10)
+        except HytrackError:
+            os._exit(1)
+        os._exit(0)
+    return os.waitpid(pid, 0)[1] == 0
 
 
 if __name__ == "__main__":

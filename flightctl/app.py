@@ -140,9 +140,10 @@ class ControllerReport:
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
     time_gcs_s: float = 0.0
-    cpu_s: float = 0.0
-    """CPU time (user + system) of this process over its loop [s]; in lockstep, divided by
-    the steps, what one control step costs the controller whatever the scheduler did."""
+    flight_cpu_s: float = 0.0
+    """CPU time (user + system) of this process from its first tracker step to the vehicle's
+    end of flight (or its own end) [s]: in lockstep, divided by the steps, what one control
+    step costs the controller whatever the scheduler did (the vehicle reports its own)."""
     link_impairment: dict[str, int] | None = None
     """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
     log_error: str | None = None
@@ -209,6 +210,7 @@ class Controller:
         self.last_command = ZERO_COMMAND
         self._pending_log: tuple[int, tuple[float, ...]] | None = None
         self._reference = (config.reference.kind, config.reference.coeffs())
+        self._flight_cpu_start: float | None = None
         self._gains_vector = gains_vector(self.params.gains)
         self.boot = time.monotonic()
         self.server = GroundStationServer(
@@ -370,6 +372,8 @@ class Controller:
             memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
             self._gains_vector, margin,
         )  # fmt: skip
+        if self._flight_cpu_start is None:
+            self._flight_cpu_start = time.process_time()
         if not holds(f_norm, margin):
             return self._pack(t_us, state, self._assumption2_command(t_s, state, f_norm))
         if self.assumption2_fault:
@@ -463,6 +467,7 @@ class Controller:
             if not self.vehicle_watch.finished:
                 self.vehicle_watch = replace(self.vehicle_watch, finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
+                self._end_flight_cpu()
 
     def _take_state(
         self,
@@ -476,6 +481,10 @@ class Controller:
         except wire.WireError as exc:
             self.report.rejected_states += 1
             self.rejections.refuse(exc)
+
+    def _end_flight_cpu(self) -> None:
+        if self._flight_cpu_start is not None and not self.report.flight_cpu_s:
+            self.report.flight_cpu_s = time.process_time() - self._flight_cpu_start
 
     def _vehicle_heartbeat(self, msg: Any) -> None:
         """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
@@ -627,14 +636,13 @@ class Controller:
             )
         gc.collect()
         gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
-        cpu_start = time.process_time()
         try:
             if self.options.lockstep:
                 self._run_lockstep(stop)
             else:
                 self._run_realtime(stop)
         finally:
-            self.report.cpu_s = time.process_time() - cpu_start
+            self._end_flight_cpu()
             gc.enable()
             if self.failsafe_since is not None:
                 self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since

@@ -58,9 +58,18 @@ ProgressCallback = Callable[[int, float, Diagnostics], None]
 
 def warm_up(config: RunConfig) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
-    in-process simulation's, and the pair's fused controller step
-    (:func:`flightctl.tracker.flat.controller_step`)."""
+    in-process simulation's, and the pair's fused steps
+    (:func:`flightctl.tracker.flat.controller_step`, :func:`sitl.hotstep.advance`)."""
+    from flightctl import wire  # the pair's modules: not imported by an in-process run
+    from sitl.hotstep import advance, step_constants
+
     result = simulate(replace(config, duration_s=config.control_dt_s))
+    v = config.vehicle
+    constants = step_constants(
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorLimits.from_params(v), v.physics_dt_s
+    )
+    ic = config.initial
+    advance(pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b), (0.5, 0.0, 0.0, 0.0), constants, 1)
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
     controller_step(

@@ -31,7 +31,7 @@ from flightctl.tracker.gains import gains_from_vector
 from flightctl.vec3 import Vec3, sub
 
 STATE_AT = 0
-"""Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13 floats) ..."""
+"""Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13) ..."""
 REFERENCE_AT = 13
 """... ``pd`` and four derivatives (15) ..."""
 COMMAND_AT = 28

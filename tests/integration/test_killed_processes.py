@@ -226,7 +226,9 @@ def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> No
     gcs_out = str(gcs.sock.getsockname()[1])
     common = ("--base-port", str(base), "--gcs-out-port", gcs_out)
     veh_log = tmp_path / "vehicle.mcap"
-    sitl = spawn_hytrack("sitl", "--duration", "2", "--log", str(veh_log), *common, cwd=tmp_path)
+    # 60 s of simulated time: long enough that a lockstep pair (tens of times real time) is
+    # still flying when the kill below lands
+    sitl = spawn_hytrack("sitl", "--duration", "60", "--log", str(veh_log), *common, cwd=tmp_path)
     ctl1 = spawn_hytrack("ctl", "--log", str(tmp_path / "ctl1.mcap"), *common, cwd=tmp_path)
     ctl2: subprocess.Popen[bytes] | None = None
     try:
@@ -252,7 +254,7 @@ def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> No
     assert names[names.index("controller_lost") :][:2] == ["controller_lost", "failsafe_on"]
     assert "controller_recovered" in names and "failsafe_off" in names
     t = log.topics["/sitl/ground_truth"].log_time_ns
-    assert len(t) == 501 and all(b - a == 4_000_000 for a, b in itertools.pairwise(t))
+    assert len(t) == 15001 and all(b - a == 4_000_000 for a, b in itertools.pairwise(t))
     ctl2_log = read_log(tmp_path / "ctl2.mcap")
     assert not ctl2_log.truncated and ctl2_log.count("/tracker") > 10
     lost_events = [e for e in _events(tmp_path / "ctl2.mcap") if e[1] == "vehicle_lost"]
@@ -305,7 +307,8 @@ def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> Non
     gcs = Peer(free_base_port())
     common = ("--base-port", str(base), "--gcs-out-port", str(gcs.sock.getsockname()[1]))
     veh_log = tmp_path / "vehicle.mcap"
-    sitl = spawn_hytrack("sitl", "--duration", "3", "--log", str(veh_log), *common, cwd=tmp_path)
+    # 30 s of simulated time, so that the disarm lands mid-flight even at tens of times real time
+    sitl = spawn_hytrack("sitl", "--duration", "30", "--log", str(veh_log), *common, cwd=tmp_path)
     ctl = spawn_hytrack("ctl", *common, cwd=tmp_path)
     try:
         _arm(gcs, base + 2)
@@ -329,4 +332,4 @@ def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> Non
     report = _report(sitl_out, "vehicle")
     assert report["finished"] and not report["diverged"]
     heights = [m["p_w_m"][2] for m in read_log(veh_log).messages("/sitl/ground_truth")]
-    assert len(heights) == 751 and min(heights) > -1.0  # it never fell
+    assert len(heights) == 7501 and min(heights) > -1.0  # it never fell
