@@ -88,8 +88,11 @@ def main() -> None:
                 print(f"  (real time {name}: skipped, SCHED_FIFO not permitted here)")
                 continue
             rt = Path(d) / f"rt-{len(timing)}"
+            stolen = _steal_s()
             fly(rt, rt_duration, "--realtime", *extra)
             timing[name] = summarize(read_log(rt / "run.mcap"))["timing"]
+            after = _steal_s()
+            timing[name]["steal_s"] = None if stolen is None or after is None else after - stolen
 
     steps = config.n_steps + 1
     loop_s = statistics.median(r["sitl"]["flight_wall_s"] for r in runs)
@@ -144,6 +147,20 @@ def main() -> None:
             f"      jitter p50 {jit['p50']:.3f} ms, p99 {jit['p99']:.3f} ms,"
             f" max {jit['max']:.3f} ms (target p99 <= 0.5 ms)"
         )
+        if t["steal_s"] is not None:
+            print(
+                f"      steal (CPU time the hypervisor took, both CPUs) {t['steal_s']:.2f} s:"
+                " a process kept off the CPU this way is late whatever it does"
+            )
+
+
+def _steal_s() -> float | None:
+    """CPU time stolen by the hypervisor so far, all CPUs [s] (``/proc/stat``), None if unknown."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _fifo_allowed() -> bool:

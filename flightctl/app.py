@@ -39,6 +39,7 @@ import gc
 import json
 import logging
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
@@ -60,7 +61,13 @@ from flightctl.pair import (
     PairPorts,
 )
 from flightctl.params import TrackerParams
-from flightctl.process import StopFlag, lockstep_spin_s, print_report
+from flightctl.process import (
+    StopFlag,
+    fine_timer_slack,
+    lockstep_spin_s,
+    print_report,
+    shares_a_cpu_under_fifo,
+)
 from flightctl.quat import IDENTITY
 from flightctl.rejections import RejectionCounter, summary
 from flightctl.tracker import flat
@@ -688,6 +695,7 @@ class Controller:
         period and a half without any new state resends the last command (counted).
         """
         period = 1.0 / self.params.rate_hz
+        yield_after_send = shares_a_cpu_under_fifo()
         last_step: float | None = None
         last_was_state = False
         while not stop.requested:
@@ -729,6 +737,8 @@ class Controller:
             else:
                 continue
             self.send_command(self.last_packet)
+            if yield_after_send:
+                os.sched_yield()  # the vehicle (same CPU, same priority) applies it now
             last_step = now
             self._serve_gcs(time.monotonic())
 
@@ -745,6 +755,8 @@ class Controller:
 
 def run(config: RunConfig, options: ControllerOptions) -> int:
     stop = StopFlag.installed()
+    if not options.lockstep:
+        fine_timer_slack()
     warm_up(config)  # kernels loaded (or compiled) now, never in the middle of a flight
     controller = Controller(config, options)
     start = time.perf_counter()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import signal
@@ -84,6 +85,28 @@ def scheduling() -> str:
     if policy in (getattr(os, "SCHED_FIFO", None), getattr(os, "SCHED_RR", None)):
         return f"{name} {os.sched_getparam(0).sched_priority}"
     return name
+
+
+_PR_SET_TIMERSLACK = 29
+
+
+def fine_timer_slack() -> bool:
+    """Ask Linux to wake this process's timed sleeps within 1 ns of their time instead of the
+    default 50 us of slack (``PR_SET_TIMERSLACK``): a real-time loop's sleeps end on time.
+    False where the system has no such call."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return bool(libc.prctl(_PR_SET_TIMERSLACK, 1, 0, 0, 0) == 0)
+    except (OSError, AttributeError):
+        return False
+
+
+def shares_a_cpu_under_fifo() -> bool:
+    """Pinned to one CPU (``--pin-cpu``) and under ``SCHED_FIFO`` (``--rt-priority``): a peer
+    woken on that CPU at the same priority runs only when this process blocks or yields."""
+    if not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) != 1:
+        return False
+    return scheduling().startswith("SCHED_FIFO")
 
 
 def lockstep_spin_s(spin_s: float) -> float:

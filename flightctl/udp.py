@@ -176,6 +176,25 @@ def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float 
     return ready
 
 
+def wait_readable_by(endpoints: list[UdpEndpoint], deadline: float, poll_s: float) -> list:
+    """The endpoints with data before ``deadline`` (``time.perf_counter``), returning on time.
+
+    ``select`` with a timeout oversleeps by 0.05-0.5 ms on these machines; a real-time loop
+    that must act *at* ``deadline`` sleeps until ``poll_s`` before it and polls from there
+    (``poll_s = 0``: plain sleep). Data ends the wait at once either way.
+    """
+    now = time.perf_counter()
+    if deadline - now > poll_s:
+        ready = wait_readable(endpoints, deadline - now - poll_s)
+        if ready:
+            return ready
+    while time.perf_counter() < deadline:
+        ready = wait_readable(endpoints, 0.0)
+        if ready:
+            return ready
+    return []
+
+
 def _wait(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float) -> list:
     if spin_s > 0.0:
         end = time.perf_counter() + min(spin_s, timeout_s)

@@ -35,6 +35,7 @@ from flightctl import signing, wire
 from flightctl.errors import HytrackError
 from flightctl.impair import Impairment
 from flightctl.pair import GeodeticOrigin, PairPorts
+from flightctl.process import RT_PRIORITY_RANGE
 from flightctl.udp import UdpEndpoint
 from hytrack.config import RunConfig
 from hytrack.progress import LiveFigures, PairProgress
@@ -57,7 +58,8 @@ class FlyOptions:
     run_dir: Path = Path("runs")
     pin_cpu: int | None = None
     rt_priority: int | None = None
-    """``--rt-priority``: both children run under SCHED_FIFO at this priority."""
+    """``--rt-priority``: the children run under SCHED_FIFO, the controller at this priority,
+    the vehicle one above it."""
     show_progress: bool = True
     impairment: Impairment | None = None
     """``--impair``: each child gets it with its own seed derived from its seed and name."""
@@ -94,7 +96,10 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
     if options.pin_cpu is not None:
         argv += ["--pin-cpu", str(options.pin_cpu)]
     if options.rt_priority is not None:
-        argv += ["--rt-priority", str(options.rt_priority)]
+        # the vehicle one above the controller: the simulated world is never kept waiting
+        # by the controller's turn, and it takes each command the moment it arrives
+        bump = 1 if command == "sitl" and options.rt_priority < RT_PRIORITY_RANGE[1] else 0
+        argv += ["--rt-priority", str(options.rt_priority + bump)]
     if options.impairment is not None:
         argv += ["--impair", options.impairment.with_derived_seed(command).to_spec()]
     if command == "ctl":

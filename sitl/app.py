@@ -61,10 +61,10 @@ from flightctl.pair import (
     VEHICLE_SYSID,
     PairPorts,
 )
-from flightctl.process import StopFlag, lockstep_spin_s, print_report
+from flightctl.process import StopFlag, fine_timer_slack, lockstep_spin_s, print_report
 from flightctl.rejections import RejectionCounter
 from flightctl.tracker.core import Command, VehicleState
-from flightctl.udp import Turnstile, UdpEndpoint, wait_readable
+from flightctl.udp import Turnstile, UdpEndpoint, wait_readable_by
 from hytrack.config import RunConfig
 from hytrack.sim import warm_up
 from logs import schemas
@@ -79,6 +79,9 @@ log = logging.getLogger(__name__)
 LOCKSTEP_SPIN_S = 0.0003
 """In lockstep, poll this long for the controller's answer before sleeping (udp.wait_readable),
 unless pinned to one CPU (process.lockstep_spin_s)."""
+REALTIME_SEND_POLL_S = 0.0004
+"""Real time: before the physics step that ends a control period (and sends the state), poll
+this long rather than sleep, so the state leaves on time (udp.wait_readable_by)."""
 STANDARD_VIEW_EVERY = 25
 """ATTITUDE_QUATERNION and LOCAL_POSITION_NED go out every this many control periods (10 Hz)."""
 
@@ -573,7 +576,10 @@ class Vehicle:
             deadline = next_resend if start_wall is None else start_wall + (j + 1) * self.dt_phys
             wait = deadline - now
             if wait > 0:
-                if wait_readable([self.endpoint], wait):
+                # the physics step that ends a control period sends the state: on time
+                sends = start_wall is not None and (j + 1) % self.substeps == 0
+                poll_s = REALTIME_SEND_POLL_S if sends else 0.0
+                if wait_readable_by([self.endpoint], deadline, poll_s):
                     for t_us, cmd, armed in self.commands():
                         repeat = t_us == last_applied_us
                         if t_us not in sent_at and not repeat:
@@ -651,6 +657,8 @@ class _NoLog:
 def run(config: RunConfig, options: VehicleOptions) -> int:
     """Run the vehicle until the scenario's end or a signal; returns the exit code."""
     stop = StopFlag.installed()
+    if not options.lockstep:
+        fine_timer_slack()
     warm_up(config)  # kernels loaded (or compiled) now, never in the middle of a flight
     vehicle = Vehicle(config, options)
     start = time.perf_counter()

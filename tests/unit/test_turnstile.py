@@ -36,3 +36,23 @@ def test_turnstile_waits_and_receives_whole_batches() -> None:
     finally:
         for e in (a, b, c):
             e.close()
+
+
+def test_wait_readable_by_returns_at_its_deadline_or_at_data() -> None:
+    """Never before the deadline without data; at once with data (real loopback UDP)."""
+    from flightctl.udp import wait_readable_by
+
+    a, b = UdpEndpoint(), UdpEndpoint()
+    try:
+        for poll_s in (0.0, 0.004):
+            deadline = time.perf_counter() + 0.01
+            assert wait_readable_by([a], deadline, poll_s) == []
+            late = time.perf_counter() - deadline
+            assert 0.0 <= late < 0.05  # generous: a loaded machine may be late, never early
+        b.send(b"x", a.address)
+        start = time.perf_counter()
+        assert wait_readable_by([a], start + 1.0, 0.004) == [a]
+        assert time.perf_counter() - start < 0.5
+    finally:
+        a.close()
+        b.close()
