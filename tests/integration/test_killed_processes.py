@@ -83,6 +83,13 @@ def _arm(gcs: Peer, gcs_port: int) -> None:
     raise AssertionError("the controller did not accept arming")
 
 
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except FileNotFoundError:
+        return 0
+
+
 def _sim_time_reaches(gcs: Peer, t_s: float, timeout_s: float = 60.0) -> None:
     gcs.wait_for("NAMED_VALUE_FLOAT", timeout_s, where=lambda m: m.name == "t" and m.value >= t_s)
 
@@ -283,7 +290,9 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
             if len(pids) == 2 and (run_dir / "controller.mcap").exists():
                 break
             time.sleep(0.1)
-        time.sleep(1.0)  # flying
+        spool = run_dir / "vehicle.mcap.spool"  # grows with the flight, once armed
+        while time.monotonic() < deadline and _size(spool) < 50_000:
+            time.sleep(0.05)
         while time.monotonic() < deadline and len(tree) < 4:
             tree = _descendants(proc.pid)  # ctl and sitl, each with its log process
             time.sleep(0.1)
