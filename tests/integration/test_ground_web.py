@@ -310,6 +310,8 @@ class Recorder:
         self.monitor = Monitor(("127.0.0.1", 0), ("127.0.0.1", controller_port))
         self.by_t: dict[float, dict[str, Any]] = {}
         self.times: list[float] = []
+        self.arrived: dict[float, float] = {}
+        """When (monotonic wall time) each simulated time first reached this station."""
 
     def pump(self) -> None:
         self.monitor.heartbeat_due(time.monotonic())
@@ -318,6 +320,7 @@ class Recorder:
         if s.t_s is not None:
             if s.t_s not in self.by_t:
                 self.times.append(s.t_s)
+                self.arrived[s.t_s] = time.monotonic()
             self.by_t[s.t_s] = {
                 "pos_err_m": s.position_error_m,
                 "h": s.h,
@@ -423,7 +426,9 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                         continue
                     for name, v in shown.items():
                         assert recorder.matches(t, name, v), (t, name, v, recorder.by_t[t])
-                    assert abs(t - recorder.monitor.state.t_s) < 2.0
+                    # live: what the page shows reached the test less than a second ago (wall
+                    # time: a lockstep flight covers tens of simulated seconds in one)
+                    assert time.monotonic() - recorder.arrived[t] < 1.0
                     checked += 1
                     time.sleep(0.3)
                 assert checked == 3, "the page never showed a time the test had received"
