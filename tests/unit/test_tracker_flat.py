@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import random
 
+from test_wire_fast import random_state as random_unit_state
+
 from flightctl import reference
 from flightctl.assumption2 import desired_thrust_accel_m_s2
 from flightctl.logsink import step_objects
@@ -16,14 +18,8 @@ from hytrack.config import build
 
 
 def random_state(rng: random.Random) -> VehicleState:
-    q = [rng.gauss(0, 1) for _ in range(4)]
-    n = math.sqrt(sum(x * x for x in q))
-    return VehicleState(
-        tuple(rng.uniform(-3, 3) for _ in range(3)),  # type: ignore[arg-type]
-        tuple(rng.uniform(-2, 2) for _ in range(3)),  # type: ignore[arg-type]
-        tuple(x / n for x in q),  # type: ignore[arg-type]
-        tuple(rng.uniform(-6, 6) for _ in range(3)),  # type: ignore[arg-type]
-    )
+    """Near the paper's reference: errors of metres, rates of a few rad/s (jumps happen)."""
+    return random_unit_state(rng, 3.0, 2.0, 6.0)
 
 
 def test_gains_vector_round_trip() -> None:

@@ -22,14 +22,17 @@ def comparable(msg: ml.MAVLink_message) -> dict:
     return out
 
 
-def random_state(rng: random.Random) -> VehicleState:
+def random_state(
+    rng: random.Random, p_m: float = 50.0, v_m_s: float = 9.0, omega_rad_s: float = 9.0
+) -> VehicleState:
+    """A state with components uniform in +-the given bounds and a uniform random attitude."""
     q = [rng.gauss(0, 1) for _ in range(4)]
     n = math.sqrt(sum(x * x for x in q))
     return VehicleState(
-        tuple(rng.uniform(-50, 50) for _ in range(3)),  # type: ignore[arg-type]
-        tuple(rng.uniform(-9, 9) for _ in range(3)),  # type: ignore[arg-type]
+        tuple(rng.uniform(-p_m, p_m) for _ in range(3)),  # type: ignore[arg-type]
+        tuple(rng.uniform(-v_m_s, v_m_s) for _ in range(3)),  # type: ignore[arg-type]
         tuple(x / n for x in q),  # type: ignore[arg-type]
-        tuple(rng.uniform(-9, 9) for _ in range(3)),  # type: ignore[arg-type]
+        tuple(rng.uniform(-omega_rad_s, omega_rad_s) for _ in range(3)),  # type: ignore[arg-type]
     )
 
 
