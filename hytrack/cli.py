@@ -169,7 +169,7 @@ def ctl_main(args: argparse.Namespace) -> int:
 
 def fly_main(args: argparse.Namespace) -> int:
     from flightctl.process import check_rt_priority
-    from hytrack.fly import FlyOptions, fly
+    from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
     from logs.reader import read_log
     from logs.review import format_summary, summarize
 
@@ -195,11 +195,19 @@ def fly_main(args: argparse.Namespace) -> int:
     if merged.exists():
         summary = summarize(read_log(merged))
         summary["log"] = str(merged)
+        speed = flight_speed(config, process_reports(run_dir))
+        summary["flight_speed"] = speed
         if args.json:
             print(json.dumps(summary, indent=2, allow_nan=False))
         else:
             print(format_summary(summary))
-            print(f"\nwall time {wall:.2f} s (start-up and merge included)")
+            if speed is not None:
+                print(
+                    f"\nflight       {speed['simulated_s']:.3f} s simulated in"
+                    f" {speed['flight_wall_s']:.3f} s ({speed['real_time_factor']:.1f}x real time,"
+                    f" {speed['step_wall_us']:.0f} us per control step)"
+                )
+            print(f"wall time {wall:.2f} s (start-up and merge included)")
             print(f"log: {merged}")
     return code
 

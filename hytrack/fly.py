@@ -19,6 +19,7 @@ gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a `
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import math
@@ -30,6 +31,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 from flightctl import signing, wire
 from flightctl.errors import HytrackError
@@ -198,6 +200,38 @@ def _stop(proc: subprocess.Popen[bytes]) -> int:
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+def process_reports(run_dir: Path) -> dict[str, dict[str, Any]]:
+    """The ``<name> report {json}`` lines the children printed (``ctl``, ``sitl``), if any."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, label in (("ctl", "controller"), ("sitl", "vehicle")):
+        try:
+            lines = (run_dir / f"{name}.out").read_text(errors="replace").splitlines()
+        except OSError:
+            continue
+        for line in lines:
+            if line.startswith(f"{label} report "):
+                with contextlib.suppress(ValueError):
+                    out[name] = json.loads(line.split(" report ", 1)[1])
+    return out
+
+
+def flight_speed(config: RunConfig, reports: dict[str, dict[str, Any]]) -> dict[str, float] | None:
+    """The flight's own pace from the vehicle's report: simulated and wall seconds from the
+    first armed command to the end (start-up and the log's writing excluded), the real-time
+    factor and the wall time per control step; None without a finished report."""
+    sitl = reports.get("sitl")
+    if not sitl or not sitl.get("steps") or not sitl.get("flight_wall_s"):
+        return None
+    steps, wall = int(sitl["steps"]), float(sitl["flight_wall_s"])
+    simulated = steps * config.control_dt_s
+    return {
+        "simulated_s": simulated,
+        "flight_wall_s": wall,
+        "real_time_factor": simulated / wall,
+        "step_wall_us": wall / steps * 1e6,
+    }
 
 
 def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:

@@ -118,6 +118,10 @@ def test_fly_log_is_complete(lockstep_run) -> None:
     assert summary["jumps"][0]["t_s"] == 0.0
     assert summary["link_events"].get("armed") == 1
     assert summary["position_error_m"]["final"] < 0.6
+    speed = summary["flight_speed"]  # the flight's own pace, from the vehicle's report
+    assert speed["simulated_s"] == pytest.approx(3.0)
+    assert 0 < speed["flight_wall_s"] < 60 and speed["real_time_factor"] > 0.05
+    assert speed["step_wall_us"] == pytest.approx(speed["flight_wall_s"] / 750 * 1e6)
 
 
 def test_realtime_pair_converges_with_latency_and_jitter_recorded(tmp_path: Path) -> None:
