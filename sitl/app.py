@@ -592,14 +592,16 @@ class Vehicle:
                         self._heard_controller(time.monotonic())
                         if not armed and start_wall is None and self.options.hold_until_armed:
                             continue
-                        if start_wall is None:
+                        starts = start_wall is None
+                        if starts:
                             start_wall = self._armed_at = time.perf_counter()
                             self._armed_cpu_s = time.process_time()
                             self._armed_seen = True
                         latency = time.perf_counter() - sent_at.pop(t_us)
                         for old in [t for t in sent_at if t < t_us]:
                             del sent_at[old]  # superseded: never applied
-                        self.log_latency(t_us, latency)
+                        if not starts:  # the arming answer: to which of the t = 0 resends?
+                            self.log_latency(t_us, latency)
                         last_applied_us = t_us
                         if self.failsafe_since is not None:
                             if not armed:
