@@ -112,6 +112,7 @@ from pymavlink.dialects.v20 import common as ml
 
 from flightctl import quat
 from flightctl._jit import kernel
+from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from flightctl.frames import (
     attitude_enu_flu_to_ned_frd,
     attitude_ned_frd_to_enu_flu,
@@ -235,13 +236,6 @@ SIMULATOR_COMPONENT_ID: int = ml.MAV_COMP_ID_ONBOARD_COMPUTER
 
 QUAT_NORM_TOLERANCE: float = 1e-3
 """Largest ``| |q| - 1 |`` accepted from the wire; float32 rounding gives about 1e-7."""
-MAX_POSITION_M: float = 1e6
-"""Largest ``|x|, |y|, |z|`` [m] accepted in a received ODOMETRY (1000 km from the origin)."""
-MAX_SPEED_M_S: float = 1e3
-"""Largest velocity component [m/s] accepted in a received ODOMETRY (about Mach 3)."""
-MAX_RATE_RAD_S: float = 1e3
-"""Largest body-rate component [rad/s] accepted in a received ODOMETRY (about 160 rev/s,
-some 30 times the full scale of a typical 2000 deg/s gyro)."""
 MAX_CONTROL: float = 1e6
 """Largest ``|controls[i]|`` (full scales) accepted in a received HIL_ACTUATOR_CONTROLS. The
 controller's request is not clipped, so the bound only refuses the absurd."""

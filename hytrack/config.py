@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from flightctl import quat
+from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from flightctl.errors import ConfigError
 from flightctl.failsafe import FailsafeParams
 from flightctl.params import TrackerParams
@@ -131,10 +132,14 @@ def _fields(ref: Reference) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(ref).items()}  # type: ignore[call-overload]
 
 
-INITIAL_LIMITS = {"initial.p": 1e6, "initial.p_offset": 1e6, "initial.v": 1e3, "initial.omega": 1e3}
+INITIAL_LIMITS = {
+    "initial.p": MAX_POSITION_M,
+    "initial.p_offset": MAX_POSITION_M,
+    "initial.v": MAX_SPEED_M_S,
+    "initial.omega": MAX_RATE_RAD_S,
+}
 """Largest component of an initial position [m], velocity [m/s] and rate [rad/s]: what the
-wire carries (``flightctl.wire.MAX_POSITION_M``, ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``; a
-test keeps them equal). A state beyond them is refused by the controller."""
+wire carries (:mod:`flightctl.bounds`). A state beyond them is refused by the controller."""
 
 
 def _vec(value: Any, parameter: str, n: int = 3) -> tuple[float, ...]:

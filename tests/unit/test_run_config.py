@@ -99,15 +99,3 @@ def test_missing_and_malformed_files(tmp_path: Path) -> None:
     bad.write_text("[tracker\nK = 1")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load(bad)
-
-
-def test_initial_limits_are_what_the_wire_carries() -> None:
-    from flightctl import wire
-    from hytrack.config import INITIAL_LIMITS
-
-    assert INITIAL_LIMITS == {
-        "initial.p": wire.MAX_POSITION_M,
-        "initial.p_offset": wire.MAX_POSITION_M,
-        "initial.v": wire.MAX_SPEED_M_S,
-        "initial.omega": wire.MAX_RATE_RAD_S,
-    }
