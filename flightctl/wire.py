@@ -609,6 +609,8 @@ class _FastDecoder:
     def frames(self, data: bytes, source: bytes | None) -> list[tuple[int, tuple[Any, ...]]] | None:
         """:meth:`fields` of every frame of ``data`` when it is nothing but valid hot frames
         (from ``source``, the two id bytes, unless None); None otherwise."""
+        if not data:
+            return None
         out = []
         at, n = 0, len(data)
         while at < n:

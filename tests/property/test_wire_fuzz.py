@@ -94,7 +94,7 @@ def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
     codec = wire.Codec(1, 1)
     plain = ml.MAVLink(None)
     plain.robust_parsing = True
-    fast_hits = 0
+    fast_hits = hot_hits = 0
     reasons: Counter[str | None] = Counter()
     for i in range(6000):
         if i % 3 == 0:
@@ -118,7 +118,12 @@ def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
             plain.expected_length = ml.HEADER_LEN_V1 + 2
             (slow,) = plain.parse_buffer(data)
             assert repr(fast.to_dict()) == repr(slow.to_dict())  # NaN covariances included
-    assert fast_hits > 1000
+        hot = codec.parse_hot_frames(data)
+        if hot is not None:  # the fast path takes only what parse takes whole, frame by frame
+            hot_hits += 1
+            assert [m for m, _ in hot] == [m.get_msgId() for m in msgs]
+            assert sum(codec.rejected().values()) == before
+    assert fast_hits > 1000 and hot_hits > 1000
     assert {None, "nonfinite", "out_of_range", "bad_field"} <= set(reasons), reasons
     assert [m.get_type() for m in codec.parse(frames[0])] == ["ODOMETRY"]  # still in sync
 
