@@ -202,6 +202,8 @@ class Controller:
         self.vehicle_watch = LinkWatch(
             config.failsafe.failsafe_s if options.lockstep else config.failsafe.hold_s
         )
+        self._last_state_s: float | None = None
+        """Wall time (monotonic) of the last state received (see ``_caught_up_watch``)."""
         self.failsafe_since: float | None = None
         """Wall time (monotonic) the real-time failsafe began; None when not in failsafe."""
         self.assumption2_fault = False
@@ -248,7 +250,19 @@ class Controller:
 
     @property
     def vehicle_connected(self) -> bool:
-        return self.vehicle_watch.silent_s(time.monotonic()) <= self.vehicle_watch.timeout_s
+        return self._caught_up_watch().silent_s(time.monotonic()) <= self.vehicle_watch.timeout_s
+
+    def _caught_up_watch(self) -> LinkWatch:
+        """The vehicle link watch brought up to the last state received.
+
+        Once per control step only the time of the states is kept (``_last_state_s``): the
+        watch is rebuilt from it when it is asked, not at every state.
+        """
+        watch, last = self.vehicle_watch, self._last_state_s
+        if last is not None and (watch.last_rx_s is None or last > watch.last_rx_s):
+            watch, _ = watch.received(last)  # not lost (a loss is taken at once): no change
+            self.vehicle_watch = watch
+        return watch
 
     # -- failsafes ------------------------------------------------------------------------
     def _watch_vehicle(self, now: float) -> None:
@@ -257,9 +271,13 @@ class Controller:
         Not while datagrams wait to be read: after this process itself was kept off the CPU,
         the states are in the socket, not missing.
         """
-        if not self.vehicle_watch.due(now) or wait_readable([self.link], 0.0):
+        last = self._last_state_s
+        if last is not None and now - last <= self.vehicle_watch.timeout_s:
+            return  # not due (LinkWatch.due), without building the caught-up watch
+        watch = self._caught_up_watch()
+        if not watch.due(now) or wait_readable([self.link], 0.0):
             return
-        self.vehicle_watch, change = self.vehicle_watch.tick(now)
+        self.vehicle_watch, change = watch.tick(now)
         if change is not None:
             self._link_change(change)
 
@@ -465,14 +483,18 @@ class Controller:
         """The link watch, the missed-state count and the vehicle's goodbye, after the
         states of one turn (in lockstep after they were answered: off the critical path)."""
         if states:
-            self.vehicle_watch, change = self.vehicle_watch.received(time.monotonic())
-            if change is not None:
-                self._link_change(change)
+            now = time.monotonic()
+            watch = self.vehicle_watch
+            if watch.last_rx_s is None or watch.lost or watch.finished:
+                self.vehicle_watch, change = watch.received(now)  # a change to tell now
+                if change is not None:
+                    self._link_change(change)
+            self._last_state_s = now
             self._count_states(states)
         if self._vehicle_said_goodbye:  # after the states that came with it
             self._vehicle_said_goodbye = False
             if not self.vehicle_watch.finished:
-                self.vehicle_watch = replace(self.vehicle_watch, finished=True)
+                self.vehicle_watch = replace(self._caught_up_watch(), finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
                 self._end_flight_cpu()
 
