@@ -21,7 +21,6 @@ from flightctl import wire
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from flightctl.quat import IDENTITY
 from flightctl.tracker import flat
-from flightctl.tracker.core import Command
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig, load
 from hytrack.sim import warm_up
@@ -46,9 +45,9 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
         _, r = flat.controller_step(
             s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains, margin
         )
-        q, c = flat.Q0_AT, flat.COMMAND_AT
-        q0, has_q0, h = (r[q], r[q + 1], r[q + 2], r[q + 3]), True, r[flat.H_AT]
-        command = Command(r[c], (r[c + 1], r[c + 2], r[c + 3]))
+        memory = flat.memory_of(r)
+        q0, has_q0, h = memory.q0_wb, True, float(memory.h)
+        command = flat.command_of(r)
         sock.sendto(codec.pack_actuator_controls(t_us, command, True, True, scale), vehicle)
 
 

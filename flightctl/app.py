@@ -405,20 +405,16 @@ class Controller:
             self.assumption2_fault = False
             self._event("assumption2_cleared", f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2")
             self._statustext(f"|F| back above margin at t={t_s:.3f}s", 5)
-        c = flat.COMMAND_AT
-        command = Command(record[c], (record[c + 1], record[c + 2], record[c + 3]))
+        command = flat.command_of(record)
         self.report.time_tracker_s += time.perf_counter() - start
         if math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm)):
-            q = flat.Q0_AT
-            q0 = (record[q], record[q + 1], record[q + 2], record[q + 3])
-            self.memory = TrackerMemory(q0_wb=q0, h=int(record[flat.H_AT]))
+            self.memory = flat.memory_of(record)
         else:
             self.report.nonfinite_commands += 1
             self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")
             self._statustext(f"fault: non-finite command at t={t_s:.3f}s, zero thrust", 3)
             command = ZERO_COMMAND
-            zero = (0.0,) * (flat.DIAGNOSTICS_AT - c)  # zero command, zero applied
-            record = record[:c] + zero + record[flat.DIAGNOSTICS_AT :]
+            record = flat.with_zero_command(record)
             self.memory = memory
         self.report.steps += 1
         self.report.jumps += record[flat.JUMPED_AT] != 0.0

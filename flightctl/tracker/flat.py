@@ -27,6 +27,7 @@ from flightctl._jit import kernel
 from flightctl.assumption2 import thrust_accel_norm
 from flightctl.quat import Quat
 from flightctl.tracker import law
+from flightctl.tracker.core import Command, TrackerMemory
 from flightctl.tracker.gains import gains_from_vector
 from flightctl.vec3 import Vec3, sub
 
@@ -47,6 +48,29 @@ H_BEFORE_AT = DIAGNOSTICS_AT + 1
 JUMPED_AT = DIAGNOSTICS_AT + 2
 Q0_AT = DIAGNOSTICS_AT + 14
 """``q0_wb`` after the step: with ``h``, the tracker's memory."""
+
+
+Record = tuple[float, ...]
+"""The floats of a step record (offsets above)."""
+
+
+def command_of(record: Record) -> Command:
+    """The command a step record holds."""
+    c = COMMAND_AT
+    return Command(record[c], (record[c + 1], record[c + 2], record[c + 3]))
+
+
+def memory_of(record: Record) -> TrackerMemory:
+    """The tracker's memory after the step: ``q0`` and ``h``."""
+    q = Q0_AT
+    q0 = (record[q], record[q + 1], record[q + 2], record[q + 3])
+    return TrackerMemory(q0_wb=q0, h=int(record[H_AT]))
+
+
+def with_zero_command(record: Record) -> Record:
+    """The record with its command and applied actuation zeroed (a refused command), the
+    state, reference and diagnostics kept."""
+    return record[:COMMAND_AT] + (0.0,) * (DIAGNOSTICS_AT - COMMAND_AT) + record[DIAGNOSTICS_AT:]
 
 
 @kernel

@@ -12,7 +12,7 @@ from flightctl.assumption2 import desired_thrust_accel_m_s2
 from flightctl.logsink import step_objects
 from flightctl.reference import evaluate
 from flightctl.tracker import flat
-from flightctl.tracker.core import ReferenceSample, VehicleState, initial_memory, step
+from flightctl.tracker.core import Command, ReferenceSample, VehicleState, initial_memory, step
 from flightctl.tracker.gains import gains_from_vector, gains_vector
 from hytrack.config import build
 
@@ -53,8 +53,11 @@ def test_controller_step_is_core_step_bit_for_bit() -> None:
             applied = (command.thrust_n, command.torque_b_nm, False)
             assert step_objects(record) == (state, ref, command, applied, diag)
             assert f_norm == desired_thrust_accel_m_s2(state, ref, params.gains)
-            q0 = tuple(record[flat.Q0_AT : flat.Q0_AT + 4])
-            assert (q0, int(record[flat.H_AT])) == (new_memory.q0_wb, new_memory.h)
+            assert flat.memory_of(record) == new_memory
+            assert flat.command_of(record) == command
+            zeroed = step_objects(flat.with_zero_command(record))
+            assert zeroed[2] == Command(0.0, (0.0, 0.0, 0.0))
+            assert zeroed[:2] == (state, ref) and zeroed[4] == diag
             assert bool(record[flat.JUMPED_AT]) == diag.jumped
             jumps += diag.jumped
             memory = new_memory
