@@ -258,11 +258,8 @@ class Controller:
         Once per control step only the time of the states is kept (``_last_state_s``): the
         watch is rebuilt from it when it is asked, not at every state.
         """
-        watch, last = self.vehicle_watch, self._last_state_s
-        if last is not None and (watch.last_rx_s is None or last > watch.last_rx_s):
-            watch, _ = watch.received(last)  # not lost (a loss is taken at once): no change
-            self.vehicle_watch = watch
-        return watch
+        self.vehicle_watch = self.vehicle_watch.caught_up(self._last_state_s)
+        return self.vehicle_watch
 
     # -- failsafes ------------------------------------------------------------------------
     def _watch_vehicle(self, now: float) -> None:

@@ -156,6 +156,21 @@ class LinkWatch:
         # The positional constructor, not dataclasses.replace: called once per control step.
         return LinkWatch(self.timeout_s, now_s, False, False, self.losses), change
 
+    def caught_up(self, heard_s: float | None) -> LinkWatch:
+        """The watch as if it had taken the reception at ``heard_s``.
+
+        For a caller that keeps the time of the last reception itself and calls
+        :meth:`received` only when that can change something (the first reception, a
+        recovery): once per control step a new watch would cost more than the check. Unchanged
+        when ``heard_s`` is None or not newer, and when lost or finished (a recovery, or a
+        peer talking again, is for :meth:`received` to tell).
+        """
+        if heard_s is None or self.lost or self.finished:
+            return self
+        if self.last_rx_s is not None and heard_s <= self.last_rx_s:
+            return self
+        return self.received(heard_s)[0]
+
     def due(self, now_s: float) -> bool:
         """Would :meth:`tick` report a loss at ``now_s``?"""
         if self.lost or self.finished or self.last_rx_s is None:

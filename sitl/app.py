@@ -263,9 +263,7 @@ class Vehicle:
         watch = self.controller_watch
         if now - self._last_command_wall <= watch.timeout_s:
             return  # not due (LinkWatch.due), without building the caught-up watch
-        if self._last_answer_s is not None and watch.last_rx_s != self._last_answer_s:
-            watch, _ = watch.received(self._last_answer_s)  # not lost: no change
-        self.controller_watch = watch
+        self.controller_watch = watch = watch.caught_up(self._last_answer_s)
         if not watch.due(now) or self.turnstile.wait(0.0):
             return
         self.controller_watch, change = watch.tick(now)

@@ -104,6 +104,19 @@ def test_lost_once_after_the_timeout_then_recovered_with_the_outage() -> None:
     assert change is not None and change.kind == "lost" and w.losses == 2
 
 
+def test_caught_up_takes_a_newer_reception_and_leaves_changes_to_received() -> None:
+    w, _ = LinkWatch(0.25).received(10.0)
+    assert w.caught_up(None) is w and w.caught_up(9.0) is w and w.caught_up(10.0) is w
+    up = w.caught_up(10.2)
+    assert up == w.received(10.2)[0] and not up.due(10.4)
+    lost, _ = w.tick(11.0)
+    assert lost.caught_up(11.5) is lost  # the recovery is received()'s to tell
+    from dataclasses import replace
+
+    done = replace(w, finished=True)
+    assert done.caught_up(12.0) is done
+
+
 def test_a_finished_peer_is_never_reported_lost() -> None:
     from dataclasses import replace
 
