@@ -35,7 +35,6 @@ restart) or arming starts afresh: ``q0`` from the first state, ``h`` by the jump
 
 from __future__ import annotations
 
-import gc
 import json
 import logging
 import math
@@ -63,6 +62,7 @@ from flightctl.pair import (
 from flightctl.params import TrackerParams
 from flightctl.process import (
     StopFlag,
+    cyclic_gc_paused,
     fine_timer_slack,
     lockstep_spin_s,
     print_report,
@@ -656,16 +656,14 @@ class Controller:
                 config_toml=self.config.to_toml(),
                 name="controller",
             )
-        gc.collect()
-        gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
         try:
-            if self.options.lockstep:
-                self._run_lockstep(stop)
-            else:
-                self._run_realtime(stop)
+            with cyclic_gc_paused():
+                if self.options.lockstep:
+                    self._run_lockstep(stop)
+                else:
+                    self._run_realtime(stop)
         finally:
             self._end_flight_cpu()
-            gc.enable()
             if self.failsafe_since is not None:
                 self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
             self._report_rejections(time.monotonic(), final=True)

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import gc
 import json
 import os
 import signal
+import subprocess
+from collections.abc import Iterator
 from dataclasses import asdict
 from types import FrameType
 from typing import Any
@@ -29,6 +33,30 @@ class StopFlag:
         signal.signal(signal.SIGTERM, flag)
         signal.signal(signal.SIGINT, flag)
         return flag
+
+
+@contextlib.contextmanager
+def cyclic_gc_paused() -> Iterator[None]:
+    """A control loop without cyclic-GC pauses: collect once, then only reference counting
+    frees memory (the loops' messages are acyclic) until the block ends."""
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+
+
+def stop_process(proc: subprocess.Popen[Any], grace_s: float) -> int:
+    """SIGTERM, then SIGKILL after ``grace_s``; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
 
 
 def pin_to_cpu(cpu: int | None) -> None:

@@ -37,7 +37,7 @@ from flightctl import signing, wire
 from flightctl.errors import HytrackError
 from flightctl.impair import Impairment
 from flightctl.pair import GeodeticOrigin, PairPorts
-from flightctl.process import RT_PRIORITY_RANGE
+from flightctl.process import RT_PRIORITY_RANGE, stop_process
 from flightctl.udp import UdpEndpoint
 from hytrack.config import RunConfig
 from hytrack.progress import LiveFigures, PairProgress
@@ -190,18 +190,6 @@ def _readable(path: Path) -> bool:
     return True
 
 
-def _stop(proc: subprocess.Popen[bytes]) -> int:
-    """SIGTERM, then SIGKILL after the grace period; returns the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(STOP_GRACE_S)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
-
-
 def process_reports(run_dir: Path) -> dict[str, dict[str, Any]]:
     """The ``<name> report {json}`` lines the children printed (``ctl``, ``sitl``), if any."""
     out: dict[str, dict[str, Any]] = {}
@@ -321,7 +309,7 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
     except FlightError as exc:
         failure = str(exc)
     finally:
-        codes = {name: _stop(proc) for name, proc in procs.items()}
+        codes = {name: stop_process(proc, STOP_GRACE_S) for name, proc in procs.items()}
         ground.close()
         for f in outputs.values():
             f.close()

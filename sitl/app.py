@@ -40,7 +40,6 @@ the silence that follows for a lost link.
 
 from __future__ import annotations
 
-import gc
 import json
 import logging
 import math
@@ -61,7 +60,13 @@ from flightctl.pair import (
     VEHICLE_SYSID,
     PairPorts,
 )
-from flightctl.process import StopFlag, fine_timer_slack, lockstep_spin_s, print_report
+from flightctl.process import (
+    StopFlag,
+    cyclic_gc_paused,
+    fine_timer_slack,
+    lockstep_spin_s,
+    print_report,
+)
 from flightctl.rejections import RejectionCounter
 from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import Turnstile, UdpEndpoint, wait_readable_by
@@ -439,23 +444,17 @@ class Vehicle:
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> VehicleReport:
-        self._warm_up()
-        gc.collect()
-        gc.disable()  # no cyclic-GC pauses in the loop (messages are acyclic; refcounting frees)
-        try:
-            with self._log():
-                try:
-                    if self.options.lockstep:
-                        self._run_lockstep(stop)
-                    else:
-                        self._run_realtime(stop)
-                finally:
-                    self._goodbye()  # before the log closes, which takes a while
-                    self.log_rejections(math.inf)
-                    loop_end = time.perf_counter()
-                    loop_end_cpu_s = time.process_time()
-        finally:
-            gc.enable()
+        with cyclic_gc_paused(), self._log():
+            try:
+                if self.options.lockstep:
+                    self._run_lockstep(stop)
+                else:
+                    self._run_realtime(stop)
+            finally:
+                self._goodbye()  # before the log closes, which takes a while
+                self.log_rejections(math.inf)
+                loop_end = time.perf_counter()
+                loop_end_cpu_s = time.process_time()
         self.report.log_finish_s = time.perf_counter() - loop_end
         if self.failsafe_since is not None:
             self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
@@ -471,10 +470,6 @@ class Vehicle:
         if counters is not None:
             self.report.link_impairment = asdict(counters)
         return self.report
-
-    def _warm_up(self) -> None:
-        """Load (or compile) the lockstep step's kernel now, not at the first armed command."""
-        advance(self.x, (0.0, 0.0, 0.0, 0.0), self._step_constants, self.substeps)
 
     def _log(self) -> OffloadedWriter | _NoLog:
         if self.options.log_path is None:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import signal
 import subprocess
 import sys
 import threading
@@ -30,6 +29,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from conftest import ROOT, free_base_port, hytrack_command
+
+from flightctl import process
 
 
 def _axis_angle(axis: int, angle_deg: float) -> tuple[float, float, float, float]:
@@ -136,14 +137,7 @@ class Lines:
 
 def stop_process(proc: subprocess.Popen, timeout_s: float = 15.0) -> int:
     """SIGTERM, then SIGKILL after ``timeout_s``; the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
+    return process.stop_process(proc, timeout_s)
 
 
 _kernels_warm = False

@@ -17,6 +17,7 @@ import pytest
 from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightctl.process import stop_process
 from hytrack.config import load
 from hytrack.sim import simulate
 from logs.reader import read_log
@@ -55,14 +56,7 @@ class Peer:
 
 
 def stop(proc: subprocess.Popen[bytes]) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
+    return stop_process(proc, 10)
 
 
 @pytest.fixture(scope="module")
