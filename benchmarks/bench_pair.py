@@ -22,7 +22,6 @@ per-section times (wire, tracker, ...) are wall time and include being switched 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -36,6 +35,7 @@ from bare_pair import bare_pair_step_us
 from flightctl.errors import HytrackError
 from flightctl.process import take_rt_priority
 from hytrack.config import load
+from hytrack.fly import process_reports
 from hytrack.sim import simulate, warm_up
 from logs.reader import read_log
 from logs.review import summarize
@@ -48,12 +48,7 @@ def fly(run_dir: Path, duration: float, *extra: str) -> dict:
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise SystemExit(f"fly failed: {proc.stderr}")
-    reports = {}
-    for name in ("ctl", "sitl"):
-        for line in (run_dir / f"{name}.out").read_text().splitlines():
-            if " report " in line:
-                reports[name] = json.loads(line.split(" report ", 1)[1])
-    return reports
+    return process_reports(run_dir)
 
 
 def main() -> None:

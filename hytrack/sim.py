@@ -63,7 +63,8 @@ def warm_up(config: RunConfig) -> None:
     from flightctl import wire  # the pair's modules: not imported by an in-process run
     from sitl.hotstep import advance, step_constants
 
-    result = simulate(replace(config, duration_s=config.control_dt_s))
+    # through the wire's float32 round trip: its conversion kernels are loaded too
+    result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=True)
     v = config.vehicle
     constants = step_constants(
         v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorLimits.from_params(v), v.physics_dt_s
