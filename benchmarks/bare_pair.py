@@ -21,6 +21,7 @@ from flightctl import wire
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from flightctl.quat import IDENTITY
 from flightctl.tracker import flat
+from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig, load
 from hytrack.sim import warm_up
@@ -43,8 +44,9 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
         assert frames is not None
         t_us, s = wire.state_from_odometry_fields(frames[0][1])
         _, r = flat.controller_step(
-            s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains, margin
-        )
+            s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains,
+            margin, 0.0, NO_COMMANDS_IN_FLIGHT,
+        )  # fmt: skip
         memory = flat.memory_of(r)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         command = flat.command_of(r)

@@ -8,7 +8,11 @@ commands), and logs everything to MCAP.
 * Lockstep: the tracker runs once per new state; a resent state (same ``time_usec``) gets the
   same command again without stepping the tracker twice; an older state is stale (counted).
 * Real time: the tracker runs at its own rate on the latest state (a tick with no new state
-  resends the last command); loop jitter is logged.
+  resends the last command); loop jitter is logged. The latency from a state's sample to its
+  command acting on the vehicle is estimated from TIMESYNC exchanges on the vehicle link
+  (:mod:`flightctl.latency`, unless ``tracker.latency_s`` fixes it) and handed to the
+  tracker's sampled-data compensation with the commands still in flight
+  (:mod:`flightctl.tracker.sampled`); it is logged with each step (``/tracker.latency_s``).
 
 A disarmed controller commands zero thrust and does not run the tracker. Arming starts the
 tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration.
@@ -40,6 +44,7 @@ import logging
 import math
 import os
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -50,6 +55,7 @@ from flightctl.assumption2 import holds
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
 from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from flightctl.impair import Impairment
+from flightctl.latency import REQUEST_INTERVAL_S, LatencyEstimator, on_grid
 from flightctl.logsink import OffloadedWriter, step_objects
 from flightctl.pair import (
     CONTROLLER_COMPID,
@@ -59,7 +65,7 @@ from flightctl.pair import (
     GeodeticOrigin,
     PairPorts,
 )
-from flightctl.params import TrackerParams
+from flightctl.params import LATENCY_ESTIMATED, TrackerParams
 from flightctl.process import (
     StopFlag,
     cyclic_gc_paused,
@@ -72,11 +78,14 @@ from flightctl.quat import IDENTITY
 from flightctl.rejections import RejectionCounter, summary
 from flightctl.tracker import flat
 from flightctl.tracker.core import (
+    NO_COMMANDS_IN_FLIGHT,
     Command,
     Diagnostics,
     ReferenceSample,
+    SentCommand,
     TrackerMemory,
     VehicleState,
+    in_flight_table,
     initial_memory,
 )
 from flightctl.tracker.flat import controller_step
@@ -97,6 +106,11 @@ REJECTIONS_LOG_S = 1.0
 """Changed rejection counters go to the log (``/link`` events) at most this often [s]."""
 REJECTIONS_STATUSTEXT_S = 10.0
 """... and to ground stations as a STATUSTEXT at most this often [s]."""
+IN_FLIGHT_KEPT = 16
+"""Real time: the commands sent that the prediction may still see acting (the latency spans a
+few periods; at 1 kHz and 10 ms, ten)."""
+TIMESYNC_PENDING_KEPT = 32
+"""Unanswered TIMESYNC requests remembered (an answer to no request of ours is refused)."""
 
 
 @dataclass(frozen=True)
@@ -153,6 +167,12 @@ class ControllerReport:
     step costs the controller whatever the scheduler did (the vehicle reports its own)."""
     link_impairment: dict[str, int] | None = None
     """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
+    timesync_answers: int = 0
+    """Real time: TIMESYNC answers of the vehicle taken for the latency estimate."""
+    timesync_refused: int = 0
+    """... and refused (no request of ours, a round trip beyond a second)."""
+    round_trip_s: float | None = None
+    """The vehicle link's median round trip at the end (TIMESYNC) [s]."""
     log_error: str | None = None
     """Why the log ended early (its process went away), None when it was written whole."""
 
@@ -221,6 +241,13 @@ class Controller:
         self._reference = (config.reference.kind, config.reference.coeffs())
         self._flight_cpu_start: float | None = None
         self._gains_vector = gains_vector(self.params.gains)
+        self.latency = LatencyEstimator()
+        """Real time: the state-to-command latency, from TIMESYNC with the vehicle."""
+        self._timesync_sent: dict[int, None] = {}
+        """``ts1`` [ns] of the requests not yet answered, oldest first."""
+        self._next_timesync = 0.0
+        self._in_flight: deque[SentCommand] = deque(maxlen=IN_FLIGHT_KEPT)
+        """Real time: the commands sent, with when each starts to act (the vehicle's clock)."""
         self.boot = time.monotonic()
         self.server = GroundStationServer(
             self.params,
@@ -237,6 +264,7 @@ class Controller:
             return False, "no vehicle state yet"
         if armed and not self.armed:
             self.memory = None  # fresh q0 and h at the next state
+            self._in_flight.clear()  # what acted before (zero thrust) is not known by then
             self.latest_stepped = None  # answer the current state again, armed this time
             self.last_packet = None
         self.armed = armed
@@ -302,6 +330,7 @@ class Controller:
         zero thrust once a ground station disarmed."""
         p = self.params
         command = open_loop_hover(p.mass_kg, p.gravity_m_s2) if self.armed else ZERO_COMMAND
+        self._sent(t_us / 1e6 + self._latency_for(t_us / 1e6), command)
         self.last_command = command
         self.report.failsafe_commands += 1
         return self.codec.pack_actuator_controls(
@@ -389,15 +418,21 @@ class Controller:
         has_q0 = memory.q0_wb is not None
         margin = self.failsafe.min_thrust_accel_m_s2
         kind, coeffs = self._reference
+        if self.options.lockstep:
+            latency, in_flight = 0.0, NO_COMMANDS_IN_FLIGHT  # each command acts from its t_s
+        else:
+            latency, in_flight = self._latency_for(t_s), in_flight_table(self._in_flight)
         f_norm, record = controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
             memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
-            self._gains_vector, margin,
+            self._gains_vector, margin, latency, in_flight,
         )  # fmt: skip
         if self._flight_cpu_start is None:
             self._flight_cpu_start = time.process_time()
         if not holds(f_norm, margin):
-            return self._pack(t_us, state, self._assumption2_command(t_s, state, f_norm))
+            safe = self._assumption2_command(t_s, state, f_norm)
+            self._sent(t_s + latency, safe)
+            return self._pack(t_us, state, safe)
         if self.assumption2_fault:
             self.assumption2_fault = False
             self._event("assumption2_cleared", f"t = {t_s:.6f} s: |F| = {f_norm:.4g} m/s^2")
@@ -413,11 +448,51 @@ class Controller:
             command = ZERO_COMMAND
             record = flat.with_zero_command(record)
             self.memory = memory
+        self._sent(t_s + latency, command)
         self.report.steps += 1
         self.report.jumps += record[flat.JUMPED_AT] != 0.0
         self._last_record = record
         self._pending_log = (t_us, record)
         return self._pack(t_us, state, command)
+
+    # -- latency (real time) ---------------------------------------------------------------
+    def _latency_for(self, t_s: float) -> float:
+        """``d`` for the state of time ``t_s`` answered now: ``tracker.latency_s`` if the
+        configuration fixes it, else the TIMESYNC estimate (0 until the first answer), on the
+        vehicle's physics grid (:mod:`flightctl.latency`)."""
+        fixed = self.params.latency_s
+        if fixed == LATENCY_ESTIMATED:
+            estimate = self.latency.latency_s(t_s, time.perf_counter())
+        else:
+            estimate = float(fixed)
+        return on_grid(t_s, estimate, self.config.vehicle.physics_dt_s)
+
+    def _sent(self, apply_at_s: float, command: Command) -> None:
+        """Remember a command for the prediction (real time; lockstep needs none)."""
+        if not self.options.lockstep:
+            self._in_flight.append(SentCommand(apply_at_s, command))
+
+    def _request_timesync(self, now: float) -> None:
+        """Ask the vehicle its time every ``REQUEST_INTERVAL_S`` (real time)."""
+        if now < self._next_timesync:
+            return
+        self._next_timesync = now + REQUEST_INTERVAL_S
+        ts1 = time.perf_counter_ns()
+        self._timesync_sent[ts1] = None
+        while len(self._timesync_sent) > TIMESYNC_PENDING_KEPT:
+            del self._timesync_sent[next(iter(self._timesync_sent))]
+        self.link.send(self.codec.pack(wire.timesync_request(ts1)), self.vehicle_addr)
+
+    def _timesync_answer(self, msg: Any, received_s: float) -> None:
+        """The vehicle's answer: its simulated time ``tc1`` against our ``ts1``."""
+        if msg.ts1 not in self._timesync_sent:
+            self.report.timesync_refused += 1
+            return
+        del self._timesync_sent[msg.ts1]
+        if self.latency.on_answer(msg.ts1 / 1e9, msg.tc1 / 1e9, received_s):
+            self.report.timesync_answers += 1
+        else:
+            self.report.timesync_refused += 1
 
     def _pack(self, t_us: int, state: VehicleState, command: Command) -> bytes:
         self.last_state = state
@@ -467,6 +542,8 @@ class Controller:
             for msg in self.codec.parse(data):
                 if msg.get_msgId() == wire.HEARTBEAT_ID:
                     self._vehicle_heartbeat(msg)
+                if msg.get_msgId() == wire.TIMESYNC_ID and msg.tc1 != 0:
+                    self._timesync_answer(msg, time.perf_counter())
                 if msg.get_msgId() == wire.ODOMETRY_ID:
                     self._take_state(states, wire.state_from_odometry, msg)
         self.report.time_wire_s += time.perf_counter() - start
@@ -644,6 +721,8 @@ class Controller:
                 wire.named_value_float(ms, "jumps", float(self.report.jumps)),
                 wire.named_value_float(ms, "pos_err", diag.position_error_m),
                 wire.named_value_float(ms, "w_err", diag.omega_error_rad_s),
+                wire.named_value_float(ms, "latency", diag.latency_s),
+                wire.named_value_float(ms, "horizon", diag.horizon_s),
             ]
         return None
 
@@ -667,6 +746,8 @@ class Controller:
             if self.failsafe_since is not None:
                 self.report.failsafe_wall_s += time.monotonic() - self.failsafe_since
             self._report_rejections(time.monotonic(), final=True)
+            if self.latency.ready:
+                self.report.round_trip_s = self.latency.round_trip_s
             self.report.rejections = self.rejections.counts()
             self.report.gcs_rejections = self.gcs_rejections.counts()
             if self.gate is not None:
@@ -728,6 +809,7 @@ class Controller:
             if self.gcs in ready:
                 self._serve_gcs(time.monotonic())
             self._watch_vehicle(time.monotonic())
+            self._request_timesync(time.monotonic())
             now = time.perf_counter()
             has_new = self.latest is not None and self.latest[0] != self.latest_stepped
             if has_new and now >= earliest:

@@ -15,6 +15,17 @@ Gamma          20.0       rate gain [1/s]: a number (times I), 3 diagonal values
 delta          1.0        hysteresis of (13), ``0 < delta < 4k``
 jump_rule      "paper"    "paper" (rule A) or "measured" (rule B), see tracker.hybrid
 rate_hz        250.0      controller rate [Hz], in (0, 100000]
+compensation   "predictive"  sampled-data compensation (tracker.sampled): "predictive", the
+                          law at the state predicted to the middle of its hold interval; or
+                          "none", the law at the measured state (the paper's law, sampled)
+latency_s      "estimated"  real time: the latency the prediction covers [s], in [0, 1], or
+                          "estimated" (from TIMESYNC with the vehicle, flightctl.latency);
+                          lockstep: always 0 (each command acts from its state's time)
+prediction_iterations 2   corrections of the predicted command per horizon, in [2, 8]
+prediction_contraction 0.5  trust a prediction whose last correction is at most this share of
+                          the one before, in (0, 1)
+prediction_halvings 3     halvings of the horizon before the base point is used, in [0, 10]
+prediction_step_s 0.001   largest RK4 step of the prediction [s], in (0, 0.1]
 =============  =========  ==================================================================
 
 ``a = kv b / kp`` follows from ``kv = a c / b`` and ``c = kp``.
@@ -37,12 +48,24 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
 from flightctl.errors import ConfigError
-from flightctl.tracker.gains import JUMP_RULE_MEASURED, JUMP_RULE_PAPER, Gains
+from flightctl.tracker.gains import (
+    COMPENSATION_NONE,
+    COMPENSATION_PREDICTIVE,
+    JUMP_RULE_MEASURED,
+    JUMP_RULE_PAPER,
+    Gains,
+)
 from flightctl.validation import check_keys, finite_number, matrix3, require_range, require_spd
 from flightctl.vec3 import Mat3
 
 JUMP_RULES = {"paper": JUMP_RULE_PAPER, "measured": JUMP_RULE_MEASURED}
+COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIVE}
+LATENCY_ESTIMATED = "estimated"
+"""``tracker.latency_s`` when the controller estimates it (real time)."""
+_INTEGER_KEYS = {"prediction_iterations": (2, 8), "prediction_halvings": (0, 10)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +85,12 @@ class TrackerParams:
     delta: float = 1.0
     jump_rule: str = "paper"
     rate_hz: float = 250.0
+    compensation: str = "predictive"
+    latency_s: float | str = LATENCY_ESTIMATED
+    prediction_iterations: int = 2
+    prediction_contraction: float = 0.5
+    prediction_halvings: int = 3
+    prediction_step_s: float = 0.001
     mass_kg: float = 1.5
     inertia_kg_m2: Mat3 = ((0.029125, 0.0, 0.0), (0.0, 0.029125, 0.0), (0.0, 0.0, 0.055225))
     gravity_m_s2: float = 9.81
@@ -107,6 +136,26 @@ class TrackerParams:
                 "tracker.jump_rule", f"must be one of {sorted(JUMP_RULES)}, got {self.jump_rule!r}"
             )
         require_range(self.rate_hz, "tracker.rate_hz", 0.0, 100_000.0, high_open=False, unit="Hz")
+        if self.compensation not in COMPENSATIONS:
+            raise ConfigError(
+                "tracker.compensation",
+                f"must be one of {sorted(COMPENSATIONS)}, got {self.compensation!r}",
+            )
+        if self.latency_s != LATENCY_ESTIMATED:
+            require_range(
+                self.latency_s, "tracker.latency_s", 0.0, 1.0, low_open=False, high_open=False,
+                unit="s", reason=f"or {LATENCY_ESTIMATED!r}",
+            )  # fmt: skip
+        for key, (low, high) in _INTEGER_KEYS.items():
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise ConfigError(
+                    f"tracker.{key}", f"must be an integer in [{low}, {high}], got {value!r}"
+                )
+        require_range(self.prediction_contraction, "tracker.prediction_contraction", 0.0, 1.0)
+        require_range(
+            self.prediction_step_s, "tracker.prediction_step_s", 0.0, 0.1, high_open=False, unit="s"
+        )
         require_range(self.mass_kg, "vehicle.mass_kg", 0.0, unit="kg")
         require_spd(self.inertia_kg_m2, "vehicle.inertia_kg_m2", unit="kg m^2")
 
@@ -139,6 +188,13 @@ class TrackerParams:
             mass_kg=self.mass_kg,
             J=self.inertia_kg_m2,
             g=self.gravity_m_s2,
+            J_inv=_inverse3(self.inertia_kg_m2),
+            period_s=1.0 / self.rate_hz,
+            compensation=COMPENSATIONS[self.compensation],
+            prediction_iterations=self.prediction_iterations,
+            prediction_contraction=self.prediction_contraction,
+            prediction_halvings=self.prediction_halvings,
+            prediction_step_s=self.prediction_step_s,
         )
 
     @classmethod
@@ -170,6 +226,14 @@ class TrackerParams:
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
                 kwargs[key] = value
+            elif key == "compensation":
+                if not isinstance(value, str):
+                    raise ConfigError(name, f"must be one of {sorted(COMPENSATIONS)}")
+                kwargs[key] = value
+            elif key == "latency_s" and value == LATENCY_ESTIMATED:
+                kwargs[key] = value
+            elif key in _INTEGER_KEYS:
+                kwargs[key] = value  # checked as an integer by the constructor
             else:
                 kwargs[key] = finite_number(value, name)
         params = cls(
@@ -201,4 +265,17 @@ class TrackerParams:
             "delta": self.delta,
             "jump_rule": self.jump_rule,
             "rate_hz": self.rate_hz,
+            "compensation": self.compensation,
+            "latency_s": self.latency_s,
+            "prediction_iterations": self.prediction_iterations,
+            "prediction_contraction": self.prediction_contraction,
+            "prediction_halvings": self.prediction_halvings,
+            "prediction_step_s": self.prediction_step_s,
         }
+
+
+def _inverse3(A: Mat3) -> Mat3:
+    """``A^-1`` as rows, computed as :meth:`sitl.params.VehicleParams.model` computes it (so
+    that the tracker's model of eq. (2) and the vehicle's are the same numbers)."""
+    inv = np.linalg.inv(np.array(A, dtype=float))
+    return tuple(tuple(float(x) for x in row) for row in inv)  # type: ignore[return-value]

@@ -70,6 +70,10 @@ def tracker_message(t_s: float, d: Diagnostics) -> dict[str, Any]:
         "omega_error_rad_s": d.omega_error_rad_s,
         "T0_n": d.T0_n,
         "thrust_dir_w": d.thrust_dir_w,
+        "horizon_s": d.horizon_s,
+        "latency_s": d.latency_s,
+        "compensation_level": d.compensation_level,
+        "correction_rad_s": d.correction_rad_s,
     }
 
 

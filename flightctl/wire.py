@@ -108,6 +108,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
+import numpy as np
 from pymavlink.dialects.v20 import common as ml
 
 from flightctl import quat
@@ -189,6 +190,7 @@ __all__ = [
     "statustext",
     "sys_status",
     "timesync_reply",
+    "timesync_request",
     "vehicle_heartbeat",
 ]
 
@@ -803,6 +805,43 @@ def _decode_finite_state(f: OdometryFloats) -> VehicleState:
 def state_roundtrip(state: VehicleState) -> VehicleState:
     """What the controller reconstructs from ``odometry(t, state)``, bit for bit, without bytes."""
     return decode_state_floats(encode_state_floats(state))
+
+
+@kernel
+def _f32(x: float) -> float:
+    """``x`` rounded to binary32 (round to nearest even, as ``struct`` format ``f``)."""
+    return float(np.float32(x))
+
+
+@kernel
+def state_roundtrip_kernel(
+    p_w: Vec3, v_w: Vec3, q_wb: Quat, omega_b: Vec3
+) -> tuple[Vec3, Vec3, Quat, Vec3]:
+    """:func:`state_roundtrip` as a kernel, for compiled loops (``hytrack.batch``): the same
+    conversion and float32 rounding, bit for bit, without its checks (a value beyond float32
+    becomes infinite; the caller tells)."""
+    f = _state_to_wire(p_w, v_w, q_wb, omega_b)
+    r = (
+        _f32(f[0]), _f32(f[1]), _f32(f[2]), _f32(f[3]), _f32(f[4]), _f32(f[5]), _f32(f[6]),
+        _f32(f[7]), _f32(f[8]), _f32(f[9]), _f32(f[10]), _f32(f[11]), _f32(f[12]),
+    )  # fmt: skip
+    return _wire_to_state(r)
+
+
+@kernel
+def command_roundtrip_kernel(
+    thrust_n: float, torque_b_nm: Vec3, thrust_scale_n: float, torque_scale_nm: Vec3
+) -> tuple[float, Vec3]:
+    """:func:`command_roundtrip` as a kernel (same arithmetic and rounding, bit for bit)."""
+    t_frd = flu_to_frd(torque_b_nm)
+    s = torque_scale_nm
+    controls = (
+        _f32(thrust_n / thrust_scale_n),
+        _f32(t_frd[0] / s[0]),
+        _f32(t_frd[1] / s[1]),
+        _f32(t_frd[2] / s[2]),
+    )
+    return command_of_controls(controls, thrust_scale_n, torque_scale_nm)
 
 
 def odometry(
@@ -1511,6 +1550,11 @@ def autopilot_version(
     return ml.MAVLink_autopilot_version_message(
         capabilities, sw, 0, 0, 0, custom, zeros8, zeros8, 0, 0, uid
     )
+
+
+def timesync_request(ts1_ns: int) -> ml.MAVLink_timesync_message:
+    """TIMESYNC (#111) asking the peer's time: ``tc1 = 0``, ``ts1`` = own time [ns]."""
+    return ml.MAVLink_timesync_message(0, int(ts1_ns))
 
 
 def timesync_reply(tc1_ns: int, ts1: int) -> ml.MAVLink_timesync_message:

@@ -2,7 +2,7 @@
 
 Global-convergence studies fly hundreds of initial conditions. Each flight here runs the very
 kernels :func:`hytrack.sim.simulate` calls one step at a time from Python
-(:func:`flightctl.tracker.law.step`, :func:`sitl.integrate.propagate`,
+(:func:`flightctl.tracker.sampled.step`, :func:`sitl.integrate.propagate`,
 :func:`flightctl.reference.evaluate`, :func:`sitl.actuators.apply_limits`), but inside one
 compiled loop; threads spread the flights over the cores (the kernels release the GIL).
 A batch flight and an in-process simulation of the same configuration give the same numbers
@@ -21,17 +21,42 @@ import numpy as np
 
 from flightctl import quat
 from flightctl._jit import kernel
-from flightctl.reference import evaluate as reference_at
-from flightctl.tracker import law
+from flightctl.tracker import law, sampled
 from flightctl.tracker.gains import Gains
+from flightctl.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
 from hytrack.config import RunConfig
 from sitl.actuators import ActuatorLimits, apply_limits
 from sitl.dynamics import pack
 from sitl.integrate import propagate
 from sitl.params import VehicleModel
 
-N_OUT = 10
+N_OUT = 13
 """Columns of a flight summary row, see :class:`BatchResult`."""
+HISTORY = 64
+"""Commands a flight remembers for its prediction through the latency (rows of the table)."""
+
+
+@kernel
+def _shift_in(history: np.ndarray, count: int, row: tuple[float, ...]) -> int:
+    """Append ``row`` to the oldest-first ``history`` (dropping the oldest when full)."""
+    if count == history.shape[0]:
+        for i in range(count - 1):
+            for j in range(history.shape[1]):
+                history[i, j] = history[i + 1, j]
+        count -= 1
+    for j in range(history.shape[1]):
+        history[count, j] = row[j]
+    return count + 1
+
+
+@kernel
+def _active(history: np.ndarray, count: int, t_s: float) -> int:
+    """The row of the command acting at ``t_s``: the last applied by then (-1 if none)."""
+    active = -1
+    for i in range(count):
+        if history[i, 0] <= t_s + 1e-12:
+            active = i
+    return active
 
 
 @kernel
@@ -48,8 +73,22 @@ def fly(
     dt_phys_s: float,
     substeps: int,
     n_steps: int,
+    latency_steps: int,
+    quantize_wire: bool,
+    thrust_scale_n: float,
+    torque_scale_nm: tuple[float, float, float],
+    late_window_s: float,
+    ball_m: float,
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """One flight; returns the final 13-state and a summary row (:class:`BatchResult`)."""
+    """One flight; returns the final 13-state and a summary row (:class:`BatchResult`).
+
+    The controller step is :func:`flightctl.tracker.sampled.step` (the law, with the
+    compensation ``gains.compensation`` chooses). Each command acts from ``latency_steps``
+    physics steps after its state's time (0: lockstep, as :func:`hytrack.sim.simulate`); the
+    prediction is told that latency and the commands in flight exactly. With
+    ``quantize_wire`` the state and the command pass the wire's float32 as in the pair.
+    A flight that leaves the ``ball_m`` ball around the reference (or turns NaN) stops there.
+    """
     x = x0
     h = h0
     q0 = quat.IDENTITY
@@ -61,21 +100,33 @@ def fly(
     t_omega_001 = 0.0
     pos_err = 0.0
     omega_err = 0.0
+    late_pos = 0.0
+    late_omega = 0.0
+    escaped = False
+    period = 1.0 / rate_hz
+    latency = latency_steps * dt_phys_s
+    late_from = n_steps * period - late_window_s
+    history = np.zeros((HISTORY, 5))
+    count = 0
     for k in range(n_steps + 1):
         t = k / rate_hz
-        ref = reference_at(kind, coeffs, t)
         p = (x[0], x[1], x[2])
         v = (x[3], x[4], x[5])
         q = (x[6], x[7], x[8], x[9])
         w = (x[10], x[11], x[12])
-        out = law.step(p, v, q, w, ref[0], ref[1], ref[2], ref[3], ref[4], q0, has_q0, h, gains)
-        q0 = out.terms.q0
+        if quantize_wire:
+            p, v, q, w = state_roundtrip_kernel(p, v, q, w)
+        out = sampled.step(
+            p, v, q, w, kind, coeffs, t, latency, history[:count], q0, has_q0, h, gains
+        )
+        terms = out.measured.terms
+        q0 = terms.q0
         has_q0 = True
-        h = out.law.h
-        if out.jumped:
+        h = out.measured.law.h
+        if out.measured.jumped:
             jumps += 1
-        pos_err = law.norm(out.terms.p0)
-        omega_err = law.omega_error(w, out.terms.omega0)
+        pos_err = law.norm(terms.p0)
+        omega_err = law.omega_error(w, terms.omega0)
         max_pos = max(max_pos, pos_err)
         if pos_err >= 0.1:
             t_pos_01 = t
@@ -83,9 +134,32 @@ def fly(
             t_pos_001 = t
         if omega_err >= 0.01:
             t_omega_001 = t
-        applied = apply_limits(out.law.thrust_n, out.law.torque_b_nm, max_thrust_n, max_torque_nm)
-        if k < n_steps:
+        if t >= late_from - 1e-9:
+            late_pos = max(late_pos, pos_err)
+            late_omega = max(late_omega, omega_err)
+        if not pos_err < ball_m:  # NaN too
+            escaped = True
+            break
+        thrust, torque = out.thrust_n, out.torque_b_nm
+        if quantize_wire:
+            thrust, torque = command_roundtrip_kernel(
+                thrust, torque, thrust_scale_n, torque_scale_nm
+            )
+        if k == n_steps:
+            break
+        if latency_steps == 0:
+            applied = apply_limits(thrust, torque, max_thrust_n, max_torque_nm)
             x = propagate(x, applied[0], applied[1], model, dt_phys_s, substeps)
+            continue
+        count = _shift_in(history, count, (t + latency, thrust, torque[0], torque[1], torque[2]))
+        for j in range(substeps):
+            a = _active(history, count, t + j * dt_phys_s)
+            if a < 0:
+                cmd = (gains.mass_kg * gains.g, (0.0, 0.0, 0.0))  # before the first command
+            else:
+                cmd = (history[a, 1], (history[a, 2], history[a, 3], history[a, 4]))
+            applied = apply_limits(cmd[0], cmd[1], max_thrust_n, max_torque_nm)
+            x = propagate(x, applied[0], applied[1], model, dt_phys_s, 1)
     dt = 1.0 / rate_hz
     row = (
         pos_err,
@@ -98,6 +172,9 @@ def fly(
         t_omega_001 + dt,
         1.0 if math.isfinite(pos_err) else 0.0,
         float(n_steps) * dt,
+        late_pos,
+        late_omega,
+        1.0 if escaped else 0.0,
     )
     return x, row
 
@@ -118,6 +195,12 @@ def _fly_range(
     dt_phys_s: float,
     substeps: int,
     n_steps: int,
+    latency_steps: int,
+    quantize_wire: bool,
+    thrust_scale_n: float,
+    torque_scale_nm: tuple[float, float, float],
+    late_window_s: float,
+    ball_m: float,
     final: np.ndarray,
     rows: np.ndarray,
 ) -> None:
@@ -125,19 +208,10 @@ def _fly_range(
         r = x0s[i]
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
         x, row = fly(
-            x0,
-            h0s[i],
-            gains,
-            model,
-            max_thrust_n,
-            max_torque_nm,
-            kind,
-            coeffs,
-            rate_hz,
-            dt_phys_s,
-            substeps,
-            n_steps,
-        )
+            x0, h0s[i], gains, model, max_thrust_n, max_torque_nm, kind, coeffs, rate_hz,
+            dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, thrust_scale_n,
+            torque_scale_nm, late_window_s, ball_m,
+        )  # fmt: skip
         for j in range(13):
             final[i, j] = x[j]
         for j in range(N_OUT):
@@ -149,7 +223,7 @@ class BatchResult:
     """Per-flight figures, one entry per initial condition (arrays of length N)."""
 
     final_state: np.ndarray
-    """(N, 13): ``p_w, v_w, q_wb, omega_b`` at the end."""
+    """(N, 13): ``p_w, v_w, q_wb, omega_b`` at the end (where an escaped flight stopped)."""
     position_error_m: np.ndarray
     """Final ``|p - pd|``."""
     omega_error_rad_s: np.ndarray
@@ -162,23 +236,45 @@ class BatchResult:
     t_below_0_01_m_s: np.ndarray
     t_omega_below_0_01_s: np.ndarray
     finite: np.ndarray
+    duration_s: np.ndarray
+    late_max_position_error_m: np.ndarray
+    """Largest ``|p - pd|`` over the last ``late_window_s`` of the flight."""
+    late_max_omega_error_rad_s: np.ndarray
+    """Largest ``|omega - omega0|`` over the same window."""
+    escaped: np.ndarray
+    """The flight left the ``ball_m`` ball around the reference (or turned NaN): diverged."""
 
 
 def fly_batch(
-    config: RunConfig, x0s: np.ndarray, h0s: np.ndarray, *, workers: int | None = None
+    config: RunConfig,
+    x0s: np.ndarray,
+    h0s: np.ndarray,
+    *,
+    workers: int | None = None,
+    latency_s: float = 0.0,
+    quantize_wire: bool = False,
+    late_window_s: float = 5.0,
+    ball_m: float = 20.0,
 ) -> BatchResult:
     """Fly ``config`` from each initial state ``x0s[i]`` (paper frame, 13-state) and ``h0s[i]``.
 
+    ``latency_s`` (rounded to the physics step) delays each command after its state, as a
+    real-time link does; ``quantize_wire`` passes state and command through the wire's
+    float32 (:func:`flightctl.wire.state_roundtrip`, :func:`~flightctl.wire.command_roundtrip`).
     ``workers`` threads (default: one per core) share the flights.
     """
     x0s = np.ascontiguousarray(x0s, dtype=np.float64)
     if x0s.ndim != 2 or x0s.shape[1] != 13:
         raise ValueError(f"x0s must have shape (N, 13), got {x0s.shape}")
     h0s = np.ascontiguousarray(h0s, dtype=np.float64)
+    latency_steps = round(latency_s / config.vehicle.physics_dt_s)
+    if latency_steps < 0 or latency_s > (HISTORY - 2) * config.control_dt_s:
+        raise ValueError(f"latency_s must be in [0, {(HISTORY - 2) * config.control_dt_s:g}] s")
     n = x0s.shape[0]
     final = np.empty((n, 13))
     rows = np.empty((n, N_OUT))
     limits = ActuatorLimits.from_params(config.vehicle)
+    scale = ActuatorScale.from_vehicle(config.vehicle)
     args = (
         x0s,
         h0s,
@@ -192,6 +288,12 @@ def fly_batch(
         config.vehicle.physics_dt_s,
         config.substeps,
         config.n_steps,
+        latency_steps,
+        quantize_wire,
+        scale.thrust_scale_n,
+        scale.torque_scale_nm,
+        late_window_s,
+        ball_m,
         final,
         rows,
     )
@@ -208,7 +310,7 @@ def fly_batch(
             ]
             for f in futures:
                 f.result()
-    return BatchResult(final, *(rows[:, j] for j in range(N_OUT - 1)))
+    return BatchResult(final, *(rows[:, j] for j in range(N_OUT)))
 
 
 def initial_state(config: RunConfig) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 No network: at each controller period the tracker sees the exact vehicle state, its command
 is held (zero-order hold) over ``substeps`` RK4 steps of eq. (2). The tracker is the same
-:func:`flightctl.tracker.step` the controller process runs.
+:func:`flightctl.tracker.core.control` the controller process runs (in lockstep: no latency,
+each command acts from its own state's time).
 
 Timing: sample ``k`` is at ``t_k = k * period_us`` microseconds (integer, as MAVLink's
 ``time_usec`` carries it), ``t_s = t_us / 1e6``; the run has samples ``k = 0 .. n_steps`` and the
@@ -19,12 +20,13 @@ from flightctl.errors import HytrackError
 from flightctl.reference import evaluate as reference_at
 from flightctl.steplog import log_step
 from flightctl.tracker.core import (
+    NO_COMMANDS_IN_FLIGHT,
     Diagnostics,
     ReferenceSample,
     TrackerMemory,
     VehicleState,
+    control,
     initial_memory,
-    step,
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
@@ -77,7 +79,7 @@ def warm_up(config: RunConfig) -> None:
         state.p_w, state.v_w, state.q_wb, state.omega_b,
         config.reference.kind, config.reference.coeffs(), config.control_dt_s,
         memory.q0_wb, True, float(memory.h), gains_vector(config.tracker.gains),
-        config.failsafe.min_thrust_accel_m_s2,
+        config.failsafe.min_thrust_accel_m_s2, 0.0, NO_COMMANDS_IN_FLIGHT,
     )  # fmt: skip
 
 
@@ -118,7 +120,7 @@ def simulate(
         if quantize_wire:
             state = wire.state_roundtrip(state)
         ref = ReferenceSample(*reference_at(kind, coeffs, t_s))
-        command, memory, diag = step(state, ref, memory, tracker)
+        command, memory, diag = control(state, t_s, config.reference, memory, tracker)
         if not (math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm))):
             raise NonFiniteCommandError(
                 f"tracker produced a non-finite command at t = {t_s:.6f} s: {command}"
@@ -127,7 +129,7 @@ def simulate(
         thrust, torque, _ = apply_limits(
             applied.thrust_n, applied.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
         )
-        saturated = thrust != command.thrust_n or torque != command.torque_b_nm
+        saturated = thrust != applied.thrust_n or torque != applied.torque_b_nm
         result.saturated_steps += saturated
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))

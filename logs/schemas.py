@@ -189,6 +189,22 @@ TRACKER_SCHEMA = _hytrack_schema(
         "omega_error_rad_s": _number("|omega - omega0| (the paper's Fig. 1) [rad/s]."),
         "T0_n": _number("Thrust reference T0 = m |F|, eq. (6) [N]."),
         "thrust_dir_w": _vec3("Desired thrust direction r3 = F / |F| in the world frame [-]."),
+        "horizon_s": _number(
+            "Sampled-data compensation: from the state's time to where the command was "
+            "evaluated, latency + part of the hold interval; 0 for the plain law [s]."
+        ),
+        "latency_s": _number(
+            "The latency the prediction covered: the state's age when its command starts to "
+            "act (0 in lockstep; estimated in real time) [s]."
+        ),
+        "compensation_level": _integer(
+            "0: the law at the middle of the hold interval; n: at 1/2^n of the half period "
+            "(the prediction was not trusted further); -1: at the start of the hold "
+            "(no prediction trusted); -2: compensation off."
+        ),
+        "correction_rad_s": _number(
+            "Last correction of the predicted body rate by the fixed-point iteration [rad/s]."
+        ),
     },
 )
 

@@ -120,6 +120,8 @@ class VehicleReport:
     """What the link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
     overruns: int = 0
     latencies_s: list[float] = field(default_factory=list)
+    timesync_answers: int = 0
+    """TIMESYNC requests of the controller answered (real time: its latency estimate)."""
     finished: bool = False
     gave_up: bool = False
     controller_losses: int = 0
@@ -184,6 +186,8 @@ class Vehicle:
         self._held = False
         """Lockstep: the last answer was disarmed, so the vehicle holds (resends are no loss)."""
         self._armed_at: float | None = None
+        self._start_wall: float | None = None
+        """Real time: ``perf_counter`` at simulated time 0 (the armed start)."""
         self._armed_cpu_s = 0.0
         """``time.process_time()`` at ``_armed_at``."""
         self.failsafe = config.failsafe
@@ -357,6 +361,8 @@ class Vehicle:
             for msg in codec.parse(data):
                 if msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
                     self._take(out, msg_decode, msg)
+                elif msg.get_msgId() == wire.TIMESYNC_ID and msg.tc1 == 0:
+                    self._answer_timesync(msg.ts1)
         self.report.bad_frames = codec.bad_frames
         return out
 
@@ -369,6 +375,17 @@ class Vehicle:
             self.rejections.refuse(exc)  # logged by heartbeat(), rate-limited
             return
         out.append((t_us, command, armed))
+
+    def _answer_timesync(self, ts1: int) -> None:
+        """A TIMESYNC request from the controller: our clock is simulated time [ns], which in
+        real time runs with the wall clock from the armed start (``flightctl.latency``).
+        Before the start, and in lockstep, there is no such clock: no answer."""
+        if self._start_wall is None or self.options.lockstep:
+            return
+        now_ns = round((time.perf_counter() - self._start_wall) * 1e9)
+        reply = self.codec.pack(wire.timesync_reply(max(now_ns, 1), ts1))  # tc1 = 0 asks
+        self.endpoint.send(reply, self.controller)
+        self.report.timesync_answers += 1
 
     # -- physics and log -------------------------------------------------------------------
     def apply(self, command: Command, n_phys_steps: int) -> None:
@@ -588,6 +605,7 @@ class Vehicle:
                         starts = start_wall is None
                         if starts:
                             start_wall = self._armed_at = time.perf_counter()
+                            self._start_wall = start_wall
                             self._armed_cpu_s = time.process_time()
                             self._armed_seen = True
                         latency = time.perf_counter() - sent_at.pop(t_us)

@@ -1,20 +1,30 @@
-"""The tracker as one pure function:
+"""The tracker as pure functions:
 
     step(state, reference, memory, params) -> (command, memory, diagnostics)
+    control(state, t_s, trajectory, memory, params, latency_s, in_flight) -> (same)
 
 State, reference and memory in; command, new memory and diagnostics out; no I/O, no clock,
 no hidden state. ``memory`` holds the controller's own states of the paper: the reference
 attitude ``q0`` and the logic variable ``h`` (Section III-IV). All values are SI, in the
 paper's frames (world z up, thrust along body +z); see :mod:`flightctl.quat`.
+
+:func:`step` is the paper's law at one instant: the command for the state it is given.
+:func:`control` is what the controller runs at each sample: with ``tracker.compensation =
+"predictive"`` (the default) the law evaluated where its command will act, over the hold
+interval and the latency (:mod:`flightctl.tracker.sampled`); with ``"none"``, :func:`step`.
+It needs the trajectory (``pd`` at other times than the sample), not one reference sample.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
 
 from flightctl.quat import IDENTITY, Quat
-from flightctl.tracker import law
+from flightctl.tracker import law, sampled
 from flightctl.vec3 import Vec3
 
 if TYPE_CHECKING:
@@ -105,6 +115,48 @@ class Diagnostics:
     """``r3 = R0 e3`` (6b)."""
     position_error_m: float
     omega_error_rad_s: float
+    horizon_s: float = 0.0
+    """Sampled-data compensation (:mod:`~flightctl.tracker.sampled`): from the sample to
+    where the command was evaluated [s]; 0 for the plain law."""
+    latency_s: float = 0.0
+    """The latency the prediction covered [s]."""
+    compensation_level: int = sampled.LEVEL_OFF
+    """0: the half period trusted; ``n``: halved ``n`` times; -1: the base point; -2: off."""
+    correction_rad_s: float = 0.0
+    """The prediction's last correction of the body rate [rad/s]."""
+    contraction: float = 0.0
+    """Its ratio to the correction before."""
+
+
+class Trajectory(Protocol):
+    """A reference trajectory as the kernels take it (:mod:`flightctl.reference`)."""
+
+    @property
+    def kind(self) -> int: ...
+
+    def coeffs(self) -> tuple[float, ...]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class SentCommand:
+    """A command already sent, for the prediction: when it starts to act and what it is."""
+
+    apply_at_s: float
+    """On the samples' clock (simulated time) [s]."""
+    command: Command
+
+
+def in_flight_table(commands: Sequence[SentCommand]) -> np.ndarray:
+    """The kernel's table of commands in flight (:func:`~.sampled.through_in_flight`),
+    sorted by ``apply_at_s``."""
+    table = np.empty((len(commands), sampled.IN_FLIGHT_COLUMNS))
+    for i, c in enumerate(sorted(commands, key=lambda c: c.apply_at_s)):
+        table[i] = (c.apply_at_s, c.command.thrust_n, *c.command.torque_b_nm)
+    return table
+
+
+NO_COMMANDS_IN_FLIGHT = np.empty((0, sampled.IN_FLIGHT_COLUMNS))
+"""Lockstep: every command acts from its own state's time."""
 
 
 def step(
@@ -151,11 +203,84 @@ def step(
         float(memory.h),
         params.gains,
     )
+    command = Command(thrust_n=out.law.thrust_n, torque_b_nm=out.law.torque_b_nm)
+    diagnostics = _diagnostics(state, out, None)
+    return command, TrackerMemory(q0_wb=out.terms.q0, h=diagnostics.h), diagnostics
+
+
+def control(
+    state: VehicleState,
+    t_s: float,
+    trajectory: Trajectory,
+    memory: TrackerMemory,
+    params: TrackerParams,
+    *,
+    latency_s: float = 0.0,
+    in_flight: Sequence[SentCommand] = (),
+) -> tuple[Command, TrackerMemory, Diagnostics]:
+    """One controller sample at ``t_s`` (:mod:`flightctl.tracker.sampled`).
+
+    Parameters
+    ----------
+    state
+        The measured vehicle state at ``t_s``.
+    t_s
+        Its time [s] (simulated time, the clock of ``apply_at_s``).
+    trajectory
+        ``pd(t)`` for the law at ``t_s`` and at the prediction's horizon.
+    memory
+        ``q0`` (None at the first step) and ``h``.
+    params
+        Validated tracker parameters; ``params.compensation`` chooses the law.
+    latency_s
+        ``d``: from the sample until its command starts to act [s] (0 in lockstep).
+    in_flight
+        The commands already sent that may act in ``[t_s, t_s + latency_s]``.
+
+    Returns
+    -------
+    command, memory, diagnostics
+        As :func:`step`; the diagnostics are of the measured state (the hybrid logic runs
+        there), with the compensation's fields filled in.
+    """
+    has_q0 = memory.q0_wb is not None
+    table = in_flight_table(in_flight) if in_flight else NO_COMMANDS_IN_FLIGHT
+    out = sampled.step(
+        state.p_w,
+        state.v_w,
+        state.q_wb,
+        state.omega_b,
+        trajectory.kind,
+        trajectory.coeffs(),
+        t_s,
+        latency_s,
+        table,
+        memory.q0_wb if has_q0 else IDENTITY,
+        has_q0,
+        float(memory.h),
+        params.gains,
+    )
+    diagnostics = _diagnostics(state, out.measured, out.compensation)
+    command = Command(thrust_n=out.thrust_n, torque_b_nm=out.torque_b_nm)
+    return command, TrackerMemory(q0_wb=out.measured.terms.q0, h=diagnostics.h), diagnostics
+
+
+def _diagnostics(
+    state: VehicleState, out: law.StepOutput, comp: sampled.Compensation | None
+) -> Diagnostics:
+    """The diagnostics of a step at the measured ``state`` (and of its compensation)."""
     terms, fb = out.terms, out.law
-    h = int(fb.h)
-    command = Command(thrust_n=fb.thrust_n, torque_b_nm=fb.torque_b_nm)
-    diagnostics = Diagnostics(
-        h=h,
+    extra = {}
+    if comp is not None:
+        extra = {
+            "horizon_s": comp.horizon_s,
+            "latency_s": comp.latency_s,
+            "compensation_level": int(comp.level),
+            "correction_rad_s": comp.correction_rad_s,
+            "contraction": comp.contraction,
+        }
+    return Diagnostics(
+        h=int(fb.h),
         h_before=int(out.h_before),
         jumped=out.jumped,
         jump_gap=out.gap,
@@ -177,8 +302,8 @@ def step(
         thrust_dir_w=terms.thrust.r3,
         position_error_m=law.norm(terms.p0),
         omega_error_rad_s=law.omega_error(state.omega_b, terms.omega0),
+        **extra,
     )
-    return command, TrackerMemory(q0_wb=terms.q0, h=h), diagnostics
 
 
 def initial_reference_attitude(

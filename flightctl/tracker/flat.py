@@ -7,13 +7,14 @@ compiled law alone: ~17 us, most of it boxing nested tuples). A lockstep pair ru
 per control period on the critical path, so the controller process calls this instead:
 
 * :func:`controller_step`: the reference at ``t``, ``|F|`` of eq. (6) for the Assumption 2
-  watch and the law (:func:`flightctl.tracker.law.step`) at the same inputs, in one call,
+  watch and the controller step (:func:`flightctl.tracker.sampled.step`: the hybrid law with
+  its sampled-data compensation) at the same inputs, in one call,
   returned as one tuple of floats laid out as the log's step record
   (:mod:`flightctl.logsink`): state, reference, command, applied actuation, diagnostics.
   The shell packs it for the log and reads the command and memory from it; dataclasses are
   built from it only when someone asks (ground-station telemetry).
 
-Nothing here is new math: each value is the one ``core.step`` puts in its dataclasses
+Nothing here is new math: each value is the one ``core.control`` puts in its dataclasses
 (``tests/unit/test_tracker_flat.py`` checks bit equality over random states, both jump rules,
 with and without ``q0``).
 """
@@ -26,7 +27,7 @@ from flightctl import reference
 from flightctl._jit import kernel
 from flightctl.assumption2 import thrust_accel_norm
 from flightctl.quat import Quat
-from flightctl.tracker import law
+from flightctl.tracker import law, sampled
 from flightctl.tracker.core import Command, TrackerMemory
 from flightctl.tracker.gains import gains_from_vector
 from flightctl.vec3 import Vec3, sub
@@ -87,6 +88,8 @@ def controller_step(
     h_prev: float,
     gains_vector: np.ndarray,
     min_thrust_accel_m_s2: float,
+    latency_s: float,
+    in_flight: np.ndarray,
 ) -> tuple[float, tuple[float, ...]]:
     """``(|F|, record)`` for the state at ``t_s``: one sample of the hybrid tracker
     (Section IV, eqs. (6)-(14), Appendix A) as the flat step record.
@@ -95,9 +98,9 @@ def controller_step(
     :func:`flightctl.assumption2.thrust_accel_norm`; when it is below
     ``min_thrust_accel_m_s2`` (or NaN) the tracker does not run (Assumption 2 watch) and the
     record holds the state and reference, NaN elsewhere. Otherwise the record holds what
-    :func:`flightctl.tracker.law.step` computed, each value where
-    :func:`flightctl.tracker.core.step` reports it (``gains_vector``:
-    :func:`flightctl.tracker.gains.gains_vector`).
+    :func:`flightctl.tracker.sampled.step` computed with ``latency_s`` and the commands
+    ``in_flight``, each value where :func:`flightctl.tracker.core.control` reports it
+    (``gains_vector``: :func:`flightctl.tracker.gains.gains_vector`).
     """
     gains = gains_from_vector(gains_vector)
     d = reference.evaluate(kind, coeffs, t_s)
@@ -105,23 +108,29 @@ def controller_step(
     if not f_norm >= min_thrust_accel_m_s2:
         n3, n4 = (_NAN, _NAN, _NAN), (_NAN, _NAN, _NAN, _NAN)
         n6 = n3 + n3
+        n5 = (_NAN, _NAN, _NAN, _NAN, _NAN)
         unfilled = _record(
-            p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6
+            p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6, n5
         )
         return f_norm, unfilled
-    out = law.step(
-        p_w, v_w, q_wb, omega_b, d[0], d[1], d[2], d[3], d[4], q0_prev, has_q0, h_prev, gains
-    )
+    step = sampled.step(
+        p_w, v_w, q_wb, omega_b, kind, coeffs, t_s, latency_s, in_flight,
+        q0_prev, has_q0, h_prev, gains,
+    )  # fmt: skip
+    out, comp = step.measured, step.compensation
     terms, fb = out.terms, out.law
-    command = (fb.thrust_n,) + fb.torque_b_nm  # noqa: RUF005 (numba: concatenation, no star)
+    command = (step.thrust_n,) + step.torque_b_nm  # noqa: RUF005 (numba: no star)
     head = (fb.h, out.h_before, 1.0 if out.jumped else 0.0, out.gap)
     energies = (terms.V0, fb.V1, fb.V2, out.V2_before)
     tail = (terms.thrust.T0,) + terms.thrust.r3  # noqa: RUF005
     tail = tail + (law.norm(terms.p0), law.omega_error(omega_b, terms.omega0))  # noqa: RUF005
+    compensation = (
+        comp.horizon_s, comp.latency_s, float(comp.level), comp.correction_rad_s, comp.contraction
+    )  # fmt: skip
     record = _record(
         p_w, v_w, q_wb, omega_b, d, command, head, energies,
         terms.p0, terms.v0, terms.q0, terms.q1, terms.omega0, terms.omega0_d,
-        fb.omega1_star, fb.omega1_star_d, fb.omega1, fb.u2, tail,
+        fb.omega1_star, fb.omega1_star_d, fb.omega1, fb.u2, tail, compensation,
     )  # fmt: skip
     return f_norm, record
 
@@ -150,10 +159,12 @@ def _record(
     omega1: Vec3,
     u2: Vec3,
     tail: tuple[float, float, float, float, float, float],
+    compensation: tuple[float, float, float, float, float],
 ) -> tuple[float, ...]:
     """The step record's floats in order (offsets above): state, reference, command, applied
     (the command, not saturated), ``h, h_before, jumped, jump_gap``, ``V0, V1, V2,
-    V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors."""
+    V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors, and the
+    compensation's ``horizon_s, latency_s, level, correction_rad_s, contraction``."""
     return (
         p_w + v_w + q_wb + omega_b
         + d[0] + d[1] + d[2] + d[3] + d[4]
@@ -161,5 +172,5 @@ def _record(
         + head + energies
         + p0 + v0 + q0 + q1 + omega0 + omega0_d
         + omega1_star + omega1_star_d + omega1 + u2
-        + tail
+        + tail + compensation
     )  # fmt: skip

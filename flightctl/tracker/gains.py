@@ -18,6 +18,11 @@ JUMP_RULE_PAPER = 0
 JUMP_RULE_MEASURED = 1
 """Jump rule (B): ``V2`` of the measured state for both ``h`` (NOTES.md)."""
 
+COMPENSATION_NONE = 0
+"""The law as printed, sampled and held: evaluated at the measured state (:mod:`.sampled`)."""
+COMPENSATION_PREDICTIVE = 1
+"""The law evaluated at the state predicted to the middle of its hold interval (:mod:`.sampled`)."""
+
 
 class Gains(NamedTuple):
     """Tracker gains and the vehicle model the torque law inverts (all SI)."""
@@ -45,9 +50,24 @@ class Gains(NamedTuple):
     """Inertia tensor [kg m^2], body frame."""
     g: float
     """Gravity [m/s^2]."""
+    J_inv: Mat3
+    """``J^-1`` [1/(kg m^2)], for the prediction's eq. (2d)."""
+    period_s: float
+    """Control period ``T_s`` [s]: each command is held this long (:mod:`.sampled`)."""
+    compensation: int
+    """:data:`COMPENSATION_NONE` or :data:`COMPENSATION_PREDICTIVE`."""
+    prediction_iterations: int
+    """Corrections of the predicted command per horizon (:mod:`.sampled`), >= 2."""
+    prediction_contraction: float
+    """A prediction is trusted when its last correction is at most this share of the one
+    before (:mod:`.sampled`), in (0, 1)."""
+    prediction_halvings: int
+    """Times the hold part of the horizon is halved before the base point is used."""
+    prediction_step_s: float
+    """Largest RK4 step of the prediction [s]."""
 
 
-GAINS_VECTOR_WIDTH = 29
+GAINS_VECTOR_WIDTH = 44
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -61,6 +81,9 @@ def gains_vector(gains: Gains) -> np.ndarray:
     g = gains
     values = [g.K, g.kp, g.kv, g.a, g.b, g.c, g.k, *(x for row in g.Gamma for x in row)]
     values += [g.delta, float(g.jump_rule), g.mass_kg, *(x for row in g.J for x in row), g.g]
+    values += [*(x for row in g.J_inv for x in row), g.period_s, float(g.compensation)]
+    values += [float(g.prediction_iterations), g.prediction_contraction]
+    values += [float(g.prediction_halvings), g.prediction_step_s]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -71,6 +94,8 @@ def gains_from_vector(a: np.ndarray) -> Gains:
     """The :class:`Gains` that :func:`gains_vector` flattened."""
     gamma = ((a[7], a[8], a[9]), (a[10], a[11], a[12]), (a[13], a[14], a[15]))
     inertia = ((a[19], a[20], a[21]), (a[22], a[23], a[24]), (a[25], a[26], a[27]))
+    inertia_inv = ((a[29], a[30], a[31]), (a[32], a[33], a[34]), (a[35], a[36], a[37]))
     return Gains(
-        a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28]
-    )
+        a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
+        inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43],
+    )  # fmt: skip

@@ -151,6 +151,10 @@ def write_run(
                 "omega_error_rad_s": we,
                 "T0_n": thrust,
                 "thrust_dir_w": [0.0, 0.0, 1.0],
+                "horizon_s": 0.005,
+                "latency_s": 0.0,
+                "compensation_level": 0,
+                "correction_rad_s": 0.0,
             },
         )
         w.write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, p, q))

@@ -72,6 +72,10 @@ def sample_messages(t_ns: int) -> dict[str, dict[str, Any]]:
             "omega_error_rad_s": 0.316,
             "T0_n": 12.5,
             "thrust_dir_w": [0.6, 0.0, 0.8],
+            "horizon_s": 0.013,
+            "latency_s": 0.011,
+            "compensation_level": 1,
+            "correction_rad_s": 1.5e-7,
         },
         schemas.JUMP_EVENT: {
             "t_s": t,
@@ -202,6 +206,7 @@ def test_schema_field_lists_match_the_contract() -> None:
         "t_s", "h", "jump", "V0", "V1", "V2", "jump_gap", "p0_w_m", "v0_w_m_s",
         "position_error_m", "q0_wb", "q1", "omega0_b_rad_s", "omega0_dot_b_rad_s2",
         "omega1_star_rad_s", "omega1_rad_s", "omega_error_rad_s", "T0_n", "thrust_dir_w",
+        "horizon_s", "latency_s", "compensation_level", "correction_rad_s",
     ]  # fmt: skip
     assert props["/events/jump"] == [
         "t_s", "h_before", "h_after", "V2_before", "V2_after", "eta1", "rule",

@@ -1,4 +1,4 @@
-"""The controller's fused step (flightctl.tracker.flat) is core.step, bit for bit."""
+"""The controller's fused step (flightctl.tracker.flat) is core.control, bit for bit."""
 
 from __future__ import annotations
 
@@ -12,7 +12,16 @@ from flightctl.assumption2 import desired_thrust_accel_m_s2
 from flightctl.logsink import step_objects
 from flightctl.reference import evaluate
 from flightctl.tracker import flat
-from flightctl.tracker.core import Command, ReferenceSample, VehicleState, initial_memory, step
+from flightctl.tracker.core import (
+    Command,
+    ReferenceSample,
+    SentCommand,
+    VehicleState,
+    control,
+    in_flight_table,
+    initial_memory,
+    step,
+)
 from flightctl.tracker.gains import gains_from_vector, gains_vector
 from hytrack.config import build
 
@@ -28,11 +37,25 @@ def test_gains_vector_round_trip() -> None:
         assert gains_from_vector(gains_vector(gains)) == gains
 
 
-def test_controller_step_is_core_step_bit_for_bit() -> None:
+def random_in_flight(rng: random.Random, t_s: float, latency_s: float) -> list[SentCommand]:
+    """Commands sent for the last few samples, acting from before ``t_s`` to ``t_s + d``."""
+    commands, at = [], t_s - rng.uniform(0.0, 0.004)
+    while at < t_s + latency_s:
+        torque = (rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-0.5, 0.5))
+        commands.append(SentCommand(at, Command(rng.uniform(10.0, 20.0), torque)))
+        at += rng.uniform(0.001, 0.005)
+    rng.shuffle(commands)  # the table sorts them
+    return commands
+
+
+def test_controller_step_is_core_control_bit_for_bit() -> None:
     rng = random.Random(20261214)
-    jumps = 0
-    for rule in ("paper", "measured"):
-        config = build({"tracker": {"jump_rule": rule}})
+    jumps = levels = 0
+    cases = [("paper", "none", 250.0), ("measured", "none", 250.0)]
+    cases += [("paper", "predictive", 250.0), ("measured", "predictive", 50.0)]
+    for rule, compensation, rate_hz in cases:
+        tracker = {"jump_rule": rule, "compensation": compensation, "rate_hz": rate_hz}
+        config = build({"tracker": tracker})
         params = config.tracker
         kind, coeffs = config.reference.kind, config.reference.coeffs()
         vector = gains_vector(params.gains)
@@ -42,13 +65,21 @@ def test_controller_step_is_core_step_bit_for_bit() -> None:
             t_s = rng.uniform(0.0, 30.0)
             if i % 7 == 0:
                 memory = initial_memory(rng.choice((-1, 1)))  # a start: q0 from the state
+            latency = 0.0 if i % 2 else rng.uniform(0.0, 0.012)
+            in_flight = random_in_flight(rng, t_s, latency) if latency else []
             ref = ReferenceSample(*evaluate(kind, coeffs, t_s))
-            command, new_memory, diag = step(state, ref, memory, params)
+            command, new_memory, diag = control(
+                state, t_s, config.reference, memory, params,
+                latency_s=latency, in_flight=in_flight,
+            )  # fmt: skip
+            if compensation == "none":
+                assert (command, new_memory, diag) == step(state, ref, memory, params)
+            levels += diag.compensation_level > 0
             has_q0 = memory.q0_wb is not None
             f_norm, record = flat.controller_step(
                 state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
                 memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
-                vector, 1.0,
+                vector, 1.0, latency, in_flight_table(in_flight),
             )  # fmt: skip
             applied = (command.thrust_n, command.torque_b_nm, False)
             assert step_objects(record) == (state, ref, command, applied, diag)
@@ -62,6 +93,7 @@ def test_controller_step_is_core_step_bit_for_bit() -> None:
             jumps += diag.jumped
             memory = new_memory
     assert jumps > 10  # the jump branch is exercised
+    assert levels > 50  # and shortened horizons (50 Hz: the prediction is not always trusted)
 
 
 def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
@@ -75,14 +107,14 @@ def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
     for margin, runs in ((1.0, True), (100.0, False)):
         f_norm, record = flat.controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, 0.0,
-            (1.0, 0.0, 0.0, 0.0), False, 1.0, vector, margin,
+            (1.0, 0.0, 0.0, 0.0), False, 1.0, vector, margin, 0.0, in_flight_table([]),
         )  # fmt: skip
         assert f_norm == desired_thrust_accel_m_s2(state, ReferenceSample(*d), params.gains)
         assert (f_norm >= margin) == runs
         head = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b, *sum(d, ()))
         assert tuple(record[: flat.COMMAND_AT]) == head
         rest = record[flat.COMMAND_AT :]
-        assert len(record) == 83
+        assert len(record) == 88
         if runs:
             assert all(map(math.isfinite, rest))
         else:

@@ -1,0 +1,314 @@
+"""Sampled-data compensation: the hybrid law evaluated where its command will act.
+
+The problem
+-----------
+The paper proves ``omega -> omega0`` and ``p -> pd`` (Theorem 1) for the continuous-time law:
+the torque of Section IV is applied at every instant to the state of that instant. A flight
+controller samples the state at ``t_k`` and its command is held (zero-order hold) over
+
+    [t_k + d, t_k + d + T_s]          d: latency (0 in lockstep), T_s: control period.
+
+On average the vehicle then receives the law of a state ``d + T_s / 2`` old. The closed loop
+has a lightly damped mode (velocity error -> tilt rate through ``omega1*`` of (9), near
+30 rad/s with Section V's gains; :mod:`flightctl.params`), and that lag is enough to make it
+grow: measured on the Section V start with the wire's float32, ``|omega - omega0|`` rises from
+0.03 rad/s at 10 s to 0.8 rad/s at 20 s at 250 Hz; at 100 Hz it settles into a 5.3 rad/s limit
+cycle; three periods of latency at 250 Hz give 15 rad/s (the rate sweep of
+``benchmarks/bench_rates.py``).
+
+The compensation
+----------------
+Evaluate the law on the state predicted to the middle of the hold interval, with the vehicle
+model the law already inverts (eq. (2) with the tracker's ``m``, ``J``, ``g``):
+
+    x_b     = Phi(x(t_k); the commands already sent, over [t_k, t_k + d])       (base point)
+    x_mid   = Phi(x_b; u_k held over [t_k + d, t_k + d + T_s/2])
+    u_k     = kappa(x_mid, pd(t_k + d + T_s/2), q0, h)                           (implicit)
+
+``kappa`` is the whole law of Section IV (eqs. (6)-(14): thrust ``T0`` and the torque of the
+input transformation) and ``Phi`` the flow of eq. (2) under piecewise-constant inputs
+(classic RK4, :func:`sitl.integrate.rk4_step`, steps of at most ``prediction_step_s``).
+The held command equals the continuous law averaged over its interval up to ``O(T_s^2)``
+(midpoint rule), instead of ``O(T_s)``: the half-period lag is gone.
+
+``u_k`` appears on both sides: the state at the middle depends on the command being computed.
+It is solved by fixed-point iteration from ``u^0 = kappa(x_b, pd(t_k + d))``, the law at the
+base point (for ``d = 0`` the plain law), with ``prediction_iterations`` corrections:
+
+    u^{i+1} = kappa(Phi(x_b; u^i over T_s/2), ...)
+
+The map is a contraction when ``(T_s/2) |d(J^-1 M)/d omega|`` is below one: about
+``Gamma T_s / 2`` plus the gyroscopic and ``omega1*'`` terms, 0.04 at 250 Hz in the settled
+flight. Predicting with the last command instead (no correction) is not enough: measured on
+200 seeded hard starts at 100 Hz, 115 diverged (a jump flips ``omega1*`` and with it the
+command, so the last command is a poor guess), against none with two corrections.
+
+The trust region
+----------------
+Each correction changes the predicted body rate by ``c_i = |omega_mid^{i+1} - omega_mid^i|``.
+The prediction is trusted when the iteration contracts, ``c_last <= prediction_contraction *
+c_before`` (or ``c_last`` is below :data:`SETTLED_RAD_S`), and every predicted value is finite
+and within the wire's bounds. Otherwise the hold part of the horizon is halved (``T_s/4``,
+``T_s/8``, ... ``prediction_halvings`` times: a shorter horizon is a smaller contraction
+factor) and, when no horizon is trusted, the command is the law at the base point ``x_b``
+(``d = 0``: the plain law at the measured state; ``d > 0``: the state where the command starts
+to act, which needs no iteration since only commands already sent enter it). At 250 Hz in the
+Section V flight every step is trusted at the full horizon; at 50 Hz, where the transient asks
+for tens of rad/s, the shorter horizons carry 85 % of 200 hard starts to convergence, against
+31 % for the plain law, and none diverges that the plain law survives.
+
+What is proved and what is measured
+-----------------------------------
+Nothing of Theorem 1 carries over to a sampled loop by proof, for either law: the paper's
+guarantees are for the continuous-time system. The compensation does not change the law: on
+the exact model and in the limit ``T_s -> 0`` it is the paper's feedback at the sample
+instant. What holds in our loop is measured (``benchmarks/bench_rates.py``, the tests of
+``tests/paper/``): convergence of ``|omega - omega0|`` and ``|p - pd|`` at 100 to 1000 Hz,
+with the wire's float32, and with latency; the model mismatch it tolerates (mass or inertia
++-20 %) is in the README.
+
+The hybrid logic (13) is not predicted: ``h`` jumps on the measured state, exactly as in the
+plain law, and the predicted evaluations use the ``h`` so chosen. The model enters only the
+continuous feedback, and the jump decision keeps the hysteresis margin ``delta`` of the paper
+against measurement, not against a model. ``q0`` is carried on the measured samples as in the
+plain law (:func:`flightctl.tracker.attitude.transport_q0`); each predicted evaluation carries
+it one chord further, to its own thrust direction, without storing it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from flightctl import reference
+from flightctl._jit import kernel
+from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
+from flightctl.quat import Quat
+from flightctl.tracker import law
+from flightctl.tracker.gains import COMPENSATION_NONE, Gains
+from flightctl.vec3 import Vec3, sub
+from sitl.dynamics import State, pack
+from sitl.integrate import propagate
+from sitl.params import VehicleModel
+
+SETTLED_RAD_S = 0.05
+"""A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:
+the iteration has converged further than the model can be right."""
+
+LEVEL_BASE = -1
+"""``level`` of :class:`Compensation` when no horizon was trusted: the law at the base point."""
+LEVEL_OFF = -2
+"""``level`` when compensation is off (:data:`~flightctl.tracker.gains.COMPENSATION_NONE`)."""
+
+IN_FLIGHT_COLUMNS = 5
+"""Columns of the in-flight command table: ``apply_at_s, thrust_n, torque_b_nm[3]``."""
+
+
+class Compensation(NamedTuple):
+    """What the compensation did in one step."""
+
+    horizon_s: float
+    """From the sample to where the command was evaluated: ``d + theta T_s / 2`` [s]."""
+    latency_s: float
+    """``d``: the sample's age when its command starts to act [s]."""
+    level: int
+    """0: the full half period trusted; ``n``: halved ``n`` times; :data:`LEVEL_BASE`,
+    :data:`LEVEL_OFF`."""
+    correction_rad_s: float
+    """The last correction of the predicted rate at the level used [rad/s] (0 without)."""
+    contraction: float
+    """Its ratio to the correction before (0 when that was 0)."""
+    x_eval: State
+    """The state the command was computed from (the sample itself when off or ``d = 0`` at
+    the base)."""
+
+
+class CompensatedStep(NamedTuple):
+    """A controller step of the compensated law."""
+
+    measured: law.StepOutput
+    """The hybrid logic and the law at the measured state (diagnostics, ``q0``, ``h``)."""
+    thrust_n: float
+    torque_b_nm: Vec3
+    """The command sent: the law at ``x_eval``."""
+    compensation: Compensation
+
+
+@kernel
+def tracker_model(gains: Gains) -> VehicleModel:
+    """The constants of eq. (2) that the tracker assumes: its ``m``, ``J``, ``J^-1``, ``g``."""
+    return VehicleModel(gains.mass_kg, gains.J, gains.J_inv, gains.g)
+
+
+@kernel
+def hold(
+    x: State,
+    thrust_n: float,
+    torque_b_nm: Vec3,
+    duration_s: float,
+    model: VehicleModel,
+    max_step_s: float,
+) -> State:
+    """Eq. (2) from ``x`` over ``duration_s`` with the command held: RK4 in
+    ``ceil(duration_s / max_step_s)`` equal steps (none for ``duration_s <= 0``)."""
+    if not duration_s > 0.0:
+        return x
+    n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
+    return propagate(x, max(thrust_n, 0.0), torque_b_nm, model, duration_s / n, n)
+
+
+@kernel
+def through_in_flight(
+    x: State,
+    t_s: float,
+    until_s: float,
+    in_flight: np.ndarray,
+    model: VehicleModel,
+    max_step_s: float,
+) -> State:
+    """Eq. (2) from ``x(t_s)`` to ``until_s`` under the commands already sent.
+
+    ``in_flight`` has one row per command, ``(apply_at_s, thrust_n, torque_b_nm[3])``, in
+    increasing ``apply_at_s`` (the time it starts to act, on the sample's clock). The command
+    acting at a time is the last one applied by then; before the first row, the first row's.
+    """
+    n = in_flight.shape[0]
+    if n == 0 or not until_s > t_s:
+        return x
+    active = 0
+    for i in range(n):
+        if in_flight[i, 0] <= t_s:
+            active = i
+    s = t_s
+    for i in range(active + 1, n + 1):
+        end = until_s if i == n else min(in_flight[i, 0], until_s)
+        if end > s:
+            r = in_flight[active]
+            x = hold(x, r[1], (r[2], r[3], r[4]), end - s, model, max_step_s)
+            s = end
+        if s >= until_s:
+            break
+        active = i
+    return x
+
+
+@kernel
+def fits_the_wire(x: State) -> bool:
+    """A predicted state the law may be evaluated on: finite and within the wire's bounds."""
+    for i in range(13):
+        if not math.isfinite(x[i]):
+            return False
+    return (
+        abs(x[0]) <= MAX_POSITION_M and abs(x[1]) <= MAX_POSITION_M and abs(x[2]) <= MAX_POSITION_M
+        and abs(x[3]) <= MAX_SPEED_M_S and abs(x[4]) <= MAX_SPEED_M_S
+        and abs(x[5]) <= MAX_SPEED_M_S
+        and abs(x[10]) <= MAX_RATE_RAD_S and abs(x[11]) <= MAX_RATE_RAD_S
+        and abs(x[12]) <= MAX_RATE_RAD_S
+    )  # fmt: skip
+
+
+@kernel
+def law_at(
+    x: State, t_s: float, kind: int, coeffs: tuple[float, ...], q0: Quat, h: float, gains: Gains
+) -> tuple[float, Vec3]:
+    """``kappa``: the law of Section IV at state ``x`` and time ``t_s`` with the controller
+    state ``(q0, h)`` (``q0`` carried to this state's thrust direction, not stored)."""
+    d = reference.evaluate(kind, coeffs, t_s)
+    p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
+    q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
+    terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains)
+    fb = law.feedback(terms, w, h, gains)
+    return fb.thrust_n, fb.torque_b_nm
+
+
+@kernel
+def _finite_command(thrust_n: float, torque_b_nm: Vec3) -> bool:
+    return (
+        math.isfinite(thrust_n)
+        and math.isfinite(torque_b_nm[0])
+        and math.isfinite(torque_b_nm[1])
+        and math.isfinite(torque_b_nm[2])
+    )
+
+
+@kernel
+def step(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    kind: int,
+    coeffs: tuple[float, ...],
+    t_s: float,
+    latency_s: float,
+    in_flight: np.ndarray,
+    q0_prev: Quat,
+    has_q0: bool,
+    h_prev: float,
+    gains: Gains,
+) -> CompensatedStep:
+    """One controller step at the sample ``t_s``: the hybrid logic (13) and the diagnostics on
+    the measured state (:func:`flightctl.tracker.law.step`), the command by the compensation
+    of the module notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
+    (:func:`through_in_flight`; empty in lockstep, where ``d = 0``).
+
+    With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
+    bit :func:`flightctl.tracker.law.step`.
+    """
+    d = reference.evaluate(kind, coeffs, t_s)
+    measured = law.step(
+        p_w, v_w, q_wb, omega_b, d[0], d[1], d[2], d[3], d[4], q0_prev, has_q0, h_prev, gains
+    )
+    x = pack(p_w, v_w, q_wb, omega_b)
+    plain_T, plain_M = measured.law.thrust_n, measured.law.torque_b_nm
+    if gains.compensation == COMPENSATION_NONE:
+        return CompensatedStep(
+            measured, plain_T, plain_M, Compensation(0.0, 0.0, LEVEL_OFF, 0.0, 0.0, x)
+        )
+    model = tracker_model(gains)
+    max_step = gains.prediction_step_s
+    q0, h = measured.terms.q0, measured.law.h
+    # Without the commands that act meanwhile the latency cannot be predicted through.
+    latency = max(latency_s, 0.0) if in_flight.shape[0] > 0 else 0.0
+
+    # The base point: where the command starts to act, reached with commands already sent.
+    x_base, base_T, base_M = x, plain_T, plain_M
+    if latency > 0.0:
+        x_base = through_in_flight(x, t_s, t_s + latency, in_flight, model, max_step)
+        if fits_the_wire(x_base):
+            base_T, base_M = law_at(x_base, t_s + latency, kind, coeffs, q0, h, gains)
+        if not (fits_the_wire(x_base) and _finite_command(base_T, base_M)):
+            # the commands in flight lead nowhere the law can be evaluated: the plain law
+            x_base, base_T, base_M, latency = x, plain_T, plain_M, 0.0
+    base = Compensation(latency, latency, LEVEL_BASE, 0.0, 0.0, x_base)
+
+    half = 0.5 * gains.period_s
+    for level in range(gains.prediction_halvings + 1):
+        span = half / (2.0**level)
+        u_T, u_M = base_T, base_M
+        w_prev = (0.0, 0.0, 0.0)
+        c_last, c_before = 0.0, 0.0
+        trusted = True
+        x_mid = x_base
+        for i in range(gains.prediction_iterations + 1):
+            x_mid = hold(x_base, u_T, u_M, span, model, max_step)
+            if not fits_the_wire(x_mid):
+                trusted = False
+                break
+            w_mid = (x_mid[10], x_mid[11], x_mid[12])
+            if i > 0:
+                c_before, c_last = c_last, law.norm(sub(w_mid, w_prev))
+            w_prev = w_mid
+            u_T, u_M = law_at(x_mid, t_s + latency + span, kind, coeffs, q0, h, gains)
+            if not _finite_command(u_T, u_M):
+                trusted = False
+                break
+        if trusted and (
+            c_last <= SETTLED_RAD_S or c_last <= gains.prediction_contraction * c_before
+        ):
+            ratio = c_last / c_before if c_before > 0.0 else 0.0
+            used = Compensation(latency + span, latency, level, c_last, ratio, x_mid)
+            return CompensatedStep(measured, u_T, u_M, used)
+    return CompensatedStep(measured, base_T, base_M, base)
