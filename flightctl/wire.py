@@ -810,7 +810,7 @@ def state_roundtrip(state: VehicleState) -> VehicleState:
 @kernel
 def _f32(x: float) -> float:
     """``x`` rounded to binary32 (round to nearest even, as ``struct`` format ``f``)."""
-    return float(np.float32(x))
+    return np.float64(np.float32(x))  # float64: numba types float() of a float32 as float32
 
 
 @kernel

@@ -29,6 +29,10 @@ if TYPE_CHECKING:
     from hytrack.config import RunConfig
 
 
+COMPENSATION_CHOICES = ("none", "predictive")
+"""``flightctl.params.COMPENSATIONS`` spelt out: that module loads the compiler (tested equal)."""
+
+
 def _error(message: str) -> int:
     print(f"hytrack: error: {message}", file=sys.stderr)
     return 2
@@ -42,6 +46,13 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default 20)")
     p.add_argument("--rate-hz", type=float, help="controller rate [Hz] (default 250)")
     p.add_argument("--physics-rate-hz", type=float, help="physics rate [Hz] (default 1000)")
+    p.add_argument(
+        "--compensation",
+        choices=COMPENSATION_CHOICES,
+        help="sampled-data compensation (tracker.compensation): 'predictive' (default) "
+        "evaluates the law at the state predicted over the latency and half the hold; "
+        "'none' flies the paper's law at the measured state",
+    )
 
 
 def _load(args: argparse.Namespace) -> RunConfig:
@@ -53,6 +64,7 @@ def _load(args: argparse.Namespace) -> RunConfig:
         duration_s=args.duration,
         rate_hz=args.rate_hz,
         physics_rate_hz=args.physics_rate_hz,
+        compensation=args.compensation,
     )
 
 

@@ -206,6 +206,7 @@ def build(
     duration_s: float | None = None,
     rate_hz: float | None = None,
     physics_rate_hz: float | None = None,
+    compensation: str | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides."""
     check_keys(config, TOP_LEVEL, "config")
@@ -222,6 +223,8 @@ def build(
     tracker_table = dict(_table(config, "tracker"))
     if rate_hz is not None:
         tracker_table["rate_hz"] = rate_hz
+    if compensation is not None:
+        tracker_table["compensation"] = compensation
     tracker = TrackerParams.from_dict(
         tracker_table,
         mass_kg=vehicle.mass_kg,

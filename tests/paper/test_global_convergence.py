@@ -1,7 +1,13 @@
 """Global convergence (Theorem 1) from a seeded set of hard initial conditions.
 
-Each flight is 30 s of the Section V reference at the default rates, flown by the batch
-kernels (the same math as :func:`hytrack.sim.simulate`, checked bit for bit below).
+Each flight is 60 s of the Section V reference at the default rates, with the state and the
+command through the wire's float32 as in the pair, flown by the batch kernels (the same math
+as :func:`hytrack.sim.simulate`, checked bit for bit below). Theorem 1 promises
+``omega -> omega0`` as well as ``p -> pd``; both are required at the end. 60 s, not 30: the
+rotation about the thrust axis decays with a time constant of about ``2 Gamma / k = 20 s``
+(NOTES.md), so a start with a large yaw error needs that long to bring ``|omega - omega0|``
+under 0.01 rad/s. Measured (compensation on): the largest final ``|omega - omega0|`` of these
+69 starts 0.0028 rad/s, ``|p - pd|`` 2.8e-5 m.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from hytrack.config import RunConfig, build, load
 from hytrack.sim import simulate
 from sitl.dynamics import pack
 
-DURATION_S = 30.0
+DURATION_S = 60.0
 
 
 def hard_starts(config: RunConfig, n_random: int = 60) -> tuple[np.ndarray, np.ndarray, list]:
@@ -73,11 +79,13 @@ def hard_starts(config: RunConfig, n_random: int = 60) -> tuple[np.ndarray, np.n
 def test_converges_from_every_start(rule: str) -> None:
     config = build({"tracker": {"jump_rule": rule}}, duration_s=DURATION_S)
     x0s, h0s, labels = hard_starts(config)
-    result = fly_batch(config, x0s, h0s)
+    result = fly_batch(config, x0s, h0s, quantize_wire=True)
     failures = [
-        (label, float(e), float(j))
-        for label, e, j in zip(labels, result.position_error_m, result.jumps, strict=True)
-        if not e < 0.01
+        (label, float(e), float(w), float(j))
+        for label, e, w, j in zip(
+            labels, result.position_error_m, result.omega_error_rad_s, result.jumps, strict=True
+        )
+        if not (e < 0.01 and w < 0.01)
     ]
     assert not failures, failures
     assert result.finite.all()
@@ -89,10 +97,16 @@ def test_converges_from_every_start(rule: str) -> None:
     assert np.all(result.t_below_0_01_m_s < DURATION_S - 1.0)
 
 
-def test_batch_flight_equals_in_process_simulation_bit_for_bit() -> None:
-    config = load(None, duration_s=5.0)
-    result = fly_batch(config, initial_state(config)[None, :], np.array([1.0]))
-    sim = simulate(config)
+@pytest.mark.parametrize("quantize_wire", [False, True])
+@pytest.mark.parametrize("compensation", ["none", "predictive"])
+def test_batch_flight_equals_in_process_simulation_bit_for_bit(
+    compensation: str, quantize_wire: bool
+) -> None:
+    config = load(None, duration_s=5.0, compensation=compensation)
+    result = fly_batch(
+        config, initial_state(config)[None, :], np.array([1.0]), quantize_wire=quantize_wire
+    )
+    sim = simulate(config, quantize_wire=quantize_wire)
     s = sim.final_state
     assert s is not None
     assert np.array_equal(result.final_state[0], pack(s.p_w, s.v_w, s.q_wb, s.omega_b))

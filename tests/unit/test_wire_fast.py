@@ -299,3 +299,20 @@ def test_controls_decode_like_the_command_decoder() -> None:
         )
         assert Command(thrust_n, torque_b_nm) == expected[1]
     assert refused == {"nonfinite", "out_of_range"}
+
+
+def test_round_trip_kernels_are_the_message_path_bit_for_bit() -> None:
+    """The batch flights' float32 wire (hytrack.batch) is the pair's, to the last bit."""
+    rng = random.Random(20261217)
+    scale = wire.ActuatorScale(30.0, (2.0, 2.0, 0.5))
+    for _ in range(2000):
+        s = random_state(rng)
+        assert wire.state_roundtrip(s) == VehicleState(
+            *wire.state_roundtrip_kernel(s.p_w, s.v_w, s.q_wb, s.omega_b)
+        )
+        c = Command(rng.uniform(0, 40), tuple(rng.uniform(-9, 9) for _ in range(3)))  # type: ignore[arg-type]
+        back = wire.command_roundtrip(c, scale)
+        got = wire.command_roundtrip_kernel(
+            c.thrust_n, c.torque_b_nm, scale.thrust_scale_n, scale.torque_scale_nm
+        )
+        assert (back.thrust_n, back.torque_b_nm) == got
