@@ -196,6 +196,17 @@ def _kv(rows: Sequence[tuple[str, RenderableType | str]]) -> Table:
     return grid
 
 
+def _ms(value_s: float | None) -> str:
+    return "—" if value_s is None else f"{1e3 * value_s:.1f} ms"
+
+
+def _horizon(value_s: float | None) -> str:
+    """The compensation's horizon; 0 is the plain law (compensation off)."""
+    if value_s is None:
+        return "—"
+    return "0 (plain law)" if value_s == 0.0 else _ms(value_s)
+
+
 def _error_style(value: float | None, good: float, fair: float) -> str:
     if value is None:
         return "dim"
@@ -327,9 +338,11 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                         style=_error_style(s.w_err_rad_s, 0.1, 1.0),
                     ),
                 ),
+                ("latency", _ms(s.latency_s)),
+                ("horizon", _horizon(s.horizon_s)),
             ]
         ),
-        title="errors",
+        title="errors, sampled-data compensation",
         border_style=border,
         style=stale,
     )

@@ -28,6 +28,9 @@ attitude                   ATTITUDE_QUATERNION: ``q_ned_frd`` as sent (sign kept
                            pitch, yaw [deg] (ZYX of ``q_ned_frd``, display only: Euler angles
                            lose the sign that the hybrid law depends on)
 ``|omega - omega0|``       NAMED_VALUE_FLOAT ``w_err`` [rad/s]
+latency, horizon           NAMED_VALUE_FLOAT ``latency`` [s]: what the sampled-data compensation
+                           predicts through (the state's age when its command acts; 0 in
+                           lockstep), ``horizon`` [s]: where the law was evaluated (0: plain)
 thrust, ``q0``             ATTITUDE_TARGET: thrust over full scale, ``q0`` as ``q_ned_frd``
 ``h``, ``V2``, jumps       NAMED_VALUE_FLOAT ``h``, ``V2``, ``jumps``; STATUSTEXT
                            ``jump at t=...s`` gives the time of the last jump (and the count,
@@ -210,6 +213,10 @@ class GroundState:
         self.last_jump_t_s: float | None = None
         self.named_pos_err_m: float | None = None
         self.w_err_rad_s: float | None = None
+        self.latency_s: float | None = None
+        """The latency the controller's prediction covers (NAMED_VALUE_FLOAT ``latency``)."""
+        self.horizon_s: float | None = None
+        """Where its law was evaluated, from the state's time (``horizon``; 0: plain law)."""
         self.named: dict[str, float] = {}
         """Every NAMED_VALUE_FLOAT by name, latest value."""
         # link statistics
@@ -293,6 +300,10 @@ class GroundState:
             self.named_pos_err_m = value
         elif name == "w_err":
             self.w_err_rad_s = value
+        elif name == "latency":
+            self.latency_s = value
+        elif name == "horizon":
+            self.horizon_s = value
 
     def _on_statustext(self, msg: Any, now_s: float) -> None:
         source = (msg.get_srcSystem(), msg.get_srcComponent())

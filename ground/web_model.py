@@ -203,6 +203,8 @@ def status(
         "t_s": state.t_s,
         "pos_err_m": state.position_error_m,
         "w_err_rad_s": state.w_err_rad_s,
+        "latency_s": state.latency_s,
+        "horizon_s": state.horizon_s,
         "h": state.h,
         "V2": state.V2,
         "jumps": state.jumps,

@@ -82,14 +82,23 @@ def _f(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+LATE_WINDOW_S = 5.0
+"""``late_max`` of the error statistics: the largest error over the run's last seconds, what
+tells a slow growth or a limit cycle (sampled-data effects) from convergence."""
+
+
 def _error_stats(
     t: np.ndarray, e: np.ndarray, thresholds: Sequence[float]
 ) -> dict[str, float | None]:
     if len(e) == 0:
-        stats: dict[str, float | None] = dict.fromkeys(("initial", "final", "max", "t_max_s"))
+        keys = ("initial", "final", "max", "t_max_s", "late_max", "late_from_s")
+        stats: dict[str, float | None] = dict.fromkeys(keys)
     else:
         k = int(np.argmax(e))
         stats = {"initial": _f(e[0]), "final": _f(e[-1]), "max": _f(e[k]), "t_max_s": _f(t[k])}
+        late_from = max(float(t[0]), float(t[-1]) - LATE_WINDOW_S)
+        stats["late_max"] = _f(np.max(e[t >= late_from]))
+        stats["late_from_s"] = _f(late_from)
     for thr in thresholds:
         stats[f"t_below_{thr:g}"] = settle_time(t, e, thr)
     return stats
@@ -250,6 +259,7 @@ def summarize(log: LogData) -> dict[str, Any]:
     timing = _timing(log)
     if timing is not None:
         summary["timing"] = timing
+    summary["compensation"] = _compensation(log)
     events: dict[str, int] = {}
     for m in log.messages(schemas.LINK_EVENT):
         name = str(m.get("event"))
@@ -265,6 +275,29 @@ def _percentiles_ms(values_s: np.ndarray) -> dict[str, float | int | None]:
     ms = values_s * 1e3
     p50, p99 = np.percentile(ms, [50.0, 99.0])
     return {"p50": _f(p50), "p99": _f(p99), "max": _f(ms.max()), "count": len(ms)}
+
+
+def _compensation(log: LogData) -> dict[str, Any] | None:
+    """What the sampled-data compensation did (``flightctl.tracker.sampled``): the share of
+    steps per horizon level, the horizon and the latency it covered; None for logs without
+    the fields (written before it existed)."""
+    topic = log.topics.get(schemas.TRACKER)
+    if not topic or "compensation_level" not in topic.messages[0]:
+        return None
+    _, level = log.series(schemas.TRACKER, "compensation_level")
+    _, horizon = log.series(schemas.TRACKER, "horizon_s")
+    _, latency = log.series(schemas.TRACKER, "latency_s")
+    n = len(level)
+    mode = "none" if np.all(level == -2) else "predictive"
+    return {
+        "mode": mode,
+        "steps": n,
+        "full_horizon_share": _f(np.count_nonzero(level == 0) / n),
+        "shortened_steps": int(np.count_nonzero(level > 0)),
+        "base_point_steps": int(np.count_nonzero(level == -1)),
+        "horizon_ms": _percentiles_ms(horizon),
+        "latency_estimate_ms": _percentiles_ms(latency),
+    }
 
 
 def _timing(log: LogData) -> dict[str, Any] | None:
@@ -304,6 +337,21 @@ def _settle(stats: dict[str, Any], unit: str) -> str:
             when = "never" if value is None else f"after {value:.3f} s"
             parts.append(f"< {thr} {unit} {when}")
     return ", ".join(parts)
+
+
+def _compensation_text(comp: dict[str, Any]) -> str:
+    if comp["mode"] == "none":
+        return "none (the law at the measured state, sampled and held)"
+    share = comp["full_horizon_share"]
+    text = (
+        f"predictive: {100 * share:.1f} % of steps at the middle of the hold"
+        f" (horizon p50 {_num(comp['horizon_ms']['p50'], '.3f', 'ms')}),"
+        f" {comp['shortened_steps']} shortened, {comp['base_point_steps']} at the base point"
+    )
+    lat = comp["latency_estimate_ms"]
+    if lat["max"]:
+        text += f"; latency predicted through {_pct_ms(lat)}"
+    return text
 
 
 def _pct_ms(stats: dict[str, Any]) -> str:
@@ -387,6 +435,14 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
         f"{_num(we['max'], unit='rad/s')}, final {_num(we['final'], unit='rad/s')}; "
         f"{_settle(we, 'rad/s')}"
     )
+    if pe.get("late_max") is not None:
+        lines.append(
+            f"  late max     from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
+            f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
+        )
+    comp = summary.get("compensation")
+    if comp is not None:
+        lines.append("  compensation " + _compensation_text(comp))
     lines.append(f"  max|e3.w0|   {_num(summary['max_abs_e3_omega0'], unit='rad/s')}")
     th = summary["thrust_n"]
     lines.append(

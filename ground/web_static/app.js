@@ -106,6 +106,13 @@ function showStatus(s) {
     fmt(s.w_err_rad_s, fixed(4), "rad/s"),
     grade(s.w_err_rad_s, 0.1, 1.0),
   );
+  const ms = (v) => (1e3 * v).toFixed(1);
+  show("v-latency_s", s.latency_s, fmt(s.latency_s, ms, "ms"));
+  show(
+    "v-horizon_s",
+    s.horizon_s,
+    s.horizon_s === 0 ? "0 (plain law)" : fmt(s.horizon_s, ms, "ms"),
+  );
   show("v-h", s.h, fmt(s.h, (v) => (v > 0 ? "+1" : v < 0 ? "−1" : String(v))));
   show("v-V2", s.V2, fmt(s.V2, g4));
   show("v-jumps", s.jumps, fmt(s.jumps, String));
