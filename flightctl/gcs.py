@@ -25,6 +25,8 @@ HT_GAMMA       ``Gamma``        1/s       scalar ``x``: a set makes ``Gamma = x 
 HT_DELTA       ``delta``        -         hysteresis, ``0 < delta < 4k``
 HT_JUMP_RULE   ``jump_rule``    -         0 = "paper" (rule A), 1 = "measured" (rule B)
 HT_RATE_HZ     ``rate_hz``      Hz        read-only (the loop rate is fixed at start)
+HT_COMP        ``compensation`` -         0 = "none" (the plain law), 1 = "predictive"
+                                          (tracker.sampled): switch it in flight to compare
 =============  ===============  ========  ====================================================
 
 Every parameter is ``MAV_PARAM_TYPE_REAL32``, HT_JUMP_RULE included (its value is 0.0 or 1.0).
@@ -108,7 +110,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common
 
 from flightctl.errors import ConfigError
-from flightctl.params import JUMP_RULES, TrackerParams
+from flightctl.params import COMPENSATIONS, JUMP_RULES, TrackerParams
 
 Message = common.MAVLink_message
 """A pymavlink message object (MAVLink 2 dialect ``common``)."""
@@ -188,11 +190,18 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("HT_DELTA", "delta", "", "hysteresis delta of (13), 0 < delta < 4k"),
     ParamSpec("HT_JUMP_RULE", "jump_rule", "", "0 paper (rule A), 1 measured (rule B)"),
     ParamSpec("HT_RATE_HZ", "rate_hz", "Hz", "controller rate (read-only)", read_only=True),
+    ParamSpec("HT_COMP", "compensation", "", "sampled-data compensation: 0 none, 1 predictive"),
 )
 """The parameter table, in ``param_index`` order."""
 
 _PARAM_BY_NAME = {spec.name: (i, spec) for i, spec in enumerate(PARAMS)}
 _JUMP_RULE_NAMES = {code: name for name, code in JUMP_RULES.items()}
+_COMPENSATION_NAMES = {code: name for name, code in COMPENSATIONS.items()}
+_CODED = {
+    "jump_rule": (JUMP_RULES, _JUMP_RULE_NAMES),
+    "compensation": (COMPENSATIONS, _COMPENSATION_NAMES),
+}
+"""The parameters whose value is a name, sent as its code."""
 
 
 def param_value_of(params: TrackerParams, spec: ParamSpec) -> float:
@@ -200,8 +209,8 @@ def param_value_of(params: TrackerParams, spec: ParamSpec) -> float:
     if spec.field == "Gamma":
         G = params.Gamma
         return (G[0][0] + G[1][1] + G[2][2]) / 3.0
-    if spec.field == "jump_rule":
-        return float(JUMP_RULES[params.jump_rule])
+    if spec.field in _CODED:
+        return float(_CODED[spec.field][0][getattr(params, spec.field)])
     return float(getattr(params, spec.field))
 
 
@@ -220,11 +229,12 @@ def params_with(params: TrackerParams, spec: ParamSpec, value: float) -> Tracker
     if spec.field == "Gamma":
         gamma = ((value, 0.0, 0.0), (0.0, value, 0.0), (0.0, 0.0, value))
         return dataclasses.replace(params, Gamma=gamma)
-    if spec.field == "jump_rule":
-        codes = ", ".join(f"{c} ({n})" for c, n in sorted(_JUMP_RULE_NAMES.items()))
-        if value not in _JUMP_RULE_NAMES:
+    if spec.field in _CODED:
+        names = _CODED[spec.field][1]
+        codes = ", ".join(f"{c} ({n})" for c, n in sorted(names.items()))
+        if value not in names:
             raise ConfigError(key, f"must be one of {codes}, got {value:g}")
-        return dataclasses.replace(params, jump_rule=_JUMP_RULE_NAMES[int(value)])
+        return dataclasses.replace(params, **{spec.field: names[int(value)]})
     return dataclasses.replace(params, **{spec.field: value})
 
 

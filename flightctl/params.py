@@ -33,10 +33,12 @@ prediction_step_s 0.001   largest RK4 step of the prediction [s], in (0, 0.1]
 ``K`` and ``delta`` are not given in the paper. ``K = 5`` (half of ``g``, so
 ``|F| >= g - K = 4.8 m/s^2`` keeps Assumption 2 with margin): with Section V's gains the loop
 from velocity error to tilt rate through ``omega1*`` (9) has a lightly damped mode near
-30 rad/s (``(2/k) |F| d(dV0/dv0)/dv0`` is about 90 rad/s per m/s). Sampled at 250 Hz that mode
-shows as coning bursts of ``omega - omega0`` late in the run; ``K = 5`` keeps them small
-(about 0.2 rad/s at most after 20 s), while ``K <= 4`` lets them reach over 1 rad/s and
-``K = 1`` also has a burst in continuous time. Under the paper jump rule ``K = 5`` jumps once at
+30 rad/s (``(2/k) |F| d(dV0/dv0)/dv0`` is about 90 rad/s per m/s). Sampled and held at
+250 Hz by the plain law (``compensation = "none"``) that mode shows as coning bursts of
+``omega - omega0`` late in the run (``K = 5``: about 0.2 rad/s after 20 s in float64, 0.8
+through the wire's float32; ``K <= 4`` over 1 rad/s; ``K = 1`` has a burst in continuous time
+too); the sampled-data compensation (:mod:`flightctl.tracker.sampled`) removes the lag that
+drives it. Under the paper jump rule ``K = 5`` jumps once at
 the Section V start. ``delta = 1`` is an eighth of the allowed ``(0, 4k)``: rule A jumps when
 ``h eta1 <= -1/8``.
 """

@@ -317,3 +317,24 @@ def initial_state(config: RunConfig) -> np.ndarray:
     """The configuration's own initial state as a 13-vector."""
     ic = config.initial
     return np.array(pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b))
+
+
+def random_hard_starts(
+    config: RunConfig, n: int, seed: int = 20261214
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` seeded hard initial conditions around the reference's start: ``(x0s, h0s)``.
+
+    Position ``pd(0)`` plus uniform in +-5 m per axis, velocity uniform in +-3 m/s, attitude
+    uniform on S^3 (either sign, any tilt: upside down included), body rate uniform in
+    +-6 rad/s, ``h`` +-1 with equal odds.
+    """
+    rng = np.random.default_rng(seed)
+    pd0 = np.array(config.reference.at(0.0)[0])
+    x0s = np.empty((n, 13))
+    x0s[:, 0:3] = pd0 + rng.uniform(-5.0, 5.0, (n, 3))
+    x0s[:, 3:6] = rng.uniform(-3.0, 3.0, (n, 3))
+    q = rng.normal(size=(n, 4))
+    x0s[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x0s[:, 10:13] = rng.uniform(-6.0, 6.0, (n, 3))
+    h0s = rng.choice([-1.0, 1.0], size=n)
+    return x0s, h0s

@@ -137,9 +137,9 @@ def test_param_request_list_returns_every_param_with_consistent_index_and_count(
     link: Link,
 ) -> None:
     replies = link.send(common.MAVLink_param_request_list_message(1, 1))
-    assert types(replies) == ["PARAM_VALUE"] * len(PARAMS) == ["PARAM_VALUE"] * 9
-    assert {m.param_count for m in replies} == {9}
-    assert sorted(m.param_index for m in replies) == list(range(9))
+    assert types(replies) == ["PARAM_VALUE"] * len(PARAMS) == ["PARAM_VALUE"] * 10
+    assert {m.param_count for m in replies} == {10}
+    assert sorted(m.param_index for m in replies) == list(range(10))
     assert {m.param_type for m in replies} == {common.MAV_PARAM_TYPE_REAL32}
     by_name = {m.param_id: m for m in replies}
     for m in replies:
@@ -154,6 +154,7 @@ def test_param_request_list_returns_every_param_with_consistent_index_and_count(
         "HT_DELTA": 1.0,
         "HT_JUMP_RULE": 0.0,
         "HT_RATE_HZ": 250.0,
+        "HT_COMP": 1.0,
     }
     assert {k: v.param_value for k, v in by_name.items()} == expected
 
@@ -164,7 +165,7 @@ def test_param_read_by_name_and_by_index(link: Link) -> None:
     (lower,) = link.send(param_read("ht_ksat"))
     assert (lower.param_id, lower.param_value) == ("HT_KSAT", 5.0)
     (by_index,) = link.send(param_read("ignored", 3))
-    assert (by_index.param_id, by_index.param_value, by_index.param_count) == ("HT_KSAT", 5.0, 9)
+    assert (by_index.param_id, by_index.param_value, by_index.param_count) == ("HT_KSAT", 5.0, 10)
 
 
 def test_param_read_of_unknown_name_or_index_gets_param_error(link: Link) -> None:
@@ -172,8 +173,8 @@ def test_param_read_of_unknown_name_or_index_gets_param_error(link: Link) -> Non
     assert err.get_type() == "PARAM_ERROR"
     assert (err.param_id, err.error) == ("HT_NOPE", common.MAV_PARAM_ERROR_DOES_NOT_EXIST)
     assert (err.target_system, err.target_component) == (GCS_SYS, GCS_COMP)
-    (err,) = link.send(param_read("", 9))
-    assert (err.get_type(), err.param_index) == ("PARAM_ERROR", 9)
+    (err,) = link.send(param_read("", 10))
+    assert (err.get_type(), err.param_index) == ("PARAM_ERROR", 10)
     assert link.server.counters["param_unknown"] == 2
 
 
@@ -183,7 +184,7 @@ def test_valid_set_updates_params_echoes_the_new_value_and_calls_back(
     replies = link.send(param_set("HT_KP", 0.1))
     assert types(replies) == ["PARAM_VALUE"]
     (pv,) = replies
-    assert (pv.param_id, pv.param_index, pv.param_count) == ("HT_KP", 0, 9)
+    assert (pv.param_id, pv.param_index, pv.param_count) == ("HT_KP", 0, 10)
     # The float32 sent, kept exactly: the echo packs to the bits the ground station wrote.
     assert link.server.params.kp == f32(0.1) != 0.1
     assert pv.param_value == f32(0.1)
@@ -202,6 +203,18 @@ def test_gamma_is_a_scalar_times_identity_and_reads_as_mean_of_diagonal(link: Li
     aniso = TrackerParams(Gamma=((10.0, 0.0, 0.0), (0.0, 20.0, 0.0), (0.0, 0.0, 60.0)))
     (pv,) = Link(GroundStationServer(aniso)).send(param_read("HT_GAMMA"))
     assert pv.param_value == 30.0
+
+
+def test_compensation_is_coded_0_none_1_predictive(link: Link) -> None:
+    """A ground station switches the sampled-data compensation in flight (A/B in one run)."""
+    (pv,) = link.send(param_set("HT_COMP", 0.0))
+    assert (pv.param_value, link.server.params.compensation) == (0.0, "none")
+    assert link.server.params.gains.compensation == 0
+    replies = link.send(param_set("HT_COMP", 2.0))
+    assert "tracker.compensation" in text_of(replies)
+    assert link.server.params.compensation == "none"
+    (pv,) = link.send(param_set("HT_COMP", 1.0))
+    assert link.server.params.compensation == "predictive"
 
 
 def test_jump_rule_is_coded_0_paper_1_measured(link: Link) -> None:
@@ -492,7 +505,7 @@ def test_messages_for_another_system_or_component_are_ignored_and_counted(
 def test_other_instance_identity() -> None:
     link = Link(GroundStationServer(TrackerParams(), system_id=3))
     assert link.send(common.MAVLink_param_request_list_message(1, 1)) == []
-    assert len(link.send(common.MAVLink_param_request_list_message(3, 1))) == 9
+    assert len(link.send(common.MAVLink_param_request_list_message(3, 1))) == len(PARAMS)
 
 
 def test_gcs_heartbeat_is_noted_and_unhandled_types_counted(link: Link) -> None:
