@@ -103,6 +103,32 @@ def test_realtime_pair_converges_over_a_lossy_jittery_link(tmp_path: Path) -> No
     assert 0.15 < c["dropped"] / c["offered"] < 0.25 and c["delayed"] > 0
 
 
+def test_realtime_pair_predicts_through_an_11_ms_round_trip(tmp_path: Path) -> None:
+    """5 ms each way with 1 ms jitter: the controller estimates the latency from TIMESYNC and
+    predicts through it. The plain law cycles at about 10 rad/s and 0.3 m on this link
+    (``benchmarks/bench_rates.py``, 10 ms); compensated, the paper's convergence holds.
+    Measured over 20-30 s of a 30 s run: ``|p - pd|`` <= 0.2 mm, ``|w - w0|`` <= 0.022 rad/s;
+    here a 20 s run is held to the issue's bar for 20-30 s, over its last 5 s."""
+    proc = run_hytrack(
+        "fly", "--realtime", "--duration", "20", "--impair", "delay=5ms,jitter=1ms,seed=1",
+        "--base-port", str(free_base_port()), "--gcs-out-port", str(free_base_port()),
+        "--run-dir", str(tmp_path / "rt"), "--json", "--quiet", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["position_error_m"]["late_max"] < 0.01, s["position_error_m"]
+    assert s["omega_error_rad_s"]["late_max"] < 0.2, s["omega_error_rad_s"]
+    comp = s["compensation"]
+    assert comp["mode"] == "predictive" and comp["full_horizon_share"] > 0.99
+    measured = s["timing"]["latency_ms"]["p50"]  # the vehicle's own measurement
+    assert abs(comp["latency_estimate_ms"]["p50"] - measured) < 2.0, (comp, measured)
+    assert 8.0 < measured < 14.0
+    assert _report(tmp_path / "rt", "sitl", "vehicle")["timesync_answers"] > 100
+    controller = _report(tmp_path / "rt", "ctl", "controller")
+    assert controller["timesync_answers"] > 100 and controller["timesync_refused"] == 0
+    assert 0.008 < controller["round_trip_s"] < 0.014
+
+
 def test_bad_spec_fails_before_anything_starts(tmp_path: Path) -> None:
     proc = run_hytrack("fly", "--impair", "loss=2", "--run-dir", str(tmp_path / "r"), cwd=tmp_path)
     assert proc.returncode == 2

@@ -158,7 +158,7 @@ def test_mavproxy_detects_shows_arms_and_sees_the_link_go_down(
             assert (pos["x"], pos["y"], pos["z"]) == pytest.approx(EXPECTED_NED_M, abs=1e-5)
 
             # The tracker's gains as parameters: one set accepted, one refused with the range.
-            out.wait_for(r"Received 9 parameters", ANSWER_TIMEOUT_S)
+            out.wait_for(r"Received 10 parameters", ANSWER_TIMEOUT_S)
             console.send("param set HT_DELTA 0.5")
             console.until("param show HT_DELTA", r"^(\S+> )?HT_DELTA\s+0\.5$")
             mark = console.send("param set HT_DELTA 9")
