@@ -144,6 +144,10 @@ def _gains_text(summary: dict[str, Any]) -> str:
     for key in ("K", "delta", "k", "kp", "kv"):
         if isinstance(tracker, dict) and isinstance(tracker.get(key), int | float):
             parts.append(f"{key} = {tracker[key]:g}")
+    if isinstance(tracker, dict) and isinstance(tracker.get("rate_hz"), int | float):
+        parts.append(f"{tracker['rate_hz']:g} Hz")
+    if isinstance(tracker, dict) and isinstance(tracker.get("compensation"), str):
+        parts.append(f"compensation {tracker['compensation']}")
     return ", ".join(parts)
 
 
