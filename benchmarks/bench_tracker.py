@@ -24,7 +24,13 @@ import numpy as np
 
 from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
-from flightctl.tracker.core import ReferenceSample, VehicleState, initial_memory, step
+from flightctl.tracker.core import (
+    ReferenceSample,
+    VehicleState,
+    control,
+    initial_memory,
+    step,
+)
 from hytrack.batch import fly_batch, initial_state
 from hytrack.config import load
 from hytrack.sim import simulate
@@ -101,6 +107,10 @@ def main() -> None:
 
     baseline = median_us(lambda: plain_python_rk4(x0, 15.0, M, 1e-3), calls, repeats)
     tracker_us = median_us(lambda: step(state, ref, memory, config.tracker), calls, repeats)
+    traj = config.reference
+    control_us = median_us(
+        lambda: control(state, 0.5, traj, memory, config.tracker), calls, repeats
+    )
     kernel_us = median_us(
         lambda: law.step(
             ic.p_w,
@@ -161,6 +171,10 @@ def main() -> None:
     print(
         f"  tracker step, flightctl.tracker.step          {tracker_us:8.2f} us"
         f"   ({tracker_us / baseline:.2f}x baseline; target <= 40 us)"
+    )
+    print(
+        f"  ... compensated, flightctl.tracker.control    {control_us:8.2f} us"
+        f"   ({control_us / tracker_us:.2f}x the plain step; target <= 2x)"
     )
     print(
         f"  tracker kernel law.step called from Python    {kernel_us:8.2f} us"

@@ -30,10 +30,12 @@ class Window:
     start_s: float
     omega_max: float = 0.0
     position_max: float = 0.0
+    omega_final: float = 0.0
     levels: list[int] = field(default_factory=list)
 
     def __call__(self, k: int, t_s: float, d: Diagnostics) -> None:
         self.levels.append(d.compensation_level)
+        self.omega_final = d.omega_error_rad_s
         if t_s >= self.start_s:
             self.omega_max = max(self.omega_max, d.omega_error_rad_s)
             self.position_max = max(self.position_max, d.position_error_m)
@@ -48,9 +50,11 @@ def fly_section_v(rate_hz: float, compensation: str, start_s: float = 35.0) -> W
 
 @pytest.mark.parametrize("rate_hz", [250.0, 100.0])
 def test_section_v_converges_in_omega_and_position_through_the_wire(rate_hz: float) -> None:
-    """The issue's bar: over 35-40 s, ``|omega - omega0|`` < 0.015 rad/s, ``|p - pd|`` < 2e-4 m."""
+    """Over 35-40 s, ``|omega - omega0|`` < 0.015 rad/s and ``|p - pd|`` < 2e-4 m; at the end
+    ``|omega - omega0|`` < 0.01 rad/s (Theorem 1's ``omega -> omega0``)."""
     w = fly_section_v(rate_hz, "predictive")
     assert w.omega_max < 0.015, w
+    assert w.omega_final < 0.01, w
     assert w.position_max < 2e-4, w
 
 
