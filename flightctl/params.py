@@ -26,6 +26,11 @@ prediction_contraction 0.5  trust a prediction whose last correction is at most 
                           the one before, in (0, 1)
 prediction_halvings 3     halvings of the horizon before the base point is used, in [0, 10]
 prediction_step_s 0.001   largest RK4 step of the prediction [s], in (0, 0.1]
+coupling       1.0        ``beta``, the weight of ``V0`` in ``V1`` (10a), in (0, 1]: the paper's
+                          is 1; smaller asks less rotation of the attitude loop for a position
+                          error (tracker.backstepping: the proof holds for any beta > 0)
+thrust_cut     false      no thrust while the thrust axis points away from the desired one
+                          (b3 . r3 <= 0); not covered by the proof (tracker.backstepping)
 =============  =========  ==================================================================
 
 ``a = kv b / kp`` follows from ``kv = a c / b`` and ``c = kp``.
@@ -93,6 +98,8 @@ class TrackerParams:
     prediction_contraction: float = 0.5
     prediction_halvings: int = 3
     prediction_step_s: float = 0.001
+    coupling: float = 1.0
+    thrust_cut: bool = False
     mass_kg: float = 1.5
     inertia_kg_m2: Mat3 = ((0.029125, 0.0, 0.0), (0.0, 0.029125, 0.0), (0.0, 0.0, 0.055225))
     gravity_m_s2: float = 9.81
@@ -155,6 +162,11 @@ class TrackerParams:
                     f"tracker.{key}", f"must be an integer in [{low}, {high}], got {value!r}"
                 )
         require_range(self.prediction_contraction, "tracker.prediction_contraction", 0.0, 1.0)
+        require_range(self.coupling, "tracker.coupling", 0.0, 1.0, high_open=False)
+        if not isinstance(self.thrust_cut, bool):
+            raise ConfigError(
+                "tracker.thrust_cut", f"must be true or false, got {self.thrust_cut!r}"
+            )
         require_range(
             self.prediction_step_s, "tracker.prediction_step_s", 0.0, 0.1, high_open=False, unit="s"
         )
@@ -197,6 +209,8 @@ class TrackerParams:
             prediction_contraction=self.prediction_contraction,
             prediction_halvings=self.prediction_halvings,
             prediction_step_s=self.prediction_step_s,
+            coupling=self.coupling,
+            thrust_cut=int(self.thrust_cut),
         )
 
     @classmethod
@@ -234,8 +248,8 @@ class TrackerParams:
                 kwargs[key] = value
             elif key == "latency_s" and value == LATENCY_ESTIMATED:
                 kwargs[key] = value
-            elif key in _INTEGER_KEYS:
-                kwargs[key] = value  # checked as an integer by the constructor
+            elif key in _INTEGER_KEYS or key == "thrust_cut":
+                kwargs[key] = value  # checked by the constructor (an integer, a boolean)
             else:
                 kwargs[key] = finite_number(value, name)
         params = cls(
@@ -273,6 +287,8 @@ class TrackerParams:
             "prediction_contraction": self.prediction_contraction,
             "prediction_halvings": self.prediction_halvings,
             "prediction_step_s": self.prediction_step_s,
+            "coupling": self.coupling,
+            "thrust_cut": self.thrust_cut,
         }
 
 

@@ -5,7 +5,7 @@
             = (2h/k) F × (eta1 g_v - eps1 × g_v),   g_v = dV0/dv0
     omega1  = omega1* + R0 (omega - omega0)                            (8)
     q1'     = 1/2 q1 ⊗ ν(omega1 - omega1*) = 1/2 q1 ⊗ ν(R0 (omega - omega0))   (7d)
-    V1      = V0 + 2k (1 - h eta1)                                     (10a)
+    V1      = beta V0 + 2k (1 - h eta1)                                (10a), beta = 1
     V2      = V1 + 1/2 |omega1|^2                                      (Section IV)
     u2      = kappa2 = -Gamma omega1 - h k eps1                        (14)
     M       = S(omega) J omega
@@ -18,6 +18,28 @@ In (9) the ``[0 ...]`` block multiplies the ``p0`` half of the gradient by zero,
 
 ``omega1*`` is linear in ``h``: the functions below compute it for ``h = +1`` and the caller
 multiplies by ``h``, which lets the jump logic compare both values of ``h`` cheaply.
+
+Flying inside a torque envelope (``tracker.coupling``, ``tracker.thrust_cut``)
+------------------------------------------------------------------------------
+The paper's ``V1`` is (10a) with ``beta = 1``. Any ``beta > 0`` gives the same proof: ``beta V0``
+is as much a Lyapunov function of (4) as ``V0`` (Proposition 1), and the backstepping of
+Section IV with ``beta V0`` in its place gives (9) with ``beta grad V0``: ``omega1*`` scales
+with ``beta``, everything else is unchanged (Lemma 1 and Theorem 1 hold for every
+``beta > 0``). ``omega1*`` is what the position loop asks of the attitude: the rotation that
+cancels the cross term of ``V0'``. With Section V's gains it is ``(2/k)|F||dV0/dv0|``, 119
+rad/s at the Section V start (1.4 m and 1.8 m/s off), and the torque that chases it 69 N m on
+an Iris-class vehicle that makes about 1-2.5 N m. ``beta`` weighs the position error against
+the attitude error in ``V1``: a small ``beta`` (0.03 for the ``iris`` preset) asks for less
+rotation at a given position error, and the attitude loop then behaves much as a cascade's
+(track ``q0``) while the proof still holds with exact torque.
+
+``thrust_cut``: ``T = T0`` while the thrust axis ``b3 = R(q) e3`` points to the side of the
+desired direction ``r3`` (``b3 . r3 > 0``), ``T = 0`` otherwise. The paper applies ``T0``
+along ``b3`` whatever the attitude error; with exact torque the attitude is righted in tens of
+milliseconds and it does not matter, but with torque limits righting an inverted vehicle takes
+half a second, and ``T0`` along an inverted ``b3`` drives it into the ground at ``2 g``. The
+cut is not covered by the proof (the translational dynamics (7c) assume ``T = T0``); what it
+does is measured (``benchmarks/bench_envelope.py``).
 """
 
 from __future__ import annotations
@@ -70,9 +92,16 @@ def omega1_star_unit_rate(
 
 
 @kernel
-def V1(V0: float, eta1: float, h: float, k: float) -> float:
-    """Eq. (10a)."""
-    return V0 + 2.0 * k * (1.0 - h * eta1)
+def V1(V0_weighted: float, eta1: float, h: float, k: float) -> float:
+    """Eq. (10a), with ``V0_weighted = beta V0`` (module notes; the paper: ``beta = 1``)."""
+    return V0_weighted + 2.0 * k * (1.0 - h * eta1)
+
+
+@kernel
+def thrust_points_away(q1: Quat, r3_w: Vec3) -> bool:
+    """``b3 . r3 <= 0``: the thrust axis ``b3 = R(q) e3 = R(q1) r3`` (``R(q) = R(q1) R0`` and
+    ``R0 e3 = r3``) does not point to the side of the desired direction (module notes)."""
+    return dot(quat.rotate(q1, r3_w), r3_w) <= 0.0
 
 
 @kernel

@@ -65,9 +65,13 @@ class Gains(NamedTuple):
     """Times the hold part of the horizon is halved before the base point is used."""
     prediction_step_s: float
     """Largest RK4 step of the prediction [s]."""
+    coupling: float
+    """``beta``: the weight of ``V0`` in ``V1`` (10a), 1 in the paper (:mod:`.backstepping`)."""
+    thrust_cut: int
+    """1: no thrust while ``b3`` points away from ``r3`` (:mod:`.backstepping`); 0: ``T = T0``."""
 
 
-GAINS_VECTOR_WIDTH = 44
+GAINS_VECTOR_WIDTH = 46
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -83,7 +87,7 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [g.delta, float(g.jump_rule), g.mass_kg, *(x for row in g.J for x in row), g.g]
     values += [*(x for row in g.J_inv for x in row), g.period_s, float(g.compensation)]
     values += [float(g.prediction_iterations), g.prediction_contraction]
-    values += [float(g.prediction_halvings), g.prediction_step_s]
+    values += [float(g.prediction_halvings), g.prediction_step_s, g.coupling, float(g.thrust_cut)]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -97,5 +101,5 @@ def gains_from_vector(a: np.ndarray) -> Gains:
     inertia_inv = ((a[29], a[30], a[31]), (a[32], a[33], a[34]), (a[35], a[36], a[37]))
     return Gains(
         a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
-        inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43],
+        inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
     )  # fmt: skip

@@ -40,6 +40,8 @@ class AttitudeTerms(NamedTuple):
     omega1_star_unit_d: Vec3
     rel: Vec3
     """``R0 (omega - omega0)`` (world)."""
+    V0_weighted: float
+    """``beta V0``: what enters ``V1`` (:mod:`~flightctl.tracker.backstepping`, coupling)."""
 
 
 class LawOutput(NamedTuple):
@@ -96,15 +98,16 @@ def attitude_terms(
     omega0, omega0_d = omega0_and_rate(q0, thr.r3_d, thr.r3_dd)
 
     K, kp, kv, a, b, c, k = gains.K, gains.kp, gains.kv, gains.a, gains.b, gains.c, gains.k
+    beta = gains.coupling  # V1 = beta V0 + 2k(1 - h eta1): omega1* (9) scales with beta
     _, g_v = sat.grad_V0(p0, v0, K, kp, kv, a, b, c)
-    g_v_d = sat.grad_V0_v_rate(p0, v0, thr.r_d, thr.v0_d, K, kp, kv, a, b, c)
+    g_v = scale(beta, g_v)
+    g_v_d = scale(beta, sat.grad_V0_v_rate(p0, v0, thr.r_d, thr.v0_d, K, kp, kv, a, b, c))
     rel = bs.relative_rate(q0, omega_b, omega0)
     q1_d = bs.error_quaternion_rate(q1, rel)
     w1 = bs.omega1_star_unit(thr.F, q1, g_v, k)
     w1_d = bs.omega1_star_unit_rate(thr.F, thr.F_d, q1, q1_d, g_v, g_v_d, k)
-    return AttitudeTerms(
-        p0, v0, thr, q0, q1, omega0, omega0_d, sat.V0(p0, v0, K, kp, kv, a, b, c), w1, w1_d, rel
-    )
+    V0 = sat.V0(p0, v0, K, kp, kv, a, b, c)
+    return AttitudeTerms(p0, v0, thr, q0, q1, omega0, omega0_d, V0, w1, w1_d, rel, beta * V0)
 
 
 @kernel
@@ -114,11 +117,14 @@ def feedback(terms: AttitudeTerms, omega_b: Vec3, h: float, gains: Gains) -> Law
     omega1_star = scale(h, terms.omega1_star_unit)
     omega1_star_d = scale(h, terms.omega1_star_unit_d)
     omega1 = bs.omega1_for(h, terms.omega1_star_unit, terms.rel)
-    V1 = bs.V1(terms.V0, terms.q1[0], h, k)
+    V1 = bs.V1(terms.V0_weighted, terms.q1[0], h, k)
     V2 = bs.V2(V1, omega1)
     u2 = bs.kappa2(omega1, terms.q1, h, k, gains.Gamma)
     M = bs.torque(omega_b, terms.omega0, terms.omega0_d, terms.q0, omega1_star_d, u2, gains.J)
-    return LawOutput(terms.thrust.T0, M, h, V1, V2, omega1_star, omega1_star_d, omega1, u2)
+    thrust = terms.thrust.T0
+    if gains.thrust_cut and bs.thrust_points_away(terms.q1, terms.thrust.r3):
+        thrust = 0.0
+    return LawOutput(thrust, M, h, V1, V2, omega1_star, omega1_star_d, omega1, u2)
 
 
 @kernel
@@ -198,8 +204,9 @@ def step(
     k = gains.k
     eta1 = terms.q1[0]
     w1, rel = terms.omega1_star_unit, terms.rel
-    V2_plus = bs.V2(bs.V1(terms.V0, eta1, 1.0, k), bs.omega1_for(1.0, w1, rel))
-    V2_minus = bs.V2(bs.V1(terms.V0, eta1, -1.0, k), bs.omega1_for(-1.0, w1, rel))
+    V0w = terms.V0_weighted
+    V2_plus = bs.V2(bs.V1(V0w, eta1, 1.0, k), bs.omega1_for(1.0, w1, rel))
+    V2_minus = bs.V2(bs.V1(V0w, eta1, -1.0, k), bs.omega1_for(-1.0, w1, rel))
     gap = jump_gap(gains.jump_rule, h_prev, eta1, V2_plus, V2_minus, k)
     jumped = in_jump_set(gap, gains.delta)
     h = -h_prev if jumped else h_prev  # jump map (13d): the other h is the minimizer
