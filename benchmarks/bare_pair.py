@@ -25,7 +25,7 @@ from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig, load
 from hytrack.sim import warm_up
-from sitl.actuators import ActuatorLimits
+from sitl.actuators import ActuatorModel, hover_rotors
 from sitl.dynamics import pack
 from sitl.hotstep import advance, step_constants
 
@@ -68,8 +68,9 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
             os._exit(0)
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorLimits.from_params(v), v.physics_dt_s
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
     )
+    rotors = hover_rotors(v)
     codec = wire.Codec(
         VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
     )
@@ -85,7 +86,7 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
         assert hot is not None
         if k < steps:
             controls = wire.controls_from_actuator_fields(hot[1])[1]
-            x, floats = advance(x, controls, constants, config.substeps)
+            x, rotors, floats, _ = advance(x, rotors, controls, constants, config.substeps)
     wall = time.perf_counter() - start
     os.waitpid(pid, 0)
     os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))

@@ -25,12 +25,12 @@ from flightctl.tracker import law, sampled
 from flightctl.tracker.gains import Gains
 from flightctl.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
 from hytrack.config import RunConfig
-from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack
-from sitl.integrate import propagate
 from sitl.params import VehicleModel
+from sitl.rotors import Rotors
 
-N_OUT = 13
+N_OUT = 14
 """Columns of a flight summary row, see :class:`BatchResult`."""
 HISTORY = 64
 """Commands a flight remembers for its prediction through the latency (rows of the table)."""
@@ -65,8 +65,8 @@ def fly(
     h0: float,
     gains: Gains,
     model: VehicleModel,
-    max_thrust_n: float,
-    max_torque_nm: tuple[float, float, float],
+    act: ActuatorModel,
+    rotors0: Rotors,
     kind: int,
     coeffs: tuple[float, ...],
     rate_hz: float,
@@ -108,6 +108,8 @@ def fly(
     late_from = n_steps * period - late_window_s
     history = np.zeros((HISTORY, 5))
     count = 0
+    rotors = rotors0
+    saturated = 0
     for k in range(n_steps + 1):
         t = k / rate_hz
         p = (x[0], x[1], x[2])
@@ -148,8 +150,10 @@ def fly(
         if k == n_steps:
             break
         if latency_steps == 0:
-            applied = apply_limits(thrust, torque, max_thrust_n, max_torque_nm)
-            x = propagate(x, applied[0], applied[1], model, dt_phys_s, substeps)
+            x, rotors, _, _, flags = actuate(
+                x, rotors, thrust, torque, model, act, dt_phys_s, substeps
+            )
+            saturated += flags != 0
             continue
         count = _shift_in(history, count, (t + latency, thrust, torque[0], torque[1], torque[2]))
         for j in range(substeps):
@@ -158,8 +162,8 @@ def fly(
                 cmd = (gains.mass_kg * gains.g, (0.0, 0.0, 0.0))  # before the first command
             else:
                 cmd = (history[a, 1], (history[a, 2], history[a, 3], history[a, 4]))
-            applied = apply_limits(cmd[0], cmd[1], max_thrust_n, max_torque_nm)
-            x = propagate(x, applied[0], applied[1], model, dt_phys_s, 1)
+            x, rotors, _, _, flags = actuate(x, rotors, cmd[0], cmd[1], model, act, dt_phys_s, 1)
+            saturated += flags != 0 and j == 0
     dt = 1.0 / rate_hz
     row = (
         pos_err,
@@ -175,6 +179,7 @@ def fly(
         late_pos,
         late_omega,
         1.0 if escaped else 0.0,
+        float(saturated),
     )
     return x, row
 
@@ -187,8 +192,8 @@ def _fly_range(
     h0s: np.ndarray,
     gains: Gains,
     model: VehicleModel,
-    max_thrust_n: float,
-    max_torque_nm: tuple[float, float, float],
+    act: ActuatorModel,
+    rotors0: Rotors,
     kind: int,
     coeffs: tuple[float, ...],
     rate_hz: float,
@@ -208,7 +213,7 @@ def _fly_range(
         r = x0s[i]
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
         x, row = fly(
-            x0, h0s[i], gains, model, max_thrust_n, max_torque_nm, kind, coeffs, rate_hz,
+            x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz,
             dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, thrust_scale_n,
             torque_scale_nm, late_window_s, ball_m,
         )  # fmt: skip
@@ -243,6 +248,9 @@ class BatchResult:
     """Largest ``|omega - omega0|`` over the same window."""
     escaped: np.ndarray
     """The flight left the ``ball_m`` ball around the reference (or turned NaN): diverged."""
+    saturated_steps: np.ndarray
+    """Control periods whose command the actuators could not make as it was (clamped, or the
+    mixer gave something up: :func:`sitl.actuators.actuate`'s flags)."""
 
 
 def fly_batch(
@@ -273,15 +281,14 @@ def fly_batch(
     n = x0s.shape[0]
     final = np.empty((n, 13))
     rows = np.empty((n, N_OUT))
-    limits = ActuatorLimits.from_params(config.vehicle)
     scale = ActuatorScale.from_vehicle(config.vehicle)
     args = (
         x0s,
         h0s,
         config.tracker.gains,
         config.vehicle.model(),
-        limits.max_thrust_n,
-        limits.max_torque_nm,
+        ActuatorModel.from_params(config.vehicle),
+        hover_rotors(config.vehicle),
         config.reference.kind,
         config.reference.coeffs(),
         config.tracker.rate_hz,

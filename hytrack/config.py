@@ -111,6 +111,17 @@ class RunConfig:
                 "physics_rate_hz": v.physics_rate_hz,
                 "max_thrust_n": v.max_thrust_n,
                 "max_torque_nm": None if v.max_torque_nm is None else list(v.max_torque_nm),
+                "actuators": v.actuators,
+                **(
+                    {
+                        "arm_length_m": v.arm_length_m,
+                        "rotor_max_thrust_n": v.rotor_max_thrust_n,
+                        "rotor_yaw_coeff_m": v.rotor_yaw_coeff_m,
+                        "motor_time_constant_s": v.motor_time_constant_s,
+                    }
+                    if v.actuators == "quadx"
+                    else {}
+                ),
             },
             "reference": {"kind": self.reference.name, **_fields(self.reference)},
             "initial": {

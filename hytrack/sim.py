@@ -32,9 +32,8 @@ from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig
 from logs.writer import TelemetryWriter
-from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack, unpack
-from sitl.integrate import propagate
 
 
 class NonFiniteCommandError(HytrackError):
@@ -69,10 +68,11 @@ def warm_up(config: RunConfig) -> None:
     result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=True)
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorLimits.from_params(v), v.physics_dt_s
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
     )
     ic = config.initial
-    advance(pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b), (0.5, 0.0, 0.0, 0.0), constants, 1)
+    x0 = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+    advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1)
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
     controller_step(
@@ -102,7 +102,8 @@ def simulate(
         scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     tracker = config.tracker
     model = config.vehicle.model()
-    limits = ActuatorLimits.from_params(config.vehicle)
+    act = ActuatorModel.from_params(config.vehicle)
+    rotors = hover_rotors(config.vehicle)
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     dt_phys = config.vehicle.physics_dt_s
     substeps = config.substeps
@@ -126,10 +127,12 @@ def simulate(
                 f"tracker produced a non-finite command at t = {t_s:.6f} s: {command}"
             )
         applied = wire.command_roundtrip(command, scale) if quantize_wire else command
-        thrust, torque, _ = apply_limits(
-            applied.thrust_n, applied.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
+        # the actuators over the next period (none after the last sample: logged, not applied)
+        n = substeps if k < config.n_steps else 0
+        x_next, rotors, thrust, torque, flags = actuate(
+            x, rotors, applied.thrust_n, applied.torque_b_nm, model, act, dt_phys, n
         )
-        saturated = thrust != applied.thrust_n or torque != applied.torque_b_nm
+        saturated = flags != 0
         result.saturated_steps += saturated
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))
@@ -146,8 +149,7 @@ def simulate(
             )
         if on_step is not None:
             on_step(k, t_s, diag)
-        if k < config.n_steps:
-            x = propagate(x, thrust, torque, model, dt_phys, substeps)
+        x = x_next
         result.final_diagnostics = diag
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1

@@ -11,6 +11,9 @@ Model
   clamped to ``[0, max_thrust_n]`` (rotors only push) and each torque component to
   ``[-max, +max]`` independently. Without a thrust limit the thrust is still clamped to
   ``>= 0``; without a torque limit the torque passes unchanged.
+* **A quad-X rotor set instead** (``vehicle.actuators = "quadx"``, or ``vehicle.preset =
+  "iris"``): the command goes through the mixer to four rotors, each with a thrust range and a
+  first-order motor (:mod:`sitl.rotors`, where the saturation policy is): :func:`actuate`.
 * **Non-finite guard.** A command with any NaN or infinite component is not applied: thrust and
   torque both become zero (an untrustworthy command is dropped as a whole) and the returned flag
   says so, so that the caller can count and log it. NaN and inf therefore never reach eq. (2).
@@ -27,7 +30,10 @@ from typing import NamedTuple
 from flightctl import vec3
 from flightctl._jit import kernel
 from flightctl.vec3 import Vec3
-from sitl.params import VehicleParams
+from sitl.dynamics import State
+from sitl.integrate import propagate
+from sitl.params import VehicleModel, VehicleParams
+from sitl.rotors import QuadX, Rotors, lag, mix, wrench
 
 NO_LIMIT = math.inf
 """The kernel's value for an absent limit."""
@@ -115,3 +121,88 @@ def apply_limits(
         _clamp(torque_b_nm[2], -max_torque_nm[2], max_torque_nm[2]),
     )
     return (_clamp(thrust_n, 0.0, max_thrust_n), torque, False)
+
+
+FLAG_ROTOR_SATURATED = (1, 2, 4, 8)
+"""Bits of :func:`actuate`'s flags: rotor 1..4 asked for more than it makes (or below 0)."""
+FLAG_YAW_REDUCED = 16
+"""... the mixer gave up part of the yaw torque (:mod:`sitl.rotors`, policy 1) ..."""
+FLAG_THRUST_MOVED = 32
+"""... the collective thrust gave way to roll/pitch (policy 2) ..."""
+FLAG_ROLL_PITCH_REDUCED = 64
+"""... roll/pitch was scaled down, its direction kept (policy 3) ..."""
+FLAG_LIMITED = 128
+"""... ideal actuators: the thrust or a torque was clamped to its limit ..."""
+FLAG_NONFINITE = 256
+"""... the command was not finite and zero thrust and torque were applied."""
+
+
+class ActuatorModel(NamedTuple):
+    """What :func:`actuate` needs to know of the vehicle's actuators (kernel argument)."""
+
+    limits: ActuatorLimits
+    """Ideal actuators: the clamps of :func:`apply_limits`."""
+    quadx: bool
+    """A quad-X rotor set (:mod:`sitl.rotors`) instead of ideal actuators."""
+    rotors: QuadX
+
+    @classmethod
+    def from_params(cls, params: VehicleParams) -> ActuatorModel:
+        return cls(ActuatorLimits.from_params(params), params.actuators == "quadx", params.quadx)
+
+
+def hover_rotors(params: VehicleParams) -> Rotors:
+    """The rotor thrusts of a vehicle at rest in hover: each a quarter of ``m g`` [N]. A run
+    starts with its motors there (for ideal actuators they are not used)."""
+    f = 0.25 * params.mass_kg * params.gravity_m_s2
+    return (f, f, f, f)
+
+
+@kernel
+def actuate(
+    x: State,
+    rotors: Rotors,
+    thrust_n: float,
+    torque_b_nm: Vec3,
+    model: VehicleModel,
+    act: ActuatorModel,
+    dt_s: float,
+    n_steps: int,
+) -> tuple[State, Rotors, float, Vec3, int]:
+    """``n_steps`` physics steps of eq. (2) under the command ``(T, M)`` held over them:
+    ``(x, rotors, thrust_applied, torque_applied, flags)``.
+
+    Ideal actuators: :func:`apply_limits`, then :func:`sitl.integrate.propagate` with the
+    result (bit for bit the two calls); ``rotors`` passes through. Quad-X: the mixer
+    (:func:`sitl.rotors.mix`) once, then at each physics step the motors' lag
+    (:func:`sitl.rotors.lag`) and eq. (2) with the wrench of the step's mean rotor thrusts;
+    the thrust and torque "applied" are those the mixer commanded (what the motors approach).
+    ``flags`` are the ``FLAG_*`` bits.
+    """
+    if not (math.isfinite(thrust_n) and vec3.is_finite(torque_b_nm)):
+        thrust_n, torque_b_nm, flags = 0.0, ZERO3, FLAG_NONFINITE
+    else:
+        flags = 0
+    if not act.quadx:
+        lim = act.limits
+        thrust, torque, _ = apply_limits(thrust_n, torque_b_nm, lim.max_thrust_n, lim.max_torque_nm)
+        if thrust != thrust_n or torque != torque_b_nm:
+            flags |= FLAG_LIMITED
+        return propagate(x, thrust, torque, model, dt_s, n_steps), rotors, thrust, torque, flags
+    qx = act.rotors
+    f_cmd, mixed = mix(thrust_n, torque_b_nm, qx)
+    for i in range(4):
+        if mixed.rotor_saturated[i]:
+            flags |= FLAG_ROTOR_SATURATED[i]
+    if mixed.yaw_reduced:
+        flags |= FLAG_YAW_REDUCED
+    if mixed.thrust_moved:
+        flags |= FLAG_THRUST_MOVED
+    if mixed.roll_pitch_reduced:
+        flags |= FLAG_ROLL_PITCH_REDUCED
+    for _ in range(n_steps):
+        rotors, mean = lag(rotors, f_cmd, qx.motor_time_constant_s, dt_s)
+        T, M = wrench(mean, qx)
+        x = propagate(x, T, M, model, dt_s, 1)
+    T_cmd, M_cmd = wrench(f_cmd, qx)
+    return x, rotors, T_cmd, M_cmd, flags

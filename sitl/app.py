@@ -74,10 +74,9 @@ from hytrack.config import RunConfig
 from hytrack.sim import warm_up
 from logs import schemas
 from logs.writer import run_metadata
-from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
-from sitl.integrate import propagate
 
 log = logging.getLogger(__name__)
 
@@ -159,7 +158,9 @@ class Vehicle:
         ic = config.initial
         self.x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
         self.model = config.vehicle.model()
-        self.limits = ActuatorLimits.from_params(config.vehicle)
+        self.actuators = ActuatorModel.from_params(config.vehicle)
+        self.rotors = hover_rotors(config.vehicle)
+        """Thrust of each rotor [N] (quad-X, :mod:`sitl.rotors`; unused with ideal actuators)."""
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
         self.codec = wire.Codec(
             VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
@@ -173,7 +174,7 @@ class Vehicle:
         self.period_us = config.control_period_us
         self.substeps = config.substeps
         self.dt_phys = config.vehicle.physics_dt_s
-        self._step_constants = step_constants(self.model, self.scale, self.limits, self.dt_phys)
+        self._step_constants = step_constants(self.model, self.scale, self.actuators, self.dt_phys)
         self.k = 0  # control periods elapsed
         self.report = VehicleReport()
         self.writer: OffloadedWriter | None = None
@@ -389,14 +390,11 @@ class Vehicle:
 
     # -- physics and log -------------------------------------------------------------------
     def apply(self, command: Command, n_phys_steps: int) -> None:
-        thrust, torque, _ = apply_limits(
-            command.thrust_n,
-            command.torque_b_nm,
-            self.limits.max_thrust_n,
-            self.limits.max_torque_nm,
-        )
         start = time.perf_counter()
-        self.x = propagate(self.x, thrust, torque, self.model, self.dt_phys, n_phys_steps)
+        self.x, self.rotors, _, _, _ = actuate(
+            self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
+            self.actuators, self.dt_phys, n_phys_steps,
+        )  # fmt: skip
         self.report.time_physics_s += time.perf_counter() - start
 
     def log_truth(self, t_us: int) -> None:
@@ -417,7 +415,9 @@ class Vehicle:
         from them; the standard views and the ground-truth log come after the state has left.
         """
         start = time.perf_counter()
-        self.x, floats = advance(self.x, controls, self._step_constants, self.substeps)
+        self.x, self.rotors, floats, _ = advance(
+            self.x, self.rotors, controls, self._step_constants, self.substeps
+        )
         self.k += 1
         if not wire.floats_fit_the_wire(floats):
             self._report_divergence()

@@ -23,23 +23,24 @@ import numpy as np
 from flightctl._jit import kernel
 from flightctl.vec3 import Vec3
 from flightctl.wire import ActuatorScale, command_of_controls, state_to_wire_floats
-from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.actuators import ActuatorLimits, ActuatorModel, actuate
 from sitl.dynamics import State, unpack
-from sitl.integrate import propagate
 from sitl.params import VehicleModel
+from sitl.rotors import QuadX, Rotors
 
 WireFloats = tuple[
     float, float, float, float, float, float, float, float, float, float, float, float, float
 ]
 """The 13 ODOMETRY floats in float64, NED/FRD (:class:`flightctl.wire.OdometryFloats` order)."""
 
-N_CONSTANTS = 29
+N_CONSTANTS = 34
 """Length of :func:`step_constants`: m, J (9, rows), J^-1 (9), g, the thrust scale, the
-three torque scales, the thrust limit, the three torque limits, the physics step."""
+three torque scales, the thrust limit, the three torque limits, the physics step, then the
+actuators: quad-X (0/1), arm, rotor thrust limit, yaw coefficient, motor time constant."""
 
 
 def step_constants(
-    model: VehicleModel, scale: ActuatorScale, limits: ActuatorLimits, dt_s: float
+    model: VehicleModel, scale: ActuatorScale, act: ActuatorModel, dt_s: float
 ) -> np.ndarray:
     """What :func:`advance` holds constant over a run, as one float64 array.
 
@@ -47,11 +48,13 @@ def step_constants(
     field (about 3 us a call here), an array in a fraction of that. float64 holds every value
     exactly, so the kernel sees the same numbers.
     """
+    limits, r = act.limits, act.rotors
     values = (
         model.mass_kg, *model.J[0], *model.J[1], *model.J[2],
         *model.J_inv[0], *model.J_inv[1], *model.J_inv[2], model.gravity_m_s2,
         scale.thrust_scale_n, *scale.torque_scale_nm,
         limits.max_thrust_n, *limits.max_torque_nm, dt_s,
+        float(act.quadx), r.arm_m, r.max_rotor_thrust_n, r.yaw_coeff_m, r.motor_time_constant_s,
     )  # fmt: skip
     out = np.array(values, dtype=np.float64)
     assert out.shape == (N_CONSTANTS,)
@@ -66,22 +69,27 @@ def _row(c: np.ndarray, i: int) -> Vec3:
 @kernel
 def advance(
     x: State,
+    rotors: Rotors,
     controls: tuple[float, float, float, float],
     constants: np.ndarray,
     n_steps: int,
-) -> tuple[State, WireFloats]:
+) -> tuple[State, Rotors, WireFloats, int]:
     """HIL_ACTUATOR_CONTROLS ``controls[0..3]`` (checked, as sent) decoded to thrust [N] and
-    body torque [N m], through the actuator limits, held for ``n_steps`` RK4 steps of eq. (2);
-    the new state and its wire floats. ``constants``: :func:`step_constants`.
+    body torque [N m], through the actuators (:func:`sitl.actuators.actuate`: the limits, or
+    the quad-X mixer and motors), held for ``n_steps`` RK4 steps of eq. (2): the new state,
+    the rotors' thrusts, its wire floats and the actuators' flags. ``constants``:
+    :func:`step_constants`.
 
-    Equal, bit for bit, to ``command_from_actuator_fields``, ``apply_limits``, ``propagate``
-    and ``state_to_wire_floats(*unpack(x))`` called one by one.
+    Equal, bit for bit, to ``command_from_actuator_fields``, ``actuate`` and
+    ``state_to_wire_floats(*unpack(x))`` called one by one.
     """
     c = constants
     model = VehicleModel(c[0], (_row(c, 1), _row(c, 4), _row(c, 7)),
                          (_row(c, 10), _row(c, 13), _row(c, 16)), c[19])  # fmt: skip
+    act = ActuatorModel(
+        ActuatorLimits(c[24], _row(c, 25)), c[29] != 0.0, QuadX(c[30], c[31], c[32], c[33])
+    )
     thrust_n, torque_b_nm = command_of_controls(controls, c[20], _row(c, 21))
-    thrust, torque, _ = apply_limits(thrust_n, torque_b_nm, c[24], _row(c, 25))
-    x = propagate(x, thrust, torque, model, c[28], n_steps)
+    x, rotors, _, _, flags = actuate(x, rotors, thrust_n, torque_b_nm, model, act, c[28], n_steps)
     p_w, v_w, q_wb, omega_b = unpack(x)
-    return x, state_to_wire_floats(p_w, v_w, q_wb, omega_b)
+    return x, rotors, state_to_wire_floats(p_w, v_w, q_wb, omega_b), flags

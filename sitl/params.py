@@ -13,6 +13,7 @@ turns it into :class:`VehicleModel`, the plain tuple of floats the compiled kern
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
@@ -28,6 +29,25 @@ from flightctl.validation import (
     vector3,
 )
 from flightctl.vec3 import Mat3, Vec3
+from sitl.rotors import QuadX
+
+ACTUATORS = ("ideal", "quadx")
+"""``vehicle.actuators``: applied as commanded, or a quad-X rotor set (:mod:`sitl.rotors`)."""
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "iris": {
+        "actuators": "quadx",
+        "mass_kg": 1.5,
+        "arm_length_m": 0.25,
+        "rotor_max_thrust_n": 7.5,
+        "rotor_yaw_coeff_m": 0.016,
+        "motor_time_constant_s": 0.03,
+    },
+}
+"""``vehicle.preset``: named vehicles; keys given beside the preset override it. ``iris``: an
+Iris-class quad-X, 1.5 kg, the default inertia, 0.25 m arms, 7.5 N a rotor (30 N, a thrust to
+weight ratio of 2), 0.016 N m of yaw per newton, 30 ms motors: at hover it makes 2.6 N m of
+roll or pitch and 0.24 N m of yaw."""
 
 TABLE = "vehicle"
 """Name of the TOML table that holds these parameters; error messages use ``vehicle.<field>``."""
@@ -95,6 +115,18 @@ class VehicleParams:
     max_torque_nm
         Largest magnitude of the body torque about each body axis (x, y, z), N m; each > 0, or
         ``None`` for unlimited.
+    actuators
+        ``"ideal"``: the thrust and torque commanded are applied (within the limits above);
+        ``"quadx"``: four rotors on an X frame with a mixer and first-order motors
+        (:mod:`sitl.rotors`), whose limits are their own (the two above must be absent).
+    arm_length_m
+        Quad-X: centre of mass to each rotor, m; > 0.
+    rotor_max_thrust_n
+        Quad-X: largest thrust of one rotor, N; > 0.
+    rotor_yaw_coeff_m
+        Quad-X: a rotor's reaction torque per newton of its thrust, N m / N; > 0.
+    motor_time_constant_s
+        Quad-X: first-order lag of each motor, s; in [0, 1] (0: ideal motors).
     """
 
     mass_kg: float = 1.5
@@ -103,6 +135,11 @@ class VehicleParams:
     physics_rate_hz: float = 1000.0
     max_thrust_n: float | None = None
     max_torque_nm: Vec3 | None = None
+    actuators: str = "ideal"
+    arm_length_m: float = 0.25
+    rotor_max_thrust_n: float = 7.5
+    rotor_yaw_coeff_m: float = 0.016
+    motor_time_constant_s: float = 0.03
 
     def __post_init__(self) -> None:
         self.validate()
@@ -139,6 +176,24 @@ class VehicleParams:
             for value in torque:
                 require_range(value, name, 0.0, unit="N m on each axis", reason=unlimited)
             set_(self, "max_torque_nm", torque)
+        if self.actuators not in ACTUATORS:
+            raise ConfigError(
+                _name("actuators"), f"must be one of {ACTUATORS}, got {self.actuators!r}"
+            )
+        if self.actuators == "quadx":
+            for key in ("max_thrust_n", "max_torque_nm"):
+                if getattr(self, key) is not None:
+                    raise ConfigError(
+                        _name(key), 'must be absent with actuators = "quadx": the rotors set it'
+                    )
+        for key, unit in (("arm_length_m", "m"), ("rotor_max_thrust_n", "N"),
+                          ("rotor_yaw_coeff_m", "N m / N")):  # fmt: skip
+            set_(self, key, require_range(getattr(self, key), _name(key), 0.0, unit=unit))
+        tau = require_range(
+            self.motor_time_constant_s, _name("motor_time_constant_s"), 0.0, 1.0,
+            low_open=False, high_open=False, unit="s",
+        )  # fmt: skip
+        set_(self, "motor_time_constant_s", tau)
 
     @property
     def physics_dt_s(self) -> float:
@@ -154,8 +209,38 @@ class VehicleParams:
         with a :class:`ConfigError` naming them (a misspelt key must not silently fall back to a
         default).
         """
-        check_keys(table, [f.name for f in fields(cls)], TABLE)
+        check_keys(table, [f.name for f in fields(cls)] + ["preset"], TABLE)
+        table = dict(table)
+        preset = table.pop("preset", None)
+        if preset is not None:
+            if preset not in PRESETS:
+                raise ConfigError(
+                    _name("preset"), f"must be one of {sorted(PRESETS)}, got {preset!r}"
+                )
+            table = {**PRESETS[preset], **table}
         return cls(**table)
+
+    @property
+    def quadx(self) -> QuadX:
+        """The rotor set's constants for :mod:`sitl.rotors` (also for ideal actuators, unused)."""
+        return QuadX(
+            self.arm_length_m,
+            self.rotor_max_thrust_n,
+            self.rotor_yaw_coeff_m,
+            self.motor_time_constant_s,
+        )
+
+    def envelope(self) -> tuple[float, Vec3]:
+        """The largest collective thrust [N] and, at hover thrust, the largest torque about each
+        body axis [N m] the actuators make (``inf`` where unlimited)."""
+        if self.actuators == "ideal":
+            thrust = math.inf if self.max_thrust_n is None else self.max_thrust_n
+            torque = (math.inf,) * 3 if self.max_torque_nm is None else self.max_torque_nm
+            return thrust, torque  # type: ignore[return-value]
+        top, hover = self.rotor_max_thrust_n, 0.25 * self.mass_kg * self.gravity_m_s2
+        spread = 4.0 * min(hover, top - hover)  # two rotors up, two down, the sum kept
+        d = self.arm_length_m / math.sqrt(2.0)
+        return 4.0 * top, (d * spread, d * spread, self.rotor_yaw_coeff_m * spread)
 
     def model(self) -> VehicleModel:
         """The constants of eq. (2) for the kernels, with ``J^-1`` precomputed."""

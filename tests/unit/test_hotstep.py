@@ -7,8 +7,8 @@ import random
 
 from flightctl import wire
 from flightctl.tracker.core import Command
-from hytrack.config import load
-from sitl.actuators import ActuatorLimits, apply_limits
+from hytrack.config import build, load
+from sitl.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
 from sitl.integrate import propagate
@@ -45,11 +45,40 @@ def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
         substeps = 1 + i % 4
         expected_x = propagate(x, thrust, torque, model, 0.001, substeps)
         expected_f = wire.state_to_wire_floats(*unpack(expected_x))
-        constants = step_constants(model, scale, limits, 0.001)
-        got_x, got_f = advance(x, controls, constants, substeps)
+        act = ActuatorModel(limits, False, vehicle.quadx)
+        constants = step_constants(model, scale, act, 0.001)
+        rotors = hover_rotors(vehicle)
+        got_x, got_rotors, got_f, _ = advance(x, rotors, controls, constants, substeps)
         assert got_x == expected_x  # == on floats: bit for bit (no NaN here)
         assert got_f == expected_f
+        assert got_rotors == rotors  # ideal actuators: the rotors are not used
     assert saturated > 20, "the limits were not exercised"
+
+
+def test_advance_with_a_quadx_is_decode_actuate_and_wire_floats() -> None:
+    rng = random.Random(7)
+    vehicle = build({"vehicle": {"preset": "iris"}}, duration_s=1.0).vehicle
+    model = vehicle.model()
+    act = ActuatorModel.from_params(vehicle)
+    assert act.quadx
+    scale = wire.ActuatorScale(30.0, (2.6, 2.6, 0.24))
+    sender, receiver = wire.Codec(1, 191), wire.Codec(1, 1)
+    constants = step_constants(model, scale, act, 0.001)
+    rotors = hover_rotors(vehicle)
+    for _ in range(50):
+        x = pack((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0),
+                 tuple(rng.uniform(-2, 2) for _ in range(3)))  # fmt: skip
+        command = Command(rng.uniform(5, 32), tuple(rng.uniform(-3, 3) for _ in range(3)))
+        _, fields = receiver.parse_hot(
+            sender.pack(wire.actuator_controls(4000, command, True, True, scale))
+        )
+        _, decoded, _, _ = wire.command_from_actuator_fields(fields, scale)
+        _, controls, _, _ = wire.controls_from_actuator_fields(fields)
+        want = actuate(x, rotors, decoded.thrust_n, decoded.torque_b_nm, model, act, 0.001, 4)
+        got_x, got_rotors, got_f, flags = advance(x, rotors, controls, constants, 4)
+        assert (got_x, got_rotors, flags) == (want[0], want[1], want[4])
+        assert got_f == wire.state_to_wire_floats(*unpack(want[0]))
+        rotors = got_rotors
 
 
 def test_the_flat_state_is_the_logged_state_record() -> None:
