@@ -14,19 +14,17 @@ import json
 import os
 import re
 import struct
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import orjson
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 
 from logs import schemas
+from logs.scan import Batch, ScanError, ScanResult, scan
 
 __all__ = ["LogData", "LogReadError", "TopicData", "read_log", "summary_message_counts"]
 
@@ -223,8 +221,13 @@ def _field_getter(path: str) -> Any:
     return get
 
 
-def _records(stream: Any) -> Iterator[Any]:
-    return StreamReader(stream, validate_crcs=True, record_size_limit=2**31).records
+def _dicts(values: Any, topic: str) -> list[dict[str, Any]]:
+    """A batch's messages as dicts (CDR structured arrays converted field by field)."""
+    if not isinstance(values, np.ndarray):
+        return list(values)
+    names = values.dtype.names or ()
+    columns = [values[name].tolist() for name in names]
+    return [dict(zip(names, row, strict=True)) for row in zip(*columns, strict=True)]
 
 
 def read_log(path: str | os.PathLike[str]) -> LogData:
@@ -232,7 +235,8 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
 
     Works on complete files and on files whose writer died (no summary, no footer, possibly a
     partial last record): those are read up to the last complete record and flagged
-    ``truncated``.
+    ``truncated``. Holds the whole log in memory: for tests and short logs; ``hytrack review``
+    streams (:mod:`logs.scan`).
 
     Parameters
     ----------
@@ -249,93 +253,45 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
         If the file is missing, unreadable, not an MCAP file, or breaks before its header.
     """
     p = Path(path)
+    result = ScanResult()
+    parts: dict[str, list[Batch]] = {}
     try:
-        stream = open(p, "rb")  # noqa: SIM115 (closed below)
-    except FileNotFoundError:
-        raise LogReadError(f"no such file: {p}") from None
-    except IsADirectoryError:
-        raise LogReadError(f"is a directory, not an MCAP file: {p}") from None
+        for batch in scan(p, result):
+            parts.setdefault(batch.topic, []).append(batch)
+    except ScanError as e:
+        raise LogReadError(str(e)) from None
     except OSError as e:
-        raise LogReadError(f"cannot open {p}: {e.strerror or e}") from None
-
-    schema_names: dict[int, str] = {}
-    channels: dict[int, Channel] = {}
-    raw: dict[int, list[tuple[int, Message]]] = {}  # (position in the file, message)
-    n_messages = 0
-    metadata: dict[str, dict[str, str]] = {}
-    attachments: dict[str, bytes] = {}
-    header: Header | None = None
-    footer_seen = False
-    stop_reason: str | None = None
-    with stream:
-        try:
-            for record in _records(stream):
-                if isinstance(record, Message):
-                    raw.setdefault(record.channel_id, []).append((n_messages, record))
-                    n_messages += 1
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                    raw.setdefault(record.id, [])
-                elif isinstance(record, Schema):
-                    schema_names[record.id] = record.name
-                elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Attachment):
-                    attachments[record.name] = bytes(record.data)
-                elif isinstance(record, Header):
-                    header = record
-                elif isinstance(record, Footer):
-                    footer_seen = True
-        except InvalidMagic as e:
-            if header is None:
-                raise LogReadError(f"not an MCAP file: {p} ({e})") from None
-            stop_reason = f"bad magic: {e}"
-        except EndOfFile:
-            stop_reason = "file ends inside a record (the writer did not finish the file)"
-        except (McapError, ValueError, struct.error, UnicodeDecodeError) as e:
-            # ValueError covers CRC mismatches and zstd decompression errors.
-            stop_reason = f"corrupt record: {type(e).__name__}: {e}"
-        except OSError as e:
-            raise LogReadError(f"cannot read {p}: {e.strerror or e}") from None
-    if header is None:
-        raise LogReadError(f"not a readable MCAP file (no header): {p}")
-    if footer_seen and stop_reason is not None:
-        stop_reason = f"after the footer: {stop_reason}"
-    elif not footer_seen and stop_reason is None:
-        stop_reason = "no footer (the writer did not finish the file)"
-
+        raise LogReadError(f"cannot read {p}: {e.strerror or e}") from None
     topics: dict[str, TopicData] = {}
-    for cid, indexed in raw.items():
-        channel = channels.get(cid)
-        if channel is None:  # a message before its channel: only in a corrupt file
-            continue
-        if channel.message_encoding != schemas.MESSAGE_ENCODING:
-            raise LogReadError(
-                f"{p}: topic {channel.topic} uses message encoding "
-                f"{channel.message_encoding!r}; only JSON is supported"
-            )
-        indexed.sort(key=lambda im: im[1].log_time)  # stable: file order among equal times
-        msgs = [m for _, m in indexed]
-        try:
-            decoded = [_loads(m.data) for m in msgs]
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:  # orjson's is a subclass
-            raise LogReadError(f"{p}: topic {channel.topic} holds invalid JSON: {e}") from None
-        topics[channel.topic] = TopicData(
-            log_time_ns=np.fromiter((m.log_time for m in msgs), np.int64, len(msgs)),
-            publish_time_ns=np.fromiter((m.publish_time for m in msgs), np.int64, len(msgs)),
-            sequence=np.fromiter((m.sequence for m in msgs), np.int64, len(msgs)),
-            messages=decoded,
-            schema_name=schema_names.get(channel.schema_id, ""),
-            file_index=np.fromiter((i for i, _ in indexed), np.int64, len(indexed)),
+    for topic, schema_name in result.topics.items():
+        batches = parts.get(topic, [])
+
+        def cat(name: str, batches: list[Batch] = batches) -> np.ndarray:
+            if not batches:
+                return np.empty(0, np.int64)
+            return np.concatenate([getattr(b, name) for b in batches])
+
+        log_t, pub_t, seq, index = (
+            cat(n) for n in ("log_time_ns", "publish_time_ns", "sequence", "file_index")
+        )
+        messages = [m for b in batches for m in _dicts(b.values, topic)]
+        order = np.argsort(log_t, kind="stable")  # file order among equal times
+        topics[topic] = TopicData(
+            log_time_ns=log_t[order],
+            publish_time_ns=pub_t[order],
+            sequence=seq[order],
+            messages=[messages[i] for i in order.tolist()],
+            schema_name=schema_name,
+            file_index=index[order],
         )
     return LogData(
         path=p,
         topics=topics,
-        metadata=metadata,
-        attachments=attachments,
-        truncated=stop_reason is not None,
-        stop_reason=stop_reason,
-        library=header.library,
+        metadata=result.metadata,
+        attachments=result.attachments,
+        truncated=result.truncated,
+        stop_reason=result.stop_reason,
+        library=result.library,
     )
 
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
+from logs.cdr import CdrLayout, is_numeric_schema, layout_from_schema
+
 JsonSchema = dict[str, Any]
 
 # ---------------------------------------------------------------------------------------------
@@ -54,6 +56,9 @@ BODY_FRAME_ID = "base_link"
 
 #: Name of the single MCAP metadata record of a run.
 RUN_METADATA_NAME = "hytrack.run"
+#: Metadata record the writer adds when it finishes a file: ``summary_json``, the review
+#: summary computed from every message written (``logs.runstats``).
+SUMMARY_METADATA_NAME = "hytrack.summary"
 #: Keys the writer expects in the ``hytrack.run`` metadata record (all values are strings).
 RUN_METADATA_KEYS = ("config_json", "hytrack", "python", "numpy", "numba", "mcap", "command")
 #: Name and media type of the single attachment: the resolved config as TOML text.
@@ -64,6 +69,8 @@ WORLD_FRAME_ID = "world"
 
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
+CDR_MESSAGE_ENCODING = "cdr"
+CDR_SCHEMA_ENCODING = "ros2msg"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -352,23 +359,46 @@ class TopicSpec:
     topic : str
         MCAP channel topic, e.g. ``"/vehicle/state"``.
     schema_name : str
-        MCAP schema name (the schema's ``title``), e.g. ``"hytrack.VehicleState"``.
+        MCAP schema name: ``hytrack/msg/VehicleState`` for the numeric hytrack topics (ROS 2
+        naming, CDR), the schema's ``title`` for the JSON ones (``foxglove.PoseInFrame``).
     schema : dict
-        The JSON Schema of the messages of this topic.
+        The JSON Schema of the messages of this topic: the one definition of its fields
+        (the CDR layout of a numeric topic is derived from it, :mod:`logs.cdr`).
     """
 
     topic: str
     schema_name: str
     schema: JsonSchema = field(repr=False)
+    layout: CdrLayout | None = field(default=None, repr=False, compare=False)
+    """The CDR layout of a numeric topic (message encoding ``cdr``); None for a JSON one."""
+
+    @property
+    def message_encoding(self) -> str:
+        return CDR_MESSAGE_ENCODING if self.layout is not None else MESSAGE_ENCODING
+
+    @property
+    def schema_encoding(self) -> str:
+        return CDR_SCHEMA_ENCODING if self.layout is not None else SCHEMA_ENCODING
 
     @property
     def schema_bytes(self) -> bytes:
-        """The schema as the UTF-8 JSON bytes stored in the MCAP schema record."""
+        """The schema as stored in the MCAP schema record: ros2msg text or JSON Schema."""
+        if self.layout is not None:
+            return self.layout.ros2msg().encode()
         return json.dumps(self.schema, separators=(",", ":")).encode()
 
 
+def _ros2_name(title: str) -> str:
+    """``hytrack.VehicleState`` -> ``hytrack/msg/VehicleState`` (ROS 2 type naming)."""
+    package, _, name = title.partition(".")
+    return f"{package}/msg/{name}"
+
+
 def _spec(topic: str, schema: JsonSchema) -> TopicSpec:
-    return TopicSpec(topic=topic, schema_name=schema["title"], schema=schema)
+    title = schema["title"]
+    if title.startswith("hytrack.") and is_numeric_schema(schema):
+        return TopicSpec(topic, _ros2_name(title), schema, layout_from_schema(schema))
+    return TopicSpec(topic=topic, schema_name=title, schema=schema)
 
 
 #: Every topic of a hytrack log, in registration order.

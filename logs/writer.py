@@ -30,23 +30,26 @@ topic on this machine.
 from __future__ import annotations
 
 import json
+import math
 import operator
 import os
 import shlex
 import struct
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
 
+import numpy as np
 import orjson
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
+from logs.runstats import RunStats
 
 __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 
@@ -55,6 +58,8 @@ _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
 CHUNK_SIZE = 32 * 1024
 """Bytes of messages per chunk. Closing a chunk compresses it in the writing thread: 32 KiB
 takes well under a millisecond, where mcap's default 1 MiB stalled a real-time loop ~10 ms."""
+_STATS_BATCH = 4096
+"""Messages of a topic handed to the statistics at once (numpy over a batch, not a loop)."""
 _FREE_TEXT_TOPICS = frozenset({schemas.LOG, schemas.LINK_EVENT})
 """Topics whose strings are free text, encoded by the standard library (``allow_nan=False``)."""
 
@@ -138,6 +143,16 @@ def _strict_json(message: Mapping[str, Any]) -> str:
     return json.dumps(message, separators=(",", ":"), allow_nan=False, default=_to_builtin)
 
 
+def _builtin_tree(message: Any) -> Any:
+    """``message`` with numpy arrays and scalars as lists and Python numbers (for validation)."""
+    if isinstance(message, Mapping):
+        return {k: _builtin_tree(v) for k, v in message.items()}
+    if isinstance(message, list | tuple):
+        return [_builtin_tree(v) for v in message]
+    tolist = getattr(message, "tolist", None)
+    return tolist() if tolist is not None else message
+
+
 def _to_builtin(obj: Any) -> Any:
     """JSON fallback for numpy arrays and scalars (anything with ``tolist``)."""
     tolist = getattr(obj, "tolist", None)
@@ -165,6 +180,10 @@ class TelemetryWriter:
         Uncompressed bytes per chunk (:data:`CHUNK_SIZE`).
     validate : bool
         Check every message against its schema before writing (slow; for tests and debugging).
+    stats : bool
+        Keep the review summary of what is written (:class:`logs.runstats.RunStats`, constant
+        memory) and store it in the ``hytrack.summary`` metadata record when the file is
+        finished, so ``hytrack review`` needs no second read of the log.
     clock : callable
         Wall clock for the flush interval, ``time.monotonic`` by default [s].
 
@@ -184,6 +203,7 @@ class TelemetryWriter:
         chunk_size: int = CHUNK_SIZE,
         validate: bool = False,
         clock: Callable[[], float] = time.monotonic,
+        stats: bool = True,
     ) -> None:
         if not callable(getattr(Writer, "flush", None)):  # pragma: no cover - old mcap
             raise RuntimeError(
@@ -199,6 +219,10 @@ class TelemetryWriter:
         self.flush_interval_s = float(flush_interval_s)
         self._validate = validate
         self._clock = clock
+        self._stats = RunStats() if stats else None
+        self._batches: dict[str, tuple[list[int], list[Any]]] = {
+            t: ([], []) for t in schemas.TOPICS
+        }
         self._closed = False
         self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
@@ -221,10 +245,10 @@ class TelemetryWriter:
             for spec in schemas.TOPICS.values():
                 if spec.schema_name not in schema_ids:
                     schema_ids[spec.schema_name] = self._writer.register_schema(
-                        spec.schema_name, schemas.SCHEMA_ENCODING, spec.schema_bytes
+                        spec.schema_name, spec.schema_encoding, spec.schema_bytes
                     )
                 self._channel_ids[spec.topic] = self._writer.register_channel(
-                    spec.topic, schemas.MESSAGE_ENCODING, schema_ids[spec.schema_name]
+                    spec.topic, spec.message_encoding, schema_ids[spec.schema_name]
                 )
             # Sequence numbers per channel (MCAP Message.sequence), to spot gaps.
             self._sequence = dict.fromkeys(self._channel_ids.values(), 0)
@@ -259,25 +283,31 @@ class TelemetryWriter:
         log_time_ns : int
             Simulated time of the message [ns], >= 0; also used as publish time.
         message : dict
-            The message; numpy arrays and scalars are accepted and stored as JSON numbers.
+            The message; numpy arrays and scalars are accepted. Numeric hytrack topics are
+            encoded as CDR (:mod:`logs.cdr`), the others as JSON.
 
         Raises
         ------
         ValueError
             Unknown topic, a non-finite number (NaN or infinity) anywhere in the message, a
-            negative or non-integer time, a message that breaks its schema (with
-            ``validate=True``), or a closed writer.
+            negative or non-integer time, a message that breaks its schema (a missing or extra
+            field; anything with ``validate=True``), or a closed writer.
         TypeError
-            A value JSON cannot represent.
+            A value the encoding cannot represent.
         """
-        try:
-            channel_id = self._channel_ids[topic]
-        except KeyError:
-            raise ValueError(
-                f"unknown telemetry topic {topic!r}; known topics: {', '.join(self._channel_ids)}"
-            ) from None
-        if self._closed:
-            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        spec = self._check(topic)
+        if self._validate:
+            problems = schemas.validate_message(topic, _builtin_tree(message))
+            if problems:
+                raise ValueError(f"{topic}: message breaks its schema: " + "; ".join(problems))
+        layout = spec.layout
+        if layout is not None:
+            try:
+                values = layout.flatten(message)
+            except ValueError as e:
+                raise ValueError(f"{topic}: message breaks its schema: {e}") from None
+            self.write_values(topic, log_time_ns, values)
+            return
         try:
             if topic in _FREE_TEXT_TOPICS:  # text could hold "null": the strict, slower encoder
                 data = _strict_json(message).encode()
@@ -291,20 +321,76 @@ class TelemetryWriter:
             ) from None
         except TypeError as e:
             raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
-        if self._validate:  # check what lands in the file (numpy arrays become lists)
-            problems = schemas.validate_message(topic, json.loads(data))
-            if problems:
-                raise ValueError(f"{topic}: message breaks its schema: " + "; ".join(problems))
+        self._add(topic, log_time_ns, data, orjson.loads(data) if self._stats else None)
+
+    def write_values(self, topic: str, log_time_ns: int, values: Sequence[Any]) -> None:
+        """Append one message of a CDR topic given as its flat values (schema order, arrays
+        spread: :attr:`logs.cdr.CdrLayout.fields`): one ``struct.pack``. Same refusals as
+        :meth:`write`."""
+        spec = self._check(topic)
+        layout = spec.layout
+        if layout is None:
+            raise ValueError(f"{topic} is a JSON topic: write it with write()")
+        floats = [v for v in values if v.__class__ is float]
+        if not math.isfinite(sum(floats)) and not all(map(math.isfinite, floats)):
+            raise ValueError(
+                f"{topic} at t = {log_time_ns} ns: non-finite number (NaN or infinity)"
+            )
+        try:
+            data = layout.pack(values)
+        except struct.error as e:
+            raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
+        self._add(topic, log_time_ns, data, None)
+
+    def _check(self, topic: str) -> schemas.TopicSpec:
+        spec = schemas.TOPICS.get(topic)
+        if spec is None or topic not in self._channel_ids:
+            raise ValueError(
+                f"unknown telemetry topic {topic!r}; known topics: {', '.join(self._channel_ids)}"
+            )
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        return spec
+
+    def _add(self, topic: str, log_time_ns: int, data: bytes, decoded: Any) -> None:
         if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
             # checked before mcap sees it: a bad time would corrupt the open chunk
             log_time_ns = _checked_time(topic, log_time_ns)
+        channel_id = self._channel_ids[topic]
         seq = self._sequence[channel_id] + 1
         self._sequence[channel_id] = seq
         self._append(channel_id, log_time_ns, data, seq)
         self.message_count += 1
+        if self._stats is not None:
+            batch = self._batches[topic]
+            batch[0].append(log_time_ns)
+            batch[1].append(data if decoded is None else decoded)
+            if len(batch[0]) >= _STATS_BATCH:
+                self._feed_stats(topic)
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)
+
+    def _feed_stats(self, topic: str) -> None:
+        assert self._stats is not None
+        times, items = self._batches[topic]
+        if not times:
+            return
+        layout = schemas.TOPICS[topic].layout
+        values = np.frombuffer(b"".join(items), layout.dtype) if layout is not None else items
+        self._stats.feed(topic, np.asarray(times, dtype=np.int64), values)
+        self._batches[topic] = ([], [])
+
+    @property
+    def stats(self) -> RunStats | None:
+        """The statistics of what was written so far (after :meth:`flush_stats`), or None."""
+        return self._stats
+
+    def flush_stats(self) -> None:
+        """Feed the statistics every message written so far."""
+        if self._stats is not None:
+            for topic in self._batches:
+                self._feed_stats(topic)
 
     def write_log(
         self,
@@ -336,6 +422,10 @@ class TelemetryWriter:
             return
         self._closed = True
         try:
+            if self._stats is not None:
+                self.flush_stats()
+                summary = json.dumps(self._stats.summary(), allow_nan=False)
+                self._writer.add_metadata(schemas.SUMMARY_METADATA_NAME, {"summary_json": summary})
             self._writer.finish()
         finally:
             self._stream.close()

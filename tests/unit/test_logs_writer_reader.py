@@ -153,22 +153,29 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         assert spec.topic == topic
         assert schemas.check_schema(spec.schema) == [], topic
         assert spec.schema["type"] == "object"
-        assert spec.schema["title"] == spec.schema_name
-        assert json.loads(spec.schema_bytes) == spec.schema
+        if spec.layout is None:  # JSON: the schema record is the JSON Schema
+            assert spec.schema["title"] == spec.schema_name
+            assert json.loads(spec.schema_bytes) == spec.schema
+        else:  # CDR: ROS 2 naming, the ros2msg text derived from the JSON Schema
+            assert spec.schema_name == spec.schema["title"].replace(".", "/msg/")
+            text = spec.schema_bytes.decode("ascii")
+            assert [line.split()[1] for line in text.splitlines() if line[:1] != "#"] == list(
+                spec.schema["properties"]
+            )
         for name, prop in spec.schema["properties"].items():
             assert "type" in prop or "oneOf" in prop, (topic, name)
     names = {t: s.schema_name for t, s in schemas.TOPICS.items()}
-    assert names["/vehicle/state"] == "hytrack.VehicleState"
-    assert names["/reference"] == "hytrack.Reference"
-    assert names["/command"] == "hytrack.Command"
-    assert names["/tracker"] == "hytrack.TrackerDiagnostics"
+    assert names["/vehicle/state"] == "hytrack/msg/VehicleState"
+    assert names["/reference"] == "hytrack/msg/Reference"
+    assert names["/command"] == "hytrack/msg/Command"
+    assert names["/tracker"] == "hytrack/msg/TrackerDiagnostics"
     assert names["/events/jump"] == "hytrack.JumpEvent"
     assert names["/vehicle/pose"] == names["/reference/pose"] == "foxglove.PoseInFrame"
     assert names["/log"] == "foxglove.Log"
     assert names["/tf"] == "foxglove.FrameTransform"
-    assert names["/sitl/ground_truth"] == "hytrack.VehicleState"
-    assert names["/sitl/timing"] == "hytrack.VehicleTiming"
-    assert names["/ctl/timing"] == "hytrack.ControllerTiming"
+    assert names["/sitl/ground_truth"] == "hytrack/msg/VehicleState"
+    assert names["/sitl/timing"] == "hytrack/msg/VehicleTiming"
+    assert names["/ctl/timing"] == "hytrack/msg/ControllerTiming"
     assert names["/link"] == "hytrack.LinkEvent"
     # the vehicle's ground truth has the controller's state schema: one schema record in a file
     assert schemas.TOPICS["/sitl/ground_truth"].schema is schemas.TOPICS["/vehicle/state"].schema
@@ -176,7 +183,7 @@ def test_every_topic_has_a_well_formed_schema() -> None:
 
 def test_hytrack_schemas_are_closed_and_documented() -> None:
     for spec in schemas.TOPICS.values():
-        if not spec.schema_name.startswith("hytrack."):
+        if not spec.schema["title"].startswith("hytrack."):
             continue
         props = spec.schema["properties"]
         assert spec.schema["required"] == list(props)
@@ -301,7 +308,7 @@ def test_metadata_and_attachment(tmp_path: Path) -> None:
     path = tmp_path / "meta.mcap"
     write_sample_log(path, steps=1)
     log = read_log(path)
-    assert list(log.metadata) == ["hytrack.run"]
+    assert list(log.metadata) == ["hytrack.run", "hytrack.summary"]
     run = log.run_metadata
     assert set(run) == {"config_json", "hytrack", "python", "numpy", "numba", "mcap", "command"}
     assert all(isinstance(v, str) for v in run.values())
@@ -546,7 +553,7 @@ def test_docs_list_every_field_of_every_topic() -> None:
     for topic, spec in schemas.TOPICS.items():
         heading = f"### `{topic}`"
         assert heading in doc or f", `{topic}`" in doc, topic
-        if not spec.schema_name.startswith("hytrack."):
+        if not spec.schema["title"].startswith("hytrack."):
             continue
         section = doc.split(heading, 1)[1].split("\n### ", 1)[0]
         assert spec.schema_name in section.splitlines()[0], topic
