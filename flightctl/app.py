@@ -104,6 +104,8 @@ class ControllerOptions:
     ports: PairPorts = field(default_factory=PairPorts)
     lockstep: bool = True
     log_path: Path | None = None
+    log_spool_only: bool = False
+    """Keep the log's spool for another process to write from (``hytrack fly``'s run.mcap)."""
     arm_on_start: bool = False
     origin: GeodeticOrigin = field(default_factory=GeodeticOrigin)
     """Geodetic origin of the paper frame, for GLOBAL_POSITION_INT and HOME_POSITION."""
@@ -655,6 +657,7 @@ class Controller:
                 metadata=run_metadata(self.config.to_dict(), ["hytrack", "ctl"]),
                 config_toml=self.config.to_toml(),
                 name="controller",
+                spool_only=self.options.log_spool_only,
             )
         try:
             with cyclic_gc_paused():

@@ -41,7 +41,7 @@ from typing import IO, Any
 
 from flightctl.errors import HytrackError
 from flightctl.logspool import HEADER as _HEADER
-from flightctl.logspool import read_exact
+from flightctl.logspool import read_exact, spool_path
 from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
 from logs import schemas
 
@@ -50,8 +50,11 @@ FLUSH_INTERVAL_S = 0.05
 _FLUSH_BYTES = 1 << 16
 _PIPE_BYTES = 1 << 20
 
-_OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = b"OSVWLC"
-_RULES = ("paper", "measured")
+OPEN, STEP, STATE, WRITE, LOG, CLOSE = b"OSVWLC"
+"""Record kinds (the log process adds its end record, :data:`flightctl.logspool.END`)."""
+_OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = OPEN, STEP, STATE, WRITE, LOG, CLOSE
+RULES = ("paper", "measured")
+_RULES = RULES
 
 
 class LogSinkError(HytrackError):
@@ -61,6 +64,11 @@ class LogSinkError(HytrackError):
 # --- the step record ------------------------------------------------------------------------
 
 _SIZES = {"Vec3": 3, "Quat": 4, "float": 1, "int": 1, "bool": 1}
+
+
+def record_layout(cls: type) -> list[tuple[str, str, int]]:
+    """``(field, type, width)`` of a dataclass in the step record, in order."""
+    return _layout(cls)
 
 
 def _layout(cls: type) -> list[tuple[str, str, int]]:
@@ -123,6 +131,9 @@ def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes]
 
 
 _STEP_RECORD, _pack_step, _unpack_step = _step_codec()
+STEP_RECORD = _STEP_RECORD
+"""``<qB{STEP_WIDTH}d``: ``t_us``, the jump rule's index in :data:`RULES`, the step's floats."""
+STEP_WIDTH = (STEP_RECORD.size - 9) // 8
 
 
 def step_objects(
@@ -146,6 +157,19 @@ def _state_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes
 
 _STATE_RECORD, _pack_state, _unpack_state = _state_codec()
 _STATE_TOPICS = (schemas.GROUND_TRUTH, schemas.VEHICLE_STATE)
+STATE_RECORD, STATE_TOPICS = _STATE_RECORD, _STATE_TOPICS
+_TIME = struct.Struct("<q")
+
+
+def record_time_ns(kind: int, payload: bytes) -> int:
+    """The log time [ns] of a record's messages (the order of a merge)."""
+    if kind in (STEP, STATE):
+        return _TIME.unpack_from(payload)[0] * 1000
+    if kind == WRITE:
+        return int(pickle.loads(payload)[1])
+    if kind == LOG:
+        return int(pickle.loads(payload)[0])
+    return -1
 
 
 # --- the producer side ----------------------------------------------------------------------
@@ -162,6 +186,10 @@ class OffloadedWriter:
         As for :class:`~logs.writer.TelemetryWriter`.
     name
         Who writes, for the child's messages (``"controller"``, ``"vehicle"``).
+    spool_only
+        The log process keeps the spool (``<path>.spool``) and writes no MCAP file: another
+        process writes the log from it while the run goes on (``hytrack fly``'s ``run.mcap``,
+        :mod:`flightctl.runlog`); ``path`` itself is never created.
     """
 
     def __init__(
@@ -171,11 +199,12 @@ class OffloadedWriter:
         metadata: dict[str, str],
         config_toml: str | None,
         name: str,
+        spool_only: bool = False,
     ) -> None:
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.path.write_bytes(b"")
+            (spool_path(self.path) if spool_only else self.path).write_bytes(b"")
         except OSError as exc:
             raise LogSinkError(f"cannot write the log {self.path}: {exc.strerror}") from None
         self._proc = subprocess.Popen(
@@ -190,7 +219,8 @@ class OffloadedWriter:
         self._next_flush = time.monotonic() + FLUSH_INTERVAL_S
         self.error: str | None = None
         """Why the log process stopped taking records (None while all is well)."""
-        self._record(_OPEN, pickle.dumps((str(self.path), metadata, config_toml, name)))
+        opening = (str(self.path), metadata, config_toml, name, spool_only)
+        self._record(_OPEN, pickle.dumps(opening))
         self.flush()
 
     def log_step(
@@ -298,74 +328,20 @@ def _grow_pipe(pipe: IO[bytes]) -> None:
 
 
 def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = False) -> Path:
-    """Write the MCAP log that a spool file describes; remove the spool; the log's path.
+    """Write the MCAP log that a spool file describes, in one streaming pass (constant
+    memory, :func:`flightctl.runlog.write_log`); remove the spool; the log's path.
 
     ``recovered``: the spool was left by a log process that did not finish (``--recover``).
     """
-    from flightctl.steplog import log_step
-    from flightctl.telemetry import vehicle_state_message
-    from logs.writer import TelemetryWriter
+    from flightctl.runlog import write_log
 
+    spool = Path(spool)
     with open(spool, "rb") as stream:
         header = read_exact(stream, _HEADER.size)
         payload = None if header is None else read_exact(stream, _HEADER.unpack(header)[0])
-        if header is None or header[4] != _OPEN or payload is None:
-            raise LogSinkError(f"{spool}: not a hytrack log spool")
-        path, metadata, config_toml, name = pickle.loads(payload)
-        refused = 0
-        last_t_ns = 0
-        with TelemetryWriter(path, metadata=metadata, config_toml=config_toml) as writer:
-            clean = False
-            while True:
-                header = read_exact(stream, _HEADER.size)
-                if header is None:
-                    break
-                size, kind = _HEADER.unpack(header)
-                payload = read_exact(stream, size)
-                if payload is None:
-                    break
-                if kind == _CLOSE:
-                    clean = True
-                    break
-                try:
-                    if kind == _STEP:
-                        t_us, rule, *floats = _STEP_RECORD.unpack(payload)
-                        state, ref, command, applied, diag = _unpack_step(floats)
-                        last_t_ns = t_us * 1000
-                        log_step(writer, t_us, state, ref, command, applied, diag, _RULES[rule])
-                    elif kind == _STATE:
-                        t_us, topic, *f = _STATE_RECORD.unpack(payload)
-                        last_t_ns = t_us * 1000
-                        message = vehicle_state_message(t_us / 1e6, _unpack_state(f))
-                        writer.write(_STATE_TOPICS[topic], last_t_ns, message)
-                    elif kind == _WRITE:
-                        topic, t_ns, message = pickle.loads(payload)
-                        last_t_ns = max(last_t_ns, t_ns)
-                        writer.write(topic, t_ns, message)
-                    elif kind == _LOG:
-                        t_ns, level, text, log_name = pickle.loads(payload)
-                        writer.write_log(t_ns, level, text, name=log_name or name)
-                except (ValueError, TypeError) as exc:
-                    refused += 1
-                    if refused <= 100:
-                        writer.write_log(
-                            last_t_ns, schemas.LogLevel.ERROR, f"refused: {exc}", name="logsink"
-                        )
-            if recovered:
-                writer.write_log(
-                    last_t_ns,
-                    schemas.LogLevel.ERROR,
-                    f"recovered from {Path(spool).name}: the log process of the {name} process"
-                    " did not finish it",
-                    name="logsink",
-                )
-            elif not clean:
-                writer.write_log(
-                    last_t_ns,
-                    schemas.LogLevel.ERROR,
-                    f"the {name} process ended without closing its log (killed?): the log ends"
-                    " with the last records it sent",
-                    name="logsink",
-                )
-    Path(spool).unlink()
-    return Path(path)
+    if header is None or header[4] != _OPEN or payload is None:
+        raise LogSinkError(f"{spool}: not a hytrack log spool")
+    path = Path(pickle.loads(payload)[0])
+    write_log([spool], path, recovered=recovered)
+    spool.unlink()
+    return path

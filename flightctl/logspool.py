@@ -1,12 +1,15 @@
 """The log process of a pair process: ``python -m flightctl.logspool`` (standard library only).
 
 Started by :class:`flightctl.logsink.OffloadedWriter`. While the run lasts it only copies the
-records arriving on stdin to ``<log path>.spool``, next to the log: no imports beyond the
+records arriving on stdin to ``<log path>.spool``, next to the log (ending it with an end
+record when its input ends): no imports beyond the
 standard library and next to no CPU, so it neither slows the control loop nor delays its
 start (measured: a log process that wrote MCAP during a lockstep flight slowed the pair down
 2-3x on these 2-CPU machines, even from the other CPU). When the input ends (the producer's
 close record, or its death) it writes the MCAP file from the spool
-(:func:`flightctl.logsink.write_log_from_spool`) and removes the spool.
+(:func:`flightctl.logsink.write_log_from_spool`, one streaming pass) and removes the spool;
+unless the spool is to be kept (``hytrack fly``: the launcher writes ``run.mcap`` from both
+processes' spools as the flight goes on, :mod:`flightctl.runlog`).
 
 ``python -m flightctl.logspool --recover SPOOL...`` writes the logs of spools left by a log
 process that was itself killed.
@@ -28,6 +31,10 @@ SPOOL_SUFFIX = ".spool"
 HEADER = struct.Struct("<IB")
 """Record header: payload length [bytes], kind (the kinds: flightctl.logsink)."""
 OPEN = ord("O")
+END = ord("E")
+"""The log process's last record in a spool: its input ended (the producer's close record
+before it, or the producer's death)."""
+_END_RECORD = HEADER.pack(0, END)
 
 
 def spool_path(log_path: str | os.PathLike[str]) -> Path:
@@ -48,14 +55,26 @@ def spool(stream: IO[bytes]) -> Path | None:
     if payload is None:
         return None
     path = spool_path(pickle.loads(payload)[0])
-    with path.open("wb") as out:
+    with path.open("r+b" if path.exists() else "wb") as out:
+        out.truncate()
         out.write(header + payload)
         out.flush()
         read = getattr(stream, "read1", stream.read)
         while chunk := read(1 << 16):
             out.write(chunk)
             out.flush()  # in the OS's hands: a crash of this process loses nothing received
+        out.write(_END_RECORD)
     return path
+
+
+def keeps_spool(path: Path) -> bool:
+    """The spool's open record asks for the spool to be kept (another process writes the
+    log from it: ``OffloadedWriter(spool_only=True)``)."""
+    with path.open("rb") as stream:
+        header = read_exact(stream, HEADER.size)
+        payload = None if header is None else read_exact(stream, HEADER.unpack(header)[0])
+    opening = pickle.loads(payload) if payload is not None else ()
+    return len(opening) > 4 and bool(opening[4])
 
 
 def stay_out_of_the_way() -> None:
@@ -98,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     if path is None:
         print("hytrack logspool: no open record on input", file=sys.stderr)
         return 2
+    if keeps_spool(path):
+        return 0
     from flightctl.logsink import write_log_from_spool  # the heavy imports, after the run
 
     write_log_from_spool(path)

@@ -9,6 +9,19 @@ from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, Vehicl
 from flightctl.vec3 import Vec3
 from logs import schemas
 
+VIEW_PERIOD_US = 20_000
+"""The viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``: Foxglove's 3D panel)
+are logged at most every 20 ms of simulated time (50 Hz), at the first step of each period:
+they exist for viewing, and every value they hold is also on ``/vehicle/state``,
+``/reference`` and ``/tracker`` at every step."""
+
+
+def view_due(t_us: int, next_view_us: int) -> tuple[bool, int]:
+    """Whether the step at ``t_us`` logs the viewing topics, and the next such time [us]."""
+    if t_us < next_view_us:
+        return False, next_view_us
+    return True, t_us - t_us % VIEW_PERIOD_US + VIEW_PERIOD_US
+
 
 class StepWriter(Protocol):
     def write(self, topic: str, log_time_ns: int, message: dict) -> None: ...
@@ -27,9 +40,11 @@ def log_step(
     applied: tuple[float, Vec3, bool],
     diag: Diagnostics,
     rule: str,
-) -> None:
-    """Write the step at ``t_us`` [us]: state, reference, command, tracker, Foxglove poses and
-    transform, and on a jump the jump event and a ``/log`` line.
+    next_view_us: int = 0,
+) -> int:
+    """Write the step at ``t_us`` [us]: state, reference, command, tracker, the Foxglove poses
+    and transform when due (:func:`view_due`, from ``next_view_us``), and on a jump the jump
+    event and a ``/log`` line; returns the next viewing time [us].
 
     ``applied`` is ``(thrust_n, torque_b_nm, saturated)`` after the actuator model, where the
     writer knows it (the in-process simulation); the controller process logs its command.
@@ -42,9 +57,11 @@ def log_step(
     write(schemas.REFERENCE, t_ns, telemetry.reference_message(t_s, ref))
     write(schemas.COMMAND, t_ns, telemetry.command_message(t_s, command, thrust, torque, saturated))
     write(schemas.TRACKER, t_ns, telemetry.tracker_message(t_s, diag))
-    write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
-    write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
-    write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
+    due, next_view_us = view_due(t_us, next_view_us)
+    if due:
+        write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, state.p_w, state.q_wb))
+        write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, state.p_w, state.q_wb))
+        write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, ref.p_w, diag.q0_wb))
     if diag.jumped:
         write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule))
         writer.write_log(
@@ -54,3 +71,4 @@ def log_step(
             f" (gap {diag.jump_gap:.3f} >= delta)",
             name="tracker",
         )
+    return next_view_us

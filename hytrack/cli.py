@@ -131,6 +131,7 @@ def sitl_main(args: argparse.Namespace) -> int:
         ports=_pair_options(args),
         lockstep=args.lockstep,
         log_path=args.log,
+        log_spool_only=args.log_spool_only,
         impairment=_impairment(args),
     )
     return run(config, options)
@@ -160,6 +161,7 @@ def ctl_main(args: argparse.Namespace) -> int:
         ports=_pair_options(args),
         lockstep=args.lockstep,
         log_path=args.log,
+        log_spool_only=args.log_spool_only,
         impairment=_impairment(args),
         origin=_origin(args),
         signing_key=signing_key,
@@ -357,6 +359,12 @@ def _parser() -> argparse.ArgumentParser:
         _add_run_arguments(p)
         _add_pair_arguments(p)
         p.add_argument("--log", type=Path, help="MCAP log of this process")
+        p.add_argument(
+            "--log-spool-only",
+            action="store_true",
+            help="keep the log's records in LOG.spool and write no MCAP file (hytrack fly"
+            " writes the run's run.mcap from both processes' spools)",
+        )
         if name == "ctl":
             _add_signing_argument(p)
         p.set_defaults(func=func)

@@ -6,11 +6,13 @@
 3. start ``hytrack ctl`` and ``hytrack sitl``; talk to the controller as a ground station would
    (its GCS port): wait for its heartbeat saying the vehicle link is up, arm it, watch the
    flight;
-4. when the vehicle has flown the scenario, stop the controller (SIGTERM: it closes its log),
-   merge both logs into ``run.mcap`` and print the review summary.
+4. while they fly, write ``run.mcap`` from both processes' log spools in a thread
+   (:class:`flightctl.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
+   review summary kept as it goes); when the vehicle has flown the scenario, stop the
+   controller (SIGTERM: it closes its log), finish ``run.mcap`` and remove the spools.
 
-Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period); the
-logs are merged as far as they go. The exit code is non-zero when a process failed. A child that
+Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period);
+``run.mcap`` is finished with what the spools hold. The exit code is non-zero when a process failed. A child that
 dies mid-flight ends the flight: the other is stopped the same way (the vehicle's failsafe
 covers the moments in between; ``fly`` does not restart a controller). On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a ``kill -9`` of
@@ -69,6 +71,23 @@ class FlyOptions:
     signing_key_file: Path | None = None
     """``--signing-key``: the controller signs its ground-station link with this key file, and
     this process (the ground station that arms it) signs what it sends."""
+    keep_process_logs: bool = False
+    """``--keep-process-logs``: also write ``controller.mcap`` and ``vehicle.mcap`` (each
+    process's own log) from the spools, after ``run.mcap``."""
+
+
+@dataclass
+class FlyResult:
+    """What ``fly`` did: the exit code, the run's log, and the wall times of its phases
+    (``time.perf_counter`` [s], None for a phase not reached)."""
+
+    code: int
+    log: Path
+    launched: float
+    armed: float | None = None
+    flight_ended: float | None = None
+    log_finished: float | None = None
+    log_error: str | None = None
 
 
 _VEHICLE_EXIT_CODES = {
@@ -92,7 +111,7 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
         "--config", str(config_path),
         "--base-port", str(p.vehicle),
         "--gcs-out-port", str(p.gcs_out),
-        "--log", str(log_path),
+        "--log", str(log_path), "--log-spool-only",
         "--lockstep" if options.lockstep else "--realtime",
     ]  # fmt: skip
     if options.pin_cpu is not None:
@@ -177,19 +196,6 @@ class GroundLink:
         self.endpoint.close()
 
 
-def _readable(path: Path) -> bool:
-    """A log that exists and has at least its header (a process killed at start may leave none)."""
-    from logs.reader import LogReadError, read_log
-
-    if not path.exists():
-        return False
-    try:
-        read_log(path)
-    except LogReadError:
-        return False
-    return True
-
-
 def process_reports(run_dir: Path) -> dict[str, dict[str, Any]]:
     """The ``<name> report {json}`` lines the children printed (``ctl``, ``sitl``), if any."""
     out: dict[str, dict[str, Any]] = {}
@@ -222,12 +228,14 @@ def flight_speed(config: RunConfig, reports: dict[str, dict[str, Any]]) -> dict[
     }
 
 
-def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
-    """Fly the pair; returns ``(exit code, merged log path)``."""
+def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
+    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`flightctl.runlog`)."""
+    from flightctl.logspool import spool_path
+    from flightctl.runlog import RunLogWriter, write_log
     from hytrack.sim import warm_up
-    from logs.merge import merge_logs
     from logs.writer import run_metadata
 
+    launched = time.perf_counter()
     run_dir = options.run_dir
     run_dir.mkdir(parents=True, exist_ok=True)
     config_path = run_dir / "config.toml"
@@ -240,6 +248,16 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
         run_dir / "controller.mcap",
         run_dir / "vehicle.mcap",
         run_dir / "run.mcap",
+    )
+    spools = [spool_path(ctl_log), spool_path(veh_log)]
+    for stale in [*spools, merged]:  # a run folder used again: nothing of the last run
+        stale.unlink(missing_ok=True)
+    result = FlyResult(code=0, log=merged, launched=launched)
+    run_log = RunLogWriter(
+        spools,
+        merged,
+        metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
+        config_toml=config.to_toml(),
     )
     key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
     ground = GroundLink(options.ports, key)
@@ -259,6 +277,7 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
             stderr=subprocess.STDOUT,
             preexec_fn=_die_with_parent,
         )
+        run_log.start()
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():
             ground.poll(0.05)
@@ -282,6 +301,7 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
                 break
         else:
             raise FlightError("the controller did not accept arming")
+        result.armed = time.perf_counter()
         with PairProgress(config.duration_s, enabled=options.show_progress) as progress:
             last_t, last_move = math.nan, time.monotonic()
             while procs["sitl"].poll() is None:
@@ -310,24 +330,38 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
         failure = str(exc)
     finally:
         codes = {name: stop_process(proc, STOP_GRACE_S) for name, proc in procs.items()}
+        result.flight_ended = time.perf_counter()
         ground.close()
         for f in outputs.values():
             f.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    inputs = [p for p in (ctl_log, veh_log) if _readable(p)]
-    if inputs:
-        merge_logs(
-            inputs,
-            merged,
-            metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
-            config_toml=config.to_toml(),
+        run_log.finish()  # the processes are gone: what is in the spools is all there is
+        if run_log.is_alive() or run_log.ident is not None:
+            run_log.join()
+    result.log_finished = run_log.finished_at
+    result.log_error = run_log.error
+    if run_log.error is None and run_log.result is not None:
+        if options.keep_process_logs:
+            for spool, log in zip(spools, (ctl_log, veh_log), strict=True):
+                if spool.exists():
+                    write_log([spool], log)
+        for spool in spools:
+            spool.unlink(missing_ok=True)  # run.mcap is final: the spools were its recovery
+    elif run_log.error is not None:
+        print(
+            f"hytrack: error: the run's log: {run_log.error} (spools kept in {run_dir};"
+            f" python -m flightctl.runlog --recover {run_dir})",
+            file=sys.stderr,
         )
     if failure is not None:
         print(f"hytrack: error: {failure}; exit codes {json.dumps(codes)}", file=sys.stderr)
-        return (130 if failure == "interrupted" else 1), merged
+        result.code = 130 if failure == "interrupted" else 1
+        return result
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGTERM)}
     if bad:
         print(f"hytrack: error: process failed: {bad}", file=sys.stderr)
-        return 1, merged
-    return 0, merged
+        result.code = 1
+    elif run_log.error is not None:
+        result.code = 1
+    return result

@@ -109,6 +109,7 @@ def simulate(
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     memory = initial_memory(ic.h)
     result = SimResult()
+    next_view_us = 0
 
     for k in range(config.n_steps + 1):
         t_us = k * period_us
@@ -132,7 +133,7 @@ def simulate(
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))
         if writer is not None:
-            log_step(
+            next_view_us = log_step(
                 writer,
                 t_us,
                 state,
@@ -141,6 +142,7 @@ def simulate(
                 (thrust, torque, saturated),
                 diag,
                 tracker.jump_rule,
+                next_view_us,
             )
         if on_step is not None:
             on_step(k, t_s, diag)

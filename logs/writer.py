@@ -342,6 +342,27 @@ class TelemetryWriter:
             raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
         self._add(topic, log_time_ns, data, None)
 
+    def add_packed(self, topic: str, log_time_ns: int, data: bytes, *, check: bool = False) -> None:
+        """Append a CDR message already packed (``topic``'s layout); ``check``: refuse it if
+        a value is not finite (a caller that knows its values are finite skips the check)."""
+        spec = self._check(topic)
+        layout = spec.layout
+        if layout is None or len(data) != layout.size:
+            raise ValueError(f"{topic}: not a packed CDR message of its layout")
+        if check:
+            floats = [v for v in layout.struct.unpack(data)[1:] if v.__class__ is float]
+            if not all(map(math.isfinite, floats)):
+                raise ValueError(
+                    f"{topic} at t = {log_time_ns} ns: non-finite number (NaN or infinity)"
+                )
+        self._add(topic, log_time_ns, data, None)
+
+    def add_metadata(self, name: str, metadata: Mapping[str, str]) -> None:
+        """Add a metadata record (str -> str), e.g. what is only known at the end of a run."""
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        self._writer.add_metadata(name, dict(metadata))
+
     def _check(self, topic: str) -> schemas.TopicSpec:
         spec = schemas.TOPICS.get(topic)
         if spec is None or topic not in self._channel_ids:

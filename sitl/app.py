@@ -104,6 +104,8 @@ class VehicleOptions:
     lockstep: bool = True
     resend_timeout_s: float = 0.02
     log_path: Path | None = None
+    log_spool_only: bool = False
+    """Keep the log's spool for another process to write from (``hytrack fly``'s run.mcap)."""
     hold_until_armed: bool = True
     impairment: Impairment | None = None
     """Seeded loss, delay, ... of what this process sends to the controller (``--impair``)."""
@@ -479,6 +481,7 @@ class Vehicle:
             metadata=run_metadata(self.config.to_dict(), ["hytrack", "sitl"]),
             config_toml=self.config.to_toml(),
             name="vehicle",
+            spool_only=self.options.log_spool_only,
         )
         return self.writer
 

@@ -64,6 +64,7 @@ def test_step_record_rebuilds_every_field_exactly() -> None:
 
 
 def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tuple]) -> None:
+    next_view_us = 0
     for t_us, state, ref, command, applied, diag in steps:
         if isinstance(writer, OffloadedWriter):
             writer.log_step(t_us, state, ref, command, applied, diag, "measured")
@@ -71,7 +72,9 @@ def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tup
             x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # sitl.dynamics layout
             writer.log_state_x(schemas.VEHICLE_STATE, t_us, x)
         else:
-            log_step(writer, t_us, state, ref, command, applied, diag, "measured")
+            next_view_us = log_step(
+                writer, t_us, state, ref, command, applied, diag, "measured", next_view_us
+            )
             message = {
                 "t_s": t_us / 1e6,
                 "p_w_m": state.p_w,

@@ -1,0 +1,456 @@
+"""MCAP logs from the pair's spools, in one streaming pass: a process's log or the run's.
+
+The pair's processes hand their telemetry to a log process (:mod:`flightctl.logsink`) that
+spools the compact records to ``<log>.spool``. This module turns spools into MCAP:
+
+* :class:`SpoolRecords` reads a spool's records, also while it is still being written
+  (``follow``: a record not yet complete is left for the next read);
+* :class:`RecordLog` writes one record as its MCAP messages: a controller step record (the
+  flat floats of :func:`flightctl.tracker.flat.controller_step`) becomes ``/vehicle/state``,
+  ``/reference``, ``/command``, ``/tracker`` with one ``struct.pack`` each (CDR,
+  :mod:`logs.cdr`), and the viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``) at
+  most every :data:`flightctl.steplog.VIEW_PERIOD_US` of simulated time;
+* :func:`write_log` merges any number of spools by log time into one MCAP file, in constant
+  memory (one record of each spool at a time). ``hytrack fly`` runs it in a thread while the
+  flight goes on (:class:`RunLogWriter`): ``run.mcap`` is written once, flushed every wall
+  second, and finished (summary, indexes, the ``hytrack.summary`` statistics) when both
+  spools have ended; then the spools are removed.
+
+A spool ends with the log process's end record (``E``); before it, the producer's close record
+(``C``) when it closed its log, none when it died (``kill -9``): the log then says so in a
+``/log`` error line. A spool without an end record (its log process itself died) is read as
+far as it goes once the writer is told the flight is over.
+
+``python -m flightctl.runlog --recover RUN_DIR`` writes ``RUN_DIR/run.mcap`` from the spools a
+killed ``hytrack fly`` left behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import pickle
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from flightctl import logsink, telemetry
+from flightctl.logspool import END, HEADER
+from flightctl.steplog import view_due
+from flightctl.tracker import flat
+from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from logs import schemas
+from logs.writer import TelemetryWriter
+
+__all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "write_log"]
+
+RUN_CHUNK_BYTES = 1 << 20
+"""Chunk size of a log written from spools (no real-time loop waits on its compression)."""
+SOURCES_METADATA_NAME = "hytrack.sources"
+"""Metadata record of a log written from spools: ``spools``, a JSON list of ``{file, records,
+ended}`` (``ended``: ``closed``, ``producer died`` or ``log process died``)."""
+_FOLLOW_SLEEP_S = 0.02
+_READ_BYTES = 1 << 16
+
+
+class SpoolRecords:
+    """The records of one spool file: ``(t_ns, kind, payload)``, in the spool's order.
+
+    ``t_ns`` is the record's log time (the merge key), -1 for records without one.
+    """
+
+    def __init__(self, path: Path, name: str) -> None:
+        self.path = path
+        self.name = name
+        self._file: IO[bytes] = open(path, "rb")  # noqa: SIM115 (closed by close())
+        self._buffer = bytearray()
+        self._pos = 0
+        self.ended = False
+        """The end record was read (or the spool was declared over)."""
+        self.closed_by_producer = False
+        self.records = 0
+        self.open_payload: tuple[Any, ...] | None = None
+        self.head: tuple[int, int, bytes] | None = None
+
+    def _fill(self) -> bool:
+        data = self._file.read(_READ_BYTES)
+        if not data:
+            return False
+        if self._pos:
+            del self._buffer[: self._pos]
+            self._pos = 0
+        self._buffer += data
+        return True
+
+    def _next(self) -> tuple[int, bytes] | None:
+        """The next complete record ``(kind, payload)``, or None if none is complete yet."""
+        while True:
+            buf, pos = self._buffer, self._pos
+            if len(buf) - pos >= HEADER.size:
+                size, kind = HEADER.unpack_from(buf, pos)
+                end = pos + HEADER.size + size
+                if len(buf) >= end:
+                    self._pos = end
+                    return kind, bytes(buf[pos + HEADER.size : end])
+            if not self._fill():
+                return None
+
+    def peek(self) -> tuple[int, int, bytes] | None:
+        """The next message-bearing record, read ahead (None: nothing complete yet or ended)."""
+        while self.head is None and not self.ended:
+            record = self._next()
+            if record is None:
+                return None
+            kind, payload = record
+            if kind == END:
+                self.ended = True
+            elif kind == logsink.CLOSE:
+                self.closed_by_producer = True
+            elif kind == logsink.OPEN:
+                self.open_payload = pickle.loads(payload)
+            else:
+                self.records += 1
+                self.head = (logsink.record_time_ns(kind, payload), kind, payload)
+        return self.head
+
+    def pop(self) -> tuple[int, int, bytes]:
+        head = self.head
+        assert head is not None
+        self.head = None
+        return head
+
+    def how_it_ended(self) -> str:
+        if self.closed_by_producer:
+            return "closed"
+        return "producer died" if self.ended else "log process died"
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _probe(cls: type, start: int) -> tuple[Any, int]:
+    """A ``cls`` whose fields hold their own offsets in the step record (ints, tuples of
+    ints), and the offset after it: fed to the message builders of :mod:`flightctl.telemetry`,
+    it tells where each message field comes from."""
+    kwargs: dict[str, Any] = {}
+    k = start
+    for name, _kind, width in logsink.record_layout(cls):
+        kwargs[name] = tuple(range(k, k + width)) if width > 1 else k
+        k += width
+    return cls(**kwargs), k
+
+
+class _T:
+    """Marker of the message time ``t_s`` in a probed message."""
+
+
+def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[float]], bytes]:
+    """``pack(t_s, floats)``: the CDR message of ``topic`` whose fields the probed ``message``
+    maps to offsets of the step record."""
+    layout = schemas.TOPICS[topic].layout
+    assert layout is not None
+    args = []
+    sources = layout.flatten(message)
+    kinds = [f.kind for f in layout.fields for _ in range(f.width)]
+    for source, kind in zip(sources, kinds, strict=True):
+        if source is _T:
+            args.append("t")
+        elif kind == "int8":
+            args.append(f"int(f[{source}])")
+        elif kind == "bool":
+            args.append(f"f[{source}] != 0.0")
+        else:
+            args.append(f"f[{source}]")
+    source_text = f"lambda t, f: pack(ENC, {', '.join(args)})"
+    namespace = {"pack": layout.struct.pack, "ENC": b"\x00\x01\x00\x00"}
+    return eval(source_text, namespace)
+
+
+def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
+    state, k = _probe(VehicleState, 0)
+    ref, k = _probe(ReferenceSample, k)
+    command, k = _probe(Command, k)
+    applied = (k, (k + 1, k + 2, k + 3), k + 4)
+    diag, k = _probe(Diagnostics, k + 5)
+    assert k == logsink.STEP_WIDTH
+    return {
+        schemas.VEHICLE_STATE: _packer(
+            schemas.VEHICLE_STATE,
+            telemetry.vehicle_state_message(_T, state),  # type: ignore[arg-type]
+        ),
+        schemas.REFERENCE: _packer(
+            schemas.REFERENCE,
+            telemetry.reference_message(_T, ref),  # type: ignore[arg-type]
+        ),
+        schemas.COMMAND: _packer(
+            schemas.COMMAND,
+            telemetry.command_message(_T, command, *applied),  # type: ignore[arg-type]
+        ),
+        schemas.TRACKER: _packer(
+            schemas.TRACKER,
+            telemetry.tracker_message(_T, diag),  # type: ignore[arg-type]
+        ),
+    }
+
+
+_STEP_PACKERS = _step_packers()
+_STATE_PACKER = _packer(
+    schemas.VEHICLE_STATE,
+    telemetry.vehicle_state_message(_T, _probe(VehicleState, 0)[0]),  # type: ignore[arg-type]
+)
+_STATE_AT = flat.STATE_AT
+_Q_AT = _STATE_AT + 6
+_REFERENCE_AT = flat.REFERENCE_AT
+_Q0_AT = flat.Q0_AT
+
+
+class RecordLog:
+    """Writes spool records as MCAP messages (module docstring); ``name`` is the producer's."""
+
+    def __init__(self, writer: TelemetryWriter, name: str) -> None:
+        self.writer = writer
+        self.name = name
+        self.refused = 0
+        self.last_t_ns = 0
+        self._next_view_us = 0
+
+    def write(self, kind: int, payload: bytes, name: str | None = None) -> None:
+        """One record; a refused message becomes a ``/log`` error line (at most 100)."""
+        try:
+            self._write(kind, payload, name or self.name)
+        except (ValueError, TypeError) as exc:
+            self.refused += 1
+            if self.refused <= 100:
+                self.writer.write_log(
+                    self.last_t_ns, schemas.LogLevel.ERROR, f"refused: {exc}", name="logsink"
+                )
+
+    def _write(self, kind: int, payload: bytes, name: str) -> None:
+        w = self.writer
+        if kind == logsink.STEP:
+            t_us, rule, *f = logsink.STEP_RECORD.unpack(payload)
+            t_ns = t_us * 1000
+            self.last_t_ns = t_ns
+            t_s = t_us / 1e6
+            add = w.add_packed
+            check = not math.isfinite(sum(f))  # NaN or inf somewhere: check each message
+            for topic, pack in _STEP_PACKERS.items():
+                add(topic, t_ns, pack(t_s, f), check=check)
+            due, self._next_view_us = view_due(t_us, self._next_view_us)
+            if due:
+                p = f[_STATE_AT : _STATE_AT + 3]
+                q = f[_Q_AT : _Q_AT + 4]
+                w.write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, p, q))
+                w.write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, p, q))
+                pd, q0 = f[_REFERENCE_AT : _REFERENCE_AT + 3], f[_Q0_AT : _Q0_AT + 4]
+                w.write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, pd, q0))
+            if f[flat.JUMPED_AT] != 0.0:
+                diag = logsink.step_objects(f)[4]
+                rule_name = logsink.RULES[rule]
+                w.write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule_name))
+                w.write_log(
+                    t_ns,
+                    schemas.LogLevel.INFO,
+                    f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}"
+                    f" (gap {diag.jump_gap:.3f} >= delta)",
+                    name="tracker",
+                )
+        elif kind == logsink.STATE:
+            t_us, topic, *x = logsink.STATE_RECORD.unpack(payload)
+            t_ns = t_us * 1000
+            self.last_t_ns = t_ns
+            data = _STATE_PACKER(t_us / 1e6, x)
+            w.add_packed(logsink.STATE_TOPICS[topic], t_ns, data, check=not math.isfinite(sum(x)))
+        elif kind == logsink.WRITE:
+            topic, t_ns, message = pickle.loads(payload)
+            self.last_t_ns = max(self.last_t_ns, t_ns)
+            w.write(topic, t_ns, message)
+        elif kind == logsink.LOG:
+            t_ns, level, text, log_name = pickle.loads(payload)
+            w.write_log(t_ns, level, text, name=log_name or name)
+
+    def ended(self, how: str, spool: Path, recovered: bool = False) -> None:
+        """The ``/log`` error line of a spool that did not end with its producer's close."""
+        if recovered:
+            text = (
+                f"recovered from {spool.name}: the log process of the {self.name} process"
+                " did not finish it"
+            )
+        elif how == "producer died":
+            text = (
+                f"the {self.name} process ended without closing its log (killed?): the log ends"
+                " with the last records it sent"
+            )
+        elif how == "log process died":
+            text = f"the log process of the {self.name} process died: {spool.name} ends here"
+        else:
+            return
+        self.writer.write_log(self.last_t_ns, schemas.LogLevel.ERROR, text, name="logsink")
+
+
+def write_log(
+    spools: Sequence[Path],
+    output: Path,
+    *,
+    metadata: dict[str, str] | None = None,
+    config_toml: str | None = None,
+    follow: Callable[[], bool] | None = None,
+    recovered: bool = False,
+    chunk_size: int = RUN_CHUNK_BYTES,
+) -> dict[str, Any]:
+    """Write the MCAP log of ``spools`` merged by log time (equal times: the spools' order).
+
+    ``metadata``, ``config_toml``: those of the log; None takes the first spool's (its open
+    record). ``follow``: while it returns True, a spool that has not ended is waited for (the
+    flight goes on); once it returns False, each spool is read to its end. Returns the sources
+    (the ``hytrack.sources`` metadata): per spool its file, records and how it ended.
+    """
+    readers = [SpoolRecords(p, "") for p in spools]
+    try:
+        for r in readers:
+            _wait_for_open(r, follow)
+        first = next((r.open_payload for r in readers if r.open_payload), None)
+        if first is None:
+            raise logsink.LogSinkError(f"{spools[0]}: not a hytrack log spool")
+        if metadata is None:
+            metadata = first[1]
+        if config_toml is None:
+            config_toml = first[2]
+        for r in readers:
+            r.name = r.open_payload[3] if r.open_payload else r.path.name
+        writer = TelemetryWriter(
+            output, metadata=metadata, config_toml=config_toml, chunk_size=chunk_size
+        )
+        with writer:
+            logs = [RecordLog(writer, r.name) for r in readers]
+            _merge(readers, logs, follow)
+            sources = []
+            for r, log in zip(readers, logs, strict=True):
+                how = r.how_it_ended()
+                log.ended(how, r.path, recovered=recovered)
+                sources.append({"file": r.path.name, "records": r.records, "ended": how})
+            writer.add_metadata(SOURCES_METADATA_NAME, {"spools": json.dumps(sources)})
+    finally:
+        for r in readers:
+            r.close()
+    return {"spools": sources}
+
+
+def _wait_for_open(reader: SpoolRecords, follow: Callable[[], bool] | None) -> None:
+    while reader.open_payload is None and not reader.ended:
+        if reader.peek() is not None or reader.open_payload is not None:
+            return
+        if follow is None or not follow():
+            return
+        time.sleep(_FOLLOW_SLEEP_S)
+
+
+def _merge(
+    readers: list[SpoolRecords], logs: list[RecordLog], follow: Callable[[], bool] | None
+) -> None:
+    """Write every record of the readers, the earliest head first (equal times: the earlier
+    reader); while ``follow()`` holds, a reader with nothing to read yet is waited for."""
+    following = follow is not None
+    n = len(readers)
+    while True:
+        heads = [r.peek() for r in readers]
+        if following and any(
+            h is None and not r.ended for r, h in zip(readers, heads, strict=True)
+        ):
+            if follow is not None and follow():
+                time.sleep(_FOLLOW_SLEEP_S)
+                continue
+            following = False  # the flight is over: what is in the spools is all there is
+            heads = [r.peek() for r in readers]
+        live = [i for i in range(n) if heads[i] is not None]
+        if not live:
+            if following:
+                continue
+            return
+        i = min(live, key=lambda k: (heads[k][0], k))  # type: ignore[index]
+        others = [(heads[k][0], k) for k in live if k != i]  # type: ignore[index]
+        bound = min(others) if others else None
+        reader, log = readers[i], logs[i]
+        # write from this reader while it stays first: no per-record comparison of all heads
+        while True:
+            head = reader.peek()
+            if head is None or (bound is not None and (head[0], i) > bound):
+                break
+            _, kind, payload = reader.pop()
+            log.write(kind, payload)
+
+
+class RunLogWriter(threading.Thread):
+    """``write_log`` of the run's spools in a thread, while the flight goes on.
+
+    :meth:`finish` says the flight is over (the processes have exited); :meth:`join` then
+    waits for ``run.mcap`` to be finished. ``error`` holds what went wrong, if anything.
+    """
+
+    def __init__(self, spools: Sequence[Path], output: Path, **kwargs: Any) -> None:
+        super().__init__(name="run-log", daemon=True)
+        self.spools = list(spools)
+        self.output = output
+        self.kwargs = kwargs
+        self._flying = True
+        self.error: str | None = None
+        self.result: dict[str, Any] | None = None
+        self.finished_at: float | None = None
+
+    def run(self) -> None:
+        try:
+            _lower_this_threads_priority()
+            for p in self.spools:
+                _wait_for_file(p, lambda: self._flying)
+            present = [p for p in self.spools if p.exists()]
+            if not present:
+                self.error = "no spool to write the run's log from"
+                return
+            self.result = write_log(
+                present, self.output, follow=lambda: self._flying, **self.kwargs
+            )
+        except Exception as exc:  # reported by the launcher
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self.finished_at = time.perf_counter()
+
+    def finish(self) -> None:
+        self._flying = False
+
+
+def _wait_for_file(path: Path, follow: Callable[[], bool]) -> None:
+    while not path.exists() and follow():
+        time.sleep(_FOLLOW_SLEEP_S)
+
+
+def _lower_this_threads_priority() -> None:
+    """Nice 10 for this thread only (Linux: a thread is a task): the pair's processes and the
+    launcher's own loop come first on a busy machine."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2 or args[0] != "--recover":
+        print("usage: python -m flightctl.runlog --recover RUN_DIR", file=sys.stderr)
+        return 2
+    run_dir = Path(args[1])
+    spools = sorted(run_dir.glob("*.spool"))
+    if not spools:
+        print(f"hytrack runlog: no spools in {run_dir}", file=sys.stderr)
+        return 1
+    write_log(spools, run_dir / "run.mcap", recovered=True)
+    for p in spools:
+        p.unlink()
+    print(run_dir / "run.mcap")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
