@@ -369,8 +369,8 @@ def _merge(
             heads = [r.peek() for r in readers]
         live = [i for i in range(n) if heads[i] is not None]
         if not live:
-            if following:
-                continue
+            if following and not all(r.ended for r in readers):
+                continue  # a record was completed in the meantime: the waiting branch sees it
             return
         i = min(live, key=lambda k: (heads[k][0], k))  # type: ignore[index]
         others = [(heads[k][0], k) for k in live if k != i]  # type: ignore[index]

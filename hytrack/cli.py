@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from flightctl.errors import HytrackError
 from hytrack import __version__
@@ -172,9 +172,9 @@ def ctl_main(args: argparse.Namespace) -> int:
 def fly_main(args: argparse.Namespace) -> int:
     from flightctl.process import check_rt_priority
     from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
-    from logs.reader import read_log
-    from logs.review import format_summary, summarize
+    from logs.review import format_summary, summarize_file
 
+    start = time.perf_counter()
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
     _signing_key(args)  # so does a bad key file
@@ -190,28 +190,72 @@ def fly_main(args: argparse.Namespace) -> int:
         impairment=impairment,
         origin=_origin(args),
         signing_key_file=args.signing_key,
+        keep_process_logs=args.keep_process_logs,
     )
-    start = time.perf_counter()
-    code, merged = fly(config, options)
-    wall = time.perf_counter() - start
+    result = fly(config, options)
+    merged = result.log
     if merged.exists():
-        summary = summarize(read_log(merged))
+        summary = summarize_file(merged)  # the statistics the log's writer kept: no re-read
         summary["log"] = str(merged)
         speed = flight_speed(config, process_reports(run_dir))
         summary["flight_speed"] = speed
+        summary["command_time"] = command_time(result, start, time.perf_counter())
         if args.json:
             print(json.dumps(summary, indent=2, allow_nan=False))
         else:
             print(format_summary(summary))
-            if speed is not None:
-                print(
-                    f"\nflight       {speed['simulated_s']:.3f} s simulated in"
-                    f" {speed['flight_wall_s']:.3f} s ({speed['real_time_factor']:.1f}x real time,"
-                    f" {speed['step_wall_us']:.0f} us per control step)"
-                )
-            print(f"wall time {wall:.2f} s (start-up and merge included)")
-            print(f"log: {merged}")
-    return code
+            print()
+            for line in format_times(summary["command_time"], speed):
+                print(line)
+            print(f"log: {merged} ({_size_text(merged)})")
+    return result.code
+
+
+def command_time(result: Any, start: float, end: float) -> dict[str, float | None]:
+    """Wall times of ``hytrack fly``'s phases [s]: ``startup_s`` (launch to armed), ``flight_s``
+    (armed to the processes' end, as the launcher saw it), ``log_after_flight_s`` (until
+    ``run.mcap`` was finished), ``whole_s`` (the whole command, summary printed)."""
+
+    def span(a: float | None, b: float | None) -> float | None:
+        return None if a is None or b is None else max(0.0, b - a)
+
+    return {
+        "startup_s": span(start, result.armed),
+        "flight_s": span(result.armed, result.flight_ended),
+        "log_after_flight_s": span(result.flight_ended, result.log_finished),
+        "whole_s": end - start,
+    }
+
+
+def format_times(times: dict[str, float | None], speed: dict[str, float] | None) -> list[str]:
+    """The ``flight`` and ``command`` lines: the flight's own pace, and what the user waited."""
+    lines = []
+    if speed is not None:
+        lines.append(
+            f"flight       {speed['simulated_s']:.3f} s simulated in"
+            f" {speed['flight_wall_s']:.3f} s of wall time ({speed['real_time_factor']:.1f}x"
+            f" real time, {speed['step_wall_us']:.0f} us per control step; the vehicle's count"
+            " from its first armed command)"
+        )
+
+    def s(key: str) -> str:
+        value = times.get(key)
+        return "-" if value is None else f"{value:.2f} s"
+
+    whole = times.get("whole_s")
+    factor = ""
+    if speed is not None and whole:
+        factor = f" ({speed['simulated_s'] / whole:.1f}x real time for the whole command)"
+    lines.append(
+        f"command      {s('whole_s')} in all{factor}: start-up {s('startup_s')} (launch to"
+        f" armed), flight {s('flight_s')}, log finished {s('log_after_flight_s')} after it"
+    )
+    return lines
+
+
+def _size_text(path: Path) -> str:
+    size = path.stat().st_size
+    return f"{size / 1e6:.1f} MB" if size >= 1e5 else f"{size / 1e3:.0f} kB"
 
 
 def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
@@ -348,6 +392,12 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--run-dir", type=Path, help="folder of the run (default: runs/fly-...)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
     fly.add_argument("--quiet", action="store_true", help="no progress bar")
+    fly.add_argument(
+        "--keep-process-logs",
+        action="store_true",
+        help="also write each process's own log (controller.mcap, vehicle.mcap) into the run"
+        " folder (default: run.mcap only)",
+    )
     _add_signing_argument(fly)
     fly.set_defaults(func=fly_main)
 

@@ -12,8 +12,8 @@
    controller (SIGTERM: it closes its log), finish ``run.mcap`` and remove the spools.
 
 Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period);
-``run.mcap`` is finished with what the spools hold. The exit code is non-zero when a process failed. A child that
-dies mid-flight ends the flight: the other is stopped the same way (the vehicle's failsafe
+``run.mcap`` is finished with what the spools hold. The exit code is non-zero when a
+process failed. A child that dies mid-flight ends the flight: the other is stopped the same way (the vehicle's failsafe
 covers the moments in between; ``fly`` does not restart a controller). On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a ``kill -9`` of
 ``fly`` leaves a process behind.
@@ -250,7 +250,7 @@ def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
         run_dir / "run.mcap",
     )
     spools = [spool_path(ctl_log), spool_path(veh_log)]
-    for stale in [*spools, merged]:  # a run folder used again: nothing of the last run
+    for stale in [*spools, merged, ctl_log, veh_log]:  # a run folder used again: no leftovers
         stale.unlink(missing_ok=True)
     result = FlyResult(code=0, log=merged, launched=launched)
     run_log = RunLogWriter(

@@ -22,6 +22,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from logs import schemas
 from logs.reader import LogData
 
 __all__ = ["csv_file_name", "flatten", "numeric_topics", "write_csv"]
@@ -121,3 +122,90 @@ def write_csv(
                 writer.writerow([_cell(t_s), t_ns, *(_cell(row.get(c)) for c in columns)])
         paths.append(path)
     return paths
+
+
+def _layout_columns(topic: str) -> list[str] | None:
+    """The flattened column names of a CDR topic, in field order (None for a JSON topic)."""
+    spec = schemas.TOPICS.get(topic)
+    if spec is None or spec.layout is None:
+        return None
+    return [
+        f"{f.name}[{i}]" if f.count else f.name
+        for f in spec.layout.fields
+        for i in range(max(f.count, 1))
+    ]
+
+
+def write_csv_file(
+    path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    topics: Iterable[str] | None = None,
+    window_s: tuple[float, float] | None = None,
+) -> list[Path]:
+    """:func:`write_csv` of a log file, streamed chunk by chunk (constant memory): the same
+    files, the same numbers. ``topics`` default: every numeric (CDR) topic with messages;
+    ``window_s``: only messages with log time in it [s]."""
+    from logs.scan import ScanResult, scan
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    chosen = None if topics is None else list(topics)
+    files: dict[str, Any] = {}
+    writers: dict[str, Any] = {}
+    columns: dict[str, list[str]] = {}
+    result = ScanResult()
+    lo = None if window_s is None else round(window_s[0] * 1e9)
+    hi = None if window_s is None else round(window_s[1] * 1e9)
+    wanted = None if chosen is None else set(chosen)
+    try:
+        for batch in scan(path, result, topics=wanted, start_ns=lo, end_ns=hi):
+            topic = batch.topic
+            names = _layout_columns(topic)
+            if chosen is None and names is None:
+                continue
+            if topic not in writers:
+                f = open(out / csv_file_name(topic), "w", newline="", encoding="utf-8")  # noqa: SIM115
+                files[topic], writers[topic] = f, csv.writer(f)
+                if names is not None:
+                    columns[topic] = [c for c in names if c != "t_s"]
+                else:
+                    columns[topic] = [k for k, _ in flatten(batch.values[0]) if k != "t_s"]
+                writers[topic].writerow(["t_s", "log_time_ns", *columns[topic]])
+            times = batch.log_time_ns.tolist()
+            if names is not None:
+                rows = _structured_rows(batch.values)
+                for t_ns, row in zip(times, rows, strict=True):
+                    cells = dict(zip(names, row, strict=True))
+                    t_s = cells.pop("t_s", t_ns * 1e-9)
+                    writers[topic].writerow(
+                        [_cell(t_s), t_ns, *(_cell(cells[c]) for c in columns[topic])]
+                    )
+            else:
+                for t_ns, message in zip(times, batch.values, strict=True):
+                    row = dict(flatten(message))
+                    t_s = row.get("t_s", t_ns * 1e-9)
+                    writers[topic].writerow(
+                        [_cell(t_s), t_ns, *(_cell(row.get(c)) for c in columns[topic])]
+                    )
+    finally:
+        for f in files.values():
+            f.close()
+    order = chosen if chosen is not None else list(files)
+    for topic in order:  # a chosen topic without messages still gets its header
+        if topic not in files:
+            names = _layout_columns(topic) or ["t_s"]
+            with open(out / csv_file_name(topic), "w", newline="", encoding="utf-8") as f:
+                csv.writer(f).writerow(["t_s", "log_time_ns", *[c for c in names if c != "t_s"]])
+    return [out / csv_file_name(t) for t in order]
+
+
+def _structured_rows(values: Any) -> list[list[Any]]:
+    """Rows of flat Python values of a CDR batch (arrays spread, field order)."""
+    cols: list[list[Any]] = []
+    for name in values.dtype.names:
+        column = values[name]
+        if column.ndim == 1:
+            cols.append(column.tolist())
+        else:
+            cols += [column[:, i].tolist() for i in range(column.shape[1])]
+    return [list(r) for r in zip(*cols, strict=True)]

@@ -14,21 +14,31 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
 
 from logs import schemas
-from logs.reader import LogData, LogReadError, read_log
+from logs.display import DisplayLog
+from logs.logfile import LogInfo, LogInfoError, log_info
+from logs.reader import LogData, LogReadError
 from logs.runs import Run, run_labels
-from logs.select import TimeRangeError, check_time_range, select_time_range
-from logs.stats import format_topic_stats, topic_stats
+from logs.runstats import (
+    OMEGA_THRESHOLDS_RAD_S,
+    POSITION_THRESHOLDS_M,
+    SERIES_TIMES_S,
+    RunStats,
+    messages_to_batch,
+)
+from logs.scan import ScanError, ScanResult, scan
+from logs.select import TimeRangeError, check_time_range
+from logs.stats import format_topic_stats
 
 __all__ = [
+    "OMEGA_THRESHOLDS_RAD_S",
+    "POSITION_THRESHOLDS_M",
     "SERIES_TIMES_S",
     "format_outputs",
     "format_summary",
@@ -36,13 +46,8 @@ __all__ = [
     "review_log",
     "settle_time",
     "summarize",
+    "summarize_file",
 ]
-
-#: Times at which ``summary["series"]`` samples the errors [s] (those within the run).
-SERIES_TIMES_S: tuple[float, ...] = (0.0, 1.0, 2.0, 5.0, 10.0, 15.0, 20.0)
-#: Thresholds of the settling times ``t_below_<threshold>``: position [m], rate [rad/s].
-POSITION_THRESHOLDS_M: tuple[float, ...] = (0.1, 0.01)
-OMEGA_THRESHOLDS_RAD_S: tuple[float, ...] = (0.1, 0.01)
 
 
 def settle_time(t_s: np.ndarray, error: np.ndarray, threshold: float) -> float | None:
@@ -74,95 +79,43 @@ def settle_time(t_s: np.ndarray, error: np.ndarray, threshold: float) -> float |
     return float(t_s[last + 1])
 
 
-def _f(x: Any) -> float | None:
-    """A finite Python float, or None."""
-    if x is None:
-        return None
-    v = float(x)
-    return v if math.isfinite(v) else None
+def _file_keys(
+    path: Path,
+    *,
+    truncated: bool,
+    stop_reason: str | None,
+    config: dict[str, Any] | None,
+    run_metadata: dict[str, str],
+) -> dict[str, Any]:
+    meta = dict(run_metadata)
+    meta.pop("config_json", None)
+    return {
+        "file": str(path),
+        "truncated": truncated,
+        "stop_reason": stop_reason,
+        "params": config,
+        "versions": meta,
+    }
 
 
-def _error_stats(
-    t: np.ndarray, e: np.ndarray, thresholds: Sequence[float]
-) -> dict[str, float | None]:
-    if len(e) == 0:
-        stats: dict[str, float | None] = dict.fromkeys(("initial", "final", "max", "t_max_s"))
-    else:
-        k = int(np.argmax(e))
-        stats = {"initial": _f(e[0]), "final": _f(e[-1]), "max": _f(e[k]), "t_max_s": _f(t[k])}
-    for thr in thresholds:
-        stats[f"t_below_{thr:g}"] = settle_time(t, e, thr)
-    return stats
-
-
-def _nearest_index(t: np.ndarray, when: float) -> int:
-    k = int(np.searchsorted(t, when))
-    if k == 0:
-        return 0
-    if k == len(t):
-        return len(t) - 1
-    return k if t[k] - when < when - t[k - 1] else k - 1
-
-
-def _series(log: LogData) -> list[dict[str, float | None]]:
-    if log.count(schemas.TRACKER) == 0:
-        return []
-    t, pe = log.series(schemas.TRACKER, "position_error_m")
-    _, we = log.series(schemas.TRACKER, "omega_error_rad_s")
-    t0, t1 = float(t[0]), float(t[-1])
-    wanted = [w for w in SERIES_TIMES_S if t0 - 1e-9 <= w <= t1 + 1e-9]
-    if not wanted or wanted[0] > t0 + 1e-9:  # a window (--from) that starts between them
-        wanted.insert(0, t0)
-    if not wanted or abs(wanted[-1] - t1) > 1e-9:
-        wanted.append(t1)
-    rows = []
-    for w in wanted:
-        k = _nearest_index(t, w)
-        rows.append(
-            {
-                "t_s": _f(w),
-                "t_logged_s": _f(t[k]),
-                "position_error_m": _f(pe[k]),
-                "omega_error_rad_s": _f(we[k]),
-            }
-        )
-    return rows
-
-
-def _height_loss(log: LogData) -> tuple[float | None, float | None]:
-    """max over t of (pd_z - p_z), floored at 0 [m], and when it happened [s]."""
-    if log.count(schemas.VEHICLE_STATE) == 0 or log.count(schemas.REFERENCE) == 0:
-        return None, None
-    ts, pz = log.series(schemas.VEHICLE_STATE, "p_w_m[2]")
-    tr, pdz = log.series(schemas.REFERENCE, "p_w_m[2]")
-    inside = (ts >= tr[0]) & (ts <= tr[-1])  # compare where the reference is known
-    if not inside.any():
-        return None, None
-    ts, pz = ts[inside], pz[inside]
-    drop = np.interp(ts, tr, pdz) - pz  # the reference is logged at the same steps
-    k = int(np.argmax(drop))
-    if drop[k] <= 0.0:
-        return 0.0, None
-    return _f(drop[k]), _f(ts[k])
-
-
-def _ended_early(log: LogData) -> str | None:
-    """The log process's word that its producer died without closing the log, if any."""
-    for m in log.messages(schemas.LOG):
-        if m.get("name") == "logsink" and "ended without closing its log" in m.get("message", ""):
-            return str(m["message"])
-    return None
+def _ordered(file_keys: dict[str, Any], stats: dict[str, Any]) -> dict[str, Any]:
+    """The summary with its keys in the documented order (docs/telemetry.md)."""
+    out = {k: file_keys[k] for k in ("file", "truncated", "stop_reason")}
+    out["ended_early"] = stats.get("ended_early")
+    out["params"], out["versions"] = file_keys["params"], file_keys["versions"]
+    out.update({k: v for k, v in stats.items() if k not in out})
+    return out
 
 
 def summarize(log: LogData) -> dict[str, Any]:
-    """The review summary of a log (JSON-serialisable; see docs/telemetry.md).
+    """The review summary of a log read whole (JSON-serialisable; see docs/telemetry.md).
 
     Keys: ``file``, ``truncated``, ``stop_reason``, ``ended_early`` (the log process's ``/log``
     error when the process it logged for died without closing the log, e.g. ``kill -9``: the
     file is complete but the run's telemetry stops there; None otherwise), ``params`` (the
     resolved config from ``config_json``, None if absent), ``versions``, ``t_start_s``,
     ``t_end_s``, ``duration_s``, ``jumps`` (``[{t_s, h_before, h_after, V2_before, V2_after,
-    eta1, rule}]``), ``jump_count``,
+    eta1, rule}]``, the first :data:`logs.runstats.MAX_JUMPS_LISTED`), ``jump_count``,
     ``tracker_jump_flags`` (steps with ``/tracker.jump`` set, a cross-check),
     ``position_error_m`` and ``omega_error_rad_s`` (``initial``, ``final``, ``max``,
     ``t_max_s``, ``t_below_0.1``, ``t_below_0.01``: the time after which the error stays below
@@ -175,114 +128,78 @@ def summarize(log: LogData) -> dict[str, Any]:
     Runs of the pair with real-time timing (messages on ``/sitl/timing`` or ``/ctl/timing``) also
     get ``timing``: ``latency_ms`` (``p50``, ``p99``, ``max``, ``count`` of ``latency_s``) and
     ``jitter_ms`` (``p50``, ``p99``, ``max`` of ``|jitter_s|``, ``count``), in ms.
+
+    The numbers are those of :class:`logs.runstats.RunStats`, which the log writer keeps as
+    it writes and ``hytrack review`` uses on a stream (:func:`summarize_file`).
     """
-    rng = log.time_range_s()
-    meta = dict(log.run_metadata)
-    meta.pop("config_json", None)
-    summary: dict[str, Any] = {
-        "file": str(log.path),
-        "truncated": log.truncated,
-        "stop_reason": log.stop_reason,
-        "ended_early": _ended_early(log),
-        "params": log.config,
-        "versions": meta,
-        "t_start_s": None if rng is None else _f(rng[0]),
-        "t_end_s": None if rng is None else _f(rng[1]),
-        "duration_s": None if rng is None else _f(rng[1] - rng[0]),
-    }
-
-    jumps = [
-        {
-            "t_s": _f(m.get("t_s")),
-            "h_before": m.get("h_before"),
-            "h_after": m.get("h_after"),
-            "V2_before": _f(m.get("V2_before")),
-            "V2_after": _f(m.get("V2_after")),
-            "eta1": _f(m.get("eta1")),
-            "rule": m.get("rule"),
-        }
-        for m in log.messages(schemas.JUMP_EVENT)
-    ]
-    summary["jumps"] = jumps
-    summary["jump_count"] = len(jumps)
-
-    if log.count(schemas.TRACKER):
-        t, pe = log.series(schemas.TRACKER, "position_error_m")
-        _, we = log.series(schemas.TRACKER, "omega_error_rad_s")
-        _, w0z = log.series(schemas.TRACKER, "omega0_b_rad_s[2]")
-        _, flags = log.series(schemas.TRACKER, "jump")
-        summary["tracker_jump_flags"] = int(np.count_nonzero(flags))
-        summary["position_error_m"] = _error_stats(t, pe, POSITION_THRESHOLDS_M)
-        summary["omega_error_rad_s"] = _error_stats(t, we, OMEGA_THRESHOLDS_RAD_S)
-        summary["max_abs_e3_omega0"] = _f(np.max(np.abs(w0z)))
-    else:
-        empty = np.empty(0)
-        summary["tracker_jump_flags"] = 0
-        summary["position_error_m"] = _error_stats(empty, empty, POSITION_THRESHOLDS_M)
-        summary["omega_error_rad_s"] = _error_stats(empty, empty, OMEGA_THRESHOLDS_RAD_S)
-        summary["max_abs_e3_omega0"] = None
-
-    if log.count(schemas.COMMAND):
-        _, thrust = log.series(schemas.COMMAND, "thrust_n")
-        _, applied = log.series(schemas.COMMAND, "thrust_applied_n")
-        _, sat = log.series(schemas.COMMAND, "saturated")
-        summary["thrust_n"] = {
-            "min": _f(thrust.min()),
-            "max": _f(thrust.max()),
-            "applied_min": _f(applied.min()),
-            "applied_max": _f(applied.max()),
-            "saturated_steps": int(np.count_nonzero(sat)),
-        }
-    else:
-        summary["thrust_n"] = {
-            "min": None,
-            "max": None,
-            "applied_min": None,
-            "applied_max": None,
-            "saturated_steps": 0,
-        }
-
-    summary["height_loss_m"], summary["height_loss_t_s"] = _height_loss(log)
-    summary["series"] = _series(log)
+    stats = RunStats()
+    for topic, data in log.topics.items():
+        if len(data):
+            stats.feed(topic, data.log_time_ns, messages_to_batch(topic, data.messages))
+    computed = stats.summary()
+    computed.pop("topic_stats")
+    keys = _file_keys(
+        log.path,
+        truncated=log.truncated,
+        stop_reason=log.stop_reason,
+        config=log.config,
+        run_metadata=log.run_metadata,
+    )
+    summary = _ordered(keys, computed)
     counts = dict.fromkeys(schemas.TOPICS, 0)
     counts.update({topic: len(data) for topic, data in log.topics.items()})
     summary["messages"] = counts
-    timing = _timing(log)
-    if timing is not None:
-        summary["timing"] = timing
-    events: dict[str, int] = {}
-    for m in log.messages(schemas.LINK_EVENT):
-        name = str(m.get("event"))
-        events[name] = events.get(name, 0) + 1
-    summary["link_events"] = events
     return summary
 
 
-def _percentiles_ms(values_s: np.ndarray) -> dict[str, float | int | None]:
-    """``p50``, ``p99``, ``max`` [ms] and ``count`` of a sample in seconds."""
-    if len(values_s) == 0:
-        return {"p50": None, "p99": None, "max": None, "count": 0}
-    ms = values_s * 1e3
-    p50, p99 = np.percentile(ms, [50.0, 99.0])
-    return {"p50": _f(p50), "p99": _f(p99), "max": _f(ms.max()), "count": len(ms)}
+def summarize_file(
+    path: Path,
+    *,
+    window_s: tuple[float, float] | None = None,
+    info: LogInfo | None = None,
+    display: DisplayLog | None = None,
+) -> dict[str, Any]:
+    """The summary of a log file (keys of :func:`summarize`, plus ``topic_stats``).
+
+    A finished file written with its statistics (``hytrack.summary``) is not read again: its
+    summary is the writer's. Otherwise (a ``window_s`` of simulated time [s], a truncated
+    file, ``display`` asked for) the file is streamed once, chunk by chunk, into
+    :class:`logs.runstats.RunStats` (and ``display``), in constant memory.
+
+    Raises :class:`LogReadError` for a file that cannot be read.
+    """
+    if info is None:
+        info = _info(path)
+    keys = _file_keys(
+        path,
+        truncated=info.truncated,
+        stop_reason=info.stop_reason,
+        config=info.config,
+        run_metadata=info.run_metadata,
+    )
+    if window_s is None and info.summary is not None and display is None:
+        return _ordered(keys, info.summary)
+    stats = RunStats()
+    result = ScanResult()
+    lo = None if window_s is None else round(window_s[0] * 1e9)
+    hi = None if window_s is None else round(window_s[1] * 1e9)
+    try:
+        for batch in scan(path, result, start_ns=lo, end_ns=hi):
+            stats.feed(batch.topic, batch.log_time_ns, batch.values)
+            if display is not None:
+                display.feed(batch.topic, batch.log_time_ns, batch.values)
+    except ScanError as e:
+        raise LogReadError(str(e)) from None
+    except OSError as e:
+        raise LogReadError(f"cannot read {path}: {e.strerror or e}") from None
+    return _ordered(keys, stats.summary())
 
 
-def _timing(log: LogData) -> dict[str, Any] | None:
-    """Latency and loop jitter of a real-time pair run; None without timing messages."""
-    if log.count(schemas.VEHICLE_TIMING) == 0 and log.count(schemas.CONTROLLER_TIMING) == 0:
-        return None
-    empty = np.empty(0)
-    latency = (
-        log.series(schemas.VEHICLE_TIMING, "latency_s")[1]
-        if log.count(schemas.VEHICLE_TIMING)
-        else empty
-    )
-    jitter = (
-        log.series(schemas.CONTROLLER_TIMING, "jitter_s")[1]
-        if log.count(schemas.CONTROLLER_TIMING)
-        else empty
-    )
-    return {"latency_ms": _percentiles_ms(latency), "jitter_ms": _percentiles_ms(np.abs(jitter))}
+def _info(path: Path) -> LogInfo:
+    try:
+        return log_info(path)
+    except LogInfoError as e:
+        raise LogReadError(str(e)) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -435,11 +352,14 @@ def review_log(
     label: str | None = None,
     t_from_s: float | None = None,
     t_to_s: float | None = None,
+    display: bool = False,
 ) -> Run:
-    """Read a log, select ``[t_from_s, t_to_s]`` of it and summarise that window.
+    """Summarise ``[t_from_s, t_to_s]`` of a log file, and keep what its figures draw.
 
-    The summary (:func:`summarize`) gains ``topic_stats`` (``logs.stats.topic_stats``) and
-    ``selection_s``: None for the whole log, else ``{from, to, log_t_start_s, log_t_end_s}``.
+    The summary is :func:`summarize_file`'s (with ``topic_stats`` and ``selection_s``: None
+    for the whole log, else ``{from, to, log_t_start_s, log_t_end_s}``). With ``display`` the
+    log is streamed into a :class:`logs.display.DisplayLog` (decimated, extrema kept), the
+    run's ``log`` for the figures and the HTML report; without it, ``log`` is None.
 
     Raises
     ------
@@ -448,19 +368,26 @@ def review_log(
     TimeRangeError
         A bound outside the log's time span, or ``t_from_s`` not before ``t_to_s``.
     """
-    log = read_log(path)
+    info = _info(path)
     label = label or Path(path).name
-    span = log.time_range_s()
+    span = info.span_s
     window = check_time_range(span, t_from_s, t_to_s, where=label)
     selection: dict[str, float] | None = None
     if window is not None and span is not None:  # a window implies a span (checked above)
-        log = select_time_range(log, *window)
         selection = {"from": window[0], "to": window[1]}
         selection |= {"log_t_start_s": span[0], "log_t_end_s": span[1]}
-    summary = summarize(log)
+    shown = window or span
+    disp = None
+    if display:
+        disp = DisplayLog(
+            Path(path),
+            config_toml=info.config_toml,
+            truncated=info.truncated,
+            span_hint_s=None if shown is None else shown[1] - shown[0],
+        )
+    summary = summarize_file(Path(path), window_s=window, info=info, display=disp)
     summary["selection_s"] = selection
-    summary["topic_stats"] = topic_stats(log)
-    return Run(label=label, log=log, summary=summary, window_s=window)
+    return Run(label=label, log=disp, summary=summary, window_s=window)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -550,13 +477,21 @@ def main(argv: list[str] | None = None) -> int:
     runs: list[Run] = []
     for path, label in zip(args.logs, labels, strict=True):
         try:
-            runs.append(review_log(path, label=label, t_from_s=args.t_from_s, t_to_s=args.t_to_s))
+            runs.append(
+                review_log(
+                    path,
+                    label=label,
+                    t_from_s=args.t_from_s,
+                    t_to_s=args.t_to_s,
+                    display=args.plot is not None or args.html is not None,
+                )
+            )
         except (LogReadError, TimeRangeError) as e:
             return _fail(str(e))
     for path, run in zip(args.logs, runs, strict=True):
-        if run.log.truncated:
+        if run.summary["truncated"]:
             print(
-                f"hytrack review: warning: {path} is truncated: {run.log.stop_reason}",
+                f"hytrack review: warning: {path} is truncated: {run.summary['stop_reason']}",
                 file=sys.stderr,
             )
         elif run.summary.get("ended_early"):
@@ -566,11 +501,11 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
     for run in runs:  # before anything is written
-        missing = [t for t in args.csv_topics or () if t not in run.log.topics]
+        known = run.summary["messages"]
+        missing = [t for t in args.csv_topics or () if t not in known]
         if missing:
             return _fail(
-                f"--topic: no topic {missing[0]!r} in {run.label}; topics: "
-                + ", ".join(run.log.topics)
+                f"--topic: no topic {missing[0]!r} in {run.label}; topics: " + ", ".join(known)
             )
     outputs = _write_outputs(args, runs)
     if isinstance(outputs, int):
@@ -621,13 +556,15 @@ def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any] 
         outputs["plots"] = [str(p) for p in paths]
         notes += plot_notes
     if args.csv is not None:
-        from logs.export_csv import write_csv
+        from logs.export_csv import write_csv_file
 
         written: list[str] = []
-        for run in runs:
+        for path, run in zip(args.logs, runs, strict=True):
             folder = args.csv if len(runs) == 1 else args.csv / _folder_name(run.label)
             try:
-                written += [str(p) for p in write_csv(run.log, folder, args.csv_topics)]
+                written += [
+                    str(p) for p in write_csv_file(path, folder, args.csv_topics, run.window_s)
+                ]
             except KeyError as e:
                 return _fail(str(e.args[0]))
             except OSError as e:

@@ -86,6 +86,8 @@ class ScanResult:
     truncated: bool = False
     stop_reason: str | None = None
     messages: int = 0
+    chunk_span_ns: tuple[int, int] | None = None
+    """Earliest start and latest end of the complete chunks' message times [ns]."""
 
 
 @dataclass
@@ -269,6 +271,11 @@ def _scan(
                 compression_n = _U32.unpack(_read(stream, 4))[0]
                 compression = _read(stream, compression_n).decode()
                 records_n = _U64.unpack(_read(stream, 8))[0]
+                if stream.seek(0, os.SEEK_CUR) + records_n <= os.fstat(stream.fileno()).st_size:
+                    span = result.chunk_span_ns
+                    result.chunk_span_ns = (
+                        (t0, t1) if span is None else (min(span[0], t0), max(span[1], t1))
+                    )
                 # the first chunk holds the channels (hytrack registers them all before any
                 # message): it is always read
                 if (t1 < lo or t0 > hi) and scanner.channels:
