@@ -13,8 +13,9 @@
 
 Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period);
 ``run.mcap`` is finished with what the spools hold. The exit code is non-zero when a
-process failed. A child that dies mid-flight ends the flight: the other is stopped the same way (the vehicle's failsafe
-covers the moments in between; ``fly`` does not restart a controller). On Linux each child also
+process failed. A child that dies mid-flight ends the flight: the other is stopped the same
+way (the vehicle's failsafe covers the moments in between; ``fly`` does not restart a
+controller). On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a ``kill -9`` of
 ``fly`` leaves a process behind.
 """

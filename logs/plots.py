@@ -405,36 +405,50 @@ def _h_v2_figure(runs: Sequence[Run]) -> Figure:
     return fig
 
 
-def timing_samples_ms(log: LogData) -> tuple[np.ndarray, np.ndarray]:
-    """(latency, signed jitter) samples of a log [ms]; empty arrays where a topic is absent."""
-    _, lat = _series_or_empty(log, schemas.VEHICLE_TIMING, "latency_s")
-    _, jit = _series_or_empty(log, schemas.CONTROLLER_TIMING, "jitter_s")
-    return lat * 1e3, jit * 1e3
+def timing_samples_ms(log: Any) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """((latency, weights), (signed jitter, weights)) [ms]: every sample with weight 1 for a
+    log read whole, the histogram buckets (value, count) for a :class:`logs.display.DisplayLog`;
+    empty arrays where a topic is absent."""
+    out = []
+    for topic, name in (
+        (schemas.VEHICLE_TIMING, "latency_s"),
+        (schemas.CONTROLLER_TIMING, "jitter_s"),
+    ):
+        timing_ms = getattr(log, "timing_ms", None)
+        if timing_ms is not None:
+            out.append(timing_ms(topic))
+        else:
+            _, v = _series_or_empty(log, topic, name)
+            out.append((v * 1e3, np.ones(len(v))))
+    return tuple(out)
 
 
 def _timing_figure(runs: Sequence[Run]) -> Figure:
     fig = _new_figure(10.0, 4.5)
     lat_ax, jit_ax = fig.subplots(1, 2)
     samples = [timing_samples_ms(r.log) for r in runs]
-    for ax, k, what, topic in (
-        (lat_ax, 0, "latency: state sent -> command applied [ms]", "/sitl/timing"),
-        (jit_ax, 1, "loop jitter: tick interval - 1/rate [ms]", "/ctl/timing"),
+    for ax, k, what, topic, key in (
+        (lat_ax, 0, "latency: state sent -> command applied [ms]", "/sitl/timing", "latency_ms"),
+        (jit_ax, 1, "loop jitter: tick interval - 1/rate [ms]", "/ctl/timing", "jitter_ms"),
     ):
         values = [s[k] for s in samples]
-        nonempty = [v for v in values if len(v)]
+        nonempty = [v for v, _ in values if len(v)]
         if not nonempty:
             _no_data(ax, topic)
         else:
             lo = min(float(v.min()) for v in nonempty)
             hi = max(float(v.max()) for v in nonempty)
             bins = np.linspace(lo, hi if hi > lo else lo + 1e-3, 60)
-            for i, (run, v) in enumerate(zip(runs, values, strict=True)):
+            for i, (run, (v, w)) in enumerate(zip(runs, values, strict=True)):
                 if len(v) == 0:
                     continue
-                p50, p99 = np.percentile(v if k == 0 else np.abs(v), [50.0, 99.0])
+                pct = (run.summary.get("timing") or {}).get(key) or {}
                 stat = "" if k == 0 else "|.| "
-                label = f"{run.label}: {stat}p50 {p50:.3f}, p99 {p99:.3f} ms (n = {len(v)})"
-                ax.hist(v, bins=bins, color=_run_color(runs, i), alpha=0.6, label=label)
+                label = (
+                    f"{run.label}: {stat}p50 {pct.get('p50') or 0:.3f},"
+                    f" p99 {pct.get('p99') or 0:.3f} ms (n = {int(w.sum())})"
+                )
+                ax.hist(v, bins=bins, weights=w, color=_run_color(runs, i), alpha=0.6, label=label)
             ax.set_yscale("log")
             ax.legend(loc="upper right", fontsize=8)
         ax.set_xlabel(what)

@@ -13,8 +13,11 @@ the plotly.js library is inlined (no CDN, no network), and so are the data. It h
 * the machine-readable summary as JSON in ``<script type="application/json"
   id="hytrack-summary">``.
 
-Series longer than :data:`MAX_POINTS` samples are thinned to that many by taking every n-th
-sample (the PNG figures and the CSV keep every sample).
+A log reviewed from its file is decimated for display first (:mod:`logs.display`: a fixed
+number of time buckets, each keeping its first, last, smallest and largest samples, so every
+extremum is drawn): the page stays some megabytes at any flight length. Series still longer
+than :data:`MAX_POINTS` samples (a log read whole) are thinned to that many by taking every
+n-th sample (the CSV keeps every sample).
 """
 
 from __future__ import annotations
@@ -229,15 +232,15 @@ def _h_v2_figure(runs: Sequence[Run]) -> go.Figure:
     return _layout(fig, "logic variable h and hybrid Lyapunov function V2 (eqs. 10a, 13)", 560)
 
 
-def _common_bins(samples: Sequence[np.ndarray], n_bins: int = 60) -> dict[str, float] | None:
-    """One set of histogram bins for every run, so that overlaid bars line up."""
+def _common_bins(samples: Sequence[np.ndarray], n_bins: int = 60) -> np.ndarray | None:
+    """One set of histogram bin edges for every run, so that overlaid bars line up."""
     nonempty = [v for v in samples if len(v)]
     if not nonempty:
         return None
     lo = min(float(v.min()) for v in nonempty)
     hi = max(float(v.max()) for v in nonempty)
     size = max(hi - lo, 1e-6) / n_bins
-    return {"start": lo, "end": hi + size, "size": size}
+    return lo + size * np.arange(n_bins + 2)
 
 
 def _timing_figure(runs: Sequence[Run]) -> go.Figure:
@@ -248,12 +251,15 @@ def _timing_figure(runs: Sequence[Run]) -> go.Figure:
     samples = [timing_samples_ms(run.log) for run in runs]
     for col, what in ((1, "latency"), (2, "jitter")):
         values = [s[col - 1] for s in samples]
-        bins = _common_bins(values)
-        for i, v in enumerate(values):
-            if len(v):
-                fig.add_trace(go.Histogram(x=v.tolist(), xbins=bins, autobinx=False, opacity=0.6,
-                                           marker_color=_color(runs, i),
-                                           name=_name(runs, i, what)), row=1, col=col)  # fmt: skip
+        edges = _common_bins([v for v, _ in values])
+        for i, (v, w) in enumerate(values):
+            if len(v) and edges is not None:
+                counts, _ = np.histogram(v, bins=edges, weights=w)
+                centers = (edges[:-1] + edges[1:]) / 2
+                fig.add_trace(go.Bar(x=centers.tolist(), y=counts.tolist(), opacity=0.6,
+                                     width=float(edges[1] - edges[0]),
+                                     marker_color=_color(runs, i),
+                                     name=_name(runs, i, what)), row=1, col=col)  # fmt: skip
     fig.update_layout(barmode="overlay")
     fig.update_yaxes(title_text="count (log scale)", type="log")
     fig.update_xaxes(title_text="ms")

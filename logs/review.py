@@ -352,14 +352,15 @@ def review_log(
     label: str | None = None,
     t_from_s: float | None = None,
     t_to_s: float | None = None,
-    display: bool = False,
+    display: bool = True,
 ) -> Run:
     """Summarise ``[t_from_s, t_to_s]`` of a log file, and keep what its figures draw.
 
     The summary is :func:`summarize_file`'s (with ``topic_stats`` and ``selection_s``: None
     for the whole log, else ``{from, to, log_t_start_s, log_t_end_s}``). With ``display`` the
     log is streamed into a :class:`logs.display.DisplayLog` (decimated, extrema kept), the
-    run's ``log`` for the figures and the HTML report; without it, ``log`` is None.
+    run's ``log`` for the figures and the HTML report; without it (the summary alone: no read
+of a finished file's messages), ``log`` is None.
 
     Raises
     ------

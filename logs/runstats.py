@@ -90,7 +90,7 @@ class LogHistogram:
             return 0.0
         scale = 2 << self.SUB_BITS
         e, sub = divmod(key, scale)
-        return math.ldexp(0.5 + (sub + 0.5) / (2 * scale), e)
+        return math.ldexp(0.5 + (sub + 0.5) / scale, e)
 
     def buckets(self) -> tuple[np.ndarray, np.ndarray]:
         """(representative value, count) of every bucket hit, by increasing value."""

@@ -425,17 +425,19 @@ def test_pair_run_summary_has_timing_and_link_events(
     write_pair_extras(w)
     w.close()
     s = summarize(read_log(path))
-    # numpy's default (linear) percentiles of 1..100 ms: p50 = 50.5, p99 = 99.01
+    # numpy's default (linear) percentiles of 1..100 ms: p50 = 50.5, p99 = 99.01, each order
+    # statistic read from its histogram bucket (logs.runstats.LogHistogram: within 2^-17)
+    ppm8 = 2.0**-17
     assert s["timing"]["latency_ms"] == {
-        "p50": pytest.approx(50.5),
-        "p99": pytest.approx(99.01),
+        "p50": pytest.approx(50.5, rel=ppm8),
+        "p99": pytest.approx(99.01, rel=ppm8),
         "max": pytest.approx(100.0),
         "count": 100,
     }
     # |jitter| = 0.01, 0.02, ..., 1 ms whatever the sign
     assert s["timing"]["jitter_ms"] == {
-        "p50": pytest.approx(0.505),
-        "p99": pytest.approx(0.9901),
+        "p50": pytest.approx(0.505, rel=ppm8),
+        "p99": pytest.approx(0.9901, rel=ppm8),
         "max": pytest.approx(1.0),
         "count": 100,
     }
