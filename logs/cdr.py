@@ -13,6 +13,12 @@ Layout (OMG CDR, little endian, as ROS 2 writes it): the 4-byte encapsulation he
 counted from the end of the header (8 for float64; 1 for int8 and bool). Fixed-size arrays
 (``float64[3]``) carry no length. Numbers are float64, so every value reads back bit for bit.
 
+Names: ROS 2 wants field names in lower case (``^[a-z](_?[a-z0-9]+)*$``; Foxglove's parser
+refuses others), so the ros2msg text names a field in lower case (:attr:`CdrField.ros2_name`:
+``/tracker``'s ``V0``, ``V1``, ``V2``, ``T0_n`` are ``v0``, ``v1``, ``v2``, ``t0_n`` in Foxglove
+and PlotJuggler); hytrack's own reader, the CSV and the review keep the schema's names (the
+paper's symbols). A name that does not lower-case to a valid, distinct ROS 2 name is refused.
+
 Types: JSON ``number`` -> ``float64``; ``integer`` -> ``int8`` (hytrack's only integer on these
 topics is ``h`` = +-1, its schema says so with an ``enum``); ``boolean`` -> ``bool``; an
 ``array`` of numbers with ``minItems == maxItems == n`` -> ``float64[n]``.
@@ -20,6 +26,7 @@ topics is ``h`` = +-1, its schema says so with an ``enum``); ``boolean`` -> ``bo
 
 from __future__ import annotations
 
+import re
 import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -55,6 +62,14 @@ class CdrField:
         """Values the field holds (1 for a scalar)."""
         return max(self.count, 1)
 
+    @property
+    def ros2_name(self) -> str:
+        """The field's name in the ros2msg text: lower case (module docstring)."""
+        return self.name.lower()
+
+
+_ROS2_FIELD_NAME = re.compile(r"^[a-z](?:_?[a-z0-9]+)*$")
+
 
 class CdrLayout:
     """The byte layout of one message type: struct format, numpy dtype and ros2msg text."""
@@ -62,6 +77,10 @@ class CdrLayout:
     def __init__(self, fields: Sequence[CdrField], description: str = "") -> None:
         self.fields = tuple(fields)
         self.description = description
+        names = [f.ros2_name for f in self.fields]
+        bad = [n for n in names if not _ROS2_FIELD_NAME.match(n)]
+        if bad or len(set(names)) != len(names):
+            raise ValueError(f"field names that are not distinct valid ROS 2 names: {bad or names}")
         fmt = ["<4s"]
         names, formats, offsets = [], [], []
         pos = 0
@@ -139,7 +158,8 @@ class CdrLayout:
         for f in self.fields:
             if f.description:
                 lines.append(f"# {f.description}")
-            lines.append(f"{f.kind}[{f.count}] {f.name}" if f.count else f"{f.kind} {f.name}")
+            name = f.ros2_name
+            lines.append(f"{f.kind}[{f.count}] {name}" if f.count else f"{f.kind} {name}")
         text = "\n".join(lines).replace("⊗", "(x)")
         return text.encode("ascii", "replace").decode() + "\n"
 
@@ -171,9 +191,10 @@ def layout_from_schema(schema: Mapping[str, Any]) -> CdrLayout:
 
 
 def is_numeric_schema(schema: Mapping[str, Any]) -> bool:
-    """True if every field of the schema maps to CDR (:func:`layout_from_schema` succeeds)."""
+    """True if every field of the schema has a CDR type (strings, say, make a JSON topic)."""
     try:
-        layout_from_schema(schema)
+        for name, prop in schema["properties"].items():
+            _field(name, prop)
     except (ValueError, KeyError):
         return False
     return True

@@ -356,18 +356,18 @@ def review_log(
 ) -> Run:
     """Summarise ``[t_from_s, t_to_s]`` of a log file, and keep what its figures draw.
 
-    The summary is :func:`summarize_file`'s (with ``topic_stats`` and ``selection_s``: None
-    for the whole log, else ``{from, to, log_t_start_s, log_t_end_s}``). With ``display`` the
-    log is streamed into a :class:`logs.display.DisplayLog` (decimated, extrema kept), the
-    run's ``log`` for the figures and the HTML report; without it (the summary alone: no read
-of a finished file's messages), ``log`` is None.
+        The summary is :func:`summarize_file`'s (with ``topic_stats`` and ``selection_s``: None
+        for the whole log, else ``{from, to, log_t_start_s, log_t_end_s}``). With ``display`` the
+        log is streamed into a :class:`logs.display.DisplayLog` (decimated, extrema kept), the
+        run's ``log`` for the figures and the HTML report; without it (the summary alone: no read
+    of a finished file's messages), ``log`` is None.
 
-    Raises
-    ------
-    LogReadError
-        The file cannot be read.
-    TimeRangeError
-        A bound outside the log's time span, or ``t_from_s`` not before ``t_to_s``.
+        Raises
+        ------
+        LogReadError
+            The file cannot be read.
+        TimeRangeError
+            A bound outside the log's time span, or ``t_from_s`` not before ``t_to_s``.
     """
     info = _info(path)
     label = label or Path(path).name

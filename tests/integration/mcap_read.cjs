@@ -1,18 +1,59 @@
 // Reads an MCAP file with @mcap/core, the reader the Foxglove app uses, and prints one JSON
 // report on stdout. Run by tests/integration/test_mcap_independent.py with NODE_PATH pointing
-// at a node_modules folder holding @mcap/core, @mcap/support and @mcap/nodejs.
+// at a node_modules folder holding @mcap/core, @mcap/support, @mcap/nodejs, and the decoders
+// Foxglove uses for ROS 2 messages: @foxglove/rosmsg (the .msg parser) and
+// @foxglove/rosmsg2-serialization (CDR).
 //
 //   node mcap_read.cjs indexed FILE   summary, statistics and every message through the indexes
 //   node mcap_read.cjs stream FILE    every record from the start, as far as the file goes
 //
-// Every message payload is parsed as JSON; the report lists, per topic, the count, the
-// log-time order, and the dotted paths of the numeric leaves (what a plot can address).
+// Every message payload is decoded by its channel's encoding (json: JSON.parse; cdr: the
+// channel's ros2msg schema through Foxglove's CDR reader); the report lists, per topic, the
+// count, the log-time order, the dotted paths of the numeric leaves (what a plot can
+// address) and the first message as decoded.
 "use strict";
 
 const fs = require("node:fs");
 const { McapIndexedReader, McapStreamReader } = require("@mcap/core");
 const { loadDecompressHandlers } = require("@mcap/support");
 const { FileHandleReadable } = require("@mcap/nodejs");
+const { parse: parseMsg } = require("@foxglove/rosmsg");
+const { MessageReader } = require("@foxglove/rosmsg2-serialization");
+
+function plain(value) {
+  if (ArrayBuffer.isView(value)) return Array.from(value);
+  if (Array.isArray(value)) return value.map(plain);
+  if (value !== null && typeof value === "object") {
+    return Object.fromEntries(Object.entries(value).map(([k, v]) => [k, plain(v)]));
+  }
+  return value;
+}
+
+class Decoders {
+  constructor() {
+    this.byChannel = new Map();
+  }
+
+  decoder(channel, schema) {
+    let d = this.byChannel.get(channel.id);
+    if (d === undefined) {
+      if (channel.messageEncoding === "cdr" && schema?.encoding === "ros2msg") {
+        const reader = new MessageReader(
+          parseMsg(Buffer.from(schema.data).toString("utf8"), { ros2: true }),
+        );
+        d = (data) => plain(reader.readMessage(data));
+      } else if (channel.messageEncoding === "json") {
+        d = (data) => JSON.parse(Buffer.from(data).toString("utf8"));
+      } else {
+        d = () => {
+          throw new Error(`no decoder for ${channel.messageEncoding}`);
+        };
+      }
+      this.byChannel.set(channel.id, d);
+    }
+    return d;
+  }
+}
 
 function numericPaths(value, prefix, out) {
   if (typeof value === "number") {
@@ -32,17 +73,19 @@ class Topics {
     this.badJson = 0;
   }
 
-  add(topic, logTime, data) {
+  add(topic, logTime, data, decode) {
     let entry = this.byTopic.get(topic);
     if (entry === undefined) {
-      entry = { count: 0, lastLogTime: -1n, outOfOrder: 0, numeric: new Set() };
+      entry = { count: 0, lastLogTime: -1n, outOfOrder: 0, numeric: new Set(), first: null };
       this.byTopic.set(topic, entry);
     }
     entry.count += 1;
     if (logTime < entry.lastLogTime) entry.outOfOrder += 1;
     entry.lastLogTime = logTime;
     try {
-      numericPaths(JSON.parse(Buffer.from(data).toString("utf8")), "", entry.numeric);
+      const message = decode(data);
+      if (entry.count === 1) entry.first = message;
+      if (entry.count <= 50) numericPaths(message, "", entry.numeric);
     } catch {
       this.badJson += 1;
     }
@@ -51,7 +94,12 @@ class Topics {
   report() {
     const topics = {};
     for (const [topic, e] of this.byTopic) {
-      topics[topic] = { count: e.count, out_of_order: e.outOfOrder, numeric: [...e.numeric].sort() };
+      topics[topic] = {
+        count: e.count,
+        out_of_order: e.outOfOrder,
+        numeric: [...e.numeric].sort(),
+        first: e.first,
+      };
     }
     return { topics, bad_json: this.badJson };
   }
@@ -62,9 +110,11 @@ function schemaReport(schema, channels) {
     name: schema.name,
     encoding: schema.encoding,
     topics: channels.filter((c) => c.schemaId === schema.id).map((c) => c.topic),
-    valid_json: (() => {
+    valid: (() => {
       try {
-        JSON.parse(Buffer.from(schema.data).toString("utf8"));
+        const text = Buffer.from(schema.data).toString("utf8");
+        if (schema.encoding === "ros2msg") parseMsg(text, { ros2: true });
+        else JSON.parse(text);
         return true;
       } catch {
         return false;
@@ -82,11 +132,13 @@ async function indexed(path, decompressHandlers) {
     });
     const channels = [...reader.channelsById.values()];
     const topics = new Topics();
+    const decoders = new Decoders();
     let lastLogTime = -1n;
     let globalOutOfOrder = 0;
     for await (const msg of reader.readMessages({ validateCrcs: true })) {
       const channel = reader.channelsById.get(msg.channelId);
-      topics.add(channel.topic, msg.logTime, msg.data);
+      const decode = decoders.decoder(channel, reader.schemasById.get(channel.schemaId));
+      topics.add(channel.topic, msg.logTime, msg.data, decode);
       if (msg.logTime < lastLogTime) globalOutOfOrder += 1;
       lastLogTime = msg.logTime;
     }
@@ -134,7 +186,9 @@ function stream(path, decompressHandlers) {
   const reader = new McapStreamReader({ decompressHandlers, validateCrcs: true });
   reader.append(fs.readFileSync(path));
   const channels = new Map();
+  const schemas = new Map();
   const topics = new Topics();
+  const decoders = new Decoders();
   const records = {};
   let error = null;
   for (;;) {
@@ -147,9 +201,12 @@ function stream(path, decompressHandlers) {
     }
     if (record === undefined) break;
     records[record.type] = (records[record.type] ?? 0) + 1;
+    if (record.type === "Schema") schemas.set(record.id, record);
     if (record.type === "Channel") channels.set(record.id, record);
     if (record.type === "Message") {
-      topics.add(channels.get(record.channelId).topic, record.logTime, record.data);
+      const channel = channels.get(record.channelId);
+      const decode = decoders.decoder(channel, schemas.get(channel.schemaId));
+      topics.add(channel.topic, record.logTime, record.data, decode);
     }
   }
   return {

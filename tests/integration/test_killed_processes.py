@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from test_pair import Peer, _children_of_run, stop
 
 from logs.reader import read_log
+from logs.review import summarize
 
 DETECT_BOUND_S = 0.5
 """The vehicle must go to failsafe within this long of a ``kill -9`` of the controller."""
@@ -269,7 +270,8 @@ def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> No
 
 
 def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
-    """kill -9 of the controller child: fly stops the vehicle, merges, exits 1, no orphans.
+    """kill -9 of the controller child: fly stops the vehicle, finishes run.mcap with what the
+    controller sent before it died (and says so), exits 1, no orphans.
 
     (A dead vehicle child ends the flight loop the same way; SIGTERM to fly itself is
     test_pair's test_sigterm_stops_the_pair_cleanly_and_keeps_the_log.)
@@ -287,7 +289,7 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
         pids: list[int] = []
         while time.monotonic() < deadline:
             pids = _children_of_run(run_dir)
-            if len(pids) == 2 and (run_dir / "controller.mcap").exists():
+            if len(pids) == 2 and (run_dir / "controller.mcap.spool").exists():
                 break
             time.sleep(0.1)
         spool = run_dir / "vehicle.mcap.spool"  # grows with the flight, once armed
@@ -306,7 +308,10 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
     assert _children_of_run(run_dir) == []
     assert [p for p in tree if _alive(p)] == []  # log processes included
     assert f"{victim} exited with code -9" in out.decode(errors="replace")
-    assert math.isfinite(read_log(run_dir / "run.mcap").time_range_s()[1])
+    log = read_log(run_dir / "run.mcap")
+    assert not log.truncated and math.isfinite(log.time_range_s()[1])
+    assert "the controller process ended without closing its log" in summarize(log)["ended_early"]
+    assert not list(run_dir.glob("*.spool"))  # run.mcap is final: its recovery spools are gone
 
 
 def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> None:

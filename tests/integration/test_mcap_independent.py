@@ -5,11 +5,13 @@
 under ``XDG_CACHE_HOME``) on first use. Without node or npm, or when the install fails, the
 tests skip and say why.
 
-Checked on a ``hytrack sim`` log and on a merged ``hytrack fly`` log: the file validates
+Checked on a ``hytrack sim`` log and on a ``hytrack fly`` run log: the file validates
 (CRCs of chunks and attachments, summary, statistics), the messages counted per topic equal
-what our reader counts and what the statistics record says, every payload parses as JSON,
-messages are in log-time order per topic, schemas are ``jsonschema`` with the well-known
-Foxglove names on the Foxglove topics, and every numeric leaf of every message is typed
+what our reader counts and what the statistics record says, every payload decodes with
+Foxglove's own decoders (JSON, and CDR through ``@foxglove/rosmsg`` and
+``@foxglove/rosmsg2-serialization`` for the numeric topics) to the numbers our reader gives,
+messages are in log-time order per topic, the Foxglove topics carry the well-known
+``jsonschema`` Foxglove names, and every numeric leaf of every message is typed
 ``number``/``integer`` by its schema (so plots can address it). A truncated file streams
 as far as its last complete record, the same messages as our reader recovers.
 
@@ -37,7 +39,13 @@ from logs import schemas
 from logs.reader import read_log
 
 SCRIPT = Path(__file__).with_name("mcap_read.cjs")
-PACKAGES = ("@mcap/core@^2", "@mcap/support@^1", "@mcap/nodejs@^1")
+PACKAGES = (
+    "@mcap/core@^2",
+    "@mcap/support@^1",
+    "@mcap/nodejs@^1",
+    "@foxglove/rosmsg@^5",  # Foxglove's ROS 2 .msg parser and CDR reader: how Foxglove
+    "@foxglove/rosmsg2-serialization@^3",  # decodes our numeric topics
+)
 NODE_TIMEOUT_S = 60.0
 NUMERIC = ("number", "integer")
 FOXGLOVE_TOPICS = {
@@ -116,6 +124,15 @@ def logs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
+def _wire_schema(spec: schemas.TopicSpec) -> dict[str, Any]:
+    """The topic's JSON Schema with its fields named as a reader of the file sees them (the
+    lower-case ROS 2 names of a CDR topic)."""
+    if spec.layout is None:
+        return spec.schema
+    props = {k.lower(): v for k, v in spec.schema["properties"].items()}
+    return {**spec.schema, "properties": props}
+
+
 def schema_type_at(schema: dict[str, Any], path: str) -> str | None:
     """The JSON type the schema gives the leaf at ``a.b[2].c`` (None if it gives none)."""
     node: dict[str, Any] = schema
@@ -155,17 +172,29 @@ def test_node_reader_validates_and_counts_what_we_wrote(
 
     for channel in report["channels"]:
         topic = channel["topic"]
-        assert channel["message_encoding"] == "json"
-        assert channel["schema"] == schemas.TOPICS[topic].schema_name
+        spec = schemas.TOPICS[topic]
+        assert channel["message_encoding"] == spec.message_encoding
+        assert channel["schema"] == spec.schema_name
         if topic in FOXGLOVE_TOPICS:
             assert channel["schema"] == FOXGLOVE_TOPICS[topic]
+            assert channel["message_encoding"] == "json"
+        elif spec.layout is not None:
+            assert channel["message_encoding"] == "cdr"
+            assert channel["schema"].startswith("hytrack/msg/")
         else:
             assert channel["schema"].startswith("hytrack.")
     for schema in report["schemas"]:
-        assert schema["encoding"] == "jsonschema" and schema["valid_json"], schema
+        assert schema["encoding"] in ("jsonschema", "ros2msg") and schema["valid"], schema
+    # Foxglove's decoders give the numbers our reader gives, bit for bit (ROS 2 field names
+    # are lower case: /tracker's V2 is v2 there, logs.cdr)
+    for topic, seen in report["topics"].items():
+        mine = ours.messages(topic)[0]
+        if schemas.TOPICS[topic].layout is not None:
+            mine = {k.lower(): v for k, v in mine.items()}
+        assert seen["first"] == mine, topic
 
     for topic, seen in report["topics"].items():
-        schema = schemas.TOPICS[topic].schema
+        schema = _wire_schema(schemas.TOPICS[topic])
         untyped = [p for p in seen["numeric"] if schema_type_at(schema, p) not in NUMERIC]
         assert not untyped, f"{topic}: numeric fields the schema does not type as numbers"
 
@@ -239,7 +268,7 @@ def test_the_foxglove_layout_addresses_what_the_log_holds(
             assert schema_of[config["topicToRender"]] == "foxglove.Log"
         else:
             raise AssertionError(f"unexpected panel {panel_id}")
-    for wanted in ("position_error_m", "omega_error_rad_s", ".h", ".V2", "thrust_n"):
+    for wanted in ("position_error_m", "omega_error_rad_s", ".h", ".v2", "thrust_n"):
         assert any(p.endswith(wanted) for p in plotted), wanted
 
 

@@ -100,15 +100,28 @@ def test_fly_log_is_complete(lockstep_run) -> None:
     run_dir, summary = lockstep_run
     log = read_log(run_dir / "run.mcap")
     assert not log.truncated
-    for topic in ("/vehicle/state", "/reference", "/command", "/tracker", "/vehicle/pose",
-                  "/reference/pose", "/sitl/ground_truth"):  # fmt: skip
+    for topic in ("/vehicle/state", "/reference", "/command", "/tracker", "/sitl/ground_truth"):
         assert log.count(topic) == 751, topic
         t = log.topics[topic].log_time_ns
         assert np.all(np.diff(t) > 0) and t[0] == 0 and t[-1] == 3_000_000_000
+    for topic in ("/vehicle/pose", "/reference/pose", "/tf"):  # for viewing: every 20 ms
+        assert log.topics[topic].log_time_ns.tolist() == list(range(0, 3_000_000_001, 20_000_000))
+    # run.mcap is the only log of the run; the spools it was written from are gone
+    assert sorted(p.name for p in run_dir.iterdir()) == [
+        "config.toml",
+        "ctl.out",
+        "run.mcap",
+        "sitl.out",
+    ]
     assert log.count("/events/jump") == 1
     assert log.config["tracker"]["K"] == 5.0
     assert log.config_toml and "[tracker]" in log.config_toml
-    assert json.loads(log.metadata["hytrack.run"]["merged_from"])[0]["truncated"] is False
+    sources = json.loads(log.metadata["hytrack.sources"]["spools"])
+    assert [(s["file"], s["ended"]) for s in sources] == [
+        ("controller.mcap.spool", "closed"),
+        ("vehicle.mcap.spool", "closed"),
+    ]
+    assert summary["command_time"]["whole_s"] >= summary["command_time"]["flight_s"] > 0
     assert summary["jumps"][0]["t_s"] == 0.0
     assert summary["link_events"].get("armed") == 1
     assert summary["position_error_m"]["final"] < 0.6
@@ -295,7 +308,7 @@ def test_sigterm_stops_the_pair_cleanly_and_keeps_the_log(tmp_path: Path) -> Non
     )  # fmt: skip
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        if (run_dir / "controller.mcap").exists() and len(_children_of_run(run_dir)) == 2:
+        if (run_dir / "controller.mcap.spool").exists() and len(_children_of_run(run_dir)) == 2:
             break
         time.sleep(0.1)
     time.sleep(2.0)  # fly for a while
@@ -304,7 +317,7 @@ def test_sigterm_stops_the_pair_cleanly_and_keeps_the_log(tmp_path: Path) -> Non
     assert proc.returncode == 130
     assert _children_of_run(run_dir) == []  # no orphans
     log = read_log(run_dir / "run.mcap")
-    assert not log.truncated  # both children finished their logs before the merge
+    assert not log.truncated  # both children closed their logs; run.mcap was finished
     assert log.count("/tracker") > 100
     assert summarize(log)["duration_s"] > 0.5
     assert os.path.exists(run_dir / "config.toml")

@@ -159,9 +159,9 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         else:  # CDR: ROS 2 naming, the ros2msg text derived from the JSON Schema
             assert spec.schema_name == spec.schema["title"].replace(".", "/msg/")
             text = spec.schema_bytes.decode("ascii")
-            assert [line.split()[1] for line in text.splitlines() if line[:1] != "#"] == list(
-                spec.schema["properties"]
-            )
+            assert [line.split()[1] for line in text.splitlines() if line[:1] != "#"] == [
+                name.lower() for name in spec.schema["properties"]
+            ]
         for name, prop in spec.schema["properties"].items():
             assert "type" in prop or "oneOf" in prop, (topic, name)
     names = {t: s.schema_name for t, s in schemas.TOPICS.items()}
@@ -584,3 +584,23 @@ def test_fast_message_append_writes_the_same_bytes_as_mcap_add_message(tmp_path:
         paths.append(path)
     assert paths[0].read_bytes() == paths[1].read_bytes()
     assert read_log(paths[0]).count(schemas.TRACKER) == 600
+
+
+def test_cdr_names_are_valid_ros2_field_names() -> None:
+    """Foxglove's ros2msg parser refuses field names outside ^[a-z](_?[a-z0-9]+)*$; ours are
+    the schema's names in lower case, distinct (a new field that breaks this fails here)."""
+    import re
+
+    from logs.cdr import CdrField, CdrLayout
+
+    for spec in schemas.TOPICS.values():
+        if spec.layout is not None:
+            names = [f.ros2_name for f in spec.layout.fields]
+            assert all(re.match(r"^[a-z](?:_?[a-z0-9]+)*$", n) for n in names), names
+            assert len(set(names)) == len(names)
+    tracker = [f.ros2_name for f in schemas.TOPICS[schemas.TRACKER].layout.fields]
+    assert {"v0", "v1", "v2", "t0_n"} <= set(tracker)
+    with pytest.raises(ValueError, match="ROS 2"):
+        CdrLayout([CdrField("v2", "float64"), CdrField("V2", "float64")])
+    with pytest.raises(ValueError, match="ROS 2"):
+        CdrLayout([CdrField("a__b", "float64")])
