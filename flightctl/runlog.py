@@ -32,9 +32,11 @@ import json
 import math
 import os
 import pickle
+import struct
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -59,70 +61,53 @@ _READ_BYTES = 1 << 16
 
 
 class SpoolRecords:
-    """The records of one spool file: ``(t_ns, kind, payload)``, in the spool's order.
-
-    ``t_ns`` is the record's log time (the merge key), -1 for records without one.
-    """
+    """The records of one spool file, read in blocks: :attr:`queue` holds the complete
+    records read so far as ``(t_ns, kind, payload)`` in the spool's order (``t_ns``: the log
+    time of the record's messages, the merge key)."""
 
     def __init__(self, path: Path, name: str) -> None:
         self.path = path
         self.name = name
         self._file: IO[bytes] = open(path, "rb")  # noqa: SIM115 (closed by close())
-        self._buffer = bytearray()
-        self._pos = 0
+        self._buffer = b""
+        self.queue: deque[tuple[int, int, bytes]] = deque()
         self.ended = False
-        """The end record was read (or the spool was declared over)."""
+        """The end record was read."""
         self.closed_by_producer = False
         self.records = 0
         self.open_payload: tuple[Any, ...] | None = None
-        self.head: tuple[int, int, bytes] | None = None
 
-    def _fill(self) -> bool:
+    def fill(self) -> bool:
+        """Read what the spool holds now; True if a record was queued."""
         data = self._file.read(_READ_BYTES)
         if not data:
             return False
-        if self._pos:
-            del self._buffer[: self._pos]
-            self._pos = 0
-        self._buffer += data
-        return True
-
-    def _next(self) -> tuple[int, bytes] | None:
-        """The next complete record ``(kind, payload)``, or None if none is complete yet."""
-        while True:
-            buf, pos = self._buffer, self._pos
-            if len(buf) - pos >= HEADER.size:
-                size, kind = HEADER.unpack_from(buf, pos)
-                end = pos + HEADER.size + size
-                if len(buf) >= end:
-                    self._pos = end
-                    return kind, bytes(buf[pos + HEADER.size : end])
-            if not self._fill():
-                return None
-
-    def peek(self) -> tuple[int, int, bytes] | None:
-        """The next message-bearing record, read ahead (None: nothing complete yet or ended)."""
-        while self.head is None and not self.ended:
-            record = self._next()
-            if record is None:
-                return None
-            kind, payload = record
-            if kind == END:
+        buf = self._buffer + data if self._buffer else data
+        pos, n = 0, len(buf)
+        queue = self.queue
+        before = len(queue)
+        unpack, size_h = HEADER.unpack_from, HEADER.size
+        time_of = _TIME.unpack_from
+        while n - pos >= size_h:
+            size, kind = unpack(buf, pos)
+            end = pos + size_h + size
+            if end > n:
+                break
+            payload = buf[pos + size_h : end]
+            pos = end
+            if kind == logsink.STEP or kind == logsink.STATE:
+                queue.append((time_of(payload)[0] * 1000, kind, payload))
+            elif kind == END:
                 self.ended = True
             elif kind == logsink.CLOSE:
                 self.closed_by_producer = True
             elif kind == logsink.OPEN:
                 self.open_payload = pickle.loads(payload)
             else:
-                self.records += 1
-                self.head = (logsink.record_time_ns(kind, payload), kind, payload)
-        return self.head
-
-    def pop(self) -> tuple[int, int, bytes]:
-        head = self.head
-        assert head is not None
-        self.head = None
-        return head
+                queue.append((logsink.record_time_ns(kind, payload), kind, payload))
+        self._buffer = buf[pos:]
+        self.records += len(queue) - before
+        return len(queue) > before
 
     def how_it_ended(self) -> str:
         if self.closed_by_producer:
@@ -131,6 +116,9 @@ class SpoolRecords:
 
     def close(self) -> None:
         self._file.close()
+
+
+_TIME = struct.Struct("<q")
 
 
 def _probe(cls: type, start: int) -> tuple[Any, int]:
@@ -203,6 +191,30 @@ _STATE_PACKER = _packer(
     schemas.VEHICLE_STATE,
     telemetry.vehicle_state_message(_T, _probe(VehicleState, 0)[0]),  # type: ignore[arg-type]
 )
+_VIEW_TOPICS = (schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE)
+_POSE = (
+    b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"world","pose":{"position":'
+    b'{"x":%r,"y":%r,"z":%r},"orientation":{"x":%r,"y":%r,"z":%r,"w":%r}}}'
+)
+_TRANSFORM = (
+    b'{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":"world","child_frame_id":'
+    b'"base_link","translation":{"x":%r,"y":%r,"z":%r},"rotation":{"x":%r,"y":%r,"z":%r,'
+    b'"w":%r}}'
+)
+
+
+def _view_messages(t_ns: int, f: Sequence[float]) -> tuple[bytes, bytes, bytes]:
+    """The JSON of ``/vehicle/pose``, ``/tf`` and ``/reference/pose`` at a step, formatted
+    straight from the record's finite floats (``repr``: shortest round-trip, as the writer's
+    JSON; the messages of :func:`logs.schemas.pose_in_frame` and ``frame_transform``)."""
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    a, q = _STATE_AT, _Q_AT
+    p_q = (f[a], f[a + 1], f[a + 2], f[q + 1], f[q + 2], f[q + 3], f[q])
+    r, q0 = _REFERENCE_AT, _Q0_AT
+    ref = (f[r], f[r + 1], f[r + 2], f[q0 + 1], f[q0 + 2], f[q0 + 3], f[q0])
+    return (_POSE % (sec, nsec, *p_q), _TRANSFORM % (sec, nsec, *p_q), _POSE % (sec, nsec, *ref))
+
+
 _STATE_AT = flat.STATE_AT
 _Q_AT = _STATE_AT + 6
 _REFERENCE_AT = flat.REFERENCE_AT
@@ -218,6 +230,9 @@ class RecordLog:
         self.refused = 0
         self.last_t_ns = 0
         self._next_view_us = 0
+        self._step_packers = [(writer.channel_id(t), pack) for t, pack in _STEP_PACKERS.items()]
+        self._state_ids = [writer.channel_id(t) for t in logsink.STATE_TOPICS]
+        self._views = [writer.channel_id(t) for t in _VIEW_TOPICS]
 
     def write(self, kind: int, payload: bytes, name: str | None = None) -> None:
         """One record; a refused message becomes a ``/log`` error line (at most 100)."""
@@ -237,12 +252,16 @@ class RecordLog:
             t_ns = t_us * 1000
             self.last_t_ns = t_ns
             t_s = t_us / 1e6
-            add = w.add_packed
-            check = not math.isfinite(sum(f))  # NaN or inf somewhere: check each message
-            for topic, pack in _STEP_PACKERS.items():
-                add(topic, t_ns, pack(t_s, f), check=check)
+            finite = math.isfinite(sum(f))
+            if finite:  # the usual case: every message packed and appended in one call
+                w.add_step(t_ns, [(cid, pack(t_s, f)) for cid, pack in self._step_packers])
+            else:  # NaN or inf somewhere: each message checked, the bad ones refused
+                for topic, pack in _STEP_PACKERS.items():
+                    w.add_packed(topic, t_ns, pack(t_s, f), check=True)
             due, self._next_view_us = view_due(t_us, self._next_view_us)
-            if due:
+            if due and finite:
+                w.add_step(t_ns, list(zip(self._views, _view_messages(t_ns, f), strict=True)))
+            elif due:
                 p = f[_STATE_AT : _STATE_AT + 3]
                 q = f[_Q_AT : _Q_AT + 4]
                 w.write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, p, q))
@@ -265,7 +284,10 @@ class RecordLog:
             t_ns = t_us * 1000
             self.last_t_ns = t_ns
             data = _STATE_PACKER(t_us / 1e6, x)
-            w.add_packed(logsink.STATE_TOPICS[topic], t_ns, data, check=not math.isfinite(sum(x)))
+            if math.isfinite(sum(x)):
+                w.add_step(t_ns, [(self._state_ids[topic], data)])
+            else:
+                w.add_packed(logsink.STATE_TOPICS[topic], t_ns, data, check=True)
         elif kind == logsink.WRITE:
             topic, t_ns, message = pickle.loads(payload)
             self.last_t_ns = max(self.last_t_ns, t_ns)
@@ -343,9 +365,11 @@ def write_log(
 
 def _wait_for_open(reader: SpoolRecords, follow: Callable[[], bool] | None) -> None:
     while reader.open_payload is None and not reader.ended:
-        if reader.peek() is not None or reader.open_payload is not None:
+        reader.fill()
+        if reader.open_payload is not None or reader.queue:
             return
         if follow is None or not follow():
+            reader.fill()
             return
         time.sleep(_FOLLOW_SLEEP_S)
 
@@ -353,36 +377,58 @@ def _wait_for_open(reader: SpoolRecords, follow: Callable[[], bool] | None) -> N
 def _merge(
     readers: list[SpoolRecords], logs: list[RecordLog], follow: Callable[[], bool] | None
 ) -> None:
-    """Write every record of the readers, the earliest head first (equal times: the earlier
+    """Write every record of the readers, the earliest first (equal times: the earlier
     reader); while ``follow()`` holds, a reader with nothing to read yet is waited for."""
     following = follow is not None
     n = len(readers)
     while True:
-        heads = [r.peek() for r in readers]
-        if following and any(
-            h is None and not r.ended for r, h in zip(readers, heads, strict=True)
-        ):
+        for r in readers:
+            while not r.queue and not r.ended and r.fill() is False:
+                break
+        waiting = any(not r.queue and not r.ended for r in readers)
+        if waiting and following:
             if follow is not None and follow():
                 time.sleep(_FOLLOW_SLEEP_S)
                 continue
             following = False  # the flight is over: what is in the spools is all there is
-            heads = [r.peek() for r in readers]
-        live = [i for i in range(n) if heads[i] is not None]
+            continue
+        live = [i for i in range(n) if readers[i].queue]
         if not live:
-            if following and not all(r.ended for r in readers):
-                continue  # a record was completed in the meantime: the waiting branch sees it
-            return
-        i = min(live, key=lambda k: (heads[k][0], k))  # type: ignore[index]
-        others = [(heads[k][0], k) for k in live if k != i]  # type: ignore[index]
-        bound = min(others) if others else None
-        reader, log = readers[i], logs[i]
-        # write from this reader while it stays first: no per-record comparison of all heads
-        while True:
-            head = reader.peek()
-            if head is None or (bound is not None and (head[0], i) > bound):
+            if all(not r.fill() for r in readers):
+                return
+            continue
+        if len(live) == 2 and n == 2:  # the pair's two spools: a tight two-way merge
+            _merge_two(readers, logs)
+            continue
+        i = min(live, key=lambda k: (readers[k].queue[0][0], k))
+        others = [(readers[k].queue[0][0], k) for k in live if k != i]
+        queue, write = readers[i].queue, logs[i].write
+        if not others:
+            while queue:  # the only reader with records (the others have ended): no comparison
+                _, kind, payload = queue.popleft()
+                write(kind, payload)
+            continue
+        bound_t, bound_k = min(others)
+        while queue:
+            t = queue[0][0]
+            if t > bound_t or (t == bound_t and i > bound_k):
                 break
-            _, kind, payload = reader.pop()
-            log.write(kind, payload)
+            _, kind, payload = queue.popleft()
+            write(kind, payload)
+
+
+def _merge_two(readers: list[SpoolRecords], logs: list[RecordLog]) -> None:
+    """Write from two queues while both hold records, the earlier head first (ties: the
+    first reader)."""
+    qa, qb = readers[0].queue, readers[1].queue
+    wa, wb = logs[0].write, logs[1].write
+    while qa and qb:
+        if qa[0][0] <= qb[0][0]:
+            _, kind, payload = qa.popleft()
+            wa(kind, payload)
+        else:
+            _, kind, payload = qb.popleft()
+            wb(kind, payload)
 
 
 class RunLogWriter(threading.Thread):

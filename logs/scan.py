@@ -151,17 +151,23 @@ class _Scanner:
             index = base + np.searchsorted(every, np.asarray(starts, np.int64))
             if channel is None or (self.wanted is not None and channel.topic not in self.wanted):
                 continue
-            at = np.asarray(starts, dtype=np.int64)
-            seq = _gather(raw, at + 11, "<u4").astype(np.int64)
-            log_t = _gather(raw, at + 15, "<u8").astype(np.int64)
-            pub_t = _gather(raw, at + 23, "<u8").astype(np.int64)
             if channel.layout is not None:
                 size = channel.layout.size
-                lengths = _gather(raw, at + 1, "<u8")
-                if np.any(lengths != _MESSAGE_DATA_AT - 9 + size):
+                # sequence, log and publish time and the payload of each record, joined: one
+                # structured array (the records of a channel are all the same size)
+                joined = b"".join([buf[s + 11 : s + _MESSAGE_DATA_AT + size] for s in starts])
+                if len(joined) != len(starts) * (20 + size):
                     raise ValueError(f"{channel.topic}: a CDR message of the wrong size")
-                values = _gather(raw, at + _MESSAGE_DATA_AT, channel.layout.dtype)
+                rows = np.frombuffer(joined, dtype=_record_dtype(channel.layout))
+                seq = rows["sequence"].astype(np.int64)
+                log_t = rows["log_time"].astype(np.int64)
+                pub_t = rows["publish_time"].astype(np.int64)
+                values = rows["message"]
             else:
+                at = np.asarray(starts, dtype=np.int64)
+                seq = _gather(raw, at + 11, "<u4").astype(np.int64)
+                log_t = _gather(raw, at + 15, "<u8").astype(np.int64)
+                pub_t = _gather(raw, at + 23, "<u8").astype(np.int64)
                 values = []
                 for s in starts:
                     (length,) = _U64.unpack_from(buf, s + 1)
@@ -190,6 +196,26 @@ class _Scanner:
             if pos > limit:
                 raise ValueError("a record runs past the end of its chunk")
         return starts
+
+
+_RECORD_DTYPES: dict[int, np.dtype] = {}
+
+
+def _record_dtype(layout: Any) -> np.dtype:
+    """A Message record from its sequence on, for a CDR layout: ``sequence`` (u4),
+    ``log_time``, ``publish_time`` (u8) and ``message`` (the layout's dtype)."""
+    key = id(layout)
+    dt = _RECORD_DTYPES.get(key)
+    if dt is None:
+        dt = _RECORD_DTYPES[key] = np.dtype(
+            {
+                "names": ["sequence", "log_time", "publish_time", "message"],
+                "formats": ["<u4", "<u8", "<u8", layout.dtype],
+                "offsets": [0, 4, 12, 20],
+                "itemsize": 20 + layout.size,
+            }
+        )
+    return dt
 
 
 def _gather(raw: np.ndarray, offsets: np.ndarray, dtype: Any) -> np.ndarray:

@@ -43,13 +43,13 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
 
-import numpy as np
 import orjson
-from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
+from logs.chunks import ChunkBuilder, channel_record, check_writer, schema_record
 from logs.runstats import RunStats
+from logs.scan import ScanResult, _Channel, _Scanner
 
 __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 
@@ -58,8 +58,6 @@ _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
 CHUNK_SIZE = 32 * 1024
 """Bytes of messages per chunk. Closing a chunk compresses it in the writing thread: 32 KiB
 takes well under a millisecond, where mcap's default 1 MiB stalled a real-time loop ~10 ms."""
-_STATS_BATCH = 4096
-"""Messages of a topic handed to the statistics at once (numpy over a batch, not a loop)."""
 _FREE_TEXT_TOPICS = frozenset({schemas.LOG, schemas.LINK_EVENT})
 """Topics whose strings are free text, encoded by the standard library (``allow_nan=False``)."""
 
@@ -77,66 +75,6 @@ def _checked_time(topic: str, log_time_ns: Any) -> int:
     if not 0 <= t < _MAX_TIME_NS:
         raise ValueError(f"{topic}: log_time_ns must be in [0, 2^64) ns, got {t}")
     return t
-
-
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
-"""An MCAP Message record's header: opcode 0x05, record length, channel, sequence, log and
-publish time."""
-_MESSAGE_OPCODE = 0x05
-
-
-class _MessageAppender:
-    """``Writer.add_message`` without mcap's per-message Python overhead.
-
-    mcap's writer spends about 7 us per message here building a record object and writing it
-    field by field; a controller step logs about ten messages. This appends the same Message
-    record with one ``struct.pack`` to the writer's open chunk and keeps the same statistics
-    and message indexes, so the file is byte for byte what ``add_message`` writes (tested). It
-    reaches into mcap's writer internals (mcap 1.6); if they are not there it falls back to
-    ``add_message``.
-    """
-
-    def __init__(self, writer: Writer, chunk_size: int) -> None:
-        self._writer = writer
-        self._chunk_size = chunk_size
-        try:
-            self._stats = writer._Writer__statistics  # type: ignore[attr-defined]
-            self._chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
-            self._finalize = writer._Writer__finalize_chunk  # type: ignore[attr-defined]
-            self.fast = self._chunk is not None and hasattr(self._chunk.record_writer, "_buffer")
-        except AttributeError:
-            self.fast = False
-
-    def add(self, channel_id: int, t_ns: int, data: bytes, sequence: int) -> None:
-        if not self.fast:
-            self._writer.add_message(channel_id, t_ns, data, t_ns, sequence)
-            return
-        stats = self._stats
-        if stats.message_count == 0 or t_ns < stats.message_start_time:
-            stats.message_start_time = t_ns
-        if t_ns > stats.message_end_time:
-            stats.message_end_time = t_ns
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
-        chunk = self._chunk
-        if chunk.num_messages == 0 or t_ns < chunk.message_start_time:
-            chunk.message_start_time = t_ns
-        if t_ns > chunk.message_end_time:
-            chunk.message_end_time = t_ns
-        index = chunk.message_indices.get(channel_id)
-        if not index:
-            index = chunk.message_indices[channel_id] = MessageIndex(
-                channel_id=channel_id, records=[]
-            )
-        buffer = chunk.record_writer._buffer
-        index.records.append((t_ns, buffer.tell()))
-        buffer.write(
-            _MESSAGE_HEADER.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, t_ns, t_ns)
-        )
-        buffer.write(data)
-        chunk.num_messages += 1
-        if buffer.tell() > self._chunk_size:
-            self._finalize()
 
 
 def _strict_json(message: Mapping[str, Any]) -> str:
@@ -220,9 +158,7 @@ class TelemetryWriter:
         self._validate = validate
         self._clock = clock
         self._stats = RunStats() if stats else None
-        self._batches: dict[str, tuple[list[int], list[Any]]] = {
-            t: ([], []) for t in schemas.TOPICS
-        }
+        self._decoder = _Scanner(ScanResult(), None)
         self._closed = False
         self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
@@ -230,7 +166,6 @@ class TelemetryWriter:
                 self._stream, compression=CompressionType.ZSTD, chunk_size=chunk_size
             )
             self._writer.start(profile="", library=f"hytrack logs.writer; {_mcap_library()}")
-            self._append = _MessageAppender(self._writer, chunk_size).add
             self._writer.add_metadata(schemas.RUN_METADATA_NAME, dict(metadata))
             if config_toml is not None:
                 self._writer.add_attachment(
@@ -242,14 +177,35 @@ class TelemetryWriter:
                 )
             schema_ids: dict[str, int] = {}
             self._channel_ids: dict[str, int] = {}
+            records = []  # the schemas and channels, in the data section before any message
             for spec in schemas.TOPICS.values():
                 if spec.schema_name not in schema_ids:
-                    schema_ids[spec.schema_name] = self._writer.register_schema(
+                    sid = schema_ids[spec.schema_name] = self._writer.register_schema(
                         spec.schema_name, spec.schema_encoding, spec.schema_bytes
                     )
-                self._channel_ids[spec.topic] = self._writer.register_channel(
-                    spec.topic, spec.message_encoding, schema_ids[spec.schema_name]
+                    records.append(
+                        schema_record(
+                            sid, spec.schema_name, spec.schema_encoding, spec.schema_bytes
+                        )
+                    )
+                sid = schema_ids[spec.schema_name]
+                cid = self._channel_ids[spec.topic] = self._writer.register_channel(
+                    spec.topic, spec.message_encoding, sid
                 )
+                records.append(channel_record(cid, sid, spec.topic, spec.message_encoding))
+                self._decoder.channels[cid] = _Channel(
+                    spec.topic, spec.message_encoding, spec.layout
+                )
+            check_writer(self._writer)
+            self._writer._Writer__flush()  # type: ignore[attr-defined]
+            self._stream.write(b"".join(records))
+            self._chunks = ChunkBuilder(
+                self._writer,
+                self._stream,
+                chunk_size,
+                on_chunk=None if self._stats is None else self._chunk_stats,
+            )
+            self._append = self._chunks.add
             # Sequence numbers per channel (MCAP Message.sequence), to spot gaps.
             self._sequence = dict.fromkeys(self._channel_ids.values(), 0)
             self._stream.flush()
@@ -321,7 +277,7 @@ class TelemetryWriter:
             ) from None
         except TypeError as e:
             raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
-        self._add(topic, log_time_ns, data, orjson.loads(data) if self._stats else None)
+        self._add(topic, log_time_ns, data)
 
     def write_values(self, topic: str, log_time_ns: int, values: Sequence[Any]) -> None:
         """Append one message of a CDR topic given as its flat values (schema order, arrays
@@ -340,7 +296,7 @@ class TelemetryWriter:
             data = layout.pack(values)
         except struct.error as e:
             raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
-        self._add(topic, log_time_ns, data, None)
+        self._add(topic, log_time_ns, data)
 
     def add_packed(self, topic: str, log_time_ns: int, data: bytes, *, check: bool = False) -> None:
         """Append a CDR message already packed (``topic``'s layout); ``check``: refuse it if
@@ -355,7 +311,27 @@ class TelemetryWriter:
                 raise ValueError(
                     f"{topic} at t = {log_time_ns} ns: non-finite number (NaN or infinity)"
                 )
-        self._add(topic, log_time_ns, data, None)
+        self._add(topic, log_time_ns, data)
+
+    def channel_id(self, topic: str) -> int:
+        """The MCAP channel id of ``topic`` (for :meth:`add_step`)."""
+        self._check(topic)
+        return self._channel_ids[topic]
+
+    def add_step(self, log_time_ns: int, messages: Sequence[tuple[int, bytes]]) -> None:
+        """Append messages already encoded, all at ``log_time_ns``: ``(channel id, bytes)``
+        with the bytes a valid message of the channel's encoding with finite numbers (the
+        caller's guarantee: the spool writer packs them from checked floats). The fast path of
+        a controller step: no check per message."""
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
+            log_time_ns = _checked_time("add_step", log_time_ns)
+        self._chunks.add_many(log_time_ns, messages, self._sequence)
+        self.message_count += len(messages)
+        now = self._clock()
+        if now >= self._next_flush:
+            self._flush(now)
 
     def add_metadata(self, name: str, metadata: Mapping[str, str]) -> None:
         """Add a metadata record (str -> str), e.g. what is only known at the end of a run."""
@@ -373,7 +349,7 @@ class TelemetryWriter:
             raise ValueError(f"TelemetryWriter for {self.path} is closed")
         return spec
 
-    def _add(self, topic: str, log_time_ns: int, data: bytes, decoded: Any) -> None:
+    def _add(self, topic: str, log_time_ns: int, data: bytes) -> None:
         if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
             # checked before mcap sees it: a bad time would corrupt the open chunk
             log_time_ns = _checked_time(topic, log_time_ns)
@@ -382,25 +358,15 @@ class TelemetryWriter:
         self._sequence[channel_id] = seq
         self._append(channel_id, log_time_ns, data, seq)
         self.message_count += 1
-        if self._stats is not None:
-            batch = self._batches[topic]
-            batch[0].append(log_time_ns)
-            batch[1].append(data if decoded is None else decoded)
-            if len(batch[0]) >= _STATS_BATCH:
-                self._feed_stats(topic)
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)
 
-    def _feed_stats(self, topic: str) -> None:
+    def _chunk_stats(self, data: bytes, starts: dict[int, list[int]]) -> None:
+        """Feed the statistics a written chunk's messages, decoded from its bytes."""
         assert self._stats is not None
-        times, items = self._batches[topic]
-        if not times:
-            return
-        layout = schemas.TOPICS[topic].layout
-        values = np.frombuffer(b"".join(items), layout.dtype) if layout is not None else items
-        self._stats.feed(topic, np.asarray(times, dtype=np.int64), values)
-        self._batches[topic] = ([], [])
+        for batch in self._decoder.messages(data, starts):
+            self._stats.feed(batch.topic, batch.log_time_ns, batch.values)
 
     @property
     def stats(self) -> RunStats | None:
@@ -408,10 +374,9 @@ class TelemetryWriter:
         return self._stats
 
     def flush_stats(self) -> None:
-        """Feed the statistics every message written so far."""
-        if self._stats is not None:
-            for topic in self._batches:
-                self._feed_stats(topic)
+        """Feed the statistics every message written so far (closes the open chunk)."""
+        if not self._closed:
+            self._chunks.finalize()
 
     def write_log(
         self,
@@ -433,7 +398,9 @@ class TelemetryWriter:
             self._flush(self._clock())
 
     def _flush(self, now: float) -> None:
-        self._writer.flush()
+        self._chunks.finalize()
+        self._writer._Writer__flush()  # type: ignore[attr-defined]
+        self._stream.flush()
         self.flush_count += 1
         self._next_flush = now + self.flush_interval_s
 
@@ -443,8 +410,8 @@ class TelemetryWriter:
             return
         self._closed = True
         try:
+            self._chunks.finalize()
             if self._stats is not None:
-                self.flush_stats()
                 summary = json.dumps(self._stats.summary(), allow_nan=False)
                 self._writer.add_metadata(schemas.SUMMARY_METADATA_NAME, {"summary_json": summary})
             self._writer.finish()

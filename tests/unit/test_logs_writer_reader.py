@@ -6,6 +6,7 @@ import json
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -561,29 +562,53 @@ def test_docs_list_every_field_of_every_topic() -> None:
             assert f"`{name}`" in section, (topic, name)
 
 
-def test_fast_message_append_writes_the_same_bytes_as_mcap_add_message(tmp_path: Path) -> None:
-    """The writer's fast path (logs.writer._MessageAppender) is byte for byte mcap's own."""
-    paths = []
-    for fast in (True, False):
-        path = tmp_path / f"{'fast' if fast else 'mcap'}.mcap"
-        ticks = iter(range(10_000))  # a fake clock: flushes at the same messages in both files
-        with TelemetryWriter(
-            path,
-            metadata={"a": "b"},
-            config_toml=None,
-            clock=lambda ticks=ticks: next(ticks) * 0.01,
-            chunk_size=4096,
-        ) as w:
-            assert w._append.__self__.fast  # type: ignore[attr-defined]
-            if not fast:
-                w._append.__self__.fast = False  # type: ignore[attr-defined]
-            for i in range(600):
-                t_ns = 1_000_000 * (i // 3) + 5 * (i % 3)
-                for topic, msg in sample_messages(t_ns).items():
-                    w.write(topic, t_ns, msg)
-        paths.append(path)
-    assert paths[0].read_bytes() == paths[1].read_bytes()
-    assert read_log(paths[0]).count(schemas.TRACKER) == 600
+def test_our_chunks_read_back_through_mcaps_own_readers(tmp_path: Path) -> None:
+    """logs.chunks writes the Chunk and Message Index records itself: mcap's seeking reader
+    (chunk indexes, summary), its streaming reader and the message indexes all agree with
+    what was written, across many chunks and flushes."""
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    path = tmp_path / "chunks.mcap"
+    ticks = iter(range(100_000))  # a fake clock: a flush every 100 writes
+    written = []
+    with TelemetryWriter(
+        path, metadata={"a": "b"}, config_toml=None, chunk_size=4096,
+        clock=lambda: next(ticks) * 0.01,
+    ) as w:  # fmt: skip
+        for i in range(600):
+            t_ns = 1_000_000 * (i // 3) + 5 * (i % 3)
+            for topic, msg in sample_messages(t_ns).items():
+                w.write(topic, t_ns, msg)
+                written.append((topic, t_ns))
+        assert w.flush_count > 10
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and len(summary.chunk_indexes) > 20
+        got = [(ch.topic, m.log_time) for _, ch, m in reader.iter_messages(log_time_order=False)]
+        counts = summary.statistics.channel_message_counts
+    assert got == written
+    assert sum(counts.values()) == len(written) == summary.statistics.message_count
+    import zstandard
+
+    indexed = 0
+    data = b""
+    with open(path, "rb") as f:
+        for record in StreamReader(f, validate_crcs=True, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                data = zstandard.ZstdDecompressor().decompress(
+                    record.data, max_output_size=record.uncompressed_size
+                )
+            elif isinstance(record, MessageIndex):
+                for t_ns, offset in record.records:  # each entry points at its message
+                    assert data[offset] == 0x05  # a Message record
+                    channel, _seq, log_time = struct.unpack_from("<HIQ", data, offset + 9)
+                    assert (channel, log_time) == (record.channel_id, t_ns)
+                    indexed += 1
+    assert indexed == len(written)
+    assert read_log(path).count(schemas.TRACKER) == 600
 
 
 def test_cdr_names_are_valid_ros2_field_names() -> None:

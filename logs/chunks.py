@@ -1,0 +1,228 @@
+"""The chunks of a hytrack MCAP file: messages appended in one ``struct.pack``, indexed.
+
+mcap's Python ``Writer`` spends 5-7 us per message building records and statistics field by
+field, and again per message when it writes the message index (two ``write8`` calls each). A
+controller step logs four to seven messages, and the run's log is written while the pair
+flies, on the same two CPUs. :class:`ChunkBuilder` appends a Message record (header and
+payload) to a ``bytearray`` and its ``(log_time, offset)`` to a flat list per channel; when
+the chunk is full (or flushed) it compresses it, writes the Chunk record and one MessageIndex
+record per channel (one ``struct.pack`` each), and hands mcap's ``Writer`` the chunk index and
+the statistics, so ``Writer.finish()`` writes the summary section (schemas, channels,
+statistics, chunk, metadata and attachment indexes) and the footer as it always does.
+
+The first chunk starts with the Schema and Channel records of every topic, so a reader that
+streams the file (a crashed one has no summary) knows every channel before its messages.
+
+Record layouts: MCAP specification, "Records" (Chunk opcode 0x06, Message Index 0x07). This
+module reaches into ``mcap.writer.Writer``'s private state (mcap 1.6: the chunk index list,
+the statistics record and the record buffer's flush); :func:`check_writer` refuses to start
+when they are not there.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Callable, Sequence
+from typing import Any, BinaryIO
+
+import zstandard
+from mcap.records import ChunkIndex
+from mcap.writer import Writer
+
+__all__ = ["ChunkBuilder", "channel_record", "check_writer", "schema_record"]
+
+_MESSAGE = struct.Struct("<BQHIQQ")
+"""Message record header: opcode 0x05, length, channel, sequence, log time, publish time."""
+_CHUNK_HEAD = struct.Struct("<BQQQQI")
+"""Chunk record up to its compression: opcode 0x06, length, start, end, size, CRC."""
+_INDEX_HEAD = struct.Struct("<BQHI")
+"""Message Index record header: opcode 0x07, length, channel, byte length of the entries."""
+ZSTD_LEVEL = 1
+"""zstd level of the chunks: on hytrack's float64 messages level 1 compresses as well as
+mcap's default 3 (1.77:1 against 1.74:1) at 2.5 times the speed (measured on a pair log)."""
+
+
+def _string(text: str) -> bytes:
+    data = text.encode()
+    return struct.pack("<I", len(data)) + data
+
+
+def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
+    """A Schema record (opcode 0x03)."""
+    body = struct.pack("<H", schema_id) + _string(name) + _string(encoding)
+    body += struct.pack("<I", len(data)) + data
+    return struct.pack("<BQ", 0x03, len(body)) + body
+
+
+def channel_record(channel_id: int, schema_id: int, topic: str, encoding: str) -> bytes:
+    """A Channel record (opcode 0x04) without channel metadata."""
+    body = struct.pack("<HH", channel_id, schema_id) + _string(topic) + _string(encoding)
+    body += struct.pack("<I", 0)
+    return struct.pack("<BQ", 0x04, len(body)) + body
+
+
+def _private(writer: Writer, name: str) -> Any:
+    return getattr(writer, f"_Writer__{name}")
+
+
+def check_writer(writer: Writer) -> None:
+    """Raise ``RuntimeError`` if this mcap ``Writer`` lacks the state :class:`ChunkBuilder`
+    hands its chunks to (another mcap release)."""
+    for name in ("chunk_indices", "statistics", "flush", "stream"):
+        if not hasattr(writer, f"_Writer__{name}"):
+            raise RuntimeError(f"mcap Writer without _Writer__{name}: unsupported mcap release")
+
+
+class ChunkBuilder:
+    """Messages appended to the open chunk, written out by :meth:`finalize`.
+
+    Parameters
+    ----------
+    writer
+        The started mcap ``Writer`` (header, metadata and attachments written by it); it
+        finishes the file.
+    stream
+        The file ``writer`` writes to.
+    chunk_size
+        Uncompressed bytes after which the chunk is written.
+    first_records
+        Records that open the first chunk (the schemas and channels).
+    on_chunk
+        Called with each written chunk's uncompressed bytes and the offsets of its messages
+        per channel (what the statistics of the run are computed from).
+    """
+
+    def __init__(
+        self,
+        writer: Writer,
+        stream: BinaryIO,
+        chunk_size: int,
+        first_records: bytes = b"",
+        on_chunk: Callable[[bytes, dict[int, list[int]]], None] | None = None,
+    ) -> None:
+        check_writer(writer)
+        self._writer = writer
+        self._stream = stream
+        self.chunk_size = chunk_size
+        self._compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        self._on_chunk = on_chunk
+        self._chunk_indices: list[ChunkIndex] = _private(writer, "chunk_indices")
+        self._statistics = _private(writer, "statistics")
+        self._flush_records: Callable[[], None] = _private(writer, "flush")
+        self.buffer = bytearray(first_records)
+        self.index: dict[int, list[int]] = {}
+        self.count = 0
+        self.start = 2**64 - 1
+        self.end = 0
+        self._pending_first = bool(first_records)
+
+    def add(self, channel_id: int, t_ns: int, data: bytes, sequence: int) -> None:
+        """Append one message (log time = publish time = ``t_ns``)."""
+        buffer = self.buffer
+        entries = self.index.get(channel_id)
+        if entries is None:
+            entries = self.index[channel_id] = []
+        entries += (t_ns, len(buffer))
+        buffer += _MESSAGE.pack(0x05, 22 + len(data), channel_id, sequence, t_ns, t_ns)
+        buffer += data
+        self.count += 1
+        if t_ns < self.start:
+            self.start = t_ns
+        if t_ns > self.end:
+            self.end = t_ns
+        if len(buffer) >= self.chunk_size:
+            self.finalize()
+
+    def add_many(
+        self, t_ns: int, messages: Sequence[tuple[int, bytes]], sequence: dict[int, int]
+    ) -> None:
+        """:meth:`add` of several messages at one log time; ``sequence`` holds each channel's
+        last sequence number and is advanced."""
+        buffer = self.buffer
+        index = self.index
+        pack = _MESSAGE.pack
+        for channel_id, data in messages:
+            seq = sequence[channel_id] + 1
+            sequence[channel_id] = seq
+            entries = index.get(channel_id)
+            if entries is None:
+                entries = index[channel_id] = []
+            entries += (t_ns, len(buffer))
+            buffer += pack(0x05, 22 + len(data), channel_id, seq, t_ns, t_ns)
+            buffer += data
+        self.count += len(messages)
+        if t_ns < self.start:
+            self.start = t_ns
+        if t_ns > self.end:
+            self.end = t_ns
+        if len(buffer) >= self.chunk_size:
+            self.finalize()
+
+    def finalize(self) -> None:
+        """Write the open chunk (if it holds anything) and its message indexes."""
+        if not self.count and not self._pending_first:
+            return
+        data = bytes(self.buffer)
+        compressed = self._compressor.compress(data)
+        start, end = (self.start, self.end) if self.count else (0, 0)
+        compression = b"zstd"
+        length = 8 + 8 + 8 + 4 + 4 + len(compression) + 8 + len(compressed)
+        head = _CHUNK_HEAD.pack(0x06, length, start, end, len(data), zlib.crc32(data))
+        record = b"".join(
+            (
+                head,
+                struct.pack("<I", 4),
+                compression,
+                struct.pack("<Q", len(compressed)),
+                compressed,
+            )
+        )
+        self._flush_records()  # whatever mcap's writer buffered goes first
+        stream = self._stream
+        chunk_at = stream.tell()
+        stream.write(record)
+        index_at = chunk_at + len(record)
+        offsets: dict[int, int] = {}
+        parts = []
+        pos = index_at
+        for channel_id, entries in self.index.items():
+            n = len(entries)
+            part = _INDEX_HEAD.pack(0x07, 2 + 4 + 8 * n, channel_id, 8 * n) + struct.pack(
+                f"<{n}Q", *entries
+            )
+            offsets[channel_id] = pos
+            pos += len(part)
+            parts.append(part)
+        stream.write(b"".join(parts))
+        self._chunk_indices.append(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_at,
+                chunk_length=len(record),
+                message_index_offsets=offsets,
+                message_index_length=pos - index_at,
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
+        stats = self._statistics
+        stats.chunk_count += 1
+        if self.count:
+            if stats.message_count == 0:
+                stats.message_start_time, stats.message_end_time = start, end
+            else:
+                stats.message_start_time = min(stats.message_start_time, start)
+                stats.message_end_time = max(stats.message_end_time, end)
+            stats.message_count += self.count
+            for channel_id, entries in self.index.items():
+                stats.channel_message_counts[channel_id] += len(entries) // 2
+        if self._on_chunk is not None and self.count:
+            self._on_chunk(data, {ch: e[1::2] for ch, e in self.index.items()})
+        self.buffer = bytearray()
+        self.index = {}
+        self.count = 0
+        self.start, self.end = 2**64 - 1, 0
+        self._pending_first = False
