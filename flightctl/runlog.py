@@ -11,7 +11,7 @@ spools the compact records to ``<log>.spool``. This module turns spools into MCA
   :mod:`logs.cdr`), and the viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``) at
   most every :data:`flightctl.steplog.VIEW_PERIOD_US` of simulated time;
 * :func:`write_log` merges any number of spools by log time into one MCAP file, in constant
-  memory (one record of each spool at a time). ``hytrack fly`` runs it in a thread while the
+  memory (one record of each spool at a time). ``hytrack fly`` runs it in a process while the
   flight goes on (:class:`RunLogWriter`): ``run.mcap`` is written once, flushed every wall
   second, and finished (summary, indexes, the ``hytrack.summary`` statistics) when both
   spools have ended; then the spools are removed.
@@ -32,9 +32,10 @@ import json
 import math
 import os
 import pickle
+import select
 import struct
+import subprocess
 import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -431,60 +432,133 @@ def _merge_two(readers: list[SpoolRecords], logs: list[RecordLog]) -> None:
             wb(kind, payload)
 
 
-class RunLogWriter(threading.Thread):
-    """``write_log`` of the run's spools in a thread, while the flight goes on.
+class RunLogWriter:
+    """``write_log`` of the run's spools in a process of its own, while the flight goes on.
 
-    :meth:`finish` says the flight is over (the processes have exited); :meth:`join` then
-    waits for ``run.mcap`` to be finished. ``error`` holds what went wrong, if anything.
+    The process (``python -m flightctl.runlog --follow OUT SPOOL...``) runs under the idle
+    scheduling class (``SCHED_IDLE``; nice 19 where there is none): it writes what the spools
+    hold whenever a CPU is free, so it never slows the pair down. A lockstep pair keeps both
+    CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then written in the seconds after
+    the flight (~40 us per control step); a real-time flight leaves time to spare and the log
+    keeps up with it. It reads ``(metadata, config_toml)`` pickled on its stdin; the end of its
+    stdin says the flight is over (:meth:`finish`, or the launcher's death: the log is then
+    finished all the same). ``error`` holds what went wrong, if anything.
     """
 
-    def __init__(self, spools: Sequence[Path], output: Path, **kwargs: Any) -> None:
-        super().__init__(name="run-log", daemon=True)
+    def __init__(
+        self,
+        spools: Sequence[Path],
+        output: Path,
+        *,
+        metadata: dict[str, str],
+        config_toml: str | None,
+    ) -> None:
         self.spools = list(spools)
         self.output = output
-        self.kwargs = kwargs
-        self._flying = True
+        opening = pickle.dumps((metadata, config_toml))
+        self._opening = struct.pack("<Q", len(opening)) + opening
+        self._proc: subprocess.Popen[bytes] | None = None
         self.error: str | None = None
-        self.result: dict[str, Any] | None = None
         self.finished_at: float | None = None
 
-    def run(self) -> None:
-        try:
-            _lower_this_threads_priority()
-            for p in self.spools:
-                _wait_for_file(p, lambda: self._flying)
-            present = [p for p in self.spools if p.exists()]
-            if not present:
-                self.error = "no spool to write the run's log from"
-                return
-            self.result = write_log(
-                present, self.output, follow=lambda: self._flying, **self.kwargs
-            )
-        except Exception as exc:  # reported by the launcher
-            self.error = f"{type(exc).__name__}: {exc}"
-        finally:
-            self.finished_at = time.perf_counter()
+    def start(self) -> None:
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "flightctl.runlog", "--follow", str(self.output),
+             *map(str, self.spools)],
+            stdin=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            preexec_fn=_idle_priority,
+        )  # fmt: skip
+        assert self._proc.stdin is not None
+        self._proc.stdin.write(self._opening)
+        self._proc.stdin.flush()
 
     def finish(self) -> None:
-        self._flying = False
+        """The flight is over: what the spools hold is all there is."""
+        if self._proc is not None and self._proc.stdin is not None:
+            with contextlib.suppress(OSError):
+                self._proc.stdin.close()
+            self._proc.stdin = None
+
+    def join(self, timeout_s: float | None = None) -> None:
+        """Wait until ``run.mcap`` is finished (or the writer failed: ``error``)."""
+        if self._proc is None:
+            self.error = "the run's log writer was not started"
+            return
+        _, err = self._proc.communicate(timeout=timeout_s)
+        self.finished_at = time.perf_counter()
+        if self._proc.returncode != 0:
+            tail = err.decode(errors="replace").strip().splitlines()[-1:] or [""]
+            self.error = f"the run's log writer exited with code {self._proc.returncode}: {tail[0]}"
+
+    @property
+    def pid(self) -> int | None:
+        return None if self._proc is None else self._proc.pid
 
 
-def _wait_for_file(path: Path, follow: Callable[[], bool]) -> None:
-    while not path.exists() and follow():
+def _idle_priority() -> None:
+    """In the writer's process before exec: the idle scheduling class (nice 19 without it)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # type: ignore[attr-defined]
+    except (AttributeError, OSError):
+        with contextlib.suppress(OSError):
+            os.nice(19)
+
+
+def _follow_stdin() -> Callable[[], bool]:
+    """A ``follow`` that holds until this process's stdin ends (polled, never blocking)."""
+    fd = sys.stdin.fileno()
+    flying = [True]
+
+    def follow() -> bool:
+        while flying[0] and select.select([fd], [], [], 0.0)[0]:
+            if not os.read(fd, 1 << 12):
+                flying[0] = False
+        return flying[0]
+
+    return follow
+
+
+def _read_opening(fd: int) -> tuple[dict[str, str], str | None]:
+    """The ``(metadata, config_toml)`` at the start of ``fd``: an 8-byte length, then the
+    pickle (read unbuffered: what follows is only the end of the input)."""
+
+    def exactly(n: int) -> bytes:
+        data = b""
+        while len(data) < n:
+            chunk = os.read(fd, n - len(data))
+            if not chunk:
+                raise EOFError("the run log writer's input ended before its opening")
+            data += chunk
+        return data
+
+    (size,) = struct.unpack("<Q", exactly(8))
+    return pickle.loads(exactly(size))  # type: ignore[no-any-return]
+
+
+def _follow_main(output: Path, spools: list[Path]) -> int:
+    metadata, config_toml = _read_opening(sys.stdin.fileno())
+    follow = _follow_stdin()
+    while not all(p.exists() for p in spools) and follow():
         time.sleep(_FOLLOW_SLEEP_S)
-
-
-def _lower_this_threads_priority() -> None:
-    """Nice 10 for this thread only (Linux: a thread is a task): the pair's processes and the
-    launcher's own loop come first on a busy machine."""
-    with contextlib.suppress(AttributeError, OSError):
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+    present = [p for p in spools if p.exists()]
+    if not present:
+        print("hytrack runlog: no spool to write the run's log from", file=sys.stderr)
+        return 1
+    write_log(present, output, metadata=metadata, config_toml=config_toml, follow=follow)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if len(args) >= 3 and args[0] == "--follow":
+        return _follow_main(Path(args[1]), [Path(a) for a in args[2:]])
     if len(args) != 2 or args[0] != "--recover":
-        print("usage: python -m flightctl.runlog --recover RUN_DIR", file=sys.stderr)
+        print(
+            "usage: python -m flightctl.runlog --recover RUN_DIR\n"
+            "       python -m flightctl.runlog --follow OUT SPOOL... (hytrack fly)",
+            file=sys.stderr,
+        )
         return 2
     run_dir = Path(args[1])
     spools = sorted(run_dir.glob("*.spool"))

@@ -6,8 +6,8 @@
 3. start ``hytrack ctl`` and ``hytrack sitl``; talk to the controller as a ground station would
    (its GCS port): wait for its heartbeat saying the vehicle link is up, arm it, watch the
    flight;
-4. while they fly, write ``run.mcap`` from both processes' log spools in a thread
-   (:class:`flightctl.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
+4. while they fly, write ``run.mcap`` from both processes' log spools in a process at idle
+   priority (:class:`flightctl.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
    review summary kept as it goes); when the vehicle has flown the scenario, stop the
    controller (SIGTERM: it closes its log), finish ``run.mcap`` and remove the spools.
 
@@ -338,11 +338,10 @@ def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
         for s, handler in previous.items():
             signal.signal(s, handler)
         run_log.finish()  # the processes are gone: what is in the spools is all there is
-        if run_log.is_alive() or run_log.ident is not None:
-            run_log.join()
+        run_log.join()
     result.log_finished = run_log.finished_at
     result.log_error = run_log.error
-    if run_log.error is None and run_log.result is not None:
+    if run_log.error is None:
         if options.keep_process_logs:
             for spool, log in zip(spools, (ctl_log, veh_log), strict=True):
                 if spool.exists():
