@@ -33,17 +33,18 @@ import math
 import os
 import pickle
 import select
+import signal
 import struct
-import subprocess
 import sys
 import time
+import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 from flightctl import logsink, telemetry
-from flightctl.logspool import END, HEADER
+from flightctl.logspool import END, HEADER, stay_out_of_the_way
 from flightctl.steplog import view_due
 from flightctl.tracker import flat
 from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
@@ -435,14 +436,15 @@ def _merge_two(readers: list[SpoolRecords], logs: list[RecordLog]) -> None:
 class RunLogWriter:
     """``write_log`` of the run's spools in a process of its own, while the flight goes on.
 
-    The process (``python -m flightctl.runlog --follow OUT SPOOL...``) runs under the idle
-    scheduling class (``SCHED_IDLE``; nice 19 where there is none): it writes what the spools
-    hold whenever a CPU is free, so it never slows the pair down. A lockstep pair keeps both
-    CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then written in the seconds after
-    the flight (~40 us per control step); a real-time flight leaves time to spare and the log
-    keeps up with it. It reads ``(metadata, config_toml)`` pickled on its stdin; the end of its
-    stdin says the flight is over (:meth:`finish`, or the launcher's death: the log is then
-    finished all the same). ``error`` holds what went wrong, if anything.
+    The process is forked from the launcher (which has every module it needs imported: no
+    second interpreter start, no second import of numba) and takes the idle scheduling class
+    (``SCHED_IDLE``; nice 19 where there is none, :func:`flightctl.logspool.stay_out_of_the_way`):
+    it writes what the spools hold whenever a CPU is free, so it never slows the pair down. A
+    lockstep pair keeps both CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then
+    written in the seconds after the flight (~40 us per control step); a real-time flight leaves
+    time to spare and the log keeps up with it. The end of a pipe from the launcher says the
+    flight is over (:meth:`finish`, or the launcher's death: the log is finished all the same).
+    ``error`` holds what went wrong, if anything.
     """
 
     def __init__(
@@ -455,59 +457,56 @@ class RunLogWriter:
     ) -> None:
         self.spools = list(spools)
         self.output = output
-        opening = pickle.dumps((metadata, config_toml))
-        self._opening = struct.pack("<Q", len(opening)) + opening
-        self._proc: subprocess.Popen[bytes] | None = None
+        self.metadata = metadata
+        self.config_toml = config_toml
+        self.pid: int | None = None
+        self._pipe: int | None = None
         self.error: str | None = None
         self.finished_at: float | None = None
 
     def start(self) -> None:
-        self._proc = subprocess.Popen(
-            [sys.executable, "-m", "flightctl.runlog", "--follow", str(self.output),
-             *map(str, self.spools)],
-            stdin=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            preexec_fn=_idle_priority,
-        )  # fmt: skip
-        assert self._proc.stdin is not None
-        self._proc.stdin.write(self._opening)
-        self._proc.stdin.flush()
+        """Fork the writer (call before any thread is started in this process)."""
+        read_end, write_end = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the writer
+            code = 1
+            try:
+                os.close(write_end)
+                signal.signal(signal.SIGINT, signal.SIG_IGN)  # the launcher says when it ends
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
+                stay_out_of_the_way()
+                code = _write_following(self, _follow_fd(read_end))
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        os.close(read_end)
+        self.pid, self._pipe = pid, write_end
 
     def finish(self) -> None:
         """The flight is over: what the spools hold is all there is."""
-        if self._proc is not None and self._proc.stdin is not None:
+        if self._pipe is not None:
             with contextlib.suppress(OSError):
-                self._proc.stdin.close()
-            self._proc.stdin = None
+                os.close(self._pipe)
+            self._pipe = None
 
-    def join(self, timeout_s: float | None = None) -> None:
+    def join(self) -> None:
         """Wait until ``run.mcap`` is finished (or the writer failed: ``error``)."""
-        if self._proc is None:
+        self.finish()
+        if self.pid is None:
             self.error = "the run's log writer was not started"
             return
-        _, err = self._proc.communicate(timeout=timeout_s)
+        _, status = os.waitpid(self.pid, 0)
         self.finished_at = time.perf_counter()
-        if self._proc.returncode != 0:
-            tail = err.decode(errors="replace").strip().splitlines()[-1:] or [""]
-            self.error = f"the run's log writer exited with code {self._proc.returncode}: {tail[0]}"
-
-    @property
-    def pid(self) -> int | None:
-        return None if self._proc is None else self._proc.pid
+        code = os.waitstatus_to_exitcode(status)
+        if code != 0:
+            self.error = f"the run's log writer exited with code {code} (its traceback: above)"
 
 
-def _idle_priority() -> None:
-    """In the writer's process before exec: the idle scheduling class (nice 19 without it)."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # type: ignore[attr-defined]
-    except (AttributeError, OSError):
-        with contextlib.suppress(OSError):
-            os.nice(19)
-
-
-def _follow_stdin() -> Callable[[], bool]:
-    """A ``follow`` that holds until this process's stdin ends (polled, never blocking)."""
-    fd = sys.stdin.fileno()
+def _follow_fd(fd: int) -> Callable[[], bool]:
+    """A ``follow`` that holds until the pipe ``fd`` ends (polled, never blocking)."""
     flying = [True]
 
     def follow() -> bool:
@@ -519,46 +518,27 @@ def _follow_stdin() -> Callable[[], bool]:
     return follow
 
 
-def _read_opening(fd: int) -> tuple[dict[str, str], str | None]:
-    """The ``(metadata, config_toml)`` at the start of ``fd``: an 8-byte length, then the
-    pickle (read unbuffered: what follows is only the end of the input)."""
-
-    def exactly(n: int) -> bytes:
-        data = b""
-        while len(data) < n:
-            chunk = os.read(fd, n - len(data))
-            if not chunk:
-                raise EOFError("the run log writer's input ended before its opening")
-            data += chunk
-        return data
-
-    (size,) = struct.unpack("<Q", exactly(8))
-    return pickle.loads(exactly(size))  # type: ignore[no-any-return]
-
-
-def _follow_main(output: Path, spools: list[Path]) -> int:
-    metadata, config_toml = _read_opening(sys.stdin.fileno())
-    follow = _follow_stdin()
-    while not all(p.exists() for p in spools) and follow():
+def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
+    while not all(p.exists() for p in writer.spools) and follow():
         time.sleep(_FOLLOW_SLEEP_S)
-    present = [p for p in spools if p.exists()]
+    present = [p for p in writer.spools if p.exists()]
     if not present:
         print("hytrack runlog: no spool to write the run's log from", file=sys.stderr)
         return 1
-    write_log(present, output, metadata=metadata, config_toml=config_toml, follow=follow)
+    write_log(
+        present,
+        writer.output,
+        metadata=writer.metadata,
+        config_toml=writer.config_toml,
+        follow=follow,
+    )
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    if len(args) >= 3 and args[0] == "--follow":
-        return _follow_main(Path(args[1]), [Path(a) for a in args[2:]])
     if len(args) != 2 or args[0] != "--recover":
-        print(
-            "usage: python -m flightctl.runlog --recover RUN_DIR\n"
-            "       python -m flightctl.runlog --follow OUT SPOOL... (hytrack fly)",
-            file=sys.stderr,
-        )
+        print("usage: python -m flightctl.runlog --recover RUN_DIR", file=sys.stderr)
         return 2
     run_dir = Path(args[1])
     spools = sorted(run_dir.glob("*.spool"))

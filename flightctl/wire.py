@@ -1262,6 +1262,20 @@ def gcs_heartbeat() -> ml.MAVLink_heartbeat_message:
     )
 
 
+def request_message_command(
+    msg_id: int,
+    *,
+    target_system: int = 1,
+    target_component: int = CONTROLLER_COMPONENT_ID,
+) -> ml.MAVLink_command_long_message:
+    """COMMAND_LONG ``MAV_CMD_REQUEST_MESSAGE`` (512), ``param1`` the message id: the
+    controller sends that message once, at its next turn (COMMAND_ACK first)."""
+    return ml.MAVLink_command_long_message(
+        target_system, target_component, ml.MAV_CMD_REQUEST_MESSAGE, 0,
+        float(msg_id), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    )  # fmt: skip
+
+
 def arm_command(
     arm: bool,
     *,

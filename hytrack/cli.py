@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -56,6 +57,21 @@ def _load(args: argparse.Namespace) -> RunConfig:
     )
 
 
+_MAIN_STARTED = time.perf_counter()
+
+
+def process_age_s() -> float:
+    """Wall time since this process started [s]: from the kernel's start time of the process
+    (``/proc/self/stat``, Linux), so the interpreter's own start and imports count; elsewhere
+    from when this module was imported."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22: starttime [ticks]
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - started
+    except (OSError, ValueError, IndexError, AttributeError):
+        return time.perf_counter() - _MAIN_STARTED
+
+
 def _default_log_path(scenario: str) -> Path:
     return Path("runs") / f"sim-{scenario}-{_stamp()}.mcap"
 
@@ -68,17 +84,15 @@ def _stamp() -> str:
 def sim_main(args: argparse.Namespace) -> int:
     from hytrack.progress import RunProgress
     from hytrack.sim import simulate, warm_up
-    from logs.reader import read_log
-    from logs.review import format_summary, summarize
+    from logs.review import format_summary, summarize_file
     from logs.writer import TelemetryWriter, run_metadata
 
     config = _load(args)
     log_path: Path = args.log or _default_log_path(config.scenario)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and sys.stderr.isatty()
-    start = time.perf_counter()
     warm_up(config)  # compiles the kernels on a first run (cached afterwards)
-    startup = time.perf_counter() - start
+    startup = process_age_s()
     start = time.perf_counter()
     with (
         TelemetryWriter(
@@ -90,7 +104,7 @@ def sim_main(args: argparse.Namespace) -> int:
     ):
         simulate(config, writer=writer, on_step=progress, quantize_wire=args.quantize_wire)
     wall = time.perf_counter() - start
-    summary = summarize(read_log(log_path))
+    summary = summarize_file(log_path)  # the statistics the writer kept: no second read
     summary["wall_time_s"] = wall
     summary["startup_s"] = startup
     summary["real_time_factor"] = config.duration_s / wall if wall > 0 else None
@@ -99,9 +113,15 @@ def sim_main(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         print(format_summary(summary))
+        whole = process_age_s()
         print(
-            f"\nwall time {wall:.2f} s ({config.duration_s / wall:.0f}x real time),"
-            f" start-up {startup:.1f} s"
+            f"\nflight       {config.duration_s:g} s simulated in {wall:.2f} s of wall time"
+            f" ({config.duration_s / wall:.0f}x real time, the log written as it flies)"
+        )
+        print(
+            f"command      {whole:.2f} s in all ({config.duration_s / whole:.0f}x real time"
+            f" for the whole process): start-up {startup:.2f} s (the interpreter, imports and"
+            " compiled kernels)"
         )
         print(f"log: {log_path}")
         print(f"review it: hytrack review {log_path} --plot {log_path.with_suffix('')}-plots")
@@ -174,7 +194,7 @@ def fly_main(args: argparse.Namespace) -> int:
     from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
     from logs.review import format_summary, summarize_file
 
-    start = time.perf_counter()
+    start = time.perf_counter() - process_age_s()  # the process's start, on perf_counter
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
     _signing_key(args)  # so does a bad key file
@@ -212,7 +232,8 @@ def fly_main(args: argparse.Namespace) -> int:
 
 
 def command_time(result: Any, start: float, end: float) -> dict[str, float | None]:
-    """Wall times of ``hytrack fly``'s phases [s]: ``startup_s`` (launch to armed), ``flight_s``
+    """Wall times of ``hytrack fly``'s phases [s] from the process's start (``start``, on
+    ``time.perf_counter``): ``startup_s`` (launch to armed), ``flight_s``
     (armed to the processes' end, as the launcher saw it), ``log_after_flight_s`` (until
     ``run.mcap`` was finished), ``whole_s`` (the whole command, summary printed)."""
 
@@ -448,5 +469,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error("interrupted")
 
 
+def entry() -> NoReturn:
+    """The ``hytrack`` command: :func:`main`, then the process ends at once (its output
+    flushed): every file is closed by then, and the teardown of numba's and LLVM's state
+    (some tenths of a second) is time the user would wait for nothing."""
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's --help and errors
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

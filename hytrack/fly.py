@@ -175,6 +175,14 @@ class GroundLink:
                 elif kind == "NAMED_VALUE_FLOAT":
                     self.figures.update(msg.name, msg.value)
 
+    def request_heartbeat(self) -> None:
+        """Ask the controller for a HEARTBEAT now (REQUEST_MESSAGE), not at its 1 Hz turn:
+        the launcher learns that the vehicle link is up within a poll, not up to a second
+        later."""
+        self.endpoint.send(
+            self.codec.pack(wire.request_message_command(wire.HEARTBEAT_ID)), self.controller
+        )
+
     def vehicle_link_up(self) -> bool:
         hb = self.last_heartbeat
         return hb is not None and hb.system_status in (  # type: ignore[attr-defined]
@@ -281,7 +289,8 @@ def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
         run_log.start()
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():
-            ground.poll(0.05)
+            ground.request_heartbeat()
+            ground.poll(0.02)
             if interrupt.signal is not None:
                 raise KeyboardInterrupt
             for name, proc in procs.items():
@@ -337,8 +346,7 @@ def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
             f.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
-        run_log.finish()  # the processes are gone: what is in the spools is all there is
-        run_log.join()
+        run_log.join()  # the processes are gone: what is in the spools is all there is
     result.log_finished = run_log.finished_at
     result.log_error = run_log.error
     if run_log.error is None:
