@@ -1,0 +1,126 @@
+"""The run's log from the processes' spools: one streaming merge, while they are written."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import threading
+import time
+from pathlib import Path
+
+from test_logsink import META, random_steps
+
+from flightctl import logsink
+from flightctl.logspool import END, HEADER
+from flightctl.runlog import RunLogWriter, write_log
+from logs import schemas
+from logs.reader import read_log
+from logs.review import summarize, summarize_file
+
+
+def _spool(path: Path, name: str, records: list[tuple[int, bytes]], *, close: bool = True,
+           end: bool = True) -> Path:  # fmt: skip
+    opening = pickle.dumps((str(path.with_suffix("")), META, "x = 1\n", name, True))
+    with path.open("wb") as f:
+        f.write(HEADER.pack(len(opening), logsink.OPEN) + opening)
+        for kind, payload in records:
+            f.write(HEADER.pack(len(payload), kind) + payload)
+        if close:
+            f.write(HEADER.pack(0, logsink.CLOSE))
+        if end:
+            f.write(HEADER.pack(0, END))
+    return path
+
+
+def _state(t_us: int, x: float) -> tuple[int, bytes]:
+    return logsink.STATE, logsink.STATE_RECORD.pack(t_us, 0, x, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0)
+
+
+def _event(t_us: int, source: str) -> tuple[int, bytes]:
+    message = {"t_s": t_us / 1e6, "source": source, "event": "e", "detail": ""}
+    return logsink.WRITE, pickle.dumps((schemas.LINK_EVENT, t_us * 1000, message))
+
+
+def test_spools_merge_in_log_time_order_the_first_spool_first_at_equal_times(
+    tmp_path: Path,
+) -> None:
+    a = _spool(tmp_path / "a.spool", "controller", [_event(t, "controller") for t in (0, 2, 4)])
+    b = _spool(tmp_path / "b.spool", "vehicle",
+               [_state(t, t) for t in (0, 1, 2, 3)] + [_event(4, "vehicle")])  # fmt: skip
+    sources = write_log([a, b], tmp_path / "run.mcap")
+    log = read_log(tmp_path / "run.mcap")
+    assert not log.truncated
+    events = [(m["t_s"], m["source"]) for m in log.messages(schemas.LINK_EVENT)]
+    assert events == [(0.0, "controller"), (2e-6, "controller"), (4e-6, "controller"),
+                      (4e-6, "vehicle")]  # fmt: skip
+    assert log.topics[schemas.LINK_EVENT].sequence.tolist() == [1, 2, 3, 4]  # one count
+    truth = log.messages(schemas.GROUND_TRUTH)
+    assert [m["p_w_m"][0] for m in truth] == [0.0, 1.0, 2.0, 3.0]
+    assert sources["spools"] == [
+        {"file": "a.spool", "records": 3, "ended": "closed"},
+        {"file": "b.spool", "records": 5, "ended": "closed"},
+    ]
+    assert json.loads(log.metadata["hytrack.sources"]["spools"]) == sources["spools"]
+
+
+def test_a_dead_producer_and_a_dead_log_process_are_said_in_the_log(tmp_path: Path) -> None:
+    died = _spool(tmp_path / "c.spool", "controller", [_event(0, "controller")], close=False)
+    cut = _spool(tmp_path / "v.spool", "vehicle", [_state(0, 0.0), _state(4000, 1.0)],
+                 close=False, end=False)  # fmt: skip
+    sources = write_log([died, cut], tmp_path / "run.mcap")
+    assert [s["ended"] for s in sources["spools"]] == ["producer died", "log process died"]
+    lines = [m["message"] for m in read_log(tmp_path / "run.mcap").messages(schemas.LOG)]
+    assert any("controller process ended without closing its log" in s for s in lines)
+    assert any("log process of the vehicle process died" in s for s in lines)
+    summary = summarize_file(tmp_path / "run.mcap")
+    assert "ended without closing its log" in summary["ended_early"]
+
+
+def test_the_log_follows_a_growing_spool_and_ends_when_told(tmp_path: Path) -> None:
+    """write_log reads a spool while it is written (records cut anywhere) and, once told the
+    flight is over, writes what is there: every record, once."""
+    path = tmp_path / "g.spool"
+    opening = pickle.dumps((str(tmp_path / "g"), META, None, "vehicle", True))
+    records = [_state(4000 * k, float(k)) for k in range(3000)]
+    blob = b"".join(HEADER.pack(len(p), kind) + p for kind, p in records)
+    path.write_bytes(HEADER.pack(len(opening), logsink.OPEN) + opening)
+    flying = threading.Event()
+    flying.set()
+
+    def produce() -> None:
+        with path.open("ab") as f:
+            for i in range(0, len(blob), 7777):  # pieces that cut records in the middle
+                f.write(blob[i : i + 7777])
+                f.flush()
+                time.sleep(0.002)
+        flying.clear()  # no close or end record: the flight ends as the launcher says
+
+    thread = threading.Thread(target=produce)
+    thread.start()
+    write_log([path], tmp_path / "run.mcap", follow=flying.is_set)
+    thread.join()
+    log = read_log(tmp_path / "run.mcap")
+    assert [m["p_w_m"][0] for m in log.messages(schemas.GROUND_TRUTH)] == [
+        float(k) for k in range(3000)
+    ]
+
+
+def test_the_forked_writer_writes_the_run_log_and_its_summary(tmp_path: Path) -> None:
+    steps = random_steps(200)
+    ctl = [(logsink.STEP, logsink._pack_step(t, 0, s, r, c, a, d)) for t, s, r, c, a, d in steps]
+    veh = [(logsink.STATE, logsink._pack_state(t, 0, s)) for t, s, *_ in steps]
+    spools = [_spool(tmp_path / "c.spool", "controller", ctl),
+              _spool(tmp_path / "v.spool", "vehicle", veh)]  # fmt: skip
+    writer = RunLogWriter(spools, tmp_path / "run.mcap", metadata=META, config_toml="a = 1\n")
+    writer.start()
+    writer.join()
+    assert writer.error is None and writer.finished_at is not None
+    log = read_log(tmp_path / "run.mcap")
+    assert log.count(schemas.TRACKER) == log.count(schemas.GROUND_TRUTH) == 200
+    assert log.config_toml == "a = 1\n"
+    # the summary the writer kept equals the summary of the messages read back
+    kept = summarize_file(tmp_path / "run.mcap")
+    again = summarize(log)
+    for key in ("position_error_m", "omega_error_rad_s", "thrust_n", "height_loss_m",
+                "series", "jump_count", "messages", "link_events"):  # fmt: skip
+        assert kept[key] == again[key], key
