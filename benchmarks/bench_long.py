@@ -79,6 +79,8 @@ def _children(pid: int) -> list[int]:
 def _role(argv: list[str], parent_role: str | None) -> str:
     if "flightctl.logspool" in argv:
         return f"{parent_role} log process"
+    if "fly" in argv:  # forked by fly, so with fly's command line
+        return "run-log writer"
     for name, role in (("ctl", "controller"), ("sitl", "vehicle")):
         if name in argv:
             return role
@@ -170,7 +172,7 @@ def fly(run_dir: Path, duration: float) -> dict[str, Any]:
         "log_after_flight_s": times["log_after_flight_s"],
         "step_us": speed["step_wall_us"],
         "rss_mb": {
-            "fly (launcher + run-log writer)": measured["rss_mb"],
+            "fly (launcher)": measured["rss_mb"],
             **measured["children_mb"],
         },
         "folder_bytes": folder_bytes(run_dir),

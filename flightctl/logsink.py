@@ -132,6 +132,9 @@ def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes]
 
 _STEP_RECORD, _pack_step, _unpack_step = _step_codec()
 STEP_RECORD = _STEP_RECORD
+pack_step = _pack_step
+"""``pack_step(t_us, rule_index, state, reference, command, applied, diagnostics)``: the
+bytes of a step record from the step's dataclasses (what the controller's record holds)."""
 """``<qB{STEP_WIDTH}d``: ``t_us``, the jump rule's index in :data:`RULES`, the step's floats."""
 STEP_WIDTH = (STEP_RECORD.size - 9) // 8
 

@@ -16,8 +16,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from flightctl.errors import HytrackError
+from flightctl.logsink import RULES, STEP, pack_step
 from flightctl.reference import evaluate as reference_at
-from flightctl.steplog import log_step
+from flightctl.runlog import RecordLog
+from flightctl.steplog import StepWriter, log_step
 from flightctl.tracker.core import (
     Diagnostics,
     ReferenceSample,
@@ -84,7 +86,7 @@ def warm_up(config: RunConfig) -> None:
 def simulate(
     config: RunConfig,
     *,
-    writer: TelemetryWriter | None = None,
+    writer: TelemetryWriter | StepWriter | None = None,
     on_step: ProgressCallback | None = None,
     quantize_wire: bool = False,
 ) -> SimResult:
@@ -109,6 +111,10 @@ def simulate(
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     memory = initial_memory(ic.h)
     result = SimResult()
+    # a TelemetryWriter takes the pair's step record (the same messages, packed fast); any
+    # other StepWriter (write, write_log) gets the messages as dicts
+    step_log = RecordLog(writer, "sim") if isinstance(writer, TelemetryWriter) else None
+    rule = RULES.index(tracker.jump_rule)
     next_view_us = 0
 
     for k in range(config.n_steps + 1):
@@ -132,18 +138,14 @@ def simulate(
         result.saturated_steps += saturated
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))
-        if writer is not None:
+        if step_log is not None:
+            applied_now = (thrust, torque, saturated)
+            step_log.write(STEP, pack_step(t_us, rule, state, ref, command, applied_now, diag))
+        elif writer is not None:
             next_view_us = log_step(
-                writer,
-                t_us,
-                state,
-                ref,
-                command,
-                (thrust, torque, saturated),
-                diag,
-                tracker.jump_rule,
-                next_view_us,
-            )
+                writer, t_us, state, ref, command, (thrust, torque, saturated), diag,
+                tracker.jump_rule, next_view_us,
+            )  # fmt: skip
         if on_step is not None:
             on_step(k, t_s, diag)
         if k < config.n_steps:
