@@ -11,6 +11,7 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -347,3 +348,50 @@ def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> Non
     assert report["finished"] and not report["diverged"]
     heights = [m["p_w_m"][2] for m in read_log(veh_log).messages("/sitl/ground_truth")]
     assert len(heights) == 7501 and min(heights) > -1.0  # it never fell
+
+
+def test_a_killed_run_log_writer_leaves_a_readable_log_and_its_spools(tmp_path: Path) -> None:
+    """kill -9 of fly's run-log writer mid-flight: the flight goes on, run.mcap is what the
+    writer had flushed (truncated, readable, within a second of where it was), the spools are
+    kept, fly says how to recover, and --recover writes the whole run.mcap from them."""
+    run_dir = tmp_path / "run"
+    proc = spawn_hytrack(
+        "fly", "--realtime", "--duration", "4", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(run_dir), "--quiet",
+        cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        writer = None
+        while time.monotonic() < deadline and writer is None:
+            # the writer is fly's forked child: fly's command line, no ctl/sitl in it
+            for pid in _descendants(proc.pid):
+                try:
+                    argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                except OSError:
+                    continue
+                if b"fly" in argv and _size(run_dir / "run.mcap") > 20_000:
+                    writer = pid
+            time.sleep(0.05)
+        assert writer is not None, "no run-log writer writing"
+        os.kill(writer, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        stop(proc)
+    text = out.decode(errors="replace")
+    assert proc.returncode == 1, text
+    assert "python -m flightctl.runlog --recover" in text
+    cut = read_log(run_dir / "run.mcap")
+    assert cut.truncated and cut.count("/tracker") > 0
+    spools = sorted(p.name for p in run_dir.glob("*.spool"))
+    assert spools == ["controller.mcap.spool", "vehicle.mcap.spool"]
+    recovered = subprocess.run(
+        [sys.executable, "-m", "flightctl.runlog", "--recover", str(run_dir)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert recovered.returncode == 0, recovered.stderr
+    whole = read_log(run_dir / "run.mcap")
+    assert not whole.truncated
+    assert whole.count("/tracker") > cut.count("/tracker")
+    assert whole.time_range_s()[1] >= 3.9  # the flight's 4 s, all of it
+    assert not list(run_dir.glob("*.spool"))

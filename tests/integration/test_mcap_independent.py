@@ -103,7 +103,8 @@ def node_read(modules: Path, mode: str, path: Path) -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def logs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A ``hytrack sim`` log (1 s) and a merged ``hytrack fly`` log (0.5 s) of the paper,
+    """A ``hytrack sim`` log (10 s: several 1 MiB chunks, so a cut one keeps some) and a
+    ``hytrack fly`` log (0.5 s) of the paper,
     made side by side."""
     d = tmp_path_factory.mktemp("mcap")
     fly_args = [
@@ -111,7 +112,7 @@ def logs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "--gcs-out-port", str(free_base_port()), "--run-dir", str(d / "fly"),
     ]  # fmt: skip
     procs = {
-        "sim": spawn_hytrack("sim", "--duration", "1", "--log", str(d / "sim.mcap"), cwd=d),
+        "sim": spawn_hytrack("sim", "--duration", "10", "--log", str(d / "sim.mcap"), cwd=d),
         "fly": spawn_hytrack(*fly_args, cwd=d),
     }
     for name, proc in procs.items():
