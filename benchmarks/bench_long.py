@@ -76,7 +76,19 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in text.split()]
 
 
-def _role(argv: list[str], parent_role: str | None) -> str:
+def _comm(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        return ""
+
+
+def _role(pid: int, argv: list[str], parent_role: str | None) -> str:
+    """What a process of the run is: the pair's are forked from fly and named hytrack-ctl /
+    hytrack-sitl (/proc/PID/comm), the run-log writer is forked too (fly's name)."""
+    comm = _comm(pid)
+    if comm in ("hytrack-ctl", "hytrack-sitl"):
+        return "controller" if comm == "hytrack-ctl" else "vehicle"
     if "flightctl.logspool" in argv:
         return f"{parent_role} log process"
     if "fly" in argv:  # forked by fly, so with fly's command line
@@ -109,7 +121,7 @@ class PeakMemory(threading.Thread):
                 argv = _cmdline(child)
                 if not argv or not argv[0]:
                     continue
-                role = self.roles[child] = _role(argv, parent_role)
+                role = self.roles[child] = _role(child, argv, parent_role)
             hwm = _hwm_kb(child)
             if hwm is not None:
                 self.peak_mb[role] = max(self.peak_mb.get(role, 0.0), hwm * 1e3 / MB)

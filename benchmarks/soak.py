@@ -126,11 +126,15 @@ def _children(pid: int) -> dict[str, int]:
     processes (``ctl-log``, ``sitl-log``: ``flightctl.logsink``)."""
     out = {}
     for kid, argv in _kids(pid):
+        try:  # forked by fly: fly's command line, named hytrack-ctl / hytrack-sitl
+            comm = Path(f"/proc/{kid}/comm").read_text().strip()
+        except OSError:
+            continue
         for name in ("ctl", "sitl"):
-            if name.encode() in argv:
+            if comm == f"hytrack-{name}" or name.encode() in argv:
                 out[name] = kid
                 for grandchild, gargv in _kids(kid):
-                    if b"flightctl.logsink" in gargv:
+                    if b"flightctl.logspool" in gargv:
                         out[f"{name}-log"] = grandchild
     return out
 

@@ -2,10 +2,10 @@
 
 1. resolve the configuration once and write it into the run folder, so both processes fly
    exactly the same numbers;
-2. compile the kernels in this process (both children then load them from the cache);
-3. start ``hytrack ctl`` and ``hytrack sitl``; talk to the controller as a ground station would
-   (its GCS port): wait for its heartbeat saying the vehicle link is up, arm it, watch the
-   flight;
+2. compile the kernels in this process (or load them from the cache);
+3. fork ``hytrack ctl`` and ``hytrack sitl`` from it (they start with all of it loaded);
+   talk to the controller as a ground station would (its GCS port): wait for its heartbeat
+   saying the vehicle link is up, arm it, watch the flight;
 4. while they fly, write ``run.mcap`` from both processes' log spools in a process at idle
    priority (:class:`flightctl.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
    review summary kept as it goes); when the vehicle has flown the scenario, stop the
@@ -26,11 +26,13 @@ import contextlib
 import ctypes
 import json
 import math
+import os
 import select
 import signal
 import subprocess
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -139,6 +141,85 @@ def _die_with_parent() -> None:
     """Run in the child before exec: SIGTERM when the parent dies (Linux; elsewhere nothing)."""
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+class ForkedChild:
+    """A pair process forked from the launcher: the part of ``subprocess.Popen``'s interface
+    that ``fly`` and :func:`flightctl.process.stop_process` use."""
+
+    def __init__(self, pid: int, argv: list[str]) -> None:
+        self.pid = pid
+        self.args = argv
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+            time.sleep(0.005)
+        assert self.returncode is not None
+        return self.returncode
+
+    def send_signal(self, signum: int) -> None:
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+_PR_SET_NAME = 15
+
+
+def _fork_child(argv: list[str], output: Any, close: list[int]) -> ForkedChild:
+    """Run ``hytrack ctl`` or ``hytrack sitl`` (``argv`` as for a new interpreter) in a process
+    forked from this one: it starts with every module imported and every compiled step loaded
+    (this process warmed them up), instead of a second interpreter importing them all again
+    (about a second on these machines: most of the pair's start-up). Its output goes to
+    ``output``; the launcher's own descriptors in ``close`` (its ground-station socket, the
+    other child's output) are closed in it; its process name (``/proc/PID/comm``) is
+    ``hytrack-ctl`` or ``hytrack-sitl`` (its command line is the launcher's); it gets SIGTERM
+    when the launcher dies."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    command = argv[3:]  # after "python -m hytrack.cli"
+    pid = os.fork()
+    if pid == 0:  # the child
+        code = 1
+        try:
+            os.dup2(output.fileno(), 1)
+            os.dup2(output.fileno(), 2)
+            for fd in close:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+            for s in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(s, signal.SIG_DFL)
+            _die_with_parent()
+            if sys.platform.startswith("linux"):
+                name = f"hytrack-{command[0]}".encode()
+                ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, ctypes.c_char_p(name))
+            from hytrack.cli import main
+
+            code = main(command)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)
+    return ForkedChild(pid, argv)
 
 
 class GroundLink:
@@ -270,22 +351,17 @@ def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
     )
     key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
     ground = GroundLink(options.ports, key)
-    procs: dict[str, subprocess.Popen[bytes]] = {}
+    procs: dict[str, ForkedChild] = {}
     outputs = {name: (run_dir / f"{name}.out").open("wb") for name in ("ctl", "sitl")}
     failure: str | None = None
     try:
-        procs["ctl"] = subprocess.Popen(
-            _child("ctl", config_path, options, ctl_log),
-            stdout=outputs["ctl"],
-            stderr=subprocess.STDOUT,
-            preexec_fn=_die_with_parent,
-        )
-        procs["sitl"] = subprocess.Popen(
-            _child("sitl", config_path, options, veh_log),
-            stdout=outputs["sitl"],
-            stderr=subprocess.STDOUT,
-            preexec_fn=_die_with_parent,
-        )
+        for name, log in (("ctl", ctl_log), ("sitl", veh_log)):
+            others = [f.fileno() for n, f in outputs.items() if n != name]
+            procs[name] = _fork_child(
+                _child(name, config_path, options, log),
+                outputs[name],
+                close=[ground.endpoint.fileno(), outputs[name].fileno(), *others],
+            )
         run_log.start()
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():

@@ -68,6 +68,19 @@ def children(pid: int) -> list[int]:
         return []
 
 
+def pair_name(pid: int) -> str | None:
+    """``fly``, ``ctl`` or ``sitl`` for a process of a ``hytrack fly`` run: the pair's
+    processes are forked from the launcher and named ``hytrack-ctl`` / ``hytrack-sitl`` in
+    ``/proc/PID/comm`` (their command line is the launcher's); others by their command line."""
+    try:
+        comm = Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        return None
+    if comm.startswith("hytrack-"):
+        return comm.removeprefix("hytrack-")
+    return next((a for a in cmdline(pid) if a in ("fly", "ctl", "sitl")), None)
+
+
 def cmdline(pid: int) -> list[str]:
     try:
         raw = Path(f"/proc/{pid}/cmdline").read_bytes()

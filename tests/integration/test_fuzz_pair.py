@@ -119,7 +119,7 @@ def flood(tmp_path_factory: pytest.TempPathFactory) -> dict:
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr
             telemetry.poll(0.05)
         for pid in [proc.pid, *procnet.children(proc.pid)]:
-            name = next((a for a in procnet.cmdline(pid) if a in ("fly", "ctl", "sitl")), "?")
+            name = procnet.pair_name(pid) or "?"
             bound[name] = procnet.process_udp_sockets(pid)
         while sum(sent.values()) < total:
             assert proc.poll() is None, "the pair ended during the flood"

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import procnet
 import pytest
 from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
@@ -300,7 +301,7 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
             tree = _descendants(proc.pid)  # ctl and sitl, each with its log process
             time.sleep(0.1)
         assert len(tree) >= 4, tree
-        target = next(p for p in pids if f"\0{victim}\0" in Path(f"/proc/{p}/cmdline").read_text())
+        target = next(p for p in pids if procnet.pair_name(p) == victim)
         os.kill(target, signal.SIGKILL)
         out, _ = proc.communicate(timeout=60)
     finally:
@@ -364,13 +365,9 @@ def test_a_killed_run_log_writer_leaves_a_readable_log_and_its_spools(tmp_path: 
         deadline = time.monotonic() + 120
         writer = None
         while time.monotonic() < deadline and writer is None:
-            # the writer is fly's forked child: fly's command line, no ctl/sitl in it
+            # the writer is fly's forked child with fly's name (the pair's are hytrack-ctl/sitl)
             for pid in _descendants(proc.pid):
-                try:
-                    argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-                except OSError:
-                    continue
-                if b"fly" in argv and _size(run_dir / "run.mcap") > 20_000:
+                if procnet.pair_name(pid) == "fly" and _size(run_dir / "run.mcap") > 20_000:
                     writer = pid
             time.sleep(0.05)
         assert writer is not None, "no run-log writer writing"

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import procnet
 import pytest
 from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
@@ -286,6 +287,8 @@ def test_two_pairs_fly_side_by_side(tmp_path: Path) -> None:
 
 
 def _children_of_run(run_dir: Path) -> list[int]:
+    """The ``ctl`` and ``sitl`` processes of the ``hytrack fly`` run in ``run_dir`` (forked by
+    the launcher: its command line, their own process name; procnet.pair_name)."""
     pids = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -294,7 +297,7 @@ def _children_of_run(run_dir: Path) -> list[int]:
             cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
         except OSError:
             continue
-        if str(run_dir) in cmdline and ("\0ctl\0" in cmdline or "\0sitl\0" in cmdline):
+        if str(run_dir) in cmdline and procnet.pair_name(int(entry.name)) in ("ctl", "sitl"):
             pids.append(int(entry.name))
     return pids
 
