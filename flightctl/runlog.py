@@ -437,7 +437,7 @@ class RunLogWriter:
     """``write_log`` of the run's spools in a process of its own, while the flight goes on.
 
     The process is forked from the launcher (which has every module it needs imported: no
-    second interpreter start, no second import of numba) and takes the idle scheduling class
+    second interpreter start, no second import of the math) and takes the idle scheduling class
     (``SCHED_IDLE``; nice 19 where there is none, :func:`flightctl.logspool.stay_out_of_the_way`):
     it writes what the spools hold whenever a CPU is free, so it never slows the pair down. A
     lockstep pair keeps both CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then
