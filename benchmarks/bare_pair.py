@@ -21,10 +21,11 @@ from flightctl import wire
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from flightctl.quat import IDENTITY
 from flightctl.tracker import flat
+from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig, load
 from hytrack.sim import warm_up
-from sitl.actuators import ActuatorLimits
+from sitl.actuators import ActuatorModel, hover_rotors
 from sitl.dynamics import pack
 from sitl.hotstep import advance, step_constants
 
@@ -43,8 +44,9 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
         assert frames is not None
         t_us, s = wire.state_from_odometry_fields(frames[0][1])
         _, r = flat.controller_step(
-            s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains, margin
-        )
+            s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains,
+            margin, 0.0, NO_COMMANDS_IN_FLIGHT,
+        )  # fmt: skip
         memory = flat.memory_of(r)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         command = flat.command_of(r)
@@ -66,8 +68,9 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
             os._exit(0)
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorLimits.from_params(v), v.physics_dt_s
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
     )
+    rotors = hover_rotors(v)
     codec = wire.Codec(
         VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
     )
@@ -83,7 +86,7 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
         assert hot is not None
         if k < steps:
             controls = wire.controls_from_actuator_fields(hot[1])[1]
-            x, floats = advance(x, controls, constants, config.substeps)
+            x, rotors, floats, _ = advance(x, rotors, controls, constants, config.substeps)
     wall = time.perf_counter() - start
     os.waitpid(pid, 0)
     os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))

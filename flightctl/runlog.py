@@ -150,7 +150,7 @@ def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[fl
     for source, kind in zip(sources, kinds, strict=True):
         if source is _T:
             args.append("t")
-        elif kind == "int8":
+        elif kind in ("int8", "int32"):
             args.append(f"int(f[{source}])")
         elif kind == "bool":
             args.append(f"f[{source}] != 0.0")

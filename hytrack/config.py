@@ -111,6 +111,17 @@ class RunConfig:
                 "physics_rate_hz": v.physics_rate_hz,
                 "max_thrust_n": v.max_thrust_n,
                 "max_torque_nm": None if v.max_torque_nm is None else list(v.max_torque_nm),
+                "actuators": v.actuators,
+                **(
+                    {
+                        "arm_length_m": v.arm_length_m,
+                        "rotor_max_thrust_n": v.rotor_max_thrust_n,
+                        "rotor_yaw_coeff_m": v.rotor_yaw_coeff_m,
+                        "motor_time_constant_s": v.motor_time_constant_s,
+                    }
+                    if v.actuators == "quadx"
+                    else {}
+                ),
             },
             "reference": {"kind": self.reference.name, **_fields(self.reference)},
             "initial": {
@@ -206,6 +217,7 @@ def build(
     duration_s: float | None = None,
     rate_hz: float | None = None,
     physics_rate_hz: float | None = None,
+    compensation: str | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides."""
     check_keys(config, TOP_LEVEL, "config")
@@ -222,6 +234,8 @@ def build(
     tracker_table = dict(_table(config, "tracker"))
     if rate_hz is not None:
         tracker_table["rate_hz"] = rate_hz
+    if compensation is not None:
+        tracker_table["compensation"] = compensation
     tracker = TrackerParams.from_dict(
         tracker_table,
         mass_kg=vehicle.mass_kg,

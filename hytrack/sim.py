@@ -2,7 +2,8 @@
 
 No network: at each controller period the tracker sees the exact vehicle state, its command
 is held (zero-order hold) over ``substeps`` RK4 steps of eq. (2). The tracker is the same
-:func:`flightctl.tracker.step` the controller process runs.
+:func:`flightctl.tracker.core.control` the controller process runs (in lockstep: no latency,
+each command acts from its own state's time).
 
 Timing: sample ``k`` is at ``t_k = k * period_us`` microseconds (integer, as MAVLink's
 ``time_usec`` carries it), ``t_s = t_us / 1e6``; the run has samples ``k = 0 .. n_steps`` and the
@@ -21,20 +22,20 @@ from flightctl.reference import evaluate as reference_at
 from flightctl.runlog import RecordLog
 from flightctl.steplog import StepWriter, log_step
 from flightctl.tracker.core import (
+    NO_COMMANDS_IN_FLIGHT,
     Diagnostics,
     ReferenceSample,
     TrackerMemory,
     VehicleState,
+    control,
     initial_memory,
-    step,
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig
 from logs.writer import TelemetryWriter
-from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack, unpack
-from sitl.integrate import propagate
 
 
 class NonFiniteCommandError(HytrackError):
@@ -69,17 +70,18 @@ def warm_up(config: RunConfig) -> None:
     result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=True)
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorLimits.from_params(v), v.physics_dt_s
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
     )
     ic = config.initial
-    advance(pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b), (0.5, 0.0, 0.0, 0.0), constants, 1)
+    x0 = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+    advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1)
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
     controller_step(
         state.p_w, state.v_w, state.q_wb, state.omega_b,
         config.reference.kind, config.reference.coeffs(), config.control_dt_s,
         memory.q0_wb, True, float(memory.h), gains_vector(config.tracker.gains),
-        config.failsafe.min_thrust_accel_m_s2,
+        config.failsafe.min_thrust_accel_m_s2, 0.0, NO_COMMANDS_IN_FLIGHT,
     )  # fmt: skip
 
 
@@ -102,7 +104,8 @@ def simulate(
         scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     tracker = config.tracker
     model = config.vehicle.model()
-    limits = ActuatorLimits.from_params(config.vehicle)
+    act = ActuatorModel.from_params(config.vehicle)
+    rotors = hover_rotors(config.vehicle)
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     dt_phys = config.vehicle.physics_dt_s
     substeps = config.substeps
@@ -125,16 +128,18 @@ def simulate(
         if quantize_wire:
             state = wire.state_roundtrip(state)
         ref = ReferenceSample(*reference_at(kind, coeffs, t_s))
-        command, memory, diag = step(state, ref, memory, tracker)
+        command, memory, diag = control(state, t_s, config.reference, memory, tracker)
         if not (math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm))):
             raise NonFiniteCommandError(
                 f"tracker produced a non-finite command at t = {t_s:.6f} s: {command}"
             )
         applied = wire.command_roundtrip(command, scale) if quantize_wire else command
-        thrust, torque, _ = apply_limits(
-            applied.thrust_n, applied.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
+        # the actuators over the next period (none after the last sample: logged, not applied)
+        n = substeps if k < config.n_steps else 0
+        x_next, rotors, thrust, torque, flags = actuate(
+            x, rotors, applied.thrust_n, applied.torque_b_nm, model, act, dt_phys, n
         )
-        saturated = thrust != command.thrust_n or torque != command.torque_b_nm
+        saturated = flags != 0
         result.saturated_steps += saturated
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))
@@ -148,8 +153,7 @@ def simulate(
             )  # fmt: skip
         if on_step is not None:
             on_step(k, t_s, diag)
-        if k < config.n_steps:
-            x = propagate(x, thrust, torque, model, dt_phys, substeps)
+        x = x_next
         result.final_diagnostics = diag
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1

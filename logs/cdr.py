@@ -19,8 +19,8 @@ refuses others), so the ros2msg text names a field in lower case (:attr:`CdrFiel
 and PlotJuggler); hytrack's own reader, the CSV and the review keep the schema's names (the
 paper's symbols). A name that does not lower-case to a valid, distinct ROS 2 name is refused.
 
-Types: JSON ``number`` -> ``float64``; ``integer`` -> ``int8`` (hytrack's only integer on these
-topics is ``h`` = +-1, its schema says so with an ``enum``); ``boolean`` -> ``bool``; an
+Types: JSON ``number`` -> ``float64``; ``integer`` -> ``int8`` when its ``enum`` fits (``h`` = +-1),
+``int32`` otherwise; ``boolean`` -> ``bool``; an
 ``array`` of numbers with ``minItems == maxItems == n`` -> ``float64[n]``.
 """
 
@@ -43,6 +43,7 @@ _KINDS = {
     # kind: (struct code, alignment [bytes], numpy type)
     "float64": ("d", 8, "<f8"),
     "int8": ("b", 1, "i1"),
+    "int32": ("i", 4, "<i4"),
     "bool": ("?", 1, "?"),
 }
 
@@ -173,9 +174,9 @@ def _field(name: str, prop: Mapping[str, Any]) -> CdrField:
         return CdrField(name, "bool", 0, description)
     if kind == "integer":
         allowed = prop.get("enum")
-        if allowed is None or not all(-128 <= v <= 127 for v in allowed):
-            raise ValueError(f"{name}: an integer field needs an enum within int8 for CDR")
-        return CdrField(name, "int8", 0, description)
+        if allowed is not None and all(-128 <= v <= 127 for v in allowed):
+            return CdrField(name, "int8", 0, description)
+        return CdrField(name, "int32", 0, description)
     if kind == "array":
         n = prop.get("minItems")
         if prop.get("items", {}).get("type") != "number" or n is None or prop.get("maxItems") != n:

@@ -166,6 +166,8 @@ class DisplayLog:
         t = t_ns.astype(np.float64) * 1e-9
         decimator = self.decimators.get(topic)
         if decimator is not None:
+            if not isinstance(values, np.ndarray):  # a JSON log (written before CDR)
+                values = _structured(topic, values)
             decimator.feed(t, values, self.span_hint_s)
         elif topic == schemas.JUMP_EVENT:
             room = MAX_JUMPS_LISTED - len(self.jumps)
@@ -219,6 +221,18 @@ class DisplayLog:
         pv, pc = self.jitter_positive.buckets()
         nv, nc = self.jitter_negative.buckets()
         return np.concatenate((-nv[::-1], pv)) * 1e3, np.concatenate((nc[::-1], pc))
+
+
+def _structured(topic: str, messages: list[dict[str, Any]]) -> np.ndarray:
+    """JSON messages of a numeric topic as the structured array of its CDR layout; a field an
+    older log lacks is 0."""
+    layout = schemas.TOPICS[topic].layout
+    assert layout is not None
+    out = np.zeros(len(messages), dtype=layout.dtype)
+    for f in layout.fields:
+        if messages and f.name in messages[0]:
+            out[f.name] = [m[f.name] for m in messages]
+    return out
 
 
 def rows_kept(log: DisplayLog) -> dict[str, int]:

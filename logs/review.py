@@ -26,6 +26,7 @@ from logs.logfile import LogInfo, LogInfoError, log_info
 from logs.reader import LogData, LogReadError
 from logs.runs import Run, run_labels
 from logs.runstats import (
+    LATE_WINDOW_S,
     OMEGA_THRESHOLDS_RAD_S,
     POSITION_THRESHOLDS_M,
     SERIES_TIMES_S,
@@ -37,6 +38,7 @@ from logs.select import TimeRangeError, check_time_range
 from logs.stats import format_topic_stats
 
 __all__ = [
+    "LATE_WINDOW_S",
     "OMEGA_THRESHOLDS_RAD_S",
     "POSITION_THRESHOLDS_M",
     "SERIES_TIMES_S",
@@ -223,6 +225,21 @@ def _settle(stats: dict[str, Any], unit: str) -> str:
     return ", ".join(parts)
 
 
+def _compensation_text(comp: dict[str, Any]) -> str:
+    if comp["mode"] == "none":
+        return "none (the law at the measured state, sampled and held)"
+    share = comp["full_horizon_share"]
+    text = (
+        f"predictive: {100 * share:.1f} % of steps at the middle of the hold"
+        f" (horizon p50 {_num(comp['horizon_ms']['p50'], '.3f', 'ms')}),"
+        f" {comp['shortened_steps']} shortened, {comp['base_point_steps']} at the base point"
+    )
+    lat = comp["latency_estimate_ms"]
+    if lat["max"]:
+        text += f"; latency predicted through {_pct_ms(lat)}"
+    return text
+
+
 def _pct_ms(stats: dict[str, Any]) -> str:
     return ", ".join(f"{k} {_num(stats[k], '.3f', 'ms')}" for k in ("p50", "p99", "max"))
 
@@ -304,6 +321,14 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
         f"{_num(we['max'], unit='rad/s')}, final {_num(we['final'], unit='rad/s')}; "
         f"{_settle(we, 'rad/s')}"
     )
+    if pe.get("late_max") is not None:
+        lines.append(
+            f"  late max     from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
+            f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
+        )
+    comp = summary.get("compensation")
+    if comp is not None:
+        lines.append("  compensation " + _compensation_text(comp))
     lines.append(f"  max|e3.w0|   {_num(summary['max_abs_e3_omega0'], unit='rad/s')}")
     th = summary["thrust_n"]
     lines.append(

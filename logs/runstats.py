@@ -25,6 +25,7 @@ import numpy as np
 from logs import schemas
 
 __all__ = [
+    "LATE_WINDOW_S",
     "OMEGA_THRESHOLDS_RAD_S",
     "POSITION_THRESHOLDS_M",
     "SERIES_TIMES_S",
@@ -39,6 +40,9 @@ POSITION_THRESHOLDS_M: tuple[float, ...] = (0.1, 0.01)
 OMEGA_THRESHOLDS_RAD_S: tuple[float, ...] = (0.1, 0.01)
 MAX_JUMPS_LISTED = 1000
 """The summary lists the first jumps (``jump_count`` counts them all)."""
+LATE_WINDOW_S = 5.0
+"""``late_max`` of the error statistics: the largest error over the run's last seconds, what
+tells a slow growth or a limit cycle (sampled-data effects) from convergence."""
 GAP_FACTOR = 2.0
 """A gap is an interval longer than this multiple of the topic's median period."""
 _EPS = 1e-9
@@ -152,6 +156,8 @@ class _ErrorStats:
         self.max = -math.inf
         self.t_max: float | None = None
         self.settle = [_Settle(thr) for thr in thresholds]
+        self.late_t = np.empty(0)  # the samples of the last LATE_WINDOW_S seen
+        self.late_e = np.empty(0)
 
     def feed(self, t: np.ndarray, e: np.ndarray) -> None:
         if not len(e):
@@ -159,6 +165,10 @@ class _ErrorStats:
         if self.first is None:
             self.first, self.t_first = float(e[0]), float(t[0])
         self.last = float(e[-1])
+        late_t = np.concatenate((self.late_t, t))
+        late_e = np.concatenate((self.late_e, e))
+        keep = late_t >= float(t[-1]) - LATE_WINDOW_S
+        self.late_t, self.late_e = late_t[keep], late_e[keep]
         k = int(np.argmax(e))
         if e[k] > self.max:
             self.max, self.t_max = float(e[k]), float(t[k])
@@ -166,14 +176,18 @@ class _ErrorStats:
             s.feed(t, e)
 
     def result(self) -> dict[str, float | None]:
-        if self.first is None:
-            out: dict[str, float | None] = dict.fromkeys(("initial", "final", "max", "t_max_s"))
+        if self.first is None or self.t_first is None:
+            keys = ("initial", "final", "max", "t_max_s", "late_max", "late_from_s")
+            out: dict[str, float | None] = dict.fromkeys(keys)
         else:
+            late_from = max(self.t_first, float(self.late_t[-1]) - LATE_WINDOW_S)
             out = {
                 "initial": _f(self.first),
                 "final": _f(self.last),
                 "max": _f(self.max),
                 "t_max_s": _f(self.t_max),
+                "late_max": _f(np.max(self.late_e[self.late_t >= late_from])),
+                "late_from_s": _f(late_from),
             }
         for s in self.settle:
             out[f"t_below_{s.threshold:g}"] = s.result(self.t_first)
@@ -271,6 +285,48 @@ class _HeightLoss:
         if self.best <= 0.0:
             return 0.0, None
         return _f(self.best), _f(self.t_best)
+
+
+class _Compensation:
+    """What the sampled-data compensation did (``flightctl.tracker.sampled``): steps per
+    horizon level, the horizon and the latency it covered (``/tracker``)."""
+
+    def __init__(self) -> None:
+        self.steps = 0
+        self.off = 0  # level -2: compensation off
+        self.full = 0  # level 0: the middle of the hold interval
+        self.shortened = 0  # level > 0
+        self.base_point = 0  # level -1
+        self.horizon = LogHistogram()
+        self.latency = LogHistogram()
+        self.seen = False
+
+    def feed(self, v: Any) -> None:
+        names = v.dtype.names if isinstance(v, np.ndarray) else (v[0].keys() if v else ())
+        if "compensation_level" not in names:
+            return
+        self.seen = True
+        level = np.asarray(_column(v, "compensation_level"))
+        self.steps += len(level)
+        self.off += int(np.count_nonzero(level == -2))
+        self.full += int(np.count_nonzero(level == 0))
+        self.shortened += int(np.count_nonzero(level > 0))
+        self.base_point += int(np.count_nonzero(level == -1))
+        self.horizon.add(np.asarray(_column(v, "horizon_s"), dtype=np.float64))
+        self.latency.add(np.asarray(_column(v, "latency_s"), dtype=np.float64))
+
+    def result(self) -> dict[str, Any] | None:
+        if not self.seen or not self.steps:
+            return None
+        return {
+            "mode": "none" if self.off == self.steps else "predictive",
+            "steps": self.steps,
+            "full_horizon_share": _f(self.full / self.steps),
+            "shortened_steps": self.shortened,
+            "base_point_steps": self.base_point,
+            "horizon_ms": _percentiles_ms(self.horizon),
+            "latency_estimate_ms": _percentiles_ms(self.latency),
+        }
 
 
 class _TopicStats:
@@ -375,6 +431,7 @@ class RunStats:
         self.latency = LogHistogram()
         self.jitter = LogHistogram()  # |jitter|
         self.jitter_negative = LogHistogram()  # -jitter where negative, for the figure
+        self.compensation = _Compensation()
         self.topics: dict[str, _TopicStats] = {t: _TopicStats() for t in schemas.TOPICS}
 
     # -- feeding ---------------------------------------------------------------------------
@@ -396,6 +453,7 @@ class RunStats:
         w0 = np.asarray(_column(v, "omega0_b_rad_s"), dtype=np.float64)
         self.max_e3_omega0 = max(self.max_e3_omega0, float(np.max(np.abs(w0[:, 2]))))
         self.jump_flags += int(np.count_nonzero(_column(v, "jump")))
+        self.compensation.feed(v)
 
     def _command(self, t: np.ndarray, v: Any) -> None:
         thrust, applied = _column(v, "thrust_n"), _column(v, "thrust_applied_n")
@@ -495,6 +553,7 @@ class RunStats:
                 "latency_ms": _percentiles_ms(self.latency),
                 "jitter_ms": _percentiles_ms(self.jitter),
             }
+        out["compensation"] = self.compensation.result()
         return out
 
 

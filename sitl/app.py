@@ -74,10 +74,9 @@ from hytrack.config import RunConfig
 from hytrack.sim import warm_up
 from logs import schemas
 from logs.writer import run_metadata
-from sitl.actuators import ActuatorLimits, apply_limits
+from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
-from sitl.integrate import propagate
 
 log = logging.getLogger(__name__)
 
@@ -122,6 +121,8 @@ class VehicleReport:
     """What the link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
     overruns: int = 0
     latencies_s: list[float] = field(default_factory=list)
+    timesync_answers: int = 0
+    """TIMESYNC requests of the controller answered (real time: its latency estimate)."""
     finished: bool = False
     gave_up: bool = False
     controller_losses: int = 0
@@ -159,7 +160,9 @@ class Vehicle:
         ic = config.initial
         self.x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
         self.model = config.vehicle.model()
-        self.limits = ActuatorLimits.from_params(config.vehicle)
+        self.actuators = ActuatorModel.from_params(config.vehicle)
+        self.rotors = hover_rotors(config.vehicle)
+        """Thrust of each rotor [N] (quad-X, :mod:`sitl.rotors`; unused with ideal actuators)."""
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
         self.codec = wire.Codec(
             VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
@@ -173,7 +176,7 @@ class Vehicle:
         self.period_us = config.control_period_us
         self.substeps = config.substeps
         self.dt_phys = config.vehicle.physics_dt_s
-        self._step_constants = step_constants(self.model, self.scale, self.limits, self.dt_phys)
+        self._step_constants = step_constants(self.model, self.scale, self.actuators, self.dt_phys)
         self.k = 0  # control periods elapsed
         self.report = VehicleReport()
         self.writer: OffloadedWriter | None = None
@@ -186,6 +189,8 @@ class Vehicle:
         self._held = False
         """Lockstep: the last answer was disarmed, so the vehicle holds (resends are no loss)."""
         self._armed_at: float | None = None
+        self._start_wall: float | None = None
+        """Real time: ``perf_counter`` at simulated time 0 (the armed start)."""
         self._armed_cpu_s = 0.0
         """``time.process_time()`` at ``_armed_at``."""
         self.failsafe = config.failsafe
@@ -359,6 +364,8 @@ class Vehicle:
             for msg in codec.parse(data):
                 if msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
                     self._take(out, msg_decode, msg)
+                elif msg.get_msgId() == wire.TIMESYNC_ID and msg.tc1 == 0:
+                    self._answer_timesync(msg.ts1)
         self.report.bad_frames = codec.bad_frames
         return out
 
@@ -372,16 +379,24 @@ class Vehicle:
             return
         out.append((t_us, command, armed))
 
+    def _answer_timesync(self, ts1: int) -> None:
+        """A TIMESYNC request from the controller: our clock is simulated time [ns], which in
+        real time runs with the wall clock from the armed start (``flightctl.latency``).
+        Before the start, and in lockstep, there is no such clock: no answer."""
+        if self._start_wall is None or self.options.lockstep:
+            return
+        now_ns = round((time.perf_counter() - self._start_wall) * 1e9)
+        reply = self.codec.pack(wire.timesync_reply(max(now_ns, 1), ts1))  # tc1 = 0 asks
+        self.endpoint.send(reply, self.controller)
+        self.report.timesync_answers += 1
+
     # -- physics and log -------------------------------------------------------------------
     def apply(self, command: Command, n_phys_steps: int) -> None:
-        thrust, torque, _ = apply_limits(
-            command.thrust_n,
-            command.torque_b_nm,
-            self.limits.max_thrust_n,
-            self.limits.max_torque_nm,
-        )
         start = time.perf_counter()
-        self.x = propagate(self.x, thrust, torque, self.model, self.dt_phys, n_phys_steps)
+        self.x, self.rotors, _, _, _ = actuate(
+            self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
+            self.actuators, self.dt_phys, n_phys_steps,
+        )  # fmt: skip
         self.report.time_physics_s += time.perf_counter() - start
 
     def log_truth(self, t_us: int) -> None:
@@ -402,7 +417,9 @@ class Vehicle:
         from them; the standard views and the ground-truth log come after the state has left.
         """
         start = time.perf_counter()
-        self.x, floats = advance(self.x, controls, self._step_constants, self.substeps)
+        self.x, self.rotors, floats, _ = advance(
+            self.x, self.rotors, controls, self._step_constants, self.substeps
+        )
         self.k += 1
         if not wire.floats_fit_the_wire(floats):
             self._report_divergence()
@@ -591,6 +608,7 @@ class Vehicle:
                         starts = start_wall is None
                         if starts:
                             start_wall = self._armed_at = time.perf_counter()
+                            self._start_wall = start_wall
                             self._armed_cpu_s = time.process_time()
                             self._armed_seen = True
                         latency = time.perf_counter() - sent_at.pop(t_us)

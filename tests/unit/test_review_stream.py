@@ -119,3 +119,29 @@ def test_streamed_csv_is_the_csv_of_the_log_read_whole(pair_log: Path, tmp_path:
     _, exact = read_log(pair_log).series(schemas.TRACKER, "position_error_m")
     assert values == exact.tolist()
     assert all(math.isfinite(v) for v in values)
+
+
+def test_a_log_written_before_cdr_is_reviewed_and_drawn(tmp_path: Path) -> None:
+    """Logs of earlier hytrack versions hold every topic as JSON: read, summarised, drawn."""
+    import json
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "old.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("hytrack.TrackerDiagnostics", "jsonschema", b"{}")
+        cid = w.register_channel(schemas.TRACKER, "json", sid)
+        for k in range(500):
+            t = k * 0.004
+            message = {"t_s": t, "h": 1, "jump": False, "V2": 1.0 / (1 + t),
+                       "position_error_m": 1.0 / (1 + t), "omega_error_rad_s": 0.5,
+                       "omega0_b_rad_s": [0.0, 0.0, 0.0]}  # fmt: skip
+            w.add_message(cid, round(t * 1e9), json.dumps(message).encode(), round(t * 1e9))
+        w.finish()
+    run = review_log(path)
+    assert run.summary["position_error_m"]["initial"] == 1.0
+    assert run.summary["messages"][schemas.TRACKER] == 500
+    t, e = run.log.series(schemas.TRACKER, "position_error_m")
+    assert e.max() == 1.0 and len(t) <= 500
