@@ -165,14 +165,16 @@ class ChunkBuilder:
             return
         data = bytes(self.buffer)
         compressed = self._compressor.compress(data)
-        start, end = (self.start, self.end) if self.count else (0, 0)
         compression = b"zstd"
+        if len(compressed) >= len(data):  # a few bytes (a flush in a quiet second): kept raw
+            compressed, compression = data, b""
+        start, end = (self.start, self.end) if self.count else (0, 0)
         length = 8 + 8 + 8 + 4 + 4 + len(compression) + 8 + len(compressed)
         head = _CHUNK_HEAD.pack(0x06, length, start, end, len(data), zlib.crc32(data))
         record = b"".join(
             (
                 head,
-                struct.pack("<I", 4),
+                struct.pack("<I", len(compression)),
                 compression,
                 struct.pack("<Q", len(compressed)),
                 compressed,
@@ -203,7 +205,7 @@ class ChunkBuilder:
                 chunk_length=len(record),
                 message_index_offsets=offsets,
                 message_index_length=pos - index_at,
-                compression="zstd",
+                compression=compression.decode(),
                 compressed_size=len(compressed),
                 uncompressed_size=len(data),
             )

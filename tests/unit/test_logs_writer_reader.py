@@ -603,9 +603,11 @@ def test_our_chunks_read_back_through_mcaps_own_readers(tmp_path: Path) -> None:
     with open(path, "rb") as f:
         for record in StreamReader(f, validate_crcs=True, emit_chunks=True).records:
             if isinstance(record, Chunk):
-                data = zstandard.ZstdDecompressor().decompress(
-                    record.data, max_output_size=record.uncompressed_size
-                )
+                data = record.data
+                if record.compression == "zstd":
+                    data = zstandard.ZstdDecompressor().decompress(
+                        data, max_output_size=record.uncompressed_size
+                    )
             elif isinstance(record, MessageIndex):
                 for t_ns, offset in record.records:  # each entry points at its message
                     assert data[offset] == 0x05  # a Message record
@@ -634,3 +636,24 @@ def test_cdr_names_are_valid_ros2_field_names() -> None:
         CdrLayout([CdrField("v2", "float64"), CdrField("V2", "float64")])
     with pytest.raises(ValueError, match="ROS 2"):
         CdrLayout([CdrField("a__b", "float64")])
+
+
+def test_a_chunk_that_does_not_compress_is_stored_raw(tmp_path: Path) -> None:
+    """A flush in a quiet second writes a chunk of a few bytes, which zstd makes longer
+    (pymcap-cli doctor warns of it): such a chunk is stored uncompressed, and reads back."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "tiny.mcap"
+    ticks = iter(range(1000))
+    with TelemetryWriter(
+        path, metadata={}, config_toml=None, clock=lambda: next(ticks) * 2.0
+    ) as w:  # fmt: skip  (a flush a write)
+        for k in range(3):
+            w.write(schemas.CONTROLLER_TIMING, k * 4_000_000,
+                    {"t_s": k * 0.004, "jitter_s": 1e-5, "wall_time_s": 1.7e9})  # fmt: skip
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        kinds = {c.compression for c in reader.get_summary().chunk_indexes}
+        assert "" in kinds
+        assert [m.log_time for _, _, m in reader.iter_messages()] == [0, 4_000_000, 8_000_000]
+    assert read_log(path).count(schemas.CONTROLLER_TIMING) == 3
