@@ -18,7 +18,7 @@ import time
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from flightctl.errors import HytrackError
 from hytrack import __version__
@@ -69,6 +69,21 @@ def _load(args: argparse.Namespace) -> RunConfig:
     )
 
 
+_MAIN_STARTED = time.perf_counter()
+
+
+def process_age_s() -> float:
+    """Wall time since this process started [s]: from the kernel's start time of the process
+    (``/proc/self/stat``, Linux), so the interpreter's own start and imports count; elsewhere
+    from when this module was imported."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22: starttime [ticks]
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - started
+    except (OSError, ValueError, IndexError, AttributeError):
+        return time.perf_counter() - _MAIN_STARTED
+
+
 def _default_log_path(scenario: str) -> Path:
     return Path("runs") / f"sim-{scenario}-{_stamp()}.mcap"
 
@@ -81,17 +96,15 @@ def _stamp() -> str:
 def sim_main(args: argparse.Namespace) -> int:
     from hytrack.progress import RunProgress
     from hytrack.sim import simulate, warm_up
-    from logs.reader import read_log
-    from logs.review import format_summary, summarize
+    from logs.review import format_summary, summarize_file
     from logs.writer import TelemetryWriter, run_metadata
 
     config = _load(args)
     log_path: Path = args.log or _default_log_path(config.scenario)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and sys.stderr.isatty()
-    start = time.perf_counter()
     warm_up(config)  # compiles the kernels on a first run (cached afterwards)
-    startup = time.perf_counter() - start
+    startup = process_age_s()
     start = time.perf_counter()
     with (
         TelemetryWriter(
@@ -103,7 +116,7 @@ def sim_main(args: argparse.Namespace) -> int:
     ):
         simulate(config, writer=writer, on_step=progress, quantize_wire=args.quantize_wire)
     wall = time.perf_counter() - start
-    summary = summarize(read_log(log_path))
+    summary = summarize_file(log_path)  # the statistics the writer kept: no second read
     summary["wall_time_s"] = wall
     summary["startup_s"] = startup
     summary["real_time_factor"] = config.duration_s / wall if wall > 0 else None
@@ -112,9 +125,15 @@ def sim_main(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2, allow_nan=False))
     else:
         print(format_summary(summary))
+        whole = process_age_s()
         print(
-            f"\nwall time {wall:.2f} s ({config.duration_s / wall:.0f}x real time),"
-            f" start-up {startup:.1f} s"
+            f"\nflight       {config.duration_s:g} s simulated in {wall:.2f} s of wall time"
+            f" ({config.duration_s / wall:.0f}x real time, the log written as it flies)"
+        )
+        print(
+            f"command      {whole:.2f} s in all ({config.duration_s / whole:.0f}x real time"
+            f" for the whole process): start-up {startup:.2f} s (the interpreter, imports and"
+            " compiled kernels)"
         )
         print(f"log: {log_path}")
         print(f"review it: hytrack review {log_path} --plot {log_path.with_suffix('')}-plots")
@@ -144,6 +163,7 @@ def sitl_main(args: argparse.Namespace) -> int:
         ports=_pair_options(args),
         lockstep=args.lockstep,
         log_path=args.log,
+        log_spool_only=args.log_spool_only,
         impairment=_impairment(args),
     )
     return run(config, options)
@@ -173,6 +193,7 @@ def ctl_main(args: argparse.Namespace) -> int:
         ports=_pair_options(args),
         lockstep=args.lockstep,
         log_path=args.log,
+        log_spool_only=args.log_spool_only,
         impairment=_impairment(args),
         origin=_origin(args),
         signing_key=signing_key,
@@ -183,9 +204,9 @@ def ctl_main(args: argparse.Namespace) -> int:
 def fly_main(args: argparse.Namespace) -> int:
     from flightctl.process import check_rt_priority
     from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
-    from logs.reader import read_log
-    from logs.review import format_summary, summarize
+    from logs.review import format_summary, summarize_file
 
+    start = time.perf_counter() - process_age_s()  # the process's start, on perf_counter
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
     _signing_key(args)  # so does a bad key file
@@ -201,28 +222,73 @@ def fly_main(args: argparse.Namespace) -> int:
         impairment=impairment,
         origin=_origin(args),
         signing_key_file=args.signing_key,
+        keep_process_logs=args.keep_process_logs,
     )
-    start = time.perf_counter()
-    code, merged = fly(config, options)
-    wall = time.perf_counter() - start
+    result = fly(config, options)
+    merged = result.log
     if merged.exists():
-        summary = summarize(read_log(merged))
+        summary = summarize_file(merged)  # the statistics the log's writer kept: no re-read
         summary["log"] = str(merged)
         speed = flight_speed(config, process_reports(run_dir))
         summary["flight_speed"] = speed
+        summary["command_time"] = command_time(result, start, time.perf_counter())
         if args.json:
             print(json.dumps(summary, indent=2, allow_nan=False))
         else:
             print(format_summary(summary))
-            if speed is not None:
-                print(
-                    f"\nflight       {speed['simulated_s']:.3f} s simulated in"
-                    f" {speed['flight_wall_s']:.3f} s ({speed['real_time_factor']:.1f}x real time,"
-                    f" {speed['step_wall_us']:.0f} us per control step)"
-                )
-            print(f"wall time {wall:.2f} s (start-up and merge included)")
-            print(f"log: {merged}")
-    return code
+            print()
+            for line in format_times(summary["command_time"], speed):
+                print(line)
+            print(f"log: {merged} ({_size_text(merged)})")
+    return result.code
+
+
+def command_time(result: Any, start: float, end: float) -> dict[str, float | None]:
+    """Wall times of ``hytrack fly``'s phases [s] from the process's start (``start``, on
+    ``time.perf_counter``): ``startup_s`` (launch to armed), ``flight_s``
+    (armed to the processes' end, as the launcher saw it), ``log_after_flight_s`` (until
+    ``run.mcap`` was finished), ``whole_s`` (the whole command, summary printed)."""
+
+    def span(a: float | None, b: float | None) -> float | None:
+        return None if a is None or b is None else max(0.0, b - a)
+
+    return {
+        "startup_s": span(start, result.armed),
+        "flight_s": span(result.armed, result.flight_ended),
+        "log_after_flight_s": span(result.flight_ended, result.log_finished),
+        "whole_s": end - start,
+    }
+
+
+def format_times(times: dict[str, float | None], speed: dict[str, float] | None) -> list[str]:
+    """The ``flight`` and ``command`` lines: the flight's own pace, and what the user waited."""
+    lines = []
+    if speed is not None:
+        lines.append(
+            f"flight       {speed['simulated_s']:.3f} s simulated in"
+            f" {speed['flight_wall_s']:.3f} s of wall time ({speed['real_time_factor']:.1f}x"
+            f" real time, {speed['step_wall_us']:.0f} us per control step; the vehicle's count"
+            " from its first armed command)"
+        )
+
+    def s(key: str) -> str:
+        value = times.get(key)
+        return "-" if value is None else f"{value:.2f} s"
+
+    whole = times.get("whole_s")
+    factor = ""
+    if speed is not None and whole:
+        factor = f" ({speed['simulated_s'] / whole:.1f}x real time for the whole command)"
+    lines.append(
+        f"command      {s('whole_s')} in all{factor}: start-up {s('startup_s')} (launch to"
+        f" armed), flight {s('flight_s')}, log finished {s('log_after_flight_s')} after it"
+    )
+    return lines
+
+
+def _size_text(path: Path) -> str:
+    size = path.stat().st_size
+    return f"{size / 1e6:.1f} MB" if size >= 1e5 else f"{size / 1e3:.0f} kB"
 
 
 def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
@@ -359,6 +425,12 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--run-dir", type=Path, help="folder of the run (default: runs/fly-...)")
     fly.add_argument("--json", action="store_true", help="print the summary as JSON")
     fly.add_argument("--quiet", action="store_true", help="no progress bar")
+    fly.add_argument(
+        "--keep-process-logs",
+        action="store_true",
+        help="also write each process's own log (controller.mcap, vehicle.mcap) into the run"
+        " folder (default: run.mcap only)",
+    )
     _add_signing_argument(fly)
     fly.set_defaults(func=fly_main)
 
@@ -370,6 +442,12 @@ def _parser() -> argparse.ArgumentParser:
         _add_run_arguments(p)
         _add_pair_arguments(p)
         p.add_argument("--log", type=Path, help="MCAP log of this process")
+        p.add_argument(
+            "--log-spool-only",
+            action="store_true",
+            help="keep the log's records in LOG.spool and write no MCAP file (hytrack fly"
+            " writes the run's run.mcap from both processes' spools)",
+        )
         if name == "ctl":
             _add_signing_argument(p)
         p.set_defaults(func=func)
@@ -412,5 +490,18 @@ def _dispatch(argv: list[str]) -> int:
         return _error("interrupted")
 
 
+def entry() -> NoReturn:
+    """The ``hytrack`` command: :func:`main`, then the process ends at once (its output
+    flushed): every file is closed by then, and the teardown of numba's and LLVM's state
+    (some tenths of a second) is time the user would wait for nothing."""
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's --help and errors
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

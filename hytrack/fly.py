@@ -2,17 +2,20 @@
 
 1. resolve the configuration once and write it into the run folder, so both processes fly
    exactly the same numbers;
-2. compile the kernels in this process (both children then load them from the cache);
-3. start ``hytrack ctl`` and ``hytrack sitl``; talk to the controller as a ground station would
-   (its GCS port): wait for its heartbeat saying the vehicle link is up, arm it, watch the
-   flight;
-4. when the vehicle has flown the scenario, stop the controller (SIGTERM: it closes its log),
-   merge both logs into ``run.mcap`` and print the review summary.
+2. compile the kernels in this process (or load them from the cache);
+3. fork ``hytrack ctl`` and ``hytrack sitl`` from it (they start with all of it loaded);
+   talk to the controller as a ground station would (its GCS port): wait for its heartbeat
+   saying the vehicle link is up, arm it, watch the flight;
+4. while they fly, write ``run.mcap`` from both processes' log spools in a process at idle
+   priority (:class:`flightctl.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
+   review summary kept as it goes); when the vehicle has flown the scenario, stop the
+   controller (SIGTERM: it closes its log), finish ``run.mcap`` and remove the spools.
 
-Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period); the
-logs are merged as far as they go. The exit code is non-zero when a process failed. A child that
-dies mid-flight ends the flight: the other is stopped the same way (the vehicle's failsafe
-covers the moments in between; ``fly`` does not restart a controller). On Linux each child also
+Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period);
+``run.mcap`` is finished with what the spools hold. The exit code is non-zero when a
+process failed. A child that dies mid-flight ends the flight: the other is stopped the same
+way (the vehicle's failsafe covers the moments in between; ``fly`` does not restart a
+controller). On Linux each child also
 gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a ``kill -9`` of
 ``fly`` leaves a process behind.
 """
@@ -23,11 +26,13 @@ import contextlib
 import ctypes
 import json
 import math
+import os
 import select
 import signal
 import subprocess
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -69,6 +74,23 @@ class FlyOptions:
     signing_key_file: Path | None = None
     """``--signing-key``: the controller signs its ground-station link with this key file, and
     this process (the ground station that arms it) signs what it sends."""
+    keep_process_logs: bool = False
+    """``--keep-process-logs``: also write ``controller.mcap`` and ``vehicle.mcap`` (each
+    process's own log) from the spools, after ``run.mcap``."""
+
+
+@dataclass
+class FlyResult:
+    """What ``fly`` did: the exit code, the run's log, and the wall times of its phases
+    (``time.perf_counter`` [s], None for a phase not reached)."""
+
+    code: int
+    log: Path
+    launched: float
+    armed: float | None = None
+    flight_ended: float | None = None
+    log_finished: float | None = None
+    log_error: str | None = None
 
 
 _VEHICLE_EXIT_CODES = {
@@ -92,7 +114,7 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
         "--config", str(config_path),
         "--base-port", str(p.vehicle),
         "--gcs-out-port", str(p.gcs_out),
-        "--log", str(log_path),
+        "--log", str(log_path), "--log-spool-only",
         "--lockstep" if options.lockstep else "--realtime",
     ]  # fmt: skip
     if options.pin_cpu is not None:
@@ -119,6 +141,85 @@ def _die_with_parent() -> None:
     """Run in the child before exec: SIGTERM when the parent dies (Linux; elsewhere nothing)."""
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+class ForkedChild:
+    """A pair process forked from the launcher: the part of ``subprocess.Popen``'s interface
+    that ``fly`` and :func:`flightctl.process.stop_process` use."""
+
+    def __init__(self, pid: int, argv: list[str]) -> None:
+        self.pid = pid
+        self.args = argv
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+            time.sleep(0.005)
+        assert self.returncode is not None
+        return self.returncode
+
+    def send_signal(self, signum: int) -> None:
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+_PR_SET_NAME = 15
+
+
+def _fork_child(argv: list[str], output: Any, close: list[int]) -> ForkedChild:
+    """Run ``hytrack ctl`` or ``hytrack sitl`` (``argv`` as for a new interpreter) in a process
+    forked from this one: it starts with every module imported and every compiled step loaded
+    (this process warmed them up), instead of a second interpreter importing them all again
+    (about a second on these machines: most of the pair's start-up). Its output goes to
+    ``output``; the launcher's own descriptors in ``close`` (its ground-station socket, the
+    other child's output) are closed in it; its process name (``/proc/PID/comm``) is
+    ``hytrack-ctl`` or ``hytrack-sitl`` (its command line is the launcher's); it gets SIGTERM
+    when the launcher dies."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    command = argv[3:]  # after "python -m hytrack.cli"
+    pid = os.fork()
+    if pid == 0:  # the child
+        code = 1
+        try:
+            os.dup2(output.fileno(), 1)
+            os.dup2(output.fileno(), 2)
+            for fd in close:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+            for s in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(s, signal.SIG_DFL)
+            _die_with_parent()
+            if sys.platform.startswith("linux"):
+                name = f"hytrack-{command[0]}".encode()
+                ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, ctypes.c_char_p(name))
+            from hytrack.cli import main
+
+            code = main(command)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)
+    return ForkedChild(pid, argv)
 
 
 class GroundLink:
@@ -155,6 +256,14 @@ class GroundLink:
                 elif kind == "NAMED_VALUE_FLOAT":
                     self.figures.update(msg.name, msg.value)
 
+    def request_heartbeat(self) -> None:
+        """Ask the controller for a HEARTBEAT now (REQUEST_MESSAGE), not at its 1 Hz turn:
+        the launcher learns that the vehicle link is up within a poll, not up to a second
+        later."""
+        self.endpoint.send(
+            self.codec.pack(wire.request_message_command(wire.HEARTBEAT_ID)), self.controller
+        )
+
     def vehicle_link_up(self) -> bool:
         hb = self.last_heartbeat
         return hb is not None and hb.system_status in (  # type: ignore[attr-defined]
@@ -175,19 +284,6 @@ class GroundLink:
 
     def close(self) -> None:
         self.endpoint.close()
-
-
-def _readable(path: Path) -> bool:
-    """A log that exists and has at least its header (a process killed at start may leave none)."""
-    from logs.reader import LogReadError, read_log
-
-    if not path.exists():
-        return False
-    try:
-        read_log(path)
-    except LogReadError:
-        return False
-    return True
 
 
 def process_reports(run_dir: Path) -> dict[str, dict[str, Any]]:
@@ -222,12 +318,14 @@ def flight_speed(config: RunConfig, reports: dict[str, dict[str, Any]]) -> dict[
     }
 
 
-def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
-    """Fly the pair; returns ``(exit code, merged log path)``."""
+def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
+    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`flightctl.runlog`)."""
+    from flightctl.logspool import spool_path
+    from flightctl.runlog import RunLogWriter, write_log
     from hytrack.sim import warm_up
-    from logs.merge import merge_logs
     from logs.writer import run_metadata
 
+    launched = time.perf_counter()
     run_dir = options.run_dir
     run_dir.mkdir(parents=True, exist_ok=True)
     config_path = run_dir / "config.toml"
@@ -241,27 +339,34 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
         run_dir / "vehicle.mcap",
         run_dir / "run.mcap",
     )
+    spools = [spool_path(ctl_log), spool_path(veh_log)]
+    for stale in [*spools, merged, ctl_log, veh_log]:  # a run folder used again: no leftovers
+        stale.unlink(missing_ok=True)
+    result = FlyResult(code=0, log=merged, launched=launched)
+    run_log = RunLogWriter(
+        spools,
+        merged,
+        metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
+        config_toml=config.to_toml(),
+    )
     key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
     ground = GroundLink(options.ports, key)
-    procs: dict[str, subprocess.Popen[bytes]] = {}
+    procs: dict[str, ForkedChild] = {}
     outputs = {name: (run_dir / f"{name}.out").open("wb") for name in ("ctl", "sitl")}
     failure: str | None = None
     try:
-        procs["ctl"] = subprocess.Popen(
-            _child("ctl", config_path, options, ctl_log),
-            stdout=outputs["ctl"],
-            stderr=subprocess.STDOUT,
-            preexec_fn=_die_with_parent,
-        )
-        procs["sitl"] = subprocess.Popen(
-            _child("sitl", config_path, options, veh_log),
-            stdout=outputs["sitl"],
-            stderr=subprocess.STDOUT,
-            preexec_fn=_die_with_parent,
-        )
+        for name, log in (("ctl", ctl_log), ("sitl", veh_log)):
+            others = [f.fileno() for n, f in outputs.items() if n != name]
+            procs[name] = _fork_child(
+                _child(name, config_path, options, log),
+                outputs[name],
+                close=[ground.endpoint.fileno(), outputs[name].fileno(), *others],
+            )
+        run_log.start()
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():
-            ground.poll(0.05)
+            ground.request_heartbeat()
+            ground.poll(0.02)
             if interrupt.signal is not None:
                 raise KeyboardInterrupt
             for name, proc in procs.items():
@@ -282,6 +387,7 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
                 break
         else:
             raise FlightError("the controller did not accept arming")
+        result.armed = time.perf_counter()
         with PairProgress(config.duration_s, enabled=options.show_progress) as progress:
             last_t, last_move = math.nan, time.monotonic()
             while procs["sitl"].poll() is None:
@@ -310,24 +416,36 @@ def fly(config: RunConfig, options: FlyOptions) -> tuple[int, Path]:
         failure = str(exc)
     finally:
         codes = {name: stop_process(proc, STOP_GRACE_S) for name, proc in procs.items()}
+        result.flight_ended = time.perf_counter()
         ground.close()
         for f in outputs.values():
             f.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    inputs = [p for p in (ctl_log, veh_log) if _readable(p)]
-    if inputs:
-        merge_logs(
-            inputs,
-            merged,
-            metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
-            config_toml=config.to_toml(),
+        run_log.join()  # the processes are gone: what is in the spools is all there is
+    result.log_finished = run_log.finished_at
+    result.log_error = run_log.error
+    if run_log.error is None:
+        if options.keep_process_logs:
+            for spool, log in zip(spools, (ctl_log, veh_log), strict=True):
+                if spool.exists():
+                    write_log([spool], log)
+        for spool in spools:
+            spool.unlink(missing_ok=True)  # run.mcap is final: the spools were its recovery
+    elif run_log.error is not None:
+        print(
+            f"hytrack: error: the run's log: {run_log.error} (spools kept in {run_dir};"
+            f" python -m flightctl.runlog --recover {run_dir})",
+            file=sys.stderr,
         )
     if failure is not None:
         print(f"hytrack: error: {failure}; exit codes {json.dumps(codes)}", file=sys.stderr)
-        return (130 if failure == "interrupted" else 1), merged
+        result.code = 130 if failure == "interrupted" else 1
+        return result
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGTERM)}
     if bad:
         print(f"hytrack: error: process failed: {bad}", file=sys.stderr)
-        return 1, merged
-    return 0, merged
+        result.code = 1
+    elif run_log.error is not None:
+        result.code = 1
+    return result

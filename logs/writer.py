@@ -30,31 +30,36 @@ topic on this machine.
 from __future__ import annotations
 
 import json
+import math
 import operator
 import os
 import shlex
 import struct
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
 
 import orjson
-from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
+from logs.chunks import ChunkBuilder, channel_record, check_writer, schema_record
+from logs.runstats import RunStats
+from logs.scan import ScanResult, _Channel, _Scanner
 
 __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 
 
 _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
-CHUNK_SIZE = 32 * 1024
-"""Bytes of messages per chunk. Closing a chunk compresses it in the writing thread: 32 KiB
-takes well under a millisecond, where mcap's default 1 MiB stalled a real-time loop ~10 ms."""
+CHUNK_SIZE = 1 << 20
+"""Bytes of messages per chunk (mcap's default). No control loop writes MCAP itself (the
+pair's processes hand their records to a log process, ``flightctl.logsink``), so a chunk's
+compression (~3 ms at zstd level 1) stalls nothing that keeps time; the run's statistics are
+fed a chunk at a time, and larger chunks make that cheaper per message."""
 _FREE_TEXT_TOPICS = frozenset({schemas.LOG, schemas.LINK_EVENT})
 """Topics whose strings are free text, encoded by the standard library (``allow_nan=False``)."""
 
@@ -74,68 +79,18 @@ def _checked_time(topic: str, log_time_ns: Any) -> int:
     return t
 
 
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
-"""An MCAP Message record's header: opcode 0x05, record length, channel, sequence, log and
-publish time."""
-_MESSAGE_OPCODE = 0x05
-
-
-class _MessageAppender:
-    """``Writer.add_message`` without mcap's per-message Python overhead.
-
-    mcap's writer spends about 7 us per message here building a record object and writing it
-    field by field; a controller step logs about ten messages. This appends the same Message
-    record with one ``struct.pack`` to the writer's open chunk and keeps the same statistics
-    and message indexes, so the file is byte for byte what ``add_message`` writes (tested). It
-    reaches into mcap's writer internals (mcap 1.6); if they are not there it falls back to
-    ``add_message``.
-    """
-
-    def __init__(self, writer: Writer, chunk_size: int) -> None:
-        self._writer = writer
-        self._chunk_size = chunk_size
-        try:
-            self._stats = writer._Writer__statistics  # type: ignore[attr-defined]
-            self._chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
-            self._finalize = writer._Writer__finalize_chunk  # type: ignore[attr-defined]
-            self.fast = self._chunk is not None and hasattr(self._chunk.record_writer, "_buffer")
-        except AttributeError:
-            self.fast = False
-
-    def add(self, channel_id: int, t_ns: int, data: bytes, sequence: int) -> None:
-        if not self.fast:
-            self._writer.add_message(channel_id, t_ns, data, t_ns, sequence)
-            return
-        stats = self._stats
-        if stats.message_count == 0 or t_ns < stats.message_start_time:
-            stats.message_start_time = t_ns
-        if t_ns > stats.message_end_time:
-            stats.message_end_time = t_ns
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
-        chunk = self._chunk
-        if chunk.num_messages == 0 or t_ns < chunk.message_start_time:
-            chunk.message_start_time = t_ns
-        if t_ns > chunk.message_end_time:
-            chunk.message_end_time = t_ns
-        index = chunk.message_indices.get(channel_id)
-        if not index:
-            index = chunk.message_indices[channel_id] = MessageIndex(
-                channel_id=channel_id, records=[]
-            )
-        buffer = chunk.record_writer._buffer
-        index.records.append((t_ns, buffer.tell()))
-        buffer.write(
-            _MESSAGE_HEADER.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, t_ns, t_ns)
-        )
-        buffer.write(data)
-        chunk.num_messages += 1
-        if buffer.tell() > self._chunk_size:
-            self._finalize()
-
-
 def _strict_json(message: Mapping[str, Any]) -> str:
     return json.dumps(message, separators=(",", ":"), allow_nan=False, default=_to_builtin)
+
+
+def _builtin_tree(message: Any) -> Any:
+    """``message`` with numpy arrays and scalars as lists and Python numbers (for validation)."""
+    if isinstance(message, Mapping):
+        return {k: _builtin_tree(v) for k, v in message.items()}
+    if isinstance(message, list | tuple):
+        return [_builtin_tree(v) for v in message]
+    tolist = getattr(message, "tolist", None)
+    return tolist() if tolist is not None else message
 
 
 def _to_builtin(obj: Any) -> Any:
@@ -165,6 +120,10 @@ class TelemetryWriter:
         Uncompressed bytes per chunk (:data:`CHUNK_SIZE`).
     validate : bool
         Check every message against its schema before writing (slow; for tests and debugging).
+    stats : bool
+        Keep the review summary of what is written (:class:`logs.runstats.RunStats`, constant
+        memory) and store it in the ``hytrack.summary`` metadata record when the file is
+        finished, so ``hytrack review`` needs no second read of the log.
     clock : callable
         Wall clock for the flush interval, ``time.monotonic`` by default [s].
 
@@ -184,6 +143,7 @@ class TelemetryWriter:
         chunk_size: int = CHUNK_SIZE,
         validate: bool = False,
         clock: Callable[[], float] = time.monotonic,
+        stats: bool = True,
     ) -> None:
         if not callable(getattr(Writer, "flush", None)):  # pragma: no cover - old mcap
             raise RuntimeError(
@@ -199,6 +159,8 @@ class TelemetryWriter:
         self.flush_interval_s = float(flush_interval_s)
         self._validate = validate
         self._clock = clock
+        self._stats = RunStats() if stats else None
+        self._decoder = _Scanner(ScanResult(), None)
         self._closed = False
         self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
@@ -206,7 +168,6 @@ class TelemetryWriter:
                 self._stream, compression=CompressionType.ZSTD, chunk_size=chunk_size
             )
             self._writer.start(profile="", library=f"hytrack logs.writer; {_mcap_library()}")
-            self._append = _MessageAppender(self._writer, chunk_size).add
             self._writer.add_metadata(schemas.RUN_METADATA_NAME, dict(metadata))
             if config_toml is not None:
                 self._writer.add_attachment(
@@ -218,14 +179,35 @@ class TelemetryWriter:
                 )
             schema_ids: dict[str, int] = {}
             self._channel_ids: dict[str, int] = {}
+            records = []  # the schemas and channels, in the data section before any message
             for spec in schemas.TOPICS.values():
                 if spec.schema_name not in schema_ids:
-                    schema_ids[spec.schema_name] = self._writer.register_schema(
-                        spec.schema_name, schemas.SCHEMA_ENCODING, spec.schema_bytes
+                    sid = schema_ids[spec.schema_name] = self._writer.register_schema(
+                        spec.schema_name, spec.schema_encoding, spec.schema_bytes
                     )
-                self._channel_ids[spec.topic] = self._writer.register_channel(
-                    spec.topic, schemas.MESSAGE_ENCODING, schema_ids[spec.schema_name]
+                    records.append(
+                        schema_record(
+                            sid, spec.schema_name, spec.schema_encoding, spec.schema_bytes
+                        )
+                    )
+                sid = schema_ids[spec.schema_name]
+                cid = self._channel_ids[spec.topic] = self._writer.register_channel(
+                    spec.topic, spec.message_encoding, sid
                 )
+                records.append(channel_record(cid, sid, spec.topic, spec.message_encoding))
+                self._decoder.channels[cid] = _Channel(
+                    spec.topic, spec.message_encoding, spec.layout
+                )
+            check_writer(self._writer)
+            self._writer._Writer__flush()  # type: ignore[attr-defined]
+            self._stream.write(b"".join(records))
+            self._chunks = ChunkBuilder(
+                self._writer,
+                self._stream,
+                chunk_size,
+                on_chunk=None if self._stats is None else self._chunk_stats,
+            )
+            self._append = self._chunks.add
             # Sequence numbers per channel (MCAP Message.sequence), to spot gaps.
             self._sequence = dict.fromkeys(self._channel_ids.values(), 0)
             self._stream.flush()
@@ -259,25 +241,31 @@ class TelemetryWriter:
         log_time_ns : int
             Simulated time of the message [ns], >= 0; also used as publish time.
         message : dict
-            The message; numpy arrays and scalars are accepted and stored as JSON numbers.
+            The message; numpy arrays and scalars are accepted. Numeric hytrack topics are
+            encoded as CDR (:mod:`logs.cdr`), the others as JSON.
 
         Raises
         ------
         ValueError
             Unknown topic, a non-finite number (NaN or infinity) anywhere in the message, a
-            negative or non-integer time, a message that breaks its schema (with
-            ``validate=True``), or a closed writer.
+            negative or non-integer time, a message that breaks its schema (a missing or extra
+            field; anything with ``validate=True``), or a closed writer.
         TypeError
-            A value JSON cannot represent.
+            A value the encoding cannot represent.
         """
-        try:
-            channel_id = self._channel_ids[topic]
-        except KeyError:
-            raise ValueError(
-                f"unknown telemetry topic {topic!r}; known topics: {', '.join(self._channel_ids)}"
-            ) from None
-        if self._closed:
-            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        spec = self._check(topic)
+        if self._validate:
+            problems = schemas.validate_message(topic, _builtin_tree(message))
+            if problems:
+                raise ValueError(f"{topic}: message breaks its schema: " + "; ".join(problems))
+        layout = spec.layout
+        if layout is not None:
+            try:
+                values = layout.flatten(message)
+            except ValueError as e:
+                raise ValueError(f"{topic}: message breaks its schema: {e}") from None
+            self.write_values(topic, log_time_ns, values)
+            return
         try:
             if topic in _FREE_TEXT_TOPICS:  # text could hold "null": the strict, slower encoder
                 data = _strict_json(message).encode()
@@ -291,13 +279,83 @@ class TelemetryWriter:
             ) from None
         except TypeError as e:
             raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
-        if self._validate:  # check what lands in the file (numpy arrays become lists)
-            problems = schemas.validate_message(topic, json.loads(data))
-            if problems:
-                raise ValueError(f"{topic}: message breaks its schema: " + "; ".join(problems))
+        self._add(topic, log_time_ns, data)
+
+    def write_values(self, topic: str, log_time_ns: int, values: Sequence[Any]) -> None:
+        """Append one message of a CDR topic given as its flat values (schema order, arrays
+        spread: :attr:`logs.cdr.CdrLayout.fields`): one ``struct.pack``. Same refusals as
+        :meth:`write`."""
+        spec = self._check(topic)
+        layout = spec.layout
+        if layout is None:
+            raise ValueError(f"{topic} is a JSON topic: write it with write()")
+        floats = [v for v in values if v.__class__ is float]
+        if not math.isfinite(sum(floats)) and not all(map(math.isfinite, floats)):
+            raise ValueError(
+                f"{topic} at t = {log_time_ns} ns: non-finite number (NaN or infinity)"
+            )
+        try:
+            data = layout.pack(values)
+        except struct.error as e:
+            raise TypeError(f"{topic} at t = {log_time_ns} ns: {e}") from None
+        self._add(topic, log_time_ns, data)
+
+    def add_packed(self, topic: str, log_time_ns: int, data: bytes, *, check: bool = False) -> None:
+        """Append a CDR message already packed (``topic``'s layout); ``check``: refuse it if
+        a value is not finite (a caller that knows its values are finite skips the check)."""
+        spec = self._check(topic)
+        layout = spec.layout
+        if layout is None or len(data) != layout.size:
+            raise ValueError(f"{topic}: not a packed CDR message of its layout")
+        if check:
+            floats = [v for v in layout.struct.unpack(data)[1:] if v.__class__ is float]
+            if not all(map(math.isfinite, floats)):
+                raise ValueError(
+                    f"{topic} at t = {log_time_ns} ns: non-finite number (NaN or infinity)"
+                )
+        self._add(topic, log_time_ns, data)
+
+    def channel_id(self, topic: str) -> int:
+        """The MCAP channel id of ``topic`` (for :meth:`add_step`)."""
+        self._check(topic)
+        return self._channel_ids[topic]
+
+    def add_step(self, log_time_ns: int, messages: Sequence[tuple[int, bytes]]) -> None:
+        """Append messages already encoded, all at ``log_time_ns``: ``(channel id, bytes)``
+        with the bytes a valid message of the channel's encoding with finite numbers (the
+        caller's guarantee: the spool writer packs them from checked floats). The fast path of
+        a controller step: no check per message."""
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
+            log_time_ns = _checked_time("add_step", log_time_ns)
+        self._chunks.add_many(log_time_ns, messages, self._sequence)
+        self.message_count += len(messages)
+        now = self._clock()
+        if now >= self._next_flush:
+            self._flush(now)
+
+    def add_metadata(self, name: str, metadata: Mapping[str, str]) -> None:
+        """Add a metadata record (str -> str), e.g. what is only known at the end of a run."""
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        self._writer.add_metadata(name, dict(metadata))
+
+    def _check(self, topic: str) -> schemas.TopicSpec:
+        spec = schemas.TOPICS.get(topic)
+        if spec is None or topic not in self._channel_ids:
+            raise ValueError(
+                f"unknown telemetry topic {topic!r}; known topics: {', '.join(self._channel_ids)}"
+            )
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        return spec
+
+    def _add(self, topic: str, log_time_ns: int, data: bytes) -> None:
         if log_time_ns.__class__ is not int or not 0 <= log_time_ns < _MAX_TIME_NS:
             # checked before mcap sees it: a bad time would corrupt the open chunk
             log_time_ns = _checked_time(topic, log_time_ns)
+        channel_id = self._channel_ids[topic]
         seq = self._sequence[channel_id] + 1
         self._sequence[channel_id] = seq
         self._append(channel_id, log_time_ns, data, seq)
@@ -305,6 +363,22 @@ class TelemetryWriter:
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)
+
+    def _chunk_stats(self, data: bytes, starts: dict[int, list[int]]) -> None:
+        """Feed the statistics a written chunk's messages, decoded from its bytes."""
+        assert self._stats is not None
+        for batch in self._decoder.messages(data, starts):
+            self._stats.feed(batch.topic, batch.log_time_ns, batch.values)
+
+    @property
+    def stats(self) -> RunStats | None:
+        """The statistics of what was written so far (after :meth:`flush_stats`), or None."""
+        return self._stats
+
+    def flush_stats(self) -> None:
+        """Feed the statistics every message written so far (closes the open chunk)."""
+        if not self._closed:
+            self._chunks.finalize()
 
     def write_log(
         self,
@@ -326,7 +400,9 @@ class TelemetryWriter:
             self._flush(self._clock())
 
     def _flush(self, now: float) -> None:
-        self._writer.flush()
+        self._chunks.finalize()
+        self._writer._Writer__flush()  # type: ignore[attr-defined]
+        self._stream.flush()
         self.flush_count += 1
         self._next_flush = now + self.flush_interval_s
 
@@ -336,6 +412,10 @@ class TelemetryWriter:
             return
         self._closed = True
         try:
+            self._chunks.finalize()
+            if self._stats is not None:
+                summary = json.dumps(self._stats.summary(), allow_nan=False)
+                self._writer.add_metadata(schemas.SUMMARY_METADATA_NAME, {"summary_json": summary})
             self._writer.finish()
         finally:
             self._stream.close()

@@ -11,15 +11,18 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
+import procnet
 import pytest
 from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
 from test_pair import Peer, _children_of_run, stop
 
 from logs.reader import read_log
+from logs.review import summarize
 
 DETECT_BOUND_S = 0.5
 """The vehicle must go to failsafe within this long of a ``kill -9`` of the controller."""
@@ -269,7 +272,8 @@ def test_lockstep_vehicle_waits_for_a_restarted_controller(tmp_path: Path) -> No
 
 
 def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
-    """kill -9 of the controller child: fly stops the vehicle, merges, exits 1, no orphans.
+    """kill -9 of the controller child: fly stops the vehicle, finishes run.mcap with what the
+    controller sent before it died (and says so), exits 1, no orphans.
 
     (A dead vehicle child ends the flight loop the same way; SIGTERM to fly itself is
     test_pair's test_sigterm_stops_the_pair_cleanly_and_keeps_the_log.)
@@ -287,7 +291,7 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
         pids: list[int] = []
         while time.monotonic() < deadline:
             pids = _children_of_run(run_dir)
-            if len(pids) == 2 and (run_dir / "controller.mcap").exists():
+            if len(pids) == 2 and (run_dir / "controller.mcap.spool").exists():
                 break
             time.sleep(0.1)
         spool = run_dir / "vehicle.mcap.spool"  # grows with the flight, once armed
@@ -297,7 +301,7 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
             tree = _descendants(proc.pid)  # ctl and sitl, each with its log process
             time.sleep(0.1)
         assert len(tree) >= 4, tree
-        target = next(p for p in pids if f"\0{victim}\0" in Path(f"/proc/{p}/cmdline").read_text())
+        target = next(p for p in pids if procnet.pair_name(p) == victim)
         os.kill(target, signal.SIGKILL)
         out, _ = proc.communicate(timeout=60)
     finally:
@@ -306,7 +310,10 @@ def test_fly_leaves_no_orphans_when_a_child_dies(tmp_path: Path) -> None:
     assert _children_of_run(run_dir) == []
     assert [p for p in tree if _alive(p)] == []  # log processes included
     assert f"{victim} exited with code -9" in out.decode(errors="replace")
-    assert math.isfinite(read_log(run_dir / "run.mcap").time_range_s()[1])
+    log = read_log(run_dir / "run.mcap")
+    assert not log.truncated and math.isfinite(log.time_range_s()[1])
+    assert "the controller process ended without closing its log" in summarize(log)["ended_early"]
+    assert not list(run_dir.glob("*.spool"))  # run.mcap is final: its recovery spools are gone
 
 
 def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> None:
@@ -342,3 +349,46 @@ def test_lockstep_vehicle_holds_while_disarmed_mid_flight(tmp_path: Path) -> Non
     assert report["finished"] and not report["diverged"]
     heights = [m["p_w_m"][2] for m in read_log(veh_log).messages("/sitl/ground_truth")]
     assert len(heights) == 7501 and min(heights) > -1.0  # it never fell
+
+
+def test_a_killed_run_log_writer_leaves_a_readable_log_and_its_spools(tmp_path: Path) -> None:
+    """kill -9 of fly's run-log writer mid-flight: the flight goes on, run.mcap is what the
+    writer had flushed (truncated, readable, within a second of where it was), the spools are
+    kept, fly says how to recover, and --recover writes the whole run.mcap from them."""
+    run_dir = tmp_path / "run"
+    proc = spawn_hytrack(
+        "fly", "--realtime", "--duration", "4", "--base-port", str(free_base_port()),
+        "--gcs-out-port", str(free_base_port()), "--run-dir", str(run_dir), "--quiet",
+        cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        writer = None
+        while time.monotonic() < deadline and writer is None:
+            # the writer is fly's forked child with fly's name (the pair's are hytrack-ctl/sitl)
+            for pid in _descendants(proc.pid):
+                if procnet.pair_name(pid) == "fly" and _size(run_dir / "run.mcap") > 20_000:
+                    writer = pid
+            time.sleep(0.05)
+        assert writer is not None, "no run-log writer writing"
+        os.kill(writer, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        stop(proc)
+    text = out.decode(errors="replace")
+    assert proc.returncode == 1, text
+    assert "python -m flightctl.runlog --recover" in text
+    cut = read_log(run_dir / "run.mcap")
+    assert cut.truncated and cut.count("/tracker") > 0
+    spools = sorted(p.name for p in run_dir.glob("*.spool"))
+    assert spools == ["controller.mcap.spool", "vehicle.mcap.spool"]
+    recovered = subprocess.run(
+        [sys.executable, "-m", "flightctl.runlog", "--recover", str(run_dir)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert recovered.returncode == 0, recovered.stderr
+    whole = read_log(run_dir / "run.mcap")
+    assert not whole.truncated
+    assert whole.count("/tracker") > cut.count("/tracker")
+    assert whole.time_range_s()[1] >= 3.9  # the flight's 4 s, all of it
+    assert not list(run_dir.glob("*.spool"))

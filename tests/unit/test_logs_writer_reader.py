@@ -6,6 +6,7 @@ import json
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -157,22 +158,29 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         assert spec.topic == topic
         assert schemas.check_schema(spec.schema) == [], topic
         assert spec.schema["type"] == "object"
-        assert spec.schema["title"] == spec.schema_name
-        assert json.loads(spec.schema_bytes) == spec.schema
+        if spec.layout is None:  # JSON: the schema record is the JSON Schema
+            assert spec.schema["title"] == spec.schema_name
+            assert json.loads(spec.schema_bytes) == spec.schema
+        else:  # CDR: ROS 2 naming, the ros2msg text derived from the JSON Schema
+            assert spec.schema_name == spec.schema["title"].replace(".", "/msg/")
+            text = spec.schema_bytes.decode("ascii")
+            assert [line.split()[1] for line in text.splitlines() if line[:1] != "#"] == [
+                name.lower() for name in spec.schema["properties"]
+            ]
         for name, prop in spec.schema["properties"].items():
             assert "type" in prop or "oneOf" in prop, (topic, name)
     names = {t: s.schema_name for t, s in schemas.TOPICS.items()}
-    assert names["/vehicle/state"] == "hytrack.VehicleState"
-    assert names["/reference"] == "hytrack.Reference"
-    assert names["/command"] == "hytrack.Command"
-    assert names["/tracker"] == "hytrack.TrackerDiagnostics"
+    assert names["/vehicle/state"] == "hytrack/msg/VehicleState"
+    assert names["/reference"] == "hytrack/msg/Reference"
+    assert names["/command"] == "hytrack/msg/Command"
+    assert names["/tracker"] == "hytrack/msg/TrackerDiagnostics"
     assert names["/events/jump"] == "hytrack.JumpEvent"
     assert names["/vehicle/pose"] == names["/reference/pose"] == "foxglove.PoseInFrame"
     assert names["/log"] == "foxglove.Log"
     assert names["/tf"] == "foxglove.FrameTransform"
-    assert names["/sitl/ground_truth"] == "hytrack.VehicleState"
-    assert names["/sitl/timing"] == "hytrack.VehicleTiming"
-    assert names["/ctl/timing"] == "hytrack.ControllerTiming"
+    assert names["/sitl/ground_truth"] == "hytrack/msg/VehicleState"
+    assert names["/sitl/timing"] == "hytrack/msg/VehicleTiming"
+    assert names["/ctl/timing"] == "hytrack/msg/ControllerTiming"
     assert names["/link"] == "hytrack.LinkEvent"
     # the vehicle's ground truth has the controller's state schema: one schema record in a file
     assert schemas.TOPICS["/sitl/ground_truth"].schema is schemas.TOPICS["/vehicle/state"].schema
@@ -180,7 +188,7 @@ def test_every_topic_has_a_well_formed_schema() -> None:
 
 def test_hytrack_schemas_are_closed_and_documented() -> None:
     for spec in schemas.TOPICS.values():
-        if not spec.schema_name.startswith("hytrack."):
+        if not spec.schema["title"].startswith("hytrack."):
             continue
         props = spec.schema["properties"]
         assert spec.schema["required"] == list(props)
@@ -306,7 +314,7 @@ def test_metadata_and_attachment(tmp_path: Path) -> None:
     path = tmp_path / "meta.mcap"
     write_sample_log(path, steps=1)
     log = read_log(path)
-    assert list(log.metadata) == ["hytrack.run"]
+    assert list(log.metadata) == ["hytrack.run", "hytrack.summary"]
     run = log.run_metadata
     assert set(run) == {"config_json", "hytrack", "python", "numpy", "numba", "mcap", "command"}
     assert all(isinstance(v, str) for v in run.values())
@@ -551,7 +559,7 @@ def test_docs_list_every_field_of_every_topic() -> None:
     for topic, spec in schemas.TOPICS.items():
         heading = f"### `{topic}`"
         assert heading in doc or f", `{topic}`" in doc, topic
-        if not spec.schema_name.startswith("hytrack."):
+        if not spec.schema["title"].startswith("hytrack."):
             continue
         section = doc.split(heading, 1)[1].split("\n### ", 1)[0]
         assert spec.schema_name in section.splitlines()[0], topic
@@ -559,26 +567,93 @@ def test_docs_list_every_field_of_every_topic() -> None:
             assert f"`{name}`" in section, (topic, name)
 
 
-def test_fast_message_append_writes_the_same_bytes_as_mcap_add_message(tmp_path: Path) -> None:
-    """The writer's fast path (logs.writer._MessageAppender) is byte for byte mcap's own."""
-    paths = []
-    for fast in (True, False):
-        path = tmp_path / f"{'fast' if fast else 'mcap'}.mcap"
-        ticks = iter(range(10_000))  # a fake clock: flushes at the same messages in both files
-        with TelemetryWriter(
-            path,
-            metadata={"a": "b"},
-            config_toml=None,
-            clock=lambda ticks=ticks: next(ticks) * 0.01,
-            chunk_size=4096,
-        ) as w:
-            assert w._append.__self__.fast  # type: ignore[attr-defined]
-            if not fast:
-                w._append.__self__.fast = False  # type: ignore[attr-defined]
-            for i in range(600):
-                t_ns = 1_000_000 * (i // 3) + 5 * (i % 3)
-                for topic, msg in sample_messages(t_ns).items():
-                    w.write(topic, t_ns, msg)
-        paths.append(path)
-    assert paths[0].read_bytes() == paths[1].read_bytes()
-    assert read_log(paths[0]).count(schemas.TRACKER) == 600
+def test_our_chunks_read_back_through_mcaps_own_readers(tmp_path: Path) -> None:
+    """logs.chunks writes the Chunk and Message Index records itself: mcap's seeking reader
+    (chunk indexes, summary), its streaming reader and the message indexes all agree with
+    what was written, across many chunks and flushes."""
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    path = tmp_path / "chunks.mcap"
+    ticks = iter(range(100_000))  # a fake clock: a flush every 100 writes
+    written = []
+    with TelemetryWriter(
+        path, metadata={"a": "b"}, config_toml=None, chunk_size=4096,
+        clock=lambda: next(ticks) * 0.01,
+    ) as w:  # fmt: skip
+        for i in range(600):
+            t_ns = 1_000_000 * (i // 3) + 5 * (i % 3)
+            for topic, msg in sample_messages(t_ns).items():
+                w.write(topic, t_ns, msg)
+                written.append((topic, t_ns))
+        assert w.flush_count > 10
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and len(summary.chunk_indexes) > 20
+        got = [(ch.topic, m.log_time) for _, ch, m in reader.iter_messages(log_time_order=False)]
+        counts = summary.statistics.channel_message_counts
+    assert got == written
+    assert sum(counts.values()) == len(written) == summary.statistics.message_count
+    import zstandard
+
+    indexed = 0
+    data = b""
+    with open(path, "rb") as f:
+        for record in StreamReader(f, validate_crcs=True, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                data = record.data
+                if record.compression == "zstd":
+                    data = zstandard.ZstdDecompressor().decompress(
+                        data, max_output_size=record.uncompressed_size
+                    )
+            elif isinstance(record, MessageIndex):
+                for t_ns, offset in record.records:  # each entry points at its message
+                    assert data[offset] == 0x05  # a Message record
+                    channel, _seq, log_time = struct.unpack_from("<HIQ", data, offset + 9)
+                    assert (channel, log_time) == (record.channel_id, t_ns)
+                    indexed += 1
+    assert indexed == len(written)
+    assert read_log(path).count(schemas.TRACKER) == 600
+
+
+def test_cdr_names_are_valid_ros2_field_names() -> None:
+    """Foxglove's ros2msg parser refuses field names outside ^[a-z](_?[a-z0-9]+)*$; ours are
+    the schema's names in lower case, distinct (a new field that breaks this fails here)."""
+    import re
+
+    from logs.cdr import CdrField, CdrLayout
+
+    for spec in schemas.TOPICS.values():
+        if spec.layout is not None:
+            names = [f.ros2_name for f in spec.layout.fields]
+            assert all(re.match(r"^[a-z](?:_?[a-z0-9]+)*$", n) for n in names), names
+            assert len(set(names)) == len(names)
+    tracker = [f.ros2_name for f in schemas.TOPICS[schemas.TRACKER].layout.fields]
+    assert {"v0", "v1", "v2", "t0_n"} <= set(tracker)
+    with pytest.raises(ValueError, match="ROS 2"):
+        CdrLayout([CdrField("v2", "float64"), CdrField("V2", "float64")])
+    with pytest.raises(ValueError, match="ROS 2"):
+        CdrLayout([CdrField("a__b", "float64")])
+
+
+def test_a_chunk_that_does_not_compress_is_stored_raw(tmp_path: Path) -> None:
+    """A flush in a quiet second writes a chunk of a few bytes, which zstd makes longer
+    (pymcap-cli doctor warns of it): such a chunk is stored uncompressed, and reads back."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "tiny.mcap"
+    ticks = iter(range(1000))
+    with TelemetryWriter(
+        path, metadata={}, config_toml=None, clock=lambda: next(ticks) * 2.0
+    ) as w:  # fmt: skip  (a flush a write)
+        for k in range(3):
+            w.write(schemas.CONTROLLER_TIMING, k * 4_000_000,
+                    {"t_s": k * 0.004, "jitter_s": 1e-5, "wall_time_s": 1.7e9})  # fmt: skip
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        kinds = {c.compression for c in reader.get_summary().chunk_indexes}
+        assert "" in kinds
+        assert [m.log_time for _, _, m in reader.iter_messages()] == [0, 4_000_000, 8_000_000]
+    assert read_log(path).count(schemas.CONTROLLER_TIMING) == 3
