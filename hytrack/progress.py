@@ -9,6 +9,7 @@ from types import TracebackType
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 
 
@@ -53,7 +54,17 @@ class RunProgress:
         self._progress.__exit__(exc_type, exc, tb)
 
     def __call__(self, k: int, t_s: float, diag: Diagnostics) -> None:
-        self._jumps += diag.jumped
+        self._update(k, t_s, diag.jumped, diag.position_error_m, diag.h)
+
+    def record(self, k: int, t_s: float, record: tuple[float, ...]) -> None:
+        """The same from a step record (:mod:`flightctl.tracker.flat`)."""
+        self._update(
+            k, t_s, record[flat.JUMPED_AT] != 0.0, record[flat.POSITION_ERROR_AT],
+            int(record[flat.H_AT]),
+        )  # fmt: skip
+
+    def _update(self, k: int, t_s: float, jumped: bool, position_error_m: float, h: int) -> None:
+        self._jumps += jumped
         if not self._enabled or (k % self._every and k != self._n_steps):
             return
         wall = time.perf_counter() - self._start
@@ -62,8 +73,8 @@ class RunProgress:
             completed=k + 1,
             t=t_s,
             rtf=t_s / wall if wall > 0 else 0.0,
-            pos=diag.position_error_m,
-            h=diag.h,
+            pos=position_error_m,
+            h=h,
             jumps=self._jumps,
         )
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 
 from flightctl.errors import HytrackError
 from flightctl.logsink import RULES, STEP, pack_step
+from flightctl.quat import IDENTITY
 from flightctl.reference import evaluate as reference_at
 from flightctl.runlog import RecordLog
 from flightctl.steplog import StepWriter, log_step
@@ -57,6 +58,8 @@ class SimResult:
 
 ProgressCallback = Callable[[int, float, Diagnostics], None]
 """Called after each step with ``(k, t_s, diagnostics)``."""
+RecordCallback = Callable[[int, float, tuple[float, ...]], None]
+"""Called after each step with ``(k, t_s, step record)`` (:mod:`flightctl.tracker.flat`)."""
 
 
 def warm_up(config: RunConfig) -> None:
@@ -90,14 +93,22 @@ def simulate(
     *,
     writer: TelemetryWriter | StepWriter | None = None,
     on_step: ProgressCallback | None = None,
+    on_record: RecordCallback | None = None,
     quantize_wire: bool = False,
 ) -> SimResult:
     """Fly ``config`` in one process; log every sample to ``writer`` if given.
+
+    ``on_step`` gets each step's :class:`Diagnostics` (the readable path, one step at a time
+    from Python); without it the run takes the controller's fused step and its flat record
+    (bit for bit the same flight and log, several times faster), and ``on_record`` gets the
+    record of each step if given.
 
     With ``quantize_wire`` the tracker sees the state as the controller process decodes it
     from ODOMETRY, and the vehicle applies the command as it decodes HIL_ACTUATOR_CONTROLS
     (float32 on the wire, :mod:`flightctl.wire`): a lockstep pair then flies exactly this.
     """
+    if on_step is None and (writer is None or isinstance(writer, TelemetryWriter)):
+        return _simulate_flat(config, writer, quantize_wire, on_record)
     if quantize_wire:
         from flightctl import wire
 
@@ -158,4 +169,74 @@ def simulate(
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1
     result.final_memory = memory
+    return result
+
+
+def _simulate_flat(
+    config: RunConfig,
+    writer: TelemetryWriter | None,
+    quantize_wire: bool,
+    on_record: RecordCallback | None,
+) -> SimResult:
+    """:func:`simulate` without a per-step callback: the controller's fused step
+    (:func:`flightctl.tracker.flat.controller_step`, bit for bit :func:`control`) and its flat
+    step record straight into the log, no dataclasses per step (tested equal)."""
+    from flightctl import wire
+    from flightctl.logsink import STEP_RECORD, step_objects
+    from flightctl.tracker import flat
+
+    scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+    thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm
+    model = config.vehicle.model()
+    act = ActuatorModel.from_params(config.vehicle)
+    rotors = hover_rotors(config.vehicle)
+    kind, coeffs = config.reference.kind, config.reference.coeffs()
+    dt_phys, substeps, period_us = (
+        config.vehicle.physics_dt_s,
+        config.substeps,
+        config.control_period_us,
+    )
+    gains = gains_vector(config.tracker.gains)
+    ic = config.initial
+    x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+    q0, has_q0, h = IDENTITY, False, float(ic.h)
+    step_log = RecordLog(writer, "sim") if writer is not None else None
+    rule = RULES.index(config.tracker.jump_rule)
+    c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
+    result = SimResult()
+    record: tuple[float, ...] = ()
+    for k in range(config.n_steps + 1):
+        t_us = k * period_us
+        t_s = t_us / 1e6
+        p, v, q, w = unpack(x)
+        if quantize_wire:
+            p, v, q, w = wire.state_roundtrip_kernel(p, v, q, w)
+        # no Assumption 2 watch in one process (margin 0: the tracker runs unless |F| is NaN)
+        _, record = controller_step(
+            p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains, 0.0, 0.0, NO_COMMANDS_IN_FLIGHT
+        )
+        T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
+        if not (math.isfinite(T) and all(map(math.isfinite, M))):
+            raise NonFiniteCommandError(
+                f"tracker produced a non-finite command at t = {t_s:.6f} s: {T}, {M}"
+            )
+        if quantize_wire:
+            T, M = wire.command_roundtrip_kernel(T, M, thrust_scale, torque_scale)
+        n = substeps if k < config.n_steps else 0
+        x, rotors, thrust, torque, flags = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        result.saturated_steps += flags != 0
+        memory = flat.memory_of(record)
+        q0, has_q0, h = memory.q0_wb, True, float(memory.h)
+        if record[j] != 0.0:
+            result.jumps.append((t_s, int(record[flat.H_BEFORE_AT]), memory.h))
+        if step_log is not None:
+            applied = (thrust, *torque, 1.0 if flags else 0.0)
+            record = record[:a] + applied + record[a + 5 :]
+            step_log.write(STEP, STEP_RECORD.pack(t_us, rule, *record))
+        if on_record is not None:
+            on_record(k, t_s, record)
+    result.final_state = VehicleState(*unpack(x))
+    result.steps = config.n_steps + 1
+    result.final_memory = flat.memory_of(record)
+    result.final_diagnostics = step_objects(record)[4]
     return result

@@ -49,6 +49,8 @@ H_BEFORE_AT = DIAGNOSTICS_AT + 1
 JUMPED_AT = DIAGNOSTICS_AT + 2
 Q0_AT = DIAGNOSTICS_AT + 14
 """``q0_wb`` after the step: with ``h``, the tracker's memory."""
+POSITION_ERROR_AT = DIAGNOSTICS_AT + 44
+"""``|p - pd|`` [m] (Fig. 2), then ``|omega - omega0|`` [rad/s] (Fig. 1)."""
 
 
 Record = tuple[float, ...]

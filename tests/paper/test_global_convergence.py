@@ -12,6 +12,8 @@ under 0.01 rad/s. Measured (compensation on): the largest final ``|omega - omega
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -111,3 +113,25 @@ def test_batch_flight_equals_in_process_simulation_bit_for_bit(
     assert s is not None
     assert np.array_equal(result.final_state[0], pack(s.p_w, s.v_w, s.q_wb, s.omega_b))
     assert result.jumps[0] == len(sim.jumps)
+
+
+@pytest.mark.parametrize("quantize_wire", [False, True])
+def test_the_fused_simulation_is_the_readable_one_bit_for_bit(
+    quantize_wire: bool, tmp_path: Path
+) -> None:
+    """simulate() without a per-step callback flies the controller's fused step and logs its
+    record; with one, the dataclasses of core.control: the same flight, the same log."""
+    from logs.reader import read_log
+    from logs.writer import TelemetryWriter
+
+    config = load(None, duration_s=3.0)
+    logs, finals = [], []
+    for name, on_step in (("flat", None), ("readable", lambda *_: None)):
+        path = tmp_path / f"{name}.mcap"
+        with TelemetryWriter(path, metadata={}, config_toml=None) as writer:
+            result = simulate(config, writer=writer, on_step=on_step, quantize_wire=quantize_wire)
+        finals.append((result.final_state, result.final_memory, result.jumps))
+        logs.append(read_log(path))
+    assert finals[0] == finals[1]
+    for topic in ("/vehicle/state", "/command", "/tracker"):
+        assert logs[0].messages(topic) == logs[1].messages(topic), topic
