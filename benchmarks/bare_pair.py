@@ -17,9 +17,9 @@ import socket
 import sys
 import time
 
+from base.quat import IDENTITY
 from flightctl import wire
 from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
-from flightctl.quat import IDENTITY
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from bare_pair import bare_pair_step_us
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 from flightctl.process import take_rt_priority
 from hytrack.config import load
 from hytrack.fly import process_reports

@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from base.quat import IDENTITY
 from flightctl import signing, wire
 from flightctl.assumption2 import holds
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
@@ -74,7 +75,6 @@ from flightctl.process import (
     print_report,
     shares_a_cpu_under_fifo,
 )
-from flightctl.quat import IDENTITY
 from flightctl.rejections import RejectionCounter, summary
 from flightctl.tracker import flat
 from flightctl.tracker.core import (

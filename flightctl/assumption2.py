@@ -12,11 +12,11 @@ controller raises a fault and commands :func:`flightctl.failsafe.brake_hover` in
 
 from __future__ import annotations
 
-from flightctl._jit import kernel
+from base._jit import kernel
+from base.vec3 import Vec3, norm, sub
 from flightctl.tracker.core import ReferenceSample, VehicleState
 from flightctl.tracker.gains import Gains
 from flightctl.tracker.saturated import u0_law
-from flightctl.vec3 import Vec3, norm, sub
 
 
 def desired_thrust_accel_m_s2(

@@ -109,7 +109,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 from flightctl.params import COMPENSATIONS, JUMP_RULES, TrackerParams
 
 Message = common.MAVLink_message

@@ -42,7 +42,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 
 Address = tuple[str, int]
 
@@ -133,7 +133,7 @@ def _parse_probability(key: str, text: str) -> float:
 def parse_impairment(spec: str) -> Impairment:
     """An :class:`Impairment` from ``key=value,...`` (keys: see the module docstring).
 
-    Raises :class:`~flightctl.errors.ConfigError` naming ``--impair``, the key and its allowed
+    Raises :class:`~base.errors.ConfigError` naming ``--impair``, the key and its allowed
     range for an unknown or repeated key, a missing value or a value out of range.
     """
     values: dict[str, float | int] = {}

@@ -39,7 +39,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 from flightctl.logspool import HEADER as _HEADER
 from flightctl.logspool import read_exact, spool_path
 from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 
 DEFAULT_BASE_PORT = 14600
 GCS_PORT = 14550

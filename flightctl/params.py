@@ -57,7 +57,9 @@ from typing import Any
 
 import numpy as np
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
+from base.validation import check_keys, finite_number, matrix3, require_range, require_spd
+from base.vec3 import Mat3
 from flightctl.tracker.gains import (
     COMPENSATION_NONE,
     COMPENSATION_PREDICTIVE,
@@ -65,8 +67,6 @@ from flightctl.tracker.gains import (
     JUMP_RULE_PAPER,
     Gains,
 )
-from flightctl.validation import check_keys, finite_number, matrix3, require_range, require_spd
-from flightctl.vec3 import Mat3
 
 JUMP_RULES = {"paper": JUMP_RULE_PAPER, "measured": JUMP_RULE_MEASURED}
 COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIVE}

@@ -14,7 +14,7 @@ from dataclasses import asdict
 from types import FrameType
 from typing import Any
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 
 
 class StopFlag:

@@ -1,6 +1,6 @@
 """Reference trajectories ``pd(t)`` with their first four time derivatives (Assumption 1, eq. 3).
 
-Frames and units: world frame of the paper (ENU, z up, see :mod:`flightctl.frames`), SI units:
+Frames and units: world frame of the paper (ENU, z up, see :mod:`base.frames`), SI units:
 positions [m], velocities [m/s], accelerations [m/s^2], jerk [m/s^3], snap [m/s^4], time [s].
 
 Two layers
@@ -38,10 +38,10 @@ from dataclasses import dataclass, fields
 from types import MappingProxyType
 from typing import Any, ClassVar
 
-from flightctl._jit import kernel
-from flightctl.errors import ConfigError
-from flightctl.validation import check_keys, finite_number, require_nonzero, require_range, vector3
-from flightctl.vec3 import Vec3
+from base._jit import kernel
+from base.errors import ConfigError
+from base.validation import check_keys, finite_number, require_nonzero, require_range, vector3
+from base.vec3 import Vec3
 
 Derivatives = tuple[Vec3, Vec3, Vec3, Vec3, Vec3]
 """``(pd, pd', pd'', pd''', pd'''')``, world frame (ENU), SI units."""

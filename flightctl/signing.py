@@ -33,7 +33,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 
 OPTION = "--signing-key"
 KEY_LEN = 32
@@ -70,7 +70,7 @@ REASONS = ("unsigned", "bad_signature", "replay")
 def load_key(path: Path) -> bytes:
     """The 32-byte key in ``path``: 32 raw bytes, or 64 hex digits (whitespace ignored).
 
-    Raises :class:`~flightctl.errors.ConfigError` (``--signing-key``) for a file that cannot
+    Raises :class:`~base.errors.ConfigError` (``--signing-key``) for a file that cannot
     be read, has another size, or holds the all-zero key (MAVLink's "signing off").
     """
     try:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
+from base.vec3 import Vec3
 from flightctl import telemetry
 from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
-from flightctl.vec3 import Vec3
 from logs import schemas
 
 VIEW_PERIOD_US = 20_000

@@ -13,7 +13,7 @@ import socket
 import time
 from collections.abc import Callable, Iterator
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 from flightctl.impair import ImpairedSender, Impairment, ImpairmentCounters
 
 Address = tuple[str, int]

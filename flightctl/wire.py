@@ -3,8 +3,8 @@
 Only link modules and process shells may import pymavlink; this is the codec they share. It uses
 MAVLink 2 through :mod:`pymavlink.dialects.v20.common` directly, never the ``MAVLINK20``
 environment switch. Inside hytrack everything is in the paper's frames (world ENU z up, body
-FLU, thrust along body ``+z``, see :mod:`flightctl.frames`); on the wire everything is NED/FRD.
-Every axis flip goes through :mod:`flightctl.frames`.
+FLU, thrust along body ``+z``, see :mod:`base.frames`); on the wire everything is NED/FRD.
+Every axis flip goes through :mod:`base.frames`.
 
 Builders are pure: dataclasses in, pymavlink message objects out; :class:`Codec` turns them
 into bytes and back. Decoders refuse what they cannot trust with :class:`WireError`.
@@ -85,8 +85,8 @@ pymavlink quirks handled here
 
 Cost
 ----
-The frame conversions of ODOMETRY run as one compiled kernel each way (:mod:`flightctl._jit`;
-calling the :mod:`flightctl.frames` kernels one by one from Python cost three times as much).
+The frame conversions of ODOMETRY run as one compiled kernel each way (:mod:`base._jit`;
+calling the :mod:`base.frames` kernels one by one from Python cost three times as much).
 Measured on the development machine (CPython 3.11, pymavlink 2.4.50 with fastcrc, best of
 7; a busy machine doubles them): build ODOMETRY 3.4 us, :meth:`Codec.pack` 3.6 us,
 :meth:`Codec.parse` 11 us (pymavlink's Python parser dominates), :func:`state_from_odometry`
@@ -111,10 +111,9 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import quat
-from flightctl._jit import kernel
-from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from flightctl.frames import (
+from base import quat
+from base._jit import kernel
+from base.frames import (
     attitude_enu_flu_to_ned_frd,
     attitude_ned_frd_to_enu_flu,
     enu_to_ned,
@@ -123,9 +122,10 @@ from flightctl.frames import (
     ned_to_enu,
     ned_to_geodetic,
 )
-from flightctl.quat import Quat
+from base.quat import Quat
+from base.vec3 import Vec3
+from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from flightctl.tracker.core import Command, ReferenceSample, VehicleState
-from flightctl.vec3 import Vec3
 
 __all__ = [
     "ATTITUDE_ID",

@@ -19,12 +19,12 @@ system_status              HEARTBEAT ``system_status`` (``MAV_STATE``: BOOT, STA
 sensors healthy            SYS_STATUS: every present sensor healthy
 sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]
 position                   LOCAL_POSITION_NED [m] (``p_ned``), and the paper's world ENU
-                           (``p_enu``, through :func:`flightctl.frames.ned_to_enu`)
+                           (``p_enu``, through :func:`base.frames.ned_to_enu`)
 reference                  POSITION_TARGET_LOCAL_NED (``pd_ned``, ``pd_enu``)
 ``|p - pd|``               NAMED_VALUE_FLOAT ``pos_err`` (the controller's own figure); until
                            one arrives, computed from the last position and reference
 attitude                   ATTITUDE_QUATERNION: ``q_ned_frd`` as sent (sign kept), ``q_enu_flu``
-                           (:func:`flightctl.frames.attitude_ned_frd_to_enu_flu`), and roll,
+                           (:func:`base.frames.attitude_ned_frd_to_enu_flu`), and roll,
                            pitch, yaw [deg] (ZYX of ``q_ned_frd``, display only: Euler angles
                            lose the sign that the hybrid law depends on)
 ``|omega - omega0|``       NAMED_VALUE_FLOAT ``w_err`` [rad/s]
@@ -64,10 +64,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import quat
-from flightctl.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
-from flightctl.quat import Quat
-from flightctl.vec3 import Vec3
+from base import quat
+from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
+from base.quat import Quat
+from base.vec3 import Vec3
 
 __all__ = [
     "CONTROLLER",

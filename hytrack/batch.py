@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightctl import quat
-from flightctl._jit import kernel
+from base import quat
+from base._jit import kernel
 from flightctl.tracker import law, sampled
 from flightctl.tracker.gains import Gains
 from flightctl.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel

@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 from hytrack import __version__
 from hytrack.scenarios import SCENARIOS
 

@@ -32,16 +32,16 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from flightctl import quat
+from base import quat
+from base.errors import ConfigError
+from base.quat import Quat
+from base.validation import check_keys, require_range
+from base.vec3 import Vec3, add
 from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from flightctl.errors import ConfigError
 from flightctl.failsafe import FailsafeParams
 from flightctl.params import TrackerParams
-from flightctl.quat import Quat
 from flightctl.reference import Reference, reference_from_dict
 from flightctl.tracker.core import ReferenceSample, VehicleState, initial_reference_attitude
-from flightctl.validation import check_keys, require_range
-from flightctl.vec3 import Vec3, add
 from hytrack import tomlwrite
 from hytrack.scenarios import SCENARIOS
 from sitl.params import VehicleParams

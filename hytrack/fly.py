@@ -38,8 +38,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from base.errors import HytrackError
 from flightctl import signing, wire
-from flightctl.errors import HytrackError
 from flightctl.impair import Impairment
 from flightctl.pair import GeodeticOrigin, PairPorts
 from flightctl.process import RT_PRIORITY_RANGE, stop_process

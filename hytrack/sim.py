@@ -16,9 +16,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
+from base.quat import IDENTITY
 from flightctl.logsink import RULES, STEP, pack_step
-from flightctl.quat import IDENTITY
 from flightctl.reference import evaluate as reference_at
 from flightctl.runlog import RecordLog
 from flightctl.steplog import StepWriter, log_step

@@ -27,9 +27,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from flightctl import vec3
-from flightctl._jit import kernel
-from flightctl.vec3 import Vec3
+from base import vec3
+from base._jit import kernel
+from base.vec3 import Vec3
 from sitl.dynamics import State
 from sitl.integrate import propagate
 from sitl.params import VehicleModel, VehicleParams

@@ -18,7 +18,7 @@ The state is a flat 13-tuple of floats (a value, no allocation, fast in the kern
     name    p_w (m)   v_w (m/s) q_wb = (eta, eps1..3)     omega_b (rad/s)
 
 ``p_w``, ``v_w``: position of the centre of mass and its velocity in the world frame. ``q_wb``:
-attitude, scalar first, ``R(q_wb)`` maps body vectors to world vectors (:mod:`flightctl.quat`).
+attitude, scalar first, ``R(q_wb)`` maps body vectors to world vectors (:mod:`base.quat`).
 ``omega_b``: angular rate of the body relative to the world, in body axes. The slices
 :data:`P_W`, :data:`V_W`, :data:`Q_WB`, :data:`OMEGA_B` index the layout from Python; the kernels
 :func:`pack` and :func:`unpack` convert to and from the four parts.
@@ -33,10 +33,10 @@ the hover thrust ``T = m g`` cancels exactly in floating point (for a level atti
 
 from __future__ import annotations
 
-from flightctl import quat, vec3
-from flightctl._jit import kernel
-from flightctl.quat import Quat
-from flightctl.vec3 import E3, Vec3
+from base import quat, vec3
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import E3, Vec3
 from sitl.params import VehicleModel
 
 State = tuple[

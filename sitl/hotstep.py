@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightctl._jit import kernel
-from flightctl.vec3 import Vec3
+from base._jit import kernel
+from base.vec3 import Vec3
 from flightctl.wire import ActuatorScale, command_of_controls, state_to_wire_floats
 from sitl.actuators import ActuatorLimits, ActuatorModel, actuate
 from sitl.dynamics import State, unpack

@@ -39,9 +39,9 @@ exact).
 
 from __future__ import annotations
 
-from flightctl import quat
-from flightctl._jit import kernel
-from flightctl.vec3 import Vec3
+from base import quat
+from base._jit import kernel
+from base.vec3 import Vec3
 from sitl.dynamics import State, derivative, pack, unpack
 from sitl.params import VehicleModel
 

@@ -20,15 +20,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from flightctl.errors import ConfigError
-from flightctl.validation import (
+from base.errors import ConfigError
+from base.validation import (
     SYMMETRY_RTOL,
     check_keys,
     require_range,
     require_spd,
     vector3,
 )
-from flightctl.vec3 import Mat3, Vec3
+from base.vec3 import Mat3, Vec3
 from sitl.rotors import QuadX
 
 ACTUATORS = ("ideal", "quadx")

@@ -53,8 +53,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from flightctl._jit import kernel
-from flightctl.vec3 import Vec3
+from base._jit import kernel
+from base.vec3 import Vec3
 
 Rotors = tuple[float, float, float, float]
 """Thrusts of rotors 1..4 [N] (module table)."""

@@ -29,10 +29,10 @@ from the world frame, ``between(e3, r3(0))``.
 
 from __future__ import annotations
 
-from flightctl import quat
-from flightctl._jit import kernel
-from flightctl.quat import Quat
-from flightctl.vec3 import E3, Vec3, cross, sub
+from base import quat
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import E3, Vec3, cross, sub
 
 
 @kernel

@@ -44,10 +44,10 @@ does is measured (``benchmarks/bench_envelope.py``).
 
 from __future__ import annotations
 
-from flightctl import quat
-from flightctl._jit import kernel
-from flightctl.quat import Quat
-from flightctl.vec3 import Mat3, Vec3, add, axpy, cross, dot, matvec, scale, sub
+from base import quat
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import Mat3, Vec3, add, axpy, cross, dot, matvec, scale, sub
 
 
 @kernel

@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from flightctl.quat import IDENTITY, Quat
+from base.quat import IDENTITY, Quat
+from base.vec3 import Vec3
 from flightctl.tracker import law, sampled
-from flightctl.vec3 import Vec3
 
 if TYPE_CHECKING:
     from flightctl.params import TrackerParams

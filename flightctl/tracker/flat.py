@@ -23,14 +23,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import Vec3, sub
 from flightctl import reference
-from flightctl._jit import kernel
 from flightctl.assumption2 import thrust_accel_norm
-from flightctl.quat import Quat
 from flightctl.tracker import law, sampled
 from flightctl.tracker.core import Command, TrackerMemory
 from flightctl.tracker.gains import gains_from_vector
-from flightctl.vec3 import Vec3, sub
 
 STATE_AT = 0
 """Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13) ..."""

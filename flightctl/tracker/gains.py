@@ -10,8 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from flightctl._jit import kernel
-from flightctl.vec3 import Mat3
+from base._jit import kernel
+from base.vec3 import Mat3
 
 JUMP_RULE_PAPER = 0
 """Jump rule (A): the paper's abstract form, ``omega1`` held across the jump (NOTES.md)."""

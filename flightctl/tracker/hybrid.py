@@ -28,7 +28,7 @@ so the jump map (13d) is ``h -> -h``. Jumping takes priority on the common bound
 
 from __future__ import annotations
 
-from flightctl._jit import kernel
+from base._jit import kernel
 from flightctl.tracker.gains import JUMP_RULE_PAPER
 
 

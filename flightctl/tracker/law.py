@@ -13,15 +13,15 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from flightctl._jit import kernel
-from flightctl.quat import Quat
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import Vec3, norm, scale, sub
 from flightctl.tracker import backstepping as bs
 from flightctl.tracker import saturated as sat
 from flightctl.tracker.attitude import initial_q0, omega0_and_rate, transport_q0
 from flightctl.tracker.gains import Gains
 from flightctl.tracker.hybrid import in_jump_set, jump_gap
 from flightctl.tracker.thrust import ThrustReference, thrust_reference
-from flightctl.vec3 import Vec3, norm, scale, sub
 
 
 class AttitudeTerms(NamedTuple):

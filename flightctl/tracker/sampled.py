@@ -82,13 +82,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import Vec3, sub
 from flightctl import reference
-from flightctl._jit import kernel
 from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from flightctl.quat import Quat
 from flightctl.tracker import law
 from flightctl.tracker.gains import COMPENSATION_NONE, Gains
-from flightctl.vec3 import Vec3, sub
 from sitl.dynamics import State, pack
 from sitl.integrate import propagate
 from sitl.params import VehicleModel

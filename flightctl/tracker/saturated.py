@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 
-from flightctl._jit import kernel
-from flightctl.vec3 import Vec3, dot
+from base._jit import kernel
+from base.vec3 import Vec3, dot
 
 LOG2 = math.log(2.0)
 

@@ -20,12 +20,12 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from flightctl import quat
-from flightctl._jit import kernel
-from flightctl.quat import Quat
+from base import quat
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import E3, Vec3, add, axpy, cross, dot, norm, scale, sub
 from flightctl.tracker.gains import Gains
 from flightctl.tracker.saturated import combined_error, u0_law, u0_rate, u0_second_rate
-from flightctl.vec3 import E3, Vec3, add, axpy, cross, dot, norm, scale, sub
 
 
 class ThrustReference(NamedTuple):

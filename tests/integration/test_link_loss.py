@@ -11,7 +11,8 @@ from conftest import free_base_port, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
 from test_pair import Peer, stop
 
-from flightctl import quat, wire
+from base import quat
+from flightctl import wire
 from flightctl.tracker.core import Command, VehicleState
 from logs.reader import read_log
 from sitl.params import VehicleParams

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flightctl import quat
+from base import quat
 from hytrack.batch import fly_batch, initial_state
 from hytrack.config import RunConfig, build, load
 from hytrack.sim import simulate

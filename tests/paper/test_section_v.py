@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from flightctl import quat
+from base import quat
+from base.vec3 import E3
 from flightctl.tracker.core import Diagnostics
-from flightctl.vec3 import E3
 from hytrack.config import build, load
 from hytrack.sim import simulate
 

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from flightctl import quat
+from base import quat
 
 RNG_SEED = 20261214
 N = 200

@@ -10,7 +10,8 @@ from dataclasses import replace
 
 import pytest
 
-from flightctl import quat, wire
+from base import quat
+from flightctl import wire
 from flightctl.app import Controller, ControllerOptions
 from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
 from flightctl.failsafe import brake_hover

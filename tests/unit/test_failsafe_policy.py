@@ -6,8 +6,9 @@ import math
 
 import pytest
 
-from flightctl import quat
-from flightctl.errors import ConfigError
+from base import quat
+from base.errors import ConfigError
+from base.vec3 import norm
 from flightctl.failsafe import (
     FailsafeParams,
     LinkChange,
@@ -15,7 +16,6 @@ from flightctl.failsafe import (
     brake_hover,
     open_loop_hover,
 )
-from flightctl.vec3 import norm
 from hytrack.config import build
 from sitl.dynamics import pack, unpack
 from sitl.integrate import propagate

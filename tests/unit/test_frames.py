@@ -1,4 +1,4 @@
-"""Unit tests of :mod:`flightctl.frames` (ENU/FLU inside, NED/FRD on the MAVLink wire)."""
+"""Unit tests of :mod:`base.frames` (ENU/FLU inside, NED/FRD on the MAVLink wire)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from flightctl import quat
-from flightctl.frames import (
+from base import quat
+from base.frames import (
     Q_ENU_TO_NED,
     Q_FRD_TO_FLU,
     attitude_enu_flu_to_ned_frd,
@@ -20,8 +20,8 @@ from flightctl.frames import (
     thrust_vector_flu,
     thrust_vector_frd,
 )
-from flightctl.quat import Quat
-from flightctl.vec3 import Vec3
+from base.quat import Quat
+from base.vec3 import Vec3
 
 RNG_SEED = 20130617
 N_SAMPLES = 200
@@ -194,7 +194,7 @@ def test_python_source_matches_compiled() -> None:
 
 
 def test_ned_to_geodetic_uses_the_wgs84_radii_at_the_origin() -> None:
-    from flightctl.frames import ned_to_geodetic
+    from base.frames import ned_to_geodetic
 
     # Equator: one degree of longitude is a * pi / 180 = 111319.49 m.
     _, lon, _ = ned_to_geodetic((0.0, 1000.0, 0.0), 0.0, 0.0, 0.0)

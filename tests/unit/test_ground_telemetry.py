@@ -12,8 +12,9 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import quat, wire
-from flightctl.frames import attitude_enu_flu_to_ned_frd
+from base import quat
+from base.frames import attitude_enu_flu_to_ned_frd
+from flightctl import wire
 from flightctl.tracker.core import ReferenceSample, VehicleState
 from ground.telemetry import (
     LINK_TIMEOUT_S,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 from flightctl.impair import (
     REORDER_MAX_HOLD_S,
     ImpairedSender,

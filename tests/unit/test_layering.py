@@ -7,9 +7,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = [
-    "flightctl/quat.py",
-    "flightctl/vec3.py",
-    "flightctl/frames.py",
+    "base/quat.py",
+    "base/vec3.py",
+    "base/frames.py",
     "flightctl/reference.py",
     "flightctl/params.py",
     "flightctl/telemetry.py",
@@ -38,7 +38,9 @@ def test_math_core_imports_only_numpy_scipy_numba_and_itself() -> None:
     for rel in CORE:
         found = imports(ROOT / rel)
         third = (
-            found - {"flightctl", "sitl", "__future__"} - set(__import__("sys").stdlib_module_names)
+            found
+            - {"base", "flightctl", "sitl", "__future__"}
+            - set(__import__("sys").stdlib_module_names)
         )
         assert third <= ALLOWED_THIRD_PARTY, (rel, third)
         assert not found & SHELL_ONLY, (rel, found & SHELL_ONLY)

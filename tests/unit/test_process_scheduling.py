@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 from flightctl.process import check_rt_priority, scheduling, take_rt_priority
 
 
@@ -24,7 +24,7 @@ def test_none_leaves_the_policy_alone() -> None:
 
 CHILD = """
 import os, sys
-from flightctl.errors import HytrackError
+from base.errors import HytrackError
 from flightctl.process import scheduling, take_rt_priority
 try:
     print(take_rt_priority(7))

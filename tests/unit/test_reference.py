@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 from flightctl.reference import (
     N_COEFFS,
     REFERENCES,

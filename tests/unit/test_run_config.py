@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from flightctl import quat
-from flightctl.errors import ConfigError
+from base import quat
+from base.errors import ConfigError
 from hytrack.config import build, load
 
 

@@ -197,7 +197,7 @@ def test_cli_choices_are_the_params_choices() -> None:
     ],
 )
 def test_bad_compensation_settings_are_refused_with_their_name(key: str, value: object) -> None:
-    from flightctl.errors import ConfigError
+    from base.errors import ConfigError
 
     with pytest.raises(ConfigError, match=f"tracker.{key}"):
         build({"tracker": {key: value}})

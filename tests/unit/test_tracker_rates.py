@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flightctl import quat
+from base import quat
+from base.vec3 import E3
 from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
-from flightctl.vec3 import E3
 from hytrack.config import RunConfig, load
 from hytrack.sim import simulate
 from sitl.dynamics import derivative, pack, unpack

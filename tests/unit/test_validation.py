@@ -1,4 +1,4 @@
-"""Unit tests of :mod:`flightctl.validation`: each helper accepts good input and refuses bad
+"""Unit tests of :mod:`base.validation`: each helper accepts good input and refuses bad
 input with a :class:`ConfigError` naming the parameter and stating what is allowed."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from flightctl.errors import ConfigError
-from flightctl.validation import (
+from base.errors import ConfigError
+from base.validation import (
     check_keys,
     finite_number,
     interval,

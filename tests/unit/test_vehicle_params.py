@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from flightctl.errors import ConfigError
+from base.errors import ConfigError
 from sitl.params import IRIS_INERTIA_KG_M2, VehicleModel, VehicleParams
 
 

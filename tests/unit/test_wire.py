@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import quat, wire
-from flightctl.frames import attitude_ned_frd_to_enu_flu
-from flightctl.quat import Quat
+from base import quat
+from base.frames import attitude_ned_frd_to_enu_flu
+from base.quat import Quat
+from base.vec3 import Vec3
+from flightctl import wire
 from flightctl.tracker.core import Command, ReferenceSample, VehicleState
-from flightctl.vec3 import Vec3
 
 RNG_SEED = 20130617
 N_SAMPLES = 300

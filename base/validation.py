@@ -1,7 +1,7 @@
 """Shared helpers that parse and check configuration values (TOML tables) with named errors.
 
 Every helper takes ``parameter``, the name as written in TOML (``vehicle.mass_kg``), and raises
-:class:`~flightctl.errors.ConfigError` ``(parameter, message)`` whose message states the allowed
+:class:`~base.errors.ConfigError` ``(parameter, message)`` whose message states the allowed
 range or shape and the value given. Ranges are printed as intervals: ``(0, inf)``, ``(0, 8)``,
 ``[0, 1]``, ``(0, 1000000]``.
 
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from flightctl.errors import ConfigError
-from flightctl.vec3 import Mat3, Vec3
+from base.errors import ConfigError
+from base.vec3 import Mat3, Vec3
 
 SYMMETRY_RTOL = 1e-12
 """Default tolerance of :func:`require_spd`: ``|M - M^T| <= SYMMETRY_RTOL max|M|`` entrywise."""

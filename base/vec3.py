@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from flightctl._jit import kernel
+from base._jit import kernel
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]

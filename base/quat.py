@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import math
 
-from flightctl._jit import kernel
-from flightctl.vec3 import Mat3, Vec3, cross, dot
+from base._jit import kernel
+from base.vec3 import Mat3, Vec3, cross, dot
 
 Quat = tuple[float, float, float, float]
 

@@ -12,7 +12,7 @@ flips an axis.
 
 Attitudes
 ---------
-``q_enu_flu`` maps FLU vectors to ENU (:mod:`flightctl.quat` convention), ``q_ned_frd`` maps FRD
+``q_enu_flu`` maps FLU vectors to ENU (:mod:`base.quat` convention), ``q_ned_frd`` maps FRD
 vectors to NED (the MAVLink ``ATTITUDE_QUATERNION`` / ``HIL_STATE_QUATERNION`` convention). With
 
 * ``A = (0, -1/sqrt2, -1/sqrt2, 0)``: pi about ``(e + n)/sqrt2``, ``R(A) v_enu = v_ned``;
@@ -36,9 +36,9 @@ from __future__ import annotations
 
 import math
 
-from flightctl._jit import kernel
-from flightctl.quat import Quat, inverse, multiply
-from flightctl.vec3 import Vec3
+from base._jit import kernel
+from base.quat import Quat, inverse, multiply
+from base.vec3 import Vec3
 
 _H = 1.0 / math.sqrt(2.0)
 
