@@ -22,15 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from base.loop import ReferenceSample, VehicleState
 from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
-from flightctl.tracker.core import (
-    ReferenceSample,
-    VehicleState,
-    control,
-    initial_memory,
-    step,
-)
+from flightctl.tracker.core import control, initial_memory, step
 from hytrack.batch import fly_batch, initial_state
 from hytrack.config import load
 from hytrack.sim import simulate

@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
 from flightctl import signing, wire
 from flightctl.assumption2 import holds
@@ -79,12 +80,9 @@ from flightctl.rejections import RejectionCounter, summary
 from flightctl.tracker import flat
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
-    Command,
     Diagnostics,
-    ReferenceSample,
     SentCommand,
     TrackerMemory,
-    VehicleState,
     in_flight_table,
     initial_memory,
 )

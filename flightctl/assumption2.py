@@ -13,8 +13,8 @@ controller raises a fault and commands :func:`flightctl.failsafe.brake_hover` in
 from __future__ import annotations
 
 from base._jit import kernel
+from base.loop import ReferenceSample, VehicleState
 from base.vec3 import Vec3, norm, sub
-from flightctl.tracker.core import ReferenceSample, VehicleState
 from flightctl.tracker.gains import Gains
 from flightctl.tracker.saturated import u0_law
 

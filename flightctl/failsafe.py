@@ -53,10 +53,10 @@ from typing import Any, Literal
 
 from base import quat
 from base.errors import ConfigError
+from base.loop import Command
 from base.quat import Quat
 from base.validation import check_keys, finite_number, require_range
 from base.vec3 import E3, Mat3, Vec3, cross, dot, matvec, norm, scale, sub
-from flightctl.tracker.core import Command
 
 LEVEL_ATTITUDE_GAIN_1_S2 = 36.0
 """Tilt stiffness of :func:`brake_hover` [1/s^2]: ``(6 rad/s)^2``."""

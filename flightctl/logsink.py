@@ -40,9 +40,10 @@ from pathlib import Path
 from typing import IO, Any
 
 from base.errors import HytrackError
+from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.logspool import HEADER as _HEADER
 from flightctl.logspool import read_exact, spool_path
-from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from flightctl.tracker.core import Diagnostics
 from logs import schemas
 
 FLUSH_INTERVAL_S = 0.05

@@ -43,11 +43,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from base.loop import Command, ReferenceSample, VehicleState
 from flightctl import logsink, telemetry
 from flightctl.logspool import END, HEADER, stay_out_of_the_way
 from flightctl.steplog import view_due
 from flightctl.tracker import flat
-from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from logs.writer import TelemetryWriter
 

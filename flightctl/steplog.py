@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Protocol
 
+from base.loop import Command, ReferenceSample, VehicleState
 from base.vec3 import Vec3
 from flightctl import telemetry
-from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from flightctl.tracker.core import Diagnostics
 from logs import schemas
 
 VIEW_PERIOD_US = 20_000

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from flightctl.tracker.core import Command, Diagnostics, ReferenceSample, VehicleState
+from base.loop import Command, ReferenceSample, VehicleState
+from flightctl.tracker.core import Diagnostics
 
 
 def vehicle_state_message(t_s: float, state: VehicleState) -> dict[str, Any]:

@@ -122,10 +122,10 @@ from base.frames import (
     ned_to_enu,
     ned_to_geodetic,
 )
+from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
 from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from flightctl.tracker.core import Command, ReferenceSample, VehicleState
 
 __all__ = [
     "ATTITUDE_ID",

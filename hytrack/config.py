@@ -34,6 +34,7 @@ from typing import Any
 
 from base import quat
 from base.errors import ConfigError
+from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
 from base.validation import check_keys, require_range
 from base.vec3 import Vec3, add
@@ -41,7 +42,7 @@ from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from flightctl.failsafe import FailsafeParams
 from flightctl.params import TrackerParams
 from flightctl.reference import Reference, reference_from_dict
-from flightctl.tracker.core import ReferenceSample, VehicleState, initial_reference_attitude
+from flightctl.tracker.core import initial_reference_attitude
 from hytrack import tomlwrite
 from hytrack.scenarios import SCENARIOS
 from sitl.params import VehicleParams

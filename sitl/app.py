@@ -49,6 +49,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from base.loop import Command, VehicleState
 from flightctl import wire
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
 from flightctl.impair import Impairment
@@ -68,7 +69,6 @@ from flightctl.process import (
     print_report,
 )
 from flightctl.rejections import RejectionCounter
-from flightctl.tracker.core import Command, VehicleState
 from flightctl.udp import Turnstile, UdpEndpoint, wait_readable_by
 from hytrack.config import RunConfig
 from hytrack.sim import warm_up

@@ -23,42 +23,13 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY, Quat
 from base.vec3 import Vec3
 from flightctl.tracker import law, sampled
 
 if TYPE_CHECKING:
     from flightctl.params import TrackerParams
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleState:
-    """Measured vehicle state (eq. 2): world position, velocity, attitude, body rate."""
-
-    p_w: Vec3
-    """Position [m], world frame."""
-    v_w: Vec3
-    """Velocity [m/s], world frame."""
-    q_wb: Quat
-    """Attitude, body to world, scalar first."""
-    omega_b: Vec3
-    """Angular rate [rad/s], body frame."""
-
-
-@dataclass(frozen=True, slots=True)
-class ReferenceSample:
-    """``pd`` and its first four time derivatives at one instant, world frame."""
-
-    p_w: Vec3
-    """[m]"""
-    v_w: Vec3
-    """[m/s]"""
-    a_w: Vec3
-    """[m/s^2]"""
-    jerk_w: Vec3
-    """[m/s^3]"""
-    snap_w: Vec3
-    """[m/s^4]"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,14 +45,6 @@ def initial_memory(h: int = 1) -> TrackerMemory:
     if h not in (-1, 1):
         raise ValueError(f"h must be -1 or +1, got {h!r}")
     return TrackerMemory(q0_wb=None, h=h)
-
-
-@dataclass(frozen=True, slots=True)
-class Command:
-    """Actuator command: thrust along body +z [N] and body torque [N m]."""
-
-    thrust_n: float
-    torque_b_nm: Vec3
 
 
 @dataclass(frozen=True, slots=True)

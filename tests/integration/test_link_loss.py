@@ -12,8 +12,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from test_pair import Peer, stop
 
 from base import quat
+from base.loop import Command, VehicleState
 from flightctl import wire
-from flightctl.tracker.core import Command, VehicleState
 from logs.reader import read_log
 from sitl.params import VehicleParams
 

@@ -14,8 +14,8 @@ from pymavlink.dialects.v20 import common as ml
 
 from base import quat
 from base.frames import attitude_enu_flu_to_ned_frd
+from base.loop import ReferenceSample, VehicleState
 from flightctl import wire
-from flightctl.tracker.core import ReferenceSample, VehicleState
 from ground.telemetry import (
     LINK_TIMEOUT_S,
     STATUSTEXT_KEPT,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 import random
 
+from base.loop import Command
 from flightctl import wire
-from flightctl.tracker.core import Command
 from hytrack.config import build, load
 from sitl.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
 from sitl.dynamics import pack, unpack
@@ -84,8 +84,8 @@ def test_advance_with_a_quadx_is_decode_actuate_and_wire_floats() -> None:
 def test_the_flat_state_is_the_logged_state_record() -> None:
     """OffloadedWriter.log_state_x(x) writes log_state's record of the same state: the
     sitl.dynamics layout lists VehicleState's fields in order."""
+    from base.loop import VehicleState
     from flightctl import logsink
-    from flightctl.tracker.core import VehicleState
 
     x = pack((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (0.5, -0.5, 0.5, -0.5), (7.0, 8.0, 9.0))
     record = logsink._STATE_RECORD.pack(4000, 0, *x)
@@ -95,8 +95,8 @@ def test_the_flat_state_is_the_logged_state_record() -> None:
 def test_a_step_that_leaves_the_wire_ends_the_run_as_the_old_check_did() -> None:
     """Vehicle.lockstep_step: a state beyond what ODOMETRY carries is not sent; the run is
     reported diverged (exit code 4), the same verdict as wire.state_fits_the_wire."""
+    from base.loop import VehicleState
     from flightctl.pair import PairPorts
-    from flightctl.tracker.core import VehicleState
     from flightctl.udp import free_base_port
     from sitl.app import Vehicle, VehicleOptions
 

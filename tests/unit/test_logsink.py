@@ -15,13 +15,14 @@ from pathlib import Path
 
 import pytest
 
+from base.loop import ReferenceSample, VehicleState
 from flightctl import logsink
 from flightctl.logsink import LogSinkError, OffloadedWriter
 from flightctl.logspool import spool_path
 from flightctl.params import TrackerParams
 from flightctl.reference import PaperEllipse
 from flightctl.steplog import log_step
-from flightctl.tracker.core import ReferenceSample, VehicleState, initial_memory, step
+from flightctl.tracker.core import initial_memory, step
 from logs import schemas
 from logs.reader import read_log
 from logs.writer import TelemetryWriter

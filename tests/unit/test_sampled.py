@@ -10,13 +10,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from test_wire_fast import random_state
 
+from base.loop import Command, ReferenceSample
 from flightctl.params import COMPENSATIONS
 from flightctl.reference import evaluate
 from flightctl.tracker import law, sampled
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
-    Command,
-    ReferenceSample,
     SentCommand,
     control,
     in_flight_table,

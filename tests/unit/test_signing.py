@@ -114,7 +114,7 @@ def test_signed_telemetry_verifies_with_pymavlink_and_the_key() -> None:
 
 
 def test_hot_frames_of_a_signing_codec_are_signed_too() -> None:
-    from flightctl.tracker.core import Command, VehicleState
+    from base.loop import Command, VehicleState
 
     codec = wire.Codec(1, 191)
     codec.sign_outgoing(KEY, link_id=2, timestamp=signing.timestamp_now(NOW_UNIX_S))

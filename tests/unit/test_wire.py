@@ -15,10 +15,10 @@ from pymavlink.dialects.v20 import common as ml
 
 from base import quat
 from base.frames import attitude_ned_frd_to_enu_flu
+from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
 from flightctl import wire
-from flightctl.tracker.core import Command, ReferenceSample, VehicleState
 
 RNG_SEED = 20130617
 N_SAMPLES = 300

@@ -8,8 +8,8 @@ import random
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
+from base.loop import Command, VehicleState
 from flightctl import wire
-from flightctl.tracker.core import Command, VehicleState
 
 
 def comparable(msg: ml.MAVLink_message) -> dict:
