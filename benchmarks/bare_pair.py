@@ -18,13 +18,13 @@ import sys
 import time
 
 from base.quat import IDENTITY
-from flightctl import wire
-from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig, load
 from hytrack.sim import warm_up
+from link import wire
+from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from sitl.actuators import ActuatorModel, hover_rotors
 from sitl.dynamics import pack
 from sitl.hotstep import advance, step_constants

@@ -44,9 +44,9 @@ from typing import Any
 
 from bare_pair import bare_pair_step_us
 
-from flightctl.udp import free_base_port
 from hytrack.config import load
 from hytrack.sim import warm_up
+from link.udp import free_base_port
 
 MB = 1e6
 

@@ -15,7 +15,7 @@ pair. Printed per case:
 
 Cases: controller rates 50, 100, 125, 200, 250, 500, 1000 Hz in lockstep (physics at 1 kHz);
 at 250 Hz, latencies of 2, 5 and 10 ms between a state and its command (the prediction told
-the latency exactly; the pair estimates it, :mod:`flightctl.latency`); at
+the latency exactly; the pair estimates it, :mod:`link.latency`); at
 250 Hz, the tracker's model of the vehicle off by -20 % and +20 % in mass and in inertia.
 
 The step cost, last: the controller's fused step (:func:`flightctl.tracker.flat.controller_step`)

@@ -33,8 +33,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flightctl import wire
-from flightctl.udp import UdpEndpoint, free_base_port, free_port, wait_readable
+from link import wire
+from link.udp import UdpEndpoint, free_base_port, free_port, wait_readable
 
 CONVERGED_M = 0.01
 """The final position error [m] below which the flight counts as converged."""

@@ -10,7 +10,7 @@ commands), and logs everything to MCAP.
 * Real time: the tracker runs at its own rate on the latest state (a tick with no new state
   resends the last command); loop jitter is logged. The latency from a state's sample to its
   command acting on the vehicle is estimated from TIMESYNC exchanges on the vehicle link
-  (:mod:`flightctl.latency`, unless ``tracker.latency_s`` fixes it) and handed to the
+  (:mod:`link.latency`, unless ``tracker.latency_s`` fixes it) and handed to the
   tracker's sampled-data compensation with the commands still in flight
   (:mod:`flightctl.tracker.sampled`); it is logged with each step (``/tracker.latency_s``).
 
@@ -52,21 +52,9 @@ from typing import Any
 
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
-from flightctl import signing, wire
 from flightctl.assumption2 import holds
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
-from flightctl.gcs import DEFAULT_RATES_HZ, GroundStationServer
-from flightctl.impair import Impairment
-from flightctl.latency import REQUEST_INTERVAL_S, LatencyEstimator, on_grid
 from flightctl.logsink import OffloadedWriter, step_objects
-from flightctl.pair import (
-    CONTROLLER_COMPID,
-    CONTROLLER_SYSID,
-    VEHICLE_COMPID,
-    VEHICLE_SYSID,
-    GeodeticOrigin,
-    PairPorts,
-)
 from flightctl.params import LATENCY_ESTIMATED, TrackerParams
 from flightctl.process import (
     StopFlag,
@@ -76,7 +64,6 @@ from flightctl.process import (
     print_report,
     shares_a_cpu_under_fifo,
 )
-from flightctl.rejections import RejectionCounter, summary
 from flightctl.tracker import flat
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
@@ -88,9 +75,22 @@ from flightctl.tracker.core import (
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
-from flightctl.udp import Address, LinkError, UdpEndpoint, wait_readable
 from hytrack.config import RunConfig
 from hytrack.sim import warm_up
+from link import signing, wire
+from link.gcs import DEFAULT_RATES_HZ, GroundStationServer
+from link.impair import Impairment
+from link.latency import REQUEST_INTERVAL_S, LatencyEstimator, on_grid
+from link.pair import (
+    CONTROLLER_COMPID,
+    CONTROLLER_SYSID,
+    VEHICLE_COMPID,
+    VEHICLE_SYSID,
+    GeodeticOrigin,
+    PairPorts,
+)
+from link.rejections import RejectionCounter, summary
+from link.udp import Address, LinkError, UdpEndpoint, wait_readable
 from logs import schemas
 from logs.writer import run_metadata
 
@@ -126,7 +126,7 @@ class ControllerOptions:
     ground-station socket stays clean)."""
     signing_key: bytes | None = None
     """MAVLink 2 signing of the ground-station link (``--signing-key``, 32 bytes): telemetry
-    goes out signed, commands and parameter sets must come in signed (flightctl.signing)."""
+    goes out signed, commands and parameter sets must come in signed (link.signing)."""
 
 
 @dataclass
@@ -137,12 +137,12 @@ class ControllerReport:
     duplicate_states: int = 0
     rejected_states: int = 0
     rejections: dict[str, int] = field(default_factory=dict)
-    """What the vehicle link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
+    """What the vehicle link refused, by reason (``link.wire.REJECT_REASONS``)."""
     gcs_rejections: dict[str, int] = field(default_factory=dict)
     """What the ground-station link refused, by reason (with signing: ``unsigned``,
     ``bad_signature``, ``replay`` too)."""
     gcs_signing: dict[str, int] | None = None
-    """With signing: ``flightctl.signing.SignatureGate.counters``."""
+    """With signing: ``link.signing.SignatureGate.counters``."""
     nonfinite_commands: int = 0
     ticks_without_state: int = 0
     states_missed: int = 0
@@ -166,7 +166,7 @@ class ControllerReport:
     end of flight (or its own end) [s]: in lockstep, divided by the steps, what one control
     step costs the controller whatever the scheduler did (the vehicle reports its own)."""
     link_impairment: dict[str, int] | None = None
-    """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
+    """What ``--impair`` did to the datagrams sent (``link.impair.ImpairmentCounters``)."""
     timesync_answers: int = 0
     """Real time: TIMESYNC answers of the vehicle taken for the latency estimate."""
     timesync_refused: int = 0
@@ -459,7 +459,7 @@ class Controller:
     def _latency_for(self, t_s: float) -> float:
         """``d`` for the state of time ``t_s`` answered now: ``tracker.latency_s`` if the
         configuration fixes it, else the TIMESYNC estimate (0 until the first answer), on the
-        vehicle's physics grid (:mod:`flightctl.latency`)."""
+        vehicle's physics grid (:mod:`link.latency`)."""
         fixed = self.params.latency_s
         if fixed == LATENCY_ESTIMATED:
             estimate = self.latency.latency_s(t_s, time.perf_counter())

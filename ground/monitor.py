@@ -8,7 +8,7 @@ by default ``127.0.0.1:14602``). The controller streams to every ground station 
 that port, so any listening port works, and the one given to ``--gcs-out-port`` gets no
 duplicates (the controller keeps one peer per address).
 
-Datagrams are parsed by :class:`flightctl.wire.Codec` into a :class:`ground.telemetry.GroundState`;
+Datagrams are parsed by :class:`link.wire.Codec` into a :class:`ground.telemetry.GroundState`;
 :func:`render` draws that state with rich, and :class:`rich.live.Live` shows it about
 :data:`RENDER_HZ` times a second.
 
@@ -44,8 +44,8 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-from flightctl import wire
 from ground.telemetry import GroundState, LinkState, mav_state_name, severity_name
+from link import wire
 
 __all__ = [
     "DEFAULT_CONNECT",

@@ -1,7 +1,7 @@
 """What a ground station knows about the controller, from the MAVLink messages it received.
 
 :class:`GroundState` is the pure model behind ``hytrack ground``: the monitor's shell owns the
-socket, the keyboard and the clock, parses datagrams with :class:`flightctl.wire.Codec` and
+socket, the keyboard and the clock, parses datagrams with :class:`link.wire.Codec` and
 passes each message in with the time it arrived (``now_s``, any monotonic clock [s]). Nothing
 here reads a clock or touches a socket, so the tests feed synthetic messages and times.
 

@@ -25,9 +25,9 @@ from hytrack import __version__
 from hytrack.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
-    from flightctl.impair import Impairment
-    from flightctl.pair import GeodeticOrigin, PairPorts
     from hytrack.config import RunConfig
+    from link.impair import Impairment
+    from link.pair import GeodeticOrigin, PairPorts
 
 
 COMPENSATION_CHOICES = ("none", "predictive")
@@ -141,13 +141,13 @@ def sim_main(args: argparse.Namespace) -> int:
 
 
 def _pair_options(args: argparse.Namespace) -> PairPorts:
-    from flightctl.pair import PairPorts
+    from link.pair import PairPorts
 
     return PairPorts.from_base(args.base_port, gcs_out=args.gcs_out_port)
 
 
 def _impairment(args: argparse.Namespace) -> Impairment | None:
-    from flightctl.impair import parse_impairment
+    from link.impair import parse_impairment
 
     return None if args.impair is None else parse_impairment(args.impair)
 
@@ -170,13 +170,13 @@ def sitl_main(args: argparse.Namespace) -> int:
 
 
 def _origin(args: argparse.Namespace) -> GeodeticOrigin:
-    from flightctl.pair import GeodeticOrigin
+    from link.pair import GeodeticOrigin
 
     return GeodeticOrigin() if args.origin is None else GeodeticOrigin.parse(args.origin)
 
 
 def _signing_key(args: argparse.Namespace) -> bytes | None:
-    from flightctl.signing import load_key
+    from link.signing import load_key
 
     return None if args.signing_key is None else load_key(args.signing_key)
 

@@ -38,13 +38,13 @@ from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
 from base.validation import check_keys, require_range
 from base.vec3 import Vec3, add
-from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from flightctl.failsafe import FailsafeParams
 from flightctl.params import TrackerParams
 from flightctl.reference import Reference, reference_from_dict
 from flightctl.tracker.core import initial_reference_attitude
 from hytrack import tomlwrite
 from hytrack.scenarios import SCENARIOS
+from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from sitl.params import VehicleParams
 
 TOP_LEVEL = {"scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe"}
@@ -151,7 +151,7 @@ INITIAL_LIMITS = {
     "initial.omega": MAX_RATE_RAD_S,
 }
 """Largest component of an initial position [m], velocity [m/s] and rate [rad/s]: what the
-wire carries (:mod:`flightctl.bounds`). A state beyond them is refused by the controller."""
+wire carries (:mod:`link.bounds`). A state beyond them is refused by the controller."""
 
 
 def _vec(value: Any, parameter: str, n: int = 3) -> tuple[float, ...]:

@@ -39,13 +39,13 @@ from types import FrameType
 from typing import Any
 
 from base.errors import HytrackError
-from flightctl import signing, wire
-from flightctl.impair import Impairment
-from flightctl.pair import GeodeticOrigin, PairPorts
 from flightctl.process import RT_PRIORITY_RANGE, stop_process
-from flightctl.udp import UdpEndpoint
 from hytrack.config import RunConfig
 from hytrack.progress import LiveFigures, PairProgress
+from link import signing, wire
+from link.impair import Impairment
+from link.pair import GeodeticOrigin, PairPorts
+from link.udp import UdpEndpoint
 
 START_TIMEOUT_S = 120.0
 """How long the children may take to come up (a first run compiles the kernels)."""

@@ -66,7 +66,7 @@ def warm_up(config: RunConfig) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
     in-process simulation's, and the pair's fused steps
     (:func:`flightctl.tracker.flat.controller_step`, :func:`sitl.hotstep.advance`)."""
-    from flightctl import wire  # the pair's modules: not imported by an in-process run
+    from link import wire  # the pair's modules: not imported by an in-process run
     from sitl.hotstep import advance, step_constants
 
     # through the wire's float32 round trip: its conversion kernels are loaded too
@@ -110,7 +110,7 @@ def simulate(
     if on_step is None and (writer is None or isinstance(writer, TelemetryWriter)):
         return _simulate_flat(config, writer, quantize_wire, on_record)
     if quantize_wire:
-        from flightctl import wire
+        from link import wire
 
         scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     tracker = config.tracker
@@ -181,9 +181,9 @@ def _simulate_flat(
     """:func:`simulate` without a per-step callback: the controller's fused step
     (:func:`flightctl.tracker.flat.controller_step`, bit for bit :func:`control`) and its flat
     step record straight into the log, no dataclasses per step (tested equal)."""
-    from flightctl import wire
     from flightctl.logsink import STEP_RECORD, step_objects
     from flightctl.tracker import flat
+    from link import wire
 
     scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm

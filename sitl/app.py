@@ -50,17 +50,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from base.loop import Command, VehicleState
-from flightctl import wire
 from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
-from flightctl.impair import Impairment
 from flightctl.logsink import OffloadedWriter
-from flightctl.pair import (
-    CONTROLLER_COMPID,
-    CONTROLLER_SYSID,
-    VEHICLE_COMPID,
-    VEHICLE_SYSID,
-    PairPorts,
-)
 from flightctl.process import (
     StopFlag,
     cyclic_gc_paused,
@@ -68,10 +59,19 @@ from flightctl.process import (
     lockstep_spin_s,
     print_report,
 )
-from flightctl.rejections import RejectionCounter
-from flightctl.udp import Turnstile, UdpEndpoint, wait_readable_by
 from hytrack.config import RunConfig
 from hytrack.sim import warm_up
+from link import wire
+from link.impair import Impairment
+from link.pair import (
+    CONTROLLER_COMPID,
+    CONTROLLER_SYSID,
+    VEHICLE_COMPID,
+    VEHICLE_SYSID,
+    PairPorts,
+)
+from link.rejections import RejectionCounter
+from link.udp import Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
 from logs.writer import run_metadata
 from sitl.actuators import ActuatorModel, actuate, hover_rotors
@@ -94,7 +94,7 @@ Controls = tuple[float, float, float, float]
 A = TypeVar("A")
 T = TypeVar("T")
 Decoder = Callable[[A, wire.ActuatorScale], tuple[int, T, bool, bool]]
-"""A command decoder of :mod:`flightctl.wire`: ``(time_usec, command, armed, lockstep)``."""
+"""A command decoder of :mod:`link.wire`: ``(time_usec, command, armed, lockstep)``."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ class VehicleReport:
     rejected_commands: int = 0
     bad_frames: int = 0
     rejections: dict[str, int] = field(default_factory=dict)
-    """What the link refused, by reason (``flightctl.wire.REJECT_REASONS``)."""
+    """What the link refused, by reason (``link.wire.REJECT_REASONS``)."""
     overruns: int = 0
     latencies_s: list[float] = field(default_factory=list)
     timesync_answers: int = 0
@@ -146,7 +146,7 @@ class VehicleReport:
     time_wire_s: float = 0.0
     time_logging_s: float = 0.0
     link_impairment: dict[str, int] | None = None
-    """What ``--impair`` did to the datagrams sent (``flightctl.impair.ImpairmentCounters``)."""
+    """What ``--impair`` did to the datagrams sent (``link.impair.ImpairmentCounters``)."""
     log_error: str | None = None
     """Why the log ended early (its process went away), None when it was written whole."""
 
@@ -381,7 +381,7 @@ class Vehicle:
 
     def _answer_timesync(self, ts1: int) -> None:
         """A TIMESYNC request from the controller: our clock is simulated time [ns], which in
-        real time runs with the wall clock from the armed start (``flightctl.latency``).
+        real time runs with the wall clock from the armed start (``link.latency``).
         Before the start, and in lockstep, there is no such clock: no answer."""
         if self._start_wall is None or self.options.lockstep:
             return
@@ -551,7 +551,7 @@ class Vehicle:
     def _diverged(self) -> bool:
         """True (and the run ends, reported) when the state left what the wire can carry.
 
-        A simulation blown up (:func:`flightctl.wire.state_fits_the_wire` false: non-finite,
+        A simulation blown up (:func:`link.wire.state_fits_the_wire` false: non-finite,
         or beyond ``wire.MAX_POSITION_M``, ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S`` as sent)
         cannot be sent, or the controller would refuse it: the vehicle stops with a message
         (exit code 4) instead of failing on the wire.
@@ -656,7 +656,7 @@ def _controls_of_fields(
 
 
 def _controls_of_message(msg: Any, scale: wire.ActuatorScale) -> tuple[int, Controls, bool, bool]:
-    """:func:`flightctl.wire.controls_from_actuator_fields` of a parsed message."""
+    """:func:`link.wire.controls_from_actuator_fields` of a parsed message."""
     t_us, _, armed, lockstep = wire.command_from_actuator_controls(msg, scale)  # the checks
     c = msg.controls
     return t_us, (c[0], c[1], c[2], c[3]), armed, lockstep

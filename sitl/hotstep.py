@@ -22,7 +22,7 @@ import numpy as np
 
 from base._jit import kernel
 from base.vec3 import Vec3
-from flightctl.wire import ActuatorScale, command_of_controls, state_to_wire_floats
+from link.wire import ActuatorScale, command_of_controls, state_to_wire_floats
 from sitl.actuators import ActuatorLimits, ActuatorModel, actuate
 from sitl.dynamics import State, unpack
 from sitl.params import VehicleModel

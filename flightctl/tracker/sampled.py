@@ -86,9 +86,9 @@ from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, sub
 from flightctl import reference
-from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from flightctl.tracker import law
 from flightctl.tracker.gains import COMPENSATION_NONE, Gains
+from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from sitl.dynamics import State, pack
 from sitl.integrate import propagate
 from sitl.params import VehicleModel

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from flightctl import udp
+from link import udp
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -15,8 +15,8 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import wire
-from flightctl.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
+from link import wire
+from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 
 VEHICLE_SOURCE = (VEHICLE_SYSID, VEHICLE_COMPID)
 CONTROLLER_SOURCE = (CONTROLLER_SYSID, CONTROLLER_COMPID)

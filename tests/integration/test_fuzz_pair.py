@@ -30,10 +30,10 @@ import procnet
 import pytest
 from conftest import ROOT, free_base_port, hytrack_command
 
-from flightctl import wire
-from flightctl.udp import UdpEndpoint, free_port, wait_readable
 from hytrack.config import load
 from hytrack.sim import simulate
+from link import wire
+from link.udp import UdpEndpoint, free_port, wait_readable
 from logs.reader import read_log
 
 DURATION_S = 10.0

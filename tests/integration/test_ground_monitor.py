@@ -279,8 +279,8 @@ def test_bad_arguments(argv: list[str]) -> None:
 def test_dashboard_from_datagrams(width: int) -> None:
     from rich.console import Console
 
-    from flightctl import wire
     from ground.monitor import Monitor, render
+    from link import wire
 
     monitor = Monitor(("127.0.0.1", 0), ("127.0.0.1", _free_port(range(0))))
     ctl = wire.Codec(1, 1)

@@ -38,8 +38,8 @@ import pytest
 from conftest import ROOT, free_base_port, hytrack_command
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import wire
 from ground.monitor import Monitor
+from link import wire
 
 START_TIMEOUT_S = 30.0
 FLIGHT_TIMEOUT_S = 150.0  # a first flight on a machine compiles the kernels (about a minute)

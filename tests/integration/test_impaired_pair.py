@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from conftest import ROOT, free_base_port, hytrack_command, run_hytrack
 
-from flightctl.impair import Impairment, parse_impairment
-from flightctl.pair import PairPorts
-from flightctl.udp import UdpEndpoint, wait_readable
 from hytrack.fly import FlyOptions, _child
+from link.impair import Impairment, parse_impairment
+from link.pair import PairPorts
+from link.udp import UdpEndpoint, wait_readable
 from logs.reader import read_log
 
 LOSSY = "loss=0.1,corrupt=0.02,seed=1"

@@ -13,7 +13,7 @@ from test_pair import Peer, stop
 
 from base import quat
 from base.loop import Command, VehicleState
-from flightctl import wire
+from link import wire
 from logs.reader import read_log
 from sitl.params import VehicleParams
 

@@ -346,7 +346,7 @@ def test_a_port_in_use_is_one_clear_line(tmp_path: Path) -> None:
 def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path) -> None:
     """A lost command never hangs lockstep: the vehicle resends its state and counts it."""
     from base.loop import Command
-    from flightctl import wire
+    from link import wire
     from sitl.params import VehicleParams
 
     base = free_base_port()

@@ -11,7 +11,7 @@ from collections import Counter
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import wire
+from link import wire
 
 SEED = 5150
 SPECIAL = [

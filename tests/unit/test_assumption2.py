@@ -12,13 +12,13 @@ import pytest
 
 from base import quat
 from base.loop import ReferenceSample, VehicleState
-from flightctl import wire
 from flightctl.app import Controller, ControllerOptions
 from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
 from flightctl.failsafe import brake_hover
-from flightctl.pair import PairPorts
 from flightctl.tracker.core import initial_memory, step
 from hytrack.config import build
+from link import wire
+from link.pair import PairPorts
 
 HOVER_REF = ReferenceSample((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import time
 
-from flightctl import wire
 from flightctl.app import Controller, ControllerOptions
-from flightctl.pair import PairPorts
-from flightctl.udp import UdpEndpoint, free_base_port, wait_readable
 from hytrack.config import load
+from link import wire
+from link.pair import PairPorts
+from link.udp import UdpEndpoint, free_base_port, wait_readable
 
 
 def _serve_until(controller: Controller, done, timeout_s: float = 5.0) -> None:

@@ -1,4 +1,4 @@
-"""The ground-station protocol logic of :mod:`flightctl.gcs`, through real MAVLink 2 bytes.
+"""The ground-station protocol logic of :mod:`link.gcs`, through real MAVLink 2 bytes.
 
 Every request is packed by a ground-station encoder (sysid 255, compid 190) and decoded by the
 vehicle's parser before :meth:`GroundStationServer.handle`; every reply is packed by the
@@ -16,7 +16,8 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common
 
-from flightctl.gcs import (
+from flightctl.params import TrackerParams
+from link.gcs import (
     COUNTER_KEYS,
     DEFAULT_CAPABILITIES,
     PARAMS,
@@ -24,7 +25,6 @@ from flightctl.gcs import (
     encode_version,
     statustext,
 )
-from flightctl.params import TrackerParams
 
 GCS_SYS, GCS_COMP = 255, common.MAV_COMP_ID_MISSIONPLANNER
 LOOP_DT_S = 0.004  # a 250 Hz controller loop

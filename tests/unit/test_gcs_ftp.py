@@ -1,4 +1,4 @@
-"""MAVLink FTP requests get an immediate NAK from :class:`flightctl.gcs.GroundStationServer`.
+"""MAVLink FTP requests get an immediate NAK from :class:`link.gcs.GroundStationServer`.
 
 MAVProxy's default modules ask for the parameters by FTP first; without an answer they wait
 for two timeouts before falling back to PARAM_REQUEST_LIST. The request is packed by a ground
@@ -11,8 +11,8 @@ import struct
 
 from pymavlink.dialects.v20 import common
 
-from flightctl.gcs import COUNTER_KEYS, GroundStationServer
 from flightctl.params import TrackerParams
+from link.gcs import COUNTER_KEYS, GroundStationServer
 
 HEADER = struct.Struct("<HBBBBBBI")  # seq, session, opcode, size, req_opcode, burst, pad, offset
 OPEN_FILE_RO = 4

@@ -1,6 +1,6 @@
 """Unit tests of :mod:`ground.telemetry`: synthetic MAVLink messages in, each field out.
 
-Messages are built with pymavlink's common dialect (through :mod:`flightctl.wire` builders
+Messages are built with pymavlink's common dialect (through :mod:`link.wire` builders
 where the controller uses them), packed by a sending endpoint that carries its sysid, compid
 and sequence number, and parsed back, exactly as the monitor receives them.
 """
@@ -15,7 +15,6 @@ from pymavlink.dialects.v20 import common as ml
 from base import quat
 from base.frames import attitude_enu_flu_to_ned_frd
 from base.loop import ReferenceSample, VehicleState
-from flightctl import wire
 from ground.telemetry import (
     LINK_TIMEOUT_S,
     STATUSTEXT_KEPT,
@@ -25,6 +24,7 @@ from ground.telemetry import (
     mav_state_name,
     severity_name,
 )
+from link import wire
 
 
 class Sender:

@@ -7,9 +7,9 @@ import json
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import wire
 from ground.telemetry import GroundState
 from ground.web_model import RESTART_BACK_S, SERIES, History, columns, status
+from link import wire
 
 
 class Sender:

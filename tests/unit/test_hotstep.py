@@ -6,8 +6,8 @@ import math
 import random
 
 from base.loop import Command
-from flightctl import wire
 from hytrack.config import build, load
+from link import wire
 from sitl.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
@@ -96,8 +96,8 @@ def test_a_step_that_leaves_the_wire_ends_the_run_as_the_old_check_did() -> None
     """Vehicle.lockstep_step: a state beyond what ODOMETRY carries is not sent; the run is
     reported diverged (exit code 4), the same verdict as wire.state_fits_the_wire."""
     from base.loop import VehicleState
-    from flightctl.pair import PairPorts
-    from flightctl.udp import free_base_port
+    from link.pair import PairPorts
+    from link.udp import free_base_port
     from sitl.app import Vehicle, VehicleOptions
 
     config = load(None, duration_s=1.0)

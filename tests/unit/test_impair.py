@@ -1,11 +1,11 @@
-"""flightctl.impair: the --impair spec, and the seeded statistics of ImpairedSender."""
+"""link.impair: the --impair spec, and the seeded statistics of ImpairedSender."""
 
 from __future__ import annotations
 
 import pytest
 
 from base.errors import ConfigError
-from flightctl.impair import (
+from link.impair import (
     REORDER_MAX_HOLD_S,
     ImpairedSender,
     Impairment,

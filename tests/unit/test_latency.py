@@ -1,4 +1,4 @@
-"""The real-time latency estimate from TIMESYNC (flightctl.latency)."""
+"""The real-time latency estimate from TIMESYNC (link.latency)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import random
 
 import pytest
 
-from flightctl.latency import MAX_ROUND_TRIP_S, LatencyEstimator, on_grid
+from link.latency import MAX_ROUND_TRIP_S, LatencyEstimator, on_grid
 
 THETA = 123.456
 """The vehicle's clock minus ours in these tests [s]."""

@@ -39,7 +39,7 @@ def test_math_core_imports_only_numpy_scipy_numba_and_itself() -> None:
         found = imports(ROOT / rel)
         third = (
             found
-            - {"base", "flightctl", "sitl", "__future__"}
+            - {"base", "link", "flightctl", "sitl", "__future__"}
             - set(__import__("sys").stdlib_module_names)
         )
         assert third <= ALLOWED_THIRD_PARTY, (rel, third)

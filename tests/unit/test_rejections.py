@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from flightctl import wire
-from flightctl.rejections import RejectionCounter, summary
+from link import wire
+from link.rejections import RejectionCounter, summary
 
 
 def test_counts_join_the_codec_counters_and_the_value_refusals() -> None:

@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as ml
 
 from base.errors import ConfigError
-from flightctl import signing, wire
+from link import signing, wire
 
 KEY = bytes(range(1, 33))
 NOW_UNIX_S = 1_765_000_000.0

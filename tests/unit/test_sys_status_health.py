@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from flightctl import wire
+from link import wire
 
 MAVSDK_HEALTH_BITS = {
     "is_gyrometer_calibration_ok": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO,

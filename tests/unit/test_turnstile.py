@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from flightctl.udp import Turnstile, UdpEndpoint
+from link.udp import Turnstile, UdpEndpoint
 
 
 def test_turnstile_waits_and_receives_whole_batches() -> None:
@@ -40,7 +40,7 @@ def test_turnstile_waits_and_receives_whole_batches() -> None:
 
 def test_wait_readable_by_returns_at_its_deadline_or_at_data() -> None:
     """Never before the deadline without data; at once with data (real loopback UDP)."""
-    from flightctl.udp import wait_readable_by
+    from link.udp import wait_readable_by
 
     a, b = UdpEndpoint(), UdpEndpoint()
     try:

@@ -1,4 +1,4 @@
-"""Unit tests of :mod:`flightctl.wire`: known NED/FRD values on the wire, exact round trips.
+"""Unit tests of :mod:`link.wire`: known NED/FRD values on the wire, exact round trips.
 
 Every wire value is checked on bytes decoded by a *separate* plain pymavlink parser, so the
 test does not trust the codec it tests.
@@ -18,7 +18,7 @@ from base.frames import attitude_ned_frd_to_enu_flu
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
-from flightctl import wire
+from link import wire
 
 RNG_SEED = 20130617
 N_SAMPLES = 300

@@ -9,7 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import common as ml
 
 from base.loop import Command, VehicleState
-from flightctl import wire
+from link import wire
 
 
 def comparable(msg: ml.MAVLink_message) -> dict:

@@ -1,7 +1,7 @@
 """Loopback UDP endpoints for the process shells (non-blocking, bounded reads).
 
-An endpoint built with an :class:`~flightctl.impair.Impairment` sends through a seeded
-:class:`~flightctl.impair.ImpairedSender`: held datagrams go out from inside ``send``,
+An endpoint built with an :class:`~link.impair.Impairment` sends through a seeded
+:class:`~link.impair.ImpairedSender`: held datagrams go out from inside ``send``,
 ``receive`` and :func:`wait_readable` (which wakes up when the next one is due), so a process
 loop needs no extra call to release them.
 """
@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Iterator
 
 from base.errors import HytrackError
-from flightctl.impair import ImpairedSender, Impairment, ImpairmentCounters
+from link.impair import ImpairedSender, Impairment, ImpairmentCounters
 
 Address = tuple[str, int]
 
@@ -33,7 +33,7 @@ class UdpEndpoint:
 
     Binds to loopback unless told otherwise; ``port = 0`` picks a free port (``address``
     tells which). With ``impairment`` (and unless it is clean), every datagram sent goes
-    through a seeded :class:`~flightctl.impair.ImpairedSender`; ``sent`` then counts the
+    through a seeded :class:`~link.impair.ImpairedSender`; ``sent`` then counts the
     datagrams that reached the socket, ``impairment_counters`` what was done to them.
     """
 

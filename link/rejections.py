@@ -5,8 +5,8 @@ one integer increment, and the counters are reported (MCAP ``/link`` event, STAT
 most once per interval of wall time, and only when they changed.
 
 The frame-level counts (``bad_frame``, ``unknown_id``, ``wrong_source``) live in the
-:class:`~flightctl.wire.Codec` as plain ``int`` attributes, so its hot path only adds; the
-value-level ones (a :class:`~flightctl.wire.WireError`'s ``reason``) and any the shell adds
+:class:`~link.wire.Codec` as plain ``int`` attributes, so its hot path only adds; the
+value-level ones (a :class:`~link.wire.WireError`'s ``reason``) and any the shell adds
 (e.g. the signing refusals of the ground-station link) are counted here.
 """
 
@@ -16,7 +16,7 @@ import math
 from collections.abc import Iterable
 from typing import Protocol
 
-from flightctl.wire import REJECT_REASONS, WireError
+from link.wire import REJECT_REASONS, WireError
 
 _FRAME_REASONS = ("bad_frame", "unknown_id", "wrong_source")
 _VALUE_REASONS = tuple(r for r in REJECT_REASONS if r not in _FRAME_REASONS)
@@ -34,7 +34,7 @@ class RejectionCounter:
     Parameters
     ----------
     codec
-        The link's codec (its :meth:`~flightctl.wire.Codec.rejected` counters).
+        The link's codec (its :meth:`~link.wire.Codec.rejected` counters).
     extra_reasons
         More reason keys the shell counts with :meth:`count` (all start at 0).
     interval_s

@@ -27,8 +27,8 @@ decisions for the n-th datagram depend only on the seed and n (the bytes a corru
 come from a second generator of the same seed).
 
 Held datagrams wait in a heap until :meth:`ImpairedSender.pump` is called at or after their
-due time; :class:`flightctl.udp.UdpEndpoint` calls it on every send and receive, and
-:func:`flightctl.udp.wait_readable` wakes up for the next due time.
+due time; :class:`link.udp.UdpEndpoint` calls it on every send and receive, and
+:func:`link.udp.wait_readable` wakes up for the next due time.
 """
 
 from __future__ import annotations
@@ -194,7 +194,7 @@ class ImpairedSender:
         The real send, ``transmit(data, address)`` (e.g. a socket's ``sendto``).
 
     Times (``now``, due times) are seconds on one monotonic clock chosen by the caller
-    (:class:`flightctl.udp.UdpEndpoint` uses ``time.perf_counter``).
+    (:class:`link.udp.UdpEndpoint` uses ``time.perf_counter``).
     """
 
     def __init__(self, impairment: Impairment, transmit: Callable[[bytes, Address], object]):

@@ -125,7 +125,7 @@ from base.frames import (
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
-from flightctl.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
+from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 
 __all__ = [
     "ATTITUDE_ID",
@@ -336,7 +336,7 @@ class Codec:
         ``key``: 32 bytes; ``link_id``: 0..255; ``timestamp``: the first signing timestamp
         [10 us since 2015-01-01 UTC], advanced by one per frame. :meth:`parse` is not
         affected: it decodes signed frames without checking them (the shell does, see
-        :mod:`flightctl.signing`).
+        :mod:`link.signing`).
         """
         if len(key) != 32 or not 0 <= link_id <= 255 or not 0 <= timestamp < 1 << 48:
             raise WireError(f"bad signing setup: {len(key)}-byte key, link id {link_id!r}")
