@@ -39,7 +39,7 @@ import numba
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-_KERNEL_PACKAGES = ("base", "link", "flightctl", "sitl", "hytrack")
+_KERNEL_PACKAGES = ("base", "link", "runtime", "flightctl", "sitl", "hytrack")
 
 
 def _source_digest() -> str:

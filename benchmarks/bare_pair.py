@@ -21,10 +21,10 @@ from base.quat import IDENTITY
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector
-from hytrack.config import RunConfig, load
-from hytrack.sim import warm_up
 from link import wire
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
+from runtime.config import RunConfig, load
+from runtime.sim import warm_up
 from sitl.actuators import ActuatorModel, hover_rotors
 from sitl.dynamics import pack
 from sitl.hotstep import advance, step_constants

@@ -25,8 +25,8 @@ import numpy as np
 
 from flightctl.tracker.core import Diagnostics
 from hytrack.batch import fly_batch, random_hard_starts
-from hytrack.config import build
-from hytrack.sim import simulate
+from runtime.config import build
+from runtime.sim import simulate
 
 VEHICLES = {
     "ideal (default)": {},

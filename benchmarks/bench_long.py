@@ -44,9 +44,9 @@ from typing import Any
 
 from bare_pair import bare_pair_step_us
 
-from hytrack.config import load
-from hytrack.sim import warm_up
 from link.udp import free_base_port
+from runtime.config import load
+from runtime.sim import warm_up
 
 MB = 1e6
 
@@ -89,7 +89,7 @@ def _role(pid: int, argv: list[str], parent_role: str | None) -> str:
     comm = _comm(pid)
     if comm in ("hytrack-ctl", "hytrack-sitl"):
         return "controller" if comm == "hytrack-ctl" else "vehicle"
-    if "flightctl.logspool" in argv:
+    if "runtime.logspool" in argv:
         return f"{parent_role} log process"
     if "fly" in argv:  # forked by fly, so with fly's command line
         return "run-log writer"

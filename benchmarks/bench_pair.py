@@ -33,13 +33,13 @@ from pathlib import Path
 from bare_pair import bare_pair_step_us
 
 from base.errors import HytrackError
-from flightctl.process import take_rt_priority
-from hytrack.config import load
 from hytrack.fly import process_reports
-from hytrack.sim import simulate, warm_up
 from logs.reader import read_log
 from logs.review import summarize
 from logs.writer import TelemetryWriter, run_metadata
+from runtime.config import load
+from runtime.process import take_rt_priority
+from runtime.sim import simulate, warm_up
 
 
 def fly(run_dir: Path, duration: float, *extra: str) -> dict:

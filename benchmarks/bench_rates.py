@@ -40,7 +40,7 @@ from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from hytrack.batch import BatchResult, fly_batch, initial_state, random_hard_starts
-from hytrack.config import RunConfig, build
+from runtime.config import RunConfig, build
 
 CONVERGED_RAD_S = 0.01
 CONVERGED_M = 0.01

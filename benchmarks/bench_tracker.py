@@ -27,9 +27,9 @@ from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
 from flightctl.tracker.core import control, initial_memory, step
 from hytrack.batch import fly_batch, initial_state
-from hytrack.config import load
-from hytrack.sim import simulate
 from logs.writer import TelemetryWriter, run_metadata
+from runtime.config import load
+from runtime.sim import simulate
 from sitl.integrate import propagate, rk4_step
 
 

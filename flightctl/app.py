@@ -17,15 +17,15 @@ commands), and logs everything to MCAP.
 A disarmed controller commands zero thrust and does not run the tracker. Arming starts the
 tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration.
 
-Failsafes (``[failsafe]``, :mod:`flightctl.failsafe`):
+Failsafes (``[failsafe]``, :mod:`runtime.failsafe`):
 
 * Vehicle link: no state for ``hold_s`` (real time) or ``failsafe_s`` (lockstep) of wall time
   is a lost link: ``/link`` event, STATUSTEXT (CRITICAL), heartbeat ``MAV_STATE_CRITICAL``,
   SYS_STATUS without the state sensors' health, counted in the report. In real time an armed
-  controller then commands :func:`flightctl.failsafe.open_loop_hover` (the last command is
+  controller then commands :func:`runtime.failsafe.open_loop_hover` (the last command is
   held until then). In lockstep the vehicle waits and simulated time stands still.
 * Assumption 2 (:mod:`flightctl.assumption2`): ``|F|`` of (6) below ``min_thrust_accel_m_s2``
-  is a fault: the tracker does not run and :func:`flightctl.failsafe.brake_hover` is commanded
+  is a fault: the tracker does not run and :func:`runtime.failsafe.brake_hover` is commanded
   on the fresh state until ``|F|`` is back above the margin.
 
 When states come back, or ``|F|`` does, the tracker resumes with its memory: ``q0`` is carried
@@ -53,17 +53,7 @@ from typing import Any
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
 from flightctl.assumption2 import holds
-from flightctl.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
-from flightctl.logsink import OffloadedWriter, step_objects
 from flightctl.params import LATENCY_ESTIMATED, TrackerParams
-from flightctl.process import (
-    StopFlag,
-    cyclic_gc_paused,
-    fine_timer_slack,
-    lockstep_spin_s,
-    print_report,
-    shares_a_cpu_under_fifo,
-)
 from flightctl.tracker import flat
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
@@ -75,8 +65,6 @@ from flightctl.tracker.core import (
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
-from hytrack.config import RunConfig
-from hytrack.sim import warm_up
 from link import signing, wire
 from link.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from link.impair import Impairment
@@ -93,6 +81,18 @@ from link.rejections import RejectionCounter, summary
 from link.udp import Address, LinkError, UdpEndpoint, wait_readable
 from logs import schemas
 from logs.writer import run_metadata
+from runtime.config import RunConfig
+from runtime.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
+from runtime.logsink import OffloadedWriter, step_objects
+from runtime.process import (
+    StopFlag,
+    cyclic_gc_paused,
+    fine_timer_slack,
+    lockstep_spin_s,
+    print_report,
+    shares_a_cpu_under_fifo,
+)
+from runtime.sim import warm_up
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ away from zero: ``u0`` is saturated per axis at ``K``, so ``F_z >= g - K - max|p
 In flight that bound can still be lost: a ground station may raise ``K`` (``HT_KSAT``, checked
 against ``g`` only), or a reference may ask for more than the load-time check saw. This module
 evaluates ``|F|`` before the tracker runs; below ``failsafe.min_thrust_accel_m_s2`` the
-controller raises a fault and commands :func:`flightctl.failsafe.brake_hover` instead.
+controller raises a fault and commands :func:`runtime.failsafe.brake_hover` instead.
 """
 
 from __future__ import annotations

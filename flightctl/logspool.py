@@ -1,129 +1,13 @@
-"""The log process of a pair process: ``python -m flightctl.logspool`` (standard library only).
+"""``python -m flightctl.logspool --recover SPOOL...``: the documented recovery of a spool.
 
-Started by :class:`flightctl.logsink.OffloadedWriter`. While the run lasts it only copies the
-records arriving on stdin to ``<log path>.spool``, next to the log (ending it with an end
-record when its input ends): no imports beyond the
-standard library and next to no CPU, so it neither slows the control loop nor delays its
-start (measured: a log process that wrote MCAP during a lockstep flight slowed the pair down
-2-3x on these 2-CPU machines, even from the other CPU). When the input ends (the producer's
-close record, or its death) it writes the MCAP file from the spool
-(:func:`flightctl.logsink.write_log_from_spool`, one streaming pass) and removes the spool;
-unless the spool is to be kept (``hytrack fly``: the launcher writes ``run.mcap`` from both
-processes' spools as the flight goes on, :mod:`flightctl.runlog`).
-
-``python -m flightctl.logspool --recover SPOOL...`` writes the logs of spools left by a log
-process that was itself killed.
+Kept at this path for that command; the log process is :mod:`runtime.logspool`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import pickle
-import signal
-import struct
 import sys
-from pathlib import Path
-from typing import IO
 
-SPOOL_SUFFIX = ".spool"
-"""The records of a run in progress sit in ``<log path>.spool`` until the log is written."""
-HEADER = struct.Struct("<IB")
-"""Record header: payload length [bytes], kind (the kinds: flightctl.logsink)."""
-OPEN = ord("O")
-END = ord("E")
-"""The log process's last record in a spool: its input ended (the producer's close record
-before it, or the producer's death)."""
-_END_RECORD = HEADER.pack(0, END)
-
-
-def spool_path(log_path: str | os.PathLike[str]) -> Path:
-    return Path(str(log_path) + SPOOL_SUFFIX)
-
-
-def read_exact(stream: IO[bytes], n: int) -> bytes | None:
-    data = stream.read(n)
-    return data if data is not None and len(data) == n else None
-
-
-def spool(stream: IO[bytes]) -> Path | None:
-    """Copy the records on ``stream`` to the spool its open record names, until it ends."""
-    header = read_exact(stream, HEADER.size)
-    if header is None or header[4] != OPEN:
-        return None
-    payload = read_exact(stream, HEADER.unpack(header)[0])
-    if payload is None:
-        return None
-    path = spool_path(pickle.loads(payload)[0])
-    with path.open("r+b" if path.exists() else "wb") as out:
-        out.truncate()
-        out.write(header + payload)
-        out.flush()
-        read = getattr(stream, "read1", stream.read)
-        while chunk := read(1 << 16):
-            out.write(chunk)
-            out.flush()  # in the OS's hands: a crash of this process loses nothing received
-        out.write(_END_RECORD)
-    return path
-
-
-def keeps_spool(path: Path) -> bool:
-    """The spool's open record asks for the spool to be kept (another process writes the
-    log from it: ``OffloadedWriter(spool_only=True)``)."""
-    with path.open("rb") as stream:
-        header = read_exact(stream, HEADER.size)
-        payload = None if header is None else read_exact(stream, HEADER.unpack(header)[0])
-    opening = pickle.loads(payload) if payload is not None else ()
-    return len(opening) > 4 and bool(opening[4])
-
-
-def stay_out_of_the_way() -> None:
-    """Run only on CPU time the control loop does not want.
-
-    Pinned to one CPU (inherited from a producer started with ``--pin-cpu``), move to the
-    others; and take the idle scheduling class (nice 19 where there is none). A full pipe
-    makes the producer wait, which frees a CPU for this process.
-    """
-    if hasattr(os, "sched_getaffinity"):
-        inherited = os.sched_getaffinity(0)
-        others = set(range(os.cpu_count() or 1)) - inherited
-        if len(inherited) == 1 and others:
-            with contextlib.suppress(OSError):
-                os.sched_setaffinity(0, others)
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # type: ignore[attr-defined]
-    except (AttributeError, OSError):
-        with contextlib.suppress(OSError):
-            os.nice(19)
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    if args[:1] == ["--recover"]:
-        from flightctl.logsink import LogSinkError, write_log_from_spool
-
-        code = 0
-        for leftover in args[1:]:
-            try:
-                print(write_log_from_spool(leftover, recovered=True))
-            except (OSError, LogSinkError) as exc:
-                print(f"hytrack logspool: {leftover}: {exc}", file=sys.stderr)
-                code = 1
-        return code
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the producer decides when the log ends
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    stay_out_of_the_way()
-    path = spool(sys.stdin.buffer)
-    if path is None:
-        print("hytrack logspool: no open record on input", file=sys.stderr)
-        return 2
-    if keeps_spool(path):
-        return 0
-    from flightctl.logsink import write_log_from_spool  # the heavy imports, after the run
-
-    write_log_from_spool(path)
-    return 0
-
+from runtime.logspool import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -23,8 +23,8 @@ from base import quat
 from base._jit import kernel
 from flightctl.tracker import law, sampled
 from flightctl.tracker.gains import Gains
-from hytrack.config import RunConfig
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
+from runtime.config import RunConfig
 from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack
 from sitl.params import VehicleModel

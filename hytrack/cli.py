@@ -22,12 +22,12 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 from base.errors import HytrackError
 from hytrack import __version__
-from hytrack.scenarios import SCENARIOS
+from runtime.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
-    from hytrack.config import RunConfig
     from link.impair import Impairment
     from link.pair import GeodeticOrigin, PairPorts
+    from runtime.config import RunConfig
 
 
 COMPENSATION_CHOICES = ("none", "predictive")
@@ -57,7 +57,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _load(args: argparse.Namespace) -> RunConfig:
-    from hytrack.config import load
+    from runtime.config import load
 
     return load(
         args.config,
@@ -95,9 +95,9 @@ def _stamp() -> str:
 
 def sim_main(args: argparse.Namespace) -> int:
     from hytrack.progress import RunProgress
-    from hytrack.sim import simulate, warm_up
     from logs.review import format_summary, summarize_file
     from logs.writer import TelemetryWriter, run_metadata
+    from runtime.sim import simulate, warm_up
 
     config = _load(args)
     log_path: Path = args.log or _default_log_path(config.scenario)
@@ -153,7 +153,7 @@ def _impairment(args: argparse.Namespace) -> Impairment | None:
 
 
 def sitl_main(args: argparse.Namespace) -> int:
-    from flightctl.process import pin_to_cpu, take_rt_priority
+    from runtime.process import pin_to_cpu, take_rt_priority
     from sitl.app import VehicleOptions, run
 
     config = _load(args)
@@ -183,7 +183,7 @@ def _signing_key(args: argparse.Namespace) -> bytes | None:
 
 def ctl_main(args: argparse.Namespace) -> int:
     from flightctl.app import ControllerOptions, run
-    from flightctl.process import pin_to_cpu, take_rt_priority
+    from runtime.process import pin_to_cpu, take_rt_priority
 
     config = _load(args)
     signing_key = _signing_key(args)
@@ -202,9 +202,9 @@ def ctl_main(args: argparse.Namespace) -> int:
 
 
 def fly_main(args: argparse.Namespace) -> int:
-    from flightctl.process import check_rt_priority
     from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
     from logs.review import format_summary, summarize_file
+    from runtime.process import check_rt_priority
 
     start = time.perf_counter() - process_age_s()  # the process's start, on perf_counter
     config = _load(args)

@@ -7,7 +7,7 @@
    talk to the controller as a ground station would (its GCS port): wait for its heartbeat
    saying the vehicle link is up, arm it, watch the flight;
 4. while they fly, write ``run.mcap`` from both processes' log spools in a process at idle
-   priority (:class:`flightctl.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
+   priority (:class:`runtime.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
    review summary kept as it goes); when the vehicle has flown the scenario, stop the
    controller (SIGTERM: it closes its log), finish ``run.mcap`` and remove the spools.
 
@@ -39,13 +39,13 @@ from types import FrameType
 from typing import Any
 
 from base.errors import HytrackError
-from flightctl.process import RT_PRIORITY_RANGE, stop_process
-from hytrack.config import RunConfig
 from hytrack.progress import LiveFigures, PairProgress
 from link import signing, wire
 from link.impair import Impairment
 from link.pair import GeodeticOrigin, PairPorts
 from link.udp import UdpEndpoint
+from runtime.config import RunConfig
+from runtime.process import RT_PRIORITY_RANGE, stop_process
 
 START_TIMEOUT_S = 120.0
 """How long the children may take to come up (a first run compiles the kernels)."""
@@ -145,7 +145,7 @@ def _die_with_parent() -> None:
 
 class ForkedChild:
     """A pair process forked from the launcher: the part of ``subprocess.Popen``'s interface
-    that ``fly`` and :func:`flightctl.process.stop_process` use."""
+    that ``fly`` and :func:`runtime.process.stop_process` use."""
 
     def __init__(self, pid: int, argv: list[str]) -> None:
         self.pid = pid
@@ -319,11 +319,11 @@ def flight_speed(config: RunConfig, reports: dict[str, dict[str, Any]]) -> dict[
 
 
 def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
-    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`flightctl.runlog`)."""
-    from flightctl.logspool import spool_path
-    from flightctl.runlog import RunLogWriter, write_log
-    from hytrack.sim import warm_up
+    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`runtime.runlog`)."""
     from logs.writer import run_metadata
+    from runtime.logspool import spool_path
+    from runtime.runlog import RunLogWriter, write_log
+    from runtime.sim import warm_up
 
     launched = time.perf_counter()
     run_dir = options.run_dir

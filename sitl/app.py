@@ -27,10 +27,10 @@ A state that leaves what the wire can carry (non-finite, or beyond ``wire.MAX_PO
 ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``: a simulation blown up) ends the run with a message and
 exit code 4.
 
-Failsafe (``[failsafe]``, :mod:`flightctl.failsafe`): a controller that has not answered for
+Failsafe (``[failsafe]``, :mod:`runtime.failsafe`): a controller that has not answered for
 ``failsafe_s`` of wall time is *lost*: reported (``/link`` event, STATUSTEXT and a CRITICAL
 heartbeat on this link, the report). In real time the vehicle then flies its own failsafe
-(:func:`flightctl.failsafe.brake_hover` on its true state); in lockstep it keeps waiting and
+(:func:`runtime.failsafe.brake_hover` on its true state); in lockstep it keeps waiting and
 resending. Either way, once lost, it takes only an *armed* command back (a restarted controller
 answers disarmed until a ground station arms it): disarmed answers keep the failsafe (real
 time) or keep it waiting (lockstep). After ``give_up_s`` without any answer it stops (exit
@@ -50,17 +50,6 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from base.loop import Command, VehicleState
-from flightctl.failsafe import LinkChange, LinkWatch, brake_hover
-from flightctl.logsink import OffloadedWriter
-from flightctl.process import (
-    StopFlag,
-    cyclic_gc_paused,
-    fine_timer_slack,
-    lockstep_spin_s,
-    print_report,
-)
-from hytrack.config import RunConfig
-from hytrack.sim import warm_up
 from link import wire
 from link.impair import Impairment
 from link.pair import (
@@ -74,6 +63,17 @@ from link.rejections import RejectionCounter
 from link.udp import Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
 from logs.writer import run_metadata
+from runtime.config import RunConfig
+from runtime.failsafe import LinkChange, LinkWatch, brake_hover
+from runtime.logsink import OffloadedWriter
+from runtime.process import (
+    StopFlag,
+    cyclic_gc_paused,
+    fine_timer_slack,
+    lockstep_spin_s,
+    print_report,
+)
+from runtime.sim import warm_up
 from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
@@ -319,7 +319,7 @@ class Vehicle:
             self.endpoint.send(goodbye, self.controller)
 
     def failsafe_command(self) -> Command:
-        """:func:`flightctl.failsafe.brake_hover` on the true state (real-time failsafe)."""
+        """:func:`runtime.failsafe.brake_hover` on the true state (real-time failsafe)."""
         v = self.config.vehicle
         state = self.state()
         return brake_hover(

@@ -30,7 +30,7 @@ from pathlib import Path
 
 from conftest import ROOT, free_base_port, hytrack_command
 
-from flightctl import process
+from runtime import process
 
 
 def _axis_angle(axis: int, angle_deg: float) -> tuple[float, float, float, float]:
@@ -153,8 +153,8 @@ def warm_kernels() -> None:
     """
     global _kernels_warm
     if not _kernels_warm:
-        from hytrack.config import build
-        from hytrack.sim import warm_up
+        from runtime.config import build
+        from runtime.sim import warm_up
 
         warm_up(build({}, scenario="hover"))
         _kernels_warm = True

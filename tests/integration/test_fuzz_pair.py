@@ -30,11 +30,11 @@ import procnet
 import pytest
 from conftest import ROOT, free_base_port, hytrack_command
 
-from hytrack.config import load
-from hytrack.sim import simulate
 from link import wire
 from link.udp import UdpEndpoint, free_port, wait_readable
 from logs.reader import read_log
+from runtime.config import load
+from runtime.sim import simulate
 
 DURATION_S = 10.0
 POOL = {"ctl": 2500, "sitl": 2500, "gcs": 1000}

@@ -18,11 +18,11 @@ import pytest
 from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightctl.process import stop_process
-from hytrack.config import load
-from hytrack.sim import simulate
 from logs.reader import read_log
 from logs.review import summarize
+from runtime.config import load
+from runtime.process import stop_process
+from runtime.sim import simulate
 
 
 class Peer:

@@ -2,7 +2,7 @@
 
 Each flight is 60 s of the Section V reference at the default rates, with the state and the
 command through the wire's float32 as in the pair, flown by the batch kernels (the same math
-as :func:`hytrack.sim.simulate`, checked bit for bit below). Theorem 1 promises
+as :func:`runtime.sim.simulate`, checked bit for bit below). Theorem 1 promises
 ``omega -> omega0`` as well as ``p -> pd``; both are required at the end. 60 s, not 30: the
 rotation about the thrust axis decays with a time constant of about ``2 Gamma / k = 20 s``
 (NOTES.md), so a start with a large yaw error needs that long to bring ``|omega - omega0|``
@@ -19,8 +19,8 @@ import pytest
 
 from base import quat
 from hytrack.batch import fly_batch, initial_state
-from hytrack.config import RunConfig, build, load
-from hytrack.sim import simulate
+from runtime.config import RunConfig, build, load
+from runtime.sim import simulate
 from sitl.dynamics import pack
 
 DURATION_S = 60.0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from flightctl.tracker.core import Diagnostics
-from hytrack.config import build, load
-from hytrack.sim import simulate
+from runtime.config import build, load
+from runtime.sim import simulate
 
 STARTS = [
     {"q": "-q0"},

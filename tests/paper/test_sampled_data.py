@@ -19,8 +19,8 @@ from test_global_convergence import hard_starts
 
 from flightctl.tracker.core import Diagnostics
 from hytrack.batch import fly_batch, initial_state
-from hytrack.config import build, load
-from hytrack.sim import simulate
+from runtime.config import build, load
+from runtime.sim import simulate
 
 
 @dataclass

@@ -18,8 +18,8 @@ import pytest
 from base import quat
 from base.vec3 import E3
 from flightctl.tracker.core import Diagnostics
-from hytrack.config import build, load
-from hytrack.sim import simulate
+from runtime.config import build, load
+from runtime.sim import simulate
 
 
 @dataclass

@@ -14,11 +14,11 @@ from base import quat
 from base.loop import ReferenceSample, VehicleState
 from flightctl.app import Controller, ControllerOptions
 from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
-from flightctl.failsafe import brake_hover
 from flightctl.tracker.core import initial_memory, step
-from hytrack.config import build
 from link import wire
 from link.pair import PairPorts
+from runtime.config import build
+from runtime.failsafe import brake_hover
 
 HOVER_REF = ReferenceSample((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
 

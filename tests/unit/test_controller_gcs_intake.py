@@ -6,10 +6,10 @@ from __future__ import annotations
 import time
 
 from flightctl.app import Controller, ControllerOptions
-from hytrack.config import load
 from link import wire
 from link.pair import PairPorts
 from link.udp import UdpEndpoint, free_base_port, wait_readable
+from runtime.config import load
 
 
 def _serve_until(controller: Controller, done, timeout_s: float = 5.0) -> None:

@@ -1,4 +1,4 @@
-"""flightctl.failsafe: the [failsafe] table, the link watch, and the failsafe commands."""
+"""runtime.failsafe: the [failsafe] table, the link watch, and the failsafe commands."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import pytest
 from base import quat
 from base.errors import ConfigError
 from base.vec3 import norm
-from flightctl.failsafe import (
+from runtime.config import build
+from runtime.failsafe import (
     FailsafeParams,
     LinkChange,
     LinkWatch,
     brake_hover,
     open_loop_hover,
 )
-from hytrack.config import build
 from sitl.dynamics import pack, unpack
 from sitl.integrate import propagate
 from sitl.params import VehicleParams

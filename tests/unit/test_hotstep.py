@@ -6,8 +6,8 @@ import math
 import random
 
 from base.loop import Command
-from hytrack.config import build, load
 from link import wire
+from runtime.config import build, load
 from sitl.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
@@ -85,7 +85,7 @@ def test_the_flat_state_is_the_logged_state_record() -> None:
     """OffloadedWriter.log_state_x(x) writes log_state's record of the same state: the
     sitl.dynamics layout lists VehicleState's fields in order."""
     from base.loop import VehicleState
-    from flightctl import logsink
+    from runtime import logsink
 
     x = pack((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (0.5, -0.5, 0.5, -0.5), (7.0, 8.0, 9.0))
     record = logsink._STATE_RECORD.pack(4000, 0, *x)

@@ -12,7 +12,7 @@ CORE = [
     "base/frames.py",
     "flightctl/reference.py",
     "flightctl/params.py",
-    "flightctl/telemetry.py",
+    "runtime/telemetry.py",
     *[str(p.relative_to(ROOT)) for p in (ROOT / "flightctl/tracker").glob("*.py")],
     "sitl/dynamics.py",
     "sitl/integrate.py",

@@ -16,16 +16,16 @@ from pathlib import Path
 import pytest
 
 from base.loop import ReferenceSample, VehicleState
-from flightctl import logsink
-from flightctl.logsink import LogSinkError, OffloadedWriter
-from flightctl.logspool import spool_path
 from flightctl.params import TrackerParams
 from flightctl.reference import PaperEllipse
-from flightctl.steplog import log_step
 from flightctl.tracker.core import initial_memory, step
 from logs import schemas
 from logs.reader import read_log
 from logs.writer import TelemetryWriter
+from runtime import logsink
+from runtime.logsink import LogSinkError, OffloadedWriter
+from runtime.logspool import spool_path
+from runtime.steplog import log_step
 
 REPO = Path(__file__).resolve().parents[2]
 META = {"config_json": "{}", "hytrack": "test", "command": "test"}
@@ -134,7 +134,7 @@ def test_log_is_whole_after_the_producer_is_killed(tmp_path: Path) -> None:
         f"""
         import os, signal, sys
         sys.path.insert(0, {str(REPO)!r})
-        from flightctl.logsink import OffloadedWriter
+        from runtime.logsink import OffloadedWriter
         from logs import schemas
         w = OffloadedWriter({str(path)!r}, metadata={META!r}, config_toml=None, name="controller")
         for k in range(2000):

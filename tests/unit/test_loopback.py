@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from flightctl.app import Controller, ControllerOptions
 from ground.monitor import DEFAULT_CONNECT, DEFAULT_CONTROLLER
-from hytrack.config import load
 from hytrack.fly import GroundLink
 from link.pair import PairPorts
 from link.udp import LOOPBACK, UdpEndpoint, free_base_port
+from runtime.config import load
 from sitl.app import Vehicle, VehicleOptions
 
 

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from base.errors import HytrackError
-from flightctl.process import check_rt_priority, scheduling, take_rt_priority
+from runtime.process import check_rt_priority, scheduling, take_rt_priority
 
 
 @pytest.mark.parametrize("priority", [0, 100, -5])
@@ -25,7 +25,7 @@ def test_none_leaves_the_policy_alone() -> None:
 CHILD = """
 import os, sys
 from base.errors import HytrackError
-from flightctl.process import scheduling, take_rt_priority
+from runtime.process import scheduling, take_rt_priority
 try:
     print(take_rt_priority(7))
 except HytrackError as exc:

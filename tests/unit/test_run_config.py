@@ -8,7 +8,7 @@ import pytest
 
 from base import quat
 from base.errors import ConfigError
-from hytrack.config import build, load
+from runtime.config import build, load
 
 
 def test_paper_defaults_are_section_v() -> None:

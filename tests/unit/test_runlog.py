@@ -10,12 +10,12 @@ from pathlib import Path
 
 from test_logsink import META, random_steps
 
-from flightctl import logsink
-from flightctl.logspool import END, HEADER
-from flightctl.runlog import RunLogWriter, write_log
 from logs import schemas
 from logs.reader import read_log
 from logs.review import summarize, summarize_file
+from runtime import logsink
+from runtime.logspool import END, HEADER
+from runtime.runlog import RunLogWriter, write_log
 
 
 def _spool(path: Path, name: str, records: list[tuple[int, bytes]], *, close: bool = True,

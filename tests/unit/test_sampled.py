@@ -23,7 +23,7 @@ from flightctl.tracker.core import (
     step,
 )
 from hytrack.cli import COMPENSATION_CHOICES
-from hytrack.config import build
+from runtime.config import build
 from sitl.dynamics import derivative, pack
 from sitl.integrate import propagate
 

@@ -10,12 +10,12 @@ from test_wire_fast import random_state as random_unit_state
 from base.loop import Command, ReferenceSample, VehicleState
 from flightctl import reference
 from flightctl.assumption2 import desired_thrust_accel_m_s2
-from flightctl.logsink import step_objects
 from flightctl.reference import evaluate
 from flightctl.tracker import flat
 from flightctl.tracker.core import SentCommand, control, in_flight_table, initial_memory, step
 from flightctl.tracker.gains import gains_from_vector, gains_vector
-from hytrack.config import build
+from runtime.config import build
+from runtime.logsink import step_objects
 
 
 def random_state(rng: random.Random) -> VehicleState:

@@ -15,8 +15,8 @@ from base import quat
 from base.vec3 import E3
 from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
-from hytrack.config import RunConfig, load
-from hytrack.sim import simulate
+from runtime.config import RunConfig, load
+from runtime.sim import simulate
 from sitl.dynamics import derivative, pack, unpack
 
 

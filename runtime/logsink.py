@@ -6,12 +6,12 @@ run slows the pair down even from the other CPU (measured 2-3x on these 2-CPU ma
 So :class:`OffloadedWriter`, which has the :class:`logs.writer.TelemetryWriter` interface the
 process shells use (``write``, ``write_log``, ``close``) plus :meth:`OffloadedWriter.log_step`
 and :meth:`OffloadedWriter.log_state`, packs each call into a compact binary record, batches
-records, and pipes them to a log process (:mod:`flightctl.logspool`) that only spools them to
+records, and pipes them to a log process (:mod:`runtime.logspool`) that only spools them to
 ``<log>.spool`` while the run lasts and writes the MCAP file from the spool at its end:
 
 * A controller step travels as one ``struct`` record of its float fields (about 3 us to
   pack, against about 60 us to log in place); :func:`write_log_from_spool` rebuilds the frozen
-  dataclasses exactly (float64 in, float64 out) and calls :func:`flightctl.steplog.log_step`,
+  dataclasses exactly (float64 in, float64 out) and calls :func:`runtime.steplog.log_step`,
   so the file holds the same messages as a log written in place (tested).
 * Records go down the pipe every ``FLUSH_INTERVAL_S`` of wall time or 64 KiB, and the log
   process hands them to the OS at once: a crash of either process loses at most that batch.
@@ -41,10 +41,10 @@ from typing import IO, Any
 
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
-from flightctl.logspool import HEADER as _HEADER
-from flightctl.logspool import read_exact, spool_path
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
+from runtime.logspool import HEADER as _HEADER
+from runtime.logspool import read_exact, spool_path
 
 FLUSH_INTERVAL_S = 0.05
 """Longest wall time a record waits in the producer before it goes down the pipe [s]."""
@@ -52,7 +52,7 @@ _FLUSH_BYTES = 1 << 16
 _PIPE_BYTES = 1 << 20
 
 OPEN, STEP, STATE, WRITE, LOG, CLOSE = b"OSVWLC"
-"""Record kinds (the log process adds its end record, :data:`flightctl.logspool.END`)."""
+"""Record kinds (the log process adds its end record, :data:`runtime.logspool.END`)."""
 _OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = OPEN, STEP, STATE, WRITE, LOG, CLOSE
 RULES = ("paper", "measured")
 _RULES = RULES
@@ -193,7 +193,7 @@ class OffloadedWriter:
     spool_only
         The log process keeps the spool (``<path>.spool``) and writes no MCAP file: another
         process writes the log from it while the run goes on (``hytrack fly``'s ``run.mcap``,
-        :mod:`flightctl.runlog`); ``path`` itself is never created.
+        :mod:`runtime.runlog`); ``path`` itself is never created.
     """
 
     def __init__(
@@ -212,7 +212,7 @@ class OffloadedWriter:
         except OSError as exc:
             raise LogSinkError(f"cannot write the log {self.path}: {exc.strerror}") from None
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "flightctl.logspool"],
+            [sys.executable, "-m", "runtime.logspool"],
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
         )
@@ -237,7 +237,7 @@ class OffloadedWriter:
         diag: Diagnostics,
         rule: str,
     ) -> None:
-        """:func:`flightctl.steplog.log_step` in the log process."""
+        """:func:`runtime.steplog.log_step` in the log process."""
         self._record(
             _STEP, _pack_step(t_us, _RULES.index(rule), state, ref, command, applied, diag)
         )
@@ -333,11 +333,11 @@ def _grow_pipe(pipe: IO[bytes]) -> None:
 
 def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = False) -> Path:
     """Write the MCAP log that a spool file describes, in one streaming pass (constant
-    memory, :func:`flightctl.runlog.write_log`); remove the spool; the log's path.
+    memory, :func:`runtime.runlog.write_log`); remove the spool; the log's path.
 
     ``recovered``: the spool was left by a log process that did not finish (``--recover``).
     """
-    from flightctl.runlog import write_log
+    from runtime.runlog import write_log
 
     spool = Path(spool)
     with open(spool, "rb") as stream:

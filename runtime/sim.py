@@ -18,10 +18,7 @@ from dataclasses import dataclass, field, replace
 
 from base.errors import HytrackError
 from base.quat import IDENTITY
-from flightctl.logsink import RULES, STEP, pack_step
 from flightctl.reference import evaluate as reference_at
-from flightctl.runlog import RecordLog
-from flightctl.steplog import StepWriter, log_step
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
     Diagnostics,
@@ -33,8 +30,11 @@ from flightctl.tracker.core import (
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
-from hytrack.config import RunConfig
 from logs.writer import TelemetryWriter
+from runtime.config import RunConfig
+from runtime.logsink import RULES, STEP, pack_step
+from runtime.runlog import RecordLog
+from runtime.steplog import StepWriter, log_step
 from sitl.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.dynamics import pack, unpack
 
@@ -181,9 +181,9 @@ def _simulate_flat(
     """:func:`simulate` without a per-step callback: the controller's fused step
     (:func:`flightctl.tracker.flat.controller_step`, bit for bit :func:`control`) and its flat
     step record straight into the log, no dataclasses per step (tested equal)."""
-    from flightctl.logsink import STEP_RECORD, step_objects
     from flightctl.tracker import flat
     from link import wire
+    from runtime.logsink import STEP_RECORD, step_objects
 
     scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm

@@ -2,7 +2,7 @@
 
 A TOML file may hold these tables (every key optional; the scenario fills the rest)::
 
-    scenario = "paper"           # a name from hytrack.scenarios
+    scenario = "paper"           # a name from runtime.scenarios
 
     [tracker]                    # flightctl.params (gains, delta, jump_rule, rate_hz)
     [vehicle]                    # sitl.params (mass_kg, inertia_kg_m2, physics_rate_hz, limits)
@@ -15,7 +15,7 @@ A TOML file may hold these tables (every key optional; the scenario fills the re
     h = 1                        #   the tracker's logic variable, -1 or 1
     [sim]
     duration_s = 20.0
-    [failsafe]                   # flightctl.failsafe: hold_s, failsafe_s, give_up_s,
+    [failsafe]                   # runtime.failsafe: hold_s, failsafe_s, give_up_s,
                                  #   min_thrust_accel_m_s2 (wall seconds; m/s^2)
 
 ``"q0"`` and ``"-q0"`` name the reference attitude ``q0(0)`` the tracker sets at its first step
@@ -38,13 +38,13 @@ from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
 from base.validation import check_keys, require_range
 from base.vec3 import Vec3, add
-from flightctl.failsafe import FailsafeParams
 from flightctl.params import TrackerParams
 from flightctl.reference import Reference, reference_from_dict
 from flightctl.tracker.core import initial_reference_attitude
-from hytrack import tomlwrite
-from hytrack.scenarios import SCENARIOS
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
+from runtime import tomlwrite
+from runtime.failsafe import FailsafeParams
+from runtime.scenarios import SCENARIOS
 from sitl.params import VehicleParams
 
 TOP_LEVEL = {"scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe"}

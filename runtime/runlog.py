@@ -1,0 +1,557 @@
+"""MCAP logs from the pair's spools, in one streaming pass: a process's log or the run's.
+
+The pair's processes hand their telemetry to a log process (:mod:`runtime.logsink`) that
+spools the compact records to ``<log>.spool``. This module turns spools into MCAP:
+
+* :class:`SpoolRecords` reads a spool's records, also while it is still being written
+  (``follow``: a record not yet complete is left for the next read);
+* :class:`RecordLog` writes one record as its MCAP messages: a controller step record (the
+  flat floats of :func:`flightctl.tracker.flat.controller_step`) becomes ``/vehicle/state``,
+  ``/reference``, ``/command``, ``/tracker`` with one ``struct.pack`` each (CDR,
+  :mod:`logs.cdr`), and the viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``) at
+  most every :data:`runtime.steplog.VIEW_PERIOD_US` of simulated time;
+* :func:`write_log` merges any number of spools by log time into one MCAP file, in constant
+  memory (one record of each spool at a time). ``hytrack fly`` runs it in a process while the
+  flight goes on (:class:`RunLogWriter`): ``run.mcap`` is written once, flushed every wall
+  second, and finished (summary, indexes, the ``hytrack.summary`` statistics) when both
+  spools have ended; then the spools are removed.
+
+A spool ends with the log process's end record (``E``); before it, the producer's close record
+(``C``) when it closed its log, none when it died (``kill -9``): the log then says so in a
+``/log`` error line. A spool without an end record (its log process itself died) is read as
+far as it goes once the writer is told the flight is over.
+
+``python -m flightctl.runlog --recover RUN_DIR`` writes ``RUN_DIR/run.mcap`` from the spools a
+killed ``hytrack fly`` left behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import pickle
+import select
+import signal
+import struct
+import sys
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from base.loop import Command, ReferenceSample, VehicleState
+from flightctl.tracker import flat
+from flightctl.tracker.core import Diagnostics
+from logs import schemas
+from logs.writer import TelemetryWriter
+from runtime import logsink, telemetry
+from runtime.logspool import END, HEADER, stay_out_of_the_way
+from runtime.steplog import view_due
+
+__all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "write_log"]
+
+RUN_CHUNK_BYTES = 1 << 20
+"""Chunk size of a log written from spools (no real-time loop waits on its compression)."""
+SOURCES_METADATA_NAME = "hytrack.sources"
+"""Metadata record of a log written from spools: ``spools``, a JSON list of ``{file, records,
+ended}`` (``ended``: ``closed``, ``producer died`` or ``log process died``)."""
+_FOLLOW_SLEEP_S = 0.02
+_READ_BYTES = 1 << 16
+
+
+class SpoolRecords:
+    """The records of one spool file, read in blocks: :attr:`queue` holds the complete
+    records read so far as ``(t_ns, kind, payload)`` in the spool's order (``t_ns``: the log
+    time of the record's messages, the merge key)."""
+
+    def __init__(self, path: Path, name: str) -> None:
+        self.path = path
+        self.name = name
+        self._file: IO[bytes] = open(path, "rb")  # noqa: SIM115 (closed by close())
+        self._buffer = b""
+        self.queue: deque[tuple[int, int, bytes]] = deque()
+        self.ended = False
+        """The end record was read."""
+        self.closed_by_producer = False
+        self.records = 0
+        self.open_payload: tuple[Any, ...] | None = None
+
+    def fill(self) -> bool:
+        """Read what the spool holds now; True if a record was queued."""
+        data = self._file.read(_READ_BYTES)
+        if not data:
+            return False
+        buf = self._buffer + data if self._buffer else data
+        pos, n = 0, len(buf)
+        queue = self.queue
+        before = len(queue)
+        unpack, size_h = HEADER.unpack_from, HEADER.size
+        time_of = _TIME.unpack_from
+        while n - pos >= size_h:
+            size, kind = unpack(buf, pos)
+            end = pos + size_h + size
+            if end > n:
+                break
+            payload = buf[pos + size_h : end]
+            pos = end
+            if kind == logsink.STEP or kind == logsink.STATE:
+                queue.append((time_of(payload)[0] * 1000, kind, payload))
+            elif kind == END:
+                self.ended = True
+            elif kind == logsink.CLOSE:
+                self.closed_by_producer = True
+            elif kind == logsink.OPEN:
+                self.open_payload = pickle.loads(payload)
+            else:
+                queue.append((logsink.record_time_ns(kind, payload), kind, payload))
+        self._buffer = buf[pos:]
+        self.records += len(queue) - before
+        return len(queue) > before
+
+    def how_it_ended(self) -> str:
+        if self.closed_by_producer:
+            return "closed"
+        return "producer died" if self.ended else "log process died"
+
+    def close(self) -> None:
+        self._file.close()
+
+
+_TIME = struct.Struct("<q")
+
+
+def _probe(cls: type, start: int) -> tuple[Any, int]:
+    """A ``cls`` whose fields hold their own offsets in the step record (ints, tuples of
+    ints), and the offset after it: fed to the message builders of :mod:`runtime.telemetry`,
+    it tells where each message field comes from."""
+    kwargs: dict[str, Any] = {}
+    k = start
+    for name, _kind, width in logsink.record_layout(cls):
+        kwargs[name] = tuple(range(k, k + width)) if width > 1 else k
+        k += width
+    return cls(**kwargs), k
+
+
+class _T:
+    """Marker of the message time ``t_s`` in a probed message."""
+
+
+def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[float]], bytes]:
+    """``pack(t_s, floats)``: the CDR message of ``topic`` whose fields the probed ``message``
+    maps to offsets of the step record."""
+    layout = schemas.TOPICS[topic].layout
+    assert layout is not None
+    args = []
+    sources = layout.flatten(message)
+    kinds = [f.kind for f in layout.fields for _ in range(f.width)]
+    for source, kind in zip(sources, kinds, strict=True):
+        if source is _T:
+            args.append("t")
+        elif kind in ("int8", "int32"):
+            args.append(f"int(f[{source}])")
+        elif kind == "bool":
+            args.append(f"f[{source}] != 0.0")
+        else:
+            args.append(f"f[{source}]")
+    source_text = f"lambda t, f: pack(ENC, {', '.join(args)})"
+    namespace = {"pack": layout.struct.pack, "ENC": b"\x00\x01\x00\x00"}
+    return eval(source_text, namespace)
+
+
+def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
+    state, k = _probe(VehicleState, 0)
+    ref, k = _probe(ReferenceSample, k)
+    command, k = _probe(Command, k)
+    applied = (k, (k + 1, k + 2, k + 3), k + 4)
+    diag, k = _probe(Diagnostics, k + 5)
+    assert k == logsink.STEP_WIDTH
+    return {
+        schemas.VEHICLE_STATE: _packer(
+            schemas.VEHICLE_STATE,
+            telemetry.vehicle_state_message(_T, state),  # type: ignore[arg-type]
+        ),
+        schemas.REFERENCE: _packer(
+            schemas.REFERENCE,
+            telemetry.reference_message(_T, ref),  # type: ignore[arg-type]
+        ),
+        schemas.COMMAND: _packer(
+            schemas.COMMAND,
+            telemetry.command_message(_T, command, *applied),  # type: ignore[arg-type]
+        ),
+        schemas.TRACKER: _packer(
+            schemas.TRACKER,
+            telemetry.tracker_message(_T, diag),  # type: ignore[arg-type]
+        ),
+    }
+
+
+_STEP_PACKERS = _step_packers()
+_STATE_PACKER = _packer(
+    schemas.VEHICLE_STATE,
+    telemetry.vehicle_state_message(_T, _probe(VehicleState, 0)[0]),  # type: ignore[arg-type]
+)
+_VIEW_TOPICS = (schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE)
+_POSE = (
+    b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"world","pose":{"position":'
+    b'{"x":%r,"y":%r,"z":%r},"orientation":{"x":%r,"y":%r,"z":%r,"w":%r}}}'
+)
+_TRANSFORM = (
+    b'{"timestamp":{"sec":%d,"nsec":%d},"parent_frame_id":"world","child_frame_id":'
+    b'"base_link","translation":{"x":%r,"y":%r,"z":%r},"rotation":{"x":%r,"y":%r,"z":%r,'
+    b'"w":%r}}'
+)
+
+
+def _view_messages(t_ns: int, f: Sequence[float]) -> tuple[bytes, bytes, bytes]:
+    """The JSON of ``/vehicle/pose``, ``/tf`` and ``/reference/pose`` at a step, formatted
+    straight from the record's finite floats (``repr``: shortest round-trip, as the writer's
+    JSON; the messages of :func:`logs.schemas.pose_in_frame` and ``frame_transform``)."""
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    a, q = _STATE_AT, _Q_AT
+    p_q = (f[a], f[a + 1], f[a + 2], f[q + 1], f[q + 2], f[q + 3], f[q])
+    r, q0 = _REFERENCE_AT, _Q0_AT
+    ref = (f[r], f[r + 1], f[r + 2], f[q0 + 1], f[q0 + 2], f[q0 + 3], f[q0])
+    return (_POSE % (sec, nsec, *p_q), _TRANSFORM % (sec, nsec, *p_q), _POSE % (sec, nsec, *ref))
+
+
+_STATE_AT = flat.STATE_AT
+_Q_AT = _STATE_AT + 6
+_REFERENCE_AT = flat.REFERENCE_AT
+_Q0_AT = flat.Q0_AT
+
+
+class RecordLog:
+    """Writes spool records as MCAP messages (module docstring); ``name`` is the producer's."""
+
+    def __init__(self, writer: TelemetryWriter, name: str) -> None:
+        self.writer = writer
+        self.name = name
+        self.refused = 0
+        self.last_t_ns = 0
+        self._next_view_us = 0
+        self._step_packers = [(writer.channel_id(t), pack) for t, pack in _STEP_PACKERS.items()]
+        self._state_ids = [writer.channel_id(t) for t in logsink.STATE_TOPICS]
+        self._views = [writer.channel_id(t) for t in _VIEW_TOPICS]
+
+    def write(self, kind: int, payload: bytes, name: str | None = None) -> None:
+        """One record; a refused message becomes a ``/log`` error line (at most 100)."""
+        try:
+            self._write(kind, payload, name or self.name)
+        except (ValueError, TypeError) as exc:
+            self.refused += 1
+            if self.refused <= 100:
+                self.writer.write_log(
+                    self.last_t_ns, schemas.LogLevel.ERROR, f"refused: {exc}", name="logsink"
+                )
+
+    def _write(self, kind: int, payload: bytes, name: str) -> None:
+        w = self.writer
+        if kind == logsink.STEP:
+            t_us, rule, *f = logsink.STEP_RECORD.unpack(payload)
+            t_ns = t_us * 1000
+            self.last_t_ns = t_ns
+            t_s = t_us / 1e6
+            finite = math.isfinite(sum(f))
+            if finite:  # the usual case: every message packed and appended in one call
+                w.add_step(t_ns, [(cid, pack(t_s, f)) for cid, pack in self._step_packers])
+            else:  # NaN or inf somewhere: each message checked, the bad ones refused
+                for topic, pack in _STEP_PACKERS.items():
+                    w.add_packed(topic, t_ns, pack(t_s, f), check=True)
+            due, self._next_view_us = view_due(t_us, self._next_view_us)
+            if due and finite:
+                w.add_step(t_ns, list(zip(self._views, _view_messages(t_ns, f), strict=True)))
+            elif due:
+                p = f[_STATE_AT : _STATE_AT + 3]
+                q = f[_Q_AT : _Q_AT + 4]
+                w.write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, p, q))
+                w.write(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, p, q))
+                pd, q0 = f[_REFERENCE_AT : _REFERENCE_AT + 3], f[_Q0_AT : _Q0_AT + 4]
+                w.write(schemas.REFERENCE_POSE, t_ns, schemas.pose_in_frame(t_ns, pd, q0))
+            if f[flat.JUMPED_AT] != 0.0:
+                diag = logsink.step_objects(f)[4]
+                rule_name = logsink.RULES[rule]
+                w.write(schemas.JUMP_EVENT, t_ns, telemetry.jump_message(t_s, diag, rule_name))
+                w.write_log(
+                    t_ns,
+                    schemas.LogLevel.INFO,
+                    f"jump at t = {t_s:.3f} s: h {diag.h_before:+d} -> {diag.h:+d}"
+                    f" (gap {diag.jump_gap:.3f} >= delta)",
+                    name="tracker",
+                )
+        elif kind == logsink.STATE:
+            t_us, topic, *x = logsink.STATE_RECORD.unpack(payload)
+            t_ns = t_us * 1000
+            self.last_t_ns = t_ns
+            data = _STATE_PACKER(t_us / 1e6, x)
+            if math.isfinite(sum(x)):
+                w.add_step(t_ns, [(self._state_ids[topic], data)])
+            else:
+                w.add_packed(logsink.STATE_TOPICS[topic], t_ns, data, check=True)
+        elif kind == logsink.WRITE:
+            topic, t_ns, message = pickle.loads(payload)
+            self.last_t_ns = max(self.last_t_ns, t_ns)
+            w.write(topic, t_ns, message)
+        elif kind == logsink.LOG:
+            t_ns, level, text, log_name = pickle.loads(payload)
+            w.write_log(t_ns, level, text, name=log_name or name)
+
+    def ended(self, how: str, spool: Path, recovered: bool = False) -> None:
+        """The ``/log`` error line of a spool that did not end with its producer's close."""
+        if recovered:
+            text = (
+                f"recovered from {spool.name}: the log process of the {self.name} process"
+                " did not finish it"
+            )
+        elif how == "producer died":
+            text = (
+                f"the {self.name} process ended without closing its log (killed?): the log ends"
+                " with the last records it sent"
+            )
+        elif how == "log process died":
+            text = f"the log process of the {self.name} process died: {spool.name} ends here"
+        else:
+            return
+        self.writer.write_log(self.last_t_ns, schemas.LogLevel.ERROR, text, name="logsink")
+
+
+def write_log(
+    spools: Sequence[Path],
+    output: Path,
+    *,
+    metadata: dict[str, str] | None = None,
+    config_toml: str | None = None,
+    follow: Callable[[], bool] | None = None,
+    recovered: bool = False,
+    chunk_size: int = RUN_CHUNK_BYTES,
+) -> dict[str, Any]:
+    """Write the MCAP log of ``spools`` merged by log time (equal times: the spools' order).
+
+    ``metadata``, ``config_toml``: those of the log; None takes the first spool's (its open
+    record). ``follow``: while it returns True, a spool that has not ended is waited for (the
+    flight goes on); once it returns False, each spool is read to its end. Returns the sources
+    (the ``hytrack.sources`` metadata): per spool its file, records and how it ended.
+    """
+    readers = [SpoolRecords(p, "") for p in spools]
+    try:
+        for r in readers:
+            _wait_for_open(r, follow)
+        first = next((r.open_payload for r in readers if r.open_payload), None)
+        if first is None:
+            raise logsink.LogSinkError(f"{spools[0]}: not a hytrack log spool")
+        if metadata is None:
+            metadata = first[1]
+        if config_toml is None:
+            config_toml = first[2]
+        for r in readers:
+            r.name = r.open_payload[3] if r.open_payload else r.path.name
+        writer = TelemetryWriter(
+            output, metadata=metadata, config_toml=config_toml, chunk_size=chunk_size
+        )
+        with writer:
+            logs = [RecordLog(writer, r.name) for r in readers]
+            _merge(readers, logs, follow)
+            sources = []
+            for r, log in zip(readers, logs, strict=True):
+                how = r.how_it_ended()
+                log.ended(how, r.path, recovered=recovered)
+                sources.append({"file": r.path.name, "records": r.records, "ended": how})
+            writer.add_metadata(SOURCES_METADATA_NAME, {"spools": json.dumps(sources)})
+    finally:
+        for r in readers:
+            r.close()
+    return {"spools": sources}
+
+
+def _wait_for_open(reader: SpoolRecords, follow: Callable[[], bool] | None) -> None:
+    while reader.open_payload is None and not reader.ended:
+        reader.fill()
+        if reader.open_payload is not None or reader.queue:
+            return
+        if follow is None or not follow():
+            reader.fill()
+            return
+        time.sleep(_FOLLOW_SLEEP_S)
+
+
+def _merge(
+    readers: list[SpoolRecords], logs: list[RecordLog], follow: Callable[[], bool] | None
+) -> None:
+    """Write every record of the readers, the earliest first (equal times: the earlier
+    reader); while ``follow()`` holds, a reader with nothing to read yet is waited for."""
+    following = follow is not None
+    n = len(readers)
+    while True:
+        for r in readers:
+            while not r.queue and not r.ended and r.fill() is False:
+                break
+        waiting = any(not r.queue and not r.ended for r in readers)
+        if waiting and following:
+            if follow is not None and follow():
+                time.sleep(_FOLLOW_SLEEP_S)
+                continue
+            following = False  # the flight is over: what is in the spools is all there is
+            continue
+        live = [i for i in range(n) if readers[i].queue]
+        if not live:
+            if all(not r.fill() for r in readers):
+                return
+            continue
+        if len(live) == 2 and n == 2:  # the pair's two spools: a tight two-way merge
+            _merge_two(readers, logs)
+            continue
+        i = min(live, key=lambda k: (readers[k].queue[0][0], k))
+        others = [(readers[k].queue[0][0], k) for k in live if k != i]
+        queue, write = readers[i].queue, logs[i].write
+        if not others:
+            while queue:  # the only reader with records (the others have ended): no comparison
+                _, kind, payload = queue.popleft()
+                write(kind, payload)
+            continue
+        bound_t, bound_k = min(others)
+        while queue:
+            t = queue[0][0]
+            if t > bound_t or (t == bound_t and i > bound_k):
+                break
+            _, kind, payload = queue.popleft()
+            write(kind, payload)
+
+
+def _merge_two(readers: list[SpoolRecords], logs: list[RecordLog]) -> None:
+    """Write from two queues while both hold records, the earlier head first (ties: the
+    first reader)."""
+    qa, qb = readers[0].queue, readers[1].queue
+    wa, wb = logs[0].write, logs[1].write
+    while qa and qb:
+        if qa[0][0] <= qb[0][0]:
+            _, kind, payload = qa.popleft()
+            wa(kind, payload)
+        else:
+            _, kind, payload = qb.popleft()
+            wb(kind, payload)
+
+
+class RunLogWriter:
+    """``write_log`` of the run's spools in a process of its own, while the flight goes on.
+
+    The process is forked from the launcher (which has every module it needs imported: no
+    second interpreter start, no second import of the math) and takes the idle scheduling class
+    (``SCHED_IDLE``; nice 19 where there is none, :func:`runtime.logspool.stay_out_of_the_way`):
+    it writes what the spools hold whenever a CPU is free, so it never slows the pair down. A
+    lockstep pair keeps both CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then
+    written in the seconds after the flight (~40 us per control step); a real-time flight leaves
+    time to spare and the log keeps up with it. The end of a pipe from the launcher says the
+    flight is over (:meth:`finish`, or the launcher's death: the log is finished all the same).
+    ``error`` holds what went wrong, if anything.
+    """
+
+    def __init__(
+        self,
+        spools: Sequence[Path],
+        output: Path,
+        *,
+        metadata: dict[str, str],
+        config_toml: str | None,
+    ) -> None:
+        self.spools = list(spools)
+        self.output = output
+        self.metadata = metadata
+        self.config_toml = config_toml
+        self.pid: int | None = None
+        self._pipe: int | None = None
+        self.error: str | None = None
+        self.finished_at: float | None = None
+
+    def start(self) -> None:
+        """Fork the writer (call before any thread is started in this process)."""
+        read_end, write_end = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the writer
+            code = 1
+            try:
+                os.close(write_end)
+                signal.signal(signal.SIGINT, signal.SIG_IGN)  # the launcher says when it ends
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
+                stay_out_of_the_way()
+                code = _write_following(self, _follow_fd(read_end))
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        os.close(read_end)
+        self.pid, self._pipe = pid, write_end
+
+    def finish(self) -> None:
+        """The flight is over: what the spools hold is all there is."""
+        if self._pipe is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._pipe)
+            self._pipe = None
+
+    def join(self) -> None:
+        """Wait until ``run.mcap`` is finished (or the writer failed: ``error``)."""
+        self.finish()
+        if self.pid is None:
+            self.error = "the run's log writer was not started"
+            return
+        _, status = os.waitpid(self.pid, 0)
+        self.finished_at = time.perf_counter()
+        code = os.waitstatus_to_exitcode(status)
+        if code != 0:
+            self.error = f"the run's log writer exited with code {code} (its traceback: above)"
+
+
+def _follow_fd(fd: int) -> Callable[[], bool]:
+    """A ``follow`` that holds until the pipe ``fd`` ends (polled, never blocking)."""
+    flying = [True]
+
+    def follow() -> bool:
+        while flying[0] and select.select([fd], [], [], 0.0)[0]:
+            if not os.read(fd, 1 << 12):
+                flying[0] = False
+        return flying[0]
+
+    return follow
+
+
+def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
+    while not all(p.exists() for p in writer.spools) and follow():
+        time.sleep(_FOLLOW_SLEEP_S)
+    present = [p for p in writer.spools if p.exists()]
+    if not present:
+        print("hytrack runlog: no spool to write the run's log from", file=sys.stderr)
+        return 1
+    write_log(
+        present,
+        writer.output,
+        metadata=writer.metadata,
+        config_toml=writer.config_toml,
+        follow=follow,
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2 or args[0] != "--recover":
+        print("usage: python -m flightctl.runlog --recover RUN_DIR", file=sys.stderr)
+        return 2
+    run_dir = Path(args[1])
+    spools = sorted(run_dir.glob("*.spool"))
+    if not spools:
+        print(f"hytrack runlog: no spools in {run_dir}", file=sys.stderr)
+        return 1
+    write_log(spools, run_dir / "run.mcap", recovered=True)
+    for p in spools:
+        p.unlink()
+    print(run_dir / "run.mcap")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
