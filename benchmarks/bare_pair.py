@@ -2,7 +2,7 @@
 
 A vehicle and a controller process exchange ODOMETRY and HIL_ACTUATOR_CONTROLS over loopback
 UDP in lockstep, both on CPU 0, with the pair's own codec and compiled steps
-(:func:`sitl.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step`) and nothing
+(:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step`) and nothing
 else: no log, no ground stations, no link watch, no resends, blocking sockets. What the real
 pair costs beyond this is the price of those features (and of Python around them); measured in
 the same run as the pair, it is the baseline :mod:`bench_pair` reports the pair against.
@@ -25,9 +25,9 @@ from link import wire
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from runtime.config import RunConfig, load
 from runtime.sim import warm_up
-from sitl.actuators import ActuatorModel, hover_rotors
-from sitl.dynamics import pack
-from sitl.hotstep import advance, step_constants
+from sitl.model.actuators import ActuatorModel, hover_rotors
+from sitl.model.dynamics import pack
+from sitl.model.hotstep import advance, step_constants
 
 
 def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: int) -> None:

@@ -23,14 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from base.loop import ReferenceSample, VehicleState
-from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
 from flightctl.tracker.core import control, initial_memory, step
+from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state
 from logs.writer import TelemetryWriter, run_metadata
 from runtime.config import load
 from runtime.sim import simulate
-from sitl.integrate import propagate, rk4_step
+from sitl.model.integrate import propagate, rk4_step
 
 
 def median_us(fn: Callable[[], object], calls: int, repeats: int) -> float:

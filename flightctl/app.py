@@ -24,9 +24,10 @@ Failsafes (``[failsafe]``, :mod:`runtime.failsafe`):
   SYS_STATUS without the state sensors' health, counted in the report. In real time an armed
   controller then commands :func:`runtime.failsafe.open_loop_hover` (the last command is
   held until then). In lockstep the vehicle waits and simulated time stands still.
-* Assumption 2 (:mod:`flightctl.assumption2`): ``|F|`` of (6) below ``min_thrust_accel_m_s2``
-  is a fault: the tracker does not run and :func:`runtime.failsafe.brake_hover` is commanded
-  on the fresh state until ``|F|`` is back above the margin.
+* Assumption 2 (:mod:`flightctl.tracker.assumption2`): ``|F|`` of (6) below
+  ``min_thrust_accel_m_s2`` is a fault: the tracker does not run and
+  :func:`runtime.failsafe.brake_hover` is commanded on the fresh state until ``|F|`` is back
+  above the margin.
 
 When states come back, or ``|F|`` does, the tracker resumes with its memory: ``q0`` is carried
 to the new thrust direction by parallel transport, which does not depend on the time elapsed
@@ -52,9 +53,8 @@ from typing import Any
 
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
-from flightctl.assumption2 import holds
-from flightctl.params import LATENCY_ESTIMATED, TrackerParams
 from flightctl.tracker import flat
+from flightctl.tracker.assumption2 import holds
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
     Diagnostics,
@@ -65,6 +65,7 @@ from flightctl.tracker.core import (
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
+from flightctl.tracker.params import LATENCY_ESTIMATED, TrackerParams
 from link import signing, wire
 from link.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from link.impair import Impairment

@@ -25,10 +25,10 @@ from flightctl.tracker import law, sampled
 from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
 from runtime.config import RunConfig
-from sitl.actuators import ActuatorModel, actuate, hover_rotors
-from sitl.dynamics import pack
-from sitl.params import VehicleModel
-from sitl.rotors import Rotors
+from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
+from sitl.model.dynamics import pack
+from sitl.model.params import VehicleModel
+from sitl.model.rotors import Rotors
 
 N_OUT = 14
 """Columns of a flight summary row, see :class:`BatchResult`."""

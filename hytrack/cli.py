@@ -31,7 +31,8 @@ if TYPE_CHECKING:
 
 
 COMPENSATION_CHOICES = ("none", "predictive")
-"""``flightctl.params.COMPENSATIONS`` spelt out: that module loads the compiler (tested equal)."""
+"""``flightctl.tracker.params.COMPENSATIONS`` spelt out: that module loads the compiler
+(tested equal)."""
 
 
 def _error(message: str) -> int:

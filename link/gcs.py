@@ -37,7 +37,7 @@ stored is that float32 as a float64 (``0.1`` is stored as ``0.10000000149011612`
 PARAM_VALUE echoed packs to the very bits the ground station sent, and its comparison of the
 echo with the value it wrote succeeds.
 
-A set is validated by building a new :class:`~flightctl.params.TrackerParams` with
+A set is validated by building a new :class:`~flightctl.tracker.params.TrackerParams` with
 :func:`dataclasses.replace`. A refused set (``ConfigError``, a read-only parameter) is answered
 with PARAM_VALUE carrying the unchanged value and a STATUSTEXT with the reason (the
 ``ConfigError`` message, which names the TOML key, e.g. ``tracker.delta``). Because the ranges
@@ -110,7 +110,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common
 
 from base.errors import ConfigError
-from flightctl.params import COMPENSATIONS, JUMP_RULES, TrackerParams
+from flightctl.tracker.params import COMPENSATIONS, JUMP_RULES, TrackerParams
 
 Message = common.MAVLink_message
 """A pymavlink message object (MAVLink 2 dialect ``common``)."""

@@ -1112,7 +1112,8 @@ def home_position(
 
 
 class VehicleLimits(Protocol):
-    """What :meth:`ActuatorScale.from_vehicle` reads (``sitl.params.VehicleParams`` has it)."""
+    """What :meth:`ActuatorScale.from_vehicle` reads (``sitl.model.params.VehicleParams``
+    has it)."""
 
     @property
     def mass_kg(self) -> float: ...

@@ -17,7 +17,8 @@ failsafe_s               0.25     a peer silent this long is lost: the vehicle a
 give_up_s                30.0     vehicle: stop (exit code 3) after this long without an
                                   answer to a new state; in (failsafe_s, 86400]
 min_thrust_accel_m_s2    1.0      Assumption 2 watch: ``|F|`` of (6) below this is a fault
-                                  (:mod:`flightctl.assumption2`); in (0, g - K - max|pd''_z|)
+                                  (:mod:`flightctl.tracker.assumption2`);
+                                  in (0, g - K - max|pd''_z|)
 =======================  =======  ==============================================================
 
 Notes

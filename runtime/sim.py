@@ -18,7 +18,6 @@ from dataclasses import dataclass, field, replace
 
 from base.errors import HytrackError
 from base.quat import IDENTITY
-from flightctl.reference import evaluate as reference_at
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
     Diagnostics,
@@ -30,13 +29,14 @@ from flightctl.tracker.core import (
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
+from flightctl.tracker.reference import evaluate as reference_at
 from logs.writer import TelemetryWriter
 from runtime.config import RunConfig
 from runtime.logsink import RULES, STEP, pack_step
 from runtime.runlog import RecordLog
 from runtime.steplog import StepWriter, log_step
-from sitl.actuators import ActuatorModel, actuate, hover_rotors
-from sitl.dynamics import pack, unpack
+from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
+from sitl.model.dynamics import pack, unpack
 
 
 class NonFiniteCommandError(HytrackError):
@@ -67,7 +67,7 @@ def warm_up(config: RunConfig) -> None:
     in-process simulation's, and the pair's fused steps
     (:func:`flightctl.tracker.flat.controller_step`, :func:`sitl.hotstep.advance`)."""
     from link import wire  # the pair's modules: not imported by an in-process run
-    from sitl.hotstep import advance, step_constants
+    from sitl.model.hotstep import advance, step_constants
 
     # through the wire's float32 round trip: its conversion kernels are loaded too
     result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=True)

@@ -74,9 +74,9 @@ from runtime.process import (
     print_report,
 )
 from runtime.sim import warm_up
-from sitl.actuators import ActuatorModel, actuate, hover_rotors
-from sitl.dynamics import pack, unpack
-from sitl.hotstep import advance, step_constants
+from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
+from sitl.model.dynamics import pack, unpack
+from sitl.model.hotstep import advance, step_constants
 
 log = logging.getLogger(__name__)
 
@@ -162,7 +162,8 @@ class Vehicle:
         self.model = config.vehicle.model()
         self.actuators = ActuatorModel.from_params(config.vehicle)
         self.rotors = hover_rotors(config.vehicle)
-        """Thrust of each rotor [N] (quad-X, :mod:`sitl.rotors`; unused with ideal actuators)."""
+        """Thrust of each rotor [N] (quad-X, :mod:`sitl.model.rotors`; unused with ideal
+        actuators)."""
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
         self.codec = wire.Codec(
             VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
@@ -340,7 +341,7 @@ class Vehicle:
 
     def answers(self) -> list[tuple[int, Controls, bool]]:
         """:meth:`commands` for the lockstep step: ``(time_usec, controls[0..3], armed)``, the
-        controls as sent (:func:`sitl.hotstep.advance` decodes them); same checks, same
+        controls as sent (:func:`sitl.model.hotstep.advance` decodes them); same checks, same
         counts."""
         start = time.perf_counter()
         out = self._received(_controls_of_fields, _controls_of_message)
@@ -412,7 +413,7 @@ class Vehicle:
         (``perf_counter``) it left, or None when the state left what the wire can carry.
 
         The critical path of the lockstep pair, from the command to the state sent, is one
-        compiled call (:func:`sitl.hotstep.advance`: the command's decoding, limits, eq. (2),
+        compiled call (:func:`sitl.model.hotstep.advance`: the command's decoding, limits, eq. (2),
         the wire floats), the divergence check on those floats and the ODOMETRY bytes made
         from them; the standard views and the ground-truth log come after the state has left.
         """

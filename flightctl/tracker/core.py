@@ -29,7 +29,7 @@ from base.vec3 import Vec3
 from flightctl.tracker import law, sampled
 
 if TYPE_CHECKING:
-    from flightctl.params import TrackerParams
+    from flightctl.tracker.params import TrackerParams
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,9 +26,8 @@ import numpy as np
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, sub
-from flightctl import reference
-from flightctl.assumption2 import thrust_accel_norm
-from flightctl.tracker import law, sampled
+from flightctl.tracker import law, reference, sampled
+from flightctl.tracker.assumption2 import thrust_accel_norm
 from flightctl.tracker.core import Command, TrackerMemory
 from flightctl.tracker.gains import gains_from_vector
 

@@ -85,13 +85,12 @@ import numpy as np
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, sub
-from flightctl import reference
-from flightctl.tracker import law
+from flightctl.tracker import law, reference
 from flightctl.tracker.gains import COMPENSATION_NONE, Gains
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from sitl.dynamics import State, pack
-from sitl.integrate import propagate
-from sitl.params import VehicleModel
+from sitl.model.dynamics import State, pack
+from sitl.model.integrate import propagate
+from sitl.model.params import VehicleModel
 
 SETTLED_RAD_S = 0.05
 """A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:

@@ -15,7 +15,7 @@ from base import quat
 from base.loop import Command, VehicleState
 from link import wire
 from logs.reader import read_log
-from sitl.params import VehicleParams
+from sitl.model.params import VehicleParams
 
 SCALE = wire.ActuatorScale.from_vehicle(VehicleParams())
 HOVER_N = VehicleParams().mass_kg * VehicleParams().gravity_m_s2

@@ -347,7 +347,7 @@ def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path)
     """A lost command never hangs lockstep: the vehicle resends its state and counts it."""
     from base.loop import Command
     from link import wire
-    from sitl.params import VehicleParams
+    from sitl.model.params import VehicleParams
 
     base = free_base_port()
     controller = Peer(base + 1, system=1, component=1)

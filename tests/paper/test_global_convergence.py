@@ -21,7 +21,7 @@ from base import quat
 from hytrack.batch import fly_batch, initial_state
 from runtime.config import RunConfig, build, load
 from runtime.sim import simulate
-from sitl.dynamics import pack
+from sitl.model.dynamics import pack
 
 DURATION_S = 60.0
 

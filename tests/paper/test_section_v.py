@@ -5,7 +5,8 @@ Provenance: Casau et al., Section V: gains ``kp = 1, kv = 2, k = 2, Gamma = 20 I
 ``omega(0) = 0``, ``h(0) = 1``. The paper reports a jump at ``t = 0`` (``q1(0) = [-1, 0]`` lies
 in the jump set), ``omega -> omega0`` much faster than ``p -> pd``, ``e3^T omega0 = 0`` and some
 loss of height before convergence (Figs. 1-3). ``K`` and ``delta`` are ours
-(:mod:`flightctl.params`); the tolerances leave margin around the figures measured with them.
+(:mod:`flightctl.tracker.params`); the tolerances leave margin around the figures measured with
+them.
 """
 
 from __future__ import annotations

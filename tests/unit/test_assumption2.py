@@ -13,7 +13,7 @@ import pytest
 from base import quat
 from base.loop import ReferenceSample, VehicleState
 from flightctl.app import Controller, ControllerOptions
-from flightctl.assumption2 import desired_thrust_accel_m_s2, holds
+from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2, holds
 from flightctl.tracker.core import initial_memory, step
 from link import wire
 from link.pair import PairPorts

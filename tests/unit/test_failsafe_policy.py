@@ -17,9 +17,9 @@ from runtime.failsafe import (
     brake_hover,
     open_loop_hover,
 )
-from sitl.dynamics import pack, unpack
-from sitl.integrate import propagate
-from sitl.params import VehicleParams
+from sitl.model.dynamics import pack, unpack
+from sitl.model.integrate import propagate
+from sitl.model.params import VehicleParams
 
 VEHICLE = VehicleParams()
 M, G, J = VEHICLE.mass_kg, VEHICLE.gravity_m_s2, VEHICLE.inertia_kg_m2

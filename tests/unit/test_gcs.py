@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common
 
-from flightctl.params import TrackerParams
+from flightctl.tracker.params import TrackerParams
 from link.gcs import (
     COUNTER_KEYS,
     DEFAULT_CAPABILITIES,

@@ -11,7 +11,7 @@ import struct
 
 from pymavlink.dialects.v20 import common
 
-from flightctl.params import TrackerParams
+from flightctl.tracker.params import TrackerParams
 from link.gcs import COUNTER_KEYS, GroundStationServer
 
 HEADER = struct.Struct("<HBBBBBBI")  # seq, session, opcode, size, req_opcode, burst, pad, offset

@@ -8,10 +8,10 @@ import random
 from base.loop import Command
 from link import wire
 from runtime.config import build, load
-from sitl.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
-from sitl.dynamics import pack, unpack
-from sitl.hotstep import advance, step_constants
-from sitl.integrate import propagate
+from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
+from sitl.model.dynamics import pack, unpack
+from sitl.model.hotstep import advance, step_constants
+from sitl.model.integrate import propagate
 
 
 def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
@@ -83,7 +83,7 @@ def test_advance_with_a_quadx_is_decode_actuate_and_wire_floats() -> None:
 
 def test_the_flat_state_is_the_logged_state_record() -> None:
     """OffloadedWriter.log_state_x(x) writes log_state's record of the same state: the
-    sitl.dynamics layout lists VehicleState's fields in order."""
+    sitl.model.dynamics layout lists VehicleState's fields in order."""
     from base.loop import VehicleState
     from runtime import logsink
 

@@ -10,14 +10,14 @@ CORE = [
     "base/quat.py",
     "base/vec3.py",
     "base/frames.py",
-    "flightctl/reference.py",
-    "flightctl/params.py",
+    "flightctl/tracker/reference.py",
+    "flightctl/tracker/params.py",
     "runtime/telemetry.py",
     *[str(p.relative_to(ROOT)) for p in (ROOT / "flightctl/tracker").glob("*.py")],
-    "sitl/dynamics.py",
-    "sitl/integrate.py",
-    "sitl/actuators.py",
-    "sitl/params.py",
+    "sitl/model/dynamics.py",
+    "sitl/model/integrate.py",
+    "sitl/model/actuators.py",
+    "sitl/model/params.py",
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "numba", "scipy"}
 SHELL_ONLY = {"socket", "time", "signal", "logging", "subprocess", "threading", "asyncio"}

@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 from base.loop import ReferenceSample, VehicleState
-from flightctl.params import TrackerParams
-from flightctl.reference import PaperEllipse
 from flightctl.tracker.core import initial_memory, step
+from flightctl.tracker.params import TrackerParams
+from flightctl.tracker.reference import PaperEllipse
 from logs import schemas
 from logs.reader import read_log
 from logs.writer import TelemetryWriter
@@ -70,7 +70,7 @@ def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tup
         if isinstance(writer, OffloadedWriter):
             writer.log_step(t_us, state, ref, command, applied, diag, "measured")
             writer.log_state(schemas.GROUND_TRUTH, t_us, state)
-            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # sitl.dynamics layout
+            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # sitl.model.dynamics layout
             writer.log_state_x(schemas.VEHICLE_STATE, t_us, x)
         else:
             next_view_us = log_step(

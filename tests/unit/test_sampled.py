@@ -11,8 +11,6 @@ from scipy.integrate import solve_ivp
 from test_wire_fast import random_state
 
 from base.loop import Command, ReferenceSample
-from flightctl.params import COMPENSATIONS
-from flightctl.reference import evaluate
 from flightctl.tracker import law, sampled
 from flightctl.tracker.core import (
     NO_COMMANDS_IN_FLIGHT,
@@ -22,10 +20,12 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
+from flightctl.tracker.params import COMPENSATIONS
+from flightctl.tracker.reference import evaluate
 from hytrack.cli import COMPENSATION_CHOICES
 from runtime.config import build
-from sitl.dynamics import derivative, pack
-from sitl.integrate import propagate
+from sitl.model.dynamics import derivative, pack
+from sitl.model.integrate import propagate
 
 CONFIG = build({})
 GAINS = CONFIG.tracker.gains

@@ -8,12 +8,11 @@ import random
 from test_wire_fast import random_state as random_unit_state
 
 from base.loop import Command, ReferenceSample, VehicleState
-from flightctl import reference
-from flightctl.assumption2 import desired_thrust_accel_m_s2
-from flightctl.reference import evaluate
-from flightctl.tracker import flat
+from flightctl.tracker import flat, reference
+from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2
 from flightctl.tracker.core import SentCommand, control, in_flight_table, initial_memory, step
 from flightctl.tracker.gains import gains_from_vector, gains_vector
+from flightctl.tracker.reference import evaluate
 from runtime.config import build
 from runtime.logsink import step_objects
 

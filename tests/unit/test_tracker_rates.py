@@ -13,11 +13,11 @@ import pytest
 
 from base import quat
 from base.vec3 import E3
-from flightctl.reference import evaluate as reference_at
 from flightctl.tracker import law
+from flightctl.tracker.reference import evaluate as reference_at
 from runtime.config import RunConfig, load
 from runtime.sim import simulate
-from sitl.dynamics import derivative, pack, unpack
+from sitl.model.dynamics import derivative, pack, unpack
 
 
 @pytest.fixture(scope="module")

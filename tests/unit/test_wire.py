@@ -559,7 +559,7 @@ def test_command_ack_autopilot_version_timesync() -> None:
 
 
 def test_actuator_scale_from_vehicle() -> None:
-    from sitl.params import VehicleParams
+    from sitl.model.params import VehicleParams
 
     limited = VehicleParams(max_thrust_n=28.0, max_torque_nm=(0.4, 0.4, 0.1))
     assert wire.ActuatorScale.from_vehicle(limited) == wire.ActuatorScale(28.0, (0.4, 0.4, 0.1))

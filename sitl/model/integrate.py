@@ -1,7 +1,7 @@
 """Time integration of eq. (2): classic fourth-order Runge-Kutta with quaternion renormalization.
 
-:func:`rk4_step` advances the state of :mod:`sitl.dynamics` by one physics step with thrust and
-torque held constant over the step (zero-order hold, as the actuators deliver them);
+:func:`rk4_step` advances the state of :mod:`sitl.model.dynamics` by one physics step with thrust
+and torque held constant over the step (zero-order hold, as the actuators deliver them);
 :func:`propagate` does ``n_steps`` of them, i.e. one controller period at the physics rate, with
 no Python in between.
 
@@ -42,8 +42,8 @@ from __future__ import annotations
 from base import quat
 from base._jit import kernel
 from base.vec3 import Vec3
-from sitl.dynamics import State, derivative, pack, unpack
-from sitl.params import VehicleModel
+from sitl.model.dynamics import State, derivative, pack, unpack
+from sitl.model.params import VehicleModel
 
 
 @kernel
@@ -102,14 +102,14 @@ def rk4_step(
     Parameters
     ----------
     x
-        State ``(p_w, v_w, q_wb, omega_b)`` (:mod:`sitl.dynamics`), ``q_wb`` of unit norm.
+        State ``(p_w, v_w, q_wb, omega_b)`` (:mod:`sitl.model.dynamics`), ``q_wb`` of unit norm.
     thrust_n
         Collective thrust ``T`` along body ``+e3`` over the step, N. Must be finite: commands
-        pass :func:`sitl.actuators.apply_limits` first.
+        pass :func:`sitl.model.actuators.apply_limits` first.
     torque_b_nm
         Body torque ``M`` over the step, body axes, N m; finite.
     model
-        Constants of eq. (2) (:meth:`sitl.params.VehicleParams.model`).
+        Constants of eq. (2) (:meth:`sitl.model.params.VehicleParams.model`).
     dt_s
         Step length, s.
 

@@ -37,7 +37,7 @@ from base import quat, vec3
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import E3, Vec3
-from sitl.params import VehicleModel
+from sitl.model.params import VehicleModel
 
 State = tuple[
     float, float, float, float, float, float, float, float, float, float, float, float, float
@@ -124,7 +124,7 @@ def derivative(x: State, thrust_n: float, torque_b_nm: Vec3, model: VehicleModel
     torque_b_nm
         Body torque ``M``, body axes, N m.
     model
-        ``m``, ``J``, ``J^-1``, ``g`` (:meth:`sitl.params.VehicleParams.model`).
+        ``m``, ``J``, ``J^-1``, ``g`` (:meth:`sitl.model.params.VehicleParams.model`).
 
     Returns
     -------

@@ -30,10 +30,10 @@ from typing import NamedTuple
 from base import vec3
 from base._jit import kernel
 from base.vec3 import Vec3
-from sitl.dynamics import State
-from sitl.integrate import propagate
-from sitl.params import VehicleModel, VehicleParams
-from sitl.rotors import QuadX, Rotors, lag, mix, wrench
+from sitl.model.dynamics import State
+from sitl.model.integrate import propagate
+from sitl.model.params import VehicleModel, VehicleParams
+from sitl.model.rotors import QuadX, Rotors, lag, mix, wrench
 
 NO_LIMIT = math.inf
 """The kernel's value for an absent limit."""

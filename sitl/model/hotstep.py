@@ -23,10 +23,10 @@ import numpy as np
 from base._jit import kernel
 from base.vec3 import Vec3
 from link.wire import ActuatorScale, command_of_controls, state_to_wire_floats
-from sitl.actuators import ActuatorLimits, ActuatorModel, actuate
-from sitl.dynamics import State, unpack
-from sitl.params import VehicleModel
-from sitl.rotors import QuadX, Rotors
+from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate
+from sitl.model.dynamics import State, unpack
+from sitl.model.params import VehicleModel
+from sitl.model.rotors import QuadX, Rotors
 
 WireFloats = tuple[
     float, float, float, float, float, float, float, float, float, float, float, float, float

@@ -29,7 +29,7 @@ from base.validation import (
     vector3,
 )
 from base.vec3 import Mat3, Vec3
-from sitl.rotors import QuadX
+from sitl.model.rotors import QuadX
 
 ACTUATORS = ("ideal", "quadx")
 """``vehicle.actuators``: applied as commanded, or a quad-X rotor set (:mod:`sitl.rotors`)."""

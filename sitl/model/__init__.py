@@ -1,0 +1,16 @@
+"""The vehicle model: the rigid body of eq. (2) of Casau et al., its actuators, its hot step.
+
+* :mod:`sitl.model.params`: :class:`~sitl.model.params.VehicleParams` (mass, inertia, gravity,
+  physics rate, actuator limits; the ``[vehicle]`` TOML table) and the kernel-side
+  :class:`~sitl.model.params.VehicleModel`.
+* :mod:`sitl.model.dynamics`: the state layout and the right-hand side of eq. (2).
+* :mod:`sitl.model.integrate`: RK4 steps with zero-order-hold inputs and quaternion
+  renormalization.
+* :mod:`sitl.model.rotors`, :mod:`sitl.model.actuators`: ideal actuators with their limits, or a
+  quad-X rotor set behind its mixer and motors.
+* :mod:`sitl.model.hotstep`: the vehicle process's step as one compiled call.
+
+Frames are the paper's: world z-up, thrust along body ``+z``; NED/FRD conversion happens at the
+MAVLink boundary (:mod:`link`). The controller's prediction (:mod:`flightctl.tracker.sampled`)
+flies the same eq. (2), so the model sits below the tracker.
+"""
