@@ -52,6 +52,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
+from base.version import __version__
 from ground.monitor import Address, Monitor, UsageError
 from ground.web_model import History, columns, status
 
@@ -140,8 +141,6 @@ class WebView:
 
     # -- what the pages get -----------------------------------------------------------------
     def info(self) -> dict[str, Any]:
-        from hytrack import __version__
-
         return {
             "version": __version__,
             "listen": list(self.monitor.listen),

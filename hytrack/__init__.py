@@ -1,3 +1,5 @@
-"""hytrack: the command line and the pieces that join the vehicle and the controller."""
+"""hytrack: the command line and the launcher of the processes (docs/architecture.md)."""
 
-__version__ = "0.1.0"
+from base.version import __version__
+
+__all__ = ["__version__"]
