@@ -21,7 +21,8 @@ from base.quat import IDENTITY
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.gains import gains_vector
-from link import wire
+from link import actuator_controls, odometry
+from link.codec import Codec
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from runtime.config import RunConfig, load
 from runtime.sim import warm_up
@@ -31,10 +32,8 @@ from sitl.model.hotstep import advance, step_constants
 
 
 def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: int) -> None:
-    codec = wire.Codec(
-        CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID)
-    )
-    scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+    codec = Codec(CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID))
+    scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
     gains = gains_vector(config.tracker.gains)
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     margin = config.failsafe.min_thrust_accel_m_s2
@@ -42,7 +41,7 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
     for _ in range(steps + 1):
         frames = codec.parse_hot_frames(sock.recv(2048))
         assert frames is not None
-        t_us, s = wire.state_from_odometry_fields(frames[0][1])
+        t_us, s = odometry.state_from_odometry_fields(frames[0][1])
         _, r = flat.controller_step(
             s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains,
             margin, 0.0, NO_COMMANDS_IN_FLIGHT,
@@ -68,15 +67,16 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
             os._exit(0)
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
+        v.model(),
+        actuator_controls.ActuatorScale.from_vehicle(v),
+        ActuatorModel.from_params(v),
+        v.physics_dt_s,
     )
     rotors = hover_rotors(v)
-    codec = wire.Codec(
-        VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
-    )
+    codec = Codec(VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID))
     ic = config.initial
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
-    floats = wire.state_to_wire_floats(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+    floats = odometry.state_to_wire_floats(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     controller = c_sock.getsockname()
     period_us = config.control_period_us
     start = time.perf_counter()
@@ -85,7 +85,7 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
         hot = codec.parse_hot(v_sock.recv(2048))
         assert hot is not None
         if k < steps:
-            controls = wire.controls_from_actuator_fields(hot[1])[1]
+            controls = actuator_controls.controls_from_actuator_fields(hot[1])[1]
             x, rotors, floats, _ = advance(x, rotors, controls, constants, config.substeps)
     wall = time.perf_counter() - start
     os.waitpid(pid, 0)

@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from link import wire
+from link.codec import Codec
 from link.udp import UdpEndpoint, free_base_port, free_port, wait_readable
 
 CONVERGED_M = 0.01
@@ -73,7 +73,7 @@ class SimClock:
 
     def __init__(self) -> None:
         self.endpoint = UdpEndpoint(port=free_port())
-        self.codec = wire.Codec(255, 190)
+        self.codec = Codec(255, 190)
         self.t_s = 0.0
 
     @property

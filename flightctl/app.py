@@ -66,7 +66,8 @@ from flightctl.tracker.core import (
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.params import LATENCY_ESTIMATED, TrackerParams
-from link import signing, wire
+from link import actuator_controls, ids, messages, odometry, rejections, signing
+from link.codec import Codec
 from link.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from link.impair import Impairment
 from link.latency import REQUEST_INTERVAL_S, LatencyEstimator, on_grid
@@ -138,7 +139,7 @@ class ControllerReport:
     duplicate_states: int = 0
     rejected_states: int = 0
     rejections: dict[str, int] = field(default_factory=dict)
-    """What the vehicle link refused, by reason (``link.wire.REJECT_REASONS``)."""
+    """What the vehicle link refused, by reason (``link.rejections.REJECT_REASONS``)."""
     gcs_rejections: dict[str, int] = field(default_factory=dict)
     """What the ground-station link refused, by reason (with signing: ``unsigned``,
     ``bad_signature``, ``replay`` too)."""
@@ -185,11 +186,11 @@ class Controller:
         self.config = config
         self.options = options
         self.params: TrackerParams = config.tracker
-        self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
-        self.codec = wire.Codec(
+        self.scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
+        self.codec = Codec(
             CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID)
         )
-        self.gcs_codec = wire.Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
+        self.gcs_codec = Codec(CONTROLLER_SYSID, CONTROLLER_COMPID)
         self.rejections = RejectionCounter(self.codec, interval_s=REJECTIONS_LOG_S)
         self.gate: signing.SignatureGate | None = None
         if options.signing_key is not None:
@@ -254,7 +255,7 @@ class Controller:
             self.params,
             on_arm=self._on_arm,
             on_params=self._on_params,
-            rates_hz={**DEFAULT_RATES_HZ, wire.HOME_POSITION_ID: 0.2},
+            rates_hz={**DEFAULT_RATES_HZ, ids.HOME_POSITION_ID: 0.2},
         )
         if options.arm_on_start:
             self.armed = True
@@ -482,7 +483,7 @@ class Controller:
         self._timesync_sent[ts1] = None
         while len(self._timesync_sent) > TIMESYNC_PENDING_KEPT:
             del self._timesync_sent[next(iter(self._timesync_sent))]
-        self.link.send(self.codec.pack(wire.timesync_request(ts1)), self.vehicle_addr)
+        self.link.send(self.codec.pack(messages.timesync_request(ts1)), self.vehicle_addr)
 
     def _timesync_answer(self, msg: Any, received_s: float) -> None:
         """The vehicle's answer: its simulated time ``tc1`` against our ``ts1``."""
@@ -537,16 +538,16 @@ class Controller:
             hot = self.codec.parse_hot_frames(data)  # the usual datagrams: no message objects
             if hot is not None:
                 for msg_id, fields in hot:  # the standard views ATTITUDE_QUATERNION, ...: not used
-                    if msg_id == wire.ODOMETRY_ID:
-                        self._take_state(states, wire.state_from_odometry_fields, fields)
+                    if msg_id == ids.ODOMETRY_ID:
+                        self._take_state(states, odometry.state_from_odometry_fields, fields)
                 continue
             for msg in self.codec.parse(data):
-                if msg.get_msgId() == wire.HEARTBEAT_ID:
+                if msg.get_msgId() == ids.HEARTBEAT_ID:
                     self._vehicle_heartbeat(msg)
-                if msg.get_msgId() == wire.TIMESYNC_ID and msg.tc1 != 0:
+                if msg.get_msgId() == ids.TIMESYNC_ID and msg.tc1 != 0:
                     self._timesync_answer(msg, time.perf_counter())
-                if msg.get_msgId() == wire.ODOMETRY_ID:
-                    self._take_state(states, wire.state_from_odometry, msg)
+                if msg.get_msgId() == ids.ODOMETRY_ID:
+                    self._take_state(states, odometry.state_from_odometry, msg)
         self.report.time_wire_s += time.perf_counter() - start
         return states
 
@@ -578,7 +579,7 @@ class Controller:
         """Append the decoded state, or count its refusal (reported rate-limited)."""
         try:
             states.append(decode(source))
-        except wire.WireError as exc:
+        except rejections.WireError as exc:
             self.report.rejected_states += 1
             self.rejections.refuse(exc)
 
@@ -588,7 +589,7 @@ class Controller:
 
     def _vehicle_heartbeat(self, msg: Any) -> None:
         """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
-        if msg.system_status == wire.MAV_STATE_POWEROFF:
+        if msg.system_status == ids.MAV_STATE_POWEROFF:
             self._vehicle_said_goodbye = True
 
     def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
@@ -612,7 +613,7 @@ class Controller:
             self.gcs.send(data, peer)
 
     def _statustext(self, text: str, severity: int = 6) -> None:
-        for msg in wire.statustext(severity, text):
+        for msg in messages.statustext(severity, text):
             self._gcs_send(msg)
 
     def _event(self, event: str, detail: str) -> None:
@@ -675,55 +676,57 @@ class Controller:
 
     def system_status(self) -> int:
         if self.vehicle_watch.finished:
-            return wire.MAV_STATE_STANDBY
+            return ids.MAV_STATE_STANDBY
         if not self.vehicle_connected:
-            return wire.MAV_STATE_BOOT if self.last_state is None else wire.MAV_STATE_CRITICAL
+            return ids.MAV_STATE_BOOT if self.last_state is None else ids.MAV_STATE_CRITICAL
         if self.assumption2_fault or self.failsafe_since is not None:
-            return wire.MAV_STATE_CRITICAL
-        return wire.MAV_STATE_ACTIVE if self.armed else wire.MAV_STATE_STANDBY
+            return ids.MAV_STATE_CRITICAL
+        return ids.MAV_STATE_ACTIVE if self.armed else ids.MAV_STATE_STANDBY
 
     def _telemetry(self, msg_id: int, now: float) -> Any:
         ms = int((now - self.boot) * 1000)
-        if msg_id == wire.HEARTBEAT_ID:
-            return wire.heartbeat(self.armed, self.system_status(), 0)
-        if msg_id == wire.SYS_STATUS_ID:
-            return wire.sys_status(
+        if msg_id == ids.HEARTBEAT_ID:
+            return messages.heartbeat(self.armed, self.system_status(), 0)
+        if msg_id == ids.SYS_STATUS_ID:
+            return messages.sys_status(
                 healthy=self.vehicle_connected,
                 drop_rate_comm_cpct=self.drop_rate_comm_cpct,
                 errors_comm=self.errors_comm,
             )
         origin = self.options.origin
-        if msg_id == wire.HOME_POSITION_ID:
-            return wire.home_position(origin.lat_deg, origin.lon_deg, origin.alt_m)
+        if msg_id == ids.HOME_POSITION_ID:
+            return messages.home_position(origin.lat_deg, origin.lon_deg, origin.alt_m)
         state, diag, ref = self.last_state, self.last_diag, self.last_ref
         if state is None:
             return None
-        if msg_id == wire.GLOBAL_POSITION_INT_ID:
-            return wire.global_position_int(ms, state, origin.lat_deg, origin.lon_deg, origin.alt_m)
-        if msg_id == wire.ATTITUDE_ID:
-            return wire.attitude(ms, state)
-        if msg_id == wire.ATTITUDE_QUATERNION_ID:
-            return wire.attitude_quaternion(ms, state)
-        if msg_id == wire.LOCAL_POSITION_NED_ID:
-            return wire.local_position_ned(ms, state)
+        if msg_id == ids.GLOBAL_POSITION_INT_ID:
+            return messages.global_position_int(
+                ms, state, origin.lat_deg, origin.lon_deg, origin.alt_m
+            )
+        if msg_id == ids.ATTITUDE_ID:
+            return messages.attitude(ms, state)
+        if msg_id == ids.ATTITUDE_QUATERNION_ID:
+            return messages.attitude_quaternion(ms, state)
+        if msg_id == ids.LOCAL_POSITION_NED_ID:
+            return messages.local_position_ned(ms, state)
         if diag is None or ref is None:
             return None
-        if msg_id == wire.POSITION_TARGET_LOCAL_NED_ID:
-            return wire.position_target_local_ned(ms, ref)
-        if msg_id == wire.ATTITUDE_TARGET_ID:
-            return wire.attitude_target(
+        if msg_id == ids.POSITION_TARGET_LOCAL_NED_ID:
+            return messages.position_target_local_ned(ms, ref)
+        if msg_id == ids.ATTITUDE_TARGET_ID:
+            return messages.attitude_target(
                 ms, diag.q0_wb, diag.omega0_b, diag.T0_n / self.scale.thrust_scale_n
             )
-        if msg_id == wire.NAMED_VALUE_FLOAT_ID:
+        if msg_id == ids.NAMED_VALUE_FLOAT_ID:
             return [
-                wire.named_value_float(ms, "t", (self.last_t_us or 0) / 1e6),
-                wire.named_value_float(ms, "h", float(diag.h)),
-                wire.named_value_float(ms, "V2", diag.V2),
-                wire.named_value_float(ms, "jumps", float(self.report.jumps)),
-                wire.named_value_float(ms, "pos_err", diag.position_error_m),
-                wire.named_value_float(ms, "w_err", diag.omega_error_rad_s),
-                wire.named_value_float(ms, "latency", diag.latency_s),
-                wire.named_value_float(ms, "horizon", diag.horizon_s),
+                messages.named_value_float(ms, "t", (self.last_t_us or 0) / 1e6),
+                messages.named_value_float(ms, "h", float(diag.h)),
+                messages.named_value_float(ms, "V2", diag.V2),
+                messages.named_value_float(ms, "jumps", float(self.report.jumps)),
+                messages.named_value_float(ms, "pos_err", diag.position_error_m),
+                messages.named_value_float(ms, "w_err", diag.omega_error_rad_s),
+                messages.named_value_float(ms, "latency", diag.latency_s),
+                messages.named_value_float(ms, "horizon", diag.horizon_s),
             ]
         return None
 

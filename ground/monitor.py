@@ -8,7 +8,7 @@ by default ``127.0.0.1:14602``). The controller streams to every ground station 
 that port, so any listening port works, and the one given to ``--gcs-out-port`` gets no
 duplicates (the controller keeps one peer per address).
 
-Datagrams are parsed by :class:`link.wire.Codec` into a :class:`ground.telemetry.GroundState`;
+Datagrams are parsed by :class:`link.codec.Codec` into a :class:`ground.telemetry.GroundState`;
 :func:`render` draws that state with rich, and :class:`rich.live.Live` shows it about
 :data:`RENDER_HZ` times a second.
 
@@ -45,7 +45,8 @@ from rich.table import Table
 from rich.text import Text
 
 from ground.telemetry import GroundState, LinkState, mav_state_name, severity_name
-from link import wire
+from link import ids, messages
+from link.codec import Codec
 
 __all__ = [
     "DEFAULT_CONNECT",
@@ -122,7 +123,7 @@ class Monitor:
         self.sock.setblocking(False)
         self.listen: Address = self.sock.getsockname()[:2]
         self.controller = controller
-        self.codec = wire.Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self.codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
         self.state = GroundState()
         self.started_s = time.monotonic()
         self.send_errors = 0
@@ -143,14 +144,14 @@ class Monitor:
     def heartbeat_due(self, now_s: float) -> None:
         """Send our GCS HEARTBEAT when a period has passed."""
         if now_s >= self._next_heartbeat_s:
-            self.send(wire.gcs_heartbeat())
+            self.send(messages.gcs_heartbeat())
             self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
 
     def arm(self, arm: bool, now_s: float) -> None:
         """COMMAND_LONG 400 (arm or disarm) to the controller; the ack lands in the state."""
         label = "arm" if arm else "disarm"
-        self.state.command_sent(wire.MAV_CMD_COMPONENT_ARM_DISARM, label, now_s)
-        self.send(wire.arm_command(arm))
+        self.state.command_sent(ids.MAV_CMD_COMPONENT_ARM_DISARM, label, now_s)
+        self.send(messages.arm_command(arm))
 
     def receive(self, limit: int = 512) -> int:
         """Parse every waiting datagram into the state (at most ``limit``); how many."""

@@ -1,7 +1,7 @@
 """What a ground station knows about the controller, from the MAVLink messages it received.
 
 :class:`GroundState` is the pure model behind ``hytrack ground``: the monitor's shell owns the
-socket, the keyboard and the clock, parses datagrams with :class:`link.wire.Codec` and
+socket, the keyboard and the clock, parses datagrams with :class:`link.codec.Codec` and
 passes each message in with the time it arrived (``now_s``, any monotonic clock [s]). Nothing
 here reads a clock or touches a socket, so the tests feed synthetic messages and times.
 
@@ -62,12 +62,11 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from pymavlink.dialects.v20 import common as ml
-
 from base import quat
 from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
 from base.quat import Quat
 from base.vec3 import Vec3
+from link import ids
 
 __all__ = [
     "CONTROLLER",
@@ -83,7 +82,7 @@ __all__ = [
     "severity_name",
 ]
 
-CONTROLLER: tuple[int, int] = (1, ml.MAV_COMP_ID_AUTOPILOT1)
+CONTROLLER: tuple[int, int] = (1, ids.CONTROLLER_COMPONENT_ID)
 """(sysid, compid) of the vehicle a ground station follows: the controller."""
 LINK_TIMEOUT_S = 3.0
 """Without a HEARTBEAT from :data:`CONTROLLER` for this long [s] the link is lost."""
@@ -99,10 +98,10 @@ _STATUSTEXT_LEN = 50
 
 
 def _enum_name(enum: str, value: int, prefix: str) -> str:
-    entry = ml.enums.get(enum, {}).get(value)
-    if entry is None:
+    name = ids.enum_name(enum, value)
+    if name is None:
         return str(value)
-    return entry.name.removeprefix(prefix)
+    return name.removeprefix(prefix)
 
 
 def mav_state_name(value: int) -> str:
@@ -261,7 +260,7 @@ class GroundState:
         self._was_up = True
         self.base_mode = int(msg.base_mode)
         self.custom_mode = int(msg.custom_mode)
-        self.armed = bool(msg.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+        self.armed = bool(msg.base_mode & ids.MAV_MODE_FLAG_SAFETY_ARMED)
         self.system_status = int(msg.system_status)
 
     def _on_sys_status(self, msg: Any, now_s: float) -> None:

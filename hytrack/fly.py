@@ -40,7 +40,8 @@ from typing import Any
 
 from base.errors import HytrackError
 from hytrack.progress import LiveFigures, PairProgress
-from link import signing, wire
+from link import ids, messages, signing
+from link.codec import Codec
 from link.impair import Impairment
 from link.pair import GeodeticOrigin, PairPorts
 from link.udp import UdpEndpoint
@@ -228,7 +229,7 @@ class GroundLink:
     def __init__(self, ports: PairPorts, signing_key: bytes | None = None) -> None:
         self.endpoint = UdpEndpoint(ports.host, 0)
         self.controller = (ports.host, ports.gcs)
-        self.codec = wire.Codec(255, 190)  # a ground station's ids
+        self.codec = Codec(255, 190)  # a ground station's ids
         if signing_key is not None:
             self.codec.sign_outgoing(
                 signing_key, link_id=1, timestamp=signing.timestamp_now(time.time())
@@ -241,7 +242,7 @@ class GroundLink:
     def poll(self, timeout_s: float) -> None:
         now = time.monotonic()
         if now - self._sent_heartbeat >= 1.0:
-            self.endpoint.send(self.codec.pack(wire.gcs_heartbeat()), self.controller)
+            self.endpoint.send(self.codec.pack(messages.gcs_heartbeat()), self.controller)
             self._sent_heartbeat = now
         ready, _, _ = select.select([self.endpoint], [], [], timeout_s)
         if not ready:
@@ -261,25 +262,25 @@ class GroundLink:
         the launcher learns that the vehicle link is up within a poll, not up to a second
         later."""
         self.endpoint.send(
-            self.codec.pack(wire.request_message_command(wire.HEARTBEAT_ID)), self.controller
+            self.codec.pack(messages.request_message_command(ids.HEARTBEAT_ID)), self.controller
         )
 
     def vehicle_link_up(self) -> bool:
         hb = self.last_heartbeat
         return hb is not None and hb.system_status in (  # type: ignore[attr-defined]
-            wire.MAV_STATE_STANDBY,
-            wire.MAV_STATE_ACTIVE,
+            ids.MAV_STATE_STANDBY,
+            ids.MAV_STATE_ACTIVE,
         )
 
     def arm(self) -> bool:
         self.acks.clear()
-        self.endpoint.send(self.codec.pack(wire.arm_command(True)), self.controller)
+        self.endpoint.send(self.codec.pack(messages.arm_command(True)), self.controller)
         deadline = time.monotonic() + 1.0
         while time.monotonic() < deadline:
             self.poll(0.05)
             for ack in self.acks:
-                if ack.command == wire.MAV_CMD_COMPONENT_ARM_DISARM:  # type: ignore[attr-defined]
-                    return ack.result == wire.MAV_RESULT_ACCEPTED  # type: ignore[attr-defined]
+                if ack.command == ids.MAV_CMD_COMPONENT_ARM_DISARM:  # type: ignore[attr-defined]
+                    return ack.result == ids.MAV_RESULT_ACCEPTED  # type: ignore[attr-defined]
         return False
 
     def close(self) -> None:

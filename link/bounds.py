@@ -1,9 +1,9 @@
 """The largest state the pair's state message carries, in one place.
 
-The controller's ODOMETRY decoder (:mod:`link.wire`) refuses a state beyond these, and
+The controller's ODOMETRY decoder (:mod:`link.odometry`) refuses a state beyond these, and
 loading a configuration refuses an initial state beyond them (:mod:`runtime.config`), so a
 flight cannot start from a state its own controller would refuse. Apart from
-:mod:`link.wire` so that loading a configuration does not import the MAVLink stack.
+:mod:`link.odometry` so that loading a configuration does not import the MAVLink stack.
 """
 
 from __future__ import annotations

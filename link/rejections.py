@@ -5,8 +5,8 @@ one integer increment, and the counters are reported (MCAP ``/link`` event, STAT
 most once per interval of wall time, and only when they changed.
 
 The frame-level counts (``bad_frame``, ``unknown_id``, ``wrong_source``) live in the
-:class:`~link.wire.Codec` as plain ``int`` attributes, so its hot path only adds; the
-value-level ones (a :class:`~link.wire.WireError`'s ``reason``) and any the shell adds
+:class:`~link.codec.Codec` as plain ``int`` attributes, so its hot path only adds; the
+value-level ones (a :class:`WireError`'s ``reason``) and any the shell adds
 (e.g. the signing refusals of the ground-station link) are counted here.
 """
 
@@ -16,14 +16,49 @@ import math
 from collections.abc import Iterable
 from typing import Protocol
 
-from link.wire import REJECT_REASONS, WireError
+
+class WireError(ValueError):
+    """A message that cannot be encoded, or a received one that must not be trusted.
+
+    The message says why (wrong frame, non-finite field, quaternion norm, ...); ``reason`` is
+    one of :data:`REJECT_REASONS` (for the per-reason rejection counters of the shells).
+    """
+
+    def __init__(self, message: str, reason: str = "bad_field") -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+REJECT_REASONS: tuple[str, ...] = (
+    "bad_frame",
+    "unknown_id",
+    "wrong_source",
+    "nonfinite",
+    "out_of_range",
+    "quaternion",
+    "bad_field",
+)
+"""Why a received datagram or message is dropped, as counted by the process shells:
+
+* ``bad_frame``: not MAVLink 2, a bad CRC, length or flags, a frame cut off by the datagram's
+  end (:attr:`Codec.bad_frames`);
+* ``unknown_id``: a well-formed frame of a message id outside the common dialect
+  (:attr:`Codec.unknown_frames`);
+* ``wrong_source``: a valid frame from a system/component other than the peer's
+  (:attr:`Codec.wrong_source`);
+* ``nonfinite``: a NaN or infinite state or command field;
+* ``out_of_range``: a finite but absurd value (:data:`MAX_POSITION_M`, ...);
+* ``quaternion``: a quaternion norm off by more than :data:`QUAT_NORM_TOLERANCE`;
+* ``bad_field``: another field the decoder refuses (``frame_id``, ...).
+"""
+
 
 _FRAME_REASONS = ("bad_frame", "unknown_id", "wrong_source")
 _VALUE_REASONS = tuple(r for r in REJECT_REASONS if r not in _FRAME_REASONS)
 
 
 class FrameCounters(Protocol):
-    """What :class:`RejectionCounter` reads from a codec (``wire.Codec`` has it)."""
+    """What :class:`RejectionCounter` reads from a codec (``link.codec.Codec`` has it)."""
 
     def rejected(self) -> dict[str, int]: ...
 
@@ -34,7 +69,7 @@ class RejectionCounter:
     Parameters
     ----------
     codec
-        The link's codec (its :meth:`~link.wire.Codec.rejected` counters).
+        The link's codec (its :meth:`~link.codec.Codec.rejected` counters).
     extra_reasons
         More reason keys the shell counts with :meth:`count` (all start at 0).
     interval_s

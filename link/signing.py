@@ -1,7 +1,7 @@
 """MAVLink 2 message signing on the ground-station link: the key file and the incoming check.
 
 With a key (``hytrack ctl/fly --signing-key FILE``) the controller signs everything it sends
-to ground stations (pymavlink's signing, set up by :meth:`link.wire.Codec.sign_outgoing`)
+to ground stations (pymavlink's signing, set up by :meth:`link.codec.Codec.sign_outgoing`)
 and checks what it receives with :class:`SignatureGate`:
 
 * a message whose signature does not verify with the key is refused (``bad_signature``);

@@ -23,7 +23,7 @@ it is armed again (at tens of times real time, a second's disarm from a ground s
 otherwise drop the vehicle for a minute of simulated time). In real time a disarmed vehicle
 gets zero thrust and falls, as a real one would.
 
-A state that leaves what the wire can carry (non-finite, or beyond ``wire.MAX_POSITION_M``,
+A state that leaves what the wire can carry (non-finite, or beyond ``bounds.MAX_POSITION_M``,
 ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S``: a simulation blown up) ends the run with a message and
 exit code 4.
 
@@ -50,7 +50,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from base.loop import Command, VehicleState
-from link import wire
+from link import actuator_controls, ids, messages, odometry, rejections
+from link.codec import Codec
 from link.impair import Impairment
 from link.pair import (
     CONTROLLER_COMPID,
@@ -93,8 +94,8 @@ Controls = tuple[float, float, float, float]
 """HIL_ACTUATOR_CONTROLS ``controls[0..3]`` as sent (thrust, torque FRD, over their scales)."""
 A = TypeVar("A")
 T = TypeVar("T")
-Decoder = Callable[[A, wire.ActuatorScale], tuple[int, T, bool, bool]]
-"""A command decoder of :mod:`link.wire`: ``(time_usec, command, armed, lockstep)``."""
+Decoder = Callable[[A, actuator_controls.ActuatorScale], tuple[int, T, bool, bool]]
+"""A command decoder of :mod:`link.actuator_controls`: ``(time_usec, command, armed, lockstep)``."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +119,7 @@ class VehicleReport:
     rejected_commands: int = 0
     bad_frames: int = 0
     rejections: dict[str, int] = field(default_factory=dict)
-    """What the link refused, by reason (``link.wire.REJECT_REASONS``)."""
+    """What the link refused, by reason (``link.rejections.REJECT_REASONS``)."""
     overruns: int = 0
     latencies_s: list[float] = field(default_factory=list)
     timesync_answers: int = 0
@@ -164,8 +165,8 @@ class Vehicle:
         self.rotors = hover_rotors(config.vehicle)
         """Thrust of each rotor [N] (quad-X, :mod:`sitl.model.rotors`; unused with ideal
         actuators)."""
-        self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
-        self.codec = wire.Codec(
+        self.scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
+        self.codec = Codec(
             VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
         )
         self.rejections = RejectionCounter(self.codec)
@@ -225,16 +226,16 @@ class Vehicle:
         if self.k % STANDARD_VIEW_EVERY == 0:
             ms = self.t_us // 1000
             state = self.state()
-            data = self.codec.pack(wire.attitude_quaternion(ms, state))
-            data += self.codec.pack(wire.local_position_ned(ms, state))
+            data = self.codec.pack(messages.attitude_quaternion(ms, state))
+            data += self.codec.pack(messages.local_position_ned(ms, state))
             self.endpoint.send(data, self.controller)
 
     def heartbeat(self, now: float) -> None:
         """A HEARTBEAT every wall second, and with it the rejection counters if they changed."""
         if now - self._last_heartbeat >= 1.0:
             lost = self.failsafe_since is not None or self.controller_watch.lost
-            status = wire.MAV_STATE_CRITICAL if lost else wire.MAV_STATE_ACTIVE
-            self.endpoint.send(self.codec.pack(wire.vehicle_heartbeat(status)), self.controller)
+            status = ids.MAV_STATE_CRITICAL if lost else ids.MAV_STATE_ACTIVE
+            self.endpoint.send(self.codec.pack(messages.vehicle_heartbeat(status)), self.controller)
             self._last_heartbeat = now
             self.log_rejections(now)
 
@@ -246,7 +247,7 @@ class Vehicle:
 
     def statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT on this process's link (to the controller's port)."""
-        for msg in wire.statustext(severity, text):
+        for msg in messages.statustext(severity, text):
             self.endpoint.send(self.codec.pack(msg), self.controller)
 
     # -- failsafe ----------------------------------------------------------------------------
@@ -315,7 +316,7 @@ class Vehicle:
     def _goodbye(self) -> None:
         """The flight is over (or stopped): say so, so the silence is not taken for a loss
         (three copies: a lossy link may drop one)."""
-        goodbye = self.codec.pack(wire.vehicle_heartbeat(wire.MAV_STATE_POWEROFF))
+        goodbye = self.codec.pack(messages.vehicle_heartbeat(ids.MAV_STATE_POWEROFF))
         for _ in range(3):
             self.endpoint.send(goodbye, self.controller)
 
@@ -335,7 +336,10 @@ class Vehicle:
         what it drops. Both decoders make the same checks and refusals.
         """
         start = time.perf_counter()
-        out = self._received(wire.command_from_actuator_fields, wire.command_from_actuator_controls)
+        out = self._received(
+            actuator_controls.command_from_actuator_fields,
+            actuator_controls.command_from_actuator_controls,
+        )
         self.report.time_wire_s += time.perf_counter() - start
         return out
 
@@ -359,13 +363,13 @@ class Vehicle:
         for data, _ in self.turnstile.receive():
             hot = codec.parse_hot(data)
             if hot is not None:
-                if hot[0] == wire.HIL_ACTUATOR_CONTROLS_ID:
+                if hot[0] == ids.HIL_ACTUATOR_CONTROLS_ID:
                     self._take(out, hot_decode, hot[1])
                 continue  # a lone ODOMETRY frame: not for the vehicle, as below
             for msg in codec.parse(data):
-                if msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
+                if msg.get_msgId() == ids.HIL_ACTUATOR_CONTROLS_ID:
                     self._take(out, msg_decode, msg)
-                elif msg.get_msgId() == wire.TIMESYNC_ID and msg.tc1 == 0:
+                elif msg.get_msgId() == ids.TIMESYNC_ID and msg.tc1 == 0:
                     self._answer_timesync(msg.ts1)
         self.report.bad_frames = codec.bad_frames
         return out
@@ -374,7 +378,7 @@ class Vehicle:
         """Append the command ``decode`` finds in ``what``, or count its refusal."""
         try:
             t_us, command, armed, _ = decode(what, self.scale)
-        except wire.WireError as exc:
+        except rejections.WireError as exc:
             self.report.rejected_commands += 1
             self.rejections.refuse(exc)  # logged by heartbeat(), rate-limited
             return
@@ -387,7 +391,7 @@ class Vehicle:
         if self._start_wall is None or self.options.lockstep:
             return
         now_ns = round((time.perf_counter() - self._start_wall) * 1e9)
-        reply = self.codec.pack(wire.timesync_reply(max(now_ns, 1), ts1))  # tc1 = 0 asks
+        reply = self.codec.pack(messages.timesync_reply(max(now_ns, 1), ts1))  # tc1 = 0 asks
         self.endpoint.send(reply, self.controller)
         self.report.timesync_answers += 1
 
@@ -422,7 +426,7 @@ class Vehicle:
             self.x, self.rotors, controls, self._step_constants, self.substeps
         )
         self.k += 1
-        if not wire.floats_fit_the_wire(floats):
+        if not odometry.floats_fit_the_wire(floats):
             self._report_divergence()
             return None
         t_us = self.k * self.period_us
@@ -552,12 +556,12 @@ class Vehicle:
     def _diverged(self) -> bool:
         """True (and the run ends, reported) when the state left what the wire can carry.
 
-        A simulation blown up (:func:`link.wire.state_fits_the_wire` false: non-finite,
-        or beyond ``wire.MAX_POSITION_M``, ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S`` as sent)
+        A simulation blown up (:func:`link.odometry.state_fits_the_wire` false: non-finite,
+        or beyond ``bounds.MAX_POSITION_M``, ``MAX_SPEED_M_S``, ``MAX_RATE_RAD_S`` as sent)
         cannot be sent, or the controller would refuse it: the vehicle stops with a message
         (exit code 4) instead of failing on the wire.
         """
-        if wire.state_fits_the_wire(self.state()):
+        if odometry.state_fits_the_wire(self.state()):
             return False
         self._report_divergence()
         return True
@@ -651,14 +655,18 @@ class Vehicle:
 
 
 def _controls_of_fields(
-    fields: Sequence[Any], _scale: wire.ActuatorScale
+    fields: Sequence[Any], _scale: actuator_controls.ActuatorScale
 ) -> tuple[int, Controls, bool, bool]:
-    return wire.controls_from_actuator_fields(fields)
+    return actuator_controls.controls_from_actuator_fields(fields)
 
 
-def _controls_of_message(msg: Any, scale: wire.ActuatorScale) -> tuple[int, Controls, bool, bool]:
-    """:func:`link.wire.controls_from_actuator_fields` of a parsed message."""
-    t_us, _, armed, lockstep = wire.command_from_actuator_controls(msg, scale)  # the checks
+def _controls_of_message(
+    msg: Any, scale: actuator_controls.ActuatorScale
+) -> tuple[int, Controls, bool, bool]:
+    """:func:`link.actuator_controls.controls_from_actuator_fields` of a parsed message."""
+    t_us, _, armed, lockstep = actuator_controls.command_from_actuator_controls(
+        msg, scale
+    )  # the checks
     c = msg.controls
     return t_us, (c[0], c[1], c[2], c[3]), armed, lockstep
 

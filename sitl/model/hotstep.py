@@ -22,7 +22,8 @@ import numpy as np
 
 from base._jit import kernel
 from base.vec3 import Vec3
-from link.wire import ActuatorScale, command_of_controls, state_to_wire_floats
+from link.actuator_controls import ActuatorScale, command_of_controls
+from link.odometry import state_to_wire_floats
 from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate
 from sitl.model.dynamics import State, unpack
 from sitl.model.params import VehicleModel

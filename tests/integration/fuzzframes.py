@@ -15,7 +15,8 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as ml
 
-from link import wire
+from link import actuator_controls, ids, messages, odometry, rejections
+from link.codec import Codec
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 
 VEHICLE_SOURCE = (VEHICLE_SYSID, VEHICLE_COMPID)
@@ -101,8 +102,8 @@ def datagrams(target: str, n: int, seed: int) -> list[tuple[str, bytes]]:
     ``(kind, bytes)``."""
     rng = random.Random(f"{target}-{seed}")
     source = VEHICLE_SOURCE if target == "ctl" else CONTROLLER_SOURCE
-    right = wire.Codec(*source)
-    strangers = [wire.Codec(s, c) for s, c in ((2, source[1]), (source[0], 42), (255, 190))]
+    right = Codec(*source)
+    strangers = [Codec(s, c) for s, c in ((2, source[1]), (source[0], 42), (255, 190))]
     value_kinds = ["nonfinite", "out_of_range"]
     if target == "ctl":
         value_kinds += ["quaternion", "bad_field"]
@@ -113,7 +114,7 @@ def datagrams(target: str, n: int, seed: int) -> list[tuple[str, bytes]]:
         "random": lambda: rng.randbytes(rng.randint(1, 120)),
         "truncated": lambda: _truncate(right.pack(_valid_hot(rng, target)), rng),
         "bad_crc": lambda: _break_crc(right.pack(_valid_hot(rng, target)), rng),
-        "unknown_id": lambda: _unknown_id(right.pack(wire.gcs_heartbeat()), rng),
+        "unknown_id": lambda: _unknown_id(right.pack(messages.gcs_heartbeat()), rng),
         "wrong_source": lambda: rng.choice(strangers).pack(_valid_hot(rng, target)),
     }
     out = []
@@ -152,20 +153,20 @@ def replay(target: str, pool: list[tuple[str, bytes]]) -> tuple[Counter[str], in
     """What the receiving process counts for ``pool``, decoded here the way its receive path
     does: ``(counters by reason, hot messages accepted)``."""
     accept_from = {"ctl": VEHICLE_SOURCE, "sitl": CONTROLLER_SOURCE, "gcs": None}[target]
-    codec = wire.Codec(1, 1 if target != "sitl" else VEHICLE_COMPID, accept_from=accept_from)
+    codec = Codec(1, 1 if target != "sitl" else VEHICLE_COMPID, accept_from=accept_from)
     values: Counter[str] = Counter()
     accepted = 0
-    scale = wire.ActuatorScale(30.0, (1.0, 1.0, 1.0))
+    scale = actuator_controls.ActuatorScale(30.0, (1.0, 1.0, 1.0))
     for _, data in pool:
         for msg in codec.parse(data):
             try:
-                if target == "ctl" and msg.get_msgId() == wire.ODOMETRY_ID:
-                    wire.state_from_odometry(msg)
+                if target == "ctl" and msg.get_msgId() == ids.ODOMETRY_ID:
+                    odometry.state_from_odometry(msg)
                     accepted += 1
-                elif target == "sitl" and msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
-                    wire.command_from_actuator_controls(msg, scale)
+                elif target == "sitl" and msg.get_msgId() == ids.HIL_ACTUATOR_CONTROLS_ID:
+                    actuator_controls.command_from_actuator_controls(msg, scale)
                     accepted += 1
-            except wire.WireError as exc:
+            except rejections.WireError as exc:
                 values[exc.reason] += 1
     counts = Counter(codec.rejected())
     counts.update(values)

@@ -30,7 +30,7 @@ import procnet
 import pytest
 from conftest import ROOT, free_base_port, hytrack_command
 
-from link import wire
+from link.codec import Codec
 from link.udp import UdpEndpoint, free_port, wait_readable
 from logs.reader import read_log
 from runtime.config import load
@@ -52,7 +52,7 @@ class Telemetry:
 
     def __init__(self) -> None:
         self.endpoint = UdpEndpoint(port=free_port())
-        self.codec = wire.Codec(255, 190)
+        self.codec = Codec(255, 190)
         self.t_s = 0.0
         self.errors_comm = 0
         self.statustexts: list[str] = []

@@ -280,21 +280,22 @@ def test_dashboard_from_datagrams(width: int) -> None:
     from rich.console import Console
 
     from ground.monitor import Monitor, render
-    from link import wire
+    from link import ids, messages
+    from link.codec import Codec
 
     monitor = Monitor(("127.0.0.1", 0), ("127.0.0.1", _free_port(range(0))))
-    ctl = wire.Codec(1, 1)
+    ctl = Codec(1, 1)
     try:
         import socket
 
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             msgs = [
-                wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 0),
-                wire.named_value_float(0, "t", 2.5),
-                wire.named_value_float(0, "h", -1.0),
-                wire.named_value_float(0, "jumps", 1.0),
-                wire.named_value_float(0, "pos_err", 0.25),
-                *wire.statustext(6, "jump at t=0.000s: h +1 -> -1"),
+                messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0),
+                messages.named_value_float(0, "t", 2.5),
+                messages.named_value_float(0, "h", -1.0),
+                messages.named_value_float(0, "jumps", 1.0),
+                messages.named_value_float(0, "pos_err", 0.25),
+                *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"),
             ]
             for msg in msgs:
                 tx.sendto(ctl.pack(msg), monitor.listen)

@@ -39,7 +39,8 @@ from conftest import ROOT, free_base_port, hytrack_command
 from pymavlink.dialects.v20 import common as ml
 
 from ground.monitor import Monitor
-from link import wire
+from link import ids, messages
+from link.codec import Codec
 
 START_TIMEOUT_S = 30.0
 FLIGHT_TIMEOUT_S = 150.0  # a first flight on a machine compiles the kernels (about a minute)
@@ -101,7 +102,7 @@ class FakeController:
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setblocking(False)
         self.port = int(self.sock.getsockname()[1])
-        self.codec = wire.Codec(1, 1)
+        self.codec = Codec(1, 1)
         self.received: list[Any] = []
 
     def send(self, to: tuple[str, int], *msgs: Any) -> None:
@@ -189,11 +190,11 @@ def test_server_page_files_websocket_and_arm(tmp_path: Path) -> None:
                 for i in range(3):
                     ctl.send(
                         station,
-                        wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 0),
-                        wire.named_value_float(0, "t", 1.0 + i),
-                        wire.named_value_float(0, "pos_err", 0.5 / (i + 1)),
-                        wire.named_value_float(0, "h", -1.0),
-                        wire.named_value_float(0, "jumps", 1.0),
+                        messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0),
+                        messages.named_value_float(0, "t", 1.0 + i),
+                        messages.named_value_float(0, "pos_err", 0.5 / (i + 1)),
+                        messages.named_value_float(0, "h", -1.0),
+                        messages.named_value_float(0, "jumps", 1.0),
                     )
                     time.sleep(0.12)
 
@@ -218,13 +219,13 @@ def test_server_page_files_websocket_and_arm(tmp_path: Path) -> None:
                     "COMMAND_LONG at the controller",
                     ctl.pump,
                 )
-                assert cmd.command == wire.MAV_CMD_COMPONENT_ARM_DISARM and cmd.param1 == 0.0
+                assert cmd.command == ids.MAV_CMD_COMPONENT_ARM_DISARM and cmd.param1 == 0.0
                 assert cmd.get_srcSystem() == 254
                 waiting = update_with(lambda m: m["status"]["command"] is not None)
                 assert waiting["status"]["command"]["text"] == "disarm: waiting"
                 ctl.send(
                     station,
-                    ml.MAVLink_command_ack_message(wire.MAV_CMD_COMPONENT_ARM_DISARM, 0),
+                    ml.MAVLink_command_ack_message(ids.MAV_CMD_COMPONENT_ARM_DISARM, 0),
                 )
                 acked = update_with(lambda m: m["status"]["command"]["answered"])
                 assert acked["status"]["command"]["text"] == "disarm: ACCEPTED"

@@ -13,11 +13,11 @@ from test_pair import Peer, stop
 
 from base import quat
 from base.loop import Command, VehicleState
-from link import wire
+from link import actuator_controls, odometry
 from logs.reader import read_log
 from sitl.model.params import VehicleParams
 
-SCALE = wire.ActuatorScale.from_vehicle(VehicleParams())
+SCALE = actuator_controls.ActuatorScale.from_vehicle(VehicleParams())
 HOVER_N = VehicleParams().mass_kg * VehicleParams().gravity_m_s2
 PERIOD_US = 4000
 
@@ -62,7 +62,7 @@ def test_controller_holds_then_hovers_without_states_and_reports_it(tmp_path: Pa
     def collect(timeout_s: float) -> None:
         for now, m in _drain(vehicle, timeout_s):
             if m.get_type() == "HIL_ACTUATOR_CONTROLS":
-                t, c, armed, _ = wire.command_from_actuator_controls(m, SCALE)
+                t, c, armed, _ = actuator_controls.command_from_actuator_controls(m, SCALE)
                 commands.append((now, t, c, armed))
         for now, m in _drain(gcs):
             kind = m.get_type()
@@ -78,7 +78,7 @@ def test_controller_holds_then_hovers_without_states_and_reports_it(tmp_path: Pa
         end = time.monotonic() + duration_s
         last = time.monotonic()
         while time.monotonic() < end:
-            vehicle.send(wire.odometry(t_us, state), base + 1)
+            vehicle.send(odometry.odometry(t_us, state), base + 1)
             last = time.monotonic()
             t_us += PERIOD_US
             collect(0.004)
@@ -150,7 +150,7 @@ def test_vehicle_counts_only_new_answers_and_flies_its_own_failsafe(tmp_path: Pa
     last_answered = -1
 
     def answer(msg: mavlink.MAVLink_message) -> None:
-        cmd = wire.actuator_controls(msg.time_usec, hover, True, False, SCALE)
+        cmd = actuator_controls.actuator_controls(msg.time_usec, hover, True, False, SCALE)
         controller.sock.sendto(cmd.pack(controller.mav), ("127.0.0.1", base))
 
     def run(duration_s: float, fresh: bool) -> float:
@@ -170,7 +170,9 @@ def test_vehicle_counts_only_new_answers_and_flies_its_own_failsafe(tmp_path: Pa
                 elif kind == "HEARTBEAT":
                     events.append((now, "heartbeat", m.system_status))
             if not fresh and last_answered >= 0 and time.monotonic() >= next_repeat:
-                repeat = wire.actuator_controls(last_answered, hover, True, False, SCALE)
+                repeat = actuator_controls.actuator_controls(
+                    last_answered, hover, True, False, SCALE
+                )
                 controller.sock.sendto(repeat.pack(controller.mav), ("127.0.0.1", base))
                 next_repeat = time.monotonic() + 0.004
         return answered_at
@@ -221,7 +223,7 @@ def test_lockstep_vehicle_reports_a_silent_controller_and_gives_up(tmp_path: Pat
                 # each state once: a resend (the vehicle kept off the CPU 20 ms, as the log
                 # process starts) answered again would be a stale command, not a step
                 if m.get_type() == "ODOMETRY" and m.time_usec == PERIOD_US * answered:
-                    cmd = wire.actuator_controls(m.time_usec, hover, True, True, SCALE)
+                    cmd = actuator_controls.actuator_controls(m.time_usec, hover, True, True, SCALE)
                     controller.sock.sendto(cmd.pack(controller.mav), ("127.0.0.1", base))
                     answered, last_answer = answered + 1, time.monotonic()
         deadline = time.monotonic() + 30

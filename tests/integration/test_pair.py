@@ -346,12 +346,12 @@ def test_a_port_in_use_is_one_clear_line(tmp_path: Path) -> None:
 def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path) -> None:
     """A lost command never hangs lockstep: the vehicle resends its state and counts it."""
     from base.loop import Command
-    from link import wire
+    from link import actuator_controls
     from sitl.model.params import VehicleParams
 
     base = free_base_port()
     controller = Peer(base + 1, system=1, component=1)
-    scale = wire.ActuatorScale.from_vehicle(VehicleParams())
+    scale = actuator_controls.ActuatorScale.from_vehicle(VehicleParams())
     log = tmp_path / "vehicle.mcap"
     proc = spawn_hytrack("sitl", "--base-port", str(base), "--log", str(log), cwd=tmp_path)
     hover = Command(1.5 * 9.81, (0.0, 0.0, 0.0))
@@ -367,7 +367,7 @@ def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path)
                 if msg.time_usec == 12000 and not dropped:
                     dropped = True  # lose the command for this state
                     continue
-                cmd = wire.actuator_controls(msg.time_usec, hover, True, True, scale)
+                cmd = actuator_controls.actuator_controls(msg.time_usec, hover, True, True, scale)
                 controller.sock.sendto(cmd.pack(controller.mav), ("127.0.0.1", base))
     finally:
         code = stop(proc)

@@ -11,14 +11,15 @@ from collections import Counter
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from link import wire
+from link import actuator_controls, bounds, ids, messages, odometry, rejections
+from link.codec import _FAST_DECODER, Codec
 
 SEED = 5150
 SPECIAL = [
     math.nan, math.inf, -math.inf, 1e30, -1e30, 3.4e38, 1e-45, -0.0, 0.0, 1.0, -7.5,
     2e6, 999.0, 1001.0, 1e6,
 ]  # fmt: skip
-SCALE = wire.ActuatorScale(30.0, (1.0, 1.0, 0.5))
+SCALE = actuator_controls.ActuatorScale(30.0, (1.0, 1.0, 0.5))
 _F32 = struct.Struct("<f")
 
 
@@ -59,7 +60,7 @@ def random_valid_frame(rng: random.Random) -> bytes:
 
 
 def hot_frames(rng: random.Random) -> list[bytes]:
-    codec = wire.Codec(1, 191)
+    codec = Codec(1, 191)
     odometry = ml.MAVLink_odometry_message(
         rng.randrange(1 << 40), ml.MAV_FRAME_LOCAL_NED, ml.MAV_FRAME_BODY_FRD,
         1.0, 2.0, 3.0, [0.6, 0.0, 0.8, 0.0], 0.1, 0.2, 0.3, 0.01, 0.02, 0.03,
@@ -68,22 +69,22 @@ def hot_frames(rng: random.Random) -> list[bytes]:
     controls = ml.MAVLink_hil_actuator_controls_message(
         rng.randrange(1 << 40), [0.5, 0.1, -0.1, 0.0] + [0.0] * 12, 128, 1
     )
-    return [codec.pack(odometry), codec.pack(controls), codec.pack(wire.gcs_heartbeat())]
+    return [codec.pack(odometry), codec.pack(controls), codec.pack(messages.gcs_heartbeat())]
 
 
 def decode(msg: ml.MAVLink_message) -> str | None:
     """Run the receive-path decoder of ``msg``; None if accepted, else the refusal reason."""
     try:
-        if msg.get_msgId() == wire.ODOMETRY_ID:
-            _, state = wire.state_from_odometry(msg)
+        if msg.get_msgId() == ids.ODOMETRY_ID:
+            _, state = odometry.state_from_odometry(msg)
             values = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)
             assert all(map(math.isfinite, values))
             assert abs(math.hypot(*state.q_wb) - 1.0) < 1e-12
-        elif msg.get_msgId() == wire.HIL_ACTUATOR_CONTROLS_ID:
-            _, command, _, _ = wire.command_from_actuator_controls(msg, SCALE)
+        elif msg.get_msgId() == ids.HIL_ACTUATOR_CONTROLS_ID:
+            _, command, _, _ = actuator_controls.command_from_actuator_controls(msg, SCALE)
             assert all(map(math.isfinite, (command.thrust_n, *command.torque_b_nm)))
-    except wire.WireError as exc:
-        assert exc.reason in wire.REJECT_REASONS
+    except rejections.WireError as exc:
+        assert exc.reason in rejections.REJECT_REASONS
         return exc.reason
     return None
 
@@ -91,7 +92,7 @@ def decode(msg: ml.MAVLink_message) -> str | None:
 def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
     rng = random.Random(SEED)
     frames = hot_frames(rng)
-    codec = wire.Codec(1, 1)
+    codec = Codec(1, 1)
     plain = ml.MAVLink(None)
     plain.robust_parsing = True
     fast_hits = hot_hits = 0
@@ -111,7 +112,7 @@ def test_random_and_mutated_datagrams_never_raise_and_are_counted() -> None:
         if not msgs and data:
             assert sum(codec.rejected().values()) > before, data
         reasons.update(decode(m) for m in msgs)
-        fast = wire._FAST_DECODER.decode(data)
+        fast = _FAST_DECODER.decode(data)
         if fast is not None:  # the direct decoder agrees with pymavlink's parser
             fast_hits += 1
             plain.buf, plain.buf_index = bytearray(), 0
@@ -133,20 +134,20 @@ def _expected_state_reason(f: list[float]) -> str | None:
     if not all(map(math.isfinite, f)):
         return "nonfinite"
     if (
-        max(map(abs, f[0:3])) > wire.MAX_POSITION_M
-        or max(map(abs, f[7:10])) > wire.MAX_SPEED_M_S
-        or max(map(abs, f[10:13])) > wire.MAX_RATE_RAD_S
+        max(map(abs, f[0:3])) > bounds.MAX_POSITION_M
+        or max(map(abs, f[7:10])) > bounds.MAX_SPEED_M_S
+        or max(map(abs, f[10:13])) > bounds.MAX_RATE_RAD_S
     ):
         return "out_of_range"
     norm = math.sqrt(sum(x * x for x in f[3:7]))
-    if not abs(norm - 1.0) <= wire.QUAT_NORM_TOLERANCE:
+    if not abs(norm - 1.0) <= odometry.QUAT_NORM_TOLERANCE:
         return "quaternion"
     return None
 
 
 def test_odometry_values_are_refused_for_the_right_reason() -> None:
     rng = random.Random(SEED + 1)
-    sender, receiver = wire.Codec(1, 191), wire.Codec(1, 1, accept_from=(1, 191))
+    sender, receiver = Codec(1, 191), Codec(1, 1, accept_from=(1, 191))
     seen = set()
     for _ in range(4000):
         q = [0.6, 0.0, 0.8, 0.0]
@@ -162,7 +163,7 @@ def test_odometry_values_are_refused_for_the_right_reason() -> None:
         )  # fmt: skip
         try:
             frame = sender.pack(msg)
-        except wire.WireError:
+        except rejections.WireError:
             continue  # beyond float32: cannot even be sent
         (received,) = receiver.parse(frame)
         want = _expected_state_reason([f32(x) for x in f])
@@ -173,7 +174,7 @@ def test_odometry_values_are_refused_for_the_right_reason() -> None:
 
 def test_actuator_values_are_refused_for_the_right_reason() -> None:
     rng = random.Random(SEED + 2)
-    sender, receiver = wire.Codec(1, 1), wire.Codec(1, 191, accept_from=(1, 1))
+    sender, receiver = Codec(1, 1), Codec(1, 191, accept_from=(1, 1))
     seen = set()
     for _ in range(3000):
         c = [rng.uniform(-2, 2) for _ in range(4)] + [0.0] * 12
@@ -181,13 +182,13 @@ def test_actuator_values_are_refused_for_the_right_reason() -> None:
             c[rng.randrange(16)] = rng.choice(SPECIAL)
         try:
             frame = sender.pack(ml.MAVLink_hil_actuator_controls_message(1, c, 128, 1))
-        except wire.WireError:
+        except rejections.WireError:
             continue
         (received,) = receiver.parse(frame)
         c32 = [f32(x) for x in c]
         if not all(map(math.isfinite, c32)):
             want = "nonfinite"
-        elif max(map(abs, c32[:4])) > wire.MAX_CONTROL:
+        elif max(map(abs, c32[:4])) > actuator_controls.MAX_CONTROL:
             want = "out_of_range"
         else:
             want = None
@@ -200,12 +201,12 @@ def test_actuator_values_are_refused_for_the_right_reason() -> None:
 def test_frames_from_another_source_are_dropped_and_counted(fast: bool) -> None:
     rng = random.Random(SEED + 3)
     odometry = hot_frames(rng)[0]
-    (msg,) = wire.Codec(1, 1).parse(odometry)
-    receiver = wire.Codec(1, 1, accept_from=(1, 191))
-    for ids in ((2, 191), (1, 190), (255, 190)):
-        frame = wire.Codec(*ids).pack(msg)
+    (msg,) = Codec(1, 1).parse(odometry)
+    receiver = Codec(1, 1, accept_from=(1, 191))
+    for source in ((2, 191), (1, 190), (255, 190)):
+        frame = Codec(*source).pack(msg)
         data = frame if fast else frame + b"\x00"  # trailing byte: not the direct decoder's
         assert receiver.parse(data) == []
     assert receiver.wrong_source == 3
     assert [m.get_type() for m in receiver.parse(odometry)] == ["ODOMETRY"]
-    assert wire.Codec(1, 1).parse(frame) != []  # no filter: accepted
+    assert Codec(1, 1).parse(frame) != []  # no filter: accepted

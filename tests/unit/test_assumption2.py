@@ -15,7 +15,7 @@ from base.loop import ReferenceSample, VehicleState
 from flightctl.app import Controller, ControllerOptions
 from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2, holds
 from flightctl.tracker.core import initial_memory, step
-from link import wire
+from link import ids
 from link.pair import PairPorts
 from runtime.config import build
 from runtime.failsafe import brake_hover
@@ -93,7 +93,7 @@ def test_a_ground_station_raising_k_trips_the_watch_and_the_tracker_restarts(
     memory = c.memory
     assert memory is not None and memory.q0_wb is not None  # kept, not reset
     c.vehicle_watch, _ = c.vehicle_watch.received(time.monotonic())  # states are arriving
-    assert c.assumption2_fault and c.system_status() == wire.MAV_STATE_CRITICAL
+    assert c.assumption2_fault and c.system_status() == ids.MAV_STATE_CRITICAL
     f = desired_thrust_accel_m_s2(high, HOVER_REF, p.gains)  # pd'' = 0 for hover
     assert f < 0.5
     faults = [d for e, d in events if e == "assumption2_fault"]
@@ -101,6 +101,6 @@ def test_a_ground_station_raising_k_trips_the_watch_and_the_tracker_restarts(
     on_ref = VehicleState(ref0[0], ref0[1], quat.IDENTITY, (0.0,) * 3)
     c.control(16000, on_ref)
     assert not c.assumption2_fault and c.report.steps == 2
-    assert c.system_status() == wire.MAV_STATE_ACTIVE
+    assert c.system_status() == ids.MAV_STATE_ACTIVE
     assert c.memory is not None and c.memory.q0_wb != memory.q0_wb  # carried on to this state
     assert [e for e, _ in events].count("assumption2_cleared") == 1

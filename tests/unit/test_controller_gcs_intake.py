@@ -6,7 +6,8 @@ from __future__ import annotations
 import time
 
 from flightctl.app import Controller, ControllerOptions
-from link import wire
+from link import ids, messages
+from link.codec import Codec
 from link.pair import PairPorts
 from link.udp import UdpEndpoint, free_base_port, wait_readable
 from runtime.config import load
@@ -31,11 +32,11 @@ def test_garbage_senders_are_counted_and_not_taken_as_ground_stations() -> None:
         _serve_until(controller, lambda: controller.gcs_rejections.counts()["bad_frame"] >= 50)
         assert controller.gcs_rejections.counts()["bad_frame"] == 50
         assert junk.address not in controller.gcs_peers
-        station.send(wire.Codec(255, 190).pack(wire.gcs_heartbeat()), (ports.host, ports.gcs))
+        station.send(Codec(255, 190).pack(messages.gcs_heartbeat()), (ports.host, ports.gcs))
         _serve_until(controller, lambda: station.address in controller.gcs_peers)
         assert station.address in controller.gcs_peers
         assert controller.rejected_total() == 50  # SYS_STATUS errors_comm
-        sys_status = controller._telemetry(wire.SYS_STATUS_ID, time.monotonic())
+        sys_status = controller._telemetry(ids.SYS_STATUS_ID, time.monotonic())
         assert sys_status.errors_comm == 50
     finally:
         for endpoint in (junk, station, controller.link, controller.gcs):

@@ -1,6 +1,6 @@
 """Unit tests of :mod:`ground.telemetry`: synthetic MAVLink messages in, each field out.
 
-Messages are built with pymavlink's common dialect (through :mod:`link.wire` builders
+Messages are built with pymavlink's common dialect (through :mod:`link.messages` builders
 where the controller uses them), packed by a sending endpoint that carries its sysid, compid
 and sequence number, and parsed back, exactly as the monitor receives them.
 """
@@ -24,15 +24,16 @@ from ground.telemetry import (
     mav_state_name,
     severity_name,
 )
-from link import wire
+from link import ids, messages
+from link.codec import Codec
 
 
 class Sender:
     """One MAVLink endpoint: packs with its ids and sequence numbers, the ground parses."""
 
     def __init__(self, system_id: int = 1, component_id: int = 1) -> None:
-        self.codec = wire.Codec(system_id, component_id)
-        self.rx = wire.Codec(255, 190)
+        self.codec = Codec(system_id, component_id)
+        self.rx = Codec(255, 190)
 
     def frames(self, msg: ml.MAVLink_message) -> list[ml.MAVLink_message]:
         parsed = self.rx.parse(self.codec.pack(msg))
@@ -54,22 +55,22 @@ def test_heartbeat_gives_armed_mode_and_status() -> None:
     ground, ctl = GroundState(), Sender()
     assert ground.link(0.0) == LinkState.WAITING
     assert ground.armed is None and ground.heartbeat_age_s(0.0) is None
-    ctl.to(ground, 1.0, wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 7))
+    ctl.to(ground, 1.0, messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 7))
     assert ground.armed is True
     assert ground.custom_mode == 7
-    assert ground.system_status == wire.MAV_STATE_ACTIVE
+    assert ground.system_status == ids.MAV_STATE_ACTIVE
     assert mav_state_name(ground.system_status) == "ACTIVE"
     assert ground.link(1.5) == LinkState.UP
     assert ground.heartbeat_age_s(1.5) == pytest.approx(0.5)
-    ctl.to(ground, 2.0, wire.heartbeat(False, wire.MAV_STATE_STANDBY, 0))
+    ctl.to(ground, 2.0, messages.heartbeat(False, ids.MAV_STATE_STANDBY, 0))
     assert ground.armed is False
     assert mav_state_name(ground.system_status) == "STANDBY"
 
 
 def test_heartbeat_of_another_component_is_not_the_vehicle() -> None:
     ground = GroundState()
-    Sender(1, wire.SIMULATOR_COMPONENT_ID).to(ground, 0.0, wire.vehicle_heartbeat())
-    Sender(255, 190).to(ground, 0.0, wire.gcs_heartbeat())
+    Sender(1, ids.SIMULATOR_COMPONENT_ID).to(ground, 0.0, messages.vehicle_heartbeat())
+    Sender(255, 190).to(ground, 0.0, messages.gcs_heartbeat())
     assert ground.link(0.1) == LinkState.WAITING
     assert ground.armed is None
     assert ground.counts["HEARTBEAT"] == 2  # counted in the rates all the same
@@ -77,13 +78,13 @@ def test_heartbeat_of_another_component_is_not_the_vehicle() -> None:
 
 def test_link_lost_after_timeout_and_recovered() -> None:
     ground, ctl = GroundState(), Sender()
-    ctl.to(ground, 10.0, wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 0))
+    ctl.to(ground, 10.0, messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0))
     assert ground.link(10.0 + LINK_TIMEOUT_S - 0.01) == LinkState.UP
     assert ground.link(10.0 + LINK_TIMEOUT_S + 0.01) == LinkState.LOST
     assert ground.heartbeat_age_s(14.0) == pytest.approx(4.0)
     assert ground.link(20.0) == LinkState.LOST
     assert ground.link_losses == 1  # one transition, however often asked
-    ctl.to(ground, 21.0, wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 0))
+    ctl.to(ground, 21.0, messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0))
     assert ground.link(21.0) == LinkState.UP
     assert ground.link(30.0) == LinkState.LOST
     assert ground.link_losses == 2
@@ -91,9 +92,9 @@ def test_link_lost_after_timeout_and_recovered() -> None:
 
 def test_sys_status_health() -> None:
     ground, ctl = GroundState(), Sender()
-    ctl.to(ground, 0.0, wire.sys_status(healthy=True))
+    ctl.to(ground, 0.0, messages.sys_status(healthy=True))
     assert ground.sensors_healthy is True
-    ctl.to(ground, 0.1, wire.sys_status(healthy=False))
+    ctl.to(ground, 0.1, messages.sys_status(healthy=False))
     assert ground.sensors_healthy is False
 
 
@@ -107,9 +108,9 @@ def test_position_attitude_reference_and_errors() -> None:
     ctl.to(
         ground,
         0.0,
-        wire.local_position_ned(0, s),
-        wire.attitude_quaternion(0, s),
-        wire.position_target_local_ned(0, ref),
+        messages.local_position_ned(0, s),
+        messages.attitude_quaternion(0, s),
+        messages.position_target_local_ned(0, ref),
     )
     assert ground.p_ned == pytest.approx((2.0, 1.0, -3.0))  # NED = (north, east, down)
     assert ground.p_enu == pytest.approx((1.0, 2.0, 3.0))
@@ -124,7 +125,7 @@ def test_position_attitude_reference_and_errors() -> None:
     assert yaw == pytest.approx(90.0 - math.degrees(0.3), abs=1e-4)
     assert ground.omega_frd == pytest.approx((0.1, 0.0, 0.0), abs=1e-6)
 
-    ctl.to(ground, 0.1, wire.named_value_float(100, "pos_err", 0.75))
+    ctl.to(ground, 0.1, messages.named_value_float(100, "pos_err", 0.75))
     assert ground.position_error_m == pytest.approx(0.75)  # the controller's own figure wins
 
 
@@ -132,14 +133,14 @@ def test_negated_quaternion_keeps_its_sign() -> None:
     ground, ctl = GroundState(), Sender()
     s = flying_state()
     flipped = VehicleState(s.p_w, s.v_w, quat.negate(s.q_wb), s.omega_b)
-    ctl.to(ground, 0.0, wire.attitude_quaternion(0, flipped))
+    ctl.to(ground, 0.0, messages.attitude_quaternion(0, flipped))
     assert ground.q_enu_flu == pytest.approx(quat.negate(s.q_wb), abs=1e-6)
 
 
 def test_attitude_target_thrust_and_q0() -> None:
     ground, ctl = GroundState(), Sender()
     q0 = quat.from_axis_angle((1.0, 0.0, 0.0), 0.2)
-    ctl.to(ground, 0.0, wire.attitude_target(0, q0, (0.0, 0.0, 0.0), 0.49))
+    ctl.to(ground, 0.0, messages.attitude_target(0, q0, (0.0, 0.0, 0.0), 0.49))
     assert ground.thrust_normalized == pytest.approx(0.49)
     assert ground.q0_ned_frd == pytest.approx(attitude_enu_flu_to_ned_frd(q0), abs=1e-6)
 
@@ -147,7 +148,7 @@ def test_attitude_target_thrust_and_q0() -> None:
 def test_named_values_tracker_internals() -> None:
     ground, ctl = GroundState(), Sender()
     values = {"t": 4.25, "h": -1.0, "V2": 123.5, "jumps": 1.0, "pos_err": 0.5, "w_err": 0.125}
-    ctl.to(ground, 0.0, *(wire.named_value_float(0, k, v) for k, v in values.items()))
+    ctl.to(ground, 0.0, *(messages.named_value_float(0, k, v) for k, v in values.items()))
     assert ground.t_s == pytest.approx(4.25)
     assert ground.h == -1
     v2 = ground.V2
@@ -160,15 +161,15 @@ def test_named_values_tracker_internals() -> None:
 
 def test_jump_statustext_gives_time_and_count() -> None:
     ground, ctl = GroundState(), Sender()
-    ctl.to(ground, 0.0, *wire.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    ctl.to(ground, 0.0, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
     assert ground.jumps == 1
     assert ground.last_jump_t_s == 0.0
-    ctl.to(ground, 0.1, wire.named_value_float(0, "jumps", 1.0))
+    ctl.to(ground, 0.1, messages.named_value_float(0, "jumps", 1.0))
     assert ground.jumps == 1
-    ctl.to(ground, 5.0, *wire.statustext(6, "jump at t=4.812s: h -1 -> +1"))
+    ctl.to(ground, 5.0, *messages.statustext(6, "jump at t=4.812s: h -1 -> +1"))
     assert ground.last_jump_t_s == pytest.approx(4.812)
     assert ground.jumps == 1  # the named value counts, once there is one: no double count
-    ctl.to(ground, 5.1, wire.named_value_float(0, "jumps", 2.0))
+    ctl.to(ground, 5.1, messages.named_value_float(0, "jumps", 2.0))
     assert ground.jumps == 2
     assert [t.severity for t in ground.status_texts] == [6, 6]
     assert severity_name(ground.status_texts[-1].severity) == "INFO"
@@ -177,12 +178,12 @@ def test_jump_statustext_gives_time_and_count() -> None:
 def test_statustexts_keep_the_last_ones_and_join_chunks() -> None:
     ground, ctl = GroundState(), Sender()
     for i in range(STATUSTEXT_KEPT + 3):
-        ctl.to(ground, float(i), *wire.statustext(4, f"text {i}"))
+        ctl.to(ground, float(i), *messages.statustext(4, f"text {i}"))
     assert [t.text for t in ground.status_texts] == [
         f"text {i}" for i in range(3, STATUSTEXT_KEPT + 3)
     ]
     long_text = "fault: " + "x" * 93  # 100 characters: two full chunks and an empty one
-    chunks = wire.statustext(3, long_text)
+    chunks = messages.statustext(3, long_text)
     assert len(chunks) == 3
     ctl.to(ground, 20.0, *chunks)
     assert ground.status_texts[-1].text == long_text
@@ -192,22 +193,22 @@ def test_statustexts_keep_the_last_ones_and_join_chunks() -> None:
 
 def test_command_ack_result() -> None:
     ground, ctl = GroundState(), Sender()
-    ground.command_sent(wire.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 1.0)
+    ground.command_sent(ids.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 1.0)
     assert ground.last_command is not None
     assert ground.last_command.describe(1.1) == "arm: waiting"
     assert ground.last_command.describe(5.0) == "arm: no answer"
-    ctl.to(ground, 1.2, wire.command_ack(wire.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+    ctl.to(ground, 1.2, messages.command_ack(ids.MAV_CMD_COMPONENT_ARM_DISARM, 1))
     assert ground.last_command.result == 1
     assert ground.last_command.describe(5.0) == "arm: TEMPORARILY_REJECTED"
-    assert mav_result_name(wire.MAV_RESULT_ACCEPTED) == "ACCEPTED"
+    assert mav_result_name(ids.MAV_RESULT_ACCEPTED) == "ACCEPTED"
 
 
 def test_rates_over_a_sliding_window() -> None:
     ground, ctl = GroundState(), Sender()
     for i in range(100):  # 50 Hz for 2 s
-        ctl.to(ground, i * 0.02, wire.named_value_float(0, "t", i * 0.02))
+        ctl.to(ground, i * 0.02, messages.named_value_float(0, "t", i * 0.02))
     for i in range(2):  # 1 Hz
-        ctl.to(ground, i * 1.0, wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 0))
+        ctl.to(ground, i * 1.0, messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0))
     rates = ground.rates_hz(1.99)
     assert rates["NAMED_VALUE_FLOAT"] == pytest.approx(50.0)
     assert rates["HEARTBEAT"] == pytest.approx(1.0)
@@ -216,8 +217,8 @@ def test_rates_over_a_sliding_window() -> None:
 
 
 def test_loss_from_sequence_gaps_per_source() -> None:
-    ground, ctl, other = GroundState(), Sender(), Sender(1, wire.SIMULATOR_COMPONENT_ID)
-    msg = wire.named_value_float(0, "t", 0.0)
+    ground, ctl, other = GroundState(), Sender(), Sender(1, ids.SIMULATOR_COMPONENT_ID)
+    msg = messages.named_value_float(0, "t", 0.0)
     for i in range(10):
         ctl.to(ground, i * 0.01, msg)
         other.to(ground, i * 0.01, msg)  # another source, its own sequence
@@ -227,14 +228,14 @@ def test_loss_from_sequence_gaps_per_source() -> None:
     ctl.to(ground, 0.2, msg)
     assert ground.lost == 5
     assert ground.sources[(1, 1)].lost == 5
-    assert ground.sources[(1, wire.SIMULATOR_COMPONENT_ID)].lost == 0
+    assert ground.sources[(1, ids.SIMULATOR_COMPONENT_ID)].lost == 0
     assert ground.received == 21
     assert ground.loss_fraction == pytest.approx(5 / 26)
 
 
 def test_loss_counts_gaps_across_the_sequence_wrap() -> None:
     ground, ctl = GroundState(), Sender()
-    msg = wire.named_value_float(0, "t", 0.0)
+    msg = messages.named_value_float(0, "t", 0.0)
     ctl.codec.mav.seq = 250
     ctl.to(ground, 0.0, msg)  # seq 250
     ctl.codec.mav.seq = 3
@@ -244,7 +245,7 @@ def test_loss_counts_gaps_across_the_sequence_wrap() -> None:
 
 def test_restarted_sender_is_not_loss() -> None:
     ground, ctl = GroundState(), Sender()
-    msg = wire.named_value_float(0, "t", 0.0)
+    msg = messages.named_value_float(0, "t", 0.0)
     ctl.codec.mav.seq = 100
     ctl.to(ground, 0.0, msg)
     restarted = Sender()  # sequence from 0 again, after a silence longer than the timeout

@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import common as ml
 
 from ground.telemetry import GroundState
 from ground.web_model import RESTART_BACK_S, SERIES, History, columns, status
-from link import wire
+from link import ids, messages
 
 
 class Sender:
@@ -27,12 +27,12 @@ class Sender:
 
 def named(t_s: float, pos_err_m: float, h: int = -1, jumps: int = 1) -> list[object]:
     return [
-        wire.named_value_float(0, "t", t_s),
-        wire.named_value_float(0, "h", float(h)),
-        wire.named_value_float(0, "V2", 2.0 * pos_err_m),
-        wire.named_value_float(0, "jumps", float(jumps)),
-        wire.named_value_float(0, "pos_err", pos_err_m),
-        wire.named_value_float(0, "w_err", 0.5),
+        messages.named_value_float(0, "t", t_s),
+        messages.named_value_float(0, "h", float(h)),
+        messages.named_value_float(0, "V2", 2.0 * pos_err_m),
+        messages.named_value_float(0, "jumps", float(jumps)),
+        messages.named_value_float(0, "pos_err", pos_err_m),
+        messages.named_value_float(0, "w_err", 0.5),
     ]
 
 
@@ -59,7 +59,7 @@ def test_position_in_enu_and_jumps_from_status_texts() -> None:
     target = ml.MAVLink_position_target_local_ned_message(
         0, 1, 0, 0.5, 2.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0
     )
-    ctl.to(ground, 1.0, ned, target, *wire.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    ctl.to(ground, 1.0, ned, target, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
     assert hist.observe(ground) is None and hist.jumps_t_s == [0.0]  # before any time value
     ctl.to(ground, 1.0, *named(0.1, 0.5))
     sample = hist.observe(ground)
@@ -67,8 +67,8 @@ def test_position_in_enu_and_jumps_from_status_texts() -> None:
     assert sample.p_enu_m == pytest.approx((2.0, 1.0, 3.0))  # ENU = (NED y, NED x, -NED z)
     assert sample.pd_enu_m == pytest.approx((2.0, 0.5, 3.0))
     assert hist.jumps_t_s == [0.0]
-    ctl.to(ground, 1.2, *wire.statustext(6, "jump at t=1.250s: h -1 -> 1"))
-    ctl.to(ground, 1.2, *wire.statustext(6, "armed"))
+    ctl.to(ground, 1.2, *messages.statustext(6, "jump at t=1.250s: h -1 -> 1"))
+    ctl.to(ground, 1.2, *messages.statustext(6, "armed"))
     ctl.to(ground, 1.2, *named(1.3, 0.5))
     hist.observe(ground)
     hist.observe(ground)  # the same texts are not counted twice
@@ -83,7 +83,7 @@ def test_a_new_flight_starts_the_history_over() -> None:
     assert len(hist.samples) == 5 and hist.flight == 1
     ctl.to(ground, 7.0, *named(14.0 - RESTART_BACK_S / 2, 0.1))  # small step back: not new
     assert hist.observe(ground) is None and hist.flight == 1
-    ctl.to(ground, 8.0, *wire.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    ctl.to(ground, 8.0, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
     ctl.to(ground, 8.0, *named(0.2, 1.4))
     assert hist.observe(ground) is not None
     assert hist.flight == 2 and len(hist.samples) == 1 and hist.jumps_t_s == [0.0]
@@ -94,7 +94,7 @@ def test_a_jump_text_of_a_new_flight_before_its_time_restarts_too() -> None:
     ground, ctl, hist = GroundState(), Sender(), History()
     ctl.to(ground, 1.0, *named(19.0, 0.01))
     hist.observe(ground)
-    ctl.to(ground, 2.0, *wire.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    ctl.to(ground, 2.0, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
     hist.observe(ground)  # t still says 19 s: the text says a new flight began
     assert hist.flight == 2 and hist.jumps_t_s == [0.0] and not hist.samples
 
@@ -113,9 +113,9 @@ def test_status_is_json_and_says_what_the_terminal_says() -> None:
     empty = status(ground, 0.0, 0.0, listen=("127.0.0.1", 1), controller=("h", 2), bad_frames=0)
     assert empty["link"] == "WAITING" and empty["t_s"] is None and empty["command"] is None
     json.dumps(empty, allow_nan=False)
-    ctl.to(ground, 1.0, wire.heartbeat(True, wire.MAV_STATE_ACTIVE, 0), *named(2.5, 0.25))
-    ctl.to(ground, 1.0, *wire.statustext(4, "vehicle link lost"))
-    ground.command_sent(wire.MAV_CMD_COMPONENT_ARM_DISARM, "disarm", 1.0)
+    ctl.to(ground, 1.0, messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0), *named(2.5, 0.25))
+    ctl.to(ground, 1.0, *messages.statustext(4, "vehicle link lost"))
+    ground.command_sent(ids.MAV_CMD_COMPONENT_ARM_DISARM, "disarm", 1.0)
     s = status(ground, 1.5, 1000.0, listen=("127.0.0.1", 1), controller=("h", 2), bad_frames=3)
     json.dumps(s, allow_nan=False)
     assert s["link"] == "UP" and s["armed"] is True and s["system_status"] == "ACTIVE"

@@ -6,7 +6,8 @@ import math
 import random
 
 from base.loop import Command
-from link import wire
+from link import actuator_controls, bounds, odometry
+from link.codec import Codec
 from runtime.config import build, load
 from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
 from sitl.model.dynamics import pack, unpack
@@ -18,8 +19,8 @@ def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
     rng = random.Random(20261214)
     vehicle = load(None, duration_s=1.0).vehicle
     model = vehicle.model()
-    scale = wire.ActuatorScale(30.0, (0.8, 0.6, 0.4))
-    sender, receiver = wire.Codec(1, 191), wire.Codec(1, 1)
+    scale = actuator_controls.ActuatorScale(30.0, (0.8, 0.6, 0.4))
+    sender, receiver = Codec(1, 191), Codec(1, 1)
     limited = ActuatorLimits(25.0, (0.3, 0.2, 0.1))
     unlimited = ActuatorLimits.from_params(vehicle)
     saturated = 0
@@ -33,10 +34,10 @@ def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
             tuple(rng.uniform(-4, 4) for _ in range(3)),
         )
         command = Command(rng.uniform(-2, 35), tuple(rng.uniform(-0.5, 0.5) for _ in range(3)))
-        frame = sender.pack(wire.actuator_controls(4000, command, True, True, scale))
+        frame = sender.pack(actuator_controls.actuator_controls(4000, command, True, True, scale))
         _, fields = receiver.parse_hot(frame)
-        _, decoded, _, _ = wire.command_from_actuator_fields(fields, scale)
-        _, controls, _, _ = wire.controls_from_actuator_fields(fields)
+        _, decoded, _, _ = actuator_controls.command_from_actuator_fields(fields, scale)
+        _, controls, _, _ = actuator_controls.controls_from_actuator_fields(fields)
         limits = limited if i % 2 else unlimited
         thrust, torque, _ = apply_limits(
             decoded.thrust_n, decoded.torque_b_nm, limits.max_thrust_n, limits.max_torque_nm
@@ -44,7 +45,7 @@ def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
         saturated += thrust != decoded.thrust_n or torque != decoded.torque_b_nm
         substeps = 1 + i % 4
         expected_x = propagate(x, thrust, torque, model, 0.001, substeps)
-        expected_f = wire.state_to_wire_floats(*unpack(expected_x))
+        expected_f = odometry.state_to_wire_floats(*unpack(expected_x))
         act = ActuatorModel(limits, False, vehicle.quadx)
         constants = step_constants(model, scale, act, 0.001)
         rotors = hover_rotors(vehicle)
@@ -61,8 +62,8 @@ def test_advance_with_a_quadx_is_decode_actuate_and_wire_floats() -> None:
     model = vehicle.model()
     act = ActuatorModel.from_params(vehicle)
     assert act.quadx
-    scale = wire.ActuatorScale(30.0, (2.6, 2.6, 0.24))
-    sender, receiver = wire.Codec(1, 191), wire.Codec(1, 1)
+    scale = actuator_controls.ActuatorScale(30.0, (2.6, 2.6, 0.24))
+    sender, receiver = Codec(1, 191), Codec(1, 1)
     constants = step_constants(model, scale, act, 0.001)
     rotors = hover_rotors(vehicle)
     for _ in range(50):
@@ -70,14 +71,14 @@ def test_advance_with_a_quadx_is_decode_actuate_and_wire_floats() -> None:
                  tuple(rng.uniform(-2, 2) for _ in range(3)))  # fmt: skip
         command = Command(rng.uniform(5, 32), tuple(rng.uniform(-3, 3) for _ in range(3)))
         _, fields = receiver.parse_hot(
-            sender.pack(wire.actuator_controls(4000, command, True, True, scale))
+            sender.pack(actuator_controls.actuator_controls(4000, command, True, True, scale))
         )
-        _, decoded, _, _ = wire.command_from_actuator_fields(fields, scale)
-        _, controls, _, _ = wire.controls_from_actuator_fields(fields)
+        _, decoded, _, _ = actuator_controls.command_from_actuator_fields(fields, scale)
+        _, controls, _, _ = actuator_controls.controls_from_actuator_fields(fields)
         want = actuate(x, rotors, decoded.thrust_n, decoded.torque_b_nm, model, act, 0.001, 4)
         got_x, got_rotors, got_f, flags = advance(x, rotors, controls, constants, 4)
         assert (got_x, got_rotors, flags) == (want[0], want[1], want[4])
-        assert got_f == wire.state_to_wire_floats(*unpack(want[0]))
+        assert got_f == odometry.state_to_wire_floats(*unpack(want[0]))
         rotors = got_rotors
 
 
@@ -94,7 +95,7 @@ def test_the_flat_state_is_the_logged_state_record() -> None:
 
 def test_a_step_that_leaves_the_wire_ends_the_run_as_the_old_check_did() -> None:
     """Vehicle.lockstep_step: a state beyond what ODOMETRY carries is not sent; the run is
-    reported diverged (exit code 4), the same verdict as wire.state_fits_the_wire."""
+    reported diverged (exit code 4), the same verdict as odometry.state_fits_the_wire."""
     from base.loop import VehicleState
     from link.pair import PairPorts
     from link.udp import free_base_port
@@ -106,12 +107,12 @@ def test_a_step_that_leaves_the_wire_ends_the_run_as_the_old_check_did() -> None
         hover = (0.5, 0.0, 0.0, 0.0)  # half of full-scale thrust: 2 m g / 2
         assert vehicle.lockstep_step(hover) is not None and not vehicle.report.diverged
         assert vehicle.endpoint.sent == 1 and vehicle.k == 1
-        speed = wire.MAX_SPEED_M_S - 1e-3  # fits now, not after one more period of falling
+        speed = bounds.MAX_SPEED_M_S - 1e-3  # fits now, not after one more period of falling
         vehicle.x = pack((0.0, 0.0, 0.0), (0.0, 0.0, -speed), (1.0, 0.0, 0.0, 0.0), (0.0,) * 3)
         before = VehicleState(*unpack(vehicle.x))
-        assert wire.state_fits_the_wire(before)
+        assert odometry.state_fits_the_wire(before)
         assert vehicle.lockstep_step((0.0, 0.0, 0.0, 0.0)) is None
         assert vehicle.report.diverged and vehicle.endpoint.sent == 1  # nothing sent
-        assert not wire.state_fits_the_wire(VehicleState(*unpack(vehicle.x)))
+        assert not odometry.state_fits_the_wire(VehicleState(*unpack(vehicle.x)))
     finally:
         vehicle.endpoint.close()

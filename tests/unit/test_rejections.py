@@ -6,17 +6,18 @@ import math
 
 import pytest
 
-from link import wire
+from link import rejections
+from link.codec import Codec
 from link.rejections import RejectionCounter, summary
 
 
 def test_counts_join_the_codec_counters_and_the_value_refusals() -> None:
-    codec = wire.Codec(1, 1, accept_from=(1, 191))
+    codec = Codec(1, 1, accept_from=(1, 191))
     counter = RejectionCounter(codec, extra_reasons=("unsigned",))
-    assert set(counter.counts()) == {*wire.REJECT_REASONS, "unsigned"}
+    assert set(counter.counts()) == {*rejections.REJECT_REASONS, "unsigned"}
     assert counter.total() == 0
     codec.parse(b"\x01\x02\x03")
-    counter.refuse(wire.WireError("ODOMETRY: non-finite value", "nonfinite"))
+    counter.refuse(rejections.WireError("ODOMETRY: non-finite value", "nonfinite"))
     counter.count("unsigned", "COMMAND_LONG unsigned")
     counts = counter.counts()
     assert (counts["bad_frame"], counts["nonfinite"], counts["unsigned"]) == (1, 1, 1)
@@ -25,7 +26,7 @@ def test_counts_join_the_codec_counters_and_the_value_refusals() -> None:
 
 
 def test_due_reports_a_change_at_most_once_per_interval() -> None:
-    codec = wire.Codec(1, 1)
+    codec = Codec(1, 1)
     counter = RejectionCounter(codec, interval_s=1.0)
     assert counter.due(0.0) is None  # nothing yet
     for _ in range(1000):  # a flood ...
@@ -50,13 +51,13 @@ def test_summary_names_the_nonzero_counters() -> None:
 
 
 def test_wire_error_reason_defaults_to_bad_field() -> None:
-    assert wire.WireError("x").reason == "bad_field"
+    assert rejections.WireError("x").reason == "bad_field"
     with pytest.raises(ValueError, match="interval_s"):
-        RejectionCounter(wire.Codec(1, 1), interval_s=-1.0)
+        RejectionCounter(Codec(1, 1), interval_s=-1.0)
 
 
 def test_each_channel_keeps_its_own_pace() -> None:
-    codec = wire.Codec(1, 1)
+    codec = Codec(1, 1)
     counter = RejectionCounter(codec, interval_s=1.0)
     codec.parse(b"junk")
     assert counter.due(0.0) is not None

@@ -8,20 +8,21 @@ import pytest
 from pymavlink.dialects.v20 import common as ml
 
 from base.errors import ConfigError
-from link import signing, wire
+from link import actuator_controls, ids, messages, rejections, signing
+from link.codec import Codec
 
 KEY = bytes(range(1, 33))
 NOW_UNIX_S = 1_765_000_000.0
 
 
-def client(key: bytes, link_id: int = 3, at_unix_s: float = NOW_UNIX_S) -> wire.Codec:
-    codec = wire.Codec(255, 190)
+def client(key: bytes, link_id: int = 3, at_unix_s: float = NOW_UNIX_S) -> Codec:
+    codec = Codec(255, 190)
     codec.sign_outgoing(key, link_id=link_id, timestamp=signing.timestamp_now(at_unix_s))
     return codec
 
 
 def received(frame: bytes) -> ml.MAVLink_message:
-    (msg,) = wire.Codec(1, 1).parse(frame)
+    (msg,) = Codec(1, 1).parse(frame)
     return msg
 
 
@@ -52,14 +53,14 @@ def test_bad_key_files_are_refused(tmp_path: Path, content: bytes, message: str)
 
 def test_signed_commands_pass_unsigned_and_wrong_key_ones_do_not() -> None:
     gate = signing.SignatureGate(KEY)
-    arm = wire.arm_command(True)
+    arm = messages.arm_command(True)
     assert gate.check(received(client(KEY).pack(arm)), NOW_UNIX_S) is None
-    assert gate.check(received(wire.Codec(255, 190).pack(arm)), NOW_UNIX_S) == "unsigned"
+    assert gate.check(received(Codec(255, 190).pack(arm)), NOW_UNIX_S) == "unsigned"
     other = bytes(reversed(KEY))
     assert gate.check(received(client(other, link_id=4).pack(arm)), NOW_UNIX_S) == ("bad_signature")
     param_set = ml.MAVLink_param_set_message(1, 1, b"HT_KP", 2.0, 9)
-    assert gate.check(received(wire.Codec(255, 190).pack(param_set)), NOW_UNIX_S) == "unsigned"
-    heartbeat = received(wire.Codec(255, 190).pack(wire.gcs_heartbeat()))
+    assert gate.check(received(Codec(255, 190).pack(param_set)), NOW_UNIX_S) == "unsigned"
+    heartbeat = received(Codec(255, 190).pack(messages.gcs_heartbeat()))
     assert gate.check(heartbeat, NOW_UNIX_S) is None  # read-only: accepted unsigned
     assert gate.counters == {
         "signed": 1, "unsigned_accepted": 1, "unsigned": 2, "bad_signature": 1, "replay": 0,
@@ -69,14 +70,17 @@ def test_signed_commands_pass_unsigned_and_wrong_key_ones_do_not() -> None:
 def test_a_replay_and_an_old_new_stream_are_refused() -> None:
     gate = signing.SignatureGate(KEY)
     sender = client(KEY)
-    first, second = sender.pack(wire.arm_command(False)), sender.pack(wire.arm_command(True))
+    first, second = (
+        sender.pack(messages.arm_command(False)),
+        sender.pack(messages.arm_command(True)),
+    )
     assert gate.check(received(first), NOW_UNIX_S) is None
     assert gate.check(received(second), NOW_UNIX_S) is None
     assert gate.check(received(first), NOW_UNIX_S) == "replay"  # older than the last
     assert gate.check(received(second), NOW_UNIX_S) == "replay"  # the same timestamp
-    stale = client(KEY, link_id=9, at_unix_s=NOW_UNIX_S - 120.0).pack(wire.arm_command(True))
+    stale = client(KEY, link_id=9, at_unix_s=NOW_UNIX_S - 120.0).pack(messages.arm_command(True))
     assert gate.check(received(stale), NOW_UNIX_S) == "replay"  # a new stream 2 min behind
-    recent = client(KEY, link_id=10, at_unix_s=NOW_UNIX_S - 30.0).pack(wire.arm_command(True))
+    recent = client(KEY, link_id=10, at_unix_s=NOW_UNIX_S - 30.0).pack(messages.arm_command(True))
     assert gate.check(received(recent), NOW_UNIX_S) is None
 
 
@@ -84,24 +88,26 @@ def test_a_forged_future_timestamp_does_not_lock_out_the_real_stream() -> None:
     """A frame with a bad signature and a far-future timestamp must not poison the stream."""
     genuine = client(KEY, link_id=5)
     forger = client(bytes(32 * [7]), link_id=5, at_unix_s=NOW_UNIX_S + 1e6)
-    forged = forger.pack(wire.arm_command(False))
+    forged = forger.pack(messages.arm_command(False))
     gate = signing.SignatureGate(KEY)
-    assert gate.check(received(genuine.pack(wire.gcs_heartbeat())), NOW_UNIX_S) is None
+    assert gate.check(received(genuine.pack(messages.gcs_heartbeat())), NOW_UNIX_S) is None
     assert gate.check(received(forged), NOW_UNIX_S) == "bad_signature"
-    assert gate.check(received(genuine.pack(wire.arm_command(True))), NOW_UNIX_S) is None
+    assert gate.check(received(genuine.pack(messages.arm_command(True))), NOW_UNIX_S) is None
     # pymavlink's own check stores the forged timestamp before it verifies the signature.
     plain = ml.MAVLink(None)
     plain.signing.secret_key = KEY
     plain.signing.timestamp = signing.timestamp_now(NOW_UNIX_S)
-    assert plain.check_signature(bytearray(genuine.pack(wire.gcs_heartbeat())), 255, 190)
+    assert plain.check_signature(bytearray(genuine.pack(messages.gcs_heartbeat())), 255, 190)
     assert not plain.check_signature(bytearray(forged), 255, 190)
-    assert not plain.check_signature(bytearray(genuine.pack(wire.gcs_heartbeat())), 255, 190)
+    assert not plain.check_signature(bytearray(genuine.pack(messages.gcs_heartbeat())), 255, 190)
 
 
 def test_signed_telemetry_verifies_with_pymavlink_and_the_key() -> None:
-    controller = wire.Codec(1, 1)
+    controller = Codec(1, 1)
     controller.sign_outgoing(KEY, link_id=0, timestamp=signing.timestamp_now(NOW_UNIX_S))
-    frames = [controller.pack(wire.heartbeat(False, wire.MAV_STATE_STANDBY, 0)) for _ in range(3)]
+    frames = [
+        controller.pack(messages.heartbeat(False, ids.MAV_STATE_STANDBY, 0)) for _ in range(3)
+    ]
     ground = ml.MAVLink(None)
     ground.signing.secret_key = KEY
     ground.signing.timestamp = signing.timestamp_now(NOW_UNIX_S)
@@ -109,17 +115,17 @@ def test_signed_telemetry_verifies_with_pymavlink_and_the_key() -> None:
         (msg,) = ground.parse_buffer(frame)
         assert msg.get_type() == "HEARTBEAT" and msg._signed and msg._link_id == 0
     assert [received(f).get_seq() for f in frames] == [0, 1, 2]
-    with pytest.raises(wire.WireError, match="signing"):
-        wire.Codec(1, 1).sign_outgoing(b"short", link_id=0, timestamp=0)
+    with pytest.raises(rejections.WireError, match="signing"):
+        Codec(1, 1).sign_outgoing(b"short", link_id=0, timestamp=0)
 
 
 def test_hot_frames_of_a_signing_codec_are_signed_too() -> None:
     from base.loop import Command, VehicleState
 
-    codec = wire.Codec(1, 191)
+    codec = Codec(1, 191)
     codec.sign_outgoing(KEY, link_id=2, timestamp=signing.timestamp_now(NOW_UNIX_S))
     state = VehicleState((1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    scale = wire.ActuatorScale(30.0, (1.0, 1.0, 1.0))
+    scale = actuator_controls.ActuatorScale(30.0, (1.0, 1.0, 1.0))
     frames = [
         codec.pack_odometry(5, state),
         codec.pack_actuator_controls(5, Command(1.0, (0.0, 0.0, 0.0)), True, True, scale),

@@ -12,7 +12,8 @@ from __future__ import annotations
 import pytest
 from pymavlink.dialects.v20 import common as ml
 
-from link import wire
+from link import messages
+from link.codec import Codec
 
 MAVSDK_HEALTH_BITS = {
     "is_gyrometer_calibration_ok": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO,
@@ -34,7 +35,7 @@ def passed(msg: ml.MAVLink_sys_status_message, bit: int) -> bool:
 
 
 def decoded(healthy: bool) -> ml.MAVLink_sys_status_message:
-    frame = wire.Codec(1, 1).pack(wire.sys_status(healthy=healthy))
+    frame = Codec(1, 1).pack(messages.sys_status(healthy=healthy))
     (msg,) = ml.MAVLink(None).parse_buffer(frame)
     return msg
 

@@ -1,4 +1,5 @@
-"""Unit tests of :mod:`link.wire`: known NED/FRD values on the wire, exact round trips.
+"""Unit tests of the link's messages (:mod:`link.odometry`, :mod:`link.actuator_controls`,
+:mod:`link.messages`) and :mod:`link.codec`: known NED/FRD values on the wire, exact round trips.
 
 Every wire value is checked on bytes decoded by a *separate* plain pymavlink parser, so the
 test does not trust the codec it tests.
@@ -18,12 +19,13 @@ from base.frames import attitude_ned_frd_to_enu_flu
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
-from link import wire
+from link import actuator_controls, ids, messages, odometry, rejections
+from link.codec import Codec
 
 RNG_SEED = 20130617
 N_SAMPLES = 300
 H = 1.0 / math.sqrt(2.0)
-SCALE = wire.ActuatorScale(thrust_scale_n=30.0, torque_scale_nm=(0.5, 0.5, 0.25))
+SCALE = actuator_controls.ActuatorScale(thrust_scale_n=30.0, torque_scale_nm=(0.5, 0.5, 0.25))
 LEVEL = VehicleState(
     p_w=(0.0, 0.0, 0.0), v_w=(0.0, 0.0, 0.0), q_wb=quat.IDENTITY, omega_b=(0.0,) * 3
 )
@@ -37,7 +39,7 @@ def on_wire(
     msg: ml.MAVLink_message, system_id: int = 1, component_id: int = 1
 ) -> ml.MAVLink_message:
     """Pack with the codec, decode with an independent plain pymavlink parser."""
-    frame = wire.Codec(system_id, component_id).pack(msg)
+    frame = Codec(system_id, component_id).pack(msg)
     plain = ml.MAVLink(None)
     decoded = plain.parse_buffer(frame)
     assert decoded is not None and len(decoded) == 1
@@ -90,7 +92,7 @@ def random_commands(seed: int, n: int = N_SAMPLES) -> list[Command]:
 
 def test_odometry_known_position_attitude_and_header() -> None:
     s = state(p=(1.0, 2.0, 3.0))  # paper identity attitude: level, nose east
-    m = on_wire(wire.odometry(1_234_567, s, reset_counter=3), system_id=7, component_id=191)
+    m = on_wire(odometry.odometry(1_234_567, s, reset_counter=3), system_id=7, component_id=191)
     assert m.get_type() == "ODOMETRY"
     assert (m.get_srcSystem(), m.get_srcComponent()) == (7, 191)
     assert m.time_usec == 1_234_567
@@ -122,26 +124,26 @@ def test_odometry_known_position_attitude_and_header() -> None:
     ],
 )
 def test_odometry_velocity_is_in_the_body_frd_frame(q_wb: Quat, v_enu: Vec3, v_frd: Vec3) -> None:
-    m = on_wire(wire.odometry(0, state(v=v_enu, q=q_wb)))
+    m = on_wire(odometry.odometry(0, state(v=v_enu, q=q_wb)))
     assert (m.vx, m.vy, m.vz) == pytest.approx(v_frd, abs=1e-6)
 
 
 def test_body_rates_flu_are_frd_on_every_message() -> None:
     s = state(w=(0.1, 0.2, 0.3))
     expected = pytest.approx((f32(0.1), f32(-0.2), f32(-0.3)), abs=0.0)
-    odo = on_wire(wire.odometry(0, s))
+    odo = on_wire(odometry.odometry(0, s))
     assert (odo.rollspeed, odo.pitchspeed, odo.yawspeed) == expected
-    aq = on_wire(wire.attitude_quaternion(5, s))
+    aq = on_wire(messages.attitude_quaternion(5, s))
     assert (aq.rollspeed, aq.pitchspeed, aq.yawspeed) == expected
-    att = on_wire(wire.attitude(5, s))
+    att = on_wire(messages.attitude(5, s))
     assert (att.rollspeed, att.pitchspeed, att.yawspeed) == expected
 
 
 def test_attitude_quaternion_known_value_and_sign() -> None:
-    aq = on_wire(wire.attitude_quaternion(42, state()))
+    aq = on_wire(messages.attitude_quaternion(42, state()))
     assert aq.time_boot_ms == 42
     assert (aq.q1, aq.q2, aq.q3, aq.q4) == pytest.approx((H, 0.0, 0.0, H), abs=1e-7)
-    neg = on_wire(wire.attitude_quaternion(42, state(q=quat.negate(quat.IDENTITY))))
+    neg = on_wire(messages.attitude_quaternion(42, state(q=quat.negate(quat.IDENTITY))))
     assert (neg.q1, neg.q2, neg.q3, neg.q4) == pytest.approx((-H, 0.0, 0.0, -H), abs=1e-7)
 
 
@@ -149,24 +151,24 @@ def test_attitude_euler_angles_nose_up_is_positive_pitch() -> None:
     # Nose east, then nose up by 0.3 rad: a rotation about world north (body left) by -0.3.
     q_wb = quat.from_axis_angle((0.0, 1.0, 0.0), -0.3)
     assert quat.rotate(q_wb, (1.0, 0.0, 0.0))[2] > 0  # the nose points up
-    att = on_wire(wire.attitude(0, state(q=q_wb)))
+    att = on_wire(messages.attitude(0, state(q=q_wb)))
     assert att.pitch == pytest.approx(0.3, abs=1e-6)
     assert att.yaw == pytest.approx(math.pi / 2, abs=1e-6)
     assert att.roll == pytest.approx(0.0, abs=1e-6)
     # FLU x = FRD x: a positive rotation about the nose is a positive roll (right wing down).
-    att = on_wire(wire.attitude(0, state(q=quat.from_axis_angle((1.0, 0.0, 0.0), 0.2))))
+    att = on_wire(messages.attitude(0, state(q=quat.from_axis_angle((1.0, 0.0, 0.0), 0.2))))
     assert att.roll == pytest.approx(0.2, abs=1e-6)
 
 
 def test_local_position_ned() -> None:
-    m = on_wire(wire.local_position_ned(9, state(p=(1.0, 2.0, 3.0), v=(4.0, 5.0, 6.0))))
+    m = on_wire(messages.local_position_ned(9, state(p=(1.0, 2.0, 3.0), v=(4.0, 5.0, 6.0))))
     assert m.time_boot_ms == 9
     assert (m.x, m.y, m.z) == (2.0, 1.0, -3.0)
     assert (m.vx, m.vy, m.vz) == (5.0, 4.0, -6.0)
 
 
 def test_time_boot_ms_wraps_at_uint32() -> None:
-    assert on_wire(wire.local_position_ned(2**32 + 5, state())).time_boot_ms == 5
+    assert on_wire(messages.local_position_ned(2**32 + 5, state())).time_boot_ms == 5
 
 
 # --- actuator command -------------------------------------------------------------------------
@@ -174,7 +176,9 @@ def test_time_boot_ms_wraps_at_uint32() -> None:
 
 def test_actuator_controls_layout_armed_and_lockstep() -> None:
     cmd = Command(thrust_n=15.0, torque_b_nm=(0.1, 0.2, 0.3))
-    m = on_wire(wire.actuator_controls(777, cmd, armed=True, lockstep=True, scale=SCALE))
+    m = on_wire(
+        actuator_controls.actuator_controls(777, cmd, armed=True, lockstep=True, scale=SCALE)
+    )
     assert m.get_type() == "HIL_ACTUATOR_CONTROLS"
     assert m.time_usec == 777
     assert m.controls[0] == 0.5  # 15 N over 30 N
@@ -183,7 +187,9 @@ def test_actuator_controls_layout_armed_and_lockstep() -> None:
     assert m.controls[4:] == [0.0] * 12
     assert m.mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
     assert m.flags & 1
-    m = on_wire(wire.actuator_controls(778, cmd, armed=False, lockstep=False, scale=SCALE))
+    m = on_wire(
+        actuator_controls.actuator_controls(778, cmd, armed=False, lockstep=False, scale=SCALE)
+    )
     assert not m.mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
     assert m.flags == 0
 
@@ -192,8 +198,8 @@ def test_command_from_actuator_controls_flags() -> None:
     cmd = Command(thrust_n=15.0, torque_b_nm=(0.1, 0.2, 0.3))
     for armed in (False, True):
         for lockstep in (False, True):
-            m = on_wire(wire.actuator_controls(5, cmd, armed, lockstep, SCALE))
-            t, back, a, ls = wire.command_from_actuator_controls(m, SCALE)
+            m = on_wire(actuator_controls.actuator_controls(5, cmd, armed, lockstep, SCALE))
+            t, back, a, ls = actuator_controls.command_from_actuator_controls(m, SCALE)
             assert (t, a, ls) == (5, armed, lockstep)
             assert back.thrust_n == 15.0
             assert back.torque_b_nm == pytest.approx((0.1, 0.2, 0.3), rel=1e-7)
@@ -201,26 +207,26 @@ def test_command_from_actuator_controls_flags() -> None:
 
 def test_actuator_scale_is_validated() -> None:
     with pytest.raises(ValueError):
-        wire.ActuatorScale(0.0, (1.0, 1.0, 1.0))
+        actuator_controls.ActuatorScale(0.0, (1.0, 1.0, 1.0))
     with pytest.raises(ValueError):
-        wire.ActuatorScale(1.0, (1.0, math.nan, 1.0))
+        actuator_controls.ActuatorScale(1.0, (1.0, math.nan, 1.0))
 
 
 # --- exact round trips ------------------------------------------------------------------------
 
 
 def test_state_from_the_wire_is_state_roundtrip_bit_for_bit() -> None:
-    codec_tx = wire.Codec(1, 1)
-    codec_rx = wire.Codec(255, 190)
+    codec_tx = Codec(1, 1)
+    codec_rx = Codec(255, 190)
     for i, s in enumerate(random_states(RNG_SEED)):
         t = 1_000 * i + 17
-        msgs = codec_rx.parse(codec_tx.pack(wire.odometry(t, s)))
+        msgs = codec_rx.parse(codec_tx.pack(odometry.odometry(t, s)))
         assert len(msgs) == 1
-        t_rx, s_rx = wire.state_from_odometry(msgs[0])
+        t_rx, s_rx = odometry.state_from_odometry(msgs[0])
         assert t_rx == t
-        assert state_bits(s_rx) == state_bits(wire.state_roundtrip(s)), i
+        assert state_bits(s_rx) == state_bits(odometry.state_roundtrip(s)), i
         # The same through the independent parser.
-        assert state_bits(wire.state_from_odometry(on_wire(wire.odometry(t, s)))[1]) == (
+        assert state_bits(odometry.state_from_odometry(on_wire(odometry.odometry(t, s)))[1]) == (
             state_bits(s_rx)
         )
     assert codec_rx.bad_frames == 0
@@ -228,7 +234,7 @@ def test_state_from_the_wire_is_state_roundtrip_bit_for_bit() -> None:
 
 def test_state_roundtrip_is_the_state_to_float32_precision() -> None:
     for s in random_states(RNG_SEED + 1):
-        r = wire.state_roundtrip(s)
+        r = odometry.state_roundtrip(s)
         for a, b in ((r.p_w, s.p_w), (r.v_w, s.v_w), (r.q_wb, s.q_wb), (r.omega_b, s.omega_b)):
             scale = 1.0 + max(abs(x) for x in b)
             assert max(abs(x - y) for x, y in zip(a, b, strict=True)) < 4e-7 * scale
@@ -238,24 +244,24 @@ def test_state_roundtrip_is_the_state_to_float32_precision() -> None:
 def test_quaternion_sign_survives_the_wire() -> None:
     for s in random_states(RNG_SEED + 2, n=100):
         for q in (s.q_wb, quat.negate(s.q_wb)):
-            _, back = wire.state_from_odometry(on_wire(wire.odometry(0, state(q=q))))
+            _, back = odometry.state_from_odometry(on_wire(odometry.odometry(0, state(q=q))))
             # Same point of the double cover, not merely the same rotation.
             assert sum(a * b for a, b in zip(back.q_wb, q, strict=True)) > 0.999999
     # eta < 0 on the wire too (never normalized to eta >= 0).
     q_neg = quat.negate(quat.IDENTITY)
-    m = on_wire(wire.odometry(0, state(q=q_neg)))
+    m = on_wire(odometry.odometry(0, state(q=q_neg)))
     assert m.q[0] < 0
-    assert wire.state_from_odometry(m)[1].q_wb[0] < 0
+    assert odometry.state_from_odometry(m)[1].q_wb[0] < 0
 
 
 def test_command_from_the_wire_is_command_roundtrip_bit_for_bit() -> None:
-    tx, rx = wire.Codec(1, 1), wire.Codec(2, 1)
+    tx, rx = Codec(1, 1), Codec(2, 1)
     for i, c in enumerate(random_commands(RNG_SEED + 3)):
-        msgs = rx.parse(tx.pack(wire.actuator_controls(i, c, True, True, SCALE)))
+        msgs = rx.parse(tx.pack(actuator_controls.actuator_controls(i, c, True, True, SCALE)))
         assert len(msgs) == 1
-        t, back, armed, lockstep = wire.command_from_actuator_controls(msgs[0], SCALE)
+        t, back, armed, lockstep = actuator_controls.command_from_actuator_controls(msgs[0], SCALE)
         assert (t, armed, lockstep) == (i, True, True)
-        assert command_bits(back) == command_bits(wire.command_roundtrip(c, SCALE)), i
+        assert command_bits(back) == command_bits(actuator_controls.command_roundtrip(c, SCALE)), i
         # And close to the command itself.
         assert back.thrust_n == pytest.approx(c.thrust_n, rel=1e-7, abs=1e-12)
         assert back.torque_b_nm == pytest.approx(c.torque_b_nm, rel=1e-7, abs=1e-12)
@@ -265,7 +271,7 @@ def test_command_from_the_wire_is_command_roundtrip_bit_for_bit() -> None:
 
 
 def _odometry_msg(**overrides: object) -> ml.MAVLink_odometry_message:
-    msg = wire.odometry(10, state(p=(1.0, 2.0, 3.0)))
+    msg = odometry.odometry(10, state(p=(1.0, 2.0, 3.0)))
     for name, value in overrides.items():
         setattr(msg, name, value)
     return msg
@@ -282,8 +288,8 @@ def _odometry_msg(**overrides: object) -> ml.MAVLink_odometry_message:
 )
 def test_wrong_frames_are_refused(overrides: dict[str, object]) -> None:
     msg = on_wire(_odometry_msg(**overrides))
-    with pytest.raises(wire.WireError, match="frame_id"):
-        wire.state_from_odometry(msg)
+    with pytest.raises(rejections.WireError, match="frame_id"):
+        odometry.state_from_odometry(msg)
 
 
 @pytest.mark.parametrize(
@@ -296,16 +302,16 @@ def test_wrong_frames_are_refused(overrides: dict[str, object]) -> None:
     ],
 )
 def test_non_finite_odometry_is_refused(overrides: dict[str, object]) -> None:
-    with pytest.raises(wire.WireError, match="non-finite"):
-        wire.state_from_odometry(on_wire(_odometry_msg(**overrides)))
+    with pytest.raises(rejections.WireError, match="non-finite"):
+        odometry.state_from_odometry(on_wire(_odometry_msg(**overrides)))
 
 
 def test_quaternion_norm_is_checked_then_renormalized_keeping_the_sign() -> None:
-    with pytest.raises(wire.WireError, match="norm"):
-        wire.state_from_odometry(on_wire(_odometry_msg(q=[-1.01, 0.0, 0.0, 0.0])))
-    with pytest.raises(wire.WireError, match="norm"):
-        wire.state_from_odometry(on_wire(_odometry_msg(q=[0.0, 0.0, 0.0, 0.0])))
-    _, s = wire.state_from_odometry(on_wire(_odometry_msg(q=[-1.0005, 0.0, 0.0, 0.0])))
+    with pytest.raises(rejections.WireError, match="norm"):
+        odometry.state_from_odometry(on_wire(_odometry_msg(q=[-1.01, 0.0, 0.0, 0.0])))
+    with pytest.raises(rejections.WireError, match="norm"):
+        odometry.state_from_odometry(on_wire(_odometry_msg(q=[0.0, 0.0, 0.0, 0.0])))
+    _, s = odometry.state_from_odometry(on_wire(_odometry_msg(q=[-1.0005, 0.0, 0.0, 0.0])))
     assert quat.norm(s.q_wb) == pytest.approx(1.0, abs=1e-15)
     # q_ned_frd = -1 (sign kept through the renormalization) maps to -q_enu_flu(+1).
     expected = quat.negate(attitude_ned_frd_to_enu_flu((1.0, 0.0, 0.0, 0.0)))
@@ -313,54 +319,54 @@ def test_quaternion_norm_is_checked_then_renormalized_keeping_the_sign() -> None
 
 
 def test_other_message_types_are_refused() -> None:
-    with pytest.raises(wire.WireError, match="expected ODOMETRY"):
-        wire.state_from_odometry(wire.heartbeat(False, ml.MAV_STATE_STANDBY, 0))
-    with pytest.raises(wire.WireError, match="expected HIL_ACTUATOR_CONTROLS"):
-        wire.command_from_actuator_controls(wire.odometry(0, LEVEL), SCALE)
+    with pytest.raises(rejections.WireError, match="expected ODOMETRY"):
+        odometry.state_from_odometry(messages.heartbeat(False, ml.MAV_STATE_STANDBY, 0))
+    with pytest.raises(rejections.WireError, match="expected HIL_ACTUATOR_CONTROLS"):
+        actuator_controls.command_from_actuator_controls(odometry.odometry(0, LEVEL), SCALE)
 
 
 @pytest.mark.parametrize("index", [0, 3, 9])
 def test_non_finite_actuator_controls_are_refused(index: int) -> None:
-    msg = wire.actuator_controls(1, Command(10.0, (0.0, 0.0, 0.0)), True, False, SCALE)
+    msg = actuator_controls.actuator_controls(1, Command(10.0, (0.0, 0.0, 0.0)), True, False, SCALE)
     controls = list(msg.controls)
     controls[index] = math.nan
     msg.controls = controls
-    with pytest.raises(wire.WireError, match="non-finite"):
-        wire.command_from_actuator_controls(on_wire(msg), SCALE)
+    with pytest.raises(rejections.WireError, match="non-finite"):
+        actuator_controls.command_from_actuator_controls(on_wire(msg), SCALE)
 
 
 def test_unencodable_values_are_refused() -> None:
-    with pytest.raises(wire.WireError, match="non-finite"):
-        wire.odometry(0, state(p=(math.nan, 0.0, 0.0)))
-    with pytest.raises(wire.WireError, match="float32 range"):
-        wire.odometry(0, state(v=(1e39, 0.0, 0.0)))
-    with pytest.raises(wire.WireError, match="non-finite"):
-        wire.command_roundtrip(Command(math.inf, (0.0, 0.0, 0.0)), SCALE)
-    with pytest.raises(wire.WireError, match="time_usec"):
-        wire.odometry(-1, LEVEL)
-    with pytest.raises(wire.WireError, match="cannot pack"):
-        wire.Codec(1, 1).pack(ml.MAVLink_heartbeat_message(2, 0, 300, 0, 4, 3))
+    with pytest.raises(rejections.WireError, match="non-finite"):
+        odometry.odometry(0, state(p=(math.nan, 0.0, 0.0)))
+    with pytest.raises(rejections.WireError, match="float32 range"):
+        odometry.odometry(0, state(v=(1e39, 0.0, 0.0)))
+    with pytest.raises(rejections.WireError, match="non-finite"):
+        actuator_controls.command_roundtrip(Command(math.inf, (0.0, 0.0, 0.0)), SCALE)
+    with pytest.raises(rejections.WireError, match="time_usec"):
+        odometry.odometry(-1, LEVEL)
+    with pytest.raises(rejections.WireError, match="cannot pack"):
+        Codec(1, 1).pack(ml.MAVLink_heartbeat_message(2, 0, 300, 0, 4, 3))
 
 
 def test_wire_error_is_a_value_error() -> None:
-    assert issubclass(wire.WireError, ValueError)
+    assert issubclass(rejections.WireError, ValueError)
 
 
 # --- malformed input --------------------------------------------------------------------------
 
 
 def _frames() -> list[bytes]:
-    codec = wire.Codec(1, 1)
+    codec = Codec(1, 1)
     return [
-        codec.pack(wire.odometry(1, LEVEL)),
-        codec.pack(wire.heartbeat(True, ml.MAV_STATE_ACTIVE, 4)),
-        codec.pack(wire.local_position_ned(3, LEVEL)),
+        codec.pack(odometry.odometry(1, LEVEL)),
+        codec.pack(messages.heartbeat(True, ml.MAV_STATE_ACTIVE, 4)),
+        codec.pack(messages.local_position_ned(3, LEVEL)),
     ]
 
 
 def test_several_frames_in_one_datagram_with_garbage_between() -> None:
     a, b, c = _frames()
-    codec = wire.Codec(255, 190)
+    codec = Codec(255, 190)
     msgs = codec.parse(b"\x01\x02garbage" + a + b"\x00\x11" + b + c + b"\x07")
     assert [m.get_type() for m in msgs] == ["ODOMETRY", "HEARTBEAT", "LOCAL_POSITION_NED"]
     assert codec.bad_frames == 3  # three runs of bytes before a frame start
@@ -370,7 +376,7 @@ def test_bad_crc_is_counted_and_the_rest_still_parses() -> None:
     a, b, _ = _frames()
     corrupt = bytearray(a)
     corrupt[20] ^= 0x40  # a payload bit
-    codec = wire.Codec(255, 190)
+    codec = Codec(255, 190)
     msgs = codec.parse(bytes(corrupt) + b)
     assert [m.get_type() for m in msgs] == ["HEARTBEAT"]
     assert codec.bad_frames == 1
@@ -378,7 +384,7 @@ def test_bad_crc_is_counted_and_the_rest_still_parses() -> None:
 
 def test_truncated_frame_is_not_glued_to_the_next_datagram() -> None:
     a, b, c = _frames()
-    codec = wire.Codec(255, 190)
+    codec = Codec(255, 190)
     assert [m.get_type() for m in codec.parse(a + b[:7])] == ["ODOMETRY"]
     assert codec.bad_frames == 1
     assert [m.get_type() for m in codec.parse(c)] == ["LOCAL_POSITION_NED"]
@@ -394,7 +400,7 @@ def test_truncated_frame_is_not_glued_to_the_next_datagram() -> None:
 def test_unknown_message_ids_are_dropped_and_counted() -> None:
     frame = bytearray(_frames()[1])
     frame[7:10] = (0xFF, 0xFF, 0x00)  # msgid 65535: not in the common dialect
-    codec = wire.Codec(255, 190)
+    codec = Codec(255, 190)
     assert codec.parse(bytes(frame)) == []
     assert (codec.unknown_frames, codec.bad_frames) == (1, 0)
 
@@ -402,7 +408,7 @@ def test_unknown_message_ids_are_dropped_and_counted() -> None:
 def test_random_garbage_never_raises() -> None:
     rng = np.random.default_rng(RNG_SEED + 4)
     frames = _frames()
-    codec = wire.Codec(255, 190)
+    codec = Codec(255, 190)
     for _ in range(2000):
         kind = rng.integers(3)
         if kind == 0:
@@ -422,8 +428,8 @@ def test_random_garbage_never_raises() -> None:
 
 
 def test_sequence_numbers_advance() -> None:
-    codec = wire.Codec(1, 1)
-    seqs = [codec.pack(wire.heartbeat(False, ml.MAV_STATE_STANDBY, 0))[4] for _ in range(300)]
+    codec = Codec(1, 1)
+    seqs = [codec.pack(messages.heartbeat(False, ml.MAV_STATE_STANDBY, 0))[4] for _ in range(300)]
     assert seqs[:3] == [0, 1, 2] and seqs[256] == 0
 
 
@@ -431,18 +437,18 @@ def test_sequence_numbers_advance() -> None:
 
 
 def test_controller_heartbeat() -> None:
-    m = on_wire(wire.heartbeat(True, ml.MAV_STATE_ACTIVE, 4))
+    m = on_wire(messages.heartbeat(True, ml.MAV_STATE_ACTIVE, 4))
     assert (m.type, m.autopilot) == (ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC)
     assert m.base_mode & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert m.base_mode & ml.MAV_MODE_FLAG_HIL_ENABLED
     assert m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
     assert (m.custom_mode, m.system_status, m.mavlink_version) == (4, ml.MAV_STATE_ACTIVE, 3)
-    m = on_wire(wire.heartbeat(False, ml.MAV_STATE_STANDBY, 0))
+    m = on_wire(messages.heartbeat(False, ml.MAV_STATE_STANDBY, 0))
     assert not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 def test_vehicle_heartbeat_is_not_a_vehicle_for_ground_stations() -> None:
-    m = on_wire(wire.vehicle_heartbeat(), component_id=wire.SIMULATOR_COMPONENT_ID)
+    m = on_wire(messages.vehicle_heartbeat(), component_id=ids.SIMULATOR_COMPONENT_ID)
     # QGC ignores this type and compid != 1; MAVProxy ignores autopilot INVALID.
     assert m.type == ml.MAV_TYPE_ONBOARD_CONTROLLER
     assert m.autopilot == ml.MAV_AUTOPILOT_INVALID
@@ -451,13 +457,13 @@ def test_vehicle_heartbeat_is_not_a_vehicle_for_ground_stations() -> None:
 
 
 def test_sys_status_bits_are_coherent() -> None:
-    m = on_wire(wire.sys_status(load_permille=123))
+    m = on_wire(messages.sys_status(load_permille=123))
     present, enabled, health = (
         m.onboard_control_sensors_present,
         m.onboard_control_sensors_enabled,
         m.onboard_control_sensors_health,
     )
-    assert present == enabled == wire.SYS_STATUS_SENSORS
+    assert present == enabled == messages.SYS_STATUS_SENSORS
     assert health & present == present
     assert present & ml.MAV_SYS_STATUS_SENSOR_3D_GYRO and present & ml.MAV_SYS_STATUS_AHRS
     # No fence, but its health bit set: MAVProxy announces "fence breach" otherwise.
@@ -469,7 +475,7 @@ def test_sys_status_bits_are_coherent() -> None:
         -1,
         -1,
     )
-    stale = on_wire(wire.sys_status(healthy=False))
+    stale = on_wire(messages.sys_status(healthy=False))
     assert not stale.onboard_control_sensors_health & ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
     assert stale.onboard_control_sensors_health & ml.MAV_SYS_STATUS_GEOFENCE
 
@@ -482,7 +488,7 @@ def test_position_target_is_ned_with_position_velocity_acceleration() -> None:
         jerk_w=(9.0, 9.0, 9.0),
         snap_w=(9.0, 9.0, 9.0),
     )
-    m = on_wire(wire.position_target_local_ned(11, ref))
+    m = on_wire(messages.position_target_local_ned(11, ref))
     assert m.coordinate_frame == ml.MAV_FRAME_LOCAL_NED
     assert (m.x, m.y, m.z) == (2.0, 1.0, -3.0)
     assert (m.vx, m.vy, m.vz) == (f32(0.2), f32(0.1), f32(-0.3))
@@ -495,7 +501,7 @@ def test_position_target_is_ned_with_position_velocity_acceleration() -> None:
 
 
 def test_attitude_target_keeps_the_sign_and_converts_rates() -> None:
-    m = on_wire(wire.attitude_target(3, quat.negate(quat.IDENTITY), (0.1, 0.2, 0.3), 0.45))
+    m = on_wire(messages.attitude_target(3, quat.negate(quat.IDENTITY), (0.1, 0.2, 0.3), 0.45))
     assert m.q == pytest.approx([-H, 0.0, 0.0, -H], abs=1e-7)
     assert (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate) == (
         f32(0.1),
@@ -507,40 +513,40 @@ def test_attitude_target_keeps_the_sign_and_converts_rates() -> None:
 
 
 def test_named_value_float() -> None:
-    m = on_wire(wire.named_value_float(8, "jumps", 3.0))
+    m = on_wire(messages.named_value_float(8, "jumps", 3.0))
     assert (m.time_boot_ms, m.name, m.value) == (8, "jumps", 3.0)
-    assert on_wire(wire.named_value_float(8, "abcdefghij", 1.0)).name == "abcdefghij"
+    assert on_wire(messages.named_value_float(8, "abcdefghij", 1.0)).name == "abcdefghij"
     for bad in ("", "abcdefghijk", "Vé"):
-        with pytest.raises(wire.WireError):
-            wire.named_value_float(0, bad, 1.0)
+        with pytest.raises(rejections.WireError):
+            messages.named_value_float(0, bad, 1.0)
 
 
 def test_debug_float_array() -> None:
-    m = on_wire(wire.debug_float_array(99, "diag", 2, [1.0, -2.0, 0.5]))
+    m = on_wire(messages.debug_float_array(99, "diag", 2, [1.0, -2.0, 0.5]))
     assert (m.time_usec, m.name, m.array_id) == (99, "diag", 2)
     assert m.data[:3] == [1.0, -2.0, 0.5] and m.data[3:] == [0.0] * 55
-    with pytest.raises(wire.WireError):
-        wire.debug_float_array(0, "x", 0, [0.0] * 59)
+    with pytest.raises(rejections.WireError):
+        messages.debug_float_array(0, "x", 0, [0.0] * 59)
 
 
 def test_statustext_short_and_chunked() -> None:
-    (one,) = wire.statustext(ml.MAV_SEVERITY_INFO, "armed")
+    (one,) = messages.statustext(ml.MAV_SEVERITY_INFO, "armed")
     m = on_wire(one)
     assert (m.severity, m.text, m.id, m.chunk_seq) == (ml.MAV_SEVERITY_INFO, "armed", 0, 0)
     text = "".join(chr(ord("a") + i % 26) for i in range(120))
-    chunks = [on_wire(c) for c in wire.statustext(ml.MAV_SEVERITY_WARNING, text)]
+    chunks = [on_wire(c) for c in messages.statustext(ml.MAV_SEVERITY_WARNING, text)]
     assert [c.chunk_seq for c in chunks] == [0, 1, 2]
     assert len({c.id for c in chunks}) == 1 and chunks[0].id != 0
     assert "".join(c.text for c in chunks) == text
     # A multiple of 50 gets an empty last chunk (a NUL marks the end).
-    exact = wire.statustext(ml.MAV_SEVERITY_INFO, "x" * 100, chunk_id=7)
+    exact = messages.statustext(ml.MAV_SEVERITY_INFO, "x" * 100, chunk_id=7)
     assert [(c.id, c.chunk_seq, c.text) for c in map(on_wire, exact)][-1] == (7, 2, "")
-    assert on_wire(wire.statustext(ml.MAV_SEVERITY_INFO, "µ ok")[0]).text == "? ok"
+    assert on_wire(messages.statustext(ml.MAV_SEVERITY_INFO, "µ ok")[0]).text == "? ok"
 
 
 def test_command_ack_autopilot_version_timesync() -> None:
     ack = on_wire(
-        wire.command_ack(
+        messages.command_ack(
             ml.MAV_CMD_COMPONENT_ARM_DISARM,
             ml.MAV_RESULT_ACCEPTED,
             target_system=255,
@@ -549,12 +555,12 @@ def test_command_ack_autopilot_version_timesync() -> None:
     )
     assert (ack.command, ack.result) == (400, ml.MAV_RESULT_ACCEPTED)
     assert (ack.target_system, ack.target_component) == (255, 190)
-    ver = on_wire(wire.autopilot_version((0, 1, 2), custom_version=b"d4dbe32", uid=5))
+    ver = on_wire(messages.autopilot_version((0, 1, 2), custom_version=b"d4dbe32", uid=5))
     assert ver.flight_sw_version == (0 << 24) | (1 << 16) | (2 << 8)
     assert ver.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert bytes(ver.flight_custom_version) == b"d4dbe32\x00"
     assert ver.uid == 5
-    ts = on_wire(wire.timesync_reply(123_456_789_000, 42))
+    ts = on_wire(messages.timesync_reply(123_456_789_000, 42))
     assert (ts.tc1, ts.ts1) == (123_456_789_000, 42)
 
 
@@ -562,41 +568,43 @@ def test_actuator_scale_from_vehicle() -> None:
     from sitl.model.params import VehicleParams
 
     limited = VehicleParams(max_thrust_n=28.0, max_torque_nm=(0.4, 0.4, 0.1))
-    assert wire.ActuatorScale.from_vehicle(limited) == wire.ActuatorScale(28.0, (0.4, 0.4, 0.1))
+    assert actuator_controls.ActuatorScale.from_vehicle(limited) == actuator_controls.ActuatorScale(
+        28.0, (0.4, 0.4, 0.1)
+    )
     unlimited = VehicleParams(mass_kg=1.5, gravity_m_s2=9.81)
-    scale = wire.ActuatorScale.from_vehicle(unlimited)
+    scale = actuator_controls.ActuatorScale.from_vehicle(unlimited)
     assert scale.thrust_scale_n == pytest.approx(2.0 * 1.5 * 9.81)
     assert scale.torque_scale_nm == (1.0, 1.0, 1.0)
 
 
 def test_gcs_heartbeat_and_arm_command() -> None:
-    hb = on_wire(wire.gcs_heartbeat(), system_id=255, component_id=190)
+    hb = on_wire(messages.gcs_heartbeat(), system_id=255, component_id=190)
     assert (hb.type, hb.autopilot) == (ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID)
-    cmd = on_wire(wire.arm_command(True), system_id=255, component_id=190)
+    cmd = on_wire(messages.arm_command(True), system_id=255, component_id=190)
     assert cmd.get_type() == "COMMAND_LONG"
     assert (cmd.target_system, cmd.target_component) == (1, 1)
     assert (cmd.command, cmd.param1, cmd.param2) == (400, 1.0, 0.0)
-    forced = on_wire(wire.arm_command(False, force=True))
+    forced = on_wire(messages.arm_command(False, force=True))
     assert (forced.param1, forced.param2) == (0.0, 21196.0)
 
 
 def test_message_ids_match_the_builders() -> None:
-    assert wire.odometry(0, LEVEL).get_msgId() == wire.ODOMETRY_ID == 331
+    assert odometry.odometry(0, LEVEL).get_msgId() == ids.ODOMETRY_ID == 331
     cmd = Command(0.0, (0.0, 0.0, 0.0))
-    assert wire.actuator_controls(0, cmd, False, False, SCALE).get_msgId() == 93
-    assert wire.HIL_ACTUATOR_CONTROLS_ID == 93
-    assert wire.heartbeat(False, 3, 0).get_msgId() == wire.HEARTBEAT_ID
-    assert wire.sys_status().get_msgId() == wire.SYS_STATUS_ID
-    assert wire.attitude(0, LEVEL).get_msgId() == wire.ATTITUDE_ID
-    assert wire.attitude_quaternion(0, LEVEL).get_msgId() == wire.ATTITUDE_QUATERNION_ID
-    assert wire.local_position_ned(0, LEVEL).get_msgId() == wire.LOCAL_POSITION_NED_ID
+    assert actuator_controls.actuator_controls(0, cmd, False, False, SCALE).get_msgId() == 93
+    assert ids.HIL_ACTUATOR_CONTROLS_ID == 93
+    assert messages.heartbeat(False, 3, 0).get_msgId() == ids.HEARTBEAT_ID
+    assert messages.sys_status().get_msgId() == ids.SYS_STATUS_ID
+    assert messages.attitude(0, LEVEL).get_msgId() == ids.ATTITUDE_ID
+    assert messages.attitude_quaternion(0, LEVEL).get_msgId() == ids.ATTITUDE_QUATERNION_ID
+    assert messages.local_position_ned(0, LEVEL).get_msgId() == ids.LOCAL_POSITION_NED_ID
 
 
 def test_state_fits_the_wire_as_the_decoder_takes_it() -> None:
     """The vehicle's divergence check is the decoder's: body-frame velocity, as sent."""
     c, s = math.cos(math.pi / 8), math.sin(math.pi / 8)
     yawed = (c, 0.0, 0.0, s)  # 45 deg about z: world (900, 900, 0) is 1273 m/s along body x
-    codec = wire.Codec(1, 1)
+    codec = Codec(1, 1)
     cases = {
         "hover": (
             VehicleState((1.0, 2.0, 3.0), (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3),
@@ -608,9 +616,9 @@ def test_state_fits_the_wire_as_the_decoder_takes_it() -> None:
         "nan": (VehicleState((0.0,) * 3, (0.0,) * 3, (math.nan, 0.0, 0.0, 1.0), (0.0,) * 3), False),
     }
     for name, (state, fits) in cases.items():
-        assert wire.state_fits_the_wire(state) is fits, name
+        assert odometry.state_fits_the_wire(state) is fits, name
         if fits:
-            wire.state_from_odometry(codec.parse(codec.pack_odometry(0, state))[0])
+            odometry.state_from_odometry(codec.parse(codec.pack_odometry(0, state))[0])
         elif name != "nan":  # NaN cannot even be packed
-            with pytest.raises(wire.WireError):
-                wire.state_from_odometry(codec.parse(codec.pack_odometry(0, state))[0])
+            with pytest.raises(rejections.WireError):
+                odometry.state_from_odometry(codec.parse(codec.pack_odometry(0, state))[0])
