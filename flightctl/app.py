@@ -65,6 +65,7 @@ from flightctl.tracker.core import (
 )
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
+from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
 from flightctl.tracker.params import LATENCY_ESTIMATED, TrackerParams
 from link import actuator_controls, ids, messages, odometry, rejections, signing
 from link.codec import Codec
@@ -253,6 +254,7 @@ class Controller:
         self.boot = time.monotonic()
         self.server = GroundStationServer(
             self.params,
+            TRACKER_PARAMETERS,
             on_arm=self._on_arm,
             on_params=self._on_params,
             rates_hz={**DEFAULT_RATES_HZ, ids.HOME_POSITION_ID: 0.2},

@@ -9,42 +9,9 @@ messages to send now.
 
 Parameters
 ----------
-The tracker gains are MAVLink parameters (parameter protocol: PARAM_REQUEST_LIST,
-PARAM_REQUEST_READ, PARAM_SET, each answered with PARAM_VALUE):
-
-=============  ===============  ========  ====================================================
-param_id       TrackerParams    unit      notes
-=============  ===============  ========  ====================================================
-HT_KP          ``kp``           1/s^2     position gain, > 0
-HT_KV          ``kv``           1/s       velocity gain, > ``b``
-HT_B           ``b``            -         ``0 < b < kv`` (P > 0, eq. 16)
-HT_KSAT        ``K``            m/s^2     saturation level, ``0 < K < g``
-HT_K           ``k``            -         attitude gain, > 0
-HT_GAMMA       ``Gamma``        1/s       scalar ``x``: a set makes ``Gamma = x I``; a read of
-                                          a non-isotropic Gamma gives the mean of its diagonal
-HT_DELTA       ``delta``        -         hysteresis, ``0 < delta < 4k``
-HT_JUMP_RULE   ``jump_rule``    -         0 = "paper" (rule A), 1 = "measured" (rule B)
-HT_RATE_HZ     ``rate_hz``      Hz        read-only (the loop rate is fixed at start)
-HT_COMP        ``compensation`` -         0 = "none" (the plain law), 1 = "predictive"
-                                          (tracker.sampled): switch it in flight to compare
-=============  ===============  ========  ====================================================
-
-Every parameter is ``MAV_PARAM_TYPE_REAL32``, HT_JUMP_RULE included (its value is 0.0 or 1.0).
-An INT32 parameter travels in the float ``param_value`` either bytewise (PX4, MAVSDK) or
-C-cast (ArduPilot, MAVProxy), and a client that guesses the other encoding reads 1 as 1.4e-45:
-with REAL32 only, both conventions read the same numbers. A set arrives as a float32; the value
-stored is that float32 as a float64 (``0.1`` is stored as ``0.10000000149011612``), so the
-PARAM_VALUE echoed packs to the very bits the ground station sent, and its comparison of the
-echo with the value it wrote succeeds.
-
-A set is validated by building a new :class:`~flightctl.tracker.params.TrackerParams` with
-:func:`dataclasses.replace`. A refused set (``ConfigError``, a read-only parameter) is answered
-with PARAM_VALUE carrying the unchanged value and a STATUSTEXT with the reason (the
-``ConfigError`` message, which names the TOML key, e.g. ``tracker.delta``). Because the ranges
-couple (``b < kv``, ``delta < 4k``), the order of dependent sets matters: raise ``kv`` before
-``b``. An unknown name or index gets a PARAM_ERROR (``DOES_NOT_EXIST``; clients without it
-ignore it), a PARAM_SET of an unknown name also a STATUSTEXT. Names are matched without regard
-to case; the replies carry the canonical (upper-case) name.
+The parameters are the caller's (a :class:`ParameterTable`: the controller's are the tracker's
+``HT_*``, :mod:`flightctl.tracker.mavlink_params`), served by the parameter protocol:
+PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET, each answered with PARAM_VALUE.
 
 Commands
 --------
@@ -99,23 +66,22 @@ Messages addressed to another system (``target_system`` not 0 or ours) or compon
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.metadata
 import math
 import re
 import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
 
 from pymavlink.dialects.v20 import common
 
 from base.errors import ConfigError
-from flightctl.tracker.params import COMPENSATIONS, JUMP_RULES, TrackerParams
 
 Message = common.MAVLink_message
 """A pymavlink message object (MAVLink 2 dialect ``common``)."""
 
-ParamsCallback = Callable[[TrackerParams], None]
+ParamsCallback = Callable[[Any], None]
 """``on_params(new_params)``: called after an accepted PARAM_SET that changed a value."""
 ArmCallback = Callable[[bool], tuple[bool, str]]
 """``on_arm(armed) -> (accepted, reason)``: ``armed`` True to arm, False to disarm."""
@@ -169,73 +135,35 @@ _INTERVAL_TOLERANCE = 1e-4
 
 @dataclass(frozen=True, slots=True)
 class ParamSpec:
-    """One MAVLink parameter and the :class:`TrackerParams` field behind it."""
+    """One MAVLink parameter and the field of the caller's parameters behind it."""
 
     name: str
     """``param_id`` on the wire (at most 16 characters)."""
     field: str
-    """The TrackerParams field, also the TOML key ``tracker.<field>``."""
+    """The field behind it (the controller's: a TrackerParams field, also the TOML key
+    ``tracker.<field>``)."""
     unit: str
     description: str
     read_only: bool = False
 
 
-PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("HT_KP", "kp", "1/s^2", "position gain kp (= c)"),
-    ParamSpec("HT_KV", "kv", "1/s", "velocity gain kv (= a c / b)"),
-    ParamSpec("HT_B", "b", "", "b of P = [[a, -b], [-b, c]] (16), 0 < b < kv"),
-    ParamSpec("HT_KSAT", "K", "m/s^2", "saturation level K, 0 < K < g"),
-    ParamSpec("HT_K", "k", "", "attitude gain k"),
-    ParamSpec("HT_GAMMA", "Gamma", "1/s", "rate gain: Gamma = x I (read: mean of diagonal)"),
-    ParamSpec("HT_DELTA", "delta", "", "hysteresis delta of (13), 0 < delta < 4k"),
-    ParamSpec("HT_JUMP_RULE", "jump_rule", "", "0 paper (rule A), 1 measured (rule B)"),
-    ParamSpec("HT_RATE_HZ", "rate_hz", "Hz", "controller rate (read-only)", read_only=True),
-    ParamSpec("HT_COMP", "compensation", "", "sampled-data compensation: 0 none, 1 predictive"),
-)
-"""The parameter table, in ``param_index`` order."""
-
-_PARAM_BY_NAME = {spec.name: (i, spec) for i, spec in enumerate(PARAMS)}
-_JUMP_RULE_NAMES = {code: name for name, code in JUMP_RULES.items()}
-_COMPENSATION_NAMES = {code: name for name, code in COMPENSATIONS.items()}
-_CODED = {
-    "jump_rule": (JUMP_RULES, _JUMP_RULE_NAMES),
-    "compensation": (COMPENSATIONS, _COMPENSATION_NAMES),
-}
-"""The parameters whose value is a name, sent as its code."""
+P = TypeVar("P")
+"""The caller's parameters: a frozen value, replaced on each accepted set."""
 
 
-def param_value_of(params: TrackerParams, spec: ParamSpec) -> float:
-    """The value of parameter ``spec`` in ``params`` (float64; the wire rounds it to float32)."""
-    if spec.field == "Gamma":
-        G = params.Gamma
-        return (G[0][0] + G[1][1] + G[2][2]) / 3.0
-    if spec.field in _CODED:
-        return float(_CODED[spec.field][0][getattr(params, spec.field)])
-    return float(getattr(params, spec.field))
+@dataclass(frozen=True)
+class ParameterTable(Generic[P]):
+    """The parameters a ground station reads and sets, and how they map to the caller's."""
 
-
-def params_with(params: TrackerParams, spec: ParamSpec, value: float) -> TrackerParams:
-    """``params`` with parameter ``spec`` set to ``value``, validated.
-
-    Raises
-    ------
-    ConfigError
-        ``value`` is not finite, not a jump rule code, or the new parameters are invalid; the
-        message names the TOML key (``tracker.<field>``).
-    """
-    key = f"tracker.{spec.field}"
-    if not math.isfinite(value):
-        raise ConfigError(key, f"must be a finite number, got {value!r}")
-    if spec.field == "Gamma":
-        gamma = ((value, 0.0, 0.0), (0.0, value, 0.0), (0.0, 0.0, value))
-        return dataclasses.replace(params, Gamma=gamma)
-    if spec.field in _CODED:
-        names = _CODED[spec.field][1]
-        codes = ", ".join(f"{c} ({n})" for c, n in sorted(names.items()))
-        if value not in names:
-            raise ConfigError(key, f"must be one of {codes}, got {value:g}")
-        return dataclasses.replace(params, **{spec.field: names[int(value)]})
-    return dataclasses.replace(params, **{spec.field: value})
+    specs: tuple[ParamSpec, ...]
+    """In ``param_index`` order."""
+    value_of: Callable[[P, ParamSpec], float]
+    """The value of a parameter in the caller's parameters (float64; the wire rounds it)."""
+    with_value: Callable[[P, ParamSpec, float], P]
+    """The caller's parameters with one set, validated; raises :class:`ConfigError`."""
+    key_prefix: str = ""
+    """Put before ``ParamSpec.field`` to name the configuration key in messages
+    (``"tracker."``)."""
 
 
 def encode_version(version: str) -> int:
@@ -330,7 +258,11 @@ class GroundStationServer:
     Parameters
     ----------
     params
-        The tracker parameters in use; :attr:`params` holds the current ones.
+        The parameters in use (the controller's: its TrackerParams); :attr:`params` holds the
+        current ones.
+    table
+        The parameters as a ground station names them, and how they map to ``params``
+        (:data:`flightctl.tracker.mavlink_params.TRACKER_PARAMETERS`).
     on_params
         ``on_params(new_params)``, called when a PARAM_SET is accepted and changes a value (not
         for a repeated set of the same value, as a ground station retrying does).
@@ -364,7 +296,8 @@ class GroundStationServer:
 
     def __init__(
         self,
-        params: TrackerParams,
+        params: Any,
+        table: ParameterTable[Any],
         *,
         on_params: ParamsCallback | None = None,
         on_arm: ArmCallback | None = None,
@@ -376,6 +309,8 @@ class GroundStationServer:
         capabilities: int = DEFAULT_CAPABILITIES,
     ) -> None:
         self._params = params
+        self._table = table
+        self._by_name = {spec.name: (i, spec) for i, spec in enumerate(table.specs)}
         self._on_params = on_params
         self._on_arm = on_arm
         self._on_request_message = on_request_message
@@ -399,13 +334,13 @@ class GroundStationServer:
     # -- state -----------------------------------------------------------------------------
 
     @property
-    def params(self) -> TrackerParams:
-        """The current tracker parameters (after the accepted sets)."""
+    def params(self) -> Any:
+        """The current parameters (after the accepted sets)."""
         return self._params
 
     def param_values(self) -> list[Message]:
         """PARAM_VALUE for every parameter, in index order (the PARAM_REQUEST_LIST answer)."""
-        return [self._param_value(i) for i in range(len(PARAMS))]
+        return [self._param_value(i) for i in range(len(self._table.specs))]
 
     def autopilot_version(self) -> Message:
         """AUTOPILOT_VERSION: :attr:`capabilities` and ``flight_sw_version`` of :attr:`version`.
@@ -540,12 +475,12 @@ class GroundStationServer:
     # -- parameters --------------------------------------------------------------------------
 
     def _param_value(self, index: int) -> Message:
-        spec = PARAMS[index]
+        spec = self._table.specs[index]
         return common.MAVLink_param_value_message(
             param_id=spec.name.encode("ascii"),
-            param_value=param_value_of(self._params, spec),
+            param_value=self._table.value_of(self._params, spec),
             param_type=common.MAV_PARAM_TYPE_REAL32,
-            param_count=len(PARAMS),
+            param_count=len(self._table.specs),
             param_index=index,
         )
 
@@ -563,28 +498,28 @@ class GroundStationServer:
         # PARAM_REQUEST_READ: param_index -1 means "by name".
         if msg.param_index == -1:
             name = _param_name(msg.param_id)
-            if name not in _PARAM_BY_NAME:
+            if name not in self._by_name:
                 return [self._param_error(msg, name, -1)]
-            return [self._param_value(_PARAM_BY_NAME[name][0])]
-        if not 0 <= msg.param_index < len(PARAMS):
+            return [self._param_value(self._by_name[name][0])]
+        if not 0 <= msg.param_index < len(self._table.specs):
             return [self._param_error(msg, "", msg.param_index)]
         return [self._param_value(msg.param_index)]
 
     def _param_set(self, msg: Message) -> list[Message]:
         name = _param_name(msg.param_id)
-        if name not in _PARAM_BY_NAME:
+        if name not in self._by_name:
             error = self._param_error(msg, name, -1)
             return [error, *self._statustext(f"{name}: no such parameter")]
-        index, spec = _PARAM_BY_NAME[name]
+        index, spec = self._by_name[name]
         # param_value arrived as a float32; keep that value exactly (as a float64).
         value = float(msg.param_value)
         try:
             if spec.read_only:
                 raise ConfigError(
-                    f"tracker.{spec.field}",
+                    f"{self._table.key_prefix}{spec.field}",
                     "is read-only over MAVLink (set it in the run configuration)",
                 )
-            new = params_with(self._params, spec, value)
+            new = self._table.with_value(self._params, spec, value)
         except ConfigError as err:
             self.counters["param_refused"] += 1
             return [self._param_value(index), *self._statustext(f"{name} refused: {err}")]

@@ -16,11 +16,11 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common
 
+from flightctl.tracker.mavlink_params import PARAMS, TRACKER_PARAMETERS
 from flightctl.tracker.params import TrackerParams
 from link.gcs import (
     COUNTER_KEYS,
     DEFAULT_CAPABILITIES,
-    PARAMS,
     GroundStationServer,
     encode_version,
     statustext,
@@ -114,6 +114,7 @@ def link(calls: dict[str, list[Any]]) -> Link:
 
     server = GroundStationServer(
         TrackerParams(),
+        TRACKER_PARAMETERS,
         on_params=on_params,
         on_arm=on_arm,
         on_request_message=on_request,
@@ -201,7 +202,7 @@ def test_gamma_is_a_scalar_times_identity_and_reads_as_mean_of_diagonal(link: Li
     assert pv.param_value == 10.0
     assert link.server.params.Gamma == ((10.0, 0.0, 0.0), (0.0, 10.0, 0.0), (0.0, 0.0, 10.0))
     aniso = TrackerParams(Gamma=((10.0, 0.0, 0.0), (0.0, 20.0, 0.0), (0.0, 0.0, 60.0)))
-    (pv,) = Link(GroundStationServer(aniso)).send(param_read("HT_GAMMA"))
+    (pv,) = Link(GroundStationServer(aniso, TRACKER_PARAMETERS)).send(param_read("HT_GAMMA"))
     assert pv.param_value == 30.0
 
 
@@ -290,7 +291,9 @@ def test_arm_and_disarm_are_acked_accepted(link: Link, calls: dict[str, list[Any
 
 
 def test_arm_refused_by_the_controller_is_rejected_with_its_reason() -> None:
-    server = GroundStationServer(TrackerParams(), on_arm=lambda armed: (False, "no vehicle state"))
+    server = GroundStationServer(
+        TrackerParams(), TRACKER_PARAMETERS, on_arm=lambda armed: (False, "no vehicle state")
+    )
     replies = Link(server).send(cmd_long(common.MAV_CMD_COMPONENT_ARM_DISARM, 1.0))
     assert types(replies) == ["COMMAND_ACK", "STATUSTEXT"]
     assert replies[0].result == common.MAV_RESULT_TEMPORARILY_REJECTED
@@ -301,7 +304,7 @@ def test_arm_refused_by_the_controller_is_rejected_with_its_reason() -> None:
 def test_arm_with_bad_param1_is_denied_and_without_callback_unsupported(link: Link) -> None:
     (ack,) = link.send(cmd_long(common.MAV_CMD_COMPONENT_ARM_DISARM, 2.0))
     assert ack.result == common.MAV_RESULT_DENIED
-    (ack,) = Link(GroundStationServer(TrackerParams())).send(
+    (ack,) = Link(GroundStationServer(TrackerParams(), TRACKER_PARAMETERS)).send(
         cmd_long(common.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
     )
     assert ack.result == common.MAV_RESULT_UNSUPPORTED
@@ -391,7 +394,7 @@ def count_due(server: GroundStationServer, t0_s: float, t1_s: float) -> dict[int
 
 
 def test_default_rates() -> None:
-    counts = count_due(GroundStationServer(TrackerParams()), 0.0, 10.0)
+    counts = count_due(GroundStationServer(TrackerParams(), TRACKER_PARAMETERS), 0.0, 10.0)
     hz = {msg_id: n / 10.0 for msg_id, n in counts.items()}
     assert hz == {
         common.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -407,7 +410,9 @@ def test_default_rates() -> None:
 
 
 def test_fixed_loop_gives_evenly_spaced_emissions() -> None:
-    server = GroundStationServer(TrackerParams(), rates_hz={common.MAVLINK_MSG_ID_ATTITUDE: 50.0})
+    server = GroundStationServer(
+        TrackerParams(), TRACKER_PARAMETERS, rates_hz={common.MAVLINK_MSG_ID_ATTITUDE: 50.0}
+    )
     ticks = [k for k in range(500) if server.due(k * LOOP_DT_S)]
     assert ticks == list(range(0, 500, 5))
 
@@ -441,7 +446,7 @@ def test_set_message_interval_refuses_unscheduled_ids_and_bad_intervals(link: Li
 
 
 def test_no_burst_after_a_pause() -> None:
-    server = GroundStationServer(TrackerParams())
+    server = GroundStationServer(TrackerParams(), TRACKER_PARAMETERS)
     count_due(server, 0.0, 1.0)
     after_pause = server.due(11.0)
     assert len(after_pause) == len(set(after_pause)) == 9
@@ -503,7 +508,7 @@ def test_messages_for_another_system_or_component_are_ignored_and_counted(
 
 
 def test_other_instance_identity() -> None:
-    link = Link(GroundStationServer(TrackerParams(), system_id=3))
+    link = Link(GroundStationServer(TrackerParams(), TRACKER_PARAMETERS, system_id=3))
     assert link.send(common.MAVLink_param_request_list_message(1, 1)) == []
     assert len(link.send(common.MAVLink_param_request_list_message(3, 1))) == len(PARAMS)
 

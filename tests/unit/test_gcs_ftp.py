@@ -11,6 +11,7 @@ import struct
 
 from pymavlink.dialects.v20 import common
 
+from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
 from flightctl.tracker.params import TrackerParams
 from link.gcs import COUNTER_KEYS, GroundStationServer
 
@@ -35,7 +36,7 @@ def exchange(server: GroundStationServer, msg: common.MAVLink_message) -> list:
 
 
 def test_open_of_the_parameter_file_is_refused_at_once() -> None:
-    server = GroundStationServer(TrackerParams())
+    server = GroundStationServer(TrackerParams(), TRACKER_PARAMETERS)
     (reply,) = exchange(server, ftp(OPEN_FILE_RO, seq=41, data=b"@PARAM/param.pck"))
     assert reply.get_type() == "FILE_TRANSFER_PROTOCOL"
     assert (reply.target_network, reply.target_system, reply.target_component) == (0, 255, 190)
@@ -48,13 +49,13 @@ def test_open_of_the_parameter_file_is_refused_at_once() -> None:
 
 
 def test_sequence_wraps_and_every_request_opcode_is_answered() -> None:
-    server = GroundStationServer(TrackerParams())
+    server = GroundStationServer(TrackerParams(), TRACKER_PARAMETERS)
     (reply,) = exchange(server, ftp(TERMINATE_SESSION, seq=0xFFFF))
     assert HEADER.unpack_from(bytes(reply.payload))[:5] == (0, 3, 129, 1, TERMINATE_SESSION)
 
 
 def test_ack_and_nak_are_replies_and_get_no_answer() -> None:
-    server = GroundStationServer(TrackerParams())
+    server = GroundStationServer(TrackerParams(), TRACKER_PARAMETERS)
     assert exchange(server, ftp(128, seq=5)) == []
     assert exchange(server, ftp(129, seq=6)) == []
     assert server.counters["ftp_refused"] == 0
@@ -62,7 +63,7 @@ def test_ack_and_nak_are_replies_and_get_no_answer() -> None:
 
 
 def test_a_request_for_another_system_is_ignored() -> None:
-    server = GroundStationServer(TrackerParams())
+    server = GroundStationServer(TrackerParams(), TRACKER_PARAMETERS)
     msg = ftp(OPEN_FILE_RO, seq=1)
     msg.target_system = 7
     assert exchange(server, msg) == []
