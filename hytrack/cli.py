@@ -225,7 +225,7 @@ def fly_main(args: argparse.Namespace) -> int:
         signing_key_file=args.signing_key,
         keep_process_logs=args.keep_process_logs,
     )
-    result = fly(config, options)
+    result = fly(config, options, main)
     merged = result.log
     if merged.exists():
         summary = summarize_file(merged)  # the statistics the log's writer kept: no re-read

@@ -33,6 +33,7 @@ import subprocess
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -181,7 +182,9 @@ class ForkedChild:
 _PR_SET_NAME = 15
 
 
-def _fork_child(argv: list[str], output: Any, close: list[int]) -> ForkedChild:
+def _fork_child(
+    argv: list[str], output: Any, close: list[int], main: Callable[[list[str]], int]
+) -> ForkedChild:
     """Run ``hytrack ctl`` or ``hytrack sitl`` (``argv`` as for a new interpreter) in a process
     forked from this one: it starts with every module imported and every compiled step loaded
     (this process warmed them up), instead of a second interpreter importing them all again
@@ -208,8 +211,6 @@ def _fork_child(argv: list[str], output: Any, close: list[int]) -> ForkedChild:
             if sys.platform.startswith("linux"):
                 name = f"hytrack-{command[0]}".encode()
                 ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, ctypes.c_char_p(name))
-            from hytrack.cli import main
-
             code = main(command)
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 1
@@ -319,12 +320,17 @@ def flight_speed(config: RunConfig, reports: dict[str, dict[str, Any]]) -> dict[
     }
 
 
-def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
-    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`runtime.runlog`)."""
+def fly(
+    config: RunConfig, options: FlyOptions, child_main: Callable[[list[str]], int]
+) -> FlyResult:
+    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`runtime.runlog`).
+
+    ``child_main`` is the command line's entry (:func:`hytrack.cli.main`): each forked child
+    runs it with its ``ctl`` or ``sitl`` arguments."""
     from logs.writer import run_metadata
-    from runtime.logspool import spool_path
     from runtime.runlog import RunLogWriter, write_log
     from runtime.sim import warm_up
+    from runtime.spool import spool_path
 
     launched = time.perf_counter()
     run_dir = options.run_dir
@@ -362,6 +368,7 @@ def fly(config: RunConfig, options: FlyOptions) -> FlyResult:
                 _child(name, config_path, options, log),
                 outputs[name],
                 close=[ground.endpoint.fileno(), outputs[name].fileno(), *others],
+                main=child_main,
             )
         run_log.start()
         deadline = time.monotonic() + START_TIMEOUT_S
