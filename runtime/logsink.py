@@ -10,9 +10,10 @@ records, and pipes them to a log process (:mod:`runtime.logspool`) that only spo
 ``<log>.spool`` while the run lasts and writes the MCAP file from the spool at its end:
 
 * A controller step travels as one ``struct`` record of its float fields (about 3 us to
-  pack, against about 60 us to log in place); :func:`write_log_from_spool` rebuilds the frozen
-  dataclasses exactly (float64 in, float64 out) and calls :func:`runtime.steplog.log_step`,
-  so the file holds the same messages as a log written in place (tested).
+  pack, against about 60 us to log in place); :func:`runtime.runlog.write_log_from_spool`
+  rebuilds the frozen dataclasses exactly (float64 in, float64 out) and calls
+  :func:`runtime.steplog.log_step`, so the file holds the same messages as a log written in
+  place (tested).
 * Records go down the pipe every ``FLUSH_INTERVAL_S`` of wall time or 64 KiB, and the log
   process hands them to the OS at once: a crash of either process loses at most that batch.
 * The log process ignores SIGINT and SIGTERM and stops at the end of its input. When the
@@ -43,8 +44,8 @@ from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
-from runtime.logspool import HEADER as _HEADER
-from runtime.logspool import read_exact, spool_path
+from runtime.spool import HEADER as _HEADER
+from runtime.spool import spool_path
 
 FLUSH_INTERVAL_S = 0.05
 """Longest wall time a record waits in the producer before it goes down the pipe [s]."""
@@ -52,7 +53,7 @@ _FLUSH_BYTES = 1 << 16
 _PIPE_BYTES = 1 << 20
 
 OPEN, STEP, STATE, WRITE, LOG, CLOSE = b"OSVWLC"
-"""Record kinds (the log process adds its end record, :data:`runtime.logspool.END`)."""
+"""Record kinds (the log process adds its end record, :data:`runtime.spool.END`)."""
 _OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = OPEN, STEP, STATE, WRITE, LOG, CLOSE
 RULES = ("paper", "measured")
 _RULES = RULES
@@ -326,26 +327,3 @@ def _grow_pipe(pipe: IO[bytes]) -> None:
         fcntl.fcntl(pipe.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), _PIPE_BYTES)
     except (ImportError, OSError):
         pass
-
-
-# --- the log process ------------------------------------------------------------------------
-
-
-def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = False) -> Path:
-    """Write the MCAP log that a spool file describes, in one streaming pass (constant
-    memory, :func:`runtime.runlog.write_log`); remove the spool; the log's path.
-
-    ``recovered``: the spool was left by a log process that did not finish (``--recover``).
-    """
-    from runtime.runlog import write_log
-
-    spool = Path(spool)
-    with open(spool, "rb") as stream:
-        header = read_exact(stream, _HEADER.size)
-        payload = None if header is None else read_exact(stream, _HEADER.unpack(header)[0])
-    if header is None or header[4] != _OPEN or payload is None:
-        raise LogSinkError(f"{spool}: not a hytrack log spool")
-    path = Path(pickle.loads(payload)[0])
-    write_log([spool], path, recovered=recovered)
-    spool.unlink()
-    return path

@@ -49,7 +49,7 @@ from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
-from runtime.logspool import END, HEADER, stay_out_of_the_way
+from runtime.spool import END, HEADER, read_exact, stay_out_of_the_way
 from runtime.steplog import view_due
 
 __all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "write_log"]
@@ -439,7 +439,7 @@ class RunLogWriter:
 
     The process is forked from the launcher (which has every module it needs imported: no
     second interpreter start, no second import of the math) and takes the idle scheduling class
-    (``SCHED_IDLE``; nice 19 where there is none, :func:`runtime.logspool.stay_out_of_the_way`):
+    (``SCHED_IDLE``; nice 19 where there is none, :func:`runtime.spool.stay_out_of_the_way`):
     it writes what the spools hold whenever a CPU is free, so it never slows the pair down. A
     lockstep pair keeps both CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then
     written in the seconds after the flight (~40 us per control step); a real-time flight leaves
@@ -534,6 +534,24 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
         follow=follow,
     )
     return 0
+
+
+def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = False) -> Path:
+    """Write the MCAP log that a spool file describes, in one streaming pass (constant
+    memory, :func:`write_log`); remove the spool; the log's path.
+
+    ``recovered``: the spool was left by a log process that did not finish (``--recover``).
+    """
+    spool = Path(spool)
+    with open(spool, "rb") as stream:
+        header = read_exact(stream, HEADER.size)
+        payload = None if header is None else read_exact(stream, HEADER.unpack(header)[0])
+    if header is None or header[4] != logsink.OPEN or payload is None:
+        raise logsink.LogSinkError(f"{spool}: not a hytrack log spool")
+    path = Path(pickle.loads(payload)[0])
+    write_log([spool], path, recovered=recovered)
+    spool.unlink()
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,18 +1,10 @@
-"""The log process of a pair process: ``python -m runtime.logspool`` (standard library only).
+"""The spool of a pair process's log: its record format and the copying of records to it
+(standard library only: the log process, :mod:`runtime.logspool`, imports nothing else
+while the run lasts).
 
-Started by :class:`runtime.logsink.OffloadedWriter`. While the run lasts it only copies the
-records arriving on stdin to ``<log path>.spool``, next to the log (ending it with an end
-record when its input ends): no imports beyond the
-standard library and next to no CPU, so it neither slows the control loop nor delays its
-start (measured: a log process that wrote MCAP during a lockstep flight slowed the pair down
-2-3x on these 2-CPU machines, even from the other CPU). When the input ends (the producer's
-close record, or its death) it writes the MCAP file from the spool
-(:func:`runtime.logsink.write_log_from_spool`, one streaming pass) and removes the spool;
-unless the spool is to be kept (``hytrack fly``: the launcher writes ``run.mcap`` from both
-processes' spools as the flight goes on, :mod:`runtime.runlog`).
-
-``python -m flightctl.logspool --recover SPOOL...`` writes the logs of spools left by a log
-process that was itself killed.
+A spool ``<log path>.spool`` holds the records a producer (:class:`runtime.logsink.OffloadedWriter`)
+sent, each behind a :data:`HEADER`, the first an open record (:data:`OPEN`), the last the log
+process's end record (:data:`END`); :mod:`runtime.runlog` writes MCAP from spools.
 """
 
 from __future__ import annotations
@@ -20,9 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
-import signal
 import struct
-import sys
 from pathlib import Path
 from typing import IO
 
@@ -95,35 +85,3 @@ def stay_out_of_the_way() -> None:
     except (AttributeError, OSError):
         with contextlib.suppress(OSError):
             os.nice(19)
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    if args[:1] == ["--recover"]:
-        from runtime.logsink import LogSinkError, write_log_from_spool
-
-        code = 0
-        for leftover in args[1:]:
-            try:
-                print(write_log_from_spool(leftover, recovered=True))
-            except (OSError, LogSinkError) as exc:
-                print(f"hytrack logspool: {leftover}: {exc}", file=sys.stderr)
-                code = 1
-        return code
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the producer decides when the log ends
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    stay_out_of_the_way()
-    path = spool(sys.stdin.buffer)
-    if path is None:
-        print("hytrack logspool: no open record on input", file=sys.stderr)
-        return 2
-    if keeps_spool(path):
-        return 0
-    from runtime.logsink import write_log_from_spool  # the heavy imports, after the run
-
-    write_log_from_spool(path)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

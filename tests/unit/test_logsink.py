@@ -24,7 +24,7 @@ from logs.reader import read_log
 from logs.writer import TelemetryWriter
 from runtime import logsink
 from runtime.logsink import LogSinkError, OffloadedWriter
-from runtime.logspool import spool_path
+from runtime.spool import spool_path
 from runtime.steplog import log_step
 
 REPO = Path(__file__).resolve().parents[2]

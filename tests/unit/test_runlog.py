@@ -14,8 +14,8 @@ from logs import schemas
 from logs.reader import read_log
 from logs.review import summarize, summarize_file
 from runtime import logsink
-from runtime.logspool import END, HEADER
 from runtime.runlog import RunLogWriter, write_log
+from runtime.spool import END, HEADER
 
 
 def _spool(path: Path, name: str, records: list[tuple[int, bytes]], *, close: bool = True,
