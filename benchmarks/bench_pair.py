@@ -35,7 +35,7 @@ from bare_pair import bare_pair_step_us
 from base.errors import HytrackError
 from hytrack.fly import process_reports
 from logs.reader import read_log
-from logs.review import summarize
+from logs.summary import summarize
 from logs.writer import TelemetryWriter, run_metadata
 from runtime.config import load
 from runtime.process import take_rt_priority

@@ -96,7 +96,7 @@ def _stamp() -> str:
 
 def sim_main(args: argparse.Namespace) -> int:
     from hytrack.progress import RunProgress
-    from logs.review import format_summary, summarize_file
+    from logs.summary import format_summary, summarize_file
     from logs.writer import TelemetryWriter, run_metadata
     from runtime.sim import simulate, warm_up
 
@@ -204,7 +204,7 @@ def ctl_main(args: argparse.Namespace) -> int:
 
 def fly_main(args: argparse.Namespace) -> int:
     from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
-    from logs.review import format_summary, summarize_file
+    from logs.summary import format_summary, summarize_file
     from runtime.process import check_rt_priority
 
     start = time.perf_counter() - process_age_s()  # the process's start, on perf_counter

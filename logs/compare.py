@@ -13,7 +13,7 @@ from typing import Any
 
 __all__ = ["QUANTITIES", "compare", "config_differences", "format_compare", "summary_value"]
 
-#: (name in the table, unit, path into :func:`logs.review.summarize`'s result).
+#: (name in the table, unit, path into :func:`logs.summary.summarize`'s result).
 QUANTITIES: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("duration", "s", ("duration_s",)),
     ("|p - pd| final", "m", ("position_error_m", "final")),
@@ -77,7 +77,7 @@ def config_differences(
 def compare(
     summary_a: dict[str, Any], summary_b: dict[str, Any], label_a: str, label_b: str
 ) -> dict[str, Any]:
-    """The comparison of two :func:`logs.review.summarize` results (JSON-serialisable).
+    """The comparison of two :func:`logs.summary.summarize` results (JSON-serialisable).
 
     Returns
     -------

@@ -36,8 +36,8 @@ from matplotlib.figure import Figure
 
 from logs import schemas
 from logs.reader import LogData
-from logs.review import OMEGA_THRESHOLDS_RAD_S, POSITION_THRESHOLDS_M, summarize
 from logs.runs import RUN_COLORS, Run
+from logs.summary import OMEGA_THRESHOLDS_RAD_S, POSITION_THRESHOLDS_M, summarize
 
 __all__ = [
     "FIGURE_NAMES",

@@ -37,9 +37,9 @@ from plotly.subplots import make_subplots
 from logs import schemas
 from logs.compare import QUANTITIES, summary_value
 from logs.plots import jump_times, timing_note, timing_samples_ms
-from logs.review import format_summary
 from logs.runs import RUN_COLORS, Run
 from logs.stats import GAP_FACTOR
+from logs.summary import format_summary
 
 __all__ = ["MAX_POINTS", "write_html"]
 
@@ -338,7 +338,7 @@ def write_html(
     Parameters
     ----------
     runs : sequence of Run
-        One or two runs; each ``summary`` must hold ``topic_stats`` (see ``logs.review``).
+        One or two runs; each ``summary`` must hold ``topic_stats`` (``logs.review.review_log``).
     path : str or Path
         The HTML file; its folder is created if missing.
     comparison : dict, optional

@@ -30,7 +30,7 @@ class Run:
     log : LogData
         The log, already restricted to the selected time range.
     summary : dict
-        :func:`logs.review.summarize` of ``log`` (plus ``topic_stats`` and ``selection_s``).
+        :func:`logs.summary.summarize` of ``log`` (plus ``topic_stats`` and ``selection_s``).
     window_s : (float, float) or None
         The selected time range [s], None for the whole log.
     """

@@ -515,7 +515,7 @@ class RunStats:
         return min(firsts) * 1e-9, max(lasts) * 1e-9
 
     def summary(self) -> dict[str, Any]:
-        """The summary keys computed from the messages (``logs.review.summarize`` adds the
+        """The summary keys computed from the messages (``logs.summary.summarize`` adds the
         file's own: ``file``, ``truncated``, ``params``, ...)."""
         rng = self.time_range_s()
         have_command = self.topics[schemas.COMMAND].count > 0

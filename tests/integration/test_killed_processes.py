@@ -22,7 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from test_pair import Peer, _children_of_run, stop
 
 from logs.reader import read_log
-from logs.review import summarize
+from logs.summary import summarize
 
 DETECT_BOUND_S = 0.5
 """The vehicle must go to failsafe within this long of a ``kill -9`` of the controller."""

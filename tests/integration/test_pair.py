@@ -19,7 +19,7 @@ from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
 
 from logs.reader import read_log
-from logs.review import summarize
+from logs.summary import summarize
 from runtime.config import load
 from runtime.process import stop_process
 from runtime.sim import simulate

@@ -1,4 +1,5 @@
-"""``logs.review`` and ``logs.plots`` on synthetic logs whose answers are known in closed form."""
+"""``logs.summary``, ``logs.review`` and ``logs.plots`` on synthetic logs whose answers are known
+in closed form."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ import pytest
 
 from logs import schemas
 from logs.reader import read_log
-from logs.review import format_summary, main, settle_time, summarize
+from logs.review import main
+from logs.summary import format_summary, settle_time, summarize
 from logs.writer import TelemetryWriter, run_metadata
 
 W = math.sqrt(2.0) * 0.9  # Section V ellipse rate [rad/s]

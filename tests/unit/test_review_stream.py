@@ -15,7 +15,8 @@ from logs import schemas
 from logs.display import DISPLAY_BUCKETS, DisplayLog, MinMaxDecimator
 from logs.export_csv import write_csv, write_csv_file
 from logs.reader import read_log
-from logs.review import review_log, summarize, summarize_file
+from logs.review import review_log
+from logs.summary import summarize, summarize_file
 
 SUMMARY_KEYS = (
     "t_start_s", "t_end_s", "duration_s", "ended_early", "jumps", "jump_count",

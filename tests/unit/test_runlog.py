@@ -12,7 +12,7 @@ from test_logsink import META, random_steps
 
 from logs import schemas
 from logs.reader import read_log
-from logs.review import summarize, summarize_file
+from logs.summary import summarize, summarize_file
 from runtime import logsink
 from runtime.runlog import RunLogWriter, write_log
 from runtime.spool import END, HEADER

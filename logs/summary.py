@@ -1,0 +1,361 @@
+"""What a run did, in numbers: the summary ``hytrack review`` prints (and ``hytrack fly``,
+``hytrack sim`` after a flight).
+
+:func:`summarize` reduces a log to the quantities of the paper's Section V (errors over time,
+jumps, height loss, thrust range) plus the run's parameters; :func:`summarize_file` does it on
+a stream of a log file (the statistics its writer kept, when it has them); :func:`format_summary`
+prints them. Sources: ``/tracker`` for the errors and ``omega0``, ``/vehicle/state`` and
+``/reference`` for the height loss, ``/command`` for the thrust, ``/events/jump`` for the jumps;
+for runs of the two-process pair also ``/sitl/timing`` (latency), ``/ctl/timing`` (loop jitter)
+and ``/link`` (link and process events).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from logs import schemas
+from logs.display import DisplayLog
+from logs.logfile import LogInfo, LogInfoError, log_info
+from logs.reader import LogData, LogReadError
+from logs.runstats import (
+    LATE_WINDOW_S,
+    OMEGA_THRESHOLDS_RAD_S,
+    POSITION_THRESHOLDS_M,
+    SERIES_TIMES_S,
+    RunStats,
+    messages_to_batch,
+)
+from logs.scan import ScanError, ScanResult, scan
+from logs.stats import format_topic_stats
+
+__all__ = [
+    "LATE_WINDOW_S",
+    "OMEGA_THRESHOLDS_RAD_S",
+    "POSITION_THRESHOLDS_M",
+    "SERIES_TIMES_S",
+    "format_outputs",
+    "format_summary",
+    "settle_time",
+    "summarize",
+    "summarize_file",
+]
+
+
+def settle_time(t_s: np.ndarray, error: np.ndarray, threshold: float) -> float | None:
+    """First logged time after which ``error`` stays below ``threshold`` to the end of the log.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+        Sample times [s], increasing.
+    error : ndarray, shape (N,)
+        Error samples (any unit, the threshold's).
+    threshold : float
+        Strict upper bound the error must stay under.
+
+    Returns
+    -------
+    float or None
+        ``t_s[k]`` of the first sample of the final run of samples below the threshold
+        (``t_s[0]`` if all are); None if the last sample is not below it or there are none.
+    """
+    if len(error) == 0:
+        return None
+    above = np.flatnonzero(error >= threshold)
+    if len(above) == 0:
+        return float(t_s[0])
+    last = int(above[-1])
+    if last == len(error) - 1:
+        return None
+    return float(t_s[last + 1])
+
+
+def _file_keys(
+    path: Path,
+    *,
+    truncated: bool,
+    stop_reason: str | None,
+    config: dict[str, Any] | None,
+    run_metadata: dict[str, str],
+) -> dict[str, Any]:
+    meta = dict(run_metadata)
+    meta.pop("config_json", None)
+    return {
+        "file": str(path),
+        "truncated": truncated,
+        "stop_reason": stop_reason,
+        "params": config,
+        "versions": meta,
+    }
+
+
+def _ordered(file_keys: dict[str, Any], stats: dict[str, Any]) -> dict[str, Any]:
+    """The summary with its keys in the documented order (docs/telemetry.md)."""
+    out = {k: file_keys[k] for k in ("file", "truncated", "stop_reason")}
+    out["ended_early"] = stats.get("ended_early")
+    out["params"], out["versions"] = file_keys["params"], file_keys["versions"]
+    out.update({k: v for k, v in stats.items() if k not in out})
+    return out
+
+
+def summarize(log: LogData) -> dict[str, Any]:
+    """The review summary of a log read whole (JSON-serialisable; see docs/telemetry.md).
+
+    Keys: ``file``, ``truncated``, ``stop_reason``, ``ended_early`` (the log process's ``/log``
+    error when the process it logged for died without closing the log, e.g. ``kill -9``: the
+    file is complete but the run's telemetry stops there; None otherwise), ``params`` (the
+    resolved config from ``config_json``, None if absent), ``versions``, ``t_start_s``,
+    ``t_end_s``, ``duration_s``, ``jumps`` (``[{t_s, h_before, h_after, V2_before, V2_after,
+    eta1, rule}]``, the first :data:`logs.runstats.MAX_JUMPS_LISTED`), ``jump_count``,
+    ``tracker_jump_flags`` (steps with ``/tracker.jump`` set, a cross-check),
+    ``position_error_m`` and ``omega_error_rad_s`` (``initial``, ``final``, ``max``,
+    ``t_max_s``, ``t_below_0.1``, ``t_below_0.01``: the time after which the error stays below
+    the threshold, None if it never settles), ``max_abs_e3_omega0`` [rad/s], ``thrust_n``
+    (``min``, ``max`` commanded; ``applied_min``, ``applied_max``; ``saturated_steps``),
+    ``height_loss_m`` (max of ``pd_z - p_z``, floored at 0) and ``height_loss_t_s``,
+    ``series`` (errors at ``SERIES_TIMES_S`` within the run and at its end, each the logged step
+    nearest that time), ``messages`` (count per topic) and ``link_events`` (count per event
+    name on ``/link``; empty for a single-process run). Values absent from the log are None.
+    Runs of the pair with real-time timing (messages on ``/sitl/timing`` or ``/ctl/timing``) also
+    get ``timing``: ``latency_ms`` (``p50``, ``p99``, ``max``, ``count`` of ``latency_s``) and
+    ``jitter_ms`` (``p50``, ``p99``, ``max`` of ``|jitter_s|``, ``count``), in ms.
+
+    The numbers are those of :class:`logs.runstats.RunStats`, which the log writer keeps as
+    it writes and ``hytrack review`` uses on a stream (:func:`summarize_file`).
+    """
+    stats = RunStats()
+    for topic, data in log.topics.items():
+        if len(data):
+            stats.feed(topic, data.log_time_ns, messages_to_batch(topic, data.messages))
+    computed = stats.summary()
+    computed.pop("topic_stats")
+    keys = _file_keys(
+        log.path,
+        truncated=log.truncated,
+        stop_reason=log.stop_reason,
+        config=log.config,
+        run_metadata=log.run_metadata,
+    )
+    summary = _ordered(keys, computed)
+    counts = dict.fromkeys(schemas.TOPICS, 0)
+    counts.update({topic: len(data) for topic, data in log.topics.items()})
+    summary["messages"] = counts
+    return summary
+
+
+def summarize_file(
+    path: Path,
+    *,
+    window_s: tuple[float, float] | None = None,
+    info: LogInfo | None = None,
+    display: DisplayLog | None = None,
+) -> dict[str, Any]:
+    """The summary of a log file (keys of :func:`summarize`, plus ``topic_stats``).
+
+    A finished file written with its statistics (``hytrack.summary``) is not read again: its
+    summary is the writer's. Otherwise (a ``window_s`` of simulated time [s], a truncated
+    file, ``display`` asked for) the file is streamed once, chunk by chunk, into
+    :class:`logs.runstats.RunStats` (and ``display``), in constant memory.
+
+    Raises :class:`LogReadError` for a file that cannot be read.
+    """
+    if info is None:
+        info = _info(path)
+    keys = _file_keys(
+        path,
+        truncated=info.truncated,
+        stop_reason=info.stop_reason,
+        config=info.config,
+        run_metadata=info.run_metadata,
+    )
+    if window_s is None and info.summary is not None and display is None:
+        return _ordered(keys, info.summary)
+    stats = RunStats()
+    result = ScanResult()
+    lo = None if window_s is None else round(window_s[0] * 1e9)
+    hi = None if window_s is None else round(window_s[1] * 1e9)
+    try:
+        for batch in scan(path, result, start_ns=lo, end_ns=hi):
+            stats.feed(batch.topic, batch.log_time_ns, batch.values)
+            if display is not None:
+                display.feed(batch.topic, batch.log_time_ns, batch.values)
+    except ScanError as e:
+        raise LogReadError(str(e)) from None
+    except OSError as e:
+        raise LogReadError(f"cannot read {path}: {e.strerror or e}") from None
+    return _ordered(keys, stats.summary())
+
+
+def _info(path: Path) -> LogInfo:
+    try:
+        return log_info(path)
+    except LogInfoError as e:
+        raise LogReadError(str(e)) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Text
+# ---------------------------------------------------------------------------------------------
+def _num(x: Any, fmt: str = ".4g", unit: str = "") -> str:
+    if x is None:
+        return "-"
+    return f"{x:{fmt}}{(' ' + unit) if unit else ''}"
+
+
+def _settle(stats: dict[str, Any], unit: str) -> str:
+    if stats.get("final") is None:
+        return "no data"
+    parts = []
+    for key, value in stats.items():
+        if key.startswith("t_below_"):
+            thr = key.removeprefix("t_below_")
+            when = "never" if value is None else f"after {value:.3f} s"
+            parts.append(f"< {thr} {unit} {when}")
+    return ", ".join(parts)
+
+
+def _compensation_text(comp: dict[str, Any]) -> str:
+    if comp["mode"] == "none":
+        return "none (the law at the measured state, sampled and held)"
+    share = comp["full_horizon_share"]
+    text = (
+        f"predictive: {100 * share:.1f} % of steps at the middle of the hold"
+        f" (horizon p50 {_num(comp['horizon_ms']['p50'], '.3f', 'ms')}),"
+        f" {comp['shortened_steps']} shortened, {comp['base_point_steps']} at the base point"
+    )
+    lat = comp["latency_estimate_ms"]
+    if lat["max"]:
+        text += f"; latency predicted through {_pct_ms(lat)}"
+    return text
+
+
+def _pct_ms(stats: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {_num(stats[k], '.3f', 'ms')}" for k in ("p50", "p99", "max"))
+
+
+def format_outputs(outputs: dict[str, Any]) -> list[str]:
+    """Lines naming the files written (``plots``, ``csv``, ``html``) and the ``notes``."""
+    lines = []
+    for key in ("plots", "csv", "html"):
+        if outputs.get(key):
+            shown = outputs[key] if isinstance(outputs[key], list) else [outputs[key]]
+            lines.append(f"  {key:<12} " + ", ".join(shown))
+    lines += [f"  note         {note}" for note in outputs.get("notes", [])]
+    return lines
+
+
+def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
+    """A readable multi-line text of a :func:`summarize` result.
+
+    With ``topics``, the per-topic statistics table (``summary["topic_stats"]``) follows.
+    """
+    lines: list[str] = [f"hytrack review: {summary.get('file', '?')}"]
+    if summary["truncated"]:
+        state = "TRUNCATED: " + str(summary.get("stop_reason"))
+    elif summary.get("ended_early"):
+        state = "ENDED EARLY (truncated run, complete file): " + str(summary["ended_early"])
+    else:
+        state = "complete"
+    lines.append(
+        f"  run          {_num(summary['duration_s'], '.3f', 's')} of simulated time"
+        f" (t = {_num(summary['t_start_s'], '.3f')} .. {_num(summary['t_end_s'], '.3f')} s),"
+        f" {state}"
+    )
+    sel = summary.get("selection_s")
+    if sel is not None:
+        lines.append(
+            f"  selection    t in [{sel['from']:g}, {sel['to']:g}] s of the log's"
+            f" [{sel['log_t_start_s']:g}, {sel['log_t_end_s']:g}] s (--from/--to): every figure"
+            " below is of this window"
+        )
+    versions = summary.get("versions") or {}
+    if versions:
+        shown = {k: v for k, v in versions.items() if k != "merged_from"}
+        lines.append("  versions     " + ", ".join(f"{k} {v}" for k, v in shown.items()))
+    params = summary.get("params")
+    if params:
+        # The figures a reader compares runs by; --json has the whole configuration.
+        t, v = params.get("tracker", {}), params.get("vehicle", {})
+        keys = [("kp", t), ("kv", t), ("k", t), ("K", t), ("delta", t), ("jump_rule", t)]
+        gains = ", ".join(f"{k} {src[k]}" for k, src in keys if k in src)
+        gamma = t.get("Gamma")
+        if isinstance(gamma, list) and gamma and isinstance(gamma[0], list):
+            gains += f", Gamma diag {[row[i] for i, row in enumerate(gamma)]}"
+        lines.append(f"  scenario     {params.get('scenario', '?')}; {gains}")
+        lines.append(
+            f"  rates        controller {t.get('rate_hz', '?')} Hz, physics"
+            f" {v.get('physics_rate_hz', '?')} Hz; mass {v.get('mass_kg', '?')} kg"
+        )
+    else:
+        lines.append("  params       (no config_json in the log)")
+
+    jumps = summary["jumps"]
+    lines.append(f"  jumps        {len(jumps)}")
+    for j in jumps[:20]:
+        lines.append(
+            f"    t = {_num(j['t_s'], '.4f')} s  h {j['h_before']} -> {j['h_after']}"
+            f"  V2 {_num(j['V2_before'])} -> {_num(j['V2_after'])}"
+            f"  eta1 {_num(j['eta1'])}  ({j['rule']})"
+        )
+    if len(jumps) > 20:
+        lines.append(f"    ... {len(jumps) - 20} more")
+
+    pe, we = summary["position_error_m"], summary["omega_error_rad_s"]
+    lines.append(
+        f"  |p - pd|     initial {_num(pe['initial'], unit='m')}, max {_num(pe['max'], unit='m')}"
+        f", final {_num(pe['final'], unit='m')}; {_settle(pe, 'm')}"
+    )
+    lines.append(
+        f"  |w - w0|     initial {_num(we['initial'], unit='rad/s')}, max "
+        f"{_num(we['max'], unit='rad/s')}, final {_num(we['final'], unit='rad/s')}; "
+        f"{_settle(we, 'rad/s')}"
+    )
+    if pe.get("late_max") is not None:
+        lines.append(
+            f"  late max     from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
+            f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
+        )
+    comp = summary.get("compensation")
+    if comp is not None:
+        lines.append("  compensation " + _compensation_text(comp))
+    lines.append(f"  max|e3.w0|   {_num(summary['max_abs_e3_omega0'], unit='rad/s')}")
+    th = summary["thrust_n"]
+    lines.append(
+        f"  thrust       commanded {_num(th['min'], unit='N')} .. {_num(th['max'], unit='N')},"
+        f" applied {_num(th['applied_min'], unit='N')} .. {_num(th['applied_max'], unit='N')},"
+        f" saturated at {th['saturated_steps']} steps"
+    )
+    when = summary.get("height_loss_t_s")
+    lines.append(
+        f"  height loss  {_num(summary['height_loss_m'], unit='m')}"
+        + ("" if when is None else f" (at t = {when:.3f} s)")
+    )
+    if summary["series"]:
+        lines.append("  errors over time")
+        lines.append("       t [s]     |p - pd| [m]   |w - w0| [rad/s]")
+        for row in summary["series"]:
+            lines.append(
+                f"    {row['t_logged_s']:8.3f}   {_num(row['position_error_m'], '12.4e')}"
+                f"   {_num(row['omega_error_rad_s'], '12.4e')}"
+            )
+    timing = summary.get("timing")
+    if timing is not None:
+        lat, jit = timing["latency_ms"], timing["jitter_ms"]
+        lines.append(
+            f"  latency      {_pct_ms(lat)} ({lat['count']} commands; state sent -> command"
+            " applied, wall time)"
+        )
+        lines.append(f"  |jitter|     {_pct_ms(jit)} ({jit['count']} controller ticks)")
+    events = summary.get("link_events")
+    if events:
+        lines.append("  link events  " + ", ".join(f"{k} {v}" for k, v in events.items()))
+    lines.append("  messages     " + ", ".join(f"{k} {v}" for k, v in summary["messages"].items()))
+    lines += format_outputs(summary)
+    if topics and summary.get("topic_stats"):
+        lines.append("  topics")
+        lines.append(format_topic_stats(summary["topic_stats"]))
+    return "\n".join(lines)
