@@ -1,5 +1,5 @@
 # Two commands on a fresh machine:  make fly  (the paper's Section V flown by the process pair)
-#                                   make test (lint, format check, the whole test suite)
+#                                   make test (lint, format and import checks, the whole test suite)
 # Both create .venv and install the project on first use.
 
 PYTHON ?= python3
@@ -27,6 +27,7 @@ sim: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports --no-logo
 
 test: lint
 	$(BIN)/python -m pytest
@@ -36,4 +37,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_pair.py
 
 clean:
-	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache .import_linter_cache

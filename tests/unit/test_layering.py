@@ -1,26 +1,37 @@
-"""The layering of STYLE.md: a pure math core, wire and log libraries kept at the edges."""
+"""The layering of docs/architecture.md: the import contracts hold, and they bite.
+
+The contracts themselves are in pyproject.toml (``[tool.importlinter]``) and ``make test``
+runs them (``lint-imports``). Here: they are kept on this tree; one upward import makes them
+fail with a message naming it; the math core imports only numpy, numba and the standard
+library (an allow-list, which a contract cannot say); the compile cache hashes every package
+that holds kernels.
+"""
 
 from __future__ import annotations
 
 import ast
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ("hytrack", "flightctl", "sitl", "ground", "runtime", "logs", "link", "base")
+LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 CORE = [
-    "base/quat.py",
-    "base/vec3.py",
-    "base/frames.py",
-    "flightctl/tracker/reference.py",
-    "flightctl/tracker/params.py",
-    "runtime/telemetry.py",
+    *[str(p.relative_to(ROOT)) for p in (ROOT / "base").glob("*.py")],
     *[str(p.relative_to(ROOT)) for p in (ROOT / "flightctl/tracker").glob("*.py")],
-    "sitl/model/dynamics.py",
-    "sitl/model/integrate.py",
-    "sitl/model/actuators.py",
-    "sitl/model/params.py",
+    *[str(p.relative_to(ROOT)) for p in (ROOT / "sitl/model").glob("*.py")],
+    "runtime/telemetry.py",
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "numba", "scipy"}
 SHELL_ONLY = {"socket", "time", "signal", "logging", "subprocess", "threading", "asyncio"}
+needs_lint_imports = pytest.mark.skipif(
+    not LINT_IMPORTS.exists(), reason="lint-imports is not installed (the dev extra has it)"
+)
 
 
 def imports(path: Path) -> set[str]:
@@ -34,21 +45,85 @@ def imports(path: Path) -> set[str]:
     return names
 
 
+def lint_imports(tree: Path) -> subprocess.CompletedProcess[str]:
+    """``lint-imports`` on the packages of ``tree`` with this repository's contracts."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}  # before the editable install's finder
+    return subprocess.run(
+        [str(LINT_IMPORTS), "--no-cache", "--no-logo", str(ROOT / "pyproject.toml")],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+def copy_packages(to: Path) -> Path:
+    for package in PACKAGES:
+        shutil.copytree(ROOT / package, to / package, ignore=shutil.ignore_patterns("*.pyc"))
+    return to
+
+
+@needs_lint_imports
+def test_the_contracts_are_kept() -> None:
+    proc = lint_imports(ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "BROKEN" not in proc.stdout
+
+
+@needs_lint_imports
+def test_one_upward_import_breaks_the_loop_with_a_message(tmp_path: Path) -> None:
+    tree = copy_packages(tmp_path)
+    vec3 = tree / "base" / "vec3.py"
+    vec3.write_text(vec3.read_text() + "\nfrom hytrack import cli  # an arrow pointing up\n")
+    proc = lint_imports(tree)
+    assert proc.returncode == 1
+    assert "The loop: every import points down (docs/architecture.md) BROKEN" in proc.stdout
+    assert "base is not allowed to import hytrack:" in proc.stdout
+    assert "base.vec3 -> hytrack.cli" in proc.stdout
+
+
+@needs_lint_imports
+def test_the_vehicle_importing_the_controller_breaks_its_contract(tmp_path: Path) -> None:
+    tree = copy_packages(tmp_path)
+    app = tree / "sitl" / "app.py"
+    app.write_text(app.read_text() + "\nfrom flightctl.tracker import core\n")
+    proc = lint_imports(tree)
+    assert proc.returncode == 1
+    assert "sitl is not allowed to import flightctl:" in proc.stdout
+    assert "sitl.app -> flightctl.tracker.core" in proc.stdout
+
+
+@needs_lint_imports
+def test_a_cycle_inside_a_package_breaks_its_contract(tmp_path: Path) -> None:
+    tree = copy_packages(tmp_path)
+    codec = tree / "link" / "codec.py"
+    messages = tree / "link" / "messages.py"
+    codec.write_text(codec.read_text() + "\nfrom link import messages\n")
+    messages.write_text(messages.read_text() + "\nfrom link import codec\n")
+    proc = lint_imports(tree)
+    assert proc.returncode == 1
+    assert "No cycles are allowed in link." in proc.stdout
+
+
 def test_math_core_imports_only_numpy_scipy_numba_and_itself() -> None:
     for rel in CORE:
         found = imports(ROOT / rel)
-        third = (
-            found
-            - {"base", "link", "flightctl", "sitl", "__future__"}
-            - set(__import__("sys").stdlib_module_names)
-        )
+        third = found - {*PACKAGES, "__future__"} - set(sys.stdlib_module_names)
         assert third <= ALLOWED_THIRD_PARTY, (rel, third)
         assert not found & SHELL_ONLY, (rel, found & SHELL_ONLY)
 
 
-def test_only_logs_imports_mcap() -> None:
-    for path in ROOT.glob("*/**/*.py"):
-        if ".venv" in path.parts or "tests" in path.parts:
-            continue
-        if "mcap" in imports(path):
-            assert path.relative_to(ROOT).parts[0] == "logs", path
+def test_the_compile_cache_hashes_every_package_with_kernels() -> None:
+    """A package whose files define or compile kernels and is missing from
+    ``base._jit._KERNEL_PACKAGES`` would keep a stale cache running old machine code."""
+    from base import _jit
+
+    with_kernels = {
+        package
+        for package in PACKAGES
+        for path in (ROOT / package).rglob("*.py")
+        if "@kernel" in path.read_text() or "numba" in imports(path)
+    }
+    assert with_kernels <= set(_jit._KERNEL_PACKAGES)
+    assert set(_jit._KERNEL_PACKAGES) <= set(PACKAGES)
