@@ -12,6 +12,7 @@ import select
 import socket
 import time
 from collections.abc import Callable, Iterator
+from functools import partial
 
 from base.errors import HytrackError
 from link.impair import ImpairedSender, Impairment, ImpairmentCounters
@@ -94,8 +95,14 @@ class UdpEndpoint:
         self.sent += 1
         return True
 
-    def receive(self, limit: int = 256) -> Iterator[tuple[bytes, Address]]:
-        """Every datagram waiting now (at most ``limit``), without blocking."""
+    def receive(
+        self, limit: int = 256, more: Callable[[], object] | None = None
+    ) -> Iterator[tuple[bytes, Address]]:
+        """Every datagram waiting now (at most ``limit``), without blocking.
+
+        ``more``, when given, tells after each datagram whether another one waits (an epoll's
+        ``poll(0.0)``, :class:`Turnstile`): the batch then ends without the error of an empty
+        read."""
         if self.impaired is not None:
             self.impaired.pump(time.perf_counter())
         for _ in range(limit):
@@ -107,6 +114,8 @@ class UdpEndpoint:
                 continue  # an ICMP error from an earlier send to a closed port
             self.received += 1
             yield data, sender[:2]
+            if more is not None and not more():
+                return  # the batch is read: no empty read (and its error) to tell
 
     def close(self) -> None:
         if self.impaired is not None:
@@ -161,16 +170,11 @@ def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float 
     if not dues:
         return _wait(endpoints, timeout_s, spin_s)
     due = min(dues)
-    until_due = due - time.perf_counter()
-    if until_due >= timeout_s:
+    if due - time.perf_counter() >= timeout_s:
         ready = _wait(endpoints, timeout_s, spin_s)
     else:
         # select oversleeps by 0.1-0.5 ms: sleep until DUE_SPIN_S before the due time, then poll.
-        ready = []
-        if until_due > DUE_SPIN_S:
-            ready = _wait(endpoints, until_due - DUE_SPIN_S, min(spin_s, until_due - DUE_SPIN_S))
-        while not ready and time.perf_counter() < due:
-            ready, _, _ = select.select(endpoints, [], [], 0.0)
+        ready = _by(lambda t, s: _wait(endpoints, t, s), due, DUE_SPIN_S, spin_s)
     for e in endpoints:
         e.pump()
     return ready
@@ -183,31 +187,44 @@ def wait_readable_by(endpoints: list[UdpEndpoint], deadline: float, poll_s: floa
     that must act *at* ``deadline`` sleeps until ``poll_s`` before it and polls from there
     (``poll_s = 0``: plain sleep). Data ends the wait at once either way.
     """
-    now = time.perf_counter()
-    if deadline - now > poll_s:
-        ready = wait_readable(endpoints, deadline - now - poll_s)
+    return _by(lambda t, _s: wait_readable(endpoints, t), deadline, poll_s)
+
+
+def _by(
+    wait: Callable[[float, float], list], deadline: float, poll_s: float, spin_s: float = 0.0
+) -> list:
+    """``wait(timeout_s, spin_s)`` until ``poll_s`` before ``deadline`` (``time.perf_counter``),
+    then ``wait(0.0, 0.0)`` until ``deadline``: what became readable, empty at the deadline.
+    The one way this module sleeps towards a time (a deadline, a held datagram's due time)."""
+    left = deadline - time.perf_counter()
+    if left > poll_s:
+        ready = wait(left - poll_s, min(spin_s, left - poll_s))
         if ready:
             return ready
     while time.perf_counter() < deadline:
-        ready = wait_readable(endpoints, 0.0)
+        ready = wait(0.0, 0.0)
         if ready:
             return ready
     return []
 
 
 def _wait(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float) -> list:
+    return _spin_then_block(lambda t: select.select(endpoints, [], [], t)[0], timeout_s, spin_s)
+
+
+def _spin_then_block(poll: Callable[[float], list], timeout_s: float, spin_s: float) -> list:
+    """``poll(0.0)`` without sleeping for ``spin_s`` (at most ``timeout_s``), then ``poll`` for
+    the rest of ``timeout_s``: what is ready. The one way this module waits for data."""
     if spin_s > 0.0:
         end = time.perf_counter() + min(spin_s, timeout_s)
         while True:
-            ready, _, _ = select.select(endpoints, [], [], 0.0)
+            ready = poll(0.0)
             if ready:
                 return ready
-            now = time.perf_counter()
-            if now >= end:
+            if time.perf_counter() >= end:
                 timeout_s -= spin_s
                 break
-    ready, _, _ = select.select(endpoints, [], [], max(0.0, timeout_s))
-    return ready
+    return poll(max(0.0, timeout_s))
 
 
 class Turnstile:
@@ -233,32 +250,9 @@ class Turnstile:
         milliseconds, rounded up)."""
         if self._epoll is None:
             return bool(wait_readable([self.endpoint], timeout_s, spin_s))
-        poll = self._epoll.poll
-        if spin_s > 0.0:
-            end = time.perf_counter() + min(spin_s, timeout_s)
-            while True:
-                if poll(0.0):
-                    return True
-                if time.perf_counter() >= end:
-                    timeout_s -= spin_s
-                    break
-        return bool(poll(max(0.0, timeout_s)))
+        return bool(_spin_then_block(self._epoll.poll, timeout_s, spin_s))
 
     def receive(self, limit: int = 256) -> list[tuple[bytes, Address]]:
         """``list(endpoint.receive(limit))``: every datagram waiting now, without blocking."""
-        if self._epoll is None:
-            return list(self.endpoint.receive(limit))
-        recvfrom, ready = self.endpoint.sock.recvfrom, self._epoll.poll
-        out = []
-        for _ in range(limit):
-            try:
-                data, sender = recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                break
-            except ConnectionRefusedError:
-                continue  # an ICMP error from an earlier send to a closed port
-            out.append((data, (sender[0], sender[1])))
-            if not ready(0.0):
-                break  # the batch is read: no empty read (and its error) to tell
-        self.endpoint.received += len(out)
-        return out
+        more = None if self._epoll is None else partial(self._epoll.poll, 0.0)
+        return list(self.endpoint.receive(limit, more))
