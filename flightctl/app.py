@@ -48,6 +48,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +68,7 @@ from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
 from flightctl.tracker.params import LATENCY_ESTIMATED, TrackerParams
-from link import actuator_controls, ids, messages, odometry, rejections, signing
+from link import actuator_controls, ids, messages, odometry, signing
 from link.codec import Codec
 from link.gcs import DEFAULT_RATES_HZ, GroundStationServer
 from link.impair import Impairment
@@ -83,19 +84,16 @@ from link.pair import (
 from link.rejections import RejectionCounter, summary
 from link.udp import Address, LinkError, UdpEndpoint, wait_readable
 from logs import schemas
-from logs.writer import run_metadata
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
 from runtime.logsink import OffloadedWriter, step_objects
 from runtime.process import (
     StopFlag,
     cyclic_gc_paused,
-    fine_timer_slack,
     lockstep_spin_s,
-    print_report,
     shares_a_cpu_under_fifo,
 )
-from runtime.sim import warm_up
+from runtime.shell import process_log, serve
 
 log = logging.getLogger(__name__)
 
@@ -579,11 +577,11 @@ class Controller:
         source: Any,
     ) -> None:
         """Append the decoded state, or count its refusal (reported rate-limited)."""
-        try:
-            states.append(decode(source))
-        except rejections.WireError as exc:
+        found = self.rejections.decoded(decode, source)
+        if found is None:
             self.report.rejected_states += 1
-            self.rejections.refuse(exc)
+        else:
+            states.append(found)
 
     def _end_flight_cpu(self) -> None:
         if self._flight_cpu_start is not None and not self.report.flight_cpu_s:
@@ -735,10 +733,10 @@ class Controller:
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> ControllerReport:
         if self.options.log_path is not None:
-            self.writer = OffloadedWriter(
+            self.writer = process_log(
                 self.options.log_path,
-                metadata=run_metadata(self.config.to_dict(), ["hytrack", "ctl"]),
-                config_toml=self.config.to_toml(),
+                self.config,
+                command="ctl",
                 name="controller",
                 spool_only=self.options.log_spool_only,
             )
@@ -856,12 +854,7 @@ class Controller:
 
 
 def run(config: RunConfig, options: ControllerOptions) -> int:
-    stop = StopFlag.installed()
-    if not options.lockstep:
-        fine_timer_slack()
-    warm_up(config)  # kernels loaded (or compiled) now, never in the middle of a flight
-    controller = Controller(config, options)
-    start = time.perf_counter()
-    report = controller.run(stop)
-    print_report("controller", report, time.perf_counter() - start, omit=("jitter_s",))
+    """Run the controller until the vehicle's flight ends or a signal; returns the exit code."""
+    loop = partial(Controller, config, options)
+    serve("controller", config, loop, lockstep=options.lockstep, omit=("jitter_s",))
     return 0

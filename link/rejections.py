@@ -13,8 +13,8 @@ value-level ones (a :class:`WireError`'s ``reason``) and any the shell adds
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from typing import Protocol
+from collections.abc import Callable, Iterable
+from typing import Any, Protocol, TypeVar
 
 
 class WireError(ValueError):
@@ -52,6 +52,8 @@ REJECT_REASONS: tuple[str, ...] = (
 * ``bad_field``: another field the decoder refuses (``frame_id``, ...).
 """
 
+
+T = TypeVar("T")
 
 _FRAME_REASONS = ("bad_frame", "unknown_id", "wrong_source")
 _VALUE_REASONS = tuple(r for r in REJECT_REASONS if r not in _FRAME_REASONS)
@@ -92,6 +94,15 @@ class RejectionCounter:
     def refuse(self, exc: WireError) -> None:
         """Count a message a decoder refused, under its ``reason``."""
         self.count(exc.reason, str(exc))
+
+    def decoded(self, decode: Callable[..., T], *args: Any) -> T | None:
+        """``decode(*args)``, or None when it refuses (:class:`WireError`): the refusal is
+        counted under its reason. How a process takes what arrives on its link."""
+        try:
+            return decode(*args)
+        except WireError as exc:
+            self.refuse(exc)
+            return None
 
     def count(self, reason: str, detail: str = "") -> None:
         """Count one refusal under ``reason`` (a key of :meth:`counts`)."""

@@ -46,11 +46,12 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
 
 from base.loop import Command, VehicleState
-from link import actuator_controls, ids, messages, odometry, rejections
+from link import actuator_controls, ids, messages, odometry
 from link.codec import Codec
 from link.impair import Impairment
 from link.pair import (
@@ -63,18 +64,15 @@ from link.pair import (
 from link.rejections import RejectionCounter
 from link.udp import Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
-from logs.writer import run_metadata
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover
 from runtime.logsink import OffloadedWriter
 from runtime.process import (
     StopFlag,
     cyclic_gc_paused,
-    fine_timer_slack,
     lockstep_spin_s,
-    print_report,
 )
-from runtime.sim import warm_up
+from runtime.shell import process_log, serve
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.model.dynamics import pack, unpack
 from sitl.model.hotstep import advance, step_constants
@@ -375,13 +373,13 @@ class Vehicle:
         return out
 
     def _take(self, out: list[tuple[int, T, bool]], decode: Decoder[Any, T], what: Any) -> None:
-        """Append the command ``decode`` finds in ``what``, or count its refusal."""
-        try:
-            t_us, command, armed, _ = decode(what, self.scale)
-        except rejections.WireError as exc:
+        """Append the command ``decode`` finds in ``what``, or count its refusal (logged by
+        :meth:`heartbeat`, rate-limited)."""
+        found = self.rejections.decoded(decode, what, self.scale)
+        if found is None:
             self.report.rejected_commands += 1
-            self.rejections.refuse(exc)  # logged by heartbeat(), rate-limited
             return
+        t_us, command, armed, _ = found
         out.append((t_us, command, armed))
 
     def _answer_timesync(self, ts1: int) -> None:
@@ -468,6 +466,12 @@ class Vehicle:
 
     # -- loops ------------------------------------------------------------------------------
     def run(self, stop: StopFlag) -> VehicleReport:
+        try:
+            return self._run(stop)
+        finally:
+            self.endpoint.close()
+
+    def _run(self, stop: StopFlag) -> VehicleReport:
         with cyclic_gc_paused(), self._log():
             try:
                 if self.options.lockstep:
@@ -498,10 +502,10 @@ class Vehicle:
     def _log(self) -> OffloadedWriter | _NoLog:
         if self.options.log_path is None:
             return _NoLog()
-        self.writer = OffloadedWriter(
+        self.writer = process_log(
             self.options.log_path,
-            metadata=run_metadata(self.config.to_dict(), ["hytrack", "sitl"]),
-            config_toml=self.config.to_toml(),
+            self.config,
+            command="sitl",
             name="vehicle",
             spool_only=self.options.log_spool_only,
         )
@@ -681,17 +685,8 @@ class _NoLog:
 
 def run(config: RunConfig, options: VehicleOptions) -> int:
     """Run the vehicle until the scenario's end or a signal; returns the exit code."""
-    stop = StopFlag.installed()
-    if not options.lockstep:
-        fine_timer_slack()
-    warm_up(config)  # kernels loaded (or compiled) now, never in the middle of a flight
-    vehicle = Vehicle(config, options)
-    start = time.perf_counter()
-    try:
-        report = vehicle.run(stop)
-    finally:
-        vehicle.endpoint.close()
-    print_report("vehicle", report, time.perf_counter() - start, omit=("latencies_s",))
+    loop = partial(Vehicle, config, options)
+    report = serve("vehicle", config, loop, lockstep=options.lockstep, omit=("latencies_s",))
     if report.diverged:
         return 4
     return 3 if report.gave_up else 0
