@@ -1,5 +1,10 @@
 """``hytrack ctl``: the controller process.
 
+Why one file of over 600 lines: :class:`Controller` is one process's state machine. Its
+vehicle link, its ground-station link, its failsafes and the step read and change the same
+state at every turn (armed, the last state and step record, the link watches, the commands in
+flight); what it shares with the vehicle lives in :mod:`runtime` and :mod:`link`.
+
 Runs :func:`flightctl.tracker.step` on each vehicle state it receives (ODOMETRY), answers with
 HIL_ACTUATOR_CONTROLS carrying the same ``time_usec``, serves ground stations on a separate UDP
 socket (heartbeat, status, attitude, position, reference, tracker internals, parameters,

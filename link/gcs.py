@@ -1,5 +1,10 @@
 """The controller's side of the ground-station link, as pure logic: no sockets, no clock.
 
+Why one file of over 600 lines: one protocol, answered message by message (parameters,
+commands, message intervals, missions, file transfer, TIMESYNC) by one server whose state they
+share (the parameters, the schedule, the counters); the parameters themselves are the
+caller's (:class:`ParameterTable`).
+
 :class:`GroundStationServer` answers what a ground station (QGroundControl, MAVProxy, MAVSDK)
 sends to the autopilot (sysid 1, compid 1 = ``MAV_COMP_ID_AUTOPILOT1``) and schedules the periodic
 telemetry. The process shell owns the sockets and the clock, builds the telemetry messages and

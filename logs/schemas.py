@@ -1,5 +1,8 @@
 """The telemetry contract: every MCAP topic hytrack writes, with its JSON Schema.
 
+Why one file of over 600 lines: it is the table of the log format, every topic with its JSON
+Schema and its CDR layout side by side, so that a change to a topic is one change in one place.
+
 This module is the single source of the log format; ``docs/telemetry.md`` explains it and
 ``logs.writer`` registers exactly the channels listed in :data:`TOPICS`.
 

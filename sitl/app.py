@@ -1,5 +1,10 @@
 """``hytrack sitl``: the vehicle process.
 
+Why one file of over 600 lines: :class:`Vehicle` is one process's state machine. Its link,
+its failsafe and its two loops (lockstep, real time) read and change the same state at every
+turn (the state, the time, the last answer, the link watch); what it shares with the
+controller lives in :mod:`runtime` and :mod:`link`.
+
 The eq. (2) model at its physics rate, talking MAVLink over UDP to the controller:
 
 * sends ODOMETRY (#331, pose NED, twist body FRD, ``time_usec`` = simulated time) once per

@@ -1,4 +1,7 @@
-"""The MCAP telemetry contract: schemas, writer, reader, crash safety."""
+"""The MCAP telemetry contract: schemas, writer, reader, crash safety.
+
+Over 600 lines: the writer and the reader are one contract, each tested against the other.
+"""
 
 from __future__ import annotations
 
