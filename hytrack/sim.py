@@ -34,8 +34,9 @@ from flightctl.tracker.core import (
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from hytrack.config import RunConfig
+from logs import schemas
 from logs.writer import TelemetryWriter
-from sitl.actuators import ActuatorModel, actuate, hover_rotors
+from sitl.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
 from sitl.dynamics import pack, unpack
 
 
@@ -152,6 +153,11 @@ def simulate(
         )
         saturated = flags != 0
         result.saturated_steps += saturated
+        if writer is not None and act.quadx and n:
+            message = rotors_message(
+                t_s, rotors, applied.thrust_n, applied.torque_b_nm, flags, act.rotors
+            )
+            writer.write(schemas.ROTORS, t_us * 1000, message)
         if diag.jumped:
             result.jumps.append((t_s, diag.h_before, diag.h))
         if step_log is not None:
@@ -225,6 +231,10 @@ def _simulate_flat(
         n = substeps if k < config.n_steps else 0
         x, rotors, thrust, torque, flags = actuate(x, rotors, T, M, model, act, dt_phys, n)
         result.saturated_steps += flags != 0
+        if writer is not None and act.quadx and n:
+            writer.write(
+                schemas.ROTORS, t_us * 1000, rotors_message(t_s, rotors, T, M, flags, act.rotors)
+            )
         memory = flat.memory_of(record)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         if record[j] != 0.0:

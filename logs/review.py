@@ -329,6 +329,15 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     comp = summary.get("compensation")
     if comp is not None:
         lines.append("  compensation " + _compensation_text(comp))
+    rotors = summary.get("rotors")
+    if rotors:
+        shares = ", ".join(f"{100 * x:.1f}" for x in rotors["saturated_share"])
+        lines.append(
+            f"  rotors       saturated in % of {rotors['periods']} periods: rotors 1-4 {shares};"
+            f" mixer gave up yaw {100 * rotors['yaw_reduced_share']:.1f} %, moved thrust"
+            f" {100 * rotors['thrust_moved_share']:.1f} %, scaled roll/pitch"
+            f" {100 * rotors['roll_pitch_reduced_share']:.1f} %"
+        )
     lines.append(f"  max|e3.w0|   {_num(summary['max_abs_e3_omega0'], unit='rad/s')}")
     th = summary["thrust_n"]
     lines.append(

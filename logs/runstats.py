@@ -432,6 +432,9 @@ class RunStats:
         self.jitter = LogHistogram()  # |jitter|
         self.jitter_negative = LogHistogram()  # -jitter where negative, for the figure
         self.compensation = _Compensation()
+        self.rotors = np.zeros(8, dtype=np.int64)
+        """``/sitl/rotors``: periods, rotors 1..4 saturated, yaw reduced, thrust moved,
+        roll/pitch reduced."""
         self.topics: dict[str, _TopicStats] = {t: _TopicStats() for t in schemas.TOPICS}
 
     # -- feeding ---------------------------------------------------------------------------
@@ -461,6 +464,16 @@ class RunStats:
         th[0], th[1] = min(th[0], float(thrust.min())), max(th[1], float(thrust.max()))
         th[2], th[3] = min(th[2], float(applied.min())), max(th[3], float(applied.max()))
         self.saturated += int(np.count_nonzero(_column(v, "saturated")))
+
+    def _rotors(self, t: np.ndarray, v: Any) -> None:
+        bits = np.asarray(_column(v, "saturated_rotors"), dtype=np.int64)
+        r = self.rotors
+        r[0] += len(bits)
+        for i in range(4):
+            r[1 + i] += int(np.count_nonzero(bits & (1 << i)))
+        r[5] += int(np.count_nonzero(_column(v, "yaw_reduced")))
+        r[6] += int(np.count_nonzero(_column(v, "thrust_moved")))
+        r[7] += int(np.count_nonzero(_column(v, "roll_pitch_reduced")))
 
     def _state(self, t: np.ndarray, v: Any) -> None:
         self.height.feed_state(t, np.asarray(_column(v, "p_w_m"), dtype=np.float64)[:, 2])
@@ -554,6 +567,15 @@ class RunStats:
                 "jitter_ms": _percentiles_ms(self.jitter),
             }
         out["compensation"] = self.compensation.result()
+        if self.rotors[0]:
+            n = float(self.rotors[0])
+            out["rotors"] = {
+                "periods": int(self.rotors[0]),
+                "saturated_share": [_f(self.rotors[1 + i] / n) for i in range(4)],
+                "yaw_reduced_share": _f(self.rotors[5] / n),
+                "thrust_moved_share": _f(self.rotors[6] / n),
+                "roll_pitch_reduced_share": _f(self.rotors[7] / n),
+            }
         return out
 
 
@@ -579,6 +601,7 @@ _HANDLERS = {
     schemas.LOG: RunStats._log,
     schemas.VEHICLE_TIMING: RunStats._latency,
     schemas.CONTROLLER_TIMING: RunStats._jitter,
+    schemas.ROTORS: RunStats._rotors,
 }
 
 

@@ -52,6 +52,7 @@ VEHICLE_TIMING = "/sitl/timing"
 CONTROLLER_TIMING = "/ctl/timing"
 LINK_EVENT = "/link"
 TRANSFORM = "/tf"
+ROTORS = "/sitl/rotors"
 BODY_FRAME_ID = "base_link"
 
 #: Name of the single MCAP metadata record of a run.
@@ -238,6 +239,25 @@ VEHICLE_TIMING_SCHEMA = _hytrack_schema(
             "Wall time from sending the state at t_s to applying the command answering it [s]."
         ),
         "wall_time_s": _number("Wall clock when the command was applied [s since the Unix epoch]."),
+    },
+)
+
+ROTORS_SCHEMA = _hytrack_schema(
+    "hytrack.Rotors",
+    "Quad-X vehicles: the rotors over one control period and what the mixer gave up "
+    "(sitl.rotors: yaw first, then collective thrust, then roll/pitch magnitude).",
+    {
+        "t_s": _T_S,
+        "command_n": _array(4, "Thrust each rotor was set to by the mixer, rotors 1..4 [N]."),
+        "thrust_n": _array(
+            4, "Thrust of each rotor at the period's end, after its motor's lag [N]."
+        ),
+        "saturated_rotors": _integer(
+            "Bits 0..3: rotor 1..4 was asked for more than it makes or for less than 0."
+        ),
+        "yaw_reduced": _boolean("The mixer gave up part of the yaw torque."),
+        "thrust_moved": _boolean("The collective thrust gave way to roll/pitch."),
+        "roll_pitch_reduced": _boolean("Roll/pitch was scaled down, its direction kept."),
     },
 )
 
@@ -434,6 +454,7 @@ TOPICS: dict[str, TopicSpec] = {
         _spec(CONTROLLER_TIMING, CONTROLLER_TIMING_SCHEMA),
         _spec(LINK_EVENT, LINK_EVENT_SCHEMA),
         _spec(TRANSFORM, FRAME_TRANSFORM_SCHEMA),
+        _spec(ROTORS, ROTORS_SCHEMA),
     )
 }
 

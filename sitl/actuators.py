@@ -206,3 +206,21 @@ def actuate(
         x = propagate(x, T, M, model, dt_s, 1)
     T_cmd, M_cmd = wrench(f_cmd, qx)
     return x, rotors, T_cmd, M_cmd, flags
+
+
+def rotors_message(
+    t_s: float, rotors: Rotors, thrust_n: float, torque_b_nm: Vec3, flags: int, qx: QuadX
+) -> dict[str, object]:
+    """The ``/sitl/rotors`` message of a period :func:`actuate` flew for the command
+    ``(thrust_n, torque_b_nm)``: the rotor thrusts the mixer set, the rotors' thrusts at the
+    period's end, and the flags :func:`actuate` returned."""
+    command, _ = mix(thrust_n, torque_b_nm, qx)
+    return {
+        "t_s": t_s,
+        "command_n": list(command),
+        "thrust_n": list(rotors),
+        "saturated_rotors": flags & 15,
+        "yaw_reduced": bool(flags & FLAG_YAW_REDUCED),
+        "thrust_moved": bool(flags & FLAG_THRUST_MOVED),
+        "roll_pitch_reduced": bool(flags & FLAG_ROLL_PITCH_REDUCED),
+    }

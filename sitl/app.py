@@ -74,7 +74,7 @@ from hytrack.config import RunConfig
 from hytrack.sim import warm_up
 from logs import schemas
 from logs.writer import run_metadata
-from sitl.actuators import ActuatorModel, actuate, hover_rotors
+from sitl.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
 from sitl.dynamics import pack, unpack
 from sitl.hotstep import advance, step_constants
 
@@ -162,6 +162,8 @@ class Vehicle:
         self.model = config.vehicle.model()
         self.actuators = ActuatorModel.from_params(config.vehicle)
         self.rotors = hover_rotors(config.vehicle)
+        self._applied: tuple[Command, int] = (Command(0.0, (0.0, 0.0, 0.0)), 0)
+        """Real time: the last command applied and the actuator flags of the period so far."""
         """Thrust of each rotor [N] (quad-X, :mod:`sitl.rotors`; unused with ideal actuators)."""
         self.scale = wire.ActuatorScale.from_vehicle(config.vehicle)
         self.codec = wire.Codec(
@@ -393,11 +395,22 @@ class Vehicle:
     # -- physics and log -------------------------------------------------------------------
     def apply(self, command: Command, n_phys_steps: int) -> None:
         start = time.perf_counter()
-        self.x, self.rotors, _, _, _ = actuate(
+        self.x, self.rotors, _, _, flags = actuate(
             self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
             self.actuators, self.dt_phys, n_phys_steps,
         )  # fmt: skip
+        self._applied = (command, self._applied[1] | flags)  # flags of the period so far
         self.report.time_physics_s += time.perf_counter() - start
+
+    def log_rotors(self, t_us: int, command: Command, flags: int) -> None:
+        """``/sitl/rotors`` for the period that ends at ``t_us`` (quad-X vehicles only)."""
+        if self.writer is None or not self.actuators.quadx:
+            return
+        message = rotors_message(
+            t_us / 1e6, self.rotors, command.thrust_n, command.torque_b_nm, flags,
+            self.actuators.rotors,
+        )  # fmt: skip
+        self.writer.write(schemas.ROTORS, t_us * 1000, message)
 
     def log_truth(self, t_us: int) -> None:
         if self.writer is None:
@@ -417,7 +430,7 @@ class Vehicle:
         from them; the standard views and the ground-truth log come after the state has left.
         """
         start = time.perf_counter()
-        self.x, self.rotors, floats, _ = advance(
+        self.x, self.rotors, floats, flags = advance(
             self.x, self.rotors, controls, self._step_constants, self.substeps
         )
         self.k += 1
@@ -437,6 +450,11 @@ class Vehicle:
         report.time_wire_s += views_done - physics_done
         if self.writer is not None:
             self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+            if self.actuators.quadx:
+                thrust, torque = wire.command_of_controls(
+                    controls, self.scale.thrust_scale_n, self.scale.torque_scale_nm
+                )
+                self.log_rotors(t_us, Command(thrust, torque), flags)
             report.time_logging_s += time.perf_counter() - views_done
         return sent
 
@@ -646,6 +664,8 @@ class Vehicle:
                     break
                 sent_at[self.t_us] = self.send_state()
                 self.log_truth(self.t_us)
+                self.log_rotors(self.t_us, *self._applied)
+                self._applied = (self._applied[0], 0)
         self.report.finished = j >= n_phys
 
 

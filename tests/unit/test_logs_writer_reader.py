@@ -102,6 +102,15 @@ def sample_messages(t_ns: int) -> dict[str, dict[str, Any]]:
             "latency_s": 4.123456789e-4,
             "wall_time_s": 1754000000.123456,
         },
+        schemas.ROTORS: {
+            "t_s": t,
+            "command_n": [3.6787500000000001, 7.5, 0.0, 1e-300],
+            "thrust_n": [3.7, 7.2999999999999998, 0.12345678901234567, 2.0],
+            "saturated_rotors": 10,
+            "yaw_reduced": True,
+            "thrust_moved": False,
+            "roll_pitch_reduced": True,
+        },
         schemas.CONTROLLER_TIMING: {
             "t_s": t,
             "jitter_s": -1.25e-5,
@@ -153,6 +162,7 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         "/ctl/timing",
         "/link",
         "/tf",
+        "/sitl/rotors",
     ]
     for topic, spec in schemas.TOPICS.items():
         assert spec.topic == topic

@@ -97,3 +97,28 @@ def test_motor_lag_is_the_closed_form_step_response() -> None:
         np.testing.assert_allclose(mean, [x / dt for x in integral], rtol=1e-9, atol=1e-12)
         f, t = f_next, t + dt
     assert lag(f, cmd, 0.0, dt) == (cmd, cmd)  # ideal motors
+
+
+def test_a_quadx_flight_logs_its_rotors_and_review_counts_the_saturations(tmp_path) -> None:
+    """/sitl/rotors each period; the paper's gains saturate the iris from the Section V start,
+    the envelope tuning does not (benchmarks/bench_envelope.py)."""
+    from hytrack.config import build
+    from hytrack.sim import simulate
+    from logs.review import summarize_file
+    from logs.writer import TelemetryWriter
+
+    shares = {}
+    for name, tracker in (("paper", {}), ("envelope", ENVELOPE)):
+        config = build({"vehicle": {"preset": "iris"}, "tracker": tracker}, duration_s=2.0)
+        path = tmp_path / f"{name}.mcap"
+        with TelemetryWriter(path, metadata={}, config_toml=None) as writer:
+            simulate(config, writer=writer)
+        s = summarize_file(path)
+        assert s["messages"]["/sitl/rotors"] == config.n_steps
+        shares[name] = s["rotors"]
+    assert min(shares["paper"]["saturated_share"]) > 0.3
+    assert shares["paper"]["yaw_reduced_share"] > 0.3
+    assert max(shares["envelope"]["saturated_share"]) == 0.0
+
+
+ENVELOPE = {"K": 8.0, "Gamma": 10.0, "coupling": 0.03, "thrust_cut": True}
