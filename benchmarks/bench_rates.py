@@ -30,11 +30,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import statistics
 import time
-from collections.abc import Callable
 
 import numpy as np
+from bench_tracker import median_us
 
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT
 from flightctl.tracker.flat import controller_step
@@ -134,17 +133,6 @@ def print_table(title: str, cases: list[Case], args: argparse.Namespace) -> None
         print(f"  {'':<12} ({time.perf_counter() - started:.1f} s)")
 
 
-def median_us(fn: Callable[[], object], calls: int = 3000, repeats: int = 7) -> float:
-    fn()
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        samples.append((time.perf_counter() - start) / calls * 1e6)
-    return statistics.median(samples)
-
-
 def step_cost() -> None:
     print("\ncontroller step (flightctl.tracker.flat.controller_step, from Python), medians")
     times = {}
@@ -156,7 +144,7 @@ def step_cost() -> None:
             config.reference.coeffs(), 0.5, (1.0, 0.0, 0.0, 0.0), True, 1.0,
             gains_vector(config.tracker.gains), 1.0, 0.0, NO_COMMANDS_IN_FLIGHT,
         )  # fmt: skip
-        times[compensation] = median_us(lambda args=args: controller_step(*args))
+        times[compensation] = median_us(lambda args=args: controller_step(*args), 3000, 7)
         print(f"  {compensation:<11} {times[compensation]:8.2f} us")
     ratio = times["predictive"] / times["none"]
     print(f"  ratio compensated / plain: {ratio:.2f} (target <= 2)")
