@@ -228,7 +228,8 @@ class GroundLink:
     """This process as a ground station on the controller's GCS port."""
 
     def __init__(self, ports: PairPorts, signing_key: bytes | None = None) -> None:
-        self.endpoint = UdpEndpoint(ports.host, 0)
+        busy = (ports.vehicle, ports.controller, ports.gcs, ports.gcs_out)
+        self.endpoint = UdpEndpoint.ephemeral(ports.host, avoid=busy)
         self.controller = (ports.host, ports.gcs)
         self.codec = Codec(255, 190)  # a ground station's ids
         if signing_key is not None:

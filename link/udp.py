@@ -11,7 +11,7 @@ from __future__ import annotations
 import select
 import socket
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from functools import partial
 
 from base.errors import HytrackError
@@ -54,6 +54,28 @@ class UdpEndpoint:
         self.impaired: ImpairedSender | None = None
         if impairment is not None and not impairment.is_clean:
             self.impaired = ImpairedSender(impairment, self._sendto)
+
+    @classmethod
+    def ephemeral(cls, host: str, avoid: Collection[int], tries: int = 64) -> UdpEndpoint:
+        """An endpoint on a port the OS picks, never one of ``avoid``.
+
+        A launcher that binds its own socket before its children bind theirs must not take
+        one of their ports: the OS hands out any free port, and a port that was checked free
+        for a child is free until the child binds it. Each refused pick stays bound until
+        one is accepted, so the OS cannot propose it again. Raises :class:`LinkError` after
+        ``tries`` refused picks.
+        """
+        refused: list[UdpEndpoint] = []
+        try:
+            for _ in range(tries):
+                endpoint = cls(host, 0)
+                if endpoint.address[1] not in avoid:
+                    return endpoint
+                refused.append(endpoint)
+        finally:
+            for endpoint in refused:
+                endpoint.close()
+        raise LinkError(f"the OS picked {tries} ports in a row that this run needs elsewhere")
 
     @property
     def address(self) -> Address:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import procnet
 import pytest
+from clients import warm_kernels
 from conftest import free_base_port, run_hytrack, spawn_hytrack
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -54,6 +55,13 @@ class Peer:
 
     def close(self) -> None:
         self.sock.close()
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _kernels_loaded() -> None:
+    """The tests below spawn ``hytrack sitl`` alone and wait for it with deadlines: a vehicle
+    compiling its kernels on a cold cache (a minute on a loaded machine) must not eat them."""
+    warm_kernels()
 
 
 def stop(proc: subprocess.Popen[bytes]) -> int:

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import pytest
+
 from flightctl.app import Controller, ControllerOptions
 from ground.monitor import DEFAULT_CONNECT, DEFAULT_CONTROLLER
 from hytrack.fly import GroundLink
 from link.pair import PairPorts
-from link.udp import LOOPBACK, UdpEndpoint, free_base_port
+from link.udp import LOOPBACK, LinkError, UdpEndpoint, free_base_port
 from runtime.config import load
 from sitl.app import Vehicle, VehicleOptions
 
@@ -39,3 +43,25 @@ def test_the_processes_and_the_launcher_bind_loopback() -> None:
         controller.gcs.close()
         vehicle.endpoint.close()
         ground.close()
+
+
+def test_the_launchers_own_port_is_never_one_the_pair_needs() -> None:
+    """The launcher binds before its children: the OS must not hand it one of their ports.
+
+    The OS picks ephemeral ports at random from a range of about 28 000; refusing 20 000 of
+    them makes most first picks refused, so the retry is exercised on every run.
+    """
+    port_range = Path("/proc/sys/net/ipv4/ip_local_port_range").read_text()
+    low, high = (int(v) for v in port_range.split())
+    avoid = set(range(low, low + (high - low) * 5 // 7))
+    endpoints = [UdpEndpoint.ephemeral(LOOPBACK, avoid=avoid) for _ in range(20)]
+    try:
+        assert all(e.address[1] not in avoid for e in endpoints)
+    finally:
+        for e in endpoints:
+            e.close()
+
+
+def test_a_launcher_refused_every_port_says_so() -> None:
+    with pytest.raises(LinkError, match="picked 4 ports in a row"):
+        UdpEndpoint.ephemeral(LOOPBACK, avoid=range(1, 65536), tries=4)

@@ -102,8 +102,8 @@ def test_motor_lag_is_the_closed_form_step_response() -> None:
 def test_a_quadx_flight_logs_its_rotors_and_review_counts_the_saturations(tmp_path) -> None:
     """/sitl/rotors each period; the paper's gains saturate the iris from the Section V start,
     the envelope tuning does not (benchmarks/bench_envelope.py)."""
-    from hytrack.config import build
-    from hytrack.sim import simulate
+    from runtime.config import build
+    from runtime.sim import simulate
     from logs.review import summarize_file
     from logs.writer import TelemetryWriter
 
