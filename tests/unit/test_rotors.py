@@ -102,10 +102,10 @@ def test_motor_lag_is_the_closed_form_step_response() -> None:
 def test_a_quadx_flight_logs_its_rotors_and_review_counts_the_saturations(tmp_path) -> None:
     """/sitl/rotors each period; the paper's gains saturate the iris from the Section V start,
     the envelope tuning does not (benchmarks/bench_envelope.py)."""
-    from runtime.config import build
-    from runtime.sim import simulate
     from logs.review import summarize_file
     from logs.writer import TelemetryWriter
+    from runtime.config import build
+    from runtime.sim import simulate
 
     shares = {}
     for name, tracker in (("paper", {}), ("envelope", ENVELOPE)):
