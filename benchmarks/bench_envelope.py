@@ -1,8 +1,9 @@
 """Flying inside a vehicle's envelope (issue 12): the paper's law and the envelope tuning.
 
 For each vehicle (ideal actuators; thrust and per-axis torque limits; the ``iris`` quad-X with
-its mixer and motors) and each tracker tuning (the paper's Section V gains; the envelope tuning
-``K = 8, Gamma = 10, coupling = 0.03, thrust_cut``, :mod:`flightctl.tracker.backstepping`):
+its mixer and motors) and each tracker tuning (the paper's Section V gains; ``tracker.tuning =
+"envelope"``, :data:`flightctl.tracker.params.TUNINGS`: ``K = 8, coupling = 0.01, thrust_cut,
+yaw_reanchor_rad = 0.05``; the same without the heading re-anchoring, ``env-no-ra``):
 
 * the Section V start, ``--duration`` s in the in-process simulation: final ``|p - pd|``, the
   height lost below the reference, the jumps, the control periods whose command the actuators
@@ -36,7 +37,8 @@ VEHICLES = {
 }
 TUNINGS = {
     "paper": {},
-    "envelope": {"K": 8.0, "Gamma": 10.0, "coupling": 0.03, "thrust_cut": True},
+    "envelope": {"tuning": "envelope"},
+    "env-no-ra": {"tuning": "envelope", "yaw_reanchor_rad": 0.0},
 }
 
 

@@ -33,6 +33,10 @@ if TYPE_CHECKING:
 COMPENSATION_CHOICES = ("none", "predictive")
 """``flightctl.tracker.params.COMPENSATIONS`` spelt out: that module loads the compiler
 (tested equal)."""
+VEHICLE_CHOICES = ("iris",)
+"""``sitl.model.params.PRESETS``, spelt out likewise (tested equal)."""
+TUNING_CHOICES = ("envelope", "paper")
+"""``flightctl.tracker.params.TUNINGS``, spelt out likewise (tested equal)."""
 
 
 def _error(message: str) -> int:
@@ -55,6 +59,18 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         "evaluates the law at the state predicted over the latency and half the hold; "
         "'none' flies the paper's law at the measured state",
     )
+    p.add_argument(
+        "--vehicle",
+        choices=VEHICLE_CHOICES,
+        help="named vehicle (vehicle.preset): 'iris', a quad-X with rotors, motor lag and an"
+        " Iris-class torque envelope (default: ideal actuators, as in the paper)",
+    )
+    p.add_argument(
+        "--tuning",
+        choices=TUNING_CHOICES,
+        help="named tracker tuning (tracker.tuning): 'paper' (default, Section V) or"
+        " 'envelope', for a vehicle with torque limits",
+    )
 
 
 def _load(args: argparse.Namespace) -> RunConfig:
@@ -67,6 +83,8 @@ def _load(args: argparse.Namespace) -> RunConfig:
         rate_hz=args.rate_hz,
         physics_rate_hz=args.physics_rate_hz,
         compensation=args.compensation,
+        vehicle_preset=args.vehicle,
+        tuning=args.tuning,
     )
 
 

@@ -220,6 +220,8 @@ def build(
     rate_hz: float | None = None,
     physics_rate_hz: float | None = None,
     compensation: str | None = None,
+    vehicle_preset: str | None = None,
+    tuning: str | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides."""
     check_keys(config, TOP_LEVEL, "config")
@@ -229,6 +231,8 @@ def build(
     sc = SCENARIOS[name]
 
     vehicle_table = dict(_table(config, "vehicle"))
+    if vehicle_preset is not None:
+        vehicle_table["preset"] = vehicle_preset
     if physics_rate_hz is not None:
         vehicle_table["physics_rate_hz"] = physics_rate_hz
     vehicle = VehicleParams.from_dict(vehicle_table)
@@ -238,6 +242,8 @@ def build(
         tracker_table["rate_hz"] = rate_hz
     if compensation is not None:
         tracker_table["compensation"] = compensation
+    if tuning is not None:
+        tracker_table["tuning"] = tuning
     tracker = TrackerParams.from_dict(
         tracker_table,
         mass_kg=vehicle.mass_kg,

@@ -25,9 +25,32 @@ motion along a geodesic chord. So:
 
 ``R0(0)`` is any rotation with ``R0 e3 = r3(0)`` (the yaw is free); we take the minimal tilt
 from the world frame, ``between(e3, r3(0))``.
+
+Re-anchoring the heading of ``q0`` (``tracker.yaw_reanchor_rad``, off by default)
+-------------------------------------------------------------------------------
+The heading of ``q0`` about ``r3`` is free: the position loop needs only ``R0 e3 = r3``. The
+paper keeps it as a state and the torque law turns the vehicle to it, ``-h k eps1`` in (14)
+working on the whole error ``q1``. A quadrotor's yaw torque is a few tenths of a N m (rotor
+drag, and the mixer gives it up first), so a vehicle spun up at 6 rad/s about its thrust axis
+drifts far from that heading before it can stop, and the law then asks for a large turn back
+that the vehicle cannot make while it rights itself. Re-anchoring gives up the heading instead.
+Split the error quaternion into its twist about ``r3`` and the rest (swing-twist):
+
+    q1 = s ⊗ t,    t = (eta1, (eps1 . r3) r3) / |(eta1, (eps1 . r3) r3)|   (sign: eta_t >= 0)
+
+When the twist angle ``2 atan2(|eps1 . r3|, |eta1|)`` exceeds the threshold, ``q0 := t ⊗ q0``.
+``t`` is a rotation about ``r3 = R0 e3``, so the thrust axis of ``q0`` stays ``r3`` and
+``e3^T omega0 = 0`` still holds; the new error is the swing, ``q1 := s`` with
+``|eta_s| >= |eta1|``, so the attitude term ``2k(1 - h eta1)`` of ``V1`` (10a) does not rise for
+the ``h`` that has ``h eta1 >= 0``. ``omega1`` (8) changes with ``q0`` and ``V2`` may rise:
+the reset is not a jump of the paper's hybrid system (13) and the proof does not cover it. What
+it does is measured (``benchmarks/bench_envelope.py``); with the threshold 0 (off) the law is
+the paper's, bit for bit.
 """
 
 from __future__ import annotations
+
+import math
 
 from base import quat
 from base._jit import kernel
@@ -46,6 +69,23 @@ def transport_q0(q0_prev: Quat, r3: Vec3) -> Quat:
     """Carry ``q0`` to the new thrust direction ``r3`` by parallel transport (module notes)."""
     axis_prev = quat.rotate(q0_prev, E3)
     return quat.normalize(quat.multiply(quat.between(axis_prev, r3), q0_prev))
+
+
+@kernel
+def heading_twist(q1: Quat, r3: Vec3) -> tuple[float, Quat]:
+    """The twist of ``q1`` about ``r3``: its angle [rad] in ``[0, pi]`` and the unit
+    quaternion ``t`` with ``eta_t >= 0`` (module notes: re-anchoring the heading)."""
+    along = q1[1] * r3[0] + q1[2] * r3[1] + q1[3] * r3[2]
+    sign = 1.0 if q1[0] >= 0.0 else -1.0
+    angle = 2.0 * math.atan2(abs(along), abs(q1[0]))
+    twist = (sign * q1[0], sign * along * r3[0], sign * along * r3[1], sign * along * r3[2])
+    return angle, quat.normalize(twist)
+
+
+@kernel
+def reanchor_heading(q0: Quat, twist: Quat) -> Quat:
+    """``q0 := t ⊗ q0``: the heading of ``q0`` turned by the twist of ``q1`` (module notes)."""
+    return quat.normalize(quat.multiply(twist, q0))
 
 
 @kernel

@@ -18,7 +18,13 @@ from base.quat import Quat
 from base.vec3 import Vec3, norm, scale, sub
 from flightctl.tracker import backstepping as bs
 from flightctl.tracker import saturated as sat
-from flightctl.tracker.attitude import initial_q0, omega0_and_rate, transport_q0
+from flightctl.tracker.attitude import (
+    heading_twist,
+    initial_q0,
+    omega0_and_rate,
+    reanchor_heading,
+    transport_q0,
+)
 from flightctl.tracker.gains import Gains
 from flightctl.tracker.hybrid import in_jump_set, jump_gap
 from flightctl.tracker.thrust import ThrustReference, thrust_reference
@@ -168,7 +174,10 @@ def step(
     """One sample of the hybrid controller (13) with the feedback (14).
 
     ``has_q0`` false starts the controller: ``q0`` is set to ``R0(0)`` of
-    :func:`~flightctl.tracker.attitude.initial_q0` before the jump logic runs.
+    :func:`~flightctl.tracker.attitude.initial_q0` before the jump logic runs. With
+    ``gains.yaw_reanchor_rad > 0`` the heading of ``q0`` is re-anchored before it, when the
+    twist of ``q1`` about ``r3`` exceeds it (:mod:`~flightctl.tracker.attitude`; not the
+    paper's, off by default).
     """
     if has_q0:
         q0_start = q0_prev
@@ -201,6 +210,13 @@ def step(
         propagate,
         gains,
     )
+    if gains.yaw_reanchor_rad > 0.0:
+        twist_rad, twist = heading_twist(terms.q1, terms.thrust.r3)
+        if twist_rad > gains.yaw_reanchor_rad:
+            terms = attitude_terms(
+                p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd,
+                reanchor_heading(terms.q0, twist), False, gains,
+            )  # fmt: skip
     k = gains.k
     eta1 = terms.q1[0]
     w1, rel = terms.omega1_star_unit, terms.rel

@@ -31,6 +31,12 @@ coupling       1.0        ``beta``, the weight of ``V0`` in ``V1`` (10a), in (0,
                           error (tracker.backstepping: the proof holds for any beta > 0)
 thrust_cut     false      no thrust while the thrust axis points away from the desired one
                           (b3 . r3 <= 0); not covered by the proof (tracker.backstepping)
+tuning         "paper"    named defaults for the keys not given: "paper" (Section V) or
+                          "envelope" (K = 8, coupling = 0.01, thrust_cut, yaw_reanchor_rad =
+                          0.05: a vehicle with torque limits, :data:`TUNINGS`)
+yaw_reanchor_rad 0.0      give up the heading of q0 when the error's twist about the thrust
+                          axis exceeds this [rad], in [0, pi]; 0: never, the paper's law
+                          (tracker.attitude; not covered by the proof)
 =============  =========  ==================================================================
 
 ``a = kv b / kp`` follows from ``kv = a c / b`` and ``c = kp``.
@@ -73,6 +79,13 @@ COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIV
 LATENCY_ESTIMATED = "estimated"
 """``tracker.latency_s`` when the controller estimates it (real time)."""
 _INTEGER_KEYS = {"prediction_iterations": (2, 8), "prediction_halvings": (0, 10)}
+TUNINGS: Mapping[str, Mapping[str, Any]] = {
+    "paper": {},
+    "envelope": {"K": 8.0, "coupling": 0.01, "thrust_cut": True, "yaw_reanchor_rad": 0.05},
+}
+"""``tracker.tuning``: named defaults under the keys a table gives. ``envelope`` flies a vehicle
+with torque limits (``benchmarks/bench_envelope.py``: the ``iris`` quad-X and 30 N with
+``[1, 1, 0.5]`` N m from 200 hard starts); ``paper`` is Section V's."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +113,9 @@ class TrackerParams:
     prediction_step_s: float = 0.001
     coupling: float = 1.0
     thrust_cut: bool = False
+    yaw_reanchor_rad: float = 0.0
+    tuning: str = "paper"
+    """The named tuning the values came from (:data:`TUNINGS`), kept for the record."""
     mass_kg: float = 1.5
     inertia_kg_m2: Mat3 = ((0.029125, 0.0, 0.0), (0.0, 0.029125, 0.0), (0.0, 0.0, 0.055225))
     gravity_m_s2: float = 9.81
@@ -167,6 +183,14 @@ class TrackerParams:
             raise ConfigError(
                 "tracker.thrust_cut", f"must be true or false, got {self.thrust_cut!r}"
             )
+        if self.tuning not in TUNINGS:
+            raise ConfigError(
+                "tracker.tuning", f"must be one of {sorted(TUNINGS)}, got {self.tuning!r}"
+            )
+        require_range(
+            self.yaw_reanchor_rad, "tracker.yaw_reanchor_rad", 0.0, math.pi,
+            low_open=False, high_open=False, unit="rad", reason="0: never",
+        )  # fmt: skip
         require_range(
             self.prediction_step_s, "tracker.prediction_step_s", 0.0, 0.1, high_open=False, unit="s"
         )
@@ -211,6 +235,7 @@ class TrackerParams:
             prediction_step_s=self.prediction_step_s,
             coupling=self.coupling,
             thrust_cut=int(self.thrust_cut),
+            yaw_reanchor_rad=self.yaw_reanchor_rad,
         )
 
     @classmethod
@@ -231,8 +256,11 @@ class TrackerParams:
         # ``a`` and ``c`` are derived (c = kp, a = kv b / c); they may be written out, as in a
         # resolved configuration, and are then checked against the gains.
         check_keys(table, tunable | {"a", "c"}, "tracker")
+        tuning = table.get("tuning", "paper")
+        if not isinstance(tuning, str) or tuning not in TUNINGS:
+            raise ConfigError("tracker.tuning", f"must be one of {sorted(TUNINGS)}, got {tuning!r}")
         kwargs: dict[str, Any] = {}
-        for key, value in table.items():
+        for key, value in {**TUNINGS[tuning], **table}.items():
             name = f"tracker.{key}"
             if key in ("a", "c"):
                 continue
@@ -241,6 +269,8 @@ class TrackerParams:
             elif key == "jump_rule":
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
+                kwargs[key] = value
+            elif key == "tuning":
                 kwargs[key] = value
             elif key == "compensation":
                 if not isinstance(value, str):
@@ -289,6 +319,8 @@ class TrackerParams:
             "prediction_step_s": self.prediction_step_s,
             "coupling": self.coupling,
             "thrust_cut": self.thrust_cut,
+            "yaw_reanchor_rad": self.yaw_reanchor_rad,
+            "tuning": self.tuning,
         }
 
 

@@ -385,3 +385,25 @@ def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path)
     assert seen.index(16000) > seen.index(12000) + 1  # and only then did time move on
     events = [m["event"] for m in read_log(log).messages("/link")]
     assert "resend" in events
+
+
+def test_the_pair_flies_the_iris_inside_its_envelope_as_the_simulation_does(tmp_path) -> None:
+    """``--vehicle iris --tuning envelope``: rotors, motor lag and the mixer in the vehicle
+    process, the envelope tuning in the controller's. The Section V start comes home below
+    1 cm, losing about a millimetre of height, and the lockstep pair flies the wire-quantized
+    in-process simulation bit for bit."""
+    proc = run_hytrack(
+        "fly", "--vehicle", "iris", "--tuning", "envelope", "--duration", "20",
+        "--base-port", str(free_base_port()), "--gcs-out-port", str(free_base_port()),
+        "--run-dir", str(tmp_path / "run"), "--json", "--quiet", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["position_error_m"]["final"] < 0.01
+    assert s["height_loss_m"] < 0.01, s["height_loss_m"]
+    config = load(tmp_path / "run" / "config.toml")
+    assert config.vehicle.actuators == "quadx" and config.tracker.tuning == "envelope"
+    result = simulate(config, quantize_wire=True)
+    truth = read_log(tmp_path / "run" / "run.mcap").topics["/sitl/ground_truth"].messages[-1]
+    assert result.final_state is not None
+    assert tuple(truth["p_w_m"]) == result.final_state.p_w  # bit for bit

@@ -121,4 +121,4 @@ def test_a_quadx_flight_logs_its_rotors_and_review_counts_the_saturations(tmp_pa
     assert max(shares["envelope"]["saturated_share"]) == 0.0
 
 
-ENVELOPE = {"K": 8.0, "Gamma": 10.0, "coupling": 0.03, "thrust_cut": True}
+ENVELOPE = {"tuning": "envelope"}
