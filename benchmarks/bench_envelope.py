@@ -2,7 +2,7 @@
 
 For each vehicle (ideal actuators; thrust and per-axis torque limits; the ``iris`` quad-X with
 its mixer and motors) and each tracker tuning (the paper's Section V gains; ``tracker.tuning =
-"envelope"``, :data:`flightctl.tracker.params.TUNINGS`: ``K = 8, coupling = 0.01, thrust_cut,
+"envelope"``, :data:`flightctl.tracker.params.TUNINGS`: ``K = 7, coupling = 0.01, thrust_cut,
 yaw_reanchor_rad = 0.05``; the same without the heading re-anchoring, ``env-no-ra``):
 
 * the Section V start, ``--duration`` s in the in-process simulation: final ``|p - pd|``, the
@@ -14,6 +14,7 @@ yaw_reanchor_rad = 0.05``; the same without the heading re-anchoring, ``env-no-r
 
     .venv/bin/python benchmarks/bench_envelope.py            # 200 starts x 60 s
     .venv/bin/python benchmarks/bench_envelope.py --quick    # 20 starts x 20 s
+    .venv/bin/python benchmarks/bench_envelope.py --seed 7   # other hard starts
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=200)
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--quick", action="store_true", help="20 starts x 20 s")
+    parser.add_argument("--seed", type=int, default=20261214, help="of the hard starts")
     args = parser.parse_args()
     if args.quick:
         args.starts, args.duration = 20, 20.0
@@ -84,7 +86,7 @@ def main() -> None:
                 )
             except Exception as exc:  # a simulation that blew up: say so, keep going
                 sec5 = f"{type(exc).__name__:>29}"
-            x0s, h0s = random_hard_starts(config, args.starts)
+            x0s, h0s = random_hard_starts(config, args.starts, seed=args.seed)
             r = fly_batch(config, x0s, h0s)
             ok = (r.position_error_m < 0.01) & (r.escaped == 0)
             print(

@@ -38,11 +38,14 @@ Split the error quaternion into its twist about ``r3`` and the rest (swing-twist
 
     q1 = s ⊗ t,    t = (eta1, (eps1 . r3) r3) / |(eta1, (eps1 . r3) r3)|   (sign: eta_t >= 0)
 
-When the twist angle ``2 atan2(|eps1 . r3|, |eta1|)`` exceeds the threshold, ``q0 := t ⊗ q0``.
-``t`` is a rotation about ``r3 = R0 e3``, so the thrust axis of ``q0`` stays ``r3`` and
-``e3^T omega0 = 0`` still holds; the new error is the swing, ``q1 := s`` with
-``|eta_s| >= |eta1|``, so the attitude term ``2k(1 - h eta1)`` of ``V1`` (10a) does not rise for
-the ``h`` that has ``h eta1 >= 0``. ``omega1`` (8) changes with ``q0`` and ``V2`` may rise:
+When ``h eta1 > 0`` and the twist angle ``2 atan2(|eps1 . r3|, |eta1|)`` exceeds the
+threshold, ``q0 := t ⊗ q0``. ``t`` is a rotation about ``r3 = R0 e3``, so the thrust axis of
+``q0`` stays ``r3`` and ``e3^T omega0 = 0`` still holds; the new error is the swing,
+``q1 := s``, with ``|eta_s| >= |eta1|`` and the sign of ``eta1``: ``h eta1`` rises and the
+attitude term ``2k(1 - h eta1)`` of ``V1`` (10a) falls. With ``h eta1 <= 0`` (the far side of
+the hysteresis, where the law turns the vehicle through ``eta1 = 0`` or jumps) the same reset
+would push ``eta1`` back against the law, so it waits (measured: one hard start in 200 held
+upside down at ``eta1 = 0`` while falling). ``omega1`` (8) changes with ``q0`` and ``V2`` may rise:
 the reset is not a jump of the paper's hybrid system (13) and the proof does not cover it. What
 it does is measured (``benchmarks/bench_envelope.py``); with the threshold 0 (off) the law is
 the paper's, bit for bit.

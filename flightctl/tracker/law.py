@@ -210,7 +210,7 @@ def step(
         propagate,
         gains,
     )
-    if gains.yaw_reanchor_rad > 0.0:
+    if gains.yaw_reanchor_rad > 0.0 and h_prev * terms.q1[0] > 0.0:
         twist_rad, twist = heading_twist(terms.q1, terms.thrust.r3)
         if twist_rad > gains.yaw_reanchor_rad:
             terms = attitude_terms(

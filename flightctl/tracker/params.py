@@ -32,7 +32,7 @@ coupling       1.0        ``beta``, the weight of ``V0`` in ``V1`` (10a), in (0,
 thrust_cut     false      no thrust while the thrust axis points away from the desired one
                           (b3 . r3 <= 0); not covered by the proof (tracker.backstepping)
 tuning         "paper"    named defaults for the keys not given: "paper" (Section V) or
-                          "envelope" (K = 8, coupling = 0.01, thrust_cut, yaw_reanchor_rad =
+                          "envelope" (K = 7, coupling = 0.01, thrust_cut, yaw_reanchor_rad =
                           0.05: a vehicle with torque limits, :data:`TUNINGS`)
 yaw_reanchor_rad 0.0      give up the heading of q0 when the error's twist about the thrust
                           axis exceeds this [rad], in [0, pi]; 0: never, the paper's law
@@ -81,7 +81,7 @@ LATENCY_ESTIMATED = "estimated"
 _INTEGER_KEYS = {"prediction_iterations": (2, 8), "prediction_halvings": (0, 10)}
 TUNINGS: Mapping[str, Mapping[str, Any]] = {
     "paper": {},
-    "envelope": {"K": 8.0, "coupling": 0.01, "thrust_cut": True, "yaw_reanchor_rad": 0.05},
+    "envelope": {"K": 7.0, "coupling": 0.01, "thrust_cut": True, "yaw_reanchor_rad": 0.05},
 }
 """``tracker.tuning``: named defaults under the keys a table gives. ``envelope`` flies a vehicle
 with torque limits (``benchmarks/bench_envelope.py``: the ``iris`` quad-X and 30 N with

@@ -98,12 +98,30 @@ def test_the_law_reanchors_past_the_threshold_and_only_then(threshold: float) ->
             assert shaped == plain  # below the threshold: the paper's step, bit for bit
 
 
+def test_no_reanchoring_on_the_far_side_of_the_hysteresis() -> None:
+    """``h eta1 <= 0``: the law is turning the vehicle through ``eta1 = 0``; a reset that
+    raises ``|eta1|`` with its sign would push it back, so the step is the paper's."""
+    off = build({}, duration_s=1.0)
+    on = build({"tracker": {"yaw_reanchor_rad": 0.05}}, duration_s=1.0)
+    x = initial_state(off)
+    ref = reference_at(off.reference.kind, off.reference.coeffs(), 0.0)
+    p, v, w = tuple(x[0:3]), tuple(x[3:6]), tuple(x[10:13])
+    q0 = law.step(p, v, tuple(x[6:10]), w, *ref, quat.IDENTITY, False, 1.0,
+                  off.tracker.gains).terms.q0  # fmt: skip
+    r3 = quat.rotate(q0, E3)
+    q = quat.multiply(_axis_angle(r3, 0.5), q0)  # eta1 = cos(0.25) > 0
+    for h in (1.0, -1.0):
+        plain = law.step(p, v, q, w, *ref, q0, True, h, off.tracker.gains)
+        shaped = law.step(p, v, q, w, *ref, q0, True, h, on.tracker.gains)
+        assert (shaped == plain) == (h < 0.0)
+
+
 def test_the_named_choices_of_the_command_line_are_the_configs() -> None:
     assert set(VEHICLE_CHOICES) == set(PRESETS)
     assert set(TUNING_CHOICES) == set(TUNINGS)
     assert build({}, tuning="paper").tracker == build({}).tracker
-    env = build({"tracker": {"tuning": "envelope", "K": 7.0}}).tracker
-    assert (env.K, env.coupling, env.thrust_cut, env.yaw_reanchor_rad) == (7.0, 0.01, True, 0.05)
+    env = build({"tracker": {"tuning": "envelope", "K": 6.5}}).tracker
+    assert (env.K, env.coupling, env.thrust_cut, env.yaw_reanchor_rad) == (6.5, 0.01, True, 0.05)
     assert build({"tracker": env.to_dict()}).tracker == env  # the resolved table reloads
 
 
@@ -114,8 +132,9 @@ def test_the_named_choices_of_the_command_line_are_the_configs() -> None:
 )
 def test_the_envelope_tuning_brings_95_percent_of_200_hard_starts_home(vehicle: dict) -> None:
     """Issue bar: >= 95 % of 200 seeded hard starts (upside down, 6 rad/s, 5 m off) below 1 cm
-    by 60 s, none leaving a 20 m ball; the Section V start too. Measured: 199/200 for both
-    vehicles, the one left over leaves the ball (``benchmarks/bench_envelope.py``)."""
+    by 60 s, none leaving a 20 m ball; the Section V start too. Measured on this seed: 200/200
+    for both vehicles; on two other seeds one iris start in 200 falls out of the ball
+    (``benchmarks/bench_envelope.py --seed``)."""
     config = build({"vehicle": vehicle, "tracker": {"tuning": "envelope"}}, duration_s=60.0)
     x0s, h0s = random_hard_starts(config, 200)
     x0s = np.vstack([initial_state(config), x0s])
@@ -124,3 +143,4 @@ def test_the_envelope_tuning_brings_95_percent_of_200_hard_starts_home(vehicle: 
     assert r.position_error_m[0] < 0.01 and not r.escaped[0]  # the Section V start
     home = (r.position_error_m[1:] < 0.01) & (r.escaped[1:] == 0)
     assert home.sum() >= 190, (home.sum(), int(r.escaped[1:].sum()))
+    assert not r.escaped.any()
