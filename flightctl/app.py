@@ -66,6 +66,7 @@ from flightctl.tracker.core import (
     Diagnostics,
     SentCommand,
     TrackerMemory,
+    hover_wrench,
     in_flight_table,
     initial_memory,
 )
@@ -247,6 +248,8 @@ class Controller:
         self._reference = (config.reference.kind, config.reference.coeffs())
         self._flight_cpu_start: float | None = None
         self._gains_vector = gains_vector(self.params.gains)
+        self._hover = hover_wrench(self.params)
+        """The motors' wrench the prediction assumes before the first command (hover)."""
         self.latency = LatencyEstimator()
         """Real time: the state-to-command latency, from TIMESYNC with the vehicle."""
         self._timesync_sent: dict[int, None] = {}
@@ -281,6 +284,7 @@ class Controller:
     def _on_params(self, params: TrackerParams) -> None:
         self.params = params
         self._gains_vector = gains_vector(params.gains)
+        self._hover = hover_wrench(params)
         self._event("params", str(params.to_dict()))
 
     @property
@@ -429,10 +433,11 @@ class Controller:
             latency, in_flight = 0.0, NO_COMMANDS_IN_FLIGHT  # each command acts from its t_s
         else:
             latency, in_flight = self._latency_for(t_s), in_flight_table(self._in_flight)
-        f_norm, record = controller_step(
+        motors = memory.applied if memory.applied is not None else self._hover
+        f_norm, record, motors_next = controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
             memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
-            self._gains_vector, margin, latency, in_flight,
+            self._gains_vector, margin, latency, in_flight, motors,
         )  # fmt: skip
         if self._flight_cpu_start is None:
             self._flight_cpu_start = time.process_time()
@@ -447,7 +452,7 @@ class Controller:
         command = flat.command_of(record)
         self.report.time_tracker_s += time.perf_counter() - start
         if math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm)):
-            self.memory = flat.memory_of(record)
+            self.memory = flat.memory_of(record, motors_next)
         else:
             self.report.nonfinite_commands += 1
             self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")

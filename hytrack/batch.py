@@ -109,6 +109,7 @@ def fly(
     history = np.zeros((HISTORY, 5))
     count = 0
     rotors = rotors0
+    motors = (gains.mass_kg * gains.g, 0.0, 0.0, 0.0)  # the tracker's model: hover at the start
     saturated = 0
     for k in range(n_steps + 1):
         t = k / rate_hz
@@ -119,8 +120,9 @@ def fly(
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
         out = sampled.step(
-            p, v, q, w, kind, coeffs, t, latency, history[:count], q0, has_q0, h, gains
+            p, v, q, w, kind, coeffs, t, latency, history[:count], q0, has_q0, h, motors, gains
         )
+        motors = out.applied_next
         terms = out.measured.terms
         q0 = terms.q0
         has_q0 = True

@@ -249,6 +249,9 @@ def build(
         mass_kg=vehicle.mass_kg,
         inertia_kg_m2=vehicle.inertia_kg_m2,
         gravity_m_s2=vehicle.gravity_m_s2,
+        motor_time_constant_s=(
+            vehicle.motor_time_constant_s if vehicle.actuators == "quadx" else 0.0
+        ),
     )
 
     ref_table = dict(_table(config, "reference"))

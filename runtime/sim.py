@@ -25,6 +25,7 @@ from flightctl.tracker.core import (
     TrackerMemory,
     VehicleState,
     control,
+    hover_wrench,
     initial_memory,
 )
 from flightctl.tracker.flat import controller_step
@@ -86,6 +87,7 @@ def warm_up(config: RunConfig) -> None:
         config.reference.kind, config.reference.coeffs(), config.control_dt_s,
         memory.q0_wb, True, float(memory.h), gains_vector(config.tracker.gains),
         config.failsafe.min_thrust_accel_m_s2, 0.0, NO_COMMANDS_IN_FLIGHT,
+        hover_wrench(config.tracker),
     )  # fmt: skip
 
 
@@ -206,6 +208,7 @@ def _simulate_flat(
     ic = config.initial
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     q0, has_q0, h = IDENTITY, False, float(ic.h)
+    motors = hover_wrench(config.tracker)
     step_log = RecordLog(writer, "sim") if writer is not None else None
     rule = RULES.index(config.tracker.jump_rule)
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
@@ -218,9 +221,10 @@ def _simulate_flat(
         if quantize_wire:
             p, v, q, w = wire.state_roundtrip_kernel(p, v, q, w)
         # no Assumption 2 watch in one process (margin 0: the tracker runs unless |F| is NaN)
-        _, record = controller_step(
-            p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains, 0.0, 0.0, NO_COMMANDS_IN_FLIGHT
-        )
+        _, record, motors = controller_step(
+            p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains, 0.0, 0.0, NO_COMMANDS_IN_FLIGHT,
+            motors,
+        )  # fmt: skip
         T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
         if not (math.isfinite(T) and all(map(math.isfinite, M))):
             raise NonFiniteCommandError(
@@ -235,7 +239,7 @@ def _simulate_flat(
             writer.write(
                 schemas.ROTORS, t_us * 1000, rotors_message(t_s, rotors, T, M, flags, act.rotors)
             )
-        memory = flat.memory_of(record)
+        memory = flat.memory_of(record, motors)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         if record[j] != 0.0:
             result.jumps.append((t_s, int(record[flat.H_BEFORE_AT]), memory.h))
@@ -247,6 +251,6 @@ def _simulate_flat(
             on_record(k, t_s, record)
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1
-    result.final_memory = flat.memory_of(record)
+    result.final_memory = flat.memory_of(record, motors)
     result.final_diagnostics = step_objects(record)[4]
     return result

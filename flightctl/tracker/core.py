@@ -34,10 +34,18 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True, slots=True)
 class TrackerMemory:
-    """The controller's states: ``q0`` (None before the first step) and ``h`` in {-1, +1}."""
+    """The controller's states: ``q0`` (None before the first step) and ``h`` in {-1, +1};
+    and, for the prediction, the motors' wrench at the sample (None: hover, where a vehicle's
+    motors start; :mod:`~.sampled`, the motors)."""
 
     q0_wb: Quat | None
     h: int
+    applied: sampled.Wrench | None = None
+
+
+def hover_wrench(params: TrackerParams) -> sampled.Wrench:
+    """``(m g, 0, 0, 0)``: the motors of a vehicle at rest in hover."""
+    return (params.mass_kg * params.gravity_m_s2, 0.0, 0.0, 0.0)
 
 
 def initial_memory(h: int = 1) -> TrackerMemory:
@@ -221,11 +229,13 @@ def control(
         memory.q0_wb if has_q0 else IDENTITY,
         has_q0,
         float(memory.h),
+        memory.applied if memory.applied is not None else hover_wrench(params),
         params.gains,
     )
     diagnostics = _diagnostics(state, out.measured, out.compensation)
     command = Command(thrust_n=out.thrust_n, torque_b_nm=out.torque_b_nm)
-    return command, TrackerMemory(q0_wb=out.measured.terms.q0, h=diagnostics.h), diagnostics
+    after = TrackerMemory(q0_wb=out.measured.terms.q0, h=diagnostics.h, applied=out.applied_next)
+    return command, after, diagnostics
 
 
 def _diagnostics(

@@ -30,6 +30,7 @@ from flightctl.tracker import law, reference, sampled
 from flightctl.tracker.assumption2 import thrust_accel_norm
 from flightctl.tracker.core import Command, TrackerMemory
 from flightctl.tracker.gains import gains_from_vector
+from flightctl.tracker.sampled import Wrench
 
 STATE_AT = 0
 """Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13) ..."""
@@ -62,11 +63,12 @@ def command_of(record: Record) -> Command:
     return Command(record[c], (record[c + 1], record[c + 2], record[c + 3]))
 
 
-def memory_of(record: Record) -> TrackerMemory:
-    """The tracker's memory after the step: ``q0`` and ``h``."""
+def memory_of(record: Record, applied: Wrench | None = None) -> TrackerMemory:
+    """The tracker's memory after the step: ``q0`` and ``h`` from the record, with the
+    motors' wrench :func:`controller_step` returned beside it."""
     q = Q0_AT
     q0 = (record[q], record[q + 1], record[q + 2], record[q + 3])
-    return TrackerMemory(q0_wb=q0, h=int(record[H_AT]))
+    return TrackerMemory(q0_wb=q0, h=int(record[H_AT]), applied=applied)
 
 
 def with_zero_command(record: Record) -> Record:
@@ -91,9 +93,11 @@ def controller_step(
     min_thrust_accel_m_s2: float,
     latency_s: float,
     in_flight: np.ndarray,
-) -> tuple[float, tuple[float, ...]]:
-    """``(|F|, record)`` for the state at ``t_s``: one sample of the hybrid tracker
-    (Section IV, eqs. (6)-(14), Appendix A) as the flat step record.
+    applied: Wrench,
+) -> tuple[float, tuple[float, ...], Wrench]:
+    """``(|F|, record, applied_next)`` for the state at ``t_s``: one sample of the hybrid
+    tracker (Section IV, eqs. (6)-(14), Appendix A) as the flat step record, and the motors'
+    wrench at the next sample (:mod:`flightctl.tracker.sampled`; ``applied`` at this one).
 
     The reference is :func:`flightctl.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
     :func:`flightctl.assumption2.thrust_accel_norm`; when it is below
@@ -113,10 +117,10 @@ def controller_step(
         unfilled = _record(
             p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6, n5
         )
-        return f_norm, unfilled
+        return f_norm, unfilled, applied
     step = sampled.step(
         p_w, v_w, q_wb, omega_b, kind, coeffs, t_s, latency_s, in_flight,
-        q0_prev, has_q0, h_prev, gains,
+        q0_prev, has_q0, h_prev, applied, gains,
     )  # fmt: skip
     out, comp = step.measured, step.compensation
     terms, fb = out.terms, out.law
@@ -133,7 +137,7 @@ def controller_step(
         terms.p0, terms.v0, terms.q0, terms.q1, terms.omega0, terms.omega0_d,
         fb.omega1_star, fb.omega1_star_d, fb.omega1, fb.u2, tail, compensation,
     )  # fmt: skip
-    return f_norm, record
+    return f_norm, record, step.applied_next
 
 
 _NAN = float("nan")

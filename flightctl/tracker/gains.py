@@ -72,9 +72,14 @@ class Gains(NamedTuple):
     yaw_reanchor_rad: float
     """Re-anchor the heading of ``q0`` when ``q1``'s twist about ``r3`` exceeds this [rad]
     (:mod:`.attitude`); 0: never (the paper's law)."""
+    motor_time_constant_s: float
+    """The motors' first-order lag the prediction models [s] (:mod:`.sampled`); 0: the
+    actuators deliver each command at once (ideal actuators)."""
+    motor_lead: float
+    """Share of the motors' lag the command inverts, in [0, 1) (:mod:`.sampled`)."""
 
 
-GAINS_VECTOR_WIDTH = 47
+GAINS_VECTOR_WIDTH = 49
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -91,7 +96,7 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [*(x for row in g.J_inv for x in row), g.period_s, float(g.compensation)]
     values += [float(g.prediction_iterations), g.prediction_contraction]
     values += [float(g.prediction_halvings), g.prediction_step_s, g.coupling, float(g.thrust_cut)]
-    values += [g.yaw_reanchor_rad]
+    values += [g.yaw_reanchor_rad, g.motor_time_constant_s, g.motor_lead]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -106,5 +111,5 @@ def gains_from_vector(a: np.ndarray) -> Gains:
     return Gains(
         a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
         inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
-        a[46],
+        a[46], a[47], a[48],
     )  # fmt: skip

@@ -34,6 +34,12 @@ thrust_cut     false      no thrust while the thrust axis points away from the d
 tuning         "paper"    named defaults for the keys not given: "paper" (Section V) or
                           "envelope" (K = 7, coupling = 0.01, thrust_cut, yaw_reanchor_rad =
                           0.05: a vehicle with torque limits, :data:`TUNINGS`)
+model_motors   true       the prediction models the motors' lag of a quad-X vehicle
+                          (tracker.sampled; vehicle.motor_time_constant_s); false: it
+                          assumes each command acts at once, as ideal actuators do
+motor_lead     0.0        share of the motors' lag the command inverts, in [0, 1)
+                          (tracker.sampled: 0.3 takes the iris's Section V error from 0.95
+                          to 0.27 mm)
 yaw_reanchor_rad 0.0      give up the heading of q0 when the error's twist about the thrust
                           axis exceeds this [rad], in [0, pi]; 0: never, the paper's law
                           (tracker.attitude; not covered by the proof)
@@ -114,10 +120,15 @@ class TrackerParams:
     coupling: float = 1.0
     thrust_cut: bool = False
     yaw_reanchor_rad: float = 0.0
+    model_motors: bool = True
+    motor_lead: float = 0.0
     tuning: str = "paper"
     """The named tuning the values came from (:data:`TUNINGS`), kept for the record."""
     mass_kg: float = 1.5
     inertia_kg_m2: Mat3 = ((0.029125, 0.0, 0.0), (0.0, 0.029125, 0.0), (0.0, 0.0, 0.055225))
+    motor_time_constant_s: float = 0.0
+    """The vehicle's motor lag [s] (0: ideal actuators); the prediction models it when
+    ``model_motors``."""
     gravity_m_s2: float = 9.81
     gains: Gains = field(init=False, repr=False, compare=False)
 
@@ -179,6 +190,14 @@ class TrackerParams:
                 )
         require_range(self.prediction_contraction, "tracker.prediction_contraction", 0.0, 1.0)
         require_range(self.coupling, "tracker.coupling", 0.0, 1.0, high_open=False)
+        require_range(
+            self.motor_lead, "tracker.motor_lead", 0.0, 1.0, low_open=False,
+            reason="a share of the lag; 1 would invert it all",
+        )  # fmt: skip
+        if not isinstance(self.model_motors, bool):
+            raise ConfigError(
+                "tracker.model_motors", f"must be true or false, got {self.model_motors!r}"
+            )
         if not isinstance(self.thrust_cut, bool):
             raise ConfigError(
                 "tracker.thrust_cut", f"must be true or false, got {self.thrust_cut!r}"
@@ -236,6 +255,8 @@ class TrackerParams:
             coupling=self.coupling,
             thrust_cut=int(self.thrust_cut),
             yaw_reanchor_rad=self.yaw_reanchor_rad,
+            motor_time_constant_s=self.motor_time_constant_s if self.model_motors else 0.0,
+            motor_lead=self.motor_lead,
         )
 
     @classmethod
@@ -246,12 +267,14 @@ class TrackerParams:
         mass_kg: float,
         inertia_kg_m2: Mat3,
         gravity_m_s2: float,
+        motor_time_constant_s: float = 0.0,
     ) -> TrackerParams:
         """Build from a ``[tracker]`` TOML table; the vehicle model comes from ``[vehicle]``."""
         tunable = {f.name for f in fields(cls) if f.init} - {
             "mass_kg",
             "inertia_kg_m2",
             "gravity_m_s2",
+            "motor_time_constant_s",
         }
         # ``a`` and ``c`` are derived (c = kp, a = kv b / c); they may be written out, as in a
         # resolved configuration, and are then checked against the gains.
@@ -278,12 +301,16 @@ class TrackerParams:
                 kwargs[key] = value
             elif key == "latency_s" and value == LATENCY_ESTIMATED:
                 kwargs[key] = value
-            elif key in _INTEGER_KEYS or key == "thrust_cut":
+            elif key in _INTEGER_KEYS or key in ("thrust_cut", "model_motors"):
                 kwargs[key] = value  # checked by the constructor (an integer, a boolean)
             else:
                 kwargs[key] = finite_number(value, name)
         params = cls(
-            **kwargs, mass_kg=mass_kg, inertia_kg_m2=inertia_kg_m2, gravity_m_s2=gravity_m_s2
+            **kwargs,
+            mass_kg=mass_kg,
+            inertia_kg_m2=inertia_kg_m2,
+            gravity_m_s2=gravity_m_s2,
+            motor_time_constant_s=motor_time_constant_s,
         )
         for key, derived, rule in (
             ("c", params.c, "c = kp (Appendix A)"),
@@ -320,6 +347,8 @@ class TrackerParams:
             "coupling": self.coupling,
             "thrust_cut": self.thrust_cut,
             "yaw_reanchor_rad": self.yaw_reanchor_rad,
+            "model_motors": self.model_motors,
+            "motor_lead": self.motor_lead,
             "tuning": self.tuning,
         }
 

@@ -57,6 +57,39 @@ Section V flight every step is trusted at the full horizon; at 50 Hz, where the 
 for tens of rad/s, the shorter horizons carry 85 % of 200 hard starts to convergence, against
 31 % for the plain law, and none diverges that the plain law survives.
 
+The motors
+----------
+A quad-X vehicle's motors lag their commands (:func:`sitl.model.rotors.lag`: each rotor's
+thrust ``f' = (f_cmd - f) / tau``). Inside the envelope the mixer is linear, so the wrench
+``w = (T, M)`` they make follows the same first-order lag of the commanded wrench ``u``:
+
+    w' = (u - w) / tau,   over a hold of length s:  w(s) = u + (w(0) - u) e^(-s/tau)
+
+With ``gains.motor_time_constant_s = tau > 0`` every flow ``Phi`` above carries ``w`` with the
+state: each RK4 step of eq. (2) is taken under the mean of ``w`` over the step, as the vehicle
+does, and ``w`` at the sample (``applied``, a controller state like ``q0`` and ``h``, started
+at hover ``(m g, 0)`` as the vehicle's motors are) is carried to the next sample through the
+commands in flight and the command sent (``applied_next``). The tracker does not know the
+mixer's saturation: where the mixer clips, the modelled ``w`` is not the vehicle's. With
+``tau = 0`` (ideal actuators, or ``tracker.model_motors = false``) the flows are those above,
+bit for bit.
+
+Predicting the state is not the whole of the lag: every command reaches the vehicle filtered,
+about ``tau`` late, and evaluating the law at a better predicted state does not undo that
+(measured on the iris, ``tau`` = 30 ms, 250 Hz, Section V: the late ``|p - pd|`` goes from
+0.97 mm to 0.95 mm with the motors modelled; with 1 ms motors it is 0.24 mm). The mean of
+``w`` over a hold of ``T_s`` under ``u`` is ``u + (w(0) - u) m``, ``m = (tau/T_s)(1 -
+e^(-T_s/tau))``; the ``u`` whose mean is the law's ``kappa`` is ``w + (kappa - w)/(1 - m)``, a
+gain of 16 on ``kappa - w`` at 250 Hz, which saturates the rotors and diverges.
+``tracker.motor_lead`` (``lead`` in [0, 1), 0 by default) sends a share of it:
+
+    u = w + (kappa - w) (lead / (1 - m) + 1 - lead)
+
+Measured (iris, envelope tuning, 250 Hz): ``lead = 0.3`` brings the Section V late
+``|p - pd|`` to 0.27 mm and ``|omega - omega0|`` from 0.70 to 0.32 mrad/s with no rotor
+saturated; of 200 hard starts one more falls out of the 20 m ball on one seed (199 instead of
+200), none more on another. Not covered by any proof; off by default.
+
 What is proved and what is measured
 -----------------------------------
 Nothing of Theorem 1 carries over to a sampled loop by proof, for either law: the paper's
@@ -105,6 +138,10 @@ IN_FLIGHT_COLUMNS = 5
 """Columns of the in-flight command table: ``apply_at_s, thrust_n, torque_b_nm[3]``."""
 
 
+Wrench = tuple[float, float, float, float]
+"""``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m], as the motors make them."""
+
+
 class Compensation(NamedTuple):
     """What the compensation did in one step."""
 
@@ -133,6 +170,9 @@ class CompensatedStep(NamedTuple):
     torque_b_nm: Vec3
     """The command sent: the law at ``x_eval``."""
     compensation: Compensation
+    applied_next: Wrench
+    """The motors' wrench at the next sample, ``T_s`` on (module notes: the motors); the
+    command itself with ideal actuators."""
 
 
 @kernel
@@ -156,6 +196,141 @@ def hold(
         return x
     n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
     return propagate(x, max(thrust_n, 0.0), torque_b_nm, model, duration_s / n, n)
+
+
+@kernel
+def lag_wrench(w: Wrench, u: Wrench, tau_s: float, dt_s: float) -> tuple[Wrench, Wrench]:
+    """``(w(t + dt), mean of w over the step)`` for ``w' = (u - w) / tau`` with ``u`` held
+    (module notes: the motors); ``tau_s <= 0``: both are ``u``."""
+    if not tau_s > 0.0:
+        return u, u
+    e = math.exp(-dt_s / tau_s)
+    m = tau_s / dt_s * (1.0 - e)
+    nxt = (u[0] + (w[0] - u[0]) * e, u[1] + (w[1] - u[1]) * e,
+           u[2] + (w[2] - u[2]) * e, u[3] + (w[3] - u[3]) * e)  # fmt: skip
+    mean = (u[0] + (w[0] - u[0]) * m, u[1] + (w[1] - u[1]) * m,
+            u[2] + (w[2] - u[2]) * m, u[3] + (w[3] - u[3]) * m)  # fmt: skip
+    return nxt, mean
+
+
+@kernel
+def hold_lagged(
+    x: State,
+    w: Wrench,
+    thrust_n: float,
+    torque_b_nm: Vec3,
+    duration_s: float,
+    model: VehicleModel,
+    max_step_s: float,
+    tau_s: float,
+) -> tuple[State, Wrench]:
+    """Eq. (2) and the motors from ``(x, w)`` over ``duration_s`` with the command held:
+    RK4 steps as in :func:`hold`, each under the mean wrench of its step."""
+    u = (max(thrust_n, 0.0), torque_b_nm[0], torque_b_nm[1], torque_b_nm[2])
+    if not duration_s > 0.0:
+        return x, w
+    n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
+    dt = duration_s / n
+    for _ in range(n):
+        w, mean = lag_wrench(w, u, tau_s, dt)
+        x = propagate(x, mean[0], (mean[1], mean[2], mean[3]), model, dt, 1)
+    return x, w
+
+
+@kernel
+def lead_the_motors(
+    thrust_n: float, torque_b_nm: Vec3, w: Wrench, gains: Gains
+) -> tuple[float, Vec3]:
+    """The command that makes the motors' mean wrench over the hold nearer the law's
+    (module notes: the motors): ``w + (u - w) (lead / (1 - m) + 1 - lead)``, ``m`` the lag's
+    share of the hold; the command itself when ``lead = 0`` or without the motors' lag."""
+    tau, lead = gains.motor_time_constant_s, gains.motor_lead
+    if not (tau > 0.0 and lead > 0.0):
+        return thrust_n, torque_b_nm
+    m = tau / gains.period_s * (1.0 - math.exp(-gains.period_s / tau))
+    g = lead / (1.0 - m) + (1.0 - lead)
+    return w[0] + (thrust_n - w[0]) * g, (
+        w[1] + (torque_b_nm[0] - w[1]) * g,
+        w[2] + (torque_b_nm[1] - w[2]) * g,
+        w[3] + (torque_b_nm[2] - w[3]) * g,
+    )
+
+
+@kernel
+def _active_row(in_flight: np.ndarray, t_s: float) -> int:
+    """The row of the command acting at ``t_s`` (the first before any is applied)."""
+    active = 0
+    for i in range(in_flight.shape[0]):
+        if in_flight[i, 0] <= t_s:
+            active = i
+    return active
+
+
+@kernel
+def through_in_flight_lagged(
+    x: State,
+    w: Wrench,
+    t_s: float,
+    until_s: float,
+    in_flight: np.ndarray,
+    model: VehicleModel,
+    max_step_s: float,
+    tau_s: float,
+) -> tuple[State, Wrench]:
+    """:func:`through_in_flight` with the motors: ``(x, w)`` at ``until_s``."""
+    n = in_flight.shape[0]
+    if n == 0 or not until_s > t_s:
+        return x, w
+    active = _active_row(in_flight, t_s)
+    s = t_s
+    for i in range(active + 1, n + 1):
+        end = until_s if i == n else min(in_flight[i, 0], until_s)
+        if end > s:
+            r = in_flight[active]
+            x, w = hold_lagged(x, w, r[1], (r[2], r[3], r[4]), end - s, model, max_step_s, tau_s)
+            s = end
+        if s >= until_s:
+            break
+        active = i
+    return x, w
+
+
+@kernel
+def next_applied(
+    w: Wrench,
+    t_s: float,
+    latency_s: float,
+    in_flight: np.ndarray,
+    thrust_n: float,
+    torque_b_nm: Vec3,
+    period_s: float,
+    tau_s: float,
+) -> Wrench:
+    """The motors' wrench one period after the sample: through the commands in flight until
+    ``t_s + latency_s``, then under the command sent (module notes: the motors)."""
+    u = (max(thrust_n, 0.0), torque_b_nm[0], torque_b_nm[1], torque_b_nm[2])
+    if not tau_s > 0.0:
+        return u
+    end = t_s + period_s
+    until = min(t_s + latency_s, end)
+    n = in_flight.shape[0]
+    if n > 0 and until > t_s:
+        active = _active_row(in_flight, t_s)
+        s = t_s
+        for i in range(active + 1, n + 1):
+            stop = until if i == n else min(in_flight[i, 0], until)
+            if stop > s:
+                r = in_flight[active]
+                w = lag_wrench(w, (max(r[1], 0.0), r[2], r[3], r[4]), tau_s, stop - s)[0]
+                s = stop
+            if s >= until:
+                break
+            active = i
+    else:
+        until = t_s
+    if end > until:
+        w = lag_wrench(w, u, tau_s, end - until)[0]
+    return w
 
 
 @kernel
@@ -246,12 +421,14 @@ def step(
     q0_prev: Quat,
     has_q0: bool,
     h_prev: float,
+    applied: Wrench,
     gains: Gains,
 ) -> CompensatedStep:
     """One controller step at the sample ``t_s``: the hybrid logic (13) and the diagnostics on
     the measured state (:func:`flightctl.tracker.law.step`), the command by the compensation
     of the module notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
-    (:func:`through_in_flight`; empty in lockstep, where ``d = 0``).
+    (:func:`through_in_flight`; empty in lockstep, where ``d = 0``); ``applied`` the motors'
+    wrench at ``t_s`` (module notes: the motors; unused with ideal actuators).
 
     With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
     bit :func:`flightctl.tracker.law.step`.
@@ -262,25 +439,35 @@ def step(
     )
     x = pack(p_w, v_w, q_wb, omega_b)
     plain_T, plain_M = measured.law.thrust_n, measured.law.torque_b_nm
+    tau = gains.motor_time_constant_s
+    # Without the commands that act meanwhile the latency cannot be predicted through.
+    latency = max(latency_s, 0.0) if in_flight.shape[0] > 0 else 0.0
     if gains.compensation == COMPENSATION_NONE:
-        return CompensatedStep(
-            measured, plain_T, plain_M, Compensation(0.0, 0.0, LEVEL_OFF, 0.0, 0.0, x)
+        after = next_applied(
+            applied, t_s, latency, in_flight, plain_T, plain_M, gains.period_s, tau
         )
+        off = Compensation(0.0, 0.0, LEVEL_OFF, 0.0, 0.0, x)
+        return CompensatedStep(measured, plain_T, plain_M, off, after)
     model = tracker_model(gains)
     max_step = gains.prediction_step_s
     q0, h = measured.terms.q0, measured.law.h
-    # Without the commands that act meanwhile the latency cannot be predicted through.
-    latency = max(latency_s, 0.0) if in_flight.shape[0] > 0 else 0.0
 
     # The base point: where the command starts to act, reached with commands already sent.
     x_base, base_T, base_M = x, plain_T, plain_M
+    w_base = applied
+    link_latency = latency  # what the motors see, even where the prediction gives up on it
     if latency > 0.0:
-        x_base = through_in_flight(x, t_s, t_s + latency, in_flight, model, max_step)
+        if tau > 0.0:
+            x_base, w_base = through_in_flight_lagged(
+                x, applied, t_s, t_s + latency, in_flight, model, max_step, tau
+            )
+        else:
+            x_base = through_in_flight(x, t_s, t_s + latency, in_flight, model, max_step)
         if fits_the_wire(x_base):
             base_T, base_M = law_at(x_base, t_s + latency, kind, coeffs, q0, h, gains)
         if not (fits_the_wire(x_base) and _finite_command(base_T, base_M)):
             # the commands in flight lead nowhere the law can be evaluated: the plain law
-            x_base, base_T, base_M, latency = x, plain_T, plain_M, 0.0
+            x_base, base_T, base_M, latency, w_base = x, plain_T, plain_M, 0.0, applied
     base = Compensation(latency, latency, LEVEL_BASE, 0.0, 0.0, x_base)
 
     half = 0.5 * gains.period_s
@@ -292,7 +479,10 @@ def step(
         trusted = True
         x_mid = x_base
         for i in range(gains.prediction_iterations + 1):
-            x_mid = hold(x_base, u_T, u_M, span, model, max_step)
+            if tau > 0.0:
+                x_mid = hold_lagged(x_base, w_base, u_T, u_M, span, model, max_step, tau)[0]
+            else:
+                x_mid = hold(x_base, u_T, u_M, span, model, max_step)
             if not fits_the_wire(x_mid):
                 trusted = False
                 break
@@ -309,5 +499,11 @@ def step(
         ):
             ratio = c_last / c_before if c_before > 0.0 else 0.0
             used = Compensation(latency + span, latency, level, c_last, ratio, x_mid)
-            return CompensatedStep(measured, u_T, u_M, used)
-    return CompensatedStep(measured, base_T, base_M, base)
+            u_T, u_M = lead_the_motors(u_T, u_M, w_base, gains)
+            after = next_applied(
+                applied, t_s, link_latency, in_flight, u_T, u_M, gains.period_s, tau
+            )
+            return CompensatedStep(measured, u_T, u_M, used, after)
+    base_T, base_M = lead_the_motors(base_T, base_M, w_base, gains)
+    after = next_applied(applied, t_s, link_latency, in_flight, base_T, base_M, gains.period_s, tau)
+    return CompensatedStep(measured, base_T, base_M, base, after)

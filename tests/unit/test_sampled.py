@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import random
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -90,7 +91,7 @@ def test_without_commands_in_flight_the_latency_is_not_predicted_through() -> No
     s = random_state(random.Random(4), 1.0, 1.0, 2.0)
     kind, coeffs = CONFIG.reference.kind, CONFIG.reference.coeffs()
     args = (s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, 2.0)
-    memory = ((1.0, 0.0, 0.0, 0.0), False, 1.0, GAINS)
+    memory = ((1.0, 0.0, 0.0, 0.0), False, 1.0, (14.7, 0.0, 0.0, 0.0), GAINS)
     with_latency = sampled.step(*args, 0.01, NO_COMMANDS_IN_FLIGHT, *memory)
     without = sampled.step(*args, 0.0, NO_COMMANDS_IN_FLIGHT, *memory)
     assert with_latency == without
@@ -106,7 +107,9 @@ def test_compensation_none_is_the_plain_law() -> None:
         ref = ReferenceSample(*evaluate(config.reference.kind, config.reference.coeffs(), t))
         plain = step(s, ref, initial_memory(1), config.tracker)
         got = control(s, t, config.reference, initial_memory(1), config.tracker)
-        assert got == plain
+        command, memory, diagnostics = got
+        assert memory.applied == (command.thrust_n, *command.torque_b_nm)  # ideal actuators
+        assert (command, replace(memory, applied=None), diagnostics) == plain
         assert got[2].compensation_level == sampled.LEVEL_OFF and got[2].horizon_s == 0.0
 
 
@@ -170,8 +173,8 @@ def test_jumps_are_decided_on_the_measured_state() -> None:
         t = rng.uniform(0, 10)
         _, m1, d1 = control(s, t, CONFIG.reference, initial_memory(h0), CONFIG.tracker)
         _, m2, d2 = control(s, t, plain_config.reference, initial_memory(h0), plain_config.tracker)
-        assert (m1, d1.jumped, d1.V2, d1.omega_error_rad_s) == (
-            m2,
+        assert ((m1.q0_wb, m1.h), d1.jumped, d1.V2, d1.omega_error_rad_s) == (
+            (m2.q0_wb, m2.h),
             d2.jumped,
             d2.V2,
             d2.omega_error_rad_s,

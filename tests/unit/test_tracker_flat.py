@@ -4,13 +4,21 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
 
 from test_wire_fast import random_state as random_unit_state
 
 from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker import flat, reference
 from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2
-from flightctl.tracker.core import SentCommand, control, in_flight_table, initial_memory, step
+from flightctl.tracker.core import (
+    SentCommand,
+    control,
+    hover_wrench,
+    in_flight_table,
+    initial_memory,
+    step,
+)
 from flightctl.tracker.gains import gains_from_vector, gains_vector
 from flightctl.tracker.reference import evaluate
 from runtime.config import build
@@ -42,11 +50,13 @@ def random_in_flight(rng: random.Random, t_s: float, latency_s: float) -> list[S
 def test_controller_step_is_core_control_bit_for_bit() -> None:
     rng = random.Random(20261214)
     jumps = levels = 0
-    cases = [("paper", "none", 250.0), ("measured", "none", 250.0)]
-    cases += [("paper", "predictive", 250.0), ("measured", "predictive", 50.0)]
-    for rule, compensation, rate_hz in cases:
+    ideal, iris = {}, {"preset": "iris"}  # the iris: the prediction models its motors
+    cases = [("paper", "none", 250.0, ideal), ("measured", "none", 250.0, ideal)]
+    cases += [("paper", "predictive", 250.0, ideal), ("measured", "predictive", 50.0, ideal)]
+    cases += [("paper", "predictive", 250.0, iris), ("paper", "none", 100.0, iris)]
+    for rule, compensation, rate_hz, vehicle in cases:
         tracker = {"jump_rule": rule, "compensation": compensation, "rate_hz": rate_hz}
-        config = build({"tracker": tracker})
+        config = build({"tracker": tracker, "vehicle": vehicle})
         params = config.tracker
         kind, coeffs = config.reference.kind, config.reference.coeffs()
         vector = gains_vector(params.gains)
@@ -63,19 +73,23 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
                 state, t_s, config.reference, memory, params,
                 latency_s=latency, in_flight=in_flight,
             )  # fmt: skip
-            if compensation == "none":
-                assert (command, new_memory, diag) == step(state, ref, memory, params)
+            if compensation == "none":  # the paper's law (which keeps no motors' wrench)
+                plain = replace(new_memory, applied=None)
+                assert (command, plain, diag) == step(state, ref, memory, params)
+            if vehicle is ideal:  # ideal actuators: the motors' wrench is the command
+                assert new_memory.applied == (command.thrust_n, *command.torque_b_nm)
             levels += diag.compensation_level > 0
             has_q0 = memory.q0_wb is not None
-            f_norm, record = flat.controller_step(
+            motors = memory.applied if memory.applied is not None else hover_wrench(params)
+            f_norm, record, motors_next = flat.controller_step(
                 state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
                 memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
-                vector, 1.0, latency, in_flight_table(in_flight),
+                vector, 1.0, latency, in_flight_table(in_flight), motors,
             )  # fmt: skip
             applied = (command.thrust_n, command.torque_b_nm, False)
             assert step_objects(record) == (state, ref, command, applied, diag)
             assert f_norm == desired_thrust_accel_m_s2(state, ref, params.gains)
-            assert flat.memory_of(record) == new_memory
+            assert flat.memory_of(record, motors_next) == new_memory
             assert flat.command_of(record) == command
             zeroed = step_objects(flat.with_zero_command(record))
             assert zeroed[2] == Command(0.0, (0.0, 0.0, 0.0))
@@ -96,9 +110,10 @@ def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
     d = evaluate(kind, coeffs, 0.0)
     vector = gains_vector(params.gains)
     for margin, runs in ((1.0, True), (100.0, False)):
-        f_norm, record = flat.controller_step(
+        f_norm, record, _ = flat.controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, 0.0,
             (1.0, 0.0, 0.0, 0.0), False, 1.0, vector, margin, 0.0, in_flight_table([]),
+            hover_wrench(params),
         )  # fmt: skip
         assert f_norm == desired_thrust_accel_m_s2(state, ReferenceSample(*d), params.gains)
         assert (f_norm >= margin) == runs
