@@ -99,6 +99,7 @@ from runtime.process import (
     lockstep_spin_s,
     shares_a_cpu_under_fifo,
 )
+from runtime.saturation import MixerWatch
 from runtime.shell import process_log, serve
 
 log = logging.getLogger(__name__)
@@ -192,6 +193,8 @@ class Controller:
         self.options = options
         self.params: TrackerParams = config.tracker
         self.scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
+        self.mixer_watch = MixerWatch.of(config.vehicle)
+        """Quad-X: what the vehicle's mixer makes of the commands (:mod:`runtime.saturation`)."""
         self.codec = Codec(
             CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID)
         )
@@ -461,6 +464,8 @@ class Controller:
             record = flat.with_zero_command(record)
             self.memory = memory
         self._sent(t_s + latency, command)
+        if self.mixer_watch is not None:
+            self.mixer_watch.add(actuator_controls.command_roundtrip(command, self.scale))
         self.report.steps += 1
         self.report.jumps += record[flat.JUMPED_AT] != 0.0
         self._last_record = record
@@ -737,6 +742,12 @@ class Controller:
                 messages.named_value_float(ms, "w_err", diag.omega_error_rad_s),
                 messages.named_value_float(ms, "latency", diag.latency_s),
                 messages.named_value_float(ms, "horizon", diag.horizon_s),
+                *(
+                    messages.named_value_float(ms, name, share)
+                    for name, share in (
+                        self.mixer_watch.shares() if self.mixer_watch else {}
+                    ).items()
+                ),
             ]
         return None
 

@@ -201,6 +201,29 @@ def _ms(value_s: float | None) -> str:
     return "—" if value_s is None else f"{1e3 * value_s:.1f} ms"
 
 
+def _saturation_rows(shares: dict[str, float]) -> list[tuple[str, Text]]:
+    """Quad-X: the share of control periods each rotor saturated (rotors 1-4) and each step
+    of the mixer's policy was taken (nothing for ideal actuators, which have no mixer)."""
+    if not shares:
+        return []
+
+    def pct(name: str) -> str:
+        value = shares.get(name)
+        return "-" if value is None else f"{100.0 * value:.1f}"
+
+    def styled(text: str, *names: str) -> Text:
+        worst = max((shares.get(n, 0.0) for n in names), default=0.0)
+        return Text(text, style="green" if worst == 0.0 else "yellow" if worst < 0.05 else "red")
+
+    rotor_names = [f"sat_r{i}" for i in range(1, 5)]
+    return [
+        ("rotors sat.", styled(" ".join(pct(n) for n in rotor_names) + "%", *rotor_names)),
+        ("yaw given up", styled(pct("sat_yaw") + " %", "sat_yaw")),
+        ("thrust moved", styled(pct("sat_thr") + " %", "sat_thr")),
+        ("r/p scaled", styled(pct("sat_rp") + " %", "sat_rp")),
+    ]
+
+
 def _horizon(value_s: float | None) -> str:
     """The compensation's horizon; 0 is the plain law (compensation off)."""
     if value_s is None:
@@ -341,9 +364,10 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ),
                 ("latency", _ms(s.latency_s)),
                 ("horizon", _horizon(s.horizon_s)),
+                *_saturation_rows(s.saturation),
             ]
         ),
-        title="errors, sampled-data compensation",
+        title="errors, compensation, mixer",
         border_style=border,
         style=stale,
     )

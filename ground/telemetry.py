@@ -28,6 +28,10 @@ attitude                   ATTITUDE_QUATERNION: ``q_ned_frd`` as sent (sign kept
                            pitch, yaw [deg] (ZYX of ``q_ned_frd``, display only: Euler angles
                            lose the sign that the hybrid law depends on)
 ``|omega - omega0|``       NAMED_VALUE_FLOAT ``w_err`` [rad/s]
+mixer saturation           quad-X: NAMED_VALUE_FLOAT ``sat_r1`` .. ``sat_rp``
+                           (:data:`link.messages.MIXER_SATURATION_NAMES`): the share of control
+                           periods in which each rotor saturated and the mixer gave up yaw,
+                           moved thrust, scaled roll/pitch (``saturation``; empty otherwise)
 latency, horizon           NAMED_VALUE_FLOAT ``latency`` [s]: what the sampled-data compensation
                            predicts through (the state's age when its command acts; 0 in
                            lockstep), ``horizon`` [s]: where the law was evaluated (0: plain)
@@ -67,6 +71,7 @@ from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
 from base.quat import Quat
 from base.vec3 import Vec3
 from link import ids
+from link.messages import MIXER_SATURATION_NAMES
 
 __all__ = [
     "CONTROLLER",
@@ -216,6 +221,8 @@ class GroundState:
         """The latency the controller's prediction covers (NAMED_VALUE_FLOAT ``latency``)."""
         self.horizon_s: float | None = None
         """Where its law was evaluated, from the state's time (``horizon``; 0: plain law)."""
+        self.saturation: dict[str, float] = {}
+        """Quad-X: the mixer's saturation shares by name (``sat_r1`` .. ``sat_rp``)."""
         self.named: dict[str, float] = {}
         """Every NAMED_VALUE_FLOAT by name, latest value."""
         # link statistics
@@ -303,6 +310,8 @@ class GroundState:
             self.latency_s = value
         elif name == "horizon":
             self.horizon_s = value
+        elif name in MIXER_SATURATION_NAMES:
+            self.saturation[name] = value
 
     def _on_statustext(self, msg: Any, now_s: float) -> None:
         source = (msg.get_srcSystem(), msg.get_srcComponent())

@@ -205,6 +205,7 @@ def status(
         "w_err_rad_s": state.w_err_rad_s,
         "latency_s": state.latency_s,
         "horizon_s": state.horizon_s,
+        "saturation": dict(state.saturation),
         "h": state.h,
         "V2": state.V2,
         "jumps": state.jumps,

@@ -301,6 +301,12 @@ def _ascii_name(name: str, max_len: int) -> bytes:
     return raw
 
 
+MIXER_SATURATION_NAMES = ("sat_r1", "sat_r2", "sat_r3", "sat_r4", "sat_yaw", "sat_thr", "sat_rp")
+"""NAMED_VALUE_FLOAT names of a quad-X vehicle's mixer saturation, shares in [0, 1] of the
+control periods so far: rotors 1-4 saturated; the mixer gave up yaw, moved the collective
+thrust, scaled roll/pitch (``sitl/model/rotors.py``; counted by :mod:`runtime.saturation`)."""
+
+
 def named_value_float(
     time_boot_ms: int, name: str, value: float
 ) -> ml.MAVLink_named_value_float_message:

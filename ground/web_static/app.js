@@ -113,6 +113,23 @@ function showStatus(s) {
     s.horizon_s,
     s.horizon_s === 0 ? "0 (plain law)" : fmt(s.horizon_s, ms, "ms"),
   );
+  const sat = s.saturation || {};
+  const hasSat = Object.keys(sat).length > 0;
+  $("row-saturation").hidden = !hasSat;
+  $("row-mixer").hidden = !hasSat;
+  if (hasSat) {
+    const pct = (name) => (sat[name] === undefined ? "—" : (100 * sat[name]).toFixed(1));
+    const worst = Math.max(...Object.values(sat));
+    const cls = worst === 0 ? "good" : worst < 0.05 ? "fair" : "bad";
+    const rotors = [1, 2, 3, 4].map((i) => sat[`sat_r${i}`]);
+    show("v-sat_rotors", rotors, `${[1, 2, 3, 4].map((i) => pct(`sat_r${i}`)).join("  ")} %`, cls);
+    show(
+      "v-sat_mixer",
+      [sat.sat_yaw, sat.sat_thr, sat.sat_rp],
+      `yaw ${pct("sat_yaw")}  thrust ${pct("sat_thr")}  roll/pitch ${pct("sat_rp")} %`,
+      cls,
+    );
+  }
   show("v-h", s.h, fmt(s.h, (v) => (v > 0 ? "+1" : v < 0 ? "−1" : String(v))));
   show("v-V2", s.V2, fmt(s.V2, g4));
   show("v-jumps", s.jumps, fmt(s.jumps, String));

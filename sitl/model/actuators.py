@@ -159,6 +159,24 @@ def hover_rotors(params: VehicleParams) -> Rotors:
 
 
 @kernel
+def mix_with_flags(thrust_n: float, torque_b_nm: Vec3, qx: QuadX) -> tuple[Rotors, int]:
+    """The quad-X mixer (:func:`sitl.model.rotors.mix`): the rotor thrust commands and the
+    ``FLAG_*`` bits of what it could not make as asked."""
+    f_cmd, mixed = mix(thrust_n, torque_b_nm, qx)
+    flags = 0
+    for i in range(4):
+        if mixed.rotor_saturated[i]:
+            flags |= FLAG_ROTOR_SATURATED[i]
+    if mixed.yaw_reduced:
+        flags |= FLAG_YAW_REDUCED
+    if mixed.thrust_moved:
+        flags |= FLAG_THRUST_MOVED
+    if mixed.roll_pitch_reduced:
+        flags |= FLAG_ROLL_PITCH_REDUCED
+    return f_cmd, flags
+
+
+@kernel
 def actuate(
     x: State,
     rotors: Rotors,
@@ -190,16 +208,8 @@ def actuate(
             flags |= FLAG_LIMITED
         return propagate(x, thrust, torque, model, dt_s, n_steps), rotors, thrust, torque, flags
     qx = act.rotors
-    f_cmd, mixed = mix(thrust_n, torque_b_nm, qx)
-    for i in range(4):
-        if mixed.rotor_saturated[i]:
-            flags |= FLAG_ROTOR_SATURATED[i]
-    if mixed.yaw_reduced:
-        flags |= FLAG_YAW_REDUCED
-    if mixed.thrust_moved:
-        flags |= FLAG_THRUST_MOVED
-    if mixed.roll_pitch_reduced:
-        flags |= FLAG_ROLL_PITCH_REDUCED
+    f_cmd, mixer_flags = mix_with_flags(thrust_n, torque_b_nm, qx)
+    flags |= mixer_flags
     for _ in range(n_steps):
         rotors, mean = lag(rotors, f_cmd, qx.motor_time_constant_s, dt_s)
         T, M = wrench(mean, qx)

@@ -159,6 +159,16 @@ def test_named_values_tracker_internals() -> None:
     assert ground.named["V2"] == pytest.approx(123.5)
 
 
+def test_a_quadx_controllers_mixer_saturation_shares() -> None:
+    ground, ctl = GroundState(), Sender()
+    assert ground.saturation == {}  # ideal actuators: no mixer, nothing shown
+    shares = dict(
+        zip(messages.MIXER_SATURATION_NAMES, (0.5, 0.25, 0, 0, 0.75, 0.125, 0), strict=True)
+    )
+    ctl.to(ground, 0.0, *(messages.named_value_float(0, k, v) for k, v in shares.items()))
+    assert ground.saturation == shares  # each a float32 on the wire: these are exact
+
+
 def test_jump_statustext_gives_time_and_count() -> None:
     ground, ctl = GroundState(), Sender()
     ctl.to(ground, 0.0, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
