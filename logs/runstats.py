@@ -8,6 +8,11 @@ writer feeds it the messages it writes (so the summary is in the file when the f
 the ``hytrack.summary`` metadata record), and ``hytrack review`` feeds it the messages it
 streams when it must (a time window, a truncated file): one implementation, the same numbers.
 
+Why one file of just over 600 lines: each section of the summary has its accumulator here
+(settling, errors, series, height loss, compensation, topics), fed by the one loop of
+:class:`RunStats` and read by its one :meth:`~RunStats.summary`; split, each piece would
+import the others' layout of the summary.
+
 Exact, except the timing percentiles: latency and jitter go into a histogram with 2^16
 logarithmic buckets per octave (:class:`LogHistogram`; only the buckets hit are stored), so a
 percentile is within 2^-17 (8 ppm) of numpy's linear-interpolation percentile; the maximum and
