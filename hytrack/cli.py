@@ -37,6 +37,8 @@ VEHICLE_CHOICES = ("iris",)
 """``sitl.model.params.PRESETS``, spelt out likewise (tested equal)."""
 TUNING_CHOICES = ("envelope", "paper")
 """``flightctl.tracker.params.TUNINGS``, spelt out likewise (tested equal)."""
+CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous")
+"""``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 
 
 def _error(message: str) -> int:
@@ -66,6 +68,13 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         " Iris-class torque envelope (default: ideal actuators, as in the paper)",
     )
     p.add_argument(
+        "--controller",
+        choices=CONTROLLER_CHOICES,
+        help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
+        " backstepping: 'continuous' (h fixed: unwinds) or 'discontinuous' (h = sign(eta1)"
+        " each step: chatters under noise)",
+    )
+    p.add_argument(
         "--tuning",
         choices=TUNING_CHOICES,
         help="named tracker tuning (tracker.tuning): 'paper' (default, Section V) or"
@@ -85,6 +94,7 @@ def _load(args: argparse.Namespace) -> RunConfig:
         compensation=args.compensation,
         vehicle_preset=args.vehicle,
         tuning=args.tuning,
+        controller=args.controller,
     )
 
 

@@ -222,6 +222,7 @@ def build(
     compensation: str | None = None,
     vehicle_preset: str | None = None,
     tuning: str | None = None,
+    controller: str | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides."""
     check_keys(config, TOP_LEVEL, "config")
@@ -244,6 +245,8 @@ def build(
         tracker_table["compensation"] = compensation
     if tuning is not None:
         tracker_table["tuning"] = tuning
+    if controller is not None:
+        tracker_table["kind"] = controller
     tracker = TrackerParams.from_dict(
         tracker_table,
         mass_kg=vehicle.mass_kg,

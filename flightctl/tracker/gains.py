@@ -18,6 +18,14 @@ JUMP_RULE_PAPER = 0
 JUMP_RULE_MEASURED = 1
 """Jump rule (B): ``V2`` of the measured state for both ``h`` (NOTES.md)."""
 
+CONTROLLER_HYBRID = 0
+"""``tracker.kind = "hybrid"``: the paper's hybrid law, (13) with hysteresis ``delta``."""
+CONTROLLER_CONTINUOUS = 1
+"""``"continuous"``: the same backstepping with ``h`` fixed at its initial value: no jumps."""
+CONTROLLER_DISCONTINUOUS = 2
+"""``"discontinuous"``: ``h = sign(eta1)`` at every step (``+1`` at ``eta1 = 0``): the
+hysteresis-free switch."""
+
 COMPENSATION_NONE = 0
 """The law as printed, sampled and held: evaluated at the measured state (:mod:`.sampled`)."""
 COMPENSATION_PREDICTIVE = 1
@@ -77,9 +85,12 @@ class Gains(NamedTuple):
     actuators deliver each command at once (ideal actuators)."""
     motor_lead: float
     """Share of the motors' lag the command inverts, in [0, 1) (:mod:`.sampled`)."""
+    kind: int
+    """:data:`CONTROLLER_HYBRID`, :data:`CONTROLLER_CONTINUOUS` or
+    :data:`CONTROLLER_DISCONTINUOUS` (:mod:`.hybrid`)."""
 
 
-GAINS_VECTOR_WIDTH = 49
+GAINS_VECTOR_WIDTH = 50
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -96,7 +107,7 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [*(x for row in g.J_inv for x in row), g.period_s, float(g.compensation)]
     values += [float(g.prediction_iterations), g.prediction_contraction]
     values += [float(g.prediction_halvings), g.prediction_step_s, g.coupling, float(g.thrust_cut)]
-    values += [g.yaw_reanchor_rad, g.motor_time_constant_s, g.motor_lead]
+    values += [g.yaw_reanchor_rad, g.motor_time_constant_s, g.motor_lead, float(g.kind)]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -111,5 +122,5 @@ def gains_from_vector(a: np.ndarray) -> Gains:
     return Gains(
         a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
         inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
-        a[46], a[47], a[48],
+        a[46], a[47], a[48], int(a[49]),
     )  # fmt: skip

@@ -24,12 +24,27 @@ is the paper's own; both rules report the gap they compared with ``delta``.
 
 In both rules a jump (gap >= ``delta > 0``) means the other value of ``h`` is the minimizer,
 so the jump map (13d) is ``h -> -h``. Jumping takes priority on the common boundary of C and D.
+
+Baselines (``tracker.kind``)
+----------------------------
+The paper argues its hysteresis against two alternatives that use the same backstepping
+(eqs. (6)-(12), (14)) and differ only in how ``h`` moves; :func:`next_h` flies them on the same
+loop, logs and review:
+
+* ``continuous``: ``h`` stays at its initial value. The law is then a continuous quaternion
+  feedback, which *unwinds*: from ``q1 = -1`` with ``h = +1`` (the Section V start) it turns the
+  vehicle a full revolution towards ``q1 = +1``, the same attitude.
+* ``discontinuous``: ``h = sign(eta1)`` (``+1`` at 0) at every step, the hysteresis-free
+  switch: no unwinding, but near ``eta1 = 0`` every measurement error can flip ``h`` (chatter).
+
+A change of ``h`` is reported as a jump (``jumped``) in every kind: for ``discontinuous`` it is
+a switch of the sign rule, not a jump of (13).
 """
 
 from __future__ import annotations
 
 from base._jit import kernel
-from flightctl.tracker.gains import JUMP_RULE_PAPER
+from flightctl.tracker.gains import CONTROLLER_CONTINUOUS, CONTROLLER_DISCONTINUOUS, JUMP_RULE_PAPER
 
 
 @kernel
@@ -45,3 +60,16 @@ def jump_gap(rule: int, h: float, eta1: float, V2_plus: float, V2_minus: float, 
 def in_jump_set(gap: float, delta: float) -> bool:
     """``(ς, h) ∈ D`` of (13e)."""
     return gap >= delta
+
+
+@kernel
+def next_h(kind: int, h_prev: float, eta1: float, hybrid_jump: bool) -> tuple[float, bool]:
+    """``(h, changed)`` after a step of the controller ``kind`` (module notes, baselines):
+    the jump map (13d) when the hybrid logic's ``hybrid_jump``; ``h`` kept (continuous);
+    ``sign(eta1)`` (discontinuous)."""
+    if kind == CONTROLLER_CONTINUOUS:
+        return h_prev, False
+    if kind == CONTROLLER_DISCONTINUOUS:
+        h = 1.0 if eta1 >= 0.0 else -1.0
+        return h, h != h_prev
+    return (-h_prev, True) if hybrid_jump else (h_prev, False)

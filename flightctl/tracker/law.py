@@ -26,7 +26,7 @@ from flightctl.tracker.attitude import (
     transport_q0,
 )
 from flightctl.tracker.gains import Gains
-from flightctl.tracker.hybrid import in_jump_set, jump_gap
+from flightctl.tracker.hybrid import in_jump_set, jump_gap, next_h
 from flightctl.tracker.thrust import ThrustReference, thrust_reference
 
 
@@ -224,8 +224,8 @@ def step(
     V2_plus = bs.V2(bs.V1(V0w, eta1, 1.0, k), bs.omega1_for(1.0, w1, rel))
     V2_minus = bs.V2(bs.V1(V0w, eta1, -1.0, k), bs.omega1_for(-1.0, w1, rel))
     gap = jump_gap(gains.jump_rule, h_prev, eta1, V2_plus, V2_minus, k)
-    jumped = in_jump_set(gap, gains.delta)
-    h = -h_prev if jumped else h_prev  # jump map (13d): the other h is the minimizer
+    # jump map (13d): the other h is the minimizer; or a baseline's rule (hybrid.next_h)
+    h, jumped = next_h(gains.kind, h_prev, eta1, in_jump_set(gap, gains.delta))
     law = feedback(terms, omega_b, h, gains)
     V2_before = V2_plus if h_prev > 0.0 else V2_minus
     return StepOutput(terms, law, h_prev, jumped, gap, V2_before)

@@ -34,6 +34,9 @@ thrust_cut     false      no thrust while the thrust axis points away from the d
 tuning         "paper"    named defaults for the keys not given: "paper" (Section V) or
                           "envelope" (K = 7, coupling = 0.01, thrust_cut, yaw_reanchor_rad =
                           0.05: a vehicle with torque limits, :data:`TUNINGS`)
+kind           "hybrid"   the controller: "hybrid" (the paper's), or a baseline on the same
+                          backstepping: "continuous" (h fixed, no jumps: unwinds) or
+                          "discontinuous" (h = sign(eta1) each step: chatters); tracker.hybrid
 model_motors   true       the prediction models the motors' lag of a quad-X vehicle
                           (tracker.sampled; vehicle.motor_time_constant_s); false: it
                           assumes each command acts at once, as ideal actuators do
@@ -75,12 +78,20 @@ from base.vec3 import Mat3
 from flightctl.tracker.gains import (
     COMPENSATION_NONE,
     COMPENSATION_PREDICTIVE,
+    CONTROLLER_CONTINUOUS,
+    CONTROLLER_DISCONTINUOUS,
+    CONTROLLER_HYBRID,
     JUMP_RULE_MEASURED,
     JUMP_RULE_PAPER,
     Gains,
 )
 
 JUMP_RULES = {"paper": JUMP_RULE_PAPER, "measured": JUMP_RULE_MEASURED}
+CONTROLLERS = {
+    "hybrid": CONTROLLER_HYBRID,
+    "continuous": CONTROLLER_CONTINUOUS,
+    "discontinuous": CONTROLLER_DISCONTINUOUS,
+}
 COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIVE}
 LATENCY_ESTIMATED = "estimated"
 """``tracker.latency_s`` when the controller estimates it (real time)."""
@@ -120,6 +131,7 @@ class TrackerParams:
     coupling: float = 1.0
     thrust_cut: bool = False
     yaw_reanchor_rad: float = 0.0
+    kind: str = "hybrid"
     model_motors: bool = True
     motor_lead: float = 0.0
     tuning: str = "paper"
@@ -202,6 +214,10 @@ class TrackerParams:
             raise ConfigError(
                 "tracker.thrust_cut", f"must be true or false, got {self.thrust_cut!r}"
             )
+        if not isinstance(self.kind, str) or self.kind not in CONTROLLERS:
+            raise ConfigError(
+                "tracker.kind", f"must be one of {sorted(CONTROLLERS)}, got {self.kind!r}"
+            )
         if self.tuning not in TUNINGS:
             raise ConfigError(
                 "tracker.tuning", f"must be one of {sorted(TUNINGS)}, got {self.tuning!r}"
@@ -257,6 +273,7 @@ class TrackerParams:
             yaw_reanchor_rad=self.yaw_reanchor_rad,
             motor_time_constant_s=self.motor_time_constant_s if self.model_motors else 0.0,
             motor_lead=self.motor_lead,
+            kind=CONTROLLERS[self.kind],
         )
 
     @classmethod
@@ -293,8 +310,8 @@ class TrackerParams:
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
                 kwargs[key] = value
-            elif key == "tuning":
-                kwargs[key] = value
+            elif key in ("tuning", "kind"):
+                kwargs[key] = value  # checked by the constructor (one of the names)
             elif key == "compensation":
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(COMPENSATIONS)}")
@@ -347,6 +364,7 @@ class TrackerParams:
             "coupling": self.coupling,
             "thrust_cut": self.thrust_cut,
             "yaw_reanchor_rad": self.yaw_reanchor_rad,
+            "kind": self.kind,
             "model_motors": self.model_motors,
             "motor_lead": self.motor_lead,
             "tuning": self.tuning,

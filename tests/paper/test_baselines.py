@@ -1,0 +1,105 @@
+"""The paper's case for hysteresis, on our loop: the baselines of ``tracker.kind``.
+
+Casau et al. argue (Section I, Section IV) that continuous quaternion feedback *unwinds* and
+that a hysteresis-free switch is not robust to measurement noise. The baselines fly the same
+backstepping (eqs. (6)-(12), (14)) and differ only in how ``h`` moves
+(:func:`flightctl.tracker.hybrid.next_h`). From the Section V start ``q(0) = -q0(0)`` (the same
+attitude as the reference, the other point of the double cover) with ``h(0) = +1``:
+
+* hybrid: jumps at ``t = 0`` and tracks ``q1 -> -1``: it ends 3.6 deg from where the error
+  quaternion started;
+* continuous: never jumps and drives ``q1`` to ``+1``: a full turn (358.8 deg) to reach the
+  attitude it already had, losing 0.68 m of height instead of 0.12 m;
+* discontinuous: switches to ``h = sign(eta1) = -1`` at once and then flies as the hybrid law
+  does (without noise; the chatter it is known for needs measurement noise near ``eta1 = 0``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from base import quat
+from flightctl.tracker.core import Diagnostics
+from flightctl.tracker.gains import (
+    CONTROLLER_CONTINUOUS,
+    CONTROLLER_DISCONTINUOUS,
+    CONTROLLER_HYBRID,
+)
+from flightctl.tracker.hybrid import next_h
+from flightctl.tracker.params import CONTROLLERS
+from hytrack.cli import CONTROLLER_CHOICES
+from runtime.config import build
+from runtime.sim import simulate
+
+
+class Turn:
+    """The error quaternion's rotation from its start, ``2 acos(eta)`` of ``q1(t) ⊗ q1(0)^-1``
+    in [0, 360] deg (360: the other point of the double cover), and the height lost."""
+
+    def __init__(self) -> None:
+        self.start: tuple[float, ...] | None = None
+        self.final_deg = 0.0
+        self.height_loss_m = 0.0
+        self.h: list[int] = []
+        self.eta1: list[float] = []
+        self.jumps = 0
+
+    def __call__(self, k: int, t_s: float, d: Diagnostics) -> None:
+        if self.start is None:
+            self.start = d.q1
+        eta = quat.multiply(d.q1, quat.inverse(self.start))[0]
+        self.final_deg = math.degrees(2.0 * math.acos(max(-1.0, min(1.0, eta))))
+        self.height_loss_m = max(self.height_loss_m, -d.p0_w[2])
+        self.h.append(d.h)
+        self.eta1.append(d.q1[0])
+        self.jumps += d.jumped
+
+
+@pytest.fixture(scope="module")
+def flights() -> dict[str, Turn]:
+    out = {}
+    for kind in CONTROLLERS:
+        turn = Turn()
+        simulate(build({"tracker": {"kind": kind}}, duration_s=20.0), on_step=turn)
+        out[kind] = turn
+    return out
+
+
+def test_the_continuous_law_unwinds_where_the_hybrid_does_not(flights: dict[str, Turn]) -> None:
+    assert flights["continuous"].final_deg > 300.0
+    assert flights["hybrid"].final_deg < 10.0
+    assert flights["continuous"].height_loss_m > 3.0 * flights["hybrid"].height_loss_m
+
+
+def test_continuous_never_jumps_and_discontinuous_follows_the_sign(
+    flights: dict[str, Turn],
+) -> None:
+    assert flights["continuous"].jumps == 0 and set(flights["continuous"].h) == {1}
+    d = flights["discontinuous"]
+    assert all(h == (1 if eta >= 0.0 else -1) for h, eta in zip(d.h, d.eta1, strict=True))
+    assert flights["hybrid"].jumps == 1  # Section V: once, at t = 0
+
+
+def test_one_step_of_each_rule_by_hand() -> None:
+    # h = +1 with eta1 = -0.9: the hybrid jumps only when its logic says so
+    assert next_h(CONTROLLER_HYBRID, 1.0, -0.9, True) == (-1.0, True)
+    assert next_h(CONTROLLER_HYBRID, 1.0, -0.9, False) == (1.0, False)
+    assert next_h(CONTROLLER_CONTINUOUS, 1.0, -0.9, True) == (1.0, False)
+    assert next_h(CONTROLLER_DISCONTINUOUS, 1.0, -0.9, False) == (-1.0, True)
+    assert next_h(CONTROLLER_DISCONTINUOUS, -1.0, 0.0, False) == (1.0, True)  # sign(0) = +1
+    assert next_h(CONTROLLER_DISCONTINUOUS, 1.0, 0.3, True) == (1.0, False)
+
+
+def test_the_command_line_names_the_configs_controllers() -> None:
+    assert set(CONTROLLER_CHOICES) == set(CONTROLLERS)
+    assert build({}, controller="continuous").tracker.kind == "continuous"
+    assert build({}).tracker == build({}, controller="hybrid").tracker
+
+
+def test_an_unknown_controller_is_refused_by_name() -> None:
+    from base.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="tracker.kind"):
+        build({"tracker": {"kind": "pid"}})
