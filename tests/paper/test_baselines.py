@@ -101,5 +101,5 @@ def test_the_command_line_names_the_configs_controllers() -> None:
 def test_an_unknown_controller_is_refused_by_name() -> None:
     from base.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="tracker.kind"):
+    with pytest.raises(ConfigError, match=r"tracker\.kind"):
         build({"tracker": {"kind": "pid"}})
