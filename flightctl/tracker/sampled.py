@@ -124,6 +124,7 @@ from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from sitl.model.dynamics import State, pack
 from sitl.model.integrate import propagate
 from sitl.model.params import VehicleModel
+from sitl.model.rotors import lag
 
 SETTLED_RAD_S = 0.05
 """A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:
@@ -201,16 +202,9 @@ def hold(
 @kernel
 def lag_wrench(w: Wrench, u: Wrench, tau_s: float, dt_s: float) -> tuple[Wrench, Wrench]:
     """``(w(t + dt), mean of w over the step)`` for ``w' = (u - w) / tau`` with ``u`` held
-    (module notes: the motors); ``tau_s <= 0``: both are ``u``."""
-    if not tau_s > 0.0:
-        return u, u
-    e = math.exp(-dt_s / tau_s)
-    m = tau_s / dt_s * (1.0 - e)
-    nxt = (u[0] + (w[0] - u[0]) * e, u[1] + (w[1] - u[1]) * e,
-           u[2] + (w[2] - u[2]) * e, u[3] + (w[3] - u[3]) * e)  # fmt: skip
-    mean = (u[0] + (w[0] - u[0]) * m, u[1] + (w[1] - u[1]) * m,
-            u[2] + (w[2] - u[2]) * m, u[3] + (w[3] - u[3]) * m)  # fmt: skip
-    return nxt, mean
+    (module notes: the motors); ``tau_s <= 0``: both are ``u``. The wrench lags as each rotor
+    does, so this is the rotors' own lag (:func:`sitl.model.rotors.lag`) on ``(T, M)``."""
+    return lag(w, u, tau_s, dt_s)
 
 
 @kernel
