@@ -37,7 +37,7 @@ VEHICLE_CHOICES = ("iris",)
 """``sitl.model.params.PRESETS``, spelt out likewise (tested equal)."""
 TUNING_CHOICES = ("envelope", "paper")
 """``flightctl.tracker.params.TUNINGS``, spelt out likewise (tested equal)."""
-CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous")
+CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous", "geometric")
 """``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 
 
@@ -72,7 +72,8 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         choices=CONTROLLER_CHOICES,
         help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
         " backstepping: 'continuous' (h fixed: unwinds) or 'discontinuous' (h = sign(eta1)"
-        " each step: chatters under noise)",
+        " each step: chatters under noise); or 'geometric', Lee, Leok and McClamroch's"
+        " SE(3) tracker",
     )
     p.add_argument(
         "--tuning",

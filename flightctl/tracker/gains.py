@@ -25,6 +25,8 @@ CONTROLLER_CONTINUOUS = 1
 CONTROLLER_DISCONTINUOUS = 2
 """``"discontinuous"``: ``h = sign(eta1)`` at every step (``+1`` at ``eta1 = 0``): the
 hysteresis-free switch."""
+CONTROLLER_GEOMETRIC = 3
+"""``"geometric"``: Lee, Leok and McClamroch's SE(3) tracking controller (:mod:`.geometric`)."""
 
 COMPENSATION_NONE = 0
 """The law as printed, sampled and held: evaluated at the measured state (:mod:`.sampled`)."""
@@ -86,11 +88,16 @@ class Gains(NamedTuple):
     motor_lead: float
     """Share of the motors' lag the command inverts, in [0, 1) (:mod:`.sampled`)."""
     kind: int
-    """:data:`CONTROLLER_HYBRID`, :data:`CONTROLLER_CONTINUOUS` or
-    :data:`CONTROLLER_DISCONTINUOUS` (:mod:`.hybrid`)."""
+    """:data:`CONTROLLER_HYBRID`, :data:`CONTROLLER_CONTINUOUS`,
+    :data:`CONTROLLER_DISCONTINUOUS` (:mod:`.hybrid`) or :data:`CONTROLLER_GEOMETRIC`."""
+    geometric_kx: float
+    """``k_x`` [N/m] of :mod:`.geometric`; then ``k_v`` [N s/m], ``k_R`` [N m], ``k_W`` [N m s]."""
+    geometric_kv: float
+    geometric_kR: float
+    geometric_kW: float
 
 
-GAINS_VECTOR_WIDTH = 50
+GAINS_VECTOR_WIDTH = 54
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -108,6 +115,7 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [float(g.prediction_iterations), g.prediction_contraction]
     values += [float(g.prediction_halvings), g.prediction_step_s, g.coupling, float(g.thrust_cut)]
     values += [g.yaw_reanchor_rad, g.motor_time_constant_s, g.motor_lead, float(g.kind)]
+    values += [g.geometric_kx, g.geometric_kv, g.geometric_kR, g.geometric_kW]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -122,5 +130,5 @@ def gains_from_vector(a: np.ndarray) -> Gains:
     return Gains(
         a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
         inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
-        a[46], a[47], a[48], int(a[49]),
+        a[46], a[47], a[48], int(a[49]), a[50], a[51], a[52], a[53],
     )  # fmt: skip

@@ -17,6 +17,7 @@ from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, norm, scale, sub
 from flightctl.tracker import backstepping as bs
+from flightctl.tracker import geometric
 from flightctl.tracker import saturated as sat
 from flightctl.tracker.attitude import (
     heading_twist,
@@ -25,7 +26,7 @@ from flightctl.tracker.attitude import (
     reanchor_heading,
     transport_q0,
 )
-from flightctl.tracker.gains import Gains
+from flightctl.tracker.gains import CONTROLLER_GEOMETRIC, Gains
 from flightctl.tracker.hybrid import in_jump_set, jump_gap, next_h
 from flightctl.tracker.thrust import ThrustReference, thrust_reference
 
@@ -210,6 +211,10 @@ def step(
         propagate,
         gains,
     )
+    if gains.kind == CONTROLLER_GEOMETRIC:
+        return geometric_step(
+            terms, p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, h_prev, gains
+        )
     if gains.yaw_reanchor_rad > 0.0 and h_prev * terms.q1[0] > 0.0:
         twist_rad, twist = heading_twist(terms.q1, terms.thrust.r3)
         if twist_rad > gains.yaw_reanchor_rad:
@@ -229,6 +234,35 @@ def step(
     law = feedback(terms, omega_b, h, gains)
     V2_before = V2_plus if h_prev > 0.0 else V2_minus
     return StepOutput(terms, law, h_prev, jumped, gap, V2_before)
+
+
+@kernel
+def geometric_step(
+    hybrid_terms: AttitudeTerms,
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    pd: Vec3,
+    pd_d: Vec3,
+    pd_dd: Vec3,
+    pd_ddd: Vec3,
+    h_prev: float,
+    gains: Gains,
+) -> StepOutput:
+    """A step of the geometric baseline (:mod:`~flightctl.tracker.geometric`) in the hybrid
+    step's output: ``q0`` is ``Rd``, ``q1 = q ⊗ Rd^-1``, ``omega0`` the desired body rate (so
+    ``|omega - omega0|`` is ``|e_W|``); ``h`` never changes; the Lyapunov and backstepping
+    terms of the hybrid law are zero (they do not exist for this controller)."""
+    geo = geometric.control(p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, gains)
+    zero = (0.0, 0.0, 0.0)
+    t = hybrid_terms
+    terms = AttitudeTerms(
+        t.p0, t.v0, t.thrust, geo.q_d, bs.error_quaternion(q_wb, geo.q_d), geo.omega_d_b,
+        zero, 0.0, zero, zero, zero, 0.0,
+    )  # fmt: skip
+    out = LawOutput(geo.thrust_n, geo.torque_b_nm, h_prev, 0.0, 0.0, zero, zero, zero, zero)
+    return StepOutput(terms, out, h_prev, False, 0.0, 0.0)
 
 
 @kernel

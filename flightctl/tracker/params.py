@@ -36,7 +36,11 @@ tuning         "paper"    named defaults for the keys not given: "paper" (Sectio
                           0.05: a vehicle with torque limits, :data:`TUNINGS`)
 kind           "hybrid"   the controller: "hybrid" (the paper's), or a baseline on the same
                           backstepping: "continuous" (h fixed, no jumps: unwinds) or
-                          "discontinuous" (h = sign(eta1) each step: chatters); tracker.hybrid
+                          "discontinuous" (h = sign(eta1) each step: chatters); tracker.hybrid;
+                          or "geometric", Lee, Leok and McClamroch's SE(3) tracker
+geometric_kx   24.0       its gains, > 0: k_x [N/m], k_v 8.4 [N s/m], k_R 3.13 [N m],
+                          k_W 0.90 [N m s] (Lee et al.'s, scaled to this vehicle;
+                          tracker.geometric)
 model_motors   true       the prediction models the motors' lag of a quad-X vehicle
                           (tracker.sampled; vehicle.motor_time_constant_s); false: it
                           assumes each command acts at once, as ideal actuators do
@@ -80,6 +84,7 @@ from flightctl.tracker.gains import (
     COMPENSATION_PREDICTIVE,
     CONTROLLER_CONTINUOUS,
     CONTROLLER_DISCONTINUOUS,
+    CONTROLLER_GEOMETRIC,
     CONTROLLER_HYBRID,
     JUMP_RULE_MEASURED,
     JUMP_RULE_PAPER,
@@ -91,6 +96,7 @@ CONTROLLERS = {
     "hybrid": CONTROLLER_HYBRID,
     "continuous": CONTROLLER_CONTINUOUS,
     "discontinuous": CONTROLLER_DISCONTINUOUS,
+    "geometric": CONTROLLER_GEOMETRIC,
 }
 COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIVE}
 LATENCY_ESTIMATED = "estimated"
@@ -132,6 +138,10 @@ class TrackerParams:
     thrust_cut: bool = False
     yaw_reanchor_rad: float = 0.0
     kind: str = "hybrid"
+    geometric_kx: float = 24.0
+    geometric_kv: float = 8.4
+    geometric_kR: float = 3.13
+    geometric_kW: float = 0.90
     model_motors: bool = True
     motor_lead: float = 0.0
     tuning: str = "paper"
@@ -218,6 +228,8 @@ class TrackerParams:
             raise ConfigError(
                 "tracker.kind", f"must be one of {sorted(CONTROLLERS)}, got {self.kind!r}"
             )
+        for key in ("geometric_kx", "geometric_kv", "geometric_kR", "geometric_kW"):
+            require_range(getattr(self, key), f"tracker.{key}", 0.0)
         if self.tuning not in TUNINGS:
             raise ConfigError(
                 "tracker.tuning", f"must be one of {sorted(TUNINGS)}, got {self.tuning!r}"
@@ -274,6 +286,10 @@ class TrackerParams:
             motor_time_constant_s=self.motor_time_constant_s if self.model_motors else 0.0,
             motor_lead=self.motor_lead,
             kind=CONTROLLERS[self.kind],
+            geometric_kx=self.geometric_kx,
+            geometric_kv=self.geometric_kv,
+            geometric_kR=self.geometric_kR,
+            geometric_kW=self.geometric_kW,
         )
 
     @classmethod
@@ -365,6 +381,10 @@ class TrackerParams:
             "thrust_cut": self.thrust_cut,
             "yaw_reanchor_rad": self.yaw_reanchor_rad,
             "kind": self.kind,
+            "geometric_kx": self.geometric_kx,
+            "geometric_kv": self.geometric_kv,
+            "geometric_kR": self.geometric_kR,
+            "geometric_kW": self.geometric_kW,
             "model_motors": self.model_motors,
             "motor_lead": self.motor_lead,
             "tuning": self.tuning,

@@ -118,8 +118,8 @@ import numpy as np
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, sub
-from flightctl.tracker import law, reference
-from flightctl.tracker.gains import COMPENSATION_NONE, Gains
+from flightctl.tracker import geometric, law, reference
+from flightctl.tracker.gains import COMPENSATION_NONE, CONTROLLER_GEOMETRIC, Gains
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from sitl.model.dynamics import State, pack
 from sitl.model.integrate import propagate
@@ -386,6 +386,9 @@ def law_at(
     d = reference.evaluate(kind, coeffs, t_s)
     p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
     q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
+    if gains.kind == CONTROLLER_GEOMETRIC:
+        geo = geometric.control(p, v, q, w, d[0], d[1], d[2], d[3], gains)
+        return geo.thrust_n, geo.torque_b_nm
     terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains)
     fb = law.feedback(terms, w, h, gains)
     return fb.thrust_n, fb.torque_b_nm

@@ -103,3 +103,37 @@ def test_an_unknown_controller_is_refused_by_name() -> None:
 
     with pytest.raises(ConfigError, match=r"tracker\.kind"):
         build({"tracker": {"kind": "pid"}})
+
+
+def test_one_geometric_step_by_hand() -> None:
+    """At hover on a constant reference: ``f = m g``, ``Rd = I``. Rolled by ``theta`` about
+    ``e1`` (at rest, on the reference): ``f = m g cos(theta)``, ``Rd = I``, ``e_R = (sin theta,
+    0, 0)``; the tilted thrust accelerates the vehicle, ``p'' = (0, -g c s, -g s^2)``, so
+    ``A' = -k_v p''`` turns ``d3`` at ``(0, k_v c s / m, 0)`` and ``omega_d = (-a, 0, 0)``,
+    ``a = k_v c s / m``: ``M = (-k_R s - k_W a, 0, 0)``."""
+    from flightctl.tracker import geometric
+
+    gains = build({"scenario": "hover"}).tracker.gains
+    pd, zero = (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
+    level = geometric.control(pd, zero, quat.IDENTITY, zero, pd, zero, zero, zero, gains)
+    assert level.thrust_n == pytest.approx(gains.mass_kg * gains.g, rel=1e-15)
+    assert level.torque_b_nm == (0.0, 0.0, 0.0) and level.q_d == pytest.approx(quat.IDENTITY)
+    theta = 0.3
+    rolled = quat.from_axis_angle((1.0, 0.0, 0.0), theta)
+    out = geometric.control(pd, zero, rolled, zero, pd, zero, zero, zero, gains)
+    assert out.thrust_n == pytest.approx(gains.mass_kg * gains.g * math.cos(theta), rel=1e-12)
+    assert out.q_d == pytest.approx(quat.IDENTITY, abs=1e-12)  # Rd: the desired force is up
+    c, s = math.cos(theta), math.sin(theta)
+    a = gains.geometric_kv * c * s / gains.mass_kg
+    expected = (-gains.geometric_kR * s - gains.geometric_kW * a, 0.0, 0.0)
+    assert out.torque_b_nm == pytest.approx(expected, abs=1e-12)
+
+
+def test_the_geometric_controller_tracks_the_ellipse_from_a_small_error() -> None:
+    config = build(
+        {"tracker": {"kind": "geometric"}, "initial": {"p_offset": [0.1, 0.0, 0.1], "q": "q0"}},
+        duration_s=10.0,
+    )
+    late: list[float] = []
+    simulate(config, on_step=lambda k, t, d: late.append(d.position_error_m) if t >= 5.0 else None)
+    assert max(late) < 5e-3  # the ellipse tracked to millimetres (omega_d' not fed forward)

@@ -54,8 +54,11 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
     cases = [("paper", "none", 250.0, ideal), ("measured", "none", 250.0, ideal)]
     cases += [("paper", "predictive", 250.0, ideal), ("measured", "predictive", 50.0, ideal)]
     cases += [("paper", "predictive", 250.0, iris), ("paper", "none", 100.0, iris)]
+    cases += [("geometric", "predictive", 250.0, ideal)]  # the baseline (tracker.geometric)
     for rule, compensation, rate_hz, vehicle in cases:
         tracker = {"jump_rule": rule, "compensation": compensation, "rate_hz": rate_hz}
+        if rule == "geometric":
+            tracker.update(jump_rule="paper", kind="geometric")
         config = build({"tracker": tracker, "vehicle": vehicle})
         params = config.tracker
         kind, coeffs = config.reference.kind, config.reference.coeffs()
@@ -76,8 +79,8 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
             if compensation == "none":  # the paper's law (which keeps no motors' wrench)
                 plain = replace(new_memory, applied=None)
                 assert (command, plain, diag) == step(state, ref, memory, params)
-            if vehicle is ideal:  # ideal actuators: the motors' wrench is the command
-                assert new_memory.applied == (command.thrust_n, *command.torque_b_nm)
+            if vehicle is ideal:  # ideal actuators: the wrench is the command (no pull)
+                assert new_memory.applied == (max(command.thrust_n, 0.0), *command.torque_b_nm)
             levels += diag.compensation_level > 0
             has_q0 = memory.q0_wb is not None
             motors = memory.applied if memory.applied is not None else hover_wrench(params)
