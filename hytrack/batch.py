@@ -27,6 +27,7 @@ from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_k
 from runtime.config import RunConfig
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
 from sitl.model.dynamics import pack
+from sitl.model.noise import NoiseVector, measured
 from sitl.model.params import VehicleModel
 from sitl.model.rotors import Rotors
 
@@ -75,6 +76,7 @@ def fly(
     n_steps: int,
     latency_steps: int,
     quantize_wire: bool,
+    noise: NoiseVector,
     thrust_scale_n: float,
     torque_scale_nm: tuple[float, float, float],
     late_window_s: float,
@@ -86,7 +88,8 @@ def fly(
     compensation ``gains.compensation`` chooses). Each command acts from ``latency_steps``
     physics steps after its state's time (0: lockstep, as :func:`hytrack.sim.simulate`); the
     prediction is told that latency and the commands in flight exactly. With
-    ``quantize_wire`` the state and the command pass the wire's float32 as in the pair.
+    ``quantize_wire`` the state and the command pass the wire's float32 as in the pair; the
+    state is measured with ``noise`` first (:mod:`sitl.model.noise`, the vehicle's).
     A flight that leaves the ``ball_m`` ball around the reference (or turns NaN) stops there.
     """
     x = x0
@@ -117,6 +120,7 @@ def fly(
         v = (x[3], x[4], x[5])
         q = (x[6], x[7], x[8], x[9])
         w = (x[10], x[11], x[12])
+        p, v, q, w = measured(p, v, q, w, k, noise)
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
         out = sampled.step(
@@ -204,6 +208,7 @@ def _fly_range(
     n_steps: int,
     latency_steps: int,
     quantize_wire: bool,
+    noise: NoiseVector,
     thrust_scale_n: float,
     torque_scale_nm: tuple[float, float, float],
     late_window_s: float,
@@ -216,7 +221,7 @@ def _fly_range(
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
         x, row = fly(
             x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz,
-            dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, thrust_scale_n,
+            dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, noise, thrust_scale_n,
             torque_scale_nm, late_window_s, ball_m,
         )  # fmt: skip
         for j in range(13):
@@ -299,6 +304,7 @@ def fly_batch(
         config.n_steps,
         latency_steps,
         quantize_wire,
+        config.noise.vector(),
         scale.thrust_scale_n,
         scale.torque_scale_nm,
         late_window_s,

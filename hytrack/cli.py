@@ -68,6 +68,12 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         " Iris-class torque envelope (default: ideal actuators, as in the paper)",
     )
     p.add_argument(
+        "--noise",
+        metavar="SPEC",
+        help="measurement noise on the state the vehicle sends ([noise]), standard deviations:"
+        " position=M,velocity=M/S,attitude=RAD,rate=RAD/S,seed=N (e.g. attitude=0.01)",
+    )
+    p.add_argument(
         "--controller",
         choices=CONTROLLER_CHOICES,
         help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
@@ -85,6 +91,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 def _load(args: argparse.Namespace) -> RunConfig:
     from runtime.config import load
+    from sitl.model.noise import parse_noise
 
     return load(
         args.config,
@@ -96,6 +103,7 @@ def _load(args: argparse.Namespace) -> RunConfig:
         vehicle_preset=args.vehicle,
         tuning=args.tuning,
         controller=args.controller,
+        noise=None if args.noise is None else parse_noise(args.noise),
     )
 
 

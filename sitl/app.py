@@ -81,6 +81,7 @@ from runtime.shell import process_log, serve
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
 from sitl.model.dynamics import pack, unpack
 from sitl.model.hotstep import advance, step_constants
+from sitl.model.noise import measured
 
 log = logging.getLogger(__name__)
 
@@ -171,6 +172,8 @@ class Vehicle:
         """Thrust of each rotor [N] (quad-X, :mod:`sitl.model.rotors`; unused with ideal
         actuators)."""
         self.scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
+        self._noise = config.noise.vector()
+        self._noise_on = not config.noise.is_off
         self.codec = Codec(
             VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID)
         )
@@ -214,11 +217,18 @@ class Vehicle:
         p, v, q, w = unpack(self.x)
         return VehicleState(p, v, q, w)
 
+    def measured_state(self) -> VehicleState:
+        """The state as sent: measured with ``[noise]`` at step ``k`` (:mod:`sitl.model.noise`;
+        the true state when it is off)."""
+        return VehicleState(*measured(*unpack(self.x), self.k, self._noise))
+
     def send_state(self) -> float:
         """Send the state at ``t_us`` (and the standard views when due); returns the wall
         time the state left."""
         start = time.perf_counter()
-        self.endpoint.send(self.codec.pack_odometry(self.t_us, self.state()), self.controller)
+        self.endpoint.send(
+            self.codec.pack_odometry(self.t_us, self.measured_state()), self.controller
+        )
         now = time.perf_counter()
         self.send_standard_views()
         self.report.time_wire_s += time.perf_counter() - start
@@ -442,6 +452,8 @@ class Vehicle:
             self.x, self.rotors, controls, self._step_constants, self.substeps
         )
         self.k += 1
+        if self._noise_on:  # the wire floats of the measured state, not the true one
+            floats = odometry.state_to_wire_floats(*measured(*unpack(self.x), self.k, self._noise))
         if not odometry.floats_fit_the_wire(floats):
             self._report_divergence()
             return None

@@ -407,3 +407,26 @@ def test_the_pair_flies_the_iris_inside_its_envelope_as_the_simulation_does(tmp_
     truth = read_log(tmp_path / "run" / "run.mcap").topics["/sitl/ground_truth"].messages[-1]
     assert result.final_state is not None
     assert tuple(truth["p_w_m"]) == result.final_state.p_w  # bit for bit
+
+
+def test_a_noisy_pair_logs_both_states_and_flies_the_noisy_simulation(tmp_path) -> None:
+    """``--noise``: the vehicle measures its state with the seeded noise before it is sent.
+    The run log holds what the controller received (``/vehicle/state``, noisy) and the truth
+    (``/sitl/ground_truth``); the lockstep pair is the wire-quantized simulation of the same
+    noise, bit for bit."""
+    proc = run_hytrack(
+        "fly", "--noise", "attitude=0.005,rate=0.01,position=0.002,seed=3", "--duration", "3",
+        "--base-port", str(free_base_port()), "--gcs-out-port", str(free_base_port()),
+        "--run-dir", str(tmp_path / "run"), "--json", "--quiet", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    config = load(tmp_path / "run" / "config.toml")
+    assert config.noise.attitude_rad == 0.005 and config.noise.seed == 3
+    log = read_log(tmp_path / "run" / "run.mcap")
+    seen = log.topics["/vehicle/state"].messages[-1]
+    truth = log.topics["/sitl/ground_truth"].messages[-1]
+    offset = np.subtract(seen["p_w_m"], truth["p_w_m"])
+    assert 0.0 < np.linalg.norm(offset) < 0.02  # measured, not true
+    result = simulate(config, quantize_wire=True)
+    assert result.final_state is not None
+    assert tuple(truth["p_w_m"]) == result.final_state.p_w  # bit for bit
