@@ -133,13 +133,13 @@ def simulate(
     # other StepWriter (write, write_log) gets the messages as dicts
     step_log = RecordLog(writer, "sim") if isinstance(writer, TelemetryWriter) else None
     rule = RULES.index(tracker.jump_rule)
-    noise = config.noise.vector()
+    noise, noise_on = config.noise.vector(), not config.noise.is_off
     next_view_us = 0
 
     for k in range(config.n_steps + 1):
         t_us = k * period_us
         t_s = t_us / 1e6
-        p, v, q, w = measured(*unpack(x), k, noise)
+        p, v, q, w = measured(*unpack(x), k, noise) if noise_on else unpack(x)
         state = VehicleState(p, v, q, w)
         if quantize_wire:
             state = wire.state_roundtrip(state)
@@ -213,14 +213,14 @@ def _simulate_flat(
     motors = hover_wrench(config.tracker)
     step_log = RecordLog(writer, "sim") if writer is not None else None
     rule = RULES.index(config.tracker.jump_rule)
-    noise = config.noise.vector()
+    noise, noise_on = config.noise.vector(), not config.noise.is_off
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
     result = SimResult()
     record: tuple[float, ...] = ()
     for k in range(config.n_steps + 1):
         t_us = k * period_us
         t_s = t_us / 1e6
-        p, v, q, w = measured(*unpack(x), k, noise)
+        p, v, q, w = measured(*unpack(x), k, noise) if noise_on else unpack(x)
         if quantize_wire:
             p, v, q, w = wire.state_roundtrip_kernel(p, v, q, w)
         # no Assumption 2 watch in one process (margin 0: the tracker runs unless |F| is NaN)
