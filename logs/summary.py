@@ -248,6 +248,27 @@ def format_outputs(outputs: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _unusual_setup(
+    tracker: dict[str, Any], vehicle: dict[str, Any], noise: dict[str, Any] | None
+) -> list[str]:
+    """What sets a run apart from the paper's set-up: a baseline controller, a named tuning,
+    a quad-X vehicle, measurement noise (nothing for the paper's own run)."""
+    parts = []
+    if tracker.get("kind", "hybrid") != "hybrid":
+        parts.append(f"controller {tracker['kind']} (a baseline, tracker.kind)")
+    if tracker.get("tuning", "paper") != "paper":
+        parts.append(f"tuning {tracker['tuning']}")
+    if vehicle.get("actuators") == "quadx":
+        lag_ms = 1e3 * float(vehicle.get("motor_time_constant_s", 0.0))
+        parts.append(f"quad-X vehicle, {lag_ms:g} ms motors")
+    if noise:
+        units = (("position_m", "m"), ("velocity_m_s", "m/s"), ("attitude_rad", "rad"),
+                 ("rate_rad_s", "rad/s"))  # fmt: skip
+        given = [f"{k.split('_')[0]} {noise[k]:g} {u}" for k, u in units if noise.get(k)]
+        parts.append(f"noise {', '.join(given)} (seed {noise.get('seed', '?')})")
+    return parts
+
+
 def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     """A readable multi-line text of a :func:`summarize` result.
 
@@ -290,6 +311,9 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
             f"  rates        controller {t.get('rate_hz', '?')} Hz, physics"
             f" {v.get('physics_rate_hz', '?')} Hz; mass {v.get('mass_kg', '?')} kg"
         )
+        unusual = _unusual_setup(t, v, params.get("noise"))
+        if unusual:
+            lines.append("  setup        " + "; ".join(unusual))
     else:
         lines.append("  params       (no config_json in the log)")
 

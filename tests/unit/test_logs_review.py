@@ -484,3 +484,20 @@ def test_single_process_run_has_no_timing(exp_run: Path) -> None:
     assert s["link_events"] == {}
     text = format_summary(s)
     assert "latency" not in text and "jitter" not in text and "link events" not in text
+
+
+def test_the_summary_names_what_sets_a_run_apart_from_the_papers() -> None:
+    from logs.summary import _unusual_setup
+    from runtime.config import build
+
+    paper = build({}).to_dict()
+    assert _unusual_setup(paper["tracker"], paper["vehicle"], paper.get("noise")) == []
+    run = build(
+        {"vehicle": {"preset": "iris"}, "tracker": {"kind": "geometric"},
+         "noise": {"rate_rad_s": 0.02, "seed": 7}}
+    ).to_dict()  # fmt: skip
+    assert _unusual_setup(run["tracker"], run["vehicle"], run.get("noise")) == [
+        "controller geometric (a baseline, tracker.kind)",
+        "quad-X vehicle, 30 ms motors",
+        "noise rate 0.02 rad/s (seed 7)",
+    ]
