@@ -219,10 +219,13 @@ def hold_lagged(
     tau_s: float,
 ) -> tuple[State, Wrench]:
     """Eq. (2) and the motors from ``(x, w)`` over ``duration_s`` with the command held:
-    RK4 steps as in :func:`hold`, each under the mean wrench of its step."""
+    RK4 steps as in :func:`hold`, each under the mean wrench of its step. ``tau_s <= 0``:
+    :func:`hold`, and ``w`` becomes the command."""
     u = (max(thrust_n, 0.0), torque_b_nm[0], torque_b_nm[1], torque_b_nm[2])
     if not duration_s > 0.0:
         return x, w
+    if not tau_s > 0.0:
+        return hold(x, thrust_n, torque_b_nm, duration_s, model, max_step_s), u
     n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
     dt = duration_s / n
     for _ in range(n):
@@ -261,7 +264,7 @@ def _active_row(in_flight: np.ndarray, t_s: float) -> int:
 
 
 @kernel
-def through_in_flight_lagged(
+def through_in_flight(
     x: State,
     w: Wrench,
     t_s: float,
@@ -271,7 +274,13 @@ def through_in_flight_lagged(
     max_step_s: float,
     tau_s: float,
 ) -> tuple[State, Wrench]:
-    """:func:`through_in_flight` with the motors: ``(x, w)`` at ``until_s``."""
+    """Eq. (2) and the motors (:func:`hold_lagged`) from ``(x, w)`` at ``t_s`` to ``until_s``
+    under the commands already sent: ``(x, w)`` there.
+
+    ``in_flight`` has one row per command, ``(apply_at_s, thrust_n, torque_b_nm[3])``, in
+    increasing ``apply_at_s`` (the time it starts to act, on the sample's clock). The command
+    acting at a time is the last one applied by then; before the first row, the first row's.
+    """
     n = in_flight.shape[0]
     if n == 0 or not until_s > t_s:
         return x, w
@@ -325,41 +334,6 @@ def next_applied(
     if end > until:
         w = lag_wrench(w, u, tau_s, end - until)[0]
     return w
-
-
-@kernel
-def through_in_flight(
-    x: State,
-    t_s: float,
-    until_s: float,
-    in_flight: np.ndarray,
-    model: VehicleModel,
-    max_step_s: float,
-) -> State:
-    """Eq. (2) from ``x(t_s)`` to ``until_s`` under the commands already sent.
-
-    ``in_flight`` has one row per command, ``(apply_at_s, thrust_n, torque_b_nm[3])``, in
-    increasing ``apply_at_s`` (the time it starts to act, on the sample's clock). The command
-    acting at a time is the last one applied by then; before the first row, the first row's.
-    """
-    n = in_flight.shape[0]
-    if n == 0 or not until_s > t_s:
-        return x
-    active = 0
-    for i in range(n):
-        if in_flight[i, 0] <= t_s:
-            active = i
-    s = t_s
-    for i in range(active + 1, n + 1):
-        end = until_s if i == n else min(in_flight[i, 0], until_s)
-        if end > s:
-            r = in_flight[active]
-            x = hold(x, r[1], (r[2], r[3], r[4]), end - s, model, max_step_s)
-            s = end
-        if s >= until_s:
-            break
-        active = i
-    return x
 
 
 @kernel
@@ -454,12 +428,9 @@ def step(
     w_base = applied
     link_latency = latency  # what the motors see, even where the prediction gives up on it
     if latency > 0.0:
-        if tau > 0.0:
-            x_base, w_base = through_in_flight_lagged(
-                x, applied, t_s, t_s + latency, in_flight, model, max_step, tau
-            )
-        else:
-            x_base = through_in_flight(x, t_s, t_s + latency, in_flight, model, max_step)
+        x_base, w_base = through_in_flight(
+            x, applied, t_s, t_s + latency, in_flight, model, max_step, tau
+        )
         if fits_the_wire(x_base):
             base_T, base_M = law_at(x_base, t_s + latency, kind, coeffs, q0, h, gains)
         if not (fits_the_wire(x_base) and _finite_command(base_T, base_M)):
@@ -476,10 +447,7 @@ def step(
         trusted = True
         x_mid = x_base
         for i in range(gains.prediction_iterations + 1):
-            if tau > 0.0:
-                x_mid = hold_lagged(x_base, w_base, u_T, u_M, span, model, max_step, tau)[0]
-            else:
-                x_mid = hold(x_base, u_T, u_M, span, model, max_step)
+            x_mid = hold_lagged(x_base, w_base, u_T, u_M, span, model, max_step, tau)[0]
             if not fits_the_wire(x_mid):
                 trusted = False
                 break

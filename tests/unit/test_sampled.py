@@ -52,6 +52,10 @@ def test_prediction_over_half_a_period_is_the_vehicles_integration_bit_for_bit()
     assert got == propagate(x, 16.0, torque, MODEL, DT, 2)
 
 
+NO_MOTORS = (0.0, 0.0, 0.0, 0.0)
+"""The motors' wrench where none is modelled (ideal actuators: ``tau = 0``)."""
+
+
 def test_prediction_through_commands_in_flight_is_the_vehicles_integration() -> None:
     """Commands switching on the physics grid: the same steps as the vehicle (to rounding:
     a segment's length is a difference of times, ``3.002 - 3.0`` is not ``0.002``)."""
@@ -60,7 +64,7 @@ def test_prediction_through_commands_in_flight_is_the_vehicles_integration() -> 
     cmds = [(t0 - 0.003, 15.0, (0.1, 0.0, 0.0)), (t0 + 0.002, 17.0, (0.0, -0.2, 0.1)),
             (t0 + 0.006, 14.0, (-0.1, 0.1, 0.0))]  # fmt: skip
     table = in_flight_table([SentCommand(a, Command(T, M)) for a, T, M in reversed(cmds)])
-    got = sampled.through_in_flight(x, t0, t0 + 0.009, table, MODEL, DT)
+    got = sampled.through_in_flight(x, NO_MOTORS, t0, t0 + 0.009, table, MODEL, DT, 0.0)[0]
     want = propagate(x, 15.0, (0.1, 0.0, 0.0), MODEL, DT, 2)
     want = propagate(want, 17.0, (0.0, -0.2, 0.1), MODEL, DT, 4)
     want = propagate(want, 14.0, (-0.1, 0.1, 0.0), MODEL, DT, 3)
@@ -74,7 +78,7 @@ def test_prediction_off_the_grid_matches_a_reference_integrator() -> None:
     cmds = [(t0 - 0.0011, 15.5, (0.2, -0.1, 0.02)), (t0 + 0.00433, 16.5, (-0.3, 0.1, 0.0)),
             (t0 + 0.0091, 15.0, (0.05, 0.25, -0.05))]  # fmt: skip
     table = in_flight_table([SentCommand(a, Command(T, M)) for a, T, M in cmds])
-    got = np.array(sampled.through_in_flight(x, t0, until, table, MODEL, DT))
+    got = np.array(sampled.through_in_flight(x, NO_MOTORS, t0, until, table, MODEL, DT, 0.0)[0])
     y = np.array(x)
     edges = [t0, cmds[1][0], cmds[2][0], until]
     for i, (a, b) in enumerate(itertools.pairwise(edges)):
