@@ -194,7 +194,9 @@ class Controller:
         self.params: TrackerParams = config.tracker
         self.scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
         self.mixer_watch = MixerWatch.of(config.vehicle)
-        """Quad-X: what the vehicle's mixer makes of the commands (:mod:`runtime.saturation`)."""
+        """Quad-X: what the vehicle's mixer makes of the commands (:mod:`runtime.saturation`),
+        counted after each is sent (:meth:`send_command`), off the latency path."""
+        self._pending_mix: Command | None = None
         self.codec = Codec(
             CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID)
         )
@@ -464,8 +466,7 @@ class Controller:
             record = flat.with_zero_command(record)
             self.memory = memory
         self._sent(t_s + latency, command)
-        if self.mixer_watch is not None:
-            self.mixer_watch.add(actuator_controls.command_roundtrip(command, self.scale))
+        self._pending_mix = command if self.mixer_watch is not None else None
         self.report.steps += 1
         self.report.jumps += record[flat.JUMPED_AT] != 0.0
         self._last_record = record
@@ -522,8 +523,12 @@ class Controller:
         return packet
 
     def send_command(self, packet: bytes) -> None:
-        """Send a command to the vehicle, then log the step that made it (off the latency path)."""
+        """Send a command to the vehicle, then count it for the mixer watch and log the step
+        that made it (off the latency path)."""
         self.link.send(packet, self.vehicle_addr)
+        if self._pending_mix is not None and self.mixer_watch is not None:
+            command, self._pending_mix = self._pending_mix, None
+            self.mixer_watch.add(actuator_controls.command_roundtrip(command, self.scale))
         if self._pending_log is not None:
             pending, self._pending_log = self._pending_log, None
             self._log_step(*pending)

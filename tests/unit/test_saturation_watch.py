@@ -45,7 +45,7 @@ def test_the_controllers_count_is_the_vehicles_own() -> None:
     counts = [0] * len(bits)
     try:
         for k in range(config.n_steps):
-            c.control(k * config.control_period_us, VehicleState(*unpack(x)))
+            c.send_command(c.control(k * config.control_period_us, VehicleState(*unpack(x))))
             command = actuator_controls.command_roundtrip(c.last_command, c.scale)
             x, rotors, _, _, flags = actuate(
                 x, rotors, command.thrust_n, command.torque_b_nm, model, act, v.physics_dt_s,
