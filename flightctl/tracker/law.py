@@ -180,6 +180,10 @@ def step(
     twist of ``q1`` about ``r3`` exceeds it (:mod:`~flightctl.tracker.attitude`; not the
     paper's, off by default).
     """
+    if gains.kind == CONTROLLER_GEOMETRIC:
+        return geometric_step(
+            p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, h_prev, gains
+        )
     if has_q0:
         q0_start = q0_prev
         propagate = True
@@ -211,10 +215,6 @@ def step(
         propagate,
         gains,
     )
-    if gains.kind == CONTROLLER_GEOMETRIC:
-        return geometric_step(
-            terms, p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, h_prev, gains
-        )
     if gains.yaw_reanchor_rad > 0.0 and h_prev * terms.q1[0] > 0.0:
         twist_rad, twist = heading_twist(terms.q1, terms.thrust.r3)
         if twist_rad > gains.yaw_reanchor_rad:
@@ -238,7 +238,6 @@ def step(
 
 @kernel
 def geometric_step(
-    hybrid_terms: AttitudeTerms,
     p_w: Vec3,
     v_w: Vec3,
     q_wb: Quat,
@@ -247,18 +246,21 @@ def geometric_step(
     pd_d: Vec3,
     pd_dd: Vec3,
     pd_ddd: Vec3,
+    pd_dddd: Vec3,
     h_prev: float,
     gains: Gains,
 ) -> StepOutput:
     """A step of the geometric baseline (:mod:`~flightctl.tracker.geometric`) in the hybrid
     step's output: ``q0`` is ``Rd``, ``q1 = q ⊗ Rd^-1``, ``omega0`` the desired body rate (so
     ``|omega - omega0|`` is ``|e_W|``); ``h`` never changes; the Lyapunov and backstepping
-    terms of the hybrid law are zero (they do not exist for this controller)."""
+    terms of the hybrid law are zero (they do not exist for this controller); the errors and
+    eq. (6) are kept for the diagnostics."""
     geo = geometric.control(p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, gains)
     zero = (0.0, 0.0, 0.0)
-    t = hybrid_terms
+    p0, v0 = sub(p_w, pd), sub(v_w, pd_d)
+    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains)
     terms = AttitudeTerms(
-        t.p0, t.v0, t.thrust, geo.q_d, bs.error_quaternion(q_wb, geo.q_d), geo.omega_d_b,
+        p0, v0, thr, geo.q_d, bs.error_quaternion(q_wb, geo.q_d), geo.omega_d_b,
         zero, 0.0, zero, zero, zero, 0.0,
     )  # fmt: skip
     out = LawOutput(geo.thrust_n, geo.torque_b_nm, h_prev, 0.0, 0.0, zero, zero, zero, zero)
