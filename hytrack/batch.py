@@ -21,6 +21,7 @@ import numpy as np
 
 from base import quat
 from base._jit import kernel
+from base.quat import Quat
 from flightctl.tracker import law, sampled
 from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
@@ -31,7 +32,7 @@ from sitl.model.noise import NoiseVector, measured
 from sitl.model.params import VehicleModel
 from sitl.model.rotors import Rotors
 
-N_OUT = 14
+N_OUT = 21
 """Columns of a flight summary row, see :class:`BatchResult`."""
 HISTORY = 64
 """Commands a flight remembers for its prediction through the latency (rows of the table)."""
@@ -114,12 +115,19 @@ def fly(
     rotors = rotors0
     motors = (gains.mass_kg * gains.g, 0.0, 0.0, 0.0)  # the tracker's model: hover at the start
     saturated = 0
+    q1_start = quat.IDENTITY
+    q1_last = quat.IDENTITY
+    travelled = 0.0
+    height_loss = 0.0
+    peak_thrust = 0.0
+    peak_rate = 0.0
     for k in range(n_steps + 1):
         t = k / rate_hz
         p = (x[0], x[1], x[2])
         v = (x[3], x[4], x[5])
         q = (x[6], x[7], x[8], x[9])
         w = (x[10], x[11], x[12])
+        peak_rate = max(peak_rate, law.norm(w))  # the true rate, not the measured one
         p, v, q, w = measured(p, v, q, w, k, noise)
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
@@ -135,6 +143,12 @@ def fly(
             jumps += 1
         pos_err = law.norm(terms.p0)
         omega_err = law.omega_error(w, terms.omega0)
+        if k == 0:
+            q1_start = terms.q1
+        else:
+            travelled += rotation_between(q1_last, terms.q1)
+        q1_last = terms.q1
+        height_loss = max(height_loss, -terms.p0[2])
         max_pos = max(max_pos, pos_err)
         if pos_err >= 0.1:
             t_pos_01 = t
@@ -153,6 +167,7 @@ def fly(
             thrust, torque = command_roundtrip_kernel(
                 thrust, torque, thrust_scale_n, torque_scale_nm
             )
+        peak_thrust = max(peak_thrust, thrust)
         if k == n_steps:
             break
         if latency_steps == 0:
@@ -186,8 +201,30 @@ def fly(
         late_omega,
         1.0 if escaped else 0.0,
         float(saturated),
+        travelled,
+        turn_from(q1_start, q1_last),
+        rotation_between(quat.IDENTITY, q1_start),
+        q1_start[0],
+        height_loss,
+        peak_thrust,
+        peak_rate,
     )
     return x, row
+
+
+@kernel
+def rotation_between(a: Quat, b: Quat) -> float:
+    """The angle [rad, 0..pi] of the rotation from ``a`` to ``b`` (either sign of either)."""
+    dot = abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3])
+    return 2.0 * math.acos(min(1.0, dot))
+
+
+@kernel
+def turn_from(a: Quat, b: Quat) -> float:
+    """The angle [rad, 0..2 pi] that takes the unit quaternion ``a`` to ``b`` on S^3: ``2 pi``
+    when ``b = -a`` (the same rotation, reached by a full turn: what unwinding does)."""
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+    return 2.0 * math.acos(max(-1.0, min(1.0, dot)))
 
 
 @kernel
@@ -213,15 +250,17 @@ def _fly_range(
     torque_scale_nm: tuple[float, float, float],
     late_window_s: float,
     ball_m: float,
+    noise_seeds: np.ndarray,
     final: np.ndarray,
     rows: np.ndarray,
 ) -> None:
     for i in range(start, stop):
+        flight_noise = (noise[0], noise[1], noise[2], noise[3], noise_seeds[i])
         r = x0s[i]
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
         x, row = fly(
-            x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz,
-            dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, noise, thrust_scale_n,
+            x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz, dt_phys_s,
+            substeps, n_steps, latency_steps, quantize_wire, flight_noise, thrust_scale_n,
             torque_scale_nm, late_window_s, ball_m,
         )  # fmt: skip
         for j in range(13):
@@ -258,6 +297,23 @@ class BatchResult:
     saturated_steps: np.ndarray
     """Control periods whose command the actuators could not make as it was (clamped, or the
     mixer gave something up: :func:`sitl.actuators.actuate`'s flags)."""
+    rotation_travelled_rad: np.ndarray
+    """Length of the error rotation's path, ``q1 = q ⊗ q0^-1`` of the measured state: the sum of
+    the angles between consecutive samples (rotations, so either sign of ``q1``)."""
+    net_turn_rad: np.ndarray
+    """Angle on S^3 from ``q1`` at the start to ``q1`` at the end, ``2 acos(q1(0) . q1(T))`` in
+    [0, 2 pi]: near ``2 pi`` for a law that unwinds from ``q1(0)`` near ``-1``."""
+    initial_error_angle_rad: np.ndarray
+    """Angle of the error rotation at the start, ``2 acos|eta1(0)|`` in [0, pi]."""
+    initial_eta1: np.ndarray
+    """``eta1(0)``, the scalar part of ``q1`` at the start (its sign matters for ``h(0)``)."""
+    height_loss_m: np.ndarray
+    """Largest drop below the reference's height, ``max(-(p - pd)_z)`` of the measured state (0 if
+    never below)."""
+    peak_thrust_n: np.ndarray
+    """Largest thrust commanded (as sent: after the wire with ``quantize_wire``)."""
+    peak_rate_rad_s: np.ndarray
+    """Largest ``|omega|`` of the true state."""
 
 
 def fly_batch(
@@ -270,13 +326,16 @@ def fly_batch(
     quantize_wire: bool = False,
     late_window_s: float = 5.0,
     ball_m: float = 20.0,
+    noise_seeds: np.ndarray | None = None,
 ) -> BatchResult:
     """Fly ``config`` from each initial state ``x0s[i]`` (paper frame, 13-state) and ``h0s[i]``.
 
     ``latency_s`` (rounded to the physics step) delays each command after its state, as a
     real-time link does; ``quantize_wire`` passes state and command through the wire's
     float32 (:func:`flightctl.wire.state_roundtrip`, :func:`~flightctl.wire.command_roundtrip`).
-    ``workers`` threads (default: one per core) share the flights.
+    ``workers`` threads (default: one per core) share the flights. ``noise_seeds[i]``, when
+    given, seeds flight ``i``'s measurement noise in place of ``[noise] seed`` (integers below
+    2^53, so that the float the kernel carries holds them exactly).
     """
     x0s = np.ascontiguousarray(x0s, dtype=np.float64)
     if x0s.ndim != 2 or x0s.shape[1] != 13:
@@ -286,6 +345,12 @@ def fly_batch(
     if latency_steps < 0 or latency_s > (HISTORY - 2) * config.control_dt_s:
         raise ValueError(f"latency_s must be in [0, {(HISTORY - 2) * config.control_dt_s:g}] s")
     n = x0s.shape[0]
+    if noise_seeds is None:
+        seeds = np.full(n, float(config.noise.vector()[4]))
+    else:
+        seeds = np.ascontiguousarray(noise_seeds, dtype=np.float64)
+        if seeds.shape != (n,) or not np.all((seeds >= 0) & (seeds < 2.0**53) & (seeds % 1 == 0)):
+            raise ValueError(f"noise_seeds must be {n} integers in [0, 2^53)")
     final = np.empty((n, 13))
     rows = np.empty((n, N_OUT))
     scale = ActuatorScale.from_vehicle(config.vehicle)
@@ -309,6 +374,7 @@ def fly_batch(
         scale.torque_scale_nm,
         late_window_s,
         ball_m,
+        seeds,
         final,
         rows,
     )

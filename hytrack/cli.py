@@ -5,6 +5,7 @@ hytrack sim      fly a scenario in one process (no network), log to MCAP, print 
 hytrack sitl     the vehicle process alone; hytrack ctl: the controller process alone
 hytrack ground   watch a flight live in the terminal (or --web: in a browser), arm and disarm it
 hytrack review   summarize a log, as text or JSON, and plot it
+hytrack sweep    fly many seeded starts per controller and noise level: Parquet, summary, report
 hytrack config   print the resolved configuration of a scenario as TOML
 """
 
@@ -395,6 +396,127 @@ def _add_signing_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_sweep_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--controllers",
+        default="hybrid",
+        metavar="LIST",
+        help=f"comma-separated tracker.kind values to compare (of {', '.join(CONTROLLER_CHOICES)};"
+        " default: hybrid)",
+    )
+    p.add_argument("--trials", type=int, default=1000, help="starts per controller (default 1000)")
+    p.add_argument(
+        "--noise-levels",
+        default="0",
+        metavar="LIST",
+        help="comma-separated attitude-noise standard deviations [rad] to fly each controller"
+        " at (default: 0)",
+    )
+    p.add_argument(
+        "--starts",
+        metavar="SPEC",
+        help="where trials start: position=M,velocity=M/S,rate=RAD/S (uniform +- spreads),"
+        " antipodal=SHARE (at rest near q = -q0), inverted=SHARE (at rest upside down),"
+        " spread=RAD, h0=-1|0|1 (0: random; defaults 5, 3, 6, 0.1, 0.1, 0.05, 0)",
+    )
+    p.add_argument("--seed", type=int, default=1, help="seed of the starts and the noise")
+    p.add_argument("--chunk", type=int, default=250, help="trials per task (default 250)")
+    p.add_argument(
+        "--dask",
+        metavar="local|ADDRESS",
+        help="fly the tasks on Dask: 'local' starts a LocalCluster of a process per core; an"
+        " address (tcp://HOST:8786) uses a running scheduler and its workers",
+    )
+    p.add_argument("--out", type=Path, help="output folder (default: runs/sweep-...)")
+    p.add_argument(
+        "--no-wire",
+        action="store_true",
+        help="fly without the wire's float32 (default: state and command pass it, as in a pair)",
+    )
+    p.add_argument(
+        "--success-position",
+        type=float,
+        default=0.1,
+        metavar="M",
+        help="success: final |p - pd| below this [m] (default 0.1)",
+    )
+    p.add_argument(
+        "--success-omega",
+        type=float,
+        metavar="RAD/S",
+        help="success also needs the final |omega - omega0| below this [rad/s] (default: not"
+        " required; its settling time is reported either way)",
+    )
+    p.add_argument("--json", action="store_true", help="print summary.json instead of the table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _float_list(text: str, parameter: str) -> tuple[float, ...]:
+    from base.errors import ConfigError
+
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ConfigError(
+            parameter, f"expected numbers separated by commas, got {text!r}"
+        ) from None
+
+
+def sweep_main(args: argparse.Namespace) -> int:
+    import tomllib
+
+    from base.errors import ConfigError
+    from hytrack.sweep.command import format_summary, sweep
+    from hytrack.sweep.spec import SweepSpec
+    from hytrack.sweep.starts import StartDistribution, parse_starts
+    from sitl.model.noise import parse_noise
+
+    data: dict[str, Any] = {}
+    if args.config is not None:
+        try:
+            data = tomllib.loads(Path(args.config).read_text())
+        except FileNotFoundError:
+            raise ConfigError("--config", f"file not found: {args.config}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError("--config", f"{args.config} is not valid TOML: {exc}") from None
+    overrides = {
+        "scenario": args.scenario,
+        "duration_s": args.duration,
+        "rate_hz": args.rate_hz,
+        "physics_rate_hz": args.physics_rate_hz,
+        "compensation": args.compensation,
+        "vehicle_preset": args.vehicle,
+        "tuning": args.tuning,
+        "noise": None if args.noise is None else parse_noise(args.noise),
+    }
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    for c in controllers:
+        if c not in CONTROLLER_CHOICES:
+            raise ConfigError(
+                "--controllers", f"{c!r} is not one of {', '.join(CONTROLLER_CHOICES)}"
+            )
+    spec = SweepSpec(
+        controllers=controllers,
+        trials=args.trials,
+        noise_levels_rad=_float_list(args.noise_levels, "--noise-levels"),
+        seed=args.seed,
+        starts=StartDistribution.from_dict(parse_starts(args.starts) if args.starts else {}),
+        chunk=args.chunk,
+        quantize_wire=not args.no_wire,
+        success_position_m=args.success_position,
+        success_omega_rad_s=args.success_omega,
+        config=data,
+        overrides={k: v for k, v in overrides.items() if v is not None},
+    )
+    out = args.out if args.out is not None else Path("runs") / f"sweep-{_stamp()}"
+    summary = sweep(spec, out, dask=args.dask, progress=not args.quiet)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(summary, out))
+    return 0
+
+
 def config_main(args: argparse.Namespace) -> int:
     print(_load(args).to_toml(), end="")
     return 0
@@ -495,6 +617,29 @@ def _parser() -> argparse.ArgumentParser:
     )
     review = sub.add_parser("review", help="summarize and plot an MCAP log", add_help=False)
     review.set_defaults(func=None)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="global-convergence study: seeded starts x controllers x noise levels",
+    )
+    sw.add_argument(
+        "--scenario", choices=sorted(SCENARIOS), help="named scenario (default: paper, Section V)"
+    )
+    sw.add_argument("--config", type=Path, help="TOML file with [tracker], [vehicle], ... tables")
+    sw.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default 20)")
+    sw.add_argument("--rate-hz", type=float, help="controller rate [Hz] (default 250)")
+    sw.add_argument("--physics-rate-hz", type=float, help="physics rate [Hz] (default 1000)")
+    sw.add_argument("--compensation", choices=COMPENSATION_CHOICES, help="as for fly")
+    sw.add_argument("--vehicle", choices=VEHICLE_CHOICES, help="as for fly")
+    sw.add_argument("--tuning", choices=TUNING_CHOICES, help="as for fly")
+    sw.add_argument(
+        "--noise",
+        metavar="SPEC",
+        help="measurement noise of every flight, as for fly (its attitude part is replaced by"
+        " each of --noise-levels)",
+    )
+    _add_sweep_arguments(sw)
+    sw.set_defaults(func=sweep_main)
 
     cfg = sub.add_parser("config", help="print the resolved configuration as TOML")
     _add_run_arguments(cfg)

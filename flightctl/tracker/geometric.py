@@ -14,7 +14,11 @@ paper's frames (world z up, thrust along body ``+e3``: Lee's z-down signs flippe
     M   = -k_R e_R - k_W e_W + omega × J omega - J (S(omega) R^T Rd omega_d - R^T Rd omega_d')
 
 ``omega_d = vee(Rd^T Rd')`` is computed exactly from ``A'``, with the acceleration the model
-predicts under the thrust ``f`` (``p'' = -g e3 + (f/m) r3``) and ``pd'''``; ``omega_d'`` is
+predicts under the thrust the vehicle can make (``p'' = -g e3 + (max(f, 0)/m) r3``: rotors do
+not push down) and ``pd'''``. Lee et al. take ``f`` as it is; past 90 deg of tilt it is
+negative, and its phantom acceleration turns ``d3`` after the vehicle's own thrust axis, so
+``omega_d`` leads the vehicle on to upside down: from 150 deg of roll at hover it ended inverted
+and fell (found by ``hytrack sweep``); with the clamp it rights itself. ``omega_d'`` is
 taken as zero (it needs ``A''``, hence ``f'``; on the Section V ellipse, ``nu0 = 0.9 rad/s``,
 it is small): the one simplification, stated. The controller has no ``h`` and no ``q0``
 state: it cannot tell ``q`` from ``-q`` and never jumps. Its attraction is almost global: from
@@ -105,7 +109,7 @@ def control(
     A = add(scale(-kx, e_x), add(scale(-kv, e_v), add(scale(m * g, E3), scale(m, pd_dd))))
     r1, r2, r3 = quat.rotate(q_wb, E1), quat.rotate(q_wb, E2), quat.rotate(q_wb, E3)
     f = dot(A, r3)
-    accel = add(scale(-g, E3), scale(f / m, r3))  # eq. (2b) under this thrust
+    accel = add(scale(-g, E3), scale(max(f, 0.0) / m, r3))  # eq. (2b), the thrust it can make
     A_d = add(scale(-kx, e_v), add(scale(-kv, sub(accel, pd_dd)), scale(m, pd_ddd)))
     d3, nA = _unit(A)
     d3_d = _unit_rate(d3, A_d, nA)

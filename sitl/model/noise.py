@@ -49,6 +49,13 @@ def _uniform(seed: float, k: int, channel: int) -> float:
 
 
 @kernel
+def uniform(seed: float, k: int, channel: int) -> float:
+    """A uniform number in ``(0, 1]`` from ``(seed, k, channel)``: the generator's own draw, for
+    other seeded quantities (the sweep's initial conditions) that must not depend on order."""
+    return _uniform(seed, k, channel)
+
+
+@kernel
 def gaussian(seed: float, k: int, channel: int) -> float:
     """A standard normal number from ``(seed, k, channel)`` (Box-Muller on two uniforms)."""
     u1 = _uniform(seed, k, 2 * channel)

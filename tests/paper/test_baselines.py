@@ -137,3 +137,30 @@ def test_the_geometric_controller_tracks_the_ellipse_from_a_small_error() -> Non
     late: list[float] = []
     simulate(config, on_step=lambda k, t, d: late.append(d.position_error_m) if t >= 5.0 else None)
     assert max(late) < 5e-3  # the ellipse tracked to millimetres (omega_d' not fed forward)
+
+
+def test_the_geometric_controller_rights_itself_from_150_degrees_of_roll() -> None:
+    """Past 90 deg of tilt Lee et al.'s ``f = A . r3`` is negative; ``omega_d`` computed with
+    that thrust (which rotors cannot make) led the vehicle on to upside down and it fell.
+    With the acceleration of the thrust the vehicle makes it rights itself and hovers."""
+    late: list[float] = []
+    for angle_deg in (150.0, 170.0):
+        q = quat.from_axis_angle((1.0, 0.0, 0.0), math.radians(angle_deg))
+        config = build(
+            {
+                "scenario": "hover",
+                "tracker": {"kind": "geometric"},
+                "initial": {
+                    "q": list(q),
+                    "p_offset": [0, 0, 0],
+                    "v": [0, 0, 0],
+                    "omega": [0, 0, 0],
+                },
+            },
+            duration_s=5.0,
+        )
+        simulate(
+            config, on_step=lambda k, t, d: late.append(d.position_error_m) if t >= 4.0 else None
+        )
+        assert max(late) < 0.05, angle_deg
+        late.clear()

@@ -1,0 +1,318 @@
+"""A sweep's results for people: ``summary.json``, ``claims.md``, figures and ``report.html``.
+
+Everything here is read back from ``trials.parquet`` one column at a time (the file is the
+record; nothing of the flights is kept in memory while they fly). Per cell of the grid
+(noise level x controller) the summary gives the success rate, the settling times' median and
+90th percentile, the switches of ``h`` (mean, and the share of trials that switched more than
+10 times), the error quaternion's turn and the share that *unwound* (turned at least half a
+turn more than the shortest way to its target: :data:`UNWOUND_RAD`), and the height lost.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+
+UNWOUND_RAD = math.pi
+"""A trial *unwound* when its error quaternion turned this much more than the shortest way:
+``net turn - initial error angle`` (:attr:`hytrack.batch.BatchResult.net_turn_rad`, on S^3,
+less the angle of the error rotation at the start, on SO(3)). A full unwinding from the other
+sheet of the double cover is 2 pi more; the hybrid law's hysteresis allows at most
+``4 asin(delta)`` (it may head for the farther sheet while ``|eta1| < delta``)."""
+
+_COLUMNS = (
+    "controller", "attitude_noise_rad", "start_kind", "success", "escaped", "t_to_0_1_m_s",
+    "t_to_0_01_m_s", "t_omega_to_0_01_s", "switches", "rotation_travelled_rad", "net_turn_rad",
+    "initial_error_angle_rad", "height_loss_m", "peak_thrust_n", "peak_rate_rad_s",
+    "final_position_error_m",
+)  # fmt: skip
+
+
+def load(path: Path) -> dict[str, np.ndarray]:
+    """The columns the summary and figures use, as numpy arrays."""
+    table = pq.read_table(path, columns=list(_COLUMNS))
+    return {name: table.column(name).to_numpy(zero_copy_only=False) for name in _COLUMNS}
+
+
+def _quantile(x: np.ndarray, q: float) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.quantile(x, q)) if x.size else None
+
+
+def cell_summary(cols: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+    """The figures of one cell (module notes); times over the trials that settled."""
+    n = int(mask.sum())
+    sw = cols["switches"][mask]
+    turn = cols["net_turn_rad"][mask]
+    excess = turn - cols["initial_error_angle_rad"][mask]
+    out: dict[str, Any] = {
+        "trials": n,
+        "success_rate": float(cols["success"][mask].mean()) if n else None,
+        "diverged": int(cols["escaped"][mask].sum()),
+        "switches_mean": float(sw.mean()) if n else None,
+        "switches_max": int(sw.max()) if n else None,
+        "share_over_10_switches": float((sw > 10).mean()) if n else None,
+        "unwound_share": float((excess > UNWOUND_RAD).mean()) if n else None,
+        "excess_turn_p90_deg": _deg(_quantile(excess, 0.9)),
+        "net_turn_median_deg": _deg(_quantile(turn, 0.5)),
+        "rotation_travelled_median_deg": _deg(_quantile(cols["rotation_travelled_rad"][mask], 0.5)),
+        "height_loss_median_m": _quantile(cols["height_loss_m"][mask], 0.5),
+        "height_loss_p90_m": _quantile(cols["height_loss_m"][mask], 0.9),
+        "peak_thrust_max_n": float(cols["peak_thrust_n"][mask].max()) if n else None,
+        "peak_rate_max_rad_s": float(cols["peak_rate_rad_s"][mask].max()) if n else None,
+    }
+    for name, key in (
+        ("t_to_0_1_m_s", "t_0_1_m"),
+        ("t_to_0_01_m_s", "t_0_01_m"),
+        ("t_omega_to_0_01_s", "t_omega_0_01"),
+    ):
+        t = cols[name][mask]
+        out[f"{key}_settled_share"] = float(np.isfinite(t).mean()) if n else None
+        out[f"{key}_median_s"] = _quantile(t, 0.5)
+        out[f"{key}_p90_s"] = _quantile(t, 0.9)
+    return out
+
+
+def _deg(x: float | None) -> float | None:
+    return None if x is None else math.degrees(x)
+
+
+def summarize(cols: dict[str, np.ndarray], cells: list[tuple[float, str]]) -> list[dict[str, Any]]:
+    """One entry per cell, in the grid's order, and per kind of start within it."""
+    out = []
+    for level, controller in cells:
+        mask = (cols["controller"] == controller) & (cols["attitude_noise_rad"] == level)
+        entry = {"controller": controller, "attitude_noise_rad": level}
+        entry.update(cell_summary(cols, mask))
+        entry["by_start"] = {
+            str(kind): cell_summary(cols, mask & (cols["start_kind"] == kind))
+            for kind in np.unique(cols["start_kind"][mask])
+        }
+        out.append(entry)
+    return out
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
+CLAIMS_HEADER = (
+    "| noise [rad] | controller | success | p within 0.1 m | unwound | excess turn, p90 |"
+    " switches, mean | > 10 switches | t to 0.1 m, median / p90 | height lost, p90 |"
+)
+
+
+def claims_table(cells: list[dict[str, Any]]) -> str:
+    """The paper's claims as a Markdown table, one row per cell."""
+    lines = [CLAIMS_HEADER, "|" + " --- |" * 10]
+    for c in cells:
+        lines.append(
+            f"| {c['attitude_noise_rad']:g} | {c['controller']} | {_fmt(c['success_rate'], '.1%')}"
+            f" | {_fmt(c['t_0_1_m_settled_share'], '.1%')}"
+            f" | {_fmt(c['unwound_share'], '.1%')} | {_fmt(c['excess_turn_p90_deg'], '.0f')} deg"
+            f" | {_fmt(c['switches_mean'], '.2f')} | {_fmt(c['share_over_10_switches'], '.1%')}"
+            f" | {_fmt(c['t_0_1_m_median_s'], '.2f')} / {_fmt(c['t_0_1_m_p90_s'], '.2f')} s"
+            f" | {_fmt(c['height_loss_p90_m'], '.2f')} m |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+MAX_POINTS = 4000
+"""Points per controller in the scatter figure (a seeded sample of larger sweeps)."""
+
+
+def figures(
+    cols: dict[str, np.ndarray], controllers: list[str], levels: list[float], out: Path
+) -> list[Path]:
+    """The four PNG figures of the report into ``out``: their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    colors = {c: f"C{i}" for i, c in enumerate(controllers)}
+    low = min(levels)
+
+    # 1. success rate per controller, a bar per noise level
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    width = 0.8 / len(levels)
+    for j, level in enumerate(levels):
+        rates = []
+        for c in controllers:
+            m = (cols["controller"] == c) & (cols["attitude_noise_rad"] == level)
+            rates.append(100.0 * cols["success"][m].mean() if m.any() else 0.0)
+        x = np.arange(len(controllers)) + (j - (len(levels) - 1) / 2) * width
+        ax.bar(x, rates, width, label=f"noise {level:g} rad")
+    ax.set_xticks(np.arange(len(controllers)), controllers)
+    ax.set_ylabel("success [%]")
+    ax.set_ylim(0, 105)
+    ax.set_title("Trials that end near the reference")
+    ax.legend(fontsize=8, loc="lower right")
+    paths.append(_save(fig, out / "success.png"))
+
+    # 2. settling: empirical distribution of the time to 0.1 m and 0.01 m (lowest noise)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for ax, name, label in zip(
+        axes, ("t_to_0_1_m_s", "t_to_0_01_m_s"), ("0.1 m", "0.01 m"), strict=True
+    ):
+        for c in controllers:
+            m = (cols["controller"] == c) & (cols["attitude_noise_rad"] == low)
+            t = np.sort(cols[name][m])
+            if not t.size:
+                continue
+            share = np.arange(1, t.size + 1) / t.size
+            ok = np.isfinite(t)
+            ax.step(t[ok], 100.0 * share[ok], where="post", color=colors[c], label=c)
+        ax.set_xlabel(f"time until |p - pd| < {label} for good [s]")
+        ax.set_title(f"Settling to {label} (noise {low:g} rad)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("trials settled [%]")
+    axes[0].legend(fontsize=8)
+    paths.append(_save(fig, out / "settling.png"))
+
+    # 3. switches of h against the noise level
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for c in controllers:
+        means, p99 = [], []
+        for level in levels:
+            m = (cols["controller"] == c) & (cols["attitude_noise_rad"] == level)
+            sw = cols["switches"][m]
+            means.append(sw.mean() if sw.size else math.nan)
+            p99.append(np.quantile(sw, 0.99) if sw.size else math.nan)
+        xs = [max(level, 1e-5) for level in levels]
+        ax.plot(xs, means, "o-", color=colors[c], label=f"{c} (mean)")
+        ax.plot(xs, p99, "s--", color=colors[c], alpha=0.5, label=f"{c} (99th pct)")
+    ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_xlabel("attitude noise [rad] (0 drawn at 1e-5)")
+    ax.set_ylabel("switches of h per flight")
+    ax.set_title("Chatter: switches against measurement noise")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    paths.append(_save(fig, out / "switches.png"))
+
+    # 4. the unwinding picture: net turn on S^3 against the initial error angle
+    fig, axes = plt.subplots(
+        1, len(controllers), figsize=(3.2 * len(controllers) + 1, 3.6), sharey=True
+    )
+    axes = np.atleast_1d(axes)
+    rng = np.random.default_rng(0)
+    for ax, c in zip(axes, controllers, strict=True):
+        idx = np.flatnonzero((cols["controller"] == c) & (cols["attitude_noise_rad"] == low))
+        if idx.size > MAX_POINTS:
+            idx = np.sort(rng.choice(idx, MAX_POINTS, replace=False))
+        ax.scatter(
+            np.degrees(cols["initial_error_angle_rad"][idx]),
+            np.degrees(cols["net_turn_rad"][idx]),
+            s=4,
+            alpha=0.5,
+            color=colors[c],
+        )
+        ax.plot([0, 180], [0, 180], color="k", lw=0.6, ls=":")  # the shortest way
+        ax.plot([0, 180], [360, 180], color="r", lw=0.6, ls=":")  # the long way round
+        ax.set_title(c)
+        ax.set_xlabel("initial error angle [deg]")
+        ax.set_xlim(0, 180)
+        ax.set_ylim(0, 365)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("error quaternion's net turn [deg]")
+    fig.suptitle(
+        f"Unwinding: on the dotted black line the shortest way, on the red one the long way"
+        f" round (noise {low:g} rad)"
+    )
+    paths.append(_save(fig, out / "unwinding.png"))
+    return paths
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def _omega_rule(spec: dict[str, Any]) -> str:
+    w = spec.get("success_omega_rad_s")
+    return "" if w is None else f" and |omega - omega0| &lt; {w:g} rad/s"
+
+
+def write_report(out_dir: Path, summary: dict[str, Any], pngs: list[Path]) -> Path:
+    """``report.html``: the claims table, the figures (PNG files beside it) and the sweep."""
+    rows = []
+    for c in summary["cells"]:
+        rows.append(
+            "<tr>"
+            + "".join(
+                f"<td>{html.escape(v)}</td>"
+                for v in (
+                    f"{c['attitude_noise_rad']:g}",
+                    c["controller"],
+                    _fmt(c["success_rate"], ".1%"),
+                    str(c["diverged"]),
+                    _fmt(c["t_0_1_m_settled_share"], ".1%"),
+                    _fmt(c["unwound_share"], ".1%"),
+                    _fmt(c["excess_turn_p90_deg"], ".0f"),
+                    _fmt(c["switches_mean"], ".2f"),
+                    _fmt(c["share_over_10_switches"], ".1%"),
+                    _fmt(c["t_0_1_m_median_s"], ".2f"),
+                    _fmt(c["t_0_01_m_median_s"], ".2f"),
+                    _fmt(c["height_loss_p90_m"], ".2f"),
+                )
+            )
+            + "</tr>"
+        )
+    head = "".join(
+        f"<th>{h}</th>"
+        for h in (
+            "noise [rad]", "controller", "success", "diverged", "p within 0.1 m", "unwound",
+            "excess turn, p90 [deg]", "switches, mean", "&gt; 10 switches",
+            "t to 0.1 m, median [s]", "t to 0.01 m, median [s]", "height lost, p90 [m]",
+        )
+    )  # fmt: skip
+    figs = "\n".join(
+        f'<figure><img src="{html.escape(p.relative_to(out_dir).as_posix())}" '
+        f'alt="{html.escape(p.stem)}"></figure>'
+        for p in pngs
+    )
+    spec = html.escape(json.dumps(summary["spec"], indent=2, default=str))
+    t = summary["timing"]
+    page = f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>hytrack sweep</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 2em; max-width: 72em; color: #222; }}
+table {{ border-collapse: collapse; font-size: 0.9em; }}
+td, th {{ border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }}
+th {{ background: #f3f3f3; }}
+figure {{ margin: 1em 0; }} img {{ max-width: 100%; }}
+pre {{ background: #f7f7f7; padding: 1em; font-size: 0.8em; overflow-x: auto; }}
+</style></head><body>
+<h1>Global-convergence sweep</h1>
+<p>{summary["flights"]} flights ({summary["spec"]["trials"]} starts x
+{len(summary["spec"]["controllers"])} controllers x {len(summary["spec"]["noise_levels_rad"])}
+noise levels) of {summary["duration_s"]:g} s each, flown {html.escape(summary["engine"])}
+with {summary["workers"]} workers in {t["flights_s"]:.1f} s.
+Success: the flight did not diverge and ends with |p - pd| &lt;
+{summary["spec"]["success_position_m"]:g} m{_omega_rule(summary["spec"])}. Unwound: the error
+quaternion turned at least 180 deg more than the shortest way to its target (excess turn:
+its net turn on S^3 less the initial error angle).</p>
+<table><thead><tr>{head}</tr></thead><tbody>
+{"".join(rows)}
+</tbody></table>
+{figs}
+<h2>The sweep</h2><pre>{spec}</pre>
+<p>Rows: <code>trials.parquet</code>; figures: <code>summary.json</code>.</p>
+</body></html>
+"""
+    path = out_dir / "report.html"
+    path.write_text(page)
+    return path

@@ -1,0 +1,263 @@
+"""Flying a sweep: tasks through the batch kernels, here or on a Dask cluster, into Parquet.
+
+Each task (:class:`hytrack.sweep.spec.Task`) draws its trials' starts
+(:mod:`hytrack.sweep.starts`) and flies them with :func:`hytrack.batch.fly_batch`: the kernels
+of ``hytrack sim`` and the pair's controller, no second copy of the math. In this process the
+tasks run one after the other, each on every core (the kernels release the GIL); with Dask each
+task goes to a worker (one thread each), at most a few per worker at a time, so the driver's
+memory stays flat whatever the number of trials. Results are written in task order as row
+groups of ``trials.parquet`` (a task that finishes early waits in a buffer of at most the
+tasks in flight), so the file holds the same rows in the same order from either engine; a
+worker that dies has its task run again by Dask's scheduler, and the row is the same.
+
+The file is written as ``trials.parquet.partial`` and renamed when complete: a sweep that was
+stopped leaves no file that looks finished.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from hytrack.batch import fly_batch
+from hytrack.sweep.spec import SweepSpec, Task, noise_seed
+from hytrack.sweep.starts import START_KINDS, starts
+
+STATE_COLUMNS = (
+    "start_p_x_m", "start_p_y_m", "start_p_z_m",
+    "start_v_x_m_s", "start_v_y_m_s", "start_v_z_m_s",
+    "start_q_w", "start_q_x", "start_q_y", "start_q_z",
+    "start_omega_x_rad_s", "start_omega_y_rad_s", "start_omega_z_rad_s",
+)  # fmt: skip
+"""The start in the paper's frame (z up): ``p_w``, ``v_w``, ``q_wb``, ``omega_b``."""
+
+SCHEMA = pa.schema(
+    [
+        ("trial", pa.int64()),
+        ("controller", pa.string()),
+        ("attitude_noise_rad", pa.float64()),
+        ("noise_seed", pa.int64()),
+        ("start_kind", pa.string()),
+        ("start_h", pa.int8()),
+        *((name, pa.float64()) for name in STATE_COLUMNS),
+        ("initial_error_angle_rad", pa.float64()),
+        ("initial_eta1", pa.float64()),
+        ("success", pa.bool_()),
+        ("escaped", pa.bool_()),
+        ("t_to_0_1_m_s", pa.float64()),
+        ("t_to_0_01_m_s", pa.float64()),
+        ("t_omega_to_0_01_s", pa.float64()),
+        ("final_position_error_m", pa.float64()),
+        ("final_omega_error_rad_s", pa.float64()),
+        ("max_position_error_m", pa.float64()),
+        ("late_max_position_error_m", pa.float64()),
+        ("late_max_omega_error_rad_s", pa.float64()),
+        ("switches", pa.int64()),
+        ("final_h", pa.int8()),
+        ("rotation_travelled_rad", pa.float64()),
+        ("net_turn_rad", pa.float64()),
+        ("height_loss_m", pa.float64()),
+        ("peak_thrust_n", pa.float64()),
+        ("peak_rate_rad_s", pa.float64()),
+        ("saturated_steps", pa.int64()),
+    ]
+)
+"""One row per trial and cell (docs/sweep.md describes each column). Times to a threshold are
+the time after which the error stays below it until the end, NaN when it does not end below."""
+
+
+def fly_task(spec: SweepSpec, task: Task, threads: int = 0) -> pa.RecordBatch:
+    """The rows of one task (module notes): its trials flown, ``threads`` threads (0: a
+    thread per core)."""
+    config = spec.run_config(task.controller, task.noise_level_rad)
+    x0s, h0s, kinds = starts(spec.seed, task.first, task.count, config, spec.starts)
+    trials = np.arange(task.first, task.first + task.count, dtype=np.int64)
+    seeds = np.array([noise_seed(spec.seed, int(t)) for t in trials], dtype=np.int64)
+    r = fly_batch(
+        config,
+        x0s,
+        h0s,
+        workers=threads or None,
+        quantize_wire=spec.quantize_wire,
+        noise_seeds=seeds.astype(np.float64),
+    )
+    reached = r.finite.astype(bool) & ~r.escaped.astype(bool)
+
+    def settled(t: np.ndarray, final: np.ndarray, threshold: float) -> np.ndarray:
+        return np.where(reached & (final < threshold), t, math.nan)
+
+    success = reached & (r.position_error_m < spec.success_position_m)
+    if spec.success_omega_rad_s is not None:
+        success &= r.omega_error_rad_s < spec.success_omega_rad_s
+    n = task.count
+    columns: dict[str, Any] = {
+        "trial": trials,
+        "controller": pa.array([task.controller] * n, pa.string()),
+        "attitude_noise_rad": np.full(n, task.noise_level_rad),
+        "noise_seed": seeds,
+        "start_kind": pa.array([START_KINDS[k] for k in kinds], pa.string()),
+        "start_h": h0s.astype(np.int8),
+        **{name: x0s[:, j] for j, name in enumerate(STATE_COLUMNS)},
+        "initial_error_angle_rad": r.initial_error_angle_rad,
+        "initial_eta1": r.initial_eta1,
+        "success": success,
+        "escaped": r.escaped.astype(bool),
+        "t_to_0_1_m_s": settled(r.t_below_0_1_m_s, r.position_error_m, 0.1),
+        "t_to_0_01_m_s": settled(r.t_below_0_01_m_s, r.position_error_m, 0.01),
+        "t_omega_to_0_01_s": settled(r.t_omega_below_0_01_s, r.omega_error_rad_s, 0.01),
+        "final_position_error_m": r.position_error_m,
+        "final_omega_error_rad_s": r.omega_error_rad_s,
+        "max_position_error_m": r.max_position_error_m,
+        "late_max_position_error_m": r.late_max_position_error_m,
+        "late_max_omega_error_rad_s": r.late_max_omega_error_rad_s,
+        "switches": r.jumps.astype(np.int64),
+        "final_h": r.final_h.astype(np.int8),
+        "rotation_travelled_rad": r.rotation_travelled_rad,
+        "net_turn_rad": r.net_turn_rad,
+        "height_loss_m": r.height_loss_m,
+        "peak_thrust_n": r.peak_thrust_n,
+        "peak_rate_rad_s": r.peak_rate_rad_s,
+        "saturated_steps": r.saturated_steps.astype(np.int64),
+    }
+    return pa.RecordBatch.from_pydict(columns, schema=SCHEMA)
+
+
+@dataclass
+class Engine:
+    """Where the tasks run: ``"in-process"`` or a Dask scheduler's address, and its workers."""
+
+    name: str
+    workers: int
+
+
+Progress = Callable[[int], None]
+"""Told the number of trials a finished task flew."""
+
+
+class _OrderedWriter:
+    """Writes tasks' batches in task order as they arrive in any order (module notes)."""
+
+    def __init__(self, path: Path) -> None:
+        self.partial = path.with_name(path.name + ".partial")
+        self.path = path
+        self._writer = pq.ParquetWriter(self.partial, SCHEMA, compression="zstd")
+        self._waiting: dict[int, pa.RecordBatch] = {}
+        self._next = 0
+
+    def put(self, index: int, batch: pa.RecordBatch) -> None:
+        self._waiting[index] = batch
+        while self._next in self._waiting:
+            self._writer.write_batch(self._waiting.pop(self._next))
+            self._next += 1
+
+    def close(self, *, complete: bool) -> None:
+        self._writer.close()
+        if complete:
+            if self._waiting:
+                raise RuntimeError(f"tasks {sorted(self._waiting)} were never written")
+            self.partial.replace(self.path)
+
+
+def run(
+    spec: SweepSpec,
+    out_dir: Path,
+    *,
+    dask: str | None = None,
+    on_task: Progress | None = None,
+    threads: int = 0,
+) -> Engine:
+    """Fly ``spec`` into ``out_dir/trials.parquet``; ``dask`` is ``None`` (this process),
+    ``"local"`` (a ``LocalCluster`` of a process per core) or a scheduler's address."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    writer = _OrderedWriter(out_dir / "trials.parquet")
+    complete = False
+    try:
+        if dask is None:
+            engine = Engine("in-process", threads or os.cpu_count() or 1)
+            for task in spec.tasks():
+                writer.put(task.index, fly_task(spec, task, threads))
+                if on_task:
+                    on_task(task.count)
+        else:
+            with _client(dask) as client:
+                n = len(client.scheduler_info(n_workers=-1)["workers"])
+                engine = Engine(dask, n)
+                for index, batch, count in _on_cluster(client, spec, in_flight=2 * max(1, n)):
+                    writer.put(index, batch)
+                    if on_task:
+                        on_task(count)
+        complete = True
+    finally:
+        writer.close(complete=complete)
+    return engine
+
+
+@contextmanager
+def _client(address: str) -> Iterator[Any]:
+    """A Dask client: of a ``LocalCluster`` started here (``"local"``) or of a scheduler."""
+    from distributed import Client, LocalCluster
+
+    if address == "local":
+        cores = os.cpu_count() or 1
+        with (
+            LocalCluster(
+                n_workers=cores,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=40,
+            ) as cluster,
+            Client(cluster) as client,
+        ):
+            yield client
+    else:
+        with Client(address, timeout=20) as client:
+            yield client
+
+
+def _on_cluster(
+    client: Any, spec: SweepSpec, *, in_flight: int
+) -> Iterator[tuple[int, pa.RecordBatch, int]]:
+    """The tasks' batches as workers finish them, at most ``in_flight`` submitted at a time."""
+    from distributed import as_completed
+
+    tasks = iter(spec.tasks())
+    pending = as_completed()
+    for task in _take(tasks, in_flight):
+        pending.add(_submit(client, spec, task))
+    for future in pending:
+        index, batch, count = future.result()
+        future.release()
+        yield index, batch, count
+        for task in _take(tasks, 1):
+            pending.add(_submit(client, spec, task))
+
+
+def _take(tasks: Iterator[Task], n: int) -> list[Task]:
+    out = []
+    for task in tasks:
+        out.append(task)
+        if len(out) == n:
+            break
+    return out
+
+
+def _submit(client: Any, spec: SweepSpec, task: Task) -> Any:
+    return client.submit(
+        _worker_task, spec, task, key=f"hytrack-sweep-{task.index}-{time.time_ns()}", pure=False
+    )
+
+
+def _worker_task(spec: SweepSpec, task: Task) -> tuple[int, pa.RecordBatch, int]:
+    """A task on a Dask worker: one thread (the worker's), its index kept for the order."""
+    return task.index, fly_task(spec, task, threads=1), task.count
