@@ -141,7 +141,8 @@ def sim_main(args: argparse.Namespace) -> int:
     log_path: Path = args.log or _default_log_path(config.scenario)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and sys.stderr.isatty()
-    warm_up(config)  # compiles the kernels on a first run (cached afterwards)
+    # compiles the kernels on a first run (cached afterwards); only those this run flies
+    warm_up(config, pair=False, quantize_wire=args.quantize_wire)
     startup = process_age_s()
     start = time.perf_counter()
     with (

@@ -5,16 +5,35 @@ from __future__ import annotations
 import math
 import time
 from types import TracebackType
-
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from typing import Any
 
 from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 
 
-def _flight_bar(*, enabled: bool, time_remaining: bool) -> Progress:
+class _NoBar:
+    """The bar's interface when it is not shown (no terminal, ``--quiet``): rich not imported."""
+
+    def add_task(self, *args: Any, **kwargs: Any) -> int:
+        return 0
+
+    def update(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+
+def _flight_bar(*, enabled: bool, time_remaining: bool) -> Any:
     """The bar both progress views show: sim time, RT factor, |p - pd|, h and jumps (stderr)."""
+    if not enabled:
+        return _NoBar()
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
     columns = [
         TextColumn("[bold]t[/] {task.fields[t]:>7.2f} / {task.fields[total_s]:.2f} s"),
         BarColumn(),
@@ -24,7 +43,7 @@ def _flight_bar(*, enabled: bool, time_remaining: bool) -> Progress:
     ]
     if time_remaining:
         columns.append(TimeRemainingColumn())
-    return Progress(*columns, console=Console(stderr=True), disable=not enabled)
+    return Progress(*columns, console=Console(stderr=True))
 
 
 class RunProgress:

@@ -26,14 +26,20 @@ import zlib
 from collections.abc import Callable, Sequence
 from typing import Any, BinaryIO
 
+import numpy as np
 import zstandard
 from mcap.records import ChunkIndex
 from mcap.writer import Writer
 
-__all__ = ["ChunkBuilder", "channel_record", "check_writer", "schema_record"]
+__all__ = ["ChunkBuilder", "MessageBlock", "channel_record", "check_writer", "schema_record"]
 
 _MESSAGE = struct.Struct("<BQHIQQ")
 """Message record header: opcode 0x05, length, channel, sequence, log time, publish time."""
+MESSAGE_HEADER_BYTES = _MESSAGE.size
+_HEADER_FIELDS = (  # the fields of _MESSAGE in a numpy structured type: (name, type, offset)
+    ("op", "u1", 0), ("length", "<u8", 1), ("channel", "<u2", 9), ("sequence", "<u4", 11),
+    ("log_time", "<u8", 15), ("publish_time", "<u8", 23),
+)  # fmt: skip
 _CHUNK_HEAD = struct.Struct("<BQQQQI")
 """Chunk record up to its compression: opcode 0x06, length, start, end, size, CRC."""
 _INDEX_HEAD = struct.Struct("<BQHI")
@@ -159,6 +165,49 @@ class ChunkBuilder:
         if len(buffer) >= self.chunk_size:
             self.finalize()
 
+    def add_block(
+        self,
+        data: bytes,
+        channel: np.ndarray,
+        t_ns: np.ndarray,
+        offset: np.ndarray,
+        unit_ends: np.ndarray,
+    ) -> None:
+        """Append ``data``, whole Message records already built, as :meth:`add_many` calls
+        in a row would: message ``i`` of channel ``channel[i]`` at log time ``t_ns[i]``
+        starts at ``offset[i]`` of ``data`` (increasing); ``unit_ends`` (increasing, the last
+        ``len(data)``) are where each of those calls would have ended, the only places the
+        chunk is closed when it is full. Sequence numbers are the caller's (in ``data``)."""
+        pos, total = 0, len(data)
+        view = memoryview(data)
+        while pos < total:
+            room = self.chunk_size - len(self.buffer)
+            i = int(np.searchsorted(unit_ends, pos + room, "left"))
+            full = i < len(unit_ends)
+            cut = int(unit_ends[i]) if full else total
+            lo, hi = np.searchsorted(offset, (pos, cut), "left").tolist()
+            base = len(self.buffer) - pos
+            if hi > lo:
+                ch, t, off = channel[lo:hi], t_ns[lo:hi], offset[lo:hi] + base
+                ids, first = np.unique(ch, return_index=True)
+                index = self.index
+                for cid in ids[np.argsort(first)].tolist():  # in order of first appearance
+                    keep = ch == cid
+                    entries = index.get(cid)
+                    if entries is None:
+                        entries = index[cid] = []
+                    entries += np.column_stack((t[keep], off[keep])).ravel().tolist()
+                self.count += hi - lo
+                start, end = int(t.min()), int(t.max())
+                if start < self.start:
+                    self.start = start
+                if end > self.end:
+                    self.end = end
+            self.buffer += view[pos:cut]
+            pos = cut
+            if full:
+                self.finalize()
+
     def finalize(self) -> None:
         """Write the open chunk (if it holds anything) and its message indexes."""
         if not self.count and not self._pending_first:
@@ -228,3 +277,76 @@ class ChunkBuilder:
         self.count = 0
         self.start, self.end = 2**64 - 1, 0
         self._pending_first = False
+
+
+class MessageBlock:
+    """Whole MCAP Message records of several CDR messages per row (one row per controller
+    step, say), built for many rows at once as one numpy structured array: a row is, for each
+    part in order, the Message record header (:data:`_MESSAGE`) and the CDR message of the
+    part's layout (:class:`logs.cdr.CdrLayout`: encapsulation, then its fields). ``bytes`` of
+    the array are the records, byte for byte what :meth:`ChunkBuilder.add_many` appends for
+    the same messages packed one by one (padding zero, as ``struct`` writes it).
+
+    Parameters
+    ----------
+    parts
+        ``(channel id, layout)`` of each message of a row, in the row's order.
+    """
+
+    def __init__(self, parts: Sequence[tuple[int, Any]]) -> None:
+        names: list[str] = []
+        formats: list[Any] = []
+        offsets: list[int] = []
+        self.part_offsets: list[int] = []
+        """Where each part's record starts in a row [bytes]."""
+        self._fields: list[list[tuple[str, int, int]]] = []
+        at = 0
+        for j, (_, layout) in enumerate(parts):
+            self.part_offsets.append(at)
+            for name, kind, off in _HEADER_FIELDS:
+                names.append(f"{j}.{name}")
+                formats.append(kind)
+                offsets.append(at + off)
+            names.append(f"{j}.encapsulation")
+            formats.append("V4")
+            offsets.append(at + MESSAGE_HEADER_BYTES)
+            fields = []
+            k = 0
+            for f in layout.fields:
+                dtype, off = layout.dtype.fields[f.name][:2]
+                names.append(f"{j}:{f.name}")
+                formats.append(dtype)
+                offsets.append(at + MESSAGE_HEADER_BYTES + off)
+                fields.append((f"{j}:{f.name}", k, f.count))
+                k += f.width
+            self._fields.append(fields)
+            at += MESSAGE_HEADER_BYTES + layout.size
+        self.parts = [(int(cid), layout) for cid, layout in parts]
+        self.dtype = np.dtype(
+            {"names": names, "formats": formats, "offsets": offsets, "itemsize": at}
+        )
+        self.itemsize = at
+
+    def build(
+        self, t_ns: np.ndarray, sequence: Sequence[int], values: Sequence[np.ndarray]
+    ) -> np.ndarray:
+        """The rows at log times ``t_ns`` [ns] (also their publish times): part ``j`` with the
+        sequence numbers ``sequence[j]``, ``sequence[j] + 1``, ... and its flat values
+        ``values[j]`` (one row per message, the layout's values in schema order, arrays spread:
+        :meth:`logs.cdr.CdrLayout.flatten`), cast to each field's type as ``struct`` packs them
+        (an ``int8``/``int32`` field takes ``int(x)``, a ``bool`` field ``x != 0``)."""
+        n = len(t_ns)
+        out = np.zeros(n, self.dtype)
+        encapsulation = np.frombuffer(b"\x00\x01\x00\x00", "V4")[0]
+        for j, (cid, layout) in enumerate(self.parts):
+            out[f"{j}.op"] = 0x05
+            out[f"{j}.length"] = 22 + layout.size
+            out[f"{j}.channel"] = cid
+            out[f"{j}.sequence"] = np.arange(sequence[j], sequence[j] + n, dtype=np.uint32)
+            out[f"{j}.log_time"] = t_ns
+            out[f"{j}.publish_time"] = t_ns
+            out[f"{j}.encapsulation"] = encapsulation
+            v = values[j]
+            for name, k, count in self._fields[j]:
+                out[name] = v[:, k : k + count] if count else v[:, k]
+        return out

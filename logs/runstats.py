@@ -608,6 +608,8 @@ _HANDLERS = {
     schemas.CONTROLLER_TIMING: RunStats._jitter,
     schemas.ROTORS: RunStats._rotors,
 }
+STATS_VALUE_TOPICS = frozenset(_HANDLERS)
+"""The topics whose messages :meth:`RunStats.feed` reads; of the others only the times."""
 
 
 def messages_to_batch(topic: str, messages: Sequence[Mapping[str, Any]]) -> Any:

@@ -109,9 +109,17 @@ def _bytes(buf: bytes | memoryview, pos: int, size_struct: struct.Struct) -> tup
 
 
 class _Scanner:
-    def __init__(self, result: ScanResult, topics: set[str] | None) -> None:
+    def __init__(
+        self,
+        result: ScanResult,
+        topics: set[str] | None,
+        values_of: frozenset[str] | None = None,
+    ) -> None:
         self.result = result
         self.wanted = topics
+        self.values_of = values_of
+        """The JSON topics whose messages are decoded (None: all); the others' batches hold
+        their times and no values."""
         self.schemas: dict[int, str] = {}
         self.channels: dict[int, _Channel] = {}
         self.decompressor = zstandard.ZstdDecompressor()
@@ -169,7 +177,8 @@ class _Scanner:
                 log_t = _gather(raw, at + 15, "<u8").astype(np.int64)
                 pub_t = _gather(raw, at + 23, "<u8").astype(np.int64)
                 values = []
-                for s in starts:
+                skip = self.values_of is not None and channel.topic not in self.values_of
+                for s in () if skip else starts:
                     (length,) = _U64.unpack_from(buf, s + 1)
                     values.append(orjson.loads(buf[s + _MESSAGE_DATA_AT : s + 9 + length]))
             out.append(Batch(channel.topic, log_t, pub_t, seq, values, index))

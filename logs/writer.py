@@ -43,12 +43,13 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
 
+import numpy as np
 import orjson
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
 from logs.chunks import ChunkBuilder, channel_record, check_writer, schema_record
-from logs.runstats import RunStats
+from logs.runstats import STATS_VALUE_TOPICS, RunStats
 from logs.scan import ScanResult, _Channel, _Scanner
 
 __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
@@ -160,7 +161,8 @@ class TelemetryWriter:
         self._validate = validate
         self._clock = clock
         self._stats = RunStats() if stats else None
-        self._decoder = _Scanner(ScanResult(), None)
+        # the statistics read the values of the topics they have a handler for, the times of all
+        self._decoder = _Scanner(ScanResult(), None, values_of=STATS_VALUE_TOPICS)
         self._closed = False
         self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
@@ -331,6 +333,34 @@ class TelemetryWriter:
             log_time_ns = _checked_time("add_step", log_time_ns)
         self._chunks.add_many(log_time_ns, messages, self._sequence)
         self.message_count += len(messages)
+        now = self._clock()
+        if now >= self._next_flush:
+            self._flush(now)
+
+    def reserve_sequence(self, channel_id: int, n: int) -> int:
+        """The sequence number of the next message of ``channel_id``, the counter advanced by
+        ``n`` (the caller numbers ``n`` messages it builds itself, :meth:`add_block`)."""
+        first = self._sequence[channel_id] + 1
+        self._sequence[channel_id] += n
+        return first
+
+    def add_block(
+        self,
+        data: bytes,
+        channel: np.ndarray,
+        log_time_ns: np.ndarray,
+        offset: np.ndarray,
+        unit_ends: np.ndarray,
+    ) -> None:
+        """Append whole Message records built by the caller, as the :meth:`add_step` calls
+        that ``unit_ends`` delimit would (:meth:`logs.chunks.ChunkBuilder.add_block`): the
+        same guarantee as :meth:`add_step` (valid messages with finite numbers), log times
+        in [0, 2^64) ns, sequence numbers taken with :meth:`reserve_sequence`."""
+        if self._closed:
+            raise ValueError(f"TelemetryWriter for {self.path} is closed")
+        if len(channel):
+            self._chunks.add_block(data, channel, log_time_ns, offset, unit_ends)
+        self.message_count += len(channel)
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)

@@ -43,14 +43,17 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
+from logs.chunks import MESSAGE_HEADER_BYTES, MessageBlock
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
 from runtime.spool import END, HEADER, read_exact, stay_out_of_the_way
-from runtime.steplog import view_due
+from runtime.steplog import VIEW_PERIOD_US, view_due
 
 __all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "write_log"]
 
@@ -140,15 +143,23 @@ class _T:
     """Marker of the message time ``t_s`` in a probed message."""
 
 
+def _sources(topic: str, message: dict[str, Any]) -> list[tuple[Any, str]]:
+    """``(source, kind)`` of each flat value of ``topic``'s CDR message (schema order, arrays
+    spread): the offset in the step record the probed ``message`` holds there (or
+    :class:`_T`, the message time), and the field's CDR type."""
+    layout = schemas.TOPICS[topic].layout
+    assert layout is not None
+    kinds = [f.kind for f in layout.fields for _ in range(f.width)]
+    return list(zip(layout.flatten(message), kinds, strict=True))
+
+
 def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[float]], bytes]:
     """``pack(t_s, floats)``: the CDR message of ``topic`` whose fields the probed ``message``
     maps to offsets of the step record."""
     layout = schemas.TOPICS[topic].layout
     assert layout is not None
     args = []
-    sources = layout.flatten(message)
-    kinds = [f.kind for f in layout.fields for _ in range(f.width)]
-    for source, kind in zip(sources, kinds, strict=True):
+    for source, kind in _sources(topic, message):
         if source is _T:
             args.append("t")
         elif kind in ("int8", "int32"):
@@ -162,7 +173,8 @@ def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[fl
     return eval(source_text, namespace)
 
 
-def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
+def _step_messages() -> dict[str, dict[str, Any]]:
+    """The probed messages of a step record's topics (:func:`_probe`)."""
     state, k = _probe(VehicleState, 0)
     ref, k = _probe(ReferenceSample, k)
     command, k = _probe(Command, k)
@@ -170,30 +182,38 @@ def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
     diag, k = _probe(Diagnostics, k + 5)
     assert k == logsink.STEP_WIDTH
     return {
-        schemas.VEHICLE_STATE: _packer(
-            schemas.VEHICLE_STATE,
-            telemetry.vehicle_state_message(_T, state),  # type: ignore[arg-type]
-        ),
-        schemas.REFERENCE: _packer(
-            schemas.REFERENCE,
-            telemetry.reference_message(_T, ref),  # type: ignore[arg-type]
-        ),
-        schemas.COMMAND: _packer(
-            schemas.COMMAND,
-            telemetry.command_message(_T, command, *applied),  # type: ignore[arg-type]
-        ),
-        schemas.TRACKER: _packer(
-            schemas.TRACKER,
-            telemetry.tracker_message(_T, diag),  # type: ignore[arg-type]
-        ),
+        schemas.VEHICLE_STATE: telemetry.vehicle_state_message(_T, state),  # type: ignore[arg-type]
+        schemas.REFERENCE: telemetry.reference_message(_T, ref),  # type: ignore[arg-type]
+        schemas.COMMAND: telemetry.command_message(_T, command, *applied),  # type: ignore[arg-type]
+        schemas.TRACKER: telemetry.tracker_message(_T, diag),  # type: ignore[arg-type]
+    }
+
+
+def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
+    return {topic: _packer(topic, message) for topic, message in _step_messages().items()}
+
+
+def _step_columns() -> dict[str, np.ndarray]:
+    """Per step topic, the column of each flat value in the matrix of :meth:`RecordLog.write_steps`
+    (the step record's floats, then the message time ``t_s`` at column ``STEP_WIDTH``)."""
+    return {
+        topic: np.array(
+            [logsink.STEP_WIDTH if source is _T else source for source, _ in _sources(topic, m)],
+            dtype=np.intp,
+        )
+        for topic, m in _step_messages().items()
     }
 
 
 _STEP_PACKERS = _step_packers()
+_STEP_COLUMNS = _step_columns()
 _STATE_PACKER = _packer(
     schemas.VEHICLE_STATE,
     telemetry.vehicle_state_message(_T, _probe(VehicleState, 0)[0]),  # type: ignore[arg-type]
 )
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
+"""An MCAP Message record's header (:mod:`logs.chunks`)."""
+_VIEW_PERIOD_US = VIEW_PERIOD_US
 _VIEW_TOPICS = (schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE)
 _POSE = (
     b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"world","pose":{"position":'
@@ -236,6 +256,104 @@ class RecordLog:
         self._step_packers = [(writer.channel_id(t), pack) for t, pack in _STEP_PACKERS.items()]
         self._state_ids = [writer.channel_id(t) for t in logsink.STATE_TOPICS]
         self._views = [writer.channel_id(t) for t in _VIEW_TOPICS]
+        self._block: MessageBlock | None = None
+
+    def write_steps(
+        self, rule: int, t_us: Sequence[int], records: Sequence[Sequence[float]]
+    ) -> None:
+        """:meth:`write` of the step records ``records`` (the floats of
+        :data:`runtime.logsink.STEP_RECORD` after ``t_us`` and ``rule``) at the times
+        ``t_us`` [us], in order: the same messages, bytes and sequence numbers, with the
+        chunks closed where :meth:`write` closes them. A run of steps whose floats are finite
+        and hold no jump is packed at once (:class:`logs.chunks.MessageBlock`, about 2 us a
+        step against some 35 us one by one); any other step goes through :meth:`write`."""
+        n, i = len(records), 0
+        jumped_at = flat.JUMPED_AT
+        while i < n:
+            j = i
+            while j < n and records[j][jumped_at] == 0.0 and math.isfinite(sum(records[j])):
+                j += 1
+            if j > i:
+                self._write_regular(t_us[i:j], records[i:j])
+            if j < n:
+                self.write(logsink.STEP, logsink.STEP_RECORD.pack(t_us[j], rule, *records[j]))
+                j += 1
+            i = j
+
+    def _write_regular(self, t_us: Sequence[int], records: Sequence[Sequence[float]]) -> None:
+        """:meth:`write_steps` of steps with finite floats and no jump."""
+        w = self.writer
+        m = len(records)
+        if self._block is None:
+            self._block = MessageBlock(
+                [
+                    (cid, schemas.TOPICS[t].layout)
+                    for t, (cid, _) in zip(_STEP_PACKERS, self._step_packers, strict=True)
+                ]
+            )
+        block = self._block
+        matrix = np.empty((m, logsink.STEP_WIDTH + 1))
+        matrix[:, : logsink.STEP_WIDTH] = records
+        times_us = np.array(t_us, dtype=np.int64)
+        matrix[:, logsink.STEP_WIDTH] = times_us / 1e6  # t_s, as t_us / 1e6 in write()
+        t_ns = times_us * 1000
+        step_ids = [cid for cid, _ in self._step_packers]
+        sequence = [w.reserve_sequence(cid, m) for cid in step_ids]
+        rows = block.build(t_ns, sequence, [matrix[:, c] for c in _STEP_COLUMNS.values()])
+        self.last_t_ns = int(t_ns[-1])
+        # the viewing topics at the steps due, after the step's four messages
+        due = []
+        next_view_us = self._next_view_us
+        for k, t in enumerate(t_us):
+            if t >= next_view_us:
+                due.append(k)
+                next_view_us = t - t % _VIEW_PERIOD_US + _VIEW_PERIOD_US
+        self._next_view_us = next_view_us
+        size = block.itemsize
+        data_rows = rows.tobytes()
+        parts: list[bytes | memoryview] = []
+        extra = np.zeros(m + 1, dtype=np.int64)  # view bytes after step k, at k + 1
+        view_channel, view_t, view_at = [], [], []
+        if due:
+            view_seq = [w.reserve_sequence(cid, len(due)) for cid in self._views]
+            rows_view = memoryview(data_rows)
+            pack_header = _MESSAGE_HEADER.pack
+            done, written = 0, 0
+            for n_due, k in enumerate(due):
+                t = int(t_ns[k])
+                parts.append(rows_view[done * size : (k + 1) * size])
+                done = k + 1
+                at = (k + 1) * size + written
+                for cid, seq, message in zip(
+                    self._views, view_seq, _view_messages(t, records[k]), strict=True
+                ):
+                    record = pack_header(0x05, 22 + len(message), cid, seq + n_due, t, t)
+                    view_channel.append(cid)
+                    view_t.append(t)
+                    view_at.append(at)
+                    parts += (record, message)
+                    at += MESSAGE_HEADER_BYTES + len(message)
+                extra[k + 1] = at - (k + 1) * size - written
+                written = at - (k + 1) * size
+            parts.append(rows_view[done * size :])
+            data = b"".join(parts)
+        else:
+            data = data_rows
+        before = np.cumsum(extra)  # view bytes before step k's messages, at k
+        row_at = np.arange(m, dtype=np.int64) * size + before[:m]
+        part_at = np.array(block.part_offsets, dtype=np.int64)
+        channel = np.concatenate(
+            (np.tile(np.array(step_ids, dtype=np.int64), m), np.array(view_channel, dtype=np.int64))
+        )
+        times = np.concatenate((np.repeat(t_ns, len(step_ids)), np.array(view_t, dtype=np.int64)))
+        offset = np.concatenate(
+            ((row_at[:, None] + part_at).ravel(), np.array(view_at, dtype=np.int64))
+        )
+        order = np.argsort(offset, kind="stable")
+        ends = np.concatenate(
+            (row_at + size, row_at[due] + size + extra[np.array(due, dtype=np.intp) + 1])
+        )
+        w.add_block(data, channel[order], times[order], offset[order], np.sort(ends))
 
     def write(self, kind: int, payload: bytes, name: str | None = None) -> None:
         """One record; a refused message becomes a ``/log`` error line (at most 100)."""

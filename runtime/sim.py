@@ -41,6 +41,9 @@ from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_me
 from sitl.model.dynamics import pack, unpack
 from sitl.model.noise import measured
 
+LOG_BLOCK_STEPS = 250
+"""Steps the in-process run hands its log at a time (1 s of simulated time at 250 Hz)."""
+
 
 class NonFiniteCommandError(HytrackError):
     """The tracker produced a NaN or infinite command; the run stops rather than apply it."""
@@ -65,15 +68,19 @@ RecordCallback = Callable[[int, float, tuple[float, ...]], None]
 """Called after each step with ``(k, t_s, step record)`` (:mod:`flightctl.tracker.flat`)."""
 
 
-def warm_up(config: RunConfig) -> None:
+def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
-    in-process simulation's, and the pair's fused steps
-    (:func:`flightctl.tracker.flat.controller_step`, :func:`sitl.hotstep.advance`)."""
+    in-process simulation's, and with ``pair`` the pair's fused steps
+    (:func:`flightctl.tracker.flat.controller_step`, :func:`sitl.hotstep.advance`).
+    ``quantize_wire``: the simulation through the wire's float32 round trip (its conversion
+    kernels loaded too; the pair needs them). An in-process run (``hytrack sim``) loads only
+    what it flies: every kernel load costs start-up time."""
+    result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=quantize_wire)
+    if not pair:
+        return
     from link import wire  # the pair's modules: not imported by an in-process run
     from sitl.model.hotstep import advance, step_constants
 
-    # through the wire's float32 round trip: its conversion kernels are loaded too
-    result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=True)
     v = config.vehicle
     constants = step_constants(
         v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
@@ -192,11 +199,13 @@ def _simulate_flat(
     (:func:`flightctl.tracker.flat.controller_step`, bit for bit :func:`control`) and its flat
     step record straight into the log, no dataclasses per step (tested equal)."""
     from flightctl.tracker import flat
-    from link import wire
     from runtime.logsink import STEP_RECORD, step_objects
 
-    scale = wire.ActuatorScale.from_vehicle(config.vehicle)
-    thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm
+    if quantize_wire:
+        from link import wire  # the wire's modules only when the run goes through its float32
+
+        scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+        thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm
     model = config.vehicle.model()
     act = ActuatorModel.from_params(config.vehicle)
     rotors = hover_rotors(config.vehicle)
@@ -215,9 +224,16 @@ def _simulate_flat(
     rule = RULES.index(config.tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
+    q0_at, h_at = flat.Q0_AT, flat.H_AT
     result = SimResult()
     record: tuple[float, ...] = ()
-    for k in range(config.n_steps + 1):
+    n_steps = config.n_steps
+    # the step records go to the log a block at a time (RecordLog.write_steps: the same
+    # messages); a quad-X run writes /sitl/rotors before each step's messages: one at a time
+    blocks = step_log is not None and not act.quadx
+    times_us: list[int] = []
+    records: list[tuple[float, ...]] = []
+    for k in range(n_steps + 1):
         t_us = k * period_us
         t_s = t_us / 1e6
         p, v, q, w = measured(*unpack(x), k, noise) if noise_on else unpack(x)
@@ -235,23 +251,33 @@ def _simulate_flat(
             )
         if quantize_wire:
             T, M = wire.command_roundtrip_kernel(T, M, thrust_scale, torque_scale)
-        n = substeps if k < config.n_steps else 0
+        n = substeps if k < n_steps else 0
         x, rotors, thrust, torque, flags = actuate(x, rotors, T, M, model, act, dt_phys, n)
         result.saturated_steps += flags != 0
         if writer is not None and act.quadx and n:
             writer.write(
                 schemas.ROTORS, t_us * 1000, rotors_message(t_s, rotors, T, M, flags, act.rotors)
             )
-        memory = flat.memory_of(record, motors)
-        q0, has_q0, h = memory.q0_wb, True, float(memory.h)
+        # the memory, as flat.memory_of(record, motors) holds it
+        q0, has_q0 = (record[q0_at], record[q0_at + 1], record[q0_at + 2], record[q0_at + 3]), True
+        h = float(int(record[h_at]))
         if record[j] != 0.0:
-            result.jumps.append((t_s, int(record[flat.H_BEFORE_AT]), memory.h))
+            result.jumps.append((t_s, int(record[flat.H_BEFORE_AT]), int(record[h_at])))
         if step_log is not None:
             applied = (thrust, *torque, 1.0 if flags else 0.0)
             record = record[:a] + applied + record[a + 5 :]
-            step_log.write(STEP, STEP_RECORD.pack(t_us, rule, *record))
+            if blocks:
+                times_us.append(t_us)
+                records.append(record)
+                if len(records) >= LOG_BLOCK_STEPS:
+                    step_log.write_steps(rule, times_us, records)
+                    times_us, records = [], []
+            else:
+                step_log.write(STEP, STEP_RECORD.pack(t_us, rule, *record))
         if on_record is not None:
             on_record(k, t_s, record)
+    if step_log is not None and records:
+        step_log.write_steps(rule, times_us, records)
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1
     result.final_memory = flat.memory_of(record, motors)

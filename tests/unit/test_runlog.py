@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import json
+import math
 import pickle
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from test_logsink import META, random_steps
 
+from flightctl.tracker import flat
 from logs import schemas
 from logs.reader import read_log
 from logs.summary import summarize, summarize_file
+from logs.writer import TelemetryWriter
 from runtime import logsink
-from runtime.runlog import RunLogWriter, write_log
+from runtime.runlog import RecordLog, RunLogWriter, write_log
 from runtime.spool import END, HEADER
 
 
@@ -124,3 +128,44 @@ def test_the_forked_writer_writes_the_run_log_and_its_summary(tmp_path: Path) ->
     for key in ("position_error_m", "omega_error_rad_s", "thrust_n", "height_loss_m",
                 "series", "jump_count", "messages", "link_events"):  # fmt: skip
         assert kept[key] == again[key], key
+
+
+def test_steps_written_a_block_at_a_time_make_the_same_file_byte_for_byte(
+    tmp_path: Path,
+) -> None:
+    """RecordLog.write_steps (the in-process run's log) against RecordLog.write one record at a
+    time: jumps, non-finite values (refused messages) and chunks closed mid-block included,
+    at irregular times (the viewing topics' schedule), in blocks of several sizes."""
+    steps = random_steps(400)
+    records: list[tuple[float, ...]] = []
+    times: list[int] = []
+    for k, (_, state, ref, command, applied, diag) in enumerate(steps):
+        payload = logsink.pack_step(0, 1, state, ref, command, applied, diag)
+        floats = list(logsink.STEP_RECORD.unpack(payload)[2:])
+        if k in (17, 18, 230):
+            floats[3] = math.nan if k != 230 else math.inf  # a velocity: /vehicle/state refused
+        records.append(tuple(floats))
+        times.append(k * 3000 + (k % 7) * 500)
+    assert any(r[flat.JUMPED_AT] != 0.0 for r in records), "no jump in the steps"
+
+    def log_with(path: Path, write: Callable[[RecordLog], None]) -> bytes:
+        writer = TelemetryWriter(path, metadata=META, config_toml=None, chunk_size=20_000,
+                                 flush_interval_s=1e9)  # fmt: skip
+        with writer:
+            write(RecordLog(writer, "sim"))
+        return path.read_bytes()
+
+    def one_by_one(log: RecordLog) -> None:
+        for t, r in zip(times, records, strict=True):
+            log.write(logsink.STEP, logsink.STEP_RECORD.pack(t, 1, *r))
+
+    expected = log_with(tmp_path / "one.mcap", one_by_one)
+    for block in (1, 7, 64, 400):
+
+        def in_blocks(log: RecordLog, block: int = block) -> None:
+            for i in range(0, len(records), block):
+                log.write_steps(1, times[i : i + block], records[i : i + block])
+
+        assert log_with(tmp_path / f"block{block}.mcap", in_blocks) == expected, block
+    log = read_log(tmp_path / "one.mcap")
+    assert len(log.topics[schemas.VEHICLE_STATE].sequence) == len(records) - 3
