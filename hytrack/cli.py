@@ -242,7 +242,6 @@ def ctl_main(args: argparse.Namespace) -> int:
 
 def fly_main(args: argparse.Namespace) -> int:
     from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
-    from logs.summary import format_summary, summarize_file
     from runtime.process import check_rt_priority
 
     start = time.perf_counter() - process_age_s()  # the process's start, on perf_counter
@@ -264,6 +263,9 @@ def fly_main(args: argparse.Namespace) -> int:
         keep_process_logs=args.keep_process_logs,
     )
     result = fly(config, options, main)
+    # imported once the flight is over: the summary's modules are no part of the start-up
+    from logs.summary import format_summary, summarize_file
+
     merged = result.log
     if merged.exists():
         summary = summarize_file(merged)  # the statistics the log's writer kept: no re-read
