@@ -26,6 +26,7 @@ from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
 from runtime.config import RunConfig
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
+from sitl.model.disturbance import DisturbanceVector
 from sitl.model.dynamics import pack
 from sitl.model.noise import NoiseVector, measured
 from sitl.model.params import VehicleModel
@@ -77,6 +78,7 @@ def fly(
     latency_steps: int,
     quantize_wire: bool,
     noise: NoiseVector,
+    disturbance: DisturbanceVector,
     thrust_scale_n: float,
     torque_scale_nm: tuple[float, float, float],
     late_window_s: float,
@@ -89,7 +91,8 @@ def fly(
     physics steps after its state's time (0: lockstep, as :func:`hytrack.sim.simulate`); the
     prediction is told that latency and the commands in flight exactly. With
     ``quantize_wire`` the state and the command pass the wire's float32 as in the pair; the
-    state is measured with ``noise`` first (:mod:`sitl.model.noise`, the vehicle's).
+    state is measured with ``noise`` first (:mod:`sitl.model.noise`, the vehicle's); the
+    vehicle flies under ``disturbance`` (:mod:`sitl.model.disturbance`).
     A flight that leaves the ``ball_m`` ball around the reference (or turns NaN) stops there.
     """
     x = x0
@@ -157,8 +160,9 @@ def fly(
             break
         if latency_steps == 0:
             x, rotors, _, _, flags = actuate(
-                x, rotors, thrust, torque, model, act, dt_phys_s, substeps
-            )
+                x, rotors, thrust, torque, model, act, dt_phys_s, substeps, k * substeps,
+                disturbance,
+            )  # fmt: skip
             saturated += flags != 0
             continue
         count = _shift_in(history, count, (t + latency, thrust, torque[0], torque[1], torque[2]))
@@ -168,7 +172,9 @@ def fly(
                 cmd = (gains.mass_kg * gains.g, (0.0, 0.0, 0.0))  # before the first command
             else:
                 cmd = (history[a, 1], (history[a, 2], history[a, 3], history[a, 4]))
-            x, rotors, _, _, flags = actuate(x, rotors, cmd[0], cmd[1], model, act, dt_phys_s, 1)
+            x, rotors, _, _, flags = actuate(
+                x, rotors, cmd[0], cmd[1], model, act, dt_phys_s, 1, k * substeps + j, disturbance
+            )
             saturated += flags != 0 and j == 0
     dt = 1.0 / rate_hz
     row = (
@@ -209,6 +215,7 @@ def _fly_range(
     latency_steps: int,
     quantize_wire: bool,
     noise: NoiseVector,
+    disturbance: DisturbanceVector,
     thrust_scale_n: float,
     torque_scale_nm: tuple[float, float, float],
     late_window_s: float,
@@ -221,8 +228,8 @@ def _fly_range(
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
         x, row = fly(
             x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz,
-            dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, noise, thrust_scale_n,
-            torque_scale_nm, late_window_s, ball_m,
+            dt_phys_s, substeps, n_steps, latency_steps, quantize_wire, noise, disturbance,
+            thrust_scale_n, torque_scale_nm, late_window_s, ball_m,
         )  # fmt: skip
         for j in range(13):
             final[i, j] = x[j]
@@ -305,6 +312,7 @@ def fly_batch(
         latency_steps,
         quantize_wire,
         config.noise.vector(),
+        config.disturbance.vector(),
         scale.thrust_scale_n,
         scale.torque_scale_nm,
         late_window_s,

@@ -74,6 +74,16 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         " position=M,velocity=M/S,attitude=RAD,rate=RAD/S,seed=N (e.g. attitude=0.01)",
     )
     p.add_argument(
+        "--disturbance",
+        metavar="SPEC",
+        help="an external wrench on the vehicle ([disturbance]; the controller is not told),"
+        " KEY=VALUE items separated by commas, a vector's three numbers too:"
+        " force=FX,FY,FZ (N, world frame, z up), torque=TX,TY,TZ (N m, body axes),"
+        " gust_force=N, gust_torque=NM (standard deviations of the gust per axis),"
+        " period=S (the gust's characteristic period, default 2), seed=N"
+        " (e.g. force=0,0.5,0,gust_force=0.3,seed=3)",
+    )
+    p.add_argument(
         "--controller",
         choices=CONTROLLER_CHOICES,
         help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
@@ -91,6 +101,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 def _load(args: argparse.Namespace) -> RunConfig:
     from runtime.config import load
+    from sitl.model.disturbance import parse_disturbance
     from sitl.model.noise import parse_noise
 
     return load(
@@ -104,6 +115,7 @@ def _load(args: argparse.Namespace) -> RunConfig:
         tuning=args.tuning,
         controller=args.controller,
         noise=None if args.noise is None else parse_noise(args.noise),
+        disturbance=None if args.disturbance is None else parse_disturbance(args.disturbance),
     )
 
 

@@ -249,10 +249,13 @@ def format_outputs(outputs: dict[str, Any]) -> list[str]:
 
 
 def _unusual_setup(
-    tracker: dict[str, Any], vehicle: dict[str, Any], noise: dict[str, Any] | None
+    tracker: dict[str, Any],
+    vehicle: dict[str, Any],
+    noise: dict[str, Any] | None,
+    disturbance: dict[str, Any] | None = None,
 ) -> list[str]:
     """What sets a run apart from the paper's set-up: a baseline controller, a named tuning,
-    a quad-X vehicle, measurement noise (nothing for the paper's own run)."""
+    a quad-X vehicle, measurement noise, a disturbance (nothing for the paper's own run)."""
     parts = []
     if tracker.get("kind", "hybrid") != "hybrid":
         parts.append(f"controller {tracker['kind']} (a baseline, tracker.kind)")
@@ -266,7 +269,25 @@ def _unusual_setup(
                  ("rate_rad_s", "rad/s"))  # fmt: skip
         given = [f"{k.split('_')[0]} {noise[k]:g} {u}" for k, u in units if noise.get(k)]
         parts.append(f"noise {', '.join(given)} (seed {noise.get('seed', '?')})")
+    if disturbance:
+        parts.append(_disturbance_text(disturbance))
     return parts
+
+
+def _disturbance_text(d: dict[str, Any]) -> str:
+    """``disturbance force [0, 0.5, 0] N (world), gust 0.3 N, 0.005 N m over 2 s (seed 3)``:
+    the non-zero parts of a ``[disturbance]`` table."""
+    given = []
+    for key, name, unit in (("force_w_n", "force", "N (world)"),
+                            ("torque_b_nm", "torque", "N m (body)")):  # fmt: skip
+        v = d.get(key) or [0.0, 0.0, 0.0]
+        if any(v):
+            given.append(f"{name} [{', '.join(f'{x:g}' for x in v)}] {unit}")
+    gusts = [f"{d[k]:g} {u}" for k, u in (("gust_force_n", "N"), ("gust_torque_nm", "N m"))
+             if d.get(k)]  # fmt: skip
+    if gusts:
+        given.append(f"gust {', '.join(gusts)} over {d.get('gust_period_s', '?'):g} s")
+    return f"disturbance {', '.join(given)} (seed {d.get('seed', '?')})"
 
 
 def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
@@ -311,7 +332,7 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
             f"  rates        controller {t.get('rate_hz', '?')} Hz, physics"
             f" {v.get('physics_rate_hz', '?')} Hz; mass {v.get('mass_kg', '?')} kg"
         )
-        unusual = _unusual_setup(t, v, params.get("noise"))
+        unusual = _unusual_setup(t, v, params.get("noise"), params.get("disturbance"))
         if unusual:
             lines.append("  setup        " + "; ".join(unusual))
     else:

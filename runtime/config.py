@@ -20,6 +20,9 @@ A TOML file may hold these tables (every key optional; the scenario fills the re
                                  #   min_thrust_accel_m_s2 (wall seconds; m/s^2)
     [noise]                      # sitl.model.noise: position_m, velocity_m_s, attitude_rad,
                                  #   rate_rad_s (standard deviations, 0: off), seed
+    [disturbance]                # sitl.model.disturbance: force_w_n [N, world], torque_b_nm
+                                 #   [N m, body] (constant), gust_force_n, gust_torque_nm
+                                 #   (standard deviations), gust_period_s, seed (all 0: off)
 
 ``"q0"`` and ``"-q0"`` name the reference attitude ``q0(0)`` the tracker sets at its first step
 and its negation (Section V uses ``q(0) = -q0(0)``). Every value is checked when the file is
@@ -48,10 +51,14 @@ from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from runtime import tomlwrite
 from runtime.failsafe import FailsafeParams
 from runtime.scenarios import SCENARIOS
+from sitl.model.disturbance import DisturbanceParams
 from sitl.model.noise import NoiseParams
 from sitl.model.params import VehicleParams
 
-TOP_LEVEL = {"scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe", "noise"}
+TOP_LEVEL = {
+    "scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe", "noise",
+    "disturbance",
+}  # fmt: skip
 INITIAL_KEYS = {"p", "p_offset", "v", "q", "omega", "h"}
 SIM_KEYS = {"duration_s"}
 MAX_DURATION_S = 1.0e6
@@ -85,6 +92,8 @@ class RunConfig:
     """Link-loss and Assumption 2 failsafes of the pair (``[failsafe]``)."""
     noise: NoiseParams = field(default_factory=NoiseParams)
     """What the vehicle's measurement adds to the state it sends (``[noise]``; off)."""
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    """The external wrench on the vehicle (``[disturbance]``; off)."""
 
     @property
     def substeps(self) -> int:
@@ -141,6 +150,7 @@ class RunConfig:
             "sim": {"duration_s": self.duration_s},
             "failsafe": self.failsafe.to_dict(),
             **({} if self.noise.is_off else {"noise": self.noise.to_dict()}),
+            **({} if self.disturbance.is_off else {"disturbance": self.disturbance.to_dict()}),
         }
 
     def to_toml(self) -> str:
@@ -230,6 +240,7 @@ def build(
     tuning: str | None = None,
     controller: str | None = None,
     noise: Mapping[str, Any] | None = None,
+    disturbance: Mapping[str, Any] | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides."""
     check_keys(config, TOP_LEVEL, "config")
@@ -304,9 +315,13 @@ def build(
     failsafe = FailsafeParams.from_dict(_table(config, "failsafe"))
     failsafe.check_margin(tracker.gravity_m_s2 - tracker.K - reference.max_abs_accel_z_m_s2())
     noise_params = NoiseParams.from_dict({**_table(config, "noise"), **(noise or {})})
-    return RunConfig(
-        name, tracker, vehicle, reference, initial, float(duration), failsafe, noise_params
+    disturbance_params = DisturbanceParams.from_dict(
+        {**_table(config, "disturbance"), **(disturbance or {})}
     )
+    return RunConfig(
+        name, tracker, vehicle, reference, initial, float(duration), failsafe, noise_params,
+        disturbance_params,
+    )  # fmt: skip
 
 
 def load(

@@ -76,11 +76,12 @@ def warm_up(config: RunConfig) -> None:
     result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=True)
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
-    )
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v),
+        v.physics_dt_s, config.disturbance.vector(),
+    )  # fmt: skip
     ic = config.initial
     x0 = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
-    advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1)
+    advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1, 0)
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
     controller_step(
@@ -134,6 +135,7 @@ def simulate(
     step_log = RecordLog(writer, "sim") if isinstance(writer, TelemetryWriter) else None
     rule = RULES.index(tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
+    disturbance = config.disturbance.vector()
     next_view_us = 0
 
     for k in range(config.n_steps + 1):
@@ -153,8 +155,9 @@ def simulate(
         # the actuators over the next period (none after the last sample: logged, not applied)
         n = substeps if k < config.n_steps else 0
         x_next, rotors, thrust, torque, flags = actuate(
-            x, rotors, applied.thrust_n, applied.torque_b_nm, model, act, dt_phys, n
-        )
+            x, rotors, applied.thrust_n, applied.torque_b_nm, model, act, dt_phys, n,
+            k * substeps, disturbance,
+        )  # fmt: skip
         saturated = flags != 0
         result.saturated_steps += saturated
         if writer is not None and act.quadx and n:
@@ -214,6 +217,7 @@ def _simulate_flat(
     step_log = RecordLog(writer, "sim") if writer is not None else None
     rule = RULES.index(config.tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
+    disturbance = config.disturbance.vector()
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
     result = SimResult()
     record: tuple[float, ...] = ()
@@ -236,7 +240,9 @@ def _simulate_flat(
         if quantize_wire:
             T, M = wire.command_roundtrip_kernel(T, M, thrust_scale, torque_scale)
         n = substeps if k < config.n_steps else 0
-        x, rotors, thrust, torque, flags = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        x, rotors, thrust, torque, flags = actuate(
+            x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance
+        )
         result.saturated_steps += flags != 0
         if writer is not None and act.quadx and n:
             writer.write(

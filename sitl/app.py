@@ -186,7 +186,11 @@ class Vehicle:
         self.period_us = config.control_period_us
         self.substeps = config.substeps
         self.dt_phys = config.vehicle.physics_dt_s
-        self._step_constants = step_constants(self.model, self.scale, self.actuators, self.dt_phys)
+        self._disturbance = config.disturbance.vector()
+        """``[disturbance]`` (:mod:`sitl.model.disturbance`): the wrench on the vehicle."""
+        self._step_constants = step_constants(
+            self.model, self.scale, self.actuators, self.dt_phys, self._disturbance
+        )
         self.k = 0  # control periods elapsed
         self.report = VehicleReport()
         self.writer: OffloadedWriter | None = None
@@ -411,11 +415,12 @@ class Vehicle:
         self.report.timesync_answers += 1
 
     # -- physics and log -------------------------------------------------------------------
-    def apply(self, command: Command, n_phys_steps: int) -> None:
+    def apply(self, command: Command, n_phys_steps: int, step0: int) -> None:
+        """``n_phys_steps`` physics steps with ``command``, from physics step ``step0``."""
         start = time.perf_counter()
         self.x, self.rotors, _, _, flags = actuate(
             self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
-            self.actuators, self.dt_phys, n_phys_steps,
+            self.actuators, self.dt_phys, n_phys_steps, step0, self._disturbance,
         )  # fmt: skip
         self._applied = (command, self._applied[1] | flags)  # flags of the period so far
         self.report.time_physics_s += time.perf_counter() - start
@@ -449,8 +454,9 @@ class Vehicle:
         """
         start = time.perf_counter()
         self.x, self.rotors, floats, flags = advance(
-            self.x, self.rotors, controls, self._step_constants, self.substeps
-        )
+            self.x, self.rotors, controls, self._step_constants, self.substeps,
+            self.k * self.substeps,
+        )  # fmt: skip
         self.k += 1
         if self._noise_on:  # the wire floats of the measured state, not the true one
             floats = odometry.state_to_wire_floats(*measured(*unpack(self.x), self.k, self._noise))
@@ -682,7 +688,7 @@ class Vehicle:
                 self.report.overruns += 1
             if self.failsafe_since is not None and j % self.substeps == 0:
                 command = self.failsafe_command()  # once per control period, like a controller
-            self.apply(command, 1)
+            self.apply(command, 1, j)
             j += 1
             if j % self.substeps == 0:
                 self.k = j // self.substeps

@@ -30,8 +30,8 @@ from typing import NamedTuple
 from base import vec3
 from base._jit import kernel
 from base.vec3 import Vec3
+from sitl.model.disturbance import NO_DISTURBANCE, DisturbanceVector, propagate_disturbed
 from sitl.model.dynamics import State
-from sitl.model.integrate import propagate
 from sitl.model.params import VehicleModel, VehicleParams
 from sitl.model.rotors import QuadX, Rotors, lag, mix, wrench
 
@@ -186,9 +186,15 @@ def actuate(
     act: ActuatorModel,
     dt_s: float,
     n_steps: int,
+    step0: int = 0,
+    disturbance: DisturbanceVector = NO_DISTURBANCE,
 ) -> tuple[State, Rotors, float, Vec3, int]:
     """``n_steps`` physics steps of eq. (2) under the command ``(T, M)`` held over them:
     ``(x, rotors, thrust_applied, torque_applied, flags)``.
+
+    ``disturbance`` (:mod:`sitl.model.disturbance`, off when not given) adds its wrench of
+    physics steps ``step0 .. step0 + n_steps - 1`` (``step0``: the physics steps flown before
+    this call since ``t = 0``); off, the integration is the undisturbed one, bit for bit.
 
     Ideal actuators: :func:`apply_limits`, then :func:`sitl.integrate.propagate` with the
     result (bit for bit the two calls); ``rotors`` passes through. Quad-X: the mixer
@@ -206,14 +212,15 @@ def actuate(
         thrust, torque, _ = apply_limits(thrust_n, torque_b_nm, lim.max_thrust_n, lim.max_torque_nm)
         if thrust != thrust_n or torque != torque_b_nm:
             flags |= FLAG_LIMITED
-        return propagate(x, thrust, torque, model, dt_s, n_steps), rotors, thrust, torque, flags
+        x = propagate_disturbed(x, thrust, torque, model, dt_s, n_steps, step0, disturbance)
+        return x, rotors, thrust, torque, flags
     qx = act.rotors
     f_cmd, mixer_flags = mix_with_flags(thrust_n, torque_b_nm, qx)
     flags |= mixer_flags
-    for _ in range(n_steps):
+    for i in range(n_steps):
         rotors, mean = lag(rotors, f_cmd, qx.motor_time_constant_s, dt_s)
         T, M = wrench(mean, qx)
-        x = propagate(x, T, M, model, dt_s, 1)
+        x = propagate_disturbed(x, T, M, model, dt_s, 1, step0 + i, disturbance)
     T_cmd, M_cmd = wrench(f_cmd, qx)
     return x, rotors, T_cmd, M_cmd, flags
 

@@ -138,3 +138,22 @@ def derivative(x: State, thrust_n: float, torque_b_nm: Vec3, model: VehicleModel
         quat.derivative(q_wb, omega_b),  # (2c)
         angular_acceleration_b(omega_b, torque_b_nm, model),  # (2d)
     )
+
+
+@kernel
+def derivative_wrench(
+    x: State, thrust_n: float, torque_b_nm: Vec3, f_w: Vec3, tau_b: Vec3, model: VehicleModel
+) -> State:
+    """:func:`derivative` with an external wrench: a force ``f_w`` (world frame, N) and a
+    torque ``tau_b`` (body axes, N m) on the body, :mod:`sitl.model.disturbance`.
+
+    Eq. (2b) gains ``f_w / m`` and eq. (2d) ``J^-1 tau_b``, added to :func:`derivative`'s
+    ``v'`` and ``ω'`` (so the difference from it is exactly those terms).
+    """
+    p_dot, v_dot, q_dot, omega_dot = unpack(derivative(x, thrust_n, torque_b_nm, model))
+    return pack(
+        p_dot,
+        vec3.add(v_dot, _div(f_w, model.mass_kg)),  # (2b) + f_w / m
+        q_dot,
+        vec3.add(omega_dot, vec3.matvec(model.J_inv, tau_b)),  # (2d) + J^-1 tau_b
+    )

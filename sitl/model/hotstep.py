@@ -25,6 +25,7 @@ from base.vec3 import Vec3
 from link.actuator_controls import ActuatorScale, command_of_controls
 from link.odometry import state_to_wire_floats
 from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate
+from sitl.model.disturbance import NO_DISTURBANCE, DisturbanceVector
 from sitl.model.dynamics import State, unpack
 from sitl.model.params import VehicleModel
 from sitl.model.rotors import QuadX, Rotors
@@ -34,14 +35,19 @@ WireFloats = tuple[
 ]
 """The 13 ODOMETRY floats in float64, NED/FRD (:class:`flightctl.wire.OdometryFloats` order)."""
 
-N_CONSTANTS = 34
+N_CONSTANTS = 44
 """Length of :func:`step_constants`: m, J (9, rows), J^-1 (9), g, the thrust scale, the
 three torque scales, the thrust limit, the three torque limits, the physics step, then the
-actuators: quad-X (0/1), arm, rotor thrust limit, yaw coefficient, motor time constant."""
+actuators: quad-X (0/1), arm, rotor thrust limit, yaw coefficient, motor time constant; then
+the disturbance's 10 numbers (:data:`sitl.model.disturbance.DisturbanceVector`)."""
 
 
 def step_constants(
-    model: VehicleModel, scale: ActuatorScale, act: ActuatorModel, dt_s: float
+    model: VehicleModel,
+    scale: ActuatorScale,
+    act: ActuatorModel,
+    dt_s: float,
+    disturbance: DisturbanceVector = NO_DISTURBANCE,
 ) -> np.ndarray:
     """What :func:`advance` holds constant over a run, as one float64 array.
 
@@ -56,6 +62,7 @@ def step_constants(
         scale.thrust_scale_n, *scale.torque_scale_nm,
         limits.max_thrust_n, *limits.max_torque_nm, dt_s,
         float(act.quadx), r.arm_m, r.max_rotor_thrust_n, r.yaw_coeff_m, r.motor_time_constant_s,
+        *disturbance,
     )  # fmt: skip
     out = np.array(values, dtype=np.float64)
     assert out.shape == (N_CONSTANTS,)
@@ -74,12 +81,14 @@ def advance(
     controls: tuple[float, float, float, float],
     constants: np.ndarray,
     n_steps: int,
+    step0: int = 0,
 ) -> tuple[State, Rotors, WireFloats, int]:
     """HIL_ACTUATOR_CONTROLS ``controls[0..3]`` (checked, as sent) decoded to thrust [N] and
     body torque [N m], through the actuators (:func:`sitl.actuators.actuate`: the limits, or
     the quad-X mixer and motors), held for ``n_steps`` RK4 steps of eq. (2): the new state,
     the rotors' thrusts, its wire floats and the actuators' flags. ``constants``:
-    :func:`step_constants`.
+    :func:`step_constants`; ``step0``: the physics steps flown since ``t = 0`` (the
+    disturbance's clock, :mod:`sitl.model.disturbance`).
 
     Equal, bit for bit, to ``command_from_actuator_fields``, ``actuate`` and
     ``state_to_wire_floats(*unpack(x))`` called one by one.
@@ -91,6 +100,9 @@ def advance(
         ActuatorLimits(c[24], _row(c, 25)), c[29] != 0.0, QuadX(c[30], c[31], c[32], c[33])
     )
     thrust_n, torque_b_nm = command_of_controls(controls, c[20], _row(c, 21))
-    x, rotors, _, _, flags = actuate(x, rotors, thrust_n, torque_b_nm, model, act, c[28], n_steps)
+    d = (c[34], c[35], c[36], c[37], c[38], c[39], c[40], c[41], c[42], c[43])
+    x, rotors, _, _, flags = actuate(
+        x, rotors, thrust_n, torque_b_nm, model, act, c[28], n_steps, step0, d
+    )
     p_w, v_w, q_wb, omega_b = unpack(x)
     return x, rotors, state_to_wire_floats(p_w, v_w, q_wb, omega_b), flags

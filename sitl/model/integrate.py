@@ -42,7 +42,7 @@ from __future__ import annotations
 from base import quat
 from base._jit import kernel
 from base.vec3 import Vec3
-from sitl.model.dynamics import State, derivative, pack, unpack
+from sitl.model.dynamics import State, derivative, derivative_wrench, pack, unpack
 from sitl.model.params import VehicleModel
 
 
@@ -124,6 +124,27 @@ def rk4_step(
     k2 = derivative(_axpy(h, k1, x), thrust_n, torque_b_nm, model)
     k3 = derivative(_axpy(h, k2, x), thrust_n, torque_b_nm, model)
     k4 = derivative(_axpy(dt_s, k3, x), thrust_n, torque_b_nm, model)
+    return normalize_attitude(_axpy(dt_s / 6.0, _rk4_slope(k1, k2, k3, k4), x))
+
+
+@kernel
+def rk4_step_wrench(
+    x: State,
+    thrust_n: float,
+    torque_b_nm: Vec3,
+    f_w: Vec3,
+    tau_b: Vec3,
+    model: VehicleModel,
+    dt_s: float,
+) -> State:
+    """:func:`rk4_step` with an external force ``f_w`` (world frame, N) and torque ``tau_b``
+    (body axes, N m) held over the step too (:func:`sitl.model.dynamics.derivative_wrench`;
+    :mod:`sitl.model.disturbance` makes them)."""
+    h = 0.5 * dt_s
+    k1 = derivative_wrench(x, thrust_n, torque_b_nm, f_w, tau_b, model)
+    k2 = derivative_wrench(_axpy(h, k1, x), thrust_n, torque_b_nm, f_w, tau_b, model)
+    k3 = derivative_wrench(_axpy(h, k2, x), thrust_n, torque_b_nm, f_w, tau_b, model)
+    k4 = derivative_wrench(_axpy(dt_s, k3, x), thrust_n, torque_b_nm, f_w, tau_b, model)
     return normalize_attitude(_axpy(dt_s / 6.0, _rk4_slope(k1, k2, k3, k4), x))
 
 

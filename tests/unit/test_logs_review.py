@@ -501,3 +501,10 @@ def test_the_summary_names_what_sets_a_run_apart_from_the_papers() -> None:
         "quad-X vehicle, 30 ms motors",
         "noise rate 0.02 rad/s (seed 7)",
     ]
+    pushed = build(
+        {"disturbance": {"force_w_n": [0.0, 0.5, 0.0], "gust_force_n": 0.3,
+                         "gust_torque_nm": 0.005, "seed": 3}}
+    ).to_dict()  # fmt: skip
+    assert _unusual_setup(
+        pushed["tracker"], pushed["vehicle"], pushed.get("noise"), pushed.get("disturbance")
+    ) == ["disturbance force [0, 0.5, 0] N (world), gust 0.3 N, 0.005 N m over 2 s (seed 3)"]
