@@ -94,7 +94,14 @@ def test_review_of_a_missing_file_is_one_clear_line(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     "args",
-    [("sim", "--duration", "abc"), ("flyy",), ("fly", "--base-port", "x"), ()],
+    [
+        ("sim", "--duration", "abc"),
+        ("flyy",),
+        ("fly", "--base-port", "x"),
+        (),
+        ("sim", "--disturbance", "force=1,2"),
+        ("fly", "--disturbance", "period=0"),
+    ],
 )
 def test_bad_arguments_are_one_clear_line(tmp_path: Path, args: tuple[str, ...]) -> None:
     proc = hytrack(*args, cwd=tmp_path)

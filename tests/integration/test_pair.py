@@ -430,3 +430,26 @@ def test_a_noisy_pair_logs_both_states_and_flies_the_noisy_simulation(tmp_path) 
     result = simulate(config, quantize_wire=True)
     assert result.final_state is not None
     assert tuple(truth["p_w_m"]) == result.final_state.p_w  # bit for bit
+
+
+def test_a_disturbed_pair_flies_the_disturbed_simulation(tmp_path) -> None:
+    """``--disturbance``: the vehicle process applies the seeded wrench (constant and gusts,
+    with noise on top); the lockstep pair is the wire-quantized simulation of the same
+    disturbance, bit for bit, and the resolved config records it."""
+    proc = run_hytrack(
+        "fly", "--disturbance", "force=0.3,-0.2,0,torque=0,0,0.005,gust_force=0.3,"
+        "gust_torque=0.004,period=1.5,seed=5", "--noise", "rate=0.01,seed=2", "--duration", "3",
+        "--base-port", str(free_base_port()), "--gcs-out-port", str(free_base_port()),
+        "--run-dir", str(tmp_path / "run"), "--json", "--quiet", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    config = load(tmp_path / "run" / "config.toml")
+    assert config.disturbance.force_w_n == (0.3, -0.2, 0.0) and config.disturbance.seed == 5
+    log = read_log(tmp_path / "run" / "run.mcap")
+    truth = log.topics["/sitl/ground_truth"].messages[-1]
+    result = simulate(config, quantize_wire=True)
+    assert result.final_state is not None
+    assert tuple(truth["p_w_m"]) == result.final_state.p_w  # bit for bit
+    assert tuple(truth["omega_b_rad_s"]) == result.final_state.omega_b
+    calm = simulate(load(None, duration_s=3.0, noise={"rate_rad_s": 0.01, "seed": 2}))
+    assert calm.final_state is not None and calm.final_state.p_w != result.final_state.p_w

@@ -5,11 +5,14 @@ from __future__ import annotations
 import math
 import random
 
+import pytest
+
 from base.loop import Command
 from link import actuator_controls, bounds, odometry
 from link.codec import Codec
 from runtime.config import build, load
 from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
+from sitl.model.disturbance import DisturbanceParams
 from sitl.model.dynamics import pack, unpack
 from sitl.model.hotstep import advance, step_constants
 from sitl.model.integrate import propagate
@@ -80,6 +83,30 @@ def test_advance_with_a_quadx_is_decode_actuate_and_wire_floats() -> None:
         assert (got_x, got_rotors, flags) == (want[0], want[1], want[4])
         assert got_f == odometry.state_to_wire_floats(*unpack(want[0]))
         rotors = got_rotors
+
+
+@pytest.mark.parametrize("preset", [None, "iris"])
+def test_advance_flies_the_disturbance_as_actuate_does(preset: str | None) -> None:
+    """The disturbance rides in the step constants; ``step0`` is the physics step index."""
+    rng = random.Random(11)
+    vehicle = build({} if preset is None else {"vehicle": {"preset": preset}}).vehicle
+    model, act = vehicle.model(), ActuatorModel.from_params(vehicle)
+    d = DisturbanceParams((0.3, 0.0, -0.1), (0.0, 0.01, 0.0), 0.2, 0.003, 1.0, 4).vector()
+    scale = actuator_controls.ActuatorScale(30.0, (2.6, 2.6, 0.24))
+    constants = step_constants(model, scale, act, 0.001, d)
+    x, rotors = (
+        pack((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.1, 0.0, 0.0)),
+        (hover_rotors(vehicle)),
+    )
+    for k in range(30):
+        controls = (rng.uniform(0.3, 0.7), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0)
+        thrust, torque = actuator_controls.command_of_controls(controls, 30.0, (2.6, 2.6, 0.24))
+        want = actuate(x, rotors, thrust, torque, model, act, 0.001, 4, 4 * k, d)
+        got_x, got_rotors, got_f, flags = advance(x, rotors, controls, constants, 4, 4 * k)
+        assert (got_x, got_rotors, flags) == (want[0], want[1], want[4])
+        assert got_f == odometry.state_to_wire_floats(*unpack(want[0]))
+        assert got_x != actuate(x, rotors, thrust, torque, model, act, 0.001, 4)[0]
+        x, rotors = got_x, got_rotors
 
 
 def test_the_flat_state_is_the_logged_state_record() -> None:
