@@ -56,6 +56,7 @@ CONTROLLER_TIMING = "/ctl/timing"
 LINK_EVENT = "/link"
 TRANSFORM = "/tf"
 ROTORS = "/sitl/rotors"
+DISTURBANCE = "/sitl/disturbance"
 BODY_FRAME_ID = "base_link"
 
 #: Name of the single MCAP metadata record of a run.
@@ -264,6 +265,17 @@ ROTORS_SCHEMA = _hytrack_schema(
     },
 )
 
+DISTURBANCE_SCHEMA = _hytrack_schema(
+    "hytrack.Disturbance",
+    "The external wrench on the vehicle ([disturbance], sitl.model.disturbance) held over the "
+    "physics step that begins at t_s.",
+    {
+        "t_s": _T_S,
+        "force_w_n": _vec3("Force on the body, world frame (ENU, z up) [N]."),
+        "torque_b_nm": _vec3("Torque on the body, body frame (FLU) [N m]."),
+    },
+)
+
 CONTROLLER_TIMING_SCHEMA = _hytrack_schema(
     "hytrack.ControllerTiming",
     "Real-time mode, controller side: one tick of the control loop.",
@@ -458,6 +470,7 @@ TOPICS: dict[str, TopicSpec] = {
         _spec(LINK_EVENT, LINK_EVENT_SCHEMA),
         _spec(TRANSFORM, FRAME_TRANSFORM_SCHEMA),
         _spec(ROTORS, ROTORS_SCHEMA),
+        _spec(DISTURBANCE, DISTURBANCE_SCHEMA),
     )
 }
 

@@ -38,6 +38,7 @@ from runtime.logsink import RULES, STEP, pack_step
 from runtime.runlog import RecordLog
 from runtime.steplog import StepWriter, log_step
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
+from sitl.model.disturbance import disturbance_message
 from sitl.model.dynamics import pack, unpack
 from sitl.model.noise import measured
 
@@ -136,6 +137,7 @@ def simulate(
     rule = RULES.index(tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
     disturbance = config.disturbance.vector()
+    log_disturbance = not config.disturbance.is_off
     next_view_us = 0
 
     for k in range(config.n_steps + 1):
@@ -160,6 +162,9 @@ def simulate(
         )  # fmt: skip
         saturated = flags != 0
         result.saturated_steps += saturated
+        if log_disturbance and writer is not None:
+            message = disturbance_message(t_s, k * substeps, dt_phys, disturbance)
+            writer.write(schemas.DISTURBANCE, t_us * 1000, message)
         if writer is not None and act.quadx and n:
             message = rotors_message(
                 t_s, rotors, applied.thrust_n, applied.torque_b_nm, flags, act.rotors
@@ -218,6 +223,7 @@ def _simulate_flat(
     rule = RULES.index(config.tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
     disturbance = config.disturbance.vector()
+    log_disturbance = not config.disturbance.is_off
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
     result = SimResult()
     record: tuple[float, ...] = ()
@@ -244,6 +250,9 @@ def _simulate_flat(
             x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance
         )
         result.saturated_steps += flags != 0
+        if log_disturbance and writer is not None:
+            message = disturbance_message(t_s, k * substeps, dt_phys, disturbance)
+            writer.write(schemas.DISTURBANCE, t_us * 1000, message)
         if writer is not None and act.quadx and n:
             writer.write(
                 schemas.ROTORS, t_us * 1000, rotors_message(t_s, rotors, T, M, flags, act.rotors)

@@ -79,6 +79,7 @@ from runtime.process import (
 )
 from runtime.shell import process_log, serve
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
+from sitl.model.disturbance import disturbance_message
 from sitl.model.dynamics import pack, unpack
 from sitl.model.hotstep import advance, step_constants
 from sitl.model.noise import measured
@@ -188,6 +189,7 @@ class Vehicle:
         self.dt_phys = config.vehicle.physics_dt_s
         self._disturbance = config.disturbance.vector()
         """``[disturbance]`` (:mod:`sitl.model.disturbance`): the wrench on the vehicle."""
+        self._disturbance_on = not config.disturbance.is_off
         self._step_constants = step_constants(
             self.model, self.scale, self.actuators, self.dt_phys, self._disturbance
         )
@@ -440,7 +442,16 @@ class Vehicle:
             return
         start = time.perf_counter()
         self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+        self.log_disturbance(t_us)
         self.report.time_logging_s += time.perf_counter() - start
+
+    def log_disturbance(self, t_us: int) -> None:
+        """``/sitl/disturbance`` at ``t_us`` (a control period's start), when there is one."""
+        if self.writer is None or not self._disturbance_on:
+            return
+        step = t_us // self.period_us * self.substeps
+        message = disturbance_message(t_us / 1e6, step, self.dt_phys, self._disturbance)
+        self.writer.write(schemas.DISTURBANCE, t_us * 1000, message)
 
     def lockstep_step(self, controls: Controls) -> float | None:
         """Advance one control period with the command whose HIL_ACTUATOR_CONTROLS
@@ -476,6 +487,7 @@ class Vehicle:
         report.time_wire_s += views_done - physics_done
         if self.writer is not None:
             self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+            self.log_disturbance(t_us)
             if self.actuators.quadx:
                 thrust, torque = actuator_controls.command_of_controls(
                     controls, self.scale.thrust_scale_n, self.scale.torque_scale_nm

@@ -143,6 +143,13 @@ def propagate_disturbed(
     return x
 
 
+def disturbance_message(t_s: float, step: int, dt_s: float, d: DisturbanceVector) -> dict[str, Any]:
+    """The ``/sitl/disturbance`` message at ``t_s``: the wrench of physics step ``step`` (the
+    one that begins at ``t_s``)."""
+    f_w, tau_b = wrench(step, dt_s, d)
+    return {"t_s": t_s, "force_w_n": list(f_w), "torque_b_nm": list(tau_b)}
+
+
 @dataclass(frozen=True, slots=True)
 class DisturbanceParams:
     """``[disturbance]``: the external wrench on the vehicle (module notes); all zero: off."""

@@ -451,5 +451,9 @@ def test_a_disturbed_pair_flies_the_disturbed_simulation(tmp_path) -> None:
     assert result.final_state is not None
     assert tuple(truth["p_w_m"]) == result.final_state.p_w  # bit for bit
     assert tuple(truth["omega_b_rad_s"]) == result.final_state.omega_b
+    pushed = log.topics["/sitl/disturbance"].messages  # the wrench at each state's time
+    assert len(pushed) == config.n_steps + 1
+    assert pushed[0]["force_w_n"] != [0.3, -0.2, 0.0]  # the gust is on top of the constant
+    assert abs(np.mean([m["force_w_n"][0] for m in pushed]) - 0.3) < 0.2
     calm = simulate(load(None, duration_s=3.0, noise={"rate_rad_s": 0.01, "seed": 2}))
     assert calm.final_state is not None and calm.final_state.p_w != result.final_state.p_w

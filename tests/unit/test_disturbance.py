@@ -194,6 +194,39 @@ def test_the_batch_and_both_simulation_paths_fly_the_disturbance_bit_for_bit(pre
         assert tuple(batch.final_state[0]) == (*s.p_w, *s.v_w, *s.q_wb, *s.omega_b)
 
 
+def test_the_simulation_logs_the_wrench_it_applies(tmp_path) -> None:
+    """``/sitl/disturbance`` at each sample: the wrench of the physics step that begins there,
+    the same from both paths (and no message without a disturbance)."""
+    from logs.reader import read_log
+    from logs.writer import TelemetryWriter
+
+    config = build({"disturbance": GUSTY}, duration_s=0.2)
+    d, dt = config.disturbance.vector(), config.vehicle.physics_dt_s
+    seen: list[dict] = []
+
+    class Tap:
+        def write(self, topic: str, t_ns: int, msg: dict) -> None:
+            if topic == "/sitl/disturbance":
+                seen.append(msg)
+
+        def write_log(self, *args: object, **kwargs: object) -> None:
+            pass
+
+    simulate(config, writer=Tap(), on_step=lambda *_: None)  # type: ignore[arg-type]
+    assert len(seen) == config.n_steps + 1 == 51
+    for k, msg in enumerate(seen):
+        f_w, tau_b = wrench(k * config.substeps, dt, d)
+        assert msg == {"t_s": k / 250.0, "force_w_n": list(f_w), "torque_b_nm": list(tau_b)}
+    for table, count in (({"disturbance": GUSTY}, 51), ({}, 0)):
+        path = tmp_path / f"{count}.mcap"
+        with TelemetryWriter(path, metadata={}, config_toml=None, validate=True) as w:
+            simulate(build(table, duration_s=0.2), writer=w)
+        topic = read_log(path).topics.get("/sitl/disturbance")
+        assert (0 if topic is None else len(topic.messages)) == count
+        if count:
+            assert topic is not None and topic.messages == seen
+
+
 AT_REST = {"scenario": "hover", "initial": {"p_offset": [0.0, 0.0, 0.0], "q": [1.0, 0.0, 0.0, 0.0],
                                             "omega": [0.0, 0.0, 0.0]}}  # fmt: skip
 

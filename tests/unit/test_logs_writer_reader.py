@@ -114,6 +114,11 @@ def sample_messages(t_ns: int) -> dict[str, dict[str, Any]]:
             "thrust_moved": False,
             "roll_pitch_reduced": True,
         },
+        schemas.DISTURBANCE: {
+            "t_s": t,
+            "force_w_n": [0.3, -0.2, 1e-300],
+            "torque_b_nm": [0.0, 0.0049999999999999992, -1.0 / 3.0],
+        },
         schemas.CONTROLLER_TIMING: {
             "t_s": t,
             "jitter_s": -1.25e-5,
@@ -166,6 +171,7 @@ def test_every_topic_has_a_well_formed_schema() -> None:
         "/link",
         "/tf",
         "/sitl/rotors",
+        "/sitl/disturbance",
     ]
     for topic, spec in schemas.TOPICS.items():
         assert spec.topic == topic
