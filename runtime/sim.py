@@ -137,7 +137,7 @@ def simulate(
     rule = RULES.index(tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
     disturbance = config.disturbance.vector()
-    log_disturbance = not config.disturbance.is_off
+    disturbed = not config.disturbance.is_off
     next_view_us = 0
 
     for k in range(config.n_steps + 1):
@@ -156,13 +156,15 @@ def simulate(
         applied = wire.command_roundtrip(command, scale) if quantize_wire else command
         # the actuators over the next period (none after the last sample: logged, not applied)
         n = substeps if k < config.n_steps else 0
-        x_next, rotors, thrust, torque, flags = actuate(
-            x, rotors, applied.thrust_n, applied.torque_b_nm, model, act, dt_phys, n,
-            k * substeps, disturbance,
-        )  # fmt: skip
+        T, M = applied.thrust_n, applied.torque_b_nm
+        if disturbed:  # (off, the call without it: unboxing it costs a microsecond)
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance)
+        else:
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        x_next, rotors, thrust, torque, flags = actuated
         saturated = flags != 0
         result.saturated_steps += saturated
-        if log_disturbance and writer is not None:
+        if disturbed and writer is not None:
             message = disturbance_message(t_s, k * substeps, dt_phys, disturbance)
             writer.write(schemas.DISTURBANCE, t_us * 1000, message)
         if writer is not None and act.quadx and n:
@@ -223,7 +225,7 @@ def _simulate_flat(
     rule = RULES.index(config.tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
     disturbance = config.disturbance.vector()
-    log_disturbance = not config.disturbance.is_off
+    disturbed = not config.disturbance.is_off
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
     result = SimResult()
     record: tuple[float, ...] = ()
@@ -246,11 +248,13 @@ def _simulate_flat(
         if quantize_wire:
             T, M = wire.command_roundtrip_kernel(T, M, thrust_scale, torque_scale)
         n = substeps if k < config.n_steps else 0
-        x, rotors, thrust, torque, flags = actuate(
-            x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance
-        )
+        if disturbed:  # (off, the call without it: unboxing it costs a microsecond)
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance)
+        else:
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        x, rotors, thrust, torque, flags = actuated
         result.saturated_steps += flags != 0
-        if log_disturbance and writer is not None:
+        if disturbed and writer is not None:
             message = disturbance_message(t_s, k * substeps, dt_phys, disturbance)
             writer.write(schemas.DISTURBANCE, t_us * 1000, message)
         if writer is not None and act.quadx and n:

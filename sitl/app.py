@@ -420,10 +420,12 @@ class Vehicle:
     def apply(self, command: Command, n_phys_steps: int, step0: int) -> None:
         """``n_phys_steps`` physics steps with ``command``, from physics step ``step0``."""
         start = time.perf_counter()
-        self.x, self.rotors, _, _, flags = actuate(
-            self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
-            self.actuators, self.dt_phys, n_phys_steps, step0, self._disturbance,
-        )  # fmt: skip
+        args = (self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
+                self.actuators, self.dt_phys, n_phys_steps)  # fmt: skip
+        if self._disturbance_on:  # (off, the call without it: a microsecond less)
+            self.x, self.rotors, _, _, flags = actuate(*args, step0, self._disturbance)
+        else:
+            self.x, self.rotors, _, _, flags = actuate(*args)
         self._applied = (command, self._applied[1] | flags)  # flags of the period so far
         self.report.time_physics_s += time.perf_counter() - start
 

@@ -8,6 +8,8 @@
   renormalization.
 * :mod:`sitl.model.rotors`, :mod:`sitl.model.actuators`: ideal actuators with their limits, or a
   quad-X rotor set behind its mixer and motors.
+* :mod:`sitl.model.noise`, :mod:`sitl.model.disturbance`: seeded measurement noise on the state
+  sent, and an external wrench (constant and gusting) on the body, both off by default.
 * :mod:`sitl.model.hotstep`: the vehicle process's step as one compiled call.
 
 Frames are the paper's: world z-up, thrust along body ``+z``; NED/FRD conversion happens at the

@@ -32,9 +32,11 @@ by the very calls it was before (bit for bit).
 Notes
 -----
 The tracker of the paper has no integral action: a constant force leaves a steady position
-error (about ``f / (m kp)`` for a small one, ``kp`` of Appendix A), a constant torque a
-steady attitude error. The paper makes no claim about disturbances; this model is for
-robustness studies.
+error along it, proportional to it while small (measured in hover on the 1.5 kg vehicle:
+2.4 cm for 0.36 N, about a tenth of the ``|f| / (m kp)`` the double integrator of Appendix A
+alone would keep, and 3 mm of height; ``tests/unit/test_disturbance.py``); a constant torque
+likewise leaves a steady attitude error. The paper makes no claim about disturbances; this
+model is for robustness studies.
 """
 
 from __future__ import annotations
