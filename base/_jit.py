@@ -15,7 +15,11 @@ without any Python in between. Tuples are values (no heap allocation), so the co
 the paper's vector algebra and stays fast. Every kernel is also plain Python: ``kernel.py_func``
 runs the identical source uncompiled (the benchmark shows both).
 
-``fastmath`` stays off: results must be reproducible and IEEE-exact.
+``fastmath`` stays off: results must be reproducible and IEEE-exact. Division follows
+numpy's error model (``x / 0`` is ``inf`` or ``nan``, as IEEE has it) rather than Python's
+(which raises ``ZeroDivisionError``, and so puts a test and a branch before every division):
+the same bits wherever the divisor is not zero, about a third off the law's cost, and a zero
+divisor ends as a non-finite number that the loop's NaN guards already stop.
 
 The compile cache
 -----------------
@@ -65,5 +69,6 @@ _configure_cache()
 
 
 def kernel(fn: F) -> F:
-    """Compile ``fn`` as a math kernel (nopython mode, cached, no fastmath)."""
-    return numba.njit(cache=True, fastmath=False, nogil=True)(fn)  # type: ignore[return-value]
+    """Compile ``fn`` as a math kernel (nopython mode, cached, no fastmath, IEEE division)."""
+    compiled = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(fn)
+    return compiled  # type: ignore[no-any-return]

@@ -75,6 +75,16 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         " position=M,velocity=M/S,attitude=RAD,rate=RAD/S,seed=N (e.g. attitude=0.01)",
     )
     p.add_argument(
+        "--disturbance",
+        metavar="SPEC",
+        help="an external wrench on the vehicle ([disturbance]; the controller is not told),"
+        " KEY=VALUE items separated by commas, a vector's three numbers too:"
+        " force=FX,FY,FZ (N, world frame, z up), torque=TX,TY,TZ (N m, body axes),"
+        " gust_force=N, gust_torque=NM (standard deviations of the gust per axis),"
+        " period=S (the gust's characteristic period, default 2), seed=N"
+        " (e.g. force=0,0.5,0,gust_force=0.3,seed=3)",
+    )
+    p.add_argument(
         "--controller",
         choices=CONTROLLER_CHOICES,
         help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
@@ -92,6 +102,7 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 def _load(args: argparse.Namespace) -> RunConfig:
     from runtime.config import load
+    from sitl.model.disturbance import parse_disturbance
     from sitl.model.noise import parse_noise
 
     return load(
@@ -105,6 +116,7 @@ def _load(args: argparse.Namespace) -> RunConfig:
         tuning=args.tuning,
         controller=args.controller,
         noise=None if args.noise is None else parse_noise(args.noise),
+        disturbance=None if args.disturbance is None else parse_disturbance(args.disturbance),
     )
 
 
@@ -472,6 +484,7 @@ def sweep_main(args: argparse.Namespace) -> int:
     from hytrack.sweep.command import format_summary, sweep
     from hytrack.sweep.spec import SweepSpec
     from hytrack.sweep.starts import StartDistribution, parse_starts
+    from sitl.model.disturbance import parse_disturbance
     from sitl.model.noise import parse_noise
 
     data: dict[str, Any] = {}
@@ -491,6 +504,7 @@ def sweep_main(args: argparse.Namespace) -> int:
         "vehicle_preset": args.vehicle,
         "tuning": args.tuning,
         "noise": None if args.noise is None else parse_noise(args.noise),
+        "disturbance": None if args.disturbance is None else parse_disturbance(args.disturbance),
     }
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     for c in controllers:
@@ -640,6 +654,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SPEC",
         help="measurement noise of every flight, as for fly (its attitude part is replaced by"
         " each of --noise-levels)",
+    )
+    sw.add_argument(
+        "--disturbance",
+        metavar="SPEC",
+        help="the external wrench of every flight, as for fly (the same gusts in every flight)",
     )
     _add_sweep_arguments(sw)
     sw.set_defaults(func=sweep_main)

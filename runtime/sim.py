@@ -38,6 +38,7 @@ from runtime.logsink import RULES, STEP, pack_step
 from runtime.runlog import RecordLog
 from runtime.steplog import StepWriter, log_step
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
+from sitl.model.disturbance import disturbance_message
 from sitl.model.dynamics import pack, unpack
 from sitl.model.noise import measured
 
@@ -83,11 +84,12 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
 
     v = config.vehicle
     constants = step_constants(
-        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v), v.physics_dt_s
-    )
+        v.model(), wire.ActuatorScale.from_vehicle(v), ActuatorModel.from_params(v),
+        v.physics_dt_s, config.disturbance.vector(),
+    )  # fmt: skip
     ic = config.initial
     x0 = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
-    advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1)
+    advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1, 0)
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
     controller_step(
@@ -141,6 +143,8 @@ def simulate(
     step_log = RecordLog(writer, "sim") if isinstance(writer, TelemetryWriter) else None
     rule = RULES.index(tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
+    disturbance = config.disturbance.vector()
+    disturbed = not config.disturbance.is_off
     next_view_us = 0
 
     for k in range(config.n_steps + 1):
@@ -159,11 +163,17 @@ def simulate(
         applied = wire.command_roundtrip(command, scale) if quantize_wire else command
         # the actuators over the next period (none after the last sample: logged, not applied)
         n = substeps if k < config.n_steps else 0
-        x_next, rotors, thrust, torque, flags = actuate(
-            x, rotors, applied.thrust_n, applied.torque_b_nm, model, act, dt_phys, n
-        )
+        T, M = applied.thrust_n, applied.torque_b_nm
+        if disturbed:  # (off, the call without it: unboxing it costs a microsecond)
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance)
+        else:
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        x_next, rotors, thrust, torque, flags = actuated
         saturated = flags != 0
         result.saturated_steps += saturated
+        if disturbed and writer is not None:
+            message = disturbance_message(t_s, k * substeps, dt_phys, disturbance)
+            writer.write(schemas.DISTURBANCE, t_us * 1000, message)
         if writer is not None and act.quadx and n:
             message = rotors_message(
                 t_s, rotors, applied.thrust_n, applied.torque_b_nm, flags, act.rotors
@@ -223,14 +233,17 @@ def _simulate_flat(
     step_log = RecordLog(writer, "sim") if writer is not None else None
     rule = RULES.index(config.tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
+    disturbance = config.disturbance.vector()
+    disturbed = not config.disturbance.is_off
     c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
     q0_at, h_at = flat.Q0_AT, flat.H_AT
     result = SimResult()
     record: tuple[float, ...] = ()
     n_steps = config.n_steps
     # the step records go to the log a block at a time (RecordLog.write_steps: the same
-    # messages); a quad-X run writes /sitl/rotors before each step's messages: one at a time
-    blocks = step_log is not None and not act.quadx
+    # messages); a quad-X run writes /sitl/rotors, a disturbed one /sitl/disturbance, before
+    # each step's messages: one at a time
+    blocks = step_log is not None and not act.quadx and not disturbed
     times_us: list[int] = []
     records: list[tuple[float, ...]] = []
     for k in range(n_steps + 1):
@@ -252,8 +265,15 @@ def _simulate_flat(
         if quantize_wire:
             T, M = wire.command_roundtrip_kernel(T, M, thrust_scale, torque_scale)
         n = substeps if k < n_steps else 0
-        x, rotors, thrust, torque, flags = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        if disturbed:  # (off, the call without it: unboxing it costs a microsecond)
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n, k * substeps, disturbance)
+        else:
+            actuated = actuate(x, rotors, T, M, model, act, dt_phys, n)
+        x, rotors, thrust, torque, flags = actuated
         result.saturated_steps += flags != 0
+        if disturbed and writer is not None:
+            message = disturbance_message(t_s, k * substeps, dt_phys, disturbance)
+            writer.write(schemas.DISTURBANCE, t_us * 1000, message)
         if writer is not None and act.quadx and n:
             writer.write(
                 schemas.ROTORS, t_us * 1000, rotors_message(t_s, rotors, T, M, flags, act.rotors)

@@ -79,6 +79,7 @@ from runtime.process import (
 )
 from runtime.shell import process_log, serve
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
+from sitl.model.disturbance import disturbance_message
 from sitl.model.dynamics import pack, unpack
 from sitl.model.hotstep import advance, step_constants
 from sitl.model.noise import measured
@@ -186,7 +187,12 @@ class Vehicle:
         self.period_us = config.control_period_us
         self.substeps = config.substeps
         self.dt_phys = config.vehicle.physics_dt_s
-        self._step_constants = step_constants(self.model, self.scale, self.actuators, self.dt_phys)
+        self._disturbance = config.disturbance.vector()
+        """``[disturbance]`` (:mod:`sitl.model.disturbance`): the wrench on the vehicle."""
+        self._disturbance_on = not config.disturbance.is_off
+        self._step_constants = step_constants(
+            self.model, self.scale, self.actuators, self.dt_phys, self._disturbance
+        )
         self.k = 0  # control periods elapsed
         self.report = VehicleReport()
         self.writer: OffloadedWriter | None = None
@@ -411,12 +417,15 @@ class Vehicle:
         self.report.timesync_answers += 1
 
     # -- physics and log -------------------------------------------------------------------
-    def apply(self, command: Command, n_phys_steps: int) -> None:
+    def apply(self, command: Command, n_phys_steps: int, step0: int) -> None:
+        """``n_phys_steps`` physics steps with ``command``, from physics step ``step0``."""
         start = time.perf_counter()
-        self.x, self.rotors, _, _, flags = actuate(
-            self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
-            self.actuators, self.dt_phys, n_phys_steps,
-        )  # fmt: skip
+        args = (self.x, self.rotors, command.thrust_n, command.torque_b_nm, self.model,
+                self.actuators, self.dt_phys, n_phys_steps)  # fmt: skip
+        if self._disturbance_on:  # (off, the call without it: a microsecond less)
+            self.x, self.rotors, _, _, flags = actuate(*args, step0, self._disturbance)
+        else:
+            self.x, self.rotors, _, _, flags = actuate(*args)
         self._applied = (command, self._applied[1] | flags)  # flags of the period so far
         self.report.time_physics_s += time.perf_counter() - start
 
@@ -435,7 +444,16 @@ class Vehicle:
             return
         start = time.perf_counter()
         self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+        self.log_disturbance(t_us)
         self.report.time_logging_s += time.perf_counter() - start
+
+    def log_disturbance(self, t_us: int) -> None:
+        """``/sitl/disturbance`` at ``t_us`` (a control period's start), when there is one."""
+        if self.writer is None or not self._disturbance_on:
+            return
+        step = t_us // self.period_us * self.substeps
+        message = disturbance_message(t_us / 1e6, step, self.dt_phys, self._disturbance)
+        self.writer.write(schemas.DISTURBANCE, t_us * 1000, message)
 
     def lockstep_step(self, controls: Controls) -> float | None:
         """Advance one control period with the command whose HIL_ACTUATOR_CONTROLS
@@ -449,8 +467,9 @@ class Vehicle:
         """
         start = time.perf_counter()
         self.x, self.rotors, floats, flags = advance(
-            self.x, self.rotors, controls, self._step_constants, self.substeps
-        )
+            self.x, self.rotors, controls, self._step_constants, self.substeps,
+            self.k * self.substeps,
+        )  # fmt: skip
         self.k += 1
         if self._noise_on:  # the wire floats of the measured state, not the true one
             floats = odometry.state_to_wire_floats(*measured(*unpack(self.x), self.k, self._noise))
@@ -470,6 +489,7 @@ class Vehicle:
         report.time_wire_s += views_done - physics_done
         if self.writer is not None:
             self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
+            self.log_disturbance(t_us)
             if self.actuators.quadx:
                 thrust, torque = actuator_controls.command_of_controls(
                     controls, self.scale.thrust_scale_n, self.scale.torque_scale_nm
@@ -682,7 +702,7 @@ class Vehicle:
                 self.report.overruns += 1
             if self.failsafe_since is not None and j % self.substeps == 0:
                 command = self.failsafe_command()  # once per control period, like a controller
-            self.apply(command, 1)
+            self.apply(command, 1, j)
             j += 1
             if j % self.substeps == 0:
                 self.k = j // self.substeps

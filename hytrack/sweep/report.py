@@ -104,19 +104,22 @@ def _fmt(x: float | None, spec: str) -> str:
 
 CLAIMS_HEADER = (
     "| noise [rad] | controller | success | p within 0.1 m | unwound | excess turn, p90 |"
-    " switches, mean | > 10 switches | t to 0.1 m, median / p90 | height lost, p90 |"
+    " switches, mean | from upside down | > 10 switches | t to 0.1 m, median / p90 |"
+    " height lost, p90 |"
 )
 
 
 def claims_table(cells: list[dict[str, Any]]) -> str:
     """The paper's claims as a Markdown table, one row per cell."""
-    lines = [CLAIMS_HEADER, "|" + " --- |" * 10]
+    lines = [CLAIMS_HEADER, "|" + " --- |" * 11]
     for c in cells:
+        inverted = c.get("by_start", {}).get("inverted", {}).get("switches_mean")
         lines.append(
             f"| {c['attitude_noise_rad']:g} | {c['controller']} | {_fmt(c['success_rate'], '.1%')}"
             f" | {_fmt(c['t_0_1_m_settled_share'], '.1%')}"
             f" | {_fmt(c['unwound_share'], '.1%')} | {_fmt(c['excess_turn_p90_deg'], '.0f')} deg"
-            f" | {_fmt(c['switches_mean'], '.2f')} | {_fmt(c['share_over_10_switches'], '.1%')}"
+            f" | {_fmt(c['switches_mean'], '.2f')} | {_fmt(inverted, '.2f')}"
+            f" | {_fmt(c['share_over_10_switches'], '.1%')}"
             f" | {_fmt(c['t_0_1_m_median_s'], '.2f')} / {_fmt(c['t_0_1_m_p90_s'], '.2f')} s"
             f" | {_fmt(c['height_loss_p90_m'], '.2f')} m |"
         )
