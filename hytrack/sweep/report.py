@@ -26,6 +26,11 @@ less the angle of the error rotation at the start, on SO(3)). A full unwinding f
 sheet of the double cover is 2 pi more; the hybrid law's hysteresis allows at most
 ``4 asin(delta)`` (it may head for the farther sheet while ``|eta1| < delta``)."""
 
+NO_QUATERNION_STATE = frozenset({"geometric"})
+"""Controllers without ``q0``/``h``: their ``q1`` is ``q ⊗ q_d^-1`` with a ``q_d`` of ``eta >= 0``,
+so its sheet of the double cover says nothing; they cannot unwind, and their turn is not
+counted as such (the unwinding figure leaves them out)."""
+
 _COLUMNS = (
     "controller", "attitude_noise_rad", "start_kind", "success", "escaped", "t_to_0_1_m_s",
     "t_to_0_01_m_s", "t_omega_to_0_01_s", "switches", "rotation_travelled_rad", "net_turn_rad",
@@ -45,8 +50,11 @@ def _quantile(x: np.ndarray, q: float) -> float | None:
     return float(np.quantile(x, q)) if x.size else None
 
 
-def cell_summary(cols: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
-    """The figures of one cell (module notes); times over the trials that settled."""
+def cell_summary(
+    cols: dict[str, np.ndarray], mask: np.ndarray, *, quaternion: bool = True
+) -> dict[str, Any]:
+    """The figures of one cell (module notes); times over the trials that settled. Without a
+    ``quaternion`` state (:data:`NO_QUATERNION_STATE`) there is no unwinding to count."""
     n = int(mask.sum())
     sw = cols["switches"][mask]
     turn = cols["net_turn_rad"][mask]
@@ -58,8 +66,8 @@ def cell_summary(cols: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any
         "switches_mean": float(sw.mean()) if n else None,
         "switches_max": int(sw.max()) if n else None,
         "share_over_10_switches": float((sw > 10).mean()) if n else None,
-        "unwound_share": float((excess > UNWOUND_RAD).mean()) if n else None,
-        "excess_turn_p90_deg": _deg(_quantile(excess, 0.9)),
+        "unwound_share": float((excess > UNWOUND_RAD).mean()) if n and quaternion else None,
+        "excess_turn_p90_deg": _deg(_quantile(excess, 0.9)) if quaternion else None,
         "net_turn_median_deg": _deg(_quantile(turn, 0.5)),
         "rotation_travelled_median_deg": _deg(_quantile(cols["rotation_travelled_rad"][mask], 0.5)),
         "height_loss_median_m": _quantile(cols["height_loss_m"][mask], 0.5),
@@ -89,17 +97,20 @@ def summarize(cols: dict[str, np.ndarray], cells: list[tuple[float, str]]) -> li
     for level, controller in cells:
         mask = (cols["controller"] == controller) & (cols["attitude_noise_rad"] == level)
         entry = {"controller": controller, "attitude_noise_rad": level}
-        entry.update(cell_summary(cols, mask))
+        quaternion = controller not in NO_QUATERNION_STATE
+        entry.update(cell_summary(cols, mask, quaternion=quaternion))
         entry["by_start"] = {
-            str(kind): cell_summary(cols, mask & (cols["start_kind"] == kind))
+            str(kind): cell_summary(
+                cols, mask & (cols["start_kind"] == kind), quaternion=quaternion
+            )
             for kind in np.unique(cols["start_kind"][mask])
         }
         out.append(entry)
     return out
 
 
-def _fmt(x: float | None, spec: str) -> str:
-    return "-" if x is None else format(x, spec)
+def _fmt(x: float | None, spec: str, unit: str = "") -> str:
+    return "-" if x is None else format(x, spec) + unit
 
 
 CLAIMS_HEADER = (
@@ -117,11 +128,12 @@ def claims_table(cells: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {c['attitude_noise_rad']:g} | {c['controller']} | {_fmt(c['success_rate'], '.1%')}"
             f" | {_fmt(c['t_0_1_m_settled_share'], '.1%')}"
-            f" | {_fmt(c['unwound_share'], '.1%')} | {_fmt(c['excess_turn_p90_deg'], '.0f')} deg"
+            f" | {_fmt(c['unwound_share'], '.1%')}"
+            f" | {_fmt(c['excess_turn_p90_deg'], '.0f', ' deg')}"
             f" | {_fmt(c['switches_mean'], '.2f')} | {_fmt(inverted, '.2f')}"
             f" | {_fmt(c['share_over_10_switches'], '.1%')}"
-            f" | {_fmt(c['t_0_1_m_median_s'], '.2f')} / {_fmt(c['t_0_1_m_p90_s'], '.2f')} s"
-            f" | {_fmt(c['height_loss_p90_m'], '.2f')} m |"
+            f" | {_fmt(c['t_0_1_m_median_s'], '.2f')} / {_fmt(c['t_0_1_m_p90_s'], '.2f', ' s')}"
+            f" | {_fmt(c['height_loss_p90_m'], '.2f', ' m')} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -195,6 +207,8 @@ def figures(
         ax.plot(xs, p99, "s--", color=colors[c], alpha=0.5, label=f"{c} (99th pct)")
     ax.set_xscale("log")
     ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(-0.3, None)
+    ax.margins(y=0.25)
     ax.set_xlabel("attitude noise [rad] (0 drawn at 1e-5)")
     ax.set_ylabel("switches of h per flight")
     ax.set_title("Chatter: switches against measurement noise")
@@ -202,23 +216,31 @@ def figures(
     ax.legend(fontsize=7, ncol=2)
     paths.append(_save(fig, out / "switches.png"))
 
-    # 4. the unwinding picture: net turn on S^3 against the initial error angle
+    # 4. the unwinding picture: net turn on S^3 against the initial error angle, by kind of start
+    quaternion = [c for c in controllers if c not in NO_QUATERNION_STATE]
     fig, axes = plt.subplots(
-        1, len(controllers), figsize=(3.2 * len(controllers) + 1, 3.6), sharey=True
+        1, max(1, len(quaternion)), figsize=(3.4 * max(1, len(quaternion)) + 1, 3.8), sharey=True
     )
     axes = np.atleast_1d(axes)
     rng = np.random.default_rng(0)
-    for ax, c in zip(axes, controllers, strict=True):
-        idx = np.flatnonzero((cols["controller"] == c) & (cols["attitude_noise_rad"] == low))
-        if idx.size > MAX_POINTS:
-            idx = np.sort(rng.choice(idx, MAX_POINTS, replace=False))
-        ax.scatter(
-            np.degrees(cols["initial_error_angle_rad"][idx]),
-            np.degrees(cols["net_turn_rad"][idx]),
-            s=4,
-            alpha=0.5,
-            color=colors[c],
-        )
+    looks = {
+        "uniform": {"color": "0.7", "s": 3, "label": "uniform starts"},
+        "antipodal": {"color": "C3", "s": 9, "label": "q = -q_ref, at rest"},
+        "inverted": {"color": "C0", "s": 9, "label": "upside down, at rest"},
+    }
+    for ax, c in zip(axes, quaternion, strict=False):
+        cell = (cols["controller"] == c) & (cols["attitude_noise_rad"] == low)
+        for kind, look in looks.items():
+            idx = np.flatnonzero(cell & (cols["start_kind"] == kind))
+            if idx.size > MAX_POINTS:
+                idx = np.sort(rng.choice(idx, MAX_POINTS, replace=False))
+            ax.scatter(
+                np.degrees(cols["initial_error_angle_rad"][idx]),
+                np.degrees(cols["net_turn_rad"][idx]),
+                alpha=0.6,
+                linewidths=0,
+                **look,
+            )
         ax.plot([0, 180], [0, 180], color="k", lw=0.6, ls=":")  # the shortest way
         ax.plot([0, 180], [360, 180], color="r", lw=0.6, ls=":")  # the long way round
         ax.set_title(c)
@@ -227,9 +249,13 @@ def figures(
         ax.set_ylim(0, 365)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("error quaternion's net turn [deg]")
+    axes[0].legend(fontsize=7, loc="upper center")
+    left_out = [c for c in controllers if c in NO_QUATERNION_STATE]
+    note = f"; {', '.join(left_out)}: no quaternion state, cannot unwind" if left_out else ""
     fig.suptitle(
-        f"Unwinding: on the dotted black line the shortest way, on the red one the long way"
-        f" round (noise {low:g} rad)"
+        "Unwinding: on the black dotted line the shortest way, on the red one the long way"
+        f" round (noise {low:g} rad{note})",
+        fontsize=10,
     )
     paths.append(_save(fig, out / "unwinding.png"))
     return paths
