@@ -164,3 +164,30 @@ def test_the_geometric_controller_rights_itself_from_150_degrees_of_roll() -> No
         )
         assert max(late) < 0.05, angle_deg
         late.clear()
+
+
+def test_with_torque_limits_noise_makes_the_switch_chatter_upside_down() -> None:
+    """The README's A/B: from rest upside down (``eta1 = 0``) on a quad-X with Iris torque
+    limits, 0.02 rad of attitude noise makes the sign rule switch many times while the vehicle
+    turns over; the hysteresis holds ``h``; the chattering flight loses more height."""
+    from pathlib import Path
+
+    from runtime.config import load
+
+    example = Path(__file__).resolve().parents[2] / "docs" / "examples" / "upside-down.toml"
+    flights = {}
+    for kind in ("hybrid", "discontinuous"):
+        config = load(
+            example,
+            vehicle_preset="iris",
+            tuning="envelope",
+            controller=kind,
+            noise={"attitude_rad": 0.02, "seed": 2},
+            duration_s=4.0,
+        )
+        turn = Turn()
+        simulate(config, on_step=turn)
+        flights[kind] = turn
+    assert flights["hybrid"].jumps == 0
+    assert flights["discontinuous"].jumps > 10
+    assert flights["discontinuous"].height_loss_m > flights["hybrid"].height_loss_m + 1.0
