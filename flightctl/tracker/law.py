@@ -91,11 +91,15 @@ def attitude_terms(
     q0_prev: Quat,
     propagate_q0: bool,
     gains: Gains,
+    with_V0: bool = True,
 ) -> AttitudeTerms:
     """Errors, eq. (6), ``q0``, ``q1``, ``omega0``, ``omega1*`` and their exact rates.
 
     With ``propagate_q0`` the given ``q0_prev`` is carried to this step's thrust direction
     (:func:`~flightctl.tracker.attitude.transport_q0`); otherwise it is used as it is.
+    ``with_V0 = False`` leaves ``V0`` (eq. (7)) at 0: the command does not depend on it (it
+    enters ``V1``, ``V2`` and the jump logic only), and a prediction that wants the command
+    alone saves its cost.
     """
     p0 = sub(p_w, pd)  # eq. (4) context
     v0 = sub(v_w, pd_d)
@@ -113,7 +117,7 @@ def attitude_terms(
     q1_d = bs.error_quaternion_rate(q1, rel)
     w1 = bs.omega1_star_unit(thr.F, q1, g_v, k)
     w1_d = bs.omega1_star_unit_rate(thr.F, thr.F_d, q1, q1_d, g_v, g_v_d, k)
-    V0 = sat.V0(p0, v0, K, kp, kv, a, b, c)
+    V0 = sat.V0(p0, v0, K, kp, kv, a, b, c) if with_V0 else 0.0
     return AttitudeTerms(p0, v0, thr, q0, q1, omega0, omega0_d, V0, w1, w1_d, rel, beta * V0)
 
 

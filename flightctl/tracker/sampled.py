@@ -363,7 +363,7 @@ def law_at(
     if gains.kind == CONTROLLER_GEOMETRIC:
         geo = geometric.control(p, v, q, w, d[0], d[1], d[2], d[3], gains)
         return geo.thrust_n, geo.torque_b_nm
-    terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains)
+    terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains, False)
     fb = law.feedback(terms, w, h, gains)
     return fb.thrust_n, fb.torque_b_nm
 

@@ -3,12 +3,14 @@
 Each task (:class:`hytrack.sweep.spec.Task`) draws its trials' starts
 (:mod:`hytrack.sweep.starts`) and flies them with :func:`hytrack.batch.fly_batch`: the kernels
 of ``hytrack sim`` and the pair's controller, no second copy of the math. In this process the
-tasks run one after the other, each on every core (the kernels release the GIL); with Dask each
-task goes to a worker (one thread each), at most a few per worker at a time, so the driver's
+tasks run on a thread per core, one task per thread at a time (the kernels release the GIL,
+and a thread that finishes early takes the next task); with Dask each
+task goes to a worker (one thread each), at most two per worker at a time, so the driver's
 memory stays flat whatever the number of trials. Results are written in task order as row
-groups of ``trials.parquet`` (a task that finishes early waits in a buffer of at most the
-tasks in flight), so the file holds the same rows in the same order from either engine; a
-worker that dies has its task run again by Dask's scheduler, and the row is the same.
+groups of ``trials.parquet``: a task that finishes early waits in a buffer of bounded size (no
+task starts more than a few per worker past the first one not yet written), so the file holds
+the same rows in the same order from either engine; a worker that dies has its task run
+again by Dask's scheduler, and the row is the same.
 
 The file is written as ``trials.parquet.partial`` and renamed when complete: a sweep that was
 stopped leaves no file that looks finished.
@@ -20,6 +22,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -154,6 +157,10 @@ class _OrderedWriter:
         self._waiting: dict[int, pa.RecordBatch] = {}
         self._next = 0
 
+    def written(self) -> int:
+        """The tasks written so far (all those of index below this)."""
+        return self._next
+
     def put(self, index: int, batch: pa.RecordBatch) -> None:
         self._waiting[index] = batch
         while self._next in self._waiting:
@@ -184,15 +191,15 @@ def run(
     try:
         if dask is None:
             engine = Engine("in-process", threads or os.cpu_count() or 1)
-            for task in spec.tasks():
-                writer.put(task.index, fly_task(spec, task, threads))
+            for index, batch, count in _in_threads(spec, engine.workers, writer.written):
+                writer.put(index, batch)
                 if on_task:
-                    on_task(task.count)
+                    on_task(count)
         else:
             with _client(dask) as client:
                 n = len(client.scheduler_info(n_workers=-1)["workers"])
                 engine = Engine(dask, n)
-                for index, batch, count in _on_cluster(client, spec, in_flight=2 * max(1, n)):
+                for index, batch, count in _on_cluster(client, spec, max(1, n), writer.written):
                     writer.put(index, batch)
                     if on_task:
                         on_task(count)
@@ -200,6 +207,46 @@ def run(
     finally:
         writer.close(complete=complete)
     return engine
+
+
+class _Feeder:
+    """The tasks to submit next: at most ``in_flight`` submitted and not yet returned, and none
+    more than ``window`` tasks past the first one not yet written (so the writer's buffer of
+    early finishers stays bounded however slow one task is)."""
+
+    def __init__(self, spec: SweepSpec, in_flight: int, written: Callable[[], int]) -> None:
+        self._tasks = spec.tasks()
+        self._next = 0
+        self._in_flight = in_flight
+        self._window = 2 * in_flight
+        self._written = written
+
+    def take(self, pending: int) -> list[Task]:
+        """The tasks to submit now, with ``pending`` submitted and not yet returned."""
+        out: list[Task] = []
+        while (
+            self._next < len(self._tasks)
+            and pending + len(out) < self._in_flight
+            and self._next < self._written() + self._window
+        ):
+            out.append(self._tasks[self._next])
+            self._next += 1
+        return out
+
+
+def _in_threads(
+    spec: SweepSpec, workers: int, written: Callable[[], int]
+) -> Iterator[tuple[int, pa.RecordBatch, int]]:
+    """The tasks' batches from ``workers`` threads, a task each at a time (the kernels release
+    the GIL), in the order they finish (:class:`_Feeder` says which run)."""
+    feeder = _Feeder(spec, 2 * workers, written)
+    with ThreadPoolExecutor(workers) as pool:
+        pending = {pool.submit(_worker_task, spec, t) for t in feeder.take(0)}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+                pending |= {pool.submit(_worker_task, spec, t) for t in feeder.take(len(pending))}
 
 
 @contextmanager
@@ -226,30 +273,19 @@ def _client(address: str) -> Iterator[Any]:
 
 
 def _on_cluster(
-    client: Any, spec: SweepSpec, *, in_flight: int
+    client: Any, spec: SweepSpec, workers: int, written: Callable[[], int]
 ) -> Iterator[tuple[int, pa.RecordBatch, int]]:
-    """The tasks' batches as workers finish them, at most ``in_flight`` submitted at a time."""
+    """The tasks' batches as the cluster's workers finish them (:class:`_Feeder`)."""
     from distributed import as_completed
 
-    tasks = iter(spec.tasks())
-    pending = as_completed()
-    for task in _take(tasks, in_flight):
-        pending.add(_submit(client, spec, task))
+    feeder = _Feeder(spec, 2 * workers, written)
+    pending = as_completed([_submit(client, spec, t) for t in feeder.take(0)])
     for future in pending:
         index, batch, count = future.result()
         future.release()
         yield index, batch, count
-        for task in _take(tasks, 1):
+        for task in feeder.take(pending.count()):
             pending.add(_submit(client, spec, task))
-
-
-def _take(tasks: Iterator[Task], n: int) -> list[Task]:
-    out = []
-    for task in tasks:
-        out.append(task)
-        if len(out) == n:
-            break
-    return out
 
 
 def _submit(client: Any, spec: SweepSpec, task: Task) -> Any:
@@ -259,5 +295,6 @@ def _submit(client: Any, spec: SweepSpec, task: Task) -> Any:
 
 
 def _worker_task(spec: SweepSpec, task: Task) -> tuple[int, pa.RecordBatch, int]:
-    """A task on a Dask worker: one thread (the worker's), its index kept for the order."""
+    """A task on one thread (a Dask worker's, or one of this process's), its index kept for
+    the order."""
     return task.index, fly_task(spec, task, threads=1), task.count

@@ -207,6 +207,8 @@ def test_the_command_writes_rows_summary_claims_figures_and_report(tmp_path: Pat
     mask = (rows["controller"] == "hybrid") & (rows["attitude_noise_rad"] == 0.0)
     assert first["success_rate"] == rows["success"][mask].mean()
     assert first["switches_mean"] == rows["switches"][mask].mean()
+    assert first["unwound_share"] is not None
+    assert summary["cells"][1]["unwound_share"] is None  # geometric: no quaternion state
     claims = (out / "claims.md").read_text().splitlines()
     assert claims[0] == report.CLAIMS_HEADER and len(claims) == 2 + 4
     page = (out / "report.html").read_text()
