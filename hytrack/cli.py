@@ -435,7 +435,7 @@ def _add_sweep_arguments(p: argparse.ArgumentParser) -> None:
         " spread=RAD, h0=-1|0|1 (0: random; defaults 5, 3, 6, 0.1, 0.1, 0.05, 0)",
     )
     p.add_argument("--seed", type=int, default=1, help="seed of the starts and the noise")
-    p.add_argument("--chunk", type=int, default=250, help="trials per task (default 250)")
+    p.add_argument("--chunk", type=int, default=100, help="trials per task (default 100)")
     p.add_argument(
         "--dask",
         metavar="local|ADDRESS",

@@ -45,7 +45,7 @@ class SweepSpec:
     noise_levels_rad: tuple[float, ...] = (0.0,)
     seed: int = 1
     starts: StartDistribution = field(default_factory=StartDistribution)
-    chunk: int = 250
+    chunk: int = 100
     quantize_wire: bool = True
     success_position_m: float = 0.1
     success_omega_rad_s: float | None = None
