@@ -194,7 +194,8 @@ def figures(
     paths.append(_save(fig, out / "settling.png"))
 
     # 3. switches of h against the noise level
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(8.5, 3.6))
+    top = 1.0
     for c in controllers:
         means, p99 = [], []
         for level in levels:
@@ -205,15 +206,15 @@ def figures(
         xs = [max(level, 1e-5) for level in levels]
         ax.plot(xs, means, "o-", color=colors[c], label=f"{c} (mean)")
         ax.plot(xs, p99, "s--", color=colors[c], alpha=0.5, label=f"{c} (99th pct)")
+        top = max([top, *(x for x in p99 if math.isfinite(x))])
     ax.set_xscale("log")
     ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_ylim(-0.3, None)
-    ax.margins(y=0.25)
+    ax.set_ylim(-0.3, 2.0 * top + 1.0)
     ax.set_xlabel("attitude noise [rad] (0 drawn at 1e-5)")
     ax.set_ylabel("switches of h per flight")
     ax.set_title("Chatter: switches against measurement noise")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     paths.append(_save(fig, out / "switches.png"))
 
     # 4. the unwinding picture: net turn on S^3 against the initial error angle, by kind of start
