@@ -431,7 +431,8 @@ def _add_sweep_arguments(p: argparse.ArgumentParser) -> None:
         "--starts",
         metavar="SPEC",
         help="where trials start: position=M,velocity=M/S,rate=RAD/S (uniform +- spreads),"
-        " antipodal=SHARE (at rest near q = -q0), inverted=SHARE (at rest upside down),"
+        " antipodal=SHARE (on the reference, near q = -q_ref), inverted=SHARE (on the"
+        " reference, upside down),"
         " spread=RAD, h0=-1|0|1 (0: random; defaults 5, 3, 6, 0.1, 0.1, 0.05, 0)",
     )
     p.add_argument("--seed", type=int, default=1, help="seed of the starts and the noise")
@@ -638,6 +639,10 @@ def _parser() -> argparse.ArgumentParser:
     sw = sub.add_parser(
         "sweep",
         help="global-convergence study: seeded starts x controllers x noise levels",
+        description="Fly every controller of --controllers at every attitude-noise level of"
+        " --noise-levels from the same --trials seeded starts, through the batch kernels (in"
+        " this process, or on Dask with --dask), and write OUT/trials.parquet (a row per"
+        " flight), summary.json, claims.md, figures/*.png and report.html (docs/sweep.md).",
     )
     sw.add_argument(
         "--scenario", choices=sorted(SCENARIOS), help="named scenario (default: paper, Section V)"

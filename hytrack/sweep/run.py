@@ -32,9 +32,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from base.errors import ConfigError
 from hytrack.batch import fly_batch
 from hytrack.sweep.spec import SweepSpec, Task, noise_seed
 from hytrack.sweep.starts import START_KINDS, starts
+
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long ``--dask ADDRESS`` tries to reach the scheduler before it gives up."""
 
 STATE_COLUMNS = (
     "start_p_x_m", "start_p_y_m", "start_p_z_m",
@@ -186,26 +190,22 @@ def run(
     """Fly ``spec`` into ``out_dir/trials.parquet``; ``dask`` is ``None`` (this process),
     ``"local"`` (a ``LocalCluster`` of a process per core) or a scheduler's address."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    writer = _OrderedWriter(out_dir / "trials.parquet")
-    complete = False
-    try:
-        if dask is None:
-            engine = Engine("in-process", threads or os.cpu_count() or 1)
+    if dask is None:
+        engine = Engine("in-process", threads or os.cpu_count() or 1)
+        with _writing(out_dir) as writer:
             for index, batch, count in _in_threads(spec, engine.workers, writer.written):
                 writer.put(index, batch)
                 if on_task:
                     on_task(count)
-        else:
-            with _client(dask) as client:
-                n = len(client.scheduler_info(n_workers=-1)["workers"])
-                engine = Engine(dask, n)
-                for index, batch, count in _on_cluster(client, spec, max(1, n), writer.written):
-                    writer.put(index, batch)
-                    if on_task:
-                        on_task(count)
-        complete = True
-    finally:
-        writer.close(complete=complete)
+        return engine
+    with _client(dask) as client:  # reached before any file is opened
+        n = len(client.scheduler_info(n_workers=-1)["workers"])
+        engine = Engine(dask, n)
+        with _writing(out_dir) as writer:
+            for index, batch, count in _on_cluster(client, spec, max(1, n), writer.written):
+                writer.put(index, batch)
+                if on_task:
+                    on_task(count)
     return engine
 
 
@@ -232,6 +232,18 @@ class _Feeder:
             out.append(self._tasks[self._next])
             self._next += 1
         return out
+
+
+@contextmanager
+def _writing(out_dir: Path) -> Iterator[_OrderedWriter]:
+    """``out_dir/trials.parquet``, renamed from its partial name only if every task was written."""
+    writer = _OrderedWriter(out_dir / "trials.parquet")
+    complete = False
+    try:
+        yield writer
+        complete = True
+    finally:
+        writer.close(complete=complete)
 
 
 def _in_threads(
@@ -268,7 +280,13 @@ def _client(address: str) -> Iterator[Any]:
         ):
             yield client
     else:
-        with Client(address, timeout=20) as client:
+        try:
+            client = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(
+                "--dask", f"cannot reach a Dask scheduler at {address}: {exc}"
+            ) from None
+        with client:
             yield client
 
 

@@ -82,3 +82,20 @@ def test_a_worker_killed_mid_sweep_changes_no_result(
         after = set(client.run(os.getpid).values())
     assert victim not in after  # the nanny started a new worker in its place
     _assert_same(_table(tmp_path / "trials.parquet"), in_process)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error_and_writes_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import socket
+
+    from base.errors import ConfigError
+    from hytrack.sweep import run as sweep_run
+
+    monkeypatch.setattr(sweep_run, "SCHEDULER_TIMEOUT_S", 1.0)
+    with socket.socket() as s:  # a loopback port of ours with nothing listening on it
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        with pytest.raises(ConfigError, match="cannot reach a Dask scheduler"):
+            run(SPEC, tmp_path, dask=f"tcp://127.0.0.1:{port}")
+    assert list(tmp_path.iterdir()) == []
