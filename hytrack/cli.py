@@ -536,7 +536,24 @@ def sweep_main(args: argparse.Namespace) -> int:
 
 
 def config_main(args: argparse.Namespace) -> int:
-    print(_load(args).to_toml(), end="")
+    if args.sweep is None:
+        if args.trial is not None or args.noise_level is not None:
+            return _error("--trial and --noise-level need --sweep DIR")
+        print(_load(args).to_toml(), end="")
+        return 0
+    from hytrack.sweep.replay import trial_config
+
+    fixed = [
+        name
+        for name in ("scenario", "config", "duration", "rate_hz", "physics_rate_hz",
+                     "compensation", "vehicle", "noise", "disturbance", "tuning")
+        if getattr(args, name) is not None
+    ]  # fmt: skip
+    if fixed:
+        given = ", ".join("--" + n.replace("_", "-") for n in fixed)
+        return _error(f"--sweep: the sweep fixes the configuration; {given} cannot change it")
+    trial = 0 if args.trial is None else args.trial
+    print(trial_config(args.sweep, trial, args.controller, args.noise_level).to_toml(), end="")
     return 0
 
 
@@ -670,6 +687,16 @@ def _parser() -> argparse.ArgumentParser:
 
     cfg = sub.add_parser("config", help="print the resolved configuration as TOML")
     _add_run_arguments(cfg)
+    cfg.add_argument(
+        "--sweep",
+        type=Path,
+        metavar="DIR",
+        help="the configuration of one flight of the sweep in DIR (--trial, --controller,"
+        " --noise-level; default: trial 0 of its first cell): hytrack fly --config of it flies"
+        " that row again, logged",
+    )
+    cfg.add_argument("--trial", type=int, help="with --sweep: the trial number")
+    cfg.add_argument("--noise-level", type=float, metavar="RAD", help="with --sweep: the cell's")
     cfg.set_defaults(func=config_main)
     return parser
 

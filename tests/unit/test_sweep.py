@@ -246,3 +246,42 @@ def test_summary_of_an_empty_cell_has_no_figures() -> None:
 def test_sweep_returns_what_it_writes(tmp_path: Path) -> None:
     summary = sweep(SweepSpec(trials=3, overrides={"duration_s": 0.2}), tmp_path, progress=False)
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
+
+
+def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
+    """``hytrack config --sweep DIR --trial N``: the in-process simulation through the wire of
+    that configuration (which a lockstep pair equals) is the row's flight, bit for bit."""
+    from hytrack.sweep.replay import trial_config
+    from runtime.config import load
+    from runtime.sim import simulate
+
+    spec = SweepSpec(
+        controllers=("hybrid", "discontinuous"),
+        trials=3,
+        noise_levels_rad=(0.0, 0.02),
+        seed=9,
+        overrides={"duration_s": 1.0},
+    )
+    sweep(spec, tmp_path, progress=False)
+    rows = _table(tmp_path / "trials.parquet")
+    (tmp_path / "trial.toml").write_text(trial_config(tmp_path, 2, "discontinuous", 0.02).to_toml())
+    config = load(tmp_path / "trial.toml")
+    last: list[float] = []
+    switches: list[bool] = []
+
+    def watch(k: int, t: float, d: object) -> None:
+        last.append(d.position_error_m)  # type: ignore[attr-defined]
+        switches.append(d.jumped)  # type: ignore[attr-defined]
+
+    simulate(config, on_step=watch, quantize_wire=True)
+    i = int(np.flatnonzero(
+        (rows["trial"] == 2) & (rows["controller"] == "discontinuous")
+        & (rows["attitude_noise_rad"] == 0.02)
+    )[0])  # fmt: skip
+    assert config.noise.seed == rows["noise_seed"][i] and config.tracker.kind == "discontinuous"
+    assert last[-1] == rows["final_position_error_m"][i]
+    assert sum(switches) == rows["switches"][i]
+    with pytest.raises(ConfigError, match="--noise-level"):
+        trial_config(tmp_path, 2, "discontinuous", 0.5)
+    with pytest.raises(ConfigError, match="--controller"):
+        trial_config(tmp_path, 2, "geometric")
