@@ -21,7 +21,7 @@ distinct): zero mean and unit variance over a long time (``N`` sinusoids of ampl
 ``sqrt(2 / N)``), smooth, and a function of time alone. Two axes may happen to share a nearby
 frequency and then correlate over windows shorter than their beat period. The constants
 ``u``, ``u'`` come from the counter-based generator of :mod:`sitl.model.noise`
-(``_uniform(seed, 0, channel)``, channels from :data:`_CHANNEL0`, away from the noise's).
+(``uniform(seed, 0, channel)``, channels from :data:`_CHANNEL0`, away from the noise's).
 
 The wrench is evaluated at the start of each physics step ``i`` (``t = i dt``) and held over
 that step (zero-order hold, like the actuators' command): it is a function of the physics step
@@ -51,7 +51,7 @@ from base.validation import check_keys, require_range, vector3
 from base.vec3 import Vec3
 from sitl.model.dynamics import State
 from sitl.model.integrate import propagate, rk4_step_wrench
-from sitl.model.noise import _uniform
+from sitl.model.noise import uniform
 from sitl.model.params import VehicleModel
 
 DisturbanceVector = tuple[float, float, float, float, float, float, float, float, float, float]
@@ -95,8 +95,8 @@ def gust(seed: float, channel: int, t_s: float, period_s: float) -> float:
     total = 0.0
     for j in range(N_SINES):
         c = _CHANNEL0 + 2 * (N_SINES * channel + j)
-        nu = (0.5 + (j + _uniform(seed, 0, c)) / N_SINES) / period_s
-        phase = 2.0 * math.pi * _uniform(seed, 0, c + 1)
+        nu = (0.5 + (j + uniform(seed, 0, c)) / N_SINES) / period_s
+        phase = 2.0 * math.pi * uniform(seed, 0, c + 1)
         total += math.sin(2.0 * math.pi * nu * t_s + phase)
     return _AMPLITUDE * total
 
