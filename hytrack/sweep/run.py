@@ -252,13 +252,16 @@ def _in_threads(
     """The tasks' batches from ``workers`` threads, a task each at a time (the kernels release
     the GIL), in the order they finish (:class:`_Feeder` says which run)."""
     feeder = _Feeder(spec, 2 * workers, written)
-    with ThreadPoolExecutor(workers) as pool:
+    pool = ThreadPoolExecutor(workers)
+    try:
         pending = {pool.submit(_worker_task, spec, t) for t in feeder.take(0)}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
                 yield future.result()
                 pending |= {pool.submit(_worker_task, spec, t) for t in feeder.take(len(pending))}
+    finally:  # stopped (Ctrl-C, an error): the tasks not yet started are not flown
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 @contextmanager
