@@ -74,9 +74,10 @@ def format_summary(summary: dict[str, Any], out_dir: Path) -> str:
         f" ({summary['engine']}, {summary['workers']} workers):"
         f" flights {t['flights_s']:.1f} s, with the report {t['whole_s']:.1f} s",
         "",
-        report.claims_table(summary["cells"]).rstrip(),
+        report.terminal_table(summary["cells"]),
         "",
         f"rows     {out_dir / 'trials.parquet'}",
+        f"table    {out_dir / 'claims.md'} (every column)",
         f"summary  {out_dir / 'summary.json'}",
         f"report   {out_dir / 'report.html'}",
     ]

@@ -138,6 +138,26 @@ def claims_table(cells: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def terminal_table(cells: list[dict[str, Any]]) -> str:
+    """The claims table narrowed for a terminal (``claims.md`` has every column)."""
+    head = (
+        f"{'noise':>7} {'controller':<14} {'success':>8} {'unwound':>8} {'switches':>9}"
+        f" {'(upside down)':>13} {'t 0.1 m':>8} {'height lost':>11}"
+    )
+    lines = [head, f"{'[rad]':>7} {'':<14} {'':>8} {'':>8} {'mean':>9} {'':>13}"
+             f" {'median':>8} {'p90':>11}"]  # fmt: skip
+    for c in cells:
+        inverted = c.get("by_start", {}).get("inverted", {}).get("switches_mean")
+        lines.append(
+            f"{c['attitude_noise_rad']:>7g} {c['controller']:<14}"
+            f" {_fmt(c['success_rate'], '.1%'):>8} {_fmt(c['unwound_share'], '.1%'):>8}"
+            f" {_fmt(c['switches_mean'], '.2f'):>9} {_fmt(inverted, '.2f'):>13}"
+            f" {_fmt(c['t_0_1_m_median_s'], '.2f', ' s'):>8}"
+            f" {_fmt(c['height_loss_p90_m'], '.2f', ' m'):>11}"
+        )
+    return "\n".join(lines)
+
+
 MAX_POINTS = 4000
 """Points per controller in the scatter figure (a seeded sample of larger sweeps)."""
 
