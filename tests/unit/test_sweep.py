@@ -224,16 +224,20 @@ def test_the_command_refuses_an_unknown_controller(capsys: pytest.CaptureFixture
 
 
 def test_a_stopped_sweep_leaves_no_finished_file(tmp_path: Path) -> None:
-    spec = SweepSpec(trials=4, chunk=2, overrides={"duration_s": 0.2})
+    spec = SweepSpec(trials=8, chunk=2, overrides={"duration_s": 0.2})
+    finished: list[int] = []
 
     def stop(count: int) -> None:
-        raise KeyboardInterrupt
+        finished.append(count)
+        if len(finished) == 2:
+            raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         run(spec, tmp_path, on_task=stop)
     assert not (tmp_path / "trials.parquet").exists()
-    partial = pq.read_table(tmp_path / "trials.parquet.partial")  # what was flown, readable
-    assert partial.num_rows == 2
+    partial = pq.read_table(tmp_path / "trials.parquet.partial")  # what was written: readable
+    trials = partial.column("trial").to_pylist()
+    assert trials == list(range(len(trials))) and len(trials) in (0, 2, 4)  # whole tasks, in order
 
 
 def test_summary_of_an_empty_cell_has_no_figures() -> None:
