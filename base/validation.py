@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -193,3 +193,23 @@ def check_keys(
             parameter,
             f"unknown key(s) {', '.join(unknown)}{where}; allowed keys: {', '.join(names)}",
         )
+
+
+def parse_numbers(
+    spec: str, option: str, names: Mapping[str, str], integers: Collection[str] = ()
+) -> dict[str, float | int]:
+    """``KEY=VALUE,KEY=VALUE`` of a command-line option as the config keys it names: each KEY
+    a short name in ``names`` (mapped to its key) or a key itself; the keys in ``integers``
+    take whole numbers, the others floats. A bad item is one :class:`ConfigError` naming
+    ``option``."""
+    table: dict[str, float | int] = {}
+    for part in spec.split(","):
+        key, sep, value = part.partition("=")
+        key = names.get(key.strip(), key.strip())
+        if not sep or key not in names.values():
+            raise ConfigError(option, f"expected KEY=VALUE with KEY in {sorted(names)}: {part!r}")
+        try:
+            table[key] = int(value) if key in integers else float(value)
+        except ValueError:
+            raise ConfigError(option, f"{key} must be a number, got {value!r}") from None
+    return table

@@ -47,7 +47,9 @@ def _error(message: str) -> int:
     return 2
 
 
-def _add_run_arguments(p: argparse.ArgumentParser) -> None:
+def _add_run_arguments(p: argparse.ArgumentParser, *, controller: bool = True) -> None:
+    """The options that shape a flight; ``controller=False`` leaves ``--controller`` out (the
+    sweep names its controllers in a list)."""
     p.add_argument(
         "--scenario", choices=sorted(SCENARIOS), help="named scenario (default: paper, Section V)"
     )
@@ -84,14 +86,15 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
         " period=S (the gust's characteristic period, default 2), seed=N"
         " (e.g. force=0,0.5,0,gust_force=0.3,seed=3)",
     )
-    p.add_argument(
-        "--controller",
-        choices=CONTROLLER_CHOICES,
-        help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
-        " backstepping: 'continuous' (h fixed: unwinds) or 'discontinuous' (h = sign(eta1)"
-        " each step: chatters under noise); or 'geometric', Lee, Leok and McClamroch's"
-        " SE(3) tracker",
-    )
+    if controller:
+        p.add_argument(
+            "--controller",
+            choices=CONTROLLER_CHOICES,
+            help="tracker.kind: 'hybrid' (default, the paper's law), or a baseline on the same"
+            " backstepping: 'continuous' (h fixed: unwinds) or 'discontinuous' (h = sign(eta1)"
+            " each step: chatters under noise); or 'geometric', Lee, Leok and McClamroch's"
+            " SE(3) tracker",
+        )
     p.add_argument(
         "--tuning",
         choices=TUNING_CHOICES,
@@ -661,27 +664,7 @@ def _parser() -> argparse.ArgumentParser:
         " this process, or on Dask with --dask), and write OUT/trials.parquet (a row per"
         " flight), summary.json, claims.md, figures/*.png and report.html (docs/sweep.md).",
     )
-    sw.add_argument(
-        "--scenario", choices=sorted(SCENARIOS), help="named scenario (default: paper, Section V)"
-    )
-    sw.add_argument("--config", type=Path, help="TOML file with [tracker], [vehicle], ... tables")
-    sw.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default 20)")
-    sw.add_argument("--rate-hz", type=float, help="controller rate [Hz] (default 250)")
-    sw.add_argument("--physics-rate-hz", type=float, help="physics rate [Hz] (default 1000)")
-    sw.add_argument("--compensation", choices=COMPENSATION_CHOICES, help="as for fly")
-    sw.add_argument("--vehicle", choices=VEHICLE_CHOICES, help="as for fly")
-    sw.add_argument("--tuning", choices=TUNING_CHOICES, help="as for fly")
-    sw.add_argument(
-        "--noise",
-        metavar="SPEC",
-        help="measurement noise of every flight, as for fly (its attitude part is replaced by"
-        " each of --noise-levels)",
-    )
-    sw.add_argument(
-        "--disturbance",
-        metavar="SPEC",
-        help="the external wrench of every flight, as for fly (the same gusts in every flight)",
-    )
+    _add_run_arguments(sw, controller=False)  # --noise: its attitude part is each level's
     _add_sweep_arguments(sw)
     sw.set_defaults(func=sweep_main)
 

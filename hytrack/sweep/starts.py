@@ -37,7 +37,7 @@ from base import quat
 from base._jit import kernel
 from base.errors import ConfigError
 from base.quat import Quat
-from base.validation import check_keys, require_range
+from base.validation import check_keys, parse_numbers, require_range
 from runtime.config import RunConfig
 from sitl.model.noise import gaussian, uniform
 
@@ -113,19 +113,7 @@ def parse_starts(spec: str) -> dict[str, Any]:
     short = {"position": "position_m", "velocity": "velocity_m_s", "rate": "rate_rad_s",
              "antipodal": "share_antipodal", "inverted": "share_inverted",
              "spread": "spread_rad", "h0": "h0"}  # fmt: skip
-    table: dict[str, Any] = {}
-    for part in spec.split(","):
-        key, sep, value = part.partition("=")
-        key = short.get(key.strip(), key.strip())
-        if not sep or key not in short.values():
-            raise ConfigError(
-                "--starts", f"expected KEY=VALUE with KEY in {sorted(short)}: {part!r}"
-            )
-        try:
-            table[key] = int(value) if key == "h0" else float(value)
-        except ValueError:
-            raise ConfigError("--starts", f"{key} must be a number, got {value!r}") from None
-    return table
+    return parse_numbers(spec, "--starts", short, integers={"h0"})
 
 
 @kernel

@@ -25,7 +25,7 @@ from base import quat
 from base._jit import kernel
 from base.errors import ConfigError
 from base.quat import Quat
-from base.validation import check_keys, require_range
+from base.validation import check_keys, parse_numbers, require_range
 from base.vec3 import Vec3
 
 NoiseVector = tuple[float, float, float, float, float]
@@ -147,16 +147,4 @@ def parse_noise(spec: str) -> dict[str, Any]:
     ``position``, ``velocity``, ``attitude``, ``rate`` accepted)."""
     names = {"position": "position_m", "velocity": "velocity_m_s", "attitude": "attitude_rad",
              "rate": "rate_rad_s", "seed": "seed"}  # fmt: skip
-    table: dict[str, Any] = {}
-    for part in spec.split(","):
-        key, sep, value = part.partition("=")
-        key = names.get(key.strip(), key.strip())
-        if not sep or key not in names.values():
-            raise ConfigError(
-                "--noise", f"expected KEY=VALUE with KEY in {sorted(names)}: {part!r}"
-            )
-        try:
-            table[key] = int(value) if key == "seed" else float(value)
-        except ValueError:
-            raise ConfigError("--noise", f"{key} must be a number, got {value!r}") from None
-    return table
+    return parse_numbers(spec, "--noise", names, integers={"seed"})
