@@ -258,16 +258,19 @@ def _fly_range(
     late_window_s: float,
     ball_m: float,
     noise_seeds: np.ndarray,
+    gust_seeds: np.ndarray,
     final: np.ndarray,
     rows: np.ndarray,
 ) -> None:
+    d = disturbance
     for i in range(start, stop):
         flight_noise = (noise[0], noise[1], noise[2], noise[3], noise_seeds[i])
+        flight_disturbance = (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], gust_seeds[i])
         r = x0s[i]
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
         x, row = fly(
             x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz, dt_phys_s,
-            substeps, n_steps, latency_steps, quantize_wire, flight_noise, disturbance,
+            substeps, n_steps, latency_steps, quantize_wire, flight_noise, flight_disturbance,
             thrust_scale_n, torque_scale_nm, late_window_s, ball_m,
         )  # fmt: skip
         for j in range(13):
@@ -334,6 +337,7 @@ def fly_batch(
     late_window_s: float = 5.0,
     ball_m: float = 20.0,
     noise_seeds: np.ndarray | None = None,
+    gust_seeds: np.ndarray | None = None,
 ) -> BatchResult:
     """Fly ``config`` from each initial state ``x0s[i]`` (paper frame, 13-state) and ``h0s[i]``.
 
@@ -341,8 +345,9 @@ def fly_batch(
     real-time link does; ``quantize_wire`` passes state and command through the wire's
     float32 (:func:`flightctl.wire.state_roundtrip`, :func:`~flightctl.wire.command_roundtrip`).
     ``workers`` threads (default: one per core) share the flights. ``noise_seeds[i]``, when
-    given, seeds flight ``i``'s measurement noise in place of ``[noise] seed`` (integers below
-    2^53, so that the float the kernel carries holds them exactly).
+    given, seeds flight ``i``'s measurement noise in place of ``[noise] seed``, and
+    ``gust_seeds[i]`` its gusts in place of ``[disturbance] seed`` (integers below 2^53, so
+    that the float the kernel carries holds them exactly).
     """
     x0s = np.ascontiguousarray(x0s, dtype=np.float64)
     if x0s.ndim != 2 or x0s.shape[1] != 13:
@@ -352,12 +357,8 @@ def fly_batch(
     if latency_steps < 0 or latency_s > (HISTORY - 2) * config.control_dt_s:
         raise ValueError(f"latency_s must be in [0, {(HISTORY - 2) * config.control_dt_s:g}] s")
     n = x0s.shape[0]
-    if noise_seeds is None:
-        seeds = np.full(n, float(config.noise.vector()[4]))
-    else:
-        seeds = np.ascontiguousarray(noise_seeds, dtype=np.float64)
-        if seeds.shape != (n,) or not np.all((seeds >= 0) & (seeds < 2.0**53) & (seeds % 1 == 0)):
-            raise ValueError(f"noise_seeds must be {n} integers in [0, 2^53)")
+    seeds = _per_flight(noise_seeds, config.noise.vector()[4], n, "noise_seeds")
+    gusts = _per_flight(gust_seeds, config.disturbance.vector()[9], n, "gust_seeds")
     final = np.empty((n, 13))
     rows = np.empty((n, N_OUT))
     scale = ActuatorScale.from_vehicle(config.vehicle)
@@ -383,6 +384,7 @@ def fly_batch(
         late_window_s,
         ball_m,
         seeds,
+        gusts,
         final,
         rows,
     )
@@ -400,6 +402,16 @@ def fly_batch(
             for f in futures:
                 f.result()
     return BatchResult(final, *(rows[:, j] for j in range(N_OUT)))
+
+
+def _per_flight(given: np.ndarray | None, default: float, n: int, name: str) -> np.ndarray:
+    """A seed per flight: ``given`` (checked: ``n`` integers in [0, 2^53)) or ``default``."""
+    if given is None:
+        return np.full(n, float(default))
+    seeds = np.ascontiguousarray(given, dtype=np.float64)
+    if seeds.shape != (n,) or not np.all((seeds >= 0) & (seeds < 2.0**53) & (seeds % 1 == 0)):
+        raise ValueError(f"{name} must be {n} integers in [0, 2^53)")
+    return seeds
 
 
 def initial_state(config: RunConfig) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 The configuration is the sweep's own for that cell (:meth:`hytrack.sweep.spec.SweepSpec.
 run_config`: scenario, rates, vehicle, tuning, controller, noise level) with the trial's start
-as ``[initial]`` and its noise seed as ``[noise] seed``. ``hytrack sim --quantize-wire`` of it
+as ``[initial]`` and its seed as ``[noise] seed`` (and ``[disturbance] seed``: a trial's gusts are
+its own too). ``hytrack sim --quantize-wire`` of it
 flies the row's flight bit for bit, and so does ``hytrack fly`` (lockstep), which equals that
 simulation; a trial that diverged is flown past where the sweep stopped it (the 20 m ball).
 """
@@ -76,4 +77,6 @@ def trial_config(
     data = base.to_dict()
     data["initial"] = initial
     data["noise"] = {**dataclasses.asdict(base.noise), "seed": row["noise_seed"]}
+    if not base.disturbance.is_off:  # the trial's gusts: the same seed, other channels
+        data["disturbance"] = {**base.disturbance.to_dict(), "seed": row["noise_seed"]}
     return build(data, duration_s=base.duration_s)

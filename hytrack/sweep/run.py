@@ -97,6 +97,7 @@ def fly_task(spec: SweepSpec, task: Task, threads: int = 0) -> pa.RecordBatch:
         workers=threads or None,
         quantize_wire=spec.quantize_wire,
         noise_seeds=seeds.astype(np.float64),
+        gust_seeds=seeds.astype(np.float64),  # its own gusts too (other channels of the draws)
     )
     reached = r.finite.astype(bool) & ~r.escaped.astype(bool)
 

@@ -143,15 +143,17 @@ def test_a_row_is_the_batch_flight_of_its_start() -> None:
     assert batch.schema.equals(SCHEMA)
 
 
-def test_each_trial_draws_its_own_noise() -> None:
-    config = build({}, duration_s=0.2, noise={"attitude_rad": 0.01})
-    x0s = np.repeat(np.array([[*reference_start(config)[:6], 1, 0, 0, 0, 0, 0, 0]]), 3, axis=0)
-    h0s = np.ones(3)
-    r = fly_batch(config, x0s, h0s, noise_seeds=np.array([4.0, 4.0, 5.0]))
-    assert r.final_state[0].tolist() == r.final_state[1].tolist()
-    assert r.final_state[0].tolist() != r.final_state[2].tolist()
-    with pytest.raises(ValueError, match="noise_seeds"):
-        fly_batch(config, x0s, h0s, noise_seeds=np.array([0.5, 1.0, 2.0]))
+def test_each_trial_draws_its_own_noise_and_gusts() -> None:
+    for kind, table in (("noise", {"attitude_rad": 0.01}), ("disturbance", {"gust_force_n": 1.0})):
+        config = build({}, duration_s=0.2, **{kind: table})
+        start = [*reference_start(config)[:6], 1, 0, 0, 0, 0, 0, 0]
+        x0s, h0s = np.repeat(np.array([start]), 3, axis=0), np.ones(3)
+        name = "noise_seeds" if kind == "noise" else "gust_seeds"
+        r = fly_batch(config, x0s, h0s, **{name: np.array([4.0, 4.0, 5.0])})
+        assert r.final_state[0].tolist() == r.final_state[1].tolist(), kind
+        assert r.final_state[0].tolist() != r.final_state[2].tolist(), kind
+        with pytest.raises(ValueError, match=name):
+            fly_batch(config, x0s, h0s, **{name: np.array([0.5, 1.0, 2.0])})
 
 
 def test_the_rows_do_not_depend_on_the_chunks(tmp_path: Path) -> None:
@@ -264,7 +266,7 @@ def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
         trials=3,
         noise_levels_rad=(0.0, 0.02),
         seed=9,
-        overrides={"duration_s": 1.0},
+        overrides={"duration_s": 1.0, "disturbance": {"gust_force_n": 0.5, "gust_period_s": 0.5}},
     )
     sweep(spec, tmp_path, progress=False)
     rows = _table(tmp_path / "trials.parquet")
@@ -283,6 +285,7 @@ def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
         & (rows["attitude_noise_rad"] == 0.02)
     )[0])  # fmt: skip
     assert config.noise.seed == rows["noise_seed"][i] and config.tracker.kind == "discontinuous"
+    assert config.disturbance.seed == rows["noise_seed"][i]  # the trial's own gusts
     assert last[-1] == rows["final_position_error_m"][i]
     assert sum(switches) == rows["switches"][i]
     with pytest.raises(ConfigError, match="--noise-level"):
