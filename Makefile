@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 RUNS   := runs
 
-.PHONY: fly sim test lint bench clean
+.PHONY: fly sim test lint bench claims clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,12 @@ lint: $(STAMP)
 
 test: lint
 	$(BIN)/python -m pytest
+
+# The README's claims table: 12,000 flights (some minutes on two cores).
+claims: $(STAMP)
+	$(BIN)/hytrack sweep --controllers hybrid,continuous,discontinuous,geometric --trials 1000 \
+		--duration 20 --noise-levels 0,0.001,0.01 --seed 1 --out $(RUNS)/claims
+	@echo "table: $(RUNS)/claims/claims.md, report: $(RUNS)/claims/report.html"
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_tracker.py
