@@ -291,6 +291,38 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+def _by_start_table(cells: list[dict[str, Any]]) -> str:
+    """The cells of the lowest noise level, split by kind of start (an HTML table)."""
+    if not cells:
+        return ""
+    low = min(c["attitude_noise_rad"] for c in cells)
+    head = "".join(
+        f"<th>{h}</th>"
+        for h in ("controller", "start", "trials", "success", "unwound", "switches, mean",
+                  "t to 0.1 m, median [s]", "height lost, p90 [m]")
+    )  # fmt: skip
+    rows = []
+    for c in cells:
+        if c["attitude_noise_rad"] != low:
+            continue
+        for kind, k in c["by_start"].items():
+            values = (
+                c["controller"],
+                kind,
+                str(k["trials"]),
+                _fmt(k["success_rate"], ".1%"),
+                _fmt(k["unwound_share"], ".1%"),
+                _fmt(k["switches_mean"], ".2f"),
+                _fmt(k["t_0_1_m_median_s"], ".2f"),
+                _fmt(k["height_loss_p90_m"], ".2f"),
+            )
+            rows.append("<tr>" + "".join(f"<td>{html.escape(v)}</td>" for v in values) + "</tr>")
+    return (
+        f"<h2>By kind of start (noise {low:g} rad)</h2>"
+        f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    )
+
+
 def _omega_rule(spec: dict[str, Any]) -> str:
     w = spec.get("success_omega_rad_s")
     return "" if w is None else f" and |omega - omega0| &lt; {w:g} rad/s"
@@ -329,6 +361,7 @@ def write_report(out_dir: Path, summary: dict[str, Any], pngs: list[Path]) -> Pa
             "t to 0.1 m, median [s]", "t to 0.01 m, median [s]", "height lost, p90 [m]",
         )
     )  # fmt: skip
+    by_start = _by_start_table(summary["cells"])
     figs = "\n".join(
         f'<figure><img src="{html.escape(p.relative_to(out_dir).as_posix())}" '
         f'alt="{html.escape(p.stem)}"></figure>'
@@ -358,6 +391,7 @@ its net turn on S^3 less the initial error angle).</p>
 <table><thead><tr>{head}</tr></thead><tbody>
 {"".join(rows)}
 </tbody></table>
+{by_start}
 {figs}
 <h2>The sweep</h2><pre>{spec}</pre>
 <p>Rows: <code>trials.parquet</code>; figures: <code>summary.json</code>.</p>
