@@ -103,24 +103,39 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, controller: bool = True) -
     )
 
 
-def _load(args: argparse.Namespace) -> RunConfig:
-    from runtime.config import load
+RUN_OPTIONS = {
+    "scenario": "scenario",
+    "duration": "duration_s",
+    "rate_hz": "rate_hz",
+    "physics_rate_hz": "physics_rate_hz",
+    "compensation": "compensation",
+    "vehicle": "vehicle_preset",
+    "tuning": "tuning",
+    "noise": "noise",
+    "disturbance": "disturbance",
+}
+"""The options of :func:`_add_run_arguments` (``--controller`` aside) by their ``argparse``
+names, and the keyword of :func:`runtime.config.build` each sets."""
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The :func:`runtime.config.build` keywords the run options given set (``--noise`` and
+    ``--disturbance`` parsed)."""
     from sitl.model.disturbance import parse_disturbance
     from sitl.model.noise import parse_noise
 
-    return load(
-        args.config,
-        scenario=args.scenario,
-        duration_s=args.duration,
-        rate_hz=args.rate_hz,
-        physics_rate_hz=args.physics_rate_hz,
-        compensation=args.compensation,
-        vehicle_preset=args.vehicle,
-        tuning=args.tuning,
-        controller=args.controller,
-        noise=None if args.noise is None else parse_noise(args.noise),
-        disturbance=None if args.disturbance is None else parse_disturbance(args.disturbance),
-    )
+    parse = {"noise": parse_noise, "disturbance": parse_disturbance}
+    return {
+        keyword: parse[option](value) if option in parse else value
+        for option, keyword in RUN_OPTIONS.items()
+        if (value := getattr(args, option)) is not None
+    }
+
+
+def _load(args: argparse.Namespace) -> RunConfig:
+    from runtime.config import load
+
+    return load(args.config, controller=args.controller, **_overrides(args))
 
 
 _MAIN_STARTED = time.perf_counter()
@@ -482,34 +497,12 @@ def _float_list(text: str, parameter: str) -> tuple[float, ...]:
 
 
 def sweep_main(args: argparse.Namespace) -> int:
-    import tomllib
-
     from base.errors import ConfigError
     from hytrack.sweep.command import format_summary, sweep
     from hytrack.sweep.spec import SweepSpec
     from hytrack.sweep.starts import StartDistribution, parse_starts
-    from sitl.model.disturbance import parse_disturbance
-    from sitl.model.noise import parse_noise
+    from runtime.config import read
 
-    data: dict[str, Any] = {}
-    if args.config is not None:
-        try:
-            data = tomllib.loads(Path(args.config).read_text())
-        except FileNotFoundError:
-            raise ConfigError("--config", f"file not found: {args.config}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("--config", f"{args.config} is not valid TOML: {exc}") from None
-    overrides = {
-        "scenario": args.scenario,
-        "duration_s": args.duration,
-        "rate_hz": args.rate_hz,
-        "physics_rate_hz": args.physics_rate_hz,
-        "compensation": args.compensation,
-        "vehicle_preset": args.vehicle,
-        "tuning": args.tuning,
-        "noise": None if args.noise is None else parse_noise(args.noise),
-        "disturbance": None if args.disturbance is None else parse_disturbance(args.disturbance),
-    }
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     for c in controllers:
         if c not in CONTROLLER_CHOICES:
@@ -526,8 +519,8 @@ def sweep_main(args: argparse.Namespace) -> int:
         quantize_wire=not args.no_wire,
         success_position_m=args.success_position,
         success_omega_rad_s=args.success_omega,
-        config=data,
-        overrides={k: v for k, v in overrides.items() if v is not None},
+        config=read(args.config),
+        overrides=_overrides(args),
     )
     out = args.out if args.out is not None else Path("runs") / f"sweep-{_stamp()}"
     summary = sweep(spec, out, dask=args.dask, progress=not args.quiet)
@@ -546,12 +539,7 @@ def config_main(args: argparse.Namespace) -> int:
         return 0
     from hytrack.sweep.replay import trial_config
 
-    fixed = [
-        name
-        for name in ("scenario", "config", "duration", "rate_hz", "physics_rate_hz",
-                     "compensation", "vehicle", "noise", "disturbance", "tuning")
-        if getattr(args, name) is not None
-    ]  # fmt: skip
+    fixed = [n for n in ("config", *RUN_OPTIONS) if getattr(args, n) is not None]
     if fixed:
         given = ", ".join("--" + n.replace("_", "-") for n in fixed)
         return _error(f"--sweep: the sweep fixes the configuration; {given} cannot change it")

@@ -324,19 +324,24 @@ def build(
     )  # fmt: skip
 
 
+def read(path: Path | str | None) -> dict[str, Any]:
+    """The tables of a TOML configuration file (none for ``None``); a missing or malformed
+    file is refused as ``--config``."""
+    if path is None:
+        return {}
+    p = Path(path)
+    try:
+        with p.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError("--config", f"file not found: {p}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("--config", f"{p} is not valid TOML: {exc}") from None
+
+
 def load(
     path: Path | str | None,
     **overrides: Any,
 ) -> RunConfig:
     """Read a TOML file (or nothing) and :func:`build` the run configuration."""
-    data: dict[str, Any] = {}
-    if path is not None:
-        p = Path(path)
-        try:
-            with p.open("rb") as f:
-                data = tomllib.load(f)
-        except FileNotFoundError:
-            raise ConfigError("--config", f"file not found: {p}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("--config", f"{p} is not valid TOML: {exc}") from None
-    return build(data, **overrides)
+    return build(read(path), **overrides)

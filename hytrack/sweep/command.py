@@ -59,7 +59,6 @@ def sweep(
         "timing": {"flights_s": flown - started},
     }
     (out_dir / "claims.md").write_text(report.claims_table(cells))
-    summary["timing"]["whole_s"] = time.perf_counter() - started
     report.write_report(out_dir, summary, pngs)
     summary["timing"]["whole_s"] = time.perf_counter() - started
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -21,7 +21,6 @@ import pyarrow.parquet as pq
 from base.errors import ConfigError
 from hytrack.sweep.run import STATE_COLUMNS
 from hytrack.sweep.spec import SweepSpec
-from hytrack.sweep.starts import StartDistribution
 from runtime.config import RunConfig, build
 
 
@@ -33,19 +32,7 @@ def spec_of(out_dir: Path) -> SweepSpec:
         raise ConfigError(
             "--sweep", f"no summary.json in {out_dir}: not a finished sweep"
         ) from None
-    return SweepSpec(
-        controllers=tuple(spec["controllers"]),
-        trials=spec["trials"],
-        noise_levels_rad=tuple(spec["noise_levels_rad"]),
-        seed=spec["seed"],
-        starts=StartDistribution(**spec["starts"]),
-        chunk=spec["chunk"],
-        quantize_wire=spec["quantize_wire"],
-        success_position_m=spec["success_position_m"],
-        success_omega_rad_s=spec["success_omega_rad_s"],
-        config=spec["config"],
-        overrides=spec["overrides"],
-    )
+    return SweepSpec.from_dict(spec)
 
 
 def trial_config(

@@ -23,8 +23,9 @@ UNWOUND_RAD = math.pi
 """A trial *unwound* when its error quaternion turned this much more than the shortest way:
 ``net turn - initial error angle`` (:attr:`hytrack.batch.BatchResult.net_turn_rad`, on S^3,
 less the angle of the error rotation at the start, on SO(3)). A full unwinding from the other
-sheet of the double cover is 2 pi more; the hybrid law's hysteresis allows at most
-``4 asin(delta)`` (it may head for the farther sheet while ``|eta1| < delta``)."""
+sheet of the double cover is 2 pi more; toward a fixed target the hybrid law's hysteresis
+allows at most ``4 asin(delta / 4k)`` (29 deg with the paper's gains: it may head for the
+farther sheet while ``|eta1| < delta / 4k``, rule A of :mod:`flightctl.tracker.hybrid`)."""
 
 NO_QUATERNION_STATE = frozenset({"geometric"})
 """Controllers without ``q0``/``h``: their ``q1`` is ``q ⊗ q_d^-1`` with a ``q_d`` of ``eta >= 0``,
@@ -105,6 +106,8 @@ def summarize(cols: dict[str, np.ndarray], cells: list[tuple[float, str]]) -> li
             )
             for kind in np.unique(cols["start_kind"][mask])
         }
+        upside_down = entry["by_start"].get("inverted")
+        entry["switches_mean_upside_down"] = upside_down["switches_mean"] if upside_down else None
         out.append(entry)
     return out
 
@@ -124,7 +127,7 @@ def claims_table(cells: list[dict[str, Any]]) -> str:
     """The paper's claims as a Markdown table, one row per cell."""
     lines = [CLAIMS_HEADER, "|" + " --- |" * 11]
     for c in cells:
-        inverted = c.get("by_start", {}).get("inverted", {}).get("switches_mean")
+        inverted = c.get("switches_mean_upside_down")
         lines.append(
             f"| {c['attitude_noise_rad']:g} | {c['controller']} | {_fmt(c['success_rate'], '.1%')}"
             f" | {_fmt(c['t_0_1_m_settled_share'], '.1%')}"
@@ -147,7 +150,7 @@ def terminal_table(cells: list[dict[str, Any]]) -> str:
     lines = [head, f"{'[rad]':>7} {'':<14} {'':>8} {'':>8} {'mean':>9} {'':>13}"
              f" {'median':>8} {'p90':>11}"]  # fmt: skip
     for c in cells:
-        inverted = c.get("by_start", {}).get("inverted", {}).get("switches_mean")
+        inverted = c.get("switches_mean_upside_down")
         lines.append(
             f"{c['attitude_noise_rad']:>7g} {c['controller']:<14}"
             f" {_fmt(c['success_rate'], '.1%'):>8} {_fmt(c['unwound_share'], '.1%'):>8}"
@@ -246,8 +249,8 @@ def figures(
     rng = np.random.default_rng(0)
     looks = {
         "uniform": {"color": "0.7", "s": 3, "label": "uniform starts"},
-        "antipodal": {"color": "C3", "s": 9, "label": "q = -q_ref, at rest"},
-        "inverted": {"color": "C0", "s": 9, "label": "upside down, at rest"},
+        "antipodal": {"color": "C3", "s": 9, "label": "q = -q_ref, on the reference"},
+        "inverted": {"color": "C0", "s": 9, "label": "upside down, on the reference"},
     }
     for ax, c in zip(axes, quaternion, strict=False):
         cell = (cols["controller"] == c) & (cols["attitude_noise_rad"] == low)

@@ -90,14 +90,15 @@ def fly_task(spec: SweepSpec, task: Task, threads: int = 0) -> pa.RecordBatch:
     x0s, h0s, kinds = starts(spec.seed, task.first, task.count, config, spec.starts)
     trials = np.arange(task.first, task.first + task.count, dtype=np.int64)
     seeds = np.array([noise_seed(spec.seed, int(t)) for t in trials], dtype=np.int64)
+    flight_seeds = seeds.astype(np.float64)  # what the kernels carry
     r = fly_batch(
         config,
         x0s,
         h0s,
         workers=threads or None,
         quantize_wire=spec.quantize_wire,
-        noise_seeds=seeds.astype(np.float64),
-        gust_seeds=seeds.astype(np.float64),  # its own gusts too (other channels of the draws)
+        noise_seeds=flight_seeds,
+        gust_seeds=flight_seeds,  # its own gusts too (other channels of the draws)
     )
     reached = r.finite.astype(bool) & ~r.escaped.astype(bool)
 

@@ -99,6 +99,18 @@ class SweepSpec:
     def flights(self) -> int:
         return self.trials * len(self.cells)
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SweepSpec:
+        """The sweep :meth:`to_dict` recorded."""
+        return cls(
+            **{
+                **d,
+                "controllers": tuple(d["controllers"]),
+                "noise_levels_rad": tuple(d["noise_levels_rad"]),
+                "starts": StartDistribution(**d["starts"]),
+            }
+        )
+
     def to_dict(self) -> dict[str, Any]:
         """The sweep as ``summary.json`` records it (enough to run it again)."""
         return {

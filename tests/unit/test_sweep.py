@@ -292,3 +292,28 @@ def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
         trial_config(tmp_path, 2, "discontinuous", 0.5)
     with pytest.raises(ConfigError, match="--controller"):
         trial_config(tmp_path, 2, "geometric")
+
+
+def test_a_sweep_reads_back_as_it_was_recorded() -> None:
+    spec = SweepSpec(
+        controllers=("hybrid", "geometric"),
+        trials=5,
+        noise_levels_rad=(0.0, 0.01),
+        starts=StartDistribution(share_antipodal=0.3, h0=-1),
+        success_omega_rad_s=0.2,
+        overrides={"duration_s": 1.0, "noise": {"rate_rad_s": 0.01}},
+    )
+    assert SweepSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+
+
+def test_every_run_option_reaches_the_configuration() -> None:
+    """``hytrack sweep`` and ``hytrack config --sweep`` take the run options through
+    ``RUN_OPTIONS``: an option missing there would be silently ignored."""
+    import argparse
+
+    from hytrack.cli import RUN_OPTIONS, _add_run_arguments
+
+    parser = argparse.ArgumentParser()
+    _add_run_arguments(parser, controller=False)
+    dests = {a.dest for a in parser._actions} - {"help", "config"}
+    assert dests == set(RUN_OPTIONS)
