@@ -33,10 +33,11 @@ from mcap.writer import Writer
 
 __all__ = ["ChunkBuilder", "MessageBlock", "channel_record", "check_writer", "schema_record"]
 
-_MESSAGE = struct.Struct("<BQHIQQ")
-"""Message record header: opcode 0x05, length, channel, sequence, log time, publish time."""
-MESSAGE_HEADER_BYTES = _MESSAGE.size
-_HEADER_FIELDS = (  # the fields of _MESSAGE in a numpy structured type: (name, type, offset)
+MESSAGE_HEADER = struct.Struct("<BQHIQQ")
+"""Message record header: opcode 0x05, length (22 + the data's), channel, sequence, log time,
+publish time."""
+MESSAGE_HEADER_BYTES = MESSAGE_HEADER.size
+_HEADER_FIELDS = (  # MESSAGE_HEADER's fields as a numpy structured type: (name, type, offset)
     ("op", "u1", 0), ("length", "<u8", 1), ("channel", "<u2", 9), ("sequence", "<u4", 11),
     ("log_time", "<u8", 15), ("publish_time", "<u8", 23),
 )  # fmt: skip
@@ -130,7 +131,7 @@ class ChunkBuilder:
         if entries is None:
             entries = self.index[channel_id] = []
         entries += (t_ns, len(buffer))
-        buffer += _MESSAGE.pack(0x05, 22 + len(data), channel_id, sequence, t_ns, t_ns)
+        buffer += MESSAGE_HEADER.pack(0x05, 22 + len(data), channel_id, sequence, t_ns, t_ns)
         buffer += data
         self.count += 1
         if t_ns < self.start:
@@ -147,7 +148,7 @@ class ChunkBuilder:
         last sequence number and is advanced."""
         buffer = self.buffer
         index = self.index
-        pack = _MESSAGE.pack
+        pack = MESSAGE_HEADER.pack
         for channel_id, data in messages:
             seq = sequence[channel_id] + 1
             sequence[channel_id] = seq
@@ -282,7 +283,7 @@ class ChunkBuilder:
 class MessageBlock:
     """Whole MCAP Message records of several CDR messages per row (one row per controller
     step, say), built for many rows at once as one numpy structured array: a row is, for each
-    part in order, the Message record header (:data:`_MESSAGE`) and the CDR message of the
+    part in order, the Message record header (:data:`MESSAGE_HEADER`) and the CDR message of the
     part's layout (:class:`logs.cdr.CdrLayout`: encapsulation, then its fields). ``bytes`` of
     the array are the records, byte for byte what :meth:`ChunkBuilder.add_many` appends for
     the same messages packed one by one (padding zero, as ``struct`` writes it).

@@ -49,7 +49,7 @@ from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
-from logs.chunks import MESSAGE_HEADER_BYTES, MessageBlock
+from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
 from runtime.spool import END, HEADER, read_exact, stay_out_of_the_way
@@ -211,9 +211,6 @@ _STATE_PACKER = _packer(
     schemas.VEHICLE_STATE,
     telemetry.vehicle_state_message(_T, _probe(VehicleState, 0)[0]),  # type: ignore[arg-type]
 )
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")
-"""An MCAP Message record's header (:mod:`logs.chunks`)."""
-_VIEW_PERIOD_US = VIEW_PERIOD_US
 _VIEW_TOPICS = (schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE)
 _POSE = (
     b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"world","pose":{"position":'
@@ -307,7 +304,7 @@ class RecordLog:
         for k, t in enumerate(t_us):
             if t >= next_view_us:
                 due.append(k)
-                next_view_us = t - t % _VIEW_PERIOD_US + _VIEW_PERIOD_US
+                next_view_us = t - t % VIEW_PERIOD_US + VIEW_PERIOD_US
         self._next_view_us = next_view_us
         size = block.itemsize
         data_rows = rows.tobytes()
@@ -317,7 +314,7 @@ class RecordLog:
         if due:
             view_seq = [w.reserve_sequence(cid, len(due)) for cid in self._views]
             rows_view = memoryview(data_rows)
-            pack_header = _MESSAGE_HEADER.pack
+            pack_header = MESSAGE_HEADER.pack
             done, written = 0, 0
             for n_due, k in enumerate(due):
                 t = int(t_ns[k])

@@ -226,6 +226,8 @@ class Vehicle:
     def measured_state(self) -> VehicleState:
         """The state as sent: measured with ``[noise]`` at step ``k`` (:mod:`sitl.model.noise`;
         the true state when it is off)."""
+        if not self._noise_on:
+            return self.state()
         return VehicleState(*measured(*unpack(self.x), self.k, self._noise))
 
     def send_state(self) -> float:
