@@ -21,6 +21,12 @@ numpy's error model (``x / 0`` is ``inf`` or ``nan``, as IEEE has it) rather tha
 the same bits wherever the divisor is not zero, about a third off the law's cost, and a zero
 divisor ends as a non-finite number that the loop's NaN guards already stop.
 
+LLVM's superword-level parallelism pass (SLP vectorization, off in numba by default) is on: it
+packs the same scalar operations on neighbouring tuple elements (the 13 components of an RK4
+stage, the three of a cross product) into one SIMD instruction. Each lane does the operation it
+did alone, in IEEE double, with no reassociation and no fused multiply-add (those need
+``fastmath``): the same bits, measured on 60 sweep flights of 20 s, in about 18 % less time.
+
 The compile cache
 -----------------
 Compiling the tracker takes seconds, so machine code is cached on disk. Numba's own cache
@@ -40,6 +46,8 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
+
+numba.config.SLP_VECTORIZE = True  # module notes; read when the first kernel compiles
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -11,9 +11,10 @@ to the last bit (tested).
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
+import threading
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -390,18 +391,33 @@ def fly_batch(
     )
     # Kernels release the GIL (nogil), so threads over disjoint ranges use every core.
     n_workers = max(1, min(workers or os.cpu_count() or 1, n))
-    bounds = np.linspace(0, n, n_workers + 1).astype(int)
     if n_workers == 1:
         _fly_range(0, n, *args)
     else:
+        ranges = _ranges(n, n_workers)
+        lock = threading.Lock()
+
+        def worker() -> None:
+            while True:
+                with lock:
+                    bounds = next(ranges, None)
+                if bounds is None:
+                    return
+                _fly_range(bounds[0], bounds[1], *args)
+
         with ThreadPoolExecutor(n_workers) as pool:
-            futures = [
-                pool.submit(_fly_range, int(a), int(b), *args)
-                for a, b in itertools.pairwise(bounds)
-            ]
-            for f in futures:
+            for f in [pool.submit(worker) for _ in range(n_workers)]:
                 f.result()
     return BatchResult(final, *(rows[:, j] for j in range(N_OUT)))
+
+
+def _ranges(n: int, workers: int) -> Iterator[tuple[int, int]]:
+    """Consecutive ranges of the ``n`` flights, about 8 per worker (at least one flight each),
+    that idle workers take in turn: flights differ in cost (an escaped one stops early, a
+    transient halves the prediction's horizon), so a fixed share per worker would leave cores
+    idle while the slowest share finishes. Each flight's numbers do not depend on its range."""
+    size = max(1, n // (8 * workers))
+    return ((a, min(a + size, n)) for a in range(0, n, size))
 
 
 def _per_flight(given: np.ndarray | None, default: float, n: int, name: str) -> np.ndarray:

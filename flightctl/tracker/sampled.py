@@ -357,7 +357,16 @@ def law_at(
 ) -> tuple[float, Vec3]:
     """``kappa``: the law of Section IV at state ``x`` and time ``t_s`` with the controller
     state ``(q0, h)`` (``q0`` carried to this state's thrust direction, not stored)."""
-    d = reference.evaluate(kind, coeffs, t_s)
+    return law_on(x, reference.evaluate(kind, coeffs, t_s), q0, h, gains)
+
+
+@kernel
+def law_on(
+    x: State, d: reference.Derivatives, q0: Quat, h: float, gains: Gains
+) -> tuple[float, Vec3]:
+    """:func:`law_at` given the reference there (``d``: ``pd`` and its four derivatives, as
+    :func:`flightctl.tracker.reference.evaluate` returns them): the corrections of one
+    horizon all evaluate the law at the same time."""
     p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
     q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
     if gains.kind == CONTROLLER_GEOMETRIC:
@@ -446,6 +455,7 @@ def step(
         c_last, c_before = 0.0, 0.0
         trusted = True
         x_mid = x_base
+        d_mid = reference.evaluate(kind, coeffs, t_s + latency + span)
         for i in range(gains.prediction_iterations + 1):
             x_mid = hold_lagged(x_base, w_base, u_T, u_M, span, model, max_step, tau)[0]
             if not fits_the_wire(x_mid):
@@ -455,7 +465,7 @@ def step(
             if i > 0:
                 c_before, c_last = c_last, law.norm(sub(w_mid, w_prev))
             w_prev = w_mid
-            u_T, u_M = law_at(x_mid, t_s + latency + span, kind, coeffs, q0, h, gains)
+            u_T, u_M = law_on(x_mid, d_mid, q0, h, gains)
             if not _finite_command(u_T, u_M):
                 trusted = False
                 break
