@@ -26,6 +26,7 @@ from hytrack import __version__
 from runtime.scenarios import SCENARIOS
 
 if TYPE_CHECKING:
+    from hytrack.sweep.figures import Painters
     from link.impair import Impairment
     from link.pair import GeodeticOrigin, PairPorts
     from runtime.config import RunConfig
@@ -497,6 +498,15 @@ def _float_list(text: str, parameter: str) -> tuple[float, ...]:
 
 
 def sweep_main(args: argparse.Namespace) -> int:
+    from hytrack.sweep.figures import Painters
+
+    # First, before this process imports the kernels: the figures' processes import
+    # matplotlib meanwhile, on the other core (hytrack.sweep.figures).
+    with Painters() as painters:
+        return _sweep(args, painters)
+
+
+def _sweep(args: argparse.Namespace, painters: Painters) -> int:
     from base.errors import ConfigError
     from hytrack.sweep.command import format_summary, sweep
     from hytrack.sweep.spec import SweepSpec
@@ -523,7 +533,7 @@ def sweep_main(args: argparse.Namespace) -> int:
         overrides=_overrides(args),
     )
     out = args.out if args.out is not None else Path("runs") / f"sweep-{_stamp()}"
-    summary = sweep(spec, out, dask=args.dask, progress=not args.quiet)
+    summary = sweep(spec, out, dask=args.dask, progress=not args.quiet, painters=painters)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -12,14 +12,21 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from hytrack import __version__
 from hytrack.sweep import report, run
+from hytrack.sweep.figures import Painters, draw_here
 from hytrack.sweep.spec import SweepSpec
 
 
 def sweep(
-    spec: SweepSpec, out_dir: Path, *, dask: str | None = None, progress: bool = True
+    spec: SweepSpec,
+    out_dir: Path,
+    *,
+    dask: str | None = None,
+    progress: bool = True,
+    painters: Painters | None = None,
 ) -> dict[str, Any]:
     """Fly ``spec`` into ``out_dir`` (``trials.parquet``, ``summary.json``, ``claims.md``,
-    ``figures/*.png``, ``report.html``): the summary."""
+    ``figures/*.png``, ``report.html``): the summary. ``painters`` draw the figures (without
+    them, this process draws them)."""
     started = time.perf_counter()
     duration_s = spec.run_config(spec.controllers[0], spec.noise_levels_rad[0]).duration_s
     bar = Progress(
@@ -45,9 +52,11 @@ def sweep(
     flown = time.perf_counter()
     cols = report.load(out_dir / "trials.parquet")
     cells = report.summarize(cols, spec.cells)
-    pngs = report.figures(
-        cols, list(spec.controllers), list(spec.noise_levels_rad), out_dir / "figures"
-    )
+    controllers, levels = list(spec.controllers), list(spec.noise_levels_rad)
+    if painters is None:
+        pngs = draw_here(cols, controllers, levels, out_dir / "figures")
+    else:
+        pngs = painters.draw(cols, controllers, levels, out_dir / "figures")
     summary: dict[str, Any] = {
         "hytrack": __version__,
         "spec": spec.to_dict(),

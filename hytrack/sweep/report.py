@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 
+from hytrack.sweep.figures import NO_QUATERNION_STATE
+
 UNWOUND_RAD = math.pi
 """A trial *unwound* when its error quaternion turned this much more than the shortest way:
 ``net turn - initial error angle`` (:attr:`hytrack.batch.BatchResult.net_turn_rad`, on S^3,
@@ -26,11 +28,6 @@ less the angle of the error rotation at the start, on SO(3)). A full unwinding f
 sheet of the double cover is 2 pi more; toward a fixed target the hybrid law's hysteresis
 allows at most ``4 asin(delta / 4k)`` (29 deg with the paper's gains: it may head for the
 farther sheet while ``|eta1| < delta / 4k``, rule A of :mod:`flightctl.tracker.hybrid`)."""
-
-NO_QUATERNION_STATE = frozenset({"geometric"})
-"""Controllers without ``q0``/``h``: their ``q1`` is ``q ⊗ q_d^-1`` with a ``q_d`` of ``eta >= 0``,
-so its sheet of the double cover says nothing; they cannot unwind, and their turn is not
-counted as such (the unwinding figure leaves them out)."""
 
 _COLUMNS = (
     "controller", "attitude_noise_rad", "start_kind", "success", "escaped", "t_to_0_1_m_s",
@@ -55,7 +52,8 @@ def cell_summary(
     cols: dict[str, np.ndarray], mask: np.ndarray, *, quaternion: bool = True
 ) -> dict[str, Any]:
     """The figures of one cell (module notes); times over the trials that settled. Without a
-    ``quaternion`` state (:data:`NO_QUATERNION_STATE`) there is no unwinding to count."""
+    ``quaternion`` state (:data:`~hytrack.sweep.figures.NO_QUATERNION_STATE`) there is no
+    unwinding to count."""
     n = int(mask.sum())
     sw = cols["switches"][mask]
     turn = cols["net_turn_rad"][mask]
@@ -159,139 +157,6 @@ def terminal_table(cells: list[dict[str, Any]]) -> str:
             f" {_fmt(c['height_loss_p90_m'], '.2f', ' m'):>11}"
         )
     return "\n".join(lines)
-
-
-MAX_POINTS = 4000
-"""Points per controller in the scatter figure (a seeded sample of larger sweeps)."""
-
-
-def figures(
-    cols: dict[str, np.ndarray], controllers: list[str], levels: list[float], out: Path
-) -> list[Path]:
-    """The four PNG figures of the report into ``out``: their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    colors = {c: f"C{i}" for i, c in enumerate(controllers)}
-    low = min(levels)
-
-    # 1. success rate per controller, a bar per noise level
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    width = 0.8 / len(levels)
-    for j, level in enumerate(levels):
-        rates = []
-        for c in controllers:
-            m = (cols["controller"] == c) & (cols["attitude_noise_rad"] == level)
-            rates.append(100.0 * cols["success"][m].mean() if m.any() else 0.0)
-        x = np.arange(len(controllers)) + (j - (len(levels) - 1) / 2) * width
-        ax.bar(x, rates, width, label=f"noise {level:g} rad")
-    ax.set_xticks(np.arange(len(controllers)), controllers)
-    ax.set_ylabel("success [%]")
-    ax.set_ylim(0, 105)
-    ax.set_title("Trials that end near the reference")
-    ax.legend(fontsize=8, loc="lower right")
-    paths.append(_save(fig, out / "success.png"))
-
-    # 2. settling: empirical distribution of the time to 0.1 m and 0.01 m (lowest noise)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for ax, name, label in zip(
-        axes, ("t_to_0_1_m_s", "t_to_0_01_m_s"), ("0.1 m", "0.01 m"), strict=True
-    ):
-        for c in controllers:
-            m = (cols["controller"] == c) & (cols["attitude_noise_rad"] == low)
-            t = np.sort(cols[name][m])
-            if not t.size:
-                continue
-            share = np.arange(1, t.size + 1) / t.size
-            ok = np.isfinite(t)
-            ax.step(t[ok], 100.0 * share[ok], where="post", color=colors[c], label=c)
-        ax.set_xlabel(f"time until |p - pd| < {label} for good [s]")
-        ax.set_title(f"Settling to {label} (noise {low:g} rad)")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("trials settled [%]")
-    axes[0].legend(fontsize=8)
-    paths.append(_save(fig, out / "settling.png"))
-
-    # 3. switches of h against the noise level
-    fig, ax = plt.subplots(figsize=(8.5, 3.6))
-    top = 1.0
-    for c in controllers:
-        means, p99 = [], []
-        for level in levels:
-            m = (cols["controller"] == c) & (cols["attitude_noise_rad"] == level)
-            sw = cols["switches"][m]
-            means.append(sw.mean() if sw.size else math.nan)
-            p99.append(np.quantile(sw, 0.99) if sw.size else math.nan)
-        xs = [max(level, 1e-5) for level in levels]
-        ax.plot(xs, means, "o-", color=colors[c], label=f"{c} (mean)")
-        ax.plot(xs, p99, "s--", color=colors[c], alpha=0.5, label=f"{c} (99th pct)")
-        top = max([top, *(x for x in p99 if math.isfinite(x))])
-    ax.set_xscale("log")
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_ylim(-0.3, 2.0 * top + 1.0)
-    ax.set_xlabel("attitude noise [rad] (0 drawn at 1e-5)")
-    ax.set_ylabel("switches of h per flight")
-    ax.set_title("Chatter: switches against measurement noise")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    paths.append(_save(fig, out / "switches.png"))
-
-    # 4. the unwinding picture: net turn on S^3 against the initial error angle, by kind of start
-    quaternion = [c for c in controllers if c not in NO_QUATERNION_STATE]
-    fig, axes = plt.subplots(
-        1, max(1, len(quaternion)), figsize=(3.4 * max(1, len(quaternion)) + 1, 3.8), sharey=True
-    )
-    axes = np.atleast_1d(axes)
-    rng = np.random.default_rng(0)
-    looks = {
-        "uniform": {"color": "0.7", "s": 3, "label": "uniform starts"},
-        "antipodal": {"color": "C3", "s": 9, "label": "q = -q_ref, on the reference"},
-        "inverted": {"color": "C0", "s": 9, "label": "upside down, on the reference"},
-    }
-    for ax, c in zip(axes, quaternion, strict=False):
-        cell = (cols["controller"] == c) & (cols["attitude_noise_rad"] == low)
-        for kind, look in looks.items():
-            idx = np.flatnonzero(cell & (cols["start_kind"] == kind))
-            if idx.size > MAX_POINTS:
-                idx = np.sort(rng.choice(idx, MAX_POINTS, replace=False))
-            ax.scatter(
-                np.degrees(cols["initial_error_angle_rad"][idx]),
-                np.degrees(cols["net_turn_rad"][idx]),
-                alpha=0.6,
-                linewidths=0,
-                **look,
-            )
-        ax.plot([0, 180], [0, 180], color="k", lw=0.6, ls=":")  # the shortest way
-        ax.plot([0, 180], [360, 180], color="r", lw=0.6, ls=":")  # the long way round
-        ax.set_title(c)
-        ax.set_xlabel("initial error angle [deg]")
-        ax.set_xlim(0, 180)
-        ax.set_ylim(0, 365)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("error quaternion's net turn [deg]")
-    axes[0].legend(fontsize=7, loc="upper center")
-    left_out = [c for c in controllers if c in NO_QUATERNION_STATE]
-    note = f"; {', '.join(left_out)}: no quaternion state, cannot unwind" if left_out else ""
-    fig.suptitle(
-        "Unwinding: on the black dotted line the shortest way, on the red one the long way"
-        f" round (noise {low:g} rad{note})",
-        fontsize=10,
-    )
-    paths.append(_save(fig, out / "unwinding.png"))
-    return paths
-
-
-def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return path
 
 
 def _by_start_table(cells: list[dict[str, Any]]) -> str:
