@@ -1,13 +1,15 @@
-"""The sweep report's four PNG figures, drawn in two processes started before the flights.
+"""The sweep report's four PNG figures, drawn on both cores by a process started before the
+flights.
 
 Drawing is the largest part of a sweep's time after its flights: importing matplotlib and
 laying out four figures take about two seconds on one core, while the other core is idle.
-:class:`Painters` forks two drawing processes when the command starts, before any thread
-exists; each imports matplotlib while this process still imports numba and loads the kernels,
-then waits. After the flights each draws two figures from the columns it is sent, at the same
-time. Where no process can be forked (a platform without ``fork``, or threads already running,
-which a fork would copy in an unknown state) the figures are drawn here, one after the other:
-the same files either way.
+:class:`Painters` forks one drawing process when the command starts, before any thread
+exists; it imports matplotlib on the other core while this process still imports numba and
+loads the kernels (a second importer would compete with this one), then waits. After the
+flights it is sent the columns; it forks once more, matplotlib loaded, and the two copies draw
+two figures each at the same time. Where no process can be forked (a platform without
+``fork``, or threads already running, which a fork would copy in an unknown state) the figures
+are drawn here, one after the other: the same files either way.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import os
 import signal
 import threading
 import time
+import traceback
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from types import TracebackType
@@ -183,7 +186,7 @@ _COLUMNS_OF = {
 """What each figure reads: only that is sent to a drawing process."""
 
 PAIRS = ((success, unwinding), (settling, switches))
-"""Which figures each drawing process draws (about the same time each)."""
+"""Which figures each of the two drawing copies draws (about the same time each)."""
 
 
 def _draw(
@@ -196,8 +199,33 @@ def _draw(
     return [f(cols, controllers, levels, out / f"{f.__name__}.png") for f in figures]
 
 
+def _draw_on_two_cores(
+    cols: Columns, controllers: list[str], levels: list[float], out: Path
+) -> list[Path]:
+    """In the drawing process: a forked copy draws the second pair of :data:`PAIRS` while
+    this one draws the first. The copy's failure is this call's (its traceback on stderr)."""
+    first, second = PAIRS
+    child = os.fork()
+    if child == 0:  # the forked copy: its exit status says how it went
+        code = 1
+        try:
+            _draw(second, cols, controllers, levels, out)
+            code = 0
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            os._exit(code)
+    try:
+        drawn = _draw(first, cols, controllers, levels, out)
+    finally:
+        _, status = os.waitpid(child, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"drawing {', '.join(f.__name__ for f in second)} failed")
+    return drawn + [out / f"{f.__name__}.png" for f in second]
+
+
 def _start_painter(parent: int) -> None:
-    """In a drawing process: Ctrl-C is the parent's to handle (it ends the pool), the process
+    """In the drawing process: Ctrl-C is the parent's to handle (it ends the pool), the process
     ends by itself if the parent is gone (killed, it could not say so), and matplotlib is
     imported now, while the parent is busy with something else."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -212,20 +240,20 @@ def _start_painter(parent: int) -> None:
 
 
 class Painters:
-    """Two drawing processes, forked now and ended on leaving the ``with`` block (module
-    notes); :meth:`draw` draws the figures with them, or here when they could not be forked."""
+    """The drawing process, forked now and ended on leaving the ``with`` block (module notes);
+    :meth:`draw` draws the figures with it, or here when it could not be forked."""
 
     def __init__(self) -> None:
         self._pool: ProcessPoolExecutor | None = None
         if "fork" not in multiprocessing.get_all_start_methods() or threading.active_count() > 1:
             return
         self._pool = ProcessPoolExecutor(
-            len(PAIRS),
+            1,
             mp_context=multiprocessing.get_context("fork"),
             initializer=_start_painter,
             initargs=(os.getpid(),),
         )
-        self._pool.submit(int)  # with fork, every process of the pool is forked on the first
+        self._pool.submit(int)  # with fork, the pool's process is forked on the first task
 
     def __enter__(self) -> Painters:
         return self
@@ -241,7 +269,7 @@ class Painters:
 
     @property
     def forked(self) -> bool:
-        """The figures are drawn in the two processes (else here)."""
+        """The figures are drawn by the drawing process (else here)."""
         return self._pool is not None
 
     def draw(
@@ -251,19 +279,10 @@ class Painters:
         if self._pool is None:
             return draw_here(cols, controllers, levels, out)
         out.mkdir(parents=True, exist_ok=True)
-        futures = [
-            self._pool.submit(
-                _draw,
-                pair,
-                {name: cols[name] for f in pair for name in _COLUMNS_OF[f]},
-                controllers,
-                levels,
-                out,
-            )
-            for pair in PAIRS
-        ]
-        drawn = {p.stem: p for f in futures for p in f.result()}
-        return [drawn[f.__name__] for f in FIGURES]
+        needed = {name: cols[name] for f in FIGURES for name in _COLUMNS_OF[f]}
+        drawn = self._pool.submit(_draw_on_two_cores, needed, controllers, levels, out).result()
+        by_name = {p.stem: p for p in drawn}
+        return [by_name[f.__name__] for f in FIGURES]
 
 
 def draw_here(cols: Columns, controllers: list[str], levels: list[float], out: Path) -> list[Path]:

@@ -251,17 +251,22 @@ def _writing(out_dir: Path) -> Iterator[_OrderedWriter]:
 def _in_threads(
     spec: SweepSpec, workers: int, written: Callable[[], int]
 ) -> Iterator[tuple[int, pa.RecordBatch, int]]:
-    """The tasks' batches from ``workers`` threads, a task each at a time (the kernels release
-    the GIL), in the order they finish (:class:`_Feeder` says which run)."""
-    feeder = _Feeder(spec, 2 * workers, written)
-    pool = ThreadPoolExecutor(workers)
+    """The tasks' batches, each task's flights shared by ``workers`` threads (the kernels
+    release the GIL; :func:`hytrack.batch.fly_batch` hands them out a few at a time, so no
+    core idles while another finishes a task), in the order they finish (:class:`_Feeder`
+    says which run). Two tasks run at once: one's set-up and rows overlap the other's
+    flights."""
+    feeder = _Feeder(spec, 2, written)
+    pool = ThreadPoolExecutor(2)
     try:
-        pending = {pool.submit(_worker_task, spec, t) for t in feeder.take(0)}
+        pending = {pool.submit(_worker_task, spec, t, workers) for t in feeder.take(0)}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
                 yield future.result()
-                pending |= {pool.submit(_worker_task, spec, t) for t in feeder.take(len(pending))}
+                pending |= {
+                    pool.submit(_worker_task, spec, t, workers) for t in feeder.take(len(pending))
+                }
     finally:  # stopped (Ctrl-C, an error): the tasks not yet started are not flown
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -317,7 +322,7 @@ def _submit(client: Any, spec: SweepSpec, task: Task) -> Any:
     )
 
 
-def _worker_task(spec: SweepSpec, task: Task) -> tuple[int, pa.RecordBatch, int]:
-    """A task on one thread (a Dask worker's, or one of this process's), its index kept for
-    the order."""
-    return task.index, fly_task(spec, task, threads=1), task.count
+def _worker_task(spec: SweepSpec, task: Task, threads: int = 1) -> tuple[int, pa.RecordBatch, int]:
+    """A task on ``threads`` threads (a Dask worker's one, or this process's), its index kept
+    for the order."""
+    return task.index, fly_task(spec, task, threads=threads), task.count

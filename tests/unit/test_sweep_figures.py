@@ -1,5 +1,5 @@
-"""The sweep's figures: drawn in two forked processes the same as here, and no process left
-behind when the command is killed."""
+"""The sweep's figures: drawn by the forked drawing process (on two cores) the same as here, a
+failure there is an error here, and no process is left behind when the command is killed."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ print(",".join(p.name for p in paths))
 """
 
 
-def test_the_forked_processes_draw_the_same_files_as_this_process(tmp_path: Path) -> None:
+def test_the_drawing_process_draws_the_same_files_as_this_process(tmp_path: Path) -> None:
     here = figures.draw_here(_columns(), CONTROLLERS, LEVELS, tmp_path / "here")
     script = _FORKED.format(tests=str(Path(__file__).parent), out=str(tmp_path / "forked"))
     done = subprocess.run(
@@ -80,6 +80,32 @@ def test_with_a_thread_running_nothing_is_forked_and_the_figures_are_drawn_here(
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
 
 
+_FAILING = """
+import sys
+from pathlib import Path
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_sweep_figures import CONTROLLERS, LEVELS, _columns
+from hytrack.sweep.figures import Painters
+cols = _columns()
+cols["switches"] = np.array(["many"] * len(cols["switches"]))  # drawn by the forked copy
+with Painters() as painters:
+    try:
+        painters.draw(cols, CONTROLLERS, LEVELS, Path({out!r}))
+    except RuntimeError as error:
+        print(error)
+"""
+
+
+def test_a_figure_that_fails_in_the_forked_copy_is_an_error_here(tmp_path: Path) -> None:
+    script = _FAILING.format(tests=str(Path(__file__).parent), out=str(tmp_path))
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert done.stdout.strip() == "drawing settling, switches failed"
+    assert "Traceback" in done.stderr  # the copy's own, for whoever must mend it
+
+
 _KILLED = """
 import multiprocessing, time
 from hytrack.sweep.figures import Painters
@@ -99,13 +125,13 @@ def _alive(pid: int) -> bool:
         return stat.read().split(") ")[1][0] != "Z"
 
 
-def test_the_drawing_processes_end_when_the_command_is_killed() -> None:
+def test_the_drawing_process_ends_when_the_command_is_killed() -> None:
     parent = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(_KILLED)], stdout=subprocess.PIPE, text=True
     )
     assert parent.stdout is not None
     children = [int(pid) for pid in parent.stdout.readline().split()]
-    assert len(children) == 2 and all(_alive(pid) for pid in children)
+    assert len(children) == 1 and _alive(children[0])
     parent.send_signal(signal.SIGKILL)
     parent.wait(timeout=10)
     deadline = time.monotonic() + 10.0
