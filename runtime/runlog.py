@@ -266,9 +266,13 @@ class RecordLog:
         step against some 35 us one by one); any other step goes through :meth:`write`."""
         n, i = len(records), 0
         jumped_at = flat.JUMPED_AT
+        if isinstance(records, np.ndarray):  # an array of rows (runtime.simsteps)
+            regular = (records[:, jumped_at] == 0.0) & np.isfinite(records.sum(axis=1))
+        else:
+            regular = [r[jumped_at] == 0.0 and math.isfinite(sum(r)) for r in records]
         while i < n:
             j = i
-            while j < n and records[j][jumped_at] == 0.0 and math.isfinite(sum(records[j])):
+            while j < n and regular[j]:
                 j += 1
             if j > i:
                 self._write_regular(t_us[i:j], records[i:j])
@@ -316,13 +320,16 @@ class RecordLog:
             rows_view = memoryview(data_rows)
             pack_header = MESSAGE_HEADER.pack
             done, written = 0, 0
+            rows_due = records[due].tolist() if isinstance(records, np.ndarray) else None
             for n_due, k in enumerate(due):
                 t = int(t_ns[k])
+                # floats as Python's: their repr is the JSON number (numpy's is not)
+                row = records[k] if rows_due is None else rows_due[n_due]
                 parts.append(rows_view[done * size : (k + 1) * size])
                 done = k + 1
                 at = (k + 1) * size + written
                 for cid, seq, message in zip(
-                    self._views, view_seq, _view_messages(t, records[k]), strict=True
+                    self._views, view_seq, _view_messages(t, row), strict=True
                 ):
                     record = pack_header(0x05, 22 + len(message), cid, seq + n_due, t, t)
                     view_channel.append(cid)

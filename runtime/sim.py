@@ -76,7 +76,9 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
     ``quantize_wire``: the simulation through the wire's float32 round trip (its conversion
     kernels loaded too; the pair needs them). An in-process run (``hytrack sim``) loads only
     what it flies: every kernel load costs start-up time."""
-    result = simulate(replace(config, duration_s=config.control_dt_s), quantize_wire=quantize_wire)
+    one_step = replace(config, duration_s=config.control_dt_s)
+    # the pair calls the steps from Python: it needs their kernels, not the compiled loop's
+    result = _simulate_flat(one_step, None, quantize_wire, None, compiled=not pair)
     if not pair:
         return
     from link import wire  # the pair's modules: not imported by an in-process run
@@ -204,10 +206,15 @@ def _simulate_flat(
     writer: TelemetryWriter | None,
     quantize_wire: bool,
     on_record: RecordCallback | None,
+    *,
+    compiled: bool = True,
 ) -> SimResult:
     """:func:`simulate` without a per-step callback: the controller's fused step
     (:func:`flightctl.tracker.flat.controller_step`, bit for bit :func:`control`) and its flat
-    step record straight into the log, no dataclasses per step (tested equal)."""
+    step record straight into the log, no dataclasses per step (tested equal). Without
+    ``on_record``, and where the log takes blocks of steps (ideal actuators, no disturbance),
+    the steps run in one compiled loop (:mod:`runtime.simsteps`) unless ``compiled`` is
+    false: the same flight and log."""
     from flightctl.tracker import flat
     from runtime.logsink import STEP_RECORD, step_objects
 
@@ -244,6 +251,8 @@ def _simulate_flat(
     # messages); a quad-X run writes /sitl/rotors, a disturbed one /sitl/disturbance, before
     # each step's messages: one at a time
     blocks = step_log is not None and not act.quadx and not disturbed
+    if compiled and on_record is None and not act.quadx and not disturbed:
+        return _simulate_compiled(config, step_log, quantize_wire, result)
     times_us: list[int] = []
     records: list[tuple[float, ...]] = []
     for k in range(n_steps + 1):
@@ -302,4 +311,65 @@ def _simulate_flat(
     result.steps = config.n_steps + 1
     result.final_memory = flat.memory_of(record, motors)
     result.final_diagnostics = step_objects(record)[4]
+    return result
+
+
+def _simulate_compiled(
+    config: RunConfig, step_log: RecordLog | None, quantize_wire: bool, result: SimResult
+) -> SimResult:
+    """:func:`_simulate_flat`'s steps through :func:`runtime.simsteps.fly_steps`, a block of
+    :data:`LOG_BLOCK_STEPS` per call, each block to the log as it comes."""
+    import numpy as np
+
+    from flightctl.tracker import flat
+    from runtime.logsink import STEP_WIDTH, step_objects
+    from runtime.simsteps import STOPPED_NONFINITE, fly_steps
+
+    thrust_scale, torque_scale = 1.0, (1.0, 1.0, 1.0)
+    if quantize_wire:
+        from link import wire
+
+        scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+        thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm
+    v = config.vehicle
+    ic = config.initial
+    memory = (
+        pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b), hover_rotors(v), IDENTITY, False,
+        float(ic.h), hover_wrench(config.tracker),
+    )  # fmt: skip
+    args = (
+        config.n_steps, config.control_period_us, config.reference.kind,
+        config.reference.coeffs(), gains_vector(config.tracker.gains), NO_COMMANDS_IN_FLIGHT,
+        v.model(), ActuatorModel.from_params(v), v.physics_dt_s, config.substeps,
+        config.noise.vector(), not config.noise.is_off, quantize_wire, thrust_scale,
+        torque_scale,
+    )  # fmt: skip
+    rule = RULES.index(config.tracker.jump_rule)
+    period_us = config.control_period_us
+    records = np.empty((LOG_BLOCK_STEPS, STEP_WIDTH))
+    last: tuple[float, ...] = ()
+    for first in range(0, config.n_steps + 1, LOG_BLOCK_STEPS):
+        memory, m, saturated, stopped = fly_steps(memory, first, LOG_BLOCK_STEPS, *args, records)
+        result.saturated_steps += saturated
+        block = records[:m]
+        if stopped == STOPPED_NONFINITE:
+            c = flat.COMMAND_AT
+            t_s = (first + m - 1) * period_us / 1e6
+            raise NonFiniteCommandError(
+                f"tracker produced a non-finite command at t = {t_s:.6f} s:"
+                f" {block[-1, c]}, {tuple(block[-1, c + 1 : c + 4])}"
+            )
+        for i in np.flatnonzero(block[:, flat.JUMPED_AT] != 0.0):
+            row = block[i]
+            t_s = (first + int(i)) * period_us / 1e6
+            result.jumps.append((t_s, int(row[flat.H_BEFORE_AT]), int(row[flat.H_AT])))
+        if step_log is not None:
+            times_us = [(first + i) * period_us for i in range(m)]
+            step_log.write_steps(rule, times_us, block)
+        last = tuple(float(f) for f in block[-1])
+    x, motors = memory[0], memory[5]
+    result.final_state = VehicleState(*unpack(x))
+    result.steps = config.n_steps + 1
+    result.final_memory = flat.memory_of(last, motors)
+    result.final_diagnostics = step_objects(last)[4]
     return result

@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from test_logsink import META, random_steps
 
 from flightctl.tracker import flat
@@ -167,5 +168,11 @@ def test_steps_written_a_block_at_a_time_make_the_same_file_byte_for_byte(
                 log.write_steps(1, times[i : i + block], records[i : i + block])
 
         assert log_with(tmp_path / f"block{block}.mcap", in_blocks) == expected, block
+
+        def in_arrays(log: RecordLog, block: int = block) -> None:  # runtime.simsteps' rows
+            for i in range(0, len(records), block):
+                log.write_steps(1, times[i : i + block], np.array(records[i : i + block]))
+
+        assert log_with(tmp_path / f"array{block}.mcap", in_arrays) == expected, block
     log = read_log(tmp_path / "one.mcap")
     assert len(log.topics[schemas.VEHICLE_STATE].sequence) == len(records) - 3

@@ -1,0 +1,120 @@
+"""The in-process simulation's steps as one compiled loop, a block of steps per call.
+
+:func:`runtime.sim.simulate` without a per-step callback flies each step by calling the
+kernels from Python: the controller's fused step
+(:func:`flightctl.tracker.flat.controller_step`), the actuators and eq. (2)
+(:func:`sitl.model.actuators.actuate`), the noise and the wire's float32. Calling them and
+boxing their tuples costs some 80 us a step, against about 4 us of math. :func:`fly_steps`
+makes the same calls, in the same order with the same arguments, inside one compiled loop,
+and writes each step's record (the log's step record, with the actuation applied) into an
+array: the same flight and the same log, bit for bit (tested), in a fraction of the time.
+
+It flies what the block-wise log covers: ideal actuators without a disturbance (a quad-X
+vehicle logs its rotors, a disturbed one its wrench, at every step from Python).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from base._jit import kernel
+from base.quat import Quat
+from flightctl.tracker import flat
+from flightctl.tracker.sampled import Wrench
+from link.actuator_controls import command_roundtrip_kernel
+from link.odometry import state_roundtrip_kernel
+from sitl.model.actuators import ActuatorModel, actuate
+from sitl.model.dynamics import State
+from sitl.model.noise import NoiseVector, measured
+from sitl.model.params import VehicleModel
+from sitl.model.rotors import Rotors
+
+STOPPED_NONFINITE = 1
+"""``stopped`` of :func:`fly_steps`: the tracker's command at the last row was not finite
+(that row holds the record as the tracker returned it; nothing was applied)."""
+
+Memory = tuple[State, Rotors, Quat, bool, float, Wrench]
+"""What the loop carries from step to step: the vehicle's state and rotors, the tracker's
+``q0``, whether it has one, ``h``, and the motors' wrench it models."""
+
+
+@kernel
+def fly_steps(
+    memory: Memory,
+    k_first: int,
+    rows: int,
+    n_steps: int,
+    period_us: int,
+    kind: int,
+    coeffs: tuple[float, ...],
+    gains_vector: np.ndarray,
+    in_flight: np.ndarray,
+    model: VehicleModel,
+    act: ActuatorModel,
+    dt_phys_s: float,
+    substeps: int,
+    noise: NoiseVector,
+    noise_on: bool,
+    quantize_wire: bool,
+    thrust_scale_n: float,
+    torque_scale_nm: tuple[float, float, float],
+    records: np.ndarray,
+) -> tuple[Memory, int, int, int]:
+    """Steps ``k_first .. k_first + rows - 1`` (at most up to ``n_steps``), each record into a
+    row of ``records``: ``(memory, rows written, saturated steps, stopped)``.
+
+    Each step is :func:`runtime.sim.simulate`'s: the state measured (``noise`` when
+    ``noise_on``), through the wire's float32 with ``quantize_wire``, the controller's step in
+    lockstep (no Assumption 2 watch: margin 0), its command through the wire, then
+    ``substeps`` physics steps under it (none after the last sample, ``k = n_steps``). The row
+    is the step record with the actuation applied in place of the command's
+    (``flat.APPLIED_AT``: thrust, torque, 1 if the actuators limited it). A non-finite command
+    stops the loop at its row (``stopped`` = :data:`STOPPED_NONFINITE`).
+    """
+    x, rotors, q0, has_q0, h, motors = memory
+    c, a = flat.COMMAND_AT, flat.APPLIED_AT
+    q0_at, h_at = flat.Q0_AT, flat.H_AT
+    saturated = 0
+    for i in range(rows):
+        k = k_first + i
+        if k > n_steps:
+            return (x, rotors, q0, has_q0, h, motors), i, saturated, 0
+        t_us = k * period_us
+        t_s = t_us / 1e6
+        p, v, q, w = (x[0], x[1], x[2]), (x[3], x[4], x[5]), (x[6], x[7], x[8], x[9]), (
+            x[10], x[11], x[12],
+        )  # fmt: skip
+        if noise_on:
+            p, v, q, w = measured(p, v, q, w, k, noise)
+        if quantize_wire:
+            p, v, q, w = state_roundtrip_kernel(p, v, q, w)
+        _, record, motors = flat.controller_step(
+            p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains_vector, 0.0, 0.0, in_flight,
+            motors,
+        )  # fmt: skip
+        T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
+        if not (
+            math.isfinite(T) and math.isfinite(M[0]) and math.isfinite(M[1])
+            and math.isfinite(M[2])
+        ):  # fmt: skip
+            for j in range(len(record)):
+                records[i, j] = record[j]
+            return (x, rotors, q0, has_q0, h, motors), i + 1, saturated, STOPPED_NONFINITE
+        if quantize_wire:
+            T, M = command_roundtrip_kernel(T, M, thrust_scale_n, torque_scale_nm)
+        n = substeps if k < n_steps else 0
+        x, rotors, thrust, torque, flags = actuate(x, rotors, T, M, model, act, dt_phys_s, n)
+        saturated += flags != 0
+        q0 = (record[q0_at], record[q0_at + 1], record[q0_at + 2], record[q0_at + 3])
+        has_q0 = True
+        h = float(int(record[h_at]))
+        for j in range(len(record)):
+            records[i, j] = record[j]
+        records[i, a] = thrust
+        records[i, a + 1] = torque[0]
+        records[i, a + 2] = torque[1]
+        records[i, a + 3] = torque[2]
+        records[i, a + 4] = 1.0 if flags else 0.0
+    return (x, rotors, q0, has_q0, h, motors), rows, saturated, 0
