@@ -27,6 +27,14 @@ stage, the three of a cross product) into one SIMD instruction. Each lane does t
 did alone, in IEEE double, with no reassociation and no fused multiply-add (those need
 ``fastmath``): the same bits, measured on 60 sweep flights of 20 s, in about 18 % less time.
 
+No BLAS
+-------
+At its first compile (loading a kernel from the cache included) numba imports its array
+implementations, and they ask whether scipy's BLAS is there by importing ``scipy.linalg``:
+0.2 s of every command's start-up. The kernels are tuple math and never call BLAS, so numba is
+told that there is none (:func:`_without_blas`); a kernel that asked for ``np.dot`` of arrays
+would fail to compile with numba's own "scipy 0.16+ is required for linear algebra".
+
 The compile cache
 -----------------
 Compiling the tracker takes seconds, so machine code is cached on disk. Numba's own cache
@@ -48,6 +56,22 @@ from typing import Any, TypeVar
 import numba
 
 numba.config.SLP_VECTORIZE = True  # module notes; read when the first kernel compiles
+
+
+def _without_blas() -> None:
+    """Numba's BLAS check answers "none" without importing scipy.linalg (module notes). It
+    must run before numba imports its array implementations (at the first compile); with a
+    numba that has no such check, nothing changes."""
+    from numba.np import linalg
+
+    def no_blas() -> None:
+        raise ImportError("hytrack's kernels use no BLAS (base._jit)")
+
+    if hasattr(linalg, "ensure_blas"):
+        linalg.ensure_blas = no_blas
+
+
+_without_blas()
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -127,3 +127,19 @@ def test_the_compile_cache_hashes_every_package_with_kernels() -> None:
     }
     assert with_kernels <= set(_jit._KERNEL_PACKAGES)
     assert set(_jit._KERNEL_PACKAGES) <= set(PACKAGES)
+
+
+def test_loading_the_first_kernel_does_not_import_scipy_linalg() -> None:
+    """Numba's BLAS check would import scipy.linalg at the first kernel (0.2 s of every
+    command's start-up, base._jit): the kernels load without it, and they still run."""
+    probe = (
+        "import sys\n"
+        "from runtime.config import build\n"
+        "config = build({})\n"  # the reference's first evaluation: the first kernel loaded
+        "print(config.initial.p_w, 'scipy.linalg' in sys.modules)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, check=True,
+        cwd=ROOT,
+    )  # fmt: skip
+    assert done.stdout.split()[-1] == "False", done.stdout
