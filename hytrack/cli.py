@@ -185,7 +185,7 @@ def sim_main(args: argparse.Namespace) -> int:
         ) as writer,
         RunProgress(config.duration_s, config.n_steps, enabled=show) as progress,
     ):
-        simulate(config, writer=writer, on_record=progress.record, quantize_wire=args.quantize_wire)
+        simulate(config, writer=writer, on_block=progress.block, quantize_wire=args.quantize_wire)
     wall = time.perf_counter() - start
     summary = summarize_file(log_path)  # the statistics the writer kept: no second read
     summary["wall_time_s"] = wall

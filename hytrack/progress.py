@@ -7,6 +7,8 @@ import time
 from types import TracebackType
 from typing import Any
 
+import numpy as np
+
 from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 
@@ -82,9 +84,27 @@ class RunProgress:
             int(record[flat.H_AT]),
         )  # fmt: skip
 
-    def _update(self, k: int, t_s: float, jumped: bool, position_error_m: float, h: int) -> None:
+    def block(self, k: int, t_s: float, records: np.ndarray) -> None:
+        """The same from a block of step records ending at step ``k`` (time ``t_s``): its
+        jumps counted, the bar at its last step (:mod:`runtime.simsteps`); a block shorter
+        than ``every`` steps updates it only at the steps a step would."""
+        last = records[-1]
+        self._jumps += int(np.count_nonzero(records[:, flat.JUMPED_AT]))
+        position_error_m, h = float(last[flat.POSITION_ERROR_AT]), int(last[flat.H_AT])
+        self._update(k, t_s, False, position_error_m, h, every_block=len(records) >= self._every)
+
+    def _update(
+        self,
+        k: int,
+        t_s: float,
+        jumped: bool,
+        position_error_m: float,
+        h: int,
+        *,
+        every_block: bool = False,
+    ) -> None:
         self._jumps += jumped
-        if not self._enabled or (k % self._every and k != self._n_steps):
+        if not self._enabled or (k % self._every and k != self._n_steps and not every_block):
             return
         wall = time.perf_counter() - self._start
         self._progress.update(

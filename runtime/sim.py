@@ -16,6 +16,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from base.errors import HytrackError
 from base.quat import IDENTITY
 from flightctl.tracker.core import (
@@ -67,6 +69,9 @@ ProgressCallback = Callable[[int, float, Diagnostics], None]
 """Called after each step with ``(k, t_s, diagnostics)``."""
 RecordCallback = Callable[[int, float, tuple[float, ...]], None]
 """Called after each step with ``(k, t_s, step record)`` (:mod:`flightctl.tracker.flat`)."""
+BlockCallback = Callable[[int, float, np.ndarray], None]
+"""Called after each block of steps with ``(k, t_s, records)``: the block's last step and its
+time, and its step records as rows (one row a step)."""
 
 
 def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
@@ -109,6 +114,7 @@ def simulate(
     writer: TelemetryWriter | StepWriter | None = None,
     on_step: ProgressCallback | None = None,
     on_record: RecordCallback | None = None,
+    on_block: BlockCallback | None = None,
     quantize_wire: bool = False,
 ) -> SimResult:
     """Fly ``config`` in one process; log every sample to ``writer`` if given.
@@ -116,14 +122,16 @@ def simulate(
     ``on_step`` gets each step's :class:`Diagnostics` (the readable path, one step at a time
     from Python); without it the run takes the controller's fused step and its flat record
     (bit for bit the same flight and log, several times faster), and ``on_record`` gets the
-    record of each step if given.
+    record of each step if given; ``on_block`` gets them a block at a time (as rows), which
+    lets the steps run in one compiled loop (:mod:`runtime.simsteps`) where ``on_record``
+    would need Python at every step.
 
     With ``quantize_wire`` the tracker sees the state as the controller process decodes it
     from ODOMETRY, and the vehicle applies the command as it decodes HIL_ACTUATOR_CONTROLS
     (float32 on the wire, :mod:`flightctl.wire`): a lockstep pair then flies exactly this.
     """
     if on_step is None and (writer is None or isinstance(writer, TelemetryWriter)):
-        return _simulate_flat(config, writer, quantize_wire, on_record)
+        return _simulate_flat(config, writer, quantize_wire, on_record, on_block=on_block)
     if quantize_wire:
         from link import wire
 
@@ -207,6 +215,7 @@ def _simulate_flat(
     quantize_wire: bool,
     on_record: RecordCallback | None,
     *,
+    on_block: BlockCallback | None = None,
     compiled: bool = True,
 ) -> SimResult:
     """:func:`simulate` without a per-step callback: the controller's fused step
@@ -252,7 +261,7 @@ def _simulate_flat(
     # each step's messages: one at a time
     blocks = step_log is not None and not act.quadx and not disturbed
     if compiled and on_record is None and not act.quadx and not disturbed:
-        return _simulate_compiled(config, step_log, quantize_wire, result)
+        return _simulate_compiled(config, step_log, quantize_wire, result, on_block)
     times_us: list[int] = []
     records: list[tuple[float, ...]] = []
     for k in range(n_steps + 1):
@@ -305,6 +314,8 @@ def _simulate_flat(
                 step_log.write(STEP, STEP_RECORD.pack(t_us, rule, *record))
         if on_record is not None:
             on_record(k, t_s, record)
+        if on_block is not None:
+            on_block(k, t_s, np.array([record]))
     if step_log is not None and records:
         step_log.write_steps(rule, times_us, records)
     result.final_state = VehicleState(*unpack(x))
@@ -315,12 +326,14 @@ def _simulate_flat(
 
 
 def _simulate_compiled(
-    config: RunConfig, step_log: RecordLog | None, quantize_wire: bool, result: SimResult
+    config: RunConfig,
+    step_log: RecordLog | None,
+    quantize_wire: bool,
+    result: SimResult,
+    on_block: BlockCallback | None,
 ) -> SimResult:
     """:func:`_simulate_flat`'s steps through :func:`runtime.simsteps.fly_steps`, a block of
-    :data:`LOG_BLOCK_STEPS` per call, each block to the log as it comes."""
-    import numpy as np
-
+    :data:`LOG_BLOCK_STEPS` per call, each block to the log (and ``on_block``) as it comes."""
     from flightctl.tracker import flat
     from runtime.logsink import STEP_WIDTH, step_objects
     from runtime.simsteps import STOPPED_NONFINITE, fly_steps
@@ -366,6 +379,9 @@ def _simulate_compiled(
         if step_log is not None:
             times_us = [(first + i) * period_us for i in range(m)]
             step_log.write_steps(rule, times_us, block)
+        if on_block is not None:
+            k = first + m - 1
+            on_block(k, k * period_us / 1e6, block)
         last = tuple(float(f) for f in block[-1])
     x, motors = memory[0], memory[5]
     result.final_state = VehicleState(*unpack(x))

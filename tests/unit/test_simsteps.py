@@ -37,3 +37,17 @@ def test_the_compiled_loop_flies_and_logs_what_the_steps_from_python_do(
     assert fast.jumps == slow.jumps and len(fast.jumps) >= 1
     assert fast.steps == slow.steps and fast.saturated_steps == slow.saturated_steps
     assert fast.final_diagnostics == slow.final_diagnostics
+
+
+def test_the_progress_bar_follows_the_blocks_and_counts_their_jumps() -> None:
+    from hytrack.progress import RunProgress
+    from runtime.sim import simulate
+
+    config = build({}, scenario="paper", duration_s=3.0)  # 751 steps: 3 blocks of 250 and 1
+    progress = RunProgress(config.duration_s, config.n_steps, enabled=True)
+    shown: list[dict[str, float]] = []
+    progress._progress.update = lambda task, **fields: shown.append(fields)  # type: ignore[method-assign]
+    result = simulate(config, on_block=progress.block)
+    assert [s["completed"] for s in shown] == [250, 500, 750, 751]
+    assert [s["t"] for s in shown] == [0.996, 1.996, 2.996, 3.0]
+    assert shown[-1]["jumps"] == len(result.jumps) == 1
