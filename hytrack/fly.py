@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import gc
 import json
 import math
 import os
@@ -196,6 +197,10 @@ def _fork_child(
     sys.stdout.flush()
     sys.stderr.flush()
     command = argv[3:]  # after "python -m hytrack.cli"
+    # Everything loaded so far lives as long as the processes: out of the collector's sight,
+    # a child's first collection (its loop starts with one) takes 0.2 ms instead of 75 ms,
+    # and does not write to, and so copy, every page of the objects it inherited.
+    gc.freeze()
     pid = os.fork()
     if pid == 0:  # the child
         code = 1
