@@ -2,9 +2,10 @@
 
 Each task (:class:`hytrack.sweep.spec.Task`) draws its trials' starts
 (:mod:`hytrack.sweep.starts`) and flies them with :func:`hytrack.batch.fly_batch`: the kernels
-of ``hytrack sim`` and the pair's controller, no second copy of the math. In this process the
-tasks run on a thread per core, one task per thread at a time (the kernels release the GIL,
-and a thread that finishes early takes the next task); with Dask each
+of ``hytrack sim`` and the pair's controller, no second copy of the math. In this process each
+task's flights are shared by a thread per core, a few flights at a time (the kernels release
+the GIL), two tasks at a time so that one's set-up and rows overlap the other's flights; with
+Dask each
 task goes to a worker (one thread each), at most two per worker at a time, so the driver's
 memory stays flat whatever the number of trials. Results are written in task order as row
 groups of ``trials.parquet``: a task that finishes early waits in a buffer of bounded size (no
