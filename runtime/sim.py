@@ -71,7 +71,8 @@ RecordCallback = Callable[[int, float, tuple[float, ...]], None]
 """Called after each step with ``(k, t_s, step record)`` (:mod:`flightctl.tracker.flat`)."""
 BlockCallback = Callable[[int, float, np.ndarray], None]
 """Called after each block of steps with ``(k, t_s, records)``: the block's last step and its
-time, and its step records as rows (one row a step)."""
+time, and its step records as rows (one row a step; the array is reused for the next block,
+so it is valid during the call)."""
 
 
 def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
@@ -277,6 +278,8 @@ def _simulate_flat(
         )  # fmt: skip
         T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
         if not (math.isfinite(T) and all(map(math.isfinite, M))):
+            if step_log is not None and records:  # the steps before it are not lost
+                step_log.write_steps(rule, times_us, records)
             raise NonFiniteCommandError(
                 f"tracker produced a non-finite command at t = {t_s:.6f} s: {T}, {M}"
             )
@@ -366,6 +369,10 @@ def _simulate_compiled(
         result.saturated_steps += saturated
         block = records[:m]
         if stopped == STOPPED_NONFINITE:
+            if step_log is not None and m > 1:  # the steps before it are not lost
+                step_log.write_steps(
+                    rule, [(first + i) * period_us for i in range(m - 1)], block[:-1]
+                )
             c = flat.COMMAND_AT
             t_s = (first + m - 1) * period_us / 1e6
             raise NonFiniteCommandError(

@@ -51,3 +51,48 @@ def test_the_progress_bar_follows_the_blocks_and_counts_their_jumps() -> None:
     assert [s["completed"] for s in shown] == [250, 500, 750, 751]
     assert [s["t"] for s in shown] == [0.996, 1.996, 2.996, 3.0]
     assert shown[-1]["jumps"] == len(result.jumps) == 1
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_non_finite_command_stops_the_run_with_the_steps_before_it_logged(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, compiled: bool
+) -> None:
+    """Step 259 (t = 1.036 s, in the second block of 250) gets a NaN thrust: the run stops
+    with a message naming the time, nothing is applied, and the log, closed, holds every
+    step before it."""
+    import numpy as np
+
+    from flightctl.tracker import flat
+    from logs import schemas
+    from logs.reader import read_log
+    from runtime import sim, simsteps
+
+    bad = 259
+    if compiled:
+        real = simsteps.fly_steps
+
+        def fly_steps(memory, first, rows, *args):  # type: ignore[no-untyped-def]
+            if first + rows <= bad:
+                return real(memory, first, rows, *args)
+            memory, m, saturated, _ = real(memory, first, bad - first + 1, *args)
+            args[-1][m - 1, flat.COMMAND_AT] = np.nan
+            return memory, m, saturated, simsteps.STOPPED_NONFINITE
+
+        monkeypatch.setattr(simsteps, "fly_steps", fly_steps)
+    else:
+        real_step = sim.controller_step
+
+        def controller_step(*args):  # type: ignore[no-untyped-def]
+            f_norm, record, motors = real_step(*args)
+            if args[6] >= bad * 0.004 - 1e-9:  # t_s
+                record = (*record[: flat.COMMAND_AT], np.nan, *record[flat.COMMAND_AT + 1 :])
+            return f_norm, record, motors
+
+        monkeypatch.setattr(sim, "controller_step", controller_step)
+    config = build({}, scenario="paper", duration_s=3.0)
+    path = tmp_path / "run.mcap"
+    writer = TelemetryWriter(path, metadata=META, config_toml=None)
+    with writer, pytest.raises(sim.NonFiniteCommandError, match=r"t = 1\.036000 s"):
+        _simulate_flat(config, writer, False, None, compiled=compiled)
+    times = read_log(path).topics[schemas.VEHICLE_STATE].log_time_ns
+    assert times.tolist() == [k * 4_000_000 for k in range(bad)]
