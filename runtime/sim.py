@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,6 +44,9 @@ from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_me
 from sitl.model.disturbance import disturbance_message
 from sitl.model.dynamics import pack, unpack
 from sitl.model.noise import measured
+
+if TYPE_CHECKING:
+    from runtime.simsteps import Memory
 
 LOG_BLOCK_STEPS = 250
 """Steps the in-process run hands its log at a time (1 s of simulated time at 250 Hz)."""
@@ -228,6 +232,7 @@ def _simulate_flat(
     from flightctl.tracker import flat
     from runtime.logsink import STEP_RECORD, step_objects
 
+    thrust_scale, torque_scale = 1.0, (1.0, 1.0, 1.0)  # (unused off the wire)
     if quantize_wire:
         from link import wire  # the wire's modules only when the run goes through its float32
 
@@ -262,7 +267,12 @@ def _simulate_flat(
     # each step's messages: one at a time
     blocks = step_log is not None and not act.quadx and not disturbed
     if compiled and on_record is None and not act.quadx and not disturbed:
-        return _simulate_compiled(config, step_log, quantize_wire, result, on_block)
+        memory = (x, rotors, q0, has_q0, h, motors)
+        fixed = (
+            n_steps, period_us, kind, coeffs, gains, NO_COMMANDS_IN_FLIGHT, model, act, dt_phys,
+            substeps, noise, noise_on, quantize_wire, thrust_scale, torque_scale,
+        )  # fmt: skip
+        return _simulate_compiled(memory, fixed, n_steps, period_us, step_log, rule, on_block)
     times_us: list[int] = []
     records: list[tuple[float, ...]] = []
     for k in range(n_steps + 1):
@@ -329,70 +339,50 @@ def _simulate_flat(
 
 
 def _simulate_compiled(
-    config: RunConfig,
+    memory: Memory,
+    fixed: tuple[Any, ...],
+    n_steps: int,
+    period_us: int,
     step_log: RecordLog | None,
-    quantize_wire: bool,
-    result: SimResult,
+    rule: int,
     on_block: BlockCallback | None,
 ) -> SimResult:
-    """:func:`_simulate_flat`'s steps through :func:`runtime.simsteps.fly_steps`, a block of
+    """:func:`_simulate_flat`'s steps through :func:`runtime.simsteps.fly_steps` from
+    ``memory``, with its arguments after the block's (``fixed``), a block of
     :data:`LOG_BLOCK_STEPS` per call, each block to the log (and ``on_block``) as it comes."""
     from flightctl.tracker import flat
     from runtime.logsink import STEP_WIDTH, step_objects
     from runtime.simsteps import STOPPED_NONFINITE, fly_steps
 
-    thrust_scale, torque_scale = 1.0, (1.0, 1.0, 1.0)
-    if quantize_wire:
-        from link import wire
-
-        scale = wire.ActuatorScale.from_vehicle(config.vehicle)
-        thrust_scale, torque_scale = scale.thrust_scale_n, scale.torque_scale_nm
-    v = config.vehicle
-    ic = config.initial
-    memory = (
-        pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b), hover_rotors(v), IDENTITY, False,
-        float(ic.h), hover_wrench(config.tracker),
-    )  # fmt: skip
-    args = (
-        config.n_steps, config.control_period_us, config.reference.kind,
-        config.reference.coeffs(), gains_vector(config.tracker.gains), NO_COMMANDS_IN_FLIGHT,
-        v.model(), ActuatorModel.from_params(v), v.physics_dt_s, config.substeps,
-        config.noise.vector(), not config.noise.is_off, quantize_wire, thrust_scale,
-        torque_scale,
-    )  # fmt: skip
-    rule = RULES.index(config.tracker.jump_rule)
-    period_us = config.control_period_us
+    result = SimResult()
     records = np.empty((LOG_BLOCK_STEPS, STEP_WIDTH))
-    last: tuple[float, ...] = ()
-    for first in range(0, config.n_steps + 1, LOG_BLOCK_STEPS):
-        memory, m, saturated, stopped = fly_steps(memory, first, LOG_BLOCK_STEPS, *args, records)
+    last: list[float] = []
+    for first in range(0, n_steps + 1, LOG_BLOCK_STEPS):
+        memory, m, saturated, stopped = fly_steps(memory, first, LOG_BLOCK_STEPS, *fixed, records)
         result.saturated_steps += saturated
         block = records[:m]
+        times_us = [(first + i) * period_us for i in range(m)]
+        last = block[-1].tolist()  # Python floats (numpy's repr is not theirs)
         if stopped == STOPPED_NONFINITE:
             if step_log is not None and m > 1:  # the steps before it are not lost
-                step_log.write_steps(
-                    rule, [(first + i) * period_us for i in range(m - 1)], block[:-1]
-                )
+                step_log.write_steps(rule, times_us[:-1], block[:-1])
             c = flat.COMMAND_AT
-            t_s = (first + m - 1) * period_us / 1e6
             raise NonFiniteCommandError(
-                f"tracker produced a non-finite command at t = {t_s:.6f} s:"
-                f" {block[-1, c]}, {tuple(block[-1, c + 1 : c + 4])}"
+                f"tracker produced a non-finite command at t = {times_us[-1] / 1e6:.6f} s:"
+                f" {last[c]}, {tuple(last[c + 1 : c + 4])}"
             )
         for i in np.flatnonzero(block[:, flat.JUMPED_AT] != 0.0):
             row = block[i]
-            t_s = (first + int(i)) * period_us / 1e6
-            result.jumps.append((t_s, int(row[flat.H_BEFORE_AT]), int(row[flat.H_AT])))
+            result.jumps.append(
+                (times_us[i] / 1e6, int(row[flat.H_BEFORE_AT]), int(row[flat.H_AT]))
+            )
         if step_log is not None:
-            times_us = [(first + i) * period_us for i in range(m)]
             step_log.write_steps(rule, times_us, block)
         if on_block is not None:
-            k = first + m - 1
-            on_block(k, k * period_us / 1e6, block)
-        last = tuple(float(f) for f in block[-1])
+            on_block(first + m - 1, times_us[-1] / 1e6, block)
     x, motors = memory[0], memory[5]
     result.final_state = VehicleState(*unpack(x))
-    result.steps = config.n_steps + 1
-    result.final_memory = flat.memory_of(last, motors)
-    result.final_diagnostics = step_objects(last)[4]
+    result.steps = n_steps + 1
+    result.final_memory = flat.memory_of(tuple(last), motors)
+    result.final_diagnostics = step_objects(tuple(last))[4]
     return result
