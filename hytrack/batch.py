@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import os
-import threading
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -394,19 +393,10 @@ def fly_batch(
     if n_workers == 1:
         _fly_range(0, n, *args)
     else:
-        ranges = _ranges(n, n_workers)
-        lock = threading.Lock()
-
-        def worker() -> None:
-            while True:
-                with lock:
-                    bounds = next(ranges, None)
-                if bounds is None:
-                    return
-                _fly_range(bounds[0], bounds[1], *args)
-
+        # the pool's queue hands each range to the next idle thread
         with ThreadPoolExecutor(n_workers) as pool:
-            for f in [pool.submit(worker) for _ in range(n_workers)]:
+            futures = [pool.submit(_fly_range, a, b, *args) for a, b in _ranges(n, n_workers)]
+            for f in futures:
                 f.result()
     return BatchResult(final, *(rows[:, j] for j in range(N_OUT)))
 
