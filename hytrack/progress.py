@@ -91,20 +91,18 @@ class RunProgress:
         last = records[-1]
         self._jumps += int(np.count_nonzero(records[:, flat.JUMPED_AT]))
         position_error_m, h = float(last[flat.POSITION_ERROR_AT]), int(last[flat.H_AT])
-        self._update(k, t_s, False, position_error_m, h, every_block=len(records) >= self._every)
+        if len(records) >= self._every:
+            self._show(k, t_s, position_error_m, h)
+        else:
+            self._update(k, t_s, False, position_error_m, h)
 
-    def _update(
-        self,
-        k: int,
-        t_s: float,
-        jumped: bool,
-        position_error_m: float,
-        h: int,
-        *,
-        every_block: bool = False,
-    ) -> None:
+    def _update(self, k: int, t_s: float, jumped: bool, position_error_m: float, h: int) -> None:
         self._jumps += jumped
-        if not self._enabled or (k % self._every and k != self._n_steps and not every_block):
+        if k % self._every == 0 or k == self._n_steps:
+            self._show(k, t_s, position_error_m, h)
+
+    def _show(self, k: int, t_s: float, position_error_m: float, h: int) -> None:
+        if not self._enabled:
             return
         wall = time.perf_counter() - self._start
         self._progress.update(
