@@ -174,19 +174,18 @@ def unwinding(cols: Columns, controllers: list[str], levels: list[float], path: 
 FIGURES = (success, settling, switches, unwinding)
 """The report's figures, in its order; each is drawn to ``<its name>.png``."""
 
-_COLUMNS_OF = {
-    success: ("controller", "attitude_noise_rad", "success"),
-    settling: ("controller", "attitude_noise_rad", "t_to_0_1_m_s", "t_to_0_01_m_s"),
-    switches: ("controller", "attitude_noise_rad", "switches"),
-    unwinding: (
-        "controller", "attitude_noise_rad", "start_kind", "initial_error_angle_rad",
-        "net_turn_rad",
-    ),
-}  # fmt: skip
-"""What each figure reads: only that is sent to a drawing process."""
+_READ = (
+    "controller", "attitude_noise_rad", "success", "t_to_0_1_m_s", "t_to_0_01_m_s", "switches",
+    "start_kind", "initial_error_angle_rad", "net_turn_rad",
+)  # fmt: skip
+"""The columns the figures read: only those are sent to the drawing process."""
 
 PAIRS = ((success, unwinding), (settling, switches))
 """Which figures each of the two drawing copies draws (about the same time each)."""
+
+
+def _paths(figures: tuple[Any, ...], out: Path) -> list[Path]:
+    return [out / f"{f.__name__}.png" for f in figures]
 
 
 def _draw(
@@ -195,13 +194,14 @@ def _draw(
     controllers: list[str],
     levels: list[float],
     out: Path,
-) -> list[Path]:
-    return [f(cols, controllers, levels, out / f"{f.__name__}.png") for f in figures]
+) -> None:
+    for f, path in zip(figures, _paths(figures, out), strict=True):
+        f(cols, controllers, levels, path)
 
 
 def _draw_on_two_cores(
     cols: Columns, controllers: list[str], levels: list[float], out: Path
-) -> list[Path]:
+) -> None:
     """In the drawing process: a forked copy draws the second pair of :data:`PAIRS` while
     this one draws the first. The copy's failure is this call's (its traceback on stderr)."""
     first, second = PAIRS
@@ -216,12 +216,11 @@ def _draw_on_two_cores(
         finally:
             os._exit(code)
     try:
-        drawn = _draw(first, cols, controllers, levels, out)
+        _draw(first, cols, controllers, levels, out)
     finally:
         _, status = os.waitpid(child, 0)
     if os.waitstatus_to_exitcode(status) != 0:
         raise RuntimeError(f"drawing {', '.join(f.__name__ for f in second)} failed")
-    return drawn + [out / f"{f.__name__}.png" for f in second]
 
 
 def _start_painter(parent: int) -> None:
@@ -279,13 +278,13 @@ class Painters:
         if self._pool is None:
             return draw_here(cols, controllers, levels, out)
         out.mkdir(parents=True, exist_ok=True)
-        needed = {name: cols[name] for f in FIGURES for name in _COLUMNS_OF[f]}
-        drawn = self._pool.submit(_draw_on_two_cores, needed, controllers, levels, out).result()
-        by_name = {p.stem: p for p in drawn}
-        return [by_name[f.__name__] for f in FIGURES]
+        read = {name: cols[name] for name in _READ}
+        self._pool.submit(_draw_on_two_cores, read, controllers, levels, out).result()
+        return _paths(FIGURES, out)
 
 
 def draw_here(cols: Columns, controllers: list[str], levels: list[float], out: Path) -> list[Path]:
     """The four figures drawn in this process, one after the other."""
     out.mkdir(parents=True, exist_ok=True)
-    return _draw(FIGURES, cols, controllers, levels, out)
+    _draw(FIGURES, cols, controllers, levels, out)
+    return _paths(FIGURES, out)
