@@ -4,7 +4,8 @@
 kernels from Python: the controller's fused step
 (:func:`flightctl.tracker.flat.controller_step`), the actuators and eq. (2)
 (:func:`sitl.model.actuators.actuate`), the noise and the wire's float32. Calling them and
-boxing their tuples costs some 80 us a step, against about 4 us of math. :func:`fly_steps`
+boxing their tuples costs some 18 us a step (a 60 s flight without its log: 0.27 s), against
+about 4 us of math (0.06 s in this loop). :func:`fly_steps`
 makes the same calls, in the same order with the same arguments, inside one compiled loop,
 and writes each step's record (the log's step record, with the actuation applied) into an
 array: the same flight and the same log, bit for bit (tested), in a fraction of the time.
@@ -26,7 +27,7 @@ from flightctl.tracker.sampled import Wrench
 from link.actuator_controls import command_roundtrip_kernel
 from link.odometry import state_roundtrip_kernel
 from sitl.model.actuators import ActuatorModel, actuate
-from sitl.model.dynamics import State
+from sitl.model.dynamics import State, unpack
 from sitl.model.noise import NoiseVector, measured
 from sitl.model.params import VehicleModel
 from sitl.model.rotors import Rotors
@@ -83,9 +84,7 @@ def fly_steps(
             return (x, rotors, q0, has_q0, h, motors), i, saturated, 0
         t_us = k * period_us
         t_s = t_us / 1e6
-        p, v, q, w = (x[0], x[1], x[2]), (x[3], x[4], x[5]), (x[6], x[7], x[8], x[9]), (
-            x[10], x[11], x[12],
-        )  # fmt: skip
+        p, v, q, w = unpack(x)
         if noise_on:
             p, v, q, w = measured(p, v, q, w, k, noise)
         if quantize_wire:
