@@ -35,6 +35,15 @@ implementations, and they ask whether scipy's BLAS is there by importing ``scipy
 told that there is none (:func:`_without_blas`); a kernel that asked for ``np.dot`` of arrays
 would fail to compile with numba's own "scipy 0.16+ is required for linear algebra".
 
+Loading cached kernels without the compiler's registries
+--------------------------------------------------------
+Each load of a kernel from numba's disk cache first "refreshes" the target context: it imports
+and installs every lowering implementation numba has (arrays, random, typed containers,
+datetimes...), 0.15 s of every command's start-up. Cached machine code needs none of them, only
+numba's runtime (NRT), and numba's compiler refreshes the context itself before any compile.
+The load is therefore patched to initialize the runtime alone (:func:`_load_without_refresh`);
+a kernel that misses the cache compiles exactly as before.
+
 The compile cache
 -----------------
 Compiling the tracker takes seconds, so machine code is cached on disk. Numba's own cache
@@ -72,6 +81,27 @@ def _without_blas() -> None:
 
 
 _without_blas()
+
+
+def _load_without_refresh() -> None:
+    """A cache load initializes numba's runtime instead of refreshing the whole target context
+    (module notes). With a numba whose cache has another shape, nothing changes."""
+    from numba.core import caching
+    from numba.core.runtime import rtsys
+
+    cache = caching.Cache
+    if not all(hasattr(cache, a) for a in ("_load_overload", "_guard_against_spurious_io_errors")):
+        return
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    cache.load_overload = load_overload
+
+
+_load_without_refresh()
 
 F = TypeVar("F", bound=Callable[..., Any])
 

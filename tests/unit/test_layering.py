@@ -143,3 +143,31 @@ def test_loading_the_first_kernel_does_not_import_scipy_linalg() -> None:
         cwd=ROOT,
     )  # fmt: skip
     assert done.stdout.split()[-1] == "False", done.stdout
+
+
+def test_a_cached_kernel_loads_without_the_compilers_registries() -> None:
+    """A load from numba's cache initializes the runtime only, not every lowering registry
+    (0.15 s of every command's start-up, base._jit); a kernel compiled afterwards in the same
+    process still gets them and runs."""
+    probe = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from runtime.config import build\n"
+        "config = build({})\n"  # loads the reference's kernel (compiles it on a cold cache)
+        "loaded_alone = 'numba.np.arraymath' not in sys.modules\n"
+        "import numba\n"
+        "total = numba.njit(lambda a: np.sum(np.sort(a)))\n"  # needs the array registries
+        "print(loaded_alone, total(np.arange(5.0)), config.initial.p_w[0])\n"
+    )
+
+    def run() -> list[str]:
+        done = subprocess.run(
+            [sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
+            check=True, cwd=ROOT,
+        )  # fmt: skip
+        return done.stdout.split()
+
+    run()  # the cache is warm from here on
+    loaded_alone, total, _ = run()
+    assert loaded_alone == "True"
+    assert float(total) == 10.0
