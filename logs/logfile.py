@@ -19,13 +19,14 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from logs import schemas
+from logs.runrecords import RunRecords
 from logs.scan import ScanError, ScanResult, scan
 
 __all__ = ["LogInfo", "log_info"]
 
 
 @dataclass
-class LogInfo:
+class LogInfo(RunRecords):
     """The file-level facts of a log.
 
     ``span_s``: first and last log time [s] (None without messages); ``summary``: the
@@ -43,26 +44,6 @@ class LogInfo:
     span_s: tuple[float, float] | None = None
     summary: dict[str, Any] | None = None
     counts: dict[str, int] | None = None
-
-    @property
-    def run_metadata(self) -> dict[str, str]:
-        return self.metadata.get(schemas.RUN_METADATA_NAME, {})
-
-    @property
-    def config(self) -> dict[str, Any] | None:
-        text = self.run_metadata.get("config_json")
-        if text is None:
-            return None
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            return None
-        return value if isinstance(value, dict) else None
-
-    @property
-    def config_toml(self) -> str | None:
-        data = self.attachments.get(schemas.CONFIG_ATTACHMENT_NAME)
-        return None if data is None else data.decode("utf-8", errors="replace")
 
 
 class LogInfoError(Exception):

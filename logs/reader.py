@@ -10,7 +10,6 @@ truncated. Messages of a topic are returned sorted by log time.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import struct
@@ -23,7 +22,7 @@ import orjson
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from logs import schemas
+from logs.runrecords import RunRecords
 from logs.scan import Batch, ScanError, ScanResult, scan
 
 __all__ = ["LogData", "LogReadError", "TopicData", "read_log", "summary_message_counts"]
@@ -72,7 +71,7 @@ class TopicData:
 
 
 @dataclass
-class LogData:
+class LogData(RunRecords):
     """The content of a hytrack MCAP log.
 
     Attributes
@@ -116,29 +115,6 @@ class LogData:
         """Number of messages of ``topic`` (0 if absent)."""
         data = self.topics.get(topic)
         return 0 if data is None else len(data)
-
-    @property
-    def run_metadata(self) -> dict[str, str]:
-        """The ``hytrack.run`` metadata record (empty if absent)."""
-        return self.metadata.get(schemas.RUN_METADATA_NAME, {})
-
-    @property
-    def config(self) -> dict[str, Any] | None:
-        """The run's resolved config parsed from ``config_json``; None if absent or invalid."""
-        text = self.run_metadata.get("config_json")
-        if text is None:
-            return None
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            return None
-        return value if isinstance(value, dict) else None
-
-    @property
-    def config_toml(self) -> str | None:
-        """The ``config.toml`` attachment as text (None if absent)."""
-        data = self.attachments.get(schemas.CONFIG_ATTACHMENT_NAME)
-        return None if data is None else data.decode("utf-8", errors="replace")
 
     def time_range_s(self) -> tuple[float, float] | None:
         """(first, last) log time over all messages [s]; None if the log has no messages."""
