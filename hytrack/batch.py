@@ -16,6 +16,7 @@ import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,6 +38,31 @@ N_OUT = 21
 """Columns of a flight summary row, see :class:`BatchResult`."""
 HISTORY = 64
 """Commands a flight remembers for its prediction through the latency (rows of the table)."""
+
+
+class BatchSetup(NamedTuple):
+    """What every flight of a batch shares (:func:`fly_batch` documents each)."""
+
+    gains: Gains
+    model: VehicleModel
+    act: ActuatorModel
+    rotors0: Rotors
+    kind: int
+    coeffs: tuple[float, ...]
+    rate_hz: float
+    dt_phys_s: float
+    substeps: int
+    n_steps: int
+    latency_steps: int
+    quantize_wire: bool
+    noise: NoiseVector
+    """The noise's levels; each flight takes its own seed (:func:`_fly_range`)."""
+    disturbance: DisturbanceVector
+    """The disturbance; each flight takes its own gust seed."""
+    thrust_scale_n: float
+    torque_scale_nm: tuple[float, float, float]
+    late_window_s: float
+    ball_m: float
 
 
 @kernel
@@ -66,26 +92,12 @@ def _active(history: np.ndarray, count: int, t_s: float) -> int:
 def fly(
     x0: tuple[float, ...],
     h0: float,
-    gains: Gains,
-    model: VehicleModel,
-    act: ActuatorModel,
-    rotors0: Rotors,
-    kind: int,
-    coeffs: tuple[float, ...],
-    rate_hz: float,
-    dt_phys_s: float,
-    substeps: int,
-    n_steps: int,
-    latency_steps: int,
-    quantize_wire: bool,
+    setup: BatchSetup,
     noise: NoiseVector,
     disturbance: DisturbanceVector,
-    thrust_scale_n: float,
-    torque_scale_nm: tuple[float, float, float],
-    late_window_s: float,
-    ball_m: float,
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """One flight; returns the final 13-state and a summary row (:class:`BatchResult`).
+    """One flight of ``setup``, with this flight's ``noise`` and ``disturbance`` (their seeds
+    its own); returns the final 13-state and a summary row (:class:`BatchResult`).
 
     The controller step is :func:`flightctl.tracker.sampled.step` (the law, with the
     compensation ``gains.compensation`` chooses). Each command acts from ``latency_steps``
@@ -96,6 +108,10 @@ def fly(
     vehicle flies under ``disturbance`` (:mod:`sitl.model.disturbance`).
     A flight that leaves the ``ball_m`` ball around the reference (or turns NaN) stops there.
     """
+    gains, model, act = setup.gains, setup.model, setup.act
+    kind, coeffs, rate_hz, n_steps = setup.kind, setup.coeffs, setup.rate_hz, setup.n_steps
+    dt_phys_s, substeps, latency_steps = setup.dt_phys_s, setup.substeps, setup.latency_steps
+    quantize_wire, ball_m = setup.quantize_wire, setup.ball_m
     x = x0
     h = h0
     q0 = quat.IDENTITY
@@ -112,10 +128,10 @@ def fly(
     escaped = False
     period = 1.0 / rate_hz
     latency = latency_steps * dt_phys_s
-    late_from = n_steps * period - late_window_s
+    late_from = n_steps * period - setup.late_window_s
     history = np.zeros((HISTORY, 5))
     count = 0
-    rotors = rotors0
+    rotors = setup.rotors0
     motors = (gains.mass_kg * gains.g, 0.0, 0.0, 0.0)  # the tracker's model: hover at the start
     saturated = 0
     q1_start = quat.IDENTITY
@@ -168,7 +184,7 @@ def fly(
         thrust, torque = out.thrust_n, out.torque_b_nm
         if quantize_wire:
             thrust, torque = command_roundtrip_kernel(
-                thrust, torque, thrust_scale_n, torque_scale_nm
+                thrust, torque, setup.thrust_scale_n, setup.torque_scale_nm
             )
         peak_thrust = max(peak_thrust, thrust)
         if k == n_steps:
@@ -239,40 +255,20 @@ def _fly_range(
     stop: int,
     x0s: np.ndarray,
     h0s: np.ndarray,
-    gains: Gains,
-    model: VehicleModel,
-    act: ActuatorModel,
-    rotors0: Rotors,
-    kind: int,
-    coeffs: tuple[float, ...],
-    rate_hz: float,
-    dt_phys_s: float,
-    substeps: int,
-    n_steps: int,
-    latency_steps: int,
-    quantize_wire: bool,
-    noise: NoiseVector,
-    disturbance: DisturbanceVector,
-    thrust_scale_n: float,
-    torque_scale_nm: tuple[float, float, float],
-    late_window_s: float,
-    ball_m: float,
+    setup: BatchSetup,
     noise_seeds: np.ndarray,
     gust_seeds: np.ndarray,
     final: np.ndarray,
     rows: np.ndarray,
 ) -> None:
-    d = disturbance
+    """Flights ``start`` to ``stop`` into ``final`` and ``rows``, each with its seeds."""
+    n, d = setup.noise, setup.disturbance
     for i in range(start, stop):
-        flight_noise = (noise[0], noise[1], noise[2], noise[3], noise_seeds[i])
+        flight_noise = (n[0], n[1], n[2], n[3], noise_seeds[i])
         flight_disturbance = (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], gust_seeds[i])
         r = x0s[i]
         x0 = (r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11], r[12])
-        x, row = fly(
-            x0, h0s[i], gains, model, act, rotors0, kind, coeffs, rate_hz, dt_phys_s,
-            substeps, n_steps, latency_steps, quantize_wire, flight_noise, flight_disturbance,
-            thrust_scale_n, torque_scale_nm, late_window_s, ball_m,
-        )  # fmt: skip
+        x, row = fly(x0, h0s[i], setup, flight_noise, flight_disturbance)
         for j in range(13):
             final[i, j] = x[j]
         for j in range(N_OUT):
@@ -362,9 +358,7 @@ def fly_batch(
     final = np.empty((n, 13))
     rows = np.empty((n, N_OUT))
     scale = ActuatorScale.from_vehicle(config.vehicle)
-    args = (
-        x0s,
-        h0s,
+    setup = BatchSetup(
         config.tracker.gains,
         config.vehicle.model(),
         ActuatorModel.from_params(config.vehicle),
@@ -383,11 +377,8 @@ def fly_batch(
         scale.torque_scale_nm,
         late_window_s,
         ball_m,
-        seeds,
-        gusts,
-        final,
-        rows,
     )
+    args = (x0s, h0s, setup, seeds, gusts, final, rows)
     # Kernels release the GIL (nogil), so threads over disjoint ranges use every core.
     n_workers = max(1, min(workers or os.cpu_count() or 1, n))
     if n_workers == 1:
