@@ -5,13 +5,13 @@ Each task (:class:`hytrack.sweep.spec.Task`) draws its trials' starts
 of ``hytrack sim`` and the pair's controller, no second copy of the math. In this process each
 task's flights are shared by a thread per core, a few flights at a time (the kernels release
 the GIL), two tasks at a time so that one's set-up and rows overlap the other's flights; with
-Dask each
-task goes to a worker (one thread each), at most two per worker at a time, so the driver's
-memory stays flat whatever the number of trials. Results are written in task order as row
-groups of ``trials.parquet``: a task that finishes early waits in a buffer of bounded size (no
-task starts more than a few per worker past the first one not yet written), so the file holds
-the same rows in the same order from either engine; a worker that dies has its task run
-again by Dask's scheduler, and the row is the same.
+Dask each task goes to a worker (one thread each), at most two per worker at a time, so the
+driver's memory stays flat whatever the number of trials. Results are written to
+``trials.parquet`` in task order, in row groups of :data:`ROW_GROUP_ROWS` rows: a task that
+finishes early waits in a buffer of bounded size (no task starts more than a few per worker
+past the first one not yet written), so the file holds the same rows in the same order from
+either engine; a worker that dies has its task run again by Dask's scheduler, and the row is
+the same.
 
 The file is written as ``trials.parquet.partial`` and renamed when complete: a sweep that was
 stopped leaves no file that looks finished.
@@ -154,8 +154,18 @@ Progress = Callable[[int], None]
 """Told the number of trials a finished task flew."""
 
 
+ROW_GROUP_ROWS = 4096
+"""Rows of ``trials.parquet`` gathered into one row group (at the least; the last one has what
+is left). Parquet keeps each row group's metadata in memory until it writes the footer, some
+30 kB with the columns' statistics: with a row group per task (100 trials) the command grew by
+0.3 kB per trial (measured: 190 -> 222 MB over 100,000 short flights), where now it holds at
+most a group's rows and a few kB per 4096 trials (186 -> 194 MB after the first group, flat
+from there)."""
+
+
 class _OrderedWriter:
-    """Writes tasks' batches in task order as they arrive in any order (module notes)."""
+    """Writes tasks' batches in task order as they arrive in any order (module notes), in row
+    groups of :data:`ROW_GROUP_ROWS`."""
 
     def __init__(self, path: Path) -> None:
         self.partial = path.with_name(path.name + ".partial")
@@ -163,18 +173,31 @@ class _OrderedWriter:
         self._writer = pq.ParquetWriter(self.partial, SCHEMA, compression="zstd")
         self._waiting: dict[int, pa.RecordBatch] = {}
         self._next = 0
+        self._group: list[pa.RecordBatch] = []
+        self._group_rows = 0
 
     def written(self) -> int:
-        """The tasks written so far (all those of index below this)."""
+        """The tasks taken in order so far (all those of index below this)."""
         return self._next
 
     def put(self, index: int, batch: pa.RecordBatch) -> None:
         self._waiting[index] = batch
         while self._next in self._waiting:
-            self._writer.write_batch(self._waiting.pop(self._next))
+            taken = self._waiting.pop(self._next)
+            self._group.append(taken)
+            self._group_rows += taken.num_rows
             self._next += 1
+            if self._group_rows >= ROW_GROUP_ROWS:
+                self._write_group()
+
+    def _write_group(self) -> None:
+        if self._group:
+            self._writer.write_table(pa.Table.from_batches(self._group, SCHEMA))
+        self._group, self._group_rows = [], 0
 
     def close(self, *, complete: bool) -> None:
+        """Written and closed: the tasks taken in order, all of them when ``complete``."""
+        self._write_group()
         self._writer.close()
         if complete:
             if self._waiting:

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -14,6 +15,7 @@ from base.errors import ConfigError
 from hytrack.batch import fly_batch
 from hytrack.cli import main
 from hytrack.sweep import report
+from hytrack.sweep import run as sweep_run
 from hytrack.sweep.command import sweep
 from hytrack.sweep.run import SCHEMA, fly_task, run
 from hytrack.sweep.spec import SweepSpec, Task, noise_seed
@@ -240,6 +242,48 @@ def test_a_stopped_sweep_leaves_no_finished_file(tmp_path: Path) -> None:
     partial = pq.read_table(tmp_path / "trials.parquet.partial")  # what was written: readable
     trials = partial.column("trial").to_pylist()
     assert trials == list(range(len(trials))) and len(trials) in (0, 2, 4)  # whole tasks, in order
+
+
+def _column(field: pa.Field, trials: np.ndarray) -> pa.Array:
+    if field.name == "trial":
+        return pa.array(trials, field.type)
+    if pa.types.is_string(field.type):
+        return pa.array(["x"] * len(trials), field.type)
+    return pa.array(np.zeros(len(trials))).cast(field.type)
+
+
+def _rows(first: int, count: int) -> pa.RecordBatch:
+    """``count`` rows of the sweep's schema, trials ``first`` on (the other columns zero)."""
+    trials = np.arange(first, first + count)
+    return pa.RecordBatch.from_arrays([_column(f, trials) for f in SCHEMA], schema=SCHEMA)
+
+
+def test_the_rows_are_written_in_task_order_in_row_groups_of_the_set_size(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Parquet keeps each row group's metadata until the footer: a row group per task would
+    make a long sweep's memory grow with its trials (hytrack.sweep.run.ROW_GROUP_ROWS)."""
+    monkeypatch.setattr(sweep_run, "ROW_GROUP_ROWS", 5)
+    writer = sweep_run._OrderedWriter(tmp_path / "trials.parquet")
+    for index in (1, 0, 3, 2, 5, 4, 6):  # tasks of 2 rows, finishing out of order
+        writer.put(index, _rows(2 * index, 2))
+    writer.close(complete=True)
+    file = pq.ParquetFile(tmp_path / "trials.parquet")
+    assert [file.metadata.row_group(i).num_rows for i in range(file.num_row_groups)] == [6, 6, 2]
+    assert file.read().column("trial").to_pylist() == list(range(14))
+
+
+def test_a_stopped_writer_keeps_every_task_taken_in_order(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep_run, "ROW_GROUP_ROWS", 100)
+    writer = sweep_run._OrderedWriter(tmp_path / "trials.parquet")
+    for index in (0, 1, 3):  # task 2 never came: task 3 waits for it
+        writer.put(index, _rows(2 * index, 2))
+    writer.close(complete=False)
+    assert not (tmp_path / "trials.parquet").exists()
+    partial = pq.read_table(tmp_path / "trials.parquet.partial")
+    assert partial.column("trial").to_pylist() == [0, 1, 2, 3]
 
 
 def test_summary_of_an_empty_cell_has_no_figures() -> None:
