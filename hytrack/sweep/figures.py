@@ -18,6 +18,7 @@ import math
 import multiprocessing
 import os
 import signal
+import textwrap
 import threading
 import time
 import traceback
@@ -131,7 +132,8 @@ def unwinding(cols: Columns, controllers: list[str], levels: list[float], path: 
     low = min(levels)
     quaternion = [c for c in controllers if c not in NO_QUATERNION_STATE]
     panels = max(1, len(quaternion))
-    fig, axes = _pyplot().subplots(1, panels, figsize=(3.4 * panels + 1, 3.8), sharey=True)
+    width_in = 3.4 * panels + 1
+    fig, axes = _pyplot().subplots(1, panels, figsize=(width_in, 3.8), sharey=True)
     axes = np.atleast_1d(axes)
     rng = np.random.default_rng(0)
     looks = {
@@ -163,11 +165,14 @@ def unwinding(cols: Columns, controllers: list[str], levels: list[float], path: 
     axes[0].legend(fontsize=7, loc="upper center")
     left_out = [c for c in controllers if c in NO_QUATERNION_STATE]
     note = f"; {', '.join(left_out)}: no quaternion state, cannot unwind" if left_out else ""
-    fig.suptitle(
-        "Unwinding: on the black dotted line the shortest way, on the red one the long way"
-        f" round (noise {low:g} rad{note})",
-        fontsize=10,
-    )
+    what = "Unwinding: on the black dotted line the shortest way, on the red one the long way round"
+    cell = f"(noise {low:g} rad{note})"
+    # about 13 characters an inch at 10 pt: a narrow figure's title goes on more lines
+    chars = int(13 * width_in)
+    title = f"{what} {cell}"
+    if len(title) > chars:
+        title = "\n".join(textwrap.fill(line, chars) for line in (what, cell))
+    fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 
