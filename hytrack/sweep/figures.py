@@ -70,12 +70,13 @@ def success(cols: Columns, controllers: list[str], levels: list[float], path: Pa
             m = _cell(cols, c, level)
             rates.append(100.0 * cols["success"][m].mean() if m.any() else 0.0)
         x = np.arange(len(controllers)) + (j - (len(levels) - 1) / 2) * width
-        ax.bar(x, rates, width, label=f"noise {level:g} rad")
+        bars = ax.bar(x, rates, width, label=f"noise {level:g} rad")
+        ax.bar_label(bars, fmt="%.1f", fontsize=7, padding=1)
     ax.set_xticks(np.arange(len(controllers)), controllers)
     ax.set_ylabel("success [%]")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(0, 110)
     ax.set_title("Trials that end near the reference")
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=len(levels))
     return _save(fig, path)
 
 
