@@ -47,10 +47,13 @@ a kernel that misses the cache compiles exactly as before.
 The compile cache
 -----------------
 Compiling the tracker takes seconds, so machine code is cached on disk. Numba's own cache
-does not notice when a kernel *called* by a cached kernel changes in another file; a stale
-cache would run old math. The cache directory is therefore named after a hash of every
-source file that defines or compiles kernels (those mentioning ``kernel`` or ``numba``): any
-edit to the math starts a fresh cache.
+checks only the file that defines a kernel: it does not notice when a kernel *called* from
+another file changes, nor a constant or a tuple type it took from another module (numba
+freezes globals into the machine code), and a stale cache would run old math. The cache
+directory is therefore named after a hash of the kernels' sources: every file that defines or
+compiles kernels (``@kernel``, or an import of numba), and every project module those import,
+transitively (:func:`kernel_sources`). Any edit to the math or to what it reads starts a fresh
+cache; an edit to the commands, the logs or the figures does not.
 ``NUMBA_CACHE_DIR``, when set, is respected as it is.
 """
 
@@ -58,7 +61,8 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -108,15 +112,72 @@ F = TypeVar("F", bound=Callable[..., Any])
 _KERNEL_PACKAGES = ("base", "link", "runtime", "flightctl", "sitl", "hytrack")
 
 
+_IMPORTS_NUMBA = re.compile(rb"^[ \t]*(?:import|from)[ \t]+numba\b", re.MULTILINE)
+
+
+def _defines_kernels(text: bytes) -> bool:
+    return b"@kernel" in text or (b"numba" in text and _IMPORTS_NUMBA.search(text) is not None)
+
+
+def _imported(text: bytes) -> list[str]:
+    """The modules a source imports (lazily too), and for ``from X import n`` also ``X.n``,
+    which is a module when ``n`` is one (names that are no module are looked up in vain)."""
+    names: list[str] = []
+    lines = iter(text.splitlines())
+    for line in lines:
+        line = line.lstrip()
+        if not line.startswith((b"import ", b"from ")):
+            continue
+        words = line.split()
+        if len(words) > 1 and words[0] == b"import":
+            names += [w.strip(b",").decode() for w in words[1:]]
+        elif len(words) > 3 and words[0] == b"from" and words[2] == b"import":
+            module, rest = words[1].decode(), b" ".join(words[3:])
+            if rest.startswith(b"(") and b")" not in rest:
+                for more in lines:
+                    rest += b" " + more
+                    if b")" in more:
+                        break
+            names.append(module)
+            names += [f"{module}.{n.decode()}" for n in re.findall(rb"\w+", rest)]
+    return names
+
+
+def kernel_sources(root: Path) -> dict[str, bytes]:
+    """The files of the kernel packages under ``root`` that the compiled code depends on (module
+    notes: the compile cache), by path relative to ``root``."""
+    files = {
+        path.relative_to(root).as_posix(): path.read_bytes()
+        for package in _KERNEL_PACKAGES
+        for path in (root / package).rglob("*.py")
+    }
+
+    def module_files(name: str) -> Iterator[str]:  # the module's file, and its packages'
+        parts = name.split(".")
+        for i in range(1, len(parts) + 1):
+            stem = "/".join(parts[:i])
+            for candidate in (f"{stem}.py", f"{stem}/__init__.py"):
+                if candidate in files:
+                    yield candidate
+
+    todo = [rel for rel, text in files.items() if _defines_kernels(text)]
+    needed, looked_up = set(todo), set[str]()
+    while todo:
+        for name in set(_imported(files[todo.pop()])) - looked_up:
+            looked_up.add(name)
+            for rel in module_files(name):
+                if rel not in needed:
+                    needed.add(rel)
+                    todo.append(rel)
+    return {rel: files[rel] for rel in sorted(needed)}
+
+
 def _source_digest() -> str:
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256(numba.__version__.encode())
-    for package in _KERNEL_PACKAGES:
-        for path in sorted((root / package).rglob("*.py")):
-            text = path.read_bytes()
-            if b"kernel" in text or b"numba" in text:
-                digest.update(path.relative_to(root).as_posix().encode())
-                digest.update(text)
+    for rel, text in kernel_sources(root).items():
+        digest.update(rel.encode())
+        digest.update(text)
     return digest.hexdigest()[:16]
 
 

@@ -129,6 +129,37 @@ def test_the_compile_cache_hashes_every_package_with_kernels() -> None:
     assert set(_jit._KERNEL_PACKAGES) <= set(PACKAGES)
 
 
+def _module_files(name: str) -> set[str]:
+    """The files of module ``name`` and of its packages, relative to the root."""
+    parts, found = name.split("."), set()
+    for i in range(1, len(parts) + 1):
+        stem = "/".join(parts[:i])
+        found |= {c for c in (f"{stem}.py", f"{stem}/__init__.py") if (ROOT / c).exists()}
+    return found
+
+
+def test_the_compile_cache_hashes_every_module_the_kernels_read() -> None:
+    """Numba freezes what a kernel takes from other modules (constants, tuple types) into its
+    machine code, and its own cache checks only the kernel's file: every project module a
+    kernel module imports, transitively, must be in the hash (base._jit.kernel_sources),
+    found here by the parser instead of the hash's line scan."""
+    from base import _jit
+
+    hashed = set(_jit.kernel_sources(ROOT))
+    for rel in hashed:
+        for node in ast.walk(ast.parse((ROOT / rel).read_text())):
+            if isinstance(node, ast.Import):
+                modules = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                modules = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            else:
+                continue
+            for module in modules:
+                assert _module_files(module) <= hashed, (rel, module)
+    assert "link/bounds.py" in hashed  # the wire's bounds, read by the compensation's check
+    assert "hytrack/sweep/figures.py" not in hashed  # a figure's edit compiles nothing
+
+
 def test_loading_the_first_kernel_does_not_import_scipy_linalg() -> None:
     """Numba's BLAS check would import scipy.linalg at the first kernel (0.2 s of every
     command's start-up, base._jit): the kernels load without it, and they still run."""
