@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from base import vec3
 from base._jit import kernel
 from base.quat import Quat
 from flightctl.tracker import flat
@@ -94,10 +95,7 @@ def fly_steps(
             motors,
         )  # fmt: skip
         T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
-        if not (
-            math.isfinite(T) and math.isfinite(M[0]) and math.isfinite(M[1])
-            and math.isfinite(M[2])
-        ):  # fmt: skip
+        if not (math.isfinite(T) and vec3.is_finite(M)):
             for j in range(len(record)):
                 records[i, j] = record[j]
             return (x, rotors, q0, has_q0, h, motors), i + 1, saturated, STOPPED_NONFINITE
