@@ -174,7 +174,6 @@ class _OrderedWriter:
         self._waiting: dict[int, pa.RecordBatch] = {}
         self._next = 0
         self._group: list[pa.RecordBatch] = []
-        self._group_rows = 0
 
     def written(self) -> int:
         """The tasks taken in order so far (all those of index below this)."""
@@ -183,17 +182,15 @@ class _OrderedWriter:
     def put(self, index: int, batch: pa.RecordBatch) -> None:
         self._waiting[index] = batch
         while self._next in self._waiting:
-            taken = self._waiting.pop(self._next)
-            self._group.append(taken)
-            self._group_rows += taken.num_rows
+            self._group.append(self._waiting.pop(self._next))
             self._next += 1
-            if self._group_rows >= ROW_GROUP_ROWS:
+            if sum(b.num_rows for b in self._group) >= ROW_GROUP_ROWS:
                 self._write_group()
 
     def _write_group(self) -> None:
         if self._group:
             self._writer.write_table(pa.Table.from_batches(self._group, SCHEMA))
-        self._group, self._group_rows = [], 0
+        self._group = []
 
     def close(self, *, complete: bool) -> None:
         """Written and closed: the tasks taken in order, all of them when ``complete``."""
