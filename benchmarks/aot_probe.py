@@ -34,6 +34,7 @@ from numba.pycc import CC
 
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.gains import gains_vector
 from runtime.config import build
 
@@ -66,7 +67,7 @@ def main() -> None:
     args = (
         ic.p_w, ic.v_w, ic.q_wb, ic.omega_b, config.reference.kind, config.reference.coeffs(),
         0.0, (1.0, 0.0, 0.0, 0.0), False, float(ic.h), gains_vector(config.tracker.gains),
-        0.0, 0.0, NO_COMMANDS_IN_FLIGHT, hover_wrench(config.tracker),
+        0.0, 0.0, NO_COMMANDS_IN_FLIGHT, hover_wrench(config.tracker), NO_ESTIMATE,
     )  # fmt: skip
     cases = [(args, flat.controller_step(*args))]
     rng = np.random.default_rng(1)

@@ -20,6 +20,7 @@ import time
 from base.quat import IDENTITY
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.gains import gains_vector
 from link import actuator_controls, odometry
 from link.codec import Codec
@@ -38,16 +39,16 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     margin = config.failsafe.min_thrust_accel_m_s2
     q0, has_q0, h = IDENTITY, False, float(config.initial.h)
-    motors = hover_wrench(config.tracker)
+    motors, estimate = hover_wrench(config.tracker), NO_ESTIMATE
     for _ in range(steps + 1):
         frames = codec.parse_hot_frames(sock.recv(2048))
         assert frames is not None
         t_us, s = odometry.state_from_odometry_fields(frames[0][1])
-        _, r, motors = flat.controller_step(
+        _, r, motors, estimate = flat.controller_step(
             s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains,
-            margin, 0.0, NO_COMMANDS_IN_FLIGHT, motors,
+            margin, 0.0, NO_COMMANDS_IN_FLIGHT, motors, estimate,
         )  # fmt: skip
-        memory = flat.memory_of(r, motors)
+        memory = flat.memory_of(r, motors, estimate)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         command = flat.command_of(r)
         sock.sendto(codec.pack_actuator_controls(t_us, command, True, True, scale), vehicle)

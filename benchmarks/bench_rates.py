@@ -36,6 +36,7 @@ import numpy as np
 from bench_tracker import median_us
 
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from hytrack.batch import BatchResult, fly_batch, initial_state, random_hard_starts
@@ -143,7 +144,7 @@ def step_cost() -> None:
             ic.p_w, ic.v_w, ic.q_wb, ic.omega_b, config.reference.kind,
             config.reference.coeffs(), 0.5, (1.0, 0.0, 0.0, 0.0), True, 1.0,
             gains_vector(config.tracker.gains), 1.0, 0.0, NO_COMMANDS_IN_FLIGHT,
-            hover_wrench(config.tracker),
+            hover_wrench(config.tracker), NO_ESTIMATE,
         )  # fmt: skip
         times[compensation] = median_us(lambda args=args: controller_step(*args), 3000, 7)
         print(f"  {compensation:<11} {times[compensation]:8.2f} us")

@@ -70,6 +70,7 @@ from flightctl.tracker.core import (
     in_flight_table,
     initial_memory,
 )
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
@@ -439,10 +440,11 @@ class Controller:
         else:
             latency, in_flight = self._latency_for(t_s), in_flight_table(self._in_flight)
         motors = memory.applied if memory.applied is not None else self._hover
-        f_norm, record, motors_next = controller_step(
+        estimate = memory.estimate if memory.estimate is not None else NO_ESTIMATE
+        f_norm, record, motors_next, estimate_next = controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
             memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
-            self._gains_vector, margin, latency, in_flight, motors,
+            self._gains_vector, margin, latency, in_flight, motors, estimate,
         )  # fmt: skip
         if self._flight_cpu_start is None:
             self._flight_cpu_start = time.process_time()
@@ -457,7 +459,7 @@ class Controller:
         command = flat.command_of(record)
         self.report.time_tracker_s += time.perf_counter() - start
         if math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm)):
-            self.memory = flat.memory_of(record, motors_next)
+            self.memory = flat.memory_of(record, motors_next, estimate_next)
         else:
             self.report.nonfinite_commands += 1
             self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")

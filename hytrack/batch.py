@@ -24,6 +24,7 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from flightctl.tracker import law, sampled
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
 from runtime.config import RunConfig
@@ -133,6 +134,7 @@ def fly(
     count = 0
     rotors = setup.rotors0
     motors = (gains.mass_kg * gains.g, 0.0, 0.0, 0.0)  # the tracker's model: hover at the start
+    estimate = NO_ESTIMATE
     saturated = 0
     q1_start = quat.IDENTITY
     q1_last = quat.IDENTITY
@@ -151,9 +153,10 @@ def fly(
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
         out = sampled.step(
-            p, v, q, w, kind, coeffs, t, latency, history[:count], q0, has_q0, h, motors, gains
-        )
-        motors = out.applied_next
+            p, v, q, w, kind, coeffs, t, latency, history[:count], q0, has_q0, h, motors,
+            estimate, gains,
+        )  # fmt: skip
+        motors, estimate = out.applied_next, out.estimate
         terms = out.measured.terms
         q0 = terms.q0
         has_q0 = True

@@ -43,9 +43,9 @@ from base.errors import ConfigError
 from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
 from base.validation import check_keys, require_range
-from base.vec3 import Vec3, add
+from base.vec3 import Mat3, Vec3, add
 from flightctl.tracker.core import initial_reference_attitude
-from flightctl.tracker.params import TrackerParams
+from flightctl.tracker.params import UNLIMITED, Envelope, TrackerParams
 from flightctl.tracker.reference import Reference, reference_from_dict
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from runtime import tomlwrite
@@ -221,6 +221,42 @@ def _initial(
     return InitialCondition(p, v, q, omega, int(h))  # type: ignore[arg-type]
 
 
+@dataclass(frozen=True)
+class ModelError:
+    """The tracker's model as factors of the vehicle's own values (``--model-error``)."""
+
+    mass: float = 1.0
+    """Model mass / vehicle mass."""
+    inertia: Vec3 = (1.0, 1.0, 1.0)
+    """Model inertia / vehicle inertia, per body axis."""
+
+    def __post_init__(self) -> None:
+        require_range(self.mass, "--model-error mass", 0.0, 10.0, high_open=False)
+        for f in self.inertia:
+            require_range(f, "--model-error inertia", 0.0, 10.0, high_open=False)
+
+    def inertia_of(self, J: Mat3) -> list[list[float]]:
+        """``S^1/2 J S^1/2``, ``S = diag(inertia)``: each axis's moments scaled, the matrix
+        kept symmetric."""
+        r = [math.sqrt(f) for f in self.inertia]
+        return [[J[i][j] * r[i] * r[j] for j in range(3)] for i in range(3)]
+
+    @property
+    def is_exact(self) -> bool:
+        return self.mass == 1.0 and self.inertia == (1.0, 1.0, 1.0)
+
+
+def _envelope(vehicle: VehicleParams) -> Envelope:
+    """The vehicle's actuators as the tracker's estimator models them: its mixer or limits."""
+    if vehicle.actuators == "quadx":
+        q = vehicle.quadx
+        return Envelope(True, math.inf, UNLIMITED.max_torque_nm,
+                        (q.arm_m, q.max_rotor_thrust_n, q.yaw_coeff_m))  # fmt: skip
+    thrust = math.inf if vehicle.max_thrust_n is None else vehicle.max_thrust_n
+    torque = UNLIMITED.max_torque_nm if vehicle.max_torque_nm is None else vehicle.max_torque_nm
+    return Envelope(False, thrust, torque, (0.0, 0.0, 0.0))
+
+
 def _table(config: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     value = config.get(key, {})
     if not isinstance(value, Mapping):
@@ -241,8 +277,13 @@ def build(
     controller: str | None = None,
     noise: Mapping[str, Any] | None = None,
     disturbance: Mapping[str, Any] | None = None,
+    estimator: str | None = None,
+    model_error: ModelError | None = None,
 ) -> RunConfig:
-    """Validate a configuration mapping (parsed TOML) with command-line overrides."""
+    """Validate a configuration mapping (parsed TOML) with command-line overrides.
+
+    ``model_error`` sets the tracker's model as factors of the vehicle's mass and inertia
+    (``--model-error``): it replaces ``tracker.model_mass_kg`` and ``model_inertia_kg_m2``."""
     check_keys(config, TOP_LEVEL, "config")
     name = scenario if scenario is not None else config.get("scenario", "paper")
     if name not in SCENARIOS:
@@ -265,6 +306,11 @@ def build(
         tracker_table["tuning"] = tuning
     if controller is not None:
         tracker_table["kind"] = controller
+    if estimator is not None:
+        tracker_table["estimator"] = estimator
+    if model_error is not None:
+        tracker_table["model_mass_kg"] = model_error.mass * vehicle.mass_kg
+        tracker_table["model_inertia_kg_m2"] = model_error.inertia_of(vehicle.inertia_kg_m2)
     tracker = TrackerParams.from_dict(
         tracker_table,
         mass_kg=vehicle.mass_kg,
@@ -273,6 +319,7 @@ def build(
         motor_time_constant_s=(
             vehicle.motor_time_constant_s if vehicle.actuators == "quadx" else 0.0
         ),
+        actuator_envelope=_envelope(vehicle),
     )
 
     ref_table = dict(_table(config, "reference"))
@@ -313,7 +360,7 @@ def build(
     require_range(float(duration), "sim.duration_s", 0.0, MAX_DURATION_S)
 
     failsafe = FailsafeParams.from_dict(_table(config, "failsafe"))
-    failsafe.check_margin(tracker.gravity_m_s2 - tracker.K - reference.max_abs_accel_z_m_s2())
+    failsafe.check_margin(tracker.thrust_accel_floor(reference.max_abs_accel_z_m_s2()))
     noise_params = NoiseParams.from_dict({**_table(config, "noise"), **(noise or {})})
     disturbance_params = DisturbanceParams.from_dict(
         {**_table(config, "disturbance"), **(disturbance or {})}

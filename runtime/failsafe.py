@@ -18,7 +18,8 @@ give_up_s                30.0     vehicle: stop (exit code 3) after this long wi
                                   answer to a new state; in (failsafe_s, 86400]
 min_thrust_accel_m_s2    1.0      Assumption 2 watch: ``|F|`` of (6) below this is a fault
                                   (:mod:`flightctl.tracker.assumption2`);
-                                  in (0, g - K - max|pd''_z|)
+                                  in (0, g - K - a_max - max|pd''_z|), a_max the
+                                  bound of the tracker's estimate
 =======================  =======  ==============================================================
 
 Notes
@@ -99,11 +100,12 @@ class FailsafeParams:
         require_range(self.min_thrust_accel_m_s2, "failsafe.min_thrust_accel_m_s2", 0.0)
 
     def check_margin(self, bound_m_s2: float) -> None:
-        """Refuse a margin the tracker can never keep: ``|F| >= g - K - max|pd''_z|`` (5)."""
+        """Refuse a margin the tracker can never keep: ``|F| >= g - K - a_max - max|pd''_z|``
+        (5), ``a_max`` the bound of the tracker's estimate (:mod:`flightctl.tracker.estimator`)."""
         if not self.min_thrust_accel_m_s2 < bound_m_s2:
             raise ConfigError(
                 "failsafe.min_thrust_accel_m_s2",
-                f"must be in (0, g - K - max|pd''_z|) = (0, {bound_m_s2:g}) m/s^2 for this"
+                f"must be in (0, g - K - a_max - max|pd''_z|) = (0, {bound_m_s2:g}) m/s^2 for this"
                 f" tracker and reference (Assumption 2), got {self.min_thrust_accel_m_s2:g}",
             )
 

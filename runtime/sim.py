@@ -31,6 +31,7 @@ from flightctl.tracker.core import (
     hover_wrench,
     initial_memory,
 )
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.reference import evaluate as reference_at
@@ -109,7 +110,7 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
         config.reference.kind, config.reference.coeffs(), config.control_dt_s,
         memory.q0_wb, True, float(memory.h), gains_vector(config.tracker.gains),
         config.failsafe.min_thrust_accel_m_s2, 0.0, NO_COMMANDS_IN_FLIGHT,
-        hover_wrench(config.tracker),
+        hover_wrench(config.tracker), memory.estimate or NO_ESTIMATE,
     )  # fmt: skip
 
 
@@ -252,6 +253,7 @@ def _simulate_flat(
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     q0, has_q0, h = IDENTITY, False, float(ic.h)
     motors = hover_wrench(config.tracker)
+    estimate = NO_ESTIMATE
     step_log = RecordLog(writer, "sim") if writer is not None else None
     rule = RULES.index(config.tracker.jump_rule)
     noise, noise_on = config.noise.vector(), not config.noise.is_off
@@ -267,7 +269,7 @@ def _simulate_flat(
     # each step's messages: one at a time
     blocks = step_log is not None and not act.quadx and not disturbed
     if compiled and on_record is None and not act.quadx and not disturbed:
-        memory = (x, rotors, q0, has_q0, h, motors)
+        memory = (x, rotors, q0, has_q0, h, motors, estimate)
         fixed = (
             n_steps, period_us, kind, coeffs, gains, NO_COMMANDS_IN_FLIGHT, model, act, dt_phys,
             substeps, noise, noise_on, quantize_wire, thrust_scale, torque_scale,
@@ -282,9 +284,9 @@ def _simulate_flat(
         if quantize_wire:
             p, v, q, w = wire.state_roundtrip_kernel(p, v, q, w)
         # no Assumption 2 watch in one process (margin 0: the tracker runs unless |F| is NaN)
-        _, record, motors = controller_step(
+        _, record, motors, estimate = controller_step(
             p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains, 0.0, 0.0, NO_COMMANDS_IN_FLIGHT,
-            motors,
+            motors, estimate,
         )  # fmt: skip
         T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
         if not (math.isfinite(T) and all(map(math.isfinite, M))):
@@ -309,7 +311,7 @@ def _simulate_flat(
             writer.write(
                 schemas.ROTORS, t_us * 1000, rotors_message(t_s, rotors, T, M, flags, act.rotors)
             )
-        # the memory, as flat.memory_of(record, motors) holds it
+        # the memory, as flat.memory_of(record, motors, estimate) holds it
         q0, has_q0 = (record[q0_at], record[q0_at + 1], record[q0_at + 2], record[q0_at + 3]), True
         h = float(int(record[h_at]))
         if record[j] != 0.0:
@@ -333,7 +335,7 @@ def _simulate_flat(
         step_log.write_steps(rule, times_us, records)
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1
-    result.final_memory = flat.memory_of(record, motors)
+    result.final_memory = flat.memory_of(record, motors, estimate)
     result.final_diagnostics = step_objects(record)[4]
     return result
 
@@ -380,9 +382,9 @@ def _simulate_compiled(
             step_log.write_steps(rule, times_us, block)
         if on_block is not None:
             on_block(first + m - 1, times_us[-1] / 1e6, block)
-    x, motors = memory[0], memory[5]
+    x, motors, estimate = memory[0], memory[5], memory[6]
     result.final_state = VehicleState(*unpack(x))
     result.steps = n_steps + 1
-    result.final_memory = flat.memory_of(tuple(last), motors)
+    result.final_memory = flat.memory_of(tuple(last), motors, estimate)
     result.final_diagnostics = step_objects(tuple(last))[4]
     return result

@@ -24,6 +24,7 @@ from base import vec3
 from base._jit import kernel
 from base.quat import Quat
 from flightctl.tracker import flat
+from flightctl.tracker.estimator import Estimate
 from flightctl.tracker.sampled import Wrench
 from link.actuator_controls import command_roundtrip_kernel
 from link.odometry import state_roundtrip_kernel
@@ -37,9 +38,9 @@ STOPPED_NONFINITE = 1
 """``stopped`` of :func:`fly_steps`: the tracker's command at the last row was not finite
 (that row holds the record as the tracker returned it; nothing was applied)."""
 
-Memory = tuple[State, Rotors, Quat, bool, float, Wrench]
+Memory = tuple[State, Rotors, Quat, bool, float, Wrench, Estimate]
 """What the loop carries from step to step: the vehicle's state and rotors, the tracker's
-``q0``, whether it has one, ``h``, and the motors' wrench it models."""
+``q0``, whether it has one, ``h``, the motors' wrench it models and its estimator's state."""
 
 
 @kernel
@@ -75,14 +76,14 @@ def fly_steps(
     (``flat.APPLIED_AT``: thrust, torque, 1 if the actuators limited it). A non-finite command
     stops the loop at its row (``stopped`` = :data:`STOPPED_NONFINITE`).
     """
-    x, rotors, q0, has_q0, h, motors = memory
+    x, rotors, q0, has_q0, h, motors, estimate = memory
     c, a = flat.COMMAND_AT, flat.APPLIED_AT
     q0_at, h_at = flat.Q0_AT, flat.H_AT
     saturated = 0
     for i in range(rows):
         k = k_first + i
         if k > n_steps:
-            return (x, rotors, q0, has_q0, h, motors), i, saturated, 0
+            return (x, rotors, q0, has_q0, h, motors, estimate), i, saturated, 0
         t_us = k * period_us
         t_s = t_us / 1e6
         p, v, q, w = unpack(x)
@@ -90,15 +91,15 @@ def fly_steps(
             p, v, q, w = measured(p, v, q, w, k, noise)
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
-        _, record, motors = flat.controller_step(
+        _, record, motors, estimate = flat.controller_step(
             p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains_vector, 0.0, 0.0, in_flight,
-            motors,
+            motors, estimate,
         )  # fmt: skip
         T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
         if not (math.isfinite(T) and vec3.is_finite(M)):
             for j in range(len(record)):
                 records[i, j] = record[j]
-            return (x, rotors, q0, has_q0, h, motors), i + 1, saturated, STOPPED_NONFINITE
+            return (x, rotors, q0, has_q0, h, motors, estimate), i + 1, saturated, STOPPED_NONFINITE
         if quantize_wire:
             T, M = command_roundtrip_kernel(T, M, thrust_scale_n, torque_scale_nm)
         n = substeps if k < n_steps else 0
@@ -114,4 +115,4 @@ def fly_steps(
         records[i, a + 2] = torque[1]
         records[i, a + 3] = torque[2]
         records[i, a + 4] = 1.0 if flags else 0.0
-    return (x, rotors, q0, has_q0, h, motors), rows, saturated, 0
+    return (x, rotors, q0, has_q0, h, motors, estimate), rows, saturated, 0

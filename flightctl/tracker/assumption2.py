@@ -28,14 +28,15 @@ def desired_thrust_accel_m_s2(
     """
     p0 = sub(state.p_w, reference.p_w)
     v0 = sub(state.v_w, reference.v_w)
-    return thrust_accel_norm(p0, v0, reference.a_w, gains)
+    return thrust_accel_norm(p0, v0, reference.a_w, gains, (0.0, 0.0, 0.0))
 
 
 @kernel
-def thrust_accel_norm(p0_w: Vec3, v0_w: Vec3, pd_dd_w: Vec3, gains: Gains) -> float:
-    """``|F|`` [m/s^2] of eq. (6) from the errors ``p0``, ``v0`` and ``pd''`` (world)."""
+def thrust_accel_norm(p0_w: Vec3, v0_w: Vec3, pd_dd_w: Vec3, gains: Gains, accel_w: Vec3) -> float:
+    """``|F|`` [m/s^2] of eq. (6) from the errors ``p0``, ``v0``, ``pd''`` and the estimate
+    ``a_hat`` of the unmodelled acceleration (world; :mod:`flightctl.tracker.estimator`)."""
     u0 = u0_law(p0_w, v0_w, gains.K, gains.kp, gains.kv)
-    a = pd_dd_w
+    a = sub(pd_dd_w, accel_w)
     return norm((u0[0] + a[0], u0[1] + a[1], u0[2] + gains.g + a[2]))
 
 

@@ -126,15 +126,19 @@ def torque(
     omega1_star_d: Vec3,
     u2: Vec3,
     J: Mat3,
+    alpha_b: Vec3,
 ) -> Vec3:
     """The input transformation of Section IV, giving ``omega1' = u2``:
 
-    ``M = S(omega) J omega + J (omega0' - S(omega0)(omega - omega0) + R0^T (-omega1*' + u2))``.
+    ``M = S(omega) J omega + J (omega0' - S(omega0)(omega - omega0) + R0^T (-omega1*' + u2))``,
+
+    less ``J alpha_b``, the estimate of the angular acceleration the model misses
+    (:mod:`flightctl.tracker.estimator`; ``alpha_b = +0`` leaves every bit of ``M``).
     """
     gyro = cross(omega_b, matvec(J, omega_b))
     inner = sub(omega0_d, cross(omega0_b, sub(omega_b, omega0_b)))
     inner = add(inner, quat.rotate_inverse(q0_wb, sub(u2, omega1_star_d)))
-    return add(gyro, matvec(J, inner))
+    return add(gyro, matvec(J, sub(inner, alpha_b)))
 
 
 @kernel

@@ -27,6 +27,7 @@ from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY, Quat
 from base.vec3 import Vec3
 from flightctl.tracker import law, sampled
+from flightctl.tracker.estimator import NO_ESTIMATE, Estimate, mass_in_use
 
 if TYPE_CHECKING:
     from flightctl.tracker.params import TrackerParams
@@ -35,12 +36,14 @@ if TYPE_CHECKING:
 @dataclass(frozen=True, slots=True)
 class TrackerMemory:
     """The controller's states: ``q0`` (None before the first step) and ``h`` in {-1, +1};
-    and, for the prediction, the motors' wrench at the sample (None: hover, where a vehicle's
-    motors start; :mod:`~.sampled`, the motors)."""
+    for the prediction, the motors' wrench at the sample (None: hover, where a vehicle's
+    motors start; :mod:`~.sampled`, the motors); and the estimator's state (None: before its
+    first sample; :mod:`~.estimator`)."""
 
     q0_wb: Quat | None
     h: int
     applied: sampled.Wrench | None = None
+    estimate: Estimate | None = None
 
 
 def hover_wrench(params: TrackerParams) -> sampled.Wrench:
@@ -97,6 +100,15 @@ class Diagnostics:
     """The prediction's last correction of the body rate [rad/s]."""
     contraction: float = 0.0
     """Its ratio to the correction before."""
+    accel_estimate_w: Vec3 = (0.0, 0.0, 0.0)
+    """The estimate of the unmodelled translational acceleration the law used [m/s^2],
+    world (:mod:`~flightctl.tracker.estimator`; zero without one)."""
+    alpha_estimate_b: Vec3 = (0.0, 0.0, 0.0)
+    """The estimate of the unmodelled angular acceleration the law used [rad/s^2], body."""
+    mass_estimate_kg: float = 0.0
+    """The mass the law used [kg]: the estimate, or the model's without one."""
+    inertia_factor_b: Vec3 = (1.0, 1.0, 1.0)
+    """Each body axis's inertia the law used, as a factor of the model's [-]."""
 
 
 class Trajectory(Protocol):
@@ -136,7 +148,8 @@ def step(
     memory: TrackerMemory,
     params: TrackerParams,
 ) -> tuple[Command, TrackerMemory, Diagnostics]:
-    """Run one sample of the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A).
+    """Run one sample of the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A): the
+    paper's law at one instant, without the sampled-data compensation or the estimator.
 
     Parameters
     ----------
@@ -173,9 +186,11 @@ def step(
         has_q0,
         float(memory.h),
         params.gains,
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0),
     )
     command = Command(thrust_n=out.law.thrust_n, torque_b_nm=out.law.torque_b_nm)
-    diagnostics = _diagnostics(state, out, None)
+    diagnostics = _diagnostics(state, out, None, NO_ESTIMATE, params)
     return command, TrackerMemory(q0_wb=out.terms.q0, h=diagnostics.h), diagnostics
 
 
@@ -230,18 +245,27 @@ def control(
         has_q0,
         float(memory.h),
         memory.applied if memory.applied is not None else hover_wrench(params),
+        memory.estimate if memory.estimate is not None else NO_ESTIMATE,
         params.gains,
     )
-    diagnostics = _diagnostics(state, out.measured, out.compensation)
+    diagnostics = _diagnostics(state, out.measured, out.compensation, out.estimate, params)
     command = Command(thrust_n=out.thrust_n, torque_b_nm=out.torque_b_nm)
-    after = TrackerMemory(q0_wb=out.measured.terms.q0, h=diagnostics.h, applied=out.applied_next)
+    after = TrackerMemory(
+        q0_wb=out.measured.terms.q0, h=diagnostics.h, applied=out.applied_next,
+        estimate=out.estimate,
+    )  # fmt: skip
     return command, after, diagnostics
 
 
 def _diagnostics(
-    state: VehicleState, out: law.StepOutput, comp: sampled.Compensation | None
+    state: VehicleState,
+    out: law.StepOutput,
+    comp: sampled.Compensation | None,
+    estimate: Estimate,
+    params: TrackerParams,
 ) -> Diagnostics:
-    """The diagnostics of a step at the measured ``state`` (and of its compensation)."""
+    """The diagnostics of a step at the measured ``state`` (and of its compensation and
+    estimate)."""
     terms, fb = out.terms, out.law
     extra = {}
     if comp is not None:
@@ -276,6 +300,10 @@ def _diagnostics(
         position_error_m=law.norm(terms.p0),
         omega_error_rad_s=law.omega_error(state.omega_b, terms.omega0),
         **extra,
+        accel_estimate_w=estimate.accel_w,
+        alpha_estimate_b=estimate.alpha_b,
+        mass_estimate_kg=mass_in_use(params.gains, estimate),
+        inertia_factor_b=estimate.inertia_factor_b,
     )
 
 
@@ -296,5 +324,6 @@ def initial_reference_attitude(
         reference.jerk_w,
         reference.snap_w,
         params.gains,
+        (0.0, 0.0, 0.0),
     )
     return law.initial_q0(thrust.r3)

@@ -29,6 +29,7 @@ from base.vec3 import Vec3, sub
 from flightctl.tracker import law, reference, sampled
 from flightctl.tracker.assumption2 import thrust_accel_norm
 from flightctl.tracker.core import Command, TrackerMemory
+from flightctl.tracker.estimator import Estimate, mass_in_use
 from flightctl.tracker.gains import gains_from_vector
 from flightctl.tracker.sampled import Wrench
 
@@ -63,12 +64,14 @@ def command_of(record: Record) -> Command:
     return Command(record[c], (record[c + 1], record[c + 2], record[c + 3]))
 
 
-def memory_of(record: Record, applied: Wrench | None = None) -> TrackerMemory:
+def memory_of(
+    record: Record, applied: Wrench | None = None, estimate: Estimate | None = None
+) -> TrackerMemory:
     """The tracker's memory after the step: ``q0`` and ``h`` from the record, with the
-    motors' wrench :func:`controller_step` returned beside it."""
+    motors' wrench and the estimator's state :func:`controller_step` returned beside it."""
     q = Q0_AT
     q0 = (record[q], record[q + 1], record[q + 2], record[q + 3])
-    return TrackerMemory(q0_wb=q0, h=int(record[H_AT]), applied=applied)
+    return TrackerMemory(q0_wb=q0, h=int(record[H_AT]), applied=applied, estimate=estimate)
 
 
 def with_zero_command(record: Record) -> Record:
@@ -94,10 +97,13 @@ def controller_step(
     latency_s: float,
     in_flight: np.ndarray,
     applied: Wrench,
-) -> tuple[float, tuple[float, ...], Wrench]:
-    """``(|F|, record, applied_next)`` for the state at ``t_s``: one sample of the hybrid
-    tracker (Section IV, eqs. (6)-(14), Appendix A) as the flat step record, and the motors'
-    wrench at the next sample (:mod:`flightctl.tracker.sampled`; ``applied`` at this one).
+    estimate: Estimate,
+) -> tuple[float, tuple[float, ...], Wrench, Estimate]:
+    """``(|F|, record, applied_next, estimate_next)`` for the state at ``t_s``: one sample of
+    the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A) as the flat step record, the
+    motors' wrench at the next sample (:mod:`flightctl.tracker.sampled`; ``applied`` at this
+    one) and the estimator's state after it (:mod:`flightctl.tracker.estimator`; ``estimate``
+    before).
 
     The reference is :func:`flightctl.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
     :func:`flightctl.assumption2.thrust_accel_norm`; when it is below
@@ -109,18 +115,20 @@ def controller_step(
     """
     gains = gains_from_vector(gains_vector)
     d = reference.evaluate(kind, coeffs, t_s)
-    f_norm = thrust_accel_norm(sub(p_w, d[0]), sub(v_w, d[1]), d[2], gains)
+    # the watch sees the estimate of the sample before (the tracker updates it when it runs)
+    f_norm = thrust_accel_norm(sub(p_w, d[0]), sub(v_w, d[1]), d[2], gains, estimate.accel_w)
     if not f_norm >= min_thrust_accel_m_s2:
         n3, n4 = (_NAN, _NAN, _NAN), (_NAN, _NAN, _NAN, _NAN)
         n6 = n3 + n3
         n5 = (_NAN, _NAN, _NAN, _NAN, _NAN)
         unfilled = _record(
-            p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6, n5
-        )
-        return f_norm, unfilled, applied
+            p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6, n5,
+            n3, n3, _NAN, n3,
+        )  # fmt: skip
+        return f_norm, unfilled, applied, estimate
     step = sampled.step(
         p_w, v_w, q_wb, omega_b, kind, coeffs, t_s, latency_s, in_flight,
-        q0_prev, has_q0, h_prev, applied, gains,
+        q0_prev, has_q0, h_prev, applied, estimate, gains,
     )  # fmt: skip
     out, comp = step.measured, step.compensation
     terms, fb = out.terms, out.law
@@ -132,12 +140,14 @@ def controller_step(
     compensation = (
         comp.horizon_s, comp.latency_s, float(comp.level), comp.correction_rad_s, comp.contraction
     )  # fmt: skip
+    est = step.estimate
     record = _record(
         p_w, v_w, q_wb, omega_b, d, command, head, energies,
         terms.p0, terms.v0, terms.q0, terms.q1, terms.omega0, terms.omega0_d,
         fb.omega1_star, fb.omega1_star_d, fb.omega1, fb.u2, tail, compensation,
+        est.accel_w, est.alpha_b, mass_in_use(gains, est), est.inertia_factor_b,
     )  # fmt: skip
-    return f_norm, record, step.applied_next
+    return f_norm, record, step.applied_next, est
 
 
 _NAN = float("nan")
@@ -165,11 +175,16 @@ def _record(
     u2: Vec3,
     tail: tuple[float, float, float, float, float, float],
     compensation: tuple[float, float, float, float, float],
+    accel_w: Vec3,
+    alpha_b: Vec3,
+    mass_kg: float,
+    inertia_factor_b: Vec3,
 ) -> tuple[float, ...]:
     """The step record's floats in order (offsets above): state, reference, command, applied
     (the command, not saturated), ``h, h_before, jumped, jump_gap``, ``V0, V1, V2,
-    V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors, and the
-    compensation's ``horizon_s, latency_s, level, correction_rad_s, contraction``."""
+    V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors, the
+    compensation's ``horizon_s, latency_s, level, correction_rad_s, contraction``, and the
+    estimates of the unmodelled accelerations (:mod:`flightctl.tracker.estimator`)."""
     return (
         p_w + v_w + q_wb + omega_b
         + d[0] + d[1] + d[2] + d[3] + d[4]
@@ -177,5 +192,5 @@ def _record(
         + head + energies
         + p0 + v0 + q0 + q1 + omega0 + omega0_d
         + omega1_star + omega1_star_d + omega1 + u2
-        + tail + compensation
+        + tail + compensation + accel_w + alpha_b + (mass_kg,) + inertia_factor_b
     )  # fmt: skip

@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from base._jit import kernel
-from base.vec3 import Mat3
+from base.vec3 import Mat3, Vec3
 
 JUMP_RULE_PAPER = 0
 """Jump rule (A): the paper's abstract form, ``omega1`` held across the jump (NOTES.md)."""
@@ -27,6 +27,11 @@ CONTROLLER_DISCONTINUOUS = 2
 hysteresis-free switch."""
 CONTROLLER_GEOMETRIC = 3
 """``"geometric"``: Lee, Leok and McClamroch's SE(3) tracking controller (:mod:`.geometric`)."""
+
+ESTIMATOR_NONE = 0
+"""``tracker.estimator = "none"``: the law with the model as it is (:mod:`.estimator`)."""
+ESTIMATOR_OBSERVER = 1
+"""``"observer"``: the unmodelled accelerations estimated and fed to the law (:mod:`.estimator`)."""
 
 COMPENSATION_NONE = 0
 """The law as printed, sampled and held: evaluated at the measured state (:mod:`.sampled`)."""
@@ -95,9 +100,30 @@ class Gains(NamedTuple):
     geometric_kv: float
     geometric_kR: float
     geometric_kW: float
+    estimator: int
+    """:data:`ESTIMATOR_NONE` or :data:`ESTIMATOR_OBSERVER` (:mod:`.estimator`)."""
+    estimator_bandwidth_rad_s: float
+    """Bandwidth of the translational observer [rad/s] (:mod:`.estimator`)."""
+    estimator_rate_bandwidth_rad_s: float
+    """Bandwidth of the rotational observer [rad/s]."""
+    estimator_max_accel_m_s2: float
+    """Bound of each component of the unmodelled acceleration's estimate [m/s^2]."""
+    estimator_max_lift_m_s2: float
+    """Bound of its upward component [m/s^2] (Assumption 2, :mod:`.estimator`)."""
+    estimator_max_alpha_rad_s2: float
+    """Bound of each component of the unmodelled angular acceleration's estimate [rad/s^2]."""
+    envelope_quadx: int
+    """What the vehicle's actuators can make, as the estimator models it (:mod:`.estimator`):
+    1, a quad-X mixer (the rotors below); 0, ideal actuators within the limits below."""
+    envelope_max_thrust_n: float
+    """Ideal actuators: the largest collective thrust [N] (``inf``: none)."""
+    envelope_max_torque_nm: Vec3
+    """Ideal actuators: the largest torque about each body axis [N m] (``inf``: none)."""
+    envelope_rotors: Vec3
+    """Quad-X: arm [m], one rotor's largest thrust [N], yaw torque per newton [m]."""
 
 
-GAINS_VECTOR_WIDTH = 54
+GAINS_VECTOR_WIDTH = 68
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -116,6 +142,10 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [float(g.prediction_halvings), g.prediction_step_s, g.coupling, float(g.thrust_cut)]
     values += [g.yaw_reanchor_rad, g.motor_time_constant_s, g.motor_lead, float(g.kind)]
     values += [g.geometric_kx, g.geometric_kv, g.geometric_kR, g.geometric_kW]
+    values += [float(g.estimator), g.estimator_bandwidth_rad_s, g.estimator_rate_bandwidth_rad_s]
+    values += [g.estimator_max_accel_m_s2, g.estimator_max_lift_m_s2, g.estimator_max_alpha_rad_s2]
+    values += [float(g.envelope_quadx), g.envelope_max_thrust_n, *g.envelope_max_torque_nm]
+    values += [*g.envelope_rotors]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -130,5 +160,6 @@ def gains_from_vector(a: np.ndarray) -> Gains:
     return Gains(
         a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
         inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
-        a[46], a[47], a[48], int(a[49]), a[50], a[51], a[52], a[53],
+        a[46], a[47], a[48], int(a[49]), a[50], a[51], a[52], a[53], int(a[54]), a[55], a[56],
+        a[57], a[58], a[59], int(a[60]), a[61], (a[62], a[63], a[64]), (a[65], a[66], a[67]),
     )  # fmt: skip

@@ -13,6 +13,11 @@ paper's frames (world z up, thrust along body ``+e3``: Lee's z-down signs flippe
     e_R = 1/2 vee(Rd^T R - R^T Rd),  e_W = omega - R^T Rd omega_d
     M   = -k_R e_R - k_W e_W + omega × J omega - J (S(omega) R^T Rd omega_d - R^T Rd omega_d')
 
+With an estimate of what the model misses (:mod:`.estimator`: ``a_hat`` world, ``alpha_hat``
+body), ``pd''`` becomes ``pd'' - a_hat`` in ``A`` and in the acceleration the model predicts,
+and ``M`` loses ``J alpha_hat``: the same estimate the hybrid law takes, so that the two are
+compared like with like (``tracker.estimator = "none"``: Lee et al.'s law, bit for bit).
+
 ``omega_d = vee(Rd^T Rd')`` is computed exactly from ``A'``, with the acceleration the model
 predicts under the thrust the vehicle can make (``p'' = -g e3 + (max(f, 0)/m) r3``: rotors do
 not push down) and ``pd'''``. Lee et al. take ``f`` as it is; past 90 deg of tilt it is
@@ -101,15 +106,21 @@ def control(
     pd_dd: Vec3,
     pd_ddd: Vec3,
     gains: Gains,
+    accel_w: Vec3,
+    alpha_b: Vec3,
 ) -> GeometricOutput:
-    """Thrust and torque of the geometric controller (module notes) at one state."""
+    """Thrust and torque of the geometric controller (module notes) at one state, for the
+    estimate ``accel_w``, ``alpha_b`` of what the model misses (module notes; zeros: Lee et
+    al.'s law)."""
     m, g, J = gains.mass_kg, gains.g, gains.J
     kx, kv, kR, kW = gains.geometric_kx, gains.geometric_kv, gains.geometric_kR, gains.geometric_kW
     e_x, e_v = sub(p_w, pd), sub(v_w, pd_d)
-    A = add(scale(-kx, e_x), add(scale(-kv, e_v), add(scale(m * g, E3), scale(m, pd_dd))))
+    pd_dd_model = sub(pd_dd, accel_w)  # the acceleration to ask of the model
+    A = add(scale(-kx, e_x), add(scale(-kv, e_v), add(scale(m * g, E3), scale(m, pd_dd_model))))
     r1, r2, r3 = quat.rotate(q_wb, E1), quat.rotate(q_wb, E2), quat.rotate(q_wb, E3)
     f = dot(A, r3)
-    accel = add(scale(-g, E3), scale(max(f, 0.0) / m, r3))  # eq. (2b), the thrust it can make
+    # eq. (2b) with the estimate, under the thrust it can make
+    accel = add(scale(-1.0, sub(scale(g, E3), accel_w)), scale(max(f, 0.0) / m, r3))
     A_d = add(scale(-kx, e_v), add(scale(-kv, sub(accel, pd_dd)), scale(m, pd_ddd)))
     d3, nA = _unit(A)
     d3_d = _unit_rate(d3, A_d, nA)
@@ -130,4 +141,6 @@ def control(
     gyro = cross(omega_b, matvec(J, omega_b))
     feedforward = matvec(J, cross(omega_b, w_d_b))  # J S(omega) R^T Rd omega_d (omega_d' = 0)
     M = sub(add(scale(-kR, e_R), add(scale(-kW, e_W), gyro)), feedforward)
+    if gains.estimator != 0:  # less J alpha_hat (kept out of the plain law, bit for bit)
+        M = sub(M, matvec(J, alpha_b))
     return GeometricOutput(f, M, quaternion_of_columns(d1, d2, d3), w_d_b)

@@ -91,9 +91,12 @@ def attitude_terms(
     q0_prev: Quat,
     propagate_q0: bool,
     gains: Gains,
+    accel_w: Vec3,
     with_V0: bool = True,
 ) -> AttitudeTerms:
-    """Errors, eq. (6), ``q0``, ``q1``, ``omega0``, ``omega1*`` and their exact rates.
+    """Errors, eq. (6), ``q0``, ``q1``, ``omega0``, ``omega1*`` and their exact rates, with
+    the estimate ``accel_w`` of the unmodelled acceleration in eq. (6)
+    (:mod:`~flightctl.tracker.estimator`; zero: the paper's law).
 
     With ``propagate_q0`` the given ``q0_prev`` is carried to this step's thrust direction
     (:func:`~flightctl.tracker.attitude.transport_q0`); otherwise it is used as it is.
@@ -103,7 +106,7 @@ def attitude_terms(
     """
     p0 = sub(p_w, pd)  # eq. (4) context
     v0 = sub(v_w, pd_d)
-    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains)
+    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains, accel_w)
     q0 = transport_q0(q0_prev, thr.r3) if propagate_q0 else q0_prev
     q1 = bs.error_quaternion(q_wb, q0)
     omega0, omega0_d = omega0_and_rate(q0, thr.r3_d, thr.r3_dd)
@@ -122,8 +125,12 @@ def attitude_terms(
 
 
 @kernel
-def feedback(terms: AttitudeTerms, omega_b: Vec3, h: float, gains: Gains) -> LawOutput:
-    """The feedback of Section IV for a given ``h``: ``T = T0`` and the torque law."""
+def feedback(
+    terms: AttitudeTerms, omega_b: Vec3, h: float, gains: Gains, alpha_b: Vec3
+) -> LawOutput:
+    """The feedback of Section IV for a given ``h``: ``T = T0`` and the torque law, for the
+    vehicle whose unmodelled angular acceleration is estimated as ``alpha_b`` (body; zero:
+    the paper's law)."""
     k = gains.k
     omega1_star = scale(h, terms.omega1_star_unit)
     omega1_star_d = scale(h, terms.omega1_star_unit_d)
@@ -131,7 +138,9 @@ def feedback(terms: AttitudeTerms, omega_b: Vec3, h: float, gains: Gains) -> Law
     V1 = bs.V1(terms.V0_weighted, terms.q1[0], h, k)
     V2 = bs.V2(V1, omega1)
     u2 = bs.kappa2(omega1, terms.q1, h, k, gains.Gamma)
-    M = bs.torque(omega_b, terms.omega0, terms.omega0_d, terms.q0, omega1_star_d, u2, gains.J)
+    M = bs.torque(
+        omega_b, terms.omega0, terms.omega0_d, terms.q0, omega1_star_d, u2, gains.J, alpha_b
+    )
     thrust = terms.thrust.T0
     if gains.thrust_cut and bs.thrust_points_away(terms.q1, terms.thrust.r3):
         thrust = 0.0
@@ -152,12 +161,15 @@ def evaluate(
     q0: Quat,
     h: float,
     gains: Gains,
+    accel_w: Vec3,
+    alpha_b: Vec3,
 ) -> tuple[AttitudeTerms, LawOutput]:
-    """The continuous-time feedback at the controller state ``(q0, h)``: no jump, no update."""
+    """The continuous-time feedback at the controller state ``(q0, h)``: no jump, no update
+    (``accel_w``, ``alpha_b``: the estimate, :mod:`~flightctl.tracker.estimator`)."""
     terms = attitude_terms(
-        p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, q0, False, gains
+        p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, q0, False, gains, accel_w
     )
-    return terms, feedback(terms, omega_b, h, gains)
+    return terms, feedback(terms, omega_b, h, gains, alpha_b)
 
 
 @kernel
@@ -175,8 +187,12 @@ def step(
     has_q0: bool,
     h_prev: float,
     gains: Gains,
+    accel_w: Vec3,
+    alpha_b: Vec3,
 ) -> StepOutput:
-    """One sample of the hybrid controller (13) with the feedback (14).
+    """One sample of the hybrid controller (13) with the feedback (14), for the estimate
+    ``accel_w``, ``alpha_b`` of what the model misses (:mod:`~flightctl.tracker.estimator`;
+    zeros: the paper's law).
 
     ``has_q0`` false starts the controller: ``q0`` is set to ``R0(0)`` of
     :func:`~flightctl.tracker.attitude.initial_q0` before the jump logic runs. With
@@ -186,8 +202,9 @@ def step(
     """
     if gains.kind == CONTROLLER_GEOMETRIC:
         return geometric_step(
-            p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, h_prev, gains
-        )
+            p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, h_prev, gains, accel_w,
+            alpha_b,
+        )  # fmt: skip
     if has_q0:
         q0_start = q0_prev
         propagate = True
@@ -202,6 +219,7 @@ def step(
             pd_ddd,
             pd_dddd,
             gains,
+            accel_w,
         )
         q0_start = initial_q0(thr0.r3)
         propagate = False
@@ -218,13 +236,14 @@ def step(
         q0_start,
         propagate,
         gains,
+        accel_w,
     )
     if gains.yaw_reanchor_rad > 0.0 and h_prev * terms.q1[0] > 0.0:
         twist_rad, twist = heading_twist(terms.q1, terms.thrust.r3)
         if twist_rad > gains.yaw_reanchor_rad:
             terms = attitude_terms(
                 p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd,
-                reanchor_heading(terms.q0, twist), False, gains,
+                reanchor_heading(terms.q0, twist), False, gains, accel_w,
             )  # fmt: skip
     k = gains.k
     eta1 = terms.q1[0]
@@ -235,7 +254,7 @@ def step(
     gap = jump_gap(gains.jump_rule, h_prev, eta1, V2_plus, V2_minus, k)
     # jump map (13d): the other h is the minimizer; or a baseline's rule (hybrid.next_h)
     h, jumped = next_h(gains.kind, h_prev, eta1, in_jump_set(gap, gains.delta))
-    law = feedback(terms, omega_b, h, gains)
+    law = feedback(terms, omega_b, h, gains, alpha_b)
     V2_before = V2_plus if h_prev > 0.0 else V2_minus
     return StepOutput(terms, law, h_prev, jumped, gap, V2_before)
 
@@ -253,16 +272,20 @@ def geometric_step(
     pd_dddd: Vec3,
     h_prev: float,
     gains: Gains,
+    accel_w: Vec3,
+    alpha_b: Vec3,
 ) -> StepOutput:
     """A step of the geometric baseline (:mod:`~flightctl.tracker.geometric`) in the hybrid
     step's output: ``q0`` is ``Rd``, ``q1 = q ⊗ Rd^-1``, ``omega0`` the desired body rate (so
     ``|omega - omega0|`` is ``|e_W|``); ``h`` never changes; the Lyapunov and backstepping
     terms of the hybrid law are zero (they do not exist for this controller); the errors and
     eq. (6) are kept for the diagnostics."""
-    geo = geometric.control(p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, gains)
+    geo = geometric.control(
+        p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, gains, accel_w, alpha_b
+    )
     zero = (0.0, 0.0, 0.0)
     p0, v0 = sub(p_w, pd), sub(v_w, pd_d)
-    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains)
+    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains, accel_w)
     terms = AttitudeTerms(
         p0, v0, thr, geo.q_d, bs.error_quaternion(q_wb, geo.q_d), geo.omega_d_b,
         zero, 0.0, zero, zero, zero, 0.0,

@@ -50,6 +50,23 @@ motor_lead     0.0        share of the motors' lag the command inverts, in [0, 1
 yaw_reanchor_rad 0.0      give up the heading of q0 when the error's twist about the thrust
                           axis exceeds this [rad], in [0, pi]; 0: never, the paper's law
                           (tracker.attitude; not covered by the proof)
+estimator      "observer"  what the model misses (tracker.estimator): "observer" estimates the
+                          unmodelled translational and angular accelerations (a wrong mass or
+                          inertia, wind) and the law uses the estimate; "none": the law with
+                          its model as it is, bit for bit the law without an estimator
+estimator_bandwidth_rad_s 10.0  bandwidth of the translational observer [rad/s], in (0, 200]
+estimator_rate_bandwidth_rad_s 40.0  bandwidth of the rotational observer [rad/s], in (0, 500]
+estimator_max_accel_m_s2 5.0  bound of each component of the translational estimate
+                          [m/s^2], > 0
+estimator_max_lift_m_s2 3.5  bound of its upward component [m/s^2], > 0: ``K + this +
+                          max|pd''_z|`` must leave the Assumption 2 watch's margin below ``g``
+                          (checked against the reference)
+estimator_max_alpha_rad_s2 50.0  bound of each component of the angular estimate
+                          [rad/s^2], > 0 (a saturated mixer must not wind it up)
+model_mass_kg  vehicle's  the mass the controller believes [kg], > 0; absent: the vehicle's
+                          (``vehicle.mass_kg``): the model apart from the truth
+model_inertia_kg_m2 vehicle's  the inertia it believes [kg m^2]: 3 diagonal values or a
+                          3x3 symmetric positive definite matrix; absent: the vehicle's
 =============  =========  ==================================================================
 
 ``a = kv b / kp`` follows from ``kv = a c / b`` and ``c = kp``.
@@ -72,13 +89,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from base.errors import ConfigError
 from base.validation import check_keys, finite_number, matrix3, require_range, require_spd
-from base.vec3 import Mat3
+from base.vec3 import Mat3, Vec3
 from flightctl.tracker.gains import (
     COMPENSATION_NONE,
     COMPENSATION_PREDICTIVE,
@@ -86,6 +103,8 @@ from flightctl.tracker.gains import (
     CONTROLLER_DISCONTINUOUS,
     CONTROLLER_GEOMETRIC,
     CONTROLLER_HYBRID,
+    ESTIMATOR_NONE,
+    ESTIMATOR_OBSERVER,
     JUMP_RULE_MEASURED,
     JUMP_RULE_PAPER,
     Gains,
@@ -99,12 +118,37 @@ CONTROLLERS = {
     "geometric": CONTROLLER_GEOMETRIC,
 }
 COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIVE}
+ESTIMATORS = {"none": ESTIMATOR_NONE, "observer": ESTIMATOR_OBSERVER}
 LATENCY_ESTIMATED = "estimated"
 """``tracker.latency_s`` when the controller estimates it (real time)."""
+
+
+class Envelope(NamedTuple):
+    """The vehicle's actuators as the estimator models them (:mod:`.estimator`)."""
+
+    quadx: bool
+    """A quad-X mixer (``rotors``) rather than ideal actuators within the limits."""
+    max_thrust_n: float
+    """Ideal actuators: the largest collective thrust [N]; ``inf``: none."""
+    max_torque_nm: Vec3
+    """Ideal actuators: the largest torque about each body axis [N m]; ``inf``: none."""
+    rotors: Vec3
+    """Quad-X: arm [m], one rotor's largest thrust [N], yaw torque per newton [m]."""
+
+
+UNLIMITED = Envelope(False, math.inf, (math.inf, math.inf, math.inf), (0.0, 0.0, 0.0))
+"""Ideal actuators without limits: every wrench commanded is made."""
+
 _INTEGER_KEYS = {"prediction_iterations": (2, 8), "prediction_halvings": (0, 10)}
 TUNINGS: Mapping[str, Mapping[str, Any]] = {
     "paper": {},
-    "envelope": {"K": 7.0, "coupling": 0.01, "thrust_cut": True, "yaw_reanchor_rad": 0.05},
+    "envelope": {
+        "K": 7.0,
+        "coupling": 0.01,
+        "thrust_cut": True,
+        "yaw_reanchor_rad": 0.05,
+        "estimator_max_lift_m_s2": 1.7,
+    },
 }
 """``tracker.tuning``: named defaults under the keys a table gives. ``envelope`` flies a vehicle
 with torque limits (``benchmarks/bench_envelope.py``: the ``iris`` quad-X and 30 N with
@@ -144,6 +188,17 @@ class TrackerParams:
     geometric_kW: float = 0.90
     model_motors: bool = True
     motor_lead: float = 0.0
+    estimator: str = "observer"
+    estimator_bandwidth_rad_s: float = 10.0
+    estimator_rate_bandwidth_rad_s: float = 40.0
+    estimator_max_accel_m_s2: float = 5.0
+    estimator_max_lift_m_s2: float = 3.5
+    estimator_max_alpha_rad_s2: float = 50.0
+    model_mass_kg: float | None = None
+    """The mass the controller was told to believe (``tracker.model_mass_kg``), kept for the
+    record; None: the vehicle's. ``mass_kg`` is the one in use."""
+    model_inertia_kg_m2: Mat3 | None = None
+    """Likewise ``tracker.model_inertia_kg_m2``; ``inertia_kg_m2`` is the one in use."""
     tuning: str = "paper"
     """The named tuning the values came from (:data:`TUNINGS`), kept for the record."""
     mass_kg: float = 1.5
@@ -151,6 +206,9 @@ class TrackerParams:
     motor_time_constant_s: float = 0.0
     """The vehicle's motor lag [s] (0: ideal actuators); the prediction models it when
     ``model_motors``."""
+    actuator_envelope: Envelope = field(default_factory=lambda: UNLIMITED)
+    """What the vehicle's actuators can make (its mixer or limits): the estimator compares
+    the vehicle with the wrench it could make, not with the one commanded."""
     gravity_m_s2: float = 9.81
     gains: Gains = field(init=False, repr=False, compare=False)
 
@@ -241,14 +299,55 @@ class TrackerParams:
         require_range(
             self.prediction_step_s, "tracker.prediction_step_s", 0.0, 0.1, high_open=False, unit="s"
         )
+        if self.model_mass_kg is not None:
+            require_range(self.model_mass_kg, "tracker.model_mass_kg", 0.0, unit="kg")
+        if self.model_inertia_kg_m2 is not None:
+            require_spd(self.model_inertia_kg_m2, "tracker.model_inertia_kg_m2", unit="kg m^2")
         require_range(self.mass_kg, "vehicle.mass_kg", 0.0, unit="kg")
         require_spd(self.inertia_kg_m2, "vehicle.inertia_kg_m2", unit="kg m^2")
+        if not isinstance(self.estimator, str) or self.estimator not in ESTIMATORS:
+            raise ConfigError(
+                "tracker.estimator", f"must be one of {sorted(ESTIMATORS)}, got {self.estimator!r}"
+            )
+        require_range(
+            self.estimator_bandwidth_rad_s, "tracker.estimator_bandwidth_rad_s", 0.0, 200.0,
+            high_open=False, unit="rad/s",
+        )  # fmt: skip
+        require_range(
+            self.estimator_rate_bandwidth_rad_s, "tracker.estimator_rate_bandwidth_rad_s", 0.0,
+            500.0, high_open=False, unit="rad/s",
+        )  # fmt: skip
+        require_range(
+            self.estimator_max_accel_m_s2, "tracker.estimator_max_accel_m_s2", 0.0, unit="m/s^2"
+        )
+        require_range(
+            self.estimator_max_lift_m_s2, "tracker.estimator_max_lift_m_s2", 0.0, unit="m/s^2"
+        )
+        require_range(
+            self.estimator_max_alpha_rad_s2, "tracker.estimator_max_alpha_rad_s2", 0.0,
+            unit="rad/s^2",
+        )  # fmt: skip
+
+    @property
+    def lift_bound_m_s2(self) -> float:
+        """The largest upward component of the translational estimate ``a_hat`` (0 without
+        one): the only part of it that lowers ``F_z`` of eq. (6)."""
+        if self.estimator == "none":
+            return 0.0
+        return min(self.estimator_max_accel_m_s2, self.estimator_max_lift_m_s2)
+
+    def thrust_accel_floor(self, max_abs_accel_z_m_s2: float) -> float:
+        """``g - K - a_up - max |pd''_z|`` [m/s^2]: the least ``F_z`` of eq. (6) with the
+        estimate's upward component bounded by ``a_up`` (:mod:`flightctl.tracker.estimator`)."""
+        return self.gravity_m_s2 - self.K - self.lift_bound_m_s2 - max_abs_accel_z_m_s2
 
     def check_reference(self, max_abs_accel_z_m_s2: float) -> None:
-        """Assumption 2 (eq. 5) for a reference: ``K < g - max |pd''_z|``.
+        """Assumption 2 (eq. 5) for a reference: ``K + a_max < g - max |pd''_z|``.
 
-        With ``u0_z in (-K, K)`` the z part of ``F = u0 + g e3 + pd''`` is then bounded away
-        from zero, so ``|F| > 0`` for every error: ``T0 > 0`` and ``R0 e3`` is defined.
+        With ``u0_z in (-K, K)`` and each component of the estimate ``a_hat`` within
+        ``a_max`` (0 without an estimator) the z part of ``F = u0 + g e3 + pd'' - a_hat`` is
+        then bounded away from zero, so ``|F| > 0`` for every error: ``T0 > 0`` and ``R0 e3``
+        is defined.
         """
         bound = self.gravity_m_s2 - max_abs_accel_z_m_s2
         if not bound > self.K:
@@ -256,6 +355,13 @@ class TrackerParams:
                 "tracker.K",
                 f"must be < g - max|pd''_z| = {self.gravity_m_s2:g} - {max_abs_accel_z_m_s2:g}"
                 f" = {bound:g} for this reference (Assumption 2), got {self.K:g}",
+            )
+        if not self.thrust_accel_floor(max_abs_accel_z_m_s2) > 0.0:
+            raise ConfigError(
+                "tracker.estimator_max_lift_m_s2",
+                f"must be < g - K - max|pd''_z| = {bound - self.K:g} m/s^2 for this tracker and"
+                f" reference (Assumption 2 with the estimate), got"
+                f" {self.estimator_max_lift_m_s2:g}",
             )
 
     def _gains(self) -> Gains:
@@ -290,6 +396,16 @@ class TrackerParams:
             geometric_kv=self.geometric_kv,
             geometric_kR=self.geometric_kR,
             geometric_kW=self.geometric_kW,
+            estimator=ESTIMATORS[self.estimator],
+            estimator_bandwidth_rad_s=self.estimator_bandwidth_rad_s,
+            estimator_rate_bandwidth_rad_s=self.estimator_rate_bandwidth_rad_s,
+            estimator_max_accel_m_s2=self.estimator_max_accel_m_s2,
+            estimator_max_lift_m_s2=self.estimator_max_lift_m_s2,
+            estimator_max_alpha_rad_s2=self.estimator_max_alpha_rad_s2,
+            envelope_quadx=int(self.actuator_envelope.quadx),
+            envelope_max_thrust_n=self.actuator_envelope.max_thrust_n,
+            envelope_max_torque_nm=self.actuator_envelope.max_torque_nm,
+            envelope_rotors=self.actuator_envelope.rotors,
         )
 
     @classmethod
@@ -301,6 +417,7 @@ class TrackerParams:
         inertia_kg_m2: Mat3,
         gravity_m_s2: float,
         motor_time_constant_s: float = 0.0,
+        actuator_envelope: Envelope | None = None,
     ) -> TrackerParams:
         """Build from a ``[tracker]`` TOML table; the vehicle model comes from ``[vehicle]``."""
         tunable = {f.name for f in fields(cls) if f.init} - {
@@ -308,6 +425,7 @@ class TrackerParams:
             "inertia_kg_m2",
             "gravity_m_s2",
             "motor_time_constant_s",
+            "actuator_envelope",
         }
         # ``a`` and ``c`` are derived (c = kp, a = kv b / c); they may be written out, as in a
         # resolved configuration, and are then checked against the gains.
@@ -320,13 +438,13 @@ class TrackerParams:
             name = f"tracker.{key}"
             if key in ("a", "c"):
                 continue
-            if key == "Gamma":
+            if key in ("Gamma", "model_inertia_kg_m2"):
                 kwargs[key] = matrix3(value, name)
             elif key == "jump_rule":
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
                 kwargs[key] = value
-            elif key in ("tuning", "kind"):
+            elif key in ("tuning", "kind", "estimator"):
                 kwargs[key] = value  # checked by the constructor (one of the names)
             elif key == "compensation":
                 if not isinstance(value, str):
@@ -340,10 +458,11 @@ class TrackerParams:
                 kwargs[key] = finite_number(value, name)
         params = cls(
             **kwargs,
-            mass_kg=mass_kg,
-            inertia_kg_m2=inertia_kg_m2,
+            mass_kg=kwargs.get("model_mass_kg", mass_kg),
+            inertia_kg_m2=kwargs.get("model_inertia_kg_m2", inertia_kg_m2),
             gravity_m_s2=gravity_m_s2,
             motor_time_constant_s=motor_time_constant_s,
+            actuator_envelope=actuator_envelope if actuator_envelope is not None else UNLIMITED,
         )
         for key, derived, rule in (
             ("c", params.c, "c = kp (Appendix A)"),
@@ -387,6 +506,18 @@ class TrackerParams:
             "geometric_kW": self.geometric_kW,
             "model_motors": self.model_motors,
             "motor_lead": self.motor_lead,
+            "estimator": self.estimator,
+            "estimator_bandwidth_rad_s": self.estimator_bandwidth_rad_s,
+            "estimator_rate_bandwidth_rad_s": self.estimator_rate_bandwidth_rad_s,
+            "estimator_max_accel_m_s2": self.estimator_max_accel_m_s2,
+            "estimator_max_lift_m_s2": self.estimator_max_lift_m_s2,
+            "estimator_max_alpha_rad_s2": self.estimator_max_alpha_rad_s2,
+            **({} if self.model_mass_kg is None else {"model_mass_kg": self.model_mass_kg}),
+            **(
+                {}
+                if self.model_inertia_kg_m2 is None
+                else {"model_inertia_kg_m2": [list(r) for r in self.model_inertia_kg_m2]}
+            ),
             "tuning": self.tuning,
         }
 

@@ -117,14 +117,21 @@ import numpy as np
 
 from base._jit import kernel
 from base.quat import Quat
-from base.vec3 import Vec3, sub
-from flightctl.tracker import geometric, law, reference
-from flightctl.tracker.gains import COMPENSATION_NONE, CONTROLLER_GEOMETRIC, Gains
+from base.vec3 import Vec3, matvec, scale, sub
+from flightctl.tracker import estimator, geometric, law, reference
+from flightctl.tracker.estimator import Estimate
+from flightctl.tracker.gains import (
+    COMPENSATION_NONE,
+    CONTROLLER_GEOMETRIC,
+    ESTIMATOR_NONE,
+    Gains,
+)
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
+from sitl.model.actuators import apply_limits
 from sitl.model.dynamics import State, pack
-from sitl.model.integrate import propagate
+from sitl.model.integrate import propagate, rk4_step_wrench
 from sitl.model.params import VehicleModel
-from sitl.model.rotors import lag
+from sitl.model.rotors import QuadX, lag, mix, wrench
 
 SETTLED_RAD_S = 0.05
 """A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:
@@ -141,6 +148,21 @@ IN_FLIGHT_COLUMNS = 5
 
 Wrench = tuple[float, float, float, float]
 """``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m], as the motors make them."""
+
+
+class Push(NamedTuple):
+    """What the tracker's model of eq. (2) adds to the motors' wrench in a prediction: the
+    estimate of what the model misses as a force and a torque (:mod:`.estimator`)."""
+
+    on: bool
+    """False: eq. (2) as it is (no estimator), the flows bit for bit those without it."""
+    force_w_n: Vec3
+    """``m_hat a_hat`` [N], world."""
+    torque_b_nm: Vec3
+    """``J_hat alpha_hat`` [N m], body."""
+
+
+NO_PUSH = Push(False, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
 class Compensation(NamedTuple):
@@ -174,12 +196,36 @@ class CompensatedStep(NamedTuple):
     applied_next: Wrench
     """The motors' wrench at the next sample, ``T_s`` on (module notes: the motors); the
     command itself with ideal actuators."""
+    estimate: Estimate
+    """The estimator's state after this sample (:mod:`.estimator`), with the mean wrench of
+    the hold that follows it."""
 
 
 @kernel
 def tracker_model(gains: Gains) -> VehicleModel:
     """The constants of eq. (2) that the tracker assumes: its ``m``, ``J``, ``J^-1``, ``g``."""
     return VehicleModel(gains.mass_kg, gains.J, gains.J_inv, gains.g)
+
+
+@kernel
+def push_of(est: Estimate, gains: Gains) -> Push:
+    """The estimate as the prediction's force and torque on the tracker's model."""
+    if gains.estimator == ESTIMATOR_NONE:
+        return NO_PUSH
+    return Push(True, scale(gains.mass_kg, est.accel_w), matvec(gains.J, est.alpha_b))
+
+
+@kernel
+def _flow(
+    x: State, thrust_n: float, torque_b_nm: Vec3, model: VehicleModel, dt_s: float, n: int,
+    push: Push,
+) -> State:  # fmt: skip
+    """``n`` RK4 steps of eq. (2) under the held wrench, with the ``push`` when it is on."""
+    if not push.on:
+        return propagate(x, thrust_n, torque_b_nm, model, dt_s, n)
+    for _ in range(n):
+        x = rk4_step_wrench(x, thrust_n, torque_b_nm, push.force_w_n, push.torque_b_nm, model, dt_s)
+    return x
 
 
 @kernel
@@ -190,13 +236,14 @@ def hold(
     duration_s: float,
     model: VehicleModel,
     max_step_s: float,
+    push: Push,
 ) -> State:
     """Eq. (2) from ``x`` over ``duration_s`` with the command held: RK4 in
     ``ceil(duration_s / max_step_s)`` equal steps (none for ``duration_s <= 0``)."""
     if not duration_s > 0.0:
         return x
     n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
-    return propagate(x, max(thrust_n, 0.0), torque_b_nm, model, duration_s / n, n)
+    return _flow(x, max(thrust_n, 0.0), torque_b_nm, model, duration_s / n, n, push)
 
 
 @kernel
@@ -217,6 +264,7 @@ def hold_lagged(
     model: VehicleModel,
     max_step_s: float,
     tau_s: float,
+    push: Push,
 ) -> tuple[State, Wrench]:
     """Eq. (2) and the motors from ``(x, w)`` over ``duration_s`` with the command held:
     RK4 steps as in :func:`hold`, each under the mean wrench of its step. ``tau_s <= 0``:
@@ -225,12 +273,12 @@ def hold_lagged(
     if not duration_s > 0.0:
         return x, w
     if not tau_s > 0.0:
-        return hold(x, thrust_n, torque_b_nm, duration_s, model, max_step_s), u
+        return hold(x, thrust_n, torque_b_nm, duration_s, model, max_step_s, push), u
     n = max(1, math.ceil(duration_s / max_step_s - 1e-9))
     dt = duration_s / n
     for _ in range(n):
         w, mean = lag_wrench(w, u, tau_s, dt)
-        x = propagate(x, mean[0], (mean[1], mean[2], mean[3]), model, dt, 1)
+        x = _flow(x, mean[0], (mean[1], mean[2], mean[3]), model, dt, 1, push)
     return x, w
 
 
@@ -273,6 +321,7 @@ def through_in_flight(
     model: VehicleModel,
     max_step_s: float,
     tau_s: float,
+    push: Push,
 ) -> tuple[State, Wrench]:
     """Eq. (2) and the motors (:func:`hold_lagged`) from ``(x, w)`` at ``t_s`` to ``until_s``
     under the commands already sent: ``(x, w)`` there.
@@ -290,12 +339,47 @@ def through_in_flight(
         end = until_s if i == n else min(in_flight[i, 0], until_s)
         if end > s:
             r = in_flight[active]
-            x, w = hold_lagged(x, w, r[1], (r[2], r[3], r[4]), end - s, model, max_step_s, tau_s)
+            x, w = hold_lagged(
+                x, w, r[1], (r[2], r[3], r[4]), end - s, model, max_step_s, tau_s, push
+            )
             s = end
         if s >= until_s:
             break
         active = i
     return x, w
+
+
+@kernel
+def achievable(thrust_n: float, torque_b_nm: Vec3, gains: Gains) -> tuple[float, Vec3]:
+    """The wrench the vehicle's actuators make of a command, as the vehicle's own mixer
+    (quad-X) or limits (ideal actuators) would (:mod:`sitl.model.rotors`,
+    :func:`sitl.model.actuators.apply_limits`): the estimator's model of the motors."""
+    if gains.envelope_quadx != 0:
+        r = gains.envelope_rotors
+        f, _ = mix(thrust_n, torque_b_nm, QuadX(r[0], r[1], r[2], 0.0))
+        return wrench(f, QuadX(r[0], r[1], r[2], 0.0))
+    T, M, _ = apply_limits(
+        thrust_n, torque_b_nm, gains.envelope_max_thrust_n, gains.envelope_max_torque_nm
+    )
+    return T, M
+
+
+@kernel
+def _as_made(u: Wrench, gains: Gains) -> Wrench:
+    """``u`` through :func:`achievable`."""
+    T, M = achievable(u[0], (u[1], u[2], u[3]), gains)
+    return (T, M[0], M[1], M[2])
+
+
+@kernel
+def _accumulate(total: Wrench, mean: Wrench, duration_s: float) -> Wrench:
+    """``total + duration mean``, per component."""
+    return (
+        total[0] + duration_s * mean[0],
+        total[1] + duration_s * mean[1],
+        total[2] + duration_s * mean[2],
+        total[3] + duration_s * mean[3],
+    )
 
 
 @kernel
@@ -308,15 +392,21 @@ def next_applied(
     torque_b_nm: Vec3,
     period_s: float,
     tau_s: float,
-) -> Wrench:
-    """The motors' wrench one period after the sample: through the commands in flight until
-    ``t_s + latency_s``, then under the command sent (module notes: the motors)."""
+    gains: Gains,
+    as_made: bool,
+) -> tuple[Wrench, Wrench]:
+    """The motors' wrench one period after the sample and its mean over that period: through
+    the commands in flight until ``t_s + latency_s``, then under the command sent (module
+    notes: the motors). With ideal motors the wrench is the command acting, which is the
+    one sent at the next sample. ``as_made``: each command as the actuators make it
+    (:func:`achievable`), for the estimator; otherwise as commanded, for the prediction."""
     u = (max(thrust_n, 0.0), torque_b_nm[0], torque_b_nm[1], torque_b_nm[2])
-    if not tau_s > 0.0:
-        return u
+    if as_made:
+        u = _as_made(u, gains)
     end = t_s + period_s
     until = min(t_s + latency_s, end)
     n = in_flight.shape[0]
+    total = (0.0, 0.0, 0.0, 0.0)
     if n > 0 and until > t_s:
         active = _active_row(in_flight, t_s)
         s = t_s
@@ -324,7 +414,11 @@ def next_applied(
             stop = until if i == n else min(in_flight[i, 0], until)
             if stop > s:
                 r = in_flight[active]
-                w = lag_wrench(w, (max(r[1], 0.0), r[2], r[3], r[4]), tau_s, stop - s)[0]
+                acting = (max(r[1], 0.0), r[2], r[3], r[4])
+                if as_made:
+                    acting = _as_made(acting, gains)
+                w, mean = lag_wrench(w, acting, tau_s, stop - s)
+                total = _accumulate(total, mean, stop - s)
                 s = stop
             if s >= until:
                 break
@@ -332,8 +426,12 @@ def next_applied(
     else:
         until = t_s
     if end > until:
-        w = lag_wrench(w, u, tau_s, end - until)[0]
-    return w
+        w, mean = lag_wrench(w, u, tau_s, end - until)
+        total = _accumulate(total, mean, end - until)
+    average = (total[0] / period_s, total[1] / period_s, total[2] / period_s, total[3] / period_s)
+    if not tau_s > 0.0:
+        return u, average
+    return w, average
 
 
 @kernel
@@ -353,27 +451,36 @@ def fits_the_wire(x: State) -> bool:
 
 @kernel
 def law_at(
-    x: State, t_s: float, kind: int, coeffs: tuple[float, ...], q0: Quat, h: float, gains: Gains
+    x: State,
+    t_s: float,
+    kind: int,
+    coeffs: tuple[float, ...],
+    q0: Quat,
+    h: float,
+    gains: Gains,
+    est: Estimate,
 ) -> tuple[float, Vec3]:
     """``kappa``: the law of Section IV at state ``x`` and time ``t_s`` with the controller
-    state ``(q0, h)`` (``q0`` carried to this state's thrust direction, not stored)."""
-    return law_on(x, reference.evaluate(kind, coeffs, t_s), q0, h, gains)
+    state ``(q0, h)`` (``q0`` carried to this state's thrust direction, not stored) and the
+    estimate ``est`` of what the model misses."""
+    return law_on(x, reference.evaluate(kind, coeffs, t_s), q0, h, gains, est)
 
 
 @kernel
 def law_on(
-    x: State, d: reference.Derivatives, q0: Quat, h: float, gains: Gains
+    x: State, d: reference.Derivatives, q0: Quat, h: float, gains: Gains, est: Estimate
 ) -> tuple[float, Vec3]:
     """:func:`law_at` given the reference there (``d``: ``pd`` and its four derivatives, as
     :func:`flightctl.tracker.reference.evaluate` returns them): the corrections of one
     horizon all evaluate the law at the same time."""
     p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
     q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
+    a, alpha = est.accel_w, est.alpha_b
     if gains.kind == CONTROLLER_GEOMETRIC:
-        geo = geometric.control(p, v, q, w, d[0], d[1], d[2], d[3], gains)
+        geo = geometric.control(p, v, q, w, d[0], d[1], d[2], d[3], gains, a, alpha)
         return geo.thrust_n, geo.torque_b_nm
-    terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains, False)
-    fb = law.feedback(terms, w, h, gains)
+    terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains, a, False)
+    fb = law.feedback(terms, w, h, gains, alpha)
     return fb.thrust_n, fb.torque_b_nm
 
 
@@ -402,32 +509,38 @@ def step(
     has_q0: bool,
     h_prev: float,
     applied: Wrench,
+    estimate: Estimate,
     gains: Gains,
 ) -> CompensatedStep:
-    """One controller step at the sample ``t_s``: the hybrid logic (13) and the diagnostics on
-    the measured state (:func:`flightctl.tracker.law.step`), the command by the compensation
-    of the module notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
+    """One controller step at the sample ``t_s``: the estimator (:mod:`.estimator`) on the
+    measured state, the hybrid logic (13) and the diagnostics there
+    (:func:`flightctl.tracker.law.step`), the command by the compensation of the module
+    notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
     (:func:`through_in_flight`; empty in lockstep, where ``d = 0``); ``applied`` the motors'
-    wrench at ``t_s`` (module notes: the motors; unused with ideal actuators).
+    wrench at ``t_s`` (module notes: the motors; unused with ideal actuators); ``estimate``
+    the estimator's state at the sample before.
 
     With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
     bit :func:`flightctl.tracker.law.step`.
     """
+    est = estimator.update(estimate, t_s, v_w, q_wb, omega_b, gains)
+    gains = estimator.adapted(gains, est)  # the mass and inertia as estimated
+    push = push_of(est, gains)
     d = reference.evaluate(kind, coeffs, t_s)
     measured = law.step(
-        p_w, v_w, q_wb, omega_b, d[0], d[1], d[2], d[3], d[4], q0_prev, has_q0, h_prev, gains
-    )
+        p_w, v_w, q_wb, omega_b, d[0], d[1], d[2], d[3], d[4], q0_prev, has_q0, h_prev, gains,
+        est.accel_w, est.alpha_b,
+    )  # fmt: skip
     x = pack(p_w, v_w, q_wb, omega_b)
     plain_T, plain_M = measured.law.thrust_n, measured.law.torque_b_nm
     tau = gains.motor_time_constant_s
     # Without the commands that act meanwhile the latency cannot be predicted through.
     latency = max(latency_s, 0.0) if in_flight.shape[0] > 0 else 0.0
+    made = estimate.made if estimate.started > 0.0 else applied  # the motors as made
     if gains.compensation == COMPENSATION_NONE:
-        after = next_applied(
-            applied, t_s, latency, in_flight, plain_T, plain_M, gains.period_s, tau
-        )
         off = Compensation(0.0, 0.0, LEVEL_OFF, 0.0, 0.0, x)
-        return CompensatedStep(measured, plain_T, plain_M, off, after)
+        return _sent(measured, plain_T, plain_M, off, applied, made, est, t_s, latency,
+                     in_flight, gains)  # fmt: skip
     model = tracker_model(gains)
     max_step = gains.prediction_step_s
     q0, h = measured.terms.q0, measured.law.h
@@ -438,10 +551,10 @@ def step(
     link_latency = latency  # what the motors see, even where the prediction gives up on it
     if latency > 0.0:
         x_base, w_base = through_in_flight(
-            x, applied, t_s, t_s + latency, in_flight, model, max_step, tau
+            x, applied, t_s, t_s + latency, in_flight, model, max_step, tau, push
         )
         if fits_the_wire(x_base):
-            base_T, base_M = law_at(x_base, t_s + latency, kind, coeffs, q0, h, gains)
+            base_T, base_M = law_at(x_base, t_s + latency, kind, coeffs, q0, h, gains, est)
         if not (fits_the_wire(x_base) and _finite_command(base_T, base_M)):
             # the commands in flight lead nowhere the law can be evaluated: the plain law
             x_base, base_T, base_M, latency, w_base = x, plain_T, plain_M, 0.0, applied
@@ -457,7 +570,7 @@ def step(
         x_mid = x_base
         d_mid = reference.evaluate(kind, coeffs, t_s + latency + span)
         for i in range(gains.prediction_iterations + 1):
-            x_mid = hold_lagged(x_base, w_base, u_T, u_M, span, model, max_step, tau)[0]
+            x_mid = hold_lagged(x_base, w_base, u_T, u_M, span, model, max_step, tau, push)[0]
             if not fits_the_wire(x_mid):
                 trusted = False
                 break
@@ -465,7 +578,7 @@ def step(
             if i > 0:
                 c_before, c_last = c_last, law.norm(sub(w_mid, w_prev))
             w_prev = w_mid
-            u_T, u_M = law_on(x_mid, d_mid, q0, h, gains)
+            u_T, u_M = law_on(x_mid, d_mid, q0, h, gains, est)
             if not _finite_command(u_T, u_M):
                 trusted = False
                 break
@@ -475,10 +588,39 @@ def step(
             ratio = c_last / c_before if c_before > 0.0 else 0.0
             used = Compensation(latency + span, latency, level, c_last, ratio, x_mid)
             u_T, u_M = lead_the_motors(u_T, u_M, w_base, gains)
-            after = next_applied(
-                applied, t_s, link_latency, in_flight, u_T, u_M, gains.period_s, tau
-            )
-            return CompensatedStep(measured, u_T, u_M, used, after)
+            return _sent(measured, u_T, u_M, used, applied, made, est, t_s, link_latency,
+                         in_flight, gains)  # fmt: skip
     base_T, base_M = lead_the_motors(base_T, base_M, w_base, gains)
-    after = next_applied(applied, t_s, link_latency, in_flight, base_T, base_M, gains.period_s, tau)
-    return CompensatedStep(measured, base_T, base_M, base, after)
+    return _sent(measured, base_T, base_M, base, applied, made, est, t_s, link_latency,
+                 in_flight, gains)  # fmt: skip
+
+
+@kernel
+def _sent(
+    measured: law.StepOutput,
+    thrust_n: float,
+    torque_b_nm: Vec3,
+    comp: Compensation,
+    applied: Wrench,
+    made: Wrench,
+    est: Estimate,
+    t_s: float,
+    latency_s: float,
+    in_flight: np.ndarray,
+    gains: Gains,
+) -> CompensatedStep:
+    """The step that sends ``(thrust_n, torque_b_nm)``: the motors' wrench at the next
+    sample as the prediction models it (``applied`` now), and the estimator's state with the
+    wrench the actuators make over the hold (``made`` now; :func:`achievable`)."""
+    tau = gains.motor_time_constant_s
+    after, _ = next_applied(
+        applied, t_s, latency_s, in_flight, thrust_n, torque_b_nm, gains.period_s, tau, gains,
+        False,
+    )  # fmt: skip
+    if gains.estimator != ESTIMATOR_NONE:
+        made_next, mean = next_applied(
+            made, t_s, latency_s, in_flight, thrust_n, torque_b_nm, gains.period_s, tau, gains,
+            True,
+        )  # fmt: skip
+        est = estimator.with_wrench(est, mean, made_next)
+    return CompensatedStep(measured, thrust_n, torque_b_nm, comp, after, est)

@@ -1,16 +1,19 @@
 """Desired thrust and thrust direction, eq. (6), with their exact time derivatives.
 
-    F   = u0(p0, v0) + g e3 + pd''        (the paper's ``f_d(pd')`` is ``pd''``)
-    T0  = m |F|                            (6a)
-    r3  = R0 e3 = F / |F|                  (6b)
+    F   = u0(p0, v0) + g e3 + pd'' - a_hat   (the paper's ``f_d(pd')`` is ``pd''``)
+    T0  = m |F|                              (6a)
+    r3  = R0 e3 = F / |F|                    (6b)
 
-The paper's ``f`` of (7c) and (9) is ``F = R0 e3 T0 / m``.
+The paper's ``f`` of (7c) and (9) is ``F = R0 e3 T0 / m``. ``a_hat`` is the estimate of the
+acceleration the model misses (:mod:`flightctl.tracker.estimator`; zero without one, and then
+every value here is the paper's, bit for bit): the law is the paper's for the reference
+acceleration ``pd'' - a_hat``.
 
 Derivatives (needed by ``omega0'`` and ``omega1*'``) follow the chain rule through the model
-(eq. 2) with the thrust ``T = T0`` applied:
+(eq. 2, with the estimate) with the thrust ``T = T0`` applied:
 
-    v0'  = R(q) e3 |F| - g e3 - pd''
-    v0'' = R(q) S(omega) e3 |F| + R(q) e3 |F|' - pd'''
+    v0'  = R(q) e3 |F| - (g e3 - a_hat) - pd''
+    v0'' = R(q) S(omega) e3 |F| + R(q) e3 |F|' - pd'''      (a_hat' = 0 between samples)
     r'   = kp v0' + kv v0''  ... see :func:`thrust_reference`
 
 They need ``omega`` but not ``omega'``, so no torque enters: there is no algebraic loop.
@@ -60,17 +63,21 @@ def thrust_reference(
     pd_ddd: Vec3,
     pd_dddd: Vec3,
     gains: Gains,
+    accel_w: Vec3,
 ) -> ThrustReference:
-    """Evaluate eq. (6) and its first two time derivatives (exact, analytic)."""
-    K, kp, kv, g = gains.K, gains.kp, gains.kv, gains.g
+    """Evaluate eq. (6) and its first two time derivatives (exact, analytic), with the
+    estimate ``accel_w`` of the unmodelled acceleration (world; ``(0, 0, 0)``: none)."""
+    K, kp, kv = gains.K, gains.kp, gains.kv
+    # g e3 - a_hat: the gravity the model flies in; exactly (0, 0, g) for a_hat = +0
+    gravity = sub((0.0, 0.0, gains.g), accel_w)
     u0 = u0_law(p0, v0, K, kp, kv)
-    F = add(add(u0, (0.0, 0.0, g)), pd_dd)
+    F = add(add(u0, gravity), pd_dd)
     n = norm(F)
     r3 = scale(1.0 / n, F)
 
-    # v0' = R(q) e3 T0/m - g e3 - pd''   (eq. 2b with T = T0 = m |F|)
+    # v0' = R(q) e3 T0/m - (g e3 - a_hat) - pd''   (eq. 2b with T = T0 = m |F|)
     b3 = quat.rotate(q_wb, E3)
-    v0_d = sub(sub(scale(n, b3), (0.0, 0.0, g)), pd_dd)
+    v0_d = sub(sub(scale(n, b3), gravity), pd_dd)
     r = combined_error(p0, v0, kp, kv)
     r_d = axpy(kp, v0, scale(kv, v0_d))
 

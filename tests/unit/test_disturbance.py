@@ -232,9 +232,10 @@ AT_REST = {"scenario": "hover", "initial": {"p_offset": [0.0, 0.0, 0.0], "q": [1
 
 
 def _offset(force_w_n: tuple[float, float, float], duration_s: float = 20.0) -> np.ndarray:
-    """``p - pd`` at the end of a hover from rest on the reference under a constant force."""
+    """``p - pd`` at the end of a hover from rest on the reference under a constant force,
+    flown by the paper's law (no estimate of the force: ``tracker.estimator = "none"``)."""
     config = build({**AT_REST, "disturbance": {"force_w_n": list(force_w_n)}},
-                   duration_s=duration_s)  # fmt: skip
+                   duration_s=duration_s, estimator="none")  # fmt: skip
     result = simulate(config)
     assert result.final_state is not None
     assert np.linalg.norm(result.final_state.v_w) < 1e-5  # settled: at rest
@@ -242,7 +243,7 @@ def _offset(force_w_n: tuple[float, float, float], duration_s: float = 20.0) -> 
 
 
 def test_a_constant_force_leaves_a_steady_offset_along_it() -> None:
-    """The law has no integral action: a constant horizontal force leaves a steady position
+    """The paper's law has no integral action: a constant horizontal force leaves a steady position
     error, horizontally along the force and proportional to it when small (measured: 0.0236 m
     for 0.36 N on the 1.5 kg vehicle, a tenth of ``|f| / (m kp)``; the tilt that holds it
     off also drops the vehicle by 3 mm)."""

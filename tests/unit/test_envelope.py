@@ -25,6 +25,9 @@ from sitl.model.params import PRESETS
 
 E3 = (0.0, 0.0, 1.0)
 
+NO_EST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+"""No estimate of what the model misses: the paper's law (flightctl.tracker.estimator)."""
+
 
 def _axis_angle(axis: tuple[float, float, float], angle: float) -> tuple[float, ...]:
     n = math.sqrt(sum(a * a for a in axis))
@@ -72,7 +75,7 @@ def _one_step(config, q0: tuple[float, ...], state: tuple[float, ...]) -> law.St
     t = config.tracker
     ref = reference_at(config.reference.kind, config.reference.coeffs(), 0.0)
     p, v, q, w = state[0:3], state[3:6], state[6:10], state[10:13]
-    return law.step(p, v, q, w, *ref, q0, True, 1.0, t.gains)
+    return law.step(p, v, q, w, *ref, q0, True, 1.0, t.gains, *NO_EST)
 
 
 @pytest.mark.parametrize("threshold", [0.05, 0.2])
@@ -82,7 +85,7 @@ def test_the_law_reanchors_past_the_threshold_and_only_then(threshold: float) ->
     x = initial_state(off)
     ref = reference_at(off.reference.kind, off.reference.coeffs(), 0.0)
     base = law.step(*(tuple(x[i:j]) for i, j in ((0, 3), (3, 6), (6, 10), (10, 13))), *ref,
-                    quat.IDENTITY, False, 1.0, off.tracker.gains)  # fmt: skip
+                    quat.IDENTITY, False, 1.0, off.tracker.gains, *NO_EST)  # fmt: skip
     q0 = base.terms.q0
     r3 = base.terms.thrust.r3
     for heading_error in (0.1, 0.3):
@@ -107,12 +110,12 @@ def test_no_reanchoring_on_the_far_side_of_the_hysteresis() -> None:
     ref = reference_at(off.reference.kind, off.reference.coeffs(), 0.0)
     p, v, w = tuple(x[0:3]), tuple(x[3:6]), tuple(x[10:13])
     q0 = law.step(p, v, tuple(x[6:10]), w, *ref, quat.IDENTITY, False, 1.0,
-                  off.tracker.gains).terms.q0  # fmt: skip
+                  off.tracker.gains, *NO_EST).terms.q0  # fmt: skip
     r3 = quat.rotate(q0, E3)
     q = quat.multiply(_axis_angle(r3, 0.5), q0)  # eta1 = cos(0.25) > 0
     for h in (1.0, -1.0):
-        plain = law.step(p, v, q, w, *ref, q0, True, h, off.tracker.gains)
-        shaped = law.step(p, v, q, w, *ref, q0, True, h, on.tracker.gains)
+        plain = law.step(p, v, q, w, *ref, q0, True, h, off.tracker.gains, *NO_EST)
+        shaped = law.step(p, v, q, w, *ref, q0, True, h, on.tracker.gains, *NO_EST)
         assert (shaped == plain) == (h < 0.0)
 
 

@@ -56,7 +56,7 @@ def test_defaults_and_round_trip_through_the_run_config() -> None:
         ({"give_up_s": 0.2}, "failsafe.give_up_s", "(0.25, 86400] s (longer than"),
         ({"give_up_s": "long"}, "failsafe.give_up_s", "finite number"),
         ({"min_thrust_accel_m_s2": 0.0}, "failsafe.min_thrust_accel_m_s2", "(0, inf)"),
-        ({"min_thrust_accel_m_s2": 5.0}, "failsafe.min_thrust_accel_m_s2", "(0, 4.81) m/s^2"),
+        ({"min_thrust_accel_m_s2": 5.0}, "failsafe.min_thrust_accel_m_s2", "(0, 1.31) m/s^2"),
         ({"hold": 0.1}, "failsafe.hold", "failsafe"),
     ],
 )
@@ -70,11 +70,18 @@ def test_bad_values_are_refused_naming_the_parameter_and_range(
 
 
 def test_the_margin_must_be_below_the_bound_assumption_2_guarantees() -> None:
-    """g - K - max|pd''_z|: 9.81 - 5 - 0 = 4.81 for hover; a smaller K leaves more room."""
-    build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 4.8}})
+    """g - K - a_up - max|pd''_z|: 9.81 - 5 - 3.5 - 0 = 1.31 for hover with the estimator's
+    upward bound (flightctl.tracker.estimator); without an estimator 4.81; a smaller K or
+    bound leaves more room."""
+    build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 1.3}})
     with pytest.raises(ConfigError, match="min_thrust_accel_m_s2"):
-        build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 4.82}})
-    build({"scenario": "hover", "tracker": {"K": 4.0}, "failsafe": {"min_thrust_accel_m_s2": 5.8}})
+        build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 1.32}})
+    plain = {"estimator": "none"}
+    build({"scenario": "hover", "tracker": plain, "failsafe": {"min_thrust_accel_m_s2": 4.8}})
+    with pytest.raises(ConfigError, match="min_thrust_accel_m_s2"):
+        build({"scenario": "hover", "tracker": plain, "failsafe": {"min_thrust_accel_m_s2": 4.82}})
+    lower = {"K": 4.0, "estimator_max_lift_m_s2": 1.0}
+    build({"scenario": "hover", "tracker": lower, "failsafe": {"min_thrust_accel_m_s2": 4.8}})
 
 
 # --- link watch --------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import pytest
 from base.quat import IDENTITY
 from flightctl.tracker import flat, sampled
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from runtime.config import build
@@ -45,7 +46,7 @@ def test_the_modelled_wrench_is_the_vehicles_inside_the_envelope() -> None:
     ic = config.initial
     x, rotors = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b), hover_rotors(v)
     q0, has_q0, h = IDENTITY, False, float(ic.h)
-    motors = hover_wrench(config.tracker)
+    motors, estimate = hover_wrench(config.tracker), NO_ESTIMATE
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     worst = 0.0
     for k in range(config.n_steps):
@@ -53,11 +54,11 @@ def test_the_modelled_wrench_is_the_vehicles_inside_the_envelope() -> None:
         gaps = [abs(a - b) for a, b in zip((T, *M), motors, strict=True)]
         worst = max(worst, *gaps)
         p, vel, q, w = unpack(x)
-        _, record, motors = controller_step(
+        _, record, motors, estimate = controller_step(
             p, vel, q, w, kind, coeffs, k * config.control_dt_s, q0, has_q0, h, gains, 0.0,
-            0.0, NO_COMMANDS_IN_FLIGHT, motors,
+            0.0, NO_COMMANDS_IN_FLIGHT, motors, estimate,
         )  # fmt: skip
-        command, memory = flat.command_of(record), flat.memory_of(record, motors)
+        command, memory = flat.command_of(record), flat.memory_of(record, motors, estimate)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         x, rotors, _, _, flags = actuate(
             x, rotors, command.thrust_n, command.torque_b_nm, model, act, v.physics_dt_s,

@@ -20,6 +20,9 @@ from sitl.model.noise import gaussian, measured, parse_noise
 
 ZERO = (0.0, 0.0, 0.0)
 
+NO_EST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+"""No estimate of what the model misses: the paper's law (flightctl.tracker.estimator)."""
+
 
 def test_the_numbers_are_standard_normal_and_a_function_of_seed_step_channel() -> None:
     g = np.array([gaussian(7.0, k, c) for k in range(4000) for c in range(5)])
@@ -70,12 +73,12 @@ def _switches_at_eta1_zero(kind: str, sigma_rad: float, steps: int = 2000) -> in
     gains = config.tracker.gains
     ref = evaluate(config.reference.kind, config.reference.coeffs(), 0.0)
     p, v, w = ref[0], ZERO, ZERO
-    q0 = law.step(p, v, quat.IDENTITY, w, *ref, quat.IDENTITY, False, 1.0, gains).terms.q0
+    q0 = law.step(p, v, quat.IDENTITY, w, *ref, quat.IDENTITY, False, 1.0, gains, *NO_EST).terms.q0
     upside_down = quat.multiply((0.0, 1.0, 0.0, 0.0), q0)  # q1 = (0, e1): eta1 = 0
     h, switches = 1.0, 0
     for k in range(steps):
         pm, vm, qm, wm = measured(p, v, upside_down, w, k, (0.0, 0.0, sigma_rad, 0.0, 5.0))
-        out = law.step(pm, vm, qm, wm, *ref, q0, True, h, gains)
+        out = law.step(pm, vm, qm, wm, *ref, q0, True, h, gains, *NO_EST)
         switches += out.jumped
         h, q0 = out.law.h, out.terms.q0
     return switches

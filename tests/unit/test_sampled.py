@@ -21,6 +21,7 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.params import COMPENSATIONS
 from flightctl.tracker.reference import evaluate
 from hytrack.cli import COMPENSATION_CHOICES
@@ -48,7 +49,7 @@ def test_prediction_over_half_a_period_is_the_vehicles_integration_bit_for_bit()
     x = some_state(1)
     torque = (0.3, -0.2, 0.05)
     half = 0.5 * GAINS.period_s  # 2 ms at 250 Hz: two physics steps of 1 ms
-    got = sampled.hold(x, 16.0, torque, half, MODEL, GAINS.prediction_step_s)
+    got = sampled.hold(x, 16.0, torque, half, MODEL, GAINS.prediction_step_s, sampled.NO_PUSH)
     assert got == propagate(x, 16.0, torque, MODEL, DT, 2)
 
 
@@ -64,7 +65,9 @@ def test_prediction_through_commands_in_flight_is_the_vehicles_integration() -> 
     cmds = [(t0 - 0.003, 15.0, (0.1, 0.0, 0.0)), (t0 + 0.002, 17.0, (0.0, -0.2, 0.1)),
             (t0 + 0.006, 14.0, (-0.1, 0.1, 0.0))]  # fmt: skip
     table = in_flight_table([SentCommand(a, Command(T, M)) for a, T, M in reversed(cmds)])
-    got = sampled.through_in_flight(x, NO_MOTORS, t0, t0 + 0.009, table, MODEL, DT, 0.0)[0]
+    got = sampled.through_in_flight(
+        x, NO_MOTORS, t0, t0 + 0.009, table, MODEL, DT, 0.0, sampled.NO_PUSH
+    )[0]
     want = propagate(x, 15.0, (0.1, 0.0, 0.0), MODEL, DT, 2)
     want = propagate(want, 17.0, (0.0, -0.2, 0.1), MODEL, DT, 4)
     want = propagate(want, 14.0, (-0.1, 0.1, 0.0), MODEL, DT, 3)
@@ -78,7 +81,11 @@ def test_prediction_off_the_grid_matches_a_reference_integrator() -> None:
     cmds = [(t0 - 0.0011, 15.5, (0.2, -0.1, 0.02)), (t0 + 0.00433, 16.5, (-0.3, 0.1, 0.0)),
             (t0 + 0.0091, 15.0, (0.05, 0.25, -0.05))]  # fmt: skip
     table = in_flight_table([SentCommand(a, Command(T, M)) for a, T, M in cmds])
-    got = np.array(sampled.through_in_flight(x, NO_MOTORS, t0, until, table, MODEL, DT, 0.0)[0])
+    got = np.array(
+        sampled.through_in_flight(x, NO_MOTORS, t0, until, table, MODEL, DT, 0.0, sampled.NO_PUSH)[
+            0
+        ]
+    )
     y = np.array(x)
     edges = [t0, cmds[1][0], cmds[2][0], until]
     for i, (a, b) in enumerate(itertools.pairwise(edges)):
@@ -95,7 +102,7 @@ def test_without_commands_in_flight_the_latency_is_not_predicted_through() -> No
     s = random_state(random.Random(4), 1.0, 1.0, 2.0)
     kind, coeffs = CONFIG.reference.kind, CONFIG.reference.coeffs()
     args = (s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, 2.0)
-    memory = ((1.0, 0.0, 0.0, 0.0), False, 1.0, (14.7, 0.0, 0.0, 0.0), GAINS)
+    memory = ((1.0, 0.0, 0.0, 0.0), False, 1.0, (14.7, 0.0, 0.0, 0.0), NO_ESTIMATE, GAINS)
     with_latency = sampled.step(*args, 0.01, NO_COMMANDS_IN_FLIGHT, *memory)
     without = sampled.step(*args, 0.0, NO_COMMANDS_IN_FLIGHT, *memory)
     assert with_latency == without
@@ -113,7 +120,8 @@ def test_compensation_none_is_the_plain_law() -> None:
         got = control(s, t, config.reference, initial_memory(1), config.tracker)
         command, memory, diagnostics = got
         assert memory.applied == (command.thrust_n, *command.torque_b_nm)  # ideal actuators
-        assert (command, replace(memory, applied=None), diagnostics) == plain
+        # the plain law has no estimator; this step's is at its first sample (nothing yet)
+        assert (command, replace(memory, applied=None, estimate=None), diagnostics) == plain
         assert got[2].compensation_level == sampled.LEVEL_OFF and got[2].horizon_s == 0.0
 
 
@@ -138,10 +146,14 @@ def test_the_command_is_the_law_at_the_predicted_state() -> None:
     t = 5.0
     command, memory, d = control(s, t, CONFIG.reference, initial_memory(1), CONFIG.tracker)
     x = pack(s.p_w, s.v_w, s.q_wb, s.omega_b)
-    x_mid = sampled.hold(x, command.thrust_n, command.torque_b_nm, d.horizon_s, MODEL, DT)
+    x_mid = sampled.hold(
+        x, command.thrust_n, command.torque_b_nm, d.horizon_s, MODEL, DT, sampled.NO_PUSH
+    )
     kind, coeffs = CONFIG.reference.kind, CONFIG.reference.coeffs()
     assert memory.q0_wb is not None
-    T, M = sampled.law_at(x_mid, t + d.horizon_s, kind, coeffs, memory.q0_wb, memory.h, GAINS)
+    T, M = sampled.law_at(
+        x_mid, t + d.horizon_s, kind, coeffs, memory.q0_wb, memory.h, GAINS, NO_ESTIMATE
+    )
     assert abs(T - command.thrust_n) < 1e-4 * abs(T)
     np.testing.assert_allclose(M, command.torque_b_nm, rtol=0, atol=1e-3 * max(map(abs, M)))
 
@@ -216,8 +228,9 @@ def test_law_at_is_the_law() -> None:
     d = evaluate(kind, coeffs, 1.5)
     q0 = (0.9, 0.1, -0.3, 0.2)
     q0 = tuple(c / np.linalg.norm(q0) for c in q0)
-    T, M = sampled.law_at(x, 1.5, kind, coeffs, q0, -1.0, GAINS)
+    T, M = sampled.law_at(x, 1.5, kind, coeffs, q0, -1.0, GAINS, NO_ESTIMATE)
     p, v, q, w = x[0:3], x[3:6], x[6:10], x[10:13]
-    terms = law.attitude_terms(p, v, q, w, *d, q0, True, GAINS)
-    fb = law.feedback(terms, w, -1.0, GAINS)
+    zero = (0.0, 0.0, 0.0)
+    terms = law.attitude_terms(p, v, q, w, *d, q0, True, GAINS, zero)
+    fb = law.feedback(terms, w, -1.0, GAINS, zero)
     assert (fb.thrust_n, fb.torque_b_nm) == (T, M)

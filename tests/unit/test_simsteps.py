@@ -83,10 +83,10 @@ def test_a_non_finite_command_stops_the_run_with_the_steps_before_it_logged(
         real_step = sim.controller_step
 
         def controller_step(*args):  # type: ignore[no-untyped-def]
-            f_norm, record, motors = real_step(*args)
+            f_norm, record, motors, estimate = real_step(*args)
             if args[6] >= bad * 0.004 - 1e-9:  # t_s
                 record = (*record[: flat.COMMAND_AT], np.nan, *record[flat.COMMAND_AT + 1 :])
-            return f_norm, record, motors
+            return f_norm, record, motors, estimate
 
         monkeypatch.setattr(sim, "controller_step", controller_step)
     config = build({}, scenario="paper", duration_s=3.0)

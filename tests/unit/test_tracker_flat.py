@@ -9,8 +9,9 @@ from dataclasses import replace
 from test_wire_fast import random_state as random_unit_state
 
 from base.loop import Command, ReferenceSample, VehicleState
+from base.vec3 import sub
 from flightctl.tracker import flat, reference
-from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2
+from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2, thrust_accel_norm
 from flightctl.tracker.core import (
     SentCommand,
     control,
@@ -19,6 +20,7 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.gains import gains_from_vector, gains_vector
 from flightctl.tracker.reference import evaluate
 from runtime.config import build
@@ -57,6 +59,8 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
     cases += [("geometric", "predictive", 250.0, ideal)]  # the baseline (tracker.geometric)
     for rule, compensation, rate_hz, vehicle in cases:
         tracker = {"jump_rule": rule, "compensation": compensation, "rate_hz": rate_hz}
+        if compensation == "none":  # the paper's law: no estimator either
+            tracker["estimator"] = "none"
         if rule == "geometric":
             tracker.update(jump_rule="paper", kind="geometric")
         config = build({"tracker": tracker, "vehicle": vehicle})
@@ -77,22 +81,25 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
                 latency_s=latency, in_flight=in_flight,
             )  # fmt: skip
             if compensation == "none":  # the paper's law (which keeps no motors' wrench)
-                plain = replace(new_memory, applied=None)
+                plain = replace(new_memory, applied=None, estimate=None)
                 assert (command, plain, diag) == step(state, ref, memory, params)
             if vehicle is ideal:  # ideal actuators: the wrench is the command (no pull)
                 assert new_memory.applied == (max(command.thrust_n, 0.0), *command.torque_b_nm)
             levels += diag.compensation_level > 0
             has_q0 = memory.q0_wb is not None
             motors = memory.applied if memory.applied is not None else hover_wrench(params)
-            f_norm, record, motors_next = flat.controller_step(
+            estimate = memory.estimate if memory.estimate is not None else NO_ESTIMATE
+            f_norm, record, motors_next, estimate_next = flat.controller_step(
                 state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
                 memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
-                vector, 1.0, latency, in_flight_table(in_flight), motors,
+                vector, 1.0, latency, in_flight_table(in_flight), motors, estimate,
             )  # fmt: skip
             applied = (command.thrust_n, command.torque_b_nm, False)
             assert step_objects(record) == (state, ref, command, applied, diag)
-            assert f_norm == desired_thrust_accel_m_s2(state, ref, params.gains)
-            assert flat.memory_of(record, motors_next) == new_memory
+            # the watch sees the estimate of the sample before (zero at a start)
+            p0, v0 = sub(state.p_w, ref.p_w), sub(state.v_w, ref.v_w)
+            assert f_norm == thrust_accel_norm(p0, v0, ref.a_w, params.gains, estimate.accel_w)
+            assert flat.memory_of(record, motors_next, estimate_next) == new_memory
             assert flat.command_of(record) == command
             zeroed = step_objects(flat.with_zero_command(record))
             assert zeroed[2] == Command(0.0, (0.0, 0.0, 0.0))
@@ -113,17 +120,17 @@ def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
     d = evaluate(kind, coeffs, 0.0)
     vector = gains_vector(params.gains)
     for margin, runs in ((1.0, True), (100.0, False)):
-        f_norm, record, _ = flat.controller_step(
+        f_norm, record, _, _ = flat.controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, 0.0,
             (1.0, 0.0, 0.0, 0.0), False, 1.0, vector, margin, 0.0, in_flight_table([]),
-            hover_wrench(params),
+            hover_wrench(params), NO_ESTIMATE,
         )  # fmt: skip
         assert f_norm == desired_thrust_accel_m_s2(state, ReferenceSample(*d), params.gains)
         assert (f_norm >= margin) == runs
         head = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b, *sum(d, ()))
         assert tuple(record[: flat.COMMAND_AT]) == head
         rest = record[flat.COMMAND_AT :]
-        assert len(record) == 88
+        assert len(record) == 98
         if runs:
             assert all(map(math.isfinite, rest))
         else:

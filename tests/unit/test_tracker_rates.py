@@ -4,6 +4,11 @@ The derivatives are taken along the closed-loop vector field: vehicle eq. (2) wi
 tracker's own command, ``q0' = 1/2 q0 ⊗ ν(omega0)`` and ``t' = 1``. At states sampled from a
 closed-loop flight of the Section V scenario, the central difference (with Richardson
 extrapolation) of ``omega0`` and ``omega1*`` along that field must match the analytic rates.
+
+Each is checked for the paper's law and for the law with an estimate of what its model misses
+(:mod:`flightctl.tracker.estimator`: an unmodelled acceleration and angular acceleration, and
+an adapted mass and inertia): its derivatives are exact along the model it believes, eq. (2)
+with that mass and inertia and the estimate as an external force and torque.
 """
 
 from __future__ import annotations
@@ -13,16 +18,27 @@ import pytest
 
 from base import quat
 from base.vec3 import E3
-from flightctl.tracker import law
+from flightctl.tracker import estimator, law
 from flightctl.tracker.reference import evaluate as reference_at
 from runtime.config import RunConfig, load
 from runtime.sim import simulate
-from sitl.model.dynamics import derivative, pack, unpack
+from sitl.model.dynamics import derivative_wrench, pack, unpack
+from sitl.model.params import VehicleModel
+
+ZERO = (0.0, 0.0, 0.0)
+NONE = estimator.NO_ESTIMATE
+"""No estimate: the paper's law."""
+SOME = estimator.NO_ESTIMATE._replace(
+    started=1.0, accel_w=(0.3, -0.2, 0.5), alpha_b=(0.4, -0.3, 0.2), mass_kg=1.8,
+    inertia_factor_b=(0.8, 1.2, 1.1),
+)  # fmt: skip
+"""A constant estimate, and a mass and an inertia other than the vehicle's."""
+ESTIMATES = pytest.mark.parametrize("est", [NONE, SOME], ids=["paper", "estimate"])
 
 
 @pytest.fixture(scope="module")
 def config() -> RunConfig:
-    return load(None, duration_s=4.0)
+    return load(None, duration_s=4.0, estimator="none")
 
 
 def sampled_states(config: RunConfig) -> list[tuple[float, tuple, tuple, int]]:
@@ -49,26 +65,37 @@ def sampled_states(config: RunConfig) -> list[tuple[float, tuple, tuple, int]]:
     return out
 
 
-def law_at(config: RunConfig, t: float, x: tuple, q0: tuple, h: int):
+def gains_for(config: RunConfig, est: estimator.Estimate):
+    """The tracker's gains with the estimate's mass and inertia (an on estimator's)."""
+    on = config.tracker.gains._replace(estimator=1)
+    return estimator.adapted(on, est) if est.started else config.tracker.gains
+
+
+def law_at(config: RunConfig, t: float, x: tuple, q0: tuple, h: int, est=NONE):
     p, v, q, w = unpack(x)
     ref = reference_at(config.reference.kind, config.reference.coeffs(), t)
-    return law.evaluate(p, v, q, w, *ref, q0, float(h), config.tracker.gains)
+    gains = gains_for(config, est)
+    return law.evaluate(p, v, q, w, *ref, q0, float(h), gains, est.accel_w, est.alpha_b)
 
 
-def flow(config: RunConfig, t: float, x: tuple, q0: tuple, h: int) -> tuple[tuple, tuple]:
-    """``(x', q0')`` of the closed loop at this point."""
-    terms, fb = law_at(config, t, x, q0, h)
-    xdot = derivative(x, fb.thrust_n, fb.torque_b_nm, config.vehicle.model())
+def flow(config: RunConfig, t: float, x: tuple, q0: tuple, h: int, est=NONE):
+    """``(x', q0')`` of the closed loop at this point, on the model the law believes."""
+    terms, fb = law_at(config, t, x, q0, h, est)
+    gains = gains_for(config, est)
+    model = VehicleModel(gains.mass_kg, gains.J, gains.J_inv, gains.g)
+    force = tuple(gains.mass_kg * a for a in est.accel_w)
+    torque = tuple(np.array(gains.J) @ np.array(est.alpha_b))
+    xdot = derivative_wrench(x, fb.thrust_n, fb.torque_b_nm, force, torque, model)
     return xdot, quat.derivative(q0, terms.omega0)
 
 
-def directional_fd(config, t, x, q0, h, pick, eps):
-    xdot, q0dot = flow(config, t, x, q0, h)
+def directional_fd(config, t, x, q0, h, pick, eps, est=NONE):
+    xdot, q0dot = flow(config, t, x, q0, h, est)
 
     def at(s: float) -> np.ndarray:
         xs = tuple(a + s * b for a, b in zip(x, xdot, strict=True))
         qs = tuple(a + s * b for a, b in zip(q0, q0dot, strict=True))
-        return np.array(pick(*law_at(config, t + s, xs, qs, h)))
+        return np.array(pick(*law_at(config, t + s, xs, qs, h, est)))
 
     d1 = (at(eps) - at(-eps)) / (2 * eps)
     d2 = (at(eps / 2) - at(-eps / 2)) / eps
@@ -79,39 +106,46 @@ def relative_error(exact: np.ndarray, approx: np.ndarray) -> float:
     return float(np.linalg.norm(exact - approx) / max(np.linalg.norm(exact), 1e-3))
 
 
-def test_omega0_rate_is_exact(config: RunConfig) -> None:
+@ESTIMATES
+def test_omega0_rate_is_exact(config: RunConfig, est: estimator.Estimate) -> None:
     worst = 0.0
     for t, x, q0, h in sampled_states(config):
-        terms, _ = law_at(config, t, x, q0, h)
-        fd = directional_fd(config, t, x, q0, h, lambda terms, fb: terms.omega0, 1e-4)
+        terms, _ = law_at(config, t, x, q0, h, est)
+        fd = directional_fd(config, t, x, q0, h, lambda terms, fb: terms.omega0, 1e-4, est)
         worst = max(worst, relative_error(np.array(terms.omega0_d), fd))
     assert worst < 1e-6
 
 
-def test_omega1_star_rate_is_exact(config: RunConfig) -> None:
+@ESTIMATES
+def test_omega1_star_rate_is_exact(config: RunConfig, est: estimator.Estimate) -> None:
     worst = 0.0
     for t, x, q0, h in sampled_states(config):
-        _, fb = law_at(config, t, x, q0, h)
-        fd = directional_fd(config, t, x, q0, h, lambda terms, fb: fb.omega1_star, 1e-4)
+        _, fb = law_at(config, t, x, q0, h, est)
+        fd = directional_fd(config, t, x, q0, h, lambda terms, fb: fb.omega1_star, 1e-4, est)
         worst = max(worst, relative_error(np.array(fb.omega1_star_d), fd))
     assert worst < 1e-6
 
 
-def test_thrust_direction_rates_are_exact(config: RunConfig) -> None:
+@ESTIMATES
+def test_thrust_direction_rates_are_exact(config: RunConfig, est: estimator.Estimate) -> None:
     for t, x, q0, h in sampled_states(config):
-        terms, _ = law_at(config, t, x, q0, h)
+        terms, _ = law_at(config, t, x, q0, h, est)
         thr = terms.thrust
-        fd1 = directional_fd(config, t, x, q0, h, lambda terms, fb: terms.thrust.r3, 1e-4)
-        fd2 = directional_fd(config, t, x, q0, h, lambda terms, fb: terms.thrust.r3_d, 1e-4)
+        fd1 = directional_fd(config, t, x, q0, h, lambda terms, fb: terms.thrust.r3, 1e-4, est)
+        fd2 = directional_fd(config, t, x, q0, h, lambda terms, fb: terms.thrust.r3_d, 1e-4, est)
         assert relative_error(np.array(thr.r3_d), fd1) < 1e-6
         assert relative_error(np.array(thr.r3_dd), fd2) < 1e-6
 
 
-def test_omega1_rate_equals_u2_under_the_torque_law(config: RunConfig) -> None:
-    """The input transformation of Section IV gives ``omega1' = u2`` exactly."""
+@ESTIMATES
+def test_omega1_rate_equals_u2_under_the_torque_law(
+    config: RunConfig, est: estimator.Estimate
+) -> None:
+    """The input transformation of Section IV gives ``omega1' = u2`` exactly (with an
+    estimate: on the model it believes, whose torque less ``J alpha_hat`` it inverts)."""
     for t, x, q0, h in sampled_states(config):
-        _, fb = law_at(config, t, x, q0, h)
-        fd = directional_fd(config, t, x, q0, h, lambda terms, fb: fb.omega1, 1e-4)
+        _, fb = law_at(config, t, x, q0, h, est)
+        fd = directional_fd(config, t, x, q0, h, lambda terms, fb: fb.omega1, 1e-4, est)
         assert relative_error(np.array(fb.u2), fd) < 1e-6
 
 

@@ -1,0 +1,364 @@
+"""What the model misses: an estimate of the unmodelled accelerations, fed to the law.
+
+The problem
+-----------
+The law of Section IV inverts eq. (2) with the tracker's ``m`` and ``J``: ``T0 = m |F|``
+(6a) is the thrust that gives the specific force ``F``, and the torque of the input
+transformation is the one that gives ``omega1' = u2``, both exact only when the model is.
+The paper leaves external forces and torques out of eq. (2) as disturbances (Section III).
+On a real vehicle the mass is known to 20-30 % (payload, battery), the inertia from a CAD
+model, and the wind pushes. Written against the tracker's model, the vehicle flies
+
+    v' = R(q) e3 T / m_hat - g e3 + a_u         a_u: unmodelled acceleration, world [m/s^2]
+    w' = J_hat^-1 (M - w × J_hat w) + alpha_u   alpha_u: unmodelled angular accel., body
+
+with ``a_u = f / m + (1/m - 1/m_hat) T R(q) e3`` (an external force ``f`` and the thrust
+scale of a wrong mass) and ``alpha_u = J^-1 (M + tau - w × J w) - J_hat^-1 (M - w × J_hat w)``
+(an external torque ``tau`` and a wrong inertia). Without an estimate the law meets ``a_u``
+as a position offset of ``a_u / kp`` (the paper's ``u0`` has no integral action) and a wrong
+``J`` as a gain error on the rate loop that carries ``omega1*'`` (the high-gain path of
+:mod:`~flightctl.tracker.backstepping`); both were measured to end in offsets of metres or in
+limit cycles of tens of rad/s (``benchmarks/bench_robust.py``).
+
+The estimate
+------------
+An extended-state observer (a disturbance observer in the sense of ADRC) per axis of each
+equation: it carries its own ``v_hat`` and ``w_hat`` and treats ``a_u`` and ``alpha_u`` as
+states that are constant between samples. It runs at each sample ``t_k``, before the law,
+from the measurement and the wrench the motors made over the hold just ended:
+
+    v_pred = v_hat + dt (T_bar / m_hat (b3_prev + b3) / 2 - g e3 + a_hat)
+    e_v    = v - v_pred
+    v_hat  = v_pred + l1 e_v,      a_hat = clip(a_hat + l2 e_v / dt, a_max)
+
+    w_bar  = (w_prev + w) / 2
+    w_pred = w_hat + dt (J_hat^-1 (M_bar - w_bar × J_hat w_bar) + alpha_hat)
+    e_w    = w - w_pred
+    w_hat  = w_pred + l1' e_w,     alpha_hat = clip(alpha_hat + l2' e_w / dt, alpha_max)
+
+``dt = t_k - t_{k-1}``; ``b3 = R(q) e3`` measured at both ends of the hold (the trapezoid
+rule: the thrust axis turns during a hold); ``(T_bar, M_bar)`` is the mean of the wrench
+the tracker's own model of the motors made over the hold (:mod:`~flightctl.tracker.sampled`:
+the command itself with ideal actuators). For a constant ``a_u`` and an exact model of
+everything else, the errors ``(v - v_hat, dt (a_u - a_hat))`` obey
+
+    x_k = [[1 - l1, 1 - l1], [-l2, 1 - l2]] x_{k-1},
+    characteristic polynomial  z^2 - (2 - l1 - l2) z + (1 - l1),
+
+whatever the flight does: a linear system, independent of the controller. Both roots are put
+at ``lambda = exp(-omega_o dt)``, ``omega_o`` the bandwidth the user sets: ``l1 = 1 -
+lambda^2``, ``l2 = (1 - lambda)^2``. The estimate converges to a constant unmodelled
+acceleration as ``(1 + omega_o t) exp(-omega_o t)`` (tested with values, not only a flight).
+Carrying ``v_hat`` instead of differencing measured velocities is what keeps measurement
+noise small in the estimate: the noise reaches ``a_hat`` through a band-pass of corner
+``omega_o``, not through ``1 / dt``.
+
+Where the law uses it
+---------------------
+Everywhere the model enters (the tracker stays a pure function; the estimate is a
+controller state like ``q0`` and ``h``, carried by :class:`Estimate`):
+
+* ``F = u0 + g e3 + pd'' - a_hat`` in eq. (6), so ``T0 = m_hat |F|`` and ``r3 = F/|F|``
+  ask for the acceleration ``u0 + pd''`` of the vehicle as it is (:mod:`~.thrust`). It is
+  exactly the paper's law for the reference acceleration ``pd'' - a_hat``.
+* ``v0' = |F| b3 - (g e3 - a_hat) - pd''`` in the exact derivatives of ``F``, ``r3``,
+  ``omega0`` and ``omega1*`` (the path that cycled with a wrong mass), ``a_hat'`` taken as 0
+  (the estimate is constant between samples, as the observer assumes).
+* ``M = w × J_hat w + J_hat (omega0' - omega0 × (w - omega0) + R0^T (-omega1*' + u2) -
+  alpha_hat)``: the torque of Section IV for the vehicle as it is (:mod:`~.backstepping`).
+* The sampled-data prediction flies eq. (2) with ``m_hat a_hat`` and ``J_hat alpha_hat`` as an
+  external wrench (:mod:`~.sampled`).
+* The geometric baseline takes the same estimate into its force and torque
+  (:mod:`~.geometric`), so that a comparison is of like with like.
+
+With ``tracker.estimator = "none"`` the estimate is zero and never updated, and every value
+the law computes is the one it computed before the estimator existed, bit for bit (tested).
+
+Assumption 2 with the estimate
+------------------------------
+``F_z = u0_z + g + pd''_z - a_hat_z >= g - K - max |pd''_z| - a_max``: each component of
+``a_hat`` is bounded by ``tracker.estimator_max_accel_m_s2`` and the configuration is refused
+unless ``K + a_max + max |pd''_z|`` leaves the Assumption 2 watch's margin below ``g``
+(:meth:`~flightctl.tracker.params.TrackerParams.check_reference`). ``alpha_hat`` is bounded
+by ``tracker.estimator_max_alpha_rad_s2``: a torque the motors cannot make (a saturated
+mixer, which this model does not know) is seen as unmodelled and must not wind up.
+
+What is proved and what is measured
+-----------------------------------
+Proved: the observer's error for a constant unmodelled acceleration decays as above, for any
+flight; with ``a_hat = a_u`` and ``alpha_hat = alpha_u`` (a constant external wrench on the
+exact inertia, or a wrong mass at constant thrust) the closed loop is the paper's for the
+reference acceleration ``pd'' - a_u``, so Theorem 1 applies to it as long as the bound keeps
+Assumption 2. Not proved: the transient of the interconnection (the estimate converges while
+the tracker flies), and everything where ``a_u`` is not constant (a wrong mass while the
+thrust changes, a wrong inertia, which makes ``alpha_u`` proportional to the commanded
+angular acceleration). What holds there is measured (``benchmarks/bench_robust.py``, the
+tests of ``tests/paper/test_robustness.py``). The hybrid logic (13) is unchanged: it runs on
+the measured state, with the ``V2`` of the errors the law sees.
+
+Sources: the extended-state observer of active disturbance rejection control (J. Han, "From
+PID to active disturbance rejection control", IEEE Trans. Ind. Electron., 2009); the
+disturbance-estimating geometric controllers it is compared with (F. Goodarzi, D. Lee,
+T. Lee, "Geometric adaptive tracking control of a quadrotor UAV on SE(3)", 2015; the
+incremental inversion of E. Tal and S. Karaman, "Accurate tracking of aggressive quadrotor
+trajectories using incremental nonlinear dynamic inversion", IEEE TCST, 2021, which is the
+limit ``omega_o -> infinity`` of the rotational observer).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from base import quat
+from base._jit import kernel
+from base.quat import Quat
+from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
+from flightctl.tracker.gains import ESTIMATOR_NONE, Gains
+
+Wrench = tuple[float, float, float, float]
+"""``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m]."""
+
+RESTART_PERIODS = 4.0
+"""A sample more than this many control periods after the last (or not after it) restarts
+the observer's own states from the measurement; the estimates are kept."""
+
+MODEL_FACTOR_BOUND = 2.0
+"""The estimated mass and each axis's inertia stay within this factor of the tracker's
+model (``m_hat / 2 .. 2 m_hat``): beyond it the model, not the vehicle, is wrong."""
+
+THRUST_FLOOR = 0.1
+"""Below this share of the model's hover thrust the thrust tells nothing about the mass:
+the whole residual goes to the additive estimate."""
+
+ADAPT_BELOW_RAD_S = 10.0
+"""The mass and inertia adapt only while the mean body rate of the hold is below this
+[rad/s]: faster, the trapezoid rule of the observer's prediction is no longer accurate
+enough to tell a wrong model from its own error (the additive estimates still run)."""
+
+TRANSFER_RATE_PER_S = 0.3
+MASS_SHARE = 0.3
+INERTIA_GAIN = 0.05
+
+ALPHA_SPLIT_RAD_S2 = 5.0
+"""``phi_0``: a commanded angular acceleration of this size [rad/s^2] splits a rotational
+residual equally between the inertia and the additive estimate (module notes)."""
+
+
+class Estimate(NamedTuple):
+    """The estimator's state at a sample (module notes): a controller state like ``q0``."""
+
+    started: float
+    """1 once the observer has a previous sample; 0 before the first."""
+    t_s: float
+    """Time of the sample [s]."""
+    v_w: Vec3
+    """``v_hat`` [m/s], world."""
+    accel_w: Vec3
+    """``a_hat``: the unmodelled translational acceleration [m/s^2], world."""
+    mass_kg: float
+    """``m_est``: the mass the law now uses [kg] (0 before the first sample: the model's)."""
+    omega_b: Vec3
+    """``w_hat`` [rad/s], body."""
+    alpha_b: Vec3
+    """``alpha_hat``: the unmodelled angular acceleration [rad/s^2], body."""
+    inertia_factor_b: Vec3
+    """``s``: each body axis's inertia as a factor of the model's (``J_est = S^1/2 J_hat
+    S^1/2``, ``S = diag(s)``; 1 before the first sample)."""
+    b3_w: Vec3
+    """The measured thrust axis ``R(q) e3`` at the sample."""
+    omega_meas_b: Vec3
+    """The measured body rate at the sample [rad/s]."""
+    phi_b: Vec3
+    """The model's angular acceleration over the hold before the sample [rad/s^2], body:
+    the instrument of the inertia's estimate (module notes)."""
+    wrench: Wrench
+    """The mean wrench the motors make over the hold after the sample (the tracker's model
+    of the actuators: their lag and what the mixer can make)."""
+    made: Wrench
+    """The wrench the motors make at the sample, in that model."""
+
+
+ZERO3 = (0.0, 0.0, 0.0)
+ONE3 = (1.0, 1.0, 1.0)
+ZERO4 = (0.0, 0.0, 0.0, 0.0)
+NO_ESTIMATE = Estimate(
+    0.0, 0.0, ZERO3, ZERO3, 0.0, ZERO3, ZERO3, ONE3, ZERO3, ZERO3, ZERO3, ZERO4, ZERO4
+)
+"""The estimator before its first sample: nothing estimated, the model as it is."""
+
+assert Gains._fields[10:14] == ("mass_kg", "J", "g", "J_inv")  # sliced out by adapted()
+
+
+@kernel
+def observer_gains(bandwidth_rad_s: float, dt_s: float) -> tuple[float, float]:
+    """``(l1, l2)`` that put both roots of the error dynamics at ``exp(-bandwidth dt)``."""
+    lam = math.exp(-bandwidth_rad_s * dt_s)
+    return 1.0 - lam * lam, (1.0 - lam) * (1.0 - lam)
+
+
+@kernel
+def clip3(a: Vec3, bound: float, lift: float) -> Vec3:
+    """Each component of ``a`` clipped to ``[-bound, bound]``, the third (up) to ``lift``."""
+    return (
+        min(max(a[0], -bound), bound),
+        min(max(a[1], -bound), bound),
+        min(max(a[2], -bound), bound, lift),
+    )
+
+
+@kernel
+def _clip(x: float, low: float, high: float) -> float:
+    return min(max(x, low), high)
+
+
+@kernel
+def inertia_of(J: Mat3, s: Vec3) -> tuple[Mat3, Mat3]:
+    """``S^1/2 J S^1/2`` for ``S = diag(s)`` (element ``i, j`` of ``J`` scaled by
+    ``sqrt(s_i s_j)``), and the factors ``1 / sqrt(s_i s_j)`` that scale ``J^-1`` to its
+    inverse."""
+    r = (math.sqrt(s[0]), math.sqrt(s[1]), math.sqrt(s[2]))
+    return (
+        (J[0][0] * r[0] * r[0], J[0][1] * r[0] * r[1], J[0][2] * r[0] * r[2]),
+        (J[1][0] * r[1] * r[0], J[1][1] * r[1] * r[1], J[1][2] * r[1] * r[2]),
+        (J[2][0] * r[2] * r[0], J[2][1] * r[2] * r[1], J[2][2] * r[2] * r[2]),
+    ), (
+        (1.0 / (r[0] * r[0]), 1.0 / (r[0] * r[1]), 1.0 / (r[0] * r[2])),
+        (1.0 / (r[1] * r[0]), 1.0 / (r[1] * r[1]), 1.0 / (r[1] * r[2])),
+        (1.0 / (r[2] * r[0]), 1.0 / (r[2] * r[1]), 1.0 / (r[2] * r[2])),
+    )
+
+
+@kernel
+def _scaled_inverse(J_inv: Mat3, f: Mat3) -> Mat3:
+    """``J_inv`` scaled element by element by ``f``."""
+    return (
+        (J_inv[0][0] * f[0][0], J_inv[0][1] * f[0][1], J_inv[0][2] * f[0][2]),
+        (J_inv[1][0] * f[1][0], J_inv[1][1] * f[1][1], J_inv[1][2] * f[1][2]),
+        (J_inv[2][0] * f[2][0], J_inv[2][1] * f[2][1], J_inv[2][2] * f[2][2]),
+    )
+
+
+@kernel
+def adapted(gains: Gains, est: Estimate) -> Gains:
+    """``gains`` with the estimated mass and inertia in place of the model's (the model
+    itself before the first sample, and always without an estimator)."""
+    if gains.estimator == ESTIMATOR_NONE or not est.started > 0.0:
+        return gains
+    J, inverse_factor = inertia_of(gains.J, est.inertia_factor_b)
+    J_inv = _scaled_inverse(gains.J_inv, inverse_factor)
+    model = (est.mass_kg, J, gains.g, J_inv)
+    return Gains(*(gains[:10] + model + gains[14:]))
+
+
+@kernel
+def mass_in_use(gains: Gains, est: Estimate) -> float:
+    """The mass the law uses [kg]: :func:`adapted`'s."""
+    if gains.estimator == ESTIMATOR_NONE or not est.started > 0.0:
+        return gains.mass_kg
+    return est.mass_kg
+
+
+@kernel
+def update(
+    est: Estimate, t_s: float, v_w: Vec3, q_wb: Quat, omega_b: Vec3, gains: Gains
+) -> Estimate:
+    """The estimator at the sample ``t_s`` with the measured ``v_w``, ``q_wb``, ``omega_b``
+    (module notes); ``est`` is its state at the previous sample, with the mean wrench of the
+    hold since. Off (``tracker.estimator = "none"``): ``est`` unchanged."""
+    if gains.estimator == ESTIMATOR_NONE:
+        return est
+    b3 = quat.rotate(q_wb, E3)
+    m_est, s_est = est.mass_kg, est.inertia_factor_b
+    if not m_est > 0.0:
+        m_est = gains.mass_kg  # the first sample: the model as it is
+    dt = t_s - est.t_s
+    if not (est.started > 0.0 and dt > 0.0 and dt <= RESTART_PERIODS * gains.period_s):
+        return Estimate(
+            1.0, t_s, v_w, est.accel_w, m_est, omega_b, est.alpha_b, s_est, b3, omega_b,
+            ZERO3, est.wrench, est.made,
+        )  # fmt: skip
+    T_bar = est.wrench[0]
+    M_bar = (est.wrench[1], est.wrench[2], est.wrench[3])
+
+    # translation: eq. (2b) under the estimated model, the thrust axis by the trapezoid rule
+    b3_mid = scale(0.5, add(est.b3_w, b3))
+    a_model = sub(scale(T_bar / m_est, b3_mid), (0.0, 0.0, gains.g))
+    v_pred = axpy(dt, add(a_model, est.accel_w), est.v_w)
+    e_v = sub(v_w, v_pred)
+    l1, l2 = observer_gains(gains.estimator_bandwidth_rad_s, dt)
+    v_hat = axpy(l1, e_v, v_pred)
+    residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
+    n_mid = norm(b3_mid)
+    w_bar = scale(0.5, add(est.omega_meas_b, omega_b))
+    adapt = norm(w_bar) < ADAPT_BELOW_RAD_S
+    if adapt and T_bar > THRUST_FLOOR * gains.mass_kg * gains.g and n_mid > 0.5:
+        # along the thrust axis: the thrust's scale, 1/m; across it: a push
+        axis = scale(1.0 / n_mid, b3_mid)
+        # a share of this correction's part along the axis, and of the vertical part of what
+        # the additive estimate holds, go to the mass (the prediction stays what it was)
+        moved = MASS_SHARE * dot(residual, axis)
+        if axis[2] > 0.5:
+            moved += min(1.0, TRANSFER_RATE_PER_S * dt) * est.accel_w[2] / axis[2]
+        gain = T_bar * n_mid  # the model's acceleration along the axis per 1/m
+        inverse_mass = _clip(
+            1.0 / m_est + moved / gain,
+            1.0 / (MODEL_FACTOR_BOUND * gains.mass_kg),
+            MODEL_FACTOR_BOUND / gains.mass_kg,
+        )
+        moved = (inverse_mass - 1.0 / m_est) * gain  # what the bound let through
+        m_est = 1.0 / inverse_mass
+        residual = axpy(-moved, axis, residual)
+    a_hat = clip3(
+        add(est.accel_w, residual), gains.estimator_max_accel_m_s2,
+        gains.estimator_max_lift_m_s2,
+    )  # fmt: skip
+
+    # rotation: eq. (2d) under the estimated inertia at the mean rate of the hold
+    J_est, inverse_factor = inertia_of(gains.J, s_est)
+    J_est_inv = _scaled_inverse(gains.J_inv, inverse_factor)
+    phi = matvec(J_est_inv, sub(M_bar, cross(w_bar, matvec(J_est, w_bar))))
+    w_pred = axpy(dt, add(phi, est.alpha_b), est.omega_b)
+    e_w = sub(omega_b, w_pred)
+    r1, r2 = observer_gains(gains.estimator_rate_bandwidth_rad_s, dt)
+    w_hat = axpy(r1, e_w, w_pred)
+    rho = scale(r2 / dt, e_w)  # the correction of the predicted angular acceleration
+    bound = gains.estimator_max_alpha_rad_s2
+    alpha_hat = clip3(add(est.alpha_b, rho), bound, bound)
+    # the inertia: the measured angular acceleration of the hold against the model's, with
+    # the model's of the hold before as the instrument (module notes)
+    raw = sub(scale(1.0 / dt, sub(omega_b, est.omega_meas_b)), add(phi, est.alpha_b))
+    if adapt:
+        s_est = (
+            _inertia_step(s_est[0], phi[0], est.phi_b[0], raw[0]),
+            _inertia_step(s_est[1], phi[1], est.phi_b[1], raw[1]),
+            _inertia_step(s_est[2], phi[2], est.phi_b[2], raw[2]),
+        )
+    return Estimate(
+        1.0, t_s, v_hat, a_hat, m_est, w_hat, alpha_hat, s_est, b3, omega_b, phi, est.wrench,
+        est.made,
+    )  # fmt: skip
+
+
+@kernel
+def _inertia_step(s: float, phi: float, z: float, raw: float) -> float:
+    """One axis's inertia factor after a hold whose model acceleration was ``phi`` and whose
+    measured one exceeded the model's by ``raw``, ``z`` the instrument (the model's
+    acceleration of the hold before): a normalized least-mean-squares step on the ratio of
+    the true acceleration to the model's, ``phi -> (1 + d) phi``, ``s -> s / (1 + d)``."""
+    zp = z * phi
+    if not zp > 0.0:
+        return s
+    d = INERTIA_GAIN * raw * z / (zp + ALPHA_SPLIT_RAD_S2 * ALPHA_SPLIT_RAD_S2)
+    d = _clip(d, -0.5, 0.5)
+    return _clip(s / (1.0 + d), 1.0 / MODEL_FACTOR_BOUND, MODEL_FACTOR_BOUND)
+
+
+@kernel
+def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
+    """``est`` with the mean wrench of the hold that follows its sample and the wrench made
+    at the next."""
+    return Estimate(
+        est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
+        est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made,
+    )  # fmt: skip
