@@ -35,6 +35,7 @@ import socket
 import sys
 import time
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -44,9 +45,17 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-from ground.telemetry import GroundState, LinkState, mav_state_name, severity_name
-from link import ids, messages
+from base.errors import ConfigError
+from ground.telemetry import (
+    LINK_TIMEOUT_S,
+    GroundState,
+    LinkState,
+    mav_state_name,
+    severity_name,
+)
+from link import ids, messages, signing
 from link.codec import Codec
+from link.rejections import WireError
 
 __all__ = [
     "DEFAULT_CONNECT",
@@ -77,6 +86,24 @@ Address = tuple[str, int]
 
 class UsageError(ValueError):
     """A command-line value that cannot be used (the message says which and why)."""
+
+
+def load_signing_key(path: Path | None) -> bytes | None:
+    """The key of ``--signing-key`` (None without one); a :class:`UsageError` saying what is
+    wrong with the file."""
+    if path is None:
+        return None
+    try:
+        return signing.load_key(path)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def signing_link_id(listen_port: int) -> int:
+    """The MAVLink 2 signing link id of a view listening on ``listen_port``: 2..255 (0 is the
+    controller's, 1 ``hytrack fly``'s), so that two views of one controller sign on streams
+    of their own."""
+    return 2 + listen_port % 254
 
 
 def parse_endpoint(text: str, *, scheme: str | None = None) -> Address:
@@ -111,9 +138,16 @@ class Monitor:
         Address to bind (the controller's telemetry comes here).
     controller
         The controller's ground-station port: heartbeats and commands go there.
+    signing_key
+        MAVLink 2 signing (``--signing-key``, 32 bytes): every frame sent is signed, on the
+        link id :func:`signing_link_id` of the port listened on, its timestamp kept at the
+        wall time (:meth:`link.codec.Codec.keep_signing_clock`); the controller's heartbeats
+        are checked against the key (:attr:`GroundState.controller_signing`).
     """
 
-    def __init__(self, listen: Address, controller: Address) -> None:
+    def __init__(
+        self, listen: Address, controller: Address, signing_key: bytes | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(listen)
@@ -124,16 +158,26 @@ class Monitor:
         self.listen: Address = self.sock.getsockname()[:2]
         self.controller = controller
         self.codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
-        self.state = GroundState()
+        self.signing_key = signing_key
+        if signing_key is not None:
+            self.codec.sign_outgoing(
+                signing_key,
+                link_id=signing_link_id(self.listen[1]),
+                timestamp=signing.timestamp_now(time.time()),
+            )
+        self.state = GroundState(signs=signing_key is not None)
         self.started_s = time.monotonic()
         self.send_errors = 0
         self._next_heartbeat_s = self.started_s
+        self._asked_params_s: float | None = None
 
     def fileno(self) -> int:
         return self.sock.fileno()
 
     def send(self, msg: Any) -> bool:
         """Pack and send one message to the controller; a refused send is counted."""
+        if self.signing_key is not None:
+            self.codec.keep_signing_clock(signing.timestamp_now(time.time()))
         try:
             self.sock.sendto(self.codec.pack(msg), self.controller)
         except OSError:
@@ -142,10 +186,27 @@ class Monitor:
         return True
 
     def heartbeat_due(self, now_s: float) -> None:
-        """Send our GCS HEARTBEAT when a period has passed."""
+        """Send our GCS HEARTBEAT when a period has passed; ask for the parameter list once
+        the controller is heard (again after a lost link), as ground stations do."""
         if now_s >= self._next_heartbeat_s:
             self.send(messages.gcs_heartbeat())
             self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
+            heard = self.state.last_heartbeat_s
+            if heard is not None and (
+                self._asked_params_s is None or self._asked_params_s < heard - LINK_TIMEOUT_S
+            ):
+                self.send(messages.param_request_list())
+                self._asked_params_s = now_s
+
+    def set_param(self, name: str, value: float, now_s: float) -> None:
+        """PARAM_SET of ``name`` to ``value``; the PARAM_VALUE echo lands in the state.
+        Raises :class:`UsageError` for a name the wire cannot carry."""
+        try:
+            msg = messages.param_set(name, value)
+        except WireError as exc:
+            raise UsageError(str(exc)) from None
+        self.state.param_sent(name, value, now_s)
+        self.send(msg)
 
     def arm(self, arm: bool, now_s: float) -> None:
         """COMMAND_LONG 400 (arm or disarm) to the controller; the ack lands in the state."""
@@ -166,7 +227,10 @@ class Monitor:
             n += 1
             now_s = time.monotonic()
             for msg in self.codec.parse(data):
-                self.state.update(msg, now_s)
+                how = None
+                if msg.get_msgId() == ids.HEARTBEAT_ID:
+                    how = signing.frame_signing(msg, self.signing_key)
+                self.state.update(msg, now_s, how)
         return n
 
     def close(self) -> None:
@@ -287,6 +351,10 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ("controller", f"udp {monitor.controller[0]}:{monitor.controller[1]}"),
                 ("link losses", str(s.link_losses)),
                 ("bad frames", str(monitor.codec.bad_frames + monitor.codec.unknown_frames)),
+                (
+                    "signing",
+                    Text(s.signing_text(), style="bold red" if s.signing_problem else ""),
+                ),
             ]
         ),
         title="link",
@@ -415,7 +483,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         footer.append(" keys: none (stdin is not a terminal); Ctrl-C quits", style="dim")
     if command is not None:
         footer.append("    last command: ", style="bold")
-        footer.append(f"{command.describe(now_s)} ({now_s - command.sent_s:.1f} s ago)")
+        footer.append(f"{s.command_text(now_s)} ({now_s - command.sent_s:.1f} s ago)")
 
     if width >= WIDE_COLUMNS:
         top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 5, 3])
@@ -472,11 +540,18 @@ def _read_keys(fd: int) -> str:
         return ""
 
 
-def run(listen: Address, controller: Address, *, console: Console | None = None) -> int:
-    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if the port cannot be bound."""
+def run(
+    listen: Address,
+    controller: Address,
+    *,
+    console: Console | None = None,
+    signing_key: bytes | None = None,
+) -> int:
+    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if the port cannot be bound.
+    ``signing_key``: sign what is sent (:class:`Monitor`)."""
     console = console or Console()
     try:
-        monitor = Monitor(listen, controller)
+        monitor = Monitor(listen, controller, signing_key)
     except UsageError as exc:
         console.print(f"hytrack ground: {exc}", style="bold red", highlight=False)
         return 2
@@ -553,6 +628,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="the controller's ground-station port, base port + 2, where heartbeats and "
         f"arm/disarm go (default {DEFAULT_CONTROLLER})",
     )
+    parser.add_argument(
+        "--signing-key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sign what this view sends with MAVLink 2 signing (FILE: the 32-byte key the"
+        " controller was started with, raw or 64 hex digits); a controller with a key refuses"
+        " unsigned arm, disarm and parameter writes",
+    )
     return parser
 
 
@@ -566,9 +650,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             listen = parse_endpoint(args.connect or DEFAULT_CONNECT, scheme="udpin")
         controller = parse_endpoint(args.controller)
+        key = load_signing_key(args.signing_key)
     except UsageError as exc:
         parser.error(str(exc))
-    return run(listen, controller)
+    return run(listen, controller, signing_key=key)
 
 
 if __name__ == "__main__":

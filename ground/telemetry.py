@@ -61,16 +61,17 @@ from __future__ import annotations
 
 import math
 import re
+import struct
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from base import quat
 from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
 from base.quat import Quat
 from base.vec3 import Vec3
-from link import ids
+from link import ids, signing
 from link.messages import MIXER_SATURATION_NAMES
 
 __all__ = [
@@ -146,19 +147,28 @@ class StatusText:
 
 @dataclass(frozen=True)
 class CommandResult:
-    """A command this station sent and its COMMAND_ACK (``result`` None: none yet)."""
+    """A command or parameter write this station sent and its answer (``result`` None: none
+    yet): a COMMAND_ACK's ``MAV_RESULT``, or for a PARAM_SET (``param``: the name and the
+    value asked for) the PARAM_VALUE echo, ACCEPTED when it holds that value."""
 
     command: int
+    """The ``MAV_CMD``, or :data:`link.ids.PARAM_SET_ID` for a parameter write."""
     label: str
     sent_s: float
     result: int | None = None
     acked_s: float | None = None
+    param: tuple[str, float] | None = None
+    answer: str | None = None
+    """What the answer said, when more than the result's name (a refused value: what stays)."""
 
-    def describe(self, now_s: float) -> str:
-        """``"arm: ACCEPTED"``, ``"arm: waiting"`` or ``"arm: no answer"``."""
+    def describe(self, now_s: float, unanswered_because: str | None = None) -> str:
+        """``"arm: ACCEPTED"``, ``"arm: waiting"`` or ``"arm: no answer"`` (with
+        ``unanswered_because``, why the controller does not answer, when it is known)."""
         if self.result is not None:
-            return f"{self.label}: {mav_result_name(self.result)}"
+            return f"{self.label}: {self.answer or mav_result_name(self.result)}"
         if now_s - self.sent_s > COMMAND_TIMEOUT_S:
+            if unanswered_because:
+                return f"{self.label}: refused, {unanswered_because}"
             return f"{self.label}: no answer"
         return f"{self.label}: waiting"
 
@@ -189,8 +199,15 @@ class GroundState:
     Attributes hold the last value received, ``None`` until the first one.
     """
 
-    def __init__(self, controller: tuple[int, int] = CONTROLLER) -> None:
+    def __init__(self, controller: tuple[int, int] = CONTROLLER, *, signs: bool = False) -> None:
         self.controller = controller
+        self.signs = signs
+        """This station signs what it sends (``--signing-key``)."""
+        self.controller_signing: str | None = None
+        """How the controller's last HEARTBEAT was signed, as this station sees it
+        (:func:`link.signing.frame_signing`: unsigned, signed, verified, other key)."""
+        self.params: dict[str, float] = {}
+        """Every PARAM_VALUE from the controller by name, latest value."""
         # link
         self.last_heartbeat_s: float | None = None
         self.link_losses = 0
@@ -237,13 +254,17 @@ class GroundState:
         self.last_command: CommandResult | None = None
 
     # -- input ------------------------------------------------------------------------------
-    def update(self, msg: Any, now_s: float) -> None:
-        """Take one parsed message (pymavlink ``MAVLink_message``) received at ``now_s``."""
+    def update(self, msg: Any, now_s: float, signing: str | None = None) -> None:
+        """Take one parsed message (pymavlink ``MAVLink_message``) received at ``now_s``;
+        ``signing``: how its frame was signed (:func:`link.signing.frame_signing`), if the
+        shell checked (it does for the controller's heartbeats)."""
         kind = msg.get_type()
         source = (msg.get_srcSystem(), msg.get_srcComponent())
         self._count(kind, source, msg.get_seq(), now_s)
         if source != self.controller:
             return
+        if signing is not None and kind == "HEARTBEAT":
+            self.controller_signing = signing
         handler = _HANDLERS.get(kind)
         if handler is not None:
             handler(self, msg, now_s)
@@ -251,6 +272,45 @@ class GroundState:
     def command_sent(self, command: int, label: str, now_s: float) -> None:
         """Note a COMMAND_LONG sent to the controller; its COMMAND_ACK fills the result."""
         self.last_command = CommandResult(command, label, now_s)
+
+    def param_sent(self, name: str, value: float, now_s: float) -> None:
+        """Note a PARAM_SET sent to the controller; its PARAM_VALUE echo fills the result."""
+        label = f"{name} = {value:g}"
+        self.last_command = CommandResult(ids.PARAM_SET_ID, label, now_s, param=(name, value))
+
+    @property
+    def signing_problem(self) -> str | None:
+        """Why the controller will refuse this station's commands and parameter writes, as
+        far as its signed telemetry tells (None: nothing known against them)."""
+        if self.controller_signing == signing.SIGNED:
+            return (
+                "unsigned: the controller signs its link (MAVLink 2 signing) and refuses"
+                " unsigned commands; start hytrack ground with --signing-key FILE"
+            )
+        if self.controller_signing == signing.OTHER_KEY:
+            return (
+                "bad signature: the controller signs with another key than this view's"
+                " --signing-key"
+            )
+        return None
+
+    def command_text(self, now_s: float) -> str | None:
+        """The last command and its answer, or why it has none (None: no command sent)."""
+        cmd = self.last_command
+        return None if cmd is None else cmd.describe(now_s, self.signing_problem)
+
+    def signing_text(self) -> str:
+        """The signing of the link in a few words (what the views show)."""
+        theirs = self.controller_signing
+        if theirs is None:
+            return "this view signs" if self.signs else "—"
+        if theirs == signing.VERIFIED:
+            return "on: the controller's signature verifies with this view's key"
+        if theirs == signing.OTHER_KEY:
+            return "the controller signs with ANOTHER KEY: commands refused"
+        if theirs == signing.SIGNED:
+            return "the controller signs; this view has NO KEY: commands refused"
+        return "off" + (" (this view signs anyway)" if self.signs else "")
 
     def _count(self, kind: str, source: tuple[int, int], seq: int, now_s: float) -> None:
         self.counts[kind] = self.counts.get(kind, 0) + 1
@@ -336,12 +396,26 @@ class GroundState:
             if "jumps" not in self.named:  # a controller without the named value
                 self.jumps = self._text_jumps
 
+    def _on_param_value(self, msg: Any, now_s: float) -> None:
+        name = _text(msg.param_id)
+        value = float(msg.param_value)
+        self.params[name] = value
+        cmd = self.last_command
+        if cmd is None or cmd.param is None or cmd.result is not None or cmd.param[0] != name:
+            return
+        asked = struct.unpack("<f", struct.pack("<f", cmd.param[1]))[0]  # the wire's float32
+        accepted = value == asked
+        self.last_command = replace(
+            cmd,
+            result=ids.MAV_RESULT_ACCEPTED if accepted else ids.MAV_RESULT_DENIED,
+            acked_s=now_s,
+            answer=None if accepted else f"refused, stays {value:g}",
+        )
+
     def _on_command_ack(self, msg: Any, now_s: float) -> None:
         cmd = self.last_command
         if cmd is not None and cmd.command == msg.command:
-            self.last_command = CommandResult(
-                cmd.command, cmd.label, cmd.sent_s, int(msg.result), now_s
-            )
+            self.last_command = replace(cmd, result=int(msg.result), acked_s=now_s)
 
     # -- questions --------------------------------------------------------------------------
     def heartbeat_age_s(self, now_s: float) -> float | None:
@@ -425,4 +499,5 @@ _HANDLERS = {
     "NAMED_VALUE_FLOAT": GroundState._on_named_value,
     "STATUSTEXT": GroundState._on_statustext,
     "COMMAND_ACK": GroundState._on_command_ack,
+    "PARAM_VALUE": GroundState._on_param_value,
 }

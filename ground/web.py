@@ -25,7 +25,10 @@ server -> page:
 
 page -> server: ``{"type": "arm", "arm": true|false}``: COMMAND_LONG
 ``MAV_CMD_COMPONENT_ARM_DISARM`` to the controller; its COMMAND_ACK shows in
-``status.command``.
+``status.command``. ``{"type": "param", "name": "HT_KP", "value": 1.25}``: PARAM_SET; the
+PARAM_VALUE echo shows there too (ACCEPTED, or refused with the value that stays). With
+``--signing-key`` both go out signed; without it, a controller that signs refuses them and
+``status.command`` says so (``status.signing_problem``).
 
 Safety
 ------
@@ -44,6 +47,7 @@ import email.utils
 import json
 import logging
 import math
+import re
 import signal
 import sys
 import time
@@ -87,12 +91,17 @@ _CONTENT_TYPES = {
 }
 _LOOPBACK_NAMES = {"127.0.0.1", "localhost", "::1"}
 _MAX_MESSAGE_BYTES = 4096
+_PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")
 
 log = logging.getLogger(__name__)
 
 
 def _json(obj: Any) -> str:
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
+
+
+def _error(message: str) -> str:
+    return _json({"type": "error", "message": message})
 
 
 def _finite(value: Any) -> Any:
@@ -196,19 +205,31 @@ class WebView:
     def handle(self, text: str | bytes) -> str | None:
         """Act on one message from a page; an error message to send back, or None."""
         if isinstance(text, bytes) or len(text) > _MAX_MESSAGE_BYTES:
-            return _json({"type": "error", "message": "expected a short JSON text message"})
+            return _error("expected a short JSON text message")
         try:
             msg = json.loads(text)
         except json.JSONDecodeError:
-            return _json({"type": "error", "message": "not JSON"})
-        if not isinstance(msg, dict) or msg.get("type") != "arm":
-            return _json({"type": "error", "message": 'expected {"type": "arm", ...}'})
-        arm = msg.get("arm")
-        if not isinstance(arm, bool):
-            return _json({"type": "error", "message": "arm: expected true or false"})
-        log.info("page asks to %s", "arm" if arm else "disarm")
-        self.monitor.arm(arm, time.monotonic())
-        return None
+            return _error("not JSON")
+        kind = msg.get("type") if isinstance(msg, dict) else None
+        if kind == "arm":
+            arm = msg.get("arm")
+            if not isinstance(arm, bool):
+                return _error("arm: expected true or false")
+            log.info("page asks to %s", "arm" if arm else "disarm")
+            self.monitor.arm(arm, time.monotonic())
+            return None
+        if kind == "param":
+            name, value = msg.get("name"), msg.get("value")
+            if not isinstance(name, str) or not _PARAM_NAME.fullmatch(name):
+                return _error("param: name must be 1..16 of A-Z, 0-9 and _")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                return _error("param: value must be a number")
+            if not math.isfinite(value):
+                return _error("param: value must be finite")
+            log.info("page sets %s = %r", name, value)
+            self.monitor.set_param(name, float(value), time.monotonic())
+            return None
+        return _error('expected {"type": "arm", ...} or {"type": "param", ...}')
 
     # -- HTTP -------------------------------------------------------------------------------
     def host_allowed(self, host_header: str | None) -> bool:
@@ -373,10 +394,17 @@ def check_arguments(args: argparse.Namespace) -> None:
         raise UsageError("--web-host: expected an address")
 
 
-def run(listen: Address, controller: Address, web_host: str, web_port: int) -> int:
-    """The web view until Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound."""
+def run(
+    listen: Address,
+    controller: Address,
+    web_host: str,
+    web_port: int,
+    signing_key: bytes | None = None,
+) -> int:
+    """The web view until Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound.
+    ``signing_key``: sign what is sent (:class:`ground.monitor.Monitor`)."""
     try:
-        monitor = Monitor(listen, controller)
+        monitor = Monitor(listen, controller, signing_key)
     except UsageError as exc:
         print(f"hytrack ground: {exc}", file=sys.stderr)
         return 2

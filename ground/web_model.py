@@ -220,6 +220,9 @@ def status(
         "lost": state.lost,
         "loss_fraction": state.loss_fraction,
         "bad_frames": bad_frames,
+        "signing": state.signing_text(),
+        "signing_problem": state.signing_problem,
+        "params": dict(sorted(state.params.items())),
         "texts": [
             {
                 "time": time.strftime(
@@ -235,7 +238,7 @@ def status(
         if command is None
         else {
             "label": command.label,
-            "text": command.describe(now_s),
+            "text": state.command_text(now_s),
             "accepted": command.result == 0,
             "answered": command.result is not None,
             "age_s": now_s - command.sent_s,

@@ -585,11 +585,12 @@ def ground_main(argv: Sequence[str]) -> int:
             listen = monitor.parse_endpoint(args.connect or monitor.DEFAULT_CONNECT, scheme="udpin")
         controller = monitor.parse_endpoint(args.controller)
         web.check_arguments(args)
+        key = monitor.load_signing_key(args.signing_key)
     except monitor.UsageError as exc:
         parser.error(str(exc))
     if args.web:
-        return web.run(listen, controller, args.web_host, args.web_port)
-    return monitor.run(listen, controller)
+        return web.run(listen, controller, args.web_host, args.web_port, key)
+    return monitor.run(listen, controller, signing_key=key)
 
 
 def _parser() -> argparse.ArgumentParser:

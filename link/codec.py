@@ -132,6 +132,15 @@ class Codec:
         tx.signing.timestamp = timestamp
         self._tx = tx
 
+    def keep_signing_clock(self, timestamp: int) -> None:
+        """Move the signing timestamp up to ``timestamp`` [10 us since 2015-01-01 UTC] if it
+        is behind (never back): a long-running station's frames then carry the wall time, so
+        a verifier that keys streams by (link id, system, component) sees them newer than
+        those of a station started later with the same ids. No effect without signing."""
+        signing = self._tx.signing
+        if signing.sign_outgoing and timestamp > signing.timestamp:
+            signing.timestamp = min(timestamp, (1 << 48) - 1)
+
     def pack(self, msg: ml.MAVLink_message) -> bytes:
         """One MAVLink 2 frame for ``msg`` with this endpoint's ids and the next sequence number
         (signed after :meth:`sign_outgoing`).

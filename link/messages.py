@@ -182,6 +182,35 @@ def arm_command(
     )
 
 
+PARAM_ID_LEN = 16
+"""Bytes of a parameter name on the wire (``param_id``)."""
+
+
+def param_set(
+    name: str,
+    value: float,
+    *,
+    target_system: int = 1,
+    target_component: int = CONTROLLER_COMPONENT_ID,
+) -> ml.MAVLink_param_set_message:
+    """PARAM_SET (#23) of a float parameter (``MAV_PARAM_TYPE_REAL32``); the controller answers
+    with PARAM_VALUE: the new value, or the old one when it refuses (with a STATUSTEXT)."""
+    return ml.MAVLink_param_set_message(
+        target_system,
+        target_component,
+        _ascii_name(name, PARAM_ID_LEN),
+        float(value),
+        ml.MAV_PARAM_TYPE_REAL32,
+    )
+
+
+def param_request_list(
+    *, target_system: int = 1, target_component: int = CONTROLLER_COMPONENT_ID
+) -> ml.MAVLink_param_request_list_message:
+    """PARAM_REQUEST_LIST (#21): every parameter as PARAM_VALUE (a read: no signing needed)."""
+    return ml.MAVLink_param_request_list_message(target_system, target_component)
+
+
 SYS_STATUS_SENSORS: int = (
     ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL

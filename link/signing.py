@@ -43,6 +43,8 @@ EPOCH_2015_UNIX_S = 1420070400
 NEW_STREAM_MAX_LAG = 60 * 100_000
 """A new stream may start at most one minute behind our timestamp [10 us]."""
 SIGNATURE_BLOCK_LEN = 13
+_MIN_SIGNED = SIGNATURE_BLOCK_LEN + 12
+"""The shortest signed frame: a 10-byte header, 2 CRC bytes and the signature block."""
 
 SIGNED_REQUIRED: frozenset[int] = frozenset(
     {
@@ -65,6 +67,10 @@ SIGNED_REQUIRED: frozenset[int] = frozenset(
 
 REASONS = ("unsigned", "bad_signature", "replay")
 """Why :class:`SignatureGate` refuses a message (keys of its counters)."""
+
+UNSIGNED, SIGNED, VERIFIED, OTHER_KEY = "unsigned", "signed", "verified", "other key"
+"""What a receiver knows of a frame's signature (:func:`frame_signing`): none; one it has no
+key to check; one that verifies with its key; one that does not (another key)."""
 
 
 def load_key(path: Path) -> bytes:
@@ -109,6 +115,18 @@ def signature(key: bytes, frame_without_signature: bytes) -> bytes:
     return hashlib.sha256(key + frame_without_signature).digest()[:6]
 
 
+def frame_signing(msg: ml.MAVLink_message, key: bytes | None) -> str:
+    """:data:`UNSIGNED`, :data:`SIGNED`, :data:`VERIFIED` or :data:`OTHER_KEY`: the signature
+    of a decoded message's frame as a receiver holding ``key`` (or none) sees it."""
+    frame = bytes(msg.get_msgbuf())
+    if not msg._header.incompat_flags & ml.MAVLINK_IFLAG_SIGNED or len(frame) < _MIN_SIGNED:
+        return UNSIGNED
+    if key is None:
+        return SIGNED
+    ok = hmac.compare_digest(signature(key, frame[:-6]), frame[-6:])
+    return VERIFIED if ok else OTHER_KEY
+
+
 class SignatureGate:
     """Which messages from ground stations to act on when signing is on (module docstring).
 
@@ -128,7 +146,7 @@ class SignatureGate:
         (one of :data:`REASONS`) it is refused; counts either way."""
         frame = bytes(msg.get_msgbuf())
         signed = msg._header.incompat_flags & ml.MAVLINK_IFLAG_SIGNED
-        if not signed or len(frame) < SIGNATURE_BLOCK_LEN + 12:
+        if not signed or len(frame) < _MIN_SIGNED:
             if msg.get_msgId() in SIGNED_REQUIRED:
                 return self._refuse("unsigned")
             self.counters["unsigned_accepted"] += 1

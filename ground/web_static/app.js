@@ -153,6 +153,19 @@ function showStatus(s) {
     `${s.received}, lost ${s.lost} (${(100 * s.loss_fraction).toFixed(2)} %), bad ${s.bad_frames}`,
   );
   show("v-link_losses", s.link_losses, String(s.link_losses));
+  show("v-signing", s.signing, s.signing, s.signing_problem ? "bad" : "");
+  const names = $("param-names");
+  const known = Object.keys(s.params || {});
+  if (names.childElementCount !== known.length) {
+    names.replaceChildren(
+      ...known.map((name) => {
+        const option = document.createElement("option");
+        option.value = name;
+        option.label = `${name} = ${g4(s.params[name])}`;
+        return option;
+      }),
+    );
+  }
 
   const rates = $("rates");
   rates.replaceChildren(
@@ -249,8 +262,7 @@ function pageLink(state) {
   el.dataset.value = state;
   el.className = `badge ${state === "live" ? "up" : state === "connecting" ? "waiting" : "lost"}`;
   el.textContent = state === "live" ? "page live" : state === "connecting" ? "connecting" : "server gone, retrying";
-  $("btn-arm").disabled = state !== "live";
-  $("btn-disarm").disabled = state !== "live";
+  for (const id of ["btn-arm", "btn-disarm", "btn-param"]) $(id).disabled = state !== "live";
 }
 
 function connect() {
@@ -283,6 +295,13 @@ function sendArm(arm) {
   if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify({ type: "arm", arm }));
 }
 $("btn-arm").addEventListener("click", () => sendArm(true));
+$("param-form").addEventListener("submit", (event) => {
+  event.preventDefault();
+  const name = $("param-name").value.trim().toUpperCase();
+  const value = Number($("param-value").value);
+  if (name && $("param-value").value !== "" && Number.isFinite(value) && socket?.readyState === WebSocket.OPEN)
+    socket.send(JSON.stringify({ type: "param", name, value }));
+});
 $("btn-disarm").addEventListener("click", () => sendArm(false));
 
 // For tests and the curious: the page's data, the plots' point counts.

@@ -261,3 +261,78 @@ def test_restarted_sender_is_not_loss() -> None:
     restarted = Sender()  # sequence from 0 again, after a silence longer than the timeout
     restarted.to(ground, 0.0 + LINK_TIMEOUT_S + 1.0, msg)
     assert ground.lost == 0
+
+
+def test_a_parameter_write_is_answered_by_its_echo() -> None:
+    ground, ctl = GroundState(), Sender()
+    ground.param_sent("HT_KP", 1.1, 1.0)  # 1.1 is not a float32: the echo is its rounding
+    echo = ml.MAVLink_param_value_message(b"HT_KP", 1.1, ml.MAV_PARAM_TYPE_REAL32, 9, 0)
+    ctl.to(ground, 1.2, echo)
+    assert ground.command_text(1.3) == "HT_KP = 1.1: ACCEPTED"
+    assert ground.params["HT_KP"] == pytest.approx(1.1, rel=1e-7)
+    ground.param_sent("HT_KSAT", 1e6, 2.0)
+    other = ml.MAVLink_param_value_message(b"HT_KP", 1.0, ml.MAV_PARAM_TYPE_REAL32, 9, 0)
+    ctl.to(ground, 2.1, other)  # another parameter's value is no answer
+    assert ground.command_text(2.2) == "HT_KSAT = 1e+06: waiting"
+    kept = ml.MAVLink_param_value_message(b"HT_KSAT", 5.0, ml.MAV_PARAM_TYPE_REAL32, 9, 3)
+    ctl.to(ground, 2.3, kept)
+    assert ground.command_text(2.4) == "HT_KSAT = 1e+06: refused, stays 5"
+
+
+def _signed_sender(key: bytes, link_id: int = 0) -> Sender:
+    ctl = Sender()
+    ctl.codec.sign_outgoing(key, link_id=link_id, timestamp=1000)
+    return ctl
+
+
+def test_signing_as_the_station_sees_it_and_why_commands_go_unanswered() -> None:
+    from link import signing
+
+    key, other = bytes(range(1, 33)), bytes(range(2, 34))
+    heartbeat = messages.heartbeat(False, ids.MAV_STATE_STANDBY, 0)
+    for sender, station_key, seen in (
+        (Sender(), None, signing.UNSIGNED),
+        (_signed_sender(key), None, signing.SIGNED),
+        (_signed_sender(key), key, signing.VERIFIED),
+        (_signed_sender(key), other, signing.OTHER_KEY),
+    ):
+        (frame,) = sender.frames(heartbeat)
+        assert signing.frame_signing(frame, station_key) == seen
+
+    def station(seen: str, signs: bool) -> GroundState:
+        ground = GroundState(signs=signs)
+        (frame,) = Sender().frames(heartbeat)
+        ground.update(frame, 0.5, seen)
+        ground.command_sent(ids.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 1.0)
+        return ground
+
+    plain = station(signing.SIGNED, False)
+    assert plain.command_text(1.1) == "arm: waiting"
+    assert plain.command_text(5.0) == (
+        "arm: refused, unsigned: the controller signs its link (MAVLink 2 signing) and refuses"
+        " unsigned commands; start hytrack ground with --signing-key FILE"
+    )
+    assert "NO KEY" in plain.signing_text()
+    wrong = station(signing.OTHER_KEY, True)
+    assert wrong.command_text(5.0).startswith("arm: refused, bad signature: ")
+    assert "ANOTHER KEY" in wrong.signing_text()
+    good = station(signing.VERIFIED, True)
+    assert good.signing_problem is None and good.command_text(5.0) == "arm: no answer"
+    assert station(signing.UNSIGNED, False).signing_text() == "off"
+
+
+def test_the_signing_clock_follows_the_wall_clock_and_never_goes_back() -> None:
+    codec = Codec(254, 190)
+    codec.keep_signing_clock(5000)  # no signing: nothing to move
+    codec.sign_outgoing(bytes(range(1, 33)), link_id=3, timestamp=1000)
+    rx = Codec(1, 1)
+
+    def stamp() -> int:
+        (frame,) = rx.parse(codec.pack(messages.gcs_heartbeat()))
+        return int.from_bytes(bytes(frame.get_msgbuf())[-12:-6], "little")
+
+    assert stamp() == 1000
+    codec.keep_signing_clock(900)  # behind: kept
+    assert stamp() == 1001
+    codec.keep_signing_clock(50_000)
+    assert stamp() == 50_000
