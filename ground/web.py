@@ -35,7 +35,10 @@ Safety
 Served on loopback unless ``--web-host`` says otherwise. Because the page can arm the vehicle,
 a request must name this server in its ``Host`` header (a loopback name when bound to
 loopback: no DNS rebinding) and a WebSocket opened from a browser must come from this server's
-own page (``Origin``): another site open in the same browser cannot reach the buttons.
+own page (``Origin``): another site open in the same browser cannot reach the buttons. Bound
+to any other address, every request (the page, its files, the WebSocket) must carry the
+view's access token (:mod:`ground.web_access`; 401 without, 403 with another); the URL
+printed at start carries it, and a line says so.
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ from urllib.parse import urlsplit
 
 from base.version import __version__
 from ground.monitor import Address, Monitor, UsageError
+from ground.web_access import Access, is_loopback
 from ground.web_model import History, columns, status
 
 __all__ = [
@@ -89,9 +93,9 @@ _CONTENT_TYPES = {
     ".png": "image/png",
     ".txt": "text/plain; charset=utf-8",
 }
-_LOOPBACK_NAMES = {"127.0.0.1", "localhost", "::1"}
 _MAX_MESSAGE_BYTES = 4096
 _PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")
+_TOKEN = re.compile(r"[A-Za-z0-9._~-]{8,256}")
 
 log = logging.getLogger(__name__)
 
@@ -136,11 +140,15 @@ class WebView:
     web_host
         The address the HTTP server binds: requests must name it (or, on loopback, a loopback
         name) in their ``Host`` header.
+    access
+        Who may ask (:class:`ground.web_access.Access`): beyond loopback, holders of the
+        token only. Default: the rule for ``web_host`` without ``--web-token``.
     """
 
-    def __init__(self, monitor: Monitor, web_host: str) -> None:
+    def __init__(self, monitor: Monitor, web_host: str, access: Access | None = None) -> None:
         self.monitor = monitor
         self.web_host = web_host
+        self.access = access if access is not None else Access(web_host)
         self.history = History()
         self.clients: set[Any] = set()
         self.web_port = 0
@@ -237,8 +245,8 @@ class WebView:
         if not host_header:
             return False
         name = urlsplit("//" + host_header).hostname or ""
-        if self.web_host in _LOOPBACK_NAMES or self.web_host.startswith("127."):
-            return name in _LOOPBACK_NAMES or name.startswith("127.")
+        if is_loopback(self.web_host):
+            return is_loopback(name)
         return True
 
     def process_request(self, connection: Any, request: Any) -> Any:
@@ -249,6 +257,11 @@ class WebView:
         host = request.headers.get("Host")
         if not self.host_allowed(host):
             return connection.respond(403, "unknown Host\n")
+        headers_in = {k.lower(): v for k, v in request.headers.raw_items()}
+        decision = self.access.check(request.path, headers_in)
+        if decision.status:
+            log.warning("refused %s %s: %s", decision.status, request.path.split("?")[0], host)
+            return connection.respond(decision.status, decision.reason)
         path = request.path.split("?", 1)[0]
         if path == "/ws":
             origin = request.headers.get("Origin")
@@ -269,6 +282,8 @@ class WebView:
                 ("X-Content-Type-Options", "nosniff"),
             ]
         )
+        if decision.set_cookie is not None:
+            headers["Set-Cookie"] = decision.set_cookie
         return Response(200, "OK", headers, body)
 
     async def serve_client(self, connection: Any) -> None:
@@ -317,11 +332,12 @@ async def serve(
     web_port: int,
     on_ready: Callable[[str], None],
     on_error: Callable[[str], None],
+    access: Access | None = None,
 ) -> int:
     """Serve until SIGINT or SIGTERM; 0, or 2 if the web port cannot be bound."""
     from websockets.asyncio.server import serve as ws_serve
 
-    view = WebView(monitor, web_host)
+    view = WebView(monitor, web_host, access)
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -348,10 +364,18 @@ async def serve(
             view.web_port = int(sockname[1])
             host = sockname[0] if ":" not in sockname[0] else f"[{sockname[0]}]"
             listen, ctl = monitor.listen, monitor.controller
+            url = f"http://{host}:{view.web_port}/{view.access.url_suffix()}"
             on_ready(
-                f"hytrack ground: web view at http://{host}:{view.web_port}/  (telemetry on udp"
+                f"hytrack ground: web view at {url}  (telemetry on udp"
                 f" {listen[0]}:{listen[1]}, controller udp {ctl[0]}:{ctl[1]}; Ctrl-C quits)"
             )
+            if view.access.required:
+                beyond = "" if is_loopback(web_host) else f" ({web_host} is not loopback)"
+                on_ready(
+                    f"hytrack ground: the page, its files and its WebSocket need the access"
+                    f" token{beyond}: requests without it are refused (401, or 403 with"
+                    " another token); open the URL above, which carries it"
+                )
             await view.tick(stop)
             for client in list(view.clients):
                 await client.close(1001, "ground station stopping")
@@ -382,7 +406,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--web-host",
         default=DEFAULT_WEB_HOST,
         metavar="ADDR",
-        help=f"address the page is served on (default {DEFAULT_WEB_HOST}: this machine only)",
+        help=f"address the page is served on (default {DEFAULT_WEB_HOST}: this machine only;"
+        " any other address needs the access token, which the printed URL carries)",
+    )
+    group.add_argument(
+        "--web-token",
+        default=None,
+        metavar="TOKEN",
+        help="the access token the page, its files and its WebSocket require (default: a"
+        " random one when --web-host is not loopback, none on loopback)",
     )
 
 
@@ -392,6 +424,10 @@ def check_arguments(args: argparse.Namespace) -> None:
         raise UsageError(f"--web-port {args.web_port}: out of 0..65535")
     if not args.web_host:
         raise UsageError("--web-host: expected an address")
+    if args.web_token is not None and not _TOKEN.fullmatch(args.web_token):
+        raise UsageError(
+            "--web-token: expected 8..256 of A-Z, a-z, 0-9 and -._~ (it goes in a URL)"
+        )
 
 
 def run(
@@ -400,6 +436,7 @@ def run(
     web_host: str,
     web_port: int,
     signing_key: bytes | None = None,
+    web_token: str | None = None,
 ) -> int:
     """The web view until Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound.
     ``signing_key``: sign what is sent (:class:`ground.monitor.Monitor`)."""
@@ -416,6 +453,7 @@ def run(
                 web_port,
                 on_ready=lambda line: print(line, flush=True),
                 on_error=lambda line: print(line, file=sys.stderr),
+                access=Access(web_host, web_token),
             )
         )
     finally:

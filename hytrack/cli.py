@@ -589,7 +589,7 @@ def ground_main(argv: Sequence[str]) -> int:
     except monitor.UsageError as exc:
         parser.error(str(exc))
     if args.web:
-        return web.run(listen, controller, args.web_host, args.web_port, key)
+        return web.run(listen, controller, args.web_host, args.web_port, key, args.web_token)
     return monitor.run(listen, controller, signing_key=key)
 
 

@@ -268,7 +268,8 @@ function pageLink(state) {
 function connect() {
   pageLink("connecting");
   const scheme = location.protocol === "https:" ? "wss" : "ws";
-  socket = new WebSocket(`${scheme}://${location.host}/ws`);
+  // the access token of a view served beyond loopback rides along (it is also a cookie)
+  socket = new WebSocket(`${scheme}://${location.host}/ws${location.search}`);
   socket.onopen = () => pageLink("live");
   socket.onmessage = (event) => {
     const msg = JSON.parse(event.data);
