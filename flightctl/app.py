@@ -45,6 +45,7 @@ restart) or arming starts afresh: ``q0`` from the first state, ``h`` by the jump
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -117,6 +118,17 @@ IN_FLIGHT_KEPT = 16
 few periods; at 1 kHz and 10 ms, ten)."""
 TIMESYNC_PENDING_KEPT = 32
 """Unanswered TIMESYNC requests remembered (an answer to no request of ours is refused)."""
+JUMP_TEXTS_KEPT = 32
+"""The last jump STATUSTEXTs, sent again to each ground station when it is first heard: a
+station started after a jump learns when it happened."""
+_OMEGA_ERROR_AT = flat.POSITION_ERROR_AT + 1
+_STEP_TELEMETRY = (
+    ids.POSITION_TARGET_LOCAL_NED_ID,
+    ids.ATTITUDE_TARGET_ID,
+    ids.NAMED_VALUE_FLOAT_ID,
+)
+"""Telemetry of the last tracker step: sent with a LOCAL_POSITION_NED of the same turn, so a
+ground station has the position of that step's time (``time_boot_ms``) beside it."""
 
 
 @dataclass(frozen=True)
@@ -244,6 +256,16 @@ class Controller:
         self._states_new = 0
         self._last_record: tuple[float, ...] | None = None
         """The step record of the last tracker step (:mod:`flightctl.tracker.flat`)."""
+        self._record_t_us: int | None = None
+        """... and its simulated time [us]."""
+        self._state_t_us: int | None = None
+        """Simulated time of the last state answered, armed or not [us]."""
+        self._peaks = [0.0, 0.0]
+        """``|p - pd|`` [m] and ``|omega - omega0|`` [rad/s]: their largest values over the
+        tracker steps since the last NAMED_VALUE_FLOAT batch (``pos_peak``, ``w_peak``:
+        peaks a 10 Hz sample of the step's value would miss)."""
+        self._jump_texts: deque[str] = deque(maxlen=JUMP_TEXTS_KEPT)
+        self._heard_gcs: set[Address] = set()
         self._objects: tuple[Any, ...] = ()
         self._objects_of: tuple[float, ...] | None = None
         """``step_objects`` of that record, and the record they were built from."""
@@ -283,6 +305,7 @@ class Controller:
             self.latest_stepped = None  # answer the current state again, armed this time
             self.last_packet = None
         self.armed = armed
+        self.server.send_soon(ids.HEARTBEAT_ID)  # stations see the change now, not within 1 s
         self._event("armed" if armed else "disarmed", "")
         return True, ""
 
@@ -469,7 +492,10 @@ class Controller:
         self._pending_mix = command if self.mixer_watch is not None else None
         self.report.steps += 1
         self.report.jumps += record[flat.JUMPED_AT] != 0.0
-        self._last_record = record
+        self._last_record, self._record_t_us = record, t_us
+        peaks = self._peaks
+        peaks[0] = max(peaks[0], record[flat.POSITION_ERROR_AT])
+        peaks[1] = max(peaks[1], record[_OMEGA_ERROR_AT])
         self._pending_log = (t_us, record)
         return self._pack(t_us, state, command)
 
@@ -513,7 +539,7 @@ class Controller:
             self.report.timesync_refused += 1
 
     def _pack(self, t_us: int, state: VehicleState, command: Command) -> bytes:
-        self.last_state = state
+        self.last_state, self._state_t_us = state, t_us
         self.last_command = command
         start = time.perf_counter()
         packet = self.codec.pack_actuator_controls(
@@ -540,7 +566,9 @@ class Controller:
         self.writer.log_record(t_us, self.params.jump_rule, record)
         if record[flat.JUMPED_AT] != 0.0:
             h, h_before = int(record[flat.H_AT]), int(record[flat.H_BEFORE_AT])
-            self._statustext(f"jump at t={t_us / 1e6:.3f}s: h {h_before:+d} -> {h:+d}")
+            text = f"jump at t={t_us / 1e6:.3f}s: h {h_before:+d} -> {h:+d}"
+            self._jump_texts.append(text)
+            self._statustext(text)
         self.report.time_logging_s += time.perf_counter() - start
 
     # -- vehicle link ----------------------------------------------------------------------
@@ -588,6 +616,8 @@ class Controller:
             if not self.vehicle_watch.finished:
                 self.vehicle_watch = replace(self._caught_up_watch(), finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
+                t_s = (self._state_t_us or 0) / 1e6
+                self._statustext(f"flight finished at t={t_s:.3f}s")
                 self._end_flight_cpu()
 
     def _take_state(
@@ -652,13 +682,21 @@ class Controller:
             msgs = self.gcs_codec.parse(data)
             if msgs:
                 self.gcs_peers[sender] = now  # only a sender of valid MAVLink gets telemetry
+                if sender not in self._heard_gcs:
+                    self._heard_gcs.add(sender)
+                    for text in self._jump_texts:  # what it missed before it was here
+                        for m in messages.statustext(6, text):
+                            self.gcs.send(self.gcs_codec.pack(m), sender)
             for msg in msgs:
                 if self.gate is not None and not self._signed_ok(msg):
                     continue
                 for reply in self.server.handle(msg, now_s=now - self.boot):
                     self.gcs.send(self.gcs_codec.pack(reply), sender)
         self._report_rejections(now)
-        for msg_id in self.server.due(now - self.boot):
+        due = self.server.due(now - self.boot)
+        if ids.LOCAL_POSITION_NED_ID not in due and any(i in due for i in _STEP_TELEMETRY):
+            due.insert(0, ids.LOCAL_POSITION_NED_ID)
+        for msg_id in due:
             msg = self._telemetry(msg_id, now)
             if msg is not None:
                 for m in msg if isinstance(msg, list) else [msg]:
@@ -696,7 +734,7 @@ class Controller:
 
     def system_status(self) -> int:
         if self.vehicle_watch.finished:
-            return ids.MAV_STATE_STANDBY
+            return ids.MAV_STATE_POWEROFF  # the flight is over (ground stations: FLIGHT ENDED)
         if not self.vehicle_connected:
             return ids.MAV_STATE_BOOT if self.last_state is None else ids.MAV_STATE_CRITICAL
         if self.assumption2_fault or self.failsafe_since is not None:
@@ -704,7 +742,15 @@ class Controller:
         return ids.MAV_STATE_ACTIVE if self.armed else ids.MAV_STATE_STANDBY
 
     def _telemetry(self, msg_id: int, now: float) -> Any:
-        ms = int((now - self.boot) * 1000)
+        """One telemetry message (or a list), None when there is nothing to say yet.
+
+        ``time_boot_ms`` of what describes a state (attitude, positions) is that state's
+        simulated time, and of what describes a tracker step (the reference, ``q0`` and
+        thrust, the named values) that step's: a ground station pairs them by it (the step's
+        position is sent in the same turn). The named value ``t`` is the last state's time,
+        which goes on while the tracker is idle (disarmed); ``pos_peak`` and ``w_peak``
+        are the largest values over the steps since the previous batch.
+        """
         if msg_id == ids.HEARTBEAT_ID:
             return messages.heartbeat(self.armed, self.system_status(), 0)
         if msg_id == ids.SYS_STATUS_ID:
@@ -719,6 +765,7 @@ class Controller:
         state, diag, ref = self.last_state, self.last_diag, self.last_ref
         if state is None:
             return None
+        ms = (self._state_t_us or 0) // 1000
         if msg_id == ids.GLOBAL_POSITION_INT_ID:
             return messages.global_position_int(
                 ms, state, origin.lat_deg, origin.lon_deg, origin.alt_m
@@ -731,6 +778,7 @@ class Controller:
             return messages.local_position_ned(ms, state)
         if diag is None or ref is None:
             return None
+        ms = (self._record_t_us or 0) // 1000
         if msg_id == ids.POSITION_TARGET_LOCAL_NED_ID:
             return messages.position_target_local_ned(ms, ref)
         if msg_id == ids.ATTITUDE_TARGET_ID:
@@ -738,13 +786,17 @@ class Controller:
                 ms, diag.q0_wb, diag.omega0_b, diag.T0_n / self.scale.thrust_scale_n
             )
         if msg_id == ids.NAMED_VALUE_FLOAT_ID:
+            pos_peak, w_peak = self._peaks
+            self._peaks = [diag.position_error_m, diag.omega_error_rad_s]
             return [
-                messages.named_value_float(ms, "t", (self.last_t_us or 0) / 1e6),
+                messages.named_value_float(ms, "t", (self._state_t_us or 0) / 1e6),
                 messages.named_value_float(ms, "h", float(diag.h)),
                 messages.named_value_float(ms, "V2", diag.V2),
                 messages.named_value_float(ms, "jumps", float(self.report.jumps)),
                 messages.named_value_float(ms, "pos_err", diag.position_error_m),
                 messages.named_value_float(ms, "w_err", diag.omega_error_rad_s),
+                messages.named_value_float(ms, "pos_peak", max(pos_peak, diag.position_error_m)),
+                messages.named_value_float(ms, "w_peak", max(w_peak, diag.omega_error_rad_s)),
                 messages.named_value_float(ms, "latency", diag.latency_s),
                 messages.named_value_float(ms, "horizon", diag.horizon_s),
                 *(
@@ -786,12 +838,19 @@ class Controller:
             if self.writer is not None:
                 self.writer.close()
                 self.report.log_error = self.writer.error
+            self._goodbye()
             counters = self.link.impairment_counters
             if counters is not None:
                 self.report.link_impairment = asdict(counters)
             self.link.close()
             self.gcs.close()
         return self.report
+
+    def _goodbye(self) -> None:
+        """The last HEARTBEAT, POWEROFF and disarmed: ground stations show the flight ended,
+        not a lost link beside "armed"."""
+        with contextlib.suppress(OSError, LinkError):
+            self._gcs_send(messages.heartbeat(False, ids.MAV_STATE_POWEROFF, 0))
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         next_gcs = 0.0

@@ -288,6 +288,16 @@ def _saturation_rows(shares: dict[str, float]) -> list[tuple[str, Text]]:
     ]
 
 
+def _latency(value_s: float | None, horizon_s: float | None) -> str:
+    """What the compensation predicted through: the estimated age of a state when its
+    command starts to act (0 in lockstep, where a command acts at its state's time)."""
+    if value_s is None:
+        return "—"
+    if value_s == 0.0:
+        return "0 ms (state -> command acting; lockstep or compensation off)"
+    return f"{1e3 * value_s:.2f} ms (state -> command acting, estimated)"
+
+
 def _horizon(value_s: float | None) -> str:
     """The compensation's horizon; 0 is the plain law (compensation off)."""
     if value_s is None:
@@ -325,7 +335,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     age = s.heartbeat_age_s(now_s)
     up = link == LinkState.UP
     stale = "" if up else "dim"
-    border = {"UP": "green", "LOST": "red", "WAITING": "yellow"}[link]
+    border = {"UP": "green", "LOST": "red", "WAITING": "yellow", "ENDED": "blue"}[link]
 
     if link == LinkState.UP:
         link_text = Text("UP", style="bold green")
@@ -333,6 +343,10 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     elif link == LinkState.LOST:
         link_text = Text("LINK LOST", style="bold white on red")
         banner = Text(f" LINK LOST: no heartbeat for {age:.1f} s ", style="bold white on red")
+    elif link == LinkState.ENDED:
+        link_text = Text("ENDED (the controller said goodbye)", style="bold blue")
+        ended_at = "" if s.t_s is None else f" at t = {s.t_s:.2f} s"
+        banner = Text(f" FLIGHT ENDED{ended_at} ", style="bold white on blue")
     else:
         link_text = Text("WAITING", style="bold yellow")
         banner = Text(" WAITING for the controller's heartbeat ", style="bold black on yellow")
@@ -363,6 +377,8 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
 
     if s.armed is None:
         armed = Text("—")
+    elif link == LinkState.ENDED:
+        armed = Text("— (flight ended)", style="bold")
     elif s.armed:
         armed = Text("ARMED", style="bold red")
     else:
@@ -379,29 +395,52 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ("status", Text(status, style="bold red" if status == "CRITICAL" else "")),
                 ("mode", mode),
                 ("sensors", sensors),
-                ("sim time", Text(_num(s.t_s, "{:.3f}", "s"), style="bold")),
-                ("p  ENU", _vec(s.p_enu)),
-                ("pd ENU", _vec(s.pd_enu)),
-                ("p  NED", _vec(s.p_ned)),
+                (
+                    "sim time",
+                    Text(_num(s.t_s, "{:.3f}", "s (the last state's)"), style="bold"),
+                ),
+                ("p  ENU now", _vec(s.p_enu)),
                 ("q ENU/FLU", "—" if q is None else " ".join(f"{x:+.4f}" for x in q)),
                 (
                     "roll pitch yaw",
                     "—" if euler is None else _vec(euler, "{:+8.2f}", "deg (NED/FRD)"),
                 ),
-                ("thrust", _num(s.thrust_normalized, "{:.3f}", "of full scale")),
             ]
         ),
-        title="state" + ("" if up else " (last known)"),
+        title="vehicle state" + ("" if up else " (last known)"),
         border_style=border,
         style=stale,
     )
 
-    h_text = Text("—" if s.h is None else f"{s.h:+d}", style="bold magenta")
+    i = s.instant
+    idle = s.tracker_stale(now_s)
+    if i is None:
+        step_title = "tracker (hybrid law): no step yet"
+    elif idle:
+        step_title = f"tracker: STALE, idle since its step at t = {i.t_s:.3f} s"
+    else:
+        step_title = f"tracker at its step t = {i.t_s:.3f} s"
+    step_style = "dim" if idle or not up else ""
+    pos_err = None if i is None else i.pos_err_m
+    w_err = None if i is None else i.w_err_rad_s
+    h_text = Text("—" if i is None or i.h is None else f"{i.h:+d}", style="bold magenta")
     tracker_panel = Panel(
         _kv(
             [
+                ("p  ENU", _vec(None if i is None else i.p_enu, "{:+9.4f}")),
+                ("pd ENU", _vec(None if i is None else i.pd_enu, "{:+9.4f}")),
+                (
+                    "|p - pd|",
+                    Text(_num(pos_err, "{:.4f}", "m"), style=_error_style(pos_err, 0.1, 0.5)),
+                ),
+                (
+                    "|w - w0|",
+                    Text(_num(w_err, "{:.4f}", "rad/s"), style=_error_style(w_err, 0.1, 1.0)),
+                ),
+                ("|w - w0| peak", _num(s.w_err_peak_rad_s, "{:.4f}", "rad/s (flight so far)")),
                 ("h", h_text),
-                ("V2", _num(s.V2, "{:.4g}")),
+                ("V2", _num(None if i is None else i.V2, "{:.4g}")),
+                ("thrust", _num(None if i is None else i.thrust, "{:.3f}", "of full scale")),
                 ("jumps", Text("—" if s.jumps is None else str(s.jumps), style="bold")),
                 ("last jump", _num(s.last_jump_t_s, "t = {:.3f}", "s")),
                 (
@@ -410,32 +449,20 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ),
             ]
         ),
-        title="tracker (hybrid law)",
+        title=step_title,
         border_style=border,
-        style=stale,
+        style=step_style,
     )
 
-    pos_err = s.position_error_m
     errors_panel = Panel(
         _kv(
             [
-                (
-                    "|p - pd|",
-                    Text(_num(pos_err, "{:.4f}", "m"), style=_error_style(pos_err, 0.1, 0.5)),
-                ),
-                (
-                    "|w - w0|",
-                    Text(
-                        _num(s.w_err_rad_s, "{:.4f}", "rad/s"),
-                        style=_error_style(s.w_err_rad_s, 0.1, 1.0),
-                    ),
-                ),
-                ("latency", _ms(s.latency_s)),
+                ("latency covered", _latency(s.latency_s, s.horizon_s)),
                 ("horizon", _horizon(s.horizon_s)),
                 *_saturation_rows(s.saturation),
             ]
         ),
-        title="errors, compensation, mixer",
+        title="sampled-data compensation, mixer",
         border_style=border,
         style=stale,
     )
@@ -500,7 +527,16 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         "  ",
         banner,
         "  ",
-        ("armed" if s.armed else "disarmed" if s.armed is not None else "", "bold"),
+        (
+            "flight ended"
+            if link == LinkState.ENDED
+            else "armed"
+            if s.armed
+            else "disarmed"
+            if s.armed is not None
+            else "",
+            "bold",
+        ),
         ("" if s.t_s is None else f"   t = {s.t_s:.2f} s", "bold"),
     )
     return Group(title, *body, footer)

@@ -98,8 +98,15 @@ STATUSTEXT_KEPT = 8
 """How many of the latest STATUSTEXTs are kept."""
 COMMAND_TIMEOUT_S = 1.5
 """A command without COMMAND_ACK for this long [s] is shown as unanswered."""
+TRACKER_STALE_S = 0.5
+"""Without a newer tracker step for this long [s of wall time] (the controller sends one ten
+times a second while it runs) the tracker's figures are stale: disarmed, or a lost link."""
+_KEPT_STAMPS = 64
+"""Messages kept per kind by time stamp while their instant waits to be complete."""
 
 _JUMP_TEXT = re.compile(r"jump at t=([-+0-9.eE]+)\s*s")
+RESTART_S = 0.5
+"""Simulated time going back by more than this [s] means a new flight on the same ports."""
 _STATUSTEXT_LEN = 50
 
 
@@ -133,6 +140,38 @@ class LinkState:
     UP = "UP"
     LOST = "LOST"
     """The last HEARTBEAT is older than :data:`LINK_TIMEOUT_S`."""
+    ENDED = "ENDED"
+    """The last HEARTBEAT said POWEROFF: the flight is over (the controller said goodbye)."""
+
+
+@dataclass(frozen=True)
+class Instant:
+    """What the controller said of one tracker step, all of the same simulated time: its
+    position, its reference and the errors it computed (``time_boot_ms`` pairs them)."""
+
+    t_s: float
+    """Simulated time of the step [s] (``time_boot_ms`` / 1000)."""
+    p_ned: Vec3
+    pd_ned: Vec3
+    pos_err_m: float
+    """``|p - pd|`` as the controller computed it [m]."""
+    w_err_rad_s: float | None
+    pos_err_max_m: float | None
+    """The largest ``|p - pd|`` over the steps since the previous batch [m]."""
+    w_err_max_rad_s: float | None
+    """The largest ``|omega - omega0|`` over the steps since the previous batch [rad/s]."""
+    h: int | None
+    V2: float | None
+    thrust: float | None
+    """Thrust over full scale (ATTITUDE_TARGET of the step), None if it was not sent with it."""
+
+    @property
+    def p_enu(self) -> Vec3:
+        return ned_to_enu(self.p_ned)
+
+    @property
+    def pd_enu(self) -> Vec3:
+        return ned_to_enu(self.pd_ned)
 
 
 @dataclass(frozen=True)
@@ -208,6 +247,19 @@ class GroundState:
         (:func:`link.signing.frame_signing`: unsigned, signed, verified, other key)."""
         self.params: dict[str, float] = {}
         """Every PARAM_VALUE from the controller by name, latest value."""
+        self.instant: Instant | None = None
+        """The latest tracker step whose position, reference and errors all arrived."""
+        self.instant_received_s: float | None = None
+        """When :attr:`instant` last moved to a newer step."""
+        self.instants: deque[Instant] = deque(maxlen=_KEPT_STAMPS)
+        """The latest instants, oldest first (a sampler slower than the batches takes each)."""
+        self.w_err_peak_rad_s: float | None = None
+        """The largest ``|omega - omega0|`` of the flight so far (from ``w_peak``)."""
+        self.pos_err_peak_m: float | None = None
+        self._p_at: dict[int, Vec3] = {}
+        self._pd_at: dict[int, Vec3] = {}
+        self._thrust_at: dict[int, float] = {}
+        self._named_at: dict[int, dict[str, float]] = {}
         # link
         self.last_heartbeat_s: float | None = None
         self.link_losses = 0
@@ -337,9 +389,74 @@ class GroundState:
     def _on_local_position(self, msg: Any, now_s: float) -> None:
         self.p_ned = (float(msg.x), float(msg.y), float(msg.z))
         self.v_ned = (float(msg.vx), float(msg.vy), float(msg.vz))
+        self._stamp(self._p_at, msg, self.p_ned, now_s)
 
     def _on_position_target(self, msg: Any, now_s: float) -> None:
         self.pd_ned = (float(msg.x), float(msg.y), float(msg.z))
+        self._stamp(self._pd_at, msg, self.pd_ned, now_s)
+
+    def _stamp(self, kept: dict[int, Any], msg: Any, value: Any, now_s: float) -> None:
+        """Keep ``value`` by its message's ``time_boot_ms`` and see whether that completes a
+        newer :class:`Instant`."""
+        ms = int(msg.time_boot_ms)
+        if self.instant is not None and ms < round(self.instant.t_s * 1000) - 1000 * RESTART_S:
+            self._forget_flight()  # time went back: a new flight on the same ports
+        kept[ms] = value
+        while len(kept) > _KEPT_STAMPS:
+            del kept[next(iter(kept))]
+        self._complete(ms, now_s)
+
+    def _forget_flight(self) -> None:
+        self.instant = None
+        self.instants.clear()
+        self.w_err_peak_rad_s = self.pos_err_peak_m = None
+        for kept in (self._p_at, self._pd_at, self._thrust_at, self._named_at):
+            kept.clear()
+
+    def _complete(self, ms: int, now_s: float) -> None:
+        named = self._named_at.get(ms)
+        if named is None or "pos_err" not in named or ms not in self._p_at:
+            return
+        if ms not in self._pd_at:
+            return
+        if self.instant is not None and ms <= round(self.instant.t_s * 1000):
+            if ms == round(self.instant.t_s * 1000):  # a late part of the same step
+                self.instant = self._instant(ms, named)
+                self.instants[-1] = self.instant
+                self._peaks(named)
+            return
+        self.instant = self._instant(ms, named)
+        self.instants.append(self.instant)
+        self.instant_received_s = now_s
+        self._peaks(named)
+
+    def _peaks(self, named: dict[str, float]) -> None:
+        for name, attr in (("w_peak", "w_err_peak_rad_s"), ("pos_peak", "pos_err_peak_m")):
+            value = named.get(name)
+            if value is not None and math.isfinite(value):
+                old = getattr(self, attr)
+                setattr(self, attr, value if old is None else max(old, value))
+
+    def _instant(self, ms: int, named: dict[str, float]) -> Instant:
+        h = named.get("h")
+        return Instant(
+            t_s=ms / 1000,
+            p_ned=self._p_at[ms],
+            pd_ned=self._pd_at[ms],
+            pos_err_m=named["pos_err"],
+            w_err_rad_s=named.get("w_err"),
+            pos_err_max_m=named.get("pos_peak"),
+            w_err_max_rad_s=named.get("w_peak"),
+            h=None if h is None else round(h),
+            V2=named.get("V2"),
+            thrust=self._thrust_at.get(ms),
+        )
+
+    def tracker_stale(self, now_s: float) -> bool:
+        """Whether :attr:`instant` is old news: no newer tracker step for
+        :data:`TRACKER_STALE_S` (the tracker is idle: disarmed, or the link is lost)."""
+        received = self.instant_received_s
+        return received is None or now_s - received > TRACKER_STALE_S
 
     def _on_attitude_quaternion(self, msg: Any, now_s: float) -> None:
         self.q_ned_frd = (float(msg.q1), float(msg.q2), float(msg.q3), float(msg.q4))
@@ -349,11 +466,20 @@ class GroundState:
         q = msg.q
         self.q0_ned_frd = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
         self.thrust_normalized = float(msg.thrust)
+        self._stamp(self._thrust_at, msg, self.thrust_normalized, now_s)
 
     def _on_named_value(self, msg: Any, now_s: float) -> None:
         name = _text(msg.name)
         value = float(msg.value)
         self.named[name] = value
+        if name != "t":  # the state's time, not the step's
+            ms = int(msg.time_boot_ms)
+            batch = self._named_at.get(ms)
+            if batch is None:
+                self._stamp(self._named_at, msg, {name: value}, now_s)
+            else:
+                batch[name] = value
+                self._complete(ms, now_s)
         if name == "t":
             self.t_s = value
         elif name == "h":
@@ -427,6 +553,9 @@ class GroundState:
         age = self.heartbeat_age_s(now_s)
         if age is None:
             return LinkState.WAITING
+        if self.system_status == ids.MAV_STATE_POWEROFF:
+            self._was_up = False  # a goodbye is no loss
+            return LinkState.ENDED
         if age > LINK_TIMEOUT_S:
             if self._was_up:
                 self._was_up = False

@@ -318,7 +318,7 @@ class WebView:
         while not stop.is_set():
             now = time.monotonic()
             self.monitor.heartbeat_due(now)
-            self.history.observe(self.monitor.state)
+            self.history.observe(self.monitor.state, now)
             n += 1
             if n % push_every == 0 and self.clients:
                 broadcast(self.clients, self.update(now))

@@ -5,12 +5,19 @@ Pure, like :mod:`ground.telemetry`: no sockets, no clock. :class:`History` sampl
 view) whenever the controller's simulated time has advanced, and :func:`status` turns the state
 into a JSON-ready dictionary. :mod:`ground.web` owns the clock and the WebSocket.
 
-A sample holds the latest value of each quantity when it is taken: ``t_s``, ``|p - pd|`` [m],
-``|omega - omega0|`` [rad/s], ``h``, ``V2``, thrust (fraction of full scale), ``p`` and ``pd``
-in the paper's world frame (ENU, z up) [m], and whether the controller was armed (its last
-HEARTBEAT). The controller sends its NAMED_VALUE_FLOATs at about
-10 Hz of wall time and its positions at 30 Hz, so a sampling period shorter than 0.1 s takes
-every named value once; values that have not arrived yet are ``None`` (JSON ``null``).
+A sample is one tracker step as the controller told it (:class:`ground.telemetry.Instant`):
+``t_s`` the step's simulated time, ``|p - pd|`` [m] and ``|omega - omega0|`` [rad/s] at the
+step and their largest values since the previous batch (``*_max``: what the plots draw, so a
+peak between two batches is not lost), ``h``, ``V2``, thrust (fraction of full scale), ``p``
+and ``pd`` in the paper's world frame (ENU, z up) [m], all of that one step, and ``armed``.
+The controller sends a batch ten times a second of wall time while its tracker runs, so
+sampling at :data:`ground.web.SAMPLE_HZ` takes each step once.
+
+While the tracker is idle (disarmed, :meth:`GroundState.tracker_stale`) and the vehicle's
+simulated time goes on (real time: it falls), samples carry the time, the position and
+``armed`` (from the heartbeat) with every tracker figure ``None``: the plots show a gap
+there, not a line across it. A sample from a tracker step is armed (the tracker runs only
+when armed), whatever the last heartbeat said.
 
 Jumps of ``h`` (eq. 13) are taken from the STATUSTEXTs ``jump at t=...s`` that arrived since
 the last sample (the texts the terminal view lists). A simulated time going back by more than
@@ -20,6 +27,7 @@ ports: the history starts over (:attr:`History.flight` counts the flights).
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -29,6 +37,7 @@ from typing import Any
 from ground.telemetry import (
     _JUMP_TEXT,
     GroundState,
+    Instant,
     StatusText,
     mav_state_name,
     severity_name,
@@ -52,6 +61,8 @@ SERIES = (
     "t_s",
     "pos_err_m",
     "w_err_rad_s",
+    "pos_err_max_m",
+    "w_err_max_rad_s",
     "h",
     "V2",
     "thrust",
@@ -69,6 +80,8 @@ class Sample:
     t_s: float
     pos_err_m: float | None
     w_err_rad_s: float | None
+    pos_err_max_m: float | None
+    w_err_max_rad_s: float | None
     h: int | None
     V2: float | None
     thrust: float | None
@@ -99,8 +112,9 @@ class History:
         """Number of the oldest kept sample (``next_number`` when there is none)."""
         return self.next_number - len(self.samples)
 
-    def observe(self, state: GroundState) -> Sample | None:
-        """Sample ``state`` if its simulated time advanced; the new sample or None."""
+    def observe(self, state: GroundState, now_s: float) -> Sample | None:
+        """Sample ``state`` at ``now_s`` (the monitor's clock [s]) if a new tracker step
+        arrived, or a gap if the tracker is idle while time goes on; the new sample or None."""
         new_jumps = self._new_jumps(state)
         if state.t_s is None:  # a jump's text may come before the first time value
             self.jumps_t_s.extend(new_jumps)
@@ -116,24 +130,42 @@ class History:
         elif self.flight == 0:
             self.flight = 1
         self.jumps_t_s.extend(new_jumps)
-        if last is not None and state.t_s <= last.t_s:
+        new = self._samples(state, now_s, last)
+        if not new:
             return None
-        if last is None and state.t_s == self._old_t_s:
-            return None
-        sample = Sample(
-            t_s=state.t_s,
-            pos_err_m=state.position_error_m,
-            w_err_rad_s=state.w_err_rad_s,
-            h=state.h,
-            V2=state.V2,
-            thrust=state.thrust_normalized,
-            p_enu_m=state.p_enu,
-            pd_enu_m=state.pd_enu,
-            armed=state.armed,
+        for sample in new:
+            self.samples.append(sample)
+            self.next_number += 1
+        return new[-1]
+
+    def _samples(self, state: GroundState, now_s: float, last: Sample | None) -> list[Sample]:
+        """The tracker steps that arrived since ``last``, or a gap sample, or nothing."""
+        after = -math.inf if last is None else last.t_s
+        steps = [i for i in state.instants if i.t_s > after and i.t_s != self._old_t_s]
+        if steps:
+            return [self._of_step(i) for i in steps]
+        t = state.t_s
+        if t is None or not state.tracker_stale(now_s) or t == self._old_t_s:
+            return []
+        if last is not None and t <= last.t_s:
+            return []
+        return [Sample(t, None, None, None, None, None, None, None, state.p_enu, None, state.armed)]
+
+    @staticmethod
+    def _of_step(i: Instant) -> Sample:
+        return Sample(
+            t_s=i.t_s,
+            pos_err_m=i.pos_err_m,
+            w_err_rad_s=i.w_err_rad_s,
+            pos_err_max_m=i.pos_err_max_m,
+            w_err_max_rad_s=i.w_err_max_rad_s,
+            h=i.h,
+            V2=i.V2,
+            thrust=i.thrust,
+            p_enu_m=i.p_enu,
+            pd_enu_m=i.pd_enu,
+            armed=True,  # the tracker ran at that step
         )
-        self.samples.append(sample)
-        self.next_number += 1
-        return sample
 
     def _new_jumps(self, state: GroundState) -> list[float]:
         """Times [s] of the jump texts that arrived since the last call."""
@@ -165,6 +197,8 @@ def columns(samples: Sequence[Sample]) -> dict[str, list[Any]]:
         "t_s": [s.t_s for s in samples],
         "pos_err_m": [s.pos_err_m for s in samples],
         "w_err_rad_s": [s.w_err_rad_s for s in samples],
+        "pos_err_max_m": [s.pos_err_max_m for s in samples],
+        "w_err_max_rad_s": [s.w_err_max_rad_s for s in samples],
         "h": [s.h for s in samples],
         "V2": [s.V2 for s in samples],
         "thrust": [s.thrust for s in samples],
@@ -189,6 +223,7 @@ def status(
     """
     link = state.link(now_s)
     command = state.last_command
+    i = state.instant
     return {
         "link": link,
         "heartbeat_age_s": state.heartbeat_age_s(now_s),
@@ -201,18 +236,24 @@ def status(
         else mav_state_name(state.system_status),
         "sensors_healthy": state.sensors_healthy,
         "t_s": state.t_s,
-        "pos_err_m": state.position_error_m,
-        "w_err_rad_s": state.w_err_rad_s,
+        # the tracker's figures, all of the one step at tracker_t_s
+        "tracker_t_s": None if i is None else i.t_s,
+        "tracker_stale": state.tracker_stale(now_s),
+        "pos_err_m": None if i is None else i.pos_err_m,
+        "w_err_rad_s": None if i is None else i.w_err_rad_s,
+        "pos_err_peak_m": state.pos_err_peak_m,
+        "w_err_peak_rad_s": state.w_err_peak_rad_s,
         "latency_s": state.latency_s,
         "horizon_s": state.horizon_s,
         "saturation": dict(state.saturation),
-        "h": state.h,
-        "V2": state.V2,
+        "h": None if i is None else i.h,
+        "V2": None if i is None else i.V2,
         "jumps": state.jumps,
         "last_jump_t_s": state.last_jump_t_s,
-        "thrust": state.thrust_normalized,
-        "p_enu_m": state.p_enu,
-        "pd_enu_m": state.pd_enu,
+        "thrust": None if i is None else i.thrust,
+        "p_enu_m": None if i is None else i.p_enu,
+        "pd_enu_m": None if i is None else i.pd_enu,
+        "p_now_enu_m": state.p_enu,
         "q_enu_flu": state.q_enu_flu,
         "euler_deg": state.euler_deg,
         "rates_hz": dict(sorted(state.rates_hz(now_s).items())),

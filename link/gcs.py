@@ -401,6 +401,11 @@ class GroundStationServer:
             return common.MAV_RESULT_DENIED
         return common.MAV_RESULT_ACCEPTED
 
+    def send_soon(self, msg_id: int) -> None:
+        """Have the next :meth:`due` include ``msg_id`` once (a HEARTBEAT right after the armed
+        state changed), without disturbing its periodic phase."""
+        self._once.append(msg_id)
+
     def due(self, now_s: float) -> list[int]:
         """The ids of the telemetry messages to send at ``now_s``, in rate-table order.
 

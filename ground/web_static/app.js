@@ -11,6 +11,8 @@ const store = {
   t: [],
   pos: [],
   w: [],
+  posMax: [],
+  wMax: [],
   h: [],
   V2: [],
   thrust: [],
@@ -26,7 +28,8 @@ const store = {
 function reset(flight) {
   store.flight = flight;
   store.next = 0;
-  for (const k of ["t", "pos", "w", "h", "V2", "thrust", "p", "pd", "armed", "jumps"]) store[k] = [];
+  for (const k of ["t", "pos", "w", "posMax", "wMax", "h", "V2", "thrust", "p", "pd", "armed", "jumps"])
+    store[k] = [];
 }
 
 function ingest(msg) {
@@ -38,6 +41,8 @@ function ingest(msg) {
     store.t.push(hist.t_s[i]);
     store.pos.push(hist.pos_err_m[i]);
     store.w.push(hist.w_err_rad_s[i]);
+    store.posMax.push(hist.pos_err_max_m[i]);
+    store.wMax.push(hist.w_err_max_rad_s[i]);
     store.h.push(hist.h[i]);
     store.V2.push(hist.V2[i]);
     store.thrust.push(hist.thrust[i]);
@@ -84,21 +89,34 @@ function showStatus(s) {
   const badge = $("link-badge");
   badge.className = `badge ${link === "UP" ? "up" : link === "LOST" ? "lost" : "waiting"}`;
   badge.dataset.value = link;
+  const ended = link === "ENDED";
+  badge.className = `badge ${link === "UP" ? "up" : link === "LOST" ? "lost" : ended ? "ended" : "waiting"}`;
   badge.textContent =
     link === "UP"
       ? "LINK UP"
       : link === "LOST"
         ? `LINK LOST: no heartbeat for ${s.heartbeat_age_s.toFixed(1)} s`
-        : "WAITING for the controller's heartbeat";
+        : ended
+          ? `FLIGHT ENDED${s.t_s === null ? "" : ` at t = ${s.t_s.toFixed(2)} s`}`
+          : "WAITING for the controller's heartbeat";
   document.body.classList.toggle("stale", link !== "UP");
+  document.body.classList.toggle("tracker-stale", s.tracker_stale);
 
   const armed = $("armed-badge");
-  armed.className = `badge ${s.armed === null ? "none" : s.armed ? "armed" : "disarmed"}`;
-  armed.textContent = s.armed === null ? "—" : s.armed ? "ARMED" : "disarmed";
-  armed.dataset.value = s.armed === null ? "" : String(s.armed);
+  armed.className = `badge ${s.armed === null || ended ? "none" : s.armed ? "armed" : "disarmed"}`;
+  armed.textContent = s.armed === null ? "—" : ended ? "— (flight ended)" : s.armed ? "ARMED" : "disarmed";
+  armed.dataset.value = s.armed === null ? "" : ended ? "ended" : String(s.armed);
 
   $("head-t").textContent = fmt(s.t_s, fixed(2));
   show("v-t_s", s.t_s, fmt(s.t_s, fixed(3), "s"));
+  show(
+    "v-tracker_t_s",
+    s.tracker_t_s,
+    fmt(s.tracker_t_s, (v) => `t = ${v.toFixed(3)} s${s.tracker_stale ? " — STALE: tracker idle" : ""}`),
+    s.tracker_stale ? "bad" : "",
+  );
+  show("v-w_err_peak_rad_s", s.w_err_peak_rad_s, fmt(s.w_err_peak_rad_s, fixed(4), "rad/s"));
+  show("v-p_now_enu_m", s.p_now_enu_m, fmt(s.p_now_enu_m, vec(signed(4)), "m"));
   show("v-pos_err_m", s.pos_err_m, fmt(s.pos_err_m, fixed(4), "m"), grade(s.pos_err_m, 0.1, 0.5));
   show(
     "v-w_err_rad_s",
@@ -107,7 +125,11 @@ function showStatus(s) {
     grade(s.w_err_rad_s, 0.1, 1.0),
   );
   const ms = (v) => (1e3 * v).toFixed(1);
-  show("v-latency_s", s.latency_s, fmt(s.latency_s, ms, "ms"));
+  show(
+    "v-latency_s",
+    s.latency_s,
+    s.latency_s === 0 ? "0 ms (lockstep, or compensation off)" : fmt(s.latency_s, (v) => (1e3 * v).toFixed(2), "ms"),
+  );
   show(
     "v-horizon_s",
     s.horizon_s,
@@ -135,8 +157,8 @@ function showStatus(s) {
   show("v-jumps", s.jumps, fmt(s.jumps, String));
   show("v-last_jump_t_s", s.last_jump_t_s, fmt(s.last_jump_t_s, (v) => `t = ${v.toFixed(3)}`, "s"));
   show("v-thrust", s.thrust, fmt(s.thrust, fixed(3), "of full scale"));
-  show("v-p_enu_m", s.p_enu_m, fmt(s.p_enu_m, vec(signed(3)), "m"));
-  show("v-pd_enu_m", s.pd_enu_m, fmt(s.pd_enu_m, vec(signed(3)), "m"));
+  show("v-p_enu_m", s.p_enu_m, fmt(s.p_enu_m, vec(signed(4)), "m"));
+  show("v-pd_enu_m", s.pd_enu_m, fmt(s.pd_enu_m, vec(signed(4)), "m"));
   show("v-q_enu_flu", s.q_enu_flu, fmt(s.q_enu_flu, vec(signed(4))));
   show("v-euler_deg", s.euler_deg, fmt(s.euler_deg, vec(signed(1)), "deg"));
 

@@ -203,8 +203,9 @@ export class TimePlots {
   }
 
   setData(s) {
-    this.pos.setData([s.t, positiveOrNull(s.pos)]);
-    this.w.setData([s.t, positiveOrNull(s.w)]);
+    // the largest value over the tracker steps of each sample: a peak between samples stays
+    this.pos.setData([s.t, positiveOrNull(s.posMax)]);
+    this.w.setData([s.t, positiveOrNull(s.wMax)]);
     this.hv.setData([s.t, positiveOrNull(s.V2), s.h]);
     this.thrust.setData([s.t, s.thrust]);
   }
