@@ -685,7 +685,7 @@ class Controller:
                 if sender not in self._heard_gcs:
                     self._heard_gcs.add(sender)
                     for text in self._jump_texts:  # what it missed before it was here
-                        for m in messages.statustext(6, text):
+                        for m in messages.statustext(6, text + messages.REPLAYED):
                             self.gcs.send(self.gcs_codec.pack(m), sender)
             for msg in msgs:
                 if self.gate is not None and not self._signed_ok(msg):

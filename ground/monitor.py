@@ -427,8 +427,8 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     tracker_panel = Panel(
         _kv(
             [
-                ("p  ENU", _vec(None if i is None else i.p_enu, "{:+9.4f}")),
-                ("pd ENU", _vec(None if i is None else i.pd_enu, "{:+9.4f}")),
+                ("p  ENU", _vec(None if i is None else i.p_enu, "{:+.4f}")),
+                ("pd ENU", _vec(None if i is None else i.pd_enu, "{:+.4f}")),
                 (
                     "|p - pd|",
                     Text(_num(pos_err, "{:.4f}", "m"), style=_error_style(pos_err, 0.1, 0.5)),
@@ -437,7 +437,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                     "|w - w0|",
                     Text(_num(w_err, "{:.4f}", "rad/s"), style=_error_style(w_err, 0.1, 1.0)),
                 ),
-                ("|w - w0| peak", _num(s.w_err_peak_rad_s, "{:.4f}", "rad/s (flight so far)")),
+                ("|w - w0| peak", _num(s.w_err_peak_rad_s, "{:.4f}", "rad/s (the flight's)")),
                 ("h", h_text),
                 ("V2", _num(None if i is None else i.V2, "{:.4g}")),
                 ("thrust", _num(None if i is None else i.thrust, "{:.3f}", "of full scale")),
@@ -513,7 +513,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         footer.append(f"{s.command_text(now_s)} ({now_s - command.sent_s:.1f} s ago)")
 
     if width >= WIDE_COLUMNS:
-        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 5, 3])
+        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 4, 4])
         body: list[RenderableType] = [top, _row([rates_panel, texts_panel], [2, 3])]
     else:  # a narrow terminal: fewer columns, more rows
         body = [

@@ -72,7 +72,7 @@ from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
 from base.quat import Quat
 from base.vec3 import Vec3
 from link import ids, signing
-from link.messages import MIXER_SATURATION_NAMES
+from link.messages import MIXER_SATURATION_NAMES, REPLAYED
 
 __all__ = [
     "CONTROLLER",
@@ -514,6 +514,10 @@ class GroundState:
             if b"\x00" not in raw and len(raw) >= _STATUSTEXT_LEN:
                 return  # more chunks to come
             text = _text(b"".join(self._chunks.pop(key)))
+        if text.endswith(REPLAYED):
+            original = text.removesuffix(REPLAYED)
+            if any(t.text in (original, text) for t in self.status_texts):
+                return  # this station has it already
         self.status_texts.append(StatusText(now_s, int(msg.severity), text, source))
         match = _JUMP_TEXT.search(text)
         if match is not None:

@@ -38,6 +38,7 @@ from ground.telemetry import (
     _JUMP_TEXT,
     GroundState,
     Instant,
+    LinkState,
     StatusText,
     mav_state_name,
     severity_name,
@@ -56,6 +57,8 @@ MAX_SAMPLES = 36_000
 """Samples kept (an hour at 10 Hz); older ones are dropped."""
 RESTART_BACK_S = 0.5
 """Simulated time going back by more than this [s] starts a new flight."""
+GAP_MIN_S = 0.01
+"""A gap sample needs the vehicle's time this far [s] past the last sample."""
 
 SERIES = (
     "t_s",
@@ -147,8 +150,10 @@ class History:
         t = state.t_s
         if t is None or not state.tracker_stale(now_s) or t == self._old_t_s:
             return []
-        if last is not None and t <= last.t_s:
-            return []
+        if state.link(now_s) != LinkState.UP:
+            return []  # nothing new to show a gap for
+        if last is not None and t <= last.t_s + GAP_MIN_S:
+            return []  # the same time (``t`` is a float32 on the wire)
         return [Sample(t, None, None, None, None, None, None, None, state.p_enu, None, state.armed)]
 
     @staticmethod

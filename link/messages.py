@@ -330,6 +330,10 @@ def _ascii_name(name: str, max_len: int) -> bytes:
     return raw
 
 
+REPLAYED = " (replayed)"
+"""Ends a STATUSTEXT the controller sends again to a ground station it hears for the first
+time (the jumps it may have missed); a station that has the original drops the copy."""
+
 MIXER_SATURATION_NAMES = ("sat_r1", "sat_r2", "sat_r3", "sat_r4", "sat_yaw", "sat_thr", "sat_rp")
 """NAMED_VALUE_FLOAT names of a quad-X vehicle's mixer saturation, shares in [0, 1] of the
 control periods so far: rotors 1-4 saturated; the mixer gave up yaw, moved the collective

@@ -4,13 +4,15 @@ The monitor starts first, in a detached tmux session of 160 x 45 on a private tm
 real-time ``hytrack fly`` (the paper scenario, 20 s) then flies to the monitor's port. The test
 reads the screen with ``capture-pane -p`` until the dashboard shows the link up, the vehicle
 armed, a simulated time past 1 s, a position error, ``h = -1`` and one jump (the paper's
-scenario jumps once, at t = 0), stops the pair with SIGTERM, waits for LINK LOST, and quits
+scenario jumps once, at t = 0), stops the pair with SIGTERM, waits for FLIGHT ENDED (the
+controller's goodbye heartbeat; not LINK LOST, even past the heartbeat timeout), and quits
 the monitor with ``q``. Every wait is bounded; the screens seen are written to the test's
 temporary folder (and printed, ``pytest -s``).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shlex
@@ -24,6 +26,8 @@ from pathlib import Path
 
 import pytest
 from conftest import ROOT, free_base_port, hytrack_command
+
+from ground.telemetry import LINK_TIMEOUT_S
 
 needs_tmux = pytest.mark.skipif(
     shutil.which("tmux") is None, reason="tmux is not installed: these tests need a terminal"
@@ -95,6 +99,19 @@ def sim_time_s(screen: str) -> float | None:
     return None if m is None else float(m.group(1))
 
 
+_VEC = r"([-+]\d+\.\d{4}) ([-+]\d+\.\d{4}) ([-+]\d+\.\d{4})\s+m"
+
+
+def step_figures(screen: str) -> tuple[list[float], list[float], float] | None:
+    """``p``, ``pd`` and ``|p - pd|`` of the tracker's panel (one step), None if not shown."""
+    p = re.search(r"│ p  ENU\s+" + _VEC, screen)
+    pd = re.search(r"│ pd ENU\s+" + _VEC, screen)
+    err = re.search(r"\|p - pd\|\s+(\d+\.\d{4}) m", screen)
+    if p is None or pd is None or err is None:
+        return None
+    return [float(x) for x in p.groups()], [float(x) for x in pd.groups()], float(err.group(1))
+
+
 def flying(screen: str) -> bool:
     return (
         "LINK UP" in screen
@@ -157,16 +174,43 @@ def test_monitor_follows_a_flight_shows_link_lost_and_quits(tmp_path: Path) -> N
             screens["flying"] = tmux.screen()
             best_t = max(best_t, sim_time_s(screens["flying"]) or 0.0)
         assert fly.poll() is None, "the flight ended before the checks"
+        # p, pd and |p - pd| shown together are of one step: they agree to 1 mm
+        agreed = 0
+        for _ in range(10):
+            screen = tmux.screen()
+            shown = step_figures(screen)
+            if shown is not None:
+                p, pd, err = shown
+                gap = sum((a - b) ** 2 for a, b in zip(p, pd, strict=True)) ** 0.5
+                assert abs(gap - err) < 1e-3, (p, pd, err, screen)
+                agreed += 1
+            time.sleep(0.2)
+        assert agreed >= 5, screen
 
+        peak_shown = re.search(r"\|w - w0\| peak\s+(\d+\.\d+) rad/s", tmux.screen())
         fly.send_signal(signal.SIGTERM)
         # fly stops both processes and exits 130 (interrupted), after merging the logs
         assert fly.wait(timeout=60) in (0, 130), (tmp_path / "fly.log").read_text()
-        screens["lost"] = wait_screen(
-            tmux, lambda s: "LINK LOST" in s, LOST_TIMEOUT_S, "LINK LOST after the pair stopped"
+        review = subprocess.run(
+            hytrack_command("review", str(tmp_path / "run" / "run.mcap"), "--json"),
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+            check=True,
         )
-        age = re.search(r"no heartbeat for (\d+\.\d) s", screens["lost"])
-        assert age is not None and float(age.group(1)) >= 3.0
-        assert re.search(r"link losses\s+1 ", screens["lost"])
+        logged = json.loads(review.stdout)["omega_error_rad_s"]["max"]
+        assert peak_shown is not None
+        assert float(peak_shown.group(1)) == pytest.approx(logged, rel=0.10)  # the flight's
+        # the controller says goodbye: the flight reads as ended, not as a lost link
+        screens["ended"] = wait_screen(
+            tmux, lambda s: "FLIGHT ENDED at t = " in s, LOST_TIMEOUT_S, "FLIGHT ENDED"
+        )
+        time.sleep(LINK_TIMEOUT_S + 0.5)  # past the heartbeat timeout: still ended, not lost
+        screens["ended"] = tmux.screen()
+        assert "FLIGHT ENDED" in screens["ended"] and "LINK LOST" not in screens["ended"]
+        assert re.search(r"armed\s+— \(flight ended\)", screens["ended"]), screens["ended"]
+        assert re.search(r"link losses\s+0 ", screens["ended"])
 
         tmux.keys("q")
         deadline = time.monotonic() + 10.0
@@ -289,12 +333,20 @@ def test_dashboard_from_datagrams(width: int) -> None:
         import socket
 
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            from pymavlink.dialects.v20 import common as ml
+
+            ms = 2500  # one tracker step at t = 2.5 s: its position, reference and errors
             msgs = [
                 messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0),
-                messages.named_value_float(0, "t", 2.5),
-                messages.named_value_float(0, "h", -1.0),
-                messages.named_value_float(0, "jumps", 1.0),
-                messages.named_value_float(0, "pos_err", 0.25),
+                ml.MAVLink_local_position_ned_message(ms, 1.25, 0.0, -1.0, 0, 0, 0),
+                ml.MAVLink_position_target_local_ned_message(
+                    ms, 1, 0, 1.0, 0.0, -1.0, 0, 0, 0, 0, 0, 0, 0, 0
+                ),
+                messages.named_value_float(ms, "t", 2.5),
+                messages.named_value_float(ms, "h", -1.0),
+                messages.named_value_float(ms, "jumps", 1.0),
+                messages.named_value_float(ms, "pos_err", 0.25),
+                messages.named_value_float(ms, "w_peak", 40.0),
                 *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"),
             ]
             for msg in msgs:
@@ -310,6 +362,10 @@ def test_dashboard_from_datagrams(width: int) -> None:
     finally:
         monitor.close()
     assert max(len(line) for line in screen.splitlines()) <= width
-    for expected in ["LINK UP", "ARMED", "sim time        2.500 s", "0.2500 m", "jump at t=0.000s"]:
+    for expected in [
+        "LINK UP", "ARMED", "sim time        2.500 s", "0.2500 m", "jump at t=0.000s",
+        "tracker at its step t = 2.500 s", "+0.0000 +1.2500 +1.0000  m",
+        "40.0000 rad/s (the flight's)",
+    ]:  # fmt: skip
         assert expected in screen, screen
     assert re.search(r"│ h\s+-1 ", screen) and re.search(r"jumps\s+1 ", screen)

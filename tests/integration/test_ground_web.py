@@ -187,14 +187,19 @@ def test_server_page_files_websocket_and_arm(tmp_path: Path) -> None:
                     "a GCS heartbeat at the controller",
                     ctl.pump,
                 )
-                for i in range(3):
+                for i in range(3):  # one tracker step a batch, stamped with its time
+                    ms = 1000 * (1 + i)
                     ctl.send(
                         station,
                         messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0),
-                        messages.named_value_float(0, "t", 1.0 + i),
-                        messages.named_value_float(0, "pos_err", 0.5 / (i + 1)),
-                        messages.named_value_float(0, "h", -1.0),
-                        messages.named_value_float(0, "jumps", 1.0),
+                        ml.MAVLink_local_position_ned_message(ms, 0.5 / (i + 1), 0, -1, 0, 0, 0),
+                        ml.MAVLink_position_target_local_ned_message(
+                            ms, 1, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0
+                        ),
+                        messages.named_value_float(ms, "t", 1.0 + i),
+                        messages.named_value_float(ms, "pos_err", 0.5 / (i + 1)),
+                        messages.named_value_float(ms, "h", -1.0),
+                        messages.named_value_float(ms, "jumps", 1.0),
                     )
                     time.sleep(0.12)
 
@@ -305,38 +310,25 @@ needs_browser = pytest.mark.skipif(
 
 
 class Recorder:
-    """The test's own ground station: every named-value batch it got, by simulated time."""
+    """The test's own ground station: every tracker step it was told of, by its time."""
 
     def __init__(self, controller_port: int) -> None:
         self.monitor = Monitor(("127.0.0.1", 0), ("127.0.0.1", controller_port))
-        self.by_t: dict[float, dict[str, Any]] = {}
-        self.times: list[float] = []
+        self.steps: dict[float, Any] = {}
         self.arrived: dict[float, float] = {}
-        """When (monotonic wall time) each simulated time first reached this station."""
+        """When (monotonic wall time) each step first reached this station."""
 
     def pump(self) -> None:
         self.monitor.heartbeat_due(time.monotonic())
         self.monitor.receive()
-        s = self.monitor.state
-        if s.t_s is not None:
-            if s.t_s not in self.by_t:
-                self.times.append(s.t_s)
-                self.arrived[s.t_s] = time.monotonic()
-            self.by_t[s.t_s] = {
-                "pos_err_m": s.position_error_m,
-                "h": s.h,
-                "V2": s.V2,
-                "jumps": s.jumps,
-            }
+        for step in self.monitor.state.instants:
+            if step.t_s not in self.steps:
+                self.arrived[step.t_s] = time.monotonic()
+            self.steps[step.t_s] = step
 
-    def matches(self, t_s: float, name: str, value: float) -> bool:
-        """``value`` is what this station had for ``name`` at ``t_s`` (or one batch before,
-        when the page's state was taken in the middle of a batch)."""
-        if t_s not in self.by_t:
-            return False
-        i = self.times.index(t_s)
-        candidates = [self.by_t[t_s][name]] + ([self.by_t[self.times[i - 1]][name]] if i else [])
-        return any(c is not None and c == pytest.approx(value, rel=1e-9) for c in candidates)
+
+def _norm(a: Any, b: Any) -> float:
+    return float(sum((x - y) ** 2 for x, y in zip(a, b, strict=True)) ** 0.5)
 
 
 @needs_browser
@@ -414,28 +406,35 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
 
                 wait_for(flying, FLIGHT_TIMEOUT_S, "page: link up, armed, t > 2 s", recorder.pump)
 
-                # the page's numbers are those the test received (same simulated time)
+                # every figure of the tracker shown at once is of one step, the one the test got
                 checked = 0
-                deadline = time.monotonic() + 10
-                while checked < 3 and time.monotonic() < deadline:
+                deadline = time.monotonic() + 20
+                names = ("tracker_t_s", "pos_err_m", "h", "V2", "p_enu_m", "pd_enu_m")
+                while checked < 10 and time.monotonic() < deadline:
+                    shown = values(*names)  # one DOM, at once
+                    t = shown["tracker_t_s"]
                     recorder.pump()
-                    shown = values("t_s", "pos_err_m", "h", "V2", "jumps")  # one DOM, at once
-                    t = shown.pop("t_s")
-                    recorder.pump()
-                    if t not in recorder.by_t:
+                    if t not in recorder.steps:
                         time.sleep(0.1)
                         continue
-                    for name, v in shown.items():
-                        assert recorder.matches(t, name, v), (t, name, v, recorder.by_t[t])
+                    step = recorder.steps[t]
+                    assert shown["pos_err_m"] == pytest.approx(step.pos_err_m, rel=1e-9)
+                    assert (shown["h"], shown["V2"]) == (step.h, pytest.approx(step.V2, rel=1e-9))
+                    assert shown["p_enu_m"] == pytest.approx(step.p_enu, abs=1e-9)
+                    assert shown["pd_enu_m"] == pytest.approx(step.pd_enu, abs=1e-9)
+                    # p, pd and |p - pd| shown together agree to 1 mm (float32 on the wire)
+                    gap = _norm(shown["p_enu_m"], shown["pd_enu_m"])
+                    assert abs(gap - shown["pos_err_m"]) < 1e-3, (t, gap, shown)
                     # live: what the page shows reached the test less than a second ago (wall
                     # time: a lockstep flight covers tens of simulated seconds in one)
                     assert time.monotonic() - recorder.arrived[t] < 1.0
                     checked += 1
-                    time.sleep(0.3)
-                assert checked == 3, "the page never showed a time the test had received"
+                    time.sleep(0.25)
+                assert checked == 10, "the page never showed a step the test had received"
                 assert value("jumps") >= 1 and value("h") in (-1, 1)
                 assert re.fullmatch(r"\d+\.\d{4} m", page.inner_text("#v-pos_err_m"))
-                assert "jump at t=0.000s" in page.inner_text("#texts")
+                assert page.inner_text("#texts").count("jump at t=0.000s") == 1  # not replayed
+                assert "latency covered" in page.inner_text("#card-flight")
 
                 shots.append(tmp_path / "ground-web-flying.png")
                 page.screenshot(path=str(shots[-1]))
@@ -470,20 +469,23 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                     recorder.pump,
                 )
 
-                # the end of the flight: the last values stay, identical to the test's
+                # the end of the flight: it reads as ended; the last values stay, the test's
                 fly.send_signal(signal.SIGTERM)
                 wait_for(lambda: fly.poll() is not None, 60, "the flight to stop", recorder.pump)
                 assert fly.returncode in (0, 130), (tmp_path / "fly.log").read_text()
                 page.wait_for_function(
-                    "document.getElementById('link-badge').dataset.value === 'LOST'",
+                    "document.getElementById('link-badge').dataset.value === 'ENDED'",
                     timeout=15000,
                 )
+                assert page.inner_text("#link-badge").startswith("FLIGHT ENDED at t = ")
+                assert page.get_attribute("#armed-badge", "data-value") == "ended"
                 recorder.pump()
-                final = recorder.monitor.state
-                assert value("t_s") == final.t_s
-                assert value("pos_err_m") == pytest.approx(final.position_error_m, rel=1e-9)
+                final = recorder.monitor.state.instant
+                assert final is not None
+                assert value("tracker_t_s") == final.t_s
+                assert value("pos_err_m") == pytest.approx(final.pos_err_m, rel=1e-9)
                 assert value("V2") == pytest.approx(final.V2, rel=1e-9)
-                assert (value("h"), value("jumps")) == (final.h, final.jumps)
+                assert value("h") == final.h
 
                 points = page.evaluate("window.hytrack.points()")
                 assert page.evaluate("window.hytrack.webgl()")
@@ -491,7 +493,21 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                 last_t = page.evaluate("window.hytrack.store.t.at(-1)")
                 assert last_t == final.t_s
                 jumps = page.evaluate("window.hytrack.store.jumps")
-                assert 0.0 in jumps and len(jumps) == final.jumps
+                assert 0.0 in jumps and len(jumps) == recorder.monitor.state.jumps
+
+                # the peak of |omega - omega0|: shown and plotted within 10 % of the log's
+                review = subprocess.run(
+                    hytrack_command("review", str(tmp_path / "run" / "run.mcap"), "--json"),
+                    capture_output=True,
+                    text=True,
+                    timeout=120,
+                    env={**os.environ, "PYTHONPATH": str(ROOT)},
+                    check=True,
+                )
+                logged = json.loads(review.stdout)["omega_error_rad_s"]["max"]
+                plotted = page.evaluate("Math.max(...window.hytrack.store.wMax.filter(v => v))")
+                assert value("w_err_peak_rad_s") == pytest.approx(logged, rel=0.10)
+                assert plotted == pytest.approx(logged, rel=0.10)
                 shots.append(tmp_path / "ground-web-end.png")
                 page.screenshot(path=str(shots[-1]))
                 assert ground.poll() is None, "the web view stopped with the flight"

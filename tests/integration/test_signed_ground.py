@@ -1,7 +1,7 @@
 """``hytrack ground --signing-key`` against a controller that signs, through the real processes.
 
-A real-time pair (``hytrack ctl --signing-key`` and ``hytrack sitl``, started by hand so that
-the controller waits disarmed) serves both views:
+A lockstep pair (``hytrack ctl --signing-key`` and ``hytrack sitl``, started by hand so that
+the controller waits disarmed, the vehicle held) serves both views:
 
 * the web view with the key arms, disarms and sets a parameter over its WebSocket, and the
   controller's own heartbeat and PARAM_VALUE say it took them; the web view without the key
@@ -60,13 +60,14 @@ def _stop(proc: subprocess.Popen[Any]) -> str:
 
 @pytest.fixture(scope="module")
 def signed_pair(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
-    """A real-time pair whose controller signs its ground-station link; yields its base
+    """A lockstep pair whose controller signs its ground-station link; yields its base
     port and the key file; at the end, the controller's report."""
     tmp = tmp_path_factory.mktemp("signed-ground")
     key = tmp / "key.hex"
     key.write_text(secrets.token_hex(32) + "\n")
     base = free_base_port()
-    common = ["--realtime", "--duration", "600", "--base-port", str(base)]
+    # lockstep: a disarmed vehicle is held (in real time it would fall until armed again)
+    common = ["--duration", "100000", "--base-port", str(base)]
     common += ["--gcs-out-port", str(_free_udp_port())]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     ctl = subprocess.Popen(

@@ -336,3 +336,14 @@ def test_the_signing_clock_follows_the_wall_clock_and_never_goes_back() -> None:
     assert stamp() == 1001
     codec.keep_signing_clock(50_000)
     assert stamp() == 50_000
+
+
+def test_a_replayed_jump_text_is_dropped_where_the_original_arrived() -> None:
+    ground, late, ctl = GroundState(), GroundState(), Sender()
+    text = "jump at t=0.000s: h +1 -> -1"
+    ctl.to(ground, 1.0, *messages.statustext(6, text))
+    for station in (ground, late):
+        ctl.to(station, 2.0, *messages.statustext(6, text + messages.REPLAYED))
+    assert [t.text for t in ground.status_texts] == [text]
+    assert [t.text for t in late.status_texts] == [text + messages.REPLAYED]
+    assert late.last_jump_t_s == 0.0 and late.jumps == 1
