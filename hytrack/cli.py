@@ -21,7 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
-from base.errors import HytrackError
+from base.errors import ConfigError, HytrackError
 from hytrack import __version__
 from runtime.scenarios import SCENARIOS
 
@@ -280,6 +280,7 @@ def fly_main(args: argparse.Namespace) -> int:
     config = _load(args)
     impairment = _impairment(args)  # a bad spec fails here, before anything starts
     _signing_key(args)  # so does a bad key file
+    live = _foxglove_address(args.foxglove)  # and a bad or busy --foxglove address
     check_rt_priority(args.rt_priority)
     run_dir: Path = args.run_dir or Path("runs") / f"fly-{config.scenario}-{_stamp()}"
     options = FlyOptions(
@@ -293,6 +294,7 @@ def fly_main(args: argparse.Namespace) -> int:
         origin=_origin(args),
         signing_key_file=args.signing_key,
         keep_process_logs=args.keep_process_logs,
+        foxglove=live,
     )
     result = fly(config, options, main)
     # imported once the flight is over: the summary's modules are no part of the start-up
@@ -314,6 +316,30 @@ def fly_main(args: argparse.Namespace) -> int:
                 print(line)
             print(f"log: {merged} ({_size_text(merged)})")
     return result.code
+
+
+def _foxglove_address(text: str | None) -> tuple[str, int] | None:
+    """``--foxglove [HOST:]PORT`` checked: a well-formed address whose TCP port is free now."""
+    if text is None:
+        return None
+    import socket
+
+    from logs.live import parse_address
+
+    try:
+        host, port = parse_address(text)
+    except ValueError as exc:
+        raise ConfigError("--foxglove", str(exc)) from None
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise ConfigError(
+                "--foxglove", f"cannot listen on {host}:{port}: {exc.strerror}"
+            ) from None
+    return host, port
 
 
 def command_time(result: Any, start: float, end: float) -> dict[str, float | None]:
@@ -629,6 +655,13 @@ def _parser() -> argparse.ArgumentParser:
         " folder (default: run.mcap only)",
     )
     _add_signing_argument(fly)
+    fly.add_argument(
+        "--foxglove",
+        metavar="[HOST:]PORT",
+        help="serve the run live on the Foxglove WebSocket protocol (the topics and schemas of"
+        " run.mcap, as they are written; HOST default 127.0.0.1): open it in Foxglove or"
+        " Lichtblick as a Foxglove WebSocket connection (docs/ground-stations.md)",
+    )
     fly.set_defaults(func=fly_main)
 
     for name, func, helptext in (

@@ -80,6 +80,9 @@ class FlyOptions:
     keep_process_logs: bool = False
     """``--keep-process-logs``: also write ``controller.mcap`` and ``vehicle.mcap`` (each
     process's own log) from the spools, after ``run.mcap``."""
+    foxglove: tuple[str, int] | None = None
+    """``--foxglove``: where the run's log writer also serves what it writes, live
+    (:class:`logs.live.LiveServer`: out of the pair's processes, off the control step)."""
 
 
 @dataclass
@@ -361,6 +364,7 @@ def fly(
         merged,
         metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
         config_toml=config.to_toml(),
+        live=options.foxglove,
     )
     key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
     ground = GroundLink(options.ports, key)

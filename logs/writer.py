@@ -48,7 +48,13 @@ import orjson
 from mcap.writer import CompressionType, Writer
 
 from logs import schemas
-from logs.chunks import ChunkBuilder, channel_record, check_writer, schema_record
+from logs.chunks import (
+    MESSAGE_HEADER_BYTES,
+    ChunkBuilder,
+    channel_record,
+    check_writer,
+    schema_record,
+)
 from logs.runstats import STATS_VALUE_TOPICS, RunStats
 from logs.scan import ScanResult, _Channel, _Scanner
 
@@ -127,6 +133,10 @@ class TelemetryWriter:
         finished, so ``hytrack review`` needs no second read of the log.
     clock : callable
         Wall clock for the flush interval, ``time.monotonic`` by default [s].
+    tee : callable or None
+        ``tee(channel_id, log_time_ns, data)`` for every message as it goes into the file
+        (its channel, log time and encoded bytes): the live view of a run
+        (:class:`logs.live.LiveServer`). None: nothing else sees them.
 
     Examples
     --------
@@ -145,6 +155,7 @@ class TelemetryWriter:
         validate: bool = False,
         clock: Callable[[], float] = time.monotonic,
         stats: bool = True,
+        tee: Callable[[int, int, bytes], None] | None = None,
     ) -> None:
         if not callable(getattr(Writer, "flush", None)):  # pragma: no cover - old mcap
             raise RuntimeError(
@@ -157,6 +168,7 @@ class TelemetryWriter:
         if bad:
             raise TypeError(f"MCAP metadata must map str to str; offending entries: {bad!r}")
         self.path = Path(path)
+        self._tee = tee
         self.flush_interval_s = float(flush_interval_s)
         self._validate = validate
         self._clock = clock
@@ -333,6 +345,9 @@ class TelemetryWriter:
             log_time_ns = _checked_time("add_step", log_time_ns)
         self._chunks.add_many(log_time_ns, messages, self._sequence)
         self.message_count += len(messages)
+        if self._tee is not None:
+            for channel_id, data in messages:
+                self._tee(channel_id, log_time_ns, data)
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)
@@ -361,6 +376,14 @@ class TelemetryWriter:
         if len(channel):
             self._chunks.add_block(data, channel, log_time_ns, offset, unit_ends)
         self.message_count += len(channel)
+        if self._tee is not None:
+            view = memoryview(data)
+            for cid, t, at in zip(
+                channel.tolist(), log_time_ns.tolist(), offset.tolist(), strict=True
+            ):
+                size = int.from_bytes(view[at + 1 : at + 9], "little") - 22  # the record's length
+                start = at + MESSAGE_HEADER_BYTES
+                self._tee(cid, t, view[start : start + size])
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)
@@ -390,6 +413,8 @@ class TelemetryWriter:
         self._sequence[channel_id] = seq
         self._append(channel_id, log_time_ns, data, seq)
         self.message_count += 1
+        if self._tee is not None:
+            self._tee(channel_id, log_time_ns, data)
         now = self._clock()
         if now >= self._next_flush:
             self._flush(now)

@@ -50,6 +50,7 @@ from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
+from logs.live import LiveServer, LiveServerError
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
 from runtime.spool import END, HEADER, read_exact, stay_out_of_the_way
@@ -449,8 +450,11 @@ def write_log(
     follow: Callable[[], bool] | None = None,
     recovered: bool = False,
     chunk_size: int = RUN_CHUNK_BYTES,
+    live: LiveServer | None = None,
 ) -> dict[str, Any]:
     """Write the MCAP log of ``spools`` merged by log time (equal times: the spools' order).
+
+    ``live``: every message written is also published there (``hytrack fly --foxglove``).
 
     ``metadata``, ``config_toml``: those of the log; None takes the first spool's (its open
     record). ``follow``: while it returns True, a spool that has not ended is waited for (the
@@ -471,8 +475,14 @@ def write_log(
         for r in readers:
             r.name = r.open_payload[3] if r.open_payload else r.path.name
         writer = TelemetryWriter(
-            output, metadata=metadata, config_toml=config_toml, chunk_size=chunk_size
+            output,
+            metadata=metadata,
+            config_toml=config_toml,
+            chunk_size=chunk_size,
+            tee=None if live is None else live.tee,
         )
+        if live is not None:
+            live.bind_ids({t: writer.channel_id(t) for t in schemas.TOPICS})
         with writer:
             logs = [RecordLog(writer, r.name) for r in readers]
             _merge(readers, logs, follow)
@@ -577,9 +587,13 @@ class RunLogWriter:
         *,
         metadata: dict[str, str],
         config_toml: str | None,
+        live: tuple[str, int] | None = None,
     ) -> None:
         self.spools = list(spools)
         self.output = output
+        self.live = live
+        """``(host, port)`` of ``--foxglove``: the writer also serves what it writes there
+        (:class:`logs.live.LiveServer`, started in the writer's process)."""
         self.metadata = metadata
         self.config_toml = config_toml
         self.pid: int | None = None
@@ -648,13 +662,27 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
     if not present:
         print("hytrack runlog: no spool to write the run's log from", file=sys.stderr)
         return 1
-    write_log(
-        present,
-        writer.output,
-        metadata=writer.metadata,
-        config_toml=writer.config_toml,
-        follow=follow,
-    )
+    live = None
+    if writer.live is not None:
+        try:
+            live = LiveServer(*writer.live)
+        except LiveServerError as exc:
+            print(f"hytrack: --foxglove: {exc}; the run goes on without it", file=sys.stderr)
+        else:
+            print(f"hytrack: Foxglove live at {live.url} (open connection > Foxglove WebSocket)")
+            sys.stdout.flush()
+    try:
+        write_log(
+            present,
+            writer.output,
+            metadata=writer.metadata,
+            config_toml=writer.config_toml,
+            follow=follow,
+            live=live,
+        )
+    finally:
+        if live is not None:
+            live.close()
     return 0
 
 
