@@ -99,6 +99,18 @@ def load_signing_key(path: Path | None) -> bytes | None:
         raise UsageError(str(exc)) from None
 
 
+def parse_foxglove(text: str | None) -> Address | None:
+    """``--foxglove [HOST:]PORT`` (None without it); a :class:`UsageError` if malformed."""
+    if text is None:
+        return None
+    from logs.live import parse_address
+
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise UsageError(f"--foxglove: {exc}") from None
+
+
 def signing_link_id(listen_port: int) -> int:
     """The MAVLink 2 signing link id of a view listening on ``listen_port``: 2..255 (0 is the
     controller's, 1 ``hytrack fly``'s), so that two views of one controller sign on streams
@@ -170,6 +182,8 @@ class Monitor:
         self.send_errors = 0
         self._next_heartbeat_s = self.started_s
         self._asked_params_s: float | None = None
+        self.live: Any = None
+        """``--foxglove``: a :class:`ground.live.GroundLive` to publish what arrives (None)."""
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -231,9 +245,29 @@ class Monitor:
                 if msg.get_msgId() == ids.HEARTBEAT_ID:
                     how = signing.frame_signing(msg, self.signing_key)
                 self.state.update(msg, now_s, how)
+        if n and self.live is not None:
+            self.live.update(self.state)
         return n
 
+    def serve_foxglove(self, address: Address | None) -> str | None:
+        """Republish what arrives on the Foxglove protocol at ``address`` (``--foxglove``);
+        the server's URL, None without an address. Raises :class:`UsageError` when it cannot
+        be served."""
+        if address is None:
+            return None
+        from ground.live import GroundLive
+        from logs.live import LiveServerError
+
+        try:
+            self.live = GroundLive(*address)
+        except LiveServerError as exc:
+            raise UsageError(f"--foxglove: {exc}") from None
+        return str(self.live.url)
+
     def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
+            self.live = None
         self.sock.close()
 
 
@@ -582,12 +616,20 @@ def run(
     *,
     console: Console | None = None,
     signing_key: bytes | None = None,
+    foxglove: Address | None = None,
 ) -> int:
-    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if the port cannot be bound.
-    ``signing_key``: sign what is sent (:class:`Monitor`)."""
+    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound.
+    ``signing_key``: sign what is sent (:class:`Monitor`); ``foxglove``: republish there."""
     console = console or Console()
     try:
         monitor = Monitor(listen, controller, signing_key)
+        try:
+            url = monitor.serve_foxglove(foxglove)
+        except UsageError:
+            monitor.close()
+            raise
+        if url is not None:
+            print(f"hytrack ground: Foxglove live at {url}", file=sys.stderr, flush=True)
     except UsageError as exc:
         console.print(f"hytrack ground: {exc}", style="bold red", highlight=False)
         return 2
@@ -673,6 +715,13 @@ def build_parser() -> argparse.ArgumentParser:
         " controller was started with, raw or 64 hex digits); a controller with a key refuses"
         " unsigned arm, disarm and parameter writes",
     )
+    parser.add_argument(
+        "--foxglove",
+        default=None,
+        metavar="[HOST:]PORT",
+        help="also republish what this view receives on the Foxglove WebSocket protocol (poses,"
+        " /tf, the tracker's steps, status texts; HOST default 127.0.0.1)",
+    )
     return parser
 
 
@@ -687,9 +736,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             listen = parse_endpoint(args.connect or DEFAULT_CONNECT, scheme="udpin")
         controller = parse_endpoint(args.controller)
         key = load_signing_key(args.signing_key)
+        live = parse_foxglove(args.foxglove)
     except UsageError as exc:
         parser.error(str(exc))
-    return run(listen, controller, signing_key=key)
+    return run(listen, controller, signing_key=key, foxglove=live)
 
 
 if __name__ == "__main__":

@@ -256,6 +256,8 @@ class GroundState:
         self.w_err_peak_rad_s: float | None = None
         """The largest ``|omega - omega0|`` of the flight so far (from ``w_peak``)."""
         self.pos_err_peak_m: float | None = None
+        self.p_ms: int | None = None
+        """``time_boot_ms`` of :attr:`p_ned` (the state's simulated time [ms])."""
         self._p_at: dict[int, Vec3] = {}
         self._pd_at: dict[int, Vec3] = {}
         self._thrust_at: dict[int, float] = {}
@@ -389,6 +391,7 @@ class GroundState:
     def _on_local_position(self, msg: Any, now_s: float) -> None:
         self.p_ned = (float(msg.x), float(msg.y), float(msg.z))
         self.v_ned = (float(msg.vx), float(msg.vy), float(msg.vz))
+        self.p_ms = int(msg.time_boot_ms)
         self._stamp(self._p_at, msg, self.p_ned, now_s)
 
     def _on_position_target(self, msg: Any, now_s: float) -> None:
@@ -548,6 +551,15 @@ class GroundState:
             self.last_command = replace(cmd, result=int(msg.result), acked_s=now_s)
 
     # -- questions --------------------------------------------------------------------------
+    def texts_since(self, last: StatusText | None) -> list[StatusText]:
+        """The kept status texts that arrived after ``last`` (all of them if it is None or
+        no longer kept)."""
+        texts = list(self.status_texts)
+        for i in range(len(texts) - 1, -1, -1):
+            if texts[i] is last:
+                return texts[i + 1 :]
+        return texts
+
     def heartbeat_age_s(self, now_s: float) -> float | None:
         """Seconds since the last HEARTBEAT from the controller (None: never)."""
         return None if self.last_heartbeat_s is None else now_s - self.last_heartbeat_s

@@ -437,11 +437,20 @@ def run(
     web_port: int,
     signing_key: bytes | None = None,
     web_token: str | None = None,
+    foxglove: Address | None = None,
 ) -> int:
     """The web view until Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound.
-    ``signing_key``: sign what is sent (:class:`ground.monitor.Monitor`)."""
+    ``signing_key``: sign what is sent (:class:`ground.monitor.Monitor`); ``foxglove``:
+    republish what arrives there."""
     try:
         monitor = Monitor(listen, controller, signing_key)
+        try:
+            url = monitor.serve_foxglove(foxglove)
+        except UsageError:
+            monitor.close()
+            raise
+        if url is not None:
+            print(f"hytrack ground: Foxglove live at {url}", file=sys.stderr, flush=True)
     except UsageError as exc:
         print(f"hytrack ground: {exc}", file=sys.stderr)
         return 2

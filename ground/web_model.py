@@ -174,16 +174,11 @@ class History:
 
     def _new_jumps(self, state: GroundState) -> list[float]:
         """Times [s] of the jump texts that arrived since the last call."""
-        texts = list(state.status_texts)
-        start = 0
-        for i in range(len(texts) - 1, -1, -1):
-            if texts[i] is self._last_text:
-                start = i + 1
-                break
-        if texts:
-            self._last_text = texts[-1]
+        new = state.texts_since(self._last_text)
+        if new:
+            self._last_text = new[-1]
         out = []
-        for text in texts[start:]:
+        for text in new:
             match = _JUMP_TEXT.search(text.text)
             if match is not None:
                 out.append(float(match.group(1)))

@@ -612,11 +612,12 @@ def ground_main(argv: Sequence[str]) -> int:
         controller = monitor.parse_endpoint(args.controller)
         web.check_arguments(args)
         key = monitor.load_signing_key(args.signing_key)
+        live = monitor.parse_foxglove(args.foxglove)
     except monitor.UsageError as exc:
         parser.error(str(exc))
     if args.web:
-        return web.run(listen, controller, args.web_host, args.web_port, key, args.web_token)
-    return monitor.run(listen, controller, signing_key=key)
+        return web.run(listen, controller, args.web_host, args.web_port, key, args.web_token, live)
+    return monitor.run(listen, controller, signing_key=key, foxglove=live)
 
 
 def _parser() -> argparse.ArgumentParser:

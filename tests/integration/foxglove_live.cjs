@@ -11,7 +11,8 @@
 // max); CDR channels (ros2msg) are read with Foxglove's CDR reader and every field of the
 // schema must come out, a number where the schema says a number. The report has, per topic,
 // the count, the wall times of the first and last message [ms since the client started],
-// the first and last log times [ns], the errors (at most five) and the last message.
+// the first and last log times [ns], the errors (at most five), the first 20 messages and the
+// last one.
 "use strict";
 
 const WebSocket = require("ws");
@@ -154,7 +155,7 @@ client.on("advertise", (channels) => {
 });
 client.on("message", ({ subscriptionId, timestamp, data }) => {
   const topic = topicOf.get(subscriptionId);
-  const t = report.topics[topic] || (report.topics[topic] = { count: 0, errors: [] });
+  const t = report.topics[topic] || (report.topics[topic] = { count: 0, errors: [], first: [] });
   const now = Date.now() - started;
   let decoded;
   try {
@@ -171,6 +172,7 @@ client.on("message", ({ subscriptionId, timestamp, data }) => {
   t.last_log_ns = Number(timestamp);
   for (const e of decoded.errors) if (t.errors.length < 5) t.errors.push(e);
   t.last = decoded.message;
+  if (t.first.length < 20) t.first.push(decoded.message);
 });
 
 setTimeout(() => {

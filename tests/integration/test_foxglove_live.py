@@ -21,6 +21,7 @@ import select
 import shutil
 import socket
 import subprocess
+import time
 from pathlib import Path
 from typing import Any
 
@@ -108,19 +109,21 @@ def live_run(node_modules: Path, tmp_path_factory: pytest.TempPathFactory) -> di
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     try:
-        assert fly.stdout is not None
-        ready, _, _ = select.select([fly.stdout], [], [], 150)  # a first run compiles
-        line = fly.stdout.readline() if ready else ""
+        assert fly.stderr is not None
+        ready, _, _ = select.select([fly.stderr], [], [], 150)  # a first run compiles
+        line = fly.stderr.readline() if ready else ""
         match = re.search(r"Foxglove live at (ws://\S+) ", line)
         assert match, f"no Foxglove address printed: {line!r}"
         assert match.group(1) == f"ws://127.0.0.1:{port}"
         report = listen(node_modules, match.group(1), LISTEN_S)
-        _, err = fly.communicate(timeout=120)
+        _, rest = fly.communicate(timeout=120)
+        err = line + rest
     finally:
         if fly.poll() is None:
             fly.kill()
             fly.wait()
     assert fly.returncode == 0, err
+    assert "Error" not in rest, rest  # the client closed cleanly; nothing else went wrong
     return {"report": report, "log": tmp / "run" / "run.mcap", "stderr": err}
 
 
@@ -186,3 +189,75 @@ def test_what_came_live_is_what_run_mcap_holds(live_run: dict[str, Any]) -> None
             live = seen["last"]
             assert live["position_error_m"] == logged["position_error_m"]
             assert live["v2"] == logged["V2"] and live["q0_wb"] == list(logged["q0_wb"])
+
+
+def test_the_ground_view_republishes_what_it_receives(node_modules: Path, tmp_path: Path) -> None:
+    """``hytrack ground --foxglove``: a real-time flight as a ground station receives it."""
+    port, base, udp = _free_tcp_port(), free_base_port(), free_base_port()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    argv = [
+        "ground", "--port", str(udp), "--controller", f"127.0.0.1:{base + 2}",
+        "--foxglove", f"127.0.0.1:{port}",
+    ]  # fmt: skip
+    ground = subprocess.Popen(
+        hytrack_command(*argv),
+        cwd=tmp_path,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    fly = None
+    try:
+        assert ground.stderr is not None
+        ready, _, _ = select.select([ground.stderr], [], [], 30)
+        line = ground.stderr.readline() if ready else ""
+        assert f"Foxglove live at ws://127.0.0.1:{port}" in line, line
+        client = subprocess.Popen(
+            ["node", str(SCRIPT), f"ws://127.0.0.1:{port}", "9"],
+            stdout=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "NODE_PATH": str(node_modules)},
+        )
+        time.sleep(1.0)  # subscribed before the flight: its first jump's text is seen too
+        fly_argv = [
+            "fly", "--realtime", "--duration", "10", "--quiet", "--base-port", str(base),
+            "--gcs-out-port", str(udp), "--run-dir", str(tmp_path / "run"),
+        ]  # fmt: skip
+        fly = subprocess.Popen(
+            hytrack_command(*fly_argv),
+            cwd=tmp_path,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+        out, _ = client.communicate(timeout=60)
+        report = json.loads(out.splitlines()[0])
+    finally:
+        for proc in (fly, ground):
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+                proc.wait(timeout=30)
+    assert report["problems"] == []
+    names = {c["topic"]: c["schemaName"] for c in report["channels"]}
+    assert names == {
+        "/vehicle/pose": "foxglove.PoseInFrame",
+        "/tf": "foxglove.FrameTransform",
+        "/reference/pose": "foxglove.PoseInFrame",
+        "/log": "foxglove.Log",
+        "/ground/tracker": "hytrack.GroundTracker",
+    }
+    topics = report["topics"]
+    for topic, seen in topics.items():
+        assert seen["errors"] == [], (topic, seen["errors"])
+    pose = topics["/vehicle/pose"]
+    wall_s = (pose["last_ms"] - pose["first_ms"]) / 1000
+    assert wall_s > 3.0 and (pose["count"] - 1) / wall_s >= 20.0, pose
+    step = topics["/ground/tracker"]
+    assert step["count"] >= 30  # ten a second
+    last = step["last"]
+    gap = sum((a - b) ** 2 for a, b in zip(last["p_w_m"], last["pd_w_m"], strict=True)) ** 0.5
+    assert gap == pytest.approx(last["position_error_m"], abs=1e-3)  # one step's figures
+    assert step["last_log_ns"] == round(last["t_s"] * 1e9)
+    assert any("jump at t=0.000s" in m["message"] for m in topics["/log"]["first"])
