@@ -260,4 +260,36 @@ def test_the_ground_view_republishes_what_it_receives(node_modules: Path, tmp_pa
     gap = sum((a - b) ** 2 for a, b in zip(last["p_w_m"], last["pd_w_m"], strict=True)) ** 0.5
     assert gap == pytest.approx(last["position_error_m"], abs=1e-3)  # one step's figures
     assert step["last_log_ns"] == round(last["t_s"] * 1e9)
+    for field in ("position_error_peak_m", "omega_error_peak_rad_s", "h", "V2"):  # the layout's
+        assert isinstance(last[field], int | float), field
     assert any("jump at t=0.000s" in m["message"] for m in topics["/log"]["first"])
+
+
+def test_the_layout_of_docs_foxglove_shows_the_live_run(live_run: dict[str, Any]) -> None:
+    """The one layout (``docs/foxglove/hytrack.json``, for files and live): every plot path of
+    a topic the fly serves ends on a number of what the client decoded, the 3D panel's
+    topics have Foxglove's schemas, the Log panel's topic is ``foxglove.Log``."""
+    layout = json.loads((ROOT / "docs" / "foxglove" / "hytrack.json").read_text())
+    report = live_run["report"]
+    schema_of = {c["topic"]: c["schemaName"] for c in report["channels"]}
+    plotted = 0
+    for panel_id, config in layout["configById"].items():
+        kind = panel_id.split("!", 1)[0]
+        if kind == "Plot":
+            for path in config["paths"]:
+                topic = max((t for t in schema_of if path["value"].startswith(t + ".")), key=len,
+                            default=None)  # fmt: skip
+                if topic is None:
+                    assert path["value"].startswith("/ground/"), path["value"]
+                    continue
+                value: Any = report["topics"][topic]["last"]
+                for part in re.findall(r"[^.\[\]]+|\[\d+\]", path["value"][len(topic) + 1 :]):
+                    value = value[int(part[1:-1])] if part.startswith("[") else value[part]
+                assert isinstance(value, int | float), path["value"]
+                plotted += 1
+        elif kind == "3D":
+            for topic in config["topics"]:
+                assert schema_of[topic] in ("foxglove.PoseInFrame", "foxglove.FrameTransform")
+        elif kind == "RosOut":
+            assert schema_of[config["topicToRender"]] == "foxglove.Log"
+    assert plotted >= 8

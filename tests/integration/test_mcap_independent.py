@@ -35,6 +35,7 @@ import pytest
 from clients import pip_install
 from conftest import free_base_port, spawn_hytrack
 
+from ground.live import GROUND_TRACKER, GROUND_TRACKER_SCHEMA
 from logs import schemas
 from logs.reader import read_log
 
@@ -247,7 +248,8 @@ def test_the_foxglove_layout_addresses_what_the_log_holds(
     node_modules: Path, logs_dir: Path
 ) -> None:
     """Every panel of docs/foxglove/hytrack.json shows a topic and field that a fly log has,
-    as Foxglove's reader decodes it: plot paths end on numeric leaves."""
+    as Foxglove's reader decodes it: plot paths end on numeric leaves (the paths of
+    ``hytrack ground --foxglove``'s ``/ground/tracker``, on numbers of its schema)."""
     layout = json.loads(LAYOUT.read_text())
     panels = layout["configById"]
     assert sorted(_panel_ids(layout["layout"])) == sorted(panels)
@@ -258,6 +260,11 @@ def test_the_foxglove_layout_addresses_what_the_log_holds(
         kind = panel_id.split("!", 1)[0]
         if kind == "Plot":
             for path in config["paths"]:
+                if path["value"].startswith(GROUND_TRACKER + "."):  # hytrack ground --foxglove
+                    field = path["value"].removeprefix(GROUND_TRACKER + ".")
+                    kinds = GROUND_TRACKER_SCHEMA["properties"][field]["type"]
+                    assert {"number", "integer"} & set(kinds), path["value"]
+                    continue
                 topic, field = _split_path(path["value"], list(report["topics"]))
                 assert field in report["topics"][topic]["numeric"], path["value"]
                 plotted.append(path["value"])
