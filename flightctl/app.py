@@ -252,6 +252,7 @@ class Controller:
         """Wall time (monotonic) the real-time failsafe began; None when not in failsafe."""
         self.assumption2_fault = False
         self._vehicle_said_goodbye = False
+        self._vehicle_diverged = False
         self._newest_t_us: int | None = None
         self._states_new = 0
         self._last_record: tuple[float, ...] | None = None
@@ -617,7 +618,10 @@ class Controller:
                 self.vehicle_watch = replace(self._caught_up_watch(), finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
                 t_s = (self._state_t_us or 0) / 1e6
-                self._statustext(f"flight finished at t={t_s:.3f}s")
+                if self._vehicle_diverged:
+                    self._statustext(f"flight ended at t={t_s:.3f}s: simulation diverged", 2)
+                else:
+                    self._statustext(f"flight finished at t={t_s:.3f}s")
                 self._end_flight_cpu()
 
     def _take_state(
@@ -641,6 +645,8 @@ class Controller:
         """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
         if msg.system_status == ids.MAV_STATE_POWEROFF:
             self._vehicle_said_goodbye = True
+        elif msg.system_status == ids.MAV_STATE_FLIGHT_TERMINATION:
+            self._vehicle_diverged = True  # the goodbye that follows says why
 
     def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
         if self.last_t_us is not None and t_us == self.last_t_us and self.last_packet is not None:

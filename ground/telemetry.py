@@ -199,6 +199,8 @@ class CommandResult:
     param: tuple[str, float] | None = None
     answer: str | None = None
     """What the answer said, when more than the result's name (a refused value: what stays)."""
+    link: str = "UP"
+    """The link (:class:`LinkState`) when it was sent: no controller, no answer."""
 
     def describe(self, now_s: float, unanswered_because: str | None = None) -> str:
         """``"arm: ACCEPTED"``, ``"arm: waiting"`` or ``"arm: no answer"`` (with
@@ -208,6 +210,8 @@ class CommandResult:
         if now_s - self.sent_s > COMMAND_TIMEOUT_S:
             if unanswered_because:
                 return f"{self.label}: refused, {unanswered_because}"
+            if self.link != LinkState.UP:
+                return f"{self.label}: no answer (sent with the link {self.link})"
             return f"{self.label}: no answer"
         return f"{self.label}: waiting"
 
@@ -325,12 +329,14 @@ class GroundState:
 
     def command_sent(self, command: int, label: str, now_s: float) -> None:
         """Note a COMMAND_LONG sent to the controller; its COMMAND_ACK fills the result."""
-        self.last_command = CommandResult(command, label, now_s)
+        self.last_command = CommandResult(command, label, now_s, link=self.link(now_s))
 
     def param_sent(self, name: str, value: float, now_s: float) -> None:
         """Note a PARAM_SET sent to the controller; its PARAM_VALUE echo fills the result."""
         label = f"{name} = {value:g}"
-        self.last_command = CommandResult(ids.PARAM_SET_ID, label, now_s, param=(name, value))
+        self.last_command = CommandResult(
+            ids.PARAM_SET_ID, label, now_s, param=(name, value), link=self.link(now_s)
+        )
 
     @property
     def signing_problem(self) -> str | None:
@@ -351,7 +357,11 @@ class GroundState:
     def command_text(self, now_s: float) -> str | None:
         """The last command and its answer, or why it has none (None: no command sent)."""
         cmd = self.last_command
-        return None if cmd is None else cmd.describe(now_s, self.signing_problem)
+        if cmd is None:
+            return None
+        if cmd.link != LinkState.UP:
+            return cmd.describe(now_s, unanswered_because=None)
+        return cmd.describe(now_s, self.signing_problem)
 
     def signing_text(self) -> str:
         """The signing of the link in a few words (what the views show)."""

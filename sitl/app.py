@@ -338,8 +338,12 @@ class Vehicle:
 
     def _goodbye(self) -> None:
         """The flight is over (or stopped): say so, so the silence is not taken for a loss
-        (three copies: a lossy link may drop one)."""
+        (three copies: a lossy link may drop one); a diverged simulation says so first
+        (FLIGHT_TERMINATION)."""
         goodbye = self.codec.pack(messages.vehicle_heartbeat(ids.MAV_STATE_POWEROFF))
+        if self.report.diverged:  # first why: the controller tells its ground stations
+            why = messages.vehicle_heartbeat(ids.MAV_STATE_FLIGHT_TERMINATION)
+            self.endpoint.send(self.codec.pack(why), self.controller)
         for _ in range(3):
             self.endpoint.send(goodbye, self.controller)
 

@@ -206,7 +206,7 @@ def test_command_ack_result() -> None:
     ground.command_sent(ids.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 1.0)
     assert ground.last_command is not None
     assert ground.last_command.describe(1.1) == "arm: waiting"
-    assert ground.last_command.describe(5.0) == "arm: no answer"
+    assert ground.command_text(5.0) == "arm: no answer (sent with the link WAITING)"
     ctl.to(ground, 1.2, messages.command_ack(ids.MAV_CMD_COMPONENT_ARM_DISARM, 1))
     assert ground.last_command.result == 1
     assert ground.last_command.describe(5.0) == "arm: TEMPORARILY_REJECTED"
@@ -347,3 +347,14 @@ def test_a_replayed_jump_text_is_dropped_where_the_original_arrived() -> None:
     assert [t.text for t in ground.status_texts] == [text]
     assert [t.text for t in late.status_texts] == [text + messages.REPLAYED]
     assert late.last_jump_t_s == 0.0 and late.jumps == 1
+
+
+def test_a_command_sent_without_a_controller_is_not_called_refused() -> None:
+    from link import signing
+
+    ground, ctl = GroundState(), Sender()
+    (frame,) = ctl.frames(messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0))
+    ground.update(frame, 1.0, signing.SIGNED)  # it signed, and this station has no key
+    ctl.to(ground, 2.0, messages.heartbeat(False, ids.MAV_STATE_POWEROFF, 0))
+    ground.command_sent(ids.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 3.0)
+    assert ground.command_text(9.0) == "arm: no answer (sent with the link ENDED)"
