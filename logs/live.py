@@ -96,6 +96,8 @@ class LiveServer:
         self.host = host
         self.port = int(self._server.port)
         self._by_id: dict[int, Any] = {}
+        self.dropped = 0
+        """Messages :meth:`publish` could not encode."""
 
     def add_channel(self, spec: schemas.TopicSpec) -> Any:
         """A channel of the topic ``spec`` describes, with its schema as the log holds it."""
@@ -123,10 +125,19 @@ class LiveServer:
         if channel is not None:
             channel.log(bytes(data), log_time=log_time_ns)
 
-    def publish(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> None:
-        """Publish a JSON message on ``topic`` (a channel of JSON encoding)."""
-        data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
+    def publish(self, topic: str, log_time_ns: int, message: Mapping[str, Any]) -> bool:
+        """Publish a JSON message on ``topic`` (a channel of JSON encoding); a message JSON
+        cannot carry (a NaN or an infinity: what a sender of garbage may cause) or a time
+        out of range is dropped and counted (:attr:`dropped`), and False returned."""
+        try:
+            data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
+            if not 0 <= log_time_ns < 1 << 64:
+                raise ValueError(f"log time {log_time_ns} ns out of range")
+        except (ValueError, TypeError):
+            self.dropped += 1
+            return False
         self.channels[topic].log(data, log_time=log_time_ns)
+        return True
 
     @property
     def url(self) -> str:
