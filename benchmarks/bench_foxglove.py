@@ -3,9 +3,11 @@
 ``hytrack fly`` (the paper scenario, lockstep) is flown alternately without and with
 ``--foxglove 127.0.0.1:0``; with ``--client NODE_MODULES`` a Foxglove WebSocket client
 (``tests/integration/foxglove_live.cjs`` under node, subscribed to every channel) is
-connected for the flights with the server. The pace is the pair's own (the vehicle's report:
-simulated seconds per wall second from the first armed command, start-up excluded), the
-median of the repeats; the ratio with / without is what counts (target >= 0.90).
+connected for the flights with the server (``--client-nice 19``: at the lowest priority, so
+that what is measured is the server's cost, not the client's decoding competing for the same
+CPUs). The pace is the pair's own (the vehicle's report: simulated seconds per wall second
+from the first armed command, start-up excluded), the median of the repeats; the ratio with /
+without is what counts (target >= 0.90).
 
     .venv/bin/python benchmarks/bench_foxglove.py             # 60 s flights, 3 repeats each
     .venv/bin/python benchmarks/bench_foxglove.py --client DIR/node_modules   # a client too
@@ -26,6 +28,8 @@ from hytrack.fly import process_reports
 
 ROOT = Path(__file__).resolve().parents[1]
 CLIENT = ROOT / "tests" / "integration" / "foxglove_live.cjs"
+NICE: list[str] = []
+"""Prefix of the client's command (--client-nice)."""
 CONTROL_DT_S = 0.004
 """The paper scenario's control period (250 Hz) [s]."""
 
@@ -46,7 +50,7 @@ def fly(run_dir: Path, duration: float, live: bool, client: Path | None) -> floa
             raise SystemExit(f"no Foxglove address: {line!r}")
         if client is not None:
             listener = subprocess.Popen(
-                ["node", str(CLIENT), url.group(1), str(duration)],
+                [*NICE, "node", str(CLIENT), url.group(1), str(duration)],
                 stdout=subprocess.DEVNULL,
                 env={**os.environ, "NODE_PATH": str(client)},
             )
@@ -65,7 +69,12 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--client", type=Path, help="node_modules with @foxglove/ws-protocol")
+    parser.add_argument(
+        "--client-nice", type=int, default=0, help="run the client at this nice value"
+    )
     args = parser.parse_args()
+    if args.client_nice:
+        NICE[:] = ["nice", "-n", str(args.client_nice)]
     pace: dict[bool, list[float]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeats):
