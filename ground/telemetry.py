@@ -13,11 +13,19 @@ What is kept, and from which message (all from the controller, sysid 1 / compid 
 field                      source
 =========================  ======================================================================
 link, heartbeat age        HEARTBEAT from 1:1; the link is *lost* after :data:`LINK_TIMEOUT_S`
-                           without one (:meth:`GroundState.link`), and *up* again at the next
+                           without one (:meth:`GroundState.link`), and *up* again at the next;
+                           *ended* after a POWEROFF heartbeat (the controller's goodbye)
 armed, mode                HEARTBEAT ``base_mode`` (``SAFETY_ARMED`` bit), ``custom_mode``
 system_status              HEARTBEAT ``system_status`` (``MAV_STATE``: BOOT, STANDBY, ...)
 sensors healthy            SYS_STATUS: every present sensor healthy
-sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]
+sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]: the last state's time
+one tracker step           :class:`Instant` (``instant``, ``instants``): LOCAL_POSITION_NED,
+                           POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET and the named values
+                           that share one ``time_boot_ms`` (the step's simulated time): ``p``,
+                           ``pd``, ``|p - pd|``, ``|omega - omega0|``, their window peaks
+                           (``pos_peak``, ``w_peak``), ``h``, ``V2``, thrust, all of that step;
+                           stale when no newer step came for :data:`TRACKER_STALE_S`
+peaks of the flight        the largest ``w_peak`` / ``pos_peak`` since the flight began
 position                   LOCAL_POSITION_NED [m] (``p_ned``), and the paper's world ENU
                            (``p_enu``, through :func:`base.frames.ned_to_enu`)
 reference                  POSITION_TARGET_LOCAL_NED (``pd_ned``, ``pd_enu``)
@@ -44,8 +52,13 @@ rates                      every message type, every source: messages in the las
 loss                       MAVLink sequence numbers per (sysid, compid): a gap of ``n`` frames
                            (modulo 256) counts ``n`` lost
 status texts               the last :data:`STATUSTEXT_KEPT` STATUSTEXTs with severity
-                           (chunked texts reassembled)
-command acks               COMMAND_ACK for commands sent (:meth:`GroundState.command_sent`)
+                           (chunked texts reassembled; a replayed copy of one held is dropped)
+command acks               COMMAND_ACK for commands sent (:meth:`GroundState.command_sent`),
+                           PARAM_VALUE for parameter writes (:meth:`GroundState.param_sent`)
+parameters                 PARAM_VALUE by name (``params``)
+signing                    how the controller's HEARTBEAT is signed as this station sees it
+                           (``controller_signing``, set by the shell); why an unanswered
+                           command was refused (:attr:`GroundState.signing_problem`)
 =========================  ======================================================================
 
 Notes
