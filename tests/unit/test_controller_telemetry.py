@@ -100,3 +100,14 @@ def test_a_step_telemetry_turn_sends_the_steps_position_and_late_stations_get_th
         assert stamps == {4}
     finally:
         station.close()
+
+
+def test_arming_is_told_at_once_not_at_the_next_1_hz_heartbeat(controller) -> None:
+    controller._last_state_s = time.monotonic()  # a vehicle state just came
+    now = 100.0
+    controller.server.due(now)  # every periodic message has just gone out
+    assert ids.HEARTBEAT_ID not in controller.server.due(now + 0.01)
+    assert controller._on_arm(True) == (True, "")
+    assert ids.HEARTBEAT_ID in controller.server.due(now + 0.02)
+    heartbeat = controller._telemetry(ids.HEARTBEAT_ID, time.monotonic())
+    assert heartbeat.base_mode & ids.MAV_MODE_FLAG_SAFETY_ARMED
