@@ -58,6 +58,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from base.frames import enu_to_ned
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
 from flightctl.tracker import flat
@@ -122,13 +123,6 @@ JUMP_TEXTS_KEPT = 32
 """The last jump STATUSTEXTs, sent again to each ground station when it is first heard: a
 station started after a jump learns when it happened."""
 _OMEGA_ERROR_AT = flat.POSITION_ERROR_AT + 1
-_STEP_TELEMETRY = (
-    ids.POSITION_TARGET_LOCAL_NED_ID,
-    ids.ATTITUDE_TARGET_ID,
-    ids.NAMED_VALUE_FLOAT_ID,
-)
-"""Telemetry of the last tracker step: sent with a LOCAL_POSITION_NED of the same turn, so a
-ground station has the position of that step's time (``time_boot_ms``) beside it."""
 
 
 @dataclass(frozen=True)
@@ -699,10 +693,7 @@ class Controller:
                 for reply in self.server.handle(msg, now_s=now - self.boot):
                     self.gcs.send(self.gcs_codec.pack(reply), sender)
         self._report_rejections(now)
-        due = self.server.due(now - self.boot)
-        if ids.LOCAL_POSITION_NED_ID not in due and any(i in due for i in _STEP_TELEMETRY):
-            due.insert(0, ids.LOCAL_POSITION_NED_ID)
-        for msg_id in due:
+        for msg_id in self.server.due(now - self.boot):
             msg = self._telemetry(msg_id, now)
             if msg is not None:
                 for m in msg if isinstance(msg, list) else [msg]:
@@ -750,13 +741,14 @@ class Controller:
     def _telemetry(self, msg_id: int, now: float) -> Any:
         """One telemetry message (or a list), None when there is nothing to say yet.
 
-        ``time_boot_ms`` of what describes a state (attitude, positions) is that state's
-        simulated time, and of what describes a tracker step (the reference, ``q0`` and
-        thrust, the named values) that step's: a ground station pairs them by it (the step's
-        position is sent in the same turn). The named value ``t`` is the last state's time,
-        which goes on while the tracker is idle (disarmed); ``pos_peak`` and ``w_peak``
-        are the largest values over the steps since the previous batch.
+        With the named values goes the last tracker step in one message
+        (:func:`link.messages.step_array`: its simulated time, position, reference, errors and
+        their peaks since the previous one, ``h``, ``V2``, thrust), so a ground station shows
+        the figures of one instant together. The named value ``t`` is the last state's time,
+        which goes on while the tracker is idle (disarmed); ``pos_peak`` and ``w_peak`` are
+        the largest values over the steps since the previous batch.
         """
+        ms = int((now - self.boot) * 1000)
         if msg_id == ids.HEARTBEAT_ID:
             return messages.heartbeat(self.armed, self.system_status(), 0)
         if msg_id == ids.SYS_STATUS_ID:
@@ -771,7 +763,6 @@ class Controller:
         state, diag, ref = self.last_state, self.last_diag, self.last_ref
         if state is None:
             return None
-        ms = (self._state_t_us or 0) // 1000
         if msg_id == ids.GLOBAL_POSITION_INT_ID:
             return messages.global_position_int(
                 ms, state, origin.lat_deg, origin.lon_deg, origin.alt_m
@@ -784,7 +775,6 @@ class Controller:
             return messages.local_position_ned(ms, state)
         if diag is None or ref is None:
             return None
-        ms = (self._record_t_us or 0) // 1000
         if msg_id == ids.POSITION_TARGET_LOCAL_NED_ID:
             return messages.position_target_local_ned(ms, ref)
         if msg_id == ids.ATTITUDE_TARGET_ID:
@@ -794,15 +784,18 @@ class Controller:
         if msg_id == ids.NAMED_VALUE_FLOAT_ID:
             pos_peak, w_peak = self._peaks
             self._peaks = [diag.position_error_m, diag.omega_error_rad_s]
+            pos_peak = max(pos_peak, diag.position_error_m)
+            w_peak = max(w_peak, diag.omega_error_rad_s)
             return [
+                self._step_array(diag, ref, pos_peak, w_peak),
                 messages.named_value_float(ms, "t", (self._state_t_us or 0) / 1e6),
                 messages.named_value_float(ms, "h", float(diag.h)),
                 messages.named_value_float(ms, "V2", diag.V2),
                 messages.named_value_float(ms, "jumps", float(self.report.jumps)),
                 messages.named_value_float(ms, "pos_err", diag.position_error_m),
                 messages.named_value_float(ms, "w_err", diag.omega_error_rad_s),
-                messages.named_value_float(ms, "pos_peak", max(pos_peak, diag.position_error_m)),
-                messages.named_value_float(ms, "w_peak", max(w_peak, diag.omega_error_rad_s)),
+                messages.named_value_float(ms, "pos_peak", pos_peak),
+                messages.named_value_float(ms, "w_peak", w_peak),
                 messages.named_value_float(ms, "latency", diag.latency_s),
                 messages.named_value_float(ms, "horizon", diag.horizon_s),
                 *(
@@ -851,6 +844,22 @@ class Controller:
             self.link.close()
             self.gcs.close()
         return self.report
+
+    def _step_array(
+        self, diag: Diagnostics, ref: ReferenceSample, pos_peak: float, w_peak: float
+    ) -> Any:
+        """DEBUG_FLOAT_ARRAY ``ht_step``: the last tracker step as one message."""
+        objects = self._last_objects()
+        assert objects is not None
+        p_ned, pd_ned = enu_to_ned(objects[0].p_w), enu_to_ned(ref.p_w)  # the step's own state
+        values = {
+            "p_n_m": p_ned[0], "p_e_m": p_ned[1], "p_d_m": p_ned[2],
+            "pd_n_m": pd_ned[0], "pd_e_m": pd_ned[1], "pd_d_m": pd_ned[2],
+            "pos_err_m": diag.position_error_m, "w_err_rad_s": diag.omega_error_rad_s,
+            "pos_peak_m": pos_peak, "w_peak_rad_s": w_peak,
+            "h": float(diag.h), "V2": diag.V2, "thrust": diag.T0_n / self.scale.thrust_scale_n,
+        }  # fmt: skip
+        return messages.step_array(self._record_t_us or 0, values)
 
     def _goodbye(self) -> None:
         """The last HEARTBEAT, POWEROFF and disarmed: ground stations show the flight ended,

@@ -14,10 +14,11 @@ topic               schema                     from
 ``/log``            ``foxglove.Log``           STATUSTEXT
 ==================  =========================  ==========================================
 
-Log times are the controller's simulated time (``time_boot_ms``): the same axis as a
-``run.mcap`` of the flight, so the layout of ``docs/foxglove/`` shows both. Pure logic over
-:class:`logs.live.LiveServer`: :meth:`GroundLive.update` publishes what is new in a
-:class:`ground.telemetry.GroundState`.
+Log times are the wall clock when the station received the message [ns since the Unix
+epoch]: MAVLink's ``time_boot_ms`` is the controller's own clock, and only the tracker step
+carries the simulated time, which ``/ground/tracker`` has as ``t_s`` (and the poses' stamps
+inside the messages are their log times). :meth:`GroundLive.update` publishes what is new in
+a :class:`ground.telemetry.GroundState`; the shell passes the clock in.
 """
 
 from __future__ import annotations
@@ -102,30 +103,28 @@ class GroundLive:
     def url(self) -> str:
         return self.server.url
 
-    def update(self, state: GroundState) -> None:
-        """Publish what arrived since the last call."""
-        self._pose(state)
+    def update(self, state: GroundState, wall_ns: int) -> None:
+        """Publish what arrived since the last call, received at ``wall_ns``."""
+        self._pose(state, wall_ns)
         for step in state.instants:
             if self._step_t_s is None or step.t_s > self._step_t_s:
-                self._step(step, state)
+                self._step(step, state, wall_ns)
         if state.instants:
             self._step_t_s = max(self._step_t_s or 0.0, state.instants[-1].t_s)
-        self._texts(state)
+        self._texts(state, wall_ns)
 
-    def _pose(self, state: GroundState) -> None:
+    def _pose(self, state: GroundState, t_ns: int) -> None:
         ms, p, q = state.p_ms, state.p_ned, state.q_enu_flu
         if ms is None or p is None or q is None or ms == self._p_ms:
             return
         self._p_ms = ms
-        t_ns = ms * 1_000_000
         p_enu = state.p_enu
         assert p_enu is not None
         publish = self.server.publish
         publish(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, p_enu, q))
         publish(schemas.TRANSFORM, t_ns, schemas.frame_transform(t_ns, p_enu, q))
 
-    def _step(self, step: Instant, state: GroundState) -> None:
-        t_ns = round(step.t_s * 1e9)
+    def _step(self, step: Instant, state: GroundState, t_ns: int) -> None:
         if state.q0_ned_frd is not None:
             q0 = attitude_ned_frd_to_enu_flu(state.q0_ned_frd)
             pose = schemas.pose_in_frame(t_ns, step.pd_enu, q0)
@@ -147,16 +146,15 @@ class GroundLive:
             },
         )
 
-    def _texts(self, state: GroundState) -> None:
+    def _texts(self, state: GroundState, t_ns: int) -> None:
         new = state.texts_since(self._last_text)
         if new:
             self._last_text = new[-1]
-        t_ns = round((state.t_s or 0.0) * 1e9)
         for text in new:
             entry = schemas.log_entry(
-                max(0, t_ns), _LEVELS.get(text.severity, 0), text.text, name="controller"
+                t_ns, _LEVELS.get(text.severity, 0), text.text, name="controller"
             )
-            self.server.publish(schemas.LOG, max(0, t_ns), entry)
+            self.server.publish(schemas.LOG, t_ns, entry)
 
     def close(self) -> None:
         self.server.close()

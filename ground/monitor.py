@@ -246,7 +246,7 @@ class Monitor:
                     how = signing.frame_signing(msg, self.signing_key)
                 self.state.update(msg, now_s, how)
         if n and self.live is not None:
-            self.live.update(self.state)
+            self.live.update(self.state, time.time_ns())
         return n
 
     def serve_foxglove(self, address: Address | None) -> str | None:

@@ -19,12 +19,11 @@ armed, mode                HEARTBEAT ``base_mode`` (``SAFETY_ARMED`` bit), ``cus
 system_status              HEARTBEAT ``system_status`` (``MAV_STATE``: BOOT, STANDBY, ...)
 sensors healthy            SYS_STATUS: every present sensor healthy
 sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]: the last state's time
-one tracker step           :class:`Instant` (``instant``, ``instants``): LOCAL_POSITION_NED,
-                           POSITION_TARGET_LOCAL_NED, ATTITUDE_TARGET and the named values
-                           that share one ``time_boot_ms`` (the step's simulated time): ``p``,
-                           ``pd``, ``|p - pd|``, ``|omega - omega0|``, their window peaks
-                           (``pos_peak``, ``w_peak``), ``h``, ``V2``, thrust, all of that step;
-                           stale when no newer step came for :data:`TRACKER_STALE_S`
+one tracker step           :class:`Instant` (``instant``, ``instants``): DEBUG_FLOAT_ARRAY
+                           ``ht_step`` (:func:`link.messages.step_array`), one message: the
+                           step's time, ``p``, ``pd``, ``|p - pd|``, ``|omega - omega0|``,
+                           their window peaks, ``h``, ``V2``, thrust; stale when no newer
+                           step came for :data:`TRACKER_STALE_S`
 peaks of the flight        the largest ``w_peak`` / ``pos_peak`` since the flight began
 position                   LOCAL_POSITION_NED [m] (``p_ned``), and the paper's world ENU
                            (``p_enu``, through :func:`base.frames.ned_to_enu`)
@@ -84,7 +83,7 @@ from base import quat
 from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
 from base.quat import Quat
 from base.vec3 import Vec3
-from link import ids, signing
+from link import ids, messages, signing
 from link.messages import MIXER_SATURATION_NAMES, REPLAYED
 
 __all__ = [
@@ -114,8 +113,8 @@ COMMAND_TIMEOUT_S = 1.5
 TRACKER_STALE_S = 0.5
 """Without a newer tracker step for this long [s of wall time] (the controller sends one ten
 times a second while it runs) the tracker's figures are stale: disarmed, or a lost link."""
-_KEPT_STAMPS = 64
-"""Messages kept per kind by time stamp while their instant waits to be complete."""
+_KEPT_STEPS = 64
+"""Tracker steps kept (:attr:`GroundState.instants`)."""
 
 _JUMP_TEXT = re.compile(r"jump at t=([-+0-9.eE]+)\s*s")
 RESTART_S = 0.5
@@ -160,10 +159,11 @@ class LinkState:
 @dataclass(frozen=True)
 class Instant:
     """What the controller said of one tracker step, all of the same simulated time: its
-    position, its reference and the errors it computed (``time_boot_ms`` pairs them)."""
+    position, its reference and the errors it computed (one DEBUG_FLOAT_ARRAY ``ht_step``,
+    :func:`link.messages.step_array`)."""
 
     t_s: float
-    """Simulated time of the step [s] (``time_boot_ms`` / 1000)."""
+    """Simulated time of the step [s] (the array's ``time_usec``)."""
     p_ned: Vec3
     pd_ned: Vec3
     pos_err_m: float
@@ -176,7 +176,7 @@ class Instant:
     h: int | None
     V2: float | None
     thrust: float | None
-    """Thrust over full scale (ATTITUDE_TARGET of the step), None if it was not sent with it."""
+    """Thrust over full scale at the step."""
 
     @property
     def p_enu(self) -> Vec3:
@@ -268,17 +268,13 @@ class GroundState:
         """The latest tracker step whose position, reference and errors all arrived."""
         self.instant_received_s: float | None = None
         """When :attr:`instant` last moved to a newer step."""
-        self.instants: deque[Instant] = deque(maxlen=_KEPT_STAMPS)
+        self.instants: deque[Instant] = deque(maxlen=_KEPT_STEPS)
         """The latest instants, oldest first (a sampler slower than the batches takes each)."""
         self.w_err_peak_rad_s: float | None = None
         """The largest ``|omega - omega0|`` of the flight so far (from ``w_peak``)."""
         self.pos_err_peak_m: float | None = None
         self.p_ms: int | None = None
-        """``time_boot_ms`` of :attr:`p_ned` (the state's simulated time [ms])."""
-        self._p_at: dict[int, Vec3] = {}
-        self._pd_at: dict[int, Vec3] = {}
-        self._thrust_at: dict[int, float] = {}
-        self._named_at: dict[int, dict[str, float]] = {}
+        """``time_boot_ms`` of :attr:`p_ned` (the controller's clock [ms]): a new position."""
         # link
         self.last_heartbeat_s: float | None = None
         self.link_losses = 0
@@ -415,68 +411,48 @@ class GroundState:
         self.p_ned = (float(msg.x), float(msg.y), float(msg.z))
         self.v_ned = (float(msg.vx), float(msg.vy), float(msg.vz))
         self.p_ms = int(msg.time_boot_ms)
-        self._stamp(self._p_at, msg, self.p_ned, now_s)
 
     def _on_position_target(self, msg: Any, now_s: float) -> None:
         self.pd_ned = (float(msg.x), float(msg.y), float(msg.z))
-        self._stamp(self._pd_at, msg, self.pd_ned, now_s)
 
-    def _stamp(self, kept: dict[int, Any], msg: Any, value: Any, now_s: float) -> None:
-        """Keep ``value`` by its message's ``time_boot_ms`` and see whether that completes a
-        newer :class:`Instant`."""
-        ms = int(msg.time_boot_ms)
-        if self.instant is not None and ms < round(self.instant.t_s * 1000) - 1000 * RESTART_S:
+    def _on_debug_float_array(self, msg: Any, now_s: float) -> None:
+        found = messages.step_values(msg)
+        if found is None:
+            return
+        t_us, v = found
+        t_s = t_us / 1e6
+        last = self.instant
+        if last is not None and t_s < last.t_s - RESTART_S:
             self._forget_flight()  # time went back: a new flight on the same ports
-        kept[ms] = value
-        while len(kept) > _KEPT_STAMPS:
-            del kept[next(iter(kept))]
-        self._complete(ms, now_s)
+        elif last is not None and t_s <= last.t_s:
+            return  # the same step again (the controller idle), or an old one
+        h = v["h"]
+        self.instant = Instant(
+            t_s=t_s,
+            p_ned=(v["p_n_m"], v["p_e_m"], v["p_d_m"]),
+            pd_ned=(v["pd_n_m"], v["pd_e_m"], v["pd_d_m"]),
+            pos_err_m=v["pos_err_m"],
+            w_err_rad_s=v["w_err_rad_s"],
+            pos_err_max_m=v["pos_peak_m"],
+            w_err_max_rad_s=v["w_peak_rad_s"],
+            h=round(h) if math.isfinite(h) else None,
+            V2=v["V2"],
+            thrust=v["thrust"],
+        )
+        self.instants.append(self.instant)
+        self.instant_received_s = now_s
+        for value, attr in (
+            (v["w_peak_rad_s"], "w_err_peak_rad_s"),
+            (v["pos_peak_m"], "pos_err_peak_m"),
+        ):
+            if math.isfinite(value):
+                old = getattr(self, attr)
+                setattr(self, attr, value if old is None else max(old, value))
 
     def _forget_flight(self) -> None:
         self.instant = None
         self.instants.clear()
         self.w_err_peak_rad_s = self.pos_err_peak_m = None
-        for kept in (self._p_at, self._pd_at, self._thrust_at, self._named_at):
-            kept.clear()
-
-    def _complete(self, ms: int, now_s: float) -> None:
-        named = self._named_at.get(ms)
-        if named is None or "pos_err" not in named or ms not in self._p_at:
-            return
-        if ms not in self._pd_at:
-            return
-        if self.instant is not None and ms <= round(self.instant.t_s * 1000):
-            if ms == round(self.instant.t_s * 1000):  # a late part of the same step
-                self.instant = self._instant(ms, named)
-                self.instants[-1] = self.instant
-                self._peaks(named)
-            return
-        self.instant = self._instant(ms, named)
-        self.instants.append(self.instant)
-        self.instant_received_s = now_s
-        self._peaks(named)
-
-    def _peaks(self, named: dict[str, float]) -> None:
-        for name, attr in (("w_peak", "w_err_peak_rad_s"), ("pos_peak", "pos_err_peak_m")):
-            value = named.get(name)
-            if value is not None and math.isfinite(value):
-                old = getattr(self, attr)
-                setattr(self, attr, value if old is None else max(old, value))
-
-    def _instant(self, ms: int, named: dict[str, float]) -> Instant:
-        h = named.get("h")
-        return Instant(
-            t_s=ms / 1000,
-            p_ned=self._p_at[ms],
-            pd_ned=self._pd_at[ms],
-            pos_err_m=named["pos_err"],
-            w_err_rad_s=named.get("w_err"),
-            pos_err_max_m=named.get("pos_peak"),
-            w_err_max_rad_s=named.get("w_peak"),
-            h=None if h is None else round(h),
-            V2=named.get("V2"),
-            thrust=self._thrust_at.get(ms),
-        )
 
     def tracker_stale(self, now_s: float) -> bool:
         """Whether :attr:`instant` is old news: no newer tracker step for
@@ -492,20 +468,11 @@ class GroundState:
         q = msg.q
         self.q0_ned_frd = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
         self.thrust_normalized = float(msg.thrust)
-        self._stamp(self._thrust_at, msg, self.thrust_normalized, now_s)
 
     def _on_named_value(self, msg: Any, now_s: float) -> None:
         name = _text(msg.name)
         value = float(msg.value)
         self.named[name] = value
-        if name != "t":  # the state's time, not the step's
-            ms = int(msg.time_boot_ms)
-            batch = self._named_at.get(ms)
-            if batch is None:
-                self._stamp(self._named_at, msg, {name: value}, now_s)
-            else:
-                batch[name] = value
-                self._complete(ms, now_s)
         if name == "t":
             self.t_s = value
         elif name == "h":
@@ -668,4 +635,5 @@ _HANDLERS = {
     "STATUSTEXT": GroundState._on_statustext,
     "COMMAND_ACK": GroundState._on_command_ack,
     "PARAM_VALUE": GroundState._on_param_value,
+    "DEBUG_FLOAT_ARRAY": GroundState._on_debug_float_array,
 }

@@ -370,6 +370,42 @@ def debug_float_array(
     )
 
 
+STEP_ARRAY_NAME = "ht_step"
+"""DEBUG_FLOAT_ARRAY ``name`` of one tracker step as the controller tells ground stations."""
+STEP_ARRAY_ID = 1
+STEP_ARRAY_FIELDS = (
+    "p_n_m", "p_e_m", "p_d_m",
+    "pd_n_m", "pd_e_m", "pd_d_m",
+    "pos_err_m", "w_err_rad_s", "pos_peak_m", "w_peak_rad_s",
+    "h", "V2", "thrust",
+)  # fmt: skip
+"""The floats of :func:`step_array`, in order: the step's position and reference (NED, as
+on the wire) [m], ``|p - pd|`` and ``|omega - omega0|`` at the step, their largest values
+over the steps since the previous array (peaks a 10 Hz sample would miss), ``h``, ``V2``,
+thrust over full scale. One message, so one instant: a station shows them together."""
+
+
+def step_array(time_usec: int, values: dict[str, float]) -> ml.MAVLink_debug_float_array_message:
+    """DEBUG_FLOAT_ARRAY ``ht_step`` of the tracker step at ``time_usec`` (its simulated
+    time [us]) with the values of :data:`STEP_ARRAY_FIELDS` (a missing one is refused)."""
+    return debug_float_array(
+        time_usec, STEP_ARRAY_NAME, STEP_ARRAY_ID, [values[k] for k in STEP_ARRAY_FIELDS]
+    )
+
+
+def step_values(msg: ml.MAVLink_message) -> tuple[int, dict[str, float]] | None:
+    """``(time_usec, values)`` of a :func:`step_array` message, None for any other."""
+    if msg.get_type() != "DEBUG_FLOAT_ARRAY":
+        return None
+    name = msg.name if isinstance(msg.name, str) else msg.name.decode("ascii", "replace")
+    if name.split("\x00", 1)[0] != STEP_ARRAY_NAME or msg.array_id != STEP_ARRAY_ID:
+        return None
+    data = list(msg.data)[: len(STEP_ARRAY_FIELDS)]  # the rest is padding
+    if len(data) < len(STEP_ARRAY_FIELDS):
+        return None
+    return int(msg.time_usec), dict(zip(STEP_ARRAY_FIELDS, map(float, data), strict=True))
+
+
 _STATUSTEXT_LEN = 50
 
 

@@ -259,7 +259,6 @@ def test_the_ground_view_republishes_what_it_receives(node_modules: Path, tmp_pa
     last = step["last"]
     gap = sum((a - b) ** 2 for a, b in zip(last["p_w_m"], last["pd_w_m"], strict=True)) ** 0.5
     assert gap == pytest.approx(last["position_error_m"], abs=1e-3)  # one step's figures
-    assert step["last_log_ns"] == round(last["t_s"] * 1e9)
     for field in ("position_error_peak_m", "omega_error_peak_rad_s", "h", "V2"):  # the layout's
         assert isinstance(last[field], int | float), field
     assert any("jump at t=0.000s" in m["message"] for m in topics["/log"]["first"])

@@ -335,18 +335,18 @@ def test_dashboard_from_datagrams(width: int) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             from pymavlink.dialects.v20 import common as ml
 
-            ms = 2500  # one tracker step at t = 2.5 s: its position, reference and errors
+            step = {  # one tracker step at t = 2.5 s: its position, reference and errors
+                "p_n_m": 1.25, "p_e_m": 0.0, "p_d_m": -1.0,
+                "pd_n_m": 1.0, "pd_e_m": 0.0, "pd_d_m": -1.0,
+                "pos_err_m": 0.25, "w_err_rad_s": 0.5, "pos_peak_m": 0.25,
+                "w_peak_rad_s": 40.0, "h": -1.0, "V2": 0.5, "thrust": 0.5,
+            }  # fmt: skip
             msgs = [
                 messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0),
-                ml.MAVLink_local_position_ned_message(ms, 1.25, 0.0, -1.0, 0, 0, 0),
-                ml.MAVLink_position_target_local_ned_message(
-                    ms, 1, 0, 1.0, 0.0, -1.0, 0, 0, 0, 0, 0, 0, 0, 0
-                ),
-                messages.named_value_float(ms, "t", 2.5),
-                messages.named_value_float(ms, "h", -1.0),
-                messages.named_value_float(ms, "jumps", 1.0),
-                messages.named_value_float(ms, "pos_err", 0.25),
-                messages.named_value_float(ms, "w_peak", 40.0),
+                ml.MAVLink_local_position_ned_message(9, 1.25, 0.0, -1.0, 0, 0, 0),
+                messages.step_array(2_500_000, step),
+                messages.named_value_float(9, "t", 2.5),
+                messages.named_value_float(9, "jumps", 1.0),
                 *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"),
             ]
             for msg in msgs:

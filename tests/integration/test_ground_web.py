@@ -187,19 +187,20 @@ def test_server_page_files_websocket_and_arm(tmp_path: Path) -> None:
                     "a GCS heartbeat at the controller",
                     ctl.pump,
                 )
-                for i in range(3):  # one tracker step a batch, stamped with its time
-                    ms = 1000 * (1 + i)
+                for i in range(3):  # one tracker step a batch, in one message
+                    err = 0.5 / (i + 1)
+                    step = {
+                        "p_n_m": err, "p_e_m": 0.0, "p_d_m": -1.0,
+                        "pd_n_m": 0.0, "pd_e_m": 0.0, "pd_d_m": -1.0,
+                        "pos_err_m": err, "w_err_rad_s": 0.1, "pos_peak_m": err,
+                        "w_peak_rad_s": 0.2, "h": -1.0, "V2": 0.5, "thrust": 0.5,
+                    }  # fmt: skip
                     ctl.send(
                         station,
                         messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0),
-                        ml.MAVLink_local_position_ned_message(ms, 0.5 / (i + 1), 0, -1, 0, 0, 0),
-                        ml.MAVLink_position_target_local_ned_message(
-                            ms, 1, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0
-                        ),
-                        messages.named_value_float(ms, "t", 1.0 + i),
-                        messages.named_value_float(ms, "pos_err", 0.5 / (i + 1)),
-                        messages.named_value_float(ms, "h", -1.0),
-                        messages.named_value_float(ms, "jumps", 1.0),
+                        messages.step_array(1_000_000 * (1 + i), step),
+                        messages.named_value_float(0, "t", 1.0 + i),
+                        messages.named_value_float(0, "jumps", 1.0),
                     )
                     time.sleep(0.12)
 

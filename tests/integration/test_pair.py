@@ -224,8 +224,11 @@ def test_controller_heartbeat_link_detection_arming_and_parameters(tmp_path: Pat
         return gcs.wait_for("COMMAND_ACK", 10, where=lambda m: m.command == 400).result
 
     def send_state() -> mavlink.MAVLink_message:
+        """The answer to this state (answers to earlier ones may still be queued: the
+        controller's heartbeat tells an arm at once, before the feed has drained them)."""
         vehicle.send(odometry, ctl_port)
-        return vehicle.wait_for("HIL_ACTUATOR_CONTROLS", 10)
+        t_us = odometry.time_usec
+        return vehicle.wait_for("HIL_ACTUATOR_CONTROLS", 10, where=lambda m: m.time_usec == t_us)
 
     try:
         hb = heartbeat(mavlink.MAV_STATE_BOOT)  # up, but no vehicle yet

@@ -1,6 +1,7 @@
-"""What the controller tells ground stations of its steps: one time stamp per step, window
-peaks, the state's time while disarmed, and the jump texts again for a station that comes
-late (the controller driven in-process over real loopback sockets)."""
+"""What the controller tells ground stations of its steps: each step in one message with its
+simulated time, window peaks, the state's time while disarmed, an arm told at once, and the
+jump texts again for a station that comes late (the controller driven in-process over real
+loopback sockets)."""
 
 from __future__ import annotations
 
@@ -34,27 +35,33 @@ def _state(controller: Controller, k: int) -> VehicleState:
                         omega_b=(0.1 * k, 0.0, 0.0))  # fmt: skip
 
 
-def _named(controller: Controller) -> dict[str, tuple[int, float]]:
+def _batch(controller: Controller) -> tuple[dict[str, float], int, dict[str, float]]:
+    """The named values, and the step array's time [us] and values, of one batch."""
     batch = controller._telemetry(ids.NAMED_VALUE_FLOAT_ID, time.monotonic())
-    return {m.name: (m.time_boot_ms, m.value) for m in batch}
+    steps = [found for m in batch if (found := messages.step_values(m)) is not None]
+    assert len(steps) == 1
+    named = {m.name: m.value for m in batch if m.get_type() == "NAMED_VALUE_FLOAT"}
+    return named, *steps[0]
 
 
-def test_each_batch_is_stamped_with_its_step_and_carries_the_window_peaks(controller) -> None:
+def test_each_batch_carries_its_step_in_one_message_and_the_window_peaks(controller) -> None:
     controller.armed = True
     errors = []
     for k in range(1, 11):  # 4 ms steps; the state's rate error grows, then shrinks
         controller.control(4000 * k, _state(controller, k if k < 6 else 12 - k))
         errors.append(controller.last_diag.omega_error_rad_s)
-    named = _named(controller)
-    assert {ms for ms, _ in named.values()} == {40}  # the step's time [ms], not the wall's
-    assert named["w_peak"][1] == pytest.approx(max(errors), rel=1e-6)
-    assert named["w_err"][1] == pytest.approx(errors[-1], rel=1e-6)
+    named, t_us, step = _batch(controller)
+    assert t_us == 40_000  # the step's simulated time
+    assert step["w_peak_rad_s"] == pytest.approx(max(errors), rel=1e-6)
+    assert named["w_peak"] == pytest.approx(max(errors), rel=1e-6)
+    assert step["w_err_rad_s"] == pytest.approx(errors[-1], rel=1e-6)
     assert max(errors) > errors[-1]  # a peak a sample of the last step would miss
-    position = controller._telemetry(ids.LOCAL_POSITION_NED_ID, time.monotonic())
-    target = controller._telemetry(ids.POSITION_TARGET_LOCAL_NED_ID, time.monotonic())
-    assert position.time_boot_ms == target.time_boot_ms == 40
+    p = [step[k] for k in ("p_n_m", "p_e_m", "p_d_m")]
+    pd = [step[k] for k in ("pd_n_m", "pd_e_m", "pd_d_m")]
+    gap = sum((a - b) ** 2 for a, b in zip(p, pd, strict=True)) ** 0.5
+    assert gap == pytest.approx(step["pos_err_m"], abs=1e-6)  # one instant: they agree
     controller.control(44_000, _state(controller, 1))  # the next window starts afresh
-    assert _named(controller)["w_peak"][1] == pytest.approx(
+    assert _batch(controller)[2]["w_peak_rad_s"] == pytest.approx(
         controller.last_diag.omega_error_rad_s, rel=1e-6
     )
 
@@ -64,16 +71,12 @@ def test_disarmed_the_time_goes_on_and_the_step_stays_where_it_was(controller) -
     controller.control(4000, _state(controller, 1))
     controller.armed = False
     controller.control(1_000_000, _state(controller, 2))  # the tracker does not run
-    named = _named(controller)
-    assert named["t"][1] == pytest.approx(1.0)  # the state's time
-    assert named["pos_err"][0] == 4  # the last step's, stamped with its own time
-    position = controller._telemetry(ids.LOCAL_POSITION_NED_ID, time.monotonic())
-    assert position.time_boot_ms == 1000
+    named, t_us, _ = _batch(controller)
+    assert named["t"] == pytest.approx(1.0)  # the state's time
+    assert t_us == 4000  # the last step's, with its own time
 
 
-def test_a_step_telemetry_turn_sends_the_steps_position_and_late_stations_get_the_jumps(
-    controller,
-) -> None:
+def test_a_station_heard_for_the_first_time_gets_the_jumps_again(controller) -> None:
     controller.armed = True
     controller.control(4000, _state(controller, 1))
     controller._jump_texts.append("jump at t=0.004s: h +1 -> -1")
@@ -84,7 +87,7 @@ def test_a_step_telemetry_turn_sends_the_steps_position_and_late_stations_get_th
         deadline = time.monotonic() + 5
         rx = Codec(255, 190)
         while time.monotonic() < deadline and not any(
-            m.get_type() == "NAMED_VALUE_FLOAT" for m in got
+            m.get_type() == "DEBUG_FLOAT_ARRAY" for m in got
         ):
             wait_readable([controller.gcs], 0.01)
             controller._serve_gcs(time.monotonic())
@@ -92,12 +95,8 @@ def test_a_step_telemetry_turn_sends_the_steps_position_and_late_stations_get_th
                 got += rx.parse(data)
         texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
         assert "jump at t=0.004s: h +1 -> -1" + messages.REPLAYED in texts
-        kinds = [m.get_type() for m in got]
-        first_named = kinds.index("NAMED_VALUE_FLOAT")
-        assert "LOCAL_POSITION_NED" in kinds[:first_named]
-        stamps = {m.time_boot_ms for m in got if m.get_type() in ("LOCAL_POSITION_NED",
-                                                                 "NAMED_VALUE_FLOAT")}  # fmt: skip
-        assert stamps == {4}
+        (step,) = [messages.step_values(m) for m in got if m.get_type() == "DEBUG_FLOAT_ARRAY"]
+        assert step is not None and step[0] == 4000
     finally:
         station.close()
 

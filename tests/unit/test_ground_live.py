@@ -40,16 +40,18 @@ def feed(state: GroundState, *msgs: object, now_s: float = 1.0) -> None:
 
 
 def step(ms: int, pos_err: float) -> list[object]:
+    values = {
+        "p_n_m": 1.0 + pos_err, "p_e_m": 2.0, "p_d_m": -3.0,
+        "pd_n_m": 1.0, "pd_e_m": 2.0, "pd_d_m": -3.0,
+        "pos_err_m": pos_err, "w_err_rad_s": 0.5, "pos_peak_m": pos_err,
+        "w_peak_rad_s": 3.0, "h": -1.0, "V2": 1.0, "thrust": 0.5,
+    }  # fmt: skip
     return [
         ml.MAVLink_local_position_ned_message(ms, 1.0 + pos_err, 2.0, -3.0, 0, 0, 0),
         ml.MAVLink_attitude_quaternion_message(ms, 1.0, 0.0, 0.0, 0.0, 0, 0, 0, [0, 0, 0, 0]),
-        ml.MAVLink_position_target_local_ned_message(
-            ms, 1, 0, 1.0, 2.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0
-        ),
         ml.MAVLink_attitude_target_message(ms, 0, [1.0, 0, 0, 0], 0, 0, 0, 0.5),
-        messages.named_value_float(ms, "h", -1.0),
-        messages.named_value_float(ms, "pos_err", pos_err),
-        messages.named_value_float(ms, "w_peak", 3.0),
+        messages.named_value_float(ms, "t", ms / 1000),
+        messages.step_array(ms * 1000, values),
     ]
 
 
@@ -58,8 +60,8 @@ def test_a_step_its_poses_and_texts_are_republished_once_in_the_papers_frames() 
     try:
         rec, state = Recorder(live), GroundState()
         feed(state, *step(1500, 0.25), *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
-        live.update(state)
-        live.update(state)  # nothing new: nothing again
+        live.update(state, 7_000_000_000)
+        live.update(state, 7_000_000_000)  # nothing new: nothing again
         topics = [t for t, _, _ in rec.sent]
         assert sorted(topics) == sorted(
             [schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE, GROUND_TRACKER,
@@ -67,7 +69,7 @@ def test_a_step_its_poses_and_texts_are_republished_once_in_the_papers_frames() 
         )  # fmt: skip
         by = {t: (t_ns, m) for t, t_ns, m in rec.sent}
         t_ns, tracker = by[GROUND_TRACKER]
-        assert t_ns == 1_500_000_000 and tracker["t_s"] == 1.5
+        assert t_ns == 7_000_000_000 and tracker["t_s"] == 1.5  # received at; the step's time
         assert tracker["p_w_m"] == pytest.approx([2.0, 1.25, 3.0])  # ENU
         assert tracker["position_error_m"] == 0.25 and tracker["omega_error_peak_rad_s"] == 3.0
         assert schemas.validate(GROUND_TRACKER_SCHEMA, tracker) == []
@@ -88,7 +90,7 @@ def test_garbage_from_a_spoofed_controller_is_dropped_not_raised() -> None:
             ml.MAVLink_local_position_ned_message(100, nan, math.inf, 0, 0, 0, 0),
             ml.MAVLink_attitude_quaternion_message(100, nan, 0, 0, 0, 0, 0, 0, [0, 0, 0, 0]),
         )
-        live.update(state)  # no exception
+        live.update(state, 7_000_000_000)  # no exception
         assert rec.sent == [] and live.server.dropped == 2
     finally:
         live.close()
@@ -113,7 +115,7 @@ def test_a_heartbeat_alone_publishes_nothing() -> None:
     try:
         rec, state = Recorder(live), GroundState()
         feed(state, messages.heartbeat(True, ids.MAV_STATE_ACTIVE, 0))
-        live.update(state)
+        live.update(state, 7_000_000_000)
         assert rec.sent == []
     finally:
         live.close()

@@ -28,24 +28,19 @@ class Sender:
 def named(
     t_s: float, pos_err_m: float, h: int = -1, jumps: int = 1, w_err_max: float = 0.75
 ) -> list[object]:
-    """What the controller sends of one tracker step at ``t_s``, all stamped with its time:
-    the position (NED x = ``pos_err_m`` off the reference), the reference, thrust and the
-    named values (``t`` is the state's time: the same here)."""
-    ms = round(t_s * 1000)
+    """What the controller sends of one tracker step at ``t_s``: the step in one message
+    (position NED x ``pos_err_m`` off the reference) and the named values (``t`` is the
+    state's time: the same here)."""
+    step = {
+        "p_n_m": 1.0 + pos_err_m, "p_e_m": 2.0, "p_d_m": -3.0,
+        "pd_n_m": 1.0, "pd_e_m": 2.0, "pd_d_m": -3.0,
+        "pos_err_m": pos_err_m, "w_err_rad_s": 0.5, "pos_peak_m": pos_err_m,
+        "w_peak_rad_s": w_err_max, "h": float(h), "V2": 2.0 * pos_err_m, "thrust": 0.4,
+    }  # fmt: skip
     return [
-        ml.MAVLink_local_position_ned_message(ms, 1.0 + pos_err_m, 2.0, -3.0, 0.0, 0.0, 0.0),
-        ml.MAVLink_position_target_local_ned_message(
-            ms, 1, 0, 1.0, 2.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0
-        ),
-        ml.MAVLink_attitude_target_message(ms, 0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.4),
-        messages.named_value_float(ms, "t", t_s),
-        messages.named_value_float(ms, "h", float(h)),
-        messages.named_value_float(ms, "V2", 2.0 * pos_err_m),
-        messages.named_value_float(ms, "jumps", float(jumps)),
-        messages.named_value_float(ms, "pos_err", pos_err_m),
-        messages.named_value_float(ms, "w_err", 0.5),
-        messages.named_value_float(ms, "pos_peak", pos_err_m),
-        messages.named_value_float(ms, "w_peak", w_err_max),
+        messages.step_array(round(t_s * 1e6), step),
+        messages.named_value_float(0, "t", t_s),
+        messages.named_value_float(0, "jumps", float(jumps)),
     ]
 
 
@@ -167,7 +162,7 @@ def test_every_figure_of_a_sample_and_the_status_comes_from_one_step() -> None:
     ground, ctl, hist = GroundState(), Sender(), History()
     ctl.to(ground, 1.0, *named(1.0, 0.1))
     later = ml.MAVLink_local_position_ned_message(1004, 9.0, 9.0, -9.0, 0.0, 0.0, 0.0)
-    ctl.to(ground, 1.01, later)  # a newer position, no step of its time: not paired
+    ctl.to(ground, 1.01, later)  # a newer position (30 Hz), not of the step
     sample = hist.observe(ground, 1.02)
     assert sample is not None and sample.t_s == 1.0
     p, pd = sample.p_enu_m, sample.pd_enu_m
@@ -191,8 +186,8 @@ def test_peaks_between_samples_are_kept_and_gaps_stay_gaps() -> None:
     # disarmed: the controller repeats its last step; the state's time goes on (real time)
     ctl.to(ground, 1.2, messages.heartbeat(False, ids.MAV_STATE_STANDBY, 0))
     for k in range(1, 10):
-        repeat = named(1.1, 0.1)
-        ctl.to(ground, 1.1 + 0.1 * k, *repeat[3:], messages.named_value_float(1100, "t", 1.1 + k))
+        repeat = named(1.1, 0.1)[0]  # the same step again: the tracker does not run
+        ctl.to(ground, 1.1 + 0.1 * k, repeat, messages.named_value_float(0, "t", 1.1 + k))
         hist.observe(ground, 1.1 + 0.1 * k)
     assert ground.tracker_stale(2.0)
     gaps = [s for s in hist.samples if s.t_s > 1.1]
