@@ -34,8 +34,10 @@ CONTROL_DT_S = 0.004
 """The paper scenario's control period (250 Hz) [s]."""
 
 
-def fly(run_dir: Path, duration: float, live: bool, client: Path | None) -> float:
-    """The flight's real-time factor (simulated / wall seconds of the pair's flight)."""
+def fly(run_dir: Path, duration: float, live: bool, client: Path | None) -> tuple[float, float]:
+    """The flight's real-time factor (simulated / wall seconds of the pair's flight), and the
+    pair's CPU time per control step [us] (both processes' ``flight_cpu_s``: what a step
+    costs them whatever else the machine runs)."""
     argv = [sys.executable, "-m", "hytrack.cli", "fly", "--duration", str(duration),
             "--run-dir", str(run_dir), "--quiet"]  # fmt: skip
     if live:
@@ -60,8 +62,11 @@ def fly(run_dir: Path, duration: float, live: bool, client: Path | None) -> floa
         listener.wait()
     if proc.returncode != 0:
         raise SystemExit(f"fly failed: {err}")
-    sitl = process_reports(run_dir)["sitl"]
-    return float(sitl["steps"]) * CONTROL_DT_S / float(sitl["flight_wall_s"])
+    reports = process_reports(run_dir)
+    sitl, ctl = reports["sitl"], reports["ctl"]
+    steps = float(sitl["steps"])
+    cpu_us = (float(sitl["flight_cpu_s"]) + float(ctl["flight_cpu_s"])) / steps * 1e6
+    return steps * CONTROL_DT_S / float(sitl["flight_wall_s"]), cpu_us
 
 
 def main() -> None:
@@ -76,18 +81,25 @@ def main() -> None:
     if args.client_nice:
         NICE[:] = ["nice", "-n", str(args.client_nice)]
     pace: dict[bool, list[float]] = {False: [], True: []}
+    cpu: dict[bool, list[float]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeats):
             for live in (False, True):
-                x = fly(Path(tmp) / f"r{i}{int(live)}", args.duration, live, args.client)
+                x, us = fly(Path(tmp) / f"r{i}{int(live)}", args.duration, live, args.client)
                 pace[live].append(x)
-                print(f"  {'with' if live else 'without'} --foxglove: {x:.1f}x real time")
+                cpu[live].append(us)
+                print(
+                    f"  {'with' if live else 'without'} --foxglove: {x:.1f}x real time,"
+                    f" the pair's CPU {us:.0f} us per step"
+                )
     without, with_ = statistics.median(pace[False]), statistics.median(pace[True])
+    cpu_without, cpu_with = statistics.median(cpu[False]), statistics.median(cpu[True])
     client = "a client subscribed to every channel" if args.client else "no client"
     print(
         f"lockstep pair, {args.duration:g} s flights, median of {args.repeats}: without"
         f" {without:.1f}x, with --foxglove ({client}) {with_:.1f}x real time; ratio"
-        f" {with_ / without:.3f} (target >= 0.90)"
+        f" {with_ / without:.3f} (target >= 0.90); the pair's CPU per step {cpu_without:.0f}"
+        f" us without, {cpu_with:.0f} us with (ratio {cpu_with / cpu_without:.3f})"
     )
 
 
