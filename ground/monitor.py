@@ -251,8 +251,8 @@ class Monitor:
 
     def serve_foxglove(self, address: Address | None) -> str | None:
         """Republish what arrives on the Foxglove protocol at ``address`` (``--foxglove``);
-        the server's URL, None without an address. Raises :class:`UsageError` when it cannot
-        be served."""
+        the line to print (the server's URL), None without an address. Raises
+        :class:`UsageError` when it cannot be served."""
         if address is None:
             return None
         from ground.live import GroundLive
@@ -262,7 +262,7 @@ class Monitor:
             self.live = GroundLive(*address)
         except LiveServerError as exc:
             raise UsageError(f"--foxglove: {exc}") from None
-        return str(self.live.url)
+        return str(self.live.server.notice("hytrack ground"))
 
     def close(self) -> None:
         if self.live is not None:
@@ -624,12 +624,12 @@ def run(
     try:
         monitor = Monitor(listen, controller, signing_key)
         try:
-            url = monitor.serve_foxglove(foxglove)
+            notice = monitor.serve_foxglove(foxglove)
         except UsageError:
             monitor.close()
             raise
-        if url is not None:
-            print(f"hytrack ground: Foxglove live at {url}", file=sys.stderr, flush=True)
+        if notice is not None:
+            print(notice, file=sys.stderr, flush=True)
     except UsageError as exc:
         console.print(f"hytrack ground: {exc}", style="bold red", highlight=False)
         return 2

@@ -445,12 +445,12 @@ def run(
     try:
         monitor = Monitor(listen, controller, signing_key)
         try:
-            url = monitor.serve_foxglove(foxglove)
+            notice = monitor.serve_foxglove(foxglove)
         except UsageError:
             monitor.close()
             raise
-        if url is not None:
-            print(f"hytrack ground: Foxglove live at {url}", file=sys.stderr, flush=True)
+        if notice is not None:
+            print(notice, file=sys.stderr, flush=True)
     except UsageError as exc:
         print(f"hytrack ground: {exc}", file=sys.stderr)
         return 2

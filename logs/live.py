@@ -140,6 +140,26 @@ class LiveServer:
         return True
 
     @property
+    def beyond_loopback(self) -> bool:
+        """Bound where other machines may reach it (the server has no access control)."""
+        import ipaddress
+
+        try:
+            return not ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return self.host != "localhost"
+
+    def notice(self, program: str) -> str:
+        """The line a command prints when it starts serving."""
+        line = f"{program}: Foxglove live at {self.url} (open connection > Foxglove WebSocket)"
+        if self.beyond_loopback:
+            line += (
+                f"; {self.host} is not loopback and the Foxglove server has no access control:"
+                " whoever reaches the port sees the flight (read-only)"
+            )
+        return line
+
+    @property
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"ws://{host}:{self.port}"

@@ -669,11 +669,7 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
         except LiveServerError as exc:
             print(f"hytrack: --foxglove: {exc}; the run goes on without it", file=sys.stderr)
         else:
-            print(
-                f"hytrack: Foxglove live at {live.url} (open connection > Foxglove WebSocket)",
-                file=sys.stderr,  # stdout may be fly's --json
-                flush=True,
-            )
+            print(live.notice("hytrack"), file=sys.stderr, flush=True)  # stdout: fly's --json
     try:
         write_log(
             present,

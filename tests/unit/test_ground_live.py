@@ -119,3 +119,19 @@ def test_a_heartbeat_alone_publishes_nothing() -> None:
         assert rec.sent == []
     finally:
         live.close()
+
+
+def test_the_start_line_warns_beyond_loopback() -> None:
+    from logs.live import LiveServer
+
+    here = LiveServer("127.0.0.1", 0, topics={})
+    try:
+        assert here.notice("hytrack").startswith("hytrack: Foxglove live at ws://127.0.0.1:")
+        assert "not loopback" not in here.notice("hytrack")
+    finally:
+        here.close()
+    anywhere = LiveServer("0.0.0.0", 0, topics={})
+    try:
+        assert "0.0.0.0 is not loopback" in anywhere.notice("hytrack ground")
+    finally:
+        anywhere.close()
