@@ -35,6 +35,7 @@ import socket
 import sys
 import time
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -44,9 +45,17 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-from ground.telemetry import GroundState, LinkState, mav_state_name, severity_name
-from link import ids, messages
+from base.errors import ConfigError
+from ground.telemetry import (
+    LINK_TIMEOUT_S,
+    GroundState,
+    LinkState,
+    mav_state_name,
+    severity_name,
+)
+from link import ids, messages, signing
 from link.codec import Codec
+from link.rejections import WireError
 
 __all__ = [
     "DEFAULT_CONNECT",
@@ -77,6 +86,36 @@ Address = tuple[str, int]
 
 class UsageError(ValueError):
     """A command-line value that cannot be used (the message says which and why)."""
+
+
+def load_signing_key(path: Path | None) -> bytes | None:
+    """The key of ``--signing-key`` (None without one); a :class:`UsageError` saying what is
+    wrong with the file."""
+    if path is None:
+        return None
+    try:
+        return signing.load_key(path)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def parse_foxglove(text: str | None) -> Address | None:
+    """``--foxglove [HOST:]PORT`` (None without it); a :class:`UsageError` if malformed."""
+    if text is None:
+        return None
+    from logs.live import parse_address
+
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise UsageError(f"--foxglove: {exc}") from None
+
+
+def signing_link_id(listen_port: int) -> int:
+    """The MAVLink 2 signing link id of a view listening on ``listen_port``: 2..255 (0 is the
+    controller's, 1 ``hytrack fly``'s), so that two views of one controller sign on streams
+    of their own."""
+    return 2 + listen_port % 254
 
 
 def parse_endpoint(text: str, *, scheme: str | None = None) -> Address:
@@ -111,9 +150,16 @@ class Monitor:
         Address to bind (the controller's telemetry comes here).
     controller
         The controller's ground-station port: heartbeats and commands go there.
+    signing_key
+        MAVLink 2 signing (``--signing-key``, 32 bytes): every frame sent is signed, on the
+        link id :func:`signing_link_id` of the port listened on, its timestamp kept at the
+        wall time (:meth:`link.codec.Codec.keep_signing_clock`); the controller's heartbeats
+        are checked against the key (:attr:`GroundState.controller_signing`).
     """
 
-    def __init__(self, listen: Address, controller: Address) -> None:
+    def __init__(
+        self, listen: Address, controller: Address, signing_key: bytes | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(listen)
@@ -124,16 +170,28 @@ class Monitor:
         self.listen: Address = self.sock.getsockname()[:2]
         self.controller = controller
         self.codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
-        self.state = GroundState()
+        self.signing_key = signing_key
+        if signing_key is not None:
+            self.codec.sign_outgoing(
+                signing_key,
+                link_id=signing_link_id(self.listen[1]),
+                timestamp=signing.timestamp_now(time.time()),
+            )
+        self.state = GroundState(signs=signing_key is not None)
         self.started_s = time.monotonic()
         self.send_errors = 0
         self._next_heartbeat_s = self.started_s
+        self._asked_params_s: float | None = None
+        self.live: Any = None
+        """``--foxglove``: a :class:`ground.live.GroundLive` to publish what arrives (None)."""
 
     def fileno(self) -> int:
         return self.sock.fileno()
 
     def send(self, msg: Any) -> bool:
         """Pack and send one message to the controller; a refused send is counted."""
+        if self.signing_key is not None:
+            self.codec.keep_signing_clock(signing.timestamp_now(time.time()))
         try:
             self.sock.sendto(self.codec.pack(msg), self.controller)
         except OSError:
@@ -142,10 +200,27 @@ class Monitor:
         return True
 
     def heartbeat_due(self, now_s: float) -> None:
-        """Send our GCS HEARTBEAT when a period has passed."""
+        """Send our GCS HEARTBEAT when a period has passed; ask for the parameter list once
+        the controller is heard (again after a lost link), as ground stations do."""
         if now_s >= self._next_heartbeat_s:
             self.send(messages.gcs_heartbeat())
             self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
+            heard = self.state.last_heartbeat_s
+            if heard is not None and (
+                self._asked_params_s is None or self._asked_params_s < heard - LINK_TIMEOUT_S
+            ):
+                self.send(messages.param_request_list())
+                self._asked_params_s = now_s
+
+    def set_param(self, name: str, value: float, now_s: float) -> None:
+        """PARAM_SET of ``name`` to ``value``; the PARAM_VALUE echo lands in the state.
+        Raises :class:`UsageError` for a name the wire cannot carry."""
+        try:
+            msg = messages.param_set(name, value)
+        except WireError as exc:
+            raise UsageError(str(exc)) from None
+        self.state.param_sent(name, value, now_s)
+        self.send(msg)
 
     def arm(self, arm: bool, now_s: float) -> None:
         """COMMAND_LONG 400 (arm or disarm) to the controller; the ack lands in the state."""
@@ -166,10 +241,33 @@ class Monitor:
             n += 1
             now_s = time.monotonic()
             for msg in self.codec.parse(data):
-                self.state.update(msg, now_s)
+                how = None
+                if msg.get_msgId() == ids.HEARTBEAT_ID:
+                    how = signing.frame_signing(msg, self.signing_key)
+                self.state.update(msg, now_s, how)
+        if n and self.live is not None:
+            self.live.update(self.state, time.time_ns())
         return n
 
+    def serve_foxglove(self, address: Address | None) -> str | None:
+        """Republish what arrives on the Foxglove protocol at ``address`` (``--foxglove``);
+        the line to print (the server's URL), None without an address. Raises
+        :class:`UsageError` when it cannot be served."""
+        if address is None:
+            return None
+        from ground.live import GroundLive
+        from logs.live import LiveServerError
+
+        try:
+            self.live = GroundLive(*address)
+        except LiveServerError as exc:
+            raise UsageError(f"--foxglove: {exc}") from None
+        return str(self.live.server.notice("hytrack ground"))
+
     def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
+            self.live = None
         self.sock.close()
 
 
@@ -224,6 +322,16 @@ def _saturation_rows(shares: dict[str, float]) -> list[tuple[str, Text]]:
     ]
 
 
+def _latency(value_s: float | None, horizon_s: float | None) -> str:
+    """What the compensation predicted through: the estimated age of a state when its
+    command starts to act (0 in lockstep, where a command acts at its state's time)."""
+    if value_s is None:
+        return "—"
+    if value_s == 0.0:
+        return "0 ms (state -> command acting; lockstep or compensation off)"
+    return f"{1e3 * value_s:.2f} ms (state -> command acting, estimated)"
+
+
 def _horizon(value_s: float | None) -> str:
     """The compensation's horizon; 0 is the plain law (compensation off)."""
     if value_s is None:
@@ -261,7 +369,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     age = s.heartbeat_age_s(now_s)
     up = link == LinkState.UP
     stale = "" if up else "dim"
-    border = {"UP": "green", "LOST": "red", "WAITING": "yellow"}[link]
+    border = {"UP": "green", "LOST": "red", "WAITING": "yellow", "ENDED": "blue"}[link]
 
     if link == LinkState.UP:
         link_text = Text("UP", style="bold green")
@@ -269,6 +377,10 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     elif link == LinkState.LOST:
         link_text = Text("LINK LOST", style="bold white on red")
         banner = Text(f" LINK LOST: no heartbeat for {age:.1f} s ", style="bold white on red")
+    elif link == LinkState.ENDED:
+        link_text = Text("ENDED (the controller said goodbye)", style="bold blue")
+        ended_at = "" if s.t_s is None else f" at t = {s.t_s:.2f} s"
+        banner = Text(f" FLIGHT ENDED{ended_at} ", style="bold white on blue")
     else:
         link_text = Text("WAITING", style="bold yellow")
         banner = Text(" WAITING for the controller's heartbeat ", style="bold black on yellow")
@@ -287,6 +399,10 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ("controller", f"udp {monitor.controller[0]}:{monitor.controller[1]}"),
                 ("link losses", str(s.link_losses)),
                 ("bad frames", str(monitor.codec.bad_frames + monitor.codec.unknown_frames)),
+                (
+                    "signing",
+                    Text(s.signing_text(), style="bold red" if s.signing_problem else ""),
+                ),
             ]
         ),
         title="link",
@@ -295,6 +411,8 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
 
     if s.armed is None:
         armed = Text("—")
+    elif link == LinkState.ENDED:
+        armed = Text("— (flight ended)", style="bold")
     elif s.armed:
         armed = Text("ARMED", style="bold red")
     else:
@@ -311,29 +429,52 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ("status", Text(status, style="bold red" if status == "CRITICAL" else "")),
                 ("mode", mode),
                 ("sensors", sensors),
-                ("sim time", Text(_num(s.t_s, "{:.3f}", "s"), style="bold")),
-                ("p  ENU", _vec(s.p_enu)),
-                ("pd ENU", _vec(s.pd_enu)),
-                ("p  NED", _vec(s.p_ned)),
+                (
+                    "sim time",
+                    Text(_num(s.t_s, "{:.3f}", "s (the last state's)"), style="bold"),
+                ),
+                ("p  ENU now", _vec(s.p_enu)),
                 ("q ENU/FLU", "—" if q is None else " ".join(f"{x:+.4f}" for x in q)),
                 (
                     "roll pitch yaw",
                     "—" if euler is None else _vec(euler, "{:+8.2f}", "deg (NED/FRD)"),
                 ),
-                ("thrust", _num(s.thrust_normalized, "{:.3f}", "of full scale")),
             ]
         ),
-        title="state" + ("" if up else " (last known)"),
+        title="vehicle state" + ("" if up else " (last known)"),
         border_style=border,
         style=stale,
     )
 
-    h_text = Text("—" if s.h is None else f"{s.h:+d}", style="bold magenta")
+    i = s.instant
+    idle = s.tracker_stale(now_s)
+    if i is None:
+        step_title = "tracker (hybrid law): no step yet"
+    elif idle:
+        step_title = f"tracker: STALE, idle since its step at t = {i.t_s:.3f} s"
+    else:
+        step_title = f"tracker at its step t = {i.t_s:.3f} s"
+    step_style = "dim" if idle or not up else ""
+    pos_err = None if i is None else i.pos_err_m
+    w_err = None if i is None else i.w_err_rad_s
+    h_text = Text("—" if i is None or i.h is None else f"{i.h:+d}", style="bold magenta")
     tracker_panel = Panel(
         _kv(
             [
+                ("p  ENU", _vec(None if i is None else i.p_enu, "{:+.4f}")),
+                ("pd ENU", _vec(None if i is None else i.pd_enu, "{:+.4f}")),
+                (
+                    "|p - pd|",
+                    Text(_num(pos_err, "{:.4f}", "m"), style=_error_style(pos_err, 0.1, 0.5)),
+                ),
+                (
+                    "|w - w0|",
+                    Text(_num(w_err, "{:.4f}", "rad/s"), style=_error_style(w_err, 0.1, 1.0)),
+                ),
+                ("|w - w0| peak", _num(s.w_err_peak_rad_s, "{:.4f}", "rad/s (the flight's)")),
                 ("h", h_text),
-                ("V2", _num(s.V2, "{:.4g}")),
+                ("V2", _num(None if i is None else i.V2, "{:.4g}")),
+                ("thrust", _num(None if i is None else i.thrust, "{:.3f}", "of full scale")),
                 ("jumps", Text("—" if s.jumps is None else str(s.jumps), style="bold")),
                 ("last jump", _num(s.last_jump_t_s, "t = {:.3f}", "s")),
                 (
@@ -342,32 +483,20 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ),
             ]
         ),
-        title="tracker (hybrid law)",
+        title=step_title,
         border_style=border,
-        style=stale,
+        style=step_style,
     )
 
-    pos_err = s.position_error_m
     errors_panel = Panel(
         _kv(
             [
-                (
-                    "|p - pd|",
-                    Text(_num(pos_err, "{:.4f}", "m"), style=_error_style(pos_err, 0.1, 0.5)),
-                ),
-                (
-                    "|w - w0|",
-                    Text(
-                        _num(s.w_err_rad_s, "{:.4f}", "rad/s"),
-                        style=_error_style(s.w_err_rad_s, 0.1, 1.0),
-                    ),
-                ),
-                ("latency", _ms(s.latency_s)),
+                ("latency covered", _latency(s.latency_s, s.horizon_s)),
                 ("horizon", _horizon(s.horizon_s)),
                 *_saturation_rows(s.saturation),
             ]
         ),
-        title="errors, compensation, mixer",
+        title="sampled-data compensation, mixer",
         border_style=border,
         style=stale,
     )
@@ -415,10 +544,10 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         footer.append(" keys: none (stdin is not a terminal); Ctrl-C quits", style="dim")
     if command is not None:
         footer.append("    last command: ", style="bold")
-        footer.append(f"{command.describe(now_s)} ({now_s - command.sent_s:.1f} s ago)")
+        footer.append(f"{s.command_text(now_s)} ({now_s - command.sent_s:.1f} s ago)")
 
     if width >= WIDE_COLUMNS:
-        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 5, 3])
+        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 4, 4])
         body: list[RenderableType] = [top, _row([rates_panel, texts_panel], [2, 3])]
     else:  # a narrow terminal: fewer columns, more rows
         body = [
@@ -432,7 +561,16 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         "  ",
         banner,
         "  ",
-        ("armed" if s.armed else "disarmed" if s.armed is not None else "", "bold"),
+        (
+            "flight ended"
+            if link == LinkState.ENDED
+            else "armed"
+            if s.armed
+            else "disarmed"
+            if s.armed is not None
+            else "",
+            "bold",
+        ),
         ("" if s.t_s is None else f"   t = {s.t_s:.2f} s", "bold"),
     )
     return Group(title, *body, footer)
@@ -472,11 +610,26 @@ def _read_keys(fd: int) -> str:
         return ""
 
 
-def run(listen: Address, controller: Address, *, console: Console | None = None) -> int:
-    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if the port cannot be bound."""
+def run(
+    listen: Address,
+    controller: Address,
+    *,
+    console: Console | None = None,
+    signing_key: bytes | None = None,
+    foxglove: Address | None = None,
+) -> int:
+    """Show the dashboard until ``q``, Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound.
+    ``signing_key``: sign what is sent (:class:`Monitor`); ``foxglove``: republish there."""
     console = console or Console()
     try:
-        monitor = Monitor(listen, controller)
+        monitor = Monitor(listen, controller, signing_key)
+        try:
+            notice = monitor.serve_foxglove(foxglove)
+        except UsageError:
+            monitor.close()
+            raise
+        if notice is not None:
+            print(notice, file=sys.stderr, flush=True)
     except UsageError as exc:
         console.print(f"hytrack ground: {exc}", style="bold red", highlight=False)
         return 2
@@ -553,6 +706,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="the controller's ground-station port, base port + 2, where heartbeats and "
         f"arm/disarm go (default {DEFAULT_CONTROLLER})",
     )
+    parser.add_argument(
+        "--signing-key",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="sign what this view sends with MAVLink 2 signing (FILE: the 32-byte key the"
+        " controller was started with, raw or 64 hex digits); a controller with a key refuses"
+        " unsigned arm, disarm and parameter writes",
+    )
+    parser.add_argument(
+        "--foxglove",
+        default=None,
+        metavar="[HOST:]PORT",
+        help="also republish what this view receives on the Foxglove WebSocket protocol (poses,"
+        " /tf, the tracker's steps, status texts; HOST default 127.0.0.1)",
+    )
     return parser
 
 
@@ -566,9 +735,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             listen = parse_endpoint(args.connect or DEFAULT_CONNECT, scheme="udpin")
         controller = parse_endpoint(args.controller)
+        key = load_signing_key(args.signing_key)
+        live = parse_foxglove(args.foxglove)
     except UsageError as exc:
         parser.error(str(exc))
-    return run(listen, controller)
+    return run(listen, controller, signing_key=key, foxglove=live)
 
 
 if __name__ == "__main__":

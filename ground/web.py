@@ -25,14 +25,20 @@ server -> page:
 
 page -> server: ``{"type": "arm", "arm": true|false}``: COMMAND_LONG
 ``MAV_CMD_COMPONENT_ARM_DISARM`` to the controller; its COMMAND_ACK shows in
-``status.command``.
+``status.command``. ``{"type": "param", "name": "HT_KP", "value": 1.25}``: PARAM_SET; the
+PARAM_VALUE echo shows there too (ACCEPTED, or refused with the value that stays). With
+``--signing-key`` both go out signed; without it, a controller that signs refuses them and
+``status.command`` says so (``status.signing_problem``).
 
 Safety
 ------
 Served on loopback unless ``--web-host`` says otherwise. Because the page can arm the vehicle,
 a request must name this server in its ``Host`` header (a loopback name when bound to
 loopback: no DNS rebinding) and a WebSocket opened from a browser must come from this server's
-own page (``Origin``): another site open in the same browser cannot reach the buttons.
+own page (``Origin``): another site open in the same browser cannot reach the buttons. Bound
+to any other address, every request (the page, its files, the WebSocket) must carry the
+view's access token (:mod:`ground.web_access`; 401 without, 403 with another); the URL
+printed at start carries it, and a line says so.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ import email.utils
 import json
 import logging
 import math
+import re
 import signal
 import sys
 import time
@@ -54,6 +61,7 @@ from urllib.parse import urlsplit
 
 from base.version import __version__
 from ground.monitor import Address, Monitor, UsageError
+from ground.web_access import Access, is_loopback
 from ground.web_model import History, columns, status
 
 __all__ = [
@@ -85,14 +93,19 @@ _CONTENT_TYPES = {
     ".png": "image/png",
     ".txt": "text/plain; charset=utf-8",
 }
-_LOOPBACK_NAMES = {"127.0.0.1", "localhost", "::1"}
 _MAX_MESSAGE_BYTES = 4096
+_PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")
+_TOKEN = re.compile(r"[A-Za-z0-9._~-]{8,256}")
 
 log = logging.getLogger(__name__)
 
 
 def _json(obj: Any) -> str:
     return json.dumps(obj, allow_nan=False, separators=(",", ":"))
+
+
+def _error(message: str) -> str:
+    return _json({"type": "error", "message": message})
 
 
 def _finite(value: Any) -> Any:
@@ -127,11 +140,15 @@ class WebView:
     web_host
         The address the HTTP server binds: requests must name it (or, on loopback, a loopback
         name) in their ``Host`` header.
+    access
+        Who may ask (:class:`ground.web_access.Access`): beyond loopback, holders of the
+        token only. Default: the rule for ``web_host`` without ``--web-token``.
     """
 
-    def __init__(self, monitor: Monitor, web_host: str) -> None:
+    def __init__(self, monitor: Monitor, web_host: str, access: Access | None = None) -> None:
         self.monitor = monitor
         self.web_host = web_host
+        self.access = access if access is not None else Access(web_host)
         self.history = History()
         self.clients: set[Any] = set()
         self.web_port = 0
@@ -196,19 +213,31 @@ class WebView:
     def handle(self, text: str | bytes) -> str | None:
         """Act on one message from a page; an error message to send back, or None."""
         if isinstance(text, bytes) or len(text) > _MAX_MESSAGE_BYTES:
-            return _json({"type": "error", "message": "expected a short JSON text message"})
+            return _error("expected a short JSON text message")
         try:
             msg = json.loads(text)
         except json.JSONDecodeError:
-            return _json({"type": "error", "message": "not JSON"})
-        if not isinstance(msg, dict) or msg.get("type") != "arm":
-            return _json({"type": "error", "message": 'expected {"type": "arm", ...}'})
-        arm = msg.get("arm")
-        if not isinstance(arm, bool):
-            return _json({"type": "error", "message": "arm: expected true or false"})
-        log.info("page asks to %s", "arm" if arm else "disarm")
-        self.monitor.arm(arm, time.monotonic())
-        return None
+            return _error("not JSON")
+        kind = msg.get("type") if isinstance(msg, dict) else None
+        if kind == "arm":
+            arm = msg.get("arm")
+            if not isinstance(arm, bool):
+                return _error("arm: expected true or false")
+            log.info("page asks to %s", "arm" if arm else "disarm")
+            self.monitor.arm(arm, time.monotonic())
+            return None
+        if kind == "param":
+            name, value = msg.get("name"), msg.get("value")
+            if not isinstance(name, str) or not _PARAM_NAME.fullmatch(name):
+                return _error("param: name must be 1..16 of A-Z, 0-9 and _")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                return _error("param: value must be a number")
+            if not math.isfinite(value):
+                return _error("param: value must be finite")
+            log.info("page sets %s = %r", name, value)
+            self.monitor.set_param(name, float(value), time.monotonic())
+            return None
+        return _error('expected {"type": "arm", ...} or {"type": "param", ...}')
 
     # -- HTTP -------------------------------------------------------------------------------
     def host_allowed(self, host_header: str | None) -> bool:
@@ -216,8 +245,8 @@ class WebView:
         if not host_header:
             return False
         name = urlsplit("//" + host_header).hostname or ""
-        if self.web_host in _LOOPBACK_NAMES or self.web_host.startswith("127."):
-            return name in _LOOPBACK_NAMES or name.startswith("127.")
+        if is_loopback(self.web_host):
+            return is_loopback(name)
         return True
 
     def process_request(self, connection: Any, request: Any) -> Any:
@@ -228,6 +257,11 @@ class WebView:
         host = request.headers.get("Host")
         if not self.host_allowed(host):
             return connection.respond(403, "unknown Host\n")
+        headers_in = {k.lower(): v for k, v in request.headers.raw_items()}
+        decision = self.access.check(request.path, headers_in)
+        if decision.status:
+            log.warning("refused %s %s: %s", decision.status, request.path.split("?")[0], host)
+            return connection.respond(decision.status, decision.reason)
         path = request.path.split("?", 1)[0]
         if path == "/ws":
             origin = request.headers.get("Origin")
@@ -248,6 +282,8 @@ class WebView:
                 ("X-Content-Type-Options", "nosniff"),
             ]
         )
+        if decision.set_cookie is not None:
+            headers["Set-Cookie"] = decision.set_cookie
         return Response(200, "OK", headers, body)
 
     async def serve_client(self, connection: Any) -> None:
@@ -282,7 +318,7 @@ class WebView:
         while not stop.is_set():
             now = time.monotonic()
             self.monitor.heartbeat_due(now)
-            self.history.observe(self.monitor.state)
+            self.history.observe(self.monitor.state, now)
             n += 1
             if n % push_every == 0 and self.clients:
                 broadcast(self.clients, self.update(now))
@@ -296,11 +332,12 @@ async def serve(
     web_port: int,
     on_ready: Callable[[str], None],
     on_error: Callable[[str], None],
+    access: Access | None = None,
 ) -> int:
     """Serve until SIGINT or SIGTERM; 0, or 2 if the web port cannot be bound."""
     from websockets.asyncio.server import serve as ws_serve
 
-    view = WebView(monitor, web_host)
+    view = WebView(monitor, web_host, access)
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -327,10 +364,18 @@ async def serve(
             view.web_port = int(sockname[1])
             host = sockname[0] if ":" not in sockname[0] else f"[{sockname[0]}]"
             listen, ctl = monitor.listen, monitor.controller
+            url = f"http://{host}:{view.web_port}/{view.access.url_suffix()}"
             on_ready(
-                f"hytrack ground: web view at http://{host}:{view.web_port}/  (telemetry on udp"
+                f"hytrack ground: web view at {url}  (telemetry on udp"
                 f" {listen[0]}:{listen[1]}, controller udp {ctl[0]}:{ctl[1]}; Ctrl-C quits)"
             )
+            if view.access.required:
+                beyond = "" if is_loopback(web_host) else f" ({web_host} is not loopback)"
+                on_ready(
+                    f"hytrack ground: the page, its files and its WebSocket need the access"
+                    f" token{beyond}: requests without it are refused (401, or 403 with"
+                    " another token); open the URL above, which carries it"
+                )
             await view.tick(stop)
             for client in list(view.clients):
                 await client.close(1001, "ground station stopping")
@@ -361,7 +406,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--web-host",
         default=DEFAULT_WEB_HOST,
         metavar="ADDR",
-        help=f"address the page is served on (default {DEFAULT_WEB_HOST}: this machine only)",
+        help=f"address the page is served on (default {DEFAULT_WEB_HOST}: this machine only;"
+        " any other address needs the access token, which the printed URL carries)",
+    )
+    group.add_argument(
+        "--web-token",
+        default=None,
+        metavar="TOKEN",
+        help="the access token the page, its files and its WebSocket require (default: a"
+        " random one when --web-host is not loopback, none on loopback)",
     )
 
 
@@ -371,12 +424,33 @@ def check_arguments(args: argparse.Namespace) -> None:
         raise UsageError(f"--web-port {args.web_port}: out of 0..65535")
     if not args.web_host:
         raise UsageError("--web-host: expected an address")
+    if args.web_token is not None and not _TOKEN.fullmatch(args.web_token):
+        raise UsageError(
+            "--web-token: expected 8..256 of A-Z, a-z, 0-9 and -._~ (it goes in a URL)"
+        )
 
 
-def run(listen: Address, controller: Address, web_host: str, web_port: int) -> int:
-    """The web view until Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound."""
+def run(
+    listen: Address,
+    controller: Address,
+    web_host: str,
+    web_port: int,
+    signing_key: bytes | None = None,
+    web_token: str | None = None,
+    foxglove: Address | None = None,
+) -> int:
+    """The web view until Ctrl-C or SIGTERM; 0, or 2 if a port cannot be bound.
+    ``signing_key``: sign what is sent (:class:`ground.monitor.Monitor`); ``foxglove``:
+    republish what arrives there."""
     try:
-        monitor = Monitor(listen, controller)
+        monitor = Monitor(listen, controller, signing_key)
+        try:
+            notice = monitor.serve_foxglove(foxglove)
+        except UsageError:
+            monitor.close()
+            raise
+        if notice is not None:
+            print(notice, file=sys.stderr, flush=True)
     except UsageError as exc:
         print(f"hytrack ground: {exc}", file=sys.stderr)
         return 2
@@ -388,6 +462,7 @@ def run(listen: Address, controller: Address, web_host: str, web_port: int) -> i
                 web_port,
                 on_ready=lambda line: print(line, flush=True),
                 on_error=lambda line: print(line, file=sys.stderr),
+                access=Access(web_host, web_token),
             )
         )
     finally:

@@ -182,6 +182,35 @@ def arm_command(
     )
 
 
+PARAM_ID_LEN = 16
+"""Bytes of a parameter name on the wire (``param_id``)."""
+
+
+def param_set(
+    name: str,
+    value: float,
+    *,
+    target_system: int = 1,
+    target_component: int = CONTROLLER_COMPONENT_ID,
+) -> ml.MAVLink_param_set_message:
+    """PARAM_SET (#23) of a float parameter (``MAV_PARAM_TYPE_REAL32``); the controller answers
+    with PARAM_VALUE: the new value, or the old one when it refuses (with a STATUSTEXT)."""
+    return ml.MAVLink_param_set_message(
+        target_system,
+        target_component,
+        _ascii_name(name, PARAM_ID_LEN),
+        float(value),
+        ml.MAV_PARAM_TYPE_REAL32,
+    )
+
+
+def param_request_list(
+    *, target_system: int = 1, target_component: int = CONTROLLER_COMPONENT_ID
+) -> ml.MAVLink_param_request_list_message:
+    """PARAM_REQUEST_LIST (#21): every parameter as PARAM_VALUE (a read: no signing needed)."""
+    return ml.MAVLink_param_request_list_message(target_system, target_component)
+
+
 SYS_STATUS_SENSORS: int = (
     ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -301,6 +330,10 @@ def _ascii_name(name: str, max_len: int) -> bytes:
     return raw
 
 
+REPLAYED = " (replayed)"
+"""Ends a STATUSTEXT the controller sends again to a ground station it hears for the first
+time (the jumps it may have missed); a station that has the original drops the copy."""
+
 MIXER_SATURATION_NAMES = ("sat_r1", "sat_r2", "sat_r3", "sat_r4", "sat_yaw", "sat_thr", "sat_rp")
 """NAMED_VALUE_FLOAT names of a quad-X vehicle's mixer saturation, shares in [0, 1] of the
 control periods so far: rotors 1-4 saturated; the mixer gave up yaw, moved the collective
@@ -335,6 +368,42 @@ def debug_float_array(
     return ml.MAVLink_debug_float_array_message(
         _check_time_usec(time_usec), _ascii_name(name, 10), array_id, padded
     )
+
+
+STEP_ARRAY_NAME = "ht_step"
+"""DEBUG_FLOAT_ARRAY ``name`` of one tracker step as the controller tells ground stations."""
+STEP_ARRAY_ID = 1
+STEP_ARRAY_FIELDS = (
+    "p_n_m", "p_e_m", "p_d_m",
+    "pd_n_m", "pd_e_m", "pd_d_m",
+    "pos_err_m", "w_err_rad_s", "pos_peak_m", "w_peak_rad_s",
+    "h", "V2", "thrust",
+)  # fmt: skip
+"""The floats of :func:`step_array`, in order: the step's position and reference (NED, as
+on the wire) [m], ``|p - pd|`` and ``|omega - omega0|`` at the step, their largest values
+over the steps since the previous array (peaks a 10 Hz sample would miss), ``h``, ``V2``,
+thrust over full scale. One message, so one instant: a station shows them together."""
+
+
+def step_array(time_usec: int, values: dict[str, float]) -> ml.MAVLink_debug_float_array_message:
+    """DEBUG_FLOAT_ARRAY ``ht_step`` of the tracker step at ``time_usec`` (its simulated
+    time [us]) with the values of :data:`STEP_ARRAY_FIELDS` (a missing one is refused)."""
+    return debug_float_array(
+        time_usec, STEP_ARRAY_NAME, STEP_ARRAY_ID, [values[k] for k in STEP_ARRAY_FIELDS]
+    )
+
+
+def step_values(msg: ml.MAVLink_message) -> tuple[int, dict[str, float]] | None:
+    """``(time_usec, values)`` of a :func:`step_array` message, None for any other."""
+    if msg.get_type() != "DEBUG_FLOAT_ARRAY":
+        return None
+    name = msg.name if isinstance(msg.name, str) else msg.name.decode("ascii", "replace")
+    if name.split("\x00", 1)[0] != STEP_ARRAY_NAME or msg.array_id != STEP_ARRAY_ID:
+        return None
+    data = list(msg.data)[: len(STEP_ARRAY_FIELDS)]  # the rest is padding
+    if len(data) < len(STEP_ARRAY_FIELDS):
+        return None
+    return int(msg.time_usec), dict(zip(STEP_ARRAY_FIELDS, map(float, data), strict=True))
 
 
 _STATUSTEXT_LEN = 50
