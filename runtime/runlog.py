@@ -660,8 +660,9 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
         time.sleep(_FOLLOW_SLEEP_S)
     present = [p for p in writer.spools if p.exists()]
     if not present:
-        print("hytrack runlog: no spool to write the run's log from", file=sys.stderr)
-        return 1
+        # neither process got as far as its log (a port in use, a bad key): nothing was
+        # flown, and the launcher says why; no log is not the log's failure
+        return 0
     live = None
     if writer.live is not None:
         try:
