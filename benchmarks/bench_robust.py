@@ -35,6 +35,8 @@ import numpy as np
 from hytrack.batch import fly_batch, initial_state, random_hard_starts
 from runtime.config import ModelError, build
 
+GUSTS = {"force_w_n": [0.6, 0.0, 0.0], "gust_force_n": 0.3, "gust_torque_nm": 0.005, "seed": 3}
+WIND_X, WIND_Y = {"force_w_n": [1.0, 0.0, 0.0]}, {"force_w_n": [0.0, 1.0, 0.0]}
 CASES: dict[str, dict[str, Any]] = {
     "exact model": {},
     "mass x0.7 (a payload)": {"model": ModelError(mass=0.7)},
@@ -47,18 +49,30 @@ CASES: dict[str, dict[str, Any]] = {
     "0.03 N m torque": {"disturbance": {"torque_b_nm": [0.03, 0.0, 0.0]}},
     "gusts 0.3 N, 0.005 N m over 0.6 N": {
         "disturbance": {
-            "force_w_n": [0.6, 0.0, 0.0], "gust_force_n": 0.3, "gust_torque_nm": 0.005, "seed": 3,
-        }  # fmt: skip
+            "force_w_n": [0.6, 0.0, 0.0],
+            "gust_force_n": 0.3,
+            "gust_torque_nm": 0.005,
+            "seed": 3,
+        }
     },
-    "mass x0.8, 1 N wind": {"model": ModelError(mass=0.8), "disturbance": {"force_w_n": [1.0, 0, 0]}},
-    "mass x1.2, 1 N wind": {"model": ModelError(mass=1.2), "disturbance": {"force_w_n": [0, 1.0, 0]}},
+    "mass x0.8, 1 N wind": {
+        "model": ModelError(mass=0.8),
+        "disturbance": {"force_w_n": [1.0, 0, 0]},
+    },
+    "mass x1.2, 1 N wind": {
+        "model": ModelError(mass=1.2),
+        "disturbance": {"force_w_n": [0, 1.0, 0]},
+    },
 }
 VEHICLES: dict[str, tuple[dict[str, Any], dict[str, dict[str, Any]]]] = {
     "ideal": (
         {},
-        {"hybrid, paper": {}, "hybrid, envelope": {"tuning": "envelope"},
-         "geometric": {"kind": "geometric"}},
-    ),  # fmt: skip
+        {
+            "hybrid, paper": {},
+            "hybrid, envelope": {"tuning": "envelope"},
+            "geometric": {"kind": "geometric"},
+        },
+    ),
     "iris": (
         {"preset": "iris"},
         {"hybrid, envelope": {"tuning": "envelope"}, "geometric": {"kind": "geometric"}},
@@ -76,8 +90,10 @@ class Cell:
     starts: int
 
     def text(self) -> str:
-        sec5 = "falls" if not np.isfinite(self.late_p_m) or self.late_p_m > 20 else (
-            f"{self.late_p_m:.2g} m, {self.late_w_rad_s:.2g} rad/s"
+        sec5 = (
+            "falls"
+            if not np.isfinite(self.late_p_m) or self.late_p_m > 20
+            else (f"{self.late_p_m:.2g} m, {self.late_w_rad_s:.2g} rad/s")
         )
         return f"{sec5}; {self.home}/{self.starts} home, {self.out} out"
 

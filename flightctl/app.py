@@ -58,7 +58,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from base.frames import enu_to_ned
+from base.frames import enu_to_ned, flu_to_frd
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
 from flightctl.tracker import flat
@@ -860,6 +860,7 @@ class Controller:
             "pos_err_m": diag.position_error_m, "w_err_rad_s": diag.omega_error_rad_s,
             "pos_peak_m": pos_peak, "w_peak_rad_s": w_peak,
             "h": float(diag.h), "V2": diag.V2, "thrust": diag.T0_n / self.scale.thrust_scale_n,
+            **_estimate_values(diag, self.params),
         }  # fmt: skip
         return messages.step_array(self._record_t_us or 0, values)
 
@@ -953,6 +954,24 @@ class Controller:
                 t_us * 1000,
                 {"t_s": t_us / 1e6, "jitter_s": jitter_s, "wall_time_s": time.time()},
             )
+
+
+def _estimate_values(diag: Diagnostics, params: TrackerParams) -> dict[str, float]:
+    """The estimate of a step as the ground stations get it (:data:`link.messages.
+    STEP_ARRAY_FIELDS`): the mass, the unmodelled force (NED) and torque (FRD) it stands for
+    on the estimated model, and the inertia factors."""
+    m = diag.mass_estimate_kg
+    a = diag.accel_estimate_w
+    force = enu_to_ned((m * a[0], m * a[1], m * a[2]))
+    J, s, alpha = params.inertia_kg_m2, diag.inertia_factor_b, diag.alpha_estimate_b
+    tau = [sum(J[i][j] * math.sqrt(s[i] * s[j]) * alpha[j] for j in range(3)) for i in range(3)]
+    tau_frd = flu_to_frd((tau[0], tau[1], tau[2]))
+    return {
+        "m_model_kg": params.mass_kg, "m_est_kg": m,
+        "push_n_n": force[0], "push_e_n": force[1], "push_d_n": force[2],
+        "torque_x_nm": tau_frd[0], "torque_y_nm": tau_frd[1], "torque_z_nm": tau_frd[2],
+        "j_fx": s[0], "j_fy": s[1], "j_fz": s[2],
+    }  # fmt: skip
 
 
 def run(config: RunConfig, options: ControllerOptions) -> int:

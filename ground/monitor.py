@@ -48,6 +48,7 @@ from rich.text import Text
 from base.errors import ConfigError
 from ground.telemetry import (
     LINK_TIMEOUT_S,
+    Belief,
     GroundState,
     LinkState,
     mav_state_name,
@@ -350,6 +351,18 @@ def _error_style(value: float | None, good: float, fair: float) -> str:
 _SEVERITY_STYLE = {0: "bold red", 1: "bold red", 2: "bold red", 3: "red", 4: "yellow"}
 
 
+def _belief_rows(b: Belief | None) -> list[tuple[str, str]]:
+    """What the tracker believes of the vehicle at the step (its estimator)."""
+    if b is None:
+        return [("mass", "—")]
+    return [
+        ("mass", f"{b.mass_kg:.3f} kg (model {b.model_mass_kg:.3f} kg)"),
+        ("inertia", "x" + " ".join(f"{f:.2f}" for f in b.inertia_factor) + " of the model"),
+        ("push est. NED", _vec(b.push_ned_n, "{:+.3f}", "N")),
+        ("torque est. FRD", _vec(b.torque_frd_nm, "{:+.4f}", "N m")),
+    ]
+
+
 def _row(cells: Sequence[RenderableType], ratios: Sequence[int]) -> Table:
     grid = Table.grid(expand=True)
     for ratio in ratios:
@@ -475,6 +488,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
                 ("h", h_text),
                 ("V2", _num(None if i is None else i.V2, "{:.4g}")),
                 ("thrust", _num(None if i is None else i.thrust, "{:.3f}", "of full scale")),
+                *_belief_rows(None if i is None else i.estimate),
                 ("jumps", Text("—" if s.jumps is None else str(s.jumps), style="bold")),
                 ("last jump", _num(s.last_jump_t_s, "t = {:.3f}", "s")),
                 (

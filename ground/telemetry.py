@@ -157,6 +157,22 @@ class LinkState:
 
 
 @dataclass(frozen=True)
+class Belief:
+    """The tracker's model of the vehicle at one step, and its estimate of what the model
+    misses (flightctl.tracker.estimator), as the controller tells it."""
+
+    model_mass_kg: float
+    mass_kg: float
+    """The mass the law uses: estimated, or the model's without an estimator."""
+    push_ned_n: Vec3
+    """The unmodelled force it estimates, NED [N]."""
+    torque_frd_nm: Vec3
+    """The unmodelled torque it estimates, FRD [N m]."""
+    inertia_factor: Vec3
+    """Each body axis's inertia as a factor of the model's."""
+
+
+@dataclass(frozen=True)
 class Instant:
     """What the controller said of one tracker step, all of the same simulated time: its
     position, its reference and the errors it computed (one DEBUG_FLOAT_ARRAY ``ht_step``,
@@ -177,6 +193,8 @@ class Instant:
     V2: float | None
     thrust: float | None
     """Thrust over full scale at the step."""
+    estimate: Belief | None = None
+    """What the tracker believed of the vehicle at the step (None from an older controller)."""
 
     @property
     def p_enu(self) -> Vec3:
@@ -438,6 +456,15 @@ class GroundState:
             h=round(h) if math.isfinite(h) else None,
             V2=v["V2"],
             thrust=v["thrust"],
+            estimate=Belief(
+                v["m_model_kg"],
+                v["m_est_kg"],
+                (v["push_n_n"], v["push_e_n"], v["push_d_n"]),
+                (v["torque_x_nm"], v["torque_y_nm"], v["torque_z_nm"]),
+                (v["j_fx"], v["j_fy"], v["j_fz"]),
+            )
+            if v["m_model_kg"] > 0.0  # an older controller pads these with zeros
+            else None,
         )
         self.instants.append(self.instant)
         self.instant_received_s = now_s

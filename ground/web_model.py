@@ -36,6 +36,7 @@ from typing import Any
 
 from ground.telemetry import (
     _JUMP_TEXT,
+    Belief,
     GroundState,
     Instant,
     LinkState,
@@ -251,6 +252,7 @@ def status(
         "jumps": state.jumps,
         "last_jump_t_s": state.last_jump_t_s,
         "thrust": None if i is None else i.thrust,
+        "belief": None if i is None or i.estimate is None else _belief(i.estimate),
         "p_enu_m": None if i is None else i.p_enu,
         "pd_enu_m": None if i is None else i.pd_enu,
         "p_now_enu_m": state.p_enu,
@@ -284,4 +286,15 @@ def status(
             "answered": command.result is not None,
             "age_s": now_s - command.sent_s,
         },
+    }
+
+
+def _belief(b: Belief) -> dict[str, Any]:
+    """The tracker's model and estimate at its step, for the page."""
+    return {
+        "model_mass_kg": b.model_mass_kg,
+        "mass_kg": b.mass_kg,
+        "push_ned_n": list(b.push_ned_n),
+        "torque_frd_nm": list(b.torque_frd_nm),
+        "inertia_factor": list(b.inertia_factor),
     }

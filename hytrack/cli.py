@@ -41,6 +41,8 @@ TUNING_CHOICES = ("envelope", "paper")
 """``flightctl.tracker.params.TUNINGS``, spelt out likewise (tested equal)."""
 CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous", "geometric")
 """``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
+ESTIMATOR_CHOICES = ("none", "observer")
+"""``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 
 
 def _error(message: str) -> int:
@@ -99,8 +101,24 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, controller: bool = True) -
     p.add_argument(
         "--tuning",
         choices=TUNING_CHOICES,
-        help="named tracker tuning (tracker.tuning): 'paper' (default, Section V) or"
-        " 'envelope', for a vehicle with torque limits",
+        help="named tracker tuning (tracker.tuning): 'paper' (Section V; the default on ideal"
+        " actuators) or 'envelope' (the default on a vehicle with limits: --vehicle iris or"
+        " [vehicle] max_torque_nm)",
+    )
+    p.add_argument(
+        "--estimator",
+        choices=ESTIMATOR_CHOICES,
+        help="tracker.estimator: 'observer' (default) estimates what the model misses (a wrong"
+        " mass or inertia, wind) and the law uses it; 'none' flies the law with its model as"
+        " it is",
+    )
+    p.add_argument(
+        "--model-error",
+        metavar="SPEC",
+        help="the tracker's model apart from the vehicle, as factors of the vehicle's values:"
+        " mass=F,inertia=F or inertia=FX,FY,FZ (per body axis), e.g. mass=1.25 (the tracker"
+        " believes a vehicle 25 %% heavier); sets tracker.model_mass_kg and"
+        " model_inertia_kg_m2",
     )
 
 
@@ -114,6 +132,8 @@ RUN_OPTIONS = {
     "tuning": "tuning",
     "noise": "noise",
     "disturbance": "disturbance",
+    "estimator": "estimator",
+    "model_error": "model_error",
 }
 """The options of :func:`_add_run_arguments` (``--controller`` aside) by their ``argparse``
 names, and the keyword of :func:`runtime.config.build` each sets."""
@@ -122,10 +142,15 @@ names, and the keyword of :func:`runtime.config.build` each sets."""
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The :func:`runtime.config.build` keywords the run options given set (``--noise`` and
     ``--disturbance`` parsed)."""
+    from runtime.config import parse_model_error
     from sitl.model.disturbance import parse_disturbance
     from sitl.model.noise import parse_noise
 
-    parse = {"noise": parse_noise, "disturbance": parse_disturbance}
+    parse = {
+        "noise": parse_noise,
+        "disturbance": parse_disturbance,
+        "model_error": parse_model_error,
+    }
     return {
         keyword: parse[option](value) if option in parse else value
         for option, keyword in RUN_OPTIONS.items()

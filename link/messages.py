@@ -378,19 +378,32 @@ STEP_ARRAY_FIELDS = (
     "pd_n_m", "pd_e_m", "pd_d_m",
     "pos_err_m", "w_err_rad_s", "pos_peak_m", "w_peak_rad_s",
     "h", "V2", "thrust",
+    "m_model_kg", "m_est_kg", "push_n_n", "push_e_n", "push_d_n",
+    "torque_x_nm", "torque_y_nm", "torque_z_nm", "j_fx", "j_fy", "j_fz",
 )  # fmt: skip
 """The floats of :func:`step_array`, in order: the step's position and reference (NED, as
 on the wire) [m], ``|p - pd|`` and ``|omega - omega0|`` at the step, their largest values
 over the steps since the previous array (peaks a 10 Hz sample would miss), ``h``, ``V2``,
-thrust over full scale. One message, so one instant: a station shows them together."""
+thrust over full scale; then what the tracker believes of the vehicle (the estimator,
+``flightctl.tracker.estimator``): its model's mass and the mass it uses [kg], the
+unmodelled force it estimates (NED) [N] and torque (FRD) [N m], and each body axis's inertia
+as a factor of its model's. One message, so one instant: a station shows them together."""
+
+
+STEP_ARRAY_ESTIMATE_FIELDS = STEP_ARRAY_FIELDS[STEP_ARRAY_FIELDS.index("m_model_kg") :]
+"""The estimator's part of :data:`STEP_ARRAY_FIELDS`: zeros where a sender has none (a
+model mass of 0 reads as "not told")."""
 
 
 def step_array(time_usec: int, values: dict[str, float]) -> ml.MAVLink_debug_float_array_message:
     """DEBUG_FLOAT_ARRAY ``ht_step`` of the tracker step at ``time_usec`` (its simulated
-    time [us]) with the values of :data:`STEP_ARRAY_FIELDS` (a missing one is refused)."""
-    return debug_float_array(
-        time_usec, STEP_ARRAY_NAME, STEP_ARRAY_ID, [values[k] for k in STEP_ARRAY_FIELDS]
-    )
+    time [us]) with the values of :data:`STEP_ARRAY_FIELDS` (a missing one is refused, but
+    for :data:`STEP_ARRAY_ESTIMATE_FIELDS`, which are then 0)."""
+    data = [
+        values.get(k, 0.0) if k in STEP_ARRAY_ESTIMATE_FIELDS else values[k]
+        for k in STEP_ARRAY_FIELDS
+    ]
+    return debug_float_array(time_usec, STEP_ARRAY_NAME, STEP_ARRAY_ID, data)
 
 
 def step_values(msg: ml.MAVLink_message) -> tuple[int, dict[str, float]] | None:

@@ -334,6 +334,42 @@ class _Compensation:
         }
 
 
+class _Estimate:
+    """Where the tracker's estimate of what its model misses settled (``/tracker``; the
+    estimator: ``flightctl.tracker.estimator``): the means over the run's last
+    :data:`LATE_WINDOW_S` of the mass, the inertia factors and the two accelerations."""
+
+    FIELDS = ("mass_estimate_kg", "inertia_factor_b", "accel_estimate_w_m_s2",
+              "alpha_estimate_b_rad_s2")  # fmt: skip
+
+    def __init__(self) -> None:
+        self.t = np.empty(0)
+        self.values = np.empty((0, 10))
+
+    def feed(self, t: np.ndarray, v: Any) -> None:
+        names = v.dtype.names if isinstance(v, np.ndarray) else (v[0].keys() if v else ())
+        if not all(f in names for f in self.FIELDS):
+            return  # a log from before the estimator
+        columns = [np.asarray(_column(v, f), dtype=np.float64) for f in self.FIELDS]
+        rows = np.column_stack([c.reshape(len(t), -1) for c in columns])
+        tt, vv = np.concatenate((self.t, t)), np.vstack((self.values, rows))
+        keep = tt >= float(t[-1]) - LATE_WINDOW_S
+        self.t, self.values = tt[keep], vv[keep]
+
+    def result(self) -> dict[str, Any] | None:
+        finite = np.all(np.isfinite(self.values), axis=1)
+        if not np.any(finite):
+            return None
+        mean = self.values[finite].mean(axis=0)
+        return {
+            "from_s": _f(float(self.t[finite][0])),
+            "mass_kg": _f(mean[0]),
+            "inertia_factor": [_f(x) for x in mean[1:4]],
+            "accel_w_m_s2": [_f(x) for x in mean[4:7]],
+            "alpha_b_rad_s2": [_f(x) for x in mean[7:10]],
+        }
+
+
 class _TopicStats:
     """Count, rate, first/last, median period, largest gap and gaps of one topic."""
 
@@ -437,6 +473,7 @@ class RunStats:
         self.jitter = LogHistogram()  # |jitter|
         self.jitter_negative = LogHistogram()  # -jitter where negative, for the figure
         self.compensation = _Compensation()
+        self.estimate = _Estimate()
         self.rotors = np.zeros(8, dtype=np.int64)
         """``/sitl/rotors``: periods, rotors 1..4 saturated, yaw reduced, thrust moved,
         roll/pitch reduced."""
@@ -462,6 +499,7 @@ class RunStats:
         self.max_e3_omega0 = max(self.max_e3_omega0, float(np.max(np.abs(w0[:, 2]))))
         self.jump_flags += int(np.count_nonzero(_column(v, "jump")))
         self.compensation.feed(v)
+        self.estimate.feed(t, v)
 
     def _command(self, t: np.ndarray, v: Any) -> None:
         thrust, applied = _column(v, "thrust_n"), _column(v, "thrust_applied_n")
@@ -572,6 +610,7 @@ class RunStats:
                 "jitter_ms": _percentiles_ms(self.jitter),
             }
         out["compensation"] = self.compensation.result()
+        out["estimate"] = self.estimate.result()
         if self.rotors[0]:
             n = float(self.rotors[0])
             out["rotors"] = {

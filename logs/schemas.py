@@ -217,6 +217,21 @@ TRACKER_SCHEMA = _hytrack_schema(
         "correction_rad_s": _number(
             "Last correction of the predicted body rate by the fixed-point iteration [rad/s]."
         ),
+        "accel_estimate_w_m_s2": _vec3(
+            "Estimate a_hat of the translational acceleration the tracker's model misses, in "
+            "the world frame, that the law used (F = u0 + g e3 + pd'' - a_hat; zero without "
+            "an estimator) [m/s^2]."
+        ),
+        "alpha_estimate_b_rad_s2": _vec3(
+            "Estimate alpha_hat of the angular acceleration the model misses, body axes (the "
+            "torque less J alpha_hat) [rad/s^2]."
+        ),
+        "mass_estimate_kg": _number(
+            "The mass the law used: the estimator's, or the tracker's model without one [kg]."
+        ),
+        "inertia_factor_b": _vec3(
+            "Each body axis's inertia the law used, as a factor of the tracker's model's [-]."
+        ),
     },
 )
 

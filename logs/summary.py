@@ -261,6 +261,8 @@ def _unusual_setup(
         parts.append(f"controller {tracker['kind']} (a baseline, tracker.kind)")
     if tracker.get("tuning", "paper") != "paper":
         parts.append(f"tuning {tracker['tuning']}")
+    if tracker.get("estimator") == "none":
+        parts.append("estimator none (the law with its model as it is)")
     if vehicle.get("actuators") == "quadx":
         lag_ms = 1e3 * float(vehicle.get("motor_time_constant_s", 0.0))
         parts.append(f"quad-X vehicle, {lag_ms:g} ms motors")
@@ -272,6 +274,62 @@ def _unusual_setup(
     if disturbance:
         parts.append(_disturbance_text(disturbance))
     return parts
+
+
+def _diagonal(J: Any) -> list[float] | None:
+    """The diagonal of a 3x3 matrix given as rows (None if it is not one)."""
+    if isinstance(J, list) and len(J) == 3 and all(isinstance(r, list) for r in J):
+        return [float(J[i][i]) for i in range(3)]
+    return None
+
+
+def _vector(xs: Any, fmt: str = ".4g") -> str:
+    return "[" + ", ".join(format(float(x), fmt) for x in xs) + "]"
+
+
+def _model_text(tracker: dict[str, Any], vehicle: dict[str, Any]) -> str | None:
+    """``mass 1.05 kg (x0.7 of the vehicle's 1.5 kg), ...``: the tracker's model where it is
+    not the vehicle (``tracker.model_mass_kg``, ``model_inertia_kg_m2``); None where it is."""
+    parts = []
+    m, m_true = tracker.get("model_mass_kg"), vehicle.get("mass_kg")
+    if m is not None and m_true and m != m_true:
+        parts.append(f"mass {m:.4g} kg (x{m / m_true:.3g} of the vehicle's {m_true:g} kg)")
+    J, J_true = (
+        _diagonal(tracker.get("model_inertia_kg_m2")),
+        _diagonal(vehicle.get("inertia_kg_m2")),
+    )
+    if J is not None and J_true is not None and J_true != J:
+        factors = [a / b for a, b in zip(J, J_true, strict=True)]
+        parts.append(
+            f"inertia diag {_vector(J)} kg m^2 (x{_vector(factors, '.3g')} of the vehicle's"
+            f" {_vector(J_true)})"
+        )
+    if not parts:
+        return None
+    return "the tracker believes " + ", ".join(parts)
+
+
+def _estimate_text(est: dict[str, Any], params: dict[str, Any]) -> str:
+    """Where the estimator settled, against the truth the configuration knows: the vehicle's
+    mass and inertia and its constant disturbance (flightctl.tracker.estimator)."""
+    t, v = params.get("tracker", {}), params.get("vehicle", {})
+    d = params.get("disturbance") or {}
+    m = est["mass_kg"]
+    text = f"from t = {est['from_s']:.3f} s: mass {m:.4g} kg (vehicle {v.get('mass_kg', '?')})"
+    J_model = _diagonal(t.get("model_inertia_kg_m2")) or _diagonal(v.get("inertia_kg_m2"))
+    J_true = _diagonal(v.get("inertia_kg_m2"))
+    if J_model is not None and J_true is not None:
+        J_est = [a * f for a, f in zip(J_model, est["inertia_factor"], strict=True)]
+        text += f", inertia diag {_vector(J_est)} (vehicle {_vector(J_true)})"
+    force = [m * a for a in est["accel_w_m_s2"]]
+    text += f"; push m a_hat {_vector(force, '.3g')} N (vehicle's force"
+    text += f" {_vector(d.get('force_w_n') or [0.0, 0.0, 0.0], '.3g')})"
+    if J_model is not None:
+        J_est = [a * f for a, f in zip(J_model, est["inertia_factor"], strict=True)]
+        torque = [j * a for j, a in zip(J_est, est["alpha_b_rad_s2"], strict=True)]
+        text += f", torque J alpha_hat {_vector(torque, '.3g')} N m (vehicle's"
+        text += f" {_vector(d.get('torque_b_nm') or [0.0, 0.0, 0.0], '.3g')})"
+    return text
 
 
 def _disturbance_text(d: dict[str, Any]) -> str:
@@ -335,6 +393,9 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
         unusual = _unusual_setup(t, v, params.get("noise"), params.get("disturbance"))
         if unusual:
             lines.append("  setup        " + "; ".join(unusual))
+        model = _model_text(t, v)
+        if model:
+            lines.append("  model        " + model)
     else:
         lines.append("  params       (no config_json in the log)")
 
@@ -367,6 +428,9 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     comp = summary.get("compensation")
     if comp is not None:
         lines.append("  compensation " + _compensation_text(comp))
+    estimate = summary.get("estimate")
+    if estimate is not None and (params or {}).get("tracker", {}).get("estimator") != "none":
+        lines.append("  estimate     " + _estimate_text(estimate, params or {}))
     rotors = summary.get("rotors")
     if rotors:
         shares = ", ".join(f"{100 * x:.1f}" for x in rotors["saturated_share"])

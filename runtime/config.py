@@ -221,6 +221,13 @@ def _initial(
     return InitialCondition(p, v, q, omega, int(h))  # type: ignore[arg-type]
 
 
+def has_limits(vehicle: VehicleParams) -> bool:
+    """A vehicle whose torque is limited (a quad-X's rotors, or ``[vehicle] max_torque_nm``):
+    it flies ``tracker.tuning = "envelope"`` unless a tuning is named (the paper's asks for
+    tens of N m at the Section V start and falls)."""
+    return vehicle.actuators == "quadx" or vehicle.max_torque_nm is not None
+
+
 @dataclass(frozen=True)
 class ModelError:
     """The tracker's model as factors of the vehicle's own values (``--model-error``)."""
@@ -244,6 +251,53 @@ class ModelError:
     @property
     def is_exact(self) -> bool:
         return self.mass == 1.0 and self.inertia == (1.0, 1.0, 1.0)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ModelError:
+        """From ``{"mass": F, "inertia": [FX, FY, FZ]}`` (either key optional)."""
+        inertia = d.get("inertia", (1.0, 1.0, 1.0))
+        return cls(float(d.get("mass", 1.0)), tuple(float(x) for x in inertia))  # type: ignore[arg-type]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"mass": self.mass, "inertia": list(self.inertia)}
+
+
+def parse_model_error(spec: str) -> dict[str, Any]:
+    """``--model-error mass=1.25,inertia=0.8`` or ``inertia=0.8,1.2,1``: the factors given
+    (:class:`ModelError`'s fields, as :meth:`ModelError.to_dict` writes them), checked."""
+    given: dict[str, list[str]] = {}
+    key: str | None = None
+    for part in spec.split(","):
+        name, sep, value = part.partition("=")
+        if sep:
+            key = name.strip()
+            if key not in ("mass", "inertia"):
+                raise ConfigError(
+                    "--model-error", f"unknown key {key!r}; expected mass=F and/or inertia=F"
+                )
+            if key in given:
+                raise ConfigError("--model-error", f"{key} given twice")
+            given[key] = [value]
+        elif key == "inertia":
+            given[key].append(part)
+        else:
+            raise ConfigError("--model-error", f"expected KEY=VALUE, got {part!r} in {spec!r}")
+    try:
+        numbers = {k: [float(v) for v in values] for k, values in given.items()}
+    except ValueError:
+        raise ConfigError("--model-error", f"factors must be numbers, got {spec!r}") from None
+    out: dict[str, Any] = {}
+    if "mass" in numbers:
+        if len(numbers["mass"]) != 1:
+            raise ConfigError("--model-error", "mass takes one factor")
+        out["mass"] = numbers["mass"][0]
+    if "inertia" in numbers:
+        f = numbers["inertia"]
+        if len(f) not in (1, 3):
+            raise ConfigError("--model-error", f"inertia takes 1 or 3 factors, got {len(f)}")
+        out["inertia"] = f * 3 if len(f) == 1 else f
+    ModelError.from_dict(out)  # refuse a bad factor here, naming the option
+    return out
 
 
 def _envelope(vehicle: VehicleParams) -> Envelope:
@@ -278,7 +332,7 @@ def build(
     noise: Mapping[str, Any] | None = None,
     disturbance: Mapping[str, Any] | None = None,
     estimator: str | None = None,
-    model_error: ModelError | None = None,
+    model_error: ModelError | Mapping[str, Any] | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides.
 
@@ -308,6 +362,10 @@ def build(
         tracker_table["kind"] = controller
     if estimator is not None:
         tracker_table["estimator"] = estimator
+    if "tuning" not in tracker_table and has_limits(vehicle):
+        tracker_table["tuning"] = "envelope"  # the paper's tuning falls on such a vehicle
+    if isinstance(model_error, Mapping):
+        model_error = ModelError.from_dict(model_error)
     if model_error is not None:
         tracker_table["model_mass_kg"] = model_error.mass * vehicle.mass_kg
         tracker_table["model_inertia_kg_m2"] = model_error.inertia_of(vehicle.inertia_kg_m2)

@@ -75,6 +75,10 @@ def tracker_message(t_s: float, d: Diagnostics) -> dict[str, Any]:
         "latency_s": d.latency_s,
         "compensation_level": d.compensation_level,
         "correction_rad_s": d.correction_rad_s,
+        "accel_estimate_w_m_s2": d.accel_estimate_w,
+        "alpha_estimate_b_rad_s2": d.alpha_estimate_b,
+        "mass_estimate_kg": d.mass_estimate_kg,
+        "inertia_factor_b": d.inertia_factor_b,
     }
 
 

@@ -157,6 +157,11 @@ function showStatus(s) {
   show("v-jumps", s.jumps, fmt(s.jumps, String));
   show("v-last_jump_t_s", s.last_jump_t_s, fmt(s.last_jump_t_s, (v) => `t = ${v.toFixed(3)}`, "s"));
   show("v-thrust", s.thrust, fmt(s.thrust, fixed(3), "of full scale"));
+  const b = s.belief;
+  show("v-mass", b && b.mass_kg, b ? `${b.mass_kg.toFixed(3)} kg (model ${b.model_mass_kg.toFixed(3)} kg)` : "—");
+  show("v-inertia", b && b.inertia_factor, b ? `×${b.inertia_factor.map((f) => f.toFixed(2)).join(" ")} of the model` : "—");
+  show("v-push", b && b.push_ned_n, b ? fmt(b.push_ned_n, vec(signed(3)), "N NED") : "—");
+  show("v-torque", b && b.torque_frd_nm, b ? fmt(b.torque_frd_nm, vec(signed(4)), "N m FRD") : "—");
   show("v-p_enu_m", s.p_enu_m, fmt(s.p_enu_m, vec(signed(4)), "m"));
   show("v-pd_enu_m", s.pd_enu_m, fmt(s.pd_enu_m, vec(signed(4)), "m"));
   show("v-q_enu_flu", s.q_enu_flu, fmt(s.q_enu_flu, vec(signed(4))));

@@ -157,6 +157,10 @@ def write_run(
                 "latency_s": 0.0,
                 "compensation_level": 0,
                 "correction_rad_s": 0.0,
+                "accel_estimate_w_m_s2": [0.0, 0.0, 0.0],
+                "alpha_estimate_b_rad_s2": [0.0, 0.0, 0.0],
+                "mass_estimate_kg": 1.5,
+                "inertia_factor_b": [1.0, 1.0, 1.0],
             },
         )
         w.write(schemas.VEHICLE_POSE, t_ns, schemas.pose_in_frame(t_ns, p, q))
@@ -498,6 +502,7 @@ def test_the_summary_names_what_sets_a_run_apart_from_the_papers() -> None:
     ).to_dict()  # fmt: skip
     assert _unusual_setup(run["tracker"], run["vehicle"], run.get("noise")) == [
         "controller geometric (a baseline, tracker.kind)",
+        "tuning envelope",  # a vehicle with limits flies it unless told otherwise
         "quad-X vehicle, 30 ms motors",
         "noise rate 0.02 rad/s (seed 7)",
     ]

@@ -80,6 +80,10 @@ def sample_messages(t_ns: int) -> dict[str, dict[str, Any]]:
             "latency_s": 0.011,
             "compensation_level": 1,
             "correction_rad_s": 1.5e-7,
+            "accel_estimate_w_m_s2": [0.2, -0.1, 0.05],
+            "alpha_estimate_b_rad_s2": [0.3, 0.0, -0.2],
+            "mass_estimate_kg": 1.45,
+            "inertia_factor_b": [1.1, 0.9, 1.0],
         },
         schemas.JUMP_EVENT: {
             "t_s": t,
@@ -234,6 +238,8 @@ def test_schema_field_lists_match_the_contract() -> None:
         "position_error_m", "q0_wb", "q1", "omega0_b_rad_s", "omega0_dot_b_rad_s2",
         "omega1_star_rad_s", "omega1_rad_s", "omega_error_rad_s", "T0_n", "thrust_dir_w",
         "horizon_s", "latency_s", "compensation_level", "correction_rad_s",
+        "accel_estimate_w_m_s2", "alpha_estimate_b_rad_s2", "mass_estimate_kg",
+        "inertia_factor_b",
     ]  # fmt: skip
     assert props["/events/jump"] == [
         "t_s", "h_before", "h_after", "V2_before", "V2_after", "eta1", "rule",

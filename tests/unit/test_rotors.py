@@ -108,7 +108,7 @@ def test_a_quadx_flight_logs_its_rotors_and_review_counts_the_saturations(tmp_pa
     from runtime.sim import simulate
 
     shares = {}
-    for name, tracker in (("paper", {}), ("envelope", ENVELOPE)):
+    for name, tracker in (("paper", {"tuning": "paper"}), ("envelope", ENVELOPE)):
         config = build({"vehicle": {"preset": "iris"}, "tracker": tracker}, duration_s=2.0)
         path = tmp_path / f"{name}.mcap"
         with TelemetryWriter(path, metadata={}, config_toml=None) as writer:

@@ -33,7 +33,7 @@ def test_the_controllers_count_is_the_vehicles_own() -> None:
     """The iris with the paper's gains from the Section V start saturates (review: rotors and
     all three policy steps); the controller's shares, sent as NAMED_VALUE_FLOAT, are the
     shares of the vehicle's own mixer flags over the same periods."""
-    config = build({"vehicle": {"preset": "iris"}}, duration_s=1.0)
+    config = build({"vehicle": {"preset": "iris"}, "tracker": {"tuning": "paper"}}, duration_s=1.0)
     ports = PairPorts.from_base(free_base_port(), gcs_out=free_port())
     c = Controller(config, ControllerOptions(ports=ports))
     c.armed = True
