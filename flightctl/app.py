@@ -126,6 +126,9 @@ class ControllerOptions:
     log_path: Path | None = None
     log_spool_only: bool = False
     """Keep the log's spool for another process to write from (``hytrack fly``'s run.mcap)."""
+    log_space_bytes: int | None = None
+    """Fault injection for tests: the room the log's spool has [bytes], as on a disk that
+    fills (``--spool-space-bytes``); None: the disk's own."""
     arm_on_start: bool = False
     origin: GeodeticOrigin = field(default_factory=GeodeticOrigin)
     """Geodetic origin of the paper frame, for GLOBAL_POSITION_INT and HOME_POSITION."""
@@ -765,6 +768,7 @@ class Controller:
                 command="ctl",
                 name="controller",
                 spool_only=self.options.log_spool_only,
+                space_bytes=self.options.log_space_bytes,
             )
         try:
             with cyclic_gc_paused():

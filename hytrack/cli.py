@@ -235,6 +235,7 @@ def sitl_main(args: argparse.Namespace) -> int:
         lockstep=args.lockstep,
         log_path=args.log,
         log_spool_only=args.log_spool_only,
+        log_space_bytes=args.spool_space_bytes,
         impairment=_impairment(args),
     )
     return run(config, options)
@@ -265,6 +266,7 @@ def ctl_main(args: argparse.Namespace) -> int:
         lockstep=args.lockstep,
         log_path=args.log,
         log_spool_only=args.log_spool_only,
+        log_space_bytes=args.spool_space_bytes,
         impairment=_impairment(args),
         origin=_origin(args),
         signing_key=signing_key,
@@ -273,7 +275,7 @@ def ctl_main(args: argparse.Namespace) -> int:
 
 
 def fly_main(args: argparse.Namespace) -> int:
-    from hytrack.fly import FlyOptions, flight_speed, fly, process_reports
+    from hytrack.fly import FlyOptions, flight_speed, fly
     from runtime.process import check_rt_priority
 
     start = time.perf_counter() - process_age_s()  # the process's start, on perf_counter
@@ -293,16 +295,25 @@ def fly_main(args: argparse.Namespace) -> int:
         origin=_origin(args),
         signing_key_file=args.signing_key,
         keep_process_logs=args.keep_process_logs,
+        run_log_space_bytes=args.run_log_space_bytes,
+        spool_space_bytes=args.spool_space_bytes,
     )
     result = fly(config, options, main)
     # imported once the flight is over: the summary's modules are no part of the start-up
+    from logs.reader import LogReadError
     from logs.summary import format_summary, summarize_file
 
     merged = result.log
+    summary = None
     if merged.exists():
-        summary = summarize_file(merged)  # the statistics the log's writer kept: no re-read
+        try:
+            summary = summarize_file(merged)  # the statistics the log's writer kept: no re-read
+        except LogReadError as exc:  # a log cut back to nothing (a disk full from the start)
+            if result.log_loss is None:
+                raise HytrackError(str(exc)) from None
+    if summary is not None:
         summary["log"] = str(merged)
-        speed = flight_speed(config, process_reports(run_dir))
+        speed = flight_speed(config, result.reports)
         summary["flight_speed"] = speed
         summary["command_time"] = command_time(result, start, time.perf_counter())
         if args.json:
@@ -313,6 +324,9 @@ def fly_main(args: argparse.Namespace) -> int:
             for line in format_times(summary["command_time"], speed):
                 print(line)
             print(f"log: {merged} ({_size_text(merged)})")
+    if result.log_loss is not None:
+        sys.stdout.flush()
+        print(result.log_loss, file=sys.stderr)  # the command's last line
     return result.code
 
 
@@ -417,6 +431,24 @@ def _add_pair_arguments(p: argparse.ArgumentParser) -> None:
         "reorder=P,corrupt=P,seed=N (P in [0, 1], T in s, ms or us, e.g. loss=0.1,delay=5ms;"
         " fly gives each process its own seed derived from N; ground stations stay clean)",
     )
+
+
+def _add_fault_arguments(p: argparse.ArgumentParser, *, run_log: bool) -> None:
+    """Fault injection for the tests of a disk that fills (docs/telemetry.md), left out of
+    ``--help``: the room [bytes] the process spools (and ``fly``'s run.mcap) have."""
+    p.add_argument("--spool-space-bytes", type=_positive_int, help=argparse.SUPPRESS)
+    if run_log:
+        p.add_argument("--run-log-space-bytes", type=_positive_int, help=argparse.SUPPRESS)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
 
 
 def _add_signing_argument(p: argparse.ArgumentParser) -> None:
@@ -628,6 +660,7 @@ def _parser() -> argparse.ArgumentParser:
         " folder (default: run.mcap only)",
     )
     _add_signing_argument(fly)
+    _add_fault_arguments(fly, run_log=True)
     fly.set_defaults(func=fly_main)
 
     for name, func, helptext in (
@@ -646,6 +679,7 @@ def _parser() -> argparse.ArgumentParser:
         )
         if name == "ctl":
             _add_signing_argument(p)
+        _add_fault_arguments(p, run_log=False)
         p.set_defaults(func=func)
 
     sub.add_parser(

@@ -13,11 +13,15 @@
 
 Ctrl-C or SIGTERM stop both children cleanly (SIGTERM, then SIGKILL after a grace period);
 ``run.mcap`` is finished with what the spools hold. The exit code is non-zero when a
-process failed. A child that dies mid-flight ends the flight: the other is stopped the same
-way (the vehicle's failsafe covers the moments in between; ``fly`` does not restart a
-controller). On Linux each child also
-gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so not even a ``kill -9`` of
-``fly`` leaves a process behind.
+process failed, and :data:`hytrack.logloss.LOG_INCOMPLETE` when the flight flew to its end
+but its log could not be written whole (a full disk, a killed writer: nothing of the log
+stops the flight; :mod:`hytrack.logloss` says what was kept in one line). A run folder that
+cannot be written is refused before anything starts (:class:`RunDirError`). The children's
+output goes through pipes (:mod:`hytrack.childout`), so a full disk never fails their prints.
+A child that dies mid-flight ends the flight: the other is stopped the same way (the
+vehicle's failsafe covers the moments in between; ``fly`` does not restart a controller).
+On Linux each child also gets SIGTERM if the launcher itself dies (``PR_SET_PDEATHSIG``), so
+not even a ``kill -9`` of ``fly`` leaves a process behind.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from types import FrameType
 from typing import Any
 
 from base.errors import HytrackError
+from hytrack.childout import ChildOutput, ChildOutputs
 from hytrack.progress import LiveFigures, PairProgress
 from link import ids, messages, signing
 from link.codec import Codec
@@ -59,6 +64,10 @@ STALL_TIMEOUT_S = 30.0
 
 class FlightError(HytrackError):
     """A process of the pair failed or never came up."""
+
+
+class RunDirError(HytrackError):
+    """The run folder cannot be written: refused before the flight."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +89,10 @@ class FlyOptions:
     keep_process_logs: bool = False
     """``--keep-process-logs``: also write ``controller.mcap`` and ``vehicle.mcap`` (each
     process's own log) from the spools, after ``run.mcap``."""
+    run_log_space_bytes: int | None = None
+    """Fault injection for tests: the room ``run.mcap`` has [bytes], as on a disk that fills."""
+    spool_space_bytes: int | None = None
+    """Fault injection for tests: the room each process's spool has [bytes]."""
 
 
 @dataclass
@@ -94,6 +107,10 @@ class FlyResult:
     flight_ended: float | None = None
     log_finished: float | None = None
     log_error: str | None = None
+    log_loss: str | None = None
+    """The one line that says what the log lost (:mod:`hytrack.logloss`), None when whole."""
+    reports: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """The children's end-of-run reports (``ctl``, ``sitl``), those that printed one."""
 
 
 _VEHICLE_EXIT_CODES = {
@@ -129,6 +146,8 @@ def _child(command: str, config_path: Path, options: FlyOptions, log_path: Path)
         argv += ["--rt-priority", str(options.rt_priority + bump)]
     if options.impairment is not None:
         argv += ["--impair", options.impairment.with_derived_seed(command).to_spec()]
+    if options.spool_space_bytes is not None:
+        argv += ["--spool-space-bytes", str(options.spool_space_bytes)]
     if command == "ctl":
         o = options.origin
         argv += ["--origin", f"{o.lat_deg!r},{o.lon_deg!r},{o.alt_m!r}"]
@@ -184,7 +203,7 @@ _PR_SET_NAME = 15
 
 
 def _fork_child(
-    argv: list[str], output: Any, close: list[int], main: Callable[[list[str]], int]
+    argv: list[str], output: int, close: list[int], main: Callable[[list[str]], int]
 ) -> ForkedChild:
     """Run ``hytrack ctl`` or ``hytrack sitl`` (``argv`` as for a new interpreter) in a process
     forked from this one: it starts with every module imported and every compiled step loaded
@@ -193,7 +212,7 @@ def _fork_child(
     ``output``; the launcher's own descriptors in ``close`` (its ground-station socket, the
     other child's output) are closed in it; its process name (``/proc/PID/comm``) is
     ``hytrack-ctl`` or ``hytrack-sitl`` (its command line is the launcher's); it gets SIGTERM
-    when the launcher dies."""
+    when the launcher dies. ``output`` is the write end of its output pipe."""
     sys.stdout.flush()
     sys.stderr.flush()
     command = argv[3:]  # after "python -m hytrack.cli"
@@ -205,8 +224,8 @@ def _fork_child(
     if pid == 0:  # the child
         code = 1
         try:
-            os.dup2(output.fileno(), 1)
-            os.dup2(output.fileno(), 2)
+            os.dup2(output, 1)
+            os.dup2(output, 2)
             for fd in close:
                 with contextlib.suppress(OSError):
                     os.close(fd)
@@ -326,6 +345,24 @@ def flight_speed(config: RunConfig, reports: dict[str, dict[str, Any]]) -> dict[
     }
 
 
+def _prepare_run_dir(run_dir: Path, config_toml: str) -> Path:
+    """Create the run folder and write its ``config.toml``; :class:`RunDirError` with the
+    OS's reason when it cannot be written (read-only, not a folder, full)."""
+    config_path = run_dir / "config.toml"
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        with config_path.open("w") as f:
+            f.write(config_toml)
+            f.flush()
+            os.fsync(f.fileno())  # a full disk says so now, not at the first chunk
+    except OSError as exc:
+        raise RunDirError(
+            f"cannot write the run folder {run_dir}: {exc.strerror or exc}"
+            " (choose another with --run-dir)"
+        ) from None
+    return config_path
+
+
 def fly(
     config: RunConfig, options: FlyOptions, child_main: Callable[[list[str]], int]
 ) -> FlyResult:
@@ -333,16 +370,15 @@ def fly(
 
     ``child_main`` is the command line's entry (:func:`hytrack.cli.main`): each forked child
     runs it with its ``ctl`` or ``sitl`` arguments."""
+    from hytrack.logloss import LOG_INCOMPLETE, log_loss
     from logs.writer import run_metadata
-    from runtime.runlog import RunLogWriter, write_log
+    from runtime.runlog import RunLogWriter
     from runtime.sim import warm_up
     from runtime.spool import spool_path
 
     launched = time.perf_counter()
     run_dir = options.run_dir
-    run_dir.mkdir(parents=True, exist_ok=True)
-    config_path = run_dir / "config.toml"
-    config_path.write_text(config.to_toml())
+    config_path = _prepare_run_dir(run_dir, config.to_toml())
     warm_up(config)  # compile once here on a cold cache; the children then only load it
 
     interrupt = _Interrupt()
@@ -361,22 +397,31 @@ def fly(
         merged,
         metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
         config_toml=config.to_toml(),
+        space_bytes=options.run_log_space_bytes,
     )
     key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
+    try:
+        outputs = ChildOutputs(
+            {name: ChildOutput(name, run_dir / f"{name}.out") for name in ("ctl", "sitl")}
+        )
+    except OSError as exc:
+        raise RunDirError(f"cannot write the run folder {run_dir}: {exc.strerror}") from None
     ground = GroundLink(options.ports, key)
     procs: dict[str, ForkedChild] = {}
-    outputs = {name: (run_dir / f"{name}.out").open("wb") for name in ("ctl", "sitl")}
     failure: str | None = None
     try:
         for name, log in (("ctl", ctl_log), ("sitl", veh_log)):
-            others = [f.fileno() for n, f in outputs.items() if n != name]
+            pipes = [o.read_fd for o in outputs.outputs.values()]
+            pipes += [o.write_fd for o in outputs.outputs.values()]  # its own: after dup2
             procs[name] = _fork_child(
                 _child(name, config_path, options, log),
-                outputs[name],
-                close=[ground.endpoint.fileno(), outputs[name].fileno(), *others],
+                outputs[name].write_fd,
+                close=[ground.endpoint.fileno(), *(fd for fd in pipes if fd >= 0)],
                 main=child_main,
             )
+            outputs[name].close_write_end()
         run_log.start()
+        outputs.start()  # a thread: after the last fork
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():
             ground.request_heartbeat()
@@ -385,12 +430,10 @@ def fly(
                 raise KeyboardInterrupt
             for name, proc in procs.items():
                 if proc.poll() is not None:
-                    out = run_dir / f"{name}.out"
-                    outputs[name].flush()
-                    last = out.read_text(errors="replace").strip().splitlines()[-1:] or [""]
+                    outputs[name].ended.wait(1.0)  # its last words, copied
                     raise FlightError(
-                        f"{name} exited with code {proc.returncode} at start-up: {last[0]}"
-                        f" (see {out})"
+                        f"{name} exited with code {proc.returncode} at start-up:"
+                        f" {outputs[name].last_line()} (see {outputs[name].path})"
                     )
             if time.monotonic() > deadline:
                 raise FlightError(
@@ -432,26 +475,31 @@ def fly(
         codes = {name: stop_process(proc, STOP_GRACE_S) for name, proc in procs.items()}
         result.flight_ended = time.perf_counter()
         ground.close()
-        for f in outputs.values():
-            f.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
         run_log.join()  # the processes are gone: what is in the spools is all there is
+        outputs.join(STOP_GRACE_S)
     result.log_finished = run_log.finished_at
     result.log_error = run_log.error
+    result.reports = outputs.reports()
+    loss = log_loss(
+        run_dir,
+        merged,
+        spools,
+        writer_error=run_log.error,
+        writer_kept_ns=run_log.kept_until_ns,
+        reports=result.reports,
+        flight_end_ns=_flight_end_ns(config, result.reports),
+    )
+    if loss is not None:
+        result.log_loss = f"hytrack: error: {loss.line}"
     if run_log.error is None:
         if options.keep_process_logs:
             for spool, log in zip(spools, (ctl_log, veh_log), strict=True):
                 if spool.exists():
-                    write_log([spool], log)
+                    _write_process_log(spool, log, result)
         for spool in spools:
             spool.unlink(missing_ok=True)  # run.mcap is final: the spools were its recovery
-    elif run_log.error is not None:
-        print(
-            f"hytrack: error: the run's log: {run_log.error} (spools kept in {run_dir};"
-            f" python -m flightctl.runlog --recover {run_dir})",
-            file=sys.stderr,
-        )
     if failure is not None:
         print(f"hytrack: error: {failure}; exit codes {json.dumps(codes)}", file=sys.stderr)
         result.code = 130 if failure == "interrupted" else 1
@@ -460,6 +508,24 @@ def fly(
     if bad:
         print(f"hytrack: error: process failed: {bad}", file=sys.stderr)
         result.code = 1
-    elif run_log.error is not None:
-        result.code = 1
+    elif result.log_loss is not None:
+        result.code = LOG_INCOMPLETE
     return result
+
+
+def _flight_end_ns(config: RunConfig, reports: dict[str, dict[str, Any]]) -> int | None:
+    """The simulated time the vehicle flew to [ns], from its report (None without one)."""
+    steps = reports.get("sitl", {}).get("steps")
+    return None if not steps else round(int(steps) * config.control_dt_s * 1e9)
+
+
+def _write_process_log(spool: Path, log: Path, result: FlyResult) -> None:
+    """``--keep-process-logs``: a process's own log from its spool; a failure is the log's
+    loss, not the command's end."""
+    from runtime.runlog import write_log
+
+    try:
+        write_log([spool], log)
+    except (OSError, HytrackError) as exc:
+        line = f"hytrack: error: {log.name}: {exc}"
+        result.log_loss = line if result.log_loss is None else f"{result.log_loss}; {line}"

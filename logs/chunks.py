@@ -247,6 +247,9 @@ class ChunkBuilder:
             pos += len(part)
             parts.append(part)
         stream.write(b"".join(parts))
+        keep = getattr(stream, "keep", None)  # logs.logstream.LogStream: the chunk is whole
+        if keep is not None:
+            keep(end if self.count else None)
         self._chunk_indices.append(
             ChunkIndex(
                 message_start_time=start,

@@ -41,7 +41,7 @@ from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from types import TracebackType
-from typing import Any, BinaryIO
+from typing import Any
 
 import numpy as np
 import orjson
@@ -49,6 +49,7 @@ from mcap.writer import CompressionType, Writer
 
 from logs import schemas
 from logs.chunks import ChunkBuilder, channel_record, check_writer, schema_record
+from logs.logstream import LogStream, LogWriteError
 from logs.runstats import STATS_VALUE_TOPICS, RunStats
 from logs.scan import ScanResult, _Channel, _Scanner
 
@@ -127,6 +128,13 @@ class TelemetryWriter:
         finished, so ``hytrack review`` needs no second read of the log.
     clock : callable
         Wall clock for the flush interval, ``time.monotonic`` by default [s].
+    space_bytes : int or None
+        Fault injection for tests: the file has room for this many bytes, as on a disk that
+        fills (:class:`logs.logstream.LogStream`).
+
+    A write the OS refuses (a full disk) raises :class:`logs.logstream.LogWriteError` from
+    whichever call hit it; the file is then cut back to its last whole chunk (readable, no
+    summary), and :meth:`close` only closes it.
 
     Examples
     --------
@@ -145,6 +153,7 @@ class TelemetryWriter:
         validate: bool = False,
         clock: Callable[[], float] = time.monotonic,
         stats: bool = True,
+        space_bytes: int | None = None,
     ) -> None:
         if not callable(getattr(Writer, "flush", None)):  # pragma: no cover - old mcap
             raise RuntimeError(
@@ -164,7 +173,7 @@ class TelemetryWriter:
         # the statistics read the values of the topics they have a handler for, the times of all
         self._decoder = _Scanner(ScanResult(), None, values_of=STATS_VALUE_TOPICS)
         self._closed = False
-        self._stream: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        self._stream = LogStream(self.path, space_bytes=space_bytes)
         try:
             self._writer = Writer(
                 self._stream, compression=CompressionType.ZSTD, chunk_size=chunk_size
@@ -203,6 +212,7 @@ class TelemetryWriter:
             check_writer(self._writer)
             self._writer._Writer__flush()  # type: ignore[attr-defined]
             self._stream.write(b"".join(records))
+            self._stream.keep()
             self._chunks = ChunkBuilder(
                 self._writer,
                 self._stream,
@@ -437,18 +447,28 @@ class TelemetryWriter:
         self._next_flush = now + self.flush_interval_s
 
     def close(self) -> None:
-        """Finish the file (last chunk, summary, footer) and close it. Idempotent."""
+        """Finish the file (last chunk, summary, footer) and close it. Idempotent. After a
+        failed write (:attr:`error`) it only closes the file, as it was cut back."""
         if self._closed:
             return
         self._closed = True
         try:
-            self._chunks.finalize()
-            if self._stats is not None:
-                summary = json.dumps(self._stats.summary(), allow_nan=False)
-                self._writer.add_metadata(schemas.SUMMARY_METADATA_NAME, {"summary_json": summary})
-            self._writer.finish()
+            if self._stream.error is None:
+                self._chunks.finalize()
+                if self._stats is not None:
+                    summary = json.dumps(self._stats.summary(), allow_nan=False)
+                    self._writer.add_metadata(
+                        schemas.SUMMARY_METADATA_NAME, {"summary_json": summary}
+                    )
+                self._writer.finish()
+                self._stream.keep()
         finally:
             self._stream.close()
+
+    @property
+    def error(self) -> LogWriteError | None:
+        """The failed write that cut the file back, None while every write went through."""
+        return self._stream.error
 
     @property
     def closed(self) -> bool:

@@ -45,7 +45,7 @@ from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from runtime.spool import HEADER as _HEADER
-from runtime.spool import spool_path
+from runtime.spool import WRITE_FAILED, spool_path
 
 FLUSH_INTERVAL_S = 0.05
 """Longest wall time a record waits in the producer before it goes down the pipe [s]."""
@@ -195,6 +195,12 @@ class OffloadedWriter:
         The log process keeps the spool (``<path>.spool``) and writes no MCAP file: another
         process writes the log from it while the run goes on (``hytrack fly``'s ``run.mcap``,
         :mod:`runtime.runlog`); ``path`` itself is never created.
+    space_bytes
+        Fault injection for tests: the spool has room for this many bytes, as on a disk that
+        fills (:func:`runtime.spool.spool`). None: the disk's own room.
+
+    A log process that cannot write its spool (a full disk) reads its input to the end all the
+    same: the producer goes on, and :attr:`error` says so once the log is closed.
     """
 
     def __init__(
@@ -205,6 +211,7 @@ class OffloadedWriter:
         config_toml: str | None,
         name: str,
         spool_only: bool = False,
+        space_bytes: int | None = None,
     ) -> None:
         self.path = Path(path)
         try:
@@ -215,7 +222,7 @@ class OffloadedWriter:
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "runtime.logspool"],
             stdin=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,  # a failed spool's reason, read at close()
         )
         assert self._proc.stdin is not None
         self._pipe: IO[bytes] | None = self._proc.stdin
@@ -224,7 +231,7 @@ class OffloadedWriter:
         self._next_flush = time.monotonic() + FLUSH_INTERVAL_S
         self.error: str | None = None
         """Why the log process stopped taking records (None while all is well)."""
-        opening = (str(self.path), metadata, config_toml, name, spool_only)
+        opening = (str(self.path), metadata, config_toml, name, spool_only, space_bytes)
         self._record(_OPEN, pickle.dumps(opening))
         self.flush()
 
@@ -289,7 +296,8 @@ class OffloadedWriter:
     def _lost(self, why: str) -> None:
         self.error = why
         self._close_pipe()
-        print(f"hytrack: warning: {why}; {self.path} ends here", file=sys.stderr)
+        with contextlib.suppress(OSError):  # an output that cannot be written stops nothing
+            print(f"hytrack: warning: {why}; {self.path} ends here", file=sys.stderr)
 
     def _close_pipe(self) -> None:
         pipe, self._pipe = self._pipe, None
@@ -309,8 +317,18 @@ class OffloadedWriter:
             self._proc.kill()
             code = self._proc.wait()
             self.error = self.error or f"the log process did not finish within {timeout_s} s"
-        if code != 0 and self.error is None:
+        if code == WRITE_FAILED and self.error is None:
+            said = b""
+            if self._proc.stdout is not None:
+                with contextlib.suppress(OSError):
+                    said = self._proc.stdout.read()
+            self.error = said.decode(errors="replace").strip() or (
+                f"the log process could not write {spool_path(self.path).name}"
+            )
+        elif code != 0 and self.error is None:
             self.error = f"the log process exited with code {code}"
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
 
     def __enter__(self) -> OffloadedWriter:
         return self

@@ -20,7 +20,7 @@ from __future__ import annotations
 import signal
 import sys
 
-from runtime.spool import keeps_spool, spool, stay_out_of_the_way
+from runtime.spool import WRITE_FAILED, keeps_spool, spool, stay_out_of_the_way
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,15 +40,28 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the producer decides when the log ends
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     stay_out_of_the_way()
-    path = spool(sys.stdin.buffer)
-    if path is None:
+    spooled = spool(sys.stdin.buffer)
+    if spooled is None:
         print("hytrack logspool: no open record on input", file=sys.stderr)
         return 2
+    path, error = spooled
+    if error is not None:
+        print(f"{path.name}: {error}", flush=True)  # for the producer (its report)
+        print(
+            f"hytrack logspool: {path}: {error}: nothing was kept after the failed write",
+            file=sys.stderr,
+        )
+        return WRITE_FAILED
     if keeps_spool(path):
         return 0
-    from runtime.runlog import write_log_from_spool  # the heavy imports, after the run
+    from base.errors import HytrackError  # the heavy imports, after the run
+    from runtime.runlog import write_log_from_spool
 
-    write_log_from_spool(path)
+    try:
+        write_log_from_spool(path)
+    except (OSError, HytrackError) as exc:
+        print(f"hytrack logspool: {exc} (the spool {path} is kept)", file=sys.stderr)
+        return WRITE_FAILED
     return 0
 
 

@@ -45,17 +45,19 @@ from typing import IO, Any
 
 import numpy as np
 
+from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
+from logs.logstream import LogWriteError
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
 from runtime.spool import END, HEADER, read_exact, stay_out_of_the_way
 from runtime.steplog import VIEW_PERIOD_US, view_due
 
-__all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "write_log"]
+__all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "spool_extent", "write_log"]
 
 RUN_CHUNK_BYTES = 1 << 20
 """Chunk size of a log written from spools (no real-time loop waits on its compression)."""
@@ -125,6 +127,27 @@ class SpoolRecords:
 
 
 _TIME = struct.Struct("<q")
+
+
+def spool_extent(path: Path) -> tuple[int, int | None, str]:
+    """What a spool holds, read once in constant memory: its records, the latest log time of
+    their messages [ns] (None without any) and how it ended (:meth:`SpoolRecords.how_it_ended`;
+    a spool cut by a full disk ended as ``log process died``)."""
+    reader = SpoolRecords(path, path.name)
+    latest: int | None = None
+    try:
+        size = os.fstat(reader._file.fileno()).st_size
+        while True:
+            reader.fill()
+            if reader.queue:
+                t = max(t for t, _, _ in reader.queue)
+                latest = t if latest is None else max(latest, t)
+                reader.queue.clear()
+            elif reader._file.tell() >= size:
+                break
+    finally:
+        reader.close()
+    return reader.records, latest, reader.how_it_ended()
 
 
 def _probe(cls: type, start: int) -> tuple[Any, int]:
@@ -449,6 +472,7 @@ def write_log(
     follow: Callable[[], bool] | None = None,
     recovered: bool = False,
     chunk_size: int = RUN_CHUNK_BYTES,
+    space_bytes: int | None = None,
 ) -> dict[str, Any]:
     """Write the MCAP log of ``spools`` merged by log time (equal times: the spools' order).
 
@@ -456,6 +480,10 @@ def write_log(
     record). ``follow``: while it returns True, a spool that has not ended is waited for (the
     flight goes on); once it returns False, each spool is read to its end. Returns the sources
     (the ``hytrack.sources`` metadata): per spool its file, records and how it ended.
+    ``space_bytes``: the room ``output`` has, for tests (:class:`logs.writer.TelemetryWriter`).
+
+    Raises :class:`logs.logstream.LogWriteError` when ``output`` cannot be written (a full
+    disk): the file then holds every chunk written before, without a summary.
     """
     readers = [SpoolRecords(p, "") for p in spools]
     try:
@@ -471,7 +499,11 @@ def write_log(
         for r in readers:
             r.name = r.open_payload[3] if r.open_payload else r.path.name
         writer = TelemetryWriter(
-            output, metadata=metadata, config_toml=config_toml, chunk_size=chunk_size
+            output,
+            metadata=metadata,
+            config_toml=config_toml,
+            chunk_size=chunk_size,
+            space_bytes=space_bytes,
         )
         with writer:
             logs = [RecordLog(writer, r.name) for r in readers]
@@ -556,6 +588,12 @@ def _merge_two(readers: list[SpoolRecords], logs: list[RecordLog]) -> None:
             wb(kind, payload)
 
 
+WRITE_FAILED = 3
+"""Exit code of the run's log writer when ``run.mcap`` could not be written (its report, on
+the result pipe, says which write and how far the file goes)."""
+_PR_SET_NAME = 15
+
+
 class RunLogWriter:
     """``write_log`` of the run's spools in a process of its own, while the flight goes on.
 
@@ -567,7 +605,14 @@ class RunLogWriter:
     written in the seconds after the flight (~40 us per control step); a real-time flight leaves
     time to spare and the log keeps up with it. The end of a pipe from the launcher says the
     flight is over (:meth:`finish`, or the launcher's death: the log is finished all the same).
-    ``error`` holds what went wrong, if anything.
+    Its process is named ``hytrack-runlog`` (``/proc/PID/comm``).
+
+    Nothing it does can stop the flight: a write that fails (a full disk) cuts ``run.mcap``
+    back to its last whole chunk (:class:`logs.logstream.LogStream`) and ends the writer, the
+    spools stay as they are. It prints nothing: what went wrong comes back on a pipe,
+    :attr:`error` (one sentence) and :attr:`kept_until_ns` (the log time of the last message
+    ``run.mcap`` kept [ns], when the writer knew it). ``space_bytes``: the room ``run.mcap``
+    has, for tests (:class:`logs.writer.TelemetryWriter`).
     """
 
     def __init__(
@@ -577,36 +622,44 @@ class RunLogWriter:
         *,
         metadata: dict[str, str],
         config_toml: str | None,
+        space_bytes: int | None = None,
     ) -> None:
         self.spools = list(spools)
         self.output = output
         self.metadata = metadata
         self.config_toml = config_toml
+        self.space_bytes = space_bytes
         self.pid: int | None = None
         self._pipe: int | None = None
+        self._result: int | None = None
         self.error: str | None = None
+        self.kept_until_ns: int | None = None
         self.finished_at: float | None = None
 
     def start(self) -> None:
         """Fork the writer (call before any thread is started in this process)."""
         read_end, write_end = os.pipe()
+        result_read, result_write = os.pipe()
         pid = os.fork()
         if pid == 0:  # the writer
             code = 1
             try:
                 os.close(write_end)
+                os.close(result_read)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # the launcher says when it ends
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
+                _name_process(b"hytrack-runlog")
                 stay_out_of_the_way()
-                code = _write_following(self, _follow_fd(read_end))
-            except BaseException:
-                traceback.print_exc()
+                code = _write_following(self, _follow_fd(read_end), result_write)
+            except BaseException as exc:
+                _report(
+                    result_write, {"error": _one_line(exc), "traceback": traceback.format_exc()}
+                )
             finally:
-                sys.stdout.flush()
-                sys.stderr.flush()
                 os._exit(code)
         os.close(read_end)
-        self.pid, self._pipe = pid, write_end
+        os.close(result_write)
+        self.pid, self._pipe, self._result = pid, write_end, result_read
 
     def finish(self) -> None:
         """The flight is over: what the spools hold is all there is."""
@@ -616,16 +669,63 @@ class RunLogWriter:
             self._pipe = None
 
     def join(self) -> None:
-        """Wait until ``run.mcap`` is finished (or the writer failed: ``error``)."""
+        """Wait until ``run.mcap`` is finished (or the writer failed: :attr:`error`)."""
         self.finish()
         if self.pid is None:
             self.error = "the run's log writer was not started"
             return
         _, status = os.waitpid(self.pid, 0)
         self.finished_at = time.perf_counter()
+        report = self._read_result()
         code = os.waitstatus_to_exitcode(status)
-        if code != 0:
-            self.error = f"the run's log writer exited with code {code} (its traceback: above)"
+        if code == 0:
+            return
+        if report.get("error"):
+            self.error = str(report["error"])
+            self.kept_until_ns = report.get("kept_until_ns")
+        elif code < 0:
+            self.error = f"the run's log writer was killed (signal {-code})"
+        else:
+            self.error = f"the run's log writer exited with code {code}"
+
+    def _read_result(self) -> dict[str, Any]:
+        if self._result is None:
+            return {}
+        data = b""
+        with contextlib.suppress(OSError):
+            while part := os.read(self._result, 1 << 16):
+                data += part
+        os.close(self._result)
+        self._result = None
+        try:
+            report = json.loads(data) if data else {}
+        except ValueError:
+            return {}
+        return report if isinstance(report, dict) else {}
+
+
+def _name_process(name: bytes) -> None:
+    """``/proc/PID/comm`` of this process (Linux; elsewhere nothing)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, ctypes.c_char_p(name))
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{exc.__class__.__name__}: {text[0]}" if text else exc.__class__.__name__
+
+
+def _report(fd: int, report: dict[str, Any]) -> None:
+    """Send the writer's report to the launcher (the result pipe) and close it."""
+    data = json.dumps(report).encode()
+    with contextlib.suppress(OSError):
+        while data:
+            data = data[os.write(fd, data) :]
+    with contextlib.suppress(OSError):
+        os.close(fd)
 
 
 def _follow_fd(fd: int) -> Callable[[], bool]:
@@ -641,20 +741,29 @@ def _follow_fd(fd: int) -> Callable[[], bool]:
     return follow
 
 
-def _write_following(writer: RunLogWriter, follow: Callable[[], bool]) -> int:
+def _write_following(writer: RunLogWriter, follow: Callable[[], bool], result: int) -> int:
     while not all(p.exists() for p in writer.spools) and follow():
         time.sleep(_FOLLOW_SLEEP_S)
     present = [p for p in writer.spools if p.exists()]
     if not present:
-        print("hytrack runlog: no spool to write the run's log from", file=sys.stderr)
+        _report(result, {"error": "no spool to write the run's log from"})
         return 1
-    write_log(
-        present,
-        writer.output,
-        metadata=writer.metadata,
-        config_toml=writer.config_toml,
-        follow=follow,
-    )
+    try:
+        write_log(
+            present,
+            writer.output,
+            metadata=writer.metadata,
+            config_toml=writer.config_toml,
+            follow=follow,
+            space_bytes=writer.space_bytes,
+        )
+    except LogWriteError as exc:
+        _report(
+            result,
+            {"error": f"{exc.path.name}: {exc.reason}", "kept_until_ns": exc.kept_until_ns},
+        )
+        return WRITE_FAILED
+    _report(result, {})
     return 0
 
 
@@ -686,7 +795,11 @@ def main(argv: list[str] | None = None) -> int:
     if not spools:
         print(f"hytrack runlog: no spools in {run_dir}", file=sys.stderr)
         return 1
-    write_log(spools, run_dir / "run.mcap", recovered=True)
+    try:
+        write_log(spools, run_dir / "run.mcap", recovered=True)
+    except (OSError, HytrackError) as exc:
+        print(f"hytrack runlog: {exc} (the spools in {run_dir} are kept)", file=sys.stderr)
+        return 1
     for p in spools:
         p.unlink()
     print(run_dir / "run.mcap")

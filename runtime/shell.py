@@ -58,13 +58,16 @@ def process_log(
     command: str,
     name: str,
     spool_only: bool,
+    space_bytes: int | None = None,
 ) -> OffloadedWriter:
     """The MCAP log of the process ``hytrack COMMAND`` (``ctl``, ``sitl``), named ``name`` in
-    its log process's messages; ``spool_only``: its spool kept for ``hytrack fly``'s run.mcap."""
+    its log process's messages; ``spool_only``: its spool kept for ``hytrack fly``'s run.mcap;
+    ``space_bytes``: the room its spool has, for tests (:class:`OffloadedWriter`)."""
     return OffloadedWriter(
         Path(path),
         metadata=run_metadata(config.to_dict(), ["hytrack", command]),
         config_toml=config.to_toml(),
         name=name,
         spool_only=spool_only,
+        space_bytes=space_bytes,
     )

@@ -10,6 +10,7 @@ process's end record (:data:`END`); :mod:`runtime.runlog` writes MCAP from spool
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import pickle
 import struct
@@ -36,25 +37,73 @@ def read_exact(stream: IO[bytes], n: int) -> bytes | None:
     return data if data is not None and len(data) == n else None
 
 
-def spool(stream: IO[bytes]) -> Path | None:
-    """Copy the records on ``stream`` to the spool its open record names, until it ends."""
+WRITE_FAILED = 3
+"""Exit code of a log process whose spool could not be written (a full disk): it kept
+reading its input to the end, so its producer never waited, and kept nothing after the
+failed write."""
+
+
+def spool(stream: IO[bytes]) -> tuple[Path, str | None] | None:
+    """Copy the records on ``stream`` to the spool its open record names, until it ends.
+
+    Returns the spool's path and, when a write failed, the OS's reason (nothing is written
+    after a failed write: the spool ends with the records before it, the last perhaps cut
+    short, which readers leave out). The input is read to its end either way. None when the
+    input does not start with an open record."""
     header = read_exact(stream, HEADER.size)
     if header is None or header[4] != OPEN:
         return None
     payload = read_exact(stream, HEADER.unpack(header)[0])
     if payload is None:
         return None
-    path = spool_path(pickle.loads(payload)[0])
-    with path.open("r+b" if path.exists() else "wb") as out:
+    opening = pickle.loads(payload)
+    path = spool_path(opening[0])
+    space = opening[5] if len(opening) > 5 else None
+    error: str | None = None
+    with path.open("r+b" if path.exists() else "wb", buffering=0) as out:
         out.truncate()
-        out.write(header + payload)
-        out.flush()
+        sink = _Sink(out.fileno(), space)
+        try:
+            sink.write(header + payload)
+        except OSError as exc:
+            error = exc.strerror or str(exc)
         read = getattr(stream, "read1", stream.read)
         while chunk := read(1 << 16):
-            out.write(chunk)
-            out.flush()  # in the OS's hands: a crash of this process loses nothing received
-        out.write(_END_RECORD)
-    return path
+            if error is None:
+                try:
+                    sink.write(chunk)  # in the OS's hands: a crash here loses nothing received
+                except OSError as exc:
+                    error = exc.strerror or str(exc)
+            # after a failed write the records are read and dropped: the producer never waits
+        if error is None:
+            try:
+                sink.write(_END_RECORD)
+            except OSError as exc:
+                error = exc.strerror or str(exc)
+    return path, error
+
+
+class _Sink:
+    """Whole writes to a file descriptor; ``space``: the room the disk has for the file
+    [bytes] (fault injection for tests: past it a write fails with ``ENOSPC`` after writing
+    what fits, as on a disk that fills), None for the disk's own."""
+
+    def __init__(self, fd: int, space: int | None) -> None:
+        self.fd = fd
+        self.space = space
+        self.written = 0
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            if self.space is not None and self.written + len(view) > self.space:
+                room = max(0, self.space - self.written)
+                if room:
+                    self.written += os.write(self.fd, view[:room])
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            n = os.write(self.fd, view)
+            self.written += n
+            view = view[n:]
 
 
 def keeps_spool(path: Path) -> bool:

@@ -111,6 +111,9 @@ class VehicleOptions:
     log_path: Path | None = None
     log_spool_only: bool = False
     """Keep the log's spool for another process to write from (``hytrack fly``'s run.mcap)."""
+    log_space_bytes: int | None = None
+    """Fault injection for tests: the room the log's spool has [bytes], as on a disk that
+    fills (``--spool-space-bytes``); None: the disk's own."""
     hold_until_armed: bool = True
     impairment: Impairment | None = None
     """Seeded loss, delay, ... of what this process sends to the controller (``--impair``)."""
@@ -565,6 +568,7 @@ class Vehicle:
             command="sitl",
             name="vehicle",
             spool_only=self.options.log_spool_only,
+            space_bytes=self.options.log_space_bytes,
         )
         return self.writer
 
