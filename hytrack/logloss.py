@@ -9,6 +9,8 @@ with :data:`LOG_INCOMPLETE` (README, "Exit codes").
 
 from __future__ import annotations
 
+import errno
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +23,7 @@ __all__ = ["LOG_INCOMPLETE", "LogLoss", "log_loss"]
 
 LOG_INCOMPLETE = 5
 """Exit code of ``hytrack fly`` when the flight flew to its end but its log is incomplete."""
+_FULL = os.strerror(errno.ENOSPC)
 _WHO = {"controller.mcap.spool": "controller", "vehicle.mcap.spool": "vehicle"}
 
 
@@ -34,7 +37,7 @@ class LogLoss:
 
 
 def _t(ns: int | None) -> str:
-    return "no message" if ns is None else f"t = {ns * 1e-9:.3f} s"
+    return "t = 0 (no message)" if ns is None else f"t = {ns * 1e-9:.3f} s"
 
 
 def log_loss(
@@ -68,34 +71,29 @@ def log_loss(
             causes.append(f"{name}: {'its log process died' if how != 'producer died' else how}")
     spool_ends = {name: end for name, (_, end, _) in extents.items()}
     parts = [f"the run's log is incomplete: {_grouped(causes)}"]
+    flown = "" if flight_end_ns is None else f" (of the {flight_end_ns * 1e-9:.3f} s flown)"
     if writer_error is None:  # run.mcap was finished from the spools: it holds what they held
-        held = _and(f"the {_WHO.get(n, n)}'s telemetry to {_t(e)}" for n, e in spool_ends.items())
-        parts.append(f"{merged} holds {held}")
-        kept = [e for e in spool_ends.values() if e is not None]
-        keep_spools = False
-    else:
-        run_end = writer_kept_ns
-        if run_end is None:
-            run_end = _log_end_ns(merged)
-        spools_text = _and(f"the {_WHO.get(n, n)}'s to {_t(e)}" for n, e in spool_ends.items())
-        whole = extents and not cut
-        parts.append(
-            f"{merged} holds the flight to {_t(run_end)}, the spools in {run_dir} "
-            + ("all of it" if whole else spools_text)
+        lost = _and(
+            f"nothing of the {_WHO.get(n, n)}'s telemetry after {_t(spool_ends[n])}"
+            for n in sorted(cut)
         )
-        kept = [e for e in (run_end, *spool_ends.values()) if e is not None]
-        keep_spools = bool(extents)  # the recovery of run.mcap
+        parts.append(f"{merged} holds all that was kept" + (f": {lost}{flown}" if lost else ""))
+        return LogLoss(line="; ".join(parts), keep_spools=False)
+    run_end = writer_kept_ns if writer_kept_ns is not None else _log_end_ns(merged)
+    spools_text = _and(f"the {_WHO.get(n, n)}'s to {_t(e)}" for n, e in spool_ends.items())
+    held = "all of it" if extents and not cut else spools_text or "nothing (no spool)"
+    parts.append(f"{merged} holds the flight to {_t(run_end)}, the spools in {run_dir} {held}")
+    kept = [e for e in (run_end, *spool_ends.values()) if e is not None]
     latest = max(kept) if kept else None
     if flight_end_ns is not None and (latest is None or latest < flight_end_ns):
+        parts.append(f"nothing was kept after {_t(latest)}{flown}")
+    if extents:  # the spools are run.mcap's recovery
+        room = " (once there is room)" if any(_FULL in c for c in causes) else ""
         parts.append(
-            f"nothing was kept after {_t(latest)} of the {flight_end_ns * 1e-9:.3f} s flown"
-        )
-    if writer_error is not None and keep_spools:
-        parts.append(
-            f"to write {merged.name} from the spools (once there is room):"
+            f"to write {merged.name} from the spools{room}:"
             f" python -m flightctl.runlog --recover {run_dir}"
         )
-    return LogLoss(line="; ".join(parts), keep_spools=keep_spools)
+    return LogLoss(line="; ".join(parts), keep_spools=bool(extents))
 
 
 def _and(items: Iterable[str]) -> str:
