@@ -26,14 +26,17 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 from clients import pip_install
-from conftest import free_base_port, spawn_hytrack
+from conftest import free_base_port, hytrack_command, spawn_hytrack
+from test_log_faults import LOG_INCOMPLETE, fly_args, recover, the_line
 
 from logs import schemas
 from logs.reader import read_log
@@ -344,3 +347,67 @@ def test_mcap_doctor_calls_a_truncated_log_truncated(
     codes = {f["code"] for f in findings if f["severity"] == "error"}
     assert {"MISSING_FOOTER", "TRUNCATED_RECORD_BODY"} <= codes, codes
     assert summary["errors"] > 0
+
+
+def _run_log_writer(launcher: int) -> int | None:
+    """The pid of ``hytrack fly``'s run-log writer (a child of ``launcher`` named
+    ``hytrack-runlog``), None while there is none."""
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            stat = (proc / "stat").read_text()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1 : stat.rindex(")")]
+        ppid = int(stat[stat.rindex(")") + 2 :].split()[1])
+        if ppid == launcher and name == "hytrack-runlog":
+            return int(proc.name)
+    return None
+
+
+@pytest.mark.parametrize(
+    ("mode", "duration", "spool_bytes"),
+    [("--lockstep", 60.0, 1_000_000), ("--realtime", 3.0, 150_000)],
+)
+def test_a_killed_run_log_writer_leaves_spools_that_make_an_indexed_log(
+    node_modules: Path, tmp_path: Path, mode: str, duration: float, spool_bytes: int
+) -> None:
+    """``kill -9`` of the run's log writer mid-flight: the flight flies to its end, the command
+    says so in one line (exit 5), and the recovery it prints writes a run.mcap that
+    ``@mcap/core``'s indexed reader reads whole."""
+    run_dir = tmp_path / "run"
+    args = fly_args(run_dir, mode, "--duration", f"{duration:g}")
+    fly = subprocess.Popen(hytrack_command(*args), cwd=tmp_path, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)  # fmt: skip
+    spool = run_dir / "controller.mcap.spool"
+    killed = False
+    deadline = time.monotonic() + 120
+    while fly.poll() is None and time.monotonic() < deadline:
+        writer = _run_log_writer(fly.pid)
+        if writer is not None and spool.exists() and spool.stat().st_size > spool_bytes:
+            os.kill(writer, signal.SIGKILL)
+            killed = True
+            break
+        time.sleep(0.01)
+    out, err = fly.communicate(timeout=300)
+    assert killed, "the flight ended before its writer could be killed"
+    done = subprocess.CompletedProcess(fly.args, fly.returncode, out, err)
+    assert done.returncode == LOG_INCOMPLETE, err
+    line = the_line(done)
+    assert "the run's log writer was killed (signal 9)" in line and "all of it" in line
+    assert f"flight       {duration:.3f} s simulated" in out  # flown to its end
+    recovered = recover(line, run_dir)
+    assert recovered.returncode == 0, recovered.stderr
+    report = node_read(node_modules, "indexed", run_dir / "run.mcap")
+    assert "error" not in report, report["error"]
+    ours = read_log(run_dir / "run.mcap")
+    counts = {topic: t["count"] for topic, t in report["topics"].items()}
+    assert counts == {topic: ours.count(topic) for topic in schemas.TOPICS if ours.count(topic)}
+    steps = [m["t_s"] for m in ours.messages(schemas.TRACKER)]
+    assert counts[schemas.TRACKER] == len(steps)
+    if mode == "--lockstep":  # every step; in real time a late state may be skipped
+        assert len(steps) == duration * 250 + 1
+    assert len(steps) >= 0.98 * duration * 250
+    assert steps[-1] == pytest.approx(duration, abs=0.005)
+    assert all(t["out_of_order"] == 0 for t in report["topics"].values())
