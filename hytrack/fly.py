@@ -482,14 +482,18 @@ def fly(
     result.log_finished = run_log.finished_at
     result.log_error = run_log.error
     result.reports = outputs.reports()
-    loss = log_loss(
-        run_dir,
-        merged,
-        spools,
-        writer_error=run_log.error,
-        writer_kept_ns=run_log.kept_until_ns,
-        reports=result.reports,
-        flight_end_ns=_flight_end_ns(config, result.reports),
+    loss = (
+        None
+        if result.armed is None
+        else log_loss(  # no flight, no log to lose
+            run_dir,
+            merged,
+            spools,
+            writer_error=run_log.error,
+            writer_kept_ns=run_log.kept_until_ns,
+            reports=result.reports,
+            flight_end_ns=_flight_end_ns(config, result.reports),
+        )
     )
     if loss is not None:
         result.log_loss = f"hytrack: error: {loss.line}"

@@ -69,9 +69,10 @@ def children(pid: int) -> list[int]:
 
 
 def pair_name(pid: int) -> str | None:
-    """``fly``, ``ctl`` or ``sitl`` for a process of a ``hytrack fly`` run: the pair's
-    processes are forked from the launcher and named ``hytrack-ctl`` / ``hytrack-sitl`` in
-    ``/proc/PID/comm`` (their command line is the launcher's); others by their command line."""
+    """``fly``, ``ctl``, ``sitl`` or ``runlog`` for a process of a ``hytrack fly`` run: the
+    pair's processes and the run's log writer are forked from the launcher and named
+    ``hytrack-ctl`` / ``hytrack-sitl`` / ``hytrack-runlog`` in ``/proc/PID/comm`` (their command
+    line is the launcher's); others by their command line."""
     try:
         comm = Path(f"/proc/{pid}/comm").read_text().strip()
     except OSError:

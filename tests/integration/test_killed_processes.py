@@ -365,9 +365,9 @@ def test_a_killed_run_log_writer_leaves_a_readable_log_and_its_spools(tmp_path: 
         deadline = time.monotonic() + 120
         writer = None
         while time.monotonic() < deadline and writer is None:
-            # the writer is fly's forked child with fly's name (the pair's are hytrack-ctl/sitl)
+            # the writer is fly's forked child named hytrack-runlog
             for pid in _descendants(proc.pid):
-                if procnet.pair_name(pid) == "fly" and _size(run_dir / "run.mcap") > 20_000:
+                if procnet.pair_name(pid) == "runlog" and _size(run_dir / "run.mcap") > 20_000:
                     writer = pid
             time.sleep(0.05)
         assert writer is not None, "no run-log writer writing"
@@ -376,7 +376,8 @@ def test_a_killed_run_log_writer_leaves_a_readable_log_and_its_spools(tmp_path: 
     finally:
         stop(proc)
     text = out.decode(errors="replace")
-    assert proc.returncode == 1, text
+    assert proc.returncode == 5, text  # the flight flew to its end; its log is incomplete
+    assert "the run's log writer was killed (signal 9)" in text
     assert "python -m flightctl.runlog --recover" in text
     cut = read_log(run_dir / "run.mcap")
     assert cut.truncated and cut.count("/tracker") > 0
