@@ -1,21 +1,31 @@
-"""The floor under the lockstep pair: two processes doing only each step's own work.
+"""The floors under the lockstep pair: a bare ping-pong, and the bare pair with the step's work.
 
-A vehicle and a controller process exchange ODOMETRY and HIL_ACTUATOR_CONTROLS over loopback
-UDP in lockstep, both on CPU 0, with the pair's own codec and compiled steps
-(:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step`) and nothing
-else: no log, no ground stations, no link watch, no resends, blocking sockets. What the real
-pair costs beyond this is the price of those features (and of Python around them); measured in
-the same run as the pair, it is the baseline :mod:`bench_pair` reports the pair against.
+* :func:`ping_pong_us`: two Python processes over loopback UDP, one ~200-byte datagram each way
+  per round (an ODOMETRY frame is 309 bytes, a HIL_ACTUATOR_CONTROLS 93): the round trip of two
+  interpreters and the kernel, with nothing computed. No pair can step faster than this.
+* :func:`bare_pair_step_us`: a vehicle and a controller process exchanging ODOMETRY and
+  HIL_ACTUATOR_CONTROLS, with the pair's own codec and compiled steps
+  (:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step`) and
+  nothing else: no log, no ground stations, no link watch, no resends.
 
-    .venv/bin/python benchmarks/bare_pair.py     # prints us per control step
+Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``: the lockstep
+loops' ``LOCKSTEP_SPIN_S``) and run where the scheduler puts them, as ``hytrack fly`` does by
+default (``pin_cpu`` puts both processes on one CPU; they then sleep instead of polling, as the
+pair does with ``--pin-cpu``). What the real pair costs beyond the bare pair is the price of its
+features; beyond the ping-pong, the price of its work too. :mod:`bench_pair` measures all three
+in the same run.
+
+    .venv/bin/python benchmarks/bare_pair.py     # prints us per round trip and per control step
 """
 
 from __future__ import annotations
 
 import os
+import select
 import socket
 import sys
 import time
+from collections.abc import Callable
 
 from base.quat import IDENTITY
 from flightctl.tracker import flat
@@ -30,8 +40,84 @@ from sitl.model.actuators import ActuatorModel, hover_rotors
 from sitl.model.dynamics import pack
 from sitl.model.hotstep import advance, step_constants
 
+SPIN_S = 0.0003
+"""Polling before sleeping [s], as the pair's lockstep loops (``LOCKSTEP_SPIN_S``)."""
+PAYLOAD_BYTES = 200
 
-def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: int) -> None:
+
+def _receiver(sock: socket.socket, spin_s: float) -> Callable[[bytearray], int]:
+    """``recv(buffer)``: the next datagram into ``buffer`` (its length), polling ``spin_s``
+    [s] before sleeping in ``select`` (``spin_s = 0``: sleep at once)."""
+    sock.setblocking(False)
+    recv_into, clock = sock.recv_into, time.perf_counter
+
+    def recv(buffer: bytearray) -> int:
+        end = clock() + spin_s
+        while True:
+            try:
+                return recv_into(buffer)
+            except BlockingIOError:
+                if clock() >= end:
+                    select.select([sock], [], [])
+
+    return recv
+
+
+def _pair_of_sockets() -> tuple[socket.socket, socket.socket]:
+    a, b = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    for s in (a, b):
+        s.bind(("127.0.0.1", 0))
+    return a, b
+
+
+def _fork(child: Callable[[], None], pin_cpu: int | None) -> int:
+    """Run ``child`` in a forked process; both on ``pin_cpu`` when given."""
+    pid = os.fork()
+    if pin_cpu is not None:
+        os.sched_setaffinity(0, {pin_cpu})
+    if pid == 0:
+        try:
+            child()
+        finally:
+            os._exit(0)
+    return pid
+
+
+def _join(pid: int, pin_cpu: int | None) -> None:
+    os.waitpid(pid, 0)
+    if pin_cpu is not None:
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+
+
+def ping_pong_us(rounds: int, *, pin_cpu: int | None = None, spin_s: float = SPIN_S) -> float:
+    """Wall time per round trip [us] of one :data:`PAYLOAD_BYTES` datagram each way between
+    two Python processes over loopback UDP, the median-free mean over ``rounds``."""
+    a, b = _pair_of_sockets()
+    spin = 0.0 if pin_cpu is not None else spin_s
+    payload = bytes(range(256))[:PAYLOAD_BYTES]
+
+    def echo() -> None:
+        recv, buffer, back = _receiver(b, spin), bytearray(2048), a.getsockname()
+        for _ in range(rounds):
+            n = recv(buffer)
+            b.sendto(memoryview(buffer)[:n], back)
+
+    pid = _fork(echo, pin_cpu)
+    recv, buffer, there = _receiver(a, spin), bytearray(2048), b.getsockname()
+    start = time.perf_counter()
+    for _ in range(rounds):
+        a.sendto(payload, there)
+        recv(buffer)
+    wall = time.perf_counter() - start
+    _join(pid, pin_cpu)
+    a.close()
+    b.close()
+    return wall / rounds * 1e6
+
+
+def _controller(
+    config: RunConfig, sock: socket.socket, vehicle: tuple, steps: int, spin_s: float
+) -> None:
     codec = Codec(CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID))
     scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
     gains = gains_vector(config.tracker.gains)
@@ -39,8 +125,10 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
     margin = config.failsafe.min_thrust_accel_m_s2
     q0, has_q0, h = IDENTITY, False, float(config.initial.h)
     motors = hover_wrench(config.tracker)
+    recv, buffer = _receiver(sock, spin_s), bytearray(2048)
     for _ in range(steps + 1):
-        frames = codec.parse_hot_frames(sock.recv(2048))
+        n = recv(buffer)
+        frames = codec.parse_hot_frames(bytes(buffer[:n]))
         assert frames is not None
         t_us, s = odometry.state_from_odometry_fields(frames[0][1])
         _, r, motors = flat.controller_step(
@@ -53,19 +141,14 @@ def _controller(config: RunConfig, sock: socket.socket, vehicle: tuple, steps: i
         sock.sendto(codec.pack_actuator_controls(t_us, command, True, True, scale), vehicle)
 
 
-def bare_pair_step_us(config: RunConfig, steps: int) -> float:
+def bare_pair_step_us(
+    config: RunConfig, steps: int, *, pin_cpu: int | None = None, spin_s: float = SPIN_S
+) -> float:
     """Wall time per control step [us] of the bare pair flying ``config`` for ``steps``."""
     warm_up(config)
-    v_sock, c_sock = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
-    for s in (v_sock, c_sock):
-        s.bind(("127.0.0.1", 0))
-    pid = os.fork()
-    os.sched_setaffinity(0, {0})
-    if pid == 0:
-        try:
-            _controller(config, c_sock, v_sock.getsockname(), steps)
-        finally:
-            os._exit(0)
+    v_sock, c_sock = _pair_of_sockets()
+    spin = 0.0 if pin_cpu is not None else spin_s
+    pid = _fork(lambda: _controller(config, c_sock, v_sock.getsockname(), steps, spin), pin_cpu)
     v = config.vehicle
     constants = step_constants(
         v.model(),
@@ -80,21 +163,25 @@ def bare_pair_step_us(config: RunConfig, steps: int) -> float:
     floats = odometry.state_to_wire_floats(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     controller = c_sock.getsockname()
     period_us = config.control_period_us
+    recv, buffer = _receiver(v_sock, spin), bytearray(2048)
     start = time.perf_counter()
     for k in range(steps + 1):
         v_sock.sendto(codec.pack_odometry_floats(k * period_us, floats), controller)
-        hot = codec.parse_hot(v_sock.recv(2048))
+        n = recv(buffer)
+        hot = codec.parse_hot(bytes(buffer[:n]))
         assert hot is not None
         if k < steps:
             controls = actuator_controls.controls_from_actuator_fields(hot[1])[1]
             x, rotors, floats, _ = advance(x, rotors, controls, constants, config.substeps)
     wall = time.perf_counter() - start
-    os.waitpid(pid, 0)
-    os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
-    return wall / steps * 1e6
+    _join(pid, pin_cpu)
+    v_sock.close()
+    c_sock.close()
+    return wall / (steps + 1) * 1e6
 
 
 if __name__ == "__main__":
     config = load(None, duration_s=20.0)
+    print(f"bare ping-pong: {ping_pong_us(config.n_steps):.1f} us per round trip", file=sys.stdout)
     step = bare_pair_step_us(config, config.n_steps)
-    print(f"bare pair on CPU 0: {step:.1f} us per control step", file=sys.stdout)
+    print(f"bare pair: {step:.1f} us per control step", file=sys.stdout)
