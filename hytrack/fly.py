@@ -482,10 +482,9 @@ def fly(
     result.log_finished = run_log.finished_at
     result.log_error = run_log.error
     result.reports = outputs.reports()
-    loss = (
-        None
-        if result.armed is None
-        else log_loss(  # no flight, no log to lose
+    loss = None
+    if result.armed is not None and any(p.exists() for p in spools):  # else nothing was logged
+        loss = log_loss(
             run_dir,
             merged,
             spools,
@@ -494,7 +493,6 @@ def fly(
             reports=result.reports,
             flight_end_ns=_flight_end_ns(config, result.reports),
         )
-    )
     if loss is not None:
         result.log_loss = f"hytrack: error: {loss.line}"
     if run_log.error is None:
