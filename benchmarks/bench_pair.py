@@ -60,7 +60,8 @@ def fly(run_dir: Path, duration: float, *extra: str) -> dict:
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     command_s = time.perf_counter() - start
     if proc.returncode != 0:
-        raise SystemExit(f"fly failed: {proc.stderr}")
+        said = [(run_dir / f"{n}.out").read_text(errors="replace")[-400:] for n in ("ctl", "sitl")]
+        raise SystemExit(f"fly failed: {proc.stderr}\n" + "\n".join(said))
     return {**process_reports(run_dir), "command_s": command_s}
 
 
