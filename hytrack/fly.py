@@ -265,15 +265,24 @@ class GroundLink:
         self.acks: list[object] = []
         self._sent_heartbeat = -math.inf
 
-    def poll(self, timeout_s: float) -> None:
+    def poll(self, timeout_s: float, *, wake_on_data: bool = True) -> None:
+        """Read what the controller sent, waiting up to ``timeout_s`` [s] for it.
+
+        ``wake_on_data=False`` sleeps the whole ``timeout_s`` and then reads what queued up:
+        a process waiting on the socket is woken by each datagram, and on a busy machine each
+        wake-up costs the sender (the controller, in the middle of its lockstep turn) tens to
+        hundreds of microseconds of its CPU. The flight's progress needs no more than 10 Hz."""
         now = time.monotonic()
         if now - self._sent_heartbeat >= 1.0:
             self.endpoint.send(self.codec.pack(messages.gcs_heartbeat()), self.controller)
             self._sent_heartbeat = now
-        ready, _, _ = select.select([self.endpoint], [], [], timeout_s)
-        if not ready:
-            return
-        for data, _ in self.endpoint.receive():
+        if wake_on_data:
+            ready, _, _ = select.select([self.endpoint], [], [], timeout_s)
+            if not ready:
+                return
+        else:
+            time.sleep(timeout_s)
+        for data, _ in self.endpoint.receive(limit=4096):  # 0.1 s of telemetry: about 30
             for msg in self.codec.parse(data):
                 kind = msg.get_type()
                 if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
@@ -448,7 +457,7 @@ def fly(
         with PairProgress(config.duration_s, enabled=options.show_progress) as progress:
             last_t, last_move = math.nan, time.monotonic()
             while procs["sitl"].poll() is None:
-                ground.poll(0.1)
+                ground.poll(0.1, wake_on_data=False)
                 progress.update(ground.figures)
                 t_sim = ground.figures.get("t")
                 if t_sim != last_t:
