@@ -88,7 +88,7 @@ from link.pair import (
     PairPorts,
 )
 from link.rejections import RejectionCounter, summary
-from link.udp import Address, LinkError, UdpEndpoint, wait_readable
+from link.udp import Address, LinkError, ReadyWatch, UdpEndpoint, wait_readable
 from logs import schemas
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
@@ -800,20 +800,24 @@ class Controller:
     def _run_lockstep(self, stop: StopFlag) -> None:
         next_gcs = 0.0
         spin_s = lockstep_spin_s(LOCKSTEP_SPIN_S)
-        while not stop.requested:
-            ready = wait_readable([self.link, self.gcs], 0.01, spin_s)
-            now = time.monotonic()
-            self._watch_vehicle(now)
-            if self.link in ready:
-                states = self._decode_vehicle_states()
-                for t_us, state in states:
-                    self._on_state_lockstep(t_us, state)
-                self._heard_states(states)
-            # Ground stations are served on wall time: every 2 ms is enough for 50 Hz streams
-            # and keeps the fast lockstep turn-around free of it.
-            if self.gcs in ready or now >= next_gcs:
-                self._serve_gcs(now)
-                next_gcs = now + 0.002
+        watch = ReadyWatch([self.link, self.gcs])  # one epoll for both: cheaper than select
+        try:
+            while not stop.requested:
+                ready = watch.wait(0.01, spin_s)
+                now = time.monotonic()
+                self._watch_vehicle(now)
+                if self.link in ready:
+                    states = self._decode_vehicle_states()
+                    for t_us, state in states:
+                        self._on_state_lockstep(t_us, state)
+                    self._heard_states(states)
+                # Ground stations are served on wall time: every 2 ms is enough for 50 Hz
+                # streams and keeps the fast lockstep turn-around free of it.
+                if self.gcs in ready or now >= next_gcs:
+                    self._serve_gcs(now)
+                    next_gcs = now + 0.002
+        finally:
+            watch.close()
 
     def _run_realtime(self, stop: StopFlag) -> None:
         """Step on each new state as it arrives, at most about ``rate_hz``.

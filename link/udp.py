@@ -278,3 +278,35 @@ class Turnstile:
         """``list(endpoint.receive(limit))``: every datagram waiting now, without blocking."""
         more = None if self._epoll is None else partial(self._epoll.poll, 0.0)
         return list(self.endpoint.receive(limit, more))
+
+
+class ReadyWatch:
+    """:func:`wait_readable` for a fixed set of endpoints, cheaper per call (the controller's
+    lockstep loop polls its vehicle link and its ground-station socket tens of times a turn).
+
+    ``select`` takes each endpoint's ``fileno()`` and builds its descriptor sets at every
+    call; an ``epoll`` registered once answers the same question. With an impaired endpoint
+    (held datagrams have due times) or without ``epoll`` it is :func:`wait_readable` itself.
+    """
+
+    def __init__(self, endpoints: list[UdpEndpoint]) -> None:
+        self.endpoints = list(endpoints)
+        self._epoll: select.epoll | None = None
+        if hasattr(select, "epoll") and all(e.impaired is None for e in self.endpoints):
+            self._epoll = select.epoll()
+            for e in self.endpoints:
+                self._epoll.register(e.fileno(), select.EPOLLIN)
+            self._by_fd = {e.fileno(): e for e in self.endpoints}
+
+    def wait(self, timeout_s: float, spin_s: float = 0.0) -> list[UdpEndpoint]:
+        """The endpoints with data within ``timeout_s`` [s], after polling ``spin_s`` [s]
+        (epoll's timeout is whole milliseconds, rounded up)."""
+        if self._epoll is None:
+            return wait_readable(self.endpoints, timeout_s, spin_s)
+        events = _spin_then_block(self._epoll.poll, timeout_s, spin_s)
+        by_fd = self._by_fd
+        return [by_fd[fd] for fd, _ in events]
+
+    def close(self) -> None:
+        if self._epoll is not None:
+            self._epoll.close()

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import time
 
-from link.udp import Turnstile, UdpEndpoint
+from link.impair import Impairment
+from link.udp import ReadyWatch, Turnstile, UdpEndpoint, wait_readable
 
 
 def test_turnstile_waits_and_receives_whole_batches() -> None:
@@ -56,3 +57,26 @@ def test_wait_readable_by_returns_at_its_deadline_or_at_data() -> None:
     finally:
         a.close()
         b.close()
+
+
+def test_ready_watch_tells_which_endpoints_have_data_as_wait_readable_does() -> None:
+    a, b, sender = UdpEndpoint(), UdpEndpoint(), UdpEndpoint()
+    try:
+        watch = ReadyWatch([a, b])
+        start = time.perf_counter()
+        assert watch.wait(0.005, spin_s=0.002) == []
+        assert time.perf_counter() - start >= 0.005  # it did wait
+        sender.send(b"to b", b.address)
+        assert watch.wait(1.0, spin_s=0.0003) == [b] == wait_readable([a, b], 1.0)
+        sender.send(b"to a", a.address)
+        time.sleep(0.01)
+        assert sorted(map(id, watch.wait(1.0))) == sorted(map(id, (a, b)))
+        assert list(b.receive()) == [(b"to b", sender.address)]
+        assert watch.wait(0.0) == [a]
+        watch.close()
+        impaired = UdpEndpoint(impairment=Impairment(loss=0.0, delay_s=0.001))
+        assert ReadyWatch([a, impaired]).wait(0.0) == [a]  # wait_readable itself
+        impaired.close()
+    finally:
+        for e in (a, b, sender):
+            e.close()
