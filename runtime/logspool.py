@@ -60,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         write_log_from_spool(path)
     except (OSError, HytrackError) as exc:
+        print(exc, flush=True)  # for the producer (its report)
         print(f"hytrack logspool: {exc} (the spool {path} is kept)", file=sys.stderr)
         return WRITE_FAILED
     return 0

@@ -683,6 +683,11 @@ class RunLogWriter:
         if report.get("error"):
             self.error = str(report["error"])
             self.kept_until_ns = report.get("kept_until_ns")
+            if report.get("traceback"):  # a bug: its traceback for the record, not the user
+                where = self.output.parent / "runlog.err"
+                with contextlib.suppress(OSError):
+                    where.write_text(str(report["traceback"]))
+                    self.error += f" (the run's log writer failed; its traceback: {where})"
         elif code < 0:
             self.error = f"the run's log writer was killed (signal {-code})"
         else:

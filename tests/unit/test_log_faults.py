@@ -23,7 +23,7 @@ from logs.reader import read_log
 from logs.writer import TelemetryWriter
 from runtime import logsink
 from runtime.logsink import OffloadedWriter
-from runtime.runlog import SpoolRecords, spool_extent, write_log
+from runtime.runlog import RunLogWriter, SpoolRecords, spool_extent, write_log
 from runtime.spool import HEADER, spool, spool_path
 
 NO_SPACE = os.strerror(errno.ENOSPC)
@@ -195,3 +195,39 @@ def test_a_whole_log_has_no_line_and_a_cut_spool_has_one(tmp_path: Path) -> None
         "holds all that was kept: nothing of the controller's telemetry after t = 1.996 s"
         " (of the 1.000 s flown)"
     )
+
+
+def test_a_run_log_writer_that_fails_says_why_and_prints_nothing(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    """A bug in the writer (here: a spool that is not one) comes back as one sentence; its
+    traceback goes to runlog.err, not to the user's terminal."""
+    for name in ("controller.mcap.spool", "vehicle.mcap.spool"):
+        (tmp_path / name).write_bytes(b"not a spool at all")
+    writer = RunLogWriter(
+        [tmp_path / "controller.mcap.spool", tmp_path / "vehicle.mcap.spool"],
+        tmp_path / "run.mcap", metadata=META, config_toml=None,
+    )  # fmt: skip
+    writer.start()
+    writer.join()
+    assert writer.error is not None and writer.error.startswith("LogSinkError: ")
+    assert writer.error.endswith(f"its traceback: {tmp_path / 'runlog.err'})")
+    assert "Traceback" in (tmp_path / "runlog.err").read_text()
+    out, err = capfd.readouterr()
+    assert out == err == ""
+
+
+def test_a_run_log_on_a_full_disk_reports_how_far_it_went(tmp_path: Path) -> None:
+    spools = _run_dir(tmp_path, ctl_closed=True, veh_closed=True)
+    write_log(spools, tmp_path / "whole.mcap", metadata=META)  # one chunk, then the summary
+    whole = (tmp_path / "whole.mcap").stat().st_size
+    for space, kept in ((20_000, None), (whole - 200, 1_996_000_000)):  # 0 chunks, 1 chunk
+        writer = RunLogWriter(spools, tmp_path / "run.mcap", metadata=META, config_toml=None,
+                              space_bytes=space)  # fmt: skip
+        writer.start()
+        writer.join()
+        assert writer.error == f"run.mcap: {NO_SPACE}"
+        assert writer.kept_until_ns == kept
+        info = log_info(tmp_path / "run.mcap")  # a valid MCAP file: the chunks that fit
+        assert info.truncated
+        assert info.span_s == (None if kept is None else (0.0, pytest.approx(kept * 1e-9)))
