@@ -429,7 +429,9 @@ def fly(
                 main=child_main,
             )
             outputs[name].close_write_end()
-        run_log.start()
+        run_log.start(
+            close=[ground.endpoint.fileno(), *(o.read_fd for o in outputs.outputs.values())]
+        )
         outputs.start()  # a thread: after the last fork
         deadline = time.monotonic() + START_TIMEOUT_S
         while not ground.vehicle_link_up():

@@ -636,8 +636,9 @@ class RunLogWriter:
         self.kept_until_ns: int | None = None
         self.finished_at: float | None = None
 
-    def start(self) -> None:
-        """Fork the writer (call before any thread is started in this process)."""
+    def start(self, close: Sequence[int] = ()) -> None:
+        """Fork the writer (call before any thread is started in this process); ``close``:
+        the launcher's descriptors the writer has no use for (its sockets, its pipes)."""
         read_end, write_end = os.pipe()
         result_read, result_write = os.pipe()
         pid = os.fork()
@@ -646,6 +647,9 @@ class RunLogWriter:
             try:
                 os.close(write_end)
                 os.close(result_read)
+                for fd in close:
+                    with contextlib.suppress(OSError):
+                        os.close(fd)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # the launcher says when it ends
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
                 _name_process(b"hytrack-runlog")

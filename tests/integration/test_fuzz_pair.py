@@ -244,7 +244,8 @@ def test_log_is_readable_and_rejections_are_rate_limited(flood) -> None:
 
 
 def test_every_socket_of_the_pair_binds_loopback(flood) -> None:
-    bound = flood["bound"]
+    bound = dict(flood["bound"])
+    assert bound.pop("runlog") == []  # the run's log writer holds no socket of the launcher's
     assert set(bound) == {"fly", "ctl", "sitl"}
     for name, sockets in bound.items():
         assert sockets, name
