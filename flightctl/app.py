@@ -88,7 +88,7 @@ from link.pair import (
     PairPorts,
 )
 from link.rejections import RejectionCounter, summary
-from link.udp import Address, LinkError, ReadyWatch, UdpEndpoint, wait_readable
+from link.udp import AdaptiveSpin, Address, LinkError, ReadyWatch, UdpEndpoint, wait_readable
 from logs import schemas
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
@@ -799,7 +799,7 @@ class Controller:
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         next_gcs = 0.0
-        spin_s = lockstep_spin_s(LOCKSTEP_SPIN_S)
+        spin_s = AdaptiveSpin(lockstep_spin_s(LOCKSTEP_SPIN_S))  # polls while polling pays
         watch = ReadyWatch([self.link, self.gcs])  # one epoll for both: cheaper than select
         try:
             while not stop.requested:

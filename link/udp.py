@@ -178,7 +178,7 @@ def free_base_port(
     raise LinkError(f"no {count} free UDP ports in a row after {tries} tries")
 
 
-def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float = 0.0) -> list:
+def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: Spin = 0.0) -> list:
     """The endpoints with data within ``timeout_s``; polls without sleeping for ``spin_s`` first.
 
     A lockstep pair hands the turn back and forth every few tens of microseconds; a process
@@ -196,7 +196,8 @@ def wait_readable(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float 
         ready = _wait(endpoints, timeout_s, spin_s)
     else:
         # select oversleeps by 0.1-0.5 ms: sleep until DUE_SPIN_S before the due time, then poll.
-        ready = _by(lambda t, s: _wait(endpoints, t, s), due, DUE_SPIN_S, spin_s)
+        fixed = spin_s.spin_s if isinstance(spin_s, AdaptiveSpin) else spin_s
+        ready = _by(lambda t, s: _wait(endpoints, t, s), due, DUE_SPIN_S, fixed)
     for e in endpoints:
         e.pump()
     return ready
@@ -230,22 +231,79 @@ def _by(
     return []
 
 
-def _wait(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: float) -> list:
+def _wait(endpoints: list[UdpEndpoint], timeout_s: float, spin_s: Spin) -> list:
     return _spin_then_block(lambda t: select.select(endpoints, [], [], t)[0], timeout_s, spin_s)
 
 
-def _spin_then_block(poll: Callable[[float], list], timeout_s: float, spin_s: float) -> list:
-    """``poll(0.0)`` without sleeping for ``spin_s`` (at most ``timeout_s``), then ``poll`` for
+class AdaptiveSpin:
+    """How long a lockstep loop polls for its peer's answer before sleeping, as long as
+    polling pays.
+
+    Polling keeps a lockstep turn-around short while each process of the pair has a CPU of its
+    own. When it has not (another program holds one of two CPUs), the peer cannot compute its
+    answer while this process polls, and every turn costs the whole poll on each side:
+    ``benchmarks/bench_pair.py`` measured 620 us per round trip polling 0.3 ms against 22 us
+    sleeping at once, with a third program on one of the two CPUs. So each turn answered is
+    counted as caught while polling or only after it (a wait that times out with nothing is
+    no turn): when fewer than half of :data:`WINDOW` turns were caught, the next
+    :data:`PAUSE` waits sleep at once, then polling is tried again. Only the wall time of a
+    turn depends on it, never what is computed.
+    """
+
+    WINDOW = 64
+    PAUSE = 2048
+
+    def __init__(self, spin_s: float) -> None:
+        self.spin_s = spin_s
+        self.pauses = 0
+        """How many times polling was given up for :data:`PAUSE` waits."""
+        self._turns = 0
+        self._caught = 0
+        self._paused = 0
+
+    def next_spin_s(self) -> float:
+        """The poll of the next wait [s]."""
+        if self._paused:
+            self._paused -= 1
+            return 0.0
+        return self.spin_s
+
+    def turn(self, caught: bool) -> None:
+        """A wait (polled for :meth:`next_spin_s` > 0) ended with data: ``caught`` while
+        polling."""
+        self._turns += 1
+        self._caught += caught
+        if self._turns == self.WINDOW:
+            if 2 * self._caught < self.WINDOW:
+                self._paused = self.PAUSE
+                self.pauses += 1
+            self._turns = self._caught = 0
+
+
+Spin = float | AdaptiveSpin
+"""A wait's polling: a fixed time [s], or an :class:`AdaptiveSpin`."""
+
+
+def _spin_then_block(poll: Callable[[float], list], timeout_s: float, spin: Spin) -> list:
+    """``poll(0.0)`` without sleeping for the spin (at most ``timeout_s``), then ``poll`` for
     the rest of ``timeout_s``: what is ready. The one way this module waits for data."""
+    adaptive = spin if isinstance(spin, AdaptiveSpin) else None
+    spin_s = spin if adaptive is None else adaptive.next_spin_s()
     if spin_s > 0.0:
         end = time.perf_counter() + min(spin_s, timeout_s)
         while True:
             ready = poll(0.0)
             if ready:
+                if adaptive is not None:
+                    adaptive.turn(True)
                 return ready
             if time.perf_counter() >= end:
                 timeout_s -= spin_s
                 break
+        ready = poll(max(0.0, timeout_s))
+        if ready and adaptive is not None:
+            adaptive.turn(False)
+        return ready
     return poll(max(0.0, timeout_s))
 
 
@@ -267,7 +325,7 @@ class Turnstile:
             self._epoll = select.epoll()
             self._epoll.register(endpoint.fileno(), select.EPOLLIN)
 
-    def wait(self, timeout_s: float, spin_s: float = 0.0) -> bool:
+    def wait(self, timeout_s: float, spin_s: Spin = 0.0) -> bool:
         """``bool(wait_readable([endpoint], timeout_s, spin_s))`` (epoll's timeout is whole
         milliseconds, rounded up)."""
         if self._epoll is None:
@@ -298,7 +356,7 @@ class ReadyWatch:
                 self._epoll.register(e.fileno(), select.EPOLLIN)
             self._by_fd = {e.fileno(): e for e in self.endpoints}
 
-    def wait(self, timeout_s: float, spin_s: float = 0.0) -> list[UdpEndpoint]:
+    def wait(self, timeout_s: float, spin_s: Spin = 0.0) -> list[UdpEndpoint]:
         """The endpoints with data within ``timeout_s`` [s], after polling ``spin_s`` [s]
         (epoll's timeout is whole milliseconds, rounded up)."""
         if self._epoll is None:

@@ -67,7 +67,7 @@ from link.pair import (
     PairPorts,
 )
 from link.rejections import RejectionCounter
-from link.udp import Turnstile, UdpEndpoint, wait_readable_by
+from link.udp import AdaptiveSpin, Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover
@@ -574,7 +574,7 @@ class Vehicle:
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         n_steps = self.config.n_steps
-        spin_s = lockstep_spin_s(LOCKSTEP_SPIN_S)
+        spin_s = AdaptiveSpin(lockstep_spin_s(LOCKSTEP_SPIN_S))  # polls while polling pays
         self.log_truth(0)
         sent = self.send_state()
         while not stop.requested:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 
 from link.impair import Impairment
-from link.udp import ReadyWatch, Turnstile, UdpEndpoint, wait_readable
+from link.udp import AdaptiveSpin, ReadyWatch, Turnstile, UdpEndpoint, wait_readable
 
 
 def test_turnstile_waits_and_receives_whole_batches() -> None:
@@ -80,3 +80,36 @@ def test_ready_watch_tells_which_endpoints_have_data_as_wait_readable_does() -> 
     finally:
         for e in (a, b, sender):
             e.close()
+
+
+def test_adaptive_spin_gives_up_polling_that_does_not_catch_the_answers() -> None:
+    spin = AdaptiveSpin(0.0003)
+    for _ in range(10 * AdaptiveSpin.WINDOW):  # answers caught while polling: it keeps polling
+        assert spin.next_spin_s() == 0.0003
+        spin.turn(True)
+    assert spin.pauses == 0
+    for k in range(AdaptiveSpin.WINDOW):  # two in three answered only after the poll
+        assert spin.next_spin_s() == 0.0003
+        spin.turn(k % 3 == 0)
+    assert spin.pauses == 1
+    assert [spin.next_spin_s() for _ in range(AdaptiveSpin.PAUSE)] == [0.0] * AdaptiveSpin.PAUSE
+    assert spin.next_spin_s() == 0.0003  # then polling is tried again
+
+
+def test_an_adaptive_wait_counts_only_turns_that_were_answered() -> None:
+    a, b = UdpEndpoint(), UdpEndpoint()
+    try:
+        spin = AdaptiveSpin(0.0005)
+        watch = ReadyWatch([a])
+        for _ in range(AdaptiveSpin.WINDOW):
+            assert watch.wait(0.001, spin) == []  # nothing came: no turn, no verdict
+        assert spin.pauses == 0 and spin._turns == 0
+        for _ in range(AdaptiveSpin.WINDOW):
+            b.send(b"x", a.address)
+            time.sleep(0.002)  # already there: caught at the first poll
+            assert watch.wait(1.0, spin) == [a]
+            list(a.receive())
+        assert spin.pauses == 0 and spin._turns == 0 and spin._caught == 0  # a whole window
+    finally:
+        a.close()
+        b.close()
