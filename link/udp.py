@@ -246,20 +246,23 @@ class AdaptiveSpin:
     sleeping at once, with a third program on one of the two CPUs. So each turn answered is
     counted as caught while polling or only after it (a wait that times out with nothing is
     no turn): when fewer than half of :data:`WINDOW` turns were caught, the next
-    :data:`PAUSE` waits sleep at once, then polling is tried again. Only the wall time of a
-    turn depends on it, never what is computed.
+    :data:`PAUSE` waits sleep at once, then polling is tried again; each trial that fails in a
+    row doubles the pause, up to :data:`LONGEST_PAUSE` waits (a trial costs a window of whole
+    polls). Only the wall time of a turn depends on it, never what is computed.
     """
 
     WINDOW = 64
     PAUSE = 2048
+    LONGEST_PAUSE = 64 * 2048
 
     def __init__(self, spin_s: float) -> None:
         self.spin_s = spin_s
         self.pauses = 0
-        """How many times polling was given up for :data:`PAUSE` waits."""
+        """How many times polling was given up."""
         self._turns = 0
         self._caught = 0
         self._paused = 0
+        self._pause = self.PAUSE
 
     def next_spin_s(self) -> float:
         """The poll of the next wait [s]."""
@@ -275,8 +278,11 @@ class AdaptiveSpin:
         self._caught += caught
         if self._turns == self.WINDOW:
             if 2 * self._caught < self.WINDOW:
-                self._paused = self.PAUSE
+                self._paused = self._pause
+                self._pause = min(2 * self._pause, self.LONGEST_PAUSE)
                 self.pauses += 1
+            else:
+                self._pause = self.PAUSE
             self._turns = self._caught = 0
 
 

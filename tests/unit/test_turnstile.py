@@ -94,6 +94,14 @@ def test_adaptive_spin_gives_up_polling_that_does_not_catch_the_answers() -> Non
     assert spin.pauses == 1
     assert [spin.next_spin_s() for _ in range(AdaptiveSpin.PAUSE)] == [0.0] * AdaptiveSpin.PAUSE
     assert spin.next_spin_s() == 0.0003  # then polling is tried again
+    for _ in range(AdaptiveSpin.WINDOW):  # and fails again: twice the pause
+        spin.turn(False)
+        spin.next_spin_s()
+    waits = [spin.next_spin_s() for _ in range(2 * AdaptiveSpin.PAUSE + 1)]
+    assert waits.count(0.0) == 2 * AdaptiveSpin.PAUSE - 1 and waits[-1] == 0.0003
+    for _ in range(AdaptiveSpin.WINDOW):  # a trial that catches them: polling, pause reset
+        spin.turn(True)
+    assert spin.pauses == 2 and spin._pause == AdaptiveSpin.PAUSE
 
 
 def test_an_adaptive_wait_counts_only_turns_that_were_answered() -> None:
