@@ -8,8 +8,9 @@
   (:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step`) and
   nothing else: no log, no ground stations, no link watch, no resends.
 
-Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``: the lockstep
-loops' ``LOCKSTEP_SPIN_S``) and run where the scheduler puts them, as ``hytrack fly`` does by
+Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``, polling only
+while it catches the answers: the lockstep loops' ``LOCKSTEP_SPIN_S`` and
+:class:`link.udp.AdaptiveSpin`) and run where the scheduler puts them, as ``hytrack fly`` does by
 default (``pin_cpu`` puts both processes on one CPU; they then sleep instead of polling, as the
 pair does with ``--pin-cpu``). What the real pair costs beyond the bare pair is the price of its
 features; beyond the ping-pong, the price of its work too. :mod:`bench_pair` measures all three
@@ -34,6 +35,7 @@ from flightctl.tracker.gains import gains_vector
 from link import actuator_controls, odometry
 from link.codec import Codec
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
+from link.udp import AdaptiveSpin
 from runtime.config import RunConfig, load
 from runtime.sim import warm_up
 from sitl.model.actuators import ActuatorModel, hover_rotors
@@ -46,19 +48,30 @@ PAYLOAD_BYTES = 200
 
 
 def _receiver(sock: socket.socket, spin_s: float) -> Callable[[bytearray], int]:
-    """``recv(buffer)``: the next datagram into ``buffer`` (its length), polling ``spin_s``
-    [s] before sleeping in ``select`` (``spin_s = 0``: sleep at once)."""
+    """``recv(buffer)``: the next datagram into ``buffer`` (its length), polling up to
+    ``spin_s`` [s] before sleeping in ``select`` while polling pays, as the pair's lockstep
+    loops do (:class:`link.udp.AdaptiveSpin`; ``spin_s = 0``: sleep at once)."""
     sock.setblocking(False)
     recv_into, clock = sock.recv_into, time.perf_counter
+    policy = AdaptiveSpin(spin_s)
 
     def recv(buffer: bytearray) -> int:
-        end = clock() + spin_s
+        poll_s = policy.next_spin_s()
+        end = clock() + poll_s
         while True:
             try:
-                return recv_into(buffer)
+                n = recv_into(buffer)
             except BlockingIOError:
                 if clock() >= end:
                     select.select([sock], [], [])
+                    n = recv_into(buffer)
+                    if poll_s > 0.0:
+                        policy.turn(False)
+                    return n
+                continue
+            if poll_s > 0.0:
+                policy.turn(True)
+            return n
 
     return recv
 

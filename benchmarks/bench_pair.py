@@ -11,8 +11,8 @@ baselines measured in the same run, interleaved with it so that each sees the sa
 * the in-process simulation with its log.
 
 Each bare figure is measured waiting as the pair does (polling 0.3 ms, then sleeping in
-``select``) and sleeping at once; the faster is the floor (on a machine where another program
-holds a CPU, polling keeps the peer off the other one: see the two figures). The ratios are of
+``select``, polling only while it catches the answers) and sleeping at once; the faster is
+the floor. The ratios are of
 per-step wall times. Then the whole command (``hytrack fly --duration D``, start-up and the
 log included, from the shell's view), and real-time runs' latency and jitter, as launched by
 default and with ``--pin-cpu 0 --rt-priority 10`` (SCHED_FIFO, when the system allows it).
