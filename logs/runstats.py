@@ -61,6 +61,11 @@ def _f(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+_ENDED_EARLY = ("ended without closing its log", "stopped keeping its telemetry", "ends here")
+"""What the ``/log`` error lines of a log written from spools say when the run's telemetry
+stops before its end (:meth:`runtime.runlog.RecordLog.ended`)."""
+
+
 class LogHistogram:
     """Counts of non-negative values in logarithmic buckets of relative width 2^-16.
 
@@ -512,7 +517,7 @@ class RunStats:
             return
         for m in v:
             text = m.get("message", "")
-            if m.get("name") == "logsink" and "ended without closing its log" in text:
+            if m.get("name") == "logsink" and any(mark in text for mark in _ENDED_EARLY):
                 self.ended_early = str(text)
                 return
 

@@ -54,7 +54,7 @@ from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
 from logs.logstream import LogWriteError
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
-from runtime.spool import END, HEADER, read_exact, stay_out_of_the_way
+from runtime.spool import CUT, END, HEADER, NEARLY_FULL, read_exact, stay_out_of_the_way
 from runtime.steplog import VIEW_PERIOD_US, view_due
 
 __all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "spool_extent", "write_log"]
@@ -63,7 +63,8 @@ RUN_CHUNK_BYTES = 1 << 20
 """Chunk size of a log written from spools (no real-time loop waits on its compression)."""
 SOURCES_METADATA_NAME = "hytrack.sources"
 """Metadata record of a log written from spools: ``spools``, a JSON list of ``{file, records,
-ended}`` (``ended``: ``closed``, ``producer died`` or ``log process died``)."""
+ended}`` (``ended``: ``closed``, ``producer died``, ``log process died`` or ``disk nearly
+full``)."""
 _FOLLOW_SLEEP_S = 0.02
 _READ_BYTES = 1 << 16
 
@@ -82,6 +83,8 @@ class SpoolRecords:
         self.ended = False
         """The end record was read."""
         self.closed_by_producer = False
+        self.cut: str | None = None
+        """Why the log process stopped keeping records with room left (its cut record)."""
         self.records = 0
         self.open_payload: tuple[Any, ...] | None = None
 
@@ -107,6 +110,8 @@ class SpoolRecords:
                 queue.append((time_of(payload)[0] * 1000, kind, payload))
             elif kind == END:
                 self.ended = True
+            elif kind == CUT:
+                self.cut = payload.decode(errors="replace")
             elif kind == logsink.CLOSE:
                 self.closed_by_producer = True
             elif kind == logsink.OPEN:
@@ -120,6 +125,8 @@ class SpoolRecords:
     def how_it_ended(self) -> str:
         if self.closed_by_producer:
             return "closed"
+        if self.cut is not None:
+            return "disk nearly full"
         return "producer died" if self.ended else "log process died"
 
     def close(self) -> None:
@@ -458,6 +465,10 @@ class RecordLog:
             )
         elif how == "log process died":
             text = f"the log process of the {self.name} process died: {spool.name} ends here"
+        elif how == "disk nearly full":
+            text = (
+                f"the log of the {self.name} process stopped keeping its telemetry: {NEARLY_FULL}"
+            )
         else:
             return
         self.writer.write_log(self.last_t_ns, schemas.LogLevel.ERROR, text, name="logsink")

@@ -1,7 +1,8 @@
 """``hytrack fly`` with a log that cannot be written: the flight flies to its end, the command
 ends with one line (which file, how far each goes, the recovery) and exit code 5, no traceback,
 and what was written reads back. The full disk is injected (``--run-log-space-bytes``,
-``--spool-space-bytes``) and, where this machine lets us mount one, real (a small tmpfs)."""
+``--spool-space-bytes``) and, where this machine lets us mount one, real (a small tmpfs: the
+spools then stop with room left for a finished run.mcap)."""
 
 from __future__ import annotations
 
@@ -171,12 +172,18 @@ def test_a_flight_on_a_small_tmpfs_flies_to_its_end(
         done = run_hytrack(*fly_args(run_dir, mode, "--duration", f"{duration:g}"), cwd=tmp_path)
         assert done.returncode == LOG_INCOMPLETE, done.stderr
         line = the_line(done)
-        assert "No space left on device" in line
         assert f"flight       {duration:.3f} s simulated" in done.stdout
+        # the spools stopped with room left for the log: run.mcap finished, spools gone
+        assert "the disk is nearly full: the rest of its room is kept for the log" in line
+        found = re.findall(r"of the (?:controller|vehicle)'s telemetry after t = ([0-9.]+) s", line)
+        assert len(found) == 2, line
         review = run_hytrack("review", str(run_dir / "run.mcap"), "--json", cwd=tmp_path)
         assert review.returncode == 0, review.stderr
         summary = json.loads(review.stdout)
-        assert summary["truncated"] and 0 < summary["duration_s"] <= held_to_s(line) + 1e-3
+        assert not summary["truncated"] and "stopped keeping" in summary["ended_early"]
+        assert summary["duration_s"] == pytest.approx(max(map(float, found)), abs=0.01)
+        assert 0.5 < summary["duration_s"] < duration
+        assert not list(run_dir.glob("*.spool"))
 
 
 def test_a_read_only_run_folder_is_refused(tmp_path: Path) -> None:

@@ -20,11 +20,13 @@ from logs import schemas
 from logs.logfile import log_info
 from logs.logstream import LogStream, LogWriteError
 from logs.reader import read_log
+from logs.summary import summarize_file
 from logs.writer import TelemetryWriter
 from runtime import logsink
+from runtime import spool as runtime_spool
 from runtime.logsink import OffloadedWriter
 from runtime.runlog import RunLogWriter, SpoolRecords, spool_extent, write_log
-from runtime.spool import HEADER, spool, spool_path
+from runtime.spool import CUT, HEADER, NEARLY_FULL, spool, spool_path
 
 NO_SPACE = os.strerror(errno.ENOSPC)
 
@@ -231,3 +233,34 @@ def test_a_run_log_on_a_full_disk_reports_how_far_it_went(tmp_path: Path) -> Non
         info = log_info(tmp_path / "run.mcap")  # a valid MCAP file: the chunks that fit
         assert info.truncated
         assert info.span_s == (None if kept is None else (0.0, pytest.approx(kept * 1e-9)))
+
+
+def test_a_spool_stops_with_room_left_at_a_whole_record(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A nearly full disk: the log process keeps the room for the log written from the
+    spools, and its spool ends with its last whole record and a cut record that says why."""
+    calls = []
+
+    def room_left(folder: Path, more: int, ratio: float = 1.0) -> bool:
+        calls.append(more)
+        return len(calls) <= 3  # room for three chunks of input
+
+    monkeypatch.setattr(runtime_spool, "room_left", room_left)
+    log = tmp_path / "vehicle.mcap"
+    opening = pickle.dumps((str(log), META, None, "vehicle", True))
+    records = _records(5000)[len(_records(0)) :]  # records across 64 KiB chunks of input
+    stream = io.BytesIO(HEADER.pack(len(opening), logsink.OPEN) + opening + records)
+    path, error = spool(stream)  # type: ignore[misc]
+    assert error == NEARLY_FULL and stream.tell() == len(stream.getvalue())
+    n, latest, how = spool_extent(path)
+    assert how == "disk nearly full"
+    record_size = HEADER.size + logsink.STATE_RECORD.size
+    assert n == 3 * (1 << 16) // record_size  # three chunks of records after the open one
+    assert latest == (n - 1) * 4000 * 1000
+    reason = NEARLY_FULL.encode()
+    kept = len(HEADER.pack(0, 0)) + len(opening) + n * record_size
+    assert path.read_bytes()[kept:] == HEADER.pack(len(reason), CUT) + reason
+    write_log([path], tmp_path / "run.mcap")
+    summary = summarize_file(tmp_path / "run.mcap")
+    assert not summary["truncated"] and "stopped keeping its telemetry" in summary["ended_early"]
