@@ -311,9 +311,9 @@ def fly_main(args: argparse.Namespace) -> int:
         except LogReadError as exc:  # a log cut back to nothing (a disk full from the start)
             if result.log_loss is None:
                 raise HytrackError(str(exc)) from None
+    speed = flight_speed(config, result.reports)
     if summary is not None:
         summary["log"] = str(merged)
-        speed = flight_speed(config, result.reports)
         summary["flight_speed"] = speed
         summary["command_time"] = command_time(result, start, time.perf_counter())
         if args.json:
@@ -324,6 +324,14 @@ def fly_main(args: argparse.Namespace) -> int:
             for line in format_times(summary["command_time"], speed):
                 print(line)
             print(f"log: {merged} ({_size_text(merged)})")
+    elif result.log_loss is not None:  # no log to summarize: how the flight went, all the same
+        times = command_time(result, start, time.perf_counter())
+        if args.json:
+            report = {"log": None, "flight_speed": speed, "command_time": times}
+            print(json.dumps(report, indent=2, allow_nan=False))
+        else:
+            for line in format_times(times, speed):
+                print(line)
     if result.log_loss is not None:
         sys.stdout.flush()
         print(result.log_loss, file=sys.stderr)  # the command's last line

@@ -368,14 +368,14 @@ def _run_log_writer(launcher: int) -> int | None:
 
 @pytest.mark.parametrize(
     ("mode", "duration", "spool_bytes"),
-    [("--lockstep", 60.0, 1_000_000), ("--realtime", 3.0, 150_000)],
+    [("--lockstep", 60.0, 1_000_000), ("--realtime", 3.0, 150_000), ("--lockstep", 20.0, 0)],
 )
 def test_a_killed_run_log_writer_leaves_spools_that_make_an_indexed_log(
     node_modules: Path, tmp_path: Path, mode: str, duration: float, spool_bytes: int
 ) -> None:
-    """``kill -9`` of the run's log writer mid-flight: the flight flies to its end, the command
-    says so in one line (exit 5), and the recovery it prints writes a run.mcap that
-    ``@mcap/core``'s indexed reader reads whole."""
+    """``kill -9`` of the run's log writer mid-flight (or at once: before it wrote anything):
+    the flight flies to its end, the command says so in one line (exit 5), and the recovery it
+    prints writes a run.mcap that ``@mcap/core``'s indexed reader reads whole."""
     run_dir = tmp_path / "run"
     args = fly_args(run_dir, mode, "--duration", f"{duration:g}")
     fly = subprocess.Popen(hytrack_command(*args), cwd=tmp_path, stdout=subprocess.PIPE,
