@@ -45,6 +45,7 @@ restart) or arming starts afresh: ``q0`` from the first state, ``h`` by the jump
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -57,6 +58,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from base.frames import enu_to_ned
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
 from flightctl.tracker import flat
@@ -70,6 +72,7 @@ from flightctl.tracker.core import (
     in_flight_table,
     initial_memory,
 )
+from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
@@ -117,6 +120,10 @@ IN_FLIGHT_KEPT = 16
 few periods; at 1 kHz and 10 ms, ten)."""
 TIMESYNC_PENDING_KEPT = 32
 """Unanswered TIMESYNC requests remembered (an answer to no request of ours is refused)."""
+JUMP_TEXTS_KEPT = 32
+"""The last jump STATUSTEXTs, sent again to each ground station when it is first heard: a
+station started after a jump learns when it happened."""
+_OMEGA_ERROR_AT = flat.POSITION_ERROR_AT + 1
 
 
 @dataclass(frozen=True)
@@ -243,10 +250,21 @@ class Controller:
         """Wall time (monotonic) the real-time failsafe began; None when not in failsafe."""
         self.assumption2_fault = False
         self._vehicle_said_goodbye = False
+        self._vehicle_diverged = False
         self._newest_t_us: int | None = None
         self._states_new = 0
         self._last_record: tuple[float, ...] | None = None
         """The step record of the last tracker step (:mod:`flightctl.tracker.flat`)."""
+        self._record_t_us: int | None = None
+        """... and its simulated time [us]."""
+        self._state_t_us: int | None = None
+        """Simulated time of the last state answered, armed or not [us]."""
+        self._peaks = [0.0, 0.0]
+        """``|p - pd|`` [m] and ``|omega - omega0|`` [rad/s]: their largest values over the
+        tracker steps since the last NAMED_VALUE_FLOAT batch (``pos_peak``, ``w_peak``:
+        peaks a 10 Hz sample of the step's value would miss)."""
+        self._jump_texts: deque[str] = deque(maxlen=JUMP_TEXTS_KEPT)
+        self._heard_gcs: set[Address] = set()
         self._objects: tuple[Any, ...] = ()
         self._objects_of: tuple[float, ...] | None = None
         """``step_objects`` of that record, and the record they were built from."""
@@ -286,6 +304,7 @@ class Controller:
             self.latest_stepped = None  # answer the current state again, armed this time
             self.last_packet = None
         self.armed = armed
+        self.server.send_soon(ids.HEARTBEAT_ID)  # stations see the change now, not within 1 s
         self._event("armed" if armed else "disarmed", "")
         return True, ""
 
@@ -442,10 +461,11 @@ class Controller:
         else:
             latency, in_flight = self._latency_for(t_s), in_flight_table(self._in_flight)
         motors = memory.applied if memory.applied is not None else self._hover
-        f_norm, record, motors_next = controller_step(
+        estimate = memory.estimate if memory.estimate is not None else NO_ESTIMATE
+        f_norm, record, motors_next, estimate_next = controller_step(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
             memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
-            self._gains_vector, margin, latency, in_flight, motors,
+            self._gains_vector, margin, latency, in_flight, motors, estimate,
         )  # fmt: skip
         if self._flight_cpu_start is None:
             self._flight_cpu_start = time.process_time()
@@ -460,7 +480,7 @@ class Controller:
         command = flat.command_of(record)
         self.report.time_tracker_s += time.perf_counter() - start
         if math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm)):
-            self.memory = flat.memory_of(record, motors_next)
+            self.memory = flat.memory_of(record, motors_next, estimate_next)
         else:
             self.report.nonfinite_commands += 1
             self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")
@@ -472,7 +492,10 @@ class Controller:
         self._pending_mix = command if self.mixer_watch is not None else None
         self.report.steps += 1
         self.report.jumps += record[flat.JUMPED_AT] != 0.0
-        self._last_record = record
+        self._last_record, self._record_t_us = record, t_us
+        peaks = self._peaks
+        peaks[0] = max(peaks[0], record[flat.POSITION_ERROR_AT])
+        peaks[1] = max(peaks[1], record[_OMEGA_ERROR_AT])
         self._pending_log = (t_us, record)
         return self._pack(t_us, state, command)
 
@@ -516,7 +539,7 @@ class Controller:
             self.report.timesync_refused += 1
 
     def _pack(self, t_us: int, state: VehicleState, command: Command) -> bytes:
-        self.last_state = state
+        self.last_state, self._state_t_us = state, t_us
         self.last_command = command
         start = time.perf_counter()
         packet = self.codec.pack_actuator_controls(
@@ -543,7 +566,9 @@ class Controller:
         self.writer.log_record(t_us, self.params.jump_rule, record)
         if record[flat.JUMPED_AT] != 0.0:
             h, h_before = int(record[flat.H_AT]), int(record[flat.H_BEFORE_AT])
-            self._statustext(f"jump at t={t_us / 1e6:.3f}s: h {h_before:+d} -> {h:+d}")
+            text = f"jump at t={t_us / 1e6:.3f}s: h {h_before:+d} -> {h:+d}"
+            self._jump_texts.append(text)
+            self._statustext(text)
         self.report.time_logging_s += time.perf_counter() - start
 
     # -- vehicle link ----------------------------------------------------------------------
@@ -591,6 +616,11 @@ class Controller:
             if not self.vehicle_watch.finished:
                 self.vehicle_watch = replace(self._caught_up_watch(), finished=True)
                 self._event("vehicle_finished", "the vehicle ended its flight")
+                t_s = (self._state_t_us or 0) / 1e6
+                if self._vehicle_diverged:
+                    self._statustext(f"flight ended at t={t_s:.3f}s: simulation diverged", 2)
+                else:
+                    self._statustext(f"flight finished at t={t_s:.3f}s")
                 self._end_flight_cpu()
 
     def _take_state(
@@ -614,6 +644,8 @@ class Controller:
         """A vehicle whose flight ended says so (POWEROFF): its silence is then no loss."""
         if msg.system_status == ids.MAV_STATE_POWEROFF:
             self._vehicle_said_goodbye = True
+        elif msg.system_status == ids.MAV_STATE_FLIGHT_TERMINATION:
+            self._vehicle_diverged = True  # the goodbye that follows says why
 
     def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
         if self.last_t_us is not None and t_us == self.last_t_us and self.last_packet is not None:
@@ -655,6 +687,11 @@ class Controller:
             msgs = self.gcs_codec.parse(data)
             if msgs:
                 self.gcs_peers[sender] = now  # only a sender of valid MAVLink gets telemetry
+                if sender not in self._heard_gcs:
+                    self._heard_gcs.add(sender)
+                    for text in self._jump_texts:  # what it missed before it was here
+                        for m in messages.statustext(6, text + messages.REPLAYED):
+                            self.gcs.send(self.gcs_codec.pack(m), sender)
             for msg in msgs:
                 if self.gate is not None and not self._signed_ok(msg):
                     continue
@@ -699,7 +736,7 @@ class Controller:
 
     def system_status(self) -> int:
         if self.vehicle_watch.finished:
-            return ids.MAV_STATE_STANDBY
+            return ids.MAV_STATE_POWEROFF  # the flight is over (ground stations: FLIGHT ENDED)
         if not self.vehicle_connected:
             return ids.MAV_STATE_BOOT if self.last_state is None else ids.MAV_STATE_CRITICAL
         if self.assumption2_fault or self.failsafe_since is not None:
@@ -707,6 +744,15 @@ class Controller:
         return ids.MAV_STATE_ACTIVE if self.armed else ids.MAV_STATE_STANDBY
 
     def _telemetry(self, msg_id: int, now: float) -> Any:
+        """One telemetry message (or a list), None when there is nothing to say yet.
+
+        With the named values goes the last tracker step in one message
+        (:func:`link.messages.step_array`: its simulated time, position, reference, errors and
+        their peaks since the previous one, ``h``, ``V2``, thrust), so a ground station shows
+        the figures of one instant together. The named value ``t`` is the last state's time,
+        which goes on while the tracker is idle (disarmed); ``pos_peak`` and ``w_peak`` are
+        the largest values over the steps since the previous batch.
+        """
         ms = int((now - self.boot) * 1000)
         if msg_id == ids.HEARTBEAT_ID:
             return messages.heartbeat(self.armed, self.system_status(), 0)
@@ -741,13 +787,20 @@ class Controller:
                 ms, diag.q0_wb, diag.omega0_b, diag.T0_n / self.scale.thrust_scale_n
             )
         if msg_id == ids.NAMED_VALUE_FLOAT_ID:
+            pos_peak, w_peak = self._peaks
+            self._peaks = [diag.position_error_m, diag.omega_error_rad_s]
+            pos_peak = max(pos_peak, diag.position_error_m)
+            w_peak = max(w_peak, diag.omega_error_rad_s)
             return [
-                messages.named_value_float(ms, "t", (self.last_t_us or 0) / 1e6),
+                self._step_array(diag, ref, pos_peak, w_peak),
+                messages.named_value_float(ms, "t", (self._state_t_us or 0) / 1e6),
                 messages.named_value_float(ms, "h", float(diag.h)),
                 messages.named_value_float(ms, "V2", diag.V2),
                 messages.named_value_float(ms, "jumps", float(self.report.jumps)),
                 messages.named_value_float(ms, "pos_err", diag.position_error_m),
                 messages.named_value_float(ms, "w_err", diag.omega_error_rad_s),
+                messages.named_value_float(ms, "pos_peak", pos_peak),
+                messages.named_value_float(ms, "w_peak", w_peak),
                 messages.named_value_float(ms, "latency", diag.latency_s),
                 messages.named_value_float(ms, "horizon", diag.horizon_s),
                 *(
@@ -790,12 +843,35 @@ class Controller:
             if self.writer is not None:
                 self.writer.close()
                 self.report.log_error = self.writer.error
+            self._goodbye()
             counters = self.link.impairment_counters
             if counters is not None:
                 self.report.link_impairment = asdict(counters)
             self.link.close()
             self.gcs.close()
         return self.report
+
+    def _step_array(
+        self, diag: Diagnostics, ref: ReferenceSample, pos_peak: float, w_peak: float
+    ) -> Any:
+        """DEBUG_FLOAT_ARRAY ``ht_step``: the last tracker step as one message."""
+        objects = self._last_objects()
+        assert objects is not None
+        p_ned, pd_ned = enu_to_ned(objects[0].p_w), enu_to_ned(ref.p_w)  # the step's own state
+        values = {
+            "p_n_m": p_ned[0], "p_e_m": p_ned[1], "p_d_m": p_ned[2],
+            "pd_n_m": pd_ned[0], "pd_e_m": pd_ned[1], "pd_d_m": pd_ned[2],
+            "pos_err_m": diag.position_error_m, "w_err_rad_s": diag.omega_error_rad_s,
+            "pos_peak_m": pos_peak, "w_peak_rad_s": w_peak,
+            "h": float(diag.h), "V2": diag.V2, "thrust": diag.T0_n / self.scale.thrust_scale_n,
+        }  # fmt: skip
+        return messages.step_array(self._record_t_us or 0, values)
+
+    def _goodbye(self) -> None:
+        """The last HEARTBEAT, POWEROFF and disarmed: ground stations show the flight ended,
+        not a lost link beside "armed"."""
+        with contextlib.suppress(OSError, LinkError):
+            self._gcs_send(messages.heartbeat(False, ids.MAV_STATE_POWEROFF, 0))
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         next_gcs = 0.0

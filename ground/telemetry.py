@@ -13,11 +13,18 @@ What is kept, and from which message (all from the controller, sysid 1 / compid 
 field                      source
 =========================  ======================================================================
 link, heartbeat age        HEARTBEAT from 1:1; the link is *lost* after :data:`LINK_TIMEOUT_S`
-                           without one (:meth:`GroundState.link`), and *up* again at the next
+                           without one (:meth:`GroundState.link`), and *up* again at the next;
+                           *ended* after a POWEROFF heartbeat (the controller's goodbye)
 armed, mode                HEARTBEAT ``base_mode`` (``SAFETY_ARMED`` bit), ``custom_mode``
 system_status              HEARTBEAT ``system_status`` (``MAV_STATE``: BOOT, STANDBY, ...)
 sensors healthy            SYS_STATUS: every present sensor healthy
-sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]
+sim time ``t_s``           NAMED_VALUE_FLOAT ``t`` [s]: the last state's time
+one tracker step           :class:`Instant` (``instant``, ``instants``): DEBUG_FLOAT_ARRAY
+                           ``ht_step`` (:func:`link.messages.step_array`), one message: the
+                           step's time, ``p``, ``pd``, ``|p - pd|``, ``|omega - omega0|``,
+                           their window peaks, ``h``, ``V2``, thrust; stale when no newer
+                           step came for :data:`TRACKER_STALE_S`
+peaks of the flight        the largest ``w_peak`` / ``pos_peak`` since the flight began
 position                   LOCAL_POSITION_NED [m] (``p_ned``), and the paper's world ENU
                            (``p_enu``, through :func:`base.frames.ned_to_enu`)
 reference                  POSITION_TARGET_LOCAL_NED (``pd_ned``, ``pd_enu``)
@@ -44,8 +51,13 @@ rates                      every message type, every source: messages in the las
 loss                       MAVLink sequence numbers per (sysid, compid): a gap of ``n`` frames
                            (modulo 256) counts ``n`` lost
 status texts               the last :data:`STATUSTEXT_KEPT` STATUSTEXTs with severity
-                           (chunked texts reassembled)
-command acks               COMMAND_ACK for commands sent (:meth:`GroundState.command_sent`)
+                           (chunked texts reassembled; a replayed copy of one held is dropped)
+command acks               COMMAND_ACK for commands sent (:meth:`GroundState.command_sent`),
+                           PARAM_VALUE for parameter writes (:meth:`GroundState.param_sent`)
+parameters                 PARAM_VALUE by name (``params``)
+signing                    how the controller's HEARTBEAT is signed as this station sees it
+                           (``controller_signing``, set by the shell); why an unanswered
+                           command was refused (:attr:`GroundState.signing_problem`)
 =========================  ======================================================================
 
 Notes
@@ -61,17 +73,18 @@ from __future__ import annotations
 
 import math
 import re
+import struct
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from base import quat
 from base.frames import attitude_ned_frd_to_enu_flu, ned_to_enu
 from base.quat import Quat
 from base.vec3 import Vec3
-from link import ids
-from link.messages import MIXER_SATURATION_NAMES
+from link import ids, messages, signing
+from link.messages import MIXER_SATURATION_NAMES, REPLAYED
 
 __all__ = [
     "CONTROLLER",
@@ -97,8 +110,15 @@ STATUSTEXT_KEPT = 8
 """How many of the latest STATUSTEXTs are kept."""
 COMMAND_TIMEOUT_S = 1.5
 """A command without COMMAND_ACK for this long [s] is shown as unanswered."""
+TRACKER_STALE_S = 0.5
+"""Without a newer tracker step for this long [s of wall time] (the controller sends one ten
+times a second while it runs) the tracker's figures are stale: disarmed, or a lost link."""
+_KEPT_STEPS = 64
+"""Tracker steps kept (:attr:`GroundState.instants`)."""
 
 _JUMP_TEXT = re.compile(r"jump at t=([-+0-9.eE]+)\s*s")
+RESTART_S = 0.5
+"""Simulated time going back by more than this [s] means a new flight on the same ports."""
 _STATUSTEXT_LEN = 50
 
 
@@ -132,6 +152,39 @@ class LinkState:
     UP = "UP"
     LOST = "LOST"
     """The last HEARTBEAT is older than :data:`LINK_TIMEOUT_S`."""
+    ENDED = "ENDED"
+    """The last HEARTBEAT said POWEROFF: the flight is over (the controller said goodbye)."""
+
+
+@dataclass(frozen=True)
+class Instant:
+    """What the controller said of one tracker step, all of the same simulated time: its
+    position, its reference and the errors it computed (one DEBUG_FLOAT_ARRAY ``ht_step``,
+    :func:`link.messages.step_array`)."""
+
+    t_s: float
+    """Simulated time of the step [s] (the array's ``time_usec``)."""
+    p_ned: Vec3
+    pd_ned: Vec3
+    pos_err_m: float
+    """``|p - pd|`` as the controller computed it [m]."""
+    w_err_rad_s: float | None
+    pos_err_max_m: float | None
+    """The largest ``|p - pd|`` over the steps since the previous batch [m]."""
+    w_err_max_rad_s: float | None
+    """The largest ``|omega - omega0|`` over the steps since the previous batch [rad/s]."""
+    h: int | None
+    V2: float | None
+    thrust: float | None
+    """Thrust over full scale at the step."""
+
+    @property
+    def p_enu(self) -> Vec3:
+        return ned_to_enu(self.p_ned)
+
+    @property
+    def pd_enu(self) -> Vec3:
+        return ned_to_enu(self.pd_ned)
 
 
 @dataclass(frozen=True)
@@ -146,19 +199,32 @@ class StatusText:
 
 @dataclass(frozen=True)
 class CommandResult:
-    """A command this station sent and its COMMAND_ACK (``result`` None: none yet)."""
+    """A command or parameter write this station sent and its answer (``result`` None: none
+    yet): a COMMAND_ACK's ``MAV_RESULT``, or for a PARAM_SET (``param``: the name and the
+    value asked for) the PARAM_VALUE echo, ACCEPTED when it holds that value."""
 
     command: int
+    """The ``MAV_CMD``, or :data:`link.ids.PARAM_SET_ID` for a parameter write."""
     label: str
     sent_s: float
     result: int | None = None
     acked_s: float | None = None
+    param: tuple[str, float] | None = None
+    answer: str | None = None
+    """What the answer said, when more than the result's name (a refused value: what stays)."""
+    link: str = "UP"
+    """The link (:class:`LinkState`) when it was sent: no controller, no answer."""
 
-    def describe(self, now_s: float) -> str:
-        """``"arm: ACCEPTED"``, ``"arm: waiting"`` or ``"arm: no answer"``."""
+    def describe(self, now_s: float, unanswered_because: str | None = None) -> str:
+        """``"arm: ACCEPTED"``, ``"arm: waiting"`` or ``"arm: no answer"`` (with
+        ``unanswered_because``, why the controller does not answer, when it is known)."""
         if self.result is not None:
-            return f"{self.label}: {mav_result_name(self.result)}"
+            return f"{self.label}: {self.answer or mav_result_name(self.result)}"
         if now_s - self.sent_s > COMMAND_TIMEOUT_S:
+            if unanswered_because:
+                return f"{self.label}: refused, {unanswered_because}"
+            if self.link != LinkState.UP:
+                return f"{self.label}: no answer (sent with the link {self.link})"
             return f"{self.label}: no answer"
         return f"{self.label}: waiting"
 
@@ -189,8 +255,26 @@ class GroundState:
     Attributes hold the last value received, ``None`` until the first one.
     """
 
-    def __init__(self, controller: tuple[int, int] = CONTROLLER) -> None:
+    def __init__(self, controller: tuple[int, int] = CONTROLLER, *, signs: bool = False) -> None:
         self.controller = controller
+        self.signs = signs
+        """This station signs what it sends (``--signing-key``)."""
+        self.controller_signing: str | None = None
+        """How the controller's last HEARTBEAT was signed, as this station sees it
+        (:func:`link.signing.frame_signing`: unsigned, signed, verified, other key)."""
+        self.params: dict[str, float] = {}
+        """Every PARAM_VALUE from the controller by name, latest value."""
+        self.instant: Instant | None = None
+        """The latest tracker step whose position, reference and errors all arrived."""
+        self.instant_received_s: float | None = None
+        """When :attr:`instant` last moved to a newer step."""
+        self.instants: deque[Instant] = deque(maxlen=_KEPT_STEPS)
+        """The latest instants, oldest first (a sampler slower than the batches takes each)."""
+        self.w_err_peak_rad_s: float | None = None
+        """The largest ``|omega - omega0|`` of the flight so far (from ``w_peak``)."""
+        self.pos_err_peak_m: float | None = None
+        self.p_ms: int | None = None
+        """``time_boot_ms`` of :attr:`p_ned` (the controller's clock [ms]): a new position."""
         # link
         self.last_heartbeat_s: float | None = None
         self.link_losses = 0
@@ -237,20 +321,69 @@ class GroundState:
         self.last_command: CommandResult | None = None
 
     # -- input ------------------------------------------------------------------------------
-    def update(self, msg: Any, now_s: float) -> None:
-        """Take one parsed message (pymavlink ``MAVLink_message``) received at ``now_s``."""
+    def update(self, msg: Any, now_s: float, signing: str | None = None) -> None:
+        """Take one parsed message (pymavlink ``MAVLink_message``) received at ``now_s``;
+        ``signing``: how its frame was signed (:func:`link.signing.frame_signing`), if the
+        shell checked (it does for the controller's heartbeats)."""
         kind = msg.get_type()
         source = (msg.get_srcSystem(), msg.get_srcComponent())
         self._count(kind, source, msg.get_seq(), now_s)
         if source != self.controller:
             return
+        if signing is not None and kind == "HEARTBEAT":
+            self.controller_signing = signing
         handler = _HANDLERS.get(kind)
         if handler is not None:
             handler(self, msg, now_s)
 
     def command_sent(self, command: int, label: str, now_s: float) -> None:
         """Note a COMMAND_LONG sent to the controller; its COMMAND_ACK fills the result."""
-        self.last_command = CommandResult(command, label, now_s)
+        self.last_command = CommandResult(command, label, now_s, link=self.link(now_s))
+
+    def param_sent(self, name: str, value: float, now_s: float) -> None:
+        """Note a PARAM_SET sent to the controller; its PARAM_VALUE echo fills the result."""
+        label = f"{name} = {value:g}"
+        self.last_command = CommandResult(
+            ids.PARAM_SET_ID, label, now_s, param=(name, value), link=self.link(now_s)
+        )
+
+    @property
+    def signing_problem(self) -> str | None:
+        """Why the controller will refuse this station's commands and parameter writes, as
+        far as its signed telemetry tells (None: nothing known against them)."""
+        if self.controller_signing == signing.SIGNED:
+            return (
+                "unsigned: the controller signs its link (MAVLink 2 signing) and refuses"
+                " unsigned commands; start hytrack ground with --signing-key FILE"
+            )
+        if self.controller_signing == signing.OTHER_KEY:
+            return (
+                "bad signature: the controller signs with another key than this view's"
+                " --signing-key"
+            )
+        return None
+
+    def command_text(self, now_s: float) -> str | None:
+        """The last command and its answer, or why it has none (None: no command sent)."""
+        cmd = self.last_command
+        if cmd is None:
+            return None
+        if cmd.link != LinkState.UP:
+            return cmd.describe(now_s, unanswered_because=None)
+        return cmd.describe(now_s, self.signing_problem)
+
+    def signing_text(self) -> str:
+        """The signing of the link in a few words (what the views show)."""
+        theirs = self.controller_signing
+        if theirs is None:
+            return "this view signs" if self.signs else "—"
+        if theirs == signing.VERIFIED:
+            return "on: the controller's signature verifies with this view's key"
+        if theirs == signing.OTHER_KEY:
+            return "the controller signs with ANOTHER KEY: commands refused"
+        if theirs == signing.SIGNED:
+            return "the controller signs; this view has NO KEY: commands refused"
+        return "off" + (" (this view signs anyway)" if self.signs else "")
 
     def _count(self, kind: str, source: tuple[int, int], seq: int, now_s: float) -> None:
         self.counts[kind] = self.counts.get(kind, 0) + 1
@@ -277,9 +410,55 @@ class GroundState:
     def _on_local_position(self, msg: Any, now_s: float) -> None:
         self.p_ned = (float(msg.x), float(msg.y), float(msg.z))
         self.v_ned = (float(msg.vx), float(msg.vy), float(msg.vz))
+        self.p_ms = int(msg.time_boot_ms)
 
     def _on_position_target(self, msg: Any, now_s: float) -> None:
         self.pd_ned = (float(msg.x), float(msg.y), float(msg.z))
+
+    def _on_debug_float_array(self, msg: Any, now_s: float) -> None:
+        found = messages.step_values(msg)
+        if found is None:
+            return
+        t_us, v = found
+        t_s = t_us / 1e6
+        last = self.instant
+        if last is not None and t_s < last.t_s - RESTART_S:
+            self._forget_flight()  # time went back: a new flight on the same ports
+        elif last is not None and t_s <= last.t_s:
+            return  # the same step again (the controller idle), or an old one
+        h = v["h"]
+        self.instant = Instant(
+            t_s=t_s,
+            p_ned=(v["p_n_m"], v["p_e_m"], v["p_d_m"]),
+            pd_ned=(v["pd_n_m"], v["pd_e_m"], v["pd_d_m"]),
+            pos_err_m=v["pos_err_m"],
+            w_err_rad_s=v["w_err_rad_s"],
+            pos_err_max_m=v["pos_peak_m"],
+            w_err_max_rad_s=v["w_peak_rad_s"],
+            h=round(h) if math.isfinite(h) else None,
+            V2=v["V2"],
+            thrust=v["thrust"],
+        )
+        self.instants.append(self.instant)
+        self.instant_received_s = now_s
+        for value, attr in (
+            (v["w_peak_rad_s"], "w_err_peak_rad_s"),
+            (v["pos_peak_m"], "pos_err_peak_m"),
+        ):
+            if math.isfinite(value):
+                old = getattr(self, attr)
+                setattr(self, attr, value if old is None else max(old, value))
+
+    def _forget_flight(self) -> None:
+        self.instant = None
+        self.instants.clear()
+        self.w_err_peak_rad_s = self.pos_err_peak_m = None
+
+    def tracker_stale(self, now_s: float) -> bool:
+        """Whether :attr:`instant` is old news: no newer tracker step for
+        :data:`TRACKER_STALE_S` (the tracker is idle: disarmed, or the link is lost)."""
+        received = self.instant_received_s
+        return received is None or now_s - received > TRACKER_STALE_S
 
     def _on_attitude_quaternion(self, msg: Any, now_s: float) -> None:
         self.q_ned_frd = (float(msg.q1), float(msg.q2), float(msg.q3), float(msg.q4))
@@ -328,6 +507,10 @@ class GroundState:
             if b"\x00" not in raw and len(raw) >= _STATUSTEXT_LEN:
                 return  # more chunks to come
             text = _text(b"".join(self._chunks.pop(key)))
+        if text.endswith(REPLAYED):
+            original = text.removesuffix(REPLAYED)
+            if any(t.text in (original, text) for t in self.status_texts):
+                return  # this station has it already
         self.status_texts.append(StatusText(now_s, int(msg.severity), text, source))
         match = _JUMP_TEXT.search(text)
         if match is not None:
@@ -336,14 +519,37 @@ class GroundState:
             if "jumps" not in self.named:  # a controller without the named value
                 self.jumps = self._text_jumps
 
+    def _on_param_value(self, msg: Any, now_s: float) -> None:
+        name = _text(msg.param_id)
+        value = float(msg.param_value)
+        self.params[name] = value
+        cmd = self.last_command
+        if cmd is None or cmd.param is None or cmd.result is not None or cmd.param[0] != name:
+            return
+        asked = struct.unpack("<f", struct.pack("<f", cmd.param[1]))[0]  # the wire's float32
+        accepted = value == asked
+        self.last_command = replace(
+            cmd,
+            result=ids.MAV_RESULT_ACCEPTED if accepted else ids.MAV_RESULT_DENIED,
+            acked_s=now_s,
+            answer=None if accepted else f"refused, stays {value:g}",
+        )
+
     def _on_command_ack(self, msg: Any, now_s: float) -> None:
         cmd = self.last_command
         if cmd is not None and cmd.command == msg.command:
-            self.last_command = CommandResult(
-                cmd.command, cmd.label, cmd.sent_s, int(msg.result), now_s
-            )
+            self.last_command = replace(cmd, result=int(msg.result), acked_s=now_s)
 
     # -- questions --------------------------------------------------------------------------
+    def texts_since(self, last: StatusText | None) -> list[StatusText]:
+        """The kept status texts that arrived after ``last`` (all of them if it is None or
+        no longer kept)."""
+        texts = list(self.status_texts)
+        for i in range(len(texts) - 1, -1, -1):
+            if texts[i] is last:
+                return texts[i + 1 :]
+        return texts
+
     def heartbeat_age_s(self, now_s: float) -> float | None:
         """Seconds since the last HEARTBEAT from the controller (None: never)."""
         return None if self.last_heartbeat_s is None else now_s - self.last_heartbeat_s
@@ -353,6 +559,9 @@ class GroundState:
         age = self.heartbeat_age_s(now_s)
         if age is None:
             return LinkState.WAITING
+        if self.system_status == ids.MAV_STATE_POWEROFF:
+            self._was_up = False  # a goodbye is no loss
+            return LinkState.ENDED
         if age > LINK_TIMEOUT_S:
             if self._was_up:
                 self._was_up = False
@@ -425,4 +634,6 @@ _HANDLERS = {
     "NAMED_VALUE_FLOAT": GroundState._on_named_value,
     "STATUSTEXT": GroundState._on_statustext,
     "COMMAND_ACK": GroundState._on_command_ack,
+    "PARAM_VALUE": GroundState._on_param_value,
+    "DEBUG_FLOAT_ARRAY": GroundState._on_debug_float_array,
 }

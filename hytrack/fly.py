@@ -93,6 +93,9 @@ class FlyOptions:
     """Fault injection for tests: the room ``run.mcap`` has [bytes], as on a disk that fills."""
     spool_space_bytes: int | None = None
     """Fault injection for tests: the room each process's spool has [bytes]."""
+    foxglove: tuple[str, int] | None = None
+    """``--foxglove``: where the run's log writer also serves what it writes, live
+    (:class:`logs.live.LiveServer`: out of the pair's processes, off the control step)."""
 
 
 @dataclass
@@ -407,6 +410,7 @@ def fly(
         metadata=run_metadata(config.to_dict(), ["hytrack", *sys.argv[1:]]),
         config_toml=config.to_toml(),
         space_bytes=options.run_log_space_bytes,
+        live=options.foxglove,
     )
     key = None if options.signing_key_file is None else signing.load_key(options.signing_key_file)
     try:

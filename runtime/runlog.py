@@ -51,6 +51,7 @@ from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
+from logs.live import LiveServer, LiveServerError
 from logs.logstream import LogWriteError
 from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
@@ -484,8 +485,11 @@ def write_log(
     recovered: bool = False,
     chunk_size: int = RUN_CHUNK_BYTES,
     space_bytes: int | None = None,
+    live: LiveServer | None = None,
 ) -> dict[str, Any]:
     """Write the MCAP log of ``spools`` merged by log time (equal times: the spools' order).
+
+    ``live``: every message written is also published there (``hytrack fly --foxglove``).
 
     ``metadata``, ``config_toml``: those of the log; None takes the first spool's (its open
     record). ``follow``: while it returns True, a spool that has not ended is waited for (the
@@ -515,7 +519,10 @@ def write_log(
             config_toml=config_toml,
             chunk_size=chunk_size,
             space_bytes=space_bytes,
+            tee=None if live is None else live.tee,
         )
+        if live is not None:
+            live.bind_ids({t: writer.channel_id(t) for t in schemas.TOPICS})
         with writer:
             logs = [RecordLog(writer, r.name) for r in readers]
             _merge(readers, logs, follow)
@@ -634,9 +641,13 @@ class RunLogWriter:
         metadata: dict[str, str],
         config_toml: str | None,
         space_bytes: int | None = None,
+        live: tuple[str, int] | None = None,
     ) -> None:
         self.spools = list(spools)
         self.output = output
+        self.live = live
+        """``(host, port)`` of ``--foxglove``: the writer also serves what it writes there
+        (:class:`logs.live.LiveServer`, started in the writer's process)."""
         self.metadata = metadata
         self.config_toml = config_toml
         self.space_bytes = space_bytes
@@ -671,6 +682,8 @@ class RunLogWriter:
                     result_write, {"error": _one_line(exc), "traceback": traceback.format_exc()}
                 )
             finally:
+                with contextlib.suppress(Exception):
+                    sys.stderr.flush()  # --foxglove's notice
                 os._exit(code)
         os.close(read_end)
         os.close(result_write)
@@ -768,6 +781,14 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool], result: i
     if not present:
         _report(result, {"error": "no spool to write the run's log from"})
         return 1
+    live = None
+    if writer.live is not None:
+        try:
+            live = LiveServer(*writer.live)
+        except LiveServerError as exc:
+            print(f"hytrack: --foxglove: {exc}; the run goes on without it", file=sys.stderr)
+        else:
+            print(live.notice("hytrack"), file=sys.stderr, flush=True)  # stdout: fly's --json
     try:
         write_log(
             present,
@@ -776,6 +797,7 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool], result: i
             config_toml=writer.config_toml,
             follow=follow,
             space_bytes=writer.space_bytes,
+            live=live,
         )
     except LogWriteError as exc:
         _report(
@@ -783,6 +805,9 @@ def _write_following(writer: RunLogWriter, follow: Callable[[], bool], result: i
             {"error": f"{exc.path.name}: {exc.reason}", "kept_until_ns": exc.kept_until_ns},
         )
         return WRITE_FAILED
+    finally:
+        if live is not None:
+            live.close()
     _report(result, {})
     return 0
 
