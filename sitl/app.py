@@ -67,7 +67,7 @@ from link.pair import (
     PairPorts,
 )
 from link.rejections import RejectionCounter
-from link.udp import Turnstile, UdpEndpoint, wait_readable_by
+from link.udp import AdaptiveSpin, Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover
@@ -111,6 +111,9 @@ class VehicleOptions:
     log_path: Path | None = None
     log_spool_only: bool = False
     """Keep the log's spool for another process to write from (``hytrack fly``'s run.mcap)."""
+    log_space_bytes: int | None = None
+    """Fault injection for tests: the room the log's spool has [bytes], as on a disk that
+    fills (``--spool-space-bytes``); None: the disk's own."""
     hold_until_armed: bool = True
     impairment: Impairment | None = None
     """Seeded loss, delay, ... of what this process sends to the controller (``--impair``)."""
@@ -569,12 +572,13 @@ class Vehicle:
             command="sitl",
             name="vehicle",
             spool_only=self.options.log_spool_only,
+            space_bytes=self.options.log_space_bytes,
         )
         return self.writer
 
     def _run_lockstep(self, stop: StopFlag) -> None:
         n_steps = self.config.n_steps
-        spin_s = lockstep_spin_s(LOCKSTEP_SPIN_S)
+        spin_s = AdaptiveSpin(lockstep_spin_s(LOCKSTEP_SPIN_S))  # polls while polling pays
         self.log_truth(0)
         sent = self.send_state()
         while not stop.requested:

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import time
 
-from link.udp import Turnstile, UdpEndpoint
+from link.impair import Impairment
+from link.udp import AdaptiveSpin, ReadyWatch, Turnstile, UdpEndpoint, wait_readable
 
 
 def test_turnstile_waits_and_receives_whole_batches() -> None:
@@ -53,6 +54,70 @@ def test_wait_readable_by_returns_at_its_deadline_or_at_data() -> None:
         start = time.perf_counter()
         assert wait_readable_by([a], start + 1.0, 0.004) == [a]
         assert time.perf_counter() - start < 0.5
+    finally:
+        a.close()
+        b.close()
+
+
+def test_ready_watch_tells_which_endpoints_have_data_as_wait_readable_does() -> None:
+    a, b, sender = UdpEndpoint(), UdpEndpoint(), UdpEndpoint()
+    try:
+        watch = ReadyWatch([a, b])
+        start = time.perf_counter()
+        assert watch.wait(0.005, spin_s=0.002) == []
+        assert time.perf_counter() - start >= 0.005  # it did wait
+        sender.send(b"to b", b.address)
+        assert watch.wait(1.0, spin_s=0.0003) == [b] == wait_readable([a, b], 1.0)
+        sender.send(b"to a", a.address)
+        time.sleep(0.01)
+        assert sorted(map(id, watch.wait(1.0))) == sorted(map(id, (a, b)))
+        assert list(b.receive()) == [(b"to b", sender.address)]
+        assert watch.wait(0.0) == [a]
+        watch.close()
+        impaired = UdpEndpoint(impairment=Impairment(loss=0.0, delay_s=0.001))
+        assert ReadyWatch([a, impaired]).wait(0.0) == [a]  # wait_readable itself
+        impaired.close()
+    finally:
+        for e in (a, b, sender):
+            e.close()
+
+
+def test_adaptive_spin_gives_up_polling_that_does_not_catch_the_answers() -> None:
+    spin = AdaptiveSpin(0.0003)
+    for _ in range(10 * AdaptiveSpin.WINDOW):  # answers caught while polling: it keeps polling
+        assert spin.next_spin_s() == 0.0003
+        spin.turn(True)
+    assert spin.pauses == 0
+    for k in range(AdaptiveSpin.WINDOW):  # two in three answered only after the poll
+        assert spin.next_spin_s() == 0.0003
+        spin.turn(k % 3 == 0)
+    assert spin.pauses == 1
+    assert [spin.next_spin_s() for _ in range(AdaptiveSpin.PAUSE)] == [0.0] * AdaptiveSpin.PAUSE
+    assert spin.next_spin_s() == 0.0003  # then polling is tried again
+    for _ in range(AdaptiveSpin.WINDOW):  # and fails again: twice the pause
+        spin.turn(False)
+        spin.next_spin_s()
+    waits = [spin.next_spin_s() for _ in range(2 * AdaptiveSpin.PAUSE + 1)]
+    assert waits.count(0.0) == 2 * AdaptiveSpin.PAUSE - 1 and waits[-1] == 0.0003
+    for _ in range(AdaptiveSpin.WINDOW):  # a trial that catches them: polling, pause reset
+        spin.turn(True)
+    assert spin.pauses == 2 and spin._pause == AdaptiveSpin.PAUSE
+
+
+def test_an_adaptive_wait_counts_only_turns_that_were_answered() -> None:
+    a, b = UdpEndpoint(), UdpEndpoint()
+    try:
+        spin = AdaptiveSpin(0.0005)
+        watch = ReadyWatch([a])
+        for _ in range(AdaptiveSpin.WINDOW):
+            assert watch.wait(0.001, spin) == []  # nothing came: no turn, no verdict
+        assert spin.pauses == 0 and spin._turns == 0
+        for _ in range(AdaptiveSpin.WINDOW):
+            b.send(b"x", a.address)
+            time.sleep(0.002)  # already there: caught at the first poll
+            assert watch.wait(1.0, spin) == [a]
+            list(a.receive())
+        assert spin.pauses == 0 and spin._turns == 0 and spin._caught == 0  # a whole window
     finally:
         a.close()
         b.close()
