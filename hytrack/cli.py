@@ -538,6 +538,14 @@ def _add_sweep_arguments(p: argparse.ArgumentParser) -> None:
         " at (default: 0)",
     )
     p.add_argument(
+        "--model-error-levels",
+        default="1",
+        metavar="LIST",
+        help="comma-separated model masses to fly each controller with, as factors of the"
+        " vehicle's (the tracker believes factor x its mass; default: 1, the exact model);"
+        " the report then draws the failure boundary: success against model error",
+    )
+    p.add_argument(
         "--starts",
         metavar="SPEC",
         help="where trials start: position=M,velocity=M/S,rate=RAD/S (uniform +- spreads),"
@@ -614,6 +622,7 @@ def _sweep(args: argparse.Namespace, painters: Painters) -> int:
         controllers=controllers,
         trials=args.trials,
         noise_levels_rad=_float_list(args.noise_levels, "--noise-levels"),
+        model_mass_factors=_float_list(args.model_error_levels, "--model-error-levels"),
         seed=args.seed,
         starts=StartDistribution.from_dict(parse_starts(args.starts) if args.starts else {}),
         chunk=args.chunk,
@@ -634,7 +643,7 @@ def _sweep(args: argparse.Namespace, painters: Painters) -> int:
 
 def config_main(args: argparse.Namespace) -> int:
     if args.sweep is None:
-        if args.trial is not None or args.noise_level is not None:
+        if args.trial is not None or args.noise_level is not None or args.model_error_level:
             return _error("--trial and --noise-level need --sweep DIR")
         print(_load(args).to_toml(), end="")
         return 0
@@ -645,7 +654,10 @@ def config_main(args: argparse.Namespace) -> int:
         given = ", ".join("--" + n.replace("_", "-") for n in fixed)
         return _error(f"--sweep: the sweep fixes the configuration; {given} cannot change it")
     trial = 0 if args.trial is None else args.trial
-    print(trial_config(args.sweep, trial, args.controller, args.noise_level).to_toml(), end="")
+    config = trial_config(
+        args.sweep, trial, args.controller, args.noise_level, args.model_error_level
+    )
+    print(config.to_toml(), end="")
     return 0
 
 
@@ -780,6 +792,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     cfg.add_argument("--trial", type=int, help="with --sweep: the trial number")
     cfg.add_argument("--noise-level", type=float, metavar="RAD", help="with --sweep: the cell's")
+    cfg.add_argument(
+        "--model-error-level",
+        type=float,
+        metavar="F",
+        help="with --sweep: the cell's model mass factor (--model-error-levels)",
+    )
     cfg.set_defaults(func=config_main)
     return parser
 

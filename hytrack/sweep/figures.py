@@ -1,5 +1,5 @@
-"""The sweep report's four PNG figures, drawn on both cores by a process started before the
-flights.
+"""The sweep report's PNG figures (four, and the failure boundary of a sweep over model
+errors), drawn on both cores by a process started before the flights.
 
 Drawing is the largest part of a sweep's time after its flights: importing matplotlib and
 laying out four figures take about two seconds on one core, while the other core is idle.
@@ -56,8 +56,37 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def _cell(cols: Columns, controller: str, level: float) -> np.ndarray:
-    return (cols["controller"] == controller) & (cols["attitude_noise_rad"] == level)
+def _model(cols: Columns) -> np.ndarray:
+    """The trials' model errors (the tracker's mass as a factor of the vehicle's; 1 where the
+    columns have none)."""
+    if "model_mass_factor" in cols:
+        return cols["model_mass_factor"]
+    return np.ones(len(cols["controller"]))
+
+
+def _factors(cols: Columns) -> list[float]:
+    """The model errors the sweep flew."""
+    return sorted({float(f) for f in np.unique(_model(cols))})
+
+
+def _reference_factor(cols: Columns) -> float:
+    """The model error the one-model figures show: the one nearest the exact model."""
+    return min(_factors(cols), key=lambda f: (abs(f - 1.0), f))
+
+
+def _cell(cols: Columns, controller: str, level: float, factor: float | None = None) -> np.ndarray:
+    """The trials of one cell; ``factor`` None: at :func:`_reference_factor`."""
+    f = _reference_factor(cols) if factor is None else factor
+    return (
+        (cols["controller"] == controller)
+        & (cols["attitude_noise_rad"] == level)
+        & (_model(cols) == f)
+    )
+
+
+def _model_note(cols: Columns) -> str:
+    f = _reference_factor(cols)
+    return "" if f == 1.0 else f", model mass x{f:g}"
 
 
 def success(cols: Columns, controllers: list[str], levels: list[float], path: Path) -> Path:
@@ -75,7 +104,7 @@ def success(cols: Columns, controllers: list[str], levels: list[float], path: Pa
     ax.set_xticks(np.arange(len(controllers)), controllers)
     ax.set_ylabel("success [%]")
     ax.set_ylim(0, 110)
-    ax.set_title("Trials that end near the reference")
+    ax.set_title("Trials that end near the reference" + _model_note(cols))
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=len(levels))
     return _save(fig, path)
 
@@ -95,7 +124,7 @@ def settling(cols: Columns, controllers: list[str], levels: list[float], path: P
             ok = np.isfinite(t)
             ax.step(t[ok], 100.0 * share[ok], where="post", color=f"C{i}", label=c)
         ax.set_xlabel(f"time until |p - pd| < {label} for good [s]")
-        ax.set_title(f"Settling to {label} (noise {low:g} rad)")
+        ax.set_title(f"Settling to {label} (noise {low:g} rad{_model_note(cols)})")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("trials settled [%]")
     axes[0].legend(fontsize=8)
@@ -121,7 +150,7 @@ def switches(cols: Columns, controllers: list[str], levels: list[float], path: P
     ax.set_ylim(-0.3, 2.0 * top + 1.0)
     ax.set_xlabel("attitude noise [rad] (0 drawn at 1e-5)")
     ax.set_ylabel("switches of h per flight")
-    ax.set_title("Chatter: switches against measurement noise")
+    ax.set_title("Chatter: switches against measurement noise" + _model_note(cols))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _save(fig, path)
@@ -167,7 +196,7 @@ def unwinding(cols: Columns, controllers: list[str], levels: list[float], path: 
     left_out = [c for c in controllers if c in NO_QUATERNION_STATE]
     note = f"; {', '.join(left_out)}: no quaternion state, cannot unwind" if left_out else ""
     what = "Unwinding: on the black dotted line the shortest way, on the red one the long way round"
-    cell = f"(noise {low:g} rad{note})"
+    cell = f"(noise {low:g} rad{_model_note(cols)}{note})"
     # about 13 characters an inch at 10 pt: a narrow figure's title goes on more lines
     chars = int(13 * width_in)
     title = f"{what} {cell}"
@@ -177,17 +206,52 @@ def unwinding(cols: Columns, controllers: list[str], levels: list[float], path: 
     return _save(fig, path)
 
 
-FIGURES = (success, settling, switches, unwinding)
-"""The report's figures, in its order; each is drawn to ``<its name>.png``."""
+def failure_boundary(
+    cols: Columns, controllers: list[str], levels: list[float], path: Path
+) -> Path:
+    """Success rate (and the share that left the ball) against the model error, per
+    controller, at the lowest noise level: where a wrong mass stops each one."""
+    low = min(levels)
+    factors = _factors(cols)
+    fig, ax = _pyplot().subplots(figsize=(7, 3.8))
+    for i, c in enumerate(controllers):
+        rates, out_ = [], []
+        for f in factors:
+            m = _cell(cols, c, low, f)
+            rates.append(100.0 * cols["success"][m].mean() if m.any() else math.nan)
+            out_.append(100.0 * cols["escaped"][m].mean() if m.any() else math.nan)
+        ax.plot(factors, rates, "o-", color=f"C{i}", label=f"{c}: success")
+        ax.plot(factors, out_, "x--", color=f"C{i}", alpha=0.6, label=f"{c}: left the ball")
+    ax.axvline(1.0, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("the tracker's mass / the vehicle's (model error)")
+    ax.set_ylabel("trials [%]")
+    ax.set_ylim(-3, 105)
+    ax.set_title(f"Failure boundary: success against model error (noise {low:g} rad)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
+    return _save(fig, path)
+
+
+FIGURES = (success, settling, switches, unwinding, failure_boundary)
+"""The report's figures, in its order; each is drawn to ``<its name>.png`` (the failure
+boundary only for a sweep over more than one model error: :func:`figures_for`)."""
 
 _READ = (
-    "controller", "attitude_noise_rad", "success", "t_to_0_1_m_s", "t_to_0_01_m_s", "switches",
-    "start_kind", "initial_error_angle_rad", "net_turn_rad",
+    "controller", "attitude_noise_rad", "model_mass_factor", "success", "escaped",
+    "t_to_0_1_m_s", "t_to_0_01_m_s", "switches", "start_kind", "initial_error_angle_rad",
+    "net_turn_rad",
 )  # fmt: skip
 """The columns the figures read: only those are sent to the drawing process."""
 
-PAIRS = ((success, unwinding), (settling, switches))
+PAIRS = ((success, unwinding), (settling, switches, failure_boundary))
 """Which figures each of the two drawing copies draws (about the same time each)."""
+
+
+def figures_for(cols: Columns) -> tuple[Any, ...]:
+    """The figures of this sweep, in :data:`FIGURES` order."""
+    if len(_factors(cols)) > 1:
+        return FIGURES
+    return tuple(f for f in FIGURES if f is not failure_boundary)
 
 
 def _paths(figures: tuple[Any, ...], out: Path) -> list[Path]:
@@ -201,6 +265,8 @@ def _draw(
     levels: list[float],
     out: Path,
 ) -> None:
+    wanted = figures_for(cols)
+    figures = tuple(f for f in figures if f in wanted)
     for f, path in zip(figures, _paths(figures, out), strict=True):
         f(cols, controllers, levels, path)
 
@@ -210,7 +276,8 @@ def _draw_on_two_cores(
 ) -> None:
     """In the drawing process: a forked copy draws the second pair of :data:`PAIRS` while
     this one draws the first. The copy's failure is this call's (its traceback on stderr)."""
-    first, second = PAIRS
+    wanted = figures_for(cols)
+    first, second = (tuple(f for f in pair if f in wanted) for pair in PAIRS)
     child = os.fork()
     if child == 0:  # the forked copy: its exit status says how it went
         code = 1
@@ -280,17 +347,17 @@ class Painters:
     def draw(
         self, cols: Columns, controllers: list[str], levels: list[float], out: Path
     ) -> list[Path]:
-        """The four figures into ``out``: their paths, in :data:`FIGURES` order."""
+        """This sweep's figures into ``out`` (:func:`figures_for`): their paths, in order."""
         if self._pool is None:
             return draw_here(cols, controllers, levels, out)
         out.mkdir(parents=True, exist_ok=True)
-        read = {name: cols[name] for name in _READ}
+        read = {name: cols[name] for name in _READ if name in cols}
         self._pool.submit(_draw_on_two_cores, read, controllers, levels, out).result()
-        return _paths(FIGURES, out)
+        return _paths(figures_for(cols), out)
 
 
 def draw_here(cols: Columns, controllers: list[str], levels: list[float], out: Path) -> list[Path]:
-    """The four figures drawn in this process, one after the other."""
+    """The figures drawn in this process, one after the other."""
     out.mkdir(parents=True, exist_ok=True)
     _draw(FIGURES, cols, controllers, levels, out)
-    return _paths(FIGURES, out)
+    return _paths(figures_for(cols), out)

@@ -36,29 +36,38 @@ def spec_of(out_dir: Path) -> SweepSpec:
 
 
 def trial_config(
-    out_dir: Path, trial: int, controller: str | None = None, noise_level_rad: float | None = None
+    out_dir: Path,
+    trial: int,
+    controller: str | None = None,
+    noise_level_rad: float | None = None,
+    model_mass_factor: float | None = None,
 ) -> RunConfig:
     """The configuration that flies ``trial`` of the sweep in ``out_dir`` (module notes); the
-    controller and noise level default to the sweep's first."""
+    controller, noise level and model error default to the sweep's first."""
     spec = spec_of(out_dir)
     controller = spec.controllers[0] if controller is None else controller
     level = spec.noise_levels_rad[0] if noise_level_rad is None else noise_level_rad
+    factor = spec.model_mass_factors[0] if model_mass_factor is None else model_mass_factor
     if controller not in spec.controllers:
         raise ConfigError("--controller", f"the sweep flew {', '.join(spec.controllers)}")
     if level not in spec.noise_levels_rad:
         levels = ", ".join(f"{x:g}" for x in spec.noise_levels_rad)
         raise ConfigError("--noise-level", f"the sweep flew {levels}")
+    if factor not in spec.model_mass_factors:
+        factors = ", ".join(f"{x:g}" for x in spec.model_mass_factors)
+        raise ConfigError("--model-error-level", f"the sweep flew {factors}")
     table = pq.read_table(out_dir / "trials.parquet")
-    rows = table.filter(
-        pc.and_(
-            pc.and_(pc.equal(table["trial"], trial), pc.equal(table["controller"], controller)),
-            pc.equal(table["attitude_noise_rad"], level),
-        )
-    ).to_pylist()
+    match = pc.and_(
+        pc.and_(pc.equal(table["trial"], trial), pc.equal(table["controller"], controller)),
+        pc.equal(table["attitude_noise_rad"], level),
+    )
+    if "model_mass_factor" in table.column_names:
+        match = pc.and_(match, pc.equal(table["model_mass_factor"], factor))
+    rows = table.filter(match).to_pylist()
     if not rows:
         raise ConfigError("--trial", f"must be in [0, {spec.trials - 1}], got {trial}")
     row: dict[str, Any] = rows[0]
-    base = spec.run_config(controller, level)
+    base = spec.run_config(controller, level, factor)
     x = [row[name] for name in STATE_COLUMNS]
     initial = {"p": x[0:3], "v": x[3:6], "q": x[6:10], "omega": x[10:13], "h": row["start_h"]}
     data = base.to_dict()

@@ -2,10 +2,11 @@
 
 Everything here is read back from ``trials.parquet`` one column at a time (the file is the
 record; nothing of the flights is kept in memory while they fly). Per cell of the grid
-(noise level x controller) the summary gives the success rate, the settling times' median and
-90th percentile, the switches of ``h`` (mean, and the share of trials that switched more than
-10 times), the error quaternion's turn and the share that *unwound* (turned at least half a
-turn more than the shortest way to its target: :data:`UNWOUND_RAD`), and the height lost.
+(noise level x model error x controller) the summary gives the success rate, the settling
+times' median and 90th percentile, the switches of ``h`` (mean, and the share of trials that
+switched more than 10 times), the error quaternion's turn and the share that *unwound*
+(turned at least half a turn more than the shortest way to its target:
+:data:`UNWOUND_RAD`), and the height lost.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from hytrack.sweep.figures import NO_QUATERNION_STATE
+from hytrack.sweep.spec import Cell
 
 UNWOUND_RAD = math.pi
 """A trial *unwound* when its error quaternion turned this much more than the shortest way:
@@ -30,7 +32,8 @@ allows at most ``4 asin(delta / 4k)`` (29 deg with the paper's gains: it may hea
 farther sheet while ``|eta1| < delta / 4k``, rule A of :mod:`flightctl.tracker.hybrid`)."""
 
 _COLUMNS = (
-    "controller", "attitude_noise_rad", "start_kind", "success", "escaped", "t_to_0_1_m_s",
+    "controller", "attitude_noise_rad", "model_mass_factor", "start_kind", "success", "escaped",
+    "t_to_0_1_m_s",
     "t_to_0_01_m_s", "t_omega_to_0_01_s", "switches", "rotation_travelled_rad", "net_turn_rad",
     "initial_error_angle_rad", "height_loss_m", "peak_thrust_n", "peak_rate_rad_s",
     "final_position_error_m",
@@ -38,9 +41,13 @@ _COLUMNS = (
 
 
 def load(path: Path) -> dict[str, np.ndarray]:
-    """The columns the summary and figures use, as numpy arrays."""
-    table = pq.read_table(path, columns=list(_COLUMNS))
-    return {name: table.column(name).to_numpy(zero_copy_only=False) for name in _COLUMNS}
+    """The columns the summary and figures use, as numpy arrays (a file from before the
+    model-error dimension reads as the exact model's)."""
+    present = set(pq.read_schema(path).names)
+    table = pq.read_table(path, columns=[c for c in _COLUMNS if c in present])
+    cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
+    cols.setdefault("model_mass_factor", np.ones(table.num_rows))
+    return cols
 
 
 def _quantile(x: np.ndarray, q: float) -> float | None:
@@ -90,12 +97,16 @@ def _deg(x: float | None) -> float | None:
     return None if x is None else math.degrees(x)
 
 
-def summarize(cols: dict[str, np.ndarray], cells: list[tuple[float, str]]) -> list[dict[str, Any]]:
+def summarize(cols: dict[str, np.ndarray], cells: list[Cell]) -> list[dict[str, Any]]:
     """One entry per cell, in the grid's order, and per kind of start within it."""
     out = []
-    for level, controller in cells:
-        mask = (cols["controller"] == controller) & (cols["attitude_noise_rad"] == level)
-        entry = {"controller": controller, "attitude_noise_rad": level}
+    for level, factor, controller in cells:
+        mask = (
+            (cols["controller"] == controller)
+            & (cols["attitude_noise_rad"] == level)
+            & (cols["model_mass_factor"] == factor)
+        )
+        entry = {"controller": controller, "attitude_noise_rad": level, "model_mass_factor": factor}
         quaternion = controller not in NO_QUATERNION_STATE
         entry.update(cell_summary(cols, mask, quaternion=quaternion))
         entry["by_start"] = {
@@ -121,13 +132,27 @@ CLAIMS_HEADER = (
 )
 
 
+def _models(cells: list[dict[str, Any]]) -> bool:
+    """Whether the cells fly more than one model error (then the tables say which)."""
+    return len({c.get("model_mass_factor", 1.0) for c in cells}) > 1
+
+
 def claims_table(cells: list[dict[str, Any]]) -> str:
-    """The paper's claims as a Markdown table, one row per cell."""
-    lines = [CLAIMS_HEADER, "|" + " --- |" * 11]
+    """The paper's claims as a Markdown table, one row per cell (with the model's mass as a
+    factor of the vehicle's where the sweep flew more than one)."""
+    models = _models(cells)
+    header = (
+        CLAIMS_HEADER.replace("| controller |", "| model mass | controller |")
+        if models
+        else CLAIMS_HEADER
+    )
+    lines = [header, "|" + " --- |" * (12 if models else 11)]
     for c in cells:
         inverted = c.get("switches_mean_upside_down")
+        model = f" x{c['model_mass_factor']:g} |" if models else ""
         lines.append(
-            f"| {c['attitude_noise_rad']:g} | {c['controller']} | {_fmt(c['success_rate'], '.1%')}"
+            f"| {c['attitude_noise_rad']:g} |{model} {c['controller']}"
+            f" | {_fmt(c['success_rate'], '.1%')}"
             f" | {_fmt(c['t_0_1_m_settled_share'], '.1%')}"
             f" | {_fmt(c['unwound_share'], '.1%')}"
             f" | {_fmt(c['excess_turn_p90_deg'], '.0f', ' deg')}"
@@ -141,16 +166,19 @@ def claims_table(cells: list[dict[str, Any]]) -> str:
 
 def terminal_table(cells: list[dict[str, Any]]) -> str:
     """The claims table narrowed for a terminal (``claims.md`` has every column)."""
+    models = _models(cells)
+    model_head, model_unit = (f" {'model':>6}", f" {'mass':>6}") if models else ("", "")
     head = (
-        f"{'noise':>7} {'controller':<14} {'success':>8} {'unwound':>8} {'switches':>9}"
+        f"{'noise':>7}{model_head} {'controller':<14} {'success':>8} {'unwound':>8} {'switches':>9}"
         f" {'(upside down)':>13} {'t 0.1 m':>8} {'height lost':>11}"
     )
-    lines = [head, f"{'[rad]':>7} {'':<14} {'':>8} {'':>8} {'mean':>9} {'':>13}"
+    lines = [head, f"{'[rad]':>7}{model_unit} {'':<14} {'':>8} {'':>8} {'mean':>9} {'':>13}"
              f" {'median':>8} {'p90':>11}"]  # fmt: skip
     for c in cells:
         inverted = c.get("switches_mean_upside_down")
+        model = f" {'x' + format(c['model_mass_factor'], 'g'):>6}" if models else ""
         lines.append(
-            f"{c['attitude_noise_rad']:>7g} {c['controller']:<14}"
+            f"{c['attitude_noise_rad']:>7g}{model} {c['controller']:<14}"
             f" {_fmt(c['success_rate'], '.1%'):>8} {_fmt(c['unwound_share'], '.1%'):>8}"
             f" {_fmt(c['switches_mean'], '.2f'):>9} {_fmt(inverted, '.2f'):>13}"
             f" {_fmt(c['t_0_1_m_median_s'], '.2f', ' s'):>8}"
@@ -164,6 +192,7 @@ def _by_start_table(cells: list[dict[str, Any]]) -> str:
     if not cells:
         return ""
     low = min(c["attitude_noise_rad"] for c in cells)
+    exact = min({c.get("model_mass_factor", 1.0) for c in cells}, key=lambda f: (abs(f - 1), f))
     head = "".join(
         f"<th>{h}</th>"
         for h in ("controller", "start", "trials", "success", "unwound", "switches, mean",
@@ -171,7 +200,7 @@ def _by_start_table(cells: list[dict[str, Any]]) -> str:
     )  # fmt: skip
     rows = []
     for c in cells:
-        if c["attitude_noise_rad"] != low:
+        if c["attitude_noise_rad"] != low or c.get("model_mass_factor", 1.0) != exact:
             continue
         for kind, k in c["by_start"].items():
             values = (
@@ -206,6 +235,7 @@ def write_report(out_dir: Path, summary: dict[str, Any], pngs: list[Path]) -> Pa
                 f"<td>{html.escape(v)}</td>"
                 for v in (
                     f"{c['attitude_noise_rad']:g}",
+                    f"x{c.get('model_mass_factor', 1.0):g}",
                     c["controller"],
                     _fmt(c["success_rate"], ".1%"),
                     str(c["diverged"]),
@@ -224,7 +254,8 @@ def write_report(out_dir: Path, summary: dict[str, Any], pngs: list[Path]) -> Pa
     head = "".join(
         f"<th>{h}</th>"
         for h in (
-            "noise [rad]", "controller", "success", "diverged", "p within 0.1 m", "unwound",
+            "noise [rad]", "model mass", "controller", "success", "diverged", "p within 0.1 m",
+            "unwound",
             "excess turn, p90 [deg]", "switches, mean", "&gt; 10 switches",
             "t to 0.1 m, median [s]", "t to 0.01 m, median [s]", "height lost, p90 [m]",
         )
@@ -250,12 +281,14 @@ pre {{ background: #f7f7f7; padding: 1em; font-size: 0.8em; overflow-x: auto; }}
 <h1>Global-convergence sweep</h1>
 <p>{summary["flights"]} flights ({summary["spec"]["trials"]} starts x
 {len(summary["spec"]["controllers"])} controllers x {len(summary["spec"]["noise_levels_rad"])}
-noise levels) of {summary["duration_s"]:g} s each, flown {html.escape(summary["engine"])}
+noise levels x {len(summary["spec"].get("model_mass_factors", [1.0]))}
+model masses) of {summary["duration_s"]:g} s each, flown {html.escape(summary["engine"])}
 with {summary["workers"]} workers in {t["flights_s"]:.1f} s.
 Success: the flight did not diverge and ends with |p - pd| &lt;
 {summary["spec"]["success_position_m"]:g} m{_omega_rule(summary["spec"])}. Unwound: the error
 quaternion turned at least 180 deg more than the shortest way to its target (excess turn:
-its net turn on S^3 less the initial error angle).</p>
+its net turn on S^3 less the initial error angle). Model mass: the tracker's mass as a factor
+of the vehicle's (its estimator on unless the sweep's configuration turns it off).</p>
 <table><thead><tr>{head}</tr></thead><tbody>
 {"".join(rows)}
 </tbody></table>

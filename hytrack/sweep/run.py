@@ -54,6 +54,7 @@ SCHEMA = pa.schema(
         ("trial", pa.int64()),
         ("controller", pa.string()),
         ("attitude_noise_rad", pa.float64()),
+        ("model_mass_factor", pa.float64()),
         ("noise_seed", pa.int64()),
         ("start_kind", pa.string()),
         ("start_h", pa.int8()),
@@ -87,7 +88,7 @@ the time after which the error stays below it until the end, NaN when it does no
 def fly_task(spec: SweepSpec, task: Task, threads: int = 0) -> pa.RecordBatch:
     """The rows of one task (module notes): its trials flown, ``threads`` threads (0: a
     thread per core)."""
-    config = spec.run_config(task.controller, task.noise_level_rad)
+    config = spec.run_config(task.controller, task.noise_level_rad, task.model_mass_factor)
     x0s, h0s, kinds = starts(spec.seed, task.first, task.count, config, spec.starts)
     trials = np.arange(task.first, task.first + task.count, dtype=np.int64)
     seeds = np.array([noise_seed(spec.seed, int(t)) for t in trials], dtype=np.int64)
@@ -114,6 +115,7 @@ def fly_task(spec: SweepSpec, task: Task, threads: int = 0) -> pa.RecordBatch:
         "trial": trials,
         "controller": pa.array([task.controller] * n, pa.string()),
         "attitude_noise_rad": np.full(n, task.noise_level_rad),
+        "model_mass_factor": np.full(n, task.model_mass_factor),
         "noise_seed": seeds,
         "start_kind": pa.array([START_KINDS[k] for k in kinds], pa.string()),
         "start_h": h0s.astype(np.int8),

@@ -103,6 +103,9 @@ def test_q_ref_gives_the_reference_acceleration() -> None:
         ({"seed": -1}, "--seed"),
         ({"chunk": 0}, "--chunk"),
         ({"success_position_m": 0.0}, "--success-position"),
+        ({"model_mass_factors": ()}, "--model-error-levels"),
+        ({"model_mass_factors": (0.0,)}, "--model-error-levels"),
+        ({"model_mass_factors": (0.7, 0.7)}, "--model-error-levels"),
     ],
 )
 def test_a_bad_sweep_is_refused_naming_the_parameter(kwargs: dict, parameter: str) -> None:
@@ -220,6 +223,44 @@ def test_the_command_writes_rows_summary_claims_figures_and_report(tmp_path: Pat
         png = out / "figures" / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f'src="figures/{name}.png"' in page
+
+
+def test_a_sweep_over_model_errors_flies_each_model_and_draws_the_failure_boundary(
+    tmp_path: Path,
+) -> None:
+    """``--model-error-levels``: each cell's tracker believes that factor of the vehicle's mass
+    (and the inertia of ``--model-error``); the vehicle stays the same."""
+    from hytrack.sweep.replay import trial_config
+
+    out = tmp_path / "sweep"
+    code = main(
+        ["sweep", "--controllers", "hybrid,geometric", "--trials", "4", "--duration", "1",
+         "--model-error-levels", "0.7,1", "--model-error", "inertia=1.2", "--out", str(out),
+         "--quiet", "--seed", "3"]
+    )  # fmt: skip
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [(c["model_mass_factor"], c["controller"]) for c in summary["cells"]] == [
+        (0.7, "hybrid"), (0.7, "geometric"), (1.0, "hybrid"), (1.0, "geometric"),
+    ]  # fmt: skip
+    rows = _table(out / "trials.parquet")
+    assert sorted(set(rows["model_mass_factor"])) == [0.7, 1.0]
+    light = trial_config(out, 1, "hybrid", 0.0, 0.7)
+    assert light.tracker.model_mass_kg == pytest.approx(0.7 * light.vehicle.mass_kg)
+    assert light.tracker.model_inertia_kg_m2[0][0] == pytest.approx(
+        1.2 * light.vehicle.inertia_kg_m2[0][0]
+    )
+    assert trial_config(out, 1, "hybrid", 0.0, 1.0).tracker.model_mass_kg == pytest.approx(
+        light.vehicle.mass_kg
+    )
+    mask = (rows["model_mass_factor"] == 0.7) & (rows["controller"] == "geometric")
+    assert summary["cells"][1]["success_rate"] == rows["success"][mask].mean()
+    assert "| model mass |" in (out / "claims.md").read_text()
+    page = (out / "report.html").read_text()
+    assert (out / "figures" / "failure_boundary.png").read_bytes()[:4] == b"\x89PNG"
+    assert 'src="figures/failure_boundary.png"' in page
+    with pytest.raises(ConfigError, match="--model-error-level"):
+        trial_config(out, 1, "hybrid", 0.0, 1.3)
 
 
 def test_the_command_refuses_an_unknown_controller(capsys: pytest.CaptureFixture[str]) -> None:

@@ -58,7 +58,11 @@ def test_the_drawing_process_draws_the_same_files_as_this_process(tmp_path: Path
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
     )
     names = done.stdout.strip().split(",")
-    assert names == [p.name for p in here] == [f"{f.__name__}.png" for f in figures.FIGURES]
+    assert (
+        names
+        == [p.name for p in here]
+        == [f"{f.__name__}.png" for f in figures.figures_for(_columns())]
+    )
     for p in here:
         assert (tmp_path / "forked" / p.name).read_bytes() == p.read_bytes()
 
@@ -76,8 +80,40 @@ def test_with_a_thread_running_nothing_is_forked_and_the_figures_are_drawn_here(
     finally:
         stop.set()
         other.join()
-    assert [p.name for p in paths] == [f"{f.__name__}.png" for f in figures.FIGURES]
+    assert [p.name for p in paths] == [f"{f.__name__}.png" for f in figures.figures_for(_columns())]
+    assert "failure_boundary.png" not in {p.name for p in paths}  # one model: nothing to draw
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
+
+
+def test_a_sweep_over_model_errors_draws_its_failure_boundary_the_same_in_both_processes(
+    tmp_path: Path,
+) -> None:
+    cols = _columns(90)
+    cols["model_mass_factor"] = np.array([(0.7, 1.0, 1.3)[(i // 6) % 3] for i in range(90)])
+    cols["escaped"] = ~cols["success"] & (cols["model_mass_factor"] < 1.0)
+    here = figures.draw_here(cols, CONTROLLERS, LEVELS, tmp_path / "here")
+    assert [p.name for p in here] == [f"{f.__name__}.png" for f in figures.FIGURES]
+    np.save(tmp_path / "factors.npy", cols["model_mass_factor"])
+    script = _FORKED_MODEL.format(tests=str(Path(__file__).parent), out=str(tmp_path))
+    subprocess.run([sys.executable, "-c", script], timeout=120, check=True)
+    for p in here:
+        assert (tmp_path / "forked" / p.name).read_bytes() == p.read_bytes()
+
+
+_FORKED_MODEL = """
+import sys
+from pathlib import Path
+import numpy as np
+sys.path.insert(0, {tests!r})
+from test_sweep_figures import CONTROLLERS, LEVELS, _columns
+from hytrack.sweep.figures import Painters
+cols = _columns(90)
+cols["model_mass_factor"] = np.load(Path({out!r}) / "factors.npy", allow_pickle=True)
+cols["escaped"] = ~cols["success"] & (cols["model_mass_factor"] < 1.0)
+with Painters() as painters:
+    assert painters.forked
+    painters.draw(cols, CONTROLLERS, LEVELS, Path({out!r}) / "forked")
+"""
 
 
 _FAILING = """
