@@ -38,9 +38,12 @@ from the measurement and the wrench the motors made over the hold just ended:
 
 ``dt = t_k - t_{k-1}``; ``b3 = R(q) e3`` measured at both ends of the hold (the trapezoid
 rule: the thrust axis turns during a hold); ``(T_bar, M_bar)`` is the mean of the wrench
-the tracker's own model of the motors made over the hold (:mod:`~flightctl.tracker.sampled`:
-the command itself with ideal actuators). For a constant ``a_u`` and an exact model of
-everything else, the errors ``(v - v_hat, dt (a_u - a_hat))`` obey
+the motors make over the hold *as the tracker models them* (:mod:`~flightctl.tracker.sampled`:
+the command itself with ideal actuators; on a vehicle with a mixer, motor lag and limits,
+what the mixer can make of it, :func:`~flightctl.tracker.sampled.achievable`, after the lag;
+a saturated command is not mistaken for a missing torque). ``m_hat`` and ``J_hat`` are the
+estimated mass and inertia (below), the model's until they move. For a constant ``a_u`` and
+an exact model of everything else, the errors ``(v - v_hat, dt (a_u - a_hat))`` obey
 
     x_k = [[1 - l1, 1 - l1], [-l2, 1 - l2]] x_{k-1},
     characteristic polynomial  z^2 - (2 - l1 - l2) z + (1 - l1),
@@ -52,6 +55,38 @@ acceleration as ``(1 + omega_o t) exp(-omega_o t)`` (tested with values, not onl
 Carrying ``v_hat`` instead of differencing measured velocities is what keeps measurement
 noise small in the estimate: the noise reaches ``a_hat`` through a band-pass of corner
 ``omega_o``, not through ``1 / dt``.
+
+The mass and the inertia
+------------------------
+An additive ``a_hat`` is exact for a push, not for a wrong mass: the thrust's share of
+``a_u``, ``(1/m - 1/m_hat) T b3``, changes with the thrust and turns with the vehicle, and
+an additive estimate of it lags every manoeuvre (measured: a 30 % light model left
+centimetres). So the residual of each sample is split:
+
+* along the thrust axis, a share ``MASS_SHARE`` of the correction goes to ``1/m_hat`` (the
+  model's acceleration along the axis is ``T_bar |b3_mid| / m_hat``: a normalized gradient
+  step on the scale of the thrust), the rest to ``a_hat``;
+* what ``a_hat`` holds vertically while the vehicle is upright is moved into the mass at
+  ``TRANSFER_RATE_PER_S``: a constant upward push and a lighter vehicle cannot be told apart
+  in hover, and the mass is the one that keeps holding when the thrust changes. A vertical
+  wind is therefore flown as a lighter (or heavier) vehicle, exactly so at constant thrust;
+  its cost is measured (``docs/robustness.md``: millimetres on the ideal vehicle, 2 cm on the
+  iris, whose limits it moves);
+* each body axis's inertia factor ``s_i`` (``J_est = S^1/2 J_hat S^1/2``) follows the ratio of
+  the measured angular acceleration of the hold to the model's, ``phi``, by a normalized
+  least-mean-squares step (``INERTIA_GAIN``). Its instrument is the model's acceleration of
+  the hold *before* (an instrumental variable): the measured rate difference carries the
+  measurement's noise once with a positive and once with a negative sign, and the previous
+  hold's ``phi`` is not correlated with the present one's noise, so noise does not bias the
+  estimate toward zero. Below ``ALPHA_SPLIT_RAD_S2`` of commanded angular acceleration the
+  residual stays mostly additive (a torque is told from a wrong inertia by how it scales
+  with ``phi``).
+
+Both adapt only while the hold's mean rate is below ``ADAPT_BELOW_RAD_S`` (faster, the
+observer's own trapezoid error is of the size of what it would learn), above a tenth of
+hover thrust, and within ``MODEL_FACTOR_BOUND`` of the model. The adapted mass and inertia
+replace the model's everywhere the law uses it (:func:`adapted`): ``T0 = m_hat |F|``, the
+torque's ``J``, and the prediction.
 
 Where the law uses it
 ---------------------
@@ -90,11 +125,16 @@ flight; with ``a_hat = a_u`` and ``alpha_hat = alpha_u`` (a constant external wr
 exact inertia, or a wrong mass at constant thrust) the closed loop is the paper's for the
 reference acceleration ``pd'' - a_u``, so Theorem 1 applies to it as long as the bound keeps
 Assumption 2. Not proved: the transient of the interconnection (the estimate converges while
-the tracker flies), and everything where ``a_u`` is not constant (a wrong mass while the
-thrust changes, a wrong inertia, which makes ``alpha_u`` proportional to the commanded
-angular acceleration). What holds there is measured (``benchmarks/bench_robust.py``, the
-tests of ``tests/paper/test_robustness.py``). The hybrid logic (13) is unchanged: it runs on
-the measured state, with the ``V2`` of the errors the law sees.
+the tracker flies), the adaptation of the mass and the inertia, and everything where ``a_u``
+is not constant. What holds there is measured (``benchmarks/bench_robust.py``,
+``tests/paper/test_robustness.py``, ``docs/robustness.md``), with two known limits: with the
+inertia wrong differently on each axis, a hard start that the paper's tuning spins past
+300 rad/s can grow at 250 Hz (one start in 240 measured; it converges at 1 kHz, and the law
+without the estimator loses it as well); and under measurement noise the inertia factors
+drift toward their bound (the noise's share of the angular-acceleration residual is large
+at the rate loop's bandwidth), which the noise issue's state filter is to remove. The
+hybrid logic (13) is unchanged: it runs on the measured state, with the ``V2`` of the
+errors the law sees.
 
 Sources: the extended-state observer of active disturbance rejection control (J. Han, "From
 PID to active disturbance rejection control", IEEE Trans. Ind. Electron., 2009); the
@@ -137,8 +177,14 @@ ADAPT_BELOW_RAD_S = 10.0
 enough to tell a wrong model from its own error (the additive estimates still run)."""
 
 TRANSFER_RATE_PER_S = 0.3
+"""The rate [1/s] at which the vertical part of ``a_hat`` moves into the mass while the
+vehicle is upright (module notes)."""
+
 MASS_SHARE = 0.3
+"""The share of each sample's residual along the thrust axis that goes to ``1/m_hat``."""
+
 INERTIA_GAIN = 0.05
+"""The normalized step of each axis's inertia factor per sample (module notes)."""
 
 ALPHA_SPLIT_RAD_S2 = 5.0
 """``phi_0``: a commanded angular acceleration of this size [rad/s^2] splits a rotational
