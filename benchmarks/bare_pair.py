@@ -5,7 +5,7 @@
   interpreters and the kernel, with nothing computed. No pair can step faster than this.
 * :func:`bare_pair_step_us`: a vehicle and a controller process exchanging ODOMETRY and
   HIL_ACTUATOR_CONTROLS, with the pair's own codec and compiled steps
-  (:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step`) and
+  (:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step_into`) and
   nothing else: no log, no ground stations, no link watch, no resends.
 
 Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``, polling only
@@ -31,7 +31,7 @@ from collections.abc import Callable
 from base.quat import IDENTITY
 from flightctl.tracker import flat
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from flightctl.tracker.estimator import NO_ESTIMATE
+from flightctl.tracker.estimator import estimate_array
 from flightctl.tracker.gains import gains_vector
 from link import actuator_controls, odometry
 from link.codec import Codec
@@ -138,18 +138,23 @@ def _controller(
     kind, coeffs = config.reference.kind, config.reference.coeffs()
     margin = config.failsafe.min_thrust_accel_m_s2
     q0, has_q0, h = IDENTITY, False, float(config.initial.h)
-    motors, estimate = hover_wrench(config.tracker), NO_ESTIMATE
+    motors, estimate, estimate_next = (
+        hover_wrench(config.tracker),
+        estimate_array(),
+        estimate_array(),
+    )
     recv, buffer = _receiver(sock, spin_s), bytearray(2048)
     for _ in range(steps + 1):
         n = recv(buffer)
         frames = codec.parse_hot_frames(bytes(buffer[:n]))
         assert frames is not None
         t_us, s = odometry.state_from_odometry_fields(frames[0][1])
-        _, r, motors, estimate = flat.controller_step(
+        _, r, motors = flat.controller_step_into(
             s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains,
-            margin, 0.0, NO_COMMANDS_IN_FLIGHT, motors, estimate,
+            margin, 0.0, NO_COMMANDS_IN_FLIGHT, motors, estimate, estimate_next,
         )  # fmt: skip
-        memory = flat.memory_of(r, motors, estimate)
+        estimate, estimate_next = estimate_next, estimate
+        memory = flat.memory_of(r, motors)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)
         command = flat.command_of(r)
         sock.sendto(codec.pack_actuator_controls(t_us, command, True, True, scale), vehicle)

@@ -18,9 +18,10 @@ at 250 Hz, latencies of 2, 5 and 10 ms between a state and its command (the pred
 the latency exactly; the pair estimates it, :mod:`link.latency`); at
 250 Hz, the tracker's model of the vehicle off by -20 % and +20 % in mass and in inertia.
 
-The step cost, last: the controller's fused step (:func:`flightctl.tracker.flat.controller_step`)
-with and without compensation, medians of repeated timings in the same run (the target: the
-compensated step within 2x of the plain one).
+The step cost, last: the controller's fused step
+(:func:`flightctl.tracker.flat.controller_step_into`) with and without compensation,
+medians of repeated timings in the same run (the target: the compensated step within 2x of
+the plain one).
 
     .venv/bin/python benchmarks/bench_rates.py             # all cases, 200 starts x 40 s
     .venv/bin/python benchmarks/bench_rates.py --quick     # 20 starts x 20 s, a smoke run
@@ -36,8 +37,8 @@ import numpy as np
 from bench_tracker import median_us
 
 from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.flat import controller_step
+from flightctl.tracker.estimator import estimate_array
+from flightctl.tracker.flat import controller_step_into
 from flightctl.tracker.gains import gains_vector
 from hytrack.batch import BatchResult, fly_batch, initial_state, random_hard_starts
 from runtime.config import RunConfig, build
@@ -135,7 +136,7 @@ def print_table(title: str, cases: list[Case], args: argparse.Namespace) -> None
 
 
 def step_cost() -> None:
-    print("\ncontroller step (flightctl.tracker.flat.controller_step, from Python), medians")
+    print("\ncontroller step (flightctl.tracker.flat.controller_step_into, from Python), medians")
     times = {}
     for compensation in ("none", "predictive"):
         config = build({"tracker": {"compensation": compensation}})
@@ -144,9 +145,9 @@ def step_cost() -> None:
             ic.p_w, ic.v_w, ic.q_wb, ic.omega_b, config.reference.kind,
             config.reference.coeffs(), 0.5, (1.0, 0.0, 0.0, 0.0), True, 1.0,
             gains_vector(config.tracker.gains), 1.0, 0.0, NO_COMMANDS_IN_FLIGHT,
-            hover_wrench(config.tracker), NO_ESTIMATE,
+            hover_wrench(config.tracker), estimate_array(), estimate_array(),
         )  # fmt: skip
-        times[compensation] = median_us(lambda args=args: controller_step(*args), 3000, 7)
+        times[compensation] = median_us(lambda args=args: controller_step_into(*args), 3000, 7)
         print(f"  {compensation:<11} {times[compensation]:8.2f} us")
     ratio = times["predictive"] / times["none"]
     print(f"  ratio compensated / plain: {ratio:.2f} (target <= 2)")

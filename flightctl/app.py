@@ -72,8 +72,8 @@ from flightctl.tracker.core import (
     in_flight_table,
     initial_memory,
 )
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.flat import controller_step
+from flightctl.tracker.estimator import estimate_array
+from flightctl.tracker.flat import controller_step_into
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
 from flightctl.tracker.params import LATENCY_ESTIMATED, TrackerParams
@@ -236,6 +236,8 @@ class Controller:
         self.writer: OffloadedWriter | None = None
         self.armed = False
         self.memory: TrackerMemory | None = None
+        # the estimator's state and the buffer its next one is written to (swapped each step)
+        self._estimate, self._estimate_next = estimate_array(), estimate_array()
         self.last_t_us: int | None = None
         self.last_packet: bytes | None = None
         self.latest: tuple[int, VehicleState] | None = None
@@ -300,6 +302,7 @@ class Controller:
             return False, "no vehicle state yet"
         if armed and not self.armed:
             self.memory = None  # fresh q0 and h at the next state
+            self._estimate = estimate_array()  # and the estimator from its first sample
             self._in_flight.clear()  # what acted before (zero thrust) is not known by then
             self.latest_stepped = None  # answer the current state again, armed this time
             self.last_packet = None
@@ -444,7 +447,7 @@ class Controller:
     def control(self, t_us: int, state: VehicleState) -> bytes:
         """The packet answering the state at ``t_us`` (steps the tracker when armed).
 
-        One compiled call (:func:`flightctl.tracker.flat.controller_step`) evaluates the
+        One compiled call (:func:`flightctl.tracker.flat.controller_step_into`) evaluates the
         reference, the Assumption 2 watch's ``|F|`` and the tracker step (eqs. (6)-(14)) and
         returns the step record the log takes as it is.
         """
@@ -461,11 +464,11 @@ class Controller:
         else:
             latency, in_flight = self._latency_for(t_s), in_flight_table(self._in_flight)
         motors = memory.applied if memory.applied is not None else self._hover
-        estimate = memory.estimate if memory.estimate is not None else NO_ESTIMATE
-        f_norm, record, motors_next, estimate_next = controller_step(
+        f_norm, record, motors_next = controller_step_into(
             state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
             memory.q0_wb if has_q0 else IDENTITY, has_q0, float(memory.h),
-            self._gains_vector, margin, latency, in_flight, motors, estimate,
+            self._gains_vector, margin, latency, in_flight, motors, self._estimate,
+            self._estimate_next,
         )  # fmt: skip
         if self._flight_cpu_start is None:
             self._flight_cpu_start = time.process_time()
@@ -480,7 +483,8 @@ class Controller:
         command = flat.command_of(record)
         self.report.time_tracker_s += time.perf_counter() - start
         if math.isfinite(command.thrust_n) and all(map(math.isfinite, command.torque_b_nm)):
-            self.memory = flat.memory_of(record, motors_next, estimate_next)
+            self.memory = flat.memory_of(record, motors_next)
+            self._estimate, self._estimate_next = self._estimate_next, self._estimate
         else:
             self.report.nonfinite_commands += 1
             self._event("nonfinite_command", f"t = {t_s:.6f} s: {command}")

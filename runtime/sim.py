@@ -31,8 +31,8 @@ from flightctl.tracker.core import (
     hover_wrench,
     initial_memory,
 )
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.flat import controller_step
+from flightctl.tracker.estimator import NO_ESTIMATE, estimate_array, estimate_from
+from flightctl.tracker.flat import controller_step_into
 from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.reference import evaluate as reference_at
 from logs import schemas
@@ -83,7 +83,7 @@ so it is valid during the call)."""
 def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
     in-process simulation's, and with ``pair`` the pair's fused steps
-    (:func:`flightctl.tracker.flat.controller_step`, :func:`sitl.hotstep.advance`).
+    (:func:`flightctl.tracker.flat.controller_step_into`, :func:`sitl.hotstep.advance`).
     ``quantize_wire``: the simulation through the wire's float32 round trip (its conversion
     kernels loaded too; the pair needs them). An in-process run (``hytrack sim``) loads only
     what it flies: every kernel load costs start-up time."""
@@ -105,12 +105,13 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
     advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1, 0)
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
-    controller_step(
+    controller_step_into(
         state.p_w, state.v_w, state.q_wb, state.omega_b,
         config.reference.kind, config.reference.coeffs(), config.control_dt_s,
         memory.q0_wb, True, float(memory.h), gains_vector(config.tracker.gains),
         config.failsafe.min_thrust_accel_m_s2, 0.0, NO_COMMANDS_IN_FLIGHT,
-        hover_wrench(config.tracker), memory.estimate or NO_ESTIMATE,
+        hover_wrench(config.tracker), estimate_array(memory.estimate or NO_ESTIMATE),
+        estimate_array(),
     )  # fmt: skip
 
 
@@ -277,6 +278,8 @@ def _simulate_flat(
         return _simulate_compiled(memory, fixed, n_steps, period_us, step_log, rule, on_block)
     times_us: list[int] = []
     records: list[tuple[float, ...]] = []
+    # the estimator's state in arrays, swapped each step (controller_step_into)
+    est_now, est_next = estimate_array(estimate), estimate_array()
     for k in range(n_steps + 1):
         t_us = k * period_us
         t_s = t_us / 1e6
@@ -284,10 +287,11 @@ def _simulate_flat(
         if quantize_wire:
             p, v, q, w = wire.state_roundtrip_kernel(p, v, q, w)
         # no Assumption 2 watch in one process (margin 0: the tracker runs unless |F| is NaN)
-        _, record, motors, estimate = controller_step(
+        _, record, motors = controller_step_into(
             p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains, 0.0, 0.0, NO_COMMANDS_IN_FLIGHT,
-            motors, estimate,
+            motors, est_now, est_next,
         )  # fmt: skip
+        est_now, est_next = est_next, est_now
         T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
         if not (math.isfinite(T) and all(map(math.isfinite, M))):
             if step_log is not None and records:  # the steps before it are not lost
@@ -335,7 +339,7 @@ def _simulate_flat(
         step_log.write_steps(rule, times_us, records)
     result.final_state = VehicleState(*unpack(x))
     result.steps = config.n_steps + 1
-    result.final_memory = flat.memory_of(record, motors, estimate)
+    result.final_memory = flat.memory_of(record, motors, estimate_from(est_now))
     result.final_diagnostics = step_objects(record)[4]
     return result
 

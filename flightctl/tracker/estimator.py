@@ -150,6 +150,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from base import quat
 from base._jit import kernel
 from base.quat import Quat
@@ -408,3 +410,56 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
         est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
         est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made,
     )  # fmt: skip
+
+
+ESTIMATE_FLOATS = 35
+"""The floats of an :class:`Estimate` laid out flat (:func:`estimate_from`), in field order:
+``started, t_s, v_w[3], accel_w[3], mass_kg, omega_b[3], alpha_b[3], inertia_factor_b[3],
+b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4]``. A process that steps the tracker
+from Python carries the estimate in such an array: a named tuple of tuples costs about 4 us
+to convert at each compiled call, an array a tenth of that."""
+
+
+@kernel
+def _v3(a: np.ndarray, i: int) -> Vec3:
+    return (a[i], a[i + 1], a[i + 2])
+
+
+@kernel
+def _w4(a: np.ndarray, i: int) -> Wrench:
+    return (a[i], a[i + 1], a[i + 2], a[i + 3])
+
+
+@kernel
+def estimate_from(a: np.ndarray) -> Estimate:
+    """The :class:`Estimate` laid out in ``a`` (:data:`ESTIMATE_FLOATS`)."""
+    return Estimate(
+        a[0], a[1], _v3(a, 2), _v3(a, 5), a[8], _v3(a, 9), _v3(a, 12), _v3(a, 15), _v3(a, 18),
+        _v3(a, 21), _v3(a, 24), _w4(a, 27), _w4(a, 31),
+    )  # fmt: skip
+
+
+@kernel
+def write_estimate(est: Estimate, out: np.ndarray) -> None:
+    """``est`` laid out into ``out`` (:data:`ESTIMATE_FLOATS`), the inverse of
+    :func:`estimate_from`."""
+    out[0], out[1], out[8] = est.started, est.t_s, est.mass_kg
+    for i in range(3):
+        out[2 + i] = est.v_w[i]
+        out[5 + i] = est.accel_w[i]
+        out[9 + i] = est.omega_b[i]
+        out[12 + i] = est.alpha_b[i]
+        out[15 + i] = est.inertia_factor_b[i]
+        out[18 + i] = est.b3_w[i]
+        out[21 + i] = est.omega_meas_b[i]
+        out[24 + i] = est.phi_b[i]
+    for i in range(4):
+        out[27 + i] = est.wrench[i]
+        out[31 + i] = est.made[i]
+
+
+def estimate_array(est: Estimate = NO_ESTIMATE) -> np.ndarray:
+    """A new array holding ``est`` (by default the estimator before its first sample)."""
+    out = np.empty(ESTIMATE_FLOATS)
+    write_estimate(est, out)
+    return out

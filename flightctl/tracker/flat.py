@@ -13,6 +13,8 @@ per control period on the critical path, so the controller process calls this in
   (:mod:`flightctl.logsink`): state, reference, command, applied actuation, diagnostics.
   The shell packs it for the log and reads the command and memory from it; dataclasses are
   built from it only when someone asks (ground-station telemetry).
+  :func:`controller_step_into` is the same step for a caller in Python, with the
+  estimator's state in arrays.
 
 Nothing here is new math: each value is the one ``core.control`` puts in its dataclasses
 (``tests/unit/test_tracker_flat.py`` checks bit equality over random states, both jump rules,
@@ -29,7 +31,7 @@ from base.vec3 import Vec3, sub
 from flightctl.tracker import law, reference, sampled
 from flightctl.tracker.assumption2 import thrust_accel_norm
 from flightctl.tracker.core import Command, TrackerMemory
-from flightctl.tracker.estimator import Estimate, mass_in_use
+from flightctl.tracker.estimator import Estimate, estimate_from, mass_in_use, write_estimate
 from flightctl.tracker.gains import gains_from_vector
 from flightctl.tracker.sampled import Wrench
 
@@ -148,6 +150,39 @@ def controller_step(
         est.accel_w, est.alpha_b, mass_in_use(gains, est), est.inertia_factor_b,
     )  # fmt: skip
     return f_norm, record, step.applied_next, est
+
+
+@kernel
+def controller_step_into(
+    p_w: Vec3,
+    v_w: Vec3,
+    q_wb: Quat,
+    omega_b: Vec3,
+    kind: int,
+    coeffs: tuple[float, ...],
+    t_s: float,
+    q0_prev: Quat,
+    has_q0: bool,
+    h_prev: float,
+    gains_vector: np.ndarray,
+    min_thrust_accel_m_s2: float,
+    latency_s: float,
+    in_flight: np.ndarray,
+    applied: Wrench,
+    estimate: np.ndarray,
+    estimate_next: np.ndarray,
+) -> tuple[float, tuple[float, ...], Wrench]:
+    """:func:`controller_step` for a caller in Python: the estimator's state comes in the
+    array ``estimate`` and its state after the step is written to ``estimate_next`` (both
+    :data:`~flightctl.tracker.estimator.ESTIMATE_FLOATS` long, distinct; ``estimate`` is
+    not changed), which saves the conversion of a named tuple at each call. Same values, bit
+    for bit."""
+    f_norm, record, applied_next, est = controller_step(
+        p_w, v_w, q_wb, omega_b, kind, coeffs, t_s, q0_prev, has_q0, h_prev, gains_vector,
+        min_thrust_accel_m_s2, latency_s, in_flight, applied, estimate_from(estimate),
+    )  # fmt: skip
+    write_estimate(est, estimate_next)
+    return f_norm, record, applied_next
 
 
 _NAN = float("nan")

@@ -80,15 +80,15 @@ def test_a_non_finite_command_stops_the_run_with_the_steps_before_it_logged(
 
         monkeypatch.setattr(simsteps, "fly_steps", fly_steps)
     else:
-        real_step = sim.controller_step
+        real_step = sim.controller_step_into
 
-        def controller_step(*args):  # type: ignore[no-untyped-def]
-            f_norm, record, motors, estimate = real_step(*args)
+        def controller_step_into(*args):  # type: ignore[no-untyped-def]
+            f_norm, record, motors = real_step(*args)
             if args[6] >= bad * 0.004 - 1e-9:  # t_s
                 record = (*record[: flat.COMMAND_AT], np.nan, *record[flat.COMMAND_AT + 1 :])
-            return f_norm, record, motors, estimate
+            return f_norm, record, motors
 
-        monkeypatch.setattr(sim, "controller_step", controller_step)
+        monkeypatch.setattr(sim, "controller_step_into", controller_step_into)
     config = build({}, scenario="paper", duration_s=3.0)
     path = tmp_path / "run.mcap"
     writer = TelemetryWriter(path, metadata=META, config_toml=None)

@@ -6,6 +6,7 @@ import math
 import random
 from dataclasses import replace
 
+import numpy as np
 from test_wire_fast import random_state as random_unit_state
 
 from base.loop import Command, ReferenceSample, VehicleState
@@ -20,7 +21,13 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
-from flightctl.tracker.estimator import NO_ESTIMATE
+from flightctl.tracker.estimator import (
+    ESTIMATE_FLOATS,
+    NO_ESTIMATE,
+    Estimate,
+    estimate_array,
+    estimate_from,
+)
 from flightctl.tracker.gains import gains_from_vector, gains_vector
 from flightctl.tracker.reference import evaluate
 from runtime.config import build
@@ -94,6 +101,17 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
                 memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
                 vector, 1.0, latency, in_flight_table(in_flight), motors, estimate,
             )  # fmt: skip
+            # the same step with the estimator's state in arrays, as the controller process
+            # calls it: the same record and next estimate, the input array unchanged
+            now, after = estimate_array(estimate), estimate_array()
+            kept = now.copy()
+            array_out = flat.controller_step_into(
+                state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
+                memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
+                vector, 1.0, latency, in_flight_table(in_flight), motors, now, after,
+            )  # fmt: skip
+            assert _bits(array_out) == _bits((f_norm, record, motors_next))
+            assert estimate_from(after) == estimate_next and _bits(now) == _bits(kept)
             applied = (command.thrust_n, command.torque_b_nm, False)
             assert step_objects(record) == (state, ref, command, applied, diag)
             # the watch sees the estimate of the sample before (zero at a start)
@@ -109,6 +127,37 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
             memory = new_memory
     assert jumps > 10  # the jump branch is exercised
     assert levels > 50  # and shortened horizons (50 Hz: the prediction is not always trusted)
+
+
+def _bits(values: object) -> bytes:
+    """The float bits of nested tuples and arrays (NaN equal to NaN)."""
+    flat_values: list[float] = []
+
+    def walk(v: object) -> None:
+        if isinstance(v, (tuple, list, np.ndarray)):
+            for x in v:
+                walk(x)
+        else:
+            flat_values.append(float(v))  # type: ignore[arg-type]
+
+    walk(values)
+    return np.array(flat_values).tobytes()
+
+
+def test_the_estimate_laid_out_flat_reads_back_as_it_was() -> None:
+    rng = np.random.default_rng(3)
+    widths = [len(f) if isinstance(f, tuple) else 1 for f in NO_ESTIMATE]
+    assert sum(widths) == ESTIMATE_FLOATS
+    values = iter(rng.normal(size=ESTIMATE_FLOATS).tolist())
+    est = Estimate(
+        *(tuple(next(values) for _ in range(w)) if w > 1 else next(values) for w in widths)
+    )
+    a = estimate_array(est)
+    assert a.tolist() == list(_floats_of(est)) and estimate_from(a) == est
+
+
+def _floats_of(est: Estimate) -> list[float]:
+    return [x for f in est for x in (f if isinstance(f, tuple) else (f,))]
 
 
 def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
