@@ -23,7 +23,8 @@ import numpy as np
 from base import quat
 from base._jit import kernel
 from base.quat import Quat
-from flightctl.tracker import law, sampled
+from base.vec3 import dot, sub
+from flightctl.tracker import law, reference, sampled
 from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
@@ -35,7 +36,7 @@ from sitl.model.noise import NoiseVector, measured
 from sitl.model.params import VehicleModel
 from sitl.model.rotors import Rotors
 
-N_OUT = 21
+N_OUT = 23
 """Columns of a flight summary row, see :class:`BatchResult`."""
 HISTORY = 64
 """Commands a flight remembers for its prediction through the latency (rows of the table)."""
@@ -142,14 +143,20 @@ def fly(
     height_loss = 0.0
     peak_thrust = 0.0
     peak_rate = 0.0
+    late_torque_sq = 0.0  # sums over the late window: |torque|^2, |omega|^2 (true), samples
+    late_rate_sq = 0.0
+    late_count = 0
+    # with noise the flight is judged on the true state (without, the measured one is the
+    # truth: the same figures, bit for bit, as before the truth was kept apart)
+    judge_truth = noise[0] > 0.0 or noise[1] > 0.0 or noise[2] > 0.0 or noise[3] > 0.0
     for k in range(n_steps + 1):
         t = k / rate_hz
-        p = (x[0], x[1], x[2])
+        p_true = (x[0], x[1], x[2])
         v = (x[3], x[4], x[5])
         q = (x[6], x[7], x[8], x[9])
-        w = (x[10], x[11], x[12])
-        peak_rate = max(peak_rate, law.norm(w))  # the true rate, not the measured one
-        p, v, q, w = measured(p, v, q, w, k, noise)
+        w_true = (x[10], x[11], x[12])
+        peak_rate = max(peak_rate, law.norm(w_true))  # the true rate, not the measured one
+        p, v, q, w = measured(p_true, v, q, w_true, k, noise)
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
         out = sampled.step(
@@ -163,14 +170,18 @@ def fly(
         h = out.measured.law.h
         if out.measured.jumped:
             jumps += 1
-        pos_err = law.norm(terms.p0)
+        p0 = terms.p0
+        if judge_truth:  # p - pd and omega - omega0 of the true state
+            p0 = sub(p_true, reference.evaluate(kind, coeffs, t)[0])
+            w = w_true
+        pos_err = law.norm(p0)
         omega_err = law.omega_error(w, terms.omega0)
         if k == 0:
             q1_start = terms.q1
         else:
             travelled += rotation_between(q1_last, terms.q1)
         q1_last = terms.q1
-        height_loss = max(height_loss, -terms.p0[2])
+        height_loss = max(height_loss, -p0[2])
         max_pos = max(max_pos, pos_err)
         if pos_err >= 0.1:
             t_pos_01 = t
@@ -190,6 +201,10 @@ def fly(
                 thrust, torque, setup.thrust_scale_n, setup.torque_scale_nm
             )
         peak_thrust = max(peak_thrust, thrust)
+        if t >= late_from - 1e-9:
+            late_torque_sq += dot(torque, torque)
+            late_rate_sq += dot(w_true, w_true)
+            late_count += 1
         if k == n_steps:
             break
         if latency_steps == 0:
@@ -233,6 +248,8 @@ def fly(
         height_loss,
         peak_thrust,
         peak_rate,
+        math.sqrt(late_torque_sq / late_count) if late_count else math.nan,
+        math.sqrt(late_rate_sq / late_count) if late_count else math.nan,
     )
     return x, row
 
@@ -280,7 +297,11 @@ def _fly_range(
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Per-flight figures, one entry per initial condition (arrays of length N)."""
+    """Per-flight figures, one entry per initial condition (arrays of length N).
+
+    The errors, settling times and the height lost are those of the true state when the
+    configuration measures with noise (``[noise]``), of the state the tracker saw (which is
+    then the same) otherwise."""
 
     final_state: np.ndarray
     """(N, 13): ``p_w, v_w, q_wb, omega_b`` at the end (where an escaped flight stopped)."""
@@ -317,12 +338,16 @@ class BatchResult:
     initial_eta1: np.ndarray
     """``eta1(0)``, the scalar part of ``q1`` at the start (its sign matters for ``h(0)``)."""
     height_loss_m: np.ndarray
-    """Largest drop below the reference's height, ``max(-(p - pd)_z)`` of the measured state (0 if
-    never below)."""
+    """Largest drop below the reference's height, ``max(-(p - pd)_z)`` (0 if never below)."""
     peak_thrust_n: np.ndarray
     """Largest thrust commanded (as sent: after the wire with ``quantize_wire``)."""
     peak_rate_rad_s: np.ndarray
     """Largest ``|omega|`` of the true state."""
+    late_torque_rms_nm: np.ndarray
+    """Root mean square of ``|M|``, the commanded torque, over the last ``late_window_s``
+    (what measurement noise costs the actuators; NaN for a flight stopped before it)."""
+    late_rate_rms_rad_s: np.ndarray
+    """Root mean square of the true ``|omega|`` over the same window (how the vehicle shakes)."""
 
 
 def fly_batch(

@@ -45,6 +45,8 @@ POSITION_THRESHOLDS_M: tuple[float, ...] = (0.1, 0.01)
 OMEGA_THRESHOLDS_RAD_S: tuple[float, ...] = (0.1, 0.01)
 MAX_JUMPS_LISTED = 1000
 """The summary lists the first jumps (``jump_count`` counts them all)."""
+JOIN_HORIZON_S = 2.0
+"""How long a sample waits for the other topics' samples of its time (:class:`_Joined`)."""
 LATE_WINDOW_S = 5.0
 """``late_max`` of the error statistics: the largest error over the run's last seconds, what
 tells a slow growth or a limit cycle (sampled-data effects) from convergence."""
@@ -375,6 +377,104 @@ class _Estimate:
         }
 
 
+class _Joined:
+    """Samples of several topics joined on their log time (a step's messages carry its
+    time): what arrives for a time waits here until every topic has it, and what is more
+    than :data:`JOIN_HORIZON_S` behind the latest of the topic that is furthest behind is
+    given up (a topic that has none for it)."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = tuple(names)
+        self.t = {n: np.empty(0) for n in names}
+        self.v = {n: np.empty((0, 3)) for n in names}
+
+    def feed(self, name: str, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Add ``name``'s samples; the times every topic now has, and each topic's values."""
+        self.t[name] = np.concatenate((self.t[name], t))
+        self.v[name] = np.vstack((self.v[name], v.reshape(len(t), 3)))
+        common = self.t[self.names[0]]
+        for n in self.names[1:]:
+            common = np.intersect1d(common, self.t[n])  # sorted, each time once
+        values = []
+        latest = [float(self.t[n][-1]) for n in self.names if len(self.t[n])]
+        # a topic not seen yet: keep a minute of the others for it
+        horizon = min(latest) if len(latest) == len(self.names) else max(latest) - 60.0
+        for n in self.names:
+            tn = self.t[n]
+            order = np.argsort(tn, kind="stable")  # a time logged twice: its first sample
+            values.append(self.v[n][order[np.searchsorted(tn[order], common)]])
+            keep = ~np.isin(tn, common) & (tn >= horizon - JOIN_HORIZON_S)
+            self.t[n], self.v[n] = tn[keep], self.v[n][keep]
+        return common, values
+
+
+class _Rms:
+    """Root mean square of a vector's norm over the run's last :data:`LATE_WINDOW_S`."""
+
+    def __init__(self) -> None:
+        self.t = np.empty(0)
+        self.sq = np.empty(0)
+
+    def feed(self, t: np.ndarray, v: np.ndarray) -> None:
+        sq = np.sum(np.asarray(v, dtype=np.float64).reshape(len(t), -1) ** 2, axis=1)
+        tt, ss = np.concatenate((self.t, t)), np.concatenate((self.sq, sq))
+        keep = tt >= float(tt[-1]) - LATE_WINDOW_S
+        self.t, self.sq = tt[keep], ss[keep]
+
+    def result(self) -> float | None:
+        finite = self.sq[np.isfinite(self.sq)]
+        return _f(math.sqrt(float(finite.mean()))) if finite.size else None
+
+
+class _Truth:
+    """The errors of the vehicle's true state (``/sitl/ground_truth``) against the reference
+    and the ``omega0`` the tracker computed at the same step, beside the measured ones of
+    ``/tracker``; and the late root mean squares of the true and the measured body rate and
+    of the commanded torque: what measurement noise costs."""
+
+    def __init__(self) -> None:
+        self.position = _ErrorStats(POSITION_THRESHOLDS_M)
+        self.omega = _ErrorStats(OMEGA_THRESHOLDS_RAD_S)
+        self.p = _Joined(("truth", "reference"))
+        self.w = _Joined(("truth", "tracker"))
+        self.rate_true, self.rate_measured, self.torque = _Rms(), _Rms(), _Rms()
+        self.seen = False
+
+    def feed_truth(self, t: np.ndarray, v: Any) -> None:
+        self.seen = True
+        w = np.asarray(_column(v, "omega_b_rad_s"), dtype=np.float64)
+        self.rate_true.feed(t, w)
+        self._position(self.p.feed("truth", t, np.asarray(_column(v, "p_w_m"), dtype=float)))
+        self._omega(self.w.feed("truth", t, w))
+
+    def feed_reference(self, t: np.ndarray, pd: np.ndarray) -> None:
+        self._position(self.p.feed("reference", t, pd))
+
+    def feed_tracker(self, t: np.ndarray, omega0: np.ndarray) -> None:
+        self._omega(self.w.feed("tracker", t, omega0))
+
+    def _position(self, joined: tuple[np.ndarray, list[np.ndarray]]) -> None:
+        t, (p, pd) = joined
+        if len(t):
+            self.position.feed(t, np.linalg.norm(p - pd, axis=1))
+
+    def _omega(self, joined: tuple[np.ndarray, list[np.ndarray]]) -> None:
+        t, (w, w0) = joined
+        if len(t):
+            self.omega.feed(t, np.linalg.norm(w - w0, axis=1))
+
+    def result(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "rate_rms_measured_rad_s": self.rate_measured.result(),
+            "torque_rms_nm": self.torque.result(),
+        }
+        if self.seen:
+            out["rate_rms_true_rad_s"] = self.rate_true.result()
+            out["position_error_m"] = self.position.result()
+            out["omega_error_rad_s"] = self.omega.result()
+        return out
+
+
 class _TopicStats:
     """Count, rate, first/last, median period, largest gap and gaps of one topic."""
 
@@ -479,6 +579,7 @@ class RunStats:
         self.jitter_negative = LogHistogram()  # -jitter where negative, for the figure
         self.compensation = _Compensation()
         self.estimate = _Estimate()
+        self.truth = _Truth()
         self.rotors = np.zeros(8, dtype=np.int64)
         """``/sitl/rotors``: periods, rotors 1..4 saturated, yaw reduced, thrust moved,
         roll/pitch reduced."""
@@ -505,6 +606,7 @@ class RunStats:
         self.jump_flags += int(np.count_nonzero(_column(v, "jump")))
         self.compensation.feed(v)
         self.estimate.feed(t, v)
+        self.truth.feed_tracker(t, w0)
 
     def _command(self, t: np.ndarray, v: Any) -> None:
         thrust, applied = _column(v, "thrust_n"), _column(v, "thrust_applied_n")
@@ -512,6 +614,7 @@ class RunStats:
         th[0], th[1] = min(th[0], float(thrust.min())), max(th[1], float(thrust.max()))
         th[2], th[3] = min(th[2], float(applied.min())), max(th[3], float(applied.max()))
         self.saturated += int(np.count_nonzero(_column(v, "saturated")))
+        self.truth.torque.feed(t, np.asarray(_column(v, "torque_b_nm"), dtype=np.float64))
 
     def _rotors(self, t: np.ndarray, v: Any) -> None:
         bits = np.asarray(_column(v, "saturated_rotors"), dtype=np.int64)
@@ -525,9 +628,15 @@ class RunStats:
 
     def _state(self, t: np.ndarray, v: Any) -> None:
         self.height.feed_state(t, np.asarray(_column(v, "p_w_m"), dtype=np.float64)[:, 2])
+        self.truth.rate_measured.feed(t, np.asarray(_column(v, "omega_b_rad_s"), dtype=float))
 
     def _reference(self, t: np.ndarray, v: Any) -> None:
-        self.height.feed_reference(t, np.asarray(_column(v, "p_w_m"), dtype=np.float64)[:, 2])
+        pd = np.asarray(_column(v, "p_w_m"), dtype=np.float64)
+        self.height.feed_reference(t, pd[:, 2])
+        self.truth.feed_reference(t, pd)
+
+    def _ground_truth(self, t: np.ndarray, v: Any) -> None:
+        self.truth.feed_truth(t, v)
 
     def _jump(self, t: np.ndarray, v: Any) -> None:
         for m in v:
@@ -616,6 +725,7 @@ class RunStats:
             }
         out["compensation"] = self.compensation.result()
         out["estimate"] = self.estimate.result()
+        out["truth"] = self.truth.result()
         if self.rotors[0]:
             n = float(self.rotors[0])
             out["rotors"] = {
@@ -651,6 +761,7 @@ _HANDLERS = {
     schemas.VEHICLE_TIMING: RunStats._latency,
     schemas.CONTROLLER_TIMING: RunStats._jitter,
     schemas.ROTORS: RunStats._rotors,
+    schemas.GROUND_TRUTH: RunStats._ground_truth,
 }
 STATS_VALUE_TOPICS = frozenset(_HANDLERS)
 """The topics whose messages :meth:`RunStats.feed` reads; of the others only the times."""

@@ -102,6 +102,10 @@ def _ordered(file_keys: dict[str, Any], stats: dict[str, Any]) -> dict[str, Any]
     return out
 
 
+FEED_SLICE_NS = 1_000_000_000
+"""A log read whole is fed to :class:`RunStats` a second of every topic at a time."""
+
+
 def summarize(log: LogData) -> dict[str, Any]:
     """The review summary of a log read whole (JSON-serialisable; see docs/telemetry.md).
 
@@ -128,9 +132,21 @@ def summarize(log: LogData) -> dict[str, Any]:
     it writes and ``hytrack review`` uses on a stream (:func:`summarize_file`).
     """
     stats = RunStats()
-    for topic, data in log.topics.items():
-        if len(data):
-            stats.feed(topic, data.log_time_ns, messages_to_batch(topic, data.messages))
+    # in slices of FEED_SLICE_NS, every topic's slice in turn: log-time order, as the writer
+    # and the stream feed it (the true errors join topics on time)
+    batches = {
+        topic: (np.asarray(data.log_time_ns, np.int64), messages_to_batch(topic, data.messages))
+        for topic, data in log.topics.items()
+        if len(data)
+    }
+    if batches:
+        first = min(int(t[0]) for t, _ in batches.values())
+        last = max(int(t[-1]) for t, _ in batches.values())
+        for start in range(first, last + 1, FEED_SLICE_NS):
+            for topic, (t, values) in batches.items():
+                i, j = np.searchsorted(t, [start, start + FEED_SLICE_NS])
+                if j > i:
+                    stats.feed(topic, t[i:j], values[i:j])
     computed = stats.summary()
     computed.pop("topic_stats")
     keys = _file_keys(
@@ -348,6 +364,40 @@ def _disturbance_text(d: dict[str, Any]) -> str:
     return f"disturbance {', '.join(given)} (seed {d.get('seed', '?')})"
 
 
+def _noisy(params: dict[str, Any]) -> bool:
+    noise = params.get("noise") or {}
+    return any(noise.get(k) for k in ("position_m", "velocity_m_s", "attitude_rad", "rate_rad_s"))
+
+
+def _truth_lines(truth: dict[str, Any], params: dict[str, Any]) -> list[str]:
+    """The true errors (a noisy run: the errors above are of what the tracker measured) and
+    the late root mean squares of the body rate and the torque: what the noise costs."""
+    lines = []
+    pe, we = truth.get("position_error_m"), truth.get("omega_error_rad_s")
+    if pe and we and pe.get("late_max") is not None and _noisy(params):
+        lines.append(
+            f"  true         (/sitl/ground_truth) |p - pd| max {_num(pe['max'], unit='m')}, final"
+            f" {_num(pe['final'], unit='m')}; {_settle(pe, 'm')}"
+        )
+        lines.append(
+            f"  true late    from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
+            f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
+        )
+    if truth.get("torque_rms_nm") is not None:
+        rate = truth.get("rate_rms_true_rad_s")
+        measured = truth.get("rate_rms_measured_rad_s")
+        body = (
+            f"body rate {_num(rate, unit='rad/s')} (measured {_num(measured, unit='rad/s')})"
+            if rate is not None
+            else f"body rate {_num(measured, unit='rad/s')} (measured)"
+        )
+        lines.append(
+            f"  late rms     over the last {LATE_WINDOW_S:g} s: {body}, commanded torque"
+            f" {_num(truth['torque_rms_nm'], unit='N m')}"
+        )
+    return lines
+
+
 def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     """A readable multi-line text of a :func:`summarize` result.
 
@@ -425,6 +475,7 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
             f"  late max     from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
             f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
         )
+    lines.extend(_truth_lines(summary.get("truth") or {}, params or {}))
     comp = summary.get("compensation")
     if comp is not None:
         lines.append("  compensation " + _compensation_text(comp))

@@ -38,7 +38,7 @@ from flightctl.tracker.reference import evaluate as reference_at
 from logs import schemas
 from logs.writer import TelemetryWriter
 from runtime.config import RunConfig
-from runtime.logsink import RULES, STEP, pack_step
+from runtime.logsink import RULES, STATE, STATE_RECORD, STATE_TOPICS, STEP, pack_step
 from runtime.runlog import RecordLog
 from runtime.steplog import StepWriter, log_step
 from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
@@ -163,11 +163,15 @@ def simulate(
     disturbance = config.disturbance.vector()
     disturbed = not config.disturbance.is_off
     next_view_us = 0
+    truth = step_log is not None and noise_on  # the true state beside the measured one
+    truth_topic = STATE_TOPICS.index(schemas.GROUND_TRUTH)
 
     for k in range(config.n_steps + 1):
         t_us = k * period_us
         t_s = t_us / 1e6
         p, v, q, w = measured(*unpack(x), k, noise) if noise_on else unpack(x)
+        if truth:
+            step_log.write(STATE, STATE_RECORD.pack(t_us, truth_topic, *x))  # type: ignore[union-attr]
         state = VehicleState(p, v, q, w)
         if quantize_wire:
             state = wire.state_roundtrip(state)
@@ -268,8 +272,12 @@ def _simulate_flat(
     # the step records go to the log a block at a time (RecordLog.write_steps: the same
     # messages); a quad-X run writes /sitl/rotors, a disturbed one /sitl/disturbance, before
     # each step's messages: one at a time
-    blocks = step_log is not None and not act.quadx and not disturbed
-    if compiled and on_record is None and not act.quadx and not disturbed:
+    # with noise the true state goes to /sitl/ground_truth before each step's messages, as
+    # the vehicle process logs it: one step at a time, from Python
+    blocks = step_log is not None and not act.quadx and not disturbed and not noise_on
+    truth = step_log is not None and noise_on
+    truth_topic = STATE_TOPICS.index(schemas.GROUND_TRUTH)
+    if compiled and on_record is None and not act.quadx and not disturbed and not noise_on:
         memory = (x, rotors, q0, has_q0, h, motors, estimate)
         fixed = (
             n_steps, period_us, kind, coeffs, gains, NO_COMMANDS_IN_FLIGHT, model, act, dt_phys,
@@ -284,6 +292,8 @@ def _simulate_flat(
         t_us = k * period_us
         t_s = t_us / 1e6
         p, v, q, w = measured(*unpack(x), k, noise) if noise_on else unpack(x)
+        if truth:
+            step_log.write(STATE, STATE_RECORD.pack(t_us, truth_topic, *x))  # type: ignore[union-attr]
         if quantize_wire:
             p, v, q, w = wire.state_roundtrip_kernel(p, v, q, w)
         # no Assumption 2 watch in one process (margin 0: the tracker runs unless |F| is NaN)

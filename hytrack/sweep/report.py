@@ -36,6 +36,7 @@ _COLUMNS = (
     "t_to_0_1_m_s",
     "t_to_0_01_m_s", "t_omega_to_0_01_s", "switches", "rotation_travelled_rad", "net_turn_rad",
     "initial_error_angle_rad", "height_loss_m", "peak_thrust_n", "peak_rate_rad_s",
+    "late_torque_rms_nm", "late_rate_rms_rad_s",
     "final_position_error_m",
 )  # fmt: skip
 
@@ -53,6 +54,11 @@ def load(path: Path) -> dict[str, np.ndarray]:
 def _quantile(x: np.ndarray, q: float) -> float | None:
     x = x[np.isfinite(x)]
     return float(np.quantile(x, q)) if x.size else None
+
+
+def _median_of(cols: dict[str, np.ndarray], name: str, mask: np.ndarray) -> float | None:
+    """The median of a column over the cell (None for a file from before the column)."""
+    return _quantile(cols[name][mask], 0.5) if name in cols else None
 
 
 def cell_summary(
@@ -80,6 +86,8 @@ def cell_summary(
         "height_loss_p90_m": _quantile(cols["height_loss_m"][mask], 0.9),
         "peak_thrust_max_n": float(cols["peak_thrust_n"][mask].max()) if n else None,
         "peak_rate_max_rad_s": float(cols["peak_rate_rad_s"][mask].max()) if n else None,
+        "torque_rms_median_nm": _median_of(cols, "late_torque_rms_nm", mask),
+        "rate_rms_median_rad_s": _median_of(cols, "late_rate_rms_rad_s", mask),
     }
     for name, key in (
         ("t_to_0_1_m_s", "t_0_1_m"),
@@ -128,7 +136,7 @@ def _fmt(x: float | None, spec: str, unit: str = "") -> str:
 CLAIMS_HEADER = (
     "| noise [rad] | controller | success | p within 0.1 m | unwound | excess turn, p90 |"
     " switches, mean | from upside down | > 10 switches | t to 0.1 m, median / p90 |"
-    " height lost, p90 |"
+    " height lost, p90 | torque rms, median |"
 )
 
 
@@ -146,7 +154,7 @@ def claims_table(cells: list[dict[str, Any]]) -> str:
         if models
         else CLAIMS_HEADER
     )
-    lines = [header, "|" + " --- |" * (12 if models else 11)]
+    lines = [header, "|" + " --- |" * (13 if models else 12)]
     for c in cells:
         inverted = c.get("switches_mean_upside_down")
         model = f" x{c['model_mass_factor']:g} |" if models else ""
@@ -159,7 +167,8 @@ def claims_table(cells: list[dict[str, Any]]) -> str:
             f" | {_fmt(c['switches_mean'], '.2f')} | {_fmt(inverted, '.2f')}"
             f" | {_fmt(c['share_over_10_switches'], '.1%')}"
             f" | {_fmt(c['t_0_1_m_median_s'], '.2f')} / {_fmt(c['t_0_1_m_p90_s'], '.2f', ' s')}"
-            f" | {_fmt(c['height_loss_p90_m'], '.2f', ' m')} |"
+            f" | {_fmt(c['height_loss_p90_m'], '.2f', ' m')}"
+            f" | {_fmt(c.get('torque_rms_median_nm'), '.3g', ' N m')} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -170,10 +179,10 @@ def terminal_table(cells: list[dict[str, Any]]) -> str:
     model_head, model_unit = (f" {'model':>6}", f" {'mass':>6}") if models else ("", "")
     head = (
         f"{'noise':>7}{model_head} {'controller':<14} {'success':>8} {'unwound':>8} {'switches':>9}"
-        f" {'(upside down)':>13} {'t 0.1 m':>8} {'height lost':>11}"
+        f" {'(upside down)':>13} {'t 0.1 m':>8} {'height lost':>11} {'torque rms':>11}"
     )
     lines = [head, f"{'[rad]':>7}{model_unit} {'':<14} {'':>8} {'':>8} {'mean':>9} {'':>13}"
-             f" {'median':>8} {'p90':>11}"]  # fmt: skip
+             f" {'median':>8} {'p90':>11} {'median':>11}"]  # fmt: skip
     for c in cells:
         inverted = c.get("switches_mean_upside_down")
         model = f" {'x' + format(c['model_mass_factor'], 'g'):>6}" if models else ""
@@ -183,6 +192,7 @@ def terminal_table(cells: list[dict[str, Any]]) -> str:
             f" {_fmt(c['switches_mean'], '.2f'):>9} {_fmt(inverted, '.2f'):>13}"
             f" {_fmt(c['t_0_1_m_median_s'], '.2f', ' s'):>8}"
             f" {_fmt(c['height_loss_p90_m'], '.2f', ' m'):>11}"
+            f" {_fmt(c.get('torque_rms_median_nm'), '.2g', ' N m'):>11}"
         )
     return "\n".join(lines)
 

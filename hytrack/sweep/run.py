@@ -78,6 +78,8 @@ SCHEMA = pa.schema(
         ("height_loss_m", pa.float64()),
         ("peak_thrust_n", pa.float64()),
         ("peak_rate_rad_s", pa.float64()),
+        ("late_torque_rms_nm", pa.float64()),
+        ("late_rate_rms_rad_s", pa.float64()),
         ("saturated_steps", pa.int64()),
     ]
 )
@@ -139,6 +141,8 @@ def fly_task(spec: SweepSpec, task: Task, threads: int = 0) -> pa.RecordBatch:
         "height_loss_m": r.height_loss_m,
         "peak_thrust_n": r.peak_thrust_n,
         "peak_rate_rad_s": r.peak_rate_rad_s,
+        "late_torque_rms_nm": r.late_torque_rms_nm,
+        "late_rate_rms_rad_s": r.late_rate_rms_rad_s,
         "saturated_steps": r.saturated_steps.astype(np.int64),
     }
     return pa.RecordBatch.from_pydict(columns, schema=SCHEMA)

@@ -342,6 +342,7 @@ def test_sweep_returns_what_it_writes(tmp_path: Path) -> None:
 def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
     """``hytrack config --sweep DIR --trial N``: the in-process simulation through the wire of
     that configuration (which a lockstep pair equals) is the row's flight, bit for bit."""
+    from flightctl.tracker.reference import evaluate as reference_at
     from hytrack.sweep.replay import trial_config
     from runtime.config import load
     from runtime.sim import simulate
@@ -371,7 +372,11 @@ def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
     )[0])  # fmt: skip
     assert config.noise.seed == rows["noise_seed"][i] and config.tracker.kind == "discontinuous"
     assert config.disturbance.seed == rows["noise_seed"][i]  # the trial's own gusts
-    assert last[-1] == rows["final_position_error_m"][i]
+    # with noise the row is judged on the true state: the vehicle's at the end
+    end = simulate(config, quantize_wire=True)
+    pd = reference_at(config.reference.kind, config.reference.coeffs(), config.duration_s)[0]
+    true_error = float(np.linalg.norm(np.subtract(end.final_state.p_w, pd)))
+    assert true_error == rows["final_position_error_m"][i] and last[-1] != true_error
     assert sum(switches) == rows["switches"][i]
     with pytest.raises(ConfigError, match="--noise-level"):
         trial_config(tmp_path, 2, "discontinuous", 0.5)
