@@ -318,6 +318,24 @@ def _table(config: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     return value
 
 
+def _state_filter(tracker_table: Mapping[str, Any], noise: NoiseParams) -> dict[str, Any]:
+    """``tracker.state_filter`` when the configuration does not name it: the Kalman filter
+    with the measurement noise of ``[noise]`` when the vehicle measures with noise (and the
+    tracker has its estimator), the state as measured otherwise. The envelope tuning flies
+    without it: its weak coupling (``V0`` in ``V1``) is not the path that turns velocity noise
+    into torque, and the filter's lag cost it more position than it saved torque (measured:
+    docs/noise.md)."""
+    quiet = tracker_table.get("tuning") == "envelope"
+    if noise.is_off or quiet or tracker_table.get("estimator", "observer") == "none":
+        return {"state_filter": "none"}
+    return {
+        "state_filter": "kalman",
+        "filter_position_m": tracker_table.get("filter_position_m", noise.position_m),
+        "filter_velocity_m_s": tracker_table.get("filter_velocity_m_s", noise.velocity_m_s),
+        "filter_attitude_rad": tracker_table.get("filter_attitude_rad", noise.attitude_rad),
+    }
+
+
 def build(
     config: Mapping[str, Any],
     *,
@@ -364,6 +382,9 @@ def build(
         tracker_table["estimator"] = estimator
     if "tuning" not in tracker_table and has_limits(vehicle):
         tracker_table["tuning"] = "envelope"  # the paper's tuning falls on such a vehicle
+    noise_params = NoiseParams.from_dict({**_table(config, "noise"), **(noise or {})})
+    if "state_filter" not in tracker_table:
+        tracker_table.update(_state_filter(tracker_table, noise_params))
     if isinstance(model_error, Mapping):
         model_error = ModelError.from_dict(model_error)
     if model_error is not None:
@@ -419,7 +440,6 @@ def build(
 
     failsafe = FailsafeParams.from_dict(_table(config, "failsafe"))
     failsafe.check_margin(tracker.thrust_accel_floor(reference.max_abs_accel_z_m_s2()))
-    noise_params = NoiseParams.from_dict({**_table(config, "noise"), **(noise or {})})
     disturbance_params = DisturbanceParams.from_dict(
         {**_table(config, "disturbance"), **(disturbance or {})}
     )

@@ -156,7 +156,7 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
-from flightctl.tracker.gains import ESTIMATOR_NONE, Gains
+from flightctl.tracker.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
 Wrench = tuple[float, float, float, float]
 """``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m]."""
@@ -225,13 +225,31 @@ class Estimate(NamedTuple):
     of the actuators: their lag and what the mixer can make)."""
     made: Wrench
     """The wrench the motors make at the sample, in that model."""
+    p_w: Vec3
+    """``p_hat`` [m], world: the state filter's position (the measured one without it)."""
+    q_wb: Quat
+    """``q_hat``: the state filter's attitude (the measured one without it)."""
 
 
 ZERO3 = (0.0, 0.0, 0.0)
 ONE3 = (1.0, 1.0, 1.0)
 ZERO4 = (0.0, 0.0, 0.0, 0.0)
 NO_ESTIMATE = Estimate(
-    0.0, 0.0, ZERO3, ZERO3, 0.0, ZERO3, ZERO3, ONE3, ZERO3, ZERO3, ZERO3, ZERO4, ZERO4
+    0.0,
+    0.0,
+    ZERO3,
+    ZERO3,
+    0.0,
+    ZERO3,
+    ZERO3,
+    ONE3,
+    ZERO3,
+    ZERO3,
+    ZERO3,
+    ZERO4,
+    ZERO4,
+    ZERO3,
+    (1.0, 0.0, 0.0, 0.0),
 )
 """The estimator before its first sample: nothing estimated, the model as it is."""
 
@@ -309,11 +327,11 @@ def mass_in_use(gains: Gains, est: Estimate) -> float:
 
 @kernel
 def update(
-    est: Estimate, t_s: float, v_w: Vec3, q_wb: Quat, omega_b: Vec3, gains: Gains
+    est: Estimate, t_s: float, p_w: Vec3, v_w: Vec3, q_wb: Quat, omega_b: Vec3, gains: Gains
 ) -> Estimate:
-    """The estimator at the sample ``t_s`` with the measured ``v_w``, ``q_wb``, ``omega_b``
-    (module notes); ``est`` is its state at the previous sample, with the mean wrench of the
-    hold since. Off (``tracker.estimator = "none"``): ``est`` unchanged."""
+    """The estimator at the sample ``t_s`` with the measured ``p_w``, ``v_w``, ``q_wb``,
+    ``omega_b`` (module notes); ``est`` is its state at the previous sample, with the mean
+    wrench of the hold since. Off (``tracker.estimator = "none"``): ``est`` unchanged."""
     if gains.estimator == ESTIMATOR_NONE:
         return est
     b3 = quat.rotate(q_wb, E3)
@@ -324,21 +342,38 @@ def update(
     if not (est.started > 0.0 and dt > 0.0 and dt <= RESTART_PERIODS * gains.period_s):
         return Estimate(
             1.0, t_s, v_w, est.accel_w, m_est, omega_b, est.alpha_b, s_est, b3, omega_b,
-            ZERO3, est.wrench, est.made,
+            ZERO3, est.wrench, est.made, p_w, q_wb,
         )  # fmt: skip
     T_bar = est.wrench[0]
     M_bar = (est.wrench[1], est.wrench[2], est.wrench[3])
+    w_bar = scale(0.5, add(est.omega_meas_b, omega_b))
+    # the state filter's attitude: the last estimate turned by the hold's mean rate, pulled
+    # toward the measurement by the share filter_attitude_gain of their difference; its
+    # thrust axis is the one the translation's prediction uses
+    q_hat = q_wb
+    if gains.state_filter != FILTER_NONE:
+        q_hat = _attitude_step(est.q_wb, q_wb, scale(dt, w_bar), gains.filter_attitude_gain)
+        b3 = quat.rotate(q_hat, E3)
 
     # translation: eq. (2b) under the estimated model, the thrust axis by the trapezoid rule
     b3_mid = scale(0.5, add(est.b3_w, b3))
     a_model = sub(scale(T_bar / m_est, b3_mid), (0.0, 0.0, gains.g))
-    v_pred = axpy(dt, add(a_model, est.accel_w), est.v_w)
+    a_pred = add(a_model, est.accel_w)
+    v_pred = axpy(dt, a_pred, est.v_w)
     e_v = sub(v_w, v_pred)
-    l1, l2 = observer_gains(gains.estimator_bandwidth_rad_s, dt)
-    v_hat = axpy(l1, e_v, v_pred)
-    residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
+    if gains.state_filter == FILTER_NONE:
+        l1, l2 = observer_gains(gains.estimator_bandwidth_rad_s, dt)
+        v_hat = axpy(l1, e_v, v_pred)
+        p_hat = p_w
+        residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
+    else:  # the state filter: position and velocity measured (module notes)
+        k = gains.filter_gain
+        p_pred = axpy(0.5 * dt * dt, a_pred, axpy(dt, est.v_w, est.p_w))
+        e_p = sub(p_w, p_pred)
+        p_hat = axpy(k[1], e_v, axpy(k[0], e_p, p_pred))
+        v_hat = axpy(k[3], e_v, axpy(k[2], e_p, v_pred))
+        residual = add(scale(k[4], e_p), scale(k[5], e_v))
     n_mid = norm(b3_mid)
-    w_bar = scale(0.5, add(est.omega_meas_b, omega_b))
     adapt = norm(w_bar) < ADAPT_BELOW_RAD_S
     if adapt and T_bar > THRUST_FLOOR * gains.mass_kg * gains.g and n_mid > 0.5:
         # along the thrust axis: the thrust's scale, 1/m; across it: a push
@@ -376,7 +411,7 @@ def update(
     # the inertia: the measured angular acceleration of the hold against the model's, with
     # the model's of the hold before as the instrument (module notes)
     raw = sub(scale(1.0 / dt, sub(omega_b, est.omega_meas_b)), add(phi, est.alpha_b))
-    if adapt:
+    if adapt and gains.state_filter == FILTER_NONE:  # (module notes: not under noise)
         s_est = (
             _inertia_step(s_est[0], phi[0], est.phi_b[0], raw[0]),
             _inertia_step(s_est[1], phi[1], est.phi_b[1], raw[1]),
@@ -384,8 +419,35 @@ def update(
         )
     return Estimate(
         1.0, t_s, v_hat, a_hat, m_est, w_hat, alpha_hat, s_est, b3, omega_b, phi, est.wrench,
-        est.made,
+        est.made, p_hat, q_hat,
     )  # fmt: skip
+
+
+@kernel
+def _turn(r: Vec3) -> Quat:
+    """The unit quaternion of the rotation vector ``r`` [rad]."""
+    angle = norm(r)
+    if angle < 1e-12:
+        return quat.normalize((1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]))
+    s = math.sin(0.5 * angle) / angle
+    return (math.cos(0.5 * angle), s * r[0], s * r[1], s * r[2])
+
+
+@kernel
+def _attitude_step(q_prev: Quat, q_meas: Quat, turned_b: Vec3, gain: float) -> Quat:
+    """``q_hat``: ``q_prev`` turned by ``turned_b`` (body frame), then by ``gain`` of the
+    rotation from there to ``q_meas``, on the sign of ``q_meas`` (the hybrid law reads the
+    sign of the quaternion it is given)."""
+    q_pred = quat.multiply(q_prev, _turn(turned_b))
+    e = quat.multiply(quat.inverse(q_pred), q_meas)
+    k = 2.0 * gain if e[0] >= 0.0 else -2.0 * gain  # the shorter way round
+    q_hat = quat.normalize(quat.multiply(q_pred, _turn((k * e[1], k * e[2], k * e[3]))))
+    if (
+        q_hat[0] * q_meas[0] + q_hat[1] * q_meas[1] + q_hat[2] * q_meas[2] + q_hat[3] * q_meas[3]
+        < 0
+    ):
+        return quat.negate(q_hat)
+    return q_hat
 
 
 @kernel
@@ -408,16 +470,17 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
     at the next."""
     return Estimate(
         est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
-        est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made,
+        est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made, est.p_w,
+        est.q_wb,
     )  # fmt: skip
 
 
-ESTIMATE_FLOATS = 35
+ESTIMATE_FLOATS = 42
 """The floats of an :class:`Estimate` laid out flat (:func:`estimate_from`), in field order:
 ``started, t_s, v_w[3], accel_w[3], mass_kg, omega_b[3], alpha_b[3], inertia_factor_b[3],
-b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4]``. A process that steps the tracker
-from Python carries the estimate in such an array: a named tuple of tuples costs about 4 us
-to convert at each compiled call, an array a tenth of that."""
+b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4], p_w[3], q_wb[4]``. A process that
+steps the tracker from Python carries the estimate in such an array: a named tuple of tuples
+costs about 4 us to convert at each compiled call, an array a tenth of that."""
 
 
 @kernel
@@ -435,7 +498,8 @@ def estimate_from(a: np.ndarray) -> Estimate:
     """The :class:`Estimate` laid out in ``a`` (:data:`ESTIMATE_FLOATS`)."""
     return Estimate(
         a[0], a[1], _v3(a, 2), _v3(a, 5), a[8], _v3(a, 9), _v3(a, 12), _v3(a, 15), _v3(a, 18),
-        _v3(a, 21), _v3(a, 24), _w4(a, 27), _w4(a, 31),
+        _v3(a, 21), _v3(a, 24), _w4(a, 27), _w4(a, 31), _v3(a, 35),
+        _w4(a, 38),
     )  # fmt: skip
 
 
@@ -453,9 +517,11 @@ def write_estimate(est: Estimate, out: np.ndarray) -> None:
         out[18 + i] = est.b3_w[i]
         out[21 + i] = est.omega_meas_b[i]
         out[24 + i] = est.phi_b[i]
+        out[35 + i] = est.p_w[i]
     for i in range(4):
         out[27 + i] = est.wrench[i]
         out[31 + i] = est.made[i]
+        out[38 + i] = est.q_wb[i]
 
 
 def estimate_array(est: Estimate = NO_ESTIMATE) -> np.ndarray:

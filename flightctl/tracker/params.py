@@ -63,6 +63,22 @@ estimator_max_lift_m_s2 3.5  bound of its upward component [m/s^2], > 0: ``K + t
                           (checked against the reference)
 estimator_max_alpha_rad_s2 50.0  bound of each component of the angular estimate
                           [rad/s^2], > 0 (a saturated mixer must not wind it up)
+state_filter   "none"     what the law is fed (tracker.estimator, the state filter): "none",
+                          the state as measured; "kalman", the observer's position, velocity
+                          and body rate, filtered with the gains of the noise below (needs
+                          estimator "observer"). A run's configuration fills it in from
+                          [noise] when it does not say (runtime.config)
+filter_position_m 0.0     the measurement's standard deviations the filter expects: position
+                          [m], velocity 0.0 [m/s] (filter_velocity_m_s), each in [0, 10];
+                          0 is taken as 0.1 mm, 0.1 mm/s (a near-exact channel)
+filter_process_accel_m_s2 0.005  the filter's process noise: the standard deviation of
+                          the acceleration its model misses per sample [m/s^2], > 0, and of
+                          the change of the unmodelled acceleration, filter_process_jerk_m_s3
+                          0.02 [m/s^3], > 0 (chosen on the Section V flight under the noise
+                          of docs/noise.md: lower shakes less and lags more)
+filter_attitude_rad 0.0   the attitude's standard deviation the filter expects [rad], in
+                          [0, 1] (0: 0.1 mrad), against filter_process_rate_rad_s 0.01, the
+                          error of the rate it turns the attitude by [rad/s], > 0
 model_mass_kg  vehicle's  the mass the controller believes [kg], > 0; absent: the vehicle's
                           (``vehicle.mass_kg``): the model apart from the truth
 model_inertia_kg_m2 vehicle's  the inertia it believes [kg m^2]: 3 diagonal values or a
@@ -105,6 +121,8 @@ from flightctl.tracker.gains import (
     CONTROLLER_HYBRID,
     ESTIMATOR_NONE,
     ESTIMATOR_OBSERVER,
+    FILTER_KALMAN,
+    FILTER_NONE,
     JUMP_RULE_MEASURED,
     JUMP_RULE_PAPER,
     Gains,
@@ -119,6 +137,9 @@ CONTROLLERS = {
 }
 COMPENSATIONS = {"none": COMPENSATION_NONE, "predictive": COMPENSATION_PREDICTIVE}
 ESTIMATORS = {"none": ESTIMATOR_NONE, "observer": ESTIMATOR_OBSERVER}
+STATE_FILTERS = {"none": FILTER_NONE, "kalman": FILTER_KALMAN}
+FILTER_FLOOR_M = 1e-4
+"""A filter channel expected exact (standard deviation 0) is taken as this one [m, m/s]."""
 LATENCY_ESTIMATED = "estimated"
 """``tracker.latency_s`` when the controller estimates it (real time)."""
 
@@ -194,6 +215,13 @@ class TrackerParams:
     estimator_max_accel_m_s2: float = 5.0
     estimator_max_lift_m_s2: float = 3.5
     estimator_max_alpha_rad_s2: float = 50.0
+    state_filter: str = "none"
+    filter_position_m: float = 0.0
+    filter_velocity_m_s: float = 0.0
+    filter_process_accel_m_s2: float = 0.005
+    filter_process_jerk_m_s3: float = 0.02
+    filter_attitude_rad: float = 0.0
+    filter_process_rate_rad_s: float = 0.01
     model_mass_kg: float | None = None
     """The mass the controller was told to believe (``tracker.model_mass_kg``), kept for the
     record; None: the vehicle's. ``mass_kg`` is the one in use."""
@@ -327,6 +355,37 @@ class TrackerParams:
             self.estimator_max_alpha_rad_s2, "tracker.estimator_max_alpha_rad_s2", 0.0,
             unit="rad/s^2",
         )  # fmt: skip
+        if not isinstance(self.state_filter, str) or self.state_filter not in STATE_FILTERS:
+            raise ConfigError(
+                "tracker.state_filter",
+                f"must be one of {sorted(STATE_FILTERS)}, got {self.state_filter!r}",
+            )
+        if self.state_filter != "none" and self.estimator == "none":
+            raise ConfigError(
+                "tracker.state_filter",
+                'the state filter is the estimator\'s: it needs tracker.estimator = "observer"',
+            )
+        for name, unit in (("filter_position_m", "m"), ("filter_velocity_m_s", "m/s")):
+            require_range(
+                getattr(self, name), f"tracker.{name}", 0.0, 10.0, low_open=False,
+                high_open=False, unit=unit,
+            )  # fmt: skip
+        require_range(
+            self.filter_process_accel_m_s2, "tracker.filter_process_accel_m_s2", 0.0, 1000.0,
+            unit="m/s^2",
+        )  # fmt: skip
+        require_range(
+            self.filter_process_jerk_m_s3, "tracker.filter_process_jerk_m_s3", 0.0, 1e5,
+            unit="m/s^3",
+        )  # fmt: skip
+        require_range(
+            self.filter_attitude_rad, "tracker.filter_attitude_rad", 0.0, 1.0, low_open=False,
+            high_open=False, unit="rad",
+        )  # fmt: skip
+        require_range(
+            self.filter_process_rate_rad_s, "tracker.filter_process_rate_rad_s", 0.0, 100.0,
+            unit="rad/s",
+        )  # fmt: skip
 
     @property
     def lift_bound_m_s2(self) -> float:
@@ -406,7 +465,46 @@ class TrackerParams:
             envelope_max_thrust_n=self.actuator_envelope.max_thrust_n,
             envelope_max_torque_nm=self.actuator_envelope.max_torque_nm,
             envelope_rotors=self.actuator_envelope.rotors,
+            state_filter=STATE_FILTERS[self.state_filter],
+            filter_gain=self.filter_gain() if self.state_filter != "none" else (0.0,) * 6,
+            filter_attitude_gain=(
+                self.filter_attitude_gain() if self.state_filter != "none" else 0.0
+            ),
         )
+
+    def filter_attitude_gain(self) -> float:
+        """The state filter's attitude gain: the steady-state Kalman gain of one rotation
+        angle propagated by the measured rate, with the process noise ``(s_w dt)^2`` (``s_w``
+        the rate error, ``filter_process_rate_rad_s``) and the measurement noise ``s_q^2``
+        (``filter_attitude_rad``): ``P = (q + sqrt(q^2 + 4 q r)) / 2``, ``k = P / (P + r)``."""
+        dt = 1.0 / self.rate_hz
+        q = (self.filter_process_rate_rad_s * dt) ** 2
+        r = max(self.filter_attitude_rad, FILTER_FLOOR_M) ** 2
+        P = 0.5 * (q + math.sqrt(q * q + 4.0 * q * r))
+        return P / (P + r)
+
+    def filter_gain(self) -> tuple[float, float, float, float, float, float]:
+        """The state filter's steady-state Kalman gain (:mod:`flightctl.tracker.estimator`):
+        per axis the state ``(p, v, a_u)`` moves by ``F = [[1, dt, dt^2/2], [0, 1, dt],
+        [0, 0, 1]]`` under the process noise ``Q = diag((s_a dt^2/2)^2, (s_a dt)^2,
+        (s_j dt)^2)`` and is measured as ``(p, v)`` with ``R = diag(s_p^2, s_v^2)``; the gain
+        is ``P H^T (H P H^T + R)^-1`` for the a priori covariance ``P`` of the discrete
+        algebraic Riccati equation. Returned row by row, ``(k_pp, k_pv, k_vp, k_vv, k_ap,
+        k_av)``."""
+        from scipy.linalg import solve_discrete_are
+
+        dt = 1.0 / self.rate_hz
+        s_a, s_j = self.filter_process_accel_m_s2, self.filter_process_jerk_m_s3
+        s_p = max(self.filter_position_m, FILTER_FLOOR_M)
+        s_v = max(self.filter_velocity_m_s, FILTER_FLOOR_M)
+        F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        Q = np.diag([(s_a * 0.5 * dt * dt) ** 2, (s_a * dt) ** 2, (s_j * dt) ** 2])
+        R = np.diag([s_p**2, s_v**2])
+        P = solve_discrete_are(F.T, H.T, Q, R)
+        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        k = [float(x) for x in K.ravel()]
+        return (k[0], k[1], k[2], k[3], k[4], k[5])
 
     @classmethod
     def from_dict(
@@ -444,7 +542,7 @@ class TrackerParams:
                 if not isinstance(value, str):
                     raise ConfigError(name, f"must be one of {sorted(JUMP_RULES)}")
                 kwargs[key] = value
-            elif key in ("tuning", "kind", "estimator"):
+            elif key in ("tuning", "kind", "estimator", "state_filter"):
                 kwargs[key] = value  # checked by the constructor (one of the names)
             elif key == "compensation":
                 if not isinstance(value, str):
@@ -512,6 +610,13 @@ class TrackerParams:
             "estimator_max_accel_m_s2": self.estimator_max_accel_m_s2,
             "estimator_max_lift_m_s2": self.estimator_max_lift_m_s2,
             "estimator_max_alpha_rad_s2": self.estimator_max_alpha_rad_s2,
+            "state_filter": self.state_filter,
+            "filter_position_m": self.filter_position_m,
+            "filter_velocity_m_s": self.filter_velocity_m_s,
+            "filter_process_accel_m_s2": self.filter_process_accel_m_s2,
+            "filter_process_jerk_m_s3": self.filter_process_jerk_m_s3,
+            "filter_attitude_rad": self.filter_attitude_rad,
+            "filter_process_rate_rad_s": self.filter_process_rate_rad_s,
             **({} if self.model_mass_kg is None else {"model_mass_kg": self.model_mass_kg}),
             **(
                 {}

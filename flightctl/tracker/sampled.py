@@ -124,6 +124,7 @@ from flightctl.tracker.gains import (
     COMPENSATION_NONE,
     CONTROLLER_GEOMETRIC,
     ESTIMATOR_NONE,
+    FILTER_NONE,
     Gains,
 )
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
@@ -523,8 +524,10 @@ def step(
     With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
     bit :func:`flightctl.tracker.law.step`.
     """
-    est = estimator.update(estimate, t_s, v_w, q_wb, omega_b, gains)
+    est = estimator.update(estimate, t_s, p_w, v_w, q_wb, omega_b, gains)
     gains = estimator.adapted(gains, est)  # the mass and inertia as estimated
+    if gains.state_filter != FILTER_NONE:  # the law is fed the filtered state
+        p_w, v_w, q_wb, omega_b = est.p_w, est.v_w, est.q_wb, est.omega_b
     push = push_of(est, gains)
     d = reference.evaluate(kind, coeffs, t_s)
     measured = law.step(

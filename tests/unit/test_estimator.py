@@ -47,12 +47,14 @@ def test_a_constant_push_is_estimated_as_the_error_dynamics_promise() -> None:
     q, w = (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     l1, l2 = observer_gains(gains.estimator_bandwidth_rad_s, dt)
     A = np.array([[1.0 - l1, 1.0 - l1], [-l2, 1.0 - l2]])
-    est = estimator.update(est, 0.0, tuple(v), q, w, gains)  # the first sample: a start
+    est = estimator.update(
+        est, 0.0, (0.0, 0.0, 0.0), tuple(v), q, w, gains
+    )  # the first sample: a start
     est = estimator.with_wrench(est, hover, hover)
     x = np.array([0.0, dt * a[0]])  # (v - v_hat, dt (a - a_hat)) along x, a_hat = 0
     for k in range(1, 2000):
         v = v + dt * np.array(a)
-        est = estimator.update(est, k * dt, tuple(v), q, w, gains)
+        est = estimator.update(est, k * dt, (0.0, 0.0, 0.0), tuple(v), q, w, gains)
         est = estimator.with_wrench(est, hover, hover)
         x = A @ x
         assert est.accel_w[0] == pytest.approx(a[0] - x[1] / dt, abs=1e-12)

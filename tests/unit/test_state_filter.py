@@ -1,0 +1,142 @@
+"""The state filter (tracker.state_filter, flightctl/tracker/estimator.py): what it removes
+of the measurement's noise, what it costs a noiseless flight, and the truth beside the
+measurement in the log and the review."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from base.errors import ConfigError
+from flightctl.tracker import estimator
+from flightctl.tracker.estimator import NO_ESTIMATE
+from flightctl.tracker.reference import evaluate as reference_at
+from hytrack.batch import fly_batch, initial_state
+from logs import schemas
+from logs.reader import read_log
+from logs.summary import summarize
+from logs.writer import TelemetryWriter
+from runtime.config import build
+from runtime.sim import simulate
+
+NOISE = {"position_m": 0.01, "velocity_m_s": 0.02, "attitude_rad": 0.005, "rate_rad_s": 0.01}
+"""The measurement noise the tests fly: a centimetre, 2 cm/s, 5 mrad, 0.01 rad/s."""
+
+
+def test_the_configuration_fills_in_the_filter_from_the_noise() -> None:
+    quiet = build({}).tracker
+    noisy = build({"noise": NOISE}).tracker
+    assert quiet.state_filter == "none" and quiet.gains.filter_gain == (0.0,) * 6
+    assert noisy.state_filter == "kalman"
+    assert (noisy.filter_position_m, noisy.filter_velocity_m_s) == (0.01, 0.02)
+    assert noisy.filter_attitude_rad == 0.005
+    assert (
+        build({"noise": NOISE, "tracker": {"state_filter": "none"}}).tracker.state_filter == "none"
+    )
+    iris = build({"noise": NOISE, "vehicle": {"preset": "iris"}}).tracker
+    assert iris.state_filter == "none"  # the envelope tuning flies without it (docs/noise.md)
+    with pytest.raises(ConfigError, match=r"tracker\.state_filter"):
+        build({"tracker": {"state_filter": "kalman", "estimator": "none"}})
+    with pytest.raises(ConfigError, match=r"tracker\.filter_position_m"):
+        build({"tracker": {"state_filter": "kalman", "filter_position_m": -1.0}})
+
+
+def _hover_filtered(filter_on: bool, steps: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+    """A vehicle at rest in hover, measured with :data:`NOISE`'s position and velocity noise:
+    the estimator's position and velocity errors against the truth (0), per sample."""
+    table = {"noise": NOISE} if filter_on else {}
+    gains = build(table).tracker.gains
+    dt, g = gains.period_s, gains.g
+    hover = (gains.mass_kg * g, 0.0, 0.0, 0.0)
+    rng = np.random.default_rng(5)
+    est = estimator.with_wrench(NO_ESTIMATE, hover, hover)
+    dp, dv = [], []
+    for k in range(steps):
+        p = tuple(rng.normal(0.0, NOISE["position_m"], 3))
+        v = tuple(rng.normal(0.0, NOISE["velocity_m_s"], 3))
+        est = estimator.update(est, k * dt, p, v, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), gains)
+        est = estimator.with_wrench(est, hover, hover)
+        dp.append(est.p_w)
+        dv.append(est.v_w)
+    return np.array(dp[steps // 2 :]), np.array(dv[steps // 2 :])
+
+
+def test_the_filter_removes_most_of_the_position_and_velocity_noise() -> None:
+    """Steady state over 8 s of hover: the filter's errors against the truth, a number each."""
+    dp, dv = _hover_filtered(True)
+    assert dp.std() < 0.15 * NOISE["position_m"]
+    assert dv.std() < 0.05 * NOISE["velocity_m_s"]
+    _, dv_observer = _hover_filtered(False)  # the observer alone filters the velocity less
+    assert dv_observer.std() > 3.0 * dv.std()
+
+
+def _section_v(table: dict, seconds: float = 20.0) -> dict:
+    config = build(table, duration_s=seconds)
+    r = fly_batch(config, initial_state(config)[None], np.array([float(config.initial.h)]),
+                  quantize_wire=True, late_window_s=5.0)  # fmt: skip
+    return {
+        "late_p": r.late_max_position_error_m[0],
+        "t_0_1": r.t_below_0_1_m_s[0],
+        "t_0_01": r.t_below_0_01_m_s[0],
+        "torque_rms": r.late_torque_rms_nm[0],
+        "rate_rms": r.late_rate_rms_rad_s[0],
+    }
+
+
+def test_a_noiseless_flight_with_the_filter_is_within_10_percent_of_the_flight_without() -> None:
+    plain = _section_v({})
+    filtered = _section_v(
+        {"tracker": {"state_filter": "kalman", "filter_position_m": 0.01,
+                     "filter_velocity_m_s": 0.02, "filter_attitude_rad": 0.005}}
+    )  # fmt: skip
+    for key in ("t_0_1", "t_0_01", "rate_rms"):
+        assert filtered[key] == pytest.approx(plain[key], rel=0.1), key
+    assert filtered["late_p"] < 1e-3 and filtered["torque_rms"] < 1.1 * plain["torque_rms"]
+
+
+def test_under_noise_the_filter_keeps_the_vehicle_from_shaking() -> None:
+    """Section V, 40 s, the default settings with :data:`NOISE`, judged on the truth over the
+    last 10 s: the measured figures of docs/noise.md, with room for other seeds."""
+    noiseless = _section_v({}, 40.0)
+    noisy = build({"noise": NOISE}, duration_s=40.0)
+    seeds = np.arange(1.0, 5.0)
+    x0 = np.repeat(initial_state(noisy)[None], len(seeds), axis=0)
+    h0 = np.full(len(seeds), float(noisy.initial.h))
+    r = fly_batch(noisy, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
+    assert r.late_max_position_error_m.max() < 0.01
+    assert np.all(r.late_rate_rms_rad_s < 1.2 * noiseless["rate_rms"])
+    assert np.all(r.late_torque_rms_nm < 0.12)
+    unfiltered = build({"noise": NOISE, "tracker": {"state_filter": "none"}}, duration_s=40.0)
+    raw = fly_batch(unfiltered, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
+    assert np.all(raw.late_torque_rms_nm > 10.0 * r.late_torque_rms_nm)
+
+
+def test_the_review_gives_the_true_errors_of_the_ground_truth_topic(tmp_path: Path) -> None:
+    config = build({"noise": NOISE}, duration_s=6.0)
+    path = tmp_path / "run.mcap"
+    with TelemetryWriter(path, metadata={}, config_toml=None) as writer:
+        simulate(config, writer=writer)
+    log = read_log(path)
+    truth, ref = log.topics[schemas.GROUND_TRUTH], log.topics[schemas.REFERENCE]
+    assert len(truth) == config.n_steps + 1  # the true state of every step
+    assert truth.log_time_ns.tolist() == ref.log_time_ns.tolist()
+    p = np.array([m["p_w_m"] for m in truth.messages])
+    pd = np.array([m["p_w_m"] for m in ref.messages])
+    by_hand = np.linalg.norm(p - pd, axis=1)
+    t = np.asarray(truth.log_time_ns) * 1e-9
+    summary = summarize(log)
+    true = summary["truth"]["position_error_m"]
+    assert true["max"] == pytest.approx(by_hand.max(), rel=1e-12)
+    assert true["final"] == pytest.approx(by_hand[-1], rel=1e-12)
+    late = t >= t[-1] - 5.0
+    assert true["late_max"] == pytest.approx(by_hand[late].max(), rel=1e-12)
+    measured = summary["position_error_m"]
+    assert measured["final"] != true["final"]  # the noisy one is another number
+    kind, coeffs = config.reference.kind, config.reference.coeffs()
+    assert pd[-1].tolist() == pytest.approx(list(reference_at(kind, coeffs, t[-1])[0]))
+    torque = np.array([m["torque_b_nm"] for m in log.topics[schemas.COMMAND].messages])
+    rms = math.sqrt(float(np.mean(np.sum(torque[late] ** 2, axis=1))))
+    assert summary["truth"]["torque_rms_nm"] == pytest.approx(rms, rel=1e-9)
