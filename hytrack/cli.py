@@ -42,6 +42,7 @@ TUNING_CHOICES = ("envelope", "paper")
 CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous", "geometric")
 """``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 ESTIMATOR_CHOICES = ("none", "observer")
+STATE_FILTER_CHOICES = ("none", "kalman")
 """``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 
 
@@ -113,6 +114,13 @@ def _add_run_arguments(p: argparse.ArgumentParser, *, controller: bool = True) -
         " it is",
     )
     p.add_argument(
+        "--state-filter",
+        choices=STATE_FILTER_CHOICES,
+        help="tracker.state_filter: 'kalman' feeds the law the estimator's filtered state (the"
+        " default when the vehicle measures with --noise: its gains from that noise); 'none'"
+        " the state as measured (docs/noise.md)",
+    )
+    p.add_argument(
         "--model-error",
         metavar="SPEC",
         help="the tracker's model apart from the vehicle, as factors of the vehicle's values:"
@@ -133,6 +141,7 @@ RUN_OPTIONS = {
     "noise": "noise",
     "disturbance": "disturbance",
     "estimator": "estimator",
+    "state_filter": "state_filter",
     "model_error": "model_error",
 }
 """The options of :func:`_add_run_arguments` (``--controller`` aside) by their ``argparse``

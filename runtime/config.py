@@ -319,15 +319,16 @@ def _table(config: Mapping[str, Any], key: str) -> Mapping[str, Any]:
 
 
 def _state_filter(tracker_table: Mapping[str, Any], noise: NoiseParams) -> dict[str, Any]:
-    """``tracker.state_filter`` when the configuration does not name it: the Kalman filter
-    with the measurement noise of ``[noise]`` when the vehicle measures with noise (and the
-    tracker has its estimator), the state as measured otherwise. The envelope tuning flies
-    without it: its weak coupling (``V0`` in ``V1``) is not the path that turns velocity noise
-    into torque, and the filter's lag cost it more position than it saved torque (measured:
-    docs/noise.md)."""
-    quiet = tracker_table.get("tuning") == "envelope"
-    if noise.is_off or quiet or tracker_table.get("estimator", "observer") == "none":
-        return {"state_filter": "none"}
+    """``tracker.state_filter`` with the noise it expects. Named ``"kalman"``: the standard
+    deviations the table leaves out are ``[noise]``'s. Not named: the Kalman filter with the
+    measurement noise of ``[noise]`` when the vehicle measures with noise (and the tracker has
+    its estimator), the state as measured otherwise; the envelope tuning flies without it (its
+    weak coupling, ``V0`` in ``V1``, is not the path that turns velocity noise into torque,
+    and the filter's lag cost it more position than it saved torque: docs/noise.md)."""
+    if "state_filter" not in tracker_table:
+        quiet = tracker_table.get("tuning") == "envelope"
+        if noise.is_off or quiet or tracker_table.get("estimator", "observer") == "none":
+            return {"state_filter": "none"}
     return {
         "state_filter": "kalman",
         "filter_position_m": tracker_table.get("filter_position_m", noise.position_m),
@@ -350,6 +351,7 @@ def build(
     noise: Mapping[str, Any] | None = None,
     disturbance: Mapping[str, Any] | None = None,
     estimator: str | None = None,
+    state_filter: str | None = None,
     model_error: ModelError | Mapping[str, Any] | None = None,
 ) -> RunConfig:
     """Validate a configuration mapping (parsed TOML) with command-line overrides.
@@ -380,10 +382,12 @@ def build(
         tracker_table["kind"] = controller
     if estimator is not None:
         tracker_table["estimator"] = estimator
+    if state_filter is not None:
+        tracker_table["state_filter"] = state_filter
     if "tuning" not in tracker_table and has_limits(vehicle):
         tracker_table["tuning"] = "envelope"  # the paper's tuning falls on such a vehicle
     noise_params = NoiseParams.from_dict({**_table(config, "noise"), **(noise or {})})
-    if "state_filter" not in tracker_table:
+    if tracker_table.get("state_filter", "kalman") == "kalman":
         tracker_table.update(_state_filter(tracker_table, noise_params))
     if isinstance(model_error, Mapping):
         model_error = ModelError.from_dict(model_error)

@@ -88,6 +88,33 @@ hover thrust, and within ``MODEL_FACTOR_BOUND`` of the model. The adapted mass a
 replace the model's everywhere the law uses it (:func:`adapted`): ``T0 = m_hat |F|``, the
 torque's ``J``, and the prediction.
 
+The state filter
+----------------
+With ``tracker.state_filter = "kalman"`` (docs/noise.md) the law is fed this module's
+state instead of the measured one. The translational observer then measures the position
+too: per axis the state ``(p_hat, v_hat, a_hat)`` is predicted over the hold as above,
+
+    p_pred = p_hat + dt v_hat + dt^2 / 2 (T_bar / m_hat b3_mid - g e3 + a_hat)
+    v_pred = v_hat + dt (T_bar / m_hat b3_mid - g e3 + a_hat)
+
+and corrected by the innovations ``e_p = p - p_pred``, ``e_v = v - v_pred`` with the
+steady-state Kalman gain ``K`` (3 x 2) of that model for the noise the user expects
+(:meth:`~flightctl.tracker.params.TrackerParams.filter_gain`: the discrete algebraic Riccati
+equation): ``p_hat = p_pred + K_p e``, ``v_hat = v_pred + K_v e``, and the correction of the
+acceleration, ``K_a e``, is the residual that the mass and ``a_hat`` share as above. The
+attitude is the last estimate turned by the hold's mean measured rate and pulled toward the
+measured attitude by the scalar steady-state gain of
+:meth:`~flightctl.tracker.params.TrackerParams.filter_attitude_gain` (a complementary
+filter; its thrust axis is the one the prediction uses), always on the measured
+quaternion's sign, which the hybrid logic reads. The body rate is the rotational observer's
+``w_hat``. The inertia is not adapted under the filter: with noisy rates its residuals are
+mostly noise (measured: the yaw factor drifted to its bound), and the additive
+``alpha_hat`` still takes what a wrong inertia leaves. Sources: the Kalman filter in its
+steady state (B. Anderson and J. Moore, "Optimal filtering", 1979, ch. 4); the
+complementary attitude filter (R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear
+complementary filters on the special orthogonal group", IEEE TAC, 2008), here with a
+linear gain on the small rotation between prediction and measurement.
+
 Where the law uses it
 ---------------------
 Everywhere the model enters (the tracker stays a pure function; the estimate is a
