@@ -8,7 +8,8 @@ world vectors, ``v_w = R(q_wb) v_b = q_wb ⊗ ν(v_b) ⊗ q_wb^-1``.
 * ``q1 ⊗ q2 = (eta1 eta2 - eps1·eps2, eta1 eps2 + eta2 eps1 + eps1 × eps2)``
 * ``q^-1 = (eta, -eps)``, ``ν(v) = (0, v)``
 * ``q ⊗ ν(ω) = [q]⊗ ω`` with ``[q]⊗ = [[-eps^T], [eta I + S(eps)]]``. The paper prints the
-  first row as ``+eps^T``; its own product gives ``-eps^T`` (NOTES.md, "Known misprints").
+  first row as ``+eps^T``; its own product gives ``-eps^T`` (docs/paper.md, "Misprints and
+  corrections").
 * kinematics ``q' = 1/2 q ⊗ ν(ω)`` with ``ω`` the body angular rate (eq. 2c).
 
 Double cover

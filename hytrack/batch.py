@@ -1,10 +1,10 @@
 """Batch flights: many initial conditions through the same compiled kernels.
 
 Global-convergence studies fly hundreds of initial conditions. Each flight here runs the very
-kernels :func:`hytrack.sim.simulate` calls one step at a time from Python
-(:func:`flightctl.tracker.sampled.step`, :func:`sitl.integrate.propagate`,
-:func:`flightctl.reference.evaluate`, :func:`sitl.actuators.apply_limits`), but inside one
-compiled loop; threads spread the flights over the cores (the kernels release the GIL).
+kernels :func:`runtime.sim.simulate` calls one step at a time from Python
+(:func:`flightctl.tracker.sampled.step`, :func:`sitl.model.integrate.propagate`,
+:func:`flightctl.tracker.reference.evaluate`, :func:`sitl.model.actuators.apply_limits`), but
+inside one compiled loop; threads spread the flights over the cores (the kernels release the GIL).
 A batch flight and an in-process simulation of the same configuration give the same numbers
 to the last bit (tested).
 """
@@ -103,7 +103,7 @@ def fly(
 
     The controller step is :func:`flightctl.tracker.sampled.step` (the law, with the
     compensation ``gains.compensation`` chooses). Each command acts from ``latency_steps``
-    physics steps after its state's time (0: lockstep, as :func:`hytrack.sim.simulate`); the
+    physics steps after its state's time (0: lockstep, as :func:`runtime.sim.simulate`); the
     prediction is told that latency and the commands in flight exactly. With
     ``quantize_wire`` the state and the command pass the wire's float32 as in the pair; the
     state is measured with ``noise`` first (:mod:`sitl.model.noise`, the vehicle's); the
@@ -326,7 +326,7 @@ class BatchResult:
     """The flight left the ``ball_m`` ball around the reference (or turned NaN): diverged."""
     saturated_steps: np.ndarray
     """Control periods whose command the actuators could not make as it was (clamped, or the
-    mixer gave something up: :func:`sitl.actuators.actuate`'s flags)."""
+    mixer gave something up: :func:`sitl.model.actuators.actuate`'s flags)."""
     rotation_travelled_rad: np.ndarray
     """Length of the error rotation's path, ``q1 = q ⊗ q0^-1`` of the measured state: the sum of
     the angles between consecutive samples (rotations, so either sign of ``q1``)."""
@@ -367,7 +367,7 @@ def fly_batch(
 
     ``latency_s`` (rounded to the physics step) delays each command after its state, as a
     real-time link does; ``quantize_wire`` passes state and command through the wire's
-    float32 (:func:`flightctl.wire.state_roundtrip`, :func:`~flightctl.wire.command_roundtrip`).
+    float32 (:func:`link.wire.state_roundtrip`, :func:`~link.wire.command_roundtrip`).
     ``workers`` threads (default: one per core) share the flights. ``noise_seeds[i]``, when
     given, seeds flight ``i``'s measurement noise in place of ``[noise] seed``, and
     ``gust_seeds[i]`` its gusts in place of ``[disturbance] seed`` (integers below 2^53, so

@@ -50,8 +50,8 @@ class TopicData:
         MCAP schema name of the channel, e.g. ``"hytrack.VehicleState"``.
     file_index : ndarray of int64, shape (N,)
         Position of each message among all messages of the file, in file order (0, 1, ...
-        over every topic): the order the writer wrote them in. ``logs.merge`` uses it to keep
-        a file's own order among messages of equal log time.
+        over every topic): the order the writer wrote them in. It tells a file's own order
+        among messages of equal log time (the messages above are sorted by log time, stably).
     """
 
     log_time_ns: np.ndarray

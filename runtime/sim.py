@@ -83,7 +83,7 @@ so it is valid during the call)."""
 def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
     in-process simulation's, and with ``pair`` the pair's fused steps
-    (:func:`flightctl.tracker.flat.controller_step_into`, :func:`sitl.hotstep.advance`).
+    (:func:`flightctl.tracker.flat.controller_step_into`, :func:`sitl.model.hotstep.advance`).
     ``quantize_wire``: the simulation through the wire's float32 round trip (its conversion
     kernels loaded too; the pair needs them). An in-process run (``hytrack sim``) loads only
     what it flies: every kernel load costs start-up time."""
@@ -135,7 +135,7 @@ def simulate(
 
     With ``quantize_wire`` the tracker sees the state as the controller process decodes it
     from ODOMETRY, and the vehicle applies the command as it decodes HIL_ACTUATOR_CONTROLS
-    (float32 on the wire, :mod:`flightctl.wire`): a lockstep pair then flies exactly this.
+    (float32 on the wire, :mod:`link.wire`): a lockstep pair then flies exactly this.
     """
     if on_step is None and (writer is None or isinstance(writer, TelemetryWriter)):
         return _simulate_flat(config, writer, quantize_wire, on_record, on_block=on_block)

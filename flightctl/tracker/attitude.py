@@ -5,8 +5,8 @@
     omega0 = S(e3) R0^T (R0 e3)' = e3 × (R0^T r3')
 
 (the paper prints ``d/dt(R0)``; dimensionally it is the derivative of the thrust direction
-``r3 = R0 e3``, NOTES.md). With ``e3^T omega0 = 0`` this gives ``R0' = R0 S(omega0)`` and keeps
-``R0 e3 = r3``. Differentiating, with ``(R0^T)' = -S(omega0) R0^T``:
+``r3 = R0 e3``, docs/paper.md). With ``e3^T omega0 = 0`` this gives ``R0' = R0 S(omega0)`` and
+keeps ``R0 e3 = r3``. Differentiating, with ``(R0^T)' = -S(omega0) R0^T``:
 
     omega0' = e3 × (R0^T r3'' - omega0 × R0^T r3').
 

@@ -13,7 +13,7 @@
 
 In (9) the ``[0 ...]`` block multiplies the ``p0`` half of the gradient by zero, leaving the
 ``v0`` half. With this choice the cross term of ``V0'`` cancels and
-``V1' = -W0 + k h eps1^T omega1`` (NOTES.md, step 6), so along flows
+``V1' = -W0 + k h eps1^T omega1`` (docs/paper.md, "One controller step", step 6), so along flows
 ``V2' = -W0 - omega1^T Gamma omega1 <= 0``. The torque law makes ``omega1' = u2`` exactly.
 
 ``omega1*`` is linear in ``h``: the functions below compute it for ``h = +1`` and the caller

@@ -6,7 +6,7 @@
 State, reference and memory in; command, new memory and diagnostics out; no I/O, no clock,
 no hidden state. ``memory`` holds the controller's own states of the paper: the reference
 attitude ``q0`` and the logic variable ``h`` (Section III-IV). All values are SI, in the
-paper's frames (world z up, thrust along body +z); see :mod:`flightctl.quat`.
+paper's frames (world z up, thrust along body +z); see :mod:`base.quat`.
 
 :func:`step` is the paper's law at one instant: the command for the state it is given.
 :func:`control` is what the controller runs at each sample: with ``tracker.compensation =
@@ -112,7 +112,7 @@ class Diagnostics:
 
 
 class Trajectory(Protocol):
-    """A reference trajectory as the kernels take it (:mod:`flightctl.reference`)."""
+    """A reference trajectory as the kernels take it (:mod:`flightctl.tracker.reference`)."""
 
     @property
     def kind(self) -> int: ...

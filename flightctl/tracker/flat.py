@@ -10,7 +10,7 @@ per control period on the critical path, so the controller process calls this in
   watch and the controller step (:func:`flightctl.tracker.sampled.step`: the hybrid law with
   its sampled-data compensation) at the same inputs, in one call,
   returned as one tuple of floats laid out as the log's step record
-  (:mod:`flightctl.logsink`): state, reference, command, applied actuation, diagnostics.
+  (:mod:`runtime.logsink`): state, reference, command, applied actuation, diagnostics.
   The shell packs it for the log and reads the command and memory from it; dataclasses are
   built from it only when someone asks (ground-station telemetry).
   :func:`controller_step_into` is the same step for a caller in Python, with the
@@ -107,8 +107,8 @@ def controller_step(
     one) and the estimator's state after it (:mod:`flightctl.tracker.estimator`; ``estimate``
     before).
 
-    The reference is :func:`flightctl.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
-    :func:`flightctl.assumption2.thrust_accel_norm`; when it is below
+    The reference is :func:`flightctl.tracker.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
+    :func:`flightctl.tracker.assumption2.thrust_accel_norm`; when it is below
     ``min_thrust_accel_m_s2`` (or NaN) the tracker does not run (Assumption 2 watch) and the
     record holds the state and reference, NaN elsewhere. Otherwise the record holds what
     :func:`flightctl.tracker.sampled.step` computed with ``latency_s`` and the commands

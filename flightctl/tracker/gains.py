@@ -1,6 +1,6 @@
 """The numbers one tracker step needs, as a compiled-kernel argument.
 
-:class:`flightctl.params.TrackerParams` validates a configuration and builds a
+:class:`flightctl.tracker.params.TrackerParams` validates a configuration and builds a
 :class:`Gains`; kernels read it by field name.
 """
 
@@ -14,9 +14,9 @@ from base._jit import kernel
 from base.vec3 import Mat3, Vec3
 
 JUMP_RULE_PAPER = 0
-"""Jump rule (A): the paper's abstract form, ``omega1`` held across the jump (NOTES.md)."""
+"""Jump rule (A): the paper's abstract form, ``omega1`` held across the jump (docs/paper.md)."""
 JUMP_RULE_MEASURED = 1
-"""Jump rule (B): ``V2`` of the measured state for both ``h`` (NOTES.md)."""
+"""Jump rule (B): ``V2`` of the measured state for both ``h`` (docs/paper.md)."""
 
 CONTROLLER_HYBRID = 0
 """``tracker.kind = "hybrid"``: the paper's hybrid law, (13) with hysteresis ``delta``."""

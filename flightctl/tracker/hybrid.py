@@ -3,8 +3,8 @@
     C = {V2(h) - min_h' V2(h') <= delta}   flow (13c)
     D = {V2(h) - min_h' V2(h') >= delta}   jump (13e), to the minimizing h (13d)
 
-The choice at a jump (NOTES.md, "The subtlety at a jump")
-----------------------------------------------------------
+The choice at a jump (docs/paper.md, "The choice at a jump")
+-------------------------------------------------------------
 In the paper's proof ``omega1`` is a state that a jump leaves alone. On the vehicle
 ``omega`` is continuous and ``omega1* `` carries the factor ``h``, so ``omega1`` computed
 from the vehicle changes when ``h`` flips. Two rules are implemented:

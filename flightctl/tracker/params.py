@@ -19,7 +19,7 @@ compensation   "predictive"  sampled-data compensation (tracker.sampled): "predi
                           law at the state predicted to the middle of its hold interval; or
                           "none", the law at the measured state (the paper's law, sampled)
 latency_s      "estimated"  real time: the latency the prediction covers [s], in [0, 1], or
-                          "estimated" (from TIMESYNC with the vehicle, flightctl.latency);
+                          "estimated" (from TIMESYNC with the vehicle, link.latency);
                           lockstep: always 0 (each command acts from its state's time)
 prediction_iterations 2   corrections of the predicted command per horizon, in [2, 8]
 prediction_contraction 0.5  trust a prediction whose last correction is at most this share of
@@ -628,7 +628,7 @@ class TrackerParams:
 
 
 def _inverse3(A: Mat3) -> Mat3:
-    """``A^-1`` as rows, computed as :meth:`sitl.params.VehicleParams.model` computes it (so
+    """``A^-1`` as rows, computed as :meth:`sitl.model.params.VehicleParams.model` computes it (so
     that the tracker's model of eq. (2) and the vehicle's are the same numbers)."""
     inv = np.linalg.inv(np.array(A, dtype=float))
     return tuple(tuple(float(x) for x in row) for row in inv)  # type: ignore[return-value]

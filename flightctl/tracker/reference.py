@@ -9,7 +9,8 @@ Two layers
   on an integer ``kind`` and a fixed-length float tuple ``coeffs`` (:data:`N_COEFFS` floats), so
   compiled batch loops can call it with no Python in between. All derivatives are closed forms,
   exact to rounding; the tracker needs ``pd''`` for the thrust (eq. 6) and ``pd'''``, ``pd''''``
-  for the exact derivatives ``F'``, ``F''`` behind ``omega0'`` and ``omega1*'`` (NOTES.md, step 10).
+  for the exact derivatives ``F'``, ``F''`` behind ``omega0'`` and ``omega1*'``
+  (docs/paper.md, "One controller step", step 10).
 * One frozen dataclass per reference (the configuration, validated at construction), with
   ``kind``/``coeffs()`` for the kernel, ``at(t_s)`` for a single Python call, and
   ``max_abs_accel_z_m_s2()`` for Assumption 2. :data:`REFERENCES` maps the TOML names to the

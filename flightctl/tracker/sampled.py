@@ -10,7 +10,7 @@ controller samples the state at ``t_k`` and its command is held (zero-order hold
 
 On average the vehicle then receives the law of a state ``d + T_s / 2`` old. The closed loop
 has a lightly damped mode (velocity error -> tilt rate through ``omega1*`` of (9), near
-30 rad/s with Section V's gains; :mod:`flightctl.params`), and that lag is enough to make it
+30 rad/s with Section V's gains; :mod:`flightctl.tracker.params`), and that lag is enough to make it
 grow: measured on the Section V start with the wire's float32, ``|omega - omega0|`` rises from
 0.03 rad/s at 10 s to 0.8 rad/s at 20 s at 250 Hz; at 100 Hz it settles into a 5.3 rad/s limit
 cycle; three periods of latency at 250 Hz give 15 rad/s (the rate sweep of
@@ -27,7 +27,7 @@ model the law already inverts (eq. (2) with the tracker's ``m``, ``J``, ``g``):
 
 ``kappa`` is the whole law of Section IV (eqs. (6)-(14): thrust ``T0`` and the torque of the
 input transformation) and ``Phi`` the flow of eq. (2) under piecewise-constant inputs
-(classic RK4, :func:`sitl.integrate.rk4_step`, steps of at most ``prediction_step_s``).
+(classic RK4, :func:`sitl.model.integrate.rk4_step`, steps of at most ``prediction_step_s``).
 The held command equals the continuous law averaged over its interval up to ``O(T_s^2)``
 (midpoint rule), instead of ``O(T_s)``: the half-period lag is gone.
 

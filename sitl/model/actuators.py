@@ -6,20 +6,21 @@ Model
   (N m, body axes) are applied at once: no rotor dynamics, no delay, no allocation to individual
   rotors. This is the input of eq. (2) as the paper uses it.
 * **Zero-order hold.** The applied command stays constant until the next controller command;
-  :func:`sitl.integrate.propagate` integrates the physics steps of one controller period with it.
+  :func:`sitl.model.integrate.propagate` integrates the physics steps of one controller period
+  with it.
 * **Limits, when configured** (``vehicle.max_thrust_n``, ``vehicle.max_torque_nm``): thrust is
   clamped to ``[0, max_thrust_n]`` (rotors only push) and each torque component to
   ``[-max, +max]`` independently. Without a thrust limit the thrust is still clamped to
   ``>= 0``; without a torque limit the torque passes unchanged.
 * **A quad-X rotor set instead** (``vehicle.actuators = "quadx"``, or ``vehicle.preset =
   "iris"``): the command goes through the mixer to four rotors, each with a thrust range and a
-  first-order motor (:mod:`sitl.rotors`, where the saturation policy is): :func:`actuate`.
+  first-order motor (:mod:`sitl.model.rotors`, where the saturation policy is): :func:`actuate`.
 * **Non-finite guard.** A command with any NaN or infinite component is not applied: thrust and
   torque both become zero (an untrustworthy command is dropped as a whole) and the returned flag
   says so, so that the caller can count and log it. NaN and inf therefore never reach eq. (2).
 
 In the kernel "no limit" is ``+inf``; :class:`ActuatorLimits` converts the ``None`` of
-:class:`~sitl.params.VehicleParams` to it.
+:class:`~sitl.model.params.VehicleParams` to it.
 """
 
 from __future__ import annotations
@@ -126,7 +127,7 @@ def apply_limits(
 FLAG_ROTOR_SATURATED = (1, 2, 4, 8)
 """Bits of :func:`actuate`'s flags: rotor 1..4 asked for more than it makes (or below 0)."""
 FLAG_YAW_REDUCED = 16
-"""... the mixer gave up part of the yaw torque (:mod:`sitl.rotors`, policy 1) ..."""
+"""... the mixer gave up part of the yaw torque (:mod:`sitl.model.rotors`, policy 1) ..."""
 FLAG_THRUST_MOVED = 32
 """... the collective thrust gave way to roll/pitch (policy 2) ..."""
 FLAG_ROLL_PITCH_REDUCED = 64
@@ -143,7 +144,7 @@ class ActuatorModel(NamedTuple):
     limits: ActuatorLimits
     """Ideal actuators: the clamps of :func:`apply_limits`."""
     quadx: bool
-    """A quad-X rotor set (:mod:`sitl.rotors`) instead of ideal actuators."""
+    """A quad-X rotor set (:mod:`sitl.model.rotors`) instead of ideal actuators."""
     rotors: QuadX
 
     @classmethod
@@ -196,10 +197,10 @@ def actuate(
     physics steps ``step0 .. step0 + n_steps - 1`` (``step0``: the physics steps flown before
     this call since ``t = 0``); off, the integration is the undisturbed one, bit for bit.
 
-    Ideal actuators: :func:`apply_limits`, then :func:`sitl.integrate.propagate` with the
+    Ideal actuators: :func:`apply_limits`, then :func:`sitl.model.integrate.propagate` with the
     result (bit for bit the two calls); ``rotors`` passes through. Quad-X: the mixer
-    (:func:`sitl.rotors.mix`) once, then at each physics step the motors' lag
-    (:func:`sitl.rotors.lag`) and eq. (2) with the wrench of the step's mean rotor thrusts;
+    (:func:`sitl.model.rotors.mix`) once, then at each physics step the motors' lag
+    (:func:`sitl.model.rotors.lag`) and eq. (2) with the wrench of the step's mean rotor thrusts;
     the thrust and torque "applied" are those the mixer commanded (what the motors approach).
     ``flags`` are the ``FLAG_*`` bits.
     """

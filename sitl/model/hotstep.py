@@ -2,15 +2,15 @@
 
 Between "command arrived" and "next state sent" the vehicle's work is on the lockstep pair's
 critical path. Done as separate calls from Python it was: the command decoded into a
-:class:`~flightctl.tracker.core.Command`, :func:`sitl.actuators.apply_limits`,
-:func:`sitl.integrate.propagate` (eq. (2), RK4, ``n`` physics substeps), then the state
+:class:`~flightctl.tracker.core.Command`, :func:`sitl.model.actuators.apply_limits`,
+:func:`sitl.model.integrate.propagate` (eq. (2), RK4, ``n`` physics substeps), then the state
 unpacked into a :class:`~flightctl.tracker.core.VehicleState` twice (the divergence check and
 the ODOMETRY encoder) and converted to the wire's NED/FRD floats twice. :func:`advance` does
 the command's decoding (from the HIL_ACTUATOR_CONTROLS controls, checked by
-:func:`flightctl.wire.controls_from_actuator_fields`), limits, integration and one conversion in
-a single kernel call; the caller checks the floats
-with :func:`flightctl.wire.floats_fit_the_wire` and sends them with
-:meth:`flightctl.wire.Codec.pack_odometry_floats`.
+:func:`link.actuator_controls.controls_from_actuator_fields`), limits, integration and one
+conversion in a single kernel call; the caller checks the floats
+with :func:`link.odometry.floats_fit_the_wire` and sends them with
+:meth:`link.codec.Codec.pack_odometry_floats`.
 
 It calls the same kernels, so its results are bit-identical to the separate calls (no
 ``fastmath``: the compiler may not reassociate or contract; tested).
@@ -33,7 +33,7 @@ from sitl.model.rotors import QuadX, Rotors
 WireFloats = tuple[
     float, float, float, float, float, float, float, float, float, float, float, float, float
 ]
-"""The 13 ODOMETRY floats in float64, NED/FRD (:class:`flightctl.wire.OdometryFloats` order)."""
+"""The 13 ODOMETRY floats in float64, NED/FRD (:class:`link.odometry.OdometryFloats` order)."""
 
 N_CONSTANTS = 44
 """Length of :func:`step_constants`: m, J (9, rows), J^-1 (9), g, the thrust scale, the
@@ -84,7 +84,7 @@ def advance(
     step0: int = 0,
 ) -> tuple[State, Rotors, WireFloats, int]:
     """HIL_ACTUATOR_CONTROLS ``controls[0..3]`` (checked, as sent) decoded to thrust [N] and
-    body torque [N m], through the actuators (:func:`sitl.actuators.actuate`: the limits, or
+    body torque [N m], through the actuators (:func:`sitl.model.actuators.actuate`: the limits, or
     the quad-X mixer and motors), held for ``n_steps`` RK4 steps of eq. (2): the new state,
     the rotors' thrusts, its wire floats and the actuators' flags. ``constants``:
     :func:`step_constants`; ``step0``: the physics steps flown since ``t = 0`` (the

@@ -1,14 +1,15 @@
 """Vehicle parameters of the simulated quadrotor: the ``m``, ``J``, ``g`` of eq. (2), in SI units.
 
-The paper gives no mass or inertia (NOTES.md): with exact torque feedback the closed loop does not
-depend on them. The defaults describe a small quadrotor of the 3DR Iris class (the vehicle of the
-PX4 and ArduPilot Gazebo simulations): 1.5 kg, principal moments 0.029125, 0.029125, 0.055225
-kg m². They are read from the ``[vehicle]`` table of a TOML file by :meth:`VehicleParams.from_dict`;
-every key is a field name of :class:`VehicleParams` and carries its unit in the name.
+The paper gives no mass or inertia (docs/paper.md, "Mass and inertia"): with exact torque
+feedback the closed loop does not depend on them. The defaults describe a small quadrotor of
+the 3DR Iris class (the vehicle of the PX4 and ArduPilot Gazebo simulations): 1.5 kg,
+principal moments 0.029125, 0.029125, 0.055225 kg m². They are read from the ``[vehicle]``
+table of a TOML file by :meth:`VehicleParams.from_dict`; every key is a field name of
+:class:`VehicleParams` and carries its unit in the name.
 
 :class:`VehicleParams` is the validated configuration (Python side). :meth:`VehicleParams.model`
 turns it into :class:`VehicleModel`, the plain tuple of floats the compiled kernels of
-:mod:`sitl.dynamics` and :mod:`sitl.integrate` take as an argument.
+:mod:`sitl.model.dynamics` and :mod:`sitl.model.integrate` take as an argument.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from base.vec3 import Mat3, Vec3
 from sitl.model.rotors import QuadX
 
 ACTUATORS = ("ideal", "quadx")
-"""``vehicle.actuators``: applied as commanded, or a quad-X rotor set (:mod:`sitl.rotors`)."""
+"""``vehicle.actuators``: applied as commanded, or a quad-X rotor set (:mod:`sitl.model.rotors`)."""
 
 PRESETS: dict[str, dict[str, Any]] = {
     "iris": {
@@ -94,7 +95,7 @@ class VehicleParams:
 
     Construction validates (``__post_init__`` calls :meth:`validate`) and stores every number as
     a ``float`` and the inertia as a tuple of row tuples; an invalid value raises
-    :class:`~flightctl.errors.ConfigError` naming the parameter as written in TOML
+    :class:`~base.errors.ConfigError` naming the parameter as written in TOML
     (``vehicle.mass_kg``) and its allowed range.
 
     Attributes
@@ -118,7 +119,7 @@ class VehicleParams:
     actuators
         ``"ideal"``: the thrust and torque commanded are applied (within the limits above);
         ``"quadx"``: four rotors on an X frame with a mixer and first-order motors
-        (:mod:`sitl.rotors`), whose limits are their own (the two above must be absent).
+        (:mod:`sitl.model.rotors`), whose limits are their own (the two above must be absent).
     arm_length_m
         Quad-X: centre of mass to each rotor, m; > 0.
     rotor_max_thrust_n
@@ -222,7 +223,8 @@ class VehicleParams:
 
     @property
     def quadx(self) -> QuadX:
-        """The rotor set's constants for :mod:`sitl.rotors` (also for ideal actuators, unused)."""
+        """The rotor set's constants for :mod:`sitl.model.rotors` (also for ideal actuators,
+        unused)."""
         return QuadX(
             self.arm_length_m,
             self.rotor_max_thrust_n,
@@ -258,7 +260,7 @@ def _name(field: str) -> str:
 
 
 def _require_inertia(value: object) -> Mat3:
-    """``value`` (any form of :func:`~flightctl.validation.matrix3`) as the rows of ``J``.
+    """``value`` (any form of :func:`~base.validation.matrix3`) as the rows of ``J``.
 
     ``J`` must be symmetric positive definite (to :data:`SYMMETRY_RTOL`), and its principal
     moments (eigenvalues) ``J1, J2, J3`` must be those of a rigid body: each at most the sum of

@@ -5,9 +5,9 @@ command through the wire's float32 as in the pair, flown by the batch kernels (t
 as :func:`runtime.sim.simulate`, checked bit for bit below). Theorem 1 promises
 ``omega -> omega0`` as well as ``p -> pd``; both are required at the end. 60 s, not 30: the
 rotation about the thrust axis decays with a time constant of about ``2 Gamma / k = 20 s``
-(NOTES.md), so a start with a large yaw error needs that long to bring ``|omega - omega0|``
-under 0.01 rad/s. Measured (compensation on): the largest final ``|omega - omega0|`` of these
-69 starts 0.0028 rad/s, ``|p - pd|`` 2.8e-5 m.
+(docs/paper.md, "What to expect of a flight"), so a start with a large yaw error needs that
+long to bring ``|omega - omega0|`` under 0.01 rad/s. Measured (compensation on): the largest
+final ``|omega - omega0|`` of these 69 starts 0.0028 rad/s, ``|p - pd|`` 2.8e-5 m.
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def test_converges_from_every_start(rule: str) -> None:
     assert result.finite.all()
     # Jumps are finite and few: most starts jump at most twice. A tumbling start can set off
     # a burst in the first half second (measured: 16 under the paper rule for one start; the
-    # measured rule bursts more often, as NOTES.md warns).
+    # measured rule bursts more often, as docs/paper.md, "The choice at a jump", warns).
     assert result.jumps.max() <= 20
     assert np.mean(result.jumps <= 2) >= (0.9 if rule == "paper" else 0.7)
     assert np.all(result.t_below_0_01_m_s < DURATION_S - 1.0)

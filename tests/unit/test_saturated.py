@@ -110,8 +110,9 @@ def test_W0_positive_away_from_origin() -> None:
 
 
 def test_V0_is_positive_definite_with_the_bounds_of_eq_17() -> None:
-    """(17a) with the factor 1/2 the paper drops (NOTES.md): ``V0 >= 1/2 lmin(P) |v0|^2`` and
-    ``V0 >= sum_i int_0^{r_i} sigma``; both make ``V0`` radially unbounded."""
+    """(17a) with the factor 1/2 the paper drops (docs/paper.md, "Misprints and corrections"):
+    ``V0 >= 1/2 lmin(P) |v0|^2`` and ``V0 >= sum_i int_0^{r_i} sigma``; both make ``V0``
+    radially unbounded."""
     rng = np.random.default_rng(14)
     lmin = float(np.min(np.linalg.eigvalsh([[A, -B], [-B, C]])))
     assert sat.V0((0.0,) * 3, (0.0,) * 3, K, KP, KV, A, B, C) == 0.0
