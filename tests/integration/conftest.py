@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import random
+import shutil
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -50,3 +53,32 @@ def spawn_hytrack(*args: str, cwd: Path) -> subprocess.Popen[bytes]:
 @pytest.fixture
 def base_port() -> int:
     return free_base_port()
+
+
+def npm_modules(packages: Sequence[str], name: str, what: str) -> Path:
+    """A ``node_modules`` folder with ``packages``, npm-installed once into a cache folder
+    ``node-<name>-<hash of the packages>``; the test is skipped, saying why, without node and
+    npm or when the install fails (``what``: what the packages are needed for)."""
+    node, npm = shutil.which("node"), shutil.which("npm")
+    if node is None or npm is None:
+        pytest.skip(f"node and npm are needed for {what} (apt: nodejs npm)")
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    tag = hashlib.sha256(" ".join(packages).encode()).hexdigest()[:12]
+    folder = base / "hytrack" / f"node-{name}-{tag}"
+    modules = folder / "node_modules"
+    if not all((modules / p.rsplit("@", 1)[0] / "package.json").exists() for p in packages):
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            done = subprocess.run(
+                [npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund", *packages],
+                capture_output=True,
+                text=True,
+                timeout=300,
+                check=False,
+            )
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            pytest.skip(f"npm install {' '.join(packages)}: {exc}")
+        if done.returncode != 0:
+            tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+            pytest.skip(f"npm install {' '.join(packages)} failed: {tail}")
+    return modules

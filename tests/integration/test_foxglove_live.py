@@ -13,12 +13,10 @@ received live equals the one ``run.mcap`` holds at the same log time.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
 import select
-import shutil
 import socket
 import subprocess
 import time
@@ -26,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import ROOT, free_base_port, hytrack_command
+from conftest import ROOT, free_base_port, hytrack_command, npm_modules
 
 from logs import schemas
 
@@ -41,35 +39,9 @@ LISTEN_S = 5.0
 RATE_HZ = 250.0  # the paper scenario's controller rate
 
 
-def _cache_dir() -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    tag = hashlib.sha256(" ".join(PACKAGES).encode()).hexdigest()[:12]
-    return base / "hytrack" / f"node-foxglove-{tag}"
-
-
 @pytest.fixture(scope="module")
 def node_modules() -> Path:
-    node, npm = shutil.which("node"), shutil.which("npm")
-    if node is None or npm is None:
-        pytest.skip("node and npm are needed for the Foxglove WebSocket client (apt: nodejs npm)")
-    folder = _cache_dir()
-    modules = folder / "node_modules"
-    if not all((modules / p.rsplit("@", 1)[0] / "package.json").exists() for p in PACKAGES):
-        folder.mkdir(parents=True, exist_ok=True)
-        try:
-            done = subprocess.run(
-                [npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund", *PACKAGES],
-                capture_output=True,
-                text=True,
-                timeout=300,
-                check=False,
-            )
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            pytest.skip(f"npm install {' '.join(PACKAGES)}: {exc}")
-        if done.returncode != 0:
-            tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
-            pytest.skip(f"npm install {' '.join(PACKAGES)} failed: {tail}")
-    return modules
+    return npm_modules(PACKAGES, "foxglove", "the Foxglove WebSocket client")
 
 
 def _free_tcp_port() -> int:

@@ -22,7 +22,6 @@ with no error or warning and calls the truncated file what it is.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -35,7 +34,7 @@ from typing import Any
 
 import pytest
 from clients import pip_install
-from conftest import free_base_port, hytrack_command, spawn_hytrack
+from conftest import free_base_port, hytrack_command, npm_modules, spawn_hytrack
 from test_log_faults import LOG_INCOMPLETE, fly_args, recover, the_line
 
 from ground.live import GROUND_TRACKER, GROUND_TRACKER_SCHEMA
@@ -60,36 +59,10 @@ FOXGLOVE_TOPICS = {
 }
 
 
-def _cache_dir() -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    tag = hashlib.sha256(" ".join(PACKAGES).encode()).hexdigest()[:12]
-    return base / "hytrack" / f"node-mcap-{tag}"
-
-
 @pytest.fixture(scope="session")
 def node_modules() -> Path:
     """A node_modules folder with the MCAP packages (npm-installed once into a cache)."""
-    node, npm = shutil.which("node"), shutil.which("npm")
-    if node is None or npm is None:
-        pytest.skip("node and npm are needed for the independent MCAP reader (apt: nodejs npm)")
-    folder = _cache_dir()
-    modules = folder / "node_modules"
-    if not all((modules / p.rsplit("@", 1)[0] / "package.json").exists() for p in PACKAGES):
-        folder.mkdir(parents=True, exist_ok=True)
-        try:
-            done = subprocess.run(
-                [npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund", *PACKAGES],
-                capture_output=True,
-                text=True,
-                timeout=300,
-                check=False,
-            )
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            pytest.skip(f"npm install {' '.join(PACKAGES)}: {exc}")
-        if done.returncode != 0:
-            tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
-            pytest.skip(f"npm install {' '.join(PACKAGES)} failed: {tail}")
-    return modules
+    return npm_modules(PACKAGES, "mcap", "the independent MCAP reader")
 
 
 def node_read(modules: Path, mode: str, path: Path) -> dict[str, Any]:
