@@ -142,8 +142,12 @@ Assumption 2 with the estimate
 ``a_hat`` is bounded by ``tracker.estimator_max_accel_m_s2`` and the configuration is refused
 unless ``K + a_max + max |pd''_z|`` leaves the Assumption 2 watch's margin below ``g``
 (:meth:`~flightctl.tracker.params.TrackerParams.check_reference`). ``alpha_hat`` is bounded
-by ``tracker.estimator_max_alpha_rad_s2``: a torque the motors cannot make (a saturated
-mixer, which this model does not know) is seen as unmodelled and must not wind up.
+by ``tracker.estimator_max_alpha_rad_s2``, 5000 rad/s^2 by default: a wrong inertia's share
+of the gyroscopic term, ``J^-1 (w × dJ w)``, grows with the square of the rate, and the paper's
+tuning spins hard starts past 300 rad/s for a moment; with the bound at 50 one start in 240
+measured diverged there at 250 Hz (inertia 30 % off in opposite directions on different axes),
+with 5000 none of 440. The envelope tuning keeps 50: its vehicle's torque is limited, and
+what the mixer cannot make is in the wrench the observer predicts with.
 
 What is proved and what is measured
 -----------------------------------
@@ -154,12 +158,10 @@ reference acceleration ``pd'' - a_u``, so Theorem 1 applies to it as long as the
 Assumption 2. Not proved: the transient of the interconnection (the estimate converges while
 the tracker flies), the adaptation of the mass and the inertia, and everything where ``a_u``
 is not constant. What holds there is measured (``benchmarks/bench_robust.py``,
-``tests/paper/test_robustness.py``, ``docs/robustness.md``), with two known limits: with the
-inertia wrong differently on each axis, a hard start that the paper's tuning spins past
-300 rad/s can grow at 250 Hz (one start in 240 measured; it converges at 1 kHz, and the law
-without the estimator loses it as well); and under measurement noise the inertia factors
-drift toward their bound (the noise's share of the angular-acceleration residual is large
-at the rate loop's bandwidth), which the noise issue's state filter is to remove. The
+``tests/paper/test_robustness.py``, ``docs/robustness.md``), with a known limit: under
+measurement noise the inertia factors drift toward their bound (the noise's share of the
+angular-acceleration residual is large at the rate loop's bandwidth), so the state filter,
+which runs under noise, does not adapt the inertia. The
 hybrid logic (13) is unchanged: it runs on the measured state, with the ``V2`` of the
 errors the law sees.
 

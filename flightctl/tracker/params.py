@@ -61,8 +61,11 @@ estimator_max_accel_m_s2 5.0  bound of each component of the translational estim
 estimator_max_lift_m_s2 3.5  bound of its upward component [m/s^2], > 0: ``K + this +
                           max|pd''_z|`` must leave the Assumption 2 watch's margin below ``g``
                           (checked against the reference)
-estimator_max_alpha_rad_s2 50.0  bound of each component of the angular estimate
-                          [rad/s^2], > 0 (a saturated mixer must not wind it up)
+estimator_max_alpha_rad_s2 5000.0  bound of each component of the angular estimate
+                          [rad/s^2], > 0: large, since a wrong inertia's share of the
+                          gyroscopic term grows with the square of the rate the paper's tuning
+                          asks for (hundreds of rad/s from hard starts); 50 with the envelope
+                          tuning, whose vehicle's torque is limited
 state_filter   "none"     what the law is fed (tracker.estimator, the state filter): "none",
                           the state as measured; "kalman", the observer's position, velocity
                           and body rate, filtered with the gains of the noise below (needs
@@ -169,6 +172,7 @@ TUNINGS: Mapping[str, Mapping[str, Any]] = {
         "thrust_cut": True,
         "yaw_reanchor_rad": 0.05,
         "estimator_max_lift_m_s2": 1.7,
+        "estimator_max_alpha_rad_s2": 50.0,
     },
 }
 """``tracker.tuning``: named defaults under the keys a table gives. ``envelope`` flies a vehicle
@@ -214,7 +218,7 @@ class TrackerParams:
     estimator_rate_bandwidth_rad_s: float = 40.0
     estimator_max_accel_m_s2: float = 5.0
     estimator_max_lift_m_s2: float = 3.5
-    estimator_max_alpha_rad_s2: float = 50.0
+    estimator_max_alpha_rad_s2: float = 5000.0
     state_filter: str = "none"
     filter_position_m: float = 0.0
     filter_velocity_m_s: float = 0.0

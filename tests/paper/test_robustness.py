@@ -56,16 +56,13 @@ def census(table: dict[str, Any], model: ModelError | None = None) -> tuple[floa
          "1.2 N up", "1.2 N aslant", "0.03 N m"],
 )  # fmt: skip
 def test_a_wrong_model_or_a_push_still_converges(table: dict, model: ModelError | None) -> None:
-    """With the inertia wrong differently on each axis, one start of these 40 (none of the 200
-    of ``benchmarks/bench_robust.py``) is lost: the paper tuning spins it past 300 rad/s in
-    its first 0.2 s, where the uncancelled gyroscopic term of a wrong inertia, sampled at
-    250 Hz, grows faster than the rate loop damps it (the same start converges at 1 kHz;
-    the law without the estimator loses it too). That is allowed here, and said in
-    ``docs/robustness.md``."""
+    """Start 23 of these 40, with the inertia wrong differently on each axis, is spun past
+    300 rad/s by the paper's tuning in its first 0.2 s; the gyroscopic term of the wrong
+    inertia there is thousands of rad/s^2, and it diverged at 250 Hz while the estimate of
+    the angular acceleration was bounded at 50 rad/s^2 (now 5000: the estimator's notes)."""
     late_p, late_w, home, out = census(table, model)
     assert late_p < 5e-3 and late_w < 0.05
-    anisotropic = model is not None and len(set(model.inertia)) > 1
-    assert home >= 0.97 * STARTS and out <= (1 if anisotropic else 0)
+    assert home >= 0.97 * STARTS and out == 0
 
 
 def test_the_paper_law_alone_does_not() -> None:
