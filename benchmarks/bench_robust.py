@@ -20,7 +20,7 @@ flies the envelope tuning and the geometric baseline).
 
     .venv/bin/python benchmarks/bench_robust.py                 # 200 starts x 40 s (~15 min)
     .venv/bin/python benchmarks/bench_robust.py --quick         # 20 starts x 20 s
-    .venv/bin/python benchmarks/bench_robust.py --markdown      # the README's tables
+    .venv/bin/python benchmarks/bench_robust.py --markdown      # the tables of docs/robustness.md
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The flight never waits for its log (a full disk, a killed or crashed writer): ``
 flies on and, at its end, says in one line which file failed, how far in simulated time each
 of ``run.mcap`` and the spools goes, from which time nothing was kept, and how to write
 ``run.mcap`` again from the spools when they hold more than it does. The command then exits
-with :data:`LOG_INCOMPLETE` (README, "Exit codes").
+with :data:`LOG_INCOMPLETE` (docs/pair.md, "Exit codes").
 """
 
 from __future__ import annotations

@@ -98,7 +98,7 @@ the exact model and in the limit ``T_s -> 0`` it is the paper's feedback at the 
 instant. What holds in our loop is measured (``benchmarks/bench_rates.py``, the tests of
 ``tests/paper/``): convergence of ``|omega - omega0|`` and ``|p - pd|`` at 100 to 1000 Hz,
 with the wire's float32, and with latency; the model mismatch it tolerates (mass or inertia
-+-20 %) is in the README.
++-20 %) is in docs/sampled-data.md.
 
 The hybrid logic (13) is not predicted: ``h`` jumps on the measured state, exactly as in the
 plain law, and the predicted evaluations use the ``h`` so chosen. The model enters only the

@@ -169,7 +169,7 @@ def test_the_geometric_controller_rights_itself_from_150_degrees_of_roll() -> No
 
 
 def test_with_torque_limits_noise_makes_the_switch_chatter_upside_down() -> None:
-    """The README's A/B: from rest upside down (``eta1 = 0``) on a quad-X with Iris torque
+    """docs/baselines.md's A/B: from rest upside down (``eta1 = 0``) on a quad-X with Iris torque
     limits, 0.02 rad of attitude noise makes the sign rule switch many times while the vehicle
     turns over; the hysteresis holds ``h``; the chattering flight loses more height."""
     from pathlib import Path
