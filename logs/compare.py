@@ -26,6 +26,13 @@ QUANTITIES: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("|w - w0| < 0.01 rad/s after", "s", ("omega_error_rad_s", "t_below_0.01")),
     ("|p - pd| max, last 5 s", "m", ("position_error_m", "late_max")),
     ("|w - w0| max, last 5 s", "rad/s", ("omega_error_rad_s", "late_max")),
+    ("true |p - pd| final", "m", ("truth", "position_error_m", "final")),
+    ("true |p - pd| max", "m", ("truth", "position_error_m", "max")),
+    ("true |p - pd| max, last 5 s", "m", ("truth", "position_error_m", "late_max")),
+    ("true |w - w0| max, last 5 s", "rad/s", ("truth", "omega_error_rad_s", "late_max")),
+    ("true rate rms, last 5 s", "rad/s", ("truth", "rate_rms_true_rad_s")),
+    ("measured rate rms, last 5 s", "rad/s", ("truth", "rate_rms_measured_rad_s")),
+    ("torque rms, last 5 s", "N m", ("truth", "torque_rms_nm")),
     ("compensation", "", ("compensation", "mode")),
     ("latency predicted p50", "ms", ("compensation", "latency_estimate_ms", "p50")),
     ("jumps", "", ("jump_count",)),
@@ -84,13 +91,14 @@ def compare(
     dict
         ``labels`` ``[label_a, label_b]``; ``files``; ``quantities``: ``[{name, unit, a, b,
         diff}]`` over :data:`QUANTITIES` with ``diff = b - a`` (None where either is None;
-        rows that neither run has, such as timing of lockstep runs, are left out);
+        rows that neither run has, such as timing of lockstep runs or the true errors of runs
+        without a ground truth, are left out);
         ``config_differences`` (:func:`config_differences`); ``truncated`` per run.
     """
     rows = []
     for name, unit, path in QUANTITIES:
         a, b = summary_value(summary_a, path), summary_value(summary_b, path)
-        if a is None and b is None and path[0] == "timing":
+        if a is None and b is None and path[0] in ("timing", "truth"):
             continue
         numeric = isinstance(a, int | float) and isinstance(b, int | float)
         diff = b - a if numeric else None

@@ -140,3 +140,24 @@ def test_the_review_gives_the_true_errors_of_the_ground_truth_topic(tmp_path: Pa
     torque = np.array([m["torque_b_nm"] for m in log.topics[schemas.COMMAND].messages])
     rms = math.sqrt(float(np.mean(np.sum(torque[late] ** 2, axis=1))))
     assert summary["truth"]["torque_rms_nm"] == pytest.approx(rms, rel=1e-9)
+
+
+def test_the_ab_table_compares_the_true_errors_and_what_the_noise_costs(tmp_path: Path) -> None:
+    from logs.compare import compare
+
+    summaries = []
+    for name, table in (("quiet", {}), ("noisy", {"noise": NOISE})):
+        path = tmp_path / f"{name}.mcap"
+        with TelemetryWriter(path, metadata={}, config_toml=None) as writer:
+            simulate(build(table, duration_s=2.0), writer=writer)
+        summaries.append(summarize(read_log(path)))
+    quiet, noisy = summaries
+    rows = {r["name"]: r for r in compare(noisy, noisy, "a", "b")["quantities"]}
+    truth = noisy["truth"]
+    assert rows["true |p - pd| final"]["a"] == truth["position_error_m"]["final"]
+    assert rows["torque rms, last 5 s"]["a"] == truth["torque_rms_nm"] > 0.0
+    assert rows["true rate rms, last 5 s"]["diff"] == 0.0
+    # a log without the ground truth (hytrack sim without noise) has no true rows, and the
+    # torque it commanded is still compared
+    plain = {r["name"] for r in compare(quiet, quiet, "a", "b")["quantities"]}
+    assert "true |p - pd| final" not in plain and "torque rms, last 5 s" in plain
