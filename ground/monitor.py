@@ -325,11 +325,12 @@ def _saturation_rows(shares: dict[str, float]) -> list[tuple[str, Text]]:
 
 def _latency(value_s: float | None, horizon_s: float | None) -> str:
     """What the compensation predicted through: the estimated age of a state when its
-    command starts to act (0 in lockstep, where a command acts at its state's time)."""
+    command starts to act, on the vehicle's physics grid (0 in lockstep, where a command acts
+    at its state's time, and in real time when it arrives within the state's physics step)."""
     if value_s is None:
         return "—"
     if value_s == 0.0:
-        return "0 ms (state -> command acting; lockstep or compensation off)"
+        return "0 ms (state -> command acting: lockstep, compensation off or under a physics step)"
     return f"{1e3 * value_s:.2f} ms (state -> command acting, estimated)"
 
 

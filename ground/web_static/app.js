@@ -128,7 +128,7 @@ function showStatus(s) {
   show(
     "v-latency_s",
     s.latency_s,
-    s.latency_s === 0 ? "0 ms (lockstep, or compensation off)" : fmt(s.latency_s, (v) => (1e3 * v).toFixed(2), "ms"),
+    s.latency_s === 0 ? "0 ms (lockstep, compensation off or under a physics step)" : fmt(s.latency_s, (v) => (1e3 * v).toFixed(2), "ms"),
   );
   show(
     "v-horizon_s",
