@@ -55,6 +55,18 @@ def base_port() -> int:
     return free_base_port()
 
 
+@pytest.fixture(scope="session")
+def warm_realtime_pair(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """A short real-time flight of the pair, once a session: a test that gives a real-time
+    flight a wall-clock window (a client listening for some seconds) would otherwise lose it
+    to the kernels compiling on a cold cache."""
+    folder = tmp_path_factory.mktemp("warm")
+    run_hytrack(
+        "fly", "--realtime", "--duration", "0.5", "--quiet", "--run-dir", str(folder / "run"),
+        "--base-port", str(free_base_port()), cwd=folder, timeout=600,
+    )  # fmt: skip
+
+
 def npm_modules(packages: Sequence[str], name: str, what: str) -> Path:
     """A ``node_modules`` folder with ``packages``, npm-installed once into a cache folder
     ``node-<name>-<hash of the packages>``; the test is skipped, saying why, without node and

@@ -163,16 +163,11 @@ def test_what_came_live_is_what_run_mcap_holds(live_run: dict[str, Any]) -> None
             assert live["v2"] == logged["V2"] and live["q0_wb"] == list(logged["q0_wb"])
 
 
+@pytest.mark.usefixtures("warm_realtime_pair")  # the client's nine seconds below
 def test_the_ground_view_republishes_what_it_receives(node_modules: Path, tmp_path: Path) -> None:
     """``hytrack ground --foxglove``: a real-time flight as a ground station receives it."""
     port, base, udp = _free_tcp_port(), free_base_port(), free_base_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    # a short real-time flight first: on a cold kernel cache its compiling would eat into
-    # the client's nine seconds below
-    warm = ["fly", "--realtime", "--duration", "0.5", "--quiet", "--run-dir", str(tmp_path / "w"),
-            "--base-port", str(free_base_port())]  # fmt: skip
-    subprocess.run(hytrack_command(*warm), cwd=tmp_path, env=env, timeout=600, check=False,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     argv = [
         "ground", "--port", str(udp), "--controller", f"127.0.0.1:{base + 2}",
         "--foxglove", f"127.0.0.1:{port}",
