@@ -274,10 +274,10 @@ def _simulate_flat(
     # each step's messages: one at a time
     # with noise the true state goes to /sitl/ground_truth before each step's messages, as
     # the vehicle process logs it: one step at a time, from Python
-    blocks = step_log is not None and not act.quadx and not disturbed and not noise_on
     truth = step_log is not None and noise_on
     truth_topic = STATE_TOPICS.index(schemas.GROUND_TRUTH)
-    if compiled and on_record is None and not act.quadx and not disturbed and not noise_on:
+    blocks = step_log is not None and not act.quadx and not disturbed and not truth
+    if compiled and on_record is None and not act.quadx and not disturbed and not truth:
         memory = (x, rotors, q0, has_q0, h, motors, estimate)
         fixed = (
             n_steps, period_us, kind, coeffs, gains, NO_COMMANDS_IN_FLIGHT, model, act, dt_phys,
