@@ -334,6 +334,7 @@ def _state_filter(tracker_table: Mapping[str, Any], noise: NoiseParams) -> dict[
         "filter_position_m": tracker_table.get("filter_position_m", noise.position_m),
         "filter_velocity_m_s": tracker_table.get("filter_velocity_m_s", noise.velocity_m_s),
         "filter_attitude_rad": tracker_table.get("filter_attitude_rad", noise.attitude_rad),
+        "filter_rate_rad_s": tracker_table.get("filter_rate_rad_s", noise.rate_rad_s),
     }
 
 

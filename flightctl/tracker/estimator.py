@@ -98,22 +98,27 @@ too: per axis the state ``(p_hat, v_hat, a_hat)`` is predicted over the hold as 
     v_pred = v_hat + dt (T_bar / m_hat b3_mid - g e3 + a_hat)
 
 and corrected by the innovations ``e_p = p - p_pred``, ``e_v = v - v_pred`` with the
-steady-state Kalman gain ``K`` (3 x 2) of that model for the noise the user expects
-(:meth:`~flightctl.tracker.params.TrackerParams.filter_gain`: the discrete algebraic Riccati
-equation): ``p_hat = p_pred + K_p e``, ``v_hat = v_pred + K_v e``, and the correction of the
+Kalman gain ``K`` (3 x 2) of that model for the noise the user expects
+(:func:`kalman_step`, whose covariance starts at the measurement's and converges to the
+steady state of :meth:`~flightctl.tracker.params.TrackerParams.filter_gain`):
+``p_hat = p_pred + K_p e``, ``v_hat = v_pred + K_v e``, and the correction of the
 acceleration, ``K_a e``, is the residual that the mass and ``a_hat`` share as above. The
-attitude is the last estimate turned by the hold's mean measured rate and pulled toward the
-measured attitude by the scalar steady-state gain of
-:meth:`~flightctl.tracker.params.TrackerParams.filter_attitude_gain` (a complementary
-filter; its thrust axis is the one the prediction uses), always on the measured
-quaternion's sign, which the hybrid logic reads. The body rate is the rotational observer's
-``w_hat``. The inertia is not adapted under the filter: with noisy rates its residuals are
-mostly noise (measured: the yaw factor drifted to its bound), and the additive
-``alpha_hat`` still takes what a wrong inertia leaves. Sources: the Kalman filter in its
-steady state (B. Anderson and J. Moore, "Optimal filtering", 1979, ch. 4); the
-complementary attitude filter (R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear
-complementary filters on the special orthogonal group", IEEE TAC, 2008), here with a
-linear gain on the small rotation between prediction and measurement.
+rotation has the same filter per body axis, of ``(theta, omega, alpha_u)``: the rate is
+predicted as the observer predicts it, ``w_pred = w_hat + dt (phi + alpha_hat)``, the
+attitude by the mean predicted rate, ``q_pred = q_hat (x) exp(dt (w_hat + dt/2 (phi +
+alpha_hat)))``, and both are corrected by the innovations ``e_q`` (the small rotation from
+``q_pred`` to the measured attitude) and ``e_w = w - w_pred`` with the gain of
+:meth:`~flightctl.tracker.params.TrackerParams.filter_rotation_gain`'s model; ``alpha_hat``
+takes the third row. The attitude stays on the measured quaternion's sign, which the hybrid
+logic reads; its thrust axis is the one the translation's prediction uses. With the rate
+filtered through the model between samples the law does not cycle with a wrong inertia under
+noise, as it did on the observer's ``w_hat`` (docs/noise.md). The inertia is not adapted
+under the filter: with noisy rates its residuals are mostly noise (measured: the yaw factor
+drifted to its bound), and the additive ``alpha_hat`` still takes what a wrong inertia
+leaves. Sources: the Kalman filter (B. Anderson and J. Moore, "Optimal filtering", 1979,
+ch. 4); the error-state form on the rotation, a small rotation between the prediction and
+the measurement (as in R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear complementary
+filters on the special orthogonal group", IEEE TAC, 2008).
 
 Where the law uses it
 ---------------------
@@ -187,6 +192,8 @@ from base.quat import Quat
 from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
 from flightctl.tracker.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
+Cov3 = tuple[float, float, float, float, float, float]
+"""A symmetric 3 x 3 covariance by its upper triangle: ``(xx, xv, xa, vv, va, aa)``."""
 Wrench = tuple[float, float, float, float]
 """``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m]."""
 
@@ -258,11 +265,17 @@ class Estimate(NamedTuple):
     """``p_hat`` [m], world: the state filter's position (the measured one without it)."""
     q_wb: Quat
     """``q_hat``: the state filter's attitude (the measured one without it)."""
+    cov_p: Cov3
+    """The state filter's covariance of one world axis's ``(p, v, a_u)`` after the sample
+    (:func:`kalman_step`; zeros without the filter)."""
+    cov_q: Cov3
+    """The same for one body axis's ``(theta, omega, alpha_u)``."""
 
 
 ZERO3 = (0.0, 0.0, 0.0)
 ONE3 = (1.0, 1.0, 1.0)
 ZERO4 = (0.0, 0.0, 0.0, 0.0)
+ZERO6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 NO_ESTIMATE = Estimate(
     0.0,
     0.0,
@@ -279,6 +292,8 @@ NO_ESTIMATE = Estimate(
     ZERO4,
     ZERO3,
     (1.0, 0.0, 0.0, 0.0),
+    ZERO6,
+    ZERO6,
 )
 """The estimator before its first sample: nothing estimated, the model as it is."""
 
@@ -371,18 +386,36 @@ def update(
     if not (est.started > 0.0 and dt > 0.0 and dt <= RESTART_PERIODS * gains.period_s):
         return Estimate(
             1.0, t_s, v_w, est.accel_w, m_est, omega_b, est.alpha_b, s_est, b3, omega_b,
-            ZERO3, est.wrench, est.made, p_w, q_wb,
+            ZERO3, est.wrench, est.made, p_w, q_wb, _measured_cov(gains.filter_noise),
+            _measured_cov(gains.filter_rotation_noise),
         )  # fmt: skip
     T_bar = est.wrench[0]
     M_bar = (est.wrench[1], est.wrench[2], est.wrench[3])
     w_bar = scale(0.5, add(est.omega_meas_b, omega_b))
-    # the state filter's attitude: the last estimate turned by the hold's mean rate, pulled
-    # toward the measurement by the share filter_attitude_gain of their difference; its
-    # thrust axis is the one the translation's prediction uses
+    # rotation: eq. (2d) under the estimated inertia at the mean rate of the hold
+    J_est, inverse_factor = inertia_of(gains.J, s_est)
+    J_est_inv = _scaled_inverse(gains.J_inv, inverse_factor)
+    phi = matvec(J_est_inv, sub(M_bar, cross(w_bar, matvec(J_est, w_bar))))
+    alpha_pred = add(phi, est.alpha_b)
+    w_pred = axpy(dt, alpha_pred, est.omega_b)
+    e_w = sub(omega_b, w_pred)
     q_hat = q_wb
-    if gains.state_filter != FILTER_NONE:
-        q_hat = _attitude_step(est.q_wb, q_wb, scale(dt, w_bar), gains.filter_attitude_gain)
-        b3 = quat.rotate(q_hat, E3)
+    cov_p, cov_q = est.cov_p, est.cov_q
+    if gains.state_filter == FILTER_NONE:
+        r1, r2 = observer_gains(gains.estimator_rate_bandwidth_rad_s, dt)
+        w_hat = axpy(r1, e_w, w_pred)
+        rho = scale(r2 / dt, e_w)  # the correction of the predicted angular acceleration
+    else:  # the state filter: attitude and rate measured (module notes)
+        kr, cov_q = kalman_step(cov_q, dt, gains.filter_rotation_noise)
+        turned = scale(dt, axpy(0.5 * dt, alpha_pred, est.omega_b))
+        q_pred = quat.multiply(est.q_wb, _turn(turned))
+        e_q = _small_rotation(q_pred, q_wb)
+        q_hat = _turned_on_sign(q_pred, axpy(kr[1], e_w, scale(kr[0], e_q)), q_wb)
+        w_hat = axpy(kr[3], e_w, axpy(kr[2], e_q, w_pred))
+        rho = axpy(kr[5], e_w, scale(kr[4], e_q))
+        b3 = quat.rotate(q_hat, E3)  # the thrust axis the translation's prediction uses
+    bound = gains.estimator_max_alpha_rad_s2
+    alpha_hat = clip3(add(est.alpha_b, rho), bound, bound)
 
     # translation: eq. (2b) under the estimated model, the thrust axis by the trapezoid rule
     b3_mid = scale(0.5, add(est.b3_w, b3))
@@ -396,7 +429,7 @@ def update(
         p_hat = p_w
         residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
     else:  # the state filter: position and velocity measured (module notes)
-        k = gains.filter_gain
+        k, cov_p = kalman_step(cov_p, dt, gains.filter_noise)
         p_pred = axpy(0.5 * dt * dt, a_pred, axpy(dt, est.v_w, est.p_w))
         e_p = sub(p_w, p_pred)
         p_hat = axpy(k[1], e_v, axpy(k[0], e_p, p_pred))
@@ -426,17 +459,6 @@ def update(
         gains.estimator_max_lift_m_s2,
     )  # fmt: skip
 
-    # rotation: eq. (2d) under the estimated inertia at the mean rate of the hold
-    J_est, inverse_factor = inertia_of(gains.J, s_est)
-    J_est_inv = _scaled_inverse(gains.J_inv, inverse_factor)
-    phi = matvec(J_est_inv, sub(M_bar, cross(w_bar, matvec(J_est, w_bar))))
-    w_pred = axpy(dt, add(phi, est.alpha_b), est.omega_b)
-    e_w = sub(omega_b, w_pred)
-    r1, r2 = observer_gains(gains.estimator_rate_bandwidth_rad_s, dt)
-    w_hat = axpy(r1, e_w, w_pred)
-    rho = scale(r2 / dt, e_w)  # the correction of the predicted angular acceleration
-    bound = gains.estimator_max_alpha_rad_s2
-    alpha_hat = clip3(add(est.alpha_b, rho), bound, bound)
     # the inertia: the measured angular acceleration of the hold against the model's, with
     # the model's of the hold before as the instrument (module notes)
     raw = sub(scale(1.0 / dt, sub(omega_b, est.omega_meas_b)), add(phi, est.alpha_b))
@@ -448,7 +470,7 @@ def update(
         )
     return Estimate(
         1.0, t_s, v_hat, a_hat, m_est, w_hat, alpha_hat, s_est, b3, omega_b, phi, est.wrench,
-        est.made, p_hat, q_hat,
+        est.made, p_hat, q_hat, cov_p, cov_q,
     )  # fmt: skip
 
 
@@ -463,14 +485,71 @@ def _turn(r: Vec3) -> Quat:
 
 
 @kernel
-def _attitude_step(q_prev: Quat, q_meas: Quat, turned_b: Vec3, gain: float) -> Quat:
-    """``q_hat``: ``q_prev`` turned by ``turned_b`` (body frame), then by ``gain`` of the
-    rotation from there to ``q_meas``, on the sign of ``q_meas`` (the hybrid law reads the
-    sign of the quaternion it is given)."""
-    q_pred = quat.multiply(q_prev, _turn(turned_b))
+def _measured_cov(noise: tuple[float, float, float, float, float]) -> Cov3:
+    """The state filter's covariance of one axis at its first sample: the state is the
+    measurement, with its variances, and the unmodelled acceleration's variance the
+    steady-state one (``noise = (s_a, s_j, s_x, s_v, P_aa0)``, ``Gains.filter_noise``)."""
+    return (noise[2] * noise[2], 0.0, 0.0, noise[3] * noise[3], 0.0, noise[4])
+
+
+@kernel
+def kalman_step(
+    cov: Cov3, dt: float, noise: tuple[float, float, float, float, float]
+) -> tuple[tuple[float, float, float, float, float, float], Cov3]:
+    """One step of the state filter's Kalman filter for one axis (module notes): the
+    covariance ``cov`` of ``(x, v, a)`` after the last sample propagated over ``dt`` by ``F =
+    [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]]`` with ``Q = diag((s_a dt^2/2)^2, (s_a dt)^2,
+    (s_j dt)^2)``, then measured as ``(x, v)`` with ``R = diag(s_x^2, s_v^2)``. Returns the
+    gain ``K = P H^T S^-1`` row by row, ``(k_xx, k_xv, k_vx, k_vv, k_ax, k_av)``, and the
+    covariance after the sample, ``P - K S K^T``. With a fixed ``dt`` it converges to
+    :func:`flightctl.tracker.params.steady_kalman`."""
+    s_a, s_j, s_x, s_v = noise[0], noise[1], noise[2], noise[3]
+    xx, xv, xa, vv, va, aa = cov
+    h = 0.5 * dt * dt
+    # F P F^T + Q, by the rows of F P: (xx + dt xv + h xa, ...)
+    r0 = (xx + dt * xv + h * xa, xv + dt * vv + h * va, xa + dt * va + h * aa)
+    r1 = (xv + dt * xa, vv + dt * va, va + dt * aa)
+    pxx = r0[0] + dt * r0[1] + h * r0[2] + (s_a * h) ** 2
+    pxv = r0[1] + dt * r0[2]
+    pxa = r0[2]
+    pvv = r1[1] + dt * r1[2] + (s_a * dt) ** 2
+    pva = r1[2]
+    paa = aa + (s_j * dt) ** 2
+    # S = H P H^T + R and its inverse
+    s00, s01, s11 = pxx + s_x * s_x, pxv, pvv + s_v * s_v
+    det = s00 * s11 - s01 * s01
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det
+    # K = P H^T S^-1: row i of P's first two columns times S^-1
+    kxx, kxv = pxx * i00 + pxv * i01, pxx * i01 + pxv * i11
+    kvx, kvv = pxv * i00 + pvv * i01, pxv * i01 + pvv * i11
+    kax, kav = pxa * i00 + pva * i01, pxa * i01 + pva * i11
+    # P - K (H P): (H P) rows are P's first two rows
+    post = (
+        pxx - kxx * pxx - kxv * pxv,
+        pxv - kxx * pxv - kxv * pvv,
+        pxa - kxx * pxa - kxv * pva,
+        pvv - kvx * pxv - kvv * pvv,
+        pva - kvx * pxa - kvv * pva,
+        paa - kax * pxa - kav * pva,
+    )
+    return (kxx, kxv, kvx, kvv, kax, kav), post
+
+
+@kernel
+def _small_rotation(q_pred: Quat, q_meas: Quat) -> Vec3:
+    """The rotation vector [rad] (body frame of ``q_pred``, small-angle) from ``q_pred`` to
+    ``q_meas``, the shorter way round: twice the vector part of ``q_pred^-1 q_meas`` on the
+    sign of its scalar part."""
     e = quat.multiply(quat.inverse(q_pred), q_meas)
-    k = 2.0 * gain if e[0] >= 0.0 else -2.0 * gain  # the shorter way round
-    q_hat = quat.normalize(quat.multiply(q_pred, _turn((k * e[1], k * e[2], k * e[3]))))
+    k = 2.0 if e[0] >= 0.0 else -2.0
+    return (k * e[1], k * e[2], k * e[3])
+
+
+@kernel
+def _turned_on_sign(q: Quat, r: Vec3, q_meas: Quat) -> Quat:
+    """``q`` turned by the rotation vector ``r`` (its body frame), on the sign of ``q_meas``
+    (the hybrid law reads the sign of the quaternion it is given)."""
+    q_hat = quat.normalize(quat.multiply(q, _turn(r)))
     if (
         q_hat[0] * q_meas[0] + q_hat[1] * q_meas[1] + q_hat[2] * q_meas[2] + q_hat[3] * q_meas[3]
         < 0
@@ -500,14 +579,15 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
     return Estimate(
         est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
         est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made, est.p_w,
-        est.q_wb,
+        est.q_wb, est.cov_p, est.cov_q,
     )  # fmt: skip
 
 
-ESTIMATE_FLOATS = 42
+ESTIMATE_FLOATS = 54
 """The floats of an :class:`Estimate` laid out flat (:func:`estimate_from`), in field order:
 ``started, t_s, v_w[3], accel_w[3], mass_kg, omega_b[3], alpha_b[3], inertia_factor_b[3],
-b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4], p_w[3], q_wb[4]``. A process that
+b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4], p_w[3], q_wb[4], cov_p[6],
+cov_q[6]``. A process that
 steps the tracker from Python carries the estimate in such an array: a named tuple of tuples
 costs about 4 us to convert at each compiled call, an array a tenth of that."""
 
@@ -523,12 +603,17 @@ def _w4(a: np.ndarray, i: int) -> Wrench:
 
 
 @kernel
+def _c6(a: np.ndarray, i: int) -> Cov3:
+    return (a[i], a[i + 1], a[i + 2], a[i + 3], a[i + 4], a[i + 5])
+
+
+@kernel
 def estimate_from(a: np.ndarray) -> Estimate:
     """The :class:`Estimate` laid out in ``a`` (:data:`ESTIMATE_FLOATS`)."""
     return Estimate(
         a[0], a[1], _v3(a, 2), _v3(a, 5), a[8], _v3(a, 9), _v3(a, 12), _v3(a, 15), _v3(a, 18),
         _v3(a, 21), _v3(a, 24), _w4(a, 27), _w4(a, 31), _v3(a, 35),
-        _w4(a, 38),
+        _w4(a, 38), _c6(a, 42), _c6(a, 48),
     )  # fmt: skip
 
 
@@ -551,6 +636,9 @@ def write_estimate(est: Estimate, out: np.ndarray) -> None:
         out[27 + i] = est.wrench[i]
         out[31 + i] = est.made[i]
         out[38 + i] = est.q_wb[i]
+    for i in range(6):
+        out[42 + i] = est.cov_p[i]
+        out[48 + i] = est.cov_q[i]
 
 
 def estimate_array(est: Estimate = NO_ESTIMATE) -> np.ndarray:

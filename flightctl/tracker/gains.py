@@ -129,16 +129,19 @@ class Gains(NamedTuple):
     state_filter: int = 0
     """:data:`FILTER_NONE` or :data:`FILTER_KALMAN`: the law is fed the measured state, or
     the estimator's filtered one (:mod:`.estimator`, the state filter)."""
-    filter_gain: tuple[float, float, float, float, float, float] = (0.0,) * 6
-    """The state filter's steady-state Kalman gain per axis, ``(k_pp, k_pv, k_vp, k_vv, k_ap,
-    k_av)``: the corrections of ``p``, ``v`` and the unmodelled acceleration (per second) by
-    the innovations of the measured position and velocity."""
-    filter_attitude_gain: float = 0.0
-    """The share of the rotation from the predicted attitude to the measured one the state
-    filter takes at each sample (its steady-state Kalman gain)."""
+    filter_noise: tuple[float, float, float, float, float] = (0.0,) * 5
+    """The state filter's translation model per world axis, ``(s_a, s_j, s_p, s_v,
+    P_aa0)``: the process noise (the acceleration the model misses in a sample [m/s^2], the
+    change per second of the unmodelled one [m/s^3]), the measurement's standard deviations
+    (position [m], velocity [m/s]) and the variance the unmodelled acceleration starts with
+    (its steady-state one) [(m/s^2)^2] (:mod:`.estimator`, the state filter)."""
+    filter_rotation_noise: tuple[float, float, float, float, float] = (0.0,) * 5
+    """The same for the rotation per body axis: angular acceleration [rad/s^2] and its
+    change [rad/s^3], attitude [rad] and body rate [rad/s], the starting variance of the
+    unmodelled angular acceleration [(rad/s^2)^2]."""
 
 
-GAINS_VECTOR_WIDTH = 76
+GAINS_VECTOR_WIDTH = 79
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -160,8 +163,8 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [float(g.estimator), g.estimator_bandwidth_rad_s, g.estimator_rate_bandwidth_rad_s]
     values += [g.estimator_max_accel_m_s2, g.estimator_max_lift_m_s2, g.estimator_max_alpha_rad_s2]
     values += [float(g.envelope_quadx), g.envelope_max_thrust_n, *g.envelope_max_torque_nm]
-    values += [*g.envelope_rotors, float(g.state_filter), *g.filter_gain]
-    values += [g.filter_attitude_gain]
+    values += [*g.envelope_rotors, float(g.state_filter), *g.filter_noise]
+    values += [*g.filter_rotation_noise]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -178,5 +181,6 @@ def gains_from_vector(a: np.ndarray) -> Gains:
         inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
         a[46], a[47], a[48], int(a[49]), a[50], a[51], a[52], a[53], int(a[54]), a[55], a[56],
         a[57], a[58], a[59], int(a[60]), a[61], (a[62], a[63], a[64]), (a[65], a[66], a[67]),
-        int(a[68]), (a[69], a[70], a[71], a[72], a[73], a[74]), a[75],
+        int(a[68]), (a[69], a[70], a[71], a[72], a[73]),
+        (a[74], a[75], a[76], a[77], a[78]),
     )  # fmt: skip

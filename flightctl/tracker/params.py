@@ -79,9 +79,12 @@ filter_process_accel_m_s2 0.005  the filter's process noise: the standard deviat
                           the change of the unmodelled acceleration, filter_process_jerk_m_s3
                           0.02 [m/s^3], > 0 (chosen on the Section V flight under the noise
                           of docs/noise.md: lower shakes less and lags more)
-filter_attitude_rad 0.0   the attitude's standard deviation the filter expects [rad], in
-                          [0, 1] (0: 0.1 mrad), against filter_process_rate_rad_s 0.01, the
-                          error of the rate it turns the attitude by [rad/s], > 0
+filter_attitude_rad 0.0   the attitude's and the body rate's standard deviations the filter
+                          expects: attitude [rad] per axis, rate 0.0 [rad/s]
+                          (filter_rate_rad_s), in [0, 1] and [0, 10] (0: 0.1 mrad, 0.1 mrad/s)
+filter_process_alpha_rad_s2 0.01 the rotation's process noise: the angular acceleration its
+                          model misses per sample [rad/s^2], > 0, and the change of the
+                          unmodelled one, filter_process_alpha_jerk_rad_s3 0.1 [rad/s^3], > 0
 model_mass_kg  vehicle's  the mass the controller believes [kg], > 0; absent: the vehicle's
                           (``vehicle.mass_kg``): the model apart from the truth
 model_inertia_kg_m2 vehicle's  the inertia it believes [kg m^2]: 3 diagonal values or a
@@ -143,6 +146,36 @@ ESTIMATORS = {"none": ESTIMATOR_NONE, "observer": ESTIMATOR_OBSERVER}
 STATE_FILTERS = {"none": FILTER_NONE, "kalman": FILTER_KALMAN}
 FILTER_FLOOR_M = 1e-4
 """A filter channel expected exact (standard deviation 0) is taken as this one [m, m/s]."""
+
+
+def steady_kalman(
+    dt_s: float, s_a: float, s_j: float, s_x: float, s_v: float
+) -> tuple[tuple[float, float, float, float, float, float], list[list[float]]]:
+    """The steady state of the state filter's Kalman filter for one axis: a triple
+    integrator sampled every ``dt_s``, the state ``(x, v, a)`` moving by ``F = [[1, dt,
+    dt^2/2], [0, 1, dt], [0, 0, 1]]`` under the process noise ``Q = diag((s_a dt^2/2)^2,
+    (s_a dt)^2, (s_j dt)^2)`` (``s_a`` the acceleration the model misses in a sample,
+    ``s_j`` the change per second of the one it estimates), measured as ``(x, v)`` with
+    ``R = diag(s_x^2, s_v^2)``. From the a priori covariance ``P`` of the discrete
+    algebraic Riccati equation (B. Anderson, J. Moore, "Optimal filtering", 1979, ch. 4):
+    the gain ``K = P H^T (H P H^T + R)^-1`` row by row, ``(k_xx, k_xv, k_vx, k_vv, k_ax,
+    k_av)``, and the a posteriori covariance ``(I - K H) P``. The filter itself propagates
+    its covariance from the measurement's (:func:`flightctl.tracker.estimator.kalman_step`)
+    and converges to this."""
+    from scipy.linalg import solve_discrete_are
+
+    dt = dt_s
+    F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    Q = np.diag([(s_a * 0.5 * dt * dt) ** 2, (s_a * dt) ** 2, (s_j * dt) ** 2])
+    R = np.diag([s_x**2, s_v**2])
+    P = solve_discrete_are(F.T, H.T, Q, R)
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+    k = [float(x) for x in K.ravel()]
+    posterior = ((np.eye(3) - K @ H) @ P).tolist()
+    return (k[0], k[1], k[2], k[3], k[4], k[5]), posterior
+
+
 LATENCY_ESTIMATED = "estimated"
 """``tracker.latency_s`` when the controller estimates it (real time)."""
 
@@ -225,7 +258,9 @@ class TrackerParams:
     filter_process_accel_m_s2: float = 0.005
     filter_process_jerk_m_s3: float = 0.02
     filter_attitude_rad: float = 0.0
-    filter_process_rate_rad_s: float = 0.01
+    filter_rate_rad_s: float = 0.0
+    filter_process_alpha_rad_s2: float = 0.01
+    filter_process_alpha_jerk_rad_s3: float = 0.1
     model_mass_kg: float | None = None
     """The mass the controller was told to believe (``tracker.model_mass_kg``), kept for the
     record; None: the vehicle's. ``mass_kg`` is the one in use."""
@@ -387,8 +422,16 @@ class TrackerParams:
             high_open=False, unit="rad",
         )  # fmt: skip
         require_range(
-            self.filter_process_rate_rad_s, "tracker.filter_process_rate_rad_s", 0.0, 100.0,
-            unit="rad/s",
+            self.filter_rate_rad_s, "tracker.filter_rate_rad_s", 0.0, 10.0, low_open=False,
+            high_open=False, unit="rad/s",
+        )  # fmt: skip
+        require_range(
+            self.filter_process_alpha_rad_s2, "tracker.filter_process_alpha_rad_s2", 0.0, 1e5,
+            unit="rad/s^2",
+        )  # fmt: skip
+        require_range(
+            self.filter_process_alpha_jerk_rad_s3, "tracker.filter_process_alpha_jerk_rad_s3",
+            0.0, 1e7, unit="rad/s^3",
         )  # fmt: skip
 
     @property
@@ -470,45 +513,56 @@ class TrackerParams:
             envelope_max_torque_nm=self.actuator_envelope.max_torque_nm,
             envelope_rotors=self.actuator_envelope.rotors,
             state_filter=STATE_FILTERS[self.state_filter],
-            filter_gain=self.filter_gain() if self.state_filter != "none" else (0.0,) * 6,
-            filter_attitude_gain=(
-                self.filter_attitude_gain() if self.state_filter != "none" else 0.0
+            filter_noise=self._filter_noise(
+                self.filter_process_accel_m_s2,
+                self.filter_process_jerk_m_s3,
+                self.filter_position_m,
+                self.filter_velocity_m_s,
+            ),
+            filter_rotation_noise=self._filter_noise(
+                self.filter_process_alpha_rad_s2,
+                self.filter_process_alpha_jerk_rad_s3,
+                self.filter_attitude_rad,
+                self.filter_rate_rad_s,
             ),
         )
 
-    def filter_attitude_gain(self) -> float:
-        """The state filter's attitude gain: the steady-state Kalman gain of one rotation
-        angle propagated by the measured rate, with the process noise ``(s_w dt)^2`` (``s_w``
-        the rate error, ``filter_process_rate_rad_s``) and the measurement noise ``s_q^2``
-        (``filter_attitude_rad``): ``P = (q + sqrt(q^2 + 4 q r)) / 2``, ``k = P / (P + r)``."""
-        dt = 1.0 / self.rate_hz
-        q = (self.filter_process_rate_rad_s * dt) ** 2
-        r = max(self.filter_attitude_rad, FILTER_FLOOR_M) ** 2
-        P = 0.5 * (q + math.sqrt(q * q + 4.0 * q * r))
-        return P / (P + r)
+    def _filter_noise(
+        self, s_a: float, s_j: float, s_x: float, s_v: float
+    ) -> tuple[float, float, float, float, float]:
+        """One channel of the state filter as the kernel takes it (``Gains.filter_noise``):
+        the process noise, the measurement's standard deviations (a channel expected exact
+        taken as :data:`FILTER_FLOOR_M`), and the steady-state variance of the unmodelled
+        acceleration, which the filter starts from; zeros without the filter."""
+        if self.state_filter == "none":
+            return (0.0,) * 5
+        s_x, s_v = max(s_x, FILTER_FLOOR_M), max(s_v, FILTER_FLOOR_M)
+        _, covariance = steady_kalman(1.0 / self.rate_hz, s_a, s_j, s_x, s_v)
+        return (s_a, s_j, s_x, s_v, covariance[2][2])
 
     def filter_gain(self) -> tuple[float, float, float, float, float, float]:
-        """The state filter's steady-state Kalman gain (:mod:`flightctl.tracker.estimator`):
-        per axis the state ``(p, v, a_u)`` moves by ``F = [[1, dt, dt^2/2], [0, 1, dt],
-        [0, 0, 1]]`` under the process noise ``Q = diag((s_a dt^2/2)^2, (s_a dt)^2,
-        (s_j dt)^2)`` and is measured as ``(p, v)`` with ``R = diag(s_p^2, s_v^2)``; the gain
-        is ``P H^T (H P H^T + R)^-1`` for the a priori covariance ``P`` of the discrete
-        algebraic Riccati equation. Returned row by row, ``(k_pp, k_pv, k_vp, k_vv, k_ap,
-        k_av)``."""
-        from scipy.linalg import solve_discrete_are
+        """The state filter's steady-state Kalman gain for the translation
+        (:mod:`flightctl.tracker.estimator`, :func:`steady_kalman`: the gain the filter
+        converges to): per world axis
+        ``(p, v, a_u)``, measured as ``(p, v)`` with the standard deviations
+        ``filter_position_m``, ``filter_velocity_m_s``, under the process noise
+        ``filter_process_accel_m_s2``, ``filter_process_jerk_m_s3``."""
+        return steady_kalman(
+            1.0 / self.rate_hz, self.filter_process_accel_m_s2, self.filter_process_jerk_m_s3,
+            max(self.filter_position_m, FILTER_FLOOR_M),
+            max(self.filter_velocity_m_s, FILTER_FLOOR_M),
+        )[0]  # fmt: skip
 
-        dt = 1.0 / self.rate_hz
-        s_a, s_j = self.filter_process_accel_m_s2, self.filter_process_jerk_m_s3
-        s_p = max(self.filter_position_m, FILTER_FLOOR_M)
-        s_v = max(self.filter_velocity_m_s, FILTER_FLOOR_M)
-        F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        Q = np.diag([(s_a * 0.5 * dt * dt) ** 2, (s_a * dt) ** 2, (s_j * dt) ** 2])
-        R = np.diag([s_p**2, s_v**2])
-        P = solve_discrete_are(F.T, H.T, Q, R)
-        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
-        k = [float(x) for x in K.ravel()]
-        return (k[0], k[1], k[2], k[3], k[4], k[5])
+    def filter_rotation_gain(self) -> tuple[float, float, float, float, float, float]:
+        """The same gain for the rotation: per body axis ``(theta, omega, alpha_u)`` (the small
+        rotation from the prediction, the body rate, the unmodelled angular acceleration),
+        measured as ``(theta, omega)`` with ``filter_attitude_rad``, ``filter_rate_rad_s``,
+        under ``filter_process_alpha_rad_s2``, ``filter_process_alpha_jerk_rad_s3``."""
+        return steady_kalman(
+            1.0 / self.rate_hz, self.filter_process_alpha_rad_s2,
+            self.filter_process_alpha_jerk_rad_s3, max(self.filter_attitude_rad, FILTER_FLOOR_M),
+            max(self.filter_rate_rad_s, FILTER_FLOOR_M),
+        )[0]  # fmt: skip
 
     @classmethod
     def from_dict(
@@ -620,7 +674,9 @@ class TrackerParams:
             "filter_process_accel_m_s2": self.filter_process_accel_m_s2,
             "filter_process_jerk_m_s3": self.filter_process_jerk_m_s3,
             "filter_attitude_rad": self.filter_attitude_rad,
-            "filter_process_rate_rad_s": self.filter_process_rate_rad_s,
+            "filter_rate_rad_s": self.filter_rate_rad_s,
+            "filter_process_alpha_rad_s2": self.filter_process_alpha_rad_s2,
+            "filter_process_alpha_jerk_rad_s3": self.filter_process_alpha_jerk_rad_s3,
             **({} if self.model_mass_kg is None else {"model_mass_kg": self.model_mass_kg}),
             **(
                 {}

@@ -29,10 +29,10 @@ NOISE = {"position_m": 0.01, "velocity_m_s": 0.02, "attitude_rad": 0.005, "rate_
 def test_the_configuration_fills_in_the_filter_from_the_noise() -> None:
     quiet = build({}).tracker
     noisy = build({"noise": NOISE}).tracker
-    assert quiet.state_filter == "none" and quiet.gains.filter_gain == (0.0,) * 6
+    assert quiet.state_filter == "none" and quiet.gains.filter_noise == (0.0,) * 5
     assert noisy.state_filter == "kalman"
     assert (noisy.filter_position_m, noisy.filter_velocity_m_s) == (0.01, 0.02)
-    assert noisy.filter_attitude_rad == 0.005
+    assert (noisy.filter_attitude_rad, noisy.filter_rate_rad_s) == (0.005, 0.01)
     assert (
         build({"noise": NOISE, "tracker": {"state_filter": "none"}}).tracker.state_filter == "none"
     )
@@ -71,6 +71,70 @@ def test_the_filter_removes_most_of_the_position_and_velocity_noise() -> None:
     assert dv.std() < 0.05 * NOISE["velocity_m_s"]
     _, dv_observer = _hover_filtered(False)  # the observer alone filters the velocity less
     assert dv_observer.std() > 3.0 * dv.std()
+
+
+@pytest.mark.parametrize("channel", ["translation", "rotation"])
+def test_the_filters_gain_converges_to_the_steady_state_kalman_gain(channel: str) -> None:
+    """The covariance the filter propagates from the measurement's (estimator.kalman_step)
+    ends at the discrete algebraic Riccati equation's gain (params.steady_kalman)."""
+    tracker = build({"noise": NOISE}).tracker
+    gains = tracker.gains
+    noise = gains.filter_noise if channel == "translation" else gains.filter_rotation_noise
+    steady = tracker.filter_gain() if channel == "translation" else tracker.filter_rotation_gain()
+    cov = estimator._measured_cov(noise)
+    first, _ = estimator.kalman_step(cov, gains.period_s, noise)
+    for _ in range(5000):
+        gain, cov = estimator.kalman_step(cov, gains.period_s, noise)
+    assert gain == pytest.approx(steady, rel=1e-9)
+    assert first[0] > 20.0 * steady[0]  # it starts by believing the measurement
+
+
+def _hover_one_channel(noise: dict, steps: int = 2500) -> tuple[np.ndarray, np.ndarray]:
+    """A vehicle at rest in hover measured with ``noise`` alone (the filter's gains from it):
+    the filtered position [m] and attitude (vector part of q_hat) per sample, the last
+    half."""
+    gains = build({"noise": noise}).tracker.gains
+    dt, g = gains.period_s, gains.g
+    hover = (gains.mass_kg * g, 0.0, 0.0, 0.0)
+    rng = np.random.default_rng(9)
+    s_p, s_q = noise.get("position_m", 0.0), noise.get("attitude_rad", 0.0)
+    est = estimator.with_wrench(NO_ESTIMATE, hover, hover)
+    ps, qs = [], []
+    for k in range(steps):
+        p = tuple(rng.normal(0.0, s_p, 3)) if s_p else (0.0, 0.0, 0.0)
+        d = rng.normal(0.0, s_q, 3) if s_q else np.zeros(3)
+        q = tuple(np.r_[1.0, 0.5 * d] / np.linalg.norm(np.r_[1.0, 0.5 * d]))
+        est = estimator.update(est, k * dt, p, (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0), gains)
+        est = estimator.with_wrench(est, hover, hover)
+        ps.append(est.p_w)
+        qs.append(est.q_wb[1:])
+    return np.array(ps[steps // 2 :]), np.array(qs[steps // 2 :])
+
+
+def test_a_channel_measured_exactly_does_not_keep_the_first_samples_error() -> None:
+    """Position noise alone (velocity exact) or attitude noise alone (rate exact): a filter
+    with fixed steady-state gains would all but ignore the noisy channel and keep the
+    error of its first sample (measured: 9.5 mm, 4.7 mrad for 100 s); the covariance
+    started at the measurement's averages every sample instead."""
+    ps, _ = _hover_one_channel({"position_m": 0.01})
+    assert np.abs(ps).max() < 0.1 * 0.01
+    _, qs = _hover_one_channel({"attitude_rad": 0.005})
+    assert 2.0 * np.abs(qs).max() < 0.1 * 0.005
+
+
+def test_a_wrong_inertia_under_noise_does_not_cycle() -> None:
+    """Section V, 40 s, :data:`NOISE`, the model's inertia 30 % light: with the rate fed to
+    the law from the observer at the bandwidth of the noiseless case, the law cycled at
+    6.8 rad/s and 5 N m, 35 cm off (measured); the Kalman filter's rate follows the model
+    between samples and keeps it home."""
+    config = build({"noise": NOISE}, duration_s=40.0, model_error={"inertia": (0.7, 0.7, 0.7)})
+    seeds = np.arange(1.0, 3.0)
+    x0 = np.repeat(initial_state(config)[None], len(seeds), axis=0)
+    h0 = np.full(len(seeds), float(config.initial.h))
+    r = fly_batch(config, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
+    assert r.late_max_position_error_m.max() < 0.03
+    assert np.all(r.late_torque_rms_nm < 0.2)
+    assert np.all(r.late_rate_rms_rad_s < 0.4)
 
 
 def _section_v(table: dict, seconds: float = 20.0) -> dict:
