@@ -101,8 +101,13 @@ and corrected by the innovations ``e_p = p - p_pred``, ``e_v = v - v_pred`` with
 Kalman gain ``K`` (3 x 2) of that model for the noise the user expects
 (:func:`kalman_step`, whose covariance starts at the measurement's and converges to the
 steady state of :meth:`~flightctl.tracker.params.TrackerParams.filter_gain`):
-``p_hat = p_pred + K_p e``, ``v_hat = v_pred + K_v e``, and the correction of the
-acceleration, ``K_a e``, is the residual that the mass and ``a_hat`` share as above. The
+``p_hat = p_pred + c_p``, ``v_hat = v_pred + c_v``, where ``(c_p, c_v)`` is ``(K_p e, K_v e)``
+through a first-order low-pass of corner ``tracker.filter_smoothing_rad_s``, ``c <- c + beta
+(K e - c)``, ``beta = 1 - exp(-w_s dt)`` (its sum over the samples is the correction itself:
+the filter's bandwidth, about 1 rad/s, is left as it was, while the per-sample steps of the
+estimate, white, are kept out of the closed loop's lightly damped 4.8 Hz tilt mode, which they
+rang: docs/noise.md), and the correction of the acceleration, ``K_a e``, is the residual
+that the mass and ``a_hat`` share as above. The
 rotation has the same filter per body axis, of ``(theta, omega, alpha_u)``: the rate is
 predicted as the observer predicts it, ``w_pred = w_hat + dt (phi + alpha_hat)``, the
 attitude by the mean predicted rate, ``q_pred = q_hat (x) exp(dt (w_hat + dt/2 (phi +
@@ -194,6 +199,7 @@ from flightctl.tracker.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
 Cov3 = tuple[float, float, float, float, float, float]
 """A symmetric 3 x 3 covariance by its upper triangle: ``(xx, xv, xa, vv, va, aa)``."""
+Vec6 = tuple[float, float, float, float, float, float]
 Wrench = tuple[float, float, float, float]
 """``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m]."""
 
@@ -270,6 +276,9 @@ class Estimate(NamedTuple):
     (:func:`kalman_step`; zeros without the filter)."""
     cov_q: Cov3
     """The same for one body axis's ``(theta, omega, alpha_u)``."""
+    corr_p: Vec6
+    """The state filter's last correction of ``(p_hat, v_hat)`` [m, m/s], after the
+    low-pass of ``tracker.filter_smoothing_rad_s`` (module notes)."""
 
 
 ZERO3 = (0.0, 0.0, 0.0)
@@ -292,6 +301,7 @@ NO_ESTIMATE = Estimate(
     ZERO4,
     ZERO3,
     (1.0, 0.0, 0.0, 0.0),
+    ZERO6,
     ZERO6,
     ZERO6,
 )
@@ -387,7 +397,7 @@ def update(
         return Estimate(
             1.0, t_s, v_w, est.accel_w, m_est, omega_b, est.alpha_b, s_est, b3, omega_b,
             ZERO3, est.wrench, est.made, p_w, q_wb, _measured_cov(gains.filter_noise),
-            _measured_cov(gains.filter_rotation_noise),
+            _measured_cov(gains.filter_rotation_noise), ZERO6,
         )  # fmt: skip
     T_bar = est.wrench[0]
     M_bar = (est.wrench[1], est.wrench[2], est.wrench[3])
@@ -400,7 +410,7 @@ def update(
     w_pred = axpy(dt, alpha_pred, est.omega_b)
     e_w = sub(omega_b, w_pred)
     q_hat = q_wb
-    cov_p, cov_q = est.cov_p, est.cov_q
+    cov_p, cov_q, corr_p = est.cov_p, est.cov_q, est.corr_p
     if gains.state_filter == FILTER_NONE:
         r1, r2 = observer_gains(gains.estimator_rate_bandwidth_rad_s, dt)
         w_hat = axpy(r1, e_w, w_pred)
@@ -430,10 +440,16 @@ def update(
         residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
     else:  # the state filter: position and velocity measured (module notes)
         k, cov_p = kalman_step(cov_p, dt, gains.filter_noise)
+        beta = 1.0  # the share of the new correction the low-pass lets through (module notes)
+        if gains.filter_smoothing_rad_s > 0.0:
+            beta = 1.0 - math.exp(-gains.filter_smoothing_rad_s * dt)
         p_pred = axpy(0.5 * dt * dt, a_pred, axpy(dt, est.v_w, est.p_w))
         e_p = sub(p_w, p_pred)
-        p_hat = axpy(k[1], e_v, axpy(k[0], e_p, p_pred))
-        v_hat = axpy(k[3], e_v, axpy(k[2], e_p, v_pred))
+        corr_p = _smoothed(
+            corr_p, axpy(k[1], e_v, scale(k[0], e_p)), axpy(k[3], e_v, scale(k[2], e_p)), beta
+        )
+        p_hat = add(p_pred, (corr_p[0], corr_p[1], corr_p[2]))
+        v_hat = add(v_pred, (corr_p[3], corr_p[4], corr_p[5]))
         residual = add(scale(k[4], e_p), scale(k[5], e_v))
     n_mid = norm(b3_mid)
     adapt = norm(w_bar) < ADAPT_BELOW_RAD_S
@@ -470,7 +486,7 @@ def update(
         )
     return Estimate(
         1.0, t_s, v_hat, a_hat, m_est, w_hat, alpha_hat, s_est, b3, omega_b, phi, est.wrench,
-        est.made, p_hat, q_hat, cov_p, cov_q,
+        est.made, p_hat, q_hat, cov_p, cov_q, corr_p,
     )  # fmt: skip
 
 
@@ -536,6 +552,22 @@ def kalman_step(
 
 
 @kernel
+def _smoothed(last: Vec6, first: Vec3, second: Vec3, beta: float) -> Vec6:
+    """The corrections ``(first, second)`` through a first-order low-pass whose last output
+    was ``last``: ``last + beta ((first, second) - last)`` (``beta = 1``: as they are)."""
+    if beta >= 1.0:
+        return (first[0], first[1], first[2], second[0], second[1], second[2])
+    return (
+        last[0] + beta * (first[0] - last[0]),
+        last[1] + beta * (first[1] - last[1]),
+        last[2] + beta * (first[2] - last[2]),
+        last[3] + beta * (second[0] - last[3]),
+        last[4] + beta * (second[1] - last[4]),
+        last[5] + beta * (second[2] - last[5]),
+    )
+
+
+@kernel
 def _small_rotation(q_pred: Quat, q_meas: Quat) -> Vec3:
     """The rotation vector [rad] (body frame of ``q_pred``, small-angle) from ``q_pred`` to
     ``q_meas``, the shorter way round: twice the vector part of ``q_pred^-1 q_meas`` on the
@@ -579,15 +611,15 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
     return Estimate(
         est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
         est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made, est.p_w,
-        est.q_wb, est.cov_p, est.cov_q,
+        est.q_wb, est.cov_p, est.cov_q, est.corr_p,
     )  # fmt: skip
 
 
-ESTIMATE_FLOATS = 54
+ESTIMATE_FLOATS = 60
 """The floats of an :class:`Estimate` laid out flat (:func:`estimate_from`), in field order:
 ``started, t_s, v_w[3], accel_w[3], mass_kg, omega_b[3], alpha_b[3], inertia_factor_b[3],
 b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4], p_w[3], q_wb[4], cov_p[6],
-cov_q[6]``. A process that
+cov_q[6], corr_p[6]``. A process that
 steps the tracker from Python carries the estimate in such an array: a named tuple of tuples
 costs about 4 us to convert at each compiled call, an array a tenth of that."""
 
@@ -613,7 +645,7 @@ def estimate_from(a: np.ndarray) -> Estimate:
     return Estimate(
         a[0], a[1], _v3(a, 2), _v3(a, 5), a[8], _v3(a, 9), _v3(a, 12), _v3(a, 15), _v3(a, 18),
         _v3(a, 21), _v3(a, 24), _w4(a, 27), _w4(a, 31), _v3(a, 35),
-        _w4(a, 38), _c6(a, 42), _c6(a, 48),
+        _w4(a, 38), _c6(a, 42), _c6(a, 48), _c6(a, 54),
     )  # fmt: skip
 
 
@@ -639,6 +671,7 @@ def write_estimate(est: Estimate, out: np.ndarray) -> None:
     for i in range(6):
         out[42 + i] = est.cov_p[i]
         out[48 + i] = est.cov_q[i]
+        out[54 + i] = est.corr_p[i]
 
 
 def estimate_array(est: Estimate = NO_ESTIMATE) -> np.ndarray:

@@ -139,9 +139,12 @@ class Gains(NamedTuple):
     """The same for the rotation per body axis: angular acceleration [rad/s^2] and its
     change [rad/s^3], attitude [rad] and body rate [rad/s], the starting variance of the
     unmodelled angular acceleration [(rad/s^2)^2]."""
+    filter_smoothing_rad_s: float = 0.0
+    """The corner [rad/s] of the low-pass the state filter's corrections of position,
+    velocity, attitude and rate pass through (0: applied at once)."""
 
 
-GAINS_VECTOR_WIDTH = 79
+GAINS_VECTOR_WIDTH = 80
 """Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
 
 
@@ -164,7 +167,7 @@ def gains_vector(gains: Gains) -> np.ndarray:
     values += [g.estimator_max_accel_m_s2, g.estimator_max_lift_m_s2, g.estimator_max_alpha_rad_s2]
     values += [float(g.envelope_quadx), g.envelope_max_thrust_n, *g.envelope_max_torque_nm]
     values += [*g.envelope_rotors, float(g.state_filter), *g.filter_noise]
-    values += [*g.filter_rotation_noise]
+    values += [*g.filter_rotation_noise, g.filter_smoothing_rad_s]
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
@@ -182,5 +185,5 @@ def gains_from_vector(a: np.ndarray) -> Gains:
         a[46], a[47], a[48], int(a[49]), a[50], a[51], a[52], a[53], int(a[54]), a[55], a[56],
         a[57], a[58], a[59], int(a[60]), a[61], (a[62], a[63], a[64]), (a[65], a[66], a[67]),
         int(a[68]), (a[69], a[70], a[71], a[72], a[73]),
-        (a[74], a[75], a[76], a[77], a[78]),
+        (a[74], a[75], a[76], a[77], a[78]), a[79],
     )  # fmt: skip

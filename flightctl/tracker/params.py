@@ -77,8 +77,11 @@ filter_position_m 0.0     the measurement's standard deviations the filter expec
 filter_process_accel_m_s2 0.005  the filter's process noise: the standard deviation of
                           the acceleration its model misses per sample [m/s^2], > 0, and of
                           the change of the unmodelled acceleration, filter_process_jerk_m_s3
-                          0.02 [m/s^3], > 0 (chosen on the Section V flight under the noise
-                          of docs/noise.md: lower shakes less and lags more)
+                          0.07 [m/s^3], > 0 (chosen on the Section V flight under the noise
+                          of docs/noise.md: lower lags more)
+filter_smoothing_rad_s 5.0  the corner of the low-pass the filter's corrections of position
+                          and velocity pass through [rad/s], in [0, 1000] (0: none); it
+                          keeps the per-sample corrections out of the law's 4.8 Hz mode
 filter_attitude_rad 0.0   the attitude's and the body rate's standard deviations the filter
                           expects: attitude [rad] per axis, rate 0.0 [rad/s]
                           (filter_rate_rad_s), in [0, 1] and [0, 10] (0: 0.1 mrad, 0.1 mrad/s)
@@ -256,11 +259,12 @@ class TrackerParams:
     filter_position_m: float = 0.0
     filter_velocity_m_s: float = 0.0
     filter_process_accel_m_s2: float = 0.005
-    filter_process_jerk_m_s3: float = 0.02
+    filter_process_jerk_m_s3: float = 0.07
     filter_attitude_rad: float = 0.0
     filter_rate_rad_s: float = 0.0
     filter_process_alpha_rad_s2: float = 0.01
     filter_process_alpha_jerk_rad_s3: float = 0.1
+    filter_smoothing_rad_s: float = 5.0
     model_mass_kg: float | None = None
     """The mass the controller was told to believe (``tracker.model_mass_kg``), kept for the
     record; None: the vehicle's. ``mass_kg`` is the one in use."""
@@ -422,6 +426,10 @@ class TrackerParams:
             high_open=False, unit="rad",
         )  # fmt: skip
         require_range(
+            self.filter_smoothing_rad_s, "tracker.filter_smoothing_rad_s", 0.0, 1000.0,
+            low_open=False, high_open=False, unit="rad/s",
+        )  # fmt: skip
+        require_range(
             self.filter_rate_rad_s, "tracker.filter_rate_rad_s", 0.0, 10.0, low_open=False,
             high_open=False, unit="rad/s",
         )  # fmt: skip
@@ -525,6 +533,7 @@ class TrackerParams:
                 self.filter_attitude_rad,
                 self.filter_rate_rad_s,
             ),
+            filter_smoothing_rad_s=self.filter_smoothing_rad_s,
         )
 
     def _filter_noise(
@@ -677,6 +686,7 @@ class TrackerParams:
             "filter_rate_rad_s": self.filter_rate_rad_s,
             "filter_process_alpha_rad_s2": self.filter_process_alpha_rad_s2,
             "filter_process_alpha_jerk_rad_s3": self.filter_process_alpha_jerk_rad_s3,
+            "filter_smoothing_rad_s": self.filter_smoothing_rad_s,
             **({} if self.model_mass_kg is None else {"model_mass_kg": self.model_mass_kg}),
             **(
                 {}

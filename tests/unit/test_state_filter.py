@@ -13,6 +13,7 @@ import pytest
 from base.errors import ConfigError
 from flightctl.tracker import estimator
 from flightctl.tracker.estimator import NO_ESTIMATE
+from flightctl.tracker.params import steady_kalman
 from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state
 from logs import schemas
@@ -65,12 +66,21 @@ def _hover_filtered(filter_on: bool, steps: int = 4000) -> tuple[np.ndarray, np.
 
 
 def test_the_filter_removes_most_of_the_position_and_velocity_noise() -> None:
-    """Steady state over 8 s of hover: the filter's errors against the truth, a number each."""
+    """Steady state over 8 s of hover: the filter's errors against the truth, a number each,
+    near the Riccati equation's own figure (the smoothing of the corrections costs about a
+    fifth: measured 1.03 mm and 2.3 mm/s against 0.87 and 1.9)."""
     dp, dv = _hover_filtered(True)
     assert dp.std() < 0.15 * NOISE["position_m"]
-    assert dv.std() < 0.05 * NOISE["velocity_m_s"]
+    assert dv.std() < 0.15 * NOISE["velocity_m_s"]
+    tracker = build({"noise": NOISE}).tracker
+    _, P = steady_kalman(
+        tracker.gains.period_s, tracker.filter_process_accel_m_s2,
+        tracker.filter_process_jerk_m_s3, NOISE["position_m"], NOISE["velocity_m_s"],
+    )  # fmt: skip
+    assert dp.std() < 1.35 * math.sqrt(P[0][0])
+    assert dv.std() < 1.35 * math.sqrt(P[1][1])
     _, dv_observer = _hover_filtered(False)  # the observer alone filters the velocity less
-    assert dv_observer.std() > 3.0 * dv.std()
+    assert dv_observer.std() > 1.5 * dv.std()
 
 
 @pytest.mark.parametrize("channel", ["translation", "rotation"])
@@ -137,6 +147,33 @@ def test_a_wrong_inertia_under_noise_does_not_cycle() -> None:
     assert np.all(r.late_rate_rms_rad_s < 0.4)
 
 
+def test_the_smoothing_keeps_the_corrections_out_of_the_laws_tilt_mode(tmp_path: Path) -> None:
+    """Section V, 40 s, :data:`NOISE`: the law's closed loop rings at 4.8 Hz on roll and
+    pitch; without the low-pass on the filter's corrections that band holds most of the
+    torque's power (from the logged command, 20-40 s), with it the torque is under half."""
+    from scipy.signal import welch
+
+    def late_torque(smoothing: float) -> np.ndarray:
+        table = {"noise": NOISE, "tracker": {"filter_smoothing_rad_s": smoothing}}
+        config = build(table, duration_s=40.0)
+        path = tmp_path / f"smoothing-{smoothing:g}.mcap"
+        with TelemetryWriter(path, metadata={}, config_toml=None) as writer:
+            simulate(config, writer=writer)
+        command = read_log(path).topics[schemas.COMMAND]
+        torque = np.array([m["torque_b_nm"] for m in command.messages])
+        return torque[np.asarray(command.log_time_ns) >= 20e9]
+
+    plain, smooth = late_torque(0.0), late_torque(5.0)
+    f, power = welch(plain - plain.mean(0), fs=250.0, nperseg=1024, axis=0)
+    band = np.abs(f - 4.8) < 1.5
+    assert power[band, :2].sum() > 0.8 * power[:, :2].sum()
+
+    def rms(torque: np.ndarray) -> float:
+        return math.sqrt(float(np.mean(np.sum(torque**2, axis=1))))
+
+    assert rms(smooth) < 0.45 * rms(plain)
+
+
 def _section_v(table: dict, seconds: float = 20.0) -> dict:
     config = build(table, duration_s=seconds)
     r = fly_batch(config, initial_state(config)[None], np.array([float(config.initial.h)]),
@@ -170,9 +207,9 @@ def test_under_noise_the_filter_keeps_the_vehicle_from_shaking() -> None:
     x0 = np.repeat(initial_state(noisy)[None], len(seeds), axis=0)
     h0 = np.full(len(seeds), float(noisy.initial.h))
     r = fly_batch(noisy, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
-    assert r.late_max_position_error_m.max() < 0.01
-    assert np.all(r.late_rate_rms_rad_s < 1.2 * noiseless["rate_rms"])
-    assert np.all(r.late_torque_rms_nm < 0.12)
+    assert r.late_max_position_error_m.max() < 0.0065  # measured 5.5 mm
+    assert np.all(r.late_rate_rms_rad_s < 1.2 * noiseless["rate_rms"])  # measured 1.01 x
+    assert np.all(r.late_torque_rms_nm < 0.05)  # measured 0.044
     unfiltered = build({"noise": NOISE, "tracker": {"state_filter": "none"}}, duration_s=40.0)
     raw = fly_batch(unfiltered, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
     assert np.all(raw.late_torque_rms_nm > 10.0 * r.late_torque_rms_nm)
