@@ -5,7 +5,7 @@
   interpreters and the kernel, with nothing computed. No pair can step faster than this.
 * :func:`bare_pair_step_us`: a vehicle and a controller process exchanging ODOMETRY and
   HIL_ACTUATOR_CONTROLS, with the pair's own codec and compiled steps
-  (:func:`sitl.model.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step_into`) and
+  (:func:`plant.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step_into`) and
   nothing else: no log, no ground stations, no link watch, no resends.
 
 Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``, polling only
@@ -37,11 +37,11 @@ from link import actuator_controls, odometry
 from link.codec import Codec
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from link.udp import AdaptiveSpin
+from plant.actuators import ActuatorModel, hover_rotors
+from plant.dynamics import pack
+from plant.hotstep import advance, step_constants
 from runtime.config import RunConfig, load
 from runtime.sim import warm_up
-from sitl.model.actuators import ActuatorModel, hover_rotors
-from sitl.model.dynamics import pack
-from sitl.model.hotstep import advance, step_constants
 
 SPIN_S = 0.0003
 """Polling before sleeping [s], as the pair's lockstep loops (``LOCKSTEP_SPIN_S``)."""

@@ -28,9 +28,9 @@ from flightctl.tracker.core import control, initial_memory, step
 from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state
 from logs.writer import TelemetryWriter, run_metadata
+from plant.integrate import propagate, rk4_step
 from runtime.config import load
 from runtime.sim import simulate
-from sitl.model.integrate import propagate, rk4_step
 
 
 def median_us(fn: Callable[[], object], calls: int, repeats: int) -> float:

@@ -2,8 +2,8 @@
 
 Global-convergence studies fly hundreds of initial conditions. Each flight here runs the very
 kernels :func:`runtime.sim.simulate` calls one step at a time from Python
-(:func:`flightctl.tracker.sampled.step`, :func:`sitl.model.integrate.propagate`,
-:func:`flightctl.tracker.reference.evaluate`, :func:`sitl.model.actuators.apply_limits`), but
+(:func:`flightctl.tracker.sampled.step`, :func:`plant.integrate.propagate`,
+:func:`flightctl.tracker.reference.evaluate`, :func:`plant.actuators.apply_limits`), but
 inside one compiled loop; threads spread the flights over the cores (the kernels release the GIL).
 A batch flight and an in-process simulation of the same configuration give the same numbers
 to the last bit (tested).
@@ -28,13 +28,13 @@ from flightctl.tracker import law, reference, sampled
 from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
+from plant.actuators import ActuatorModel, actuate, hover_rotors
+from plant.disturbance import DisturbanceVector
+from plant.dynamics import pack
+from plant.noise import NoiseVector, measured
+from plant.params import VehicleModel
+from plant.rotors import Rotors
 from runtime.config import RunConfig
-from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
-from sitl.model.disturbance import DisturbanceVector
-from sitl.model.dynamics import pack
-from sitl.model.noise import NoiseVector, measured
-from sitl.model.params import VehicleModel
-from sitl.model.rotors import Rotors
 
 N_OUT = 23
 """Columns of a flight summary row, see :class:`BatchResult`."""
@@ -106,8 +106,8 @@ def fly(
     physics steps after its state's time (0: lockstep, as :func:`runtime.sim.simulate`); the
     prediction is told that latency and the commands in flight exactly. With
     ``quantize_wire`` the state and the command pass the wire's float32 as in the pair; the
-    state is measured with ``noise`` first (:mod:`sitl.model.noise`, the vehicle's); the
-    vehicle flies under ``disturbance`` (:mod:`sitl.model.disturbance`).
+    state is measured with ``noise`` first (:mod:`plant.noise`, the vehicle's); the
+    vehicle flies under ``disturbance`` (:mod:`plant.disturbance`).
     A flight that leaves the ``ball_m`` ball around the reference (or turns NaN) stops there.
     """
     gains, model, act = setup.gains, setup.model, setup.act
@@ -326,7 +326,7 @@ class BatchResult:
     """The flight left the ``ball_m`` ball around the reference (or turned NaN): diverged."""
     saturated_steps: np.ndarray
     """Control periods whose command the actuators could not make as it was (clamped, or the
-    mixer gave something up: :func:`sitl.model.actuators.actuate`'s flags)."""
+    mixer gave something up: :func:`plant.actuators.actuate`'s flags)."""
     rotation_travelled_rad: np.ndarray
     """Length of the error rotation's path, ``q1 = q ⊗ q0^-1`` of the measured state: the sum of
     the angles between consecutive samples (rotations, so either sign of ``q1``)."""

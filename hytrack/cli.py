@@ -36,7 +36,7 @@ COMPENSATION_CHOICES = ("none", "predictive")
 """``flightctl.tracker.params.COMPENSATIONS`` spelt out: that module loads the compiler
 (tested equal)."""
 VEHICLE_CHOICES = ("iris",)
-"""``sitl.model.params.PRESETS``, spelt out likewise (tested equal)."""
+"""``plant.params.PRESETS``, spelt out likewise (tested equal)."""
 TUNING_CHOICES = ("envelope", "paper")
 """``flightctl.tracker.params.TUNINGS``, spelt out likewise (tested equal)."""
 CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous", "geometric")
@@ -151,9 +151,9 @@ names, and the keyword of :func:`runtime.config.build` each sets."""
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The :func:`runtime.config.build` keywords the run options given set (``--noise`` and
     ``--disturbance`` parsed)."""
+    from plant.disturbance import parse_disturbance
+    from plant.noise import parse_noise
     from runtime.config import parse_model_error
-    from sitl.model.disturbance import parse_disturbance
-    from sitl.model.noise import parse_noise
 
     parse = {
         "noise": parse_noise,

@@ -100,7 +100,7 @@ def command_of_controls(
 
 
 class VehicleLimits(Protocol):
-    """What :meth:`ActuatorScale.from_vehicle` reads (``sitl.model.params.VehicleParams``
+    """What :meth:`ActuatorScale.from_vehicle` reads (``plant.params.VehicleParams``
     has it)."""
 
     @property

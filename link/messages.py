@@ -337,7 +337,7 @@ time (the jumps it may have missed); a station that has the original drops the c
 MIXER_SATURATION_NAMES = ("sat_r1", "sat_r2", "sat_r3", "sat_r4", "sat_yaw", "sat_thr", "sat_rp")
 """NAMED_VALUE_FLOAT names of a quad-X vehicle's mixer saturation, shares in [0, 1] of the
 control periods so far: rotors 1-4 saturated; the mixer gave up yaw, moved the collective
-thrust, scaled roll/pitch (``sitl/model/rotors.py``; counted by :mod:`runtime.saturation`)."""
+thrust, scaled roll/pitch (``plant/rotors.py``; counted by :mod:`runtime.saturation`)."""
 
 
 def named_value_float(

@@ -282,7 +282,7 @@ ROTORS_SCHEMA = _hytrack_schema(
 
 DISTURBANCE_SCHEMA = _hytrack_schema(
     "hytrack.Disturbance",
-    "The external wrench on the vehicle ([disturbance], sitl.model.disturbance) held over the "
+    "The external wrench on the vehicle ([disturbance], plant.disturbance) held over the "
     "physics step that begins at t_s.",
     {
         "t_s": _T_S,

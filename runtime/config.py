@@ -5,7 +5,7 @@ A TOML file may hold these tables (every key optional; the scenario fills the re
     scenario = "paper"           # a name from runtime.scenarios
 
     [tracker]                    # flightctl.tracker.params (gains, delta, jump_rule, rate_hz)
-    [vehicle]                    # sitl.model.params (mass_kg, inertia_kg_m2, physics_rate_hz,
+    [vehicle]                    # plant.params (mass_kg, inertia_kg_m2, physics_rate_hz,
                                  #   limits)
     [reference]                  # flightctl.tracker.reference: kind = "paper_ellipse", ...
     [initial]                    # the initial state, paper frame (world z up, body thrust +z)
@@ -18,9 +18,9 @@ A TOML file may hold these tables (every key optional; the scenario fills the re
     duration_s = 20.0
     [failsafe]                   # runtime.failsafe: hold_s, failsafe_s, give_up_s,
                                  #   min_thrust_accel_m_s2 (wall seconds; m/s^2)
-    [noise]                      # sitl.model.noise: position_m, velocity_m_s, attitude_rad,
+    [noise]                      # plant.noise: position_m, velocity_m_s, attitude_rad,
                                  #   rate_rad_s (standard deviations, 0: off), seed
-    [disturbance]                # sitl.model.disturbance: force_w_n [N, world], torque_b_nm
+    [disturbance]                # plant.disturbance: force_w_n [N, world], torque_b_nm
                                  #   [N m, body] (constant), gust_force_n, gust_torque_nm
                                  #   (standard deviations), gust_period_s, seed (all 0: off)
 
@@ -48,12 +48,12 @@ from flightctl.tracker.core import initial_reference_attitude
 from flightctl.tracker.params import UNLIMITED, Envelope, TrackerParams
 from flightctl.tracker.reference import Reference, reference_from_dict
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
+from plant.disturbance import DisturbanceParams
+from plant.noise import NoiseParams
+from plant.params import VehicleParams
 from runtime import tomlwrite
 from runtime.failsafe import FailsafeParams
 from runtime.scenarios import SCENARIOS
-from sitl.model.disturbance import DisturbanceParams
-from sitl.model.noise import NoiseParams
-from sitl.model.params import VehicleParams
 
 TOP_LEVEL = {
     "scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe", "noise",

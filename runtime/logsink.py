@@ -263,7 +263,7 @@ class OffloadedWriter:
     def log_state_x(self, topic: str, t_us: int, x: tuple[float, ...]) -> None:
         """:meth:`log_state` of the state whose flat vector ``x`` lists the fields of
         :class:`VehicleState` in order (``p_w``, ``v_w``, ``q_wb``, ``omega_b``: the 13-tuple of
-        :mod:`sitl.model.dynamics`): the same record, packed without building the state."""
+        :mod:`plant.dynamics`): the same record, packed without building the state."""
         self._record(_STATE, _STATE_RECORD.pack(t_us, _STATE_TOPICS.index(topic), *x))
 
     def write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:

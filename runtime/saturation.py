@@ -1,6 +1,6 @@
 """The quad-X mixer's saturation, counted by the controller for the ground stations.
 
-The controller runs the vehicle's mixer (:func:`sitl.model.actuators.mix_with_flags`) on
+The controller runs the vehicle's mixer (:func:`plant.actuators.mix_with_flags`) on
 each command as the vehicle decodes it (after the wire's float32), as an autopilot runs its
 own mixer: the shares of control periods in which each rotor saturated, and in which the
 mixer gave up yaw, moved the collective thrust or scaled roll/pitch. In lockstep these are
@@ -13,14 +13,14 @@ from __future__ import annotations
 
 from base.loop import Command
 from link.messages import MIXER_SATURATION_NAMES
-from sitl.model.actuators import (
+from plant.actuators import (
     FLAG_ROLL_PITCH_REDUCED,
     FLAG_ROTOR_SATURATED,
     FLAG_THRUST_MOVED,
     FLAG_YAW_REDUCED,
     mix_with_flags,
 )
-from sitl.model.params import VehicleParams
+from plant.params import VehicleParams
 
 NAMES = MIXER_SATURATION_NAMES
 

@@ -37,14 +37,14 @@ from flightctl.tracker.gains import gains_vector
 from flightctl.tracker.reference import evaluate as reference_at
 from logs import schemas
 from logs.writer import TelemetryWriter
+from plant.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
+from plant.disturbance import disturbance_message
+from plant.dynamics import pack, unpack
+from plant.noise import measured
 from runtime.config import RunConfig
 from runtime.logsink import RULES, STATE, STATE_RECORD, STATE_TOPICS, STEP, pack_step
 from runtime.runlog import RecordLog
 from runtime.steplog import StepWriter, log_step
-from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
-from sitl.model.disturbance import disturbance_message
-from sitl.model.dynamics import pack, unpack
-from sitl.model.noise import measured
 
 if TYPE_CHECKING:
     from runtime.simsteps import Memory
@@ -83,7 +83,7 @@ so it is valid during the call)."""
 def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
     in-process simulation's, and with ``pair`` the pair's fused steps
-    (:func:`flightctl.tracker.flat.controller_step_into`, :func:`sitl.model.hotstep.advance`).
+    (:func:`flightctl.tracker.flat.controller_step_into`, :func:`plant.hotstep.advance`).
     ``quantize_wire``: the simulation through the wire's float32 round trip (its conversion
     kernels loaded too; the pair needs them). An in-process run (``hytrack sim``) loads only
     what it flies: every kernel load costs start-up time."""
@@ -93,7 +93,7 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
     if not pair:
         return
     from link import wire  # the pair's modules: not imported by an in-process run
-    from sitl.model.hotstep import advance, step_constants
+    from plant.hotstep import advance, step_constants
 
     v = config.vehicle
     constants = step_constants(

@@ -3,7 +3,7 @@
 :func:`runtime.sim.simulate` without a per-step callback flies each step by calling the
 kernels from Python: the controller's fused step
 (:func:`flightctl.tracker.flat.controller_step`), the actuators and eq. (2)
-(:func:`sitl.model.actuators.actuate`), the noise and the wire's float32. Calling them and
+(:func:`plant.actuators.actuate`), the noise and the wire's float32. Calling them and
 boxing their tuples costs some 18 us a step (a 60 s flight without its log: 0.27 s), against
 about 4 us of math (0.06 s in this loop). :func:`fly_steps`
 makes the same calls, in the same order with the same arguments, inside one compiled loop,
@@ -28,11 +28,11 @@ from flightctl.tracker.estimator import Estimate
 from flightctl.tracker.sampled import Wrench
 from link.actuator_controls import command_roundtrip_kernel
 from link.odometry import state_roundtrip_kernel
-from sitl.model.actuators import ActuatorModel, actuate
-from sitl.model.dynamics import State, unpack
-from sitl.model.noise import NoiseVector, measured
-from sitl.model.params import VehicleModel
-from sitl.model.rotors import Rotors
+from plant.actuators import ActuatorModel, actuate
+from plant.dynamics import State, unpack
+from plant.noise import NoiseVector, measured
+from plant.params import VehicleModel
+from plant.rotors import Rotors
 
 STOPPED_NONFINITE = 1
 """``stopped`` of :func:`fly_steps`: the tracker's command at the last row was not finite

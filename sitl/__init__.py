@@ -1,4 +1,4 @@
-"""The vehicle: :mod:`sitl.app` (``hytrack sitl``, the process) over :mod:`sitl.model` (eq. (2)).
+"""The vehicle: :mod:`sitl.app` (``hytrack sitl``, the process), flying :mod:`plant` (eq. (2)).
 
 Imports nothing from :mod:`flightctl`: the vehicle and the controller only talk over the link.
 """

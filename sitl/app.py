@@ -69,6 +69,11 @@ from link.pair import (
 from link.rejections import RejectionCounter
 from link.udp import AdaptiveSpin, Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
+from plant.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
+from plant.disturbance import disturbance_message
+from plant.dynamics import pack, unpack
+from plant.hotstep import advance, step_constants
+from plant.noise import measured
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover
 from runtime.logsink import OffloadedWriter
@@ -78,11 +83,6 @@ from runtime.process import (
     lockstep_spin_s,
 )
 from runtime.shell import process_log, serve
-from sitl.model.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
-from sitl.model.disturbance import disturbance_message
-from sitl.model.dynamics import pack, unpack
-from sitl.model.hotstep import advance, step_constants
-from sitl.model.noise import measured
 
 log = logging.getLogger(__name__)
 
@@ -173,7 +173,7 @@ class Vehicle:
         self.rotors = hover_rotors(config.vehicle)
         self._applied: tuple[Command, int] = (Command(0.0, (0.0, 0.0, 0.0)), 0)
         """Real time: the last command applied and the actuator flags of the period so far."""
-        """Thrust of each rotor [N] (quad-X, :mod:`sitl.model.rotors`; unused with ideal
+        """Thrust of each rotor [N] (quad-X, :mod:`plant.rotors`; unused with ideal
         actuators)."""
         self.scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
         self._noise = config.noise.vector()
@@ -191,7 +191,7 @@ class Vehicle:
         self.substeps = config.substeps
         self.dt_phys = config.vehicle.physics_dt_s
         self._disturbance = config.disturbance.vector()
-        """``[disturbance]`` (:mod:`sitl.model.disturbance`): the wrench on the vehicle."""
+        """``[disturbance]`` (:mod:`plant.disturbance`): the wrench on the vehicle."""
         self._disturbance_on = not config.disturbance.is_off
         self._step_constants = step_constants(
             self.model, self.scale, self.actuators, self.dt_phys, self._disturbance
@@ -227,7 +227,7 @@ class Vehicle:
         return VehicleState(p, v, q, w)
 
     def measured_state(self) -> VehicleState:
-        """The state as sent: measured with ``[noise]`` at step ``k`` (:mod:`sitl.model.noise`;
+        """The state as sent: measured with ``[noise]`` at step ``k`` (:mod:`plant.noise`;
         the true state when it is off)."""
         if not self._noise_on:
             return self.state()
@@ -375,7 +375,7 @@ class Vehicle:
 
     def answers(self) -> list[tuple[int, Controls, bool]]:
         """:meth:`commands` for the lockstep step: ``(time_usec, controls[0..3], armed)``, the
-        controls as sent (:func:`sitl.model.hotstep.advance` decodes them); same checks, same
+        controls as sent (:func:`plant.hotstep.advance` decodes them); same checks, same
         counts."""
         start = time.perf_counter()
         out = self._received(_controls_of_fields, _controls_of_message)
@@ -470,7 +470,7 @@ class Vehicle:
         (``perf_counter``) it left, or None when the state left what the wire can carry.
 
         The critical path of the lockstep pair, from the command to the state sent, is one
-        compiled call (:func:`sitl.model.hotstep.advance`: the command's decoding, limits, eq. (2),
+        compiled call (:func:`plant.hotstep.advance`: the command's decoding, limits, eq. (2),
         the wire floats), the divergence check on those floats and the ODOMETRY bytes made
         from them; the standard views and the ground-truth log come after the state has left.
         """

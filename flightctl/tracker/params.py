@@ -632,7 +632,7 @@ class TrackerParams:
 
 
 def _inverse3(A: Mat3) -> Mat3:
-    """``A^-1`` as rows, computed as :meth:`sitl.model.params.VehicleParams.model` computes it (so
+    """``A^-1`` as rows, computed as :meth:`plant.params.VehicleParams.model` computes it (so
     that the tracker's model of eq. (2) and the vehicle's are the same numbers)."""
     inv = np.linalg.inv(np.array(A, dtype=float))
     return tuple(tuple(float(x) for x in row) for row in inv)  # type: ignore[return-value]

@@ -27,7 +27,7 @@ model the law already inverts (eq. (2) with the tracker's ``m``, ``J``, ``g``):
 
 ``kappa`` is the whole law of Section IV (eqs. (6)-(14): thrust ``T0`` and the torque of the
 input transformation) and ``Phi`` the flow of eq. (2) under piecewise-constant inputs
-(classic RK4, :func:`sitl.model.integrate.rk4_step`, steps of at most ``prediction_step_s``).
+(classic RK4, :func:`plant.integrate.rk4_step`, steps of at most ``prediction_step_s``).
 The held command equals the continuous law averaged over its interval up to ``O(T_s^2)``
 (midpoint rule), instead of ``O(T_s)``: the half-period lag is gone.
 
@@ -59,7 +59,7 @@ for tens of rad/s, the shorter horizons carry 85 % of 200 hard starts to converg
 
 The motors
 ----------
-A quad-X vehicle's motors lag their commands (:func:`sitl.model.rotors.lag`: each rotor's
+A quad-X vehicle's motors lag their commands (:func:`plant.rotors.lag`: each rotor's
 thrust ``f' = (f_cmd - f) / tau``). Inside the envelope the mixer is linear, so the wrench
 ``w = (T, M)`` they make follows the same first-order lag of the commanded wrench ``u``:
 
@@ -128,11 +128,11 @@ from flightctl.tracker.gains import (
     Gains,
 )
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from sitl.model.actuators import apply_limits
-from sitl.model.dynamics import State, pack
-from sitl.model.integrate import propagate, rk4_step_wrench
-from sitl.model.params import VehicleModel
-from sitl.model.rotors import QuadX, lag, mix, wrench
+from plant.actuators import apply_limits
+from plant.dynamics import State, pack
+from plant.integrate import propagate, rk4_step_wrench
+from plant.params import VehicleModel
+from plant.rotors import QuadX, lag, mix, wrench
 
 SETTLED_RAD_S = 0.05
 """A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:
@@ -251,7 +251,7 @@ def hold(
 def lag_wrench(w: Wrench, u: Wrench, tau_s: float, dt_s: float) -> tuple[Wrench, Wrench]:
     """``(w(t + dt), mean of w over the step)`` for ``w' = (u - w) / tau`` with ``u`` held
     (module notes: the motors); ``tau_s <= 0``: both are ``u``. The wrench lags as each rotor
-    does, so this is the rotors' own lag (:func:`sitl.model.rotors.lag`) on ``(T, M)``."""
+    does, so this is the rotors' own lag (:func:`plant.rotors.lag`) on ``(T, M)``."""
     return lag(w, u, tau_s, dt_s)
 
 
@@ -353,8 +353,8 @@ def through_in_flight(
 @kernel
 def achievable(thrust_n: float, torque_b_nm: Vec3, gains: Gains) -> tuple[float, Vec3]:
     """The wrench the vehicle's actuators make of a command, as the vehicle's own mixer
-    (quad-X) or limits (ideal actuators) would (:mod:`sitl.model.rotors`,
-    :func:`sitl.model.actuators.apply_limits`): the estimator's model of the motors."""
+    (quad-X) or limits (ideal actuators) would (:mod:`plant.rotors`,
+    :func:`plant.actuators.apply_limits`): the estimator's model of the motors."""
     if gains.envelope_quadx != 0:
         r = gains.envelope_rotors
         f, _ = mix(thrust_n, torque_b_nm, QuadX(r[0], r[1], r[2], 0.0))

@@ -1,7 +1,7 @@
 """The sweep's initial conditions: seeded draws that depend on ``(seed, trial)`` alone.
 
 Each trial's start is a function of the sweep's seed and the trial's number, drawn with the
-counter-based generator of :mod:`sitl.model.noise` (no stream): the same trial starts the same
+counter-based generator of :mod:`plant.noise` (no stream): the same trial starts the same
 whether it is flown alone, in a chunk of any size, in this process or on a Dask worker, and
 every controller and noise level of a sweep flies the same starts (a paired comparison).
 
@@ -38,8 +38,8 @@ from base._jit import kernel
 from base.errors import ConfigError
 from base.quat import Quat
 from base.validation import check_keys, parse_numbers, require_range
+from plant.noise import gaussian, uniform
 from runtime.config import RunConfig
-from sitl.model.noise import gaussian, uniform
 
 START_KINDS = ("uniform", "antipodal", "inverted")
 """The names of the kinds of start, by their code in the ``start_kind`` column."""

@@ -15,7 +15,7 @@ from base import quat
 from base.loop import Command, VehicleState
 from link import actuator_controls, odometry
 from logs.reader import read_log
-from sitl.model.params import VehicleParams
+from plant.params import VehicleParams
 
 SCALE = actuator_controls.ActuatorScale.from_vehicle(VehicleParams())
 HOVER_N = VehicleParams().mass_kg * VehicleParams().gravity_m_s2

@@ -358,7 +358,7 @@ def test_lockstep_vehicle_resends_a_state_whose_command_was_lost(tmp_path: Path)
     """A lost command never hangs lockstep: the vehicle resends its state and counts it."""
     from base.loop import Command
     from link import actuator_controls
-    from sitl.model.params import VehicleParams
+    from plant.params import VehicleParams
 
     base = free_base_port()
     controller = Peer(base + 1, system=1, component=1)

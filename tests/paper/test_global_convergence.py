@@ -19,9 +19,9 @@ import pytest
 
 from base import quat
 from hytrack.batch import fly_batch, initial_state
+from plant.dynamics import pack
 from runtime.config import RunConfig, build, load
 from runtime.sim import simulate
-from sitl.model.dynamics import pack
 
 DURATION_S = 60.0
 

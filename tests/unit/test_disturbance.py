@@ -1,4 +1,4 @@
-"""An external wrench on the vehicle (sitl.model.disturbance): refused by name when out of range,
+"""An external wrench on the vehicle (plant.disturbance): refused by name when out of range,
 a seeded gust of the stated deviation, added to eq. (2) exactly, nothing changed when off, the
 same in the simulation's two paths and the batch; and what it does to the tracker: a steady
 offset under a constant force (no integral action), a bounded flight in gusts."""
@@ -13,19 +13,19 @@ import pytest
 
 from base.errors import ConfigError
 from hytrack.batch import fly_batch, initial_state
-from runtime.config import build
-from runtime.sim import simulate
-from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
-from sitl.model.disturbance import (
+from plant.actuators import ActuatorModel, actuate, hover_rotors
+from plant.disturbance import (
     NO_DISTURBANCE,
     DisturbanceParams,
     parse_disturbance,
     propagate_disturbed,
     wrench,
 )
-from sitl.model.dynamics import derivative, derivative_wrench, pack
-from sitl.model.integrate import propagate, rk4_step, rk4_step_wrench
-from sitl.model.params import VehicleParams
+from plant.dynamics import derivative, derivative_wrench, pack
+from plant.integrate import propagate, rk4_step, rk4_step_wrench
+from plant.params import VehicleParams
+from runtime.config import build
+from runtime.sim import simulate
 
 GUSTY = {
     "force_w_n": [0.2, -0.1, 0.05], "torque_b_nm": [0.0, 0.002, -0.001], "gust_force_n": 0.3,

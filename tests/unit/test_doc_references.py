@@ -29,7 +29,7 @@ from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("base", "link", "flightctl", "sitl", "runtime", "logs", "ground", "hytrack")
+PACKAGES = ("base", "link", "plant", "flightctl", "sitl", "runtime", "logs", "ground", "hytrack")
 SKIP_DIRS = {
     ".venv",
     "venv",
@@ -260,13 +260,13 @@ def dangling(files: tuple[Path, ...]) -> list[str]:
 
 def test_the_resolver_knows_a_reference_from_a_dangling_one() -> None:
     assert resolves("flightctl.tracker.sampled.step")
-    assert resolves("sitl.model.params.VehicleParams.model")  # a method
+    assert resolves("plant.params.VehicleParams.model")  # a method
     assert resolves("link.signing.SignatureGate.counters")  # an instance attribute
     assert resolves("link.wire.state_roundtrip")  # re-exported by an import
     assert resolves("base.quat")
     assert not resolves("flightctl.wire")
     assert not resolves("sitl.integrate.propagate")
-    assert not resolves("sitl.model.params.VehicleParams.no_such_member")
+    assert not resolves("plant.params.VehicleParams.no_such_member")
     assert not resolves("flightctl.tracker.sampled.no_such_function")
     line = "see :func:`~flightctl.tracker.nowhere.step` and flightctl.tracker.core.step."
     assert [m.group(1) for m in NAME.finditer(line)] == [

@@ -14,10 +14,10 @@ import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from sitl.model.actuators import ActuatorLimits, AppliedCommand, apply_limits
-from sitl.model.dynamics import OMEGA_B, P_W, Q_WB, STATE_SIZE, V_W, derivative, pack, unpack
-from sitl.model.integrate import propagate, rk4_step
-from sitl.model.params import VehicleModel, VehicleParams
+from plant.actuators import ActuatorLimits, AppliedCommand, apply_limits
+from plant.dynamics import OMEGA_B, P_W, Q_WB, STATE_SIZE, V_W, derivative, pack, unpack
+from plant.integrate import propagate, rk4_step
+from plant.params import VehicleModel, VehicleParams
 
 Array = NDArray[np.float64]
 

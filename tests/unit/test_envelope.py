@@ -20,8 +20,8 @@ from flightctl.tracker.params import TUNINGS
 from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state, random_hard_starts
 from hytrack.cli import TUNING_CHOICES, VEHICLE_CHOICES
+from plant.params import PRESETS
 from runtime.config import build
-from sitl.model.params import PRESETS
 
 E3 = (0.0, 0.0, 1.0)
 

@@ -9,6 +9,9 @@ import pytest
 from base import quat
 from base.errors import ConfigError
 from base.vec3 import norm
+from plant.dynamics import pack, unpack
+from plant.integrate import propagate
+from plant.params import VehicleParams
 from runtime.config import build
 from runtime.failsafe import (
     FailsafeParams,
@@ -17,9 +20,6 @@ from runtime.failsafe import (
     brake_hover,
     open_loop_hover,
 )
-from sitl.model.dynamics import pack, unpack
-from sitl.model.integrate import propagate
-from sitl.model.params import VehicleParams
 
 VEHICLE = VehicleParams()
 M, G, J = VEHICLE.mass_kg, VEHICLE.gravity_m_s2, VEHICLE.inertia_kg_m2

@@ -10,12 +10,12 @@ import pytest
 from base.loop import Command
 from link import actuator_controls, bounds, odometry
 from link.codec import Codec
+from plant.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
+from plant.disturbance import DisturbanceParams
+from plant.dynamics import pack, unpack
+from plant.hotstep import advance, step_constants
+from plant.integrate import propagate
 from runtime.config import build, load
-from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate, apply_limits, hover_rotors
-from sitl.model.disturbance import DisturbanceParams
-from sitl.model.dynamics import pack, unpack
-from sitl.model.hotstep import advance, step_constants
-from sitl.model.integrate import propagate
 
 
 def test_advance_is_decode_limits_propagate_and_wire_floats() -> None:
@@ -111,7 +111,7 @@ def test_advance_flies_the_disturbance_as_actuate_does(preset: str | None) -> No
 
 def test_the_flat_state_is_the_logged_state_record() -> None:
     """OffloadedWriter.log_state_x(x) writes log_state's record of the same state: the
-    sitl.model.dynamics layout lists VehicleState's fields in order."""
+    plant.dynamics layout lists VehicleState's fields in order."""
     from base.loop import VehicleState
     from runtime import logsink
 

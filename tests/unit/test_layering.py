@@ -19,12 +19,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("hytrack", "flightctl", "sitl", "ground", "runtime", "logs", "link", "base")
+PACKAGES = ("hytrack", "flightctl", "sitl", "ground", "runtime", "plant", "logs", "link", "base")
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 CORE = [
     *[str(p.relative_to(ROOT)) for p in (ROOT / "base").glob("*.py")],
     *[str(p.relative_to(ROOT)) for p in (ROOT / "flightctl/tracker").glob("*.py")],
-    *[str(p.relative_to(ROOT)) for p in (ROOT / "sitl/model").glob("*.py")],
+    *[str(p.relative_to(ROOT)) for p in (ROOT / "plant").glob("*.py")],
     "runtime/telemetry.py",
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "numba", "scipy"}

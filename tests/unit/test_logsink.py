@@ -70,7 +70,7 @@ def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tup
         if isinstance(writer, OffloadedWriter):
             writer.log_step(t_us, state, ref, command, applied, diag, "measured")
             writer.log_state(schemas.GROUND_TRUTH, t_us, state)
-            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # sitl.model.dynamics layout
+            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # plant.dynamics layout
             writer.log_state_x(schemas.VEHICLE_STATE, t_us, x)
         else:
             next_view_us = log_step(

@@ -17,11 +17,11 @@ from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
 from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.flat import controller_step
 from flightctl.tracker.gains import gains_vector
+from plant.actuators import ActuatorModel, actuate, hover_rotors
+from plant.dynamics import pack, unpack
+from plant.rotors import wrench
 from runtime.config import build
 from runtime.sim import simulate
-from sitl.model.actuators import ActuatorModel, actuate, hover_rotors
-from sitl.model.dynamics import pack, unpack
-from sitl.model.rotors import wrench
 
 IRIS = {"vehicle": {"preset": "iris"}, "tracker": {"tuning": "envelope"}}
 

@@ -1,4 +1,4 @@
-"""Measurement noise on the state the vehicle sends (sitl.model.noise): repeatable, of the
+"""Measurement noise on the state the vehicle sends (plant.noise): repeatable, of the
 stated deviations, the same in the simulation, the batch and the pair; and what it does to
 the hysteresis-free switch at ``eta1 = 0``, the paper's argument for hysteresis."""
 
@@ -14,9 +14,9 @@ from base.errors import ConfigError
 from flightctl.tracker import law
 from flightctl.tracker.reference import evaluate
 from hytrack.batch import fly_batch, initial_state
+from plant.noise import gaussian, measured, parse_noise
 from runtime.config import build
 from runtime.sim import simulate
-from sitl.model.noise import gaussian, measured, parse_noise
 
 ZERO = (0.0, 0.0, 0.0)
 

@@ -1,4 +1,4 @@
-"""The quad-X mixer and motors (sitl.model.rotors): inverse, saturation priorities, lag."""
+"""The quad-X mixer and motors (plant.rotors): inverse, saturation priorities, lag."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import random
 import numpy as np
 import pytest
 
-from sitl.model.rotors import QuadX, allocate, lag, mix, wrench
+from plant.rotors import QuadX, allocate, lag, mix, wrench
 
 IRIS = QuadX(arm_m=0.25, max_rotor_thrust_n=7.5, yaw_coeff_m=0.016, motor_time_constant_s=0.03)
 D = 0.25 / math.sqrt(2.0)

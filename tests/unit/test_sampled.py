@@ -25,9 +25,9 @@ from flightctl.tracker.estimator import NO_ESTIMATE
 from flightctl.tracker.params import COMPENSATIONS
 from flightctl.tracker.reference import evaluate
 from hytrack.cli import COMPENSATION_CHOICES
+from plant.dynamics import derivative, pack
+from plant.integrate import propagate
 from runtime.config import build
-from sitl.model.dynamics import derivative, pack
-from sitl.model.integrate import propagate
 
 CONFIG = build({})
 GAINS = CONFIG.tracker.gains

@@ -11,9 +11,7 @@ from link import actuator_controls
 from link.messages import MIXER_SATURATION_NAMES
 from link.pair import PairPorts
 from link.udp import free_base_port, free_port
-from runtime.config import build
-from runtime.saturation import MixerWatch
-from sitl.model.actuators import (
+from plant.actuators import (
     FLAG_ROLL_PITCH_REDUCED,
     FLAG_ROTOR_SATURATED,
     FLAG_THRUST_MOVED,
@@ -22,7 +20,9 @@ from sitl.model.actuators import (
     actuate,
     hover_rotors,
 )
-from sitl.model.dynamics import pack, unpack
+from plant.dynamics import pack, unpack
+from runtime.config import build
+from runtime.saturation import MixerWatch
 
 
 def test_ideal_actuators_have_no_mixer_to_watch() -> None:

@@ -20,10 +20,10 @@ from base import quat
 from base.vec3 import E3
 from flightctl.tracker import estimator, law
 from flightctl.tracker.reference import evaluate as reference_at
+from plant.dynamics import derivative_wrench, pack, unpack
+from plant.params import VehicleModel
 from runtime.config import RunConfig, load
 from runtime.sim import simulate
-from sitl.model.dynamics import derivative_wrench, pack, unpack
-from sitl.model.params import VehicleModel
 
 ZERO = (0.0, 0.0, 0.0)
 NONE = estimator.NO_ESTIMATE

@@ -1,4 +1,4 @@
-"""Unit tests of :mod:`sitl.model.params`: defaults, validation messages, the TOML table."""
+"""Unit tests of :mod:`plant.params`: defaults, validation messages, the TOML table."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from base.errors import ConfigError
-from sitl.model.params import IRIS_INERTIA_KG_M2, VehicleModel, VehicleParams
+from plant.params import IRIS_INERTIA_KG_M2, VehicleModel, VehicleParams
 
 
 def test_defaults_are_an_iris_class_quadrotor() -> None:

@@ -565,7 +565,7 @@ def test_command_ack_autopilot_version_timesync() -> None:
 
 
 def test_actuator_scale_from_vehicle() -> None:
-    from sitl.model.params import VehicleParams
+    from plant.params import VehicleParams
 
     limited = VehicleParams(max_thrust_n=28.0, max_torque_nm=(0.4, 0.4, 0.1))
     assert actuator_controls.ActuatorScale.from_vehicle(limited) == actuator_controls.ActuatorScale(

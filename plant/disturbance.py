@@ -5,7 +5,7 @@ The wrench enters eq. (2) additively, a force in the world frame and a torque in
     m v' = R(q) e3 T - m g e3 + f_w        (2b) with the force
     J ω' = -S(ω) J ω + M + τ_b             (2d) with the torque
 
-(:func:`sitl.model.dynamics.derivative_wrench`). The controller is not told: its prediction
+(:func:`plant.dynamics.derivative_wrench`). The controller is not told: its prediction
 (:mod:`flightctl.tracker.sampled`) flies eq. (2) without it.
 
 Each axis of ``f_w`` and ``τ_b`` is its constant part plus a gust ``σ g_c(t)`` of standard
@@ -20,7 +20,7 @@ a sum of sinusoids of seeded phases and seeded frequencies between 0.5 and 1.5 t
 distinct): zero mean and unit variance over a long time (``N`` sinusoids of amplitude
 ``sqrt(2 / N)``), smooth, and a function of time alone. Two axes may happen to share a nearby
 frequency and then correlate over windows shorter than their beat period. The constants
-``u``, ``u'`` come from the counter-based generator of :mod:`sitl.model.noise`
+``u``, ``u'`` come from the counter-based generator of :mod:`plant.noise`
 (``uniform(seed, 0, channel)``, channels from :data:`_CHANNEL0`, away from the noise's).
 
 The wrench is evaluated at the start of each physics step ``i`` (``t = i dt``) and held over
@@ -49,10 +49,10 @@ from base._jit import kernel
 from base.errors import ConfigError
 from base.validation import check_keys, require_range, vector3
 from base.vec3 import Vec3
-from sitl.model.dynamics import State
-from sitl.model.integrate import propagate, rk4_step_wrench
-from sitl.model.noise import uniform
-from sitl.model.params import VehicleModel
+from plant.dynamics import State
+from plant.integrate import propagate, rk4_step_wrench
+from plant.noise import uniform
+from plant.params import VehicleModel
 
 DisturbanceVector = tuple[float, float, float, float, float, float, float, float, float, float]
 """``(fx, fy, fz [N, world], tx, ty, tz [N m, body], gust_force_n, gust_torque_nm,
@@ -134,7 +134,7 @@ def propagate_disturbed(
     step0: int,
     d: DisturbanceVector,
 ) -> State:
-    """:func:`sitl.model.integrate.propagate` under the disturbance ``d``: physics steps
+    """:func:`plant.integrate.propagate` under the disturbance ``d``: physics steps
     ``step0 .. step0 + n_steps - 1``, each with its own wrench (:func:`wrench`) held over it.
     With ``d`` off it is ``propagate`` itself (bit for bit)."""
     if is_off(d):

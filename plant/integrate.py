@@ -1,6 +1,6 @@
 """Time integration of eq. (2): classic fourth-order Runge-Kutta with quaternion renormalization.
 
-:func:`rk4_step` advances the state of :mod:`sitl.model.dynamics` by one physics step with thrust
+:func:`rk4_step` advances the state of :mod:`plant.dynamics` by one physics step with thrust
 and torque held constant over the step (zero-order hold, as the actuators deliver them);
 :func:`propagate` does ``n_steps`` of them, i.e. one controller period at the physics rate, with
 no Python in between.
@@ -42,8 +42,8 @@ from __future__ import annotations
 from base import quat
 from base._jit import kernel
 from base.vec3 import Vec3
-from sitl.model.dynamics import State, derivative, derivative_wrench, pack, unpack
-from sitl.model.params import VehicleModel
+from plant.dynamics import State, derivative, derivative_wrench, pack, unpack
+from plant.params import VehicleModel
 
 
 @kernel
@@ -102,14 +102,14 @@ def rk4_step(
     Parameters
     ----------
     x
-        State ``(p_w, v_w, q_wb, omega_b)`` (:mod:`sitl.model.dynamics`), ``q_wb`` of unit norm.
+        State ``(p_w, v_w, q_wb, omega_b)`` (:mod:`plant.dynamics`), ``q_wb`` of unit norm.
     thrust_n
         Collective thrust ``T`` along body ``+e3`` over the step, N. Must be finite: commands
-        pass :func:`sitl.model.actuators.apply_limits` first.
+        pass :func:`plant.actuators.apply_limits` first.
     torque_b_nm
         Body torque ``M`` over the step, body axes, N m; finite.
     model
-        Constants of eq. (2) (:meth:`sitl.model.params.VehicleParams.model`).
+        Constants of eq. (2) (:meth:`plant.params.VehicleParams.model`).
     dt_s
         Step length, s.
 
@@ -138,8 +138,8 @@ def rk4_step_wrench(
     dt_s: float,
 ) -> State:
     """:func:`rk4_step` with an external force ``f_w`` (world frame, N) and torque ``tau_b``
-    (body axes, N m) held over the step too (:func:`sitl.model.dynamics.derivative_wrench`;
-    :mod:`sitl.model.disturbance` makes them)."""
+    (body axes, N m) held over the step too (:func:`plant.dynamics.derivative_wrench`;
+    :mod:`plant.disturbance` makes them)."""
     h = 0.5 * dt_s
     k1 = derivative_wrench(x, thrust_n, torque_b_nm, f_w, tau_b, model)
     k2 = derivative_wrench(_axpy(h, k1, x), thrust_n, torque_b_nm, f_w, tau_b, model)

@@ -9,7 +9,7 @@ table of a TOML file by :meth:`VehicleParams.from_dict`; every key is a field na
 
 :class:`VehicleParams` is the validated configuration (Python side). :meth:`VehicleParams.model`
 turns it into :class:`VehicleModel`, the plain tuple of floats the compiled kernels of
-:mod:`sitl.model.dynamics` and :mod:`sitl.model.integrate` take as an argument.
+:mod:`plant.dynamics` and :mod:`plant.integrate` take as an argument.
 """
 
 from __future__ import annotations
@@ -30,10 +30,10 @@ from base.validation import (
     vector3,
 )
 from base.vec3 import Mat3, Vec3
-from sitl.model.rotors import QuadX
+from plant.rotors import QuadX
 
 ACTUATORS = ("ideal", "quadx")
-"""``vehicle.actuators``: applied as commanded, or a quad-X rotor set (:mod:`sitl.model.rotors`)."""
+"""``vehicle.actuators``: applied as commanded, or a quad-X rotor set (:mod:`plant.rotors`)."""
 
 PRESETS: dict[str, dict[str, Any]] = {
     "iris": {
@@ -119,7 +119,7 @@ class VehicleParams:
     actuators
         ``"ideal"``: the thrust and torque commanded are applied (within the limits above);
         ``"quadx"``: four rotors on an X frame with a mixer and first-order motors
-        (:mod:`sitl.model.rotors`), whose limits are their own (the two above must be absent).
+        (:mod:`plant.rotors`), whose limits are their own (the two above must be absent).
     arm_length_m
         Quad-X: centre of mass to each rotor, m; > 0.
     rotor_max_thrust_n
@@ -223,7 +223,7 @@ class VehicleParams:
 
     @property
     def quadx(self) -> QuadX:
-        """The rotor set's constants for :mod:`sitl.model.rotors` (also for ideal actuators,
+        """The rotor set's constants for :mod:`plant.rotors` (also for ideal actuators,
         unused)."""
         return QuadX(
             self.arm_length_m,

@@ -6,7 +6,7 @@ Model
   (N m, body axes) are applied at once: no rotor dynamics, no delay, no allocation to individual
   rotors. This is the input of eq. (2) as the paper uses it.
 * **Zero-order hold.** The applied command stays constant until the next controller command;
-  :func:`sitl.model.integrate.propagate` integrates the physics steps of one controller period
+  :func:`plant.integrate.propagate` integrates the physics steps of one controller period
   with it.
 * **Limits, when configured** (``vehicle.max_thrust_n``, ``vehicle.max_torque_nm``): thrust is
   clamped to ``[0, max_thrust_n]`` (rotors only push) and each torque component to
@@ -14,13 +14,13 @@ Model
   ``>= 0``; without a torque limit the torque passes unchanged.
 * **A quad-X rotor set instead** (``vehicle.actuators = "quadx"``, or ``vehicle.preset =
   "iris"``): the command goes through the mixer to four rotors, each with a thrust range and a
-  first-order motor (:mod:`sitl.model.rotors`, where the saturation policy is): :func:`actuate`.
+  first-order motor (:mod:`plant.rotors`, where the saturation policy is): :func:`actuate`.
 * **Non-finite guard.** A command with any NaN or infinite component is not applied: thrust and
   torque both become zero (an untrustworthy command is dropped as a whole) and the returned flag
   says so, so that the caller can count and log it. NaN and inf therefore never reach eq. (2).
 
 In the kernel "no limit" is ``+inf``; :class:`ActuatorLimits` converts the ``None`` of
-:class:`~sitl.model.params.VehicleParams` to it.
+:class:`~plant.params.VehicleParams` to it.
 """
 
 from __future__ import annotations
@@ -31,10 +31,10 @@ from typing import NamedTuple
 from base import vec3
 from base._jit import kernel
 from base.vec3 import Vec3
-from sitl.model.disturbance import NO_DISTURBANCE, DisturbanceVector, propagate_disturbed
-from sitl.model.dynamics import State
-from sitl.model.params import VehicleModel, VehicleParams
-from sitl.model.rotors import QuadX, Rotors, lag, mix, wrench
+from plant.disturbance import NO_DISTURBANCE, DisturbanceVector, propagate_disturbed
+from plant.dynamics import State
+from plant.params import VehicleModel, VehicleParams
+from plant.rotors import QuadX, Rotors, lag, mix, wrench
 
 NO_LIMIT = math.inf
 """The kernel's value for an absent limit."""
@@ -127,7 +127,7 @@ def apply_limits(
 FLAG_ROTOR_SATURATED = (1, 2, 4, 8)
 """Bits of :func:`actuate`'s flags: rotor 1..4 asked for more than it makes (or below 0)."""
 FLAG_YAW_REDUCED = 16
-"""... the mixer gave up part of the yaw torque (:mod:`sitl.model.rotors`, policy 1) ..."""
+"""... the mixer gave up part of the yaw torque (:mod:`plant.rotors`, policy 1) ..."""
 FLAG_THRUST_MOVED = 32
 """... the collective thrust gave way to roll/pitch (policy 2) ..."""
 FLAG_ROLL_PITCH_REDUCED = 64
@@ -144,7 +144,7 @@ class ActuatorModel(NamedTuple):
     limits: ActuatorLimits
     """Ideal actuators: the clamps of :func:`apply_limits`."""
     quadx: bool
-    """A quad-X rotor set (:mod:`sitl.model.rotors`) instead of ideal actuators."""
+    """A quad-X rotor set (:mod:`plant.rotors`) instead of ideal actuators."""
     rotors: QuadX
 
     @classmethod
@@ -161,7 +161,7 @@ def hover_rotors(params: VehicleParams) -> Rotors:
 
 @kernel
 def mix_with_flags(thrust_n: float, torque_b_nm: Vec3, qx: QuadX) -> tuple[Rotors, int]:
-    """The quad-X mixer (:func:`sitl.model.rotors.mix`): the rotor thrust commands and the
+    """The quad-X mixer (:func:`plant.rotors.mix`): the rotor thrust commands and the
     ``FLAG_*`` bits of what it could not make as asked."""
     f_cmd, mixed = mix(thrust_n, torque_b_nm, qx)
     flags = 0
@@ -193,14 +193,14 @@ def actuate(
     """``n_steps`` physics steps of eq. (2) under the command ``(T, M)`` held over them:
     ``(x, rotors, thrust_applied, torque_applied, flags)``.
 
-    ``disturbance`` (:mod:`sitl.model.disturbance`, off when not given) adds its wrench of
+    ``disturbance`` (:mod:`plant.disturbance`, off when not given) adds its wrench of
     physics steps ``step0 .. step0 + n_steps - 1`` (``step0``: the physics steps flown before
     this call since ``t = 0``); off, the integration is the undisturbed one, bit for bit.
 
-    Ideal actuators: :func:`apply_limits`, then :func:`sitl.model.integrate.propagate` with the
+    Ideal actuators: :func:`apply_limits`, then :func:`plant.integrate.propagate` with the
     result (bit for bit the two calls); ``rotors`` passes through. Quad-X: the mixer
-    (:func:`sitl.model.rotors.mix`) once, then at each physics step the motors' lag
-    (:func:`sitl.model.rotors.lag`) and eq. (2) with the wrench of the step's mean rotor thrusts;
+    (:func:`plant.rotors.mix`) once, then at each physics step the motors' lag
+    (:func:`plant.rotors.lag`) and eq. (2) with the wrench of the step's mean rotor thrusts;
     the thrust and torque "applied" are those the mixer commanded (what the motors approach).
     ``flags`` are the ``FLAG_*`` bits.
     """

@@ -2,8 +2,8 @@
 
 Between "command arrived" and "next state sent" the vehicle's work is on the lockstep pair's
 critical path. Done as separate calls from Python it was: the command decoded into a
-:class:`~flightctl.tracker.core.Command`, :func:`sitl.model.actuators.apply_limits`,
-:func:`sitl.model.integrate.propagate` (eq. (2), RK4, ``n`` physics substeps), then the state
+:class:`~flightctl.tracker.core.Command`, :func:`plant.actuators.apply_limits`,
+:func:`plant.integrate.propagate` (eq. (2), RK4, ``n`` physics substeps), then the state
 unpacked into a :class:`~flightctl.tracker.core.VehicleState` twice (the divergence check and
 the ODOMETRY encoder) and converted to the wire's NED/FRD floats twice. :func:`advance` does
 the command's decoding (from the HIL_ACTUATOR_CONTROLS controls, checked by
@@ -24,11 +24,11 @@ from base._jit import kernel
 from base.vec3 import Vec3
 from link.actuator_controls import ActuatorScale, command_of_controls
 from link.odometry import state_to_wire_floats
-from sitl.model.actuators import ActuatorLimits, ActuatorModel, actuate
-from sitl.model.disturbance import NO_DISTURBANCE, DisturbanceVector
-from sitl.model.dynamics import State, unpack
-from sitl.model.params import VehicleModel
-from sitl.model.rotors import QuadX, Rotors
+from plant.actuators import ActuatorLimits, ActuatorModel, actuate
+from plant.disturbance import NO_DISTURBANCE, DisturbanceVector
+from plant.dynamics import State, unpack
+from plant.params import VehicleModel
+from plant.rotors import QuadX, Rotors
 
 WireFloats = tuple[
     float, float, float, float, float, float, float, float, float, float, float, float, float
@@ -39,7 +39,7 @@ N_CONSTANTS = 44
 """Length of :func:`step_constants`: m, J (9, rows), J^-1 (9), g, the thrust scale, the
 three torque scales, the thrust limit, the three torque limits, the physics step, then the
 actuators: quad-X (0/1), arm, rotor thrust limit, yaw coefficient, motor time constant; then
-the disturbance's 10 numbers (:data:`sitl.model.disturbance.DisturbanceVector`)."""
+the disturbance's 10 numbers (:data:`plant.disturbance.DisturbanceVector`)."""
 
 
 def step_constants(
@@ -84,11 +84,11 @@ def advance(
     step0: int = 0,
 ) -> tuple[State, Rotors, WireFloats, int]:
     """HIL_ACTUATOR_CONTROLS ``controls[0..3]`` (checked, as sent) decoded to thrust [N] and
-    body torque [N m], through the actuators (:func:`sitl.model.actuators.actuate`: the limits, or
+    body torque [N m], through the actuators (:func:`plant.actuators.actuate`: the limits, or
     the quad-X mixer and motors), held for ``n_steps`` RK4 steps of eq. (2): the new state,
     the rotors' thrusts, its wire floats and the actuators' flags. ``constants``:
     :func:`step_constants`; ``step0``: the physics steps flown since ``t = 0`` (the
-    disturbance's clock, :mod:`sitl.model.disturbance`).
+    disturbance's clock, :mod:`plant.disturbance`).
 
     Equal, bit for bit, to ``command_from_actuator_fields``, ``actuate`` and
     ``state_to_wire_floats(*unpack(x))`` called one by one.

@@ -37,7 +37,7 @@ from base import quat, vec3
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import E3, Vec3
-from sitl.model.params import VehicleModel
+from plant.params import VehicleModel
 
 State = tuple[
     float, float, float, float, float, float, float, float, float, float, float, float, float
@@ -124,7 +124,7 @@ def derivative(x: State, thrust_n: float, torque_b_nm: Vec3, model: VehicleModel
     torque_b_nm
         Body torque ``M``, body axes, N m.
     model
-        ``m``, ``J``, ``J^-1``, ``g`` (:meth:`sitl.model.params.VehicleParams.model`).
+        ``m``, ``J``, ``J^-1``, ``g`` (:meth:`plant.params.VehicleParams.model`).
 
     Returns
     -------
@@ -145,7 +145,7 @@ def derivative_wrench(
     x: State, thrust_n: float, torque_b_nm: Vec3, f_w: Vec3, tau_b: Vec3, model: VehicleModel
 ) -> State:
     """:func:`derivative` with an external wrench: a force ``f_w`` (world frame, N) and a
-    torque ``tau_b`` (body axes, N m) on the body, :mod:`sitl.model.disturbance`.
+    torque ``tau_b`` (body axes, N m) on the body, :mod:`plant.disturbance`.
 
     Eq. (2b) gains ``f_w / m`` and eq. (2d) ``J^-1 tau_b``, added to :func:`derivative`'s
     ``v'`` and ``ω'`` (so the difference from it is exactly those terms).
