@@ -109,7 +109,7 @@ _load_without_refresh()
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-_KERNEL_PACKAGES = ("base", "link", "plant", "runtime", "flightctl", "hytrack")
+_KERNEL_PACKAGES = ("base", "link", "plant", "tracking", "runtime", "hytrack")
 
 
 _IMPORTS_NUMBA = re.compile(rb"^[ \t]*(?:import|from)[ \t]+numba\b", re.MULTILINE)

@@ -3,7 +3,7 @@
 The vehicle produces a :class:`VehicleState` (the state of eq. (2)), the controller turns it and a
 :class:`ReferenceSample` into a :class:`Command` (the input of eq. (2)); the link carries the state
 and the command between the processes (NED/FRD on the wire, :mod:`link`). Frozen dataclasses of
-float tuples (:mod:`base.vec3`, :mod:`base.quat`). :mod:`flightctl.tracker.core` exports them
+float tuples (:mod:`base.vec3`, :mod:`base.quat`). :mod:`tracking.core` exports them
 too; they live here so that the vehicle and the link use them without the controller.
 """
 

@@ -4,7 +4,7 @@ Every command's start-up carries numba: its import (about 0.3 s here) and its fi
 load (0.25 s: it installs its typing and lowering registries even to load cached code), most
 of what keeps ``hytrack fly`` from arming within 1 s (issue 11). ``numba.pycc`` (deprecated,
 still in numba 0.68) compiles kernels into an ordinary extension module. This probe compiles
-the controller's fused step (:func:`flightctl.tracker.flat.controller_step`, the Section IV
+the controller's fused step (:func:`tracking.flat.controller_step`, the Section IV
 law with its compensation, as the controller process calls it) into one, in a temporary
 folder, then prints what it would change, from fresh interpreters:
 
@@ -32,11 +32,11 @@ from pathlib import Path
 import numpy as np
 from numba.pycc import CC
 
-from flightctl.tracker import flat
-from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.gains import gains_vector
 from runtime.config import build
+from tracking import flat
+from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from tracking.estimator import NO_ESTIMATE
+from tracking.gains import gains_vector
 
 MODULE = "hytrack_aot_probe"
 
@@ -106,7 +106,7 @@ def main() -> None:
     numpy_s, import_s, numba_loaded, same, aot_per_call = (
         float(out[0]), float(out[1]), out[2] == "True", out[3] == "True", float(out[4]),
     )  # fmt: skip
-    print("ahead-of-time compiled flightctl.tracker.flat.controller_step (numba.pycc)")
+    print("ahead-of-time compiled tracking.flat.controller_step (numba.pycc)")
     print(f"  built in           {built_s:.1f} s")
     print(f"  imported in        {import_s * 1e3:.1f} ms (after numpy, {numpy_s * 1e3:.0f} ms)")
     print(f"  numba imported     {'yes' if numba_loaded else 'no'}")

@@ -5,7 +5,7 @@
   interpreters and the kernel, with nothing computed. No pair can step faster than this.
 * :func:`bare_pair_step_us`: a vehicle and a controller process exchanging ODOMETRY and
   HIL_ACTUATOR_CONTROLS, with the pair's own codec and compiled steps
-  (:func:`plant.hotstep.advance`, :func:`flightctl.tracker.flat.controller_step_into`) and
+  (:func:`plant.hotstep.advance`, :func:`tracking.flat.controller_step_into`) and
   nothing else: no log, no ground stations, no link watch, no resends.
 
 Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``, polling only
@@ -29,10 +29,6 @@ import time
 from collections.abc import Callable
 
 from base.quat import IDENTITY
-from flightctl.tracker import flat
-from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from flightctl.tracker.estimator import estimate_array
-from flightctl.tracker.gains import gains_vector
 from link import actuator_controls, odometry
 from link.codec import Codec
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
@@ -42,6 +38,10 @@ from plant.dynamics import pack
 from plant.hotstep import advance, step_constants
 from runtime.config import RunConfig, load
 from runtime.sim import warm_up
+from tracking import flat
+from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from tracking.estimator import estimate_array
+from tracking.gains import gains_vector
 
 SPIN_S = 0.0003
 """Polling before sleeping [s], as the pair's lockstep loops (``LOCKSTEP_SPIN_S``)."""

@@ -2,7 +2,7 @@
 
 For each vehicle (ideal actuators; thrust and per-axis torque limits; the ``iris`` quad-X with
 its mixer and motors) and each tracker tuning (the paper's Section V gains; ``tracker.tuning =
-"envelope"``, :data:`flightctl.tracker.params.TUNINGS`: ``K = 7, coupling = 0.01, thrust_cut,
+"envelope"``, :data:`tracking.params.TUNINGS`: ``K = 7, coupling = 0.01, thrust_cut,
 yaw_reanchor_rad = 0.05``; the same without the heading re-anchoring, ``env-no-ra``):
 
 * the Section V start, ``--duration`` s in the in-process simulation: final ``|p - pd|``, the
@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flightctl.tracker.core import Diagnostics
 from hytrack.batch import fly_batch, random_hard_starts
 from runtime.config import build
 from runtime.sim import simulate
+from tracking.core import Diagnostics
 
 VEHICLES = {
     "ideal (default)": {},

@@ -1,7 +1,7 @@
 """The paper's convergence in the sampled loop: rates, latency and model mismatch (issue 10).
 
 For each case, the plain law (``tracker.compensation = "none"``) and the compensated one
-(``"predictive"``, :mod:`flightctl.tracker.sampled`) fly the Section V start and ``--starts``
+(``"predictive"``, :mod:`tracking.sampled`) fly the Section V start and ``--starts``
 seeded hard starts (:func:`hytrack.batch.random_hard_starts`) for ``--duration`` simulated
 seconds with the batch kernels, state and command through the wire's float32 as in a lockstep
 pair. Printed per case:
@@ -19,7 +19,7 @@ the latency exactly; the pair estimates it, :mod:`link.latency`); at
 250 Hz, the tracker's model of the vehicle off by -20 % and +20 % in mass and in inertia.
 
 The step cost, last: the controller's fused step
-(:func:`flightctl.tracker.flat.controller_step_into`) with and without compensation,
+(:func:`tracking.flat.controller_step_into`) with and without compensation,
 medians of repeated timings in the same run (the target: the compensated step within 2x of
 the plain one).
 
@@ -36,12 +36,12 @@ import time
 import numpy as np
 from bench_tracker import median_us
 
-from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from flightctl.tracker.estimator import estimate_array
-from flightctl.tracker.flat import controller_step_into
-from flightctl.tracker.gains import gains_vector
 from hytrack.batch import BatchResult, fly_batch, initial_state, random_hard_starts
 from runtime.config import RunConfig, build
+from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from tracking.estimator import estimate_array
+from tracking.flat import controller_step_into
+from tracking.gains import gains_vector
 
 CONVERGED_RAD_S = 0.01
 CONVERGED_M = 0.01
@@ -136,7 +136,7 @@ def print_table(title: str, cases: list[Case], args: argparse.Namespace) -> None
 
 
 def step_cost() -> None:
-    print("\ncontroller step (flightctl.tracker.flat.controller_step_into, from Python), medians")
+    print("\ncontroller step (tracking.flat.controller_step_into, from Python), medians")
     times = {}
     for compensation in ("none", "predictive"):
         config = build({"tracker": {"compensation": compensation}})

@@ -4,7 +4,7 @@ The tracker believes a mass and an inertia (``tracker.model_mass_kg``,
 ``model_inertia_kg_m2``) other than the vehicle's, or the vehicle flies under a constant
 force, a torque or gusts (``[disturbance]``). For each case, vehicle and controller, estimator
 off (``tracker.estimator = "none"``, the law as printed) and on (``"observer"``,
-:mod:`flightctl.tracker.estimator`), with the batch kernels at 250 Hz through the wire's
+:mod:`tracking.estimator`), with the batch kernels at 250 Hz through the wire's
 float32:
 
 * the Section V start: the largest ``|p - pd|`` [m] and ``|omega - omega0|`` [rad/s] over the

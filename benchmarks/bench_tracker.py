@@ -23,14 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from base.loop import ReferenceSample, VehicleState
-from flightctl.tracker import law
-from flightctl.tracker.core import control, initial_memory, step
-from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state
 from logs.writer import TelemetryWriter, run_metadata
 from plant.integrate import propagate, rk4_step
 from runtime.config import load
 from runtime.sim import simulate
+from tracking import law
+from tracking.core import control, initial_memory, step
+from tracking.reference import evaluate as reference_at
 
 
 def median_us(fn: Callable[[], object], calls: int, repeats: int) -> float:
@@ -164,11 +164,11 @@ def main() -> None:
     print(f"hytrack benchmark ({'quick' if args.quick else 'full'}), medians of repeated runs")
     print(f"  baseline: plain-Python RK4 step (eq. 2)       {baseline:8.2f} us")
     print(
-        f"  tracker step, flightctl.tracker.step          {tracker_us:8.2f} us"
+        f"  tracker step, tracking.step                   {tracker_us:8.2f} us"
         f"   ({tracker_us / baseline:.2f}x baseline; target <= 40 us)"
     )
     print(
-        f"  ... compensated, flightctl.tracker.control    {control_us:8.2f} us"
+        f"  ... compensated, tracking.control             {control_us:8.2f} us"
         f"   ({control_us / tracker_us:.2f}x the plain step; target <= 2x)"
     )
     print(

@@ -1,1 +1,1 @@
-"""hytrack flight controller: the hybrid global trajectory tracker of Casau et al. and its shell."""
+"""The controller process: :mod:`flightctl.app` (``hytrack ctl``), flying :mod:`tracking`."""

@@ -5,7 +5,7 @@ vehicle link, its ground-station link, its failsafes and the step read and chang
 state at every turn (armed, the last state and step record, the link watches, the commands in
 flight); what it shares with the vehicle lives in :mod:`runtime` and :mod:`link`.
 
-Runs :func:`flightctl.tracker.step` on each vehicle state it receives (ODOMETRY), answers with
+Runs :func:`tracking.step` on each vehicle state it receives (ODOMETRY), answers with
 HIL_ACTUATOR_CONTROLS carrying the same ``time_usec``, serves ground stations on a separate UDP
 socket (heartbeat, status, attitude, position, reference, tracker internals, parameters,
 commands), and logs everything to MCAP.
@@ -17,7 +17,7 @@ commands), and logs everything to MCAP.
   command acting on the vehicle is estimated from TIMESYNC exchanges on the vehicle link
   (:mod:`link.latency`, unless ``tracker.latency_s`` fixes it) and handed to the
   tracker's sampled-data compensation with the commands still in flight
-  (:mod:`flightctl.tracker.sampled`); it is logged with each step (``/tracker.latency_s``).
+  (:mod:`tracking.sampled`); it is logged with each step (``/tracker.latency_s``).
 
 A disarmed controller commands zero thrust and does not run the tracker. Arming starts the
 tracker afresh: ``q0`` is set from the first state, ``h`` from the configuration.
@@ -29,14 +29,14 @@ Failsafes (``[failsafe]``, :mod:`runtime.failsafe`):
   SYS_STATUS without the state sensors' health, counted in the report. In real time an armed
   controller then commands :func:`runtime.failsafe.open_loop_hover` (the last command is
   held until then). In lockstep the vehicle waits and simulated time stands still.
-* Assumption 2 (:mod:`flightctl.tracker.assumption2`): ``|F|`` of (6) below
+* Assumption 2 (:mod:`tracking.assumption2`): ``|F|`` of (6) below
   ``min_thrust_accel_m_s2`` is a fault: the tracker does not run and
   :func:`runtime.failsafe.brake_hover` is commanded on the fresh state until ``|F|`` is back
   above the margin.
 
 When states come back, or ``|F|`` does, the tracker resumes with its memory: ``q0`` is carried
 to the new thrust direction by parallel transport, which does not depend on the time elapsed
-(:mod:`flightctl.tracker.attitude`), and ``h`` is tested by the jump rule (13) at every step
+(:mod:`tracking.attitude`), and ``h`` is tested by the jump rule (13) at every step
 anyway, so the memory is as valid after a gap as after one period. Resetting it would set the
 free yaw of ``q0`` back to zero and start a yaw transient for nothing. Only a new process (a
 restart) or arming starts afresh: ``q0`` from the first state, ``h`` by the jump rule.
@@ -61,22 +61,6 @@ from typing import Any
 from base.frames import enu_to_ned, flu_to_frd
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY
-from flightctl.tracker import flat
-from flightctl.tracker.assumption2 import holds
-from flightctl.tracker.core import (
-    NO_COMMANDS_IN_FLIGHT,
-    Diagnostics,
-    SentCommand,
-    TrackerMemory,
-    hover_wrench,
-    in_flight_table,
-    initial_memory,
-)
-from flightctl.tracker.estimator import estimate_array
-from flightctl.tracker.flat import controller_step_into
-from flightctl.tracker.gains import gains_vector
-from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
-from flightctl.tracker.params import LATENCY_ESTIMATED, TrackerParams
 from link import actuator_controls, ids, messages, odometry, signing
 from link.codec import Codec
 from link.gcs import DEFAULT_RATES_HZ, GroundStationServer
@@ -104,6 +88,22 @@ from runtime.process import (
 )
 from runtime.saturation import MixerWatch
 from runtime.shell import process_log, serve
+from tracking import flat
+from tracking.assumption2 import holds
+from tracking.core import (
+    NO_COMMANDS_IN_FLIGHT,
+    Diagnostics,
+    SentCommand,
+    TrackerMemory,
+    hover_wrench,
+    in_flight_table,
+    initial_memory,
+)
+from tracking.estimator import estimate_array
+from tracking.flat import controller_step_into
+from tracking.gains import gains_vector
+from tracking.mavlink_params import TRACKER_PARAMETERS
+from tracking.params import LATENCY_ESTIMATED, TrackerParams
 
 log = logging.getLogger(__name__)
 
@@ -256,7 +256,7 @@ class Controller:
         self._newest_t_us: int | None = None
         self._states_new = 0
         self._last_record: tuple[float, ...] | None = None
-        """The step record of the last tracker step (:mod:`flightctl.tracker.flat`)."""
+        """The step record of the last tracker step (:mod:`tracking.flat`)."""
         self._record_t_us: int | None = None
         """... and its simulated time [us]."""
         self._state_t_us: int | None = None
@@ -447,7 +447,7 @@ class Controller:
     def control(self, t_us: int, state: VehicleState) -> bytes:
         """The packet answering the state at ``t_us`` (steps the tracker when armed).
 
-        One compiled call (:func:`flightctl.tracker.flat.controller_step_into`) evaluates the
+        One compiled call (:func:`tracking.flat.controller_step_into`) evaluates the
         reference, the Assumption 2 watch's ``|F|`` and the tracker step (eqs. (6)-(14)) and
         returns the step record the log takes as it is.
         """

@@ -159,7 +159,7 @@ class LinkState:
 @dataclass(frozen=True)
 class Belief:
     """The tracker's model of the vehicle at one step, and its estimate of what the model
-    misses (flightctl.tracker.estimator), as the controller tells it."""
+    misses (tracking.estimator), as the controller tells it."""
 
     model_mass_kg: float
     mass_kg: float

@@ -2,8 +2,8 @@
 
 Global-convergence studies fly hundreds of initial conditions. Each flight here runs the very
 kernels :func:`runtime.sim.simulate` calls one step at a time from Python
-(:func:`flightctl.tracker.sampled.step`, :func:`plant.integrate.propagate`,
-:func:`flightctl.tracker.reference.evaluate`, :func:`plant.actuators.apply_limits`), but
+(:func:`tracking.sampled.step`, :func:`plant.integrate.propagate`,
+:func:`tracking.reference.evaluate`, :func:`plant.actuators.apply_limits`), but
 inside one compiled loop; threads spread the flights over the cores (the kernels release the GIL).
 A batch flight and an in-process simulation of the same configuration give the same numbers
 to the last bit (tested).
@@ -24,9 +24,6 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import dot, sub
-from flightctl.tracker import law, reference, sampled
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.gains import Gains
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
 from plant.actuators import ActuatorModel, actuate, hover_rotors
 from plant.disturbance import DisturbanceVector
@@ -35,6 +32,9 @@ from plant.noise import NoiseVector, measured
 from plant.params import VehicleModel
 from plant.rotors import Rotors
 from runtime.config import RunConfig
+from tracking import law, reference, sampled
+from tracking.estimator import NO_ESTIMATE
+from tracking.gains import Gains
 
 N_OUT = 23
 """Columns of a flight summary row, see :class:`BatchResult`."""
@@ -101,7 +101,7 @@ def fly(
     """One flight of ``setup``, with this flight's ``noise`` and ``disturbance`` (their seeds
     its own); returns the final 13-state and a summary row (:class:`BatchResult`).
 
-    The controller step is :func:`flightctl.tracker.sampled.step` (the law, with the
+    The controller step is :func:`tracking.sampled.step` (the law, with the
     compensation ``gains.compensation`` chooses). Each command acts from ``latency_steps``
     physics steps after its state's time (0: lockstep, as :func:`runtime.sim.simulate`); the
     prediction is told that latency and the commands in flight exactly. With

@@ -33,17 +33,17 @@ if TYPE_CHECKING:
 
 
 COMPENSATION_CHOICES = ("none", "predictive")
-"""``flightctl.tracker.params.COMPENSATIONS`` spelt out: that module loads the compiler
+"""``tracking.params.COMPENSATIONS`` spelt out: that module loads the compiler
 (tested equal)."""
 VEHICLE_CHOICES = ("iris",)
 """``plant.params.PRESETS``, spelt out likewise (tested equal)."""
 TUNING_CHOICES = ("envelope", "paper")
-"""``flightctl.tracker.params.TUNINGS``, spelt out likewise (tested equal)."""
+"""``tracking.params.TUNINGS``, spelt out likewise (tested equal)."""
 CONTROLLER_CHOICES = ("hybrid", "continuous", "discontinuous", "geometric")
-"""``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
+"""``tracking.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 ESTIMATOR_CHOICES = ("none", "observer")
 STATE_FILTER_CHOICES = ("none", "kalman")
-"""``flightctl.tracker.params.CONTROLLERS``, spelt out likewise (tested equal)."""
+"""``tracking.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 
 
 def _error(message: str) -> int:

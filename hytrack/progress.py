@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from flightctl.tracker import flat
-from flightctl.tracker.core import Diagnostics
+from tracking import flat
+from tracking.core import Diagnostics
 
 
 class _NoBar:
@@ -78,7 +78,7 @@ class RunProgress:
         self._update(k, t_s, diag.jumped, diag.position_error_m, diag.h)
 
     def record(self, k: int, t_s: float, record: tuple[float, ...]) -> None:
-        """The same from a step record (:mod:`flightctl.tracker.flat`)."""
+        """The same from a step record (:mod:`tracking.flat`)."""
         self._update(
             k, t_s, record[flat.JUMPED_AT] != 0.0, record[flat.POSITION_ERROR_AT],
             int(record[flat.H_AT]),

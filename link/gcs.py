@@ -15,7 +15,7 @@ messages to send now.
 Parameters
 ----------
 The parameters are the caller's (a :class:`ParameterTable`: the controller's are the tracker's
-``HT_*``, :mod:`flightctl.tracker.mavlink_params`), served by the parameter protocol:
+``HT_*``, :mod:`tracking.mavlink_params`), served by the parameter protocol:
 PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET, each answered with PARAM_VALUE.
 
 Commands
@@ -267,7 +267,7 @@ class GroundStationServer:
         current ones.
     table
         The parameters as a ground station names them, and how they map to ``params``
-        (:data:`flightctl.tracker.mavlink_params.TRACKER_PARAMETERS`).
+        (:data:`tracking.mavlink_params.TRACKER_PARAMETERS`).
     on_params
         ``on_params(new_params)``, called when a PARAM_SET is accepted and changes a value (not
         for a repeated set of the same value, as a ground station retrying does).

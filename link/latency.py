@@ -1,6 +1,6 @@
 """The latency a real-time controller lives with, estimated from TIMESYNC with the vehicle.
 
-The sampled-data compensation (:mod:`flightctl.tracker.sampled`) predicts a state over the
+The sampled-data compensation (:mod:`tracking.sampled`) predicts a state over the
 time from its sample ``t_k`` to the moment its command starts to act on the vehicle. In
 lockstep that is zero by construction. In real time it is the path
 

@@ -385,7 +385,7 @@ STEP_ARRAY_FIELDS = (
 on the wire) [m], ``|p - pd|`` and ``|omega - omega0|`` at the step, their largest values
 over the steps since the previous array (peaks a 10 Hz sample would miss), ``h``, ``V2``,
 thrust over full scale; then what the tracker believes of the vehicle (the estimator,
-``flightctl.tracker.estimator``): its model's mass and the mass it uses [kg], the
+``tracking.estimator``): its model's mass and the mass it uses [kg], the
 unmodelled force it estimates (NED) [N] and torque (FRD) [N m], and each body axis's inertia
 as a factor of its model's. One message, so one instant: a station shows them together."""
 

@@ -300,7 +300,7 @@ class _HeightLoss:
 
 
 class _Compensation:
-    """What the sampled-data compensation did (``flightctl.tracker.sampled``): steps per
+    """What the sampled-data compensation did (``tracking.sampled``): steps per
     horizon level, the horizon and the latency it covered (``/tracker``)."""
 
     def __init__(self) -> None:
@@ -343,7 +343,7 @@ class _Compensation:
 
 class _Estimate:
     """Where the tracker's estimate of what its model misses settled (``/tracker``; the
-    estimator: ``flightctl.tracker.estimator``): the means over the run's last
+    estimator: ``tracking.estimator``): the means over the run's last
     :data:`LATE_WINDOW_S` of the mass, the inertia factors and the two accelerations."""
 
     FIELDS = ("mass_estimate_kg", "inertia_factor_b", "accel_estimate_w_m_s2",

@@ -327,7 +327,7 @@ def _model_text(tracker: dict[str, Any], vehicle: dict[str, Any]) -> str | None:
 
 def _estimate_text(est: dict[str, Any], params: dict[str, Any]) -> str:
     """Where the estimator settled, against the truth the configuration knows: the vehicle's
-    mass and inertia and its constant disturbance (flightctl.tracker.estimator)."""
+    mass and inertia and its constant disturbance (tracking.estimator)."""
     t, v = params.get("tracker", {}), params.get("vehicle", {})
     d = params.get("disturbance") or {}
     m = est["mass_kg"]

@@ -13,7 +13,7 @@
 * :mod:`plant.hotstep`: the vehicle process's step as one compiled call.
 
 Frames are the paper's: world z-up, thrust along body ``+z``; NED/FRD conversion happens at the
-MAVLink boundary (:mod:`link`). The controller's prediction (:mod:`flightctl.tracker.sampled`)
+MAVLink boundary (:mod:`link`). The controller's prediction (:mod:`tracking.sampled`)
 flies the same eq. (2), so the model sits below the tracker, and below both processes: the
 vehicle and the controller use this code without one importing the other.
 """

@@ -6,7 +6,7 @@ The wrench enters eq. (2) additively, a force in the world frame and a torque in
     J ω' = -S(ω) J ω + M + τ_b             (2d) with the torque
 
 (:func:`plant.dynamics.derivative_wrench`). The controller is not told: its prediction
-(:mod:`flightctl.tracker.sampled`) flies eq. (2) without it.
+(:mod:`tracking.sampled`) flies eq. (2) without it.
 
 Each axis of ``f_w`` and ``τ_b`` is its constant part plus a gust ``σ g_c(t)`` of standard
 deviation ``σ`` (``gust_force_n`` for the three force axes, ``gust_torque_nm`` for the torque

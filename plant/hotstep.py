@@ -2,9 +2,9 @@
 
 Between "command arrived" and "next state sent" the vehicle's work is on the lockstep pair's
 critical path. Done as separate calls from Python it was: the command decoded into a
-:class:`~flightctl.tracker.core.Command`, :func:`plant.actuators.apply_limits`,
+:class:`~tracking.core.Command`, :func:`plant.actuators.apply_limits`,
 :func:`plant.integrate.propagate` (eq. (2), RK4, ``n`` physics substeps), then the state
-unpacked into a :class:`~flightctl.tracker.core.VehicleState` twice (the divergence check and
+unpacked into a :class:`~tracking.core.VehicleState` twice (the divergence check and
 the ODOMETRY encoder) and converted to the wire's NED/FRD floats twice. :func:`advance` does
 the command's decoding (from the HIL_ACTUATOR_CONTROLS controls, checked by
 :func:`link.actuator_controls.controls_from_actuator_fields`), limits, integration and one

@@ -4,10 +4,10 @@ A TOML file may hold these tables (every key optional; the scenario fills the re
 
     scenario = "paper"           # a name from runtime.scenarios
 
-    [tracker]                    # flightctl.tracker.params (gains, delta, jump_rule, rate_hz)
+    [tracker]                    # tracking.params (gains, delta, jump_rule, rate_hz)
     [vehicle]                    # plant.params (mass_kg, inertia_kg_m2, physics_rate_hz,
                                  #   limits)
-    [reference]                  # flightctl.tracker.reference: kind = "paper_ellipse", ...
+    [reference]                  # tracking.reference: kind = "paper_ellipse", ...
     [initial]                    # the initial state, paper frame (world z up, body thrust +z)
     p = [2.0, 0.0, 1.0]          #   position [m]; or p_offset = [...] from pd(0)
     v = [0.0, 0.0, 0.0]          #   velocity [m/s]
@@ -44,9 +44,6 @@ from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
 from base.validation import check_keys, require_range
 from base.vec3 import Mat3, Vec3, add
-from flightctl.tracker.core import initial_reference_attitude
-from flightctl.tracker.params import UNLIMITED, Envelope, TrackerParams
-from flightctl.tracker.reference import Reference, reference_from_dict
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from plant.disturbance import DisturbanceParams
 from plant.noise import NoiseParams
@@ -54,6 +51,9 @@ from plant.params import VehicleParams
 from runtime import tomlwrite
 from runtime.failsafe import FailsafeParams
 from runtime.scenarios import SCENARIOS
+from tracking.core import initial_reference_attitude
+from tracking.params import UNLIMITED, Envelope, TrackerParams
+from tracking.reference import Reference, reference_from_dict
 
 TOP_LEVEL = {
     "scenario", "tracker", "vehicle", "reference", "initial", "sim", "failsafe", "noise",

@@ -17,7 +17,7 @@ failsafe_s               0.25     a peer silent this long is lost: the vehicle a
 give_up_s                30.0     vehicle: stop (exit code 3) after this long without an
                                   answer to a new state; in (failsafe_s, 86400]
 min_thrust_accel_m_s2    1.0      Assumption 2 watch: ``|F|`` of (6) below this is a fault
-                                  (:mod:`flightctl.tracker.assumption2`);
+                                  (:mod:`tracking.assumption2`);
                                   in (0, g - K - a_max - max|pd''_z|), a_max the
                                   bound of the tracker's estimate
 =======================  =======  ==============================================================
@@ -101,7 +101,7 @@ class FailsafeParams:
 
     def check_margin(self, bound_m_s2: float) -> None:
         """Refuse a margin the tracker can never keep: ``|F| >= g - K - a_max - max|pd''_z|``
-        (5), ``a_max`` the bound of the tracker's estimate (:mod:`flightctl.tracker.estimator`)."""
+        (5), ``a_max`` the bound of the tracker's estimate (:mod:`tracking.estimator`)."""
         if not self.min_thrust_accel_m_s2 < bound_m_s2:
             raise ConfigError(
                 "failsafe.min_thrust_accel_m_s2",

@@ -42,10 +42,10 @@ from typing import IO, Any
 
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
-from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from runtime.spool import HEADER as _HEADER
 from runtime.spool import WRITE_FAILED, spool_path
+from tracking.core import Diagnostics
 
 FLUSH_INTERVAL_S = 0.05
 """Longest wall time a record waits in the producer before it goes down the pipe [s]."""
@@ -145,7 +145,7 @@ def step_objects(
     record: tuple[float, ...] | list[float],
 ) -> tuple[VehicleState, ReferenceSample, Command, tuple, Diagnostics]:
     """``(state, reference, command, applied, diagnostics)`` from the floats of a step record
-    (what :func:`flightctl.tracker.flat.controller_step` returns), exactly."""
+    (what :func:`tracking.flat.controller_step` returns), exactly."""
     return _unpack_step(record)  # type: ignore[no-any-return]
 
 
@@ -252,7 +252,7 @@ class OffloadedWriter:
 
     def log_record(self, t_us: int, rule: str, record: tuple[float, ...]) -> None:
         """:meth:`log_step` of a step record already flat
-        (:func:`flightctl.tracker.flat.controller_step`): one ``struct`` pack."""
+        (:func:`tracking.flat.controller_step`): one ``struct`` pack."""
         self._record(_STEP, _STEP_RECORD.pack(t_us, _RULES.index(rule), *record))
 
     def log_state(self, topic: str, t_us: int, state: VehicleState) -> None:

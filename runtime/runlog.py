@@ -6,7 +6,7 @@ spools the compact records to ``<log>.spool``. This module turns spools into MCA
 * :class:`SpoolRecords` reads a spool's records, also while it is still being written
   (``follow``: a record not yet complete is left for the next read);
 * :class:`RecordLog` writes one record as its MCAP messages: a controller step record (the
-  flat floats of :func:`flightctl.tracker.flat.controller_step`) becomes ``/vehicle/state``,
+  flat floats of :func:`tracking.flat.controller_step`) becomes ``/vehicle/state``,
   ``/reference``, ``/command``, ``/tracker`` with one ``struct.pack`` each (CDR,
   :mod:`logs.cdr`), and the viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``) at
   most every :data:`runtime.steplog.VIEW_PERIOD_US` of simulated time;
@@ -47,8 +47,6 @@ import numpy as np
 
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
-from flightctl.tracker import flat
-from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
 from logs.live import LiveServer, LiveServerError
@@ -57,6 +55,8 @@ from logs.writer import TelemetryWriter
 from runtime import logsink, telemetry
 from runtime.spool import CUT, END, HEADER, NEARLY_FULL, read_exact, stay_out_of_the_way
 from runtime.steplog import VIEW_PERIOD_US, view_due
+from tracking import flat
+from tracking.core import Diagnostics
 
 __all__ = ["RecordLog", "RunLogWriter", "SpoolRecords", "spool_extent", "write_log"]
 

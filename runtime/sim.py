@@ -2,7 +2,7 @@
 
 No network: at each controller period the tracker sees the exact vehicle state, its command
 is held (zero-order hold) over ``substeps`` RK4 steps of eq. (2). The tracker is the same
-:func:`flightctl.tracker.core.control` the controller process runs (in lockstep: no latency,
+:func:`tracking.core.control` the controller process runs (in lockstep: no latency,
 each command acts from its own state's time).
 
 Timing: sample ``k`` is at ``t_k = k * period_us`` microseconds (integer, as MAVLink's
@@ -21,20 +21,6 @@ import numpy as np
 
 from base.errors import HytrackError
 from base.quat import IDENTITY
-from flightctl.tracker.core import (
-    NO_COMMANDS_IN_FLIGHT,
-    Diagnostics,
-    ReferenceSample,
-    TrackerMemory,
-    VehicleState,
-    control,
-    hover_wrench,
-    initial_memory,
-)
-from flightctl.tracker.estimator import NO_ESTIMATE, estimate_array, estimate_from
-from flightctl.tracker.flat import controller_step_into
-from flightctl.tracker.gains import gains_vector
-from flightctl.tracker.reference import evaluate as reference_at
 from logs import schemas
 from logs.writer import TelemetryWriter
 from plant.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
@@ -45,6 +31,20 @@ from runtime.config import RunConfig
 from runtime.logsink import RULES, STATE, STATE_RECORD, STATE_TOPICS, STEP, pack_step
 from runtime.runlog import RecordLog
 from runtime.steplog import StepWriter, log_step
+from tracking.core import (
+    NO_COMMANDS_IN_FLIGHT,
+    Diagnostics,
+    ReferenceSample,
+    TrackerMemory,
+    VehicleState,
+    control,
+    hover_wrench,
+    initial_memory,
+)
+from tracking.estimator import NO_ESTIMATE, estimate_array, estimate_from
+from tracking.flat import controller_step_into
+from tracking.gains import gains_vector
+from tracking.reference import evaluate as reference_at
 
 if TYPE_CHECKING:
     from runtime.simsteps import Memory
@@ -73,7 +73,7 @@ class SimResult:
 ProgressCallback = Callable[[int, float, Diagnostics], None]
 """Called after each step with ``(k, t_s, diagnostics)``."""
 RecordCallback = Callable[[int, float, tuple[float, ...]], None]
-"""Called after each step with ``(k, t_s, step record)`` (:mod:`flightctl.tracker.flat`)."""
+"""Called after each step with ``(k, t_s, step record)`` (:mod:`tracking.flat`)."""
 BlockCallback = Callable[[int, float, np.ndarray], None]
 """Called after each block of steps with ``(k, t_s, records)``: the block's last step and its
 time, and its step records as rows (one row a step; the array is reused for the next block,
@@ -83,7 +83,7 @@ so it is valid during the call)."""
 def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True) -> None:
     """Compile (or load from the cache) every kernel a run uses, outside any timing: the
     in-process simulation's, and with ``pair`` the pair's fused steps
-    (:func:`flightctl.tracker.flat.controller_step_into`, :func:`plant.hotstep.advance`).
+    (:func:`tracking.flat.controller_step_into`, :func:`plant.hotstep.advance`).
     ``quantize_wire``: the simulation through the wire's float32 round trip (its conversion
     kernels loaded too; the pair needs them). An in-process run (``hytrack sim``) loads only
     what it flies: every kernel load costs start-up time."""
@@ -230,13 +230,13 @@ def _simulate_flat(
     compiled: bool = True,
 ) -> SimResult:
     """:func:`simulate` without a per-step callback: the controller's fused step
-    (:func:`flightctl.tracker.flat.controller_step`, bit for bit :func:`control`) and its flat
+    (:func:`tracking.flat.controller_step`, bit for bit :func:`control`) and its flat
     step record straight into the log, no dataclasses per step (tested equal). Without
     ``on_record``, and where the log takes blocks of steps (ideal actuators, no disturbance),
     the steps run in one compiled loop (:mod:`runtime.simsteps`) unless ``compiled`` is
     false: the same flight and log."""
-    from flightctl.tracker import flat
     from runtime.logsink import STEP_RECORD, step_objects
+    from tracking import flat
 
     thrust_scale, torque_scale = 1.0, (1.0, 1.0, 1.0)  # (unused off the wire)
     if quantize_wire:
@@ -366,9 +366,9 @@ def _simulate_compiled(
     """:func:`_simulate_flat`'s steps through :func:`runtime.simsteps.fly_steps` from
     ``memory``, with its arguments after the block's (``fixed``), a block of
     :data:`LOG_BLOCK_STEPS` per call, each block to the log (and ``on_block``) as it comes."""
-    from flightctl.tracker import flat
     from runtime.logsink import STEP_WIDTH, step_objects
     from runtime.simsteps import STOPPED_NONFINITE, fly_steps
+    from tracking import flat
 
     result = SimResult()
     records = np.empty((LOG_BLOCK_STEPS, STEP_WIDTH))

@@ -2,7 +2,7 @@
 
 :func:`runtime.sim.simulate` without a per-step callback flies each step by calling the
 kernels from Python: the controller's fused step
-(:func:`flightctl.tracker.flat.controller_step`), the actuators and eq. (2)
+(:func:`tracking.flat.controller_step`), the actuators and eq. (2)
 (:func:`plant.actuators.actuate`), the noise and the wire's float32. Calling them and
 boxing their tuples costs some 18 us a step (a 60 s flight without its log: 0.27 s), against
 about 4 us of math (0.06 s in this loop). :func:`fly_steps`
@@ -23,9 +23,6 @@ import numpy as np
 from base import vec3
 from base._jit import kernel
 from base.quat import Quat
-from flightctl.tracker import flat
-from flightctl.tracker.estimator import Estimate
-from flightctl.tracker.sampled import Wrench
 from link.actuator_controls import command_roundtrip_kernel
 from link.odometry import state_roundtrip_kernel
 from plant.actuators import ActuatorModel, actuate
@@ -33,6 +30,9 @@ from plant.dynamics import State, unpack
 from plant.noise import NoiseVector, measured
 from plant.params import VehicleModel
 from plant.rotors import Rotors
+from tracking import flat
+from tracking.estimator import Estimate
+from tracking.sampled import Wrench
 
 STOPPED_NONFINITE = 1
 """``stopped`` of :func:`fly_steps`: the tracker's command at the last row was not finite

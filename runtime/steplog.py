@@ -6,9 +6,9 @@ from typing import Protocol
 
 from base.loop import Command, ReferenceSample, VehicleState
 from base.vec3 import Vec3
-from flightctl.tracker.core import Diagnostics
 from logs import schemas
 from runtime import telemetry
+from tracking.core import Diagnostics
 
 VIEW_PERIOD_US = 20_000
 """The viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``: Foxglove's 3D panel)

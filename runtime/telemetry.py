@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from base.loop import Command, ReferenceSample, VehicleState
-from flightctl.tracker.core import Diagnostics
+from tracking.core import Diagnostics
 
 
 def vehicle_state_message(t_s: float, state: VehicleState) -> dict[str, Any]:

@@ -29,7 +29,7 @@ UNWOUND_RAD = math.pi
 less the angle of the error rotation at the start, on SO(3)). A full unwinding from the other
 sheet of the double cover is 2 pi more; toward a fixed target the hybrid law's hysteresis
 allows at most ``4 asin(delta / 4k)`` (29 deg with the paper's gains: it may head for the
-farther sheet while ``|eta1| < delta / 4k``, rule A of :mod:`flightctl.tracker.hybrid`)."""
+farther sheet while ``|eta1| < delta / 4k``, rule A of :mod:`tracking.hybrid`)."""
 
 _COLUMNS = (
     "controller", "attitude_noise_rad", "model_mass_factor", "start_kind", "success", "escaped",

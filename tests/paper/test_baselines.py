@@ -3,7 +3,7 @@
 Casau et al. argue (Section I, Section IV) that continuous quaternion feedback *unwinds* and
 that a hysteresis-free switch is not robust to measurement noise. The baselines fly the same
 backstepping (eqs. (6)-(12), (14)) and differ only in how ``h`` moves
-(:func:`flightctl.tracker.hybrid.next_h`). From the Section V start ``q(0) = -q0(0)`` (the same
+(:func:`tracking.hybrid.next_h`). From the Section V start ``q(0) = -q0(0)`` (the same
 attitude as the reference, the other point of the double cover) with ``h(0) = +1``:
 
 * hybrid: jumps at ``t = 0`` and tracks ``q1 -> -1``: it ends 3.6 deg from where the error
@@ -21,17 +21,17 @@ import math
 import pytest
 
 from base import quat
-from flightctl.tracker.core import Diagnostics
-from flightctl.tracker.gains import (
+from hytrack.cli import CONTROLLER_CHOICES
+from runtime.config import build
+from runtime.sim import simulate
+from tracking.core import Diagnostics
+from tracking.gains import (
     CONTROLLER_CONTINUOUS,
     CONTROLLER_DISCONTINUOUS,
     CONTROLLER_HYBRID,
 )
-from flightctl.tracker.hybrid import next_h
-from flightctl.tracker.params import CONTROLLERS
-from hytrack.cli import CONTROLLER_CHOICES
-from runtime.config import build
-from runtime.sim import simulate
+from tracking.hybrid import next_h
+from tracking.params import CONTROLLERS
 
 
 class Turn:
@@ -111,7 +111,7 @@ def test_one_geometric_step_by_hand() -> None:
     0, 0)``; the tilted thrust accelerates the vehicle, ``p'' = (0, -g c s, -g s^2)``, so
     ``A' = -k_v p''`` turns ``d3`` at ``(0, k_v c s / m, 0)`` and ``omega_d = (-a, 0, 0)``,
     ``a = k_v c s / m``: ``M = (-k_R s - k_W a, 0, 0)``."""
-    from flightctl.tracker import geometric
+    from tracking import geometric
 
     gains = build({"scenario": "hover"}).tracker.gains
     pd, zero = (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)

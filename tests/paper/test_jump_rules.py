@@ -1,12 +1,12 @@
-"""The promise of each jump rule (:mod:`flightctl.tracker.hybrid`), checked at every jump."""
+"""The promise of each jump rule (:mod:`tracking.hybrid`), checked at every jump."""
 
 from __future__ import annotations
 
 import pytest
 
-from flightctl.tracker.core import Diagnostics
 from runtime.config import build, load
 from runtime.sim import simulate
+from tracking.core import Diagnostics
 
 STARTS = [
     {"q": "-q0"},

@@ -5,7 +5,7 @@ forces and torques). Here the tracker's mass and inertia are off the vehicle's, 
 vehicle is pushed, and the claims are checked where users fly (250 Hz, the wire's float32,
 the batch kernels of ``hytrack sweep``), from the Section V start and from seeded hard starts
 (5 m off, 3 m/s, any attitude, 6 rad/s; ``hytrack.batch.random_hard_starts``). What is proved
-of the estimator and what only measured: ``flightctl/tracker/estimator.py``. The full table,
+of the estimator and what only measured: ``tracking/estimator.py``. The full table,
 every controller with the estimator on and off: ``benchmarks/bench_robust.py``.
 
 Bars (issue 20): the Section V flight over 35-40 s within 5 mm and 0.05 rad/s; at least 97 %

@@ -2,7 +2,7 @@
 
 Theorem 1 is proved for the continuous-time law; a controller samples the state and holds its
 command. Provenance of the figures: ``benchmarks/bench_rates.py`` (the same flights, more
-rates and starts) and the module notes of :mod:`flightctl.tracker.sampled`. Measured on the
+rates and starts) and the module notes of :mod:`tracking.sampled`. Measured on the
 Section V start with the wire's float32 over 35-40 s: compensated, ``|omega - omega0|`` <=
 0.008 rad/s and ``|p - pd|`` <= 7e-5 m at 250 Hz and at 100 Hz; plain, 0.12 rad/s at 250 Hz
 (after 0.84 at 15-25 s) and a 5.3 rad/s limit cycle at 100 Hz. The tolerances leave about
@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from test_global_convergence import hard_starts
 
-from flightctl.tracker.core import Diagnostics
 from hytrack.batch import fly_batch, initial_state
 from runtime.config import build, load
 from runtime.sim import simulate
+from tracking.core import Diagnostics
 
 
 @dataclass

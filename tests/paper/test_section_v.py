@@ -5,7 +5,7 @@ Provenance: Casau et al., Section V: gains ``kp = 1, kv = 2, k = 2, Gamma = 20 I
 ``omega(0) = 0``, ``h(0) = 1``. The paper reports a jump at ``t = 0`` (``q1(0) = [-1, 0]`` lies
 in the jump set), ``omega -> omega0`` much faster than ``p -> pd``, ``e3^T omega0 = 0`` and some
 loss of height before convergence (Figs. 1-3). ``K`` and ``delta`` are ours
-(:mod:`flightctl.tracker.params`); the tolerances leave margin around the figures measured with
+(:mod:`tracking.params`); the tolerances leave margin around the figures measured with
 them.
 """
 
@@ -18,9 +18,9 @@ import pytest
 
 from base import quat
 from base.vec3 import E3
-from flightctl.tracker.core import Diagnostics
 from runtime.config import build, load
 from runtime.sim import simulate
+from tracking.core import Diagnostics
 
 
 @dataclass

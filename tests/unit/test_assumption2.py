@@ -13,12 +13,12 @@ import pytest
 from base import quat
 from base.loop import ReferenceSample, VehicleState
 from flightctl.app import Controller, ControllerOptions
-from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2, holds
-from flightctl.tracker.core import initial_memory, step
 from link import ids
 from link.pair import PairPorts
 from runtime.config import build
 from runtime.failsafe import brake_hover
+from tracking.assumption2 import desired_thrust_accel_m_s2, holds
+from tracking.core import initial_memory, step
 
 HOVER_REF = ReferenceSample((0.0, 0.0, 1.0), (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3)
 

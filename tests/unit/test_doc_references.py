@@ -3,7 +3,7 @@
 Prose is what a reader reads: the comments and the docstrings (string statements: module, class
 and function docstrings and the attribute docstrings after an assignment) of the repository's
 ``.py`` files, and the whole text of ``README.md`` and ``docs/**/*.md``. A dotted name starts
-with one of the top-level packages and a dot (``flightctl.tracker.sampled.step``), in
+with one of the top-level packages and a dot (``tracking.sampled.step``), in
 backticks, in a ``:mod:``/``:func:``/``:class:``/``:meth:``/``:data:`` role or in plain text.
 It resolves when its longest module prefix is found by :mod:`importlib` (without importing
 anything: the packages' ``__path__`` is walked by the path finder) and each further part is
@@ -29,7 +29,18 @@ from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("base", "link", "plant", "flightctl", "sitl", "runtime", "logs", "ground", "hytrack")
+PACKAGES = (
+    "base",
+    "link",
+    "plant",
+    "tracking",
+    "flightctl",
+    "sitl",
+    "runtime",
+    "logs",
+    "ground",
+    "hytrack",
+)
 SKIP_DIRS = {
     ".venv",
     "venv",
@@ -259,7 +270,7 @@ def dangling(files: tuple[Path, ...]) -> list[str]:
 
 
 def test_the_resolver_knows_a_reference_from_a_dangling_one() -> None:
-    assert resolves("flightctl.tracker.sampled.step")
+    assert resolves("tracking.sampled.step")
     assert resolves("plant.params.VehicleParams.model")  # a method
     assert resolves("link.signing.SignatureGate.counters")  # an instance attribute
     assert resolves("link.wire.state_roundtrip")  # re-exported by an import
@@ -267,11 +278,11 @@ def test_the_resolver_knows_a_reference_from_a_dangling_one() -> None:
     assert not resolves("flightctl.wire")
     assert not resolves("sitl.integrate.propagate")
     assert not resolves("plant.params.VehicleParams.no_such_member")
-    assert not resolves("flightctl.tracker.sampled.no_such_function")
-    line = "see :func:`~flightctl.tracker.nowhere.step` and flightctl.tracker.core.step."
+    assert not resolves("tracking.sampled.no_such_function")
+    line = "see :func:`~tracking.nowhere.step` and tracking.core.step."
     assert [m.group(1) for m in NAME.finditer(line)] == [
-        "flightctl.tracker.nowhere.step",
-        "flightctl.tracker.core.step",
+        "tracking.nowhere.step",
+        "tracking.core.step",
     ]
     assert not [m.group(1) for m in NAME.finditer("docs/foxglove/hytrack.json, a/base.py")]
 

@@ -1,6 +1,6 @@
 """Flying inside a torque envelope: the heading re-anchoring of ``q0`` and the census.
 
-The re-anchoring (``tracker.yaw_reanchor_rad``, :mod:`flightctl.tracker.attitude`) is a reset
+The re-anchoring (``tracker.yaw_reanchor_rad``, :mod:`tracking.attitude`) is a reset
 of the controller's ``q0`` that the paper's proof does not cover; these tests check what it
 must keep (the thrust axis, ``e3^T omega0 = 0``, the swing of the error), that off it is the
 paper's law bit for bit, and the envelope census of ``benchmarks/bench_envelope.py``.
@@ -14,19 +14,19 @@ import numpy as np
 import pytest
 
 from base import quat
-from flightctl.tracker import law
-from flightctl.tracker.attitude import heading_twist, reanchor_heading
-from flightctl.tracker.params import TUNINGS
-from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state, random_hard_starts
 from hytrack.cli import TUNING_CHOICES, VEHICLE_CHOICES
 from plant.params import PRESETS
 from runtime.config import build
+from tracking import law
+from tracking.attitude import heading_twist, reanchor_heading
+from tracking.params import TUNINGS
+from tracking.reference import evaluate as reference_at
 
 E3 = (0.0, 0.0, 1.0)
 
 NO_EST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-"""No estimate of what the model misses: the paper's law (flightctl.tracker.estimator)."""
+"""No estimate of what the model misses: the paper's law (tracking.estimator)."""
 
 
 def _axis_angle(axis: tuple[float, float, float], angle: float) -> tuple[float, ...]:

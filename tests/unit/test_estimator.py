@@ -1,4 +1,4 @@
-"""The estimate of what the model misses (flightctl.tracker.estimator): its algebra, the values
+"""The estimate of what the model misses (tracking.estimator): its algebra, the values
 it converges to, and the law without it bit for bit."""
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from base.errors import ConfigError
-from flightctl.tracker import estimator
-from flightctl.tracker.estimator import NO_ESTIMATE, observer_gains
 from hytrack.batch import fly_batch, random_hard_starts
 from runtime import sim
 from runtime.config import build
+from tracking import estimator
+from tracking.estimator import NO_ESTIMATE, observer_gains
 
 G = 9.81
 AT_REST = {

@@ -71,7 +71,7 @@ def test_bad_values_are_refused_naming_the_parameter_and_range(
 
 def test_the_margin_must_be_below_the_bound_assumption_2_guarantees() -> None:
     """g - K - a_up - max|pd''_z|: 9.81 - 5 - 3.5 - 0 = 1.31 for hover with the estimator's
-    upward bound (flightctl.tracker.estimator); without an estimator 4.81; a smaller K or
+    upward bound (tracking.estimator); without an estimator 4.81; a smaller K or
     bound leaves more room."""
     build({"scenario": "hover", "failsafe": {"min_thrust_accel_m_s2": 1.3}})
     with pytest.raises(ConfigError, match="min_thrust_accel_m_s2"):

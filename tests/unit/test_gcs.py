@@ -16,8 +16,6 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common
 
-from flightctl.tracker.mavlink_params import PARAMS, TRACKER_PARAMETERS
-from flightctl.tracker.params import TrackerParams
 from link.gcs import (
     COUNTER_KEYS,
     DEFAULT_CAPABILITIES,
@@ -25,6 +23,8 @@ from link.gcs import (
     encode_version,
     statustext,
 )
+from tracking.mavlink_params import PARAMS, TRACKER_PARAMETERS
+from tracking.params import TrackerParams
 
 GCS_SYS, GCS_COMP = 255, common.MAV_COMP_ID_MISSIONPLANNER
 LOOP_DT_S = 0.004  # a 250 Hz controller loop

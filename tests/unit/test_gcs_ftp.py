@@ -11,9 +11,9 @@ import struct
 
 from pymavlink.dialects.v20 import common
 
-from flightctl.tracker.mavlink_params import TRACKER_PARAMETERS
-from flightctl.tracker.params import TrackerParams
 from link.gcs import COUNTER_KEYS, GroundStationServer
+from tracking.mavlink_params import TRACKER_PARAMETERS
+from tracking.params import TrackerParams
 
 HEADER = struct.Struct("<HBBBBBBI")  # seq, session, opcode, size, req_opcode, burst, pad, offset
 OPEN_FILE_RO = 4

@@ -19,11 +19,22 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("hytrack", "flightctl", "sitl", "ground", "runtime", "plant", "logs", "link", "base")
+PACKAGES = (
+    "hytrack",
+    "flightctl",
+    "sitl",
+    "ground",
+    "runtime",
+    "tracking",
+    "plant",
+    "logs",
+    "link",
+    "base",
+)
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 CORE = [
     *[str(p.relative_to(ROOT)) for p in (ROOT / "base").glob("*.py")],
-    *[str(p.relative_to(ROOT)) for p in (ROOT / "flightctl/tracker").glob("*.py")],
+    *[str(p.relative_to(ROOT)) for p in (ROOT / "tracking").glob("*.py")],
     *[str(p.relative_to(ROOT)) for p in (ROOT / "plant").glob("*.py")],
     "runtime/telemetry.py",
 ]
@@ -87,11 +98,11 @@ def test_one_upward_import_breaks_the_loop_with_a_message(tmp_path: Path) -> Non
 def test_the_vehicle_importing_the_controller_breaks_its_contract(tmp_path: Path) -> None:
     tree = copy_packages(tmp_path)
     app = tree / "sitl" / "app.py"
-    app.write_text(app.read_text() + "\nfrom flightctl.tracker import core\n")
+    app.write_text(app.read_text() + "\nfrom flightctl import app\n")
     proc = lint_imports(tree)
     assert proc.returncode == 1
     assert "sitl is not allowed to import flightctl:" in proc.stdout
-    assert "sitl.app -> flightctl.tracker.core" in proc.stdout
+    assert "sitl.app -> flightctl.app" in proc.stdout
 
 
 @needs_lint_imports

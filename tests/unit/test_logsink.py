@@ -16,9 +16,6 @@ from pathlib import Path
 import pytest
 
 from base.loop import ReferenceSample, VehicleState
-from flightctl.tracker.core import initial_memory, step
-from flightctl.tracker.params import TrackerParams
-from flightctl.tracker.reference import PaperEllipse
 from logs import schemas
 from logs.reader import read_log
 from logs.writer import TelemetryWriter
@@ -26,6 +23,9 @@ from runtime import logsink
 from runtime.logsink import LogSinkError, OffloadedWriter
 from runtime.spool import spool_path
 from runtime.steplog import log_step
+from tracking.core import initial_memory, step
+from tracking.params import TrackerParams
+from tracking.reference import PaperEllipse
 
 REPO = Path(__file__).resolve().parents[2]
 META = {"config_json": "{}", "hytrack": "test", "command": "test"}

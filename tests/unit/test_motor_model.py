@@ -1,4 +1,4 @@
-"""The prediction's model of a quad-X vehicle's motors (flightctl.tracker.sampled, the motors).
+"""The prediction's model of a quad-X vehicle's motors (tracking.sampled, the motors).
 
 Inside the envelope the mixer is linear and every rotor lags with the same time constant, so
 the wrench the tracker models is the vehicle's own; these tests hold it to that, to the closed
@@ -12,16 +12,16 @@ import math
 import pytest
 
 from base.quat import IDENTITY
-from flightctl.tracker import flat, sampled
-from flightctl.tracker.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.flat import controller_step
-from flightctl.tracker.gains import gains_vector
 from plant.actuators import ActuatorModel, actuate, hover_rotors
 from plant.dynamics import pack, unpack
 from plant.rotors import wrench
 from runtime.config import build
 from runtime.sim import simulate
+from tracking import flat, sampled
+from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from tracking.estimator import NO_ESTIMATE
+from tracking.flat import controller_step
+from tracking.gains import gains_vector
 
 IRIS = {"vehicle": {"preset": "iris"}, "tracker": {"tuning": "envelope"}}
 
@@ -84,7 +84,7 @@ def _late(tracker: dict) -> tuple[float, float]:
 def test_leading_the_motors_takes_the_iris_nearer_the_paper() -> None:
     """30 ms motors: each command reaches the vehicle about 30 ms late. Modelled, not led:
     0.95 mm late in the Section V flight; with ``motor_lead = 0.3``: 0.27 mm, and
-    ``|omega - omega0|`` halved (flightctl.tracker.sampled, the motors)."""
+    ``|omega - omega0|`` halved (tracking.sampled, the motors)."""
     plain_p, plain_w = _late({})
     led_p, led_w = _late({"motor_lead": 0.3})
     assert 0.8e-3 < plain_p < 1.2e-3

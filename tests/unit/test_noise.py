@@ -11,17 +11,17 @@ import pytest
 
 from base import quat
 from base.errors import ConfigError
-from flightctl.tracker import law
-from flightctl.tracker.reference import evaluate
 from hytrack.batch import fly_batch, initial_state
 from plant.noise import gaussian, measured, parse_noise
 from runtime.config import build
 from runtime.sim import simulate
+from tracking import law
+from tracking.reference import evaluate
 
 ZERO = (0.0, 0.0, 0.0)
 
 NO_EST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-"""No estimate of what the model misses: the paper's law (flightctl.tracker.estimator)."""
+"""No estimate of what the model misses: the paper's law (tracking.estimator)."""
 
 
 def test_the_numbers_are_standard_normal_and_a_function_of_seed_step_channel() -> None:

@@ -1,4 +1,4 @@
-"""Unit tests of :mod:`flightctl.tracker.reference` (Assumption 1 / eq. 3, Section V)."""
+"""Unit tests of :mod:`tracking.reference` (Assumption 1 / eq. 3, Section V)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from base.errors import ConfigError
-from flightctl.tracker.reference import (
+from tracking.reference import (
     N_COEFFS,
     REFERENCES,
     Circle,

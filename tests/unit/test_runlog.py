@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 from test_logsink import META, random_steps
 
-from flightctl.tracker import flat
 from logs import schemas
 from logs.reader import read_log
 from logs.summary import summarize, summarize_file
@@ -21,6 +20,7 @@ from logs.writer import TelemetryWriter
 from runtime import logsink
 from runtime.runlog import RecordLog, RunLogWriter, write_log
 from runtime.spool import END, HEADER
+from tracking import flat
 
 
 def _spool(path: Path, name: str, records: list[tuple[int, bytes]], *, close: bool = True,

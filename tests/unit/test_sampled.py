@@ -1,4 +1,4 @@
-"""The sampled-data compensation (flightctl.tracker.sampled): its prediction and its choices."""
+"""The sampled-data compensation (tracking.sampled): its prediction and its choices."""
 
 from __future__ import annotations
 
@@ -12,8 +12,12 @@ from scipy.integrate import solve_ivp
 from test_wire_fast import random_state
 
 from base.loop import Command, ReferenceSample
-from flightctl.tracker import law, sampled
-from flightctl.tracker.core import (
+from hytrack.cli import COMPENSATION_CHOICES
+from plant.dynamics import derivative, pack
+from plant.integrate import propagate
+from runtime.config import build
+from tracking import law, sampled
+from tracking.core import (
     NO_COMMANDS_IN_FLIGHT,
     SentCommand,
     control,
@@ -21,13 +25,9 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.params import COMPENSATIONS
-from flightctl.tracker.reference import evaluate
-from hytrack.cli import COMPENSATION_CHOICES
-from plant.dynamics import derivative, pack
-from plant.integrate import propagate
-from runtime.config import build
+from tracking.estimator import NO_ESTIMATE
+from tracking.params import COMPENSATIONS
+from tracking.reference import evaluate
 
 CONFIG = build({})
 GAINS = CONFIG.tracker.gains

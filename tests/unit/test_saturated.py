@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from flightctl.tracker import saturated as sat
-from flightctl.tracker.params import TrackerParams
+from tracking import saturated as sat
+from tracking.params import TrackerParams
 
 P = TrackerParams()
 K, KP, KV, A, B, C = P.K, P.kp, P.kv, P.a, P.b, P.c

@@ -62,10 +62,10 @@ def test_a_non_finite_command_stops_the_run_with_the_steps_before_it_logged(
     step before it."""
     import numpy as np
 
-    from flightctl.tracker import flat
     from logs import schemas
     from logs.reader import read_log
     from runtime import sim, simsteps
+    from tracking import flat
 
     bad = 259
     if compiled:

@@ -1,4 +1,4 @@
-"""The state filter (tracker.state_filter, flightctl/tracker/estimator.py): what it removes
+"""The state filter (tracker.state_filter, tracking/estimator.py): what it removes
 of the measurement's noise, what it costs a noiseless flight, and the truth beside the
 measurement in the log and the review."""
 
@@ -11,9 +11,6 @@ import numpy as np
 import pytest
 
 from base.errors import ConfigError
-from flightctl.tracker import estimator
-from flightctl.tracker.estimator import NO_ESTIMATE
-from flightctl.tracker.reference import evaluate as reference_at
 from hytrack.batch import fly_batch, initial_state
 from logs import schemas
 from logs.reader import read_log
@@ -21,6 +18,9 @@ from logs.summary import summarize
 from logs.writer import TelemetryWriter
 from runtime.config import build
 from runtime.sim import simulate
+from tracking import estimator
+from tracking.estimator import NO_ESTIMATE
+from tracking.reference import evaluate as reference_at
 
 NOISE = {"position_m": 0.01, "velocity_m_s": 0.02, "attitude_rad": 0.005, "rate_rad_s": 0.01}
 """The measurement noise the tests fly: a centimetre, 2 cm/s, 5 mrad, 0.01 rad/s."""

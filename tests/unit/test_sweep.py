@@ -342,10 +342,10 @@ def test_sweep_returns_what_it_writes(tmp_path: Path) -> None:
 def test_a_row_flies_again_from_its_configuration(tmp_path: Path) -> None:
     """``hytrack config --sweep DIR --trial N``: the in-process simulation through the wire of
     that configuration (which a lockstep pair equals) is the row's flight, bit for bit."""
-    from flightctl.tracker.reference import evaluate as reference_at
     from hytrack.sweep.replay import trial_config
     from runtime.config import load
     from runtime.sim import simulate
+    from tracking.reference import evaluate as reference_at
 
     spec = SweepSpec(
         controllers=("hybrid", "discontinuous"),

@@ -1,4 +1,4 @@
-"""The controller's fused step (flightctl.tracker.flat) is core.control, bit for bit."""
+"""The controller's fused step (tracking.flat) is core.control, bit for bit."""
 
 from __future__ import annotations
 
@@ -11,9 +11,11 @@ from test_wire_fast import random_state as random_unit_state
 
 from base.loop import Command, ReferenceSample, VehicleState
 from base.vec3 import sub
-from flightctl.tracker import flat, reference
-from flightctl.tracker.assumption2 import desired_thrust_accel_m_s2, thrust_accel_norm
-from flightctl.tracker.core import (
+from runtime.config import build
+from runtime.logsink import step_objects
+from tracking import flat, reference
+from tracking.assumption2 import desired_thrust_accel_m_s2, thrust_accel_norm
+from tracking.core import (
     SentCommand,
     control,
     hover_wrench,
@@ -21,17 +23,15 @@ from flightctl.tracker.core import (
     initial_memory,
     step,
 )
-from flightctl.tracker.estimator import (
+from tracking.estimator import (
     ESTIMATE_FLOATS,
     NO_ESTIMATE,
     Estimate,
     estimate_array,
     estimate_from,
 )
-from flightctl.tracker.gains import gains_from_vector, gains_vector
-from flightctl.tracker.reference import evaluate
-from runtime.config import build
-from runtime.logsink import step_objects
+from tracking.gains import gains_from_vector, gains_vector
+from tracking.reference import evaluate
 
 
 def random_state(rng: random.Random) -> VehicleState:

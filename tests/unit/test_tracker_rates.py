@@ -6,7 +6,7 @@ closed-loop flight of the Section V scenario, the central difference (with Richa
 extrapolation) of ``omega0`` and ``omega1*`` along that field must match the analytic rates.
 
 Each is checked for the paper's law and for the law with an estimate of what its model misses
-(:mod:`flightctl.tracker.estimator`: an unmodelled acceleration and angular acceleration, and
+(:mod:`tracking.estimator`: an unmodelled acceleration and angular acceleration, and
 an adapted mass and inertia): its derivatives are exact along the model it believes, eq. (2)
 with that mass and inertia and the estimate as an external force and torque.
 """
@@ -18,12 +18,12 @@ import pytest
 
 from base import quat
 from base.vec3 import E3
-from flightctl.tracker import estimator, law
-from flightctl.tracker.reference import evaluate as reference_at
 from plant.dynamics import derivative_wrench, pack, unpack
 from plant.params import VehicleModel
 from runtime.config import RunConfig, load
 from runtime.sim import simulate
+from tracking import estimator, law
+from tracking.reference import evaluate as reference_at
 
 ZERO = (0.0, 0.0, 0.0)
 NONE = estimator.NO_ESTIMATE

@@ -97,7 +97,7 @@ from velocity error to tilt rate through ``omega1*`` (9) has a lightly damped mo
 250 Hz by the plain law (``compensation = "none"``) that mode shows as coning bursts of
 ``omega - omega0`` late in the run (``K = 5``: about 0.2 rad/s after 20 s in float64, 0.8
 through the wire's float32; ``K <= 4`` over 1 rad/s; ``K = 1`` has a burst in continuous time
-too); the sampled-data compensation (:mod:`flightctl.tracker.sampled`) removes the lag that
+too); the sampled-data compensation (:mod:`tracking.sampled`) removes the lag that
 drives it. Under the paper jump rule ``K = 5`` jumps once at
 the Section V start. ``delta = 1`` is an eighth of the allowed ``(0, 4k)``: rule A jumps when
 ``h eta1 <= -1/8``.
@@ -115,7 +115,7 @@ import numpy as np
 from base.errors import ConfigError
 from base.validation import check_keys, finite_number, matrix3, require_range, require_spd
 from base.vec3 import Mat3, Vec3
-from flightctl.tracker.gains import (
+from tracking.gains import (
     COMPENSATION_NONE,
     COMPENSATION_PREDICTIVE,
     CONTROLLER_CONTINUOUS,
@@ -401,7 +401,7 @@ class TrackerParams:
 
     def thrust_accel_floor(self, max_abs_accel_z_m_s2: float) -> float:
         """``g - K - a_up - max |pd''_z|`` [m/s^2]: the least ``F_z`` of eq. (6) with the
-        estimate's upward component bounded by ``a_up`` (:mod:`flightctl.tracker.estimator`)."""
+        estimate's upward component bounded by ``a_up`` (:mod:`tracking.estimator`)."""
         return self.gravity_m_s2 - self.K - self.lift_bound_m_s2 - max_abs_accel_z_m_s2
 
     def check_reference(self, max_abs_accel_z_m_s2: float) -> None:
@@ -488,7 +488,7 @@ class TrackerParams:
         return P / (P + r)
 
     def filter_gain(self) -> tuple[float, float, float, float, float, float]:
-        """The state filter's steady-state Kalman gain (:mod:`flightctl.tracker.estimator`):
+        """The state filter's steady-state Kalman gain (:mod:`tracking.estimator`):
         per axis the state ``(p, v, a_u)`` moves by ``F = [[1, dt, dt^2/2], [0, 1, dt],
         [0, 0, 1]]`` under the process noise ``Q = diag((s_a dt^2/2)^2, (s_a dt)^2,
         (s_j dt)^2)`` and is measured as ``(p, v)`` with ``R = diag(s_p^2, s_v^2)``; the gain

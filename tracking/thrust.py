@@ -5,7 +5,7 @@
     r3  = R0 e3 = F / |F|                    (6b)
 
 The paper's ``f`` of (7c) and (9) is ``F = R0 e3 T0 / m``. ``a_hat`` is the estimate of the
-acceleration the model misses (:mod:`flightctl.tracker.estimator`; zero without one, and then
+acceleration the model misses (:mod:`tracking.estimator`; zero without one, and then
 every value here is the paper's, bit for bit): the law is the paper's for the reference
 acceleration ``pd'' - a_hat``.
 
@@ -27,8 +27,8 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import E3, Vec3, add, axpy, cross, dot, norm, scale, sub
-from flightctl.tracker.gains import Gains
-from flightctl.tracker.saturated import combined_error, u0_law, u0_rate, u0_second_rate
+from tracking.gains import Gains
+from tracking.saturated import combined_error, u0_law, u0_rate, u0_second_rate
 
 
 class ThrustReference(NamedTuple):

@@ -16,19 +16,19 @@ from typing import NamedTuple
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, norm, scale, sub
-from flightctl.tracker import backstepping as bs
-from flightctl.tracker import geometric
-from flightctl.tracker import saturated as sat
-from flightctl.tracker.attitude import (
+from tracking import backstepping as bs
+from tracking import geometric
+from tracking import saturated as sat
+from tracking.attitude import (
     heading_twist,
     initial_q0,
     omega0_and_rate,
     reanchor_heading,
     transport_q0,
 )
-from flightctl.tracker.gains import CONTROLLER_GEOMETRIC, Gains
-from flightctl.tracker.hybrid import in_jump_set, jump_gap, next_h
-from flightctl.tracker.thrust import ThrustReference, thrust_reference
+from tracking.gains import CONTROLLER_GEOMETRIC, Gains
+from tracking.hybrid import in_jump_set, jump_gap, next_h
+from tracking.thrust import ThrustReference, thrust_reference
 
 
 class AttitudeTerms(NamedTuple):
@@ -48,7 +48,7 @@ class AttitudeTerms(NamedTuple):
     rel: Vec3
     """``R0 (omega - omega0)`` (world)."""
     V0_weighted: float
-    """``beta V0``: what enters ``V1`` (:mod:`~flightctl.tracker.backstepping`, coupling)."""
+    """``beta V0``: what enters ``V1`` (:mod:`~tracking.backstepping`, coupling)."""
 
 
 class LawOutput(NamedTuple):
@@ -96,10 +96,10 @@ def attitude_terms(
 ) -> AttitudeTerms:
     """Errors, eq. (6), ``q0``, ``q1``, ``omega0``, ``omega1*`` and their exact rates, with
     the estimate ``accel_w`` of the unmodelled acceleration in eq. (6)
-    (:mod:`~flightctl.tracker.estimator`; zero: the paper's law).
+    (:mod:`~tracking.estimator`; zero: the paper's law).
 
     With ``propagate_q0`` the given ``q0_prev`` is carried to this step's thrust direction
-    (:func:`~flightctl.tracker.attitude.transport_q0`); otherwise it is used as it is.
+    (:func:`~tracking.attitude.transport_q0`); otherwise it is used as it is.
     ``with_V0 = False`` leaves ``V0`` (eq. (7)) at 0: the command does not depend on it (it
     enters ``V1``, ``V2`` and the jump logic only), and a prediction that wants the command
     alone saves its cost.
@@ -165,7 +165,7 @@ def evaluate(
     alpha_b: Vec3,
 ) -> tuple[AttitudeTerms, LawOutput]:
     """The continuous-time feedback at the controller state ``(q0, h)``: no jump, no update
-    (``accel_w``, ``alpha_b``: the estimate, :mod:`~flightctl.tracker.estimator`)."""
+    (``accel_w``, ``alpha_b``: the estimate, :mod:`~tracking.estimator`)."""
     terms = attitude_terms(
         p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, q0, False, gains, accel_w
     )
@@ -191,13 +191,13 @@ def step(
     alpha_b: Vec3,
 ) -> StepOutput:
     """One sample of the hybrid controller (13) with the feedback (14), for the estimate
-    ``accel_w``, ``alpha_b`` of what the model misses (:mod:`~flightctl.tracker.estimator`;
+    ``accel_w``, ``alpha_b`` of what the model misses (:mod:`~tracking.estimator`;
     zeros: the paper's law).
 
     ``has_q0`` false starts the controller: ``q0`` is set to ``R0(0)`` of
-    :func:`~flightctl.tracker.attitude.initial_q0` before the jump logic runs. With
+    :func:`~tracking.attitude.initial_q0` before the jump logic runs. With
     ``gains.yaw_reanchor_rad > 0`` the heading of ``q0`` is re-anchored before it, when the
-    twist of ``q1`` about ``r3`` exceeds it (:mod:`~flightctl.tracker.attitude`; not the
+    twist of ``q1`` about ``r3`` exceeds it (:mod:`~tracking.attitude`; not the
     paper's, off by default).
     """
     if gains.kind == CONTROLLER_GEOMETRIC:
@@ -275,7 +275,7 @@ def geometric_step(
     accel_w: Vec3,
     alpha_b: Vec3,
 ) -> StepOutput:
-    """A step of the geometric baseline (:mod:`~flightctl.tracker.geometric`) in the hybrid
+    """A step of the geometric baseline (:mod:`~tracking.geometric`) in the hybrid
     step's output: ``q0`` is ``Rd``, ``q1 = q ⊗ Rd^-1``, ``omega0`` the desired body rate (so
     ``|omega - omega0|`` is ``|e_W|``); ``h`` never changes; the Lyapunov and backstepping
     terms of the hybrid law are zero (they do not exist for this controller); the errors and

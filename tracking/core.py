@@ -11,7 +11,7 @@ paper's frames (world z up, thrust along body +z); see :mod:`base.quat`.
 :func:`step` is the paper's law at one instant: the command for the state it is given.
 :func:`control` is what the controller runs at each sample: with ``tracker.compensation =
 "predictive"`` (the default) the law evaluated where its command will act, over the hold
-interval and the latency (:mod:`flightctl.tracker.sampled`); with ``"none"``, :func:`step`.
+interval and the latency (:mod:`tracking.sampled`); with ``"none"``, :func:`step`.
 It needs the trajectory (``pd`` at other times than the sample), not one reference sample.
 """
 
@@ -26,11 +26,11 @@ import numpy as np
 from base.loop import Command, ReferenceSample, VehicleState
 from base.quat import IDENTITY, Quat
 from base.vec3 import Vec3
-from flightctl.tracker import law, sampled
-from flightctl.tracker.estimator import NO_ESTIMATE, Estimate, mass_in_use
+from tracking import law, sampled
+from tracking.estimator import NO_ESTIMATE, Estimate, mass_in_use
 
 if TYPE_CHECKING:
-    from flightctl.tracker.params import TrackerParams
+    from tracking.params import TrackerParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +90,7 @@ class Diagnostics:
     position_error_m: float
     omega_error_rad_s: float
     horizon_s: float = 0.0
-    """Sampled-data compensation (:mod:`~flightctl.tracker.sampled`): from the sample to
+    """Sampled-data compensation (:mod:`~tracking.sampled`): from the sample to
     where the command was evaluated [s]; 0 for the plain law."""
     latency_s: float = 0.0
     """The latency the prediction covered [s]."""
@@ -102,7 +102,7 @@ class Diagnostics:
     """Its ratio to the correction before."""
     accel_estimate_w: Vec3 = (0.0, 0.0, 0.0)
     """The estimate of the unmodelled translational acceleration the law used [m/s^2],
-    world (:mod:`~flightctl.tracker.estimator`; zero without one)."""
+    world (:mod:`~tracking.estimator`; zero without one)."""
     alpha_estimate_b: Vec3 = (0.0, 0.0, 0.0)
     """The estimate of the unmodelled angular acceleration the law used [rad/s^2], body."""
     mass_estimate_kg: float = 0.0
@@ -112,7 +112,7 @@ class Diagnostics:
 
 
 class Trajectory(Protocol):
-    """A reference trajectory as the kernels take it (:mod:`flightctl.tracker.reference`)."""
+    """A reference trajectory as the kernels take it (:mod:`tracking.reference`)."""
 
     @property
     def kind(self) -> int: ...
@@ -204,7 +204,7 @@ def control(
     latency_s: float = 0.0,
     in_flight: Sequence[SentCommand] = (),
 ) -> tuple[Command, TrackerMemory, Diagnostics]:
-    """One controller sample at ``t_s`` (:mod:`flightctl.tracker.sampled`).
+    """One controller sample at ``t_s`` (:mod:`tracking.sampled`).
 
     Parameters
     ----------

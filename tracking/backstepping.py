@@ -133,7 +133,7 @@ def torque(
     ``M = S(omega) J omega + J (omega0' - S(omega0)(omega - omega0) + R0^T (-omega1*' + u2))``,
 
     less ``J alpha_b``, the estimate of the angular acceleration the model misses
-    (:mod:`flightctl.tracker.estimator`; ``alpha_b = +0`` leaves every bit of ``M``).
+    (:mod:`tracking.estimator`; ``alpha_b = +0`` leaves every bit of ``M``).
     """
     gyro = cross(omega_b, matvec(J, omega_b))
     inner = sub(omega0_d, cross(omega0_b, sub(omega_b, omega0_b)))

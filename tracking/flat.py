@@ -1,13 +1,13 @@
 """The controller's per-state math as one compiled call returning flat float tuples.
 
-:func:`flightctl.tracker.core.step` returns frozen dataclasses built from the nested
-named tuples of :func:`flightctl.tracker.law.step`: clear to read and test, but building
+:func:`tracking.core.step` returns frozen dataclasses built from the nested
+named tuples of :func:`tracking.law.step`: clear to read and test, but building
 those objects costs about as much as the math itself (the step from Python: ~35 us, the
 compiled law alone: ~17 us, most of it boxing nested tuples). A lockstep pair runs one step
 per control period on the critical path, so the controller process calls this instead:
 
 * :func:`controller_step`: the reference at ``t``, ``|F|`` of eq. (6) for the Assumption 2
-  watch and the controller step (:func:`flightctl.tracker.sampled.step`: the hybrid law with
+  watch and the controller step (:func:`tracking.sampled.step`: the hybrid law with
   its sampled-data compensation) at the same inputs, in one call,
   returned as one tuple of floats laid out as the log's step record
   (:mod:`runtime.logsink`): state, reference, command, applied actuation, diagnostics.
@@ -28,12 +28,12 @@ import numpy as np
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, sub
-from flightctl.tracker import law, reference, sampled
-from flightctl.tracker.assumption2 import thrust_accel_norm
-from flightctl.tracker.core import Command, TrackerMemory
-from flightctl.tracker.estimator import Estimate, estimate_from, mass_in_use, write_estimate
-from flightctl.tracker.gains import gains_from_vector
-from flightctl.tracker.sampled import Wrench
+from tracking import law, reference, sampled
+from tracking.assumption2 import thrust_accel_norm
+from tracking.core import Command, TrackerMemory
+from tracking.estimator import Estimate, estimate_from, mass_in_use, write_estimate
+from tracking.gains import gains_from_vector
+from tracking.sampled import Wrench
 
 STATE_AT = 0
 """Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13) ..."""
@@ -44,7 +44,7 @@ COMMAND_AT = 28
 APPLIED_AT = 32
 """... the actuation applied as the controller knows it: the command, not saturated (5) ..."""
 DIAGNOSTICS_AT = 37
-"""... then :class:`~flightctl.tracker.core.Diagnostics` field by field: ``h``,
+"""... then :class:`~tracking.core.Diagnostics` field by field: ``h``,
 ``h_before``, ``jumped`` (0/1), ``jump_gap``, ``V0``, ``V1``, ``V2``, ``V2_before``,
 ``p0_w``, ``v0_w``, ``q0_wb``, ... (see :func:`_record`)."""
 H_AT = DIAGNOSTICS_AT
@@ -103,17 +103,17 @@ def controller_step(
 ) -> tuple[float, tuple[float, ...], Wrench, Estimate]:
     """``(|F|, record, applied_next, estimate_next)`` for the state at ``t_s``: one sample of
     the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A) as the flat step record, the
-    motors' wrench at the next sample (:mod:`flightctl.tracker.sampled`; ``applied`` at this
-    one) and the estimator's state after it (:mod:`flightctl.tracker.estimator`; ``estimate``
+    motors' wrench at the next sample (:mod:`tracking.sampled`; ``applied`` at this
+    one) and the estimator's state after it (:mod:`tracking.estimator`; ``estimate``
     before).
 
-    The reference is :func:`flightctl.tracker.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
-    :func:`flightctl.tracker.assumption2.thrust_accel_norm`; when it is below
+    The reference is :func:`tracking.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
+    :func:`tracking.assumption2.thrust_accel_norm`; when it is below
     ``min_thrust_accel_m_s2`` (or NaN) the tracker does not run (Assumption 2 watch) and the
     record holds the state and reference, NaN elsewhere. Otherwise the record holds what
-    :func:`flightctl.tracker.sampled.step` computed with ``latency_s`` and the commands
-    ``in_flight``, each value where :func:`flightctl.tracker.core.control` reports it
-    (``gains_vector``: :func:`flightctl.tracker.gains.gains_vector`).
+    :func:`tracking.sampled.step` computed with ``latency_s`` and the commands
+    ``in_flight``, each value where :func:`tracking.core.control` reports it
+    (``gains_vector``: :func:`tracking.gains.gains_vector`).
     """
     gains = gains_from_vector(gains_vector)
     d = reference.evaluate(kind, coeffs, t_s)
@@ -174,7 +174,7 @@ def controller_step_into(
 ) -> tuple[float, tuple[float, ...], Wrench]:
     """:func:`controller_step` for a caller in Python: the estimator's state comes in the
     array ``estimate`` and its state after the step is written to ``estimate_next`` (both
-    :data:`~flightctl.tracker.estimator.ESTIMATE_FLOATS` long, distinct; ``estimate`` is
+    :data:`~tracking.estimator.ESTIMATE_FLOATS` long, distinct; ``estimate`` is
     not changed), which saves the conversion of a named tuple at each call. Same values, bit
     for bit."""
     f_norm, record, applied_next, est = controller_step(
@@ -219,7 +219,7 @@ def _record(
     (the command, not saturated), ``h, h_before, jumped, jump_gap``, ``V0, V1, V2,
     V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors, the
     compensation's ``horizon_s, latency_s, level, correction_rad_s, contraction``, and the
-    estimates of the unmodelled accelerations (:mod:`flightctl.tracker.estimator`)."""
+    estimates of the unmodelled accelerations (:mod:`tracking.estimator`)."""
     return (
         p_w + v_w + q_wb + omega_b
         + d[0] + d[1] + d[2] + d[3] + d[4]

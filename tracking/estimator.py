@@ -17,7 +17,7 @@ scale of a wrong mass) and ``alpha_u = J^-1 (M + tau - w × J w) - J_hat^-1 (M -
 (an external torque ``tau`` and a wrong inertia). Without an estimate the law meets ``a_u``
 as a position offset of ``a_u / kp`` (the paper's ``u0`` has no integral action) and a wrong
 ``J`` as a gain error on the rate loop that carries ``omega1*'`` (the high-gain path of
-:mod:`~flightctl.tracker.backstepping`); both were measured to end in offsets of metres or in
+:mod:`~tracking.backstepping`); both were measured to end in offsets of metres or in
 limit cycles of tens of rad/s (``benchmarks/bench_robust.py``).
 
 The estimate
@@ -38,9 +38,9 @@ from the measurement and the wrench the motors made over the hold just ended:
 
 ``dt = t_k - t_{k-1}``; ``b3 = R(q) e3`` measured at both ends of the hold (the trapezoid
 rule: the thrust axis turns during a hold); ``(T_bar, M_bar)`` is the mean of the wrench
-the motors make over the hold *as the tracker models them* (:mod:`~flightctl.tracker.sampled`:
+the motors make over the hold *as the tracker models them* (:mod:`~tracking.sampled`:
 the command itself with ideal actuators; on a vehicle with a mixer, motor lag and limits,
-what the mixer can make of it, :func:`~flightctl.tracker.sampled.achievable`, after the lag;
+what the mixer can make of it, :func:`~tracking.sampled.achievable`, after the lag;
 a saturated command is not mistaken for a missing torque). ``m_hat`` and ``J_hat`` are the
 estimated mass and inertia (below), the model's until they move. For a constant ``a_u`` and
 an exact model of everything else, the errors ``(v - v_hat, dt (a_u - a_hat))`` obey
@@ -99,12 +99,12 @@ too: per axis the state ``(p_hat, v_hat, a_hat)`` is predicted over the hold as 
 
 and corrected by the innovations ``e_p = p - p_pred``, ``e_v = v - v_pred`` with the
 steady-state Kalman gain ``K`` (3 x 2) of that model for the noise the user expects
-(:meth:`~flightctl.tracker.params.TrackerParams.filter_gain`: the discrete algebraic Riccati
+(:meth:`~tracking.params.TrackerParams.filter_gain`: the discrete algebraic Riccati
 equation): ``p_hat = p_pred + K_p e``, ``v_hat = v_pred + K_v e``, and the correction of the
 acceleration, ``K_a e``, is the residual that the mass and ``a_hat`` share as above. The
 attitude is the last estimate turned by the hold's mean measured rate and pulled toward the
 measured attitude by the scalar steady-state gain of
-:meth:`~flightctl.tracker.params.TrackerParams.filter_attitude_gain` (a complementary
+:meth:`~tracking.params.TrackerParams.filter_attitude_gain` (a complementary
 filter; its thrust axis is the one the prediction uses), always on the measured
 quaternion's sign, which the hybrid logic reads. The body rate is the rotational observer's
 ``w_hat``. The inertia is not adapted under the filter: with noisy rates its residuals are
@@ -141,7 +141,7 @@ Assumption 2 with the estimate
 ``F_z = u0_z + g + pd''_z - a_hat_z >= g - K - max |pd''_z| - a_max``: each component of
 ``a_hat`` is bounded by ``tracker.estimator_max_accel_m_s2`` and the configuration is refused
 unless ``K + a_max + max |pd''_z|`` leaves the Assumption 2 watch's margin below ``g``
-(:meth:`~flightctl.tracker.params.TrackerParams.check_reference`). ``alpha_hat`` is bounded
+(:meth:`~tracking.params.TrackerParams.check_reference`). ``alpha_hat`` is bounded
 by ``tracker.estimator_max_alpha_rad_s2``, 5000 rad/s^2 by default: a wrong inertia's share
 of the gyroscopic term, ``J^-1 (w × dJ w)``, grows with the square of the rate, and the paper's
 tuning spins hard starts past 300 rad/s for a moment; with the bound at 50 one start in 240
@@ -185,7 +185,7 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
-from flightctl.tracker.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
+from tracking.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
 Wrench = tuple[float, float, float, float]
 """``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m]."""

@@ -28,7 +28,7 @@ stored is that float32 as a float64 (``0.1`` is stored as ``0.10000000149011612`
 PARAM_VALUE echoed packs to the very bits the ground station sent, and its comparison of the
 echo with the value it wrote succeeds.
 
-A set is validated by building a new :class:`~flightctl.tracker.params.TrackerParams` with
+A set is validated by building a new :class:`~tracking.params.TrackerParams` with
 :func:`dataclasses.replace`. A refused set (``ConfigError``, a read-only parameter) is answered
 with PARAM_VALUE carrying the unchanged value and a STATUSTEXT with the reason (the
 ``ConfigError`` message, which names the TOML key, e.g. ``tracker.delta``). Because the ranges
@@ -47,8 +47,8 @@ import dataclasses
 import math
 
 from base.errors import ConfigError
-from flightctl.tracker.params import COMPENSATIONS, JUMP_RULES, TrackerParams
 from link.gcs import ParameterTable, ParamSpec
+from tracking.params import COMPENSATIONS, JUMP_RULES, TrackerParams
 
 PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("HT_KP", "kp", "1/s^2", "position gain kp (= c)"),
@@ -111,4 +111,4 @@ def params_with(params: TrackerParams, spec: ParamSpec, value: float) -> Tracker
 TRACKER_PARAMETERS: ParameterTable[TrackerParams] = ParameterTable(
     PARAMS, param_value_of, params_with, key_prefix="tracker."
 )
-"""The ``HT_*`` parameters of :class:`~flightctl.tracker.params.TrackerParams`."""
+"""The ``HT_*`` parameters of :class:`~tracking.params.TrackerParams`."""

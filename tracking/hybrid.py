@@ -44,7 +44,7 @@ a switch of the sign rule, not a jump of (13).
 from __future__ import annotations
 
 from base._jit import kernel
-from flightctl.tracker.gains import CONTROLLER_CONTINUOUS, CONTROLLER_DISCONTINUOUS, JUMP_RULE_PAPER
+from tracking.gains import CONTROLLER_CONTINUOUS, CONTROLLER_DISCONTINUOUS, JUMP_RULE_PAPER
 
 
 @kernel

@@ -10,7 +10,7 @@ controller samples the state at ``t_k`` and its command is held (zero-order hold
 
 On average the vehicle then receives the law of a state ``d + T_s / 2`` old. The closed loop
 has a lightly damped mode (velocity error -> tilt rate through ``omega1*`` of (9), near
-30 rad/s with Section V's gains; :mod:`flightctl.tracker.params`), and that lag is enough to make it
+30 rad/s with Section V's gains; :mod:`tracking.params`), and that lag is enough to make it
 grow: measured on the Section V start with the wire's float32, ``|omega - omega0|`` rises from
 0.03 rad/s at 10 s to 0.8 rad/s at 20 s at 250 Hz; at 100 Hz it settles into a 5.3 rad/s limit
 cycle; three periods of latency at 250 Hz give 15 rad/s (the rate sweep of
@@ -104,7 +104,7 @@ The hybrid logic (13) is not predicted: ``h`` jumps on the measured state, exact
 plain law, and the predicted evaluations use the ``h`` so chosen. The model enters only the
 continuous feedback, and the jump decision keeps the hysteresis margin ``delta`` of the paper
 against measurement, not against a model. ``q0`` is carried on the measured samples as in the
-plain law (:func:`flightctl.tracker.attitude.transport_q0`); each predicted evaluation carries
+plain law (:func:`tracking.attitude.transport_q0`); each predicted evaluation carries
 it one chord further, to its own thrust direction, without storing it.
 """
 
@@ -118,21 +118,21 @@ import numpy as np
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, matvec, scale, sub
-from flightctl.tracker import estimator, geometric, law, reference
-from flightctl.tracker.estimator import Estimate
-from flightctl.tracker.gains import (
-    COMPENSATION_NONE,
-    CONTROLLER_GEOMETRIC,
-    ESTIMATOR_NONE,
-    FILTER_NONE,
-    Gains,
-)
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from plant.actuators import apply_limits
 from plant.dynamics import State, pack
 from plant.integrate import propagate, rk4_step_wrench
 from plant.params import VehicleModel
 from plant.rotors import QuadX, lag, mix, wrench
+from tracking import estimator, geometric, law, reference
+from tracking.estimator import Estimate
+from tracking.gains import (
+    COMPENSATION_NONE,
+    CONTROLLER_GEOMETRIC,
+    ESTIMATOR_NONE,
+    FILTER_NONE,
+    Gains,
+)
 
 SETTLED_RAD_S = 0.05
 """A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:
@@ -141,7 +141,7 @@ the iteration has converged further than the model can be right."""
 LEVEL_BASE = -1
 """``level`` of :class:`Compensation` when no horizon was trusted: the law at the base point."""
 LEVEL_OFF = -2
-"""``level`` when compensation is off (:data:`~flightctl.tracker.gains.COMPENSATION_NONE`)."""
+"""``level`` when compensation is off (:data:`~tracking.gains.COMPENSATION_NONE`)."""
 
 IN_FLIGHT_COLUMNS = 5
 """Columns of the in-flight command table: ``apply_at_s, thrust_n, torque_b_nm[3]``."""
@@ -472,7 +472,7 @@ def law_on(
     x: State, d: reference.Derivatives, q0: Quat, h: float, gains: Gains, est: Estimate
 ) -> tuple[float, Vec3]:
     """:func:`law_at` given the reference there (``d``: ``pd`` and its four derivatives, as
-    :func:`flightctl.tracker.reference.evaluate` returns them): the corrections of one
+    :func:`tracking.reference.evaluate` returns them): the corrections of one
     horizon all evaluate the law at the same time."""
     p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
     q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
@@ -515,14 +515,14 @@ def step(
 ) -> CompensatedStep:
     """One controller step at the sample ``t_s``: the estimator (:mod:`.estimator`) on the
     measured state, the hybrid logic (13) and the diagnostics there
-    (:func:`flightctl.tracker.law.step`), the command by the compensation of the module
+    (:func:`tracking.law.step`), the command by the compensation of the module
     notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
     (:func:`through_in_flight`; empty in lockstep, where ``d = 0``); ``applied`` the motors'
     wrench at ``t_s`` (module notes: the motors; unused with ideal actuators); ``estimate``
     the estimator's state at the sample before.
 
     With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
-    bit :func:`flightctl.tracker.law.step`.
+    bit :func:`tracking.law.step`.
     """
     est = estimator.update(estimate, t_s, p_w, v_w, q_wb, omega_b, gains)
     gains = estimator.adapted(gains, est)  # the mass and inertia as estimated

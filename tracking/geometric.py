@@ -45,7 +45,7 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, add, cross, dot, matvec, norm, scale, sub
-from flightctl.tracker.gains import Gains
+from tracking.gains import Gains
 
 E1 = (1.0, 0.0, 0.0)
 E2 = (0.0, 1.0, 0.0)

@@ -15,8 +15,8 @@ from __future__ import annotations
 from base._jit import kernel
 from base.loop import ReferenceSample, VehicleState
 from base.vec3 import Vec3, norm, sub
-from flightctl.tracker.gains import Gains
-from flightctl.tracker.saturated import u0_law
+from tracking.gains import Gains
+from tracking.saturated import u0_law
 
 
 def desired_thrust_accel_m_s2(
@@ -34,7 +34,7 @@ def desired_thrust_accel_m_s2(
 @kernel
 def thrust_accel_norm(p0_w: Vec3, v0_w: Vec3, pd_dd_w: Vec3, gains: Gains, accel_w: Vec3) -> float:
     """``|F|`` [m/s^2] of eq. (6) from the errors ``p0``, ``v0``, ``pd''`` and the estimate
-    ``a_hat`` of the unmodelled acceleration (world; :mod:`flightctl.tracker.estimator`)."""
+    ``a_hat`` of the unmodelled acceleration (world; :mod:`tracking.estimator`)."""
     u0 = u0_law(p0_w, v0_w, gains.K, gains.kp, gains.kv)
     a = sub(pd_dd_w, accel_w)
     return norm((u0[0] + a[0], u0[1] + a[1], u0[2] + gains.g + a[2]))

@@ -1,6 +1,6 @@
 """The numbers one tracker step needs, as a compiled-kernel argument.
 
-:class:`flightctl.tracker.params.TrackerParams` validates a configuration and builds a
+:class:`tracking.params.TrackerParams` validates a configuration and builds a
 :class:`Gains`; kernels read it by field name.
 """
 
