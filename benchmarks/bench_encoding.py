@@ -5,10 +5,10 @@ For one controller step of real tracker values (``/vehicle/state``, ``/reference
 [us] and the bytes they take, raw and after zstd (level 1, as ``logs.chunks`` writes chunks),
 then the time to decode them back into columns for ``hytrack review``:
 
-* ``json``: the dicts of ``runtime.telemetry`` through ``orjson`` (what hytrack wrote
+* ``json``: the dicts of ``logs.telemetry`` through ``orjson`` (what hytrack wrote
   before), decoded with ``orjson.loads``;
 * ``cdr``: ROS 2 CDR, one ``struct.pack`` per message from the step record's floats
-  (``runtime.runlog``), decoded as one numpy structured array per batch (``logs.scan``);
+  (``logs.runlog``), decoded as one numpy structured array per batch (``logs.scan``);
 * ``cdr from dicts``: the same bytes from the dicts (``TelemetryWriter.write``'s path).
 
 Protobuf and flatbuffers (the other encodings Foxglove and PlotJuggler read) were not
@@ -27,9 +27,8 @@ import numpy as np
 import orjson
 import zstandard
 
-from logs import schemas
-from runtime import logsink, telemetry
-from runtime.runlog import _STEP_PACKERS
+from logs import logsink, schemas, telemetry
+from logs.runlog import _STEP_PACKERS
 
 TOPICS = (schemas.VEHICLE_STATE, schemas.REFERENCE, schemas.COMMAND, schemas.TRACKER)
 

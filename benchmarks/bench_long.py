@@ -89,7 +89,7 @@ def _role(pid: int, argv: list[str], parent_role: str | None) -> str:
     comm = _comm(pid)
     if comm in ("hytrack-ctl", "hytrack-sitl"):
         return "controller" if comm == "hytrack-ctl" else "vehicle"
-    if "runtime.logspool" in argv:
+    if "logs.logspool" in argv:
         return f"{parent_role} log process"
     if "fly" in argv:  # forked by fly, so with fly's command line
         return "run-log writer"

@@ -123,7 +123,7 @@ def _kids(pid: int) -> list[tuple[int, list[bytes]]]:
 
 def _children(pid: int) -> dict[str, int]:
     """The ``ctl`` and ``sitl`` children of the launcher, by subcommand, and their log
-    processes (``ctl-log``, ``sitl-log``: ``runtime.logsink``)."""
+    processes (``ctl-log``, ``sitl-log``: ``logs.logsink``)."""
     out = {}
     for kid, argv in _kids(pid):
         try:  # forked by fly: fly's command line, named hytrack-ctl / hytrack-sitl
@@ -134,7 +134,7 @@ def _children(pid: int) -> dict[str, int]:
             if comm == f"hytrack-{name}" or name.encode() in argv:
                 out[name] = kid
                 for grandchild, gargv in _kids(kid):
-                    if b"runtime.logspool" in gargv:
+                    if b"logs.logspool" in gargv:
                         out[f"{name}-log"] = grandchild
     return out
 

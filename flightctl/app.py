@@ -77,9 +77,9 @@ from link.pair import (
 from link.rejections import RejectionCounter, summary
 from link.udp import AdaptiveSpin, Address, LinkError, ReadyWatch, UdpEndpoint, wait_readable
 from logs import schemas
+from logs.logsink import OffloadedWriter, step_objects
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
-from runtime.logsink import OffloadedWriter, step_objects
 from runtime.process import (
     StopFlag,
     cyclic_gc_paused,

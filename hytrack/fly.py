@@ -7,7 +7,7 @@
    talk to the controller as a ground station would (its GCS port): wait for its heartbeat
    saying the vehicle link is up, arm it, watch the flight;
 4. while they fly, write ``run.mcap`` from both processes' log spools in a process at idle
-   priority (:class:`runtime.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
+   priority (:class:`logs.runlog.RunLogWriter`: one pass, log-time order, constant memory, the
    review summary kept as it goes); when the vehicle has flown the scenario, stop the
    controller (SIGTERM: it closes its log), finish ``run.mcap`` and remove the spools.
 
@@ -378,15 +378,15 @@ def _prepare_run_dir(run_dir: Path, config_toml: str) -> Path:
 def fly(
     config: RunConfig, options: FlyOptions, child_main: Callable[[list[str]], int]
 ) -> FlyResult:
-    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`runtime.runlog`).
+    """Fly the pair, writing ``run.mcap`` as the flight goes on (:mod:`logs.runlog`).
 
     ``child_main`` is the command line's entry (:func:`hytrack.cli.main`): each forked child
     runs it with its ``ctl`` or ``sitl`` arguments."""
     from hytrack.logloss import LOG_INCOMPLETE, log_loss
+    from logs.runlog import RunLogWriter
+    from logs.spool import spool_path
     from logs.writer import run_metadata
-    from runtime.runlog import RunLogWriter
     from runtime.sim import warm_up
-    from runtime.spool import spool_path
 
     launched = time.perf_counter()
     run_dir = options.run_dir
@@ -539,7 +539,7 @@ def _flight_end_ns(config: RunConfig, reports: dict[str, dict[str, Any]]) -> int
 def _write_process_log(spool: Path, log: Path, result: FlyResult) -> None:
     """``--keep-process-logs``: a process's own log from its spool; a failure is the log's
     loss, not the command's end."""
-    from runtime.runlog import write_log
+    from logs.runlog import write_log
 
     try:
         write_log([spool], log)

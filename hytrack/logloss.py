@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from logs.logfile import LogInfoError, log_info
-from runtime.runlog import spool_extent
+from logs.runlog import spool_extent
 
 __all__ = ["LOG_INCOMPLETE", "LogLoss", "log_loss"]
 
@@ -91,7 +91,7 @@ def log_loss(
         room = " (once there is room)" if any(_FULL in c for c in causes) else ""
         parts.append(
             f"to write {merged.name} from the spools{room}:"
-            f" python -m flightctl.runlog --recover {run_dir}"
+            f" python -m logs.runlog --recover {run_dir}"
         )
     return LogLoss(line="; ".join(parts), keep_spools=bool(extents))
 

@@ -3,4 +3,9 @@
 ``logs.schemas`` is the single source of the topics and their JSON Schemas (docs/telemetry.md
 documents them). ``logs.writer`` and ``logs.reader`` are the only modules of hytrack that
 import ``mcap``. Importing this package imports nothing heavy; import the submodules.
+
+The telemetry of a run on its way into the log: :mod:`logs.telemetry` (the messages of one
+step), :mod:`logs.steplog` (one step), :mod:`logs.logsink` (the producer's side),
+:mod:`logs.spool` and :mod:`logs.logspool` (the log process, ``python -m logs.logspool``),
+:mod:`logs.runlog` (spools to MCAP; ``python -m logs.runlog --recover RUN_DIR``).
 """

@@ -65,7 +65,7 @@ def _f(x: Any) -> float | None:
 
 _ENDED_EARLY = ("ended without closing its log", "stopped keeping its telemetry", "ends here")
 """What the ``/log`` error lines of a log written from spools say when the run's telemetry
-stops before its end (:meth:`runtime.runlog.RecordLog.ended`)."""
+stops before its end (:meth:`logs.runlog.RecordLog.ended`)."""
 
 
 class LogHistogram:

@@ -65,7 +65,7 @@ __all__ = ["TelemetryWriter", "package_versions", "run_metadata"]
 _MAX_TIME_NS = 2**64  # MCAP times are uint64 [ns]
 CHUNK_SIZE = 1 << 20
 """Bytes of messages per chunk (mcap's default). No control loop writes MCAP itself (the
-pair's processes hand their records to a log process, ``runtime.logsink``), so a chunk's
+pair's processes hand their records to a log process, ``logs.logsink``), so a chunk's
 compression (~3 ms at zstd level 1) stalls nothing that keeps time; the run's statistics are
 fed a chunk at a time, and larger chunks make that cheaper per message."""
 _FREE_TEXT_TOPICS = frozenset({schemas.LOG, schemas.LINK_EVENT})

@@ -4,7 +4,7 @@ vehicle (:mod:`flightctl.app`, :mod:`sitl.app`).
 * :func:`serve`: SIGINT and SIGTERM stop the loop, real time gets fine timer slack, every kernel
   is loaded before the flight (:func:`runtime.sim.warm_up`), the report is printed at the end;
 * :func:`process_log`: the process's MCAP log, written by its log process
-  (:class:`runtime.logsink.OffloadedWriter`).
+  (:class:`logs.logsink.OffloadedWriter`).
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol, TypeVar
 
+from logs.logsink import OffloadedWriter
 from logs.writer import run_metadata
 from runtime.config import RunConfig
-from runtime.logsink import OffloadedWriter
 from runtime.process import StopFlag, fine_timer_slack, print_report
 from runtime.sim import warm_up
 

@@ -22,15 +22,15 @@ import numpy as np
 from base.errors import HytrackError
 from base.quat import IDENTITY
 from logs import schemas
+from logs.logsink import RULES, STATE, STATE_RECORD, STATE_TOPICS, STEP, pack_step
+from logs.runlog import RecordLog
+from logs.steplog import StepWriter, log_step
 from logs.writer import TelemetryWriter
 from plant.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
 from plant.disturbance import disturbance_message
 from plant.dynamics import pack, unpack
 from plant.noise import measured
 from runtime.config import RunConfig
-from runtime.logsink import RULES, STATE, STATE_RECORD, STATE_TOPICS, STEP, pack_step
-from runtime.runlog import RecordLog
-from runtime.steplog import StepWriter, log_step
 from tracking.core import (
     NO_COMMANDS_IN_FLIGHT,
     Diagnostics,
@@ -235,7 +235,7 @@ def _simulate_flat(
     ``on_record``, and where the log takes blocks of steps (ideal actuators, no disturbance),
     the steps run in one compiled loop (:mod:`runtime.simsteps`) unless ``compiled`` is
     false: the same flight and log."""
-    from runtime.logsink import STEP_RECORD, step_objects
+    from logs.logsink import STEP_RECORD, step_objects
     from tracking import flat
 
     thrust_scale, torque_scale = 1.0, (1.0, 1.0, 1.0)  # (unused off the wire)
@@ -366,7 +366,7 @@ def _simulate_compiled(
     """:func:`_simulate_flat`'s steps through :func:`runtime.simsteps.fly_steps` from
     ``memory``, with its arguments after the block's (``fixed``), a block of
     :data:`LOG_BLOCK_STEPS` per call, each block to the log (and ``on_block``) as it comes."""
-    from runtime.logsink import STEP_WIDTH, step_objects
+    from logs.logsink import STEP_WIDTH, step_objects
     from runtime.simsteps import STOPPED_NONFINITE, fly_steps
     from tracking import flat
 

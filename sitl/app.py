@@ -69,6 +69,7 @@ from link.pair import (
 from link.rejections import RejectionCounter
 from link.udp import AdaptiveSpin, Turnstile, UdpEndpoint, wait_readable_by
 from logs import schemas
+from logs.logsink import OffloadedWriter
 from plant.actuators import ActuatorModel, actuate, hover_rotors, rotors_message
 from plant.disturbance import disturbance_message
 from plant.dynamics import pack, unpack
@@ -76,7 +77,6 @@ from plant.hotstep import advance, step_constants
 from plant.noise import measured
 from runtime.config import RunConfig
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover
-from runtime.logsink import OffloadedWriter
 from runtime.process import (
     StopFlag,
     cyclic_gc_paused,

@@ -10,7 +10,7 @@ per control period on the critical path, so the controller process calls this in
   watch and the controller step (:func:`tracking.sampled.step`: the hybrid law with
   its sampled-data compensation) at the same inputs, in one call,
   returned as one tuple of floats laid out as the log's step record
-  (:mod:`runtime.logsink`): state, reference, command, applied actuation, diagnostics.
+  (:mod:`logs.logsink`): state, reference, command, applied actuation, diagnostics.
   The shell packs it for the log and reads the command and memory from it; dataclasses are
   built from it only when someone asks (ground-station telemetry).
   :func:`controller_step_into` is the same step for a caller in Python, with the

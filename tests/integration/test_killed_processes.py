@@ -378,13 +378,13 @@ def test_a_killed_run_log_writer_leaves_a_readable_log_and_its_spools(tmp_path: 
     text = out.decode(errors="replace")
     assert proc.returncode == 5, text  # the flight flew to its end; its log is incomplete
     assert "the run's log writer was killed (signal 9)" in text
-    assert "python -m flightctl.runlog --recover" in text
+    assert "python -m logs.runlog --recover" in text
     cut = read_log(run_dir / "run.mcap")
     assert cut.truncated and cut.count("/tracker") > 0
     spools = sorted(p.name for p in run_dir.glob("*.spool"))
     assert spools == ["controller.mcap.spool", "vehicle.mcap.spool"]
     recovered = subprocess.run(
-        [sys.executable, "-m", "flightctl.runlog", "--recover", str(run_dir)],
+        [sys.executable, "-m", "logs.runlog", "--recover", str(run_dir)],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert recovered.returncode == 0, recovered.stderr

@@ -46,7 +46,7 @@ def the_line(done: subprocess.CompletedProcess[str]) -> str:
 def recover(line: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     """Run the recovery command the line prints."""
     command = shlex.split(line.rsplit(": ", 1)[1])
-    assert command[:3] == ["python", "-m", "flightctl.runlog"]
+    assert command[:3] == ["python", "-m", "logs.runlog"]
     return run_hytrack_module(command[2:], cwd)
 
 
@@ -91,7 +91,7 @@ def test_lockstep_flies_on_when_run_mcap_fills_its_disk(tmp_path: Path) -> None:
     assert done.returncode == LOG_INCOMPLETE, done.stderr
     line = the_line(done)
     assert "run.mcap: No space left on device" in line and "all of it" in line
-    assert "(once there is room): python -m flightctl.runlog --recover" in line
+    assert "(once there is room): python -m logs.runlog --recover" in line
     assert '"ctl": 0' not in line  # the processes ended as in any flight: no failure line
     assert "flight       20.000 s simulated" in done.stdout  # flown to its end
     check_cut_run_log(run_dir, line, 20.0)

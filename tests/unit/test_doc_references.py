@@ -29,18 +29,9 @@ from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = (
-    "base",
-    "link",
-    "plant",
-    "tracking",
-    "flightctl",
-    "sitl",
-    "runtime",
-    "logs",
-    "ground",
-    "hytrack",
-)
+PACKAGES = (  # the top-level folders, from the bottom layer up
+    "base", "link", "plant", "tracking", "logs", "runtime", "flightctl", "sitl", "ground", "hytrack"
+)  # fmt: skip
 SKIP_DIRS = {
     ".venv",
     "venv",

@@ -113,7 +113,7 @@ def test_the_flat_state_is_the_logged_state_record() -> None:
     """OffloadedWriter.log_state_x(x) writes log_state's record of the same state: the
     plant.dynamics layout lists VehicleState's fields in order."""
     from base.loop import VehicleState
-    from runtime import logsink
+    from logs import logsink
 
     x = pack((1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (0.5, -0.5, 0.5, -0.5), (7.0, 8.0, 9.0))
     record = logsink._STATE_RECORD.pack(4000, 0, *x)

@@ -19,24 +19,15 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = (
-    "hytrack",
-    "flightctl",
-    "sitl",
-    "ground",
-    "runtime",
-    "tracking",
-    "plant",
-    "logs",
-    "link",
-    "base",
-)
+PACKAGES = (  # the top-level folders, from the top layer down
+    "hytrack", "flightctl", "sitl", "ground", "runtime", "logs", "tracking", "plant", "link", "base"
+)  # fmt: skip
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 CORE = [
     *[str(p.relative_to(ROOT)) for p in (ROOT / "base").glob("*.py")],
     *[str(p.relative_to(ROOT)) for p in (ROOT / "tracking").glob("*.py")],
     *[str(p.relative_to(ROOT)) for p in (ROOT / "plant").glob("*.py")],
-    "runtime/telemetry.py",
+    "logs/telemetry.py",
 ]
 ALLOWED_THIRD_PARTY = {"numpy", "numba", "scipy"}
 SHELL_ONLY = {"socket", "time", "signal", "logging", "subprocess", "threading", "asyncio"}

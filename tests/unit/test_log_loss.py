@@ -16,17 +16,16 @@ from test_runlog import _spool, _state
 
 from hytrack.childout import ChildOutput, ChildOutputs
 from hytrack.logloss import log_loss
-from logs import schemas
+from logs import logsink, schemas
+from logs import spool as runtime_spool
 from logs.logfile import log_info
+from logs.logsink import OffloadedWriter
 from logs.logstream import LogStream, LogWriteError
 from logs.reader import read_log
+from logs.runlog import RunLogWriter, SpoolRecords, spool_extent, write_log
+from logs.spool import CUT, HEADER, NEARLY_FULL, spool, spool_path
 from logs.summary import summarize_file
 from logs.writer import TelemetryWriter
-from runtime import logsink
-from runtime import spool as runtime_spool
-from runtime.logsink import OffloadedWriter
-from runtime.runlog import RunLogWriter, SpoolRecords, spool_extent, write_log
-from runtime.spool import CUT, HEADER, NEARLY_FULL, spool, spool_path
 
 NO_SPACE = os.strerror(errno.ENOSPC)
 
@@ -167,7 +166,7 @@ def test_the_line_of_a_run_log_on_a_full_disk(tmp_path: Path) -> None:
         f" {NO_SPACE}; {tmp_path / 'run.mcap'} holds the flight to t = 0.500 s, the spools in"
         f" {tmp_path} the controller's to t = 1.996 s and the vehicle's to t = 0.996 s;"
         f" nothing was kept after t = 1.996 s (of the 20.000 s flown); to write run.mcap from"
-        f" the spools (once there is room): python -m flightctl.runlog --recover {tmp_path}"
+        f" the spools (once there is room): python -m logs.runlog --recover {tmp_path}"
     )
     assert "\n" not in loss.line
 
@@ -182,7 +181,7 @@ def test_the_line_of_a_killed_writer_points_at_spools_that_hold_it_all(tmp_path:
     assert loss is not None and loss.keep_spools
     assert "killed (signal 9)" in loss.line and "the spools in" in loss.line
     assert "all of it" in loss.line and "once there is room" not in loss.line
-    assert loss.line.endswith(f"python -m flightctl.runlog --recover {tmp_path}")
+    assert loss.line.endswith(f"python -m logs.runlog --recover {tmp_path}")
 
 
 def test_a_whole_log_has_no_line_and_a_cut_spool_has_one(tmp_path: Path) -> None:

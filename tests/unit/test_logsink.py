@@ -16,13 +16,12 @@ from pathlib import Path
 import pytest
 
 from base.loop import ReferenceSample, VehicleState
-from logs import schemas
+from logs import logsink, schemas
+from logs.logsink import LogSinkError, OffloadedWriter
 from logs.reader import read_log
+from logs.spool import spool_path
+from logs.steplog import log_step
 from logs.writer import TelemetryWriter
-from runtime import logsink
-from runtime.logsink import LogSinkError, OffloadedWriter
-from runtime.spool import spool_path
-from runtime.steplog import log_step
 from tracking.core import initial_memory, step
 from tracking.params import TrackerParams
 from tracking.reference import PaperEllipse
@@ -134,7 +133,7 @@ def test_log_is_whole_after_the_producer_is_killed(tmp_path: Path) -> None:
         f"""
         import os, signal, sys
         sys.path.insert(0, {str(REPO)!r})
-        from runtime.logsink import OffloadedWriter
+        from logs.logsink import OffloadedWriter
         from logs import schemas
         w = OffloadedWriter({str(path)!r}, metadata={META!r}, config_toml=None, name="controller")
         for k in range(2000):
@@ -175,7 +174,7 @@ def test_a_leftover_spool_is_recovered(tmp_path: Path) -> None:
     writer._proc.wait()
     assert spool.exists() and path.read_bytes() == b""
     proc = subprocess.run(
-        [sys.executable, "-m", "flightctl.logspool", "--recover", str(spool)],
+        [sys.executable, "-m", "logs.logspool", "--recover", str(spool)],
         capture_output=True, text=True, timeout=60, check=False, cwd=REPO,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr

@@ -13,13 +13,12 @@ from pathlib import Path
 import numpy as np
 from test_logsink import META, random_steps
 
-from logs import schemas
+from logs import logsink, schemas
 from logs.reader import read_log
+from logs.runlog import RecordLog, RunLogWriter, write_log
+from logs.spool import END, HEADER
 from logs.summary import summarize, summarize_file
 from logs.writer import TelemetryWriter
-from runtime import logsink
-from runtime.runlog import RecordLog, RunLogWriter, write_log
-from runtime.spool import END, HEADER
 from tracking import flat
 
 

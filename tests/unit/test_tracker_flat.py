@@ -11,8 +11,8 @@ from test_wire_fast import random_state as random_unit_state
 
 from base.loop import Command, ReferenceSample, VehicleState
 from base.vec3 import sub
+from logs.logsink import step_objects
 from runtime.config import build
-from runtime.logsink import step_objects
 from tracking import flat, reference
 from tracking.assumption2 import desired_thrust_accel_m_s2, thrust_accel_norm
 from tracking.core import (

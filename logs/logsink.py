@@ -6,13 +6,13 @@ run slows the pair down even from the other CPU (measured 2-3x on these 2-CPU ma
 So :class:`OffloadedWriter`, which has the :class:`logs.writer.TelemetryWriter` interface the
 process shells use (``write``, ``write_log``, ``close``) plus :meth:`OffloadedWriter.log_step`
 and :meth:`OffloadedWriter.log_state`, packs each call into a compact binary record, batches
-records, and pipes them to a log process (:mod:`runtime.logspool`) that only spools them to
+records, and pipes them to a log process (:mod:`logs.logspool`) that only spools them to
 ``<log>.spool`` while the run lasts and writes the MCAP file from the spool at its end:
 
 * A controller step travels as one ``struct`` record of its float fields (about 3 us to
-  pack, against about 60 us to log in place); :func:`runtime.runlog.write_log_from_spool`
+  pack, against about 60 us to log in place); :func:`logs.runlog.write_log_from_spool`
   rebuilds the frozen dataclasses exactly (float64 in, float64 out) and calls
-  :func:`runtime.steplog.log_step`, so the file holds the same messages as a log written in
+  :func:`logs.steplog.log_step`, so the file holds the same messages as a log written in
   place (tested).
 * Records go down the pipe every ``FLUSH_INTERVAL_S`` of wall time or 64 KiB, and the log
   process hands them to the OS at once: a crash of either process loses at most that batch.
@@ -20,7 +20,7 @@ records, and pipes them to a log process (:mod:`runtime.logspool`) that only spo
   producer closes the writer it sends a close record and waits for the log to be written;
   when the producer dies (``kill -9``) the input just ends, and the log is written with a
   ``/log`` error saying so, footer and all. A spool left by a log process killed itself is
-  written with ``python -m flightctl.logspool --recover SPOOL``.
+  written with ``python -m logs.logspool --recover SPOOL``.
 * A message the writer refuses (a NaN, a schema break) becomes a ``/log`` error line instead
   of ending the log.
 * While the run lasts the MCAP file exists but is empty.
@@ -43,8 +43,8 @@ from typing import IO, Any
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
 from logs import schemas
-from runtime.spool import HEADER as _HEADER
-from runtime.spool import WRITE_FAILED, spool_path
+from logs.spool import HEADER as _HEADER
+from logs.spool import WRITE_FAILED, spool_path
 from tracking.core import Diagnostics
 
 FLUSH_INTERVAL_S = 0.05
@@ -53,7 +53,7 @@ _FLUSH_BYTES = 1 << 16
 _PIPE_BYTES = 1 << 20
 
 OPEN, STEP, STATE, WRITE, LOG, CLOSE = b"OSVWLC"
-"""Record kinds (the log process adds its end record, :data:`runtime.spool.END`)."""
+"""Record kinds (the log process adds its end record, :data:`logs.spool.END`)."""
 _OPEN, _STEP, _STATE, _WRITE, _LOG, _CLOSE = OPEN, STEP, STATE, WRITE, LOG, CLOSE
 RULES = ("paper", "measured")
 _RULES = RULES
@@ -194,10 +194,10 @@ class OffloadedWriter:
     spool_only
         The log process keeps the spool (``<path>.spool``) and writes no MCAP file: another
         process writes the log from it while the run goes on (``hytrack fly``'s ``run.mcap``,
-        :mod:`runtime.runlog`); ``path`` itself is never created.
+        :mod:`logs.runlog`); ``path`` itself is never created.
     space_bytes
         Fault injection for tests: the spool has room for this many bytes, as on a disk that
-        fills (:func:`runtime.spool.spool`). None: the disk's own room.
+        fills (:func:`logs.spool.spool`). None: the disk's own room.
 
     A log process that cannot write its spool (a full disk) reads its input to the end all the
     same: the producer goes on, and :attr:`error` says so once the log is closed.
@@ -220,7 +220,7 @@ class OffloadedWriter:
         except OSError as exc:
             raise LogSinkError(f"cannot write the log {self.path}: {exc.strerror}") from None
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "runtime.logspool"],
+            [sys.executable, "-m", "logs.logspool"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,  # a failed spool's reason, read at close()
         )
@@ -245,7 +245,7 @@ class OffloadedWriter:
         diag: Diagnostics,
         rule: str,
     ) -> None:
-        """:func:`runtime.steplog.log_step` in the log process."""
+        """:func:`logs.steplog.log_step` in the log process."""
         self._record(
             _STEP, _pack_step(t_us, _RULES.index(rule), state, ref, command, applied, diag)
         )

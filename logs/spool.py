@@ -1,10 +1,10 @@
 """The spool of a pair process's log: its record format and the copying of records to it
-(standard library only: the log process, :mod:`runtime.logspool`, imports nothing else
+(standard library only: the log process, :mod:`logs.logspool`, imports nothing else
 while the run lasts).
 
-A spool ``<log path>.spool`` holds the records a producer (:class:`runtime.logsink.OffloadedWriter`)
+A spool ``<log path>.spool`` holds the records a producer (:class:`logs.logsink.OffloadedWriter`)
 sent, each behind a :data:`HEADER`, the first an open record (:data:`OPEN`), the last the log
-process's end record (:data:`END`); :mod:`runtime.runlog` writes MCAP from spools.
+process's end record (:data:`END`); :mod:`logs.runlog` writes MCAP from spools.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import IO
 SPOOL_SUFFIX = ".spool"
 """The records of a run in progress sit in ``<log path>.spool`` until the log is written."""
 HEADER = struct.Struct("<IB")
-"""Record header: payload length [bytes], kind (the kinds: runtime.logsink)."""
+"""Record header: payload length [bytes], kind (the kinds: logs.logsink)."""
 OPEN = ord("O")
 CUT = ord("X")
 """The log process's record when it stopped keeping records with room left on the disk

@@ -6,8 +6,7 @@ from typing import Protocol
 
 from base.loop import Command, ReferenceSample, VehicleState
 from base.vec3 import Vec3
-from logs import schemas
-from runtime import telemetry
+from logs import schemas, telemetry
 from tracking.core import Diagnostics
 
 VIEW_PERIOD_US = 20_000

@@ -1,17 +1,17 @@
-"""The log process of a pair process: ``python -m runtime.logspool`` (standard library only).
+"""The log process of a pair process: ``python -m logs.logspool`` (standard library only).
 
-Started by :class:`runtime.logsink.OffloadedWriter`. While the run lasts it only copies the
+Started by :class:`logs.logsink.OffloadedWriter`. While the run lasts it only copies the
 records arriving on stdin to ``<log path>.spool``, next to the log (ending it with an end
 record when its input ends): no imports beyond the
 standard library and next to no CPU, so it neither slows the control loop nor delays its
 start (measured: a log process that wrote MCAP during a lockstep flight slowed the pair down
 2-3x on these 2-CPU machines, even from the other CPU). When the input ends (the producer's
 close record, or its death) it writes the MCAP file from the spool
-(:func:`runtime.runlog.write_log_from_spool`, one streaming pass) and removes the spool;
+(:func:`logs.runlog.write_log_from_spool`, one streaming pass) and removes the spool;
 unless the spool is to be kept (``hytrack fly``: the launcher writes ``run.mcap`` from both
-processes' spools as the flight goes on, :mod:`runtime.runlog`).
+processes' spools as the flight goes on, :mod:`logs.runlog`).
 
-``python -m flightctl.logspool --recover SPOOL...`` writes the logs of spools left by a log
+``python -m logs.logspool --recover SPOOL...`` writes the logs of spools left by a log
 process that was itself killed.
 """
 
@@ -20,14 +20,14 @@ from __future__ import annotations
 import signal
 import sys
 
-from runtime.spool import WRITE_FAILED, keeps_spool, spool, stay_out_of_the_way
+from logs.spool import WRITE_FAILED, keeps_spool, spool, stay_out_of_the_way
 
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if args[:1] == ["--recover"]:
-        from runtime.logsink import LogSinkError
-        from runtime.runlog import write_log_from_spool
+        from logs.logsink import LogSinkError
+        from logs.runlog import write_log_from_spool
 
         code = 0
         for leftover in args[1:]:
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     if keeps_spool(path):
         return 0
     from base.errors import HytrackError  # the heavy imports, after the run
-    from runtime.runlog import write_log_from_spool
+    from logs.runlog import write_log_from_spool
 
     try:
         write_log_from_spool(path)

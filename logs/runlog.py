@@ -1,6 +1,6 @@
 """MCAP logs from the pair's spools, in one streaming pass: a process's log or the run's.
 
-The pair's processes hand their telemetry to a log process (:mod:`runtime.logsink`) that
+The pair's processes hand their telemetry to a log process (:mod:`logs.logsink`) that
 spools the compact records to ``<log>.spool``. This module turns spools into MCAP:
 
 * :class:`SpoolRecords` reads a spool's records, also while it is still being written
@@ -9,7 +9,7 @@ spools the compact records to ``<log>.spool``. This module turns spools into MCA
   flat floats of :func:`tracking.flat.controller_step`) becomes ``/vehicle/state``,
   ``/reference``, ``/command``, ``/tracker`` with one ``struct.pack`` each (CDR,
   :mod:`logs.cdr`), and the viewing topics (``/vehicle/pose``, ``/reference/pose``, ``/tf``) at
-  most every :data:`runtime.steplog.VIEW_PERIOD_US` of simulated time;
+  most every :data:`logs.steplog.VIEW_PERIOD_US` of simulated time;
 * :func:`write_log` merges any number of spools by log time into one MCAP file, in constant
   memory (one record of each spool at a time). ``hytrack fly`` runs it in a process while the
   flight goes on (:class:`RunLogWriter`): ``run.mcap`` is written once, flushed every wall
@@ -21,7 +21,7 @@ A spool ends with the log process's end record (``E``); before it, the producer'
 ``/log`` error line. A spool without an end record (its log process itself died) is read as
 far as it goes once the writer is told the flight is over.
 
-``python -m flightctl.runlog --recover RUN_DIR`` writes ``RUN_DIR/run.mcap`` from the spools a
+``python -m logs.runlog --recover RUN_DIR`` writes ``RUN_DIR/run.mcap`` from the spools a
 killed ``hytrack fly`` left behind.
 """
 
@@ -47,14 +47,13 @@ import numpy as np
 
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
-from logs import schemas
+from logs import logsink, schemas, telemetry
 from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
 from logs.live import LiveServer, LiveServerError
 from logs.logstream import LogWriteError
+from logs.spool import CUT, END, HEADER, NEARLY_FULL, read_exact, stay_out_of_the_way
+from logs.steplog import VIEW_PERIOD_US, view_due
 from logs.writer import TelemetryWriter
-from runtime import logsink, telemetry
-from runtime.spool import CUT, END, HEADER, NEARLY_FULL, read_exact, stay_out_of_the_way
-from runtime.steplog import VIEW_PERIOD_US, view_due
 from tracking import flat
 from tracking.core import Diagnostics
 
@@ -160,7 +159,7 @@ def spool_extent(path: Path) -> tuple[int, int | None, str]:
 
 def _probe(cls: type, start: int) -> tuple[Any, int]:
     """A ``cls`` whose fields hold their own offsets in the step record (ints, tuples of
-    ints), and the offset after it: fed to the message builders of :mod:`runtime.telemetry`,
+    ints), and the offset after it: fed to the message builders of :mod:`logs.telemetry`,
     it tells where each message field comes from."""
     kwargs: dict[str, Any] = {}
     k = start
@@ -290,7 +289,7 @@ class RecordLog:
         self, rule: int, t_us: Sequence[int], records: Sequence[Sequence[float]]
     ) -> None:
         """:meth:`write` of the step records ``records`` (the floats of
-        :data:`runtime.logsink.STEP_RECORD` after ``t_us`` and ``rule``) at the times
+        :data:`logs.logsink.STEP_RECORD` after ``t_us`` and ``rule``) at the times
         ``t_us`` [us], in order: the same messages, bytes and sequence numbers, with the
         chunks closed where :meth:`write` closes them. A run of steps whose floats are finite
         and hold no jump is packed at once (:class:`logs.chunks.MessageBlock`, about 2 us a
@@ -617,7 +616,7 @@ class RunLogWriter:
 
     The process is forked from the launcher (which has every module it needs imported: no
     second interpreter start, no second import of the math) and takes the idle scheduling class
-    (``SCHED_IDLE``; nice 19 where there is none, :func:`runtime.spool.stay_out_of_the_way`):
+    (``SCHED_IDLE``; nice 19 where there is none, :func:`logs.spool.stay_out_of_the_way`):
     it writes what the spools hold whenever a CPU is free, so it never slows the pair down. A
     lockstep pair keeps both CPUs of a 2-CPU machine busy, so most of ``run.mcap`` is then
     written in the seconds after the flight (~40 us per control step); a real-time flight leaves
@@ -835,7 +834,7 @@ def write_log_from_spool(spool: str | os.PathLike[str], *, recovered: bool = Fal
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2 or args[0] != "--recover":
-        print("usage: python -m flightctl.runlog --recover RUN_DIR", file=sys.stderr)
+        print("usage: python -m logs.runlog --recover RUN_DIR", file=sys.stderr)
         return 2
     run_dir = Path(args[1])
     spools = sorted(run_dir.glob("*.spool"))
