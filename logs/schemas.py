@@ -264,7 +264,7 @@ VEHICLE_TIMING_SCHEMA = _hytrack_schema(
 ROTORS_SCHEMA = _hytrack_schema(
     "hytrack.Rotors",
     "Quad-X vehicles: the rotors over one control period and what the mixer gave up "
-    "(sitl.rotors: yaw first, then collective thrust, then roll/pitch magnitude).",
+    "(plant.rotors: yaw first, then collective thrust, then roll/pitch magnitude).",
     {
         "t_s": _T_S,
         "command_n": _array(4, "Thrust each rotor was set to by the mixer, rotors 1..4 [N]."),

@@ -1,4 +1,4 @@
-"""In-process simulation: the vehicle (``sitl``) and the tracker (``flightctl``) in one loop.
+"""In-process simulation: the vehicle (``plant``) and the tracker (``tracking``) in one loop.
 
 No network: at each controller period the tracker sees the exact vehicle state, its command
 is held (zero-order hold) over ``substeps`` RK4 steps of eq. (2). The tracker is the same
