@@ -337,7 +337,7 @@ time (the jumps it may have missed); a station that has the original drops the c
 MIXER_SATURATION_NAMES = ("sat_r1", "sat_r2", "sat_r3", "sat_r4", "sat_yaw", "sat_thr", "sat_rp")
 """NAMED_VALUE_FLOAT names of a quad-X vehicle's mixer saturation, shares in [0, 1] of the
 control periods so far: rotors 1-4 saturated; the mixer gave up yaw, moved the collective
-thrust, scaled roll/pitch (``sitl/model/rotors.py``; counted by :mod:`runtime.saturation`)."""
+thrust, scaled roll/pitch (``plant/rotors.py``; counted by :mod:`runtime.saturation`)."""
 
 
 def named_value_float(
@@ -385,7 +385,7 @@ STEP_ARRAY_FIELDS = (
 on the wire) [m], ``|p - pd|`` and ``|omega - omega0|`` at the step, their largest values
 over the steps since the previous array (peaks a 10 Hz sample would miss), ``h``, ``V2``,
 thrust over full scale; then what the tracker believes of the vehicle (the estimator,
-``flightctl.tracker.estimator``): its model's mass and the mass it uses [kg], the
+``tracking.estimator``): its model's mass and the mass it uses [kg], the
 unmodelled force it estimates (NED) [N] and torque (FRD) [N m], and each body axis's inertia
 as a factor of its model's. One message, so one instant: a station shows them together."""
 

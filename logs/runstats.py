@@ -65,7 +65,7 @@ def _f(x: Any) -> float | None:
 
 _ENDED_EARLY = ("ended without closing its log", "stopped keeping its telemetry", "ends here")
 """What the ``/log`` error lines of a log written from spools say when the run's telemetry
-stops before its end (:meth:`runtime.runlog.RecordLog.ended`)."""
+stops before its end (:meth:`logs.runlog.RecordLog.ended`)."""
 
 
 class LogHistogram:
@@ -300,7 +300,7 @@ class _HeightLoss:
 
 
 class _Compensation:
-    """What the sampled-data compensation did (``flightctl.tracker.sampled``): steps per
+    """What the sampled-data compensation did (``tracking.sampled``): steps per
     horizon level, the horizon and the latency it covered (``/tracker``)."""
 
     def __init__(self) -> None:
@@ -343,7 +343,7 @@ class _Compensation:
 
 class _Estimate:
     """Where the tracker's estimate of what its model misses settled (``/tracker``; the
-    estimator: ``flightctl.tracker.estimator``): the means over the run's last
+    estimator: ``tracking.estimator``): the means over the run's last
     :data:`LATE_WINDOW_S` of the mass, the inertia factors and the two accelerations."""
 
     FIELDS = ("mass_estimate_kg", "inertia_factor_b", "accel_estimate_w_m_s2",

@@ -264,7 +264,7 @@ VEHICLE_TIMING_SCHEMA = _hytrack_schema(
 ROTORS_SCHEMA = _hytrack_schema(
     "hytrack.Rotors",
     "Quad-X vehicles: the rotors over one control period and what the mixer gave up "
-    "(sitl.rotors: yaw first, then collective thrust, then roll/pitch magnitude).",
+    "(plant.rotors: yaw first, then collective thrust, then roll/pitch magnitude).",
     {
         "t_s": _T_S,
         "command_n": _array(4, "Thrust each rotor was set to by the mixer, rotors 1..4 [N]."),
@@ -282,7 +282,7 @@ ROTORS_SCHEMA = _hytrack_schema(
 
 DISTURBANCE_SCHEMA = _hytrack_schema(
     "hytrack.Disturbance",
-    "The external wrench on the vehicle ([disturbance], sitl.model.disturbance) held over the "
+    "The external wrench on the vehicle ([disturbance], plant.disturbance) held over the "
     "physics step that begins at t_s.",
     {
         "t_s": _T_S,

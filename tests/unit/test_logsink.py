@@ -16,16 +16,15 @@ from pathlib import Path
 import pytest
 
 from base.loop import ReferenceSample, VehicleState
-from flightctl.tracker.core import initial_memory, step
-from flightctl.tracker.params import TrackerParams
-from flightctl.tracker.reference import PaperEllipse
-from logs import schemas
+from logs import logsink, schemas
+from logs.logsink import LogSinkError, OffloadedWriter
 from logs.reader import read_log
+from logs.spool import spool_path
+from logs.steplog import log_step
 from logs.writer import TelemetryWriter
-from runtime import logsink
-from runtime.logsink import LogSinkError, OffloadedWriter
-from runtime.spool import spool_path
-from runtime.steplog import log_step
+from tracking.core import initial_memory, step
+from tracking.params import TrackerParams
+from tracking.reference import PaperEllipse
 
 REPO = Path(__file__).resolve().parents[2]
 META = {"config_json": "{}", "hytrack": "test", "command": "test"}
@@ -70,7 +69,7 @@ def _write_everything(writer: TelemetryWriter | OffloadedWriter, steps: list[tup
         if isinstance(writer, OffloadedWriter):
             writer.log_step(t_us, state, ref, command, applied, diag, "measured")
             writer.log_state(schemas.GROUND_TRUTH, t_us, state)
-            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # sitl.model.dynamics layout
+            x = (*state.p_w, *state.v_w, *state.q_wb, *state.omega_b)  # plant.dynamics layout
             writer.log_state_x(schemas.VEHICLE_STATE, t_us, x)
         else:
             next_view_us = log_step(
@@ -134,7 +133,7 @@ def test_log_is_whole_after_the_producer_is_killed(tmp_path: Path) -> None:
         f"""
         import os, signal, sys
         sys.path.insert(0, {str(REPO)!r})
-        from runtime.logsink import OffloadedWriter
+        from logs.logsink import OffloadedWriter
         from logs import schemas
         w = OffloadedWriter({str(path)!r}, metadata={META!r}, config_toml=None, name="controller")
         for k in range(2000):
@@ -175,7 +174,7 @@ def test_a_leftover_spool_is_recovered(tmp_path: Path) -> None:
     writer._proc.wait()
     assert spool.exists() and path.read_bytes() == b""
     proc = subprocess.run(
-        [sys.executable, "-m", "flightctl.logspool", "--recover", str(spool)],
+        [sys.executable, "-m", "logs.logspool", "--recover", str(spool)],
         capture_output=True, text=True, timeout=60, check=False, cwd=REPO,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr

@@ -1,4 +1,4 @@
-"""Measurement noise on the state the vehicle sends (sitl.model.noise): repeatable, of the
+"""Measurement noise on the state the vehicle sends (plant.noise): repeatable, of the
 stated deviations, the same in the simulation, the batch and the pair; and what it does to
 the hysteresis-free switch at ``eta1 = 0``, the paper's argument for hysteresis."""
 
@@ -11,17 +11,17 @@ import pytest
 
 from base import quat
 from base.errors import ConfigError
-from flightctl.tracker import law
-from flightctl.tracker.reference import evaluate
 from hytrack.batch import fly_batch, initial_state
+from plant.noise import gaussian, measured, parse_noise
 from runtime.config import build
 from runtime.sim import simulate
-from sitl.model.noise import gaussian, measured, parse_noise
+from tracking import law
+from tracking.reference import evaluate
 
 ZERO = (0.0, 0.0, 0.0)
 
 NO_EST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-"""No estimate of what the model misses: the paper's law (flightctl.tracker.estimator)."""
+"""No estimate of what the model misses: the paper's law (tracking.estimator)."""
 
 
 def test_the_numbers_are_standard_normal_and_a_function_of_seed_step_channel() -> None:

@@ -103,7 +103,7 @@ from velocity error to tilt rate through ``omega1*`` (9) has a lightly damped mo
 250 Hz by the plain law (``compensation = "none"``) that mode shows as coning bursts of
 ``omega - omega0`` late in the run (``K = 5``: about 0.2 rad/s after 20 s in float64, 0.8
 through the wire's float32; ``K <= 4`` over 1 rad/s; ``K = 1`` has a burst in continuous time
-too); the sampled-data compensation (:mod:`flightctl.tracker.sampled`) removes the lag that
+too); the sampled-data compensation (:mod:`tracking.sampled`) removes the lag that
 drives it. Under the paper jump rule ``K = 5`` jumps once at
 the Section V start. ``delta = 1`` is an eighth of the allowed ``(0, 4k)``: rule A jumps when
 ``h eta1 <= -1/8``.
@@ -121,7 +121,7 @@ import numpy as np
 from base.errors import ConfigError
 from base.validation import check_keys, finite_number, matrix3, require_range, require_spd
 from base.vec3 import Mat3, Vec3
-from flightctl.tracker.gains import (
+from tracking.gains import (
     COMPENSATION_NONE,
     COMPENSATION_PREDICTIVE,
     CONTROLLER_CONTINUOUS,
@@ -163,7 +163,7 @@ def steady_kalman(
     algebraic Riccati equation (B. Anderson, J. Moore, "Optimal filtering", 1979, ch. 4):
     the gain ``K = P H^T (H P H^T + R)^-1`` row by row, ``(k_xx, k_xv, k_vx, k_vv, k_ax,
     k_av)``, and the a posteriori covariance ``(I - K H) P``. The filter itself propagates
-    its covariance from the measurement's (:func:`flightctl.tracker.estimator.kalman_step`)
+    its covariance from the measurement's (:func:`tracking.estimator.kalman_step`)
     and converges to this."""
     from scipy.linalg import solve_discrete_are
 
@@ -452,7 +452,7 @@ class TrackerParams:
 
     def thrust_accel_floor(self, max_abs_accel_z_m_s2: float) -> float:
         """``g - K - a_up - max |pd''_z|`` [m/s^2]: the least ``F_z`` of eq. (6) with the
-        estimate's upward component bounded by ``a_up`` (:mod:`flightctl.tracker.estimator`)."""
+        estimate's upward component bounded by ``a_up`` (:mod:`tracking.estimator`)."""
         return self.gravity_m_s2 - self.K - self.lift_bound_m_s2 - max_abs_accel_z_m_s2
 
     def check_reference(self, max_abs_accel_z_m_s2: float) -> None:
@@ -551,7 +551,7 @@ class TrackerParams:
 
     def filter_gain(self) -> tuple[float, float, float, float, float, float]:
         """The state filter's steady-state Kalman gain for the translation
-        (:mod:`flightctl.tracker.estimator`, :func:`steady_kalman`: the gain the filter
+        (:mod:`tracking.estimator`, :func:`steady_kalman`: the gain the filter
         converges to): per world axis
         ``(p, v, a_u)``, measured as ``(p, v)`` with the standard deviations
         ``filter_position_m``, ``filter_velocity_m_s``, under the process noise
@@ -698,7 +698,7 @@ class TrackerParams:
 
 
 def _inverse3(A: Mat3) -> Mat3:
-    """``A^-1`` as rows, computed as :meth:`sitl.model.params.VehicleParams.model` computes it (so
+    """``A^-1`` as rows, computed as :meth:`plant.params.VehicleParams.model` computes it (so
     that the tracker's model of eq. (2) and the vehicle's are the same numbers)."""
     inv = np.linalg.inv(np.array(A, dtype=float))
     return tuple(tuple(float(x) for x in row) for row in inv)  # type: ignore[return-value]

@@ -17,7 +17,7 @@ scale of a wrong mass) and ``alpha_u = J^-1 (M + tau - w × J w) - J_hat^-1 (M -
 (an external torque ``tau`` and a wrong inertia). Without an estimate the law meets ``a_u``
 as a position offset of ``a_u / kp`` (the paper's ``u0`` has no integral action) and a wrong
 ``J`` as a gain error on the rate loop that carries ``omega1*'`` (the high-gain path of
-:mod:`~flightctl.tracker.backstepping`); both were measured to end in offsets of metres or in
+:mod:`~tracking.backstepping`); both were measured to end in offsets of metres or in
 limit cycles of tens of rad/s (``benchmarks/bench_robust.py``).
 
 The estimate
@@ -38,9 +38,9 @@ from the measurement and the wrench the motors made over the hold just ended:
 
 ``dt = t_k - t_{k-1}``; ``b3 = R(q) e3`` measured at both ends of the hold (the trapezoid
 rule: the thrust axis turns during a hold); ``(T_bar, M_bar)`` is the mean of the wrench
-the motors make over the hold *as the tracker models them* (:mod:`~flightctl.tracker.sampled`:
+the motors make over the hold *as the tracker models them* (:mod:`~tracking.sampled`:
 the command itself with ideal actuators; on a vehicle with a mixer, motor lag and limits,
-what the mixer can make of it, :func:`~flightctl.tracker.sampled.achievable`, after the lag;
+what the mixer can make of it, :func:`~tracking.sampled.achievable`, after the lag;
 a saturated command is not mistaken for a missing torque). ``m_hat`` and ``J_hat`` are the
 estimated mass and inertia (below), the model's until they move. For a constant ``a_u`` and
 an exact model of everything else, the errors ``(v - v_hat, dt (a_u - a_hat))`` obey
@@ -100,7 +100,7 @@ too: per axis the state ``(p_hat, v_hat, a_hat)`` is predicted over the hold as 
 and corrected by the innovations ``e_p = p - p_pred``, ``e_v = v - v_pred`` with the
 Kalman gain ``K`` (3 x 2) of that model for the noise the user expects
 (:func:`kalman_step`, whose covariance starts at the measurement's and converges to the
-steady state of :meth:`~flightctl.tracker.params.TrackerParams.filter_gain`):
+steady state of :meth:`~tracking.params.TrackerParams.filter_gain`):
 ``p_hat = p_pred + c_p``, ``v_hat = v_pred + c_v``, where ``(c_p, c_v)`` is ``(K_p e, K_v e)``
 through a first-order low-pass of corner ``tracker.filter_smoothing_rad_s``, ``c <- c + beta
 (K e - c)``, ``beta = 1 - exp(-w_s dt)`` (its sum over the samples is the correction itself:
@@ -113,7 +113,7 @@ predicted as the observer predicts it, ``w_pred = w_hat + dt (phi + alpha_hat)``
 attitude by the mean predicted rate, ``q_pred = q_hat (x) exp(dt (w_hat + dt/2 (phi +
 alpha_hat)))``, and both are corrected by the innovations ``e_q`` (the small rotation from
 ``q_pred`` to the measured attitude) and ``e_w = w - w_pred`` with the gain of
-:meth:`~flightctl.tracker.params.TrackerParams.filter_rotation_gain`'s model; ``alpha_hat``
+:meth:`~tracking.params.TrackerParams.filter_rotation_gain`'s model; ``alpha_hat``
 takes the third row. The attitude stays on the measured quaternion's sign, which the hybrid
 logic reads; its thrust axis is the one the translation's prediction uses. With the rate
 filtered through the model between samples the law does not cycle with a wrong inertia under
@@ -151,7 +151,7 @@ Assumption 2 with the estimate
 ``F_z = u0_z + g + pd''_z - a_hat_z >= g - K - max |pd''_z| - a_max``: each component of
 ``a_hat`` is bounded by ``tracker.estimator_max_accel_m_s2`` and the configuration is refused
 unless ``K + a_max + max |pd''_z|`` leaves the Assumption 2 watch's margin below ``g``
-(:meth:`~flightctl.tracker.params.TrackerParams.check_reference`). ``alpha_hat`` is bounded
+(:meth:`~tracking.params.TrackerParams.check_reference`). ``alpha_hat`` is bounded
 by ``tracker.estimator_max_alpha_rad_s2``, 5000 rad/s^2 by default: a wrong inertia's share
 of the gyroscopic term, ``J^-1 (w × dJ w)``, grows with the square of the rate, and the paper's
 tuning spins hard starts past 300 rad/s for a moment; with the bound at 50 one start in 240
@@ -195,7 +195,7 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
-from flightctl.tracker.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
+from tracking.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
 Cov3 = tuple[float, float, float, float, float, float]
 """A symmetric 3 x 3 covariance by its upper triangle: ``(xx, xv, xa, vv, va, aa)``."""
@@ -518,7 +518,7 @@ def kalman_step(
     (s_j dt)^2)``, then measured as ``(x, v)`` with ``R = diag(s_x^2, s_v^2)``. Returns the
     gain ``K = P H^T S^-1`` row by row, ``(k_xx, k_xv, k_vx, k_vv, k_ax, k_av)``, and the
     covariance after the sample, ``P - K S K^T``. With a fixed ``dt`` it converges to
-    :func:`flightctl.tracker.params.steady_kalman`."""
+    :func:`tracking.params.steady_kalman`."""
     s_a, s_j, s_x, s_v = noise[0], noise[1], noise[2], noise[3]
     xx, xv, xa, vv, va, aa = cov
     h = 0.5 * dt * dt

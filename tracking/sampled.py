@@ -10,7 +10,7 @@ controller samples the state at ``t_k`` and its command is held (zero-order hold
 
 On average the vehicle then receives the law of a state ``d + T_s / 2`` old. The closed loop
 has a lightly damped mode (velocity error -> tilt rate through ``omega1*`` of (9), near
-30 rad/s with Section V's gains; :mod:`flightctl.tracker.params`), and that lag is enough to make it
+30 rad/s with Section V's gains; :mod:`tracking.params`), and that lag is enough to make it
 grow: measured on the Section V start with the wire's float32, ``|omega - omega0|`` rises from
 0.03 rad/s at 10 s to 0.8 rad/s at 20 s at 250 Hz; at 100 Hz it settles into a 5.3 rad/s limit
 cycle; three periods of latency at 250 Hz give 15 rad/s (the rate sweep of
@@ -27,7 +27,7 @@ model the law already inverts (eq. (2) with the tracker's ``m``, ``J``, ``g``):
 
 ``kappa`` is the whole law of Section IV (eqs. (6)-(14): thrust ``T0`` and the torque of the
 input transformation) and ``Phi`` the flow of eq. (2) under piecewise-constant inputs
-(classic RK4, :func:`sitl.model.integrate.rk4_step`, steps of at most ``prediction_step_s``).
+(classic RK4, :func:`plant.integrate.rk4_step`, steps of at most ``prediction_step_s``).
 The held command equals the continuous law averaged over its interval up to ``O(T_s^2)``
 (midpoint rule), instead of ``O(T_s)``: the half-period lag is gone.
 
@@ -59,7 +59,7 @@ for tens of rad/s, the shorter horizons carry 85 % of 200 hard starts to converg
 
 The motors
 ----------
-A quad-X vehicle's motors lag their commands (:func:`sitl.model.rotors.lag`: each rotor's
+A quad-X vehicle's motors lag their commands (:func:`plant.rotors.lag`: each rotor's
 thrust ``f' = (f_cmd - f) / tau``). Inside the envelope the mixer is linear, so the wrench
 ``w = (T, M)`` they make follows the same first-order lag of the commanded wrench ``u``:
 
@@ -104,7 +104,7 @@ The hybrid logic (13) is not predicted: ``h`` jumps on the measured state, exact
 plain law, and the predicted evaluations use the ``h`` so chosen. The model enters only the
 continuous feedback, and the jump decision keeps the hysteresis margin ``delta`` of the paper
 against measurement, not against a model. ``q0`` is carried on the measured samples as in the
-plain law (:func:`flightctl.tracker.attitude.transport_q0`); each predicted evaluation carries
+plain law (:func:`tracking.attitude.transport_q0`); each predicted evaluation carries
 it one chord further, to its own thrust direction, without storing it.
 """
 
@@ -118,21 +118,21 @@ import numpy as np
 from base._jit import kernel
 from base.quat import Quat
 from base.vec3 import Vec3, matvec, scale, sub
-from flightctl.tracker import estimator, geometric, law, reference
-from flightctl.tracker.estimator import Estimate
-from flightctl.tracker.gains import (
+from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
+from plant.actuators import apply_limits
+from plant.dynamics import State, pack
+from plant.integrate import propagate, rk4_step_wrench
+from plant.params import VehicleModel
+from plant.rotors import QuadX, lag, mix, wrench
+from tracking import estimator, geometric, law, reference
+from tracking.estimator import Estimate
+from tracking.gains import (
     COMPENSATION_NONE,
     CONTROLLER_GEOMETRIC,
     ESTIMATOR_NONE,
     FILTER_NONE,
     Gains,
 )
-from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from sitl.model.actuators import apply_limits
-from sitl.model.dynamics import State, pack
-from sitl.model.integrate import propagate, rk4_step_wrench
-from sitl.model.params import VehicleModel
-from sitl.model.rotors import QuadX, lag, mix, wrench
 
 SETTLED_RAD_S = 0.05
 """A last correction of the predicted rate below this [rad/s] is trusted whatever the ratio:
@@ -141,7 +141,7 @@ the iteration has converged further than the model can be right."""
 LEVEL_BASE = -1
 """``level`` of :class:`Compensation` when no horizon was trusted: the law at the base point."""
 LEVEL_OFF = -2
-"""``level`` when compensation is off (:data:`~flightctl.tracker.gains.COMPENSATION_NONE`)."""
+"""``level`` when compensation is off (:data:`~tracking.gains.COMPENSATION_NONE`)."""
 
 IN_FLIGHT_COLUMNS = 5
 """Columns of the in-flight command table: ``apply_at_s, thrust_n, torque_b_nm[3]``."""
@@ -251,7 +251,7 @@ def hold(
 def lag_wrench(w: Wrench, u: Wrench, tau_s: float, dt_s: float) -> tuple[Wrench, Wrench]:
     """``(w(t + dt), mean of w over the step)`` for ``w' = (u - w) / tau`` with ``u`` held
     (module notes: the motors); ``tau_s <= 0``: both are ``u``. The wrench lags as each rotor
-    does, so this is the rotors' own lag (:func:`sitl.model.rotors.lag`) on ``(T, M)``."""
+    does, so this is the rotors' own lag (:func:`plant.rotors.lag`) on ``(T, M)``."""
     return lag(w, u, tau_s, dt_s)
 
 
@@ -353,8 +353,8 @@ def through_in_flight(
 @kernel
 def achievable(thrust_n: float, torque_b_nm: Vec3, gains: Gains) -> tuple[float, Vec3]:
     """The wrench the vehicle's actuators make of a command, as the vehicle's own mixer
-    (quad-X) or limits (ideal actuators) would (:mod:`sitl.model.rotors`,
-    :func:`sitl.model.actuators.apply_limits`): the estimator's model of the motors."""
+    (quad-X) or limits (ideal actuators) would (:mod:`plant.rotors`,
+    :func:`plant.actuators.apply_limits`): the estimator's model of the motors."""
     if gains.envelope_quadx != 0:
         r = gains.envelope_rotors
         f, _ = mix(thrust_n, torque_b_nm, QuadX(r[0], r[1], r[2], 0.0))
@@ -472,7 +472,7 @@ def law_on(
     x: State, d: reference.Derivatives, q0: Quat, h: float, gains: Gains, est: Estimate
 ) -> tuple[float, Vec3]:
     """:func:`law_at` given the reference there (``d``: ``pd`` and its four derivatives, as
-    :func:`flightctl.tracker.reference.evaluate` returns them): the corrections of one
+    :func:`tracking.reference.evaluate` returns them): the corrections of one
     horizon all evaluate the law at the same time."""
     p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
     q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
@@ -515,14 +515,14 @@ def step(
 ) -> CompensatedStep:
     """One controller step at the sample ``t_s``: the estimator (:mod:`.estimator`) on the
     measured state, the hybrid logic (13) and the diagnostics there
-    (:func:`flightctl.tracker.law.step`), the command by the compensation of the module
+    (:func:`tracking.law.step`), the command by the compensation of the module
     notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
     (:func:`through_in_flight`; empty in lockstep, where ``d = 0``); ``applied`` the motors'
     wrench at ``t_s`` (module notes: the motors; unused with ideal actuators); ``estimate``
     the estimator's state at the sample before.
 
     With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
-    bit :func:`flightctl.tracker.law.step`.
+    bit :func:`tracking.law.step`.
     """
     est = estimator.update(estimate, t_s, p_w, v_w, q_wb, omega_b, gains)
     gains = estimator.adapted(gains, est)  # the mass and inertia as estimated
