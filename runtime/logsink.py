@@ -29,20 +29,20 @@ records, and pipes them to a log process (:mod:`runtime.logspool`) that only spo
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import os
 import pickle
 import struct
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
 from flightctl.tracker.core import Diagnostics
+from flightctl.tracker.flat import STEP_LAYOUT
 from logs import schemas
 from runtime.spool import HEADER as _HEADER
 from runtime.spool import WRITE_FAILED, spool_path
@@ -65,80 +65,52 @@ class LogSinkError(HytrackError):
 
 # --- the step record ------------------------------------------------------------------------
 
-_SIZES = {"Vec3": 3, "Quat": 4, "float": 1, "int": 1, "bool": 1}
+_LAYOUT = STEP_LAYOUT
+_STATE_LAYOUT = _LAYOUT.section("state")
 
 
-def record_layout(cls: type) -> list[tuple[str, str, int]]:
-    """``(field, type, width)`` of a dataclass in the step record, in order."""
-    return _layout(cls)
+def _tuple_of(*values: Any) -> tuple:
+    """The applied actuation's ``(thrust_n, torque_b_nm, saturated)``."""
+    return values
 
 
-def _layout(cls: type) -> list[tuple[str, str, int]]:
-    """``(field, type, width)`` of a frozen dataclass of floats, ints, bools and tuples."""
-    out = []
-    for f in dataclasses.fields(cls):
-        kind = str(f.type)
-        if kind not in _SIZES:
-            raise TypeError(f"{cls.__name__}.{f.name}: no record layout for type {kind}")
-        out.append((f.name, kind, _SIZES[kind]))
-    return out
+def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[Sequence[float]], tuple]]:
+    """The step record: ``t_us``, rule index, then the floats of
+    :data:`flightctl.tracker.flat.STEP_LAYOUT` as float64 (ints and bools are exact in
+    float64), packed from the step's dataclasses and built back into them through it."""
+    record = struct.Struct(f"<qB{_LAYOUT.width}d")
+    classes = {"state": VehicleState, "reference": ReferenceSample, "command": Command}
+    flatten = [_LAYOUT.section(n).flattener(cls) for n, cls in classes.items()]
+    flat_diag = _LAYOUT.section("diagnostics").flattener(Diagnostics)
+    build = [_LAYOUT.section(n).builder(cls, _LAYOUT.at(n)) for n, cls in classes.items()]
+    build_diag = _LAYOUT.section("diagnostics").builder(Diagnostics, _LAYOUT.at("diagnostics"))
+    build_applied = _LAYOUT.section("applied").builder(_tuple_of, _LAYOUT.at("applied"))
+    flat_state, flat_ref, flat_command = flatten
+    build_state, build_ref, build_command = build
+    pack = record.pack
 
+    def pack_step(
+        t_us: int, rule: int, s: Any, r: Any, c: Any, a: tuple[Any, Any, Any], d: Any
+    ) -> bytes:
+        return pack(
+            t_us, rule, *flat_state(s), *flat_ref(r), *flat_command(c), a[0], *a[1], a[2],
+            *flat_diag(d),
+        )  # fmt: skip
 
-def _compile(source: str, namespace: dict[str, Any]) -> Callable[..., Any]:
-    return eval(source, namespace)  # source built from dataclass field names only
+    def unpack_step(f: Sequence[float]) -> tuple:
+        return build_state(f), build_ref(f), build_command(f), build_applied(f), build_diag(f)
 
-
-def _flattener(cls: type, arg: str) -> str:
-    """Source of the tuple expression listing ``arg``'s fields, tuples spread."""
-    parts = [f"*{arg}.{n}" if w > 1 else f"{arg}.{n}" for n, _, w in _layout(cls)]
-    return ", ".join(parts)
-
-
-def _builder(cls: type, offset: int) -> tuple[str, int]:
-    """Source rebuilding a ``cls`` from the floats ``f[offset:]``, and the offset after it."""
-    args = []
-    for name, kind, width in _layout(cls):
-        if width > 1:
-            args.append(f"{name}=({', '.join(f'f[{offset + i}]' for i in range(width))},)")
-        elif kind in ("int", "bool"):
-            args.append(f"{name}={kind}(f[{offset}])")
-        else:
-            args.append(f"{name}=f[{offset}]")
-        offset += width
-    return f"{cls.__name__}({', '.join(args)})", offset
-
-
-def _step_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes], tuple]]:
-    """The step record: ``t_us``, rule index, then every field of state, reference, command,
-    applied actuation and diagnostics as float64 (ints and bools are exact in float64)."""
-    classes = (VehicleState, ReferenceSample, Command, Diagnostics)
-    width = sum(w for c in classes for _, _, w in _layout(c)) + 5  # + applied (thrust, torque, sat)
-    record = struct.Struct(f"<qB{width}d")
-    pack_src = (
-        "lambda t_us, rule, s, r, c, a, d: pack(t_us, rule, "
-        f"{_flattener(VehicleState, 's')}, {_flattener(ReferenceSample, 'r')}, "
-        f"{_flattener(Command, 'c')}, a[0], *a[1], a[2], {_flattener(Diagnostics, 'd')})"
-    )
-    state_src, k = _builder(VehicleState, 0)
-    ref_src, k = _builder(ReferenceSample, k)
-    command_src, k = _builder(Command, k)
-    applied_src = f"(f[{k}], (f[{k + 1}], f[{k + 2}], f[{k + 3}]), bool(f[{k + 4}]))"
-    diag_src, k = _builder(Diagnostics, k + 5)
-    assert k == width
-    unpack_src = f"lambda f: ({state_src}, {ref_src}, {command_src}, {applied_src}, {diag_src})"
-    namespace = {c.__name__: c for c in classes}
-    pack = _compile(pack_src, {"pack": record.pack, **namespace})
-    unpack = _compile(unpack_src, namespace)
-    return record, pack, unpack
+    return record, pack_step, unpack_step
 
 
 _STEP_RECORD, _pack_step, _unpack_step = _step_codec()
 STEP_RECORD = _STEP_RECORD
+"""``<qB{STEP_WIDTH}d``: ``t_us``, the jump rule's index in :data:`RULES`, the step's floats
+(:data:`flightctl.tracker.flat.STEP_LAYOUT`)."""
 pack_step = _pack_step
 """``pack_step(t_us, rule_index, state, reference, command, applied, diagnostics)``: the
 bytes of a step record from the step's dataclasses (what the controller's record holds)."""
-"""``<qB{STEP_WIDTH}d``: ``t_us``, the jump rule's index in :data:`RULES`, the step's floats."""
-STEP_WIDTH = (STEP_RECORD.size - 9) // 8
+STEP_WIDTH = _LAYOUT.width
 
 
 def step_objects(
@@ -149,15 +121,17 @@ def step_objects(
     return _unpack_step(record)  # type: ignore[no-any-return]
 
 
-def _state_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[[bytes], VehicleState]]:
-    """A vehicle state on a state topic: ``t_us``, topic index, the fields of VehicleState."""
-    width = sum(w for _, _, w in _layout(VehicleState))
-    record = struct.Struct(f"<qB{width}d")
-    pack_src = f"lambda t_us, topic, s: pack(t_us, topic, {_flattener(VehicleState, 's')})"
-    state_src, _ = _builder(VehicleState, 0)
-    namespace = {"VehicleState": VehicleState}
-    pack = _compile(pack_src, {"pack": record.pack, **namespace})
-    return record, pack, _compile(f"lambda f: {state_src}", namespace)
+def _state_codec() -> tuple[struct.Struct, Callable[..., bytes], Callable[..., VehicleState]]:
+    """A vehicle state on a state topic: ``t_us``, topic index, the fields of VehicleState
+    (:data:`flightctl.tracker.flat.STATE_LAYOUT`)."""
+    record = struct.Struct(f"<qB{_STATE_LAYOUT.width}d")
+    flatten = _STATE_LAYOUT.flattener(VehicleState)
+    pack = record.pack
+
+    def pack_state(t_us: int, topic: int, s: VehicleState) -> bytes:
+        return pack(t_us, topic, *flatten(s))
+
+    return record, pack_state, _STATE_LAYOUT.builder(VehicleState)
 
 
 _STATE_RECORD, _pack_state, _unpack_state = _state_codec()

@@ -40,6 +40,7 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
+from operator import itemgetter
 from pathlib import Path
 from typing import IO, Any
 
@@ -47,9 +48,11 @@ import numpy as np
 
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
+from base.records import RecordLayout
 from flightctl.tracker import flat
 from flightctl.tracker.core import Diagnostics
 from logs import schemas
+from logs.cdr import ENCAPSULATION
 from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
 from logs.live import LiveServer, LiveServerError
 from logs.logstream import LogWriteError
@@ -158,16 +161,21 @@ def spool_extent(path: Path) -> tuple[int, int | None, str]:
     return reader.records, latest, reader.how_it_ended()
 
 
-def _probe(cls: type, start: int) -> tuple[Any, int]:
-    """A ``cls`` whose fields hold their own offsets in the step record (ints, tuples of
-    ints), and the offset after it: fed to the message builders of :mod:`runtime.telemetry`,
-    it tells where each message field comes from."""
-    kwargs: dict[str, Any] = {}
-    k = start
-    for name, _kind, width in logsink.record_layout(cls):
-        kwargs[name] = tuple(range(k, k + width)) if width > 1 else k
-        k += width
-    return cls(**kwargs), k
+def _probe(layout: RecordLayout, cls: Callable[..., Any], start: int = 0) -> Any:
+    """A ``cls`` whose fields hold their own offsets in a record (ints, tuples of ints; the
+    rows of ``layout``, from offset ``start``): fed to the message builders of
+    :mod:`runtime.telemetry`, it tells where each message field comes from."""
+    offsets = [
+        tuple(range(start + at, start + stop)) if stop - at > 1 else start + at
+        for _, _, at, stop in layout.top()
+    ]
+    return cls(*offsets)
+
+
+def _step_probe(section: str, cls: Callable[..., Any]) -> Any:
+    """:func:`_probe` of a section of the step record
+    (:data:`flightctl.tracker.flat.STEP_LAYOUT`)."""
+    return _probe(flat.STEP_LAYOUT.section(section), cls, flat.STEP_LAYOUT.at(section))
 
 
 class _T:
@@ -184,34 +192,66 @@ def _sources(topic: str, message: dict[str, Any]) -> list[tuple[Any, str]]:
     return list(zip(layout.flatten(message), kinds, strict=True))
 
 
+def _take(topic: str, message: dict[str, Any]) -> Callable[[Sequence[float]], tuple[Any, ...]]:
+    """``take(floats)``: the values of ``topic``'s CDR message after its time, from the step
+    record's floats whose offsets the probed ``message`` holds (every step topic's schema
+    starts with ``t_s``)."""
+    sources = _sources(topic, message)
+    if sources[0][0] is not _T or any(source is _T for source, _ in sources[1:]):
+        raise TypeError(f"{topic}: a step topic's message starts with its time, once")
+    return itemgetter(*(source for source, _ in sources[1:]))
+
+
 def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[float]], bytes]:
     """``pack(t_s, floats)``: the CDR message of ``topic`` whose fields the probed ``message``
-    maps to offsets of the step record."""
+    maps to offsets of the step record (:func:`_take`). Integer fields are converted with
+    ``int`` (a NaN refused as ``int`` refuses it); booleans go to ``struct`` as the floats
+    they are (nonzero is true, as ``f != 0.0``)."""
     layout = schemas.TOPICS[topic].layout
     assert layout is not None
-    args = []
-    for source, kind in _sources(topic, message):
-        if source is _T:
-            args.append("t")
-        elif kind in ("int8", "int32"):
-            args.append(f"int(f[{source}])")
-        elif kind == "bool":
-            args.append(f"f[{source}] != 0.0")
-        else:
-            args.append(f"f[{source}]")
-    source_text = f"lambda t, f: pack(ENC, {', '.join(args)})"
-    namespace = {"pack": layout.struct.pack, "ENC": b"\x00\x01\x00\x00"}
-    return eval(source_text, namespace)
+    take, kinds = _take(topic, message), [kind for _, kind in _sources(topic, message)[1:]]
+    ints = [i for i, kind in enumerate(kinds) if kind in _INT_KINDS]
+    pack_struct, enc = layout.struct.pack, ENCAPSULATION
+    if not ints:
+
+        def pack_floats(t: float, f: Sequence[float]) -> bytes:
+            return pack_struct(enc, t, *take(f))
+
+        return pack_floats
+
+    def pack(t: float, f: Sequence[float]) -> bytes:
+        values = list(take(f))
+        for i in ints:
+            values[i] = int(values[i])
+        return pack_struct(enc, t, *values)
+
+    return pack
+
+
+_INT_KINDS = ("int8", "int32")
+
+
+def _int_slots(messages: dict[str, dict[str, Any]]) -> tuple[int, ...]:
+    """The offsets in the step record that ``messages`` (probed) write as CDR integers."""
+    return tuple(
+        sorted(
+            {
+                source
+                for topic, message in messages.items()
+                for source, kind in _sources(topic, message)
+                if kind in _INT_KINDS
+            }
+        )
+    )
 
 
 def _step_messages() -> dict[str, dict[str, Any]]:
-    """The probed messages of a step record's topics (:func:`_probe`)."""
-    state, k = _probe(VehicleState, 0)
-    ref, k = _probe(ReferenceSample, k)
-    command, k = _probe(Command, k)
-    applied = (k, (k + 1, k + 2, k + 3), k + 4)
-    diag, k = _probe(Diagnostics, k + 5)
-    assert k == logsink.STEP_WIDTH
+    """The probed messages of a step record's topics (:func:`_step_probe`)."""
+    state = _step_probe("state", VehicleState)
+    ref = _step_probe("reference", ReferenceSample)
+    command = _step_probe("command", Command)
+    applied = _step_probe("applied", _applied)
+    diag = _step_probe("diagnostics", Diagnostics)
     return {
         schemas.VEHICLE_STATE: telemetry.vehicle_state_message(_T, state),  # type: ignore[arg-type]
         schemas.REFERENCE: telemetry.reference_message(_T, ref),  # type: ignore[arg-type]
@@ -220,8 +260,24 @@ def _step_messages() -> dict[str, dict[str, Any]]:
     }
 
 
+def _applied(*values: Any) -> tuple[Any, ...]:
+    return values
+
+
 def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
     return {topic: _packer(topic, message) for topic, message in _step_messages().items()}
+
+
+def _step_takes() -> dict[str, tuple[Callable[..., bytes], Callable[..., tuple[Any, ...]]]]:
+    """Per step topic, ``(pack, take)``: ``pack(ENCAPSULATION, t_s, *take(floats))`` is its
+    message when the record's :data:`_INT_SLOTS` hold ints (a finite record's, made so once
+    for its four messages)."""
+    out = {}
+    for topic, message in _step_messages().items():
+        layout = schemas.TOPICS[topic].layout
+        assert layout is not None
+        out[topic] = (layout.struct.pack, _take(topic, message))
+    return out
 
 
 def _step_columns() -> dict[str, np.ndarray]:
@@ -237,10 +293,12 @@ def _step_columns() -> dict[str, np.ndarray]:
 
 
 _STEP_PACKERS = _step_packers()
+_STEP_TAKES = _step_takes()
+_INT_SLOTS = _int_slots(_step_messages())
 _STEP_COLUMNS = _step_columns()
 _STATE_PACKER = _packer(
     schemas.VEHICLE_STATE,
-    telemetry.vehicle_state_message(_T, _probe(VehicleState, 0)[0]),  # type: ignore[arg-type]
+    telemetry.vehicle_state_message(_T, _probe(flat.STATE_LAYOUT, VehicleState)),  # type: ignore[arg-type]
 )
 _VIEW_TOPICS = (schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE)
 _POSE = (
@@ -266,9 +324,9 @@ def _view_messages(t_ns: int, f: Sequence[float]) -> tuple[bytes, bytes, bytes]:
     return (_POSE % (sec, nsec, *p_q), _TRANSFORM % (sec, nsec, *p_q), _POSE % (sec, nsec, *ref))
 
 
-_STATE_AT = flat.STATE_AT
-_Q_AT = _STATE_AT + 6
-_REFERENCE_AT = flat.REFERENCE_AT
+_STATE_AT = flat.STEP_LAYOUT.at("state.p_w")
+_Q_AT = flat.STEP_LAYOUT.at("state.q_wb")
+_REFERENCE_AT = flat.STEP_LAYOUT.at("reference.p_w")
 _Q0_AT = flat.Q0_AT
 
 
@@ -282,6 +340,7 @@ class RecordLog:
         self.last_t_ns = 0
         self._next_view_us = 0
         self._step_packers = [(writer.channel_id(t), pack) for t, pack in _STEP_PACKERS.items()]
+        self._step_takes = [(writer.channel_id(t), *pack) for t, pack in _STEP_TAKES.items()]
         self._state_ids = [writer.channel_id(t) for t in logsink.STATE_TOPICS]
         self._views = [writer.channel_id(t) for t in _VIEW_TOPICS]
         self._block: MessageBlock | None = None
@@ -410,7 +469,12 @@ class RecordLog:
             t_s = t_us / 1e6
             finite = math.isfinite(sum(f))
             if finite:  # the usual case: every message packed and appended in one call
-                w.add_step(t_ns, [(cid, pack(t_s, f)) for cid, pack in self._step_packers])
+                for i in _INT_SLOTS:
+                    f[i] = int(f[i])
+                enc = ENCAPSULATION
+                w.add_step(
+                    t_ns, [(cid, pack(enc, t_s, *take(f))) for cid, pack, take in self._step_takes]
+                )
             else:  # NaN or inf somewhere: each message checked, the bad ones refused
                 for topic, pack in _STEP_PACKERS.items():
                     w.add_packed(topic, t_ns, pack(t_s, f), check=True)

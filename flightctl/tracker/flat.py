@@ -9,8 +9,9 @@ per control period on the critical path, so the controller process calls this in
 * :func:`controller_step`: the reference at ``t``, ``|F|`` of eq. (6) for the Assumption 2
   watch and the controller step (:func:`flightctl.tracker.sampled.step`: the hybrid law with
   its sampled-data compensation) at the same inputs, in one call,
-  returned as one tuple of floats laid out as the log's step record
-  (:mod:`runtime.logsink`): state, reference, command, applied actuation, diagnostics.
+  returned as one tuple of floats laid out as the log's step record (:data:`STEP_LAYOUT`,
+  the one declaration of its fields): state, reference, command, applied actuation,
+  diagnostics.
   The shell packs it for the log and reads the command and memory from it; dataclasses are
   built from it only when someone asks (ground-station telemetry).
   :func:`controller_step_into` is the same step for a caller in Python, with the
@@ -26,44 +27,140 @@ from __future__ import annotations
 import numpy as np
 
 from base._jit import kernel
+from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
+from base.records import BOOL, FLOAT, INT, QUAT, VEC3, RecordLayout
 from base.vec3 import Vec3, sub
 from flightctl.tracker import law, reference, sampled
 from flightctl.tracker.assumption2 import thrust_accel_norm
-from flightctl.tracker.core import Command, TrackerMemory
+from flightctl.tracker.core import Command, Diagnostics, TrackerMemory
 from flightctl.tracker.estimator import Estimate, estimate_from, mass_in_use, write_estimate
 from flightctl.tracker.gains import gains_from_vector
 from flightctl.tracker.sampled import Wrench
 
-STATE_AT = 0
-"""Offsets into the record of :func:`controller_step`: the state ``p, v, q, omega`` (13) ..."""
-REFERENCE_AT = 13
-"""... ``pd`` and four derivatives (15) ..."""
-COMMAND_AT = 28
-"""... the command: thrust [N], torque body [N m] (4) ..."""
-APPLIED_AT = 32
-"""... the actuation applied as the controller knows it: the command, not saturated (5) ..."""
-DIAGNOSTICS_AT = 37
-"""... then :class:`~flightctl.tracker.core.Diagnostics` field by field: ``h``,
-``h_before``, ``jumped`` (0/1), ``jump_gap``, ``V0``, ``V1``, ``V2``, ``V2_before``,
-``p0_w``, ``v0_w``, ``q0_wb``, ... (see :func:`_record`)."""
-H_AT = DIAGNOSTICS_AT
-H_BEFORE_AT = DIAGNOSTICS_AT + 1
-JUMPED_AT = DIAGNOSTICS_AT + 2
-Q0_AT = DIAGNOSTICS_AT + 14
+STATE_LAYOUT = RecordLayout(
+    (
+        ("p_w", VEC3, "m"),
+        ("v_w", VEC3, "m/s"),
+        ("q_wb", QUAT, "-"),
+        ("omega_b", VEC3, "rad/s"),
+    )
+)
+"""A :class:`~base.loop.VehicleState` as floats (the 13-tuple of :mod:`sitl.model.dynamics`)."""
+
+STEP_LAYOUT = RecordLayout(
+    (
+        ("state", STATE_LAYOUT),
+        (
+            "reference",
+            RecordLayout(
+                (
+                    ("p_w", VEC3, "m"),
+                    ("v_w", VEC3, "m/s"),
+                    ("a_w", VEC3, "m/s^2"),
+                    ("jerk_w", VEC3, "m/s^3"),
+                    ("snap_w", VEC3, "m/s^4"),
+                )
+            ),
+        ),
+        ("command", RecordLayout((("thrust_n", FLOAT, "N"), ("torque_b_nm", VEC3, "N m")))),
+        (
+            "applied",
+            RecordLayout(
+                (("thrust_n", FLOAT, "N"), ("torque_b_nm", VEC3, "N m"), ("saturated", BOOL, "-"))
+            ),
+        ),
+        (
+            "diagnostics",
+            RecordLayout(
+                (
+                    ("h", INT, "-"),
+                    ("h_before", INT, "-"),
+                    ("jumped", BOOL, "-"),
+                    ("jump_gap", FLOAT, "-"),
+                    ("V0", FLOAT, "-"),
+                    ("V1", FLOAT, "-"),
+                    ("V2", FLOAT, "-"),
+                    ("V2_before", FLOAT, "-"),
+                    ("p0_w", VEC3, "m"),
+                    ("v0_w", VEC3, "m/s"),
+                    ("q0_wb", QUAT, "-"),
+                    ("q1", QUAT, "-"),
+                    ("omega0_b", VEC3, "rad/s"),
+                    ("omega0_dot_b", VEC3, "rad/s^2"),
+                    ("omega1_star_w", VEC3, "rad/s"),
+                    ("omega1_star_dot_w", VEC3, "rad/s^2"),
+                    ("omega1_w", VEC3, "rad/s"),
+                    ("u2_w", VEC3, "rad/s^2"),
+                    ("T0_n", FLOAT, "N"),
+                    ("thrust_dir_w", VEC3, "-"),
+                    ("position_error_m", FLOAT, "m"),
+                    ("omega_error_rad_s", FLOAT, "rad/s"),
+                    ("horizon_s", FLOAT, "s"),
+                    ("latency_s", FLOAT, "s"),
+                    ("compensation_level", INT, "-"),
+                    ("correction_rad_s", FLOAT, "rad/s"),
+                    ("contraction", FLOAT, "-"),
+                    ("accel_estimate_w", VEC3, "m/s^2"),
+                    ("alpha_estimate_b", VEC3, "rad/s^2"),
+                    ("mass_estimate_kg", FLOAT, "kg"),
+                    ("inertia_factor_b", VEC3, "-"),
+                )
+            ),
+        ),
+    )
+)
+"""The step record of :func:`controller_step`, declared once: the state, the reference (``pd``
+and four derivatives), the command, the actuation applied as the controller knows it (the
+command, not saturated; the log's records hold the actuators' own), then
+:class:`~flightctl.tracker.core.Diagnostics` field by field (``h``, ``jumped`` and
+``compensation_level`` exact as floats; ``V0 .. V2_before`` are the Lyapunov functions'
+values). The sections' rows are the fields of :class:`~base.loop.VehicleState`,
+:class:`~base.loop.ReferenceSample`, :class:`~base.loop.Command` and ``Diagnostics`` in order
+(checked at import); the log (:mod:`runtime.logsink`, :mod:`runtime.runlog`) reads and
+writes the record through it."""
+STEP_LAYOUT.section("state").check_fields_of(VehicleState)
+STEP_LAYOUT.section("reference").check_fields_of(ReferenceSample)
+STEP_LAYOUT.section("command").check_fields_of(Command)
+STEP_LAYOUT.section("diagnostics").check_fields_of(Diagnostics)
+
+STEP_WIDTH = STEP_LAYOUT.width
+"""Floats in a step record."""
+STATE_AT = STEP_LAYOUT.at("state")
+"""Offsets into the record (from :data:`STEP_LAYOUT`): the state ``p, v, q, omega`` ..."""
+REFERENCE_AT = STEP_LAYOUT.at("reference")
+"""... ``pd`` and four derivatives ..."""
+COMMAND_AT = STEP_LAYOUT.at("command")
+"""... the command: thrust [N], torque body [N m] ..."""
+THRUST_AT = STEP_LAYOUT.at("command.thrust_n")
+TORQUE_AT = STEP_LAYOUT.at("command.torque_b_nm")
+APPLIED_AT = STEP_LAYOUT.at("applied")
+"""... the actuation applied: thrust [N], torque body [N m], saturated (0/1) ..."""
+APPLIED_TORQUE_AT = STEP_LAYOUT.at("applied.torque_b_nm")
+DIAGNOSTICS_AT = STEP_LAYOUT.at("diagnostics")
+"""... then :class:`~flightctl.tracker.core.Diagnostics` field by field."""
+H_AT = STEP_LAYOUT.at("diagnostics.h")
+H_BEFORE_AT = STEP_LAYOUT.at("diagnostics.h_before")
+JUMPED_AT = STEP_LAYOUT.at("diagnostics.jumped")
+Q0_AT = STEP_LAYOUT.at("diagnostics.q0_wb")
 """``q0_wb`` after the step: with ``h``, the tracker's memory."""
-POSITION_ERROR_AT = DIAGNOSTICS_AT + 44
-"""``|p - pd|`` [m] (Fig. 2), then ``|omega - omega0|`` [rad/s] (Fig. 1)."""
+POSITION_ERROR_AT = STEP_LAYOUT.at("diagnostics.position_error_m")
+"""``|p - pd|`` [m] (Fig. 2)."""
+OMEGA_ERROR_AT = STEP_LAYOUT.at("diagnostics.omega_error_rad_s")
+"""``|omega - omega0|`` [rad/s] (Fig. 1)."""
+SATURATED_AT = STEP_LAYOUT.at("applied.saturated")
+"""1 if the actuators limited the command (0 in the controller's own record)."""
+APPLIED_STOP = STEP_LAYOUT.stop("applied")
 
 
 Record = tuple[float, ...]
-"""The floats of a step record (offsets above)."""
+"""The floats of a step record (:data:`STEP_LAYOUT`)."""
 
 
 def command_of(record: Record) -> Command:
     """The command a step record holds."""
-    c = COMMAND_AT
-    return Command(record[c], (record[c + 1], record[c + 2], record[c + 3]))
+    m = TORQUE_AT
+    return Command(record[THRUST_AT], (record[m], record[m + 1], record[m + 2]))
 
 
 def memory_of(
@@ -215,8 +312,9 @@ def _record(
     mass_kg: float,
     inertia_factor_b: Vec3,
 ) -> tuple[float, ...]:
-    """The step record's floats in order (offsets above): state, reference, command, applied
-    (the command, not saturated), ``h, h_before, jumped, jump_gap``, ``V0, V1, V2,
+    """The step record's floats in the order of :data:`STEP_LAYOUT` (its tests read them back
+    field by field through it): state, reference, command, applied (the command, not
+    saturated), ``h, h_before, jumped, jump_gap``, ``V0, V1, V2,
     V2_before``, the attitude and backstepping terms, ``T0, r3``, the two errors, the
     compensation's ``horizon_s, latency_s, level, correction_rad_s, contraction``, and the
     estimates of the unmodelled accelerations (:mod:`flightctl.tracker.estimator`)."""
