@@ -123,7 +123,6 @@ TIMESYNC_PENDING_KEPT = 32
 JUMP_TEXTS_KEPT = 32
 """The last jump STATUSTEXTs, sent again to each ground station when it is first heard: a
 station started after a jump learns when it happened."""
-_OMEGA_ERROR_AT = flat.POSITION_ERROR_AT + 1
 
 
 @dataclass(frozen=True)
@@ -499,7 +498,7 @@ class Controller:
         self._last_record, self._record_t_us = record, t_us
         peaks = self._peaks
         peaks[0] = max(peaks[0], record[flat.POSITION_ERROR_AT])
-        peaks[1] = max(peaks[1], record[_OMEGA_ERROR_AT])
+        peaks[1] = max(peaks[1], record[flat.OMEGA_ERROR_AT])
         self._pending_log = (t_us, record)
         return self._pack(t_us, state, command)
 

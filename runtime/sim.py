@@ -264,7 +264,8 @@ def _simulate_flat(
     noise, noise_on = config.noise.vector(), not config.noise.is_off
     disturbance = config.disturbance.vector()
     disturbed = not config.disturbance.is_off
-    c, a, j = flat.COMMAND_AT, flat.APPLIED_AT, flat.JUMPED_AT
+    c, m, j = flat.THRUST_AT, flat.TORQUE_AT, flat.JUMPED_AT
+    a, a_stop = flat.APPLIED_AT, flat.APPLIED_STOP
     q0_at, h_at = flat.Q0_AT, flat.H_AT
     result = SimResult()
     record: tuple[float, ...] = ()
@@ -302,7 +303,7 @@ def _simulate_flat(
             motors, est_now, est_next,
         )  # fmt: skip
         est_now, est_next = est_next, est_now
-        T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
+        T, M = record[c], (record[m], record[m + 1], record[m + 2])
         if not (math.isfinite(T) and all(map(math.isfinite, M))):
             if step_log is not None and records:  # the steps before it are not lost
                 step_log.write_steps(rule, times_us, records)
@@ -332,7 +333,7 @@ def _simulate_flat(
             result.jumps.append((t_s, int(record[flat.H_BEFORE_AT]), int(record[h_at])))
         if step_log is not None:
             applied = (thrust, *torque, 1.0 if flags else 0.0)
-            record = record[:a] + applied + record[a + 5 :]
+            record = record[:a] + applied + record[a_stop:]
             if blocks:
                 times_us.append(t_us)
                 records.append(record)
@@ -382,10 +383,10 @@ def _simulate_compiled(
         if stopped == STOPPED_NONFINITE:
             if step_log is not None and m > 1:  # the steps before it are not lost
                 step_log.write_steps(rule, times_us[:-1], block[:-1])
-            c = flat.COMMAND_AT
+            c, m = flat.THRUST_AT, flat.TORQUE_AT
             raise NonFiniteCommandError(
                 f"tracker produced a non-finite command at t = {times_us[-1] / 1e6:.6f} s:"
-                f" {last[c]}, {tuple(last[c + 1 : c + 4])}"
+                f" {last[c]}, {tuple(last[m : m + 3])}"
             )
         for i in np.flatnonzero(block[:, flat.JUMPED_AT] != 0.0):
             row = block[i]

@@ -72,12 +72,13 @@ def fly_steps(
     ``noise_on``), through the wire's float32 with ``quantize_wire``, the controller's step in
     lockstep (no Assumption 2 watch: margin 0), its command through the wire, then
     ``substeps`` physics steps under it (none after the last sample, ``k = n_steps``). The row
-    is the step record with the actuation applied in place of the command's
-    (``flat.APPLIED_AT``: thrust, torque, 1 if the actuators limited it). A non-finite command
-    stops the loop at its row (``stopped`` = :data:`STOPPED_NONFINITE`).
+    is the step record with the actuation applied in place of the command's (the ``applied``
+    section of ``flat.STEP_LAYOUT``: thrust, torque, 1 if the actuators limited it). A
+    non-finite command stops the loop at its row (``stopped`` = :data:`STOPPED_NONFINITE`).
     """
     x, rotors, q0, has_q0, h, motors, estimate = memory
-    c, a = flat.COMMAND_AT, flat.APPLIED_AT
+    c, m = flat.THRUST_AT, flat.TORQUE_AT
+    a, a_torque, a_saturated = flat.APPLIED_AT, flat.APPLIED_TORQUE_AT, flat.SATURATED_AT
     q0_at, h_at = flat.Q0_AT, flat.H_AT
     saturated = 0
     for i in range(rows):
@@ -95,7 +96,7 @@ def fly_steps(
             p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains_vector, 0.0, 0.0, in_flight,
             motors, estimate,
         )  # fmt: skip
-        T, M = record[c], (record[c + 1], record[c + 2], record[c + 3])
+        T, M = record[c], (record[m], record[m + 1], record[m + 2])
         if not (math.isfinite(T) and vec3.is_finite(M)):
             for j in range(len(record)):
                 records[i, j] = record[j]
@@ -111,8 +112,8 @@ def fly_steps(
         for j in range(len(record)):
             records[i, j] = record[j]
         records[i, a] = thrust
-        records[i, a + 1] = torque[0]
-        records[i, a + 2] = torque[1]
-        records[i, a + 3] = torque[2]
-        records[i, a + 4] = 1.0 if flags else 0.0
+        records[i, a_torque] = torque[0]
+        records[i, a_torque + 1] = torque[1]
+        records[i, a_torque + 2] = torque[2]
+        records[i, a_saturated] = 1.0 if flags else 0.0
     return (x, rotors, q0, has_q0, h, motors, estimate), rows, saturated, 0
