@@ -1,7 +1,8 @@
 """Flat records of float64 slots, each declared once: its fields' names, types and units.
 
-Records cross a boundary as flat floats, such as the controller's step record
-(:data:`flightctl.tracker.flat.STEP_LAYOUT`: what the log keeps of a step). Each is a
+Records cross a boundary as flat floats: the controller's step record
+(:data:`flightctl.tracker.flat.STEP_LAYOUT`: what the log keeps of a step), the tracker's
+gains handed to its kernels (:data:`flightctl.tracker.gains.GAINS_LAYOUT`). Each is a
 :class:`RecordLayout` built from one module-level declaration, a tuple of ``(name, kind,
 unit)`` rows (or ``(name, layout)`` for a section that is itself a layout); the offsets, the
 widths and the record's size are computed from it at import. Writers and readers take their
@@ -82,6 +83,15 @@ Row = tuple[str, Kind, str] | tuple[str, "RecordLayout"]
 _FIELD_TYPES = {"float": FLOAT, "int": INT, "bool": BOOL, "Vec3": VEC3, "Quat": QUAT, "Mat3": MAT3}
 
 
+def _kind_of(annotation: str) -> Kind | None:
+    """The kind of a field annotated ``annotation`` (None: no record holds it)."""
+    if annotation.startswith("tuple[") and annotation.endswith("]"):
+        items = [item.strip() for item in annotation[6:-1].split(",")]
+        if items and all(item == "float" for item in items):
+            return floats(len(items))
+    return _FIELD_TYPES.get(annotation)
+
+
 class RecordLayout:
     """The slots of a flat record, from its declaration (module notes).
 
@@ -141,12 +151,26 @@ class RecordLayout:
         )
 
     def check_fields_of(self, cls: type) -> None:
-        """Raise TypeError unless the dataclass ``cls`` has this layout's rows as its fields, in
-        order and of the same kinds (``Vec3``, ``Quat``, ``float``, ``int``, ``bool``)."""
-        theirs = [(f.name, _FIELD_TYPES.get(str(f.type))) for f in dataclasses.fields(cls)]
+        """Raise TypeError unless ``cls`` (a dataclass or a named tuple) has this layout's rows
+        as its fields, in order and of the same kinds (``float``, ``int``, ``bool``, ``Vec3``,
+        ``Quat``, ``Mat3``, ``tuple[float, ...]`` of n)."""
+        if dataclasses.is_dataclass(cls):
+            declared = [(f.name, str(f.type)) for f in dataclasses.fields(cls)]
+        else:
+            hints = cls.__annotations__  # a named tuple's, as ForwardRef or str
+            declared = [
+                (name, getattr(hints[name], "__forward_arg__", str(hints[name])))
+                for name in cls._fields  # type: ignore[attr-defined]
+            ]
+        theirs = [(name, _kind_of(kind)) for name, kind in declared]
         ours = [(name, kind) for name, kind, _, _ in self.top()]
         if theirs != ours:
             raise TypeError(f"{cls.__name__}'s fields are not its record layout's: {theirs}")
+
+    def offsets(self, cls: Callable[..., Any]) -> Any:
+        """A ``cls`` whose fields hold their first slots (ints): for a kernel, which reads a
+        field as ``a[at.name]`` (numba freezes the global into the literal offsets)."""
+        return cls(*(at for _, _, at, _ in self.top()))
 
     def builder(self, cls: Callable[..., Any], start: int = 0) -> Callable[[Sequence[float]], Any]:
         """``build(floats)``: ``cls`` of the slots ``start ..`` of the floats, a field each row

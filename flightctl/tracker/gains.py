@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from base._jit import kernel
+from base.records import FLOAT, INT, MAT3, VEC3, RecordLayout, floats
 from base.vec3 import Mat3, Vec3
 
 JUMP_RULE_PAPER = 0
@@ -138,45 +139,114 @@ class Gains(NamedTuple):
     filter takes at each sample (its steady-state Kalman gain)."""
 
 
-GAINS_VECTOR_WIDTH = 76
-"""Floats in :func:`gains_vector`: the fields of :class:`Gains` in order, matrices row by row."""
+GAINS_LAYOUT = RecordLayout(
+    (
+        ("K", FLOAT, "m/s^2"),
+        ("kp", FLOAT, "1/s^2"),
+        ("kv", FLOAT, "1/s"),
+        ("a", FLOAT, "-"),
+        ("b", FLOAT, "-"),
+        ("c", FLOAT, "-"),
+        ("k", FLOAT, "-"),
+        ("Gamma", MAT3, "1/s"),
+        ("delta", FLOAT, "-"),
+        ("jump_rule", INT, "-"),
+        ("mass_kg", FLOAT, "kg"),
+        ("J", MAT3, "kg m^2"),
+        ("g", FLOAT, "m/s^2"),
+        ("J_inv", MAT3, "1/(kg m^2)"),
+        ("period_s", FLOAT, "s"),
+        ("compensation", INT, "-"),
+        ("prediction_iterations", INT, "-"),
+        ("prediction_contraction", FLOAT, "-"),
+        ("prediction_halvings", INT, "-"),
+        ("prediction_step_s", FLOAT, "s"),
+        ("coupling", FLOAT, "-"),
+        ("thrust_cut", INT, "-"),
+        ("yaw_reanchor_rad", FLOAT, "rad"),
+        ("motor_time_constant_s", FLOAT, "s"),
+        ("motor_lead", FLOAT, "-"),
+        ("kind", INT, "-"),
+        ("geometric_kx", FLOAT, "N/m"),
+        ("geometric_kv", FLOAT, "N s/m"),
+        ("geometric_kR", FLOAT, "N m"),
+        ("geometric_kW", FLOAT, "N m s"),
+        ("estimator", INT, "-"),
+        ("estimator_bandwidth_rad_s", FLOAT, "rad/s"),
+        ("estimator_rate_bandwidth_rad_s", FLOAT, "rad/s"),
+        ("estimator_max_accel_m_s2", FLOAT, "m/s^2"),
+        ("estimator_max_lift_m_s2", FLOAT, "m/s^2"),
+        ("estimator_max_alpha_rad_s2", FLOAT, "rad/s^2"),
+        ("envelope_quadx", INT, "-"),
+        ("envelope_max_thrust_n", FLOAT, "N"),
+        ("envelope_max_torque_nm", VEC3, "N m"),
+        ("envelope_rotors", VEC3, "m, N, m"),
+        ("state_filter", INT, "-"),
+        ("filter_gain", floats(6), "-"),
+        ("filter_attitude_gain", FLOAT, "-"),
+    )
+)
+"""The floats of :func:`gains_vector`, declared once: the fields of :class:`Gains` in order
+(checked at import), matrices row by row, ints exact as floats; units as in its docstrings
+(``envelope_rotors``: arm [m], thrust [N], yaw torque per newton [m])."""
+GAINS_LAYOUT.check_fields_of(Gains)
+
+GAINS_VECTOR_WIDTH = GAINS_LAYOUT.width
+"""Floats in :func:`gains_vector`."""
+
+_AT = GAINS_LAYOUT.offsets(Gains)
+"""A :class:`Gains` of each field's first slot in the vector (:meth:`RecordLayout.offsets`)."""
 
 
 def gains_vector(gains: Gains) -> np.ndarray:
-    """:class:`Gains` as one float64 array (``jump_rule`` exact as a float).
+    """:class:`Gains` as one float64 array (:data:`GAINS_LAYOUT`; ``jump_rule`` exact as a float).
 
     Handing a kernel a named tuple of matrices costs a few microseconds per call to unbox;
     an array costs a fraction of one. :func:`gains_from_vector` rebuilds the same tuple inside
     the kernel (round trip tested).
     """
-    g = gains
-    values = [g.K, g.kp, g.kv, g.a, g.b, g.c, g.k, *(x for row in g.Gamma for x in row)]
-    values += [g.delta, float(g.jump_rule), g.mass_kg, *(x for row in g.J for x in row), g.g]
-    values += [*(x for row in g.J_inv for x in row), g.period_s, float(g.compensation)]
-    values += [float(g.prediction_iterations), g.prediction_contraction]
-    values += [float(g.prediction_halvings), g.prediction_step_s, g.coupling, float(g.thrust_cut)]
-    values += [g.yaw_reanchor_rad, g.motor_time_constant_s, g.motor_lead, float(g.kind)]
-    values += [g.geometric_kx, g.geometric_kv, g.geometric_kR, g.geometric_kW]
-    values += [float(g.estimator), g.estimator_bandwidth_rad_s, g.estimator_rate_bandwidth_rad_s]
-    values += [g.estimator_max_accel_m_s2, g.estimator_max_lift_m_s2, g.estimator_max_alpha_rad_s2]
-    values += [float(g.envelope_quadx), g.envelope_max_thrust_n, *g.envelope_max_torque_nm]
-    values += [*g.envelope_rotors, float(g.state_filter), *g.filter_gain]
-    values += [g.filter_attitude_gain]
+    values: list[float] = []
+    for name, kind, _, _ in GAINS_LAYOUT.top():
+        value = getattr(gains, name)
+        assert kind is not None
+        if kind.rows:
+            values += (x for row in value for x in row)
+        elif kind.width > 1:
+            values += value
+        else:
+            values.append(float(value))
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out
 
 
 @kernel
+def _vec3(a: np.ndarray, at: int) -> Vec3:
+    return (a[at], a[at + 1], a[at + 2])
+
+
+@kernel
+def _mat3(a: np.ndarray, at: int) -> Mat3:
+    return (_vec3(a, at), _vec3(a, at + 3), _vec3(a, at + 6))
+
+
+@kernel
 def gains_from_vector(a: np.ndarray) -> Gains:
-    """The :class:`Gains` that :func:`gains_vector` flattened."""
-    gamma = ((a[7], a[8], a[9]), (a[10], a[11], a[12]), (a[13], a[14], a[15]))
-    inertia = ((a[19], a[20], a[21]), (a[22], a[23], a[24]), (a[25], a[26], a[27]))
-    inertia_inv = ((a[29], a[30], a[31]), (a[32], a[33], a[34]), (a[35], a[36], a[37]))
+    """The :class:`Gains` that :func:`gains_vector` flattened, each field from its slots in
+    :data:`GAINS_LAYOUT`."""
+    o = _AT
+    f = o.filter_gain
     return Gains(
-        a[0], a[1], a[2], a[3], a[4], a[5], a[6], gamma, a[16], int(a[17]), a[18], inertia, a[28],
-        inertia_inv, a[38], int(a[39]), int(a[40]), a[41], int(a[42]), a[43], a[44], int(a[45]),
-        a[46], a[47], a[48], int(a[49]), a[50], a[51], a[52], a[53], int(a[54]), a[55], a[56],
-        a[57], a[58], a[59], int(a[60]), a[61], (a[62], a[63], a[64]), (a[65], a[66], a[67]),
-        int(a[68]), (a[69], a[70], a[71], a[72], a[73], a[74]), a[75],
+        a[o.K], a[o.kp], a[o.kv], a[o.a], a[o.b], a[o.c], a[o.k], _mat3(a, o.Gamma), a[o.delta],
+        int(a[o.jump_rule]), a[o.mass_kg], _mat3(a, o.J), a[o.g], _mat3(a, o.J_inv),
+        a[o.period_s], int(a[o.compensation]), int(a[o.prediction_iterations]),
+        a[o.prediction_contraction], int(a[o.prediction_halvings]), a[o.prediction_step_s],
+        a[o.coupling], int(a[o.thrust_cut]), a[o.yaw_reanchor_rad], a[o.motor_time_constant_s],
+        a[o.motor_lead], int(a[o.kind]), a[o.geometric_kx], a[o.geometric_kv],
+        a[o.geometric_kR], a[o.geometric_kW], int(a[o.estimator]),
+        a[o.estimator_bandwidth_rad_s], a[o.estimator_rate_bandwidth_rad_s],
+        a[o.estimator_max_accel_m_s2], a[o.estimator_max_lift_m_s2],
+        a[o.estimator_max_alpha_rad_s2], int(a[o.envelope_quadx]), a[o.envelope_max_thrust_n],
+        _vec3(a, o.envelope_max_torque_nm), _vec3(a, o.envelope_rotors), int(a[o.state_filter]),
+        (a[f], a[f + 1], a[f + 2], a[f + 3], a[f + 4], a[f + 5]), a[o.filter_attitude_gain],
     )  # fmt: skip
