@@ -2,7 +2,8 @@
 
 Records cross a boundary as flat floats: the controller's step record
 (:data:`flightctl.tracker.flat.STEP_LAYOUT`: what the log keeps of a step), the tracker's
-gains handed to its kernels (:data:`flightctl.tracker.gains.GAINS_LAYOUT`). Each is a
+gains handed to its kernels (:data:`flightctl.tracker.gains.GAINS_LAYOUT`) and the vehicle's
+constants of one lockstep period (:data:`sitl.model.hotstep.CONSTANTS_LAYOUT`). Each is a
 :class:`RecordLayout` built from one module-level declaration, a tuple of ``(name, kind,
 unit)`` rows (or ``(name, layout)`` for a section that is itself a layout); the offsets, the
 widths and the record's size are computed from it at import. Writers and readers take their
@@ -18,7 +19,7 @@ bool these records carry exactly), :data:`VEC3`, :data:`QUAT`, :data:`MAT3` (row
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from itertools import chain
 from operator import attrgetter
 from typing import Any, NamedTuple
@@ -166,6 +167,22 @@ class RecordLayout:
         ours = [(name, kind) for name, kind, _, _ in self.top()]
         if theirs != ours:
             raise TypeError(f"{cls.__name__}'s fields are not its record layout's: {theirs}")
+
+    def floats_of(self, values: Mapping[str, Any]) -> list[float]:
+        """The record's floats from each row's value by name: a scalar as ``float``, a vector
+        (or a section) spread, a matrix row by row."""
+        out: list[float] = []
+        for name, kind, at, stop in self.top():
+            value = values[name]
+            if kind is not None and kind.rows:
+                out += (x for row in value for x in row)
+            elif kind is None or kind.width > 1:
+                out += value
+            else:
+                out.append(float(value))
+            if len(out) != stop:
+                raise ValueError(f"{name}: {stop - at} floats expected, got {value!r}")
+        return out
 
     def offsets(self, cls: Callable[..., Any]) -> Any:
         """A ``cls`` whose fields hold their first slots (ints): for a kernel, which reads a

@@ -205,16 +205,7 @@ def gains_vector(gains: Gains) -> np.ndarray:
     an array costs a fraction of one. :func:`gains_from_vector` rebuilds the same tuple inside
     the kernel (round trip tested).
     """
-    values: list[float] = []
-    for name, kind, _, _ in GAINS_LAYOUT.top():
-        value = getattr(gains, name)
-        assert kind is not None
-        if kind.rows:
-            values += (x for row in value for x in row)
-        elif kind.width > 1:
-            values += value
-        else:
-            values.append(float(value))
+    values = GAINS_LAYOUT.floats_of(gains._asdict())
     out = np.array(values, dtype=np.float64)
     assert out.shape == (GAINS_VECTOR_WIDTH,)
     return out

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from base._jit import kernel
+from base.records import BOOL, FLOAT, MAT3, VEC3, RecordLayout
 from base.vec3 import Vec3
 from link.actuator_controls import ActuatorScale, command_of_controls
 from link.odometry import state_to_wire_floats
@@ -35,11 +36,61 @@ WireFloats = tuple[
 ]
 """The 13 ODOMETRY floats in float64, NED/FRD (:class:`link.odometry.OdometryFloats` order)."""
 
-N_CONSTANTS = 44
-"""Length of :func:`step_constants`: m, J (9, rows), J^-1 (9), g, the thrust scale, the
-three torque scales, the thrust limit, the three torque limits, the physics step, then the
-actuators: quad-X (0/1), arm, rotor thrust limit, yaw coefficient, motor time constant; then
-the disturbance's 10 numbers (:data:`sitl.model.disturbance.DisturbanceVector`)."""
+CONSTANTS_LAYOUT = RecordLayout(
+    (
+        ("mass_kg", FLOAT, "kg"),
+        ("J", MAT3, "kg m^2"),
+        ("J_inv", MAT3, "1/(kg m^2)"),
+        ("gravity_m_s2", FLOAT, "m/s^2"),
+        ("thrust_scale_n", FLOAT, "N"),
+        ("torque_scale_nm", VEC3, "N m"),
+        ("max_thrust_n", FLOAT, "N"),
+        ("max_torque_nm", VEC3, "N m"),
+        ("dt_s", FLOAT, "s"),
+        ("quadx", BOOL, "-"),
+        ("arm_m", FLOAT, "m"),
+        ("max_rotor_thrust_n", FLOAT, "N"),
+        ("yaw_coeff_m", FLOAT, "m"),
+        ("motor_time_constant_s", FLOAT, "s"),
+        (
+            "disturbance",
+            RecordLayout(
+                (
+                    ("force_w_n", VEC3, "N"),
+                    ("torque_b_nm", VEC3, "N m"),
+                    ("gust_force_n", FLOAT, "N"),
+                    ("gust_torque_nm", FLOAT, "N m"),
+                    ("gust_period_s", FLOAT, "s"),
+                    ("seed", FLOAT, "-"),
+                )
+            ),
+        ),
+    )
+)
+"""The floats of :func:`step_constants`, declared once: the vehicle model (J and J^-1 row by
+row), the wire's actuator scales, the actuators' limits, the physics step, the actuators
+(quad-X or not, the rotors, the motors' lag), then the disturbance
+(:data:`sitl.model.disturbance.DisturbanceVector`)."""
+
+N_CONSTANTS = CONSTANTS_LAYOUT.width
+"""Length of :func:`step_constants`."""
+
+_MASS = CONSTANTS_LAYOUT.at("mass_kg")
+_J = CONSTANTS_LAYOUT.at("J")
+_J_INV = CONSTANTS_LAYOUT.at("J_inv")
+_GRAVITY = CONSTANTS_LAYOUT.at("gravity_m_s2")
+_THRUST_SCALE = CONSTANTS_LAYOUT.at("thrust_scale_n")
+_TORQUE_SCALE = CONSTANTS_LAYOUT.at("torque_scale_nm")
+_MAX_THRUST = CONSTANTS_LAYOUT.at("max_thrust_n")
+_MAX_TORQUE = CONSTANTS_LAYOUT.at("max_torque_nm")
+_DT = CONSTANTS_LAYOUT.at("dt_s")
+_QUADX = CONSTANTS_LAYOUT.at("quadx")
+_ARM = CONSTANTS_LAYOUT.at("arm_m")
+_ROTOR_THRUST = CONSTANTS_LAYOUT.at("max_rotor_thrust_n")
+_YAW_COEFF = CONSTANTS_LAYOUT.at("yaw_coeff_m")
+_MOTOR_TIME_CONSTANT = CONSTANTS_LAYOUT.at("motor_time_constant_s")
+_DISTURBANCE = CONSTANTS_LAYOUT.at("disturbance")
+assert CONSTANTS_LAYOUT.stop("disturbance") - _DISTURBANCE == 10  # a DisturbanceVector
 
 
 def step_constants(
@@ -49,21 +100,33 @@ def step_constants(
     dt_s: float,
     disturbance: DisturbanceVector = NO_DISTURBANCE,
 ) -> np.ndarray:
-    """What :func:`advance` holds constant over a run, as one float64 array.
+    """What :func:`advance` holds constant over a run, as one float64 array
+    (:data:`CONSTANTS_LAYOUT`).
 
     One array instead of the named tuples: numba unboxes a :class:`VehicleModel` field by
     field (about 3 us a call here), an array in a fraction of that. float64 holds every value
     exactly, so the kernel sees the same numbers.
     """
     limits, r = act.limits, act.rotors
-    values = (
-        model.mass_kg, *model.J[0], *model.J[1], *model.J[2],
-        *model.J_inv[0], *model.J_inv[1], *model.J_inv[2], model.gravity_m_s2,
-        scale.thrust_scale_n, *scale.torque_scale_nm,
-        limits.max_thrust_n, *limits.max_torque_nm, dt_s,
-        float(act.quadx), r.arm_m, r.max_rotor_thrust_n, r.yaw_coeff_m, r.motor_time_constant_s,
-        *disturbance,
-    )  # fmt: skip
+    values = CONSTANTS_LAYOUT.floats_of(
+        {
+            "mass_kg": model.mass_kg,
+            "J": model.J,
+            "J_inv": model.J_inv,
+            "gravity_m_s2": model.gravity_m_s2,
+            "thrust_scale_n": scale.thrust_scale_n,
+            "torque_scale_nm": scale.torque_scale_nm,
+            "max_thrust_n": limits.max_thrust_n,
+            "max_torque_nm": limits.max_torque_nm,
+            "dt_s": dt_s,
+            "quadx": act.quadx,
+            "arm_m": r.arm_m,
+            "max_rotor_thrust_n": r.max_rotor_thrust_n,
+            "yaw_coeff_m": r.yaw_coeff_m,
+            "motor_time_constant_s": r.motor_time_constant_s,
+            "disturbance": disturbance,
+        }
+    )
     out = np.array(values, dtype=np.float64)
     assert out.shape == (N_CONSTANTS,)
     return out
@@ -94,15 +157,21 @@ def advance(
     ``state_to_wire_floats(*unpack(x))`` called one by one.
     """
     c = constants
-    model = VehicleModel(c[0], (_row(c, 1), _row(c, 4), _row(c, 7)),
-                         (_row(c, 10), _row(c, 13), _row(c, 16)), c[19])  # fmt: skip
+    j, j_inv, w = _J, _J_INV, _DISTURBANCE
+    model = VehicleModel(
+        c[_MASS], (_row(c, j), _row(c, j + 3), _row(c, j + 6)),
+        (_row(c, j_inv), _row(c, j_inv + 3), _row(c, j_inv + 6)), c[_GRAVITY],
+    )  # fmt: skip
     act = ActuatorModel(
-        ActuatorLimits(c[24], _row(c, 25)), c[29] != 0.0, QuadX(c[30], c[31], c[32], c[33])
+        ActuatorLimits(c[_MAX_THRUST], _row(c, _MAX_TORQUE)),
+        c[_QUADX] != 0.0,
+        QuadX(c[_ARM], c[_ROTOR_THRUST], c[_YAW_COEFF], c[_MOTOR_TIME_CONSTANT]),
     )
-    thrust_n, torque_b_nm = command_of_controls(controls, c[20], _row(c, 21))
-    d = (c[34], c[35], c[36], c[37], c[38], c[39], c[40], c[41], c[42], c[43])
+    thrust_n, torque_b_nm = command_of_controls(controls, c[_THRUST_SCALE], _row(c, _TORQUE_SCALE))
+    d = (c[w], c[w + 1], c[w + 2], c[w + 3], c[w + 4], c[w + 5], c[w + 6], c[w + 7], c[w + 8],
+         c[w + 9])  # fmt: skip
     x, rotors, _, _, flags = actuate(
-        x, rotors, thrust_n, torque_b_nm, model, act, c[28], n_steps, step0, d
+        x, rotors, thrust_n, torque_b_nm, model, act, c[_DT], n_steps, step0, d
     )
     p_w, v_w, q_wb, omega_b = unpack(x)
     return x, rotors, state_to_wire_floats(p_w, v_w, q_wb, omega_b), flags
