@@ -4,6 +4,7 @@
   conventions (scalar first, ``q_wb`` maps body to world);
 * :mod:`base.frames`: ENU/FLU <-> NED/FRD, the only place the axes flip;
 * :mod:`base._jit`: the one compile decorator of the math kernels and their disk cache;
+* :mod:`base.records`: the layouts of flat float records, computed from one declaration each;
 * :mod:`base.errors`, :mod:`base.validation`: user-facing errors and the checks of a
   configuration value (unit, range).
 
