@@ -192,32 +192,35 @@ def _sources(topic: str, message: dict[str, Any]) -> list[tuple[Any, str]]:
     return list(zip(layout.flatten(message), kinds, strict=True))
 
 
-def _take(topic: str, message: dict[str, Any]) -> Callable[[Sequence[float]], tuple[Any, ...]]:
-    """``take(floats)``: the values of ``topic``'s CDR message after its time, from the step
-    record's floats whose offsets the probed ``message`` holds (every step topic's schema
-    starts with ``t_s``)."""
+def _offsets(topic: str, message: dict[str, Any]) -> list[int]:
+    """The offsets in the record of the values of ``topic``'s CDR message after its time, as
+    the probed ``message`` holds them (every step topic's schema starts with ``t_s``)."""
     sources = _sources(topic, message)
     if sources[0][0] is not _T or any(source is _T for source, _ in sources[1:]):
         raise TypeError(f"{topic}: a step topic's message starts with its time, once")
-    return itemgetter(*(source for source, _ in sources[1:]))
+    return [source for source, _ in sources[1:]]
+
+
+def _take(
+    topic: str, message: dict[str, Any], width: int
+) -> Callable[[Sequence[Any]], tuple[Any, ...]]:
+    """``take(values)``: the arguments of the ``struct`` pack of ``topic``'s CDR message from a
+    record's ``width`` floats followed by the encapsulation header and the message time
+    ``t_s`` (``pack(*take(values))``: one tuple, handed over as it is)."""
+    return itemgetter(width, width + 1, *_offsets(topic, message))
 
 
 def _packer(topic: str, message: dict[str, Any]) -> Callable[[float, Sequence[float]], bytes]:
     """``pack(t_s, floats)``: the CDR message of ``topic`` whose fields the probed ``message``
-    maps to offsets of the step record (:func:`_take`). Integer fields are converted with
+    maps to offsets of the step record (:func:`_offsets`). Integer fields are converted with
     ``int`` (a NaN refused as ``int`` refuses it); booleans go to ``struct`` as the floats
     they are (nonzero is true, as ``f != 0.0``)."""
     layout = schemas.TOPICS[topic].layout
     assert layout is not None
-    take, kinds = _take(topic, message), [kind for _, kind in _sources(topic, message)[1:]]
+    take = itemgetter(*_offsets(topic, message))
+    kinds = [kind for _, kind in _sources(topic, message)[1:]]
     ints = [i for i, kind in enumerate(kinds) if kind in _INT_KINDS]
     pack_struct, enc = layout.struct.pack, ENCAPSULATION
-    if not ints:
-
-        def pack_floats(t: float, f: Sequence[float]) -> bytes:
-            return pack_struct(enc, t, *take(f))
-
-        return pack_floats
 
     def pack(t: float, f: Sequence[float]) -> bytes:
         values = list(take(f))
@@ -269,14 +272,15 @@ def _step_packers() -> dict[str, Callable[[float, Sequence[float]], bytes]]:
 
 
 def _step_takes() -> dict[str, tuple[Callable[..., bytes], Callable[..., tuple[Any, ...]]]]:
-    """Per step topic, ``(pack, take)``: ``pack(ENCAPSULATION, t_s, *take(floats))`` is its
-    message when the record's :data:`_INT_SLOTS` hold ints (a finite record's, made so once
-    for its four messages)."""
+    """Per step topic, ``(pack, take)``: ``pack(*take(values))`` is its message when
+    ``values`` are the record's floats, their :data:`_INT_SLOTS` made ints (a finite
+    record's, once for its four messages), then ``ENCAPSULATION`` and ``t_s``
+    (:func:`_take`)."""
     out = {}
     for topic, message in _step_messages().items():
         layout = schemas.TOPICS[topic].layout
         assert layout is not None
-        out[topic] = (layout.struct.pack, _take(topic, message))
+        out[topic] = (layout.struct.pack, _take(topic, message, flat.STEP_WIDTH))
     return out
 
 
@@ -296,10 +300,14 @@ _STEP_PACKERS = _step_packers()
 _STEP_TAKES = _step_takes()
 _INT_SLOTS = _int_slots(_step_messages())
 _STEP_COLUMNS = _step_columns()
-_STATE_PACKER = _packer(
+_STATE_PACK = schemas.TOPICS[schemas.VEHICLE_STATE].layout.struct.pack  # type: ignore[union-attr]
+_STATE_TAKE = _take(
     schemas.VEHICLE_STATE,
     telemetry.vehicle_state_message(_T, _probe(flat.STATE_LAYOUT, VehicleState)),  # type: ignore[arg-type]
+    flat.STATE_LAYOUT.width,
 )
+"""``_STATE_PACK(*_STATE_TAKE(values))``: the ``/vehicle/state`` message of a state record's
+floats followed by ``ENCAPSULATION`` and ``t_s``."""
 _VIEW_TOPICS = (schemas.VEHICLE_POSE, schemas.TRANSFORM, schemas.REFERENCE_POSE)
 _POSE = (
     b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"world","pose":{"position":'
@@ -471,10 +479,8 @@ class RecordLog:
             if finite:  # the usual case: every message packed and appended in one call
                 for i in _INT_SLOTS:
                     f[i] = int(f[i])
-                enc = ENCAPSULATION
-                w.add_step(
-                    t_ns, [(cid, pack(enc, t_s, *take(f))) for cid, pack, take in self._step_takes]
-                )
+                f += (ENCAPSULATION, t_s)  # after the record: the arguments of every pack
+                w.add_step(t_ns, [(cid, pack(*take(f))) for cid, pack, take in self._step_takes])
             else:  # NaN or inf somewhere: each message checked, the bad ones refused
                 for topic, pack in _STEP_PACKERS.items():
                     w.add_packed(topic, t_ns, pack(t_s, f), check=True)
@@ -503,8 +509,10 @@ class RecordLog:
             t_us, topic, *x = logsink.STATE_RECORD.unpack(payload)
             t_ns = t_us * 1000
             self.last_t_ns = t_ns
-            data = _STATE_PACKER(t_us / 1e6, x)
-            if math.isfinite(sum(x)):
+            finite = math.isfinite(sum(x))
+            x += (ENCAPSULATION, t_us / 1e6)  # after the record (_STATE_TAKE)
+            data = _STATE_PACK(*_STATE_TAKE(x))
+            if finite:
                 w.add_step(t_ns, [(self._state_ids[topic], data)])
             else:
                 w.add_packed(logsink.STATE_TOPICS[topic], t_ns, data, check=True)
