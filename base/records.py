@@ -84,8 +84,11 @@ Row = tuple[str, Kind, str] | tuple[str, "RecordLayout"]
 _FIELD_TYPES = {"float": FLOAT, "int": INT, "bool": BOOL, "Vec3": VEC3, "Quat": QUAT, "Mat3": MAT3}
 
 
-def _kind_of(annotation: str) -> Kind | None:
-    """The kind of a field annotated ``annotation`` (None: no record holds it)."""
+def _kind_of(annotation: str, aliases: Mapping[str, Kind] | None = None) -> Kind | None:
+    """The kind of a field annotated ``annotation`` (None: no record holds it); ``aliases``
+    names the kinds of a module's own type aliases (``Wrench``: four floats, say)."""
+    if aliases and annotation in aliases:
+        return aliases[annotation]
     if annotation.startswith("tuple[") and annotation.endswith("]"):
         items = [item.strip() for item in annotation[6:-1].split(",")]
         if items and all(item == "float" for item in items):
@@ -151,10 +154,10 @@ class RecordLayout:
             for row in self.rows
         )
 
-    def check_fields_of(self, cls: type) -> None:
+    def check_fields_of(self, cls: type, aliases: Mapping[str, Kind] | None = None) -> None:
         """Raise TypeError unless ``cls`` (a dataclass or a named tuple) has this layout's rows
         as its fields, in order and of the same kinds (``float``, ``int``, ``bool``, ``Vec3``,
-        ``Quat``, ``Mat3``, ``tuple[float, ...]`` of n)."""
+        ``Quat``, ``Mat3``, ``tuple[float, ...]`` of n, or a name of ``aliases``)."""
         if dataclasses.is_dataclass(cls):
             declared = [(f.name, str(f.type)) for f in dataclasses.fields(cls)]
         else:
@@ -163,7 +166,7 @@ class RecordLayout:
                 (name, getattr(hints[name], "__forward_arg__", str(hints[name])))
                 for name in cls._fields  # type: ignore[attr-defined]
             ]
-        theirs = [(name, _kind_of(kind)) for name, kind in declared]
+        theirs = [(name, _kind_of(kind, aliases)) for name, kind in declared]
         ours = [(name, kind) for name, kind, _, _ in self.top()]
         if theirs != ours:
             raise TypeError(f"{cls.__name__}'s fields are not its record layout's: {theirs}")

@@ -194,6 +194,7 @@ import numpy as np
 from base import quat
 from base._jit import kernel
 from base.quat import Quat
+from base.records import FLOAT, QUAT, VEC3, RecordLayout, floats
 from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
 from tracking.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
@@ -615,13 +616,39 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
     )  # fmt: skip
 
 
-ESTIMATE_FLOATS = 60
-"""The floats of an :class:`Estimate` laid out flat (:func:`estimate_from`), in field order:
-``started, t_s, v_w[3], accel_w[3], mass_kg, omega_b[3], alpha_b[3], inertia_factor_b[3],
-b3_w[3], omega_meas_b[3], phi_b[3], wrench[4], made[4], p_w[3], q_wb[4], cov_p[6],
-cov_q[6], corr_p[6]``. A process that
-steps the tracker from Python carries the estimate in such an array: a named tuple of tuples
-costs about 4 us to convert at each compiled call, an array a tenth of that."""
+ESTIMATE_LAYOUT = RecordLayout(
+    (
+        ("started", FLOAT, "-"),
+        ("t_s", FLOAT, "s"),
+        ("v_w", VEC3, "m/s"),
+        ("accel_w", VEC3, "m/s^2"),
+        ("mass_kg", FLOAT, "kg"),
+        ("omega_b", VEC3, "rad/s"),
+        ("alpha_b", VEC3, "rad/s^2"),
+        ("inertia_factor_b", VEC3, "-"),
+        ("b3_w", VEC3, "-"),
+        ("omega_meas_b", VEC3, "rad/s"),
+        ("phi_b", VEC3, "rad/s^2"),
+        ("wrench", floats(4), "N, N m"),
+        ("made", floats(4), "N, N m"),
+        ("p_w", VEC3, "m"),
+        ("q_wb", QUAT, "-"),
+        ("cov_p", floats(6), "m^2, m^2/s, m^2/s^2, m^2/s^2, m^2/s^3, m^2/s^4"),
+        ("cov_q", floats(6), "rad^2, rad^2/s, rad^2/s^2, rad^2/s^2, rad^2/s^3, rad^2/s^4"),
+        ("corr_p", floats(6), "m, m/s"),
+    )
+)
+"""An :class:`Estimate` laid out flat, declared once (checked against its fields at import).
+A process that steps the tracker from Python carries the estimate in such an array
+(:func:`estimate_from`, :func:`write_estimate`): a named tuple of tuples costs about 4 us to
+convert at each compiled call, an array a tenth of that."""
+ESTIMATE_LAYOUT.check_fields_of(
+    Estimate, aliases={"Wrench": floats(4), "Cov3": floats(6), "Vec6": floats(6)}
+)
+ESTIMATE_FLOATS = ESTIMATE_LAYOUT.width
+"""Floats in :data:`ESTIMATE_LAYOUT`."""
+_AT = ESTIMATE_LAYOUT.offsets(Estimate)
+"""An :class:`Estimate` of each field's first slot (the kernels' offsets)."""
 
 
 @kernel
@@ -641,37 +668,40 @@ def _c6(a: np.ndarray, i: int) -> Cov3:
 
 @kernel
 def estimate_from(a: np.ndarray) -> Estimate:
-    """The :class:`Estimate` laid out in ``a`` (:data:`ESTIMATE_FLOATS`)."""
+    """The :class:`Estimate` laid out in ``a`` (:data:`ESTIMATE_LAYOUT`)."""
+    o = _AT
     return Estimate(
-        a[0], a[1], _v3(a, 2), _v3(a, 5), a[8], _v3(a, 9), _v3(a, 12), _v3(a, 15), _v3(a, 18),
-        _v3(a, 21), _v3(a, 24), _w4(a, 27), _w4(a, 31), _v3(a, 35),
-        _w4(a, 38), _c6(a, 42), _c6(a, 48), _c6(a, 54),
+        a[o.started], a[o.t_s], _v3(a, o.v_w), _v3(a, o.accel_w), a[o.mass_kg],
+        _v3(a, o.omega_b), _v3(a, o.alpha_b), _v3(a, o.inertia_factor_b), _v3(a, o.b3_w),
+        _v3(a, o.omega_meas_b), _v3(a, o.phi_b), _w4(a, o.wrench), _w4(a, o.made),
+        _v3(a, o.p_w), _w4(a, o.q_wb), _c6(a, o.cov_p), _c6(a, o.cov_q), _c6(a, o.corr_p),
     )  # fmt: skip
 
 
 @kernel
 def write_estimate(est: Estimate, out: np.ndarray) -> None:
-    """``est`` laid out into ``out`` (:data:`ESTIMATE_FLOATS`), the inverse of
+    """``est`` laid out into ``out`` (:data:`ESTIMATE_LAYOUT`), the inverse of
     :func:`estimate_from`."""
-    out[0], out[1], out[8] = est.started, est.t_s, est.mass_kg
+    o = _AT
+    out[o.started], out[o.t_s], out[o.mass_kg] = est.started, est.t_s, est.mass_kg
     for i in range(3):
-        out[2 + i] = est.v_w[i]
-        out[5 + i] = est.accel_w[i]
-        out[9 + i] = est.omega_b[i]
-        out[12 + i] = est.alpha_b[i]
-        out[15 + i] = est.inertia_factor_b[i]
-        out[18 + i] = est.b3_w[i]
-        out[21 + i] = est.omega_meas_b[i]
-        out[24 + i] = est.phi_b[i]
-        out[35 + i] = est.p_w[i]
+        out[o.v_w + i] = est.v_w[i]
+        out[o.accel_w + i] = est.accel_w[i]
+        out[o.omega_b + i] = est.omega_b[i]
+        out[o.alpha_b + i] = est.alpha_b[i]
+        out[o.inertia_factor_b + i] = est.inertia_factor_b[i]
+        out[o.b3_w + i] = est.b3_w[i]
+        out[o.omega_meas_b + i] = est.omega_meas_b[i]
+        out[o.phi_b + i] = est.phi_b[i]
+        out[o.p_w + i] = est.p_w[i]
     for i in range(4):
-        out[27 + i] = est.wrench[i]
-        out[31 + i] = est.made[i]
-        out[38 + i] = est.q_wb[i]
+        out[o.wrench + i] = est.wrench[i]
+        out[o.made + i] = est.made[i]
+        out[o.q_wb + i] = est.q_wb[i]
     for i in range(6):
-        out[42 + i] = est.cov_p[i]
-        out[48 + i] = est.cov_q[i]
-        out[54 + i] = est.corr_p[i]
+        out[o.cov_p + i] = est.cov_p[i]
+        out[o.cov_q + i] = est.cov_q[i]
+        out[o.corr_p + i] = est.corr_p[i]
 
 
 def estimate_array(est: Estimate = NO_ESTIMATE) -> np.ndarray:
