@@ -81,7 +81,9 @@ filter_process_accel_m_s2 0.005  the filter's process noise: the standard deviat
                           of docs/noise.md: lower lags more)
 filter_smoothing_rad_s 5.0  the corner of the low-pass the filter's corrections of position
                           and velocity pass through [rad/s], in [0, 1000] (0: none); it
-                          keeps the per-sample corrections out of the law's 4.8 Hz mode
+                          keeps the per-sample corrections out of the law's 4.8 Hz mode;
+                          only when both position and velocity are expected noisy (a
+                          channel measured exactly is followed at once)
 filter_attitude_rad 0.0   the attitude's and the body rate's standard deviations the filter
                           expects: attitude [rad] per axis, rate 0.0 [rad/s]
                           (filter_rate_rad_s), in [0, 1] and [0, 10] (0: 0.1 mrad, 0.1 mrad/s)
@@ -533,7 +535,11 @@ class TrackerParams:
                 self.filter_attitude_rad,
                 self.filter_rate_rad_s,
             ),
-            filter_smoothing_rad_s=self.filter_smoothing_rad_s,
+            filter_smoothing_rad_s=(
+                self.filter_smoothing_rad_s
+                if self.filter_position_m > 0.0 and self.filter_velocity_m_s > 0.0
+                else 0.0
+            ),
         )
 
     def _filter_noise(

@@ -198,6 +198,21 @@ def test_a_noiseless_flight_with_the_filter_is_within_10_percent_of_the_flight_w
     assert filtered["late_p"] < 1e-3 and filtered["torque_rms"] < 1.1 * plain["torque_rms"]
 
 
+def test_attitude_noise_alone_is_filtered_without_smoothing_the_exact_channels() -> None:
+    """The sweep's noise (attitude only): position and velocity are measured exactly, the
+    filter follows them at once (the low-pass would only lag them: measured 0.012 N m of
+    torque against 0.0092 without it), and once the attitude's gain has settled (it falls as
+    the samples add up: 0.035 N m over 15-20 s, 0.18 in the previous release) the flight
+    costs what the noiseless one does."""
+    tracker = build({"noise": {"attitude_rad": 0.01}}).tracker
+    assert tracker.state_filter == "kalman" and tracker.gains.filter_smoothing_rad_s == 0.0
+    assert build({"noise": NOISE}).tracker.gains.filter_smoothing_rad_s == 5.0
+    plain = _section_v({}, 40.0)
+    noisy = _section_v({"noise": {"attitude_rad": 0.01}}, 40.0)
+    assert noisy["torque_rms"] < 1.1 * plain["torque_rms"]
+    assert noisy["late_p"] < 1e-3
+
+
 def test_under_noise_the_filter_keeps_the_vehicle_from_shaking() -> None:
     """Section V, 40 s, the default settings with :data:`NOISE`, judged on the truth over the
     last 10 s: the measured figures of docs/noise.md, with room for other seeds."""
