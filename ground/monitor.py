@@ -45,7 +45,7 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-from base.errors import ConfigError
+from base.errors import ConfigError, HytrackError
 from ground.telemetry import (
     LINK_TIMEOUT_S,
     Belief,
@@ -85,7 +85,7 @@ _MAX_DATAGRAM = 65535
 Address = tuple[str, int]
 
 
-class UsageError(ValueError):
+class UsageError(HytrackError, ValueError):
     """A command-line value that cannot be used (the message says which and why)."""
 
 

@@ -16,8 +16,10 @@ import math
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol, TypeVar
 
+from base.errors import HytrackError
 
-class WireError(ValueError):
+
+class WireError(HytrackError, ValueError):
     """A message that cannot be encoded, or a received one that must not be trusted.
 
     The message says why (wrong frame, non-finite field, quaternion norm, ...); ``reason`` is

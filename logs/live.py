@@ -20,6 +20,7 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
+from base.errors import HytrackError
 from logs import schemas
 
 __all__ = ["BACKLOG_MESSAGES", "LiveServer", "LiveServerError", "parse_address"]
@@ -30,7 +31,7 @@ is four controller steps' worth of a few milliseconds at 250 Hz times seven topi
 DEFAULT_HOST = "127.0.0.1"
 
 
-class LiveServerError(RuntimeError):
+class LiveServerError(HytrackError, RuntimeError):
     """The Foxglove server cannot be started (no ``foxglove-sdk``, a port in use)."""
 
 

@@ -18,6 +18,7 @@ from typing import Any
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from base.errors import HytrackError
 from logs import schemas
 from logs.runrecords import RunRecords
 from logs.scan import ScanError, ScanResult, scan
@@ -46,7 +47,7 @@ class LogInfo(RunRecords):
     counts: dict[str, int] | None = None
 
 
-class LogInfoError(Exception):
+class LogInfoError(HytrackError):
     """The file cannot be read as a log (missing, not MCAP)."""
 
 

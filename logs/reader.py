@@ -22,13 +22,14 @@ import orjson
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from base.errors import HytrackError
 from logs.runrecords import RunRecords
 from logs.scan import Batch, ScanError, ScanResult, scan
 
 __all__ = ["LogData", "LogReadError", "TopicData", "read_log", "summary_message_counts"]
 
 
-class LogReadError(Exception):
+class LogReadError(HytrackError):
     """The file cannot be read as a hytrack log (missing, not MCAP, unreadable)."""
 
 

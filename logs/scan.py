@@ -26,6 +26,7 @@ import numpy as np
 import orjson
 import zstandard
 
+from base.errors import HytrackError
 from logs import schemas
 
 __all__ = ["Batch", "ScanResult", "scan"]
@@ -40,7 +41,7 @@ _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MESSAGE_DATA_AT = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log, publish time
 
 
-class ScanError(Exception):
+class ScanError(HytrackError):
     """The file cannot be read at all (missing, not MCAP, no header)."""
 
 

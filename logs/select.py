@@ -13,12 +13,13 @@ from dataclasses import replace
 
 import numpy as np
 
+from base.errors import HytrackError
 from logs.reader import LogData, TopicData
 
 __all__ = ["TimeRangeError", "check_time_range", "select_time_range"]
 
 
-class TimeRangeError(ValueError):
+class TimeRangeError(HytrackError, ValueError):
     """``--from``/``--to`` outside the log's time span or in the wrong order."""
 
 
