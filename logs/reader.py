@@ -12,17 +12,15 @@ from __future__ import annotations
 
 import os
 import re
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import orjson
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 
 from base.errors import HytrackError
+from logs.logfile import LogInfoError, log_info
 from logs.runrecords import RunRecords
 from logs.scan import Batch, ScanError, ScanResult, scan
 
@@ -276,7 +274,7 @@ def summary_message_counts(path: str | os.PathLike[str]) -> dict[str, int]:
     """Message count per topic from the file's summary section (its Statistics record).
 
     This is what seeking readers (Foxglove, PlotJuggler, ``mcap info``) rely on; a file the
-    writer did not finish has no summary.
+    writer did not finish has no summary. Read by :func:`logs.logfile.log_info`.
 
     Raises
     ------
@@ -285,13 +283,9 @@ def summary_message_counts(path: str | os.PathLike[str]) -> dict[str, int]:
     """
     p = Path(path)
     try:
-        with open(p, "rb") as f:
-            summary = make_reader(f).get_summary()
-    except FileNotFoundError:
-        raise LogReadError(f"no such file: {p}") from None
-    except (McapError, ValueError, struct.error) as e:
-        raise LogReadError(f"{p}: no readable summary ({type(e).__name__}: {e})") from None
-    if summary is None or summary.statistics is None:
+        counts = log_info(p).counts
+    except LogInfoError as e:
+        raise LogReadError(str(e)) from None
+    if counts is None:
         raise LogReadError(f"{p}: the file has no summary statistics")
-    counts = summary.statistics.channel_message_counts
-    return {ch.topic: int(counts.get(cid, 0)) for cid, ch in summary.channels.items()}
+    return counts

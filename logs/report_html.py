@@ -38,7 +38,7 @@ from logs import schemas
 from logs.compare import QUANTITIES, summary_value
 from logs.plots import jump_times, timing_note, timing_samples_ms
 from logs.runs import RUN_COLORS, Run
-from logs.stats import GAP_FACTOR
+from logs.runstats import GAP_FACTOR
 from logs.summary import format_summary
 
 __all__ = ["MAX_POINTS", "write_html"]

@@ -17,8 +17,13 @@ from logs.display import DisplayLog
 from logs.reader import LogReadError
 from logs.runs import Run, run_labels
 from logs.select import TimeRangeError, check_time_range
-from logs.stats import format_topic_stats
-from logs.summary import _info, format_outputs, format_summary, summarize_file
+from logs.summary import (
+    _info,
+    format_outputs,
+    format_summary,
+    format_topic_stats,
+    summarize_file,
+)
 
 __all__ = ["main", "review_log"]
 

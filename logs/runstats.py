@@ -30,6 +30,7 @@ import numpy as np
 from logs import schemas
 
 __all__ = [
+    "GAP_FACTOR",
     "LATE_WINDOW_S",
     "OMEGA_THRESHOLDS_RAD_S",
     "POSITION_THRESHOLDS_M",

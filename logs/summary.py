@@ -22,6 +22,7 @@ from logs.display import DisplayLog
 from logs.logfile import LogInfo, LogInfoError, log_info
 from logs.reader import LogData, LogReadError
 from logs.runstats import (
+    GAP_FACTOR,
     LATE_WINDOW_S,
     OMEGA_THRESHOLDS_RAD_S,
     POSITION_THRESHOLDS_M,
@@ -30,7 +31,6 @@ from logs.runstats import (
     messages_to_batch,
 )
 from logs.scan import ScanError, ScanResult, scan
-from logs.stats import format_topic_stats
 
 __all__ = [
     "LATE_WINDOW_S",
@@ -39,6 +39,7 @@ __all__ = [
     "SERIES_TIMES_S",
     "format_outputs",
     "format_summary",
+    "format_topic_stats",
     "settle_time",
     "summarize",
     "summarize_file",
@@ -527,4 +528,28 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     if topics and summary.get("topic_stats"):
         lines.append("  topics")
         lines.append(format_topic_stats(summary["topic_stats"]))
+    return "\n".join(lines)
+
+
+def _cell(x: Any, fmt: str) -> str:
+    """``x`` formatted with ``fmt`` (width first, e.g. ``"10.2f"``), or ``-`` at that width."""
+    width = int(fmt.split(".")[0])
+    return f"{'-':>{width}}" if x is None else f"{x:{fmt}}"
+
+
+def format_topic_stats(stats: dict[str, dict[str, Any]]) -> str:
+    """A fixed-width text table of a summary's ``topic_stats`` (one line per topic; the
+    statistics are :class:`logs.runstats.RunStats`')."""
+    header = (
+        f"  {'topic':<20} {'count':>7} {'rate [Hz]':>10} {'first [s]':>10} {'last [s]':>10}"
+        f" {'max gap [s]':>12} {'at [s]':>9} {'gaps > ' + f'{GAP_FACTOR:g}' + 'x median':>17}"
+    )
+    lines = [header]
+    for name, s in stats.items():
+        lines.append(
+            f"  {name:<20} {s['count']:>7d} {_cell(s['rate_hz'], '10.2f')}"
+            f" {_cell(s['first_s'], '10.3f')} {_cell(s['last_s'], '10.3f')}"
+            f" {_cell(s['max_gap_s'], '12.4f')} {_cell(s['max_gap_at_s'], '9.3f')}"
+            f" {s['gaps']:>17d}"
+        )
     return "\n".join(lines)

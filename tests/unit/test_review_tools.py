@@ -26,7 +26,7 @@ from logs.report_html import write_html
 from logs.review import main, review_log
 from logs.runs import run_labels
 from logs.select import TimeRangeError, check_time_range, select_time_range
-from logs.stats import format_topic_stats, topic_stats
+from logs.summary import format_topic_stats
 
 GOLDEN = Path(__file__).parent / "golden"
 DT_S = 0.01
@@ -136,7 +136,7 @@ def test_range_options_refused_in_one_line(
 # Per-topic statistics
 # ---------------------------------------------------------------------------------------------
 def test_stats_of_a_regular_log(logs_dir: Path) -> None:
-    stats = topic_stats(read_log(logs_dir / "a.mcap"))
+    stats = review_log(logs_dir / "a.mcap", display=False).summary["topic_stats"]
     s = stats[schemas.TRACKER]
     assert s["count"] == 401
     assert s["rate_hz"] == pytest.approx(100.0)
@@ -150,7 +150,7 @@ def test_stats_of_a_regular_log(logs_dir: Path) -> None:
 
 
 def test_stats_detect_an_injected_gap(logs_dir: Path) -> None:
-    stats = topic_stats(read_log(logs_dir / "gap.mcap"))
+    stats = review_log(logs_dir / "gap.mcap", display=False).summary["topic_stats"]
     for topic in (schemas.VEHICLE_STATE, schemas.TRACKER, schemas.COMMAND, schemas.VEHICLE_POSE):
         s = stats[topic]
         assert s["count"] == 201 - 9, topic  # 1.01 .. 1.09 lost
@@ -174,7 +174,7 @@ def test_equal_log_times_are_not_gaps(tmp_path: Path) -> None:
             {"t_s": t_ns * 1e-9, "jitter_s": 0.0, "wall_time_s": 0.0},
         )
     w.close()
-    s = topic_stats(read_log(path))[schemas.CONTROLLER_TIMING]
+    s = review_log(path, display=False).summary["topic_stats"][schemas.CONTROLLER_TIMING]
     assert s["count"] == 100 and s["gaps"] == 0
     assert s["median_period_s"] == pytest.approx(0.01)
 
@@ -387,7 +387,10 @@ def test_compare_text_is_golden(logs_dir: Path) -> None:
 
 
 def test_topic_stats_text_is_golden(logs_dir: Path) -> None:
-    text = format_topic_stats(topic_stats(read_log(logs_dir / "gap.mcap"))) + "\n"
+    text = (
+        format_topic_stats(review_log(logs_dir / "gap.mcap", display=False).summary["topic_stats"])
+        + "\n"
+    )
     assert text == (GOLDEN / "review_topics_gap.txt").read_text(encoding="utf-8")
 
 

@@ -17,9 +17,8 @@ from test_logs_review import CONFIG, write_run  # noqa: E402
 from test_review_tools import DT_S  # noqa: E402
 
 from logs.compare import compare, format_compare  # noqa: E402
-from logs.reader import read_log  # noqa: E402
 from logs.review import review_log  # noqa: E402
-from logs.stats import format_topic_stats, topic_stats  # noqa: E402
+from logs.summary import format_topic_stats  # noqa: E402
 
 
 def main() -> None:
@@ -32,7 +31,10 @@ def main() -> None:
         a, b = review_log(d / "a.mcap"), review_log(d / "b.mcap")
         text = format_compare(compare(a.summary, b.summary, "a.mcap", "b.mcap")) + "\n"
         (HERE / "review_compare.txt").write_text(text, encoding="utf-8")
-        stats = format_topic_stats(topic_stats(read_log(d / "gap.mcap"))) + "\n"
+        stats = (
+            format_topic_stats(review_log(d / "gap.mcap", display=False).summary["topic_stats"])
+            + "\n"
+        )
         (HERE / "review_topics_gap.txt").write_text(stats, encoding="utf-8")
     print(f"wrote {HERE / 'review_compare.txt'} and {HERE / 'review_topics_gap.txt'}")
 
