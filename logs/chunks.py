@@ -1,22 +1,29 @@
-"""The chunks of a hytrack MCAP file: messages appended in one ``struct.pack``, indexed.
+"""The MCAP bytes hytrack builds itself, all in this module: records appended in one
+``struct.pack``, chunks indexed.
 
 mcap's Python ``Writer`` spends 5-7 us per message building records and statistics field by
 field, and again per message when it writes the message index (two ``write8`` calls each). A
 controller step logs four to seven messages, and the run's log is written while the pair
-flies, on the same two CPUs. :class:`ChunkBuilder` appends a Message record (header and
-payload) to a ``bytearray`` and its ``(log_time, offset)`` to a flat list per channel; when
-the chunk is full (or flushed) it compresses it, writes the Chunk record and one MessageIndex
-record per channel (one ``struct.pack`` each), and hands mcap's ``Writer`` the chunk index and
-the statistics, so ``Writer.finish()`` writes the summary section (schemas, channels,
-statistics, chunk, metadata and attachment indexes) and the footer as it always does.
+flies, on the same two CPUs. So the records of the data section are built here: the Schema and
+Channel records (:func:`schema_record`, :func:`channel_record`), Message records
+(:data:`MESSAGE_HEADER`, :func:`message_header`; many at once as numpy rows:
+:class:`MessageBlock`), the Chunk record (:func:`chunk_record`) and the Message Index records
+(:func:`message_index_record`). :class:`ChunkBuilder` appends Message records to a
+``bytearray`` and their ``(log_time, offset)`` to a flat list per channel; when the chunk is
+full (or flushed) it compresses it, writes the Chunk record and one Message Index record per
+channel, and hands mcap's ``Writer`` the chunk index and the statistics, so
+``Writer.finish()`` writes the summary section (schemas, channels, statistics, chunk, metadata
+and attachment indexes) and the footer as it always does. The header, metadata and attachment
+records are mcap's. :mod:`logs.scan` reads the records with the opcodes and the magic defined
+here.
 
 The first chunk starts with the Schema and Channel records of every topic, so a reader that
 streams the file (a crashed one has no summary) knows every channel before its messages.
 
-Record layouts: MCAP specification, "Records" (Chunk opcode 0x06, Message Index 0x07). This
-module reaches into ``mcap.writer.Writer``'s private state (mcap 1.6: the chunk index list,
-the statistics record and the record buffer's flush); :func:`check_writer` refuses to start
-when they are not there.
+Record layouts: MCAP specification, "Records". This module reaches into
+``mcap.writer.Writer``'s private state (mcap 1.6: the chunk index list, the statistics record
+and the record buffer's flush); :func:`check_writer` refuses to start when they are not there.
+``tests/unit/test_chunks.py`` reads what it builds back with mcap's own readers.
 """
 
 from __future__ import annotations
@@ -24,15 +31,42 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Callable, Sequence
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 import zstandard
 from mcap.records import ChunkIndex
-from mcap.writer import Writer
 
-__all__ = ["ChunkBuilder", "MessageBlock", "channel_record", "check_writer", "schema_record"]
+if TYPE_CHECKING:
+    from mcap.writer import Writer
 
+__all__ = [
+    "MAGIC",
+    "MESSAGE_HEADER",
+    "ChunkBuilder",
+    "MessageBlock",
+    "channel_record",
+    "check_writer",
+    "chunk_record",
+    "message_header",
+    "message_index_record",
+    "schema_record",
+]
+
+MAGIC = b"\x89MCAP0\r\n"
+"""The magic at the start and at the end of an MCAP file."""
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
+    0x01,
+    0x02,
+    0x03,
+    0x04,
+    0x05,
+    0x06,
+)
+OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x07, 0x09, 0x0C, 0x0F
+"""Record opcodes (MCAP specification, "Records")."""
+RECORD_HEAD = struct.Struct("<BQ")
+"""Every record's start: opcode, length of the rest."""
 MESSAGE_HEADER = struct.Struct("<BQHIQQ")
 """Message record header: opcode 0x05, length (22 + the data's), channel, sequence, log time,
 publish time."""
@@ -56,17 +90,48 @@ def _string(text: str) -> bytes:
 
 
 def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
-    """A Schema record (opcode 0x03)."""
+    """A Schema record."""
     body = struct.pack("<H", schema_id) + _string(name) + _string(encoding)
     body += struct.pack("<I", len(data)) + data
-    return struct.pack("<BQ", 0x03, len(body)) + body
+    return RECORD_HEAD.pack(OP_SCHEMA, len(body)) + body
 
 
 def channel_record(channel_id: int, schema_id: int, topic: str, encoding: str) -> bytes:
-    """A Channel record (opcode 0x04) without channel metadata."""
+    """A Channel record without channel metadata."""
     body = struct.pack("<HH", channel_id, schema_id) + _string(topic) + _string(encoding)
     body += struct.pack("<I", 0)
-    return struct.pack("<BQ", 0x04, len(body)) + body
+    return RECORD_HEAD.pack(OP_CHANNEL, len(body)) + body
+
+
+def message_header(channel_id: int, sequence: int, t_ns: int, size: int) -> bytes:
+    """The header of a Message record of ``size`` bytes of data at log time = publish time =
+    ``t_ns``: the record is this and the data."""
+    return MESSAGE_HEADER.pack(OP_MESSAGE, 22 + size, channel_id, sequence, t_ns, t_ns)
+
+
+def chunk_record(start: int, end: int, data: bytes, compression: bytes, compressed: bytes) -> bytes:
+    """A Chunk record of the records ``data`` (message times ``start`` .. ``end`` [ns]),
+    stored as ``compressed`` (``compression``: ``b"zstd"``, or ``b""`` with ``compressed``
+    the records as they are)."""
+    length = 8 + 8 + 8 + 4 + 4 + len(compression) + 8 + len(compressed)
+    head = _CHUNK_HEAD.pack(OP_CHUNK, length, start, end, len(data), zlib.crc32(data))
+    return b"".join(
+        (
+            head,
+            struct.pack("<I", len(compression)),
+            compression,
+            struct.pack("<Q", len(compressed)),
+            compressed,
+        )
+    )
+
+
+def message_index_record(channel_id: int, entries: Sequence[int]) -> bytes:
+    """A Message Index record of one channel: ``entries`` flat, ``(log_time, offset)`` of each
+    of its messages in the chunk's records."""
+    n = len(entries)
+    head = _INDEX_HEAD.pack(OP_MESSAGE_INDEX, 2 + 4 + 8 * n, channel_id, 8 * n)
+    return head + struct.pack(f"<{n}Q", *entries)
 
 
 def _private(writer: Writer, name: str) -> Any:
@@ -131,7 +196,7 @@ class ChunkBuilder:
         if entries is None:
             entries = self.index[channel_id] = []
         entries += (t_ns, len(buffer))
-        buffer += MESSAGE_HEADER.pack(0x05, 22 + len(data), channel_id, sequence, t_ns, t_ns)
+        buffer += MESSAGE_HEADER.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, t_ns, t_ns)
         buffer += data
         self.count += 1
         if t_ns < self.start:
@@ -156,7 +221,7 @@ class ChunkBuilder:
             if entries is None:
                 entries = index[channel_id] = []
             entries += (t_ns, len(buffer))
-            buffer += pack(0x05, 22 + len(data), channel_id, seq, t_ns, t_ns)
+            buffer += pack(OP_MESSAGE, 22 + len(data), channel_id, seq, t_ns, t_ns)
             buffer += data
         self.count += len(messages)
         if t_ns < self.start:
@@ -219,17 +284,7 @@ class ChunkBuilder:
         if len(compressed) >= len(data):  # a few bytes (a flush in a quiet second): kept raw
             compressed, compression = data, b""
         start, end = (self.start, self.end) if self.count else (0, 0)
-        length = 8 + 8 + 8 + 4 + 4 + len(compression) + 8 + len(compressed)
-        head = _CHUNK_HEAD.pack(0x06, length, start, end, len(data), zlib.crc32(data))
-        record = b"".join(
-            (
-                head,
-                struct.pack("<I", len(compression)),
-                compression,
-                struct.pack("<Q", len(compressed)),
-                compressed,
-            )
-        )
+        record = chunk_record(start, end, data, compression, compressed)
         self._flush_records()  # whatever mcap's writer buffered goes first
         stream = self._stream
         chunk_at = stream.tell()
@@ -239,10 +294,7 @@ class ChunkBuilder:
         parts = []
         pos = index_at
         for channel_id, entries in self.index.items():
-            n = len(entries)
-            part = _INDEX_HEAD.pack(0x07, 2 + 4 + 8 * n, channel_id, 8 * n) + struct.pack(
-                f"<{n}Q", *entries
-            )
+            part = message_index_record(channel_id, entries)
             offsets[channel_id] = pos
             pos += len(part)
             parts.append(part)
@@ -343,7 +395,7 @@ class MessageBlock:
         out = np.zeros(n, self.dtype)
         encapsulation = np.frombuffer(b"\x00\x01\x00\x00", "V4")[0]
         for j, (cid, layout) in enumerate(self.parts):
-            out[f"{j}.op"] = 0x05
+            out[f"{j}.op"] = OP_MESSAGE
             out[f"{j}.length"] = 22 + layout.size
             out[f"{j}.channel"] = cid
             out[f"{j}.sequence"] = np.arange(sequence[j], sequence[j] + n, dtype=np.uint32)

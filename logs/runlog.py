@@ -51,7 +51,7 @@ from base.loop import Command, ReferenceSample, VehicleState
 from base.records import RecordLayout
 from logs import logsink, schemas, telemetry
 from logs.cdr import ENCAPSULATION
-from logs.chunks import MESSAGE_HEADER, MESSAGE_HEADER_BYTES, MessageBlock
+from logs.chunks import MESSAGE_HEADER_BYTES, MessageBlock, message_header
 from logs.live import LiveServer, LiveServerError
 from logs.logstream import LogWriteError
 from logs.spool import CUT, END, HEADER, NEARLY_FULL, read_exact, stay_out_of_the_way
@@ -415,7 +415,6 @@ class RecordLog:
         if due:
             view_seq = [w.reserve_sequence(cid, len(due)) for cid in self._views]
             rows_view = memoryview(data_rows)
-            pack_header = MESSAGE_HEADER.pack
             done, written = 0, 0
             rows_due = records[due].tolist() if isinstance(records, np.ndarray) else None
             for n_due, k in enumerate(due):
@@ -428,7 +427,7 @@ class RecordLog:
                 for cid, seq, message in zip(
                     self._views, view_seq, _view_messages(t, row), strict=True
                 ):
-                    record = pack_header(0x05, 22 + len(message), cid, seq + n_due, t, t)
+                    record = message_header(cid, seq + n_due, t, len(message))
                     view_channel.append(cid)
                     view_t.append(t)
                     view_at.append(at)

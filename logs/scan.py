@@ -28,13 +28,22 @@ import zstandard
 
 from base.errors import HytrackError
 from logs import schemas
+from logs.chunks import (
+    MAGIC,
+    OP_ATTACHMENT,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_METADATA,
+    OP_SCHEMA,
+    RECORD_HEAD,
+)
 
 __all__ = ["Batch", "ScanResult", "scan"]
 
-MAGIC = b"\x89MCAP0\r\n"
-_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
-_OP_ATTACHMENT, _OP_METADATA, _OP_DATA_END = 9, 12, 15
-_RECORD = struct.Struct("<BQ")
 _MESSAGE_CHANNEL = struct.Struct("<H")
 _CHUNK_HEAD = struct.Struct("<QQQI")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
@@ -190,17 +199,17 @@ class _Scanner:
         starts: dict[int, list[int]] = {}
         pos = 0
         while pos < limit:
-            op, length = _RECORD.unpack_from(buf, pos)
-            if op == _OP_MESSAGE:
+            op, length = RECORD_HEAD.unpack_from(buf, pos)
+            if op == OP_MESSAGE:
                 (cid,) = _MESSAGE_CHANNEL.unpack_from(buf, pos + 9)
                 lst = starts.get(cid)
                 if lst is None:
                     starts[cid] = [pos]
                 else:
                     lst.append(pos)
-            elif op == _OP_SCHEMA:
+            elif op == OP_SCHEMA:
                 self.schema(memoryview(buf)[pos + 9 : pos + 9 + length])
-            elif op == _OP_CHANNEL:
+            elif op == OP_CHANNEL:
                 self.channel(memoryview(buf)[pos + 9 : pos + 9 + length])
             pos += 9 + length
             if pos > limit:
@@ -300,8 +309,8 @@ def _scan(
             head = stream.read(9)
             if len(head) != 9:
                 raise EOFError
-            op, length = _RECORD.unpack(head)
-            if op == _OP_CHUNK:
+            op, length = RECORD_HEAD.unpack(head)
+            if op == OP_CHUNK:
                 fixed = _read(stream, _CHUNK_HEAD.size)
                 t0, t1, size, crc = _CHUNK_HEAD.unpack(fixed)
                 compression_n = _U32.unpack(_read(stream, 4))[0]
@@ -336,18 +345,18 @@ def _scan(
                 yield from windowed(scanner.messages(buf, starts))
                 continue
             body = _read(stream, length)
-            if op == _OP_MESSAGE:
+            if op == OP_MESSAGE:
                 whole = head + body
                 yield from windowed(scanner.messages(whole, scanner.records(whole, len(whole))))
-            elif op == _OP_SCHEMA:
+            elif op == OP_SCHEMA:
                 scanner.schema(body)
-            elif op == _OP_CHANNEL:
+            elif op == OP_CHANNEL:
                 scanner.channel(body)
-            elif op == _OP_HEADER:
+            elif op == OP_HEADER:
                 header_seen = True
                 _profile, pos = _string(body, 0)
                 result.library, _ = _string(body, pos)
-            elif op == _OP_METADATA:
+            elif op == OP_METADATA:
                 name, pos = _string(body, 0)
                 (n,) = _U32.unpack_from(body, pos)
                 pos += 4
@@ -357,16 +366,16 @@ def _scan(
                     key, pos = _string(body, pos)
                     meta[key], pos = _string(body, pos)
                 result.metadata[name] = meta
-            elif op == _OP_ATTACHMENT:
+            elif op == OP_ATTACHMENT:
                 pos = 16
                 name, pos = _string(body, pos)
                 _media, pos = _string(body, pos)
                 data, _ = _bytes(body, pos, _U64)
                 result.attachments[name] = data
-            elif op == _OP_DATA_END:
+            elif op == OP_DATA_END:
                 footer_seen = _has_footer(stream)
                 break
-            elif op == _OP_FOOTER:
+            elif op == OP_FOOTER:
                 footer_seen = True
                 break
     except EOFError:
@@ -392,4 +401,4 @@ def _has_footer(stream: BinaryIO) -> bool:
         return False
     stream.seek(size - 37)
     tail = stream.read(37)
-    return tail[0] == _OP_FOOTER and tail[-8:] == MAGIC
+    return tail[0] == OP_FOOTER and tail[-8:] == MAGIC
