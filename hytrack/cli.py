@@ -46,8 +46,8 @@ STATE_FILTER_CHOICES = ("none", "kalman")
 """``tracking.params.CONTROLLERS``, spelt out likewise (tested equal)."""
 
 
-def _error(message: str) -> int:
-    print(f"hytrack: error: {message}", file=sys.stderr)
+def _error(message: str, prefix: str = "hytrack: error: ") -> int:
+    print(f"{prefix}{message}", file=sys.stderr)
     return 2
 
 
@@ -257,22 +257,33 @@ def _impairment(args: argparse.Namespace) -> Impairment | None:
     return None if args.impair is None else parse_impairment(args.impair)
 
 
-def sitl_main(args: argparse.Namespace) -> int:
+def _pin(args: argparse.Namespace) -> None:
+    """The process's CPU and real-time priority, as ``--pin-cpu`` and ``--rt-priority`` ask."""
     from runtime.process import pin_to_cpu, take_rt_priority
+
+    pin_to_cpu(args.pin_cpu)
+    take_rt_priority(args.rt_priority)
+
+
+def _process_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options the vehicle and the controller process share (``VehicleOptions``,
+    ``ControllerOptions``), from the pair's arguments."""
+    return {
+        "ports": _pair_options(args),
+        "lockstep": args.lockstep,
+        "log_path": args.log,
+        "log_spool_only": args.log_spool_only,
+        "log_space_bytes": args.spool_space_bytes,
+        "impairment": _impairment(args),
+    }
+
+
+def sitl_main(args: argparse.Namespace) -> int:
     from sitl.app import VehicleOptions, run
 
     config = _load(args)
-    pin_to_cpu(args.pin_cpu)
-    take_rt_priority(args.rt_priority)
-    options = VehicleOptions(
-        ports=_pair_options(args),
-        lockstep=args.lockstep,
-        log_path=args.log,
-        log_spool_only=args.log_spool_only,
-        log_space_bytes=args.spool_space_bytes,
-        impairment=_impairment(args),
-    )
-    return run(config, options)
+    _pin(args)
+    return run(config, VehicleOptions(**_process_options(args)))
 
 
 def _origin(args: argparse.Namespace) -> GeodeticOrigin:
@@ -289,21 +300,12 @@ def _signing_key(args: argparse.Namespace) -> bytes | None:
 
 def ctl_main(args: argparse.Namespace) -> int:
     from flightctl.app import ControllerOptions, run
-    from runtime.process import pin_to_cpu, take_rt_priority
 
     config = _load(args)
     signing_key = _signing_key(args)
-    pin_to_cpu(args.pin_cpu)
-    take_rt_priority(args.rt_priority)
+    _pin(args)
     options = ControllerOptions(
-        ports=_pair_options(args),
-        lockstep=args.lockstep,
-        log_path=args.log,
-        log_spool_only=args.log_spool_only,
-        log_space_bytes=args.spool_space_bytes,
-        impairment=_impairment(args),
-        origin=_origin(args),
-        signing_key=signing_key,
+        **_process_options(args), origin=_origin(args), signing_key=signing_key
     )
     return run(config, options)
 
@@ -650,6 +652,64 @@ def _sweep(args: argparse.Namespace, painters: Painters) -> int:
     return 0
 
 
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be a time in seconds of simulated time (a number), got {text!r}"
+        ) from None
+    return value
+
+
+REVIEW_ERROR_PREFIX = "hytrack review: error: "
+"""How ``hytrack review``'s one-line errors start: its own name first, as they always have."""
+
+
+def _add_review_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "logs",
+        metavar="LOG.mcap",
+        type=Path,
+        nargs="+",
+        help="the run's MCAP log; give two (A B) to compare them",
+    )
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument(
+        "--from", dest="t_from_s", metavar="S", type=_seconds,
+        help="start of the time range to review [s of simulated time] (default: the log's start)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--to", dest="t_to_s", metavar="S", type=_seconds,
+        help="end of the time range to review [s] (default: the log's end)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--topics", action="store_true",
+        help="print per-topic statistics: count, rate, first/last time, gaps",
+    )  # fmt: skip
+    parser.add_argument(
+        "--plot", metavar="DIR", type=Path, help="write the figures as PNG files into DIR"
+    )
+    parser.add_argument(
+        "--html", metavar="FILE", type=Path,
+        help="write one self-contained interactive HTML report (opens offline)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--csv", metavar="DIR", type=Path,
+        help="write one CSV per topic into DIR (default: every numeric topic)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--topic", metavar="T", action="append", dest="csv_topics",
+        help="with --csv: export this topic (repeatable), e.g. --topic /tracker",
+    )  # fmt: skip
+
+
+def review_main(args: argparse.Namespace) -> int:
+    from logs.review import run
+
+    return run(args)
+
+
 def config_main(args: argparse.Namespace) -> int:
     if args.sweep is None:
         if args.trial is not None or args.noise_level is not None or args.model_error_level:
@@ -671,10 +731,20 @@ def config_main(args: argparse.Namespace) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    """Argument errors end with one line (and ``--help`` for the rest), not a usage dump."""
+    """Argument errors end with one line (and ``--help`` for the rest), not a usage dump.
+
+    ``error_prefix``: how the line starts (default ``hytrack: error: PROG: ``; ``hytrack
+    review`` keeps its own, ``hytrack review: error: ``)."""
+
+    def __init__(self, *args: Any, error_prefix: str | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.error_prefix = error_prefix
+        self.subcommands: dict[str, argparse.ArgumentParser] = {}
+        """The parsers of the subcommands, by name (of the top-level parser)."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"hytrack: error: {self.prog}: {message} (see {self.prog} --help)\n")
+        prefix = self.error_prefix or f"hytrack: error: {self.prog}: "
+        self.exit(2, f"{prefix}{message} (see {self.prog} --help)\n")
 
 
 def ground_main(argv: Sequence[str]) -> int:
@@ -716,6 +786,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(
         dest="command", required=True, metavar="COMMAND", parser_class=_Parser
     )
+    parser.subcommands = sub.choices
 
     sim = sub.add_parser("sim", help="fly a scenario in one process and log it to MCAP")
     _add_run_arguments(sim)
@@ -774,8 +845,15 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "ground", help="live dashboard of a flight, in the terminal or (--web) a browser"
     )
-    review = sub.add_parser("review", help="summarize and plot an MCAP log", add_help=False)
-    review.set_defaults(func=None)
+    review = sub.add_parser(
+        "review",
+        help="summarize and plot an MCAP log",
+        description="Summarise a hytrack MCAP log (errors, jumps, height loss, thrust, topics),"
+        " plot it, export it as CSV or as one interactive HTML file; with two logs, compare them.",
+        error_prefix=REVIEW_ERROR_PREFIX,
+    )
+    _add_review_arguments(review)
+    review.set_defaults(func=review_main, error_prefix=REVIEW_ERROR_PREFIX)
 
     sw = sub.add_parser(
         "sweep",
@@ -812,8 +890,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default: the process's); the exit status."""
     try:
         return _dispatch(list(sys.argv[1:] if argv is None else argv))
+    except SystemExit as exc:  # argparse's --help and its one-line errors
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except BrokenPipeError:
         # The reader of our output went away (``hytrack review a b | head``): not an error.
         # Point stdout at /dev/null so that the interpreter's final flush does not fail too.
@@ -824,15 +905,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] == "ground":
         return ground_main(argv[1:])
-    if argv and argv[0] == "review":
-        from logs.review import main as review_main
-
-        return review_main(argv[1:])
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # said by the subcommand's parser: its name and its --help
+        parser.subcommands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args.func(args))
     except HytrackError as exc:
-        return _error(str(exc))
+        return _error(str(exc), getattr(args, "error_prefix", "hytrack: error: "))
     except KeyboardInterrupt:
         return _error("interrupted")
 
@@ -841,10 +921,7 @@ def entry() -> NoReturn:
     """The ``hytrack`` command: :func:`main`, then the process ends at once (its output
     flushed): every file is closed by then, and the teardown of numba's and LLVM's state
     (some tenths of a second) is time the user would wait for nothing."""
-    try:
-        code = main()
-    except SystemExit as exc:  # argparse's --help and errors
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    code = main()  # argparse's --help and errors included
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

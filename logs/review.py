@@ -1,8 +1,10 @@
 """``hytrack review LOG.mcap [B.mcap] [options]``: what a run did, in numbers and figures.
 
 :func:`review_log` reads a log, selects a time range and adds the per-topic statistics to its
-summary (:mod:`logs.summary`); :func:`main` is the command line (one log: summary, figures,
-CSV, HTML; two logs: an A/B comparison, ``logs.compare``).
+summary (:mod:`logs.summary`); :func:`run` runs the subcommand on the arguments
+``hytrack.cli`` parsed, like the others (one log: summary, figures, CSV, HTML; two logs: an A/B
+comparison, ``logs.compare``). What cannot be reviewed as asked raises an error of the
+``base.errors.HytrackError`` family, which the command line prints as one line (exit 2).
 """
 
 from __future__ import annotations
@@ -11,12 +13,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
+from base.errors import HytrackError
 from logs.display import DisplayLog
-from logs.reader import LogReadError
 from logs.runs import Run, run_labels
-from logs.select import TimeRangeError, check_time_range
+from logs.select import check_time_range
 from logs.summary import (
     _info,
     format_outputs,
@@ -25,7 +27,12 @@ from logs.summary import (
     summarize_file,
 )
 
-__all__ = ["main", "review_log"]
+__all__ = ["ReviewError", "review_log", "run"]
+
+
+class ReviewError(HytrackError):
+    """A review that cannot be done as asked: options that do not go together, a topic the
+    log lacks, an output that cannot be written (the message says which)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -79,101 +86,34 @@ def review_log(
 # ---------------------------------------------------------------------------------------------
 # Command line
 # ---------------------------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    """Argument errors end with one line (and ``--help`` for the rest), not a usage dump."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"hytrack review: error: {message} (see hytrack review --help)\n")
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"must be a time in seconds of simulated time (a number), got {text!r}"
-        ) from None
-    return value
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="hytrack review",
-        description="Summarise a hytrack MCAP log (errors, jumps, height loss, thrust, topics),"
-        " plot it, export it as CSV or as one interactive HTML file; with two logs, compare them.",
-    )
-    parser.add_argument(
-        "logs",
-        metavar="LOG.mcap",
-        type=Path,
-        nargs="+",
-        help="the run's MCAP log; give two (A B) to compare them",
-    )
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument(
-        "--from", dest="t_from_s", metavar="S", type=_seconds,
-        help="start of the time range to review [s of simulated time] (default: the log's start)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--to", dest="t_to_s", metavar="S", type=_seconds,
-        help="end of the time range to review [s] (default: the log's end)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--topics", action="store_true",
-        help="print per-topic statistics: count, rate, first/last time, gaps",
-    )  # fmt: skip
-    parser.add_argument(
-        "--plot", metavar="DIR", type=Path, help="write the figures as PNG files into DIR"
-    )
-    parser.add_argument(
-        "--html", metavar="FILE", type=Path,
-        help="write one self-contained interactive HTML report (opens offline)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--csv", metavar="DIR", type=Path,
-        help="write one CSV per topic into DIR (default: every numeric topic)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--topic", metavar="T", action="append", dest="csv_topics",
-        help="with --csv: export this topic (repeatable), e.g. --topic /tracker",
-    )  # fmt: skip
-    return parser
-
-
-def _fail(message: str) -> int:
-    print(f"hytrack review: error: {message}", file=sys.stderr)
-    return 2
-
-
 def _folder_name(label: str) -> str:
     return label.replace("/", "_").removesuffix(".mcap")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run ``hytrack review``; returns the exit status (0 ok, 2 usage or unreadable log)."""
-    try:
-        args = _parser().parse_args(argv)
-    except SystemExit as e:  # the parser already printed its one line
-        return e.code if isinstance(e.code, int) else 2
+def run(args: argparse.Namespace) -> int:
+    """Run ``hytrack review`` on its parsed arguments (``hytrack.cli``); 0 when done.
+
+    Raises
+    ------
+    ReviewError, LogReadError, TimeRangeError
+        What cannot be reviewed as asked (nothing is printed to stdout then).
+    """
     if len(args.logs) > 2:
-        return _fail(f"LOG.mcap: give one log, or two to compare, not {len(args.logs)}")
+        raise ReviewError(f"LOG.mcap: give one log, or two to compare, not {len(args.logs)}")
     if args.csv_topics and args.csv is None:
-        return _fail("--topic needs --csv DIR")
+        raise ReviewError("--topic needs --csv DIR")
     labels = run_labels(args.logs)
     runs: list[Run] = []
     for path, label in zip(args.logs, labels, strict=True):
-        try:
-            runs.append(
-                review_log(
-                    path,
-                    label=label,
-                    t_from_s=args.t_from_s,
-                    t_to_s=args.t_to_s,
-                    display=args.plot is not None or args.html is not None,
-                )
+        runs.append(
+            review_log(
+                path,
+                label=label,
+                t_from_s=args.t_from_s,
+                t_to_s=args.t_to_s,
+                display=args.plot is not None or args.html is not None,
             )
-        except (LogReadError, TimeRangeError) as e:
-            return _fail(str(e))
+        )
     for path, run in zip(args.logs, runs, strict=True):
         if run.summary["truncated"]:
             print(
@@ -190,12 +130,10 @@ def main(argv: list[str] | None = None) -> int:
         known = run.summary["messages"]
         missing = [t for t in args.csv_topics or () if t not in known]
         if missing:
-            return _fail(
+            raise ReviewError(
                 f"--topic: no topic {missing[0]!r} in {run.label}; topics: " + ", ".join(known)
             )
     outputs = _write_outputs(args, runs)
-    if isinstance(outputs, int):
-        return outputs
     if len(runs) == 1:
         summary = runs[0].summary
         summary.update(outputs)
@@ -228,8 +166,9 @@ def _comparison(runs: list[Run]) -> dict[str, Any]:
     return compare(runs[0].summary, runs[1].summary, runs[0].label, runs[1].label)
 
 
-def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any] | int:
-    """Write the PNGs, CSVs and HTML asked for; what was written, or an exit status."""
+def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any]:
+    """Write the PNGs, CSVs and HTML asked for; what was written. Raises :class:`ReviewError`
+    when one cannot be written."""
     outputs: dict[str, Any] = {}
     notes: list[str] = []
     if args.plot is not None:
@@ -238,7 +177,7 @@ def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any] 
         try:
             paths, plot_notes = write_figures(runs, args.plot)
         except OSError as e:
-            return _fail(f"--plot: cannot write plots to {args.plot}: {e}")
+            raise ReviewError(f"--plot: cannot write plots to {args.plot}: {e}") from None
         outputs["plots"] = [str(p) for p in paths]
         notes += plot_notes
     if args.csv is not None:
@@ -252,9 +191,9 @@ def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any] 
                     str(p) for p in write_csv_file(path, folder, args.csv_topics, run.window_s)
                 ]
             except KeyError as e:
-                return _fail(str(e.args[0]))
+                raise ReviewError(str(e.args[0])) from None
             except OSError as e:
-                return _fail(f"--csv: cannot write CSV files to {folder}: {e}")
+                raise ReviewError(f"--csv: cannot write CSV files to {folder}: {e}") from None
         outputs["csv"] = written
     if args.html is not None:
         from logs.report_html import write_html  # plotly is slow to import: only when asked
@@ -263,11 +202,7 @@ def _write_outputs(args: argparse.Namespace, runs: list[Run]) -> dict[str, Any] 
         try:
             outputs["html"] = str(write_html(runs, args.html, comparison=comparison))
         except OSError as e:
-            return _fail(f"--html: cannot write {args.html}: {e}")
+            raise ReviewError(f"--html: cannot write {args.html}: {e}") from None
     if notes:
         outputs["notes"] = notes
     return outputs
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

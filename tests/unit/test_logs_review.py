@@ -11,14 +11,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hytrack import cli
 from logs import schemas
 from logs.reader import read_log
-from logs.review import main
 from logs.summary import format_summary, settle_time, summarize
 from logs.writer import TelemetryWriter, run_metadata
 
 W = math.sqrt(2.0) * 0.9  # Section V ellipse rate [rad/s]
 CONFIG = {"tracker": {"K": 1.0, "delta": 0.5, "k": 2.0, "kp": 1.0, "kv": 2.0}, "rate_hz": 100}
+
+
+def main(argv: list[str]) -> int:
+    """``hytrack review ARGV`` through the command line; its exit status."""
+    return cli.main(["review", *argv])
 
 
 def reference(t: float) -> dict[str, list[float]]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_logs_review import CONFIG, write_pair_extras, write_run
+from test_logs_review import CONFIG, main, write_pair_extras, write_run
 
 from logs import schemas
 from logs.compare import compare, config_differences, format_compare
@@ -23,7 +23,7 @@ from logs.export_csv import csv_file_name, flatten, numeric_topics, write_csv
 from logs.plots import FIGURE_NAMES, TIMING_FIGURE, build_figures, timing_note, write_figures
 from logs.reader import read_log
 from logs.report_html import write_html
-from logs.review import main, review_log
+from logs.review import review_log
 from logs.runs import run_labels
 from logs.select import TimeRangeError, check_time_range, select_time_range
 from logs.summary import format_topic_stats
