@@ -213,7 +213,7 @@ class ChunkBuilder:
         last sequence number and is advanced."""
         buffer = self.buffer
         index = self.index
-        pack = MESSAGE_HEADER.pack
+        pack, op = MESSAGE_HEADER.pack, OP_MESSAGE
         for channel_id, data in messages:
             seq = sequence[channel_id] + 1
             sequence[channel_id] = seq
@@ -221,7 +221,7 @@ class ChunkBuilder:
             if entries is None:
                 entries = index[channel_id] = []
             entries += (t_ns, len(buffer))
-            buffer += pack(OP_MESSAGE, 22 + len(data), channel_id, seq, t_ns, t_ns)
+            buffer += pack(op, 22 + len(data), channel_id, seq, t_ns, t_ns)
             buffer += data
         self.count += len(messages)
         if t_ns < self.start:

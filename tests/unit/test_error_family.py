@@ -11,6 +11,7 @@ from link.rejections import WireError
 from logs.live import LiveServerError
 from logs.logfile import LogInfoError
 from logs.reader import LogReadError
+from logs.review import ReviewError
 from logs.scan import ScanError
 from logs.select import TimeRangeError
 
@@ -19,6 +20,7 @@ from logs.select import TimeRangeError
     ("error", "builtin"),
     [
         (LogReadError, Exception),
+        (ReviewError, Exception),
         (ScanError, Exception),
         (LogInfoError, Exception),
         (TimeRangeError, ValueError),
