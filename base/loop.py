@@ -10,6 +10,7 @@ too; they live here so that the vehicle and the link use them without the contro
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from base.quat import Quat
 from base.vec3 import Vec3
@@ -51,3 +52,17 @@ class Command:
 
     thrust_n: float
     torque_b_nm: Vec3
+
+
+class MeasuredState(NamedTuple):
+    """A :class:`VehicleState` as the compiled kernels take it (a named tuple of float
+    tuples, one argument where there were four): the same fields, the same frames and units."""
+
+    p_w: Vec3
+    """Position [m], world frame."""
+    v_w: Vec3
+    """Velocity [m/s], world frame."""
+    q_wb: Quat
+    """Attitude, body to world, scalar first."""
+    omega_b: Vec3
+    """Angular rate [rad/s], body frame."""

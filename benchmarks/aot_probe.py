@@ -4,7 +4,7 @@ Every command's start-up carries numba: its import (about 0.3 s here) and its fi
 load (0.25 s: it installs its typing and lowering registries even to load cached code), most
 of what keeps ``hytrack fly`` from arming within 1 s (issue 11). ``numba.pycc`` (deprecated,
 still in numba 0.68) compiles kernels into an ordinary extension module. This probe compiles
-the controller's fused step (:func:`tracking.flat.controller_step`, the Section IV
+the controller's fused step (:func:`tracking.flat.controller_step_into`, the Section IV
 law with its compensation, as the controller process calls it) into one, in a temporary
 folder, then prints what it would change, from fresh interpreters:
 
@@ -35,7 +35,7 @@ from numba.pycc import CC
 from runtime.config import build
 from tracking import flat
 from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
-from tracking.estimator import NO_ESTIMATE
+from tracking.estimator import NO_ESTIMATE, estimate_array
 from tracking.gains import gains_vector
 
 MODULE = "hytrack_aot_probe"
@@ -50,12 +50,12 @@ import {module} as aot
 t2 = time.perf_counter()
 cases = pickle.load(open({inputs!r}, "rb"))
 bits = lambda r: [struct.pack("<d", x) for x in (r[0], *r[1], *r[2])]
-same = all(bits(aot.controller_step(*a)) == bits(e) for a, e in cases)
+same = all(bits(aot.controller_step_into(*a)) == bits(e) for a, e in cases)
 args = cases[0][0]
 n = 5000
 t3 = time.perf_counter()
 for _ in range(n):
-    aot.controller_step(*args)
+    aot.controller_step_into(*args)
 per_call = (time.perf_counter() - t3) / n
 print(t1 - t0, t2 - t1, "numba" in sys.modules, same, per_call)
 """
@@ -67,9 +67,10 @@ def main() -> None:
     args = (
         ic.p_w, ic.v_w, ic.q_wb, ic.omega_b, config.reference.kind, config.reference.coeffs(),
         0.0, (1.0, 0.0, 0.0, 0.0), False, float(ic.h), gains_vector(config.tracker.gains),
-        0.0, 0.0, NO_COMMANDS_IN_FLIGHT, hover_wrench(config.tracker), NO_ESTIMATE,
+        0.0, 0.0, NO_COMMANDS_IN_FLIGHT, hover_wrench(config.tracker),
+        estimate_array(NO_ESTIMATE), estimate_array(),
     )  # fmt: skip
-    cases = [(args, flat.controller_step(*args))]
+    cases = [(args, flat.controller_step_into(*args))]
     rng = np.random.default_rng(1)
     for _ in range(200):
         q = rng.normal(size=4)
@@ -79,13 +80,13 @@ def main() -> None:
             tuple(rng.normal(0.0, 3.0, 3)),
         )  # fmt: skip
         varied = (*state, *args[4:6], float(rng.uniform(0, 20)), *args[7:])
-        cases.append((varied, flat.controller_step(*varied)))
-    signature = flat.controller_step.signatures[0]
-    returns = flat.controller_step.overloads[signature].signature.return_type
+        cases.append((varied, flat.controller_step_into(*varied)))
+    signature = flat.controller_step_into.signatures[0]
+    returns = flat.controller_step_into.overloads[signature].signature.return_type
     n = 5000
     t = time.perf_counter()
     for _ in range(n):
-        flat.controller_step(*args)
+        flat.controller_step_into(*args)
     jit_per_call = (time.perf_counter() - t) / n
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -93,7 +94,7 @@ def main() -> None:
         cc = CC(MODULE)
         cc.output_dir = str(folder)
         cc.target_cpu = "host"
-        cc.export("controller_step", returns(*signature))(flat.controller_step.py_func)
+        cc.export("controller_step_into", returns(*signature))(flat.controller_step_into.py_func)
         t = time.perf_counter()
         cc.compile()
         built_s = time.perf_counter() - t
@@ -106,7 +107,7 @@ def main() -> None:
     numpy_s, import_s, numba_loaded, same, aot_per_call = (
         float(out[0]), float(out[1]), out[2] == "True", out[3] == "True", float(out[4]),
     )  # fmt: skip
-    print("ahead-of-time compiled tracking.flat.controller_step (numba.pycc)")
+    print("ahead-of-time compiled tracking.flat.controller_step_into (numba.pycc)")
     print(f"  built in           {built_s:.1f} s")
     print(f"  imported in        {import_s * 1e3:.1f} ms (after numpy, {numpy_s * 1e3:.0f} ms)")
     print(f"  numba imported     {'yes' if numba_loaded else 'no'}")

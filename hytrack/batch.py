@@ -22,6 +22,7 @@ import numpy as np
 
 from base import quat
 from base._jit import kernel
+from base.loop import MeasuredState
 from base.quat import Quat
 from base.vec3 import dot, sub
 from link.wire import ActuatorScale, command_roundtrip_kernel, state_roundtrip_kernel
@@ -35,6 +36,7 @@ from runtime.config import RunConfig
 from tracking import law, reference, sampled
 from tracking.estimator import NO_ESTIMATE
 from tracking.gains import Gains
+from tracking.sampled import StepMemory
 
 N_OUT = 23
 """Columns of a flight summary row, see :class:`BatchResult`."""
@@ -159,10 +161,10 @@ def fly(
         p, v, q, w = measured(p_true, v, q, w_true, k, noise)
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
+        memory = StepMemory(q0, has_q0, h, motors, estimate)
         out = sampled.step(
-            p, v, q, w, kind, coeffs, t, latency, history[:count], q0, has_q0, h, motors,
-            estimate, gains,
-        )  # fmt: skip
+            MeasuredState(p, v, q, w), kind, coeffs, t, latency, history[:count], memory, gains
+        )
         motors, estimate = out.applied_next, out.estimate
         terms = out.measured.terms
         q0 = terms.q0

@@ -22,6 +22,7 @@ import numpy as np
 
 from base import vec3
 from base._jit import kernel
+from base.loop import MeasuredState
 from base.quat import Quat
 from link.actuator_controls import command_roundtrip_kernel
 from link.odometry import state_roundtrip_kernel
@@ -32,7 +33,7 @@ from plant.params import VehicleModel
 from plant.rotors import Rotors
 from tracking import flat
 from tracking.estimator import Estimate
-from tracking.sampled import Wrench
+from tracking.sampled import StepMemory, Wrench
 
 STOPPED_NONFINITE = 1
 """``stopped`` of :func:`fly_steps`: the tracker's command at the last row was not finite
@@ -77,6 +78,7 @@ def fly_steps(
     non-finite command stops the loop at its row (``stopped`` = :data:`STOPPED_NONFINITE`).
     """
     x, rotors, q0, has_q0, h, motors, estimate = memory
+    flight = flat.FlightSetup(kind, coeffs, gains_vector, 0.0)  # lockstep: no watch
     c, m = flat.THRUST_AT, flat.TORQUE_AT
     a, a_torque, a_saturated = flat.APPLIED_AT, flat.APPLIED_TORQUE_AT, flat.SATURATED_AT
     q0_at, h_at = flat.Q0_AT, flat.H_AT
@@ -92,10 +94,10 @@ def fly_steps(
             p, v, q, w = measured(p, v, q, w, k, noise)
         if quantize_wire:
             p, v, q, w = state_roundtrip_kernel(p, v, q, w)
+        before = StepMemory(q0, has_q0, h, motors, estimate)
         _, record, motors, estimate = flat.controller_step(
-            p, v, q, w, kind, coeffs, t_s, q0, has_q0, h, gains_vector, 0.0, 0.0, in_flight,
-            motors, estimate,
-        )  # fmt: skip
+            MeasuredState(p, v, q, w), flight, t_s, 0.0, in_flight, before
+        )
         T, M = record[c], (record[m], record[m + 1], record[m + 2])
         if not (math.isfinite(T) and vec3.is_finite(M)):
             for j in range(len(record)):

@@ -23,11 +23,12 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from base.loop import Command, ReferenceSample, VehicleState
+from base.loop import Command, MeasuredState, ReferenceSample, VehicleState
 from base.quat import IDENTITY, Quat
 from base.vec3 import Vec3
 from tracking import law, sampled
 from tracking.estimator import NO_ESTIMATE, Estimate, mass_in_use
+from tracking.sampled import StepMemory
 
 if TYPE_CHECKING:
     from tracking.params import TrackerParams
@@ -231,23 +232,18 @@ def control(
     """
     has_q0 = memory.q0_wb is not None
     table = in_flight_table(in_flight) if in_flight else NO_COMMANDS_IN_FLIGHT
-    out = sampled.step(
-        state.p_w,
-        state.v_w,
-        state.q_wb,
-        state.omega_b,
-        trajectory.kind,
-        trajectory.coeffs(),
-        t_s,
-        latency_s,
-        table,
+    memory_before = StepMemory(
         memory.q0_wb if has_q0 else IDENTITY,
         has_q0,
         float(memory.h),
         memory.applied if memory.applied is not None else hover_wrench(params),
         memory.estimate if memory.estimate is not None else NO_ESTIMATE,
-        params.gains,
     )
+    measured = MeasuredState(state.p_w, state.v_w, state.q_wb, state.omega_b)
+    out = sampled.step(
+        measured, trajectory.kind, trajectory.coeffs(), t_s, latency_s, table, memory_before,
+        params.gains,
+    )  # fmt: skip
     diagnostics = _diagnostics(state, out.measured, out.compensation, out.estimate, params)
     command = Command(thrust_n=out.thrust_n, torque_b_nm=out.torque_b_nm)
     after = TrackerMemory(

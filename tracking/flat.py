@@ -24,10 +24,12 @@ with and without ``q0``).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from base._jit import kernel
-from base.loop import ReferenceSample, VehicleState
+from base.loop import MeasuredState, ReferenceSample, VehicleState
 from base.quat import Quat
 from base.records import BOOL, FLOAT, INT, QUAT, VEC3, RecordLayout
 from base.vec3 import Vec3, sub
@@ -36,7 +38,7 @@ from tracking.assumption2 import thrust_accel_norm
 from tracking.core import Command, Diagnostics, TrackerMemory
 from tracking.estimator import Estimate, estimate_from, mass_in_use, write_estimate
 from tracking.gains import gains_from_vector
-from tracking.sampled import Wrench
+from tracking.sampled import StepMemory, Wrench
 
 STATE_LAYOUT = RecordLayout(
     (
@@ -179,69 +181,71 @@ def with_zero_command(record: Record) -> Record:
     return record[:COMMAND_AT] + (0.0,) * (DIAGNOSTICS_AT - COMMAND_AT) + record[DIAGNOSTICS_AT:]
 
 
+class FlightSetup(NamedTuple):
+    """What :func:`controller_step` takes that stays the same over a flight."""
+
+    reference_kind: int
+    """The reference's kind (:func:`tracking.reference.evaluate`)."""
+    reference_coeffs: tuple[float, ...]
+    """And its coefficients."""
+    gains_vector: np.ndarray
+    """The tracker's gains (:func:`tracking.gains.gains_vector`)."""
+    min_thrust_accel_m_s2: float
+    """The Assumption 2 margin on ``|F|`` of eq. (6) [m/s^2]."""
+
+
 @kernel
 def controller_step(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
-    kind: int,
-    coeffs: tuple[float, ...],
+    state: MeasuredState,
+    flight: FlightSetup,
     t_s: float,
-    q0_prev: Quat,
-    has_q0: bool,
-    h_prev: float,
-    gains_vector: np.ndarray,
-    min_thrust_accel_m_s2: float,
     latency_s: float,
     in_flight: np.ndarray,
-    applied: Wrench,
-    estimate: Estimate,
+    memory: StepMemory,
 ) -> tuple[float, tuple[float, ...], Wrench, Estimate]:
-    """``(|F|, record, applied_next, estimate_next)`` for the state at ``t_s``: one sample of
-    the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A) as the flat step record, the
-    motors' wrench at the next sample (:mod:`tracking.sampled`; ``applied`` at this
-    one) and the estimator's state after it (:mod:`tracking.estimator`; ``estimate``
-    before).
+    """``(|F|, record, applied_next, estimate_next)`` for the measured ``state`` at ``t_s``:
+    one sample of the hybrid tracker (Section IV, eqs. (6)-(14), Appendix A) as the flat step
+    record, the motors' wrench at the next sample (:mod:`tracking.sampled`; ``memory.applied``
+    at this one) and the estimator's state after it (:mod:`tracking.estimator`;
+    ``memory.estimate`` before).
 
     The reference is :func:`tracking.reference.evaluate` at ``t_s``; ``|F|`` of eq. (6) is
     :func:`tracking.assumption2.thrust_accel_norm`; when it is below
-    ``min_thrust_accel_m_s2`` (or NaN) the tracker does not run (Assumption 2 watch) and the
-    record holds the state and reference, NaN elsewhere. Otherwise the record holds what
-    :func:`tracking.sampled.step` computed with ``latency_s`` and the commands
-    ``in_flight``, each value where :func:`tracking.core.control` reports it
-    (``gains_vector``: :func:`tracking.gains.gains_vector`).
+    ``flight.min_thrust_accel_m_s2`` (or NaN) the tracker does not run (Assumption 2 watch)
+    and the record holds the state and reference, NaN elsewhere. Otherwise the record holds
+    what :func:`tracking.sampled.step` computed with ``latency_s`` and the commands
+    ``in_flight``, each value where :func:`tracking.core.control` reports it.
     """
-    gains = gains_from_vector(gains_vector)
+    gains = gains_from_vector(flight.gains_vector)
+    kind, coeffs = flight.reference_kind, flight.reference_coeffs
     d = reference.evaluate(kind, coeffs, t_s)
     # the watch sees the estimate of the sample before (the tracker updates it when it runs)
-    f_norm = thrust_accel_norm(sub(p_w, d[0]), sub(v_w, d[1]), d[2], gains, estimate.accel_w)
-    if not f_norm >= min_thrust_accel_m_s2:
+    p0, v0 = sub(state.p_w, d[0]), sub(state.v_w, d[1])
+    f_norm = thrust_accel_norm(p0, v0, d[2], gains, memory.estimate.accel_w)
+    if not f_norm >= flight.min_thrust_accel_m_s2:
         n3, n4 = (_NAN, _NAN, _NAN), (_NAN, _NAN, _NAN, _NAN)
         n6 = n3 + n3
         n5 = (_NAN, _NAN, _NAN, _NAN, _NAN)
         unfilled = _record(
-            p_w, v_w, q_wb, omega_b, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6, n5,
-            n3, n3, _NAN, n3,
+            state, d, n4, n4, n4, n3, n3, n4, n4, n3, n3, n3, n3, n3, n3, n6, n5, n3, n3, _NAN,
+            n3,
         )  # fmt: skip
-        return f_norm, unfilled, applied, estimate
-    step = sampled.step(
-        p_w, v_w, q_wb, omega_b, kind, coeffs, t_s, latency_s, in_flight,
-        q0_prev, has_q0, h_prev, applied, estimate, gains,
-    )  # fmt: skip
+        return f_norm, unfilled, memory.applied, memory.estimate
+    step = sampled.step(state, kind, coeffs, t_s, latency_s, in_flight, memory, gains)
     out, comp = step.measured, step.compensation
     terms, fb = out.terms, out.law
     command = (step.thrust_n,) + step.torque_b_nm  # noqa: RUF005 (numba: no star)
     head = (fb.h, out.h_before, 1.0 if out.jumped else 0.0, out.gap)
     energies = (terms.V0, fb.V1, fb.V2, out.V2_before)
     tail = (terms.thrust.T0,) + terms.thrust.r3  # noqa: RUF005
-    tail = tail + (law.norm(terms.p0), law.omega_error(omega_b, terms.omega0))  # noqa: RUF005
+    position_error_m = law.norm(terms.p0)
+    tail = tail + (position_error_m, law.omega_error(state.omega_b, terms.omega0))  # noqa: RUF005
     compensation = (
         comp.horizon_s, comp.latency_s, float(comp.level), comp.correction_rad_s, comp.contraction
     )  # fmt: skip
     est = step.estimate
     record = _record(
-        p_w, v_w, q_wb, omega_b, d, command, head, energies,
+        state, d, command, head, energies,
         terms.p0, terms.v0, terms.q0, terms.q1, terms.omega0, terms.omega0_d,
         fb.omega1_star, fb.omega1_star_d, fb.omega1, fb.u2, tail, compensation,
         est.accel_w, est.alpha_b, mass_in_use(gains, est), est.inertia_factor_b,
@@ -273,11 +277,17 @@ def controller_step_into(
     array ``estimate`` and its state after the step is written to ``estimate_next`` (both
     :data:`~tracking.estimator.ESTIMATE_FLOATS` long, distinct; ``estimate`` is
     not changed), which saves the conversion of a named tuple at each call. Same values, bit
-    for bit."""
+    for bit.
+
+    The arguments are loose floats, tuples and arrays, not the records :func:`controller_step`
+    takes, because a named tuple costs numba about 0.8 us to unbox at each call from Python:
+    the records are built here, in compiled code, where they cost nothing."""
+    state = MeasuredState(p_w, v_w, q_wb, omega_b)
+    flight = FlightSetup(kind, coeffs, gains_vector, min_thrust_accel_m_s2)
+    memory = StepMemory(q0_prev, has_q0, h_prev, applied, estimate_from(estimate))
     f_norm, record, applied_next, est = controller_step(
-        p_w, v_w, q_wb, omega_b, kind, coeffs, t_s, q0_prev, has_q0, h_prev, gains_vector,
-        min_thrust_accel_m_s2, latency_s, in_flight, applied, estimate_from(estimate),
-    )  # fmt: skip
+        state, flight, t_s, latency_s, in_flight, memory
+    )
     write_estimate(est, estimate_next)
     return f_norm, record, applied_next
 
@@ -287,10 +297,7 @@ _NAN = float("nan")
 
 @kernel
 def _record(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
+    state: MeasuredState,
     d: tuple[Vec3, Vec3, Vec3, Vec3, Vec3],
     command: tuple[float, float, float, float],
     head: tuple[float, float, float, float],
@@ -319,7 +326,7 @@ def _record(
     compensation's ``horizon_s, latency_s, level, correction_rad_s, contraction``, and the
     estimates of the unmodelled accelerations (:mod:`tracking.estimator`)."""
     return (
-        p_w + v_w + q_wb + omega_b
+        state.p_w + state.v_w + state.q_wb + state.omega_b
         + d[0] + d[1] + d[2] + d[3] + d[4]
         + command + command + (0.0,)
         + head + energies

@@ -43,9 +43,11 @@ from typing import NamedTuple
 
 from base import quat
 from base._jit import kernel
+from base.loop import MeasuredState
 from base.quat import Quat
 from base.vec3 import Vec3, add, cross, dot, matvec, norm, scale, sub
 from tracking.gains import Gains
+from tracking.reference import Derivatives
 
 E1 = (1.0, 0.0, 0.0)
 E2 = (0.0, 1.0, 0.0)
@@ -97,24 +99,17 @@ def quaternion_of_columns(c1: Vec3, c2: Vec3, c3: Vec3) -> Quat:
 
 @kernel
 def control(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
-    pd: Vec3,
-    pd_d: Vec3,
-    pd_dd: Vec3,
-    pd_ddd: Vec3,
-    gains: Gains,
-    accel_w: Vec3,
-    alpha_b: Vec3,
+    state: MeasuredState, d: Derivatives, gains: Gains, accel_w: Vec3, alpha_b: Vec3
 ) -> GeometricOutput:
-    """Thrust and torque of the geometric controller (module notes) at one state, for the
+    """Thrust and torque of the geometric controller (module notes) at the measured ``state``
+    and the reference ``d`` (``pd`` and its derivatives; the fourth is not used), for the
     estimate ``accel_w``, ``alpha_b`` of what the model misses (module notes; zeros: Lee et
     al.'s law)."""
     m, g, J = gains.mass_kg, gains.g, gains.J
     kx, kv, kR, kW = gains.geometric_kx, gains.geometric_kv, gains.geometric_kR, gains.geometric_kW
-    e_x, e_v = sub(p_w, pd), sub(v_w, pd_d)
+    q_wb, omega_b = state.q_wb, state.omega_b
+    pd_dd, pd_ddd = d[2], d[3]
+    e_x, e_v = sub(state.p_w, d[0]), sub(state.v_w, d[1])
     pd_dd_model = sub(pd_dd, accel_w)  # the acceleration to ask of the model
     A = add(scale(-kx, e_x), add(scale(-kv, e_v), add(scale(m * g, E3), scale(m, pd_dd_model))))
     r1, r2, r3 = quat.rotate(q_wb, E1), quat.rotate(q_wb, E2), quat.rotate(q_wb, E3)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from base._jit import kernel
+from base.loop import MeasuredState
 from base.quat import Quat
 from base.vec3 import Vec3, norm, scale, sub
 from tracking import backstepping as bs
@@ -28,6 +29,7 @@ from tracking.attitude import (
 )
 from tracking.gains import CONTROLLER_GEOMETRIC, Gains
 from tracking.hybrid import in_jump_set, jump_gap, next_h
+from tracking.reference import Derivatives
 from tracking.thrust import ThrustReference, thrust_reference
 
 
@@ -79,15 +81,8 @@ class StepOutput(NamedTuple):
 
 @kernel
 def attitude_terms(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
-    pd: Vec3,
-    pd_d: Vec3,
-    pd_dd: Vec3,
-    pd_ddd: Vec3,
-    pd_dddd: Vec3,
+    state: MeasuredState,
+    d: Derivatives,
     q0_prev: Quat,
     propagate_q0: bool,
     gains: Gains,
@@ -104,9 +99,10 @@ def attitude_terms(
     enters ``V1``, ``V2`` and the jump logic only), and a prediction that wants the command
     alone saves its cost.
     """
-    p0 = sub(p_w, pd)  # eq. (4) context
-    v0 = sub(v_w, pd_d)
-    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains, accel_w)
+    q_wb, omega_b = state.q_wb, state.omega_b
+    p0 = sub(state.p_w, d[0])  # eq. (4) context
+    v0 = sub(state.v_w, d[1])
+    thr = thrust_reference(p0, v0, q_wb, omega_b, d[2], d[3], d[4], gains, accel_w)
     q0 = transport_q0(q0_prev, thr.r3) if propagate_q0 else q0_prev
     q1 = bs.error_quaternion(q_wb, q0)
     omega0, omega0_d = omega0_and_rate(q0, thr.r3_d, thr.r3_dd)
@@ -149,15 +145,8 @@ def feedback(
 
 @kernel
 def evaluate(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
-    pd: Vec3,
-    pd_d: Vec3,
-    pd_dd: Vec3,
-    pd_ddd: Vec3,
-    pd_dddd: Vec3,
+    state: MeasuredState,
+    d: Derivatives,
     q0: Quat,
     h: float,
     gains: Gains,
@@ -166,10 +155,8 @@ def evaluate(
 ) -> tuple[AttitudeTerms, LawOutput]:
     """The continuous-time feedback at the controller state ``(q0, h)``: no jump, no update
     (``accel_w``, ``alpha_b``: the estimate, :mod:`~tracking.estimator`)."""
-    terms = attitude_terms(
-        p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, q0, False, gains, accel_w
-    )
-    return terms, feedback(terms, omega_b, h, gains, alpha_b)
+    terms = attitude_terms(state, d, q0, False, gains, accel_w)
+    return terms, feedback(terms, state.omega_b, h, gains, alpha_b)
 
 
 @kernel
@@ -200,51 +187,25 @@ def step(
     twist of ``q1`` about ``r3`` exceeds it (:mod:`~tracking.attitude`; not the
     paper's, off by default).
     """
+    state = MeasuredState(p_w, v_w, q_wb, omega_b)
+    d = (pd, pd_d, pd_dd, pd_ddd, pd_dddd)
     if gains.kind == CONTROLLER_GEOMETRIC:
-        return geometric_step(
-            p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd, h_prev, gains, accel_w,
-            alpha_b,
-        )  # fmt: skip
+        return geometric_step(state, d, h_prev, gains, accel_w, alpha_b)
     if has_q0:
         q0_start = q0_prev
         propagate = True
     else:
         # R0(0): the thrust direction does not depend on q0, so evaluate it with any q0.
-        thr0 = thrust_reference(
-            sub(p_w, pd),
-            sub(v_w, pd_d),
-            q_wb,
-            omega_b,
-            pd_dd,
-            pd_ddd,
-            pd_dddd,
-            gains,
-            accel_w,
-        )
+        p0, v0 = sub(state.p_w, d[0]), sub(state.v_w, d[1])
+        thr0 = thrust_reference(p0, v0, state.q_wb, state.omega_b, d[2], d[3], d[4], gains, accel_w)
         q0_start = initial_q0(thr0.r3)
         propagate = False
-    terms = attitude_terms(
-        p_w,
-        v_w,
-        q_wb,
-        omega_b,
-        pd,
-        pd_d,
-        pd_dd,
-        pd_ddd,
-        pd_dddd,
-        q0_start,
-        propagate,
-        gains,
-        accel_w,
-    )
+    terms = attitude_terms(state, d, q0_start, propagate, gains, accel_w)
     if gains.yaw_reanchor_rad > 0.0 and h_prev * terms.q1[0] > 0.0:
         twist_rad, twist = heading_twist(terms.q1, terms.thrust.r3)
         if twist_rad > gains.yaw_reanchor_rad:
-            terms = attitude_terms(
-                p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, pd_dddd,
-                reanchor_heading(terms.q0, twist), False, gains, accel_w,
-            )  # fmt: skip
+            q0_anchored = reanchor_heading(terms.q0, twist)
+            terms = attitude_terms(state, d, q0_anchored, False, gains, accel_w)
     k = gains.k
     eta1 = terms.q1[0]
     w1, rel = terms.omega1_star_unit, terms.rel
@@ -254,22 +215,15 @@ def step(
     gap = jump_gap(gains.jump_rule, h_prev, eta1, V2_plus, V2_minus, k)
     # jump map (13d): the other h is the minimizer; or a baseline's rule (hybrid.next_h)
     h, jumped = next_h(gains.kind, h_prev, eta1, in_jump_set(gap, gains.delta))
-    law = feedback(terms, omega_b, h, gains, alpha_b)
+    law = feedback(terms, state.omega_b, h, gains, alpha_b)
     V2_before = V2_plus if h_prev > 0.0 else V2_minus
     return StepOutput(terms, law, h_prev, jumped, gap, V2_before)
 
 
 @kernel
 def geometric_step(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
-    pd: Vec3,
-    pd_d: Vec3,
-    pd_dd: Vec3,
-    pd_ddd: Vec3,
-    pd_dddd: Vec3,
+    state: MeasuredState,
+    d: Derivatives,
     h_prev: float,
     gains: Gains,
     accel_w: Vec3,
@@ -280,12 +234,11 @@ def geometric_step(
     ``|omega - omega0|`` is ``|e_W|``); ``h`` never changes; the Lyapunov and backstepping
     terms of the hybrid law are zero (they do not exist for this controller); the errors and
     eq. (6) are kept for the diagnostics."""
-    geo = geometric.control(
-        p_w, v_w, q_wb, omega_b, pd, pd_d, pd_dd, pd_ddd, gains, accel_w, alpha_b
-    )
+    geo = geometric.control(state, d, gains, accel_w, alpha_b)
     zero = (0.0, 0.0, 0.0)
-    p0, v0 = sub(p_w, pd), sub(v_w, pd_d)
-    thr = thrust_reference(p0, v0, q_wb, omega_b, pd_dd, pd_ddd, pd_dddd, gains, accel_w)
+    q_wb = state.q_wb
+    p0, v0 = sub(state.p_w, d[0]), sub(state.v_w, d[1])
+    thr = thrust_reference(p0, v0, q_wb, state.omega_b, d[2], d[3], d[4], gains, accel_w)
     terms = AttitudeTerms(
         p0, v0, thr, geo.q_d, bs.error_quaternion(q_wb, geo.q_d), geo.omega_d_b,
         zero, 0.0, zero, zero, zero, 0.0,

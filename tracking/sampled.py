@@ -116,11 +116,12 @@ from typing import NamedTuple
 import numpy as np
 
 from base._jit import kernel
+from base.loop import MeasuredState
 from base.quat import Quat
 from base.vec3 import Vec3, matvec, scale, sub
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from plant.actuators import apply_limits
-from plant.dynamics import State, pack
+from plant.dynamics import State, pack, unpack
 from plant.integrate import propagate, rk4_step_wrench
 from plant.params import VehicleModel
 from plant.rotors import QuadX, lag, mix, wrench
@@ -183,6 +184,23 @@ class Compensation(NamedTuple):
     x_eval: State
     """The state the command was computed from (the sample itself when off or ``d = 0`` at
     the base)."""
+
+
+class StepMemory(NamedTuple):
+    """What a controller step takes from the sample before: the controller's state ``(q0, h)``,
+    the motors' wrench and the estimator's state."""
+
+    q0_wb: Quat
+    """``q0`` after the step before (unused at a start)."""
+    has_q0: bool
+    """False at a start: ``q0`` is set from the state (:func:`tracking.law.step`)."""
+    h: float
+    """``h`` after the step before (+1 or -1)."""
+    applied: Wrench
+    """The motors' wrench at this sample (module notes: the motors; unused with ideal
+    actuators)."""
+    estimate: Estimate
+    """The estimator's state at the sample before."""
 
 
 class CompensatedStep(NamedTuple):
@@ -474,14 +492,14 @@ def law_on(
     """:func:`law_at` given the reference there (``d``: ``pd`` and its four derivatives, as
     :func:`tracking.reference.evaluate` returns them): the corrections of one
     horizon all evaluate the law at the same time."""
-    p, v = (x[0], x[1], x[2]), (x[3], x[4], x[5])
-    q, w = (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12])
+    p, v, q, w = unpack(x)
+    state = MeasuredState(p, v, q, w)
     a, alpha = est.accel_w, est.alpha_b
     if gains.kind == CONTROLLER_GEOMETRIC:
-        geo = geometric.control(p, v, q, w, d[0], d[1], d[2], d[3], gains, a, alpha)
+        geo = geometric.control(state, d, gains, a, alpha)
         return geo.thrust_n, geo.torque_b_nm
-    terms = law.attitude_terms(p, v, q, w, d[0], d[1], d[2], d[3], d[4], q0, True, gains, a, False)
-    fb = law.feedback(terms, w, h, gains, alpha)
+    terms = law.attitude_terms(state, d, q0, True, gains, a, False)
+    fb = law.feedback(terms, state.omega_b, h, gains, alpha)
     return fb.thrust_n, fb.torque_b_nm
 
 
@@ -497,44 +515,38 @@ def _finite_command(thrust_n: float, torque_b_nm: Vec3) -> bool:
 
 @kernel
 def step(
-    p_w: Vec3,
-    v_w: Vec3,
-    q_wb: Quat,
-    omega_b: Vec3,
+    state: MeasuredState,
     kind: int,
     coeffs: tuple[float, ...],
     t_s: float,
     latency_s: float,
     in_flight: np.ndarray,
-    q0_prev: Quat,
-    has_q0: bool,
-    h_prev: float,
-    applied: Wrench,
-    estimate: Estimate,
+    memory: StepMemory,
     gains: Gains,
 ) -> CompensatedStep:
     """One controller step at the sample ``t_s``: the estimator (:mod:`.estimator`) on the
     measured state, the hybrid logic (13) and the diagnostics there
     (:func:`tracking.law.step`), the command by the compensation of the module
     notes. ``latency_s`` is ``d``; ``in_flight`` the commands already sent
-    (:func:`through_in_flight`; empty in lockstep, where ``d = 0``); ``applied`` the motors'
-    wrench at ``t_s`` (module notes: the motors; unused with ideal actuators); ``estimate``
-    the estimator's state at the sample before.
+    (:func:`through_in_flight`; empty in lockstep, where ``d = 0``); ``memory`` what the
+    sample before left (:class:`StepMemory`).
 
     With ``gains.compensation == COMPENSATION_NONE`` the command is the plain law's, bit for
     bit :func:`tracking.law.step`.
     """
+    applied, estimate = memory.applied, memory.estimate
+    p_w, v_w, q_wb, omega_b = state
     est = estimator.update(estimate, t_s, p_w, v_w, q_wb, omega_b, gains)
     gains = estimator.adapted(gains, est)  # the mass and inertia as estimated
     if gains.state_filter != FILTER_NONE:  # the law is fed the filtered state
-        p_w, v_w, q_wb, omega_b = est.p_w, est.v_w, est.q_wb, est.omega_b
+        state = MeasuredState(est.p_w, est.v_w, est.q_wb, est.omega_b)
     push = push_of(est, gains)
     d = reference.evaluate(kind, coeffs, t_s)
     measured = law.step(
-        p_w, v_w, q_wb, omega_b, d[0], d[1], d[2], d[3], d[4], q0_prev, has_q0, h_prev, gains,
-        est.accel_w, est.alpha_b,
+        state.p_w, state.v_w, state.q_wb, state.omega_b, d[0], d[1], d[2], d[3], d[4],
+        memory.q0_wb, memory.has_q0, memory.h, gains, est.accel_w, est.alpha_b,
     )  # fmt: skip
-    x = pack(p_w, v_w, q_wb, omega_b)
+    x = pack(state.p_w, state.v_w, state.q_wb, state.omega_b)
     plain_T, plain_M = measured.law.thrust_n, measured.law.torque_b_nm
     tau = gains.motor_time_constant_s
     # Without the commands that act meanwhile the latency cannot be predicted through.

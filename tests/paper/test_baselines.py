@@ -21,6 +21,7 @@ import math
 import pytest
 
 from base import quat
+from base.loop import MeasuredState
 from hytrack.cli import CONTROLLER_CHOICES
 from runtime.config import build
 from runtime.sim import simulate
@@ -115,14 +116,13 @@ def test_one_geometric_step_by_hand() -> None:
 
     gains = build({"scenario": "hover"}).tracker.gains
     pd, zero = (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
-    level = geometric.control(
-        pd, zero, quat.IDENTITY, zero, pd, zero, zero, zero, gains, zero, zero
-    )
+    ref = (pd, zero, zero, zero, zero)
+    level = geometric.control(MeasuredState(pd, zero, quat.IDENTITY, zero), ref, gains, zero, zero)
     assert level.thrust_n == pytest.approx(gains.mass_kg * gains.g, rel=1e-15)
     assert level.torque_b_nm == (0.0, 0.0, 0.0) and level.q_d == pytest.approx(quat.IDENTITY)
     theta = 0.3
     rolled = quat.from_axis_angle((1.0, 0.0, 0.0), theta)
-    out = geometric.control(pd, zero, rolled, zero, pd, zero, zero, zero, gains, zero, zero)
+    out = geometric.control(MeasuredState(pd, zero, rolled, zero), ref, gains, zero, zero)
     assert out.thrust_n == pytest.approx(gains.mass_kg * gains.g * math.cos(theta), rel=1e-12)
     assert out.q_d == pytest.approx(quat.IDENTITY, abs=1e-12)  # Rd: the desired force is up
     c, s = math.cos(theta), math.sin(theta)

@@ -11,6 +11,7 @@ import math
 
 import pytest
 
+from base.loop import MeasuredState
 from base.quat import IDENTITY
 from plant.actuators import ActuatorModel, actuate, hover_rotors
 from plant.dynamics import pack, unpack
@@ -48,6 +49,7 @@ def test_the_modelled_wrench_is_the_vehicles_inside_the_envelope() -> None:
     q0, has_q0, h = IDENTITY, False, float(ic.h)
     motors, estimate = hover_wrench(config.tracker), NO_ESTIMATE
     kind, coeffs = config.reference.kind, config.reference.coeffs()
+    flight = flat.FlightSetup(kind, coeffs, gains, 0.0)
     worst = 0.0
     for k in range(config.n_steps):
         T, M = wrench(rotors, act.rotors)
@@ -55,8 +57,8 @@ def test_the_modelled_wrench_is_the_vehicles_inside_the_envelope() -> None:
         worst = max(worst, *gaps)
         p, vel, q, w = unpack(x)
         _, record, motors, estimate = controller_step(
-            p, vel, q, w, kind, coeffs, k * config.control_dt_s, q0, has_q0, h, gains, 0.0,
-            0.0, NO_COMMANDS_IN_FLIGHT, motors, estimate,
+            MeasuredState(p, vel, q, w), flight, k * config.control_dt_s, 0.0,
+            NO_COMMANDS_IN_FLIGHT, sampled.StepMemory(q0, has_q0, h, motors, estimate),
         )  # fmt: skip
         command, memory = flat.command_of(record), flat.memory_of(record, motors, estimate)
         q0, has_q0, h = memory.q0_wb, True, float(memory.h)

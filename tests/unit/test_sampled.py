@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from test_wire_fast import random_state
 
-from base.loop import Command, ReferenceSample
+from base.loop import Command, MeasuredState, ReferenceSample
 from hytrack.cli import COMPENSATION_CHOICES
 from plant.dynamics import derivative, pack
 from plant.integrate import propagate
@@ -101,10 +101,12 @@ def test_prediction_off_the_grid_matches_a_reference_integrator() -> None:
 def test_without_commands_in_flight_the_latency_is_not_predicted_through() -> None:
     s = random_state(random.Random(4), 1.0, 1.0, 2.0)
     kind, coeffs = CONFIG.reference.kind, CONFIG.reference.coeffs()
-    args = (s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, 2.0)
-    memory = ((1.0, 0.0, 0.0, 0.0), False, 1.0, (14.7, 0.0, 0.0, 0.0), NO_ESTIMATE, GAINS)
-    with_latency = sampled.step(*args, 0.01, NO_COMMANDS_IN_FLIGHT, *memory)
-    without = sampled.step(*args, 0.0, NO_COMMANDS_IN_FLIGHT, *memory)
+    args = (MeasuredState(s.p_w, s.v_w, s.q_wb, s.omega_b), kind, coeffs, 2.0)
+    memory = sampled.StepMemory(
+        (1.0, 0.0, 0.0, 0.0), False, 1.0, (14.7, 0.0, 0.0, 0.0), NO_ESTIMATE
+    )
+    with_latency = sampled.step(*args, 0.01, NO_COMMANDS_IN_FLIGHT, memory, GAINS)
+    without = sampled.step(*args, 0.0, NO_COMMANDS_IN_FLIGHT, memory, GAINS)
     assert with_latency == without
     assert with_latency.compensation.latency_s == 0.0
 
@@ -231,6 +233,6 @@ def test_law_at_is_the_law() -> None:
     T, M = sampled.law_at(x, 1.5, kind, coeffs, q0, -1.0, GAINS, NO_ESTIMATE)
     p, v, q, w = x[0:3], x[3:6], x[6:10], x[10:13]
     zero = (0.0, 0.0, 0.0)
-    terms = law.attitude_terms(p, v, q, w, *d, q0, True, GAINS, zero)
+    terms = law.attitude_terms(MeasuredState(p, v, q, w), d, q0, True, GAINS, zero)
     fb = law.feedback(terms, w, -1.0, GAINS, zero)
     assert (fb.thrust_n, fb.torque_b_nm) == (T, M)

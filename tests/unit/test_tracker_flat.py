@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 from test_wire_fast import random_state as random_unit_state
 
-from base.loop import Command, ReferenceSample, VehicleState
+from base.loop import Command, MeasuredState, ReferenceSample, VehicleState
 from base.vec3 import sub
 from logs.logsink import step_objects
 from runtime.config import build
@@ -32,6 +32,7 @@ from tracking.estimator import (
 )
 from tracking.gains import gains_from_vector, gains_vector
 from tracking.reference import evaluate
+from tracking.sampled import StepMemory
 
 
 def random_state(rng: random.Random) -> VehicleState:
@@ -97,9 +98,13 @@ def test_controller_step_is_core_control_bit_for_bit() -> None:
             motors = memory.applied if memory.applied is not None else hover_wrench(params)
             estimate = memory.estimate if memory.estimate is not None else NO_ESTIMATE
             f_norm, record, motors_next, estimate_next = flat.controller_step(
-                state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, t_s,
-                memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
-                vector, 1.0, latency, in_flight_table(in_flight), motors, estimate,
+                MeasuredState(state.p_w, state.v_w, state.q_wb, state.omega_b),
+                flat.FlightSetup(kind, coeffs, vector, 1.0), t_s, latency,
+                in_flight_table(in_flight),
+                StepMemory(
+                    memory.q0_wb if has_q0 else (1.0, 0.0, 0.0, 0.0), has_q0, float(memory.h),
+                    motors, estimate,
+                ),
             )  # fmt: skip
             # the same step with the estimator's state in arrays, as the controller process
             # calls it: the same record and next estimate, the input array unchanged
@@ -170,9 +175,9 @@ def test_below_the_assumption2_margin_the_tracker_does_not_run() -> None:
     vector = gains_vector(params.gains)
     for margin, runs in ((1.0, True), (100.0, False)):
         f_norm, record, _, _ = flat.controller_step(
-            state.p_w, state.v_w, state.q_wb, state.omega_b, kind, coeffs, 0.0,
-            (1.0, 0.0, 0.0, 0.0), False, 1.0, vector, margin, 0.0, in_flight_table([]),
-            hover_wrench(params), NO_ESTIMATE,
+            MeasuredState(state.p_w, state.v_w, state.q_wb, state.omega_b),
+            flat.FlightSetup(kind, coeffs, vector, margin), 0.0, 0.0, in_flight_table([]),
+            StepMemory((1.0, 0.0, 0.0, 0.0), False, 1.0, hover_wrench(params), NO_ESTIMATE),
         )  # fmt: skip
         assert f_norm == desired_thrust_accel_m_s2(state, ReferenceSample(*d), params.gains)
         assert (f_norm >= margin) == runs

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from base import quat
+from base.loop import MeasuredState
 from base.vec3 import E3
 from plant.dynamics import derivative_wrench, pack, unpack
 from plant.params import VehicleModel
@@ -75,7 +76,8 @@ def law_at(config: RunConfig, t: float, x: tuple, q0: tuple, h: int, est=NONE):
     p, v, q, w = unpack(x)
     ref = reference_at(config.reference.kind, config.reference.coeffs(), t)
     gains = gains_for(config, est)
-    return law.evaluate(p, v, q, w, *ref, q0, float(h), gains, est.accel_w, est.alpha_b)
+    state = MeasuredState(p, v, q, w)
+    return law.evaluate(state, ref, q0, float(h), gains, est.accel_w, est.alpha_b)
 
 
 def flow(config: RunConfig, t: float, x: tuple, q0: tuple, h: int, est=NONE):
