@@ -272,6 +272,22 @@ class Monitor:
         self.sock.close()
 
 
+def open_monitor(
+    listen: Address, controller: Address, signing_key: bytes | None, foxglove: Address | None
+) -> Monitor:
+    """A :class:`Monitor` bound to ``listen`` and republishing at ``foxglove`` (its URL printed
+    to stderr); :class:`UsageError`, with nothing left open, when a port cannot be bound."""
+    monitor = Monitor(listen, controller, signing_key)
+    try:
+        notice = monitor.serve_foxglove(foxglove)
+    except UsageError:
+        monitor.close()
+        raise
+    if notice is not None:
+        print(notice, file=sys.stderr, flush=True)
+    return monitor
+
+
 # --- the screen -------------------------------------------------------------------------------
 
 
@@ -637,14 +653,7 @@ def run(
     ``signing_key``: sign what is sent (:class:`Monitor`); ``foxglove``: republish there."""
     console = console or Console()
     try:
-        monitor = Monitor(listen, controller, signing_key)
-        try:
-            notice = monitor.serve_foxglove(foxglove)
-        except UsageError:
-            monitor.close()
-            raise
-        if notice is not None:
-            print(notice, file=sys.stderr, flush=True)
+        monitor = open_monitor(listen, controller, signing_key, foxglove)
     except UsageError as exc:
         console.print(f"hytrack ground: {exc}", style="bold red", highlight=False)
         return 2

@@ -172,8 +172,25 @@ class Belief:
     """Each body axis's inertia as a factor of the model's."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class StepFigures:
+    """The tracker's figures of one step that the ground stations show beside ``|p - pd|``
+    (None: not reported); given by name."""
+
+    w_err_rad_s: float | None = None
+    """``|omega - omega0|`` [rad/s]."""
+    pos_err_max_m: float | None = None
+    """The largest ``|p - pd|`` over the steps since the previous batch [m]."""
+    w_err_max_rad_s: float | None = None
+    """The largest ``|omega - omega0|`` over the steps since the previous batch [rad/s]."""
+    h: int | None = None
+    V2: float | None = None
+    thrust: float | None = None
+    """Thrust over full scale at the step."""
+
+
 @dataclass(frozen=True)
-class Instant:
+class Instant(StepFigures):
     """What the controller said of one tracker step, all of the same simulated time: its
     position, its reference and the errors it computed (one DEBUG_FLOAT_ARRAY ``ht_step``,
     :func:`link.messages.step_array`)."""
@@ -184,15 +201,6 @@ class Instant:
     pd_ned: Vec3
     pos_err_m: float
     """``|p - pd|`` as the controller computed it [m]."""
-    w_err_rad_s: float | None
-    pos_err_max_m: float | None
-    """The largest ``|p - pd|`` over the steps since the previous batch [m]."""
-    w_err_max_rad_s: float | None
-    """The largest ``|omega - omega0|`` over the steps since the previous batch [rad/s]."""
-    h: int | None
-    V2: float | None
-    thrust: float | None
-    """Thrust over full scale at the step."""
     estimate: Belief | None = None
     """What the tracker believed of the vehicle at the step (None from an older controller)."""
 

@@ -60,7 +60,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from base.version import __version__
-from ground.monitor import Address, Monitor, UsageError
+from ground.monitor import Address, Monitor, UsageError, open_monitor
 from ground.web_access import Access, is_loopback
 from ground.web_model import History, columns, status
 
@@ -443,14 +443,7 @@ def run(
     ``signing_key``: sign what is sent (:class:`ground.monitor.Monitor`); ``foxglove``:
     republish what arrives there."""
     try:
-        monitor = Monitor(listen, controller, signing_key)
-        try:
-            notice = monitor.serve_foxglove(foxglove)
-        except UsageError:
-            monitor.close()
-            raise
-        if notice is not None:
-            print(notice, file=sys.stderr, flush=True)
+        monitor = open_monitor(listen, controller, signing_key, foxglove)
     except UsageError as exc:
         print(f"hytrack ground: {exc}", file=sys.stderr)
         return 2

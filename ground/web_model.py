@@ -41,6 +41,7 @@ from ground.telemetry import (
     Instant,
     LinkState,
     StatusText,
+    StepFigures,
     mav_state_name,
     severity_name,
 )
@@ -74,21 +75,16 @@ SERIES = (
     "pd_enu_m",
     "armed",
 )
-"""Column names of the history on the WebSocket, in :class:`Sample`'s order."""
+"""Column names of the history on the WebSocket: the fields of :class:`Sample`."""
 
 
 @dataclass(frozen=True)
-class Sample:
-    """The state at one simulated time; ``None``: not received yet."""
+class Sample(StepFigures):
+    """The state at one simulated time, with the tracker's figures of the step there (none at a
+    gap); ``None``: not received yet."""
 
     t_s: float
     pos_err_m: float | None
-    w_err_rad_s: float | None
-    pos_err_max_m: float | None
-    w_err_max_rad_s: float | None
-    h: int | None
-    V2: float | None
-    thrust: float | None
     p_enu_m: tuple[float, float, float] | None
     pd_enu_m: tuple[float, float, float] | None
     armed: bool | None = None
@@ -155,7 +151,7 @@ class History:
             return []  # nothing new to show a gap for
         if last is not None and t <= last.t_s + GAP_MIN_S:
             return []  # the same time (``t`` is a float32 on the wire)
-        return [Sample(t, None, None, None, None, None, None, None, state.p_enu, None, state.armed)]
+        return [Sample(t, None, state.p_enu, None, state.armed)]
 
     @staticmethod
     def _of_step(i: Instant) -> Sample:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import time
-from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -66,13 +65,8 @@ class RunProgress:
         self._progress.__enter__()
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self._progress.__exit__(exc_type, exc, tb)
+    def __exit__(self, *exc_info: Any) -> None:  # the exception, as the bar's own __exit__
+        self._progress.__exit__(*exc_info)
 
     def __call__(self, k: int, t_s: float, diag: Diagnostics) -> None:
         self._update(k, t_s, diag.jumped, diag.position_error_m, diag.h)

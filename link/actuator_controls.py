@@ -38,14 +38,7 @@ from base._jit import kernel
 from base.frames import flu_to_frd, frd_to_flu
 from base.loop import Command
 from base.vec3 import Vec3
-from link.fields import (
-    _check_bound,
-    _check_finite,
-    _check_time_usec,
-    _f32,
-    _to_f32,
-    _wire_order_index,
-)
+from link.fields import check_bound, check_finite, check_time_usec, f32, to_f32, wire_order_index
 from link.rejections import WireError
 
 MAX_CONTROL: float = 1e6
@@ -56,9 +49,9 @@ _N_CONTROLS = 16
 
 _F32_COMMAND = struct.Struct("<4f")
 
-_ACTUATOR_FLAGS_AT = _wire_order_index(ml.MAVLink_hil_actuator_controls_message, "flags")
-_ACTUATOR_CONTROLS_AT = _wire_order_index(ml.MAVLink_hil_actuator_controls_message, "controls")
-_ACTUATOR_MODE_AT = _wire_order_index(ml.MAVLink_hil_actuator_controls_message, "mode")
+_ACTUATOR_FLAGS_AT = wire_order_index(ml.MAVLink_hil_actuator_controls_message, "flags")
+_ACTUATOR_CONTROLS_AT = wire_order_index(ml.MAVLink_hil_actuator_controls_message, "controls")
+_ACTUATOR_MODE_AT = wire_order_index(ml.MAVLink_hil_actuator_controls_message, "mode")
 
 
 def controls_from_actuator_fields(
@@ -155,7 +148,7 @@ def encode_command_floats(command: Command, scale: ActuatorScale) -> tuple[float
     """
     t_frd = flu_to_frd(command.torque_b_nm)
     s = scale.torque_scale_nm
-    return _to_f32(
+    return to_f32(
         (
             command.thrust_n / scale.thrust_scale_n,  # magnitude along body +z FLU (-z FRD)
             t_frd[0] / s[0],
@@ -169,7 +162,7 @@ def encode_command_floats(command: Command, scale: ActuatorScale) -> tuple[float
 
 def decode_command_floats(controls: Sequence[float], scale: ActuatorScale) -> Command:
     """``controls[0..3]`` -> :class:`Command` (thrust [N] along body +z, torque FLU [N m])."""
-    _check_finite(controls[:4], "HIL_ACTUATOR_CONTROLS")
+    check_finite(controls[:4], "HIL_ACTUATOR_CONTROLS")
     return _decode_finite_command(controls, scale)
 
 
@@ -193,7 +186,7 @@ def actuator_controls(
     """
     c = encode_command_floats(command, scale)
     return ml.MAVLink_hil_actuator_controls_message(
-        _check_time_usec(time_usec),
+        check_time_usec(time_usec),
         (*c, *_UNUSED_CONTROLS),
         _actuator_mode(armed),
         _actuator_flags(lockstep),
@@ -240,8 +233,8 @@ def command_from_actuator_fields(
 def _checked_command(
     time_usec: int, controls: Sequence[float], mode: int, flags: int, scale: ActuatorScale
 ) -> tuple[int, Command, bool, bool]:
-    _check_finite(controls, "HIL_ACTUATOR_CONTROLS")
-    _check_bound(controls[:4], MAX_CONTROL, "HIL_ACTUATOR_CONTROLS: controls[0..3]")
+    check_finite(controls, "HIL_ACTUATOR_CONTROLS")
+    check_bound(controls[:4], MAX_CONTROL, "HIL_ACTUATOR_CONTROLS: controls[0..3]")
     command = _decode_finite_command(controls, scale)
     armed = bool(mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
     lockstep = bool(flags & ml.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
@@ -256,9 +249,9 @@ def command_roundtrip_kernel(
     t_frd = flu_to_frd(torque_b_nm)
     s = torque_scale_nm
     controls = (
-        _f32(thrust_n / thrust_scale_n),
-        _f32(t_frd[0] / s[0]),
-        _f32(t_frd[1] / s[1]),
-        _f32(t_frd[2] / s[2]),
+        f32(thrust_n / thrust_scale_n),
+        f32(t_frd[0] / s[0]),
+        f32(t_frd[1] / s[1]),
+        f32(t_frd[2] / s[2]),
     )
     return command_of_controls(controls, thrust_scale_n, torque_scale_nm)

@@ -52,7 +52,7 @@ from link.actuator_controls import (
     actuator_controls,
     encode_command_floats,
 )
-from link.fields import _check_time_usec, _f32_bytes, _to_f32
+from link.fields import _f32_bytes, check_time_usec, to_f32
 from link.odometry import (
     _F32_STATE,
     _ODOMETRY_CRC_EXTRA,
@@ -167,7 +167,7 @@ class Codec:
             return self.pack(odometry(time_usec, state, reset_counter=reset_counter))
         f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
         floats = _f32_bytes(f, _F32_STATE, "ODOMETRY")
-        head = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec))
+        head = _ODOMETRY_HEAD.pack(check_time_usec(time_usec))
         return self._framed(_ODOMETRY_FRAME, head + floats + _odometry_tail(reset_counter % 256))
 
     def pack_odometry_floats(
@@ -181,14 +181,14 @@ class Codec:
         :func:`odometry` does.
         """
         if self._tx is not self.mav:  # signing (sign_outgoing): through pymavlink
-            f32 = OdometryFloats._make(_to_f32(floats, _F32_STATE, "ODOMETRY"))
+            f32 = OdometryFloats._make(to_f32(floats, _F32_STATE, "ODOMETRY"))
             return self.pack(_odometry_of_floats(time_usec, f32, reset_counter % 256))
         mav = self.mav
         try:
             payload = _ODOMETRY_TIME_STATE.pack(time_usec, *floats)
         except (OverflowError, struct.error):  # refused below, or a time_usec not an int
             data = _f32_bytes(floats, _F32_STATE, "ODOMETRY")
-            payload = _ODOMETRY_HEAD.pack(_check_time_usec(time_usec)) + data
+            payload = _ODOMETRY_HEAD.pack(check_time_usec(time_usec)) + data
         if not all(map(math.isfinite, floats)):
             _f32_bytes(floats, _F32_STATE, "ODOMETRY")  # raises (non-finite)
         # float64 finite and packed as float32 without overflow: finite there too (_f32_bytes)
@@ -210,7 +210,7 @@ class Codec:
             return self.pack(actuator_controls(time_usec, command, armed, lockstep, scale))
         c = encode_command_floats(command, scale)
         payload = _ACTUATOR_PAYLOAD.pack(
-            _check_time_usec(time_usec),
+            check_time_usec(time_usec),
             _actuator_flags(lockstep),
             *c,
             *_UNUSED_CONTROLS,

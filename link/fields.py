@@ -18,7 +18,7 @@ _UINT32_MASK = 0xFFFFFFFF
 # --- float32 helpers --------------------------------------------------------------------------
 
 
-def _to_f32(values: Sequence[float], packer: struct.Struct, what: str) -> tuple[float, ...]:
+def to_f32(values: Sequence[float], packer: struct.Struct, what: str) -> tuple[float, ...]:
     """``values`` rounded to binary32 exactly as pymavlink's ``struct`` format ``f`` does."""
     try:
         out: tuple[float, ...] = packer.unpack(packer.pack(*values))
@@ -30,7 +30,7 @@ def _to_f32(values: Sequence[float], packer: struct.Struct, what: str) -> tuple[
 
 
 def _f32_bytes(values: Sequence[float], packer: struct.Struct, what: str) -> bytes:
-    """``values`` packed as binary32 (what :func:`_to_f32` rounds to), checked the same way."""
+    """``values`` packed as binary32 (what :func:`to_f32` rounds to), checked the same way."""
     try:
         data: bytes = packer.pack(*values)
     except OverflowError:
@@ -40,7 +40,7 @@ def _f32_bytes(values: Sequence[float], packer: struct.Struct, what: str) -> byt
     return data
 
 
-def _check_time_usec(time_usec: int) -> int:
+def check_time_usec(time_usec: int) -> int:
     if not 0 <= time_usec <= _UINT64_MAX:
         raise WireError(f"time_usec out of uint64 range: {time_usec!r}")
     return int(time_usec)
@@ -51,24 +51,24 @@ def _ms(time_boot_ms: int) -> int:
     return int(time_boot_ms) & _UINT32_MASK
 
 
-def _check_finite(values: Sequence[float], what: str) -> None:
+def check_finite(values: Sequence[float], what: str) -> None:
     if not all(map(math.isfinite, values)):
         raise WireError(f"{what}: non-finite value", "nonfinite")
 
 
-def _check_bound(values: Sequence[float], bound: float, what: str) -> None:
-    """Refuse (``out_of_range``) a component beyond ``bound``; call after :func:`_check_finite`."""
+def check_bound(values: Sequence[float], bound: float, what: str) -> None:
+    """Refuse (``out_of_range``) a component beyond ``bound``; call after :func:`check_finite`."""
     if not max(map(abs, values)) <= bound:
         raise WireError(f"{what} beyond {bound:g}: {tuple(values)!r}", "out_of_range")
 
 
 @kernel
-def _f32(x: float) -> float:
+def f32(x: float) -> float:
     """``x`` rounded to binary32 (round to nearest even, as ``struct`` format ``f``)."""
     return np.float64(np.float32(x))  # float64: numba types float() of a float32 as float32
 
 
-def _wire_order_index(cls: type[ml.MAVLink_message], name: str) -> int:
+def wire_order_index(cls: type[ml.MAVLink_message], name: str) -> int:
     """Where field ``name`` starts in ``cls.unpacker``'s tuple (pymavlink's own tables:
     ``lengths`` follow the wire order ``ordered_fieldnames``)."""
     return sum(cls.lengths[: cls.ordered_fieldnames.index(name)])

@@ -21,7 +21,7 @@ from base.frames import attitude_enu_flu_to_ned_frd, enu_to_ned, flu_to_frd, ned
 from base.loop import ReferenceSample, VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
-from link.fields import _check_time_usec, _ms
+from link.fields import _ms, check_time_usec
 from link.ids import CONTROLLER_COMPONENT_ID
 from link.rejections import WireError
 
@@ -366,7 +366,7 @@ def debug_float_array(
         raise WireError(f"array_id out of uint16 range: {array_id!r}")
     padded = (*map(float, data), *(0.0,) * (58 - len(data)))
     return ml.MAVLink_debug_float_array_message(
-        _check_time_usec(time_usec), _ascii_name(name, 10), array_id, padded
+        check_time_usec(time_usec), _ascii_name(name, 10), array_id, padded
     )
 
 

@@ -57,14 +57,7 @@ from base.loop import VehicleState
 from base.quat import Quat
 from base.vec3 import Vec3
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
-from link.fields import (
-    _check_bound,
-    _check_finite,
-    _check_time_usec,
-    _f32,
-    _to_f32,
-    _wire_order_index,
-)
+from link.fields import check_bound, check_finite, check_time_usec, f32, to_f32, wire_order_index
 from link.rejections import WireError
 
 QUAT_NORM_TOLERANCE: float = 1e-3
@@ -159,7 +152,7 @@ def encode_state_floats(state: VehicleState) -> OdometryFloats:
     values beyond the float32 range.
     """
     f = _state_to_wire(state.p_w, state.v_w, state.q_wb, state.omega_b)
-    return OdometryFloats._make(_to_f32(f, _F32_STATE, "ODOMETRY"))
+    return OdometryFloats._make(to_f32(f, _F32_STATE, "ODOMETRY"))
 
 
 def decode_state_floats(f: OdometryFloats) -> VehicleState:
@@ -168,7 +161,7 @@ def decode_state_floats(f: OdometryFloats) -> VehicleState:
     The quaternion is renormalized (dividing by its positive norm: the sign is kept) when
     ``| |q| - 1 | <= QUAT_NORM_TOLERANCE`` and refused otherwise. Raises :class:`WireError`.
     """
-    _check_finite(f, "ODOMETRY")
+    check_finite(f, "ODOMETRY")
     return _decode_finite_state(f)
 
 
@@ -198,8 +191,8 @@ def state_roundtrip_kernel(
     becomes infinite; the caller tells)."""
     f = _state_to_wire(p_w, v_w, q_wb, omega_b)
     r = (
-        _f32(f[0]), _f32(f[1]), _f32(f[2]), _f32(f[3]), _f32(f[4]), _f32(f[5]), _f32(f[6]),
-        _f32(f[7]), _f32(f[8]), _f32(f[9]), _f32(f[10]), _f32(f[11]), _f32(f[12]),
+        f32(f[0]), f32(f[1]), f32(f[2]), f32(f[3]), f32(f[4]), f32(f[5]), f32(f[6]),
+        f32(f[7]), f32(f[8]), f32(f[9]), f32(f[10]), f32(f[11]), f32(f[12]),
     )  # fmt: skip
     return _wire_to_state(r)
 
@@ -214,7 +207,7 @@ def odometry(
     """
     f = encode_state_floats(state)
     return ml.MAVLink_odometry_message(
-        time_usec=_check_time_usec(time_usec),
+        time_usec=check_time_usec(time_usec),
         frame_id=ml.MAV_FRAME_LOCAL_NED,
         child_frame_id=ml.MAV_FRAME_BODY_FRD,
         x=f.x_m,
@@ -275,16 +268,16 @@ def state_from_odometry_fields(fields: Sequence[Any]) -> tuple[int, VehicleState
 
 def _checked_state(f: OdometryFloats) -> VehicleState:
     if not _in_range(f):  # the reason is sorted out only on failure
-        _check_finite(f, "ODOMETRY")
-        _check_bound(f[0:3], MAX_POSITION_M, "ODOMETRY: position [m]")
-        _check_bound(f[7:10], MAX_SPEED_M_S, "ODOMETRY: velocity [m/s]")
-        _check_bound(f[10:13], MAX_RATE_RAD_S, "ODOMETRY: body rate [rad/s]")
+        check_finite(f, "ODOMETRY")
+        check_bound(f[0:3], MAX_POSITION_M, "ODOMETRY: position [m]")
+        check_bound(f[7:10], MAX_SPEED_M_S, "ODOMETRY: velocity [m/s]")
+        check_bound(f[10:13], MAX_RATE_RAD_S, "ODOMETRY: body rate [rad/s]")
     return _decode_finite_state(f)  # a NaN in q fails its norm check
 
 
-_ODOMETRY_X_AT = _wire_order_index(ml.MAVLink_odometry_message, "x")
+_ODOMETRY_X_AT = wire_order_index(ml.MAVLink_odometry_message, "x")
 """x, y, z, q[4], vx, vy, vz and the three rates follow: the 13 :class:`OdometryFloats`."""
-_ODOMETRY_FRAME_AT = _wire_order_index(ml.MAVLink_odometry_message, "frame_id")
+_ODOMETRY_FRAME_AT = wire_order_index(ml.MAVLink_odometry_message, "frame_id")
 """child_frame_id follows."""
 
 

@@ -26,6 +26,18 @@ class Scenario:
     """Defaults of ``[initial]``; ``p`` may be given as ``p_offset`` from ``pd(0)``."""
 
 
+def at_rest(p_m: tuple[float, float, float]) -> Mapping[str, Any]:
+    """The ``[initial]`` defaults of a start at rest at ``p_m`` [m]: level (``q = 1``), not
+    turning, ``h = 1``."""
+    return {
+        "p": p_m,
+        "v": (0.0, 0.0, 0.0),
+        "q": (1.0, 0.0, 0.0, 0.0),
+        "omega": (0.0, 0.0, 0.0),
+        "h": 1,
+    }
+
+
 SCENARIOS: Mapping[str, Scenario] = MappingProxyType(
     {
         s.name: s
@@ -58,37 +70,19 @@ SCENARIOS: Mapping[str, Scenario] = MappingProxyType(
                 "circle",
                 "horizontal circle of 1 m radius at 1 m height, from rest at the origin",
                 {"kind": "circle"},
-                {
-                    "p": (0.0, 0.0, 0.0),
-                    "v": (0.0, 0.0, 0.0),
-                    "q": (1.0, 0.0, 0.0, 0.0),
-                    "omega": (0.0, 0.0, 0.0),
-                    "h": 1,
-                },
+                at_rest((0.0, 0.0, 0.0)),
             ),
             Scenario(
                 "figure_eight",
                 "horizontal figure eight at 1 m height, from rest at the origin",
                 {"kind": "figure_eight"},
-                {
-                    "p": (0.0, 0.0, 0.0),
-                    "v": (0.0, 0.0, 0.0),
-                    "q": (1.0, 0.0, 0.0, 0.0),
-                    "omega": (0.0, 0.0, 0.0),
-                    "h": 1,
-                },
+                at_rest((0.0, 0.0, 0.0)),
             ),
             Scenario(
                 "line",
                 "straight line at 0.5 m/s, from rest 1 m below and beside it",
                 {"kind": "line"},
-                {
-                    "p": (0.0, 1.0, 0.0),
-                    "v": (0.0, 0.0, 0.0),
-                    "q": (1.0, 0.0, 0.0, 0.0),
-                    "omega": (0.0, 0.0, 0.0),
-                    "h": 1,
-                },
+                at_rest((0.0, 1.0, 0.0)),
             ),
         )
     }

@@ -139,18 +139,17 @@ def grad_V0(
 
 @kernel
 def _grad_V0_v_rate_axis(
-    p: float,
+    r: float,
     v: float,
     r_d: float,
     v_d: float,
     K: float,
-    kp: float,
     kv: float,
     a: float,
     b: float,
     c: float,
 ) -> float:
-    r = kp * p + kv * v
+    """One axis of :func:`grad_V0_v_rate`, at the combined error ``r = kp p + kv v``."""
     s = sigma(r, K)
     s1 = sigma_d(r, K)
     s_t = s1 * r_d  # d/dt sigma(r)
@@ -173,10 +172,11 @@ def grad_V0_v_rate(
     c: float,
 ) -> Vec3:
     """``d/dt (dV0/dv0)`` given ``r'`` and ``v0'`` (chain rule of :func:`grad_V0`)."""
+    r = combined_error(p0, v0, kp, kv)
     return (
-        _grad_V0_v_rate_axis(p0[0], v0[0], r_d[0], v0_d[0], K, kp, kv, a, b, c),
-        _grad_V0_v_rate_axis(p0[1], v0[1], r_d[1], v0_d[1], K, kp, kv, a, b, c),
-        _grad_V0_v_rate_axis(p0[2], v0[2], r_d[2], v0_d[2], K, kp, kv, a, b, c),
+        _grad_V0_v_rate_axis(r[0], v0[0], r_d[0], v0_d[0], K, kv, a, b, c),
+        _grad_V0_v_rate_axis(r[1], v0[1], r_d[1], v0_d[1], K, kv, a, b, c),
+        _grad_V0_v_rate_axis(r[2], v0[2], r_d[2], v0_d[2], K, kv, a, b, c),
     )
 
 
