@@ -121,6 +121,8 @@ def main() -> None:
             True,
             1.0,
             gains,
+            (0.0, 0.0, 0.0),
+            (0.0, 0.0, 0.0),
         ),
         calls,
         repeats,
