@@ -396,11 +396,51 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     """
     s = monitor.state
     link = s.link(now_s)
-    age = s.heartbeat_age_s(now_s)
-    up = link == LinkState.UP
-    stale = "" if up else "dim"
     border = {"UP": "green", "LOST": "red", "WAITING": "yellow", "ENDED": "blue"}[link]
 
+    link_panel, banner = _link_panel(monitor, now_s, link, border)
+    state_panel = _state_panel(s, link, border)
+    tracker_panel = _tracker_panel(s, now_s, border)
+    errors_panel = _compensation_panel(s, border, link == LinkState.UP)
+    rates_panel = _rates_panel(s, now_s, border)
+    texts_panel = _texts_panel(s, now_s, border)
+    footer = _footer(s, now_s, keys)
+
+    if width >= WIDE_COLUMNS:
+        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 4, 4])
+        body: list[RenderableType] = [top, _row([rates_panel, texts_panel], [2, 3])]
+    else:  # a narrow terminal: fewer columns, more rows
+        body = [
+            _row([link_panel, Group(tracker_panel, errors_panel)], [1, 1]),
+            state_panel,
+            rates_panel,
+            texts_panel,
+        ]
+    title = Text.assemble(
+        (" hytrack ground ", "bold reverse"),
+        "  ",
+        banner,
+        "  ",
+        (
+            "flight ended"
+            if link == LinkState.ENDED
+            else "armed"
+            if s.armed
+            else "disarmed"
+            if s.armed is not None
+            else "",
+            "bold",
+        ),
+        ("" if s.t_s is None else f"   t = {s.t_s:.2f} s", "bold"),
+    )
+    return Group(title, *body, footer)
+
+
+def _link_panel(monitor: Monitor, now_s: float, link: str, border: str) -> tuple[Panel, Text]:
+    """The link panel and the title bar's banner."""
+    s = monitor.state
+    age = s.heartbeat_age_s(now_s)
+    up = link == LinkState.UP
     if link == LinkState.UP:
         link_text = Text("UP", style="bold green")
         banner = Text(" LINK UP ", style="bold black on green")
@@ -438,7 +478,13 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         title="link",
         border_style=border,
     )
+    return link_panel, banner
 
+
+def _state_panel(s: GroundState, link: str, border: str) -> Panel:
+    """The vehicle's state as the last message told it."""
+    up = link == LinkState.UP
+    stale = "" if up else "dim"
     if s.armed is None:
         armed = Text("—")
     elif link == LinkState.ENDED:
@@ -475,7 +521,12 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         border_style=border,
         style=stale,
     )
+    return state_panel
 
+
+def _tracker_panel(s: GroundState, now_s: float, border: str) -> Panel:
+    """The tracker at its last step (its figures all of that step)."""
+    up = s.link(now_s) == LinkState.UP
     i = s.instant
     idle = s.tracker_stale(now_s)
     if i is None:
@@ -518,7 +569,12 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         border_style=border,
         style=step_style,
     )
+    return tracker_panel
 
+
+def _compensation_panel(s: GroundState, border: str, up: bool) -> Panel:
+    """The sampled-data compensation's latency and horizon, the mixer's saturation."""
+    stale = "" if up else "dim"
     errors_panel = Panel(
         _kv(
             [
@@ -531,7 +587,11 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         border_style=border,
         style=stale,
     )
+    return errors_panel
 
+
+def _rates_panel(s: GroundState, now_s: float, border: str) -> Panel:
+    """Each message's rate over the window, and the loss."""
     rates = s.rates_hz(now_s)
     rate_table = Table(box=None, padding=(0, 1), show_edge=False, header_style="bold cyan")
     rate_table.add_column("message")
@@ -545,7 +605,11 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
         title="rates (2 s window) and loss",
         border_style=border,
     )
+    return rates_panel
 
+
+def _texts_panel(s: GroundState, now_s: float, border: str) -> Panel:
+    """The last status texts, at the wall time they came."""
     texts = Table.grid(padding=(0, 1))
     texts.add_column(style="dim")
     texts.add_column(no_wrap=True)
@@ -560,7 +624,11 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     if not s.status_texts:
         texts.add_row("", "", Text("none yet", style="dim"))
     texts_panel = Panel(texts, title="status texts (last 8)", border_style=border)
+    return texts_panel
 
+
+def _footer(s: GroundState, now_s: float, keys: bool) -> Text:
+    """The keys, and the last command sent with its answer."""
     command = s.last_command
     footer = Text()
     if keys:
@@ -576,35 +644,7 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
     if command is not None:
         footer.append("    last command: ", style="bold")
         footer.append(f"{s.command_text(now_s)} ({now_s - command.sent_s:.1f} s ago)")
-
-    if width >= WIDE_COLUMNS:
-        top = _row([link_panel, state_panel, Group(tracker_panel, errors_panel)], [3, 4, 4])
-        body: list[RenderableType] = [top, _row([rates_panel, texts_panel], [2, 3])]
-    else:  # a narrow terminal: fewer columns, more rows
-        body = [
-            _row([link_panel, Group(tracker_panel, errors_panel)], [1, 1]),
-            state_panel,
-            rates_panel,
-            texts_panel,
-        ]
-    title = Text.assemble(
-        (" hytrack ground ", "bold reverse"),
-        "  ",
-        banner,
-        "  ",
-        (
-            "flight ended"
-            if link == LinkState.ENDED
-            else "armed"
-            if s.armed
-            else "disarmed"
-            if s.armed is not None
-            else "",
-            "bold",
-        ),
-        ("" if s.t_s is None else f"   t = {s.t_s:.2f} s", "bold"),
-    )
-    return Group(title, *body, footer)
+    return footer
 
 
 # --- the terminal -----------------------------------------------------------------------------

@@ -437,47 +437,10 @@ def fly(
             close=[ground.endpoint.fileno(), *(o.read_fd for o in outputs.outputs.values())]
         )
         outputs.start()  # a thread: after the last fork
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while not ground.vehicle_link_up():
-            ground.request_heartbeat()
-            ground.poll(0.02)
-            if interrupt.signal is not None:
-                raise KeyboardInterrupt
-            for name, proc in procs.items():
-                if proc.poll() is not None:
-                    outputs[name].ended.wait(1.0)  # its last words, copied
-                    raise FlightError(
-                        f"{name} exited with code {proc.returncode} at start-up:"
-                        f" {outputs[name].last_line()} (see {outputs[name].path})"
-                    )
-            if time.monotonic() > deadline:
-                raise FlightError(
-                    f"no heartbeat with the vehicle link up within {START_TIMEOUT_S:g} s"
-                )
-        for _ in range(5):
-            if ground.arm():
-                break
-        else:
-            raise FlightError("the controller did not accept arming")
+        _wait_for_the_vehicle_link(ground, procs, outputs, interrupt)
+        _arm(ground)
         result.armed = time.perf_counter()
-        with PairProgress(config.duration_s, enabled=options.show_progress) as progress:
-            last_t, last_move = math.nan, time.monotonic()
-            while procs["sitl"].poll() is None:
-                ground.poll(0.1, wake_on_data=False)
-                progress.update(ground.figures)
-                t_sim = ground.figures.get("t")
-                if t_sim != last_t:
-                    last_t, last_move = t_sim, time.monotonic()
-                elif time.monotonic() - last_move > STALL_TIMEOUT_S:
-                    raise FlightError(
-                        f"no progress for {STALL_TIMEOUT_S:g} s at t = {last_t:.3f} s"
-                        " (is another pair using these ports?)"
-                    )
-                if interrupt.signal is not None:
-                    raise KeyboardInterrupt
-                if procs["ctl"].poll() is not None:
-                    raise FlightError(f"ctl exited with code {procs['ctl'].returncode} mid-flight")
-            progress.update(ground.figures, done=True)
+        _watch_the_flight(ground, procs, interrupt, config.duration_s, options.show_progress)
         if procs["sitl"].returncode != 0:
             code = procs["sitl"].returncode
             why = _VEHICLE_EXIT_CODES.get(code, "see sitl.out")
@@ -528,6 +491,69 @@ def fly(
     elif result.log_loss is not None:
         result.code = LOG_INCOMPLETE
     return result
+
+
+def _wait_for_the_vehicle_link(
+    ground: GroundLink,
+    procs: dict[str, ForkedChild],
+    outputs: ChildOutputs,
+    interrupt: _Interrupt,
+) -> None:
+    """Until the controller's heartbeat says the vehicle link is up; a child that exits
+    first, or :data:`START_TIMEOUT_S` without it, is a :class:`FlightError`."""
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while not ground.vehicle_link_up():
+        ground.request_heartbeat()
+        ground.poll(0.02)
+        if interrupt.signal is not None:
+            raise KeyboardInterrupt
+        for name, proc in procs.items():
+            if proc.poll() is not None:
+                outputs[name].ended.wait(1.0)  # its last words, copied
+                raise FlightError(
+                    f"{name} exited with code {proc.returncode} at start-up:"
+                    f" {outputs[name].last_line()} (see {outputs[name].path})"
+                )
+        if time.monotonic() > deadline:
+            raise FlightError(f"no heartbeat with the vehicle link up within {START_TIMEOUT_S:g} s")
+
+
+def _arm(ground: GroundLink) -> None:
+    """Arm the controller (five tries), or a :class:`FlightError`."""
+    for _ in range(5):
+        if ground.arm():
+            return
+    raise FlightError("the controller did not accept arming")
+
+
+def _watch_the_flight(
+    ground: GroundLink,
+    procs: dict[str, ForkedChild],
+    interrupt: _Interrupt,
+    duration_s: float,
+    show_progress: bool,
+) -> None:
+    """Follow the flight from the ground link until the vehicle exits, with the progress
+    bar; no progress for :data:`STALL_TIMEOUT_S` or a controller that exits is a
+    :class:`FlightError`."""
+    with PairProgress(duration_s, enabled=show_progress) as progress:
+        last_t, last_move = math.nan, time.monotonic()
+        while procs["sitl"].poll() is None:
+            ground.poll(0.1, wake_on_data=False)
+            progress.update(ground.figures)
+            t_sim = ground.figures.get("t")
+            if t_sim != last_t:
+                last_t, last_move = t_sim, time.monotonic()
+            elif time.monotonic() - last_move > STALL_TIMEOUT_S:
+                raise FlightError(
+                    f"no progress for {STALL_TIMEOUT_S:g} s at t = {last_t:.3f} s"
+                    " (is another pair using these ports?)"
+                )
+            if interrupt.signal is not None:
+                raise KeyboardInterrupt
+            if procs["ctl"].poll() is not None:
+                raise FlightError(f"ctl exited with code {procs['ctl'].returncode} mid-flight")
+        progress.update(ground.figures, done=True)
 
 
 def _flight_end_ns(config: RunConfig, reports: dict[str, dict[str, Any]]) -> int | None:

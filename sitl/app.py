@@ -646,20 +646,14 @@ class Vehicle:
     def _run_realtime(self, stop: StopFlag) -> None:
         n_phys = self.config.n_steps * self.substeps
         j = 0  # physics steps elapsed
-        command = Command(0.0, (0.0, 0.0, 0.0))
-        sent_at: dict[int, float] = {}
-        last_applied_us: int | None = None
-        """A command repeated for the state last answered still applies (the controller's
-        failsafe while it gets no states is such a repeat), but it is no answer: only answers
-        to new states keep the controller from being lost."""
         self.log_truth(0)
-        sent_at[0] = self.send_state()
-        start_wall: float | None = None
-        next_resend = sent_at[0] + self.options.resend_timeout_s
+        run = _RealtimeRun(Command(0.0, (0.0, 0.0, 0.0)), {0: self.send_state()})
+        next_resend = run.sent_at[0] + self.options.resend_timeout_s
         while not stop.requested and j < n_phys:
             now = time.perf_counter()
             self.heartbeat(now)
             self._watch_controller()
+            start_wall = run.start_wall
             deadline = next_resend if start_wall is None else start_wall + (j + 1) * self.dt_phys
             wait = deadline - now
             if wait > 0:
@@ -667,35 +661,7 @@ class Vehicle:
                 sends = start_wall is not None and (j + 1) % self.substeps == 0
                 poll_s = REALTIME_SEND_POLL_S if sends else 0.0
                 if wait_readable_by([self.endpoint], deadline, poll_s):
-                    for t_us, cmd, armed in self.commands():
-                        repeat = t_us == last_applied_us
-                        if t_us not in sent_at and not repeat:
-                            self.report.stale_commands += 1
-                            continue
-                        if repeat:  # no new answer: applies, but does not count as one
-                            if self.failsafe_since is None:
-                                command = cmd
-                            continue
-                        self._heard_controller(time.monotonic())
-                        if not armed and start_wall is None and self.options.hold_until_armed:
-                            continue
-                        starts = start_wall is None
-                        if starts:
-                            start_wall = self._armed_at = time.perf_counter()
-                            self._start_wall = start_wall
-                            self._armed_cpu_s = time.process_time()
-                            self._armed_seen = True
-                        latency = time.perf_counter() - sent_at.pop(t_us)
-                        for old in [t for t in sent_at if t < t_us]:
-                            del sent_at[old]  # superseded: never applied
-                        if not starts:  # the arming answer: to which of the t = 0 resends?
-                            self.log_latency(t_us, latency)
-                        last_applied_us = t_us
-                        if self.failsafe_since is not None:
-                            if not armed:
-                                continue  # after a loss, only an armed controller takes over
-                            self._end_failsafe()
-                        command = cmd
+                    self._take_realtime_commands(run)
                 continue
             if self._armed_seen and self._controller_silent():
                 self.report.gave_up = True
@@ -705,24 +671,82 @@ class Vehicle:
                 if self._controller_silent():
                     self.report.gave_up = True
                     return
-                sent_at[0] = self.send_state()  # still waiting to be armed
-                next_resend = sent_at[0] + self.options.resend_timeout_s
+                run.sent_at[0] = self.send_state()  # still waiting to be armed
+                next_resend = run.sent_at[0] + self.options.resend_timeout_s
                 continue
             if now - deadline > self.dt_phys:
                 self.report.overruns += 1
-            if self.failsafe_since is not None and j % self.substeps == 0:
-                command = self.failsafe_command()  # once per control period, like a controller
-            self.apply(command, 1, j)
+            flying = self._realtime_physics_step(run, j)
             j += 1
-            if j % self.substeps == 0:
-                self.k = j // self.substeps
-                if self._diverged():
-                    break
-                sent_at[self.t_us] = self.send_state()
-                self.log_truth(self.t_us)
-                self.log_rotors(self.t_us, *self._applied)
-                self._applied = (self._applied[0], 0)
+            if not flying:
+                break
         self.report.finished = j >= n_phys
+
+    def _take_realtime_commands(self, run: _RealtimeRun) -> None:
+        """The commands waiting now: each answer to a state sent takes over (its latency
+        logged, older states forgotten), the first armed one starts the flight's clock; a
+        repeat of the last applies but is no answer."""
+        for t_us, cmd, armed in self.commands():
+            repeat = t_us == run.last_applied_us
+            if t_us not in run.sent_at and not repeat:
+                self.report.stale_commands += 1
+                continue
+            if repeat:  # no new answer: applies, but does not count as one
+                if self.failsafe_since is None:
+                    run.command = cmd
+                continue
+            self._heard_controller(time.monotonic())
+            if not armed and run.start_wall is None and self.options.hold_until_armed:
+                continue
+            starts = run.start_wall is None
+            if starts:
+                run.start_wall = self._armed_at = time.perf_counter()
+                self._start_wall = run.start_wall
+                self._armed_cpu_s = time.process_time()
+                self._armed_seen = True
+            latency = time.perf_counter() - run.sent_at.pop(t_us)
+            for old in [t for t in run.sent_at if t < t_us]:
+                del run.sent_at[old]  # superseded: never applied
+            if not starts:  # the arming answer: to which of the t = 0 resends?
+                self.log_latency(t_us, latency)
+            run.last_applied_us = t_us
+            if self.failsafe_since is not None:
+                if not armed:
+                    continue  # after a loss, only an armed controller takes over
+                self._end_failsafe()
+            run.command = cmd
+
+    def _realtime_physics_step(self, run: _RealtimeRun, j: int) -> bool:
+        """Physics step ``j`` under the command in force (the failsafe's while it flies);
+        the one that ends a control period sends and logs the state. False: diverged."""
+        if self.failsafe_since is not None and j % self.substeps == 0:
+            run.command = self.failsafe_command()  # once per control period, like a controller
+        self.apply(run.command, 1, j)
+        if (j + 1) % self.substeps == 0:
+            self.k = (j + 1) // self.substeps
+            if self._diverged():
+                return False
+            run.sent_at[self.t_us] = self.send_state()
+            self.log_truth(self.t_us)
+            self.log_rotors(self.t_us, *self._applied)
+            self._applied = (self._applied[0], 0)
+        return True
+
+
+@dataclass
+class _RealtimeRun:
+    """What the real-time loop carries from one turn to the next."""
+
+    command: Command
+    """The command in force."""
+    sent_at: dict[int, float]
+    """When each state not yet answered was sent [s, perf_counter], by its ``t_us``."""
+    last_applied_us: int | None = None
+    """A command repeated for the state last answered still applies (the controller's
+    failsafe while it gets no states is such a repeat), but it is no answer: only answers
+    to new states keep the controller from being lost."""
+    start_wall: float | None = None
+    """When the first armed answer came: the flight's clock [s, perf_counter]."""
 
 
 def _controls_of_fields(
