@@ -788,60 +788,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.subcommands = sub.choices
 
-    sim = sub.add_parser("sim", help="fly a scenario in one process and log it to MCAP")
-    _add_run_arguments(sim)
-    sim.add_argument("--log", type=Path, help="MCAP log path (default: runs/sim-...mcap)")
-    sim.add_argument("--json", action="store_true", help="print the summary as JSON")
-    sim.add_argument("--quiet", action="store_true", help="no progress bar")
-    sim.add_argument(
-        "--quantize-wire",
-        action="store_true",
-        help="pass state and command through the wire's float32 (what a lockstep pair flies)",
-    )
-    sim.set_defaults(func=sim_main)
-
-    fly = sub.add_parser("fly", help="fly the vehicle and controller processes over MAVLink/UDP")
-    _add_run_arguments(fly)
-    _add_pair_arguments(fly)
-    fly.add_argument("--run-dir", type=Path, help="folder of the run (default: runs/fly-...)")
-    fly.add_argument("--json", action="store_true", help="print the summary as JSON")
-    fly.add_argument("--quiet", action="store_true", help="no progress bar")
-    fly.add_argument(
-        "--keep-process-logs",
-        action="store_true",
-        help="also write each process's own log (controller.mcap, vehicle.mcap) into the run"
-        " folder (default: run.mcap only)",
-    )
-    _add_signing_argument(fly)
-    _add_fault_arguments(fly, run_log=True)
-    fly.add_argument(
-        "--foxglove",
-        metavar="[HOST:]PORT",
-        help="serve the run live on the Foxglove WebSocket protocol (the topics and schemas of"
-        " run.mcap, as they are written; HOST default 127.0.0.1): open it in Foxglove or"
-        " Lichtblick as a Foxglove WebSocket connection (docs/ground-stations.md)",
-    )
-    fly.set_defaults(func=fly_main)
-
-    for name, func, helptext in (
-        ("sitl", sitl_main, "the vehicle process (eq. 2 over MAVLink/UDP)"),
-        ("ctl", ctl_main, "the controller process (the tracker over MAVLink/UDP)"),
-    ):
-        p = sub.add_parser(name, help=helptext)
-        _add_run_arguments(p)
-        _add_pair_arguments(p)
-        p.add_argument("--log", type=Path, help="MCAP log of this process")
-        p.add_argument(
-            "--log-spool-only",
-            action="store_true",
-            help="keep the log's records in LOG.spool and write no MCAP file (hytrack fly"
-            " writes the run's run.mcap from both processes' spools)",
-        )
-        if name == "ctl":
-            _add_signing_argument(p)
-        _add_fault_arguments(p, run_log=False)
-        p.set_defaults(func=func)
-
+    _add_sim_parser(sub)
+    _add_fly_parser(sub)
+    _add_process_parsers(sub)
     sub.add_parser(
         "ground", help="live dashboard of a flight, in the terminal or (--web) a browser"
     )
@@ -867,6 +816,76 @@ def _parser() -> argparse.ArgumentParser:
     _add_sweep_arguments(sw)
     sw.set_defaults(func=sweep_main)
 
+    _add_config_parser(sub)
+    return parser
+
+
+def _add_sim_parser(sub: Any) -> None:
+    """``hytrack sim``: one process, logged."""
+    sim = sub.add_parser("sim", help="fly a scenario in one process and log it to MCAP")
+    _add_run_arguments(sim)
+    sim.add_argument("--log", type=Path, help="MCAP log path (default: runs/sim-...mcap)")
+    sim.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.add_argument(
+        "--quantize-wire",
+        action="store_true",
+        help="pass state and command through the wire's float32 (what a lockstep pair flies)",
+    )
+    sim.set_defaults(func=sim_main)
+
+
+def _add_fly_parser(sub: Any) -> None:
+    """``hytrack fly``: the process pair, its run folder, its live server."""
+    fly = sub.add_parser("fly", help="fly the vehicle and controller processes over MAVLink/UDP")
+    _add_run_arguments(fly)
+    _add_pair_arguments(fly)
+    fly.add_argument("--run-dir", type=Path, help="folder of the run (default: runs/fly-...)")
+    fly.add_argument("--json", action="store_true", help="print the summary as JSON")
+    fly.add_argument("--quiet", action="store_true", help="no progress bar")
+    fly.add_argument(
+        "--keep-process-logs",
+        action="store_true",
+        help="also write each process's own log (controller.mcap, vehicle.mcap) into the run"
+        " folder (default: run.mcap only)",
+    )
+    _add_signing_argument(fly)
+    _add_fault_arguments(fly, run_log=True)
+    fly.add_argument(
+        "--foxglove",
+        metavar="[HOST:]PORT",
+        help="serve the run live on the Foxglove WebSocket protocol (the topics and schemas of"
+        " run.mcap, as they are written; HOST default 127.0.0.1): open it in Foxglove or"
+        " Lichtblick as a Foxglove WebSocket connection (docs/ground-stations.md)",
+    )
+    fly.set_defaults(func=fly_main)
+
+
+def _add_process_parsers(sub: Any) -> None:
+    """``hytrack sitl`` and ``hytrack ctl``: the pair's two processes, as the launcher starts
+    them."""
+    for name, func, helptext in (
+        ("sitl", sitl_main, "the vehicle process (eq. 2 over MAVLink/UDP)"),
+        ("ctl", ctl_main, "the controller process (the tracker over MAVLink/UDP)"),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        _add_run_arguments(p)
+        _add_pair_arguments(p)
+        p.add_argument("--log", type=Path, help="MCAP log of this process")
+        p.add_argument(
+            "--log-spool-only",
+            action="store_true",
+            help="keep the log's records in LOG.spool and write no MCAP file (hytrack fly"
+            " writes the run's run.mcap from both processes' spools)",
+        )
+        if name == "ctl":
+            _add_signing_argument(p)
+        _add_fault_arguments(p, run_log=False)
+        p.set_defaults(func=func)
+
+
+def _add_config_parser(sub: Any) -> None:
+    """``hytrack config``: the resolved configuration, or one flight of a sweep's."""
     cfg = sub.add_parser("config", help="print the resolved configuration as TOML")
     _add_run_arguments(cfg)
     cfg.add_argument(
@@ -886,7 +905,6 @@ def _parser() -> argparse.ArgumentParser:
         help="with --sweep: the cell's model mass factor (--model-error-levels)",
     )
     cfg.set_defaults(func=config_main)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -404,6 +404,20 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
 
     With ``topics``, the per-topic statistics table (``summary["topic_stats"]``) follows.
     """
+    params = summary.get("params")
+    lines = _header_lines(summary)
+    lines += _jump_lines(summary["jumps"])
+    lines += _error_lines(summary, params or {})
+    lines += _flight_lines(summary)
+    lines += format_outputs(summary)
+    if topics and summary.get("topic_stats"):
+        lines.append("  topics")
+        lines.append(format_topic_stats(summary["topic_stats"]))
+    return "\n".join(lines)
+
+
+def _header_lines(summary: dict[str, Any]) -> list[str]:
+    """The file, the run's span and state, the selection, the versions and the setup."""
     lines: list[str] = [f"hytrack review: {summary.get('file', '?')}"]
     if summary["truncated"]:
         state = "TRUNCATED: " + str(summary.get("stop_reason"))
@@ -450,7 +464,12 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     else:
         lines.append("  params       (no config_json in the log)")
 
-    jumps = summary["jumps"]
+    return lines
+
+
+def _jump_lines(jumps: list[dict[str, Any]]) -> list[str]:
+    """The jumps of the hybrid logic (the first 20)."""
+    lines: list[str] = []
     lines.append(f"  jumps        {len(jumps)}")
     for j in jumps[:20]:
         lines.append(
@@ -461,6 +480,12 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     if len(jumps) > 20:
         lines.append(f"    ... {len(jumps) - 20} more")
 
+    return lines
+
+
+def _error_lines(summary: dict[str, Any], params: dict[str, Any]) -> list[str]:
+    """The tracking errors (measured, then true), the compensation, the estimate, the rotors."""
+    lines: list[str] = []
     pe, we = summary["position_error_m"], summary["omega_error_rad_s"]
     lines.append(
         f"  |p - pd|     initial {_num(pe['initial'], unit='m')}, max {_num(pe['max'], unit='m')}"
@@ -476,13 +501,13 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
             f"  late max     from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
             f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
         )
-    lines.extend(_truth_lines(summary.get("truth") or {}, params or {}))
+    lines.extend(_truth_lines(summary.get("truth") or {}, params))
     comp = summary.get("compensation")
     if comp is not None:
         lines.append("  compensation " + _compensation_text(comp))
     estimate = summary.get("estimate")
-    if estimate is not None and (params or {}).get("tracker", {}).get("estimator") != "none":
-        lines.append("  estimate     " + _estimate_text(estimate, params or {}))
+    if estimate is not None and params.get("tracker", {}).get("estimator") != "none":
+        lines.append("  estimate     " + _estimate_text(estimate, params))
     rotors = summary.get("rotors")
     if rotors:
         shares = ", ".join(f"{100 * x:.1f}" for x in rotors["saturated_share"])
@@ -492,6 +517,13 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
             f" {100 * rotors['thrust_moved_share']:.1f} %, scaled roll/pitch"
             f" {100 * rotors['roll_pitch_reduced_share']:.1f} %"
         )
+    return lines
+
+
+def _flight_lines(summary: dict[str, Any]) -> list[str]:
+    """The paper's e3 claim, thrust, height loss, the errors over time, timing, link events
+    and message counts."""
+    lines: list[str] = []
     lines.append(f"  max|e3.w0|   {_num(summary['max_abs_e3_omega0'], unit='rad/s')}")
     th = summary["thrust_n"]
     lines.append(
@@ -524,11 +556,7 @@ def format_summary(summary: dict[str, Any], *, topics: bool = False) -> str:
     if events:
         lines.append("  link events  " + ", ".join(f"{k} {v}" for k, v in events.items()))
     lines.append("  messages     " + ", ".join(f"{k} {v}" for k, v in summary["messages"].items()))
-    lines += format_outputs(summary)
-    if topics and summary.get("topic_stats"):
-        lines.append("  topics")
-        lines.append(format_topic_stats(summary["topic_stats"]))
-    return "\n".join(lines)
+    return lines
 
 
 def _cell(x: Any, fmt: str) -> str:
