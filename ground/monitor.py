@@ -400,8 +400,8 @@ def render(monitor: Monitor, now_s: float, keys: bool, width: int = 160) -> Rend
 
     link_panel, banner = _link_panel(monitor, now_s, link, border)
     state_panel = _state_panel(s, link, border)
-    tracker_panel = _tracker_panel(s, now_s, border)
-    errors_panel = _compensation_panel(s, border, link == LinkState.UP)
+    tracker_panel = _tracker_panel(s, now_s, link, border)
+    errors_panel = _compensation_panel(s, link, border)
     rates_panel = _rates_panel(s, now_s, border)
     texts_panel = _texts_panel(s, now_s, border)
     footer = _footer(s, now_s, keys)
@@ -524,9 +524,9 @@ def _state_panel(s: GroundState, link: str, border: str) -> Panel:
     return state_panel
 
 
-def _tracker_panel(s: GroundState, now_s: float, border: str) -> Panel:
+def _tracker_panel(s: GroundState, now_s: float, link: str, border: str) -> Panel:
     """The tracker at its last step (its figures all of that step)."""
-    up = s.link(now_s) == LinkState.UP
+    up = link == LinkState.UP
     i = s.instant
     idle = s.tracker_stale(now_s)
     if i is None:
@@ -572,9 +572,9 @@ def _tracker_panel(s: GroundState, now_s: float, border: str) -> Panel:
     return tracker_panel
 
 
-def _compensation_panel(s: GroundState, border: str, up: bool) -> Panel:
+def _compensation_panel(s: GroundState, link: str, border: str) -> Panel:
     """The sampled-data compensation's latency and horizon, the mixer's saturation."""
-    stale = "" if up else "dim"
+    stale = "" if link == LinkState.UP else "dim"
     errors_panel = Panel(
         _kv(
             [

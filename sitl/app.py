@@ -653,7 +653,7 @@ class Vehicle:
             now = time.perf_counter()
             self.heartbeat(now)
             self._watch_controller()
-            start_wall = run.start_wall
+            start_wall = self._start_wall
             deadline = next_resend if start_wall is None else start_wall + (j + 1) * self.dt_phys
             wait = deadline - now
             if wait > 0:
@@ -696,12 +696,11 @@ class Vehicle:
                     run.command = cmd
                 continue
             self._heard_controller(time.monotonic())
-            if not armed and run.start_wall is None and self.options.hold_until_armed:
+            if not armed and self._start_wall is None and self.options.hold_until_armed:
                 continue
-            starts = run.start_wall is None
+            starts = self._start_wall is None
             if starts:
-                run.start_wall = self._armed_at = time.perf_counter()
-                self._start_wall = run.start_wall
+                self._start_wall = self._armed_at = time.perf_counter()
                 self._armed_cpu_s = time.process_time()
                 self._armed_seen = True
             latency = time.perf_counter() - run.sent_at.pop(t_us)
@@ -745,8 +744,6 @@ class _RealtimeRun:
     """A command repeated for the state last answered still applies (the controller's
     failsafe while it gets no states is such a repeat), but it is no answer: only answers
     to new states keep the controller from being lost."""
-    start_wall: float | None = None
-    """When the first armed answer came: the flight's clock [s, perf_counter]."""
 
 
 def _controls_of_fields(
