@@ -523,18 +523,8 @@ class TrackerParams:
             envelope_max_torque_nm=self.actuator_envelope.max_torque_nm,
             envelope_rotors=self.actuator_envelope.rotors,
             state_filter=STATE_FILTERS[self.state_filter],
-            filter_noise=self._filter_noise(
-                self.filter_process_accel_m_s2,
-                self.filter_process_jerk_m_s3,
-                self.filter_position_m,
-                self.filter_velocity_m_s,
-            ),
-            filter_rotation_noise=self._filter_noise(
-                self.filter_process_alpha_rad_s2,
-                self.filter_process_alpha_jerk_rad_s3,
-                self.filter_attitude_rad,
-                self.filter_rate_rad_s,
-            ),
+            filter_noise=self._filter_noise(self._translation_channel()),
+            filter_rotation_noise=self._filter_noise(self._rotation_channel()),
             filter_smoothing_rad_s=(
                 self.filter_smoothing_rad_s
                 if self.filter_position_m > 0.0 and self.filter_velocity_m_s > 0.0
@@ -542,42 +532,49 @@ class TrackerParams:
             ),
         )
 
+    def _translation_channel(self) -> tuple[float, float, float, float]:
+        """The translation's filter model per world axis ``(p, v, a_u)``: ``(s_a, s_j, s_x,
+        s_v)``, the process noise then the measurement's standard deviations (a channel
+        expected exact taken as :data:`FILTER_FLOOR_M`)."""
+        return (
+            self.filter_process_accel_m_s2, self.filter_process_jerk_m_s3,
+            max(self.filter_position_m, FILTER_FLOOR_M),
+            max(self.filter_velocity_m_s, FILTER_FLOOR_M),
+        )  # fmt: skip
+
+    def _rotation_channel(self) -> tuple[float, float, float, float]:
+        """The same for the rotation per body axis ``(theta, omega, alpha_u)``."""
+        return (
+            self.filter_process_alpha_rad_s2, self.filter_process_alpha_jerk_rad_s3,
+            max(self.filter_attitude_rad, FILTER_FLOOR_M),
+            max(self.filter_rate_rad_s, FILTER_FLOOR_M),
+        )  # fmt: skip
+
     def _filter_noise(
-        self, s_a: float, s_j: float, s_x: float, s_v: float
+        self, channel: tuple[float, float, float, float]
     ) -> tuple[float, float, float, float, float]:
         """One channel of the state filter as the kernel takes it (``Gains.filter_noise``):
-        the process noise, the measurement's standard deviations (a channel expected exact
-        taken as :data:`FILTER_FLOOR_M`), and the steady-state variance of the unmodelled
-        acceleration, which the filter starts from; zeros without the filter."""
+        ``channel``, then the steady-state variance of the unmodelled acceleration, which the
+        filter starts from; zeros without the filter."""
         if self.state_filter == "none":
             return (0.0,) * 5
-        s_x, s_v = max(s_x, FILTER_FLOOR_M), max(s_v, FILTER_FLOOR_M)
-        _, covariance = steady_kalman(1.0 / self.rate_hz, s_a, s_j, s_x, s_v)
-        return (s_a, s_j, s_x, s_v, covariance[2][2])
+        _, covariance = steady_kalman(1.0 / self.rate_hz, *channel)
+        return (*channel, covariance[2][2])
 
     def filter_gain(self) -> tuple[float, float, float, float, float, float]:
         """The state filter's steady-state Kalman gain for the translation
-        (:mod:`tracking.estimator`, :func:`steady_kalman`: the gain the filter
-        converges to): per world axis
-        ``(p, v, a_u)``, measured as ``(p, v)`` with the standard deviations
+        (:mod:`tracking.estimator`; :func:`steady_kalman`: the gain the filter converges to),
+        per world axis ``(p, v, a_u)`` measured as ``(p, v)`` with the standard deviations
         ``filter_position_m``, ``filter_velocity_m_s``, under the process noise
         ``filter_process_accel_m_s2``, ``filter_process_jerk_m_s3``."""
-        return steady_kalman(
-            1.0 / self.rate_hz, self.filter_process_accel_m_s2, self.filter_process_jerk_m_s3,
-            max(self.filter_position_m, FILTER_FLOOR_M),
-            max(self.filter_velocity_m_s, FILTER_FLOOR_M),
-        )[0]  # fmt: skip
+        return steady_kalman(1.0 / self.rate_hz, *self._translation_channel())[0]
 
     def filter_rotation_gain(self) -> tuple[float, float, float, float, float, float]:
         """The same gain for the rotation: per body axis ``(theta, omega, alpha_u)`` (the small
         rotation from the prediction, the body rate, the unmodelled angular acceleration),
         measured as ``(theta, omega)`` with ``filter_attitude_rad``, ``filter_rate_rad_s``,
         under ``filter_process_alpha_rad_s2``, ``filter_process_alpha_jerk_rad_s3``."""
-        return steady_kalman(
-            1.0 / self.rate_hz, self.filter_process_alpha_rad_s2,
-            self.filter_process_alpha_jerk_rad_s3, max(self.filter_attitude_rad, FILTER_FLOOR_M),
-            max(self.filter_rate_rad_s, FILTER_FLOOR_M),
-        )[0]  # fmt: skip
+        return steady_kalman(1.0 / self.rate_hz, *self._rotation_channel())[0]
 
     @classmethod
     def from_dict(
