@@ -120,7 +120,23 @@ filtered through the model between samples the law does not cycle with a wrong i
 noise, as it did on the observer's ``w_hat`` (docs/noise.md). The inertia is not adapted
 under the filter: with noisy rates its residuals are mostly noise (measured: the yaw factor
 drifted to its bound), and the additive ``alpha_hat`` still takes what a wrong inertia
-leaves. Sources: the Kalman filter (B. Anderson and J. Moore, "Optimal filtering", 1979,
+leaves.
+
+The translation's jerk ``s_j`` is chosen for noise: small, so that the unmodelled
+acceleration is estimated slowly (about 2 rad/s) and little of the noise reaches the law
+through ``a_hat``. A push that changes faster (a gust) is then followed late, and a push
+followed with 60 degrees of lag or more is no longer rejected (measured: a 0.3 N gust of 5 s
+period left 0.21 m under the filter, 0.14 m without any estimate). The filter therefore
+watches its own velocity innovation: under noise alone it is white with the measurement's
+standard deviation ``s_v``, and its exponential moving average over ``PUSH_WINDOW_S``,
+``m <- m + gamma (e_v - m)``, ``gamma = 1 - exp(-dt / PUSH_WINDOW_S)``, has the standard
+deviation ``s_v sqrt(gamma / (2 - gamma))``. When the largest axis of ``m`` exceeds
+``PUSH_THRESHOLD`` of those, the prediction misses something the noise does not explain,
+and the sample's jerk is raised by the ratio (at most ``PUSH_MAX_FACTOR``): the covariance
+grows, the gain follows, and the estimate catches the push; when the average falls back the
+covariance shrinks to the steady state again. (An innovation-based adaptation of the process
+noise: R. Mehra, "On the identification of variances and adaptive Kalman filtering", IEEE
+TAC, 1970.) Sources: the Kalman filter (B. Anderson and J. Moore, "Optimal filtering", 1979,
 ch. 4); the error-state form on the rotation, a small rotation between the prediction and
 the measurement (as in R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear complementary
 filters on the special orthogonal group", IEEE TAC, 2008).
@@ -226,6 +242,17 @@ TRANSFER_RATE_PER_S = 0.3
 vehicle is upright (module notes)."""
 
 MASS_SHARE = 0.3
+
+PUSH_WINDOW_S = 1.0
+"""The state filter's velocity innovation is averaged over this time [s] (an exponential
+moving average) to tell a push that changes from the measurement's noise (module notes)."""
+
+PUSH_THRESHOLD = 3.0
+"""An averaged velocity innovation beyond this many of its standard deviations under noise
+alone raises the filter's jerk, by the ratio to it (module notes)."""
+
+PUSH_MAX_FACTOR = 20.0
+"""The largest factor the jerk is raised by (module notes)."""
 """The share of each sample's residual along the thrust axis that goes to ``1/m_hat``."""
 
 INERTIA_GAIN = 0.05
@@ -280,6 +307,8 @@ class Estimate(NamedTuple):
     corr_p: Vec6
     """The state filter's last correction of ``(p_hat, v_hat)`` [m, m/s], after the
     low-pass of ``tracker.filter_smoothing_rad_s`` (module notes)."""
+    innovation_v: Vec3
+    """The state filter's velocity innovation averaged over ``PUSH_WINDOW_S`` [m/s], world."""
 
 
 ZERO3 = (0.0, 0.0, 0.0)
@@ -305,6 +334,7 @@ NO_ESTIMATE = Estimate(
     ZERO6,
     ZERO6,
     ZERO6,
+    ZERO3,
 )
 """The estimator before its first sample: nothing estimated, the model as it is."""
 
@@ -398,7 +428,7 @@ def update(
         return Estimate(
             1.0, t_s, v_w, est.accel_w, m_est, omega_b, est.alpha_b, s_est, b3, omega_b,
             ZERO3, est.wrench, est.made, p_w, q_wb, _measured_cov(gains.filter_noise),
-            _measured_cov(gains.filter_rotation_noise), ZERO6,
+            _measured_cov(gains.filter_rotation_noise), ZERO6, ZERO3,
         )  # fmt: skip
     T_bar = est.wrench[0]
     M_bar = (est.wrench[1], est.wrench[2], est.wrench[3])
@@ -412,6 +442,7 @@ def update(
     e_w = sub(omega_b, w_pred)
     q_hat = q_wb
     cov_p, cov_q, corr_p = est.cov_p, est.cov_q, est.corr_p
+    innovation = est.innovation_v
     if gains.state_filter == FILTER_NONE:
         r1, r2 = observer_gains(gains.estimator_rate_bandwidth_rad_s, dt)
         w_hat = axpy(r1, e_w, w_pred)
@@ -440,7 +471,16 @@ def update(
         p_hat = p_w
         residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
     else:  # the state filter: position and velocity measured (module notes)
-        k, cov_p = kalman_step(cov_p, dt, gains.filter_noise)
+        # a push that changes: the averaged innovation beyond the noise's raises the jerk
+        noise = gains.filter_noise
+        gamma = 1.0 - math.exp(-dt / PUSH_WINDOW_S)
+        innovation = axpy(gamma, sub(e_v, innovation), innovation)
+        spread = noise[3] * math.sqrt(gamma / (2.0 - gamma))
+        z = max(abs(innovation[0]), abs(innovation[1]), abs(innovation[2])) / spread
+        if z > PUSH_THRESHOLD:
+            f = min(z / PUSH_THRESHOLD, PUSH_MAX_FACTOR)
+            noise = (noise[0], noise[1] * f, noise[2], noise[3], noise[4])
+        k, cov_p = kalman_step(cov_p, dt, noise)
         beta = 1.0  # the share of the new correction the low-pass lets through (module notes)
         if gains.filter_smoothing_rad_s > 0.0:
             beta = 1.0 - math.exp(-gains.filter_smoothing_rad_s * dt)
@@ -487,7 +527,7 @@ def update(
         )
     return Estimate(
         1.0, t_s, v_hat, a_hat, m_est, w_hat, alpha_hat, s_est, b3, omega_b, phi, est.wrench,
-        est.made, p_hat, q_hat, cov_p, cov_q, corr_p,
+        est.made, p_hat, q_hat, cov_p, cov_q, corr_p, innovation,
     )  # fmt: skip
 
 
@@ -612,7 +652,7 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
     return Estimate(
         est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
         est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made, est.p_w,
-        est.q_wb, est.cov_p, est.cov_q, est.corr_p,
+        est.q_wb, est.cov_p, est.cov_q, est.corr_p, est.innovation_v,
     )  # fmt: skip
 
 
@@ -636,6 +676,7 @@ ESTIMATE_LAYOUT = RecordLayout(
         ("cov_p", floats(6), "m^2, m^2/s, m^2/s^2, m^2/s^2, m^2/s^3, m^2/s^4"),
         ("cov_q", floats(6), "rad^2, rad^2/s, rad^2/s^2, rad^2/s^2, rad^2/s^3, rad^2/s^4"),
         ("corr_p", floats(6), "m, m/s"),
+        ("innovation_v", VEC3, "m/s"),
     )
 )
 """An :class:`Estimate` laid out flat, declared once (checked against its fields at import).
@@ -675,6 +716,7 @@ def estimate_from(a: np.ndarray) -> Estimate:
         _v3(a, o.omega_b), _v3(a, o.alpha_b), _v3(a, o.inertia_factor_b), _v3(a, o.b3_w),
         _v3(a, o.omega_meas_b), _v3(a, o.phi_b), _w4(a, o.wrench), _w4(a, o.made),
         _v3(a, o.p_w), _w4(a, o.q_wb), _c6(a, o.cov_p), _c6(a, o.cov_q), _c6(a, o.corr_p),
+        _v3(a, o.innovation_v),
     )  # fmt: skip
 
 
@@ -694,6 +736,7 @@ def write_estimate(est: Estimate, out: np.ndarray) -> None:
         out[o.omega_meas_b + i] = est.omega_meas_b[i]
         out[o.phi_b + i] = est.phi_b[i]
         out[o.p_w + i] = est.p_w[i]
+        out[o.innovation_v + i] = est.innovation_v[i]
     for i in range(4):
         out[o.wrench + i] = est.wrench[i]
         out[o.made + i] = est.made[i]

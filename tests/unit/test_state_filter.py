@@ -147,6 +147,25 @@ def test_a_wrong_inertia_under_noise_does_not_cycle() -> None:
     assert np.all(r.late_rate_rms_rad_s < 0.4)
 
 
+def test_a_gust_under_noise_is_caught_and_does_not_shake_the_vehicle() -> None:
+    """Section V, 40 s, :data:`NOISE`, a 0.3 N gust of 5 s period on each world axis: the
+    filter's jerk, chosen for the noise, followed the gust about 60 degrees late and left
+    0.21 m, shaking at 0.79 rad/s and 0.64 N m (measured on the filter without the
+    innovation watch, more than the 0.14 m of the law without any estimate); raised while the
+    averaged innovation says the prediction misses a push, it leaves 0.08 m and 0.32 rad/s
+    (tracking.estimator, module notes). The same filter without the gust keeps its figures
+    (test_under_noise_the_filter_keeps_the_vehicle_from_shaking)."""
+    gusty = {"noise": NOISE, "disturbance": {"gust_force_n": 0.3, "gust_period_s": 5.0}}
+    config = build(gusty, duration_s=40.0)
+    seeds = np.arange(1.0, 3.0)
+    x0 = np.repeat(initial_state(config)[None], len(seeds), axis=0)
+    h0 = np.full(len(seeds), float(config.initial.h))
+    r = fly_batch(config, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
+    assert r.late_max_position_error_m.max() < 0.1  # measured 0.081
+    assert np.all(r.late_rate_rms_rad_s < 0.4)  # measured 0.32; noiseless without gust 0.25
+    assert np.all(r.late_torque_rms_nm < 0.25)  # measured 0.19
+
+
 def test_the_smoothing_keeps_the_corrections_out_of_the_laws_tilt_mode(tmp_path: Path) -> None:
     """Section V, 40 s, :data:`NOISE`: the law's closed loop rings at 4.8 Hz on roll and
     pitch; without the low-pass on the filter's corrections that band holds most of the
