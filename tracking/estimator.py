@@ -136,7 +136,34 @@ and the sample's jerk is raised by the ratio (at most ``PUSH_MAX_FACTOR``): the 
 grows, the gain follows, and the estimate catches the push; when the average falls back the
 covariance shrinks to the steady state again. (An innovation-based adaptation of the process
 noise: R. Mehra, "On the identification of variances and adaptive Kalman filtering", IEEE
-TAC, 1970.) Sources: the Kalman filter (B. Anderson and J. Moore, "Optimal filtering", 1979,
+TAC, 1970.)
+
+Under the filter the push and the mass are one estimate. The split above (``MASS_SHARE``,
+and the vertical push moved into the mass while upright) learned a wrong mass well, but it
+flew every upward push as a lighter vehicle, and a mass so learned is wrong along the
+centripetal acceleration of the flight: a residual turning with the reference that the
+filter's slow unmodelled acceleration follows late (measured under noise, the worst
+seed: the wind (0.8, -0.5, 0.3) N, 15 mm; 1 N up, 28 mm). Under the filter ``theta =
+(a_hat, 1/m_est)`` has a covariance ``P`` (4 x 4), and each correction ``c`` of the
+acceleration (the filter's ``K_a e``) is split as
+
+    d = P H^T (H P H^T)^-1 c,     H = [I | T_bar b3_mid],
+
+the smallest change in the metric of ``P`` that makes the whole correction (``H d = c``):
+along the thrust axis, where a push and the mass cannot be told apart, by their
+uncertainties; across it, all to the push. ``P`` grows by the push's process noise (the
+filter's jerk) and the inverse mass's drift ``INVERSE_MASS_DRIFT``, and learns from each
+correction as from a measurement of ``H theta`` with ``CORRECTION_WEIGHT`` times the
+filter's posterior variance of the acceleration. When the thrust axis tilts (a turn, the
+reference's centripetal acceleration), ``H`` changes and a wrong mass leaves a residual that
+a push does not: the covariance, correlated by the earlier splits, moves the vertical
+estimate between them. ``INVERSE_MASS_PRIOR`` is small so that the mass is learned at the
+pace of the drift (with a prior of 30 % the first corrections of a start went into the mass,
+and the law, which scales its thrust by it, ended a model 30 % heavy 1.4 m off at 19 rad/s).
+Measured (``benchmarks/bench_noise.py``, median of four seeds): that wind and 1 N up 5.1 mm,
+a mass 30 % off 5.1 mm, as without a push.
+
+Sources: the Kalman filter (B. Anderson and J. Moore, "Optimal filtering", 1979,
 ch. 4); the error-state form on the rotation, a small rotation between the prediction and
 the measurement (as in R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear complementary
 filters on the special orthogonal group", IEEE TAC, 2008).
@@ -211,12 +238,14 @@ from base import quat
 from base._jit import kernel
 from base.quat import Quat
 from base.records import FLOAT, QUAT, VEC3, RecordLayout, floats
-from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matvec, norm, scale, sub
+from base.vec3 import E3, Mat3, Vec3, add, axpy, cross, dot, matTvec, matvec, norm, scale, sub
 from tracking.gains import ESTIMATOR_NONE, FILTER_NONE, Gains
 
 Cov3 = tuple[float, float, float, float, float, float]
 """A symmetric 3 x 3 covariance by its upper triangle: ``(xx, xv, xa, vv, va, aa)``."""
 Vec6 = tuple[float, float, float, float, float, float]
+Cov4 = tuple[float, float, float, float, float, float, float, float, float, float]
+"""A symmetric 4 x 4 covariance by its upper triangle, row by row (10 floats)."""
 Wrench = tuple[float, float, float, float]
 """``(T, M_x, M_y, M_z)``: thrust [N] and body torque [N m]."""
 
@@ -252,6 +281,21 @@ PUSH_THRESHOLD = 3.0
 alone raises the filter's jerk, by the ratio to it (module notes)."""
 
 PUSH_MAX_FACTOR = 20.0
+
+INVERSE_MASS_DRIFT = 0.03
+"""Under the state filter: how fast the inverse mass may change, the standard deviation of its
+random walk [1/kg per square root of a second] (module notes: the push and the mass)."""
+
+INVERSE_MASS_PRIOR = 0.05
+"""Under the state filter: the inverse mass's standard deviation at the first sample, as a
+share of the model's. Small on purpose: the mass is then learned from the flight at the pace
+``INVERSE_MASS_DRIFT`` sets, not from the first corrections of a start (module notes)."""
+
+CORRECTION_WEIGHT = 300.0
+"""Under the state filter: each correction of the acceleration teaches the covariance of
+the push and the mass as a measurement of this many times the filter's posterior variance
+of the acceleration would: consecutive corrections are steps of one slowly moving estimate,
+far from independent measurements (module notes)."""
 """The largest factor the jerk is raised by (module notes)."""
 """The share of each sample's residual along the thrust axis that goes to ``1/m_hat``."""
 
@@ -309,6 +353,10 @@ class Estimate(NamedTuple):
     low-pass of ``tracker.filter_smoothing_rad_s`` (module notes)."""
     innovation_v: Vec3
     """The state filter's velocity innovation averaged over ``PUSH_WINDOW_S`` [m/s], world."""
+    cov_push: Cov4
+    """The state filter's covariance of ``(a_hat, 1/m_est)``, the push and the inverse mass
+    that share each correction of the acceleration (:func:`split_push_and_mass`), by its
+    upper triangle."""
 
 
 ZERO3 = (0.0, 0.0, 0.0)
@@ -335,6 +383,7 @@ NO_ESTIMATE = Estimate(
     ZERO6,
     ZERO6,
     ZERO3,
+    (0.0,) * 10,
 )
 """The estimator before its first sample: nothing estimated, the model as it is."""
 
@@ -429,6 +478,7 @@ def update(
             1.0, t_s, v_w, est.accel_w, m_est, omega_b, est.alpha_b, s_est, b3, omega_b,
             ZERO3, est.wrench, est.made, p_w, q_wb, _measured_cov(gains.filter_noise),
             _measured_cov(gains.filter_rotation_noise), ZERO6, ZERO3,
+            _push_cov(gains.filter_noise[4], gains.mass_kg),
         )  # fmt: skip
     T_bar = est.wrench[0]
     M_bar = (est.wrench[1], est.wrench[2], est.wrench[3])
@@ -441,7 +491,8 @@ def update(
     w_pred = axpy(dt, alpha_pred, est.omega_b)
     e_w = sub(omega_b, w_pred)
     q_hat = q_wb
-    cov_p, cov_q, corr_p = est.cov_p, est.cov_q, est.corr_p
+    cov_p, cov_q, corr_p, cov_push = est.cov_p, est.cov_q, est.corr_p, est.cov_push
+    noise = gains.filter_noise  # the translation's filter model, its jerk raised below
     innovation = est.innovation_v
     if gains.state_filter == FILTER_NONE:
         r1, r2 = observer_gains(gains.estimator_rate_bandwidth_rad_s, dt)
@@ -472,7 +523,6 @@ def update(
         residual = scale(l2 / dt, e_v)  # the correction of the predicted acceleration
     else:  # the state filter: position and velocity measured (module notes)
         # a push that changes: the averaged innovation beyond the noise's raises the jerk
-        noise = gains.filter_noise
         gamma = 1.0 - math.exp(-dt / PUSH_WINDOW_S)
         innovation = axpy(gamma, sub(e_v, innovation), innovation)
         spread = noise[3] * math.sqrt(gamma / (2.0 - gamma))
@@ -494,7 +544,25 @@ def update(
         residual = add(scale(k[4], e_p), scale(k[5], e_v))
     n_mid = norm(b3_mid)
     adapt = norm(w_bar) < ADAPT_BELOW_RAD_S
-    if adapt and T_bar > THRUST_FLOOR * gains.mass_kg * gains.g and n_mid > 0.5:
+    if gains.state_filter != FILTER_NONE:
+        # the push and the mass share the correction by what each can explain (module notes)
+        learn = adapt and T_bar > THRUST_FLOOR * gains.mass_kg * gains.g
+        h = scale(T_bar if learn else 0.0, b3_mid)  # the acceleration per 1/m of the hold
+        jerk = noise[1] * dt
+        d_push, d_iota, cov_push = split_push_and_mass(
+            cov_push, residual, h, jerk * jerk, (INVERSE_MASS_DRIFT * dt) ** 2,
+            CORRECTION_WEIGHT * cov_p[5],
+        )  # fmt: skip
+        if learn:
+            inverse_mass = _clip(
+                1.0 / m_est + d_iota,
+                1.0 / (MODEL_FACTOR_BOUND * gains.mass_kg),
+                MODEL_FACTOR_BOUND / gains.mass_kg,
+            )
+            # what the bound did not let into the mass stays a push
+            residual = axpy(d_iota - (inverse_mass - 1.0 / m_est), h, d_push)
+            m_est = 1.0 / inverse_mass
+    elif adapt and T_bar > THRUST_FLOOR * gains.mass_kg * gains.g and n_mid > 0.5:
         # along the thrust axis: the thrust's scale, 1/m; across it: a push
         axis = scale(1.0 / n_mid, b3_mid)
         # a share of this correction's part along the axis, and of the vertical part of what
@@ -527,7 +595,7 @@ def update(
         )
     return Estimate(
         1.0, t_s, v_hat, a_hat, m_est, w_hat, alpha_hat, s_est, b3, omega_b, phi, est.wrench,
-        est.made, p_hat, q_hat, cov_p, cov_q, corr_p, innovation,
+        est.made, p_hat, q_hat, cov_p, cov_q, corr_p, innovation, cov_push,
     )  # fmt: skip
 
 
@@ -593,6 +661,81 @@ def kalman_step(
 
 
 @kernel
+def _push_cov(push_variance: float, mass_kg: float) -> Cov4:
+    """The covariance of ``(a_hat, 1/m)`` at the first sample: the push's steady-state
+    variance on each axis, the inverse mass known to ``INVERSE_MASS_PRIOR``, uncorrelated."""
+    iota = INVERSE_MASS_PRIOR / mass_kg
+    v = push_variance
+    return (v, 0.0, 0.0, 0.0, v, 0.0, 0.0, v, 0.0, iota * iota)
+
+
+@kernel
+def split_push_and_mass(
+    cov: Cov4, correction: Vec3, h: Vec3, q_push: float, q_iota: float, r: float
+) -> tuple[Vec3, float, Cov4]:
+    """The state filter's correction of the unmodelled acceleration, ``correction``, split
+    between the push ``a_hat`` and the inverse mass: ``theta = (a_hat, 1/m)`` moves the
+    vehicle's acceleration by ``H theta``, ``H = [I | h]``, ``h = T b3`` of the hold (module
+    notes). ``cov`` after the last sample gains the process noise (``q_push`` on each axis of
+    the push, ``q_iota`` on the inverse mass); the split is the one of least size in the
+    metric of that covariance that makes the whole correction, ``d = P H^T (H P H^T)^-1
+    correction`` (so ``H d = correction``: the filter's estimate of the total stands), and the
+    covariance learns as from a measurement of ``H theta`` of variance ``r`` per axis.
+    Returns the push's part, the inverse mass's, and the covariance."""
+    c = cov
+    P = (
+        (c[0] + q_push, c[1], c[2], c[3]),
+        (c[1], c[4] + q_push, c[5], c[6]),
+        (c[2], c[5], c[7] + q_push, c[8]),
+        (c[3], c[6], c[8], c[9] + q_iota),
+    )
+    # G = P H^T (4 x 3): row i is P[i][0:3] + P[i][3] h
+    G = (_row_h(P[0], h), _row_h(P[1], h), _row_h(P[2], h), _row_h(P[3], h))
+    # S = H P H^T (3 x 3): S[i][j] = G[i][j] + h_i G[3][j]
+    S = (axpy(h[0], G[3], G[0]), axpy(h[1], G[3], G[1]), axpy(h[2], G[3], G[2]))
+    w = matvec(_inverse3(S), correction)
+    d = (dot(G[0], w), dot(G[1], w), dot(G[2], w), dot(G[3], w))
+    Sr = ((S[0][0] + r, S[0][1], S[0][2]), (S[1][0], S[1][1] + r, S[1][2]),
+          (S[2][0], S[2][1], S[2][2] + r))  # fmt: skip
+    Si = _inverse3(Sr)
+    # the gain K = G Sr^-1 (4 x 3), then P - K G^T
+    K = (matTvec(Si, G[0]), matTvec(Si, G[1]), matTvec(Si, G[2]), matTvec(Si, G[3]))
+    post = (
+        P[0][0] - dot(K[0], G[0]), P[0][1] - dot(K[0], G[1]), P[0][2] - dot(K[0], G[2]),
+        P[0][3] - dot(K[0], G[3]), P[1][1] - dot(K[1], G[1]), P[1][2] - dot(K[1], G[2]),
+        P[1][3] - dot(K[1], G[3]), P[2][2] - dot(K[2], G[2]), P[2][3] - dot(K[2], G[3]),
+        P[3][3] - dot(K[3], G[3]),
+    )  # fmt: skip
+    return (d[0], d[1], d[2]), d[3], post
+
+
+@kernel
+def _row_h(row: tuple[float, float, float, float], h: Vec3) -> Vec3:
+    """A row of ``P H^T`` for ``H = [I | h]``: ``row[0:3] + row[3] h``."""
+    return (row[0] + row[3] * h[0], row[1] + row[3] * h[1], row[2] + row[3] * h[2])
+
+
+@kernel
+def _inverse3(A: Mat3) -> Mat3:
+    """The inverse of the 3 x 3 matrix ``A`` by its cofactors."""
+    c00 = A[1][1] * A[2][2] - A[1][2] * A[2][1]
+    c01 = A[0][2] * A[2][1] - A[0][1] * A[2][2]
+    c02 = A[0][1] * A[1][2] - A[0][2] * A[1][1]
+    c10 = A[1][2] * A[2][0] - A[1][0] * A[2][2]
+    c11 = A[0][0] * A[2][2] - A[0][2] * A[2][0]
+    c12 = A[0][2] * A[1][0] - A[0][0] * A[1][2]
+    c20 = A[1][0] * A[2][1] - A[1][1] * A[2][0]
+    c21 = A[0][1] * A[2][0] - A[0][0] * A[2][1]
+    c22 = A[0][0] * A[1][1] - A[0][1] * A[1][0]
+    k = 1.0 / (A[0][0] * c00 + A[0][1] * c10 + A[0][2] * c20)
+    return (
+        (c00 * k, c01 * k, c02 * k),
+        (c10 * k, c11 * k, c12 * k),
+        (c20 * k, c21 * k, c22 * k),
+    )
+
+
+@kernel
 def _smoothed(last: Vec6, first: Vec3, second: Vec3, beta: float) -> Vec6:
     """The corrections ``(first, second)`` through a first-order low-pass whose last output
     was ``last``: ``last + beta ((first, second) - last)`` (``beta = 1``: as they are)."""
@@ -652,7 +795,7 @@ def with_wrench(est: Estimate, mean: Wrench, made: Wrench) -> Estimate:
     return Estimate(
         est.started, est.t_s, est.v_w, est.accel_w, est.mass_kg, est.omega_b, est.alpha_b,
         est.inertia_factor_b, est.b3_w, est.omega_meas_b, est.phi_b, mean, made, est.p_w,
-        est.q_wb, est.cov_p, est.cov_q, est.corr_p, est.innovation_v,
+        est.q_wb, est.cov_p, est.cov_q, est.corr_p, est.innovation_v, est.cov_push,
     )  # fmt: skip
 
 
@@ -677,6 +820,7 @@ ESTIMATE_LAYOUT = RecordLayout(
         ("cov_q", floats(6), "rad^2, rad^2/s, rad^2/s^2, rad^2/s^2, rad^2/s^3, rad^2/s^4"),
         ("corr_p", floats(6), "m, m/s"),
         ("innovation_v", VEC3, "m/s"),
+        ("cov_push", floats(10), "products of m/s^2 and 1/kg"),
     )
 )
 """An :class:`Estimate` laid out flat, declared once (checked against its fields at import).
@@ -684,7 +828,8 @@ A process that steps the tracker from Python carries the estimate in such an arr
 (:func:`estimate_from`, :func:`write_estimate`): a named tuple of tuples costs about 4 us to
 convert at each compiled call, an array a tenth of that."""
 ESTIMATE_LAYOUT.check_fields_of(
-    Estimate, aliases={"Wrench": floats(4), "Cov3": floats(6), "Vec6": floats(6)}
+    Estimate,
+    aliases={"Wrench": floats(4), "Cov3": floats(6), "Vec6": floats(6), "Cov4": floats(10)},
 )
 ESTIMATE_FLOATS = ESTIMATE_LAYOUT.width
 """Floats in :data:`ESTIMATE_LAYOUT`."""
@@ -708,6 +853,14 @@ def _c6(a: np.ndarray, i: int) -> Cov3:
 
 
 @kernel
+def _c10(a: np.ndarray, i: int) -> Cov4:
+    return (
+        a[i], a[i + 1], a[i + 2], a[i + 3], a[i + 4], a[i + 5], a[i + 6], a[i + 7], a[i + 8],
+        a[i + 9],
+    )  # fmt: skip
+
+
+@kernel
 def estimate_from(a: np.ndarray) -> Estimate:
     """The :class:`Estimate` laid out in ``a`` (:data:`ESTIMATE_LAYOUT`)."""
     o = _AT
@@ -716,7 +869,7 @@ def estimate_from(a: np.ndarray) -> Estimate:
         _v3(a, o.omega_b), _v3(a, o.alpha_b), _v3(a, o.inertia_factor_b), _v3(a, o.b3_w),
         _v3(a, o.omega_meas_b), _v3(a, o.phi_b), _w4(a, o.wrench), _w4(a, o.made),
         _v3(a, o.p_w), _w4(a, o.q_wb), _c6(a, o.cov_p), _c6(a, o.cov_q), _c6(a, o.corr_p),
-        _v3(a, o.innovation_v),
+        _v3(a, o.innovation_v), _c10(a, o.cov_push),
     )  # fmt: skip
 
 
@@ -745,6 +898,8 @@ def write_estimate(est: Estimate, out: np.ndarray) -> None:
         out[o.cov_p + i] = est.cov_p[i]
         out[o.cov_q + i] = est.cov_q[i]
         out[o.corr_p + i] = est.corr_p[i]
+    for i in range(10):
+        out[o.cov_push + i] = est.cov_push[i]
 
 
 def estimate_array(est: Estimate = NO_ESTIMATE) -> np.ndarray:

@@ -494,7 +494,11 @@ def test_page_in_chromium_follows_a_flight_and_arms(tmp_path: Path) -> None:
                 last_t = page.evaluate("window.hytrack.store.t.at(-1)")
                 assert last_t == final.t_s
                 jumps = page.evaluate("window.hytrack.store.jumps")
-                assert 0.0 in jumps and len(jumps) == recorder.monitor.state.jumps
+                # the plot's jumps are the jump texts; the counter (a named value at its
+                # own rate) may not have told the last one before the flight was stopped
+                texts = [t.text for t in recorder.monitor.state.status_texts]
+                assert 0.0 in jumps and len(jumps) == sum("jump at t=" in t for t in texts)
+                assert len(jumps) >= (recorder.monitor.state.jumps or 0)
 
                 # the peak of |omega - omega0|: shown and plotted within 10 % of the log's
                 review = subprocess.run(

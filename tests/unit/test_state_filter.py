@@ -161,9 +161,71 @@ def test_a_gust_under_noise_is_caught_and_does_not_shake_the_vehicle() -> None:
     x0 = np.repeat(initial_state(config)[None], len(seeds), axis=0)
     h0 = np.full(len(seeds), float(config.initial.h))
     r = fly_batch(config, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
-    assert r.late_max_position_error_m.max() < 0.1  # measured 0.081
+    assert r.late_max_position_error_m.max() < 0.1  # measured 0.079
     assert np.all(r.late_rate_rms_rad_s < 0.4)  # measured 0.32; noiseless without gust 0.25
-    assert np.all(r.late_torque_rms_nm < 0.25)  # measured 0.19
+    assert np.all(r.late_torque_rms_nm < 0.25)  # measured 0.17
+
+
+def test_the_push_and_the_mass_share_a_correction_as_their_covariance_says() -> None:
+    """``split_push_and_mass`` against the same algebra in numpy: the split ``d = P H^T (H P
+    H^T)^-1 c`` makes the whole correction (``H d = c``), and the covariance after it is the
+    Kalman update ``P - P H^T (H P H^T + r I)^-1 H P``; with ``h = 0`` the whole correction is
+    the push's."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(4, 4))
+    P0 = A @ A.T + 0.1 * np.eye(4)
+    cov = tuple(float(P0[i, j]) for i in range(4) for j in range(i, 4))
+    c, h = rng.normal(size=3), np.array([0.3, -0.2, 14.0])
+    q_push, q_iota, r = 1e-3, 2e-4, 0.05
+    push, iota, post = estimator.split_push_and_mass(cov, tuple(c), tuple(h), q_push, q_iota, r)
+    P = P0 + np.diag([q_push, q_push, q_push, q_iota])
+    H = np.hstack([np.eye(3), h[:, None]])
+    d = P @ H.T @ np.linalg.solve(H @ P @ H.T, c)
+    np.testing.assert_allclose([*push, iota], d, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(H @ d, c, rtol=1e-10, atol=1e-12)
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + r * np.eye(3))
+    expected = P - K @ H @ P
+    np.testing.assert_allclose(
+        post, [expected[i, j] for i in range(4) for j in range(i, 4)], rtol=1e-9, atol=1e-12
+    )
+    push, iota, _ = estimator.split_push_and_mass(cov, tuple(c), (0.0, 0.0, 0.0), 0.0, 0.0, r)
+    np.testing.assert_allclose(push, c, rtol=1e-12, atol=1e-12)
+
+
+def _noisy_section_v(table: dict, seeds: int = 2, **build_options: object) -> object:
+    """Section V, 40 s, :data:`NOISE` and ``table``: the batch's true late figures, one noise
+    seed per flight."""
+    config = build({"noise": NOISE, **table}, duration_s=40.0, **build_options)
+    x0 = np.repeat(initial_state(config)[None], seeds, axis=0)
+    h0 = np.full(seeds, float(config.initial.h))
+    return fly_batch(
+        config, x0, h0, quantize_wire=True, late_window_s=10.0,
+        noise_seeds=np.arange(1.0, 1.0 + seeds),
+    )  # fmt: skip
+
+
+def test_a_vertical_push_under_noise_is_flown_as_a_push_not_as_a_lighter_vehicle() -> None:
+    """1 N up on Section V under :data:`NOISE`: moved into the mass, as the observer does in
+    hover, it was a wrong mass along the reference's centripetal acceleration, 28 mm late
+    (measured before the push and the mass shared one covariance); split by what each can
+    explain, the flight is the calm one's (tracking.estimator, module notes)."""
+    calm = _noisy_section_v({})
+    pushed = _noisy_section_v({"disturbance": {"force_w_n": [0.0, 0.0, 1.0]}})
+    assert pushed.late_max_position_error_m.max() < 0.008  # measured 6.0 mm, calm 6.0
+    assert pushed.late_max_position_error_m.max() < 1.2 * calm.late_max_position_error_m.max()
+    assert np.all(pushed.late_torque_rms_nm < 0.05)
+
+
+@pytest.mark.parametrize("factor", [0.7, 1.3])
+def test_a_wrong_mass_under_noise_is_learned(factor: float) -> None:
+    """The model's mass 30 % off under :data:`NOISE`: the estimated mass reaches the vehicle's
+    (1.5 kg) and the flight is the calm one's."""
+    config = build({"noise": NOISE}, duration_s=30.0, model_error={"mass": factor})
+    result = simulate(config)
+    assert result.final_memory is not None and result.final_memory.estimate is not None
+    assert abs(result.final_memory.estimate.mass_kg - 1.5) < 0.01  # measured 1.4997, 1.4998
+    flown = _noisy_section_v({}, model_error={"mass": factor})
+    assert flown.late_max_position_error_m.max() < 0.008  # measured 6.1 mm
 
 
 def test_the_smoothing_keeps_the_corrections_out_of_the_laws_tilt_mode(tmp_path: Path) -> None:
@@ -241,7 +303,7 @@ def test_under_noise_the_filter_keeps_the_vehicle_from_shaking() -> None:
     x0 = np.repeat(initial_state(noisy)[None], len(seeds), axis=0)
     h0 = np.full(len(seeds), float(noisy.initial.h))
     r = fly_batch(noisy, x0, h0, quantize_wire=True, late_window_s=10.0, noise_seeds=seeds)
-    assert r.late_max_position_error_m.max() < 0.0065  # measured 5.5 mm
+    assert r.late_max_position_error_m.max() < 0.0065  # measured 6.0 mm
     assert np.all(r.late_rate_rms_rad_s < 1.2 * noiseless["rate_rms"])  # measured 1.01 x
     assert np.all(r.late_torque_rms_nm < 0.05)  # measured 0.044
     unfiltered = build({"noise": NOISE, "tracker": {"state_filter": "none"}}, duration_s=40.0)
