@@ -44,8 +44,10 @@ latency, horizon           NAMED_VALUE_FLOAT ``latency`` [s]: what the sampled-d
                            lockstep), ``horizon`` [s]: where the law was evaluated (0: plain)
 thrust, ``q0``             ATTITUDE_TARGET: thrust over full scale, ``q0`` as ``q_ned_frd``
 ``h``, ``V2``, jumps       NAMED_VALUE_FLOAT ``h``, ``V2``, ``jumps``; STATUSTEXT
-                           ``jump at t=...s`` gives the time of the last jump (and the count,
-                           from the texts seen, as long as no ``jumps`` value has arrived)
+                           ``jump at t=...s`` gives the time of the last jump; the count is
+                           the larger of the ``jumps`` value and the jump texts of the flight
+                           (the value comes at its own rate and may not have told the last
+                           jump; a text may be lost)
 rates                      every message type, every source: messages in the last
                            :data:`RATE_WINDOW_S` over the window [Hz]
 loss                       MAVLink sequence numbers per (sysid, compid): a gap of ``n`` frames
@@ -344,6 +346,9 @@ class GroundState:
         self.status_texts: deque[StatusText] = deque(maxlen=STATUSTEXT_KEPT)
         self._chunks: dict[tuple[tuple[int, int], int], list[bytes]] = {}
         self._text_jumps = 0
+        """Jump texts of this flight (a jump's time going back starts a new count)."""
+        self._named_jumps: int | None = None
+        """The controller's last ``jumps`` value."""
         self.last_command: CommandResult | None = None
 
     # -- input ------------------------------------------------------------------------------
@@ -515,7 +520,12 @@ class GroundState:
         elif name == "V2":
             self.V2 = value
         elif name == "jumps":
-            self.jumps = round(value)
+            counted = round(value)
+            if self._named_jumps is not None and counted < self._named_jumps:
+                # the controller counts again, a new flight: no more of its texts than that
+                self._text_jumps = min(self._text_jumps, counted)
+            self._named_jumps = counted
+            self.jumps = max(counted, self._text_jumps)
         elif name == "pos_err":
             self.named_pos_err_m = value
         elif name == "w_err":
@@ -549,10 +559,13 @@ class GroundState:
         self.status_texts.append(StatusText(now_s, int(msg.severity), text, source))
         match = _JUMP_TEXT.search(text)
         if match is not None:
+            t_s = float(match.group(1))
+            if self.last_jump_t_s is not None and t_s < self.last_jump_t_s - RESTART_S:
+                self._text_jumps = 0  # a jump before the last one: a new flight
             self._text_jumps += 1
-            self.last_jump_t_s = float(match.group(1))
-            if "jumps" not in self.named:  # a controller without the named value
-                self.jumps = self._text_jumps
+            self.last_jump_t_s = t_s
+            # the counter (a named value at its own rate) may not have told this one yet
+            self.jumps = max(self._text_jumps, self._named_jumps or 0)
 
     def _on_param_value(self, msg: Any, now_s: float) -> None:
         name = _text(msg.param_id)

@@ -178,11 +178,29 @@ def test_jump_statustext_gives_time_and_count() -> None:
     assert ground.jumps == 1
     ctl.to(ground, 5.0, *messages.statustext(6, "jump at t=4.812s: h -1 -> +1"))
     assert ground.last_jump_t_s == pytest.approx(4.812)
-    assert ground.jumps == 1  # the named value counts, once there is one: no double count
+    assert ground.jumps == 2  # told by its text before the counter: counted once
     ctl.to(ground, 5.1, messages.named_value_float(0, "jumps", 2.0))
     assert ground.jumps == 2
+    ctl.to(ground, 5.2, messages.named_value_float(0, "jumps", 3.0))  # a text lost
+    assert ground.jumps == 3
     assert [t.severity for t in ground.status_texts] == [6, 6]
     assert severity_name(ground.status_texts[-1].severity) == "INFO"
+
+
+def test_a_new_flight_counts_its_jumps_from_one() -> None:
+    """A jump's time going back (or the controller's counter going down) is a new flight on
+    the same ports: its jumps are counted from one, not on top of the last flight's."""
+    ground, ctl = GroundState(), Sender()
+    ctl.to(ground, 0.0, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    ctl.to(ground, 1.0, *messages.statustext(6, "jump at t=64.520s: h -1 -> +1"))
+    ctl.to(ground, 1.1, messages.named_value_float(0, "jumps", 2.0))
+    assert ground.jumps == 2
+    ctl.to(ground, 9.0, *messages.statustext(6, "jump at t=0.000s: h +1 -> -1"))
+    assert ground.last_jump_t_s == 0.0 and ground.jumps == 2  # the old counter, until...
+    ctl.to(ground, 9.1, messages.named_value_float(0, "jumps", 1.0))
+    assert ground.jumps == 1
+    ctl.to(ground, 12.0, *messages.statustext(6, "jump at t=3.000s: h -1 -> +1"))
+    assert ground.jumps == 2
 
 
 def test_statustexts_keep_the_last_ones_and_join_chunks() -> None:
