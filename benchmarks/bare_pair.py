@@ -4,9 +4,9 @@
   per round (an ODOMETRY frame is 309 bytes, a HIL_ACTUATOR_CONTROLS 93): the round trip of two
   interpreters and the kernel, with nothing computed. No pair can step faster than this.
 * :func:`bare_pair_step_us`: a vehicle and a controller process exchanging ODOMETRY and
-  HIL_ACTUATOR_CONTROLS, with the pair's own codec and compiled steps
-  (:func:`plant.hotstep.advance`, :func:`tracking.flat.controller_step_into`) and
-  nothing else: no log, no ground stations, no link watch, no resends.
+  HIL_ACTUATOR_CONTROLS, each side's step the pair's own compiled turn
+  (:mod:`runtime.controller_turn`, :mod:`runtime.vehicle_turn`: the frame read, the step, the
+  answer written) and nothing else: no log, no ground stations, no link watch, no resends.
 
 Both wait as the pair does (poll for :data:`SPIN_S`, then sleep in ``select``, polling only
 while it catches the answers: the lockstep loops' ``LOCKSTEP_SPIN_S`` and
@@ -28,17 +28,18 @@ import sys
 import time
 from collections.abc import Callable
 
-from base.quat import IDENTITY
 from link import actuator_controls, odometry
 from link.codec import Codec
 from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from link.udp import AdaptiveSpin
 from plant.actuators import ActuatorModel, hover_rotors
-from plant.dynamics import pack
-from plant.hotstep import advance, step_constants
+from plant.dynamics import pack, unpack
+from plant.hotstep import step_constants
 from runtime.config import RunConfig, load
+from runtime.controller_turn import TAKEN, ControllerTurn
 from runtime.sim import warm_up
-from tracking import flat
+from runtime.vehicle_turn import TAKEN as STEPPED
+from runtime.vehicle_turn import VehicleTurn
 from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
 from tracking.estimator import estimate_array
 from tracking.gains import gains_vector
@@ -132,32 +133,24 @@ def ping_pong_us(rounds: int, *, pin_cpu: int | None = None, spin_s: float = SPI
 def _controller(
     config: RunConfig, sock: socket.socket, vehicle: tuple, steps: int, spin_s: float
 ) -> None:
-    codec = Codec(CONTROLLER_SYSID, CONTROLLER_COMPID, accept_from=(VEHICLE_SYSID, VEHICLE_COMPID))
     scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
+    turn = ControllerTurn(
+        (VEHICLE_SYSID, VEHICLE_COMPID), (CONTROLLER_SYSID, CONTROLLER_COMPID),
+        (config.reference.kind, config.reference.coeffs()), config.failsafe.min_thrust_accel_m_s2,
+        scale.thrust_scale_n, scale.torque_scale_nm,
+    )  # fmt: skip
+    turn.set_memory(None, config.initial.h, hover_wrench(config.tracker))
     gains = gains_vector(config.tracker.gains)
-    kind, coeffs = config.reference.kind, config.reference.coeffs()
-    margin = config.failsafe.min_thrust_accel_m_s2
-    q0, has_q0, h = IDENTITY, False, float(config.initial.h)
-    motors, estimate, estimate_next = (
-        hover_wrench(config.tracker),
-        estimate_array(),
-        estimate_array(),
-    )
-    recv, buffer = _receiver(sock, spin_s), bytearray(2048)
-    for _ in range(steps + 1):
-        n = recv(buffer)
-        frames = codec.parse_hot_frames(bytes(buffer[:n]))
-        assert frames is not None
-        t_us, s = odometry.state_from_odometry_fields(frames[0][1])
-        _, r, motors = flat.controller_step_into(
-            s.p_w, s.v_w, s.q_wb, s.omega_b, kind, coeffs, t_us / 1e6, q0, has_q0, h, gains,
-            margin, 0.0, NO_COMMANDS_IN_FLIGHT, motors, estimate, estimate_next,
-        )  # fmt: skip
+    estimate, estimate_next = estimate_array(), estimate_array()
+    recv, last_t_us = _receiver(sock, spin_s), None
+    for seq in range(steps + 1):
+        n = recv(turn.received)
+        status, last_t_us, length = turn.run(
+            n, seq % 256, last_t_us, gains, NO_COMMANDS_IN_FLIGHT, estimate, estimate_next
+        )
+        assert status == TAKEN
+        sock.sendto(turn.out[:length].tobytes(), vehicle)
         estimate, estimate_next = estimate_next, estimate
-        memory = flat.memory_of(r, motors)
-        q0, has_q0, h = memory.q0_wb, True, float(memory.h)
-        command = flat.command_of(r)
-        sock.sendto(codec.pack_actuator_controls(t_us, command, True, True, scale), vehicle)
 
 
 def bare_pair_step_us(
@@ -175,23 +168,28 @@ def bare_pair_step_us(
         ActuatorModel.from_params(v),
         v.physics_dt_s,
     )
+    period_us, substeps = config.control_period_us, config.substeps
+    turn = VehicleTurn(
+        (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID), constants,
+        substeps, period_us,
+    )  # fmt: skip
     rotors = hover_rotors(v)
-    codec = Codec(VEHICLE_SYSID, VEHICLE_COMPID, accept_from=(CONTROLLER_SYSID, CONTROLLER_COMPID))
     ic = config.initial
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
-    floats = odometry.state_to_wire_floats(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
+    codec = Codec(VEHICLE_SYSID, VEHICLE_COMPID)
+    first = codec.pack_odometry_floats(0, odometry.state_to_wire_floats(*unpack(x)))
     controller = c_sock.getsockname()
-    period_us = config.control_period_us
-    recv, buffer = _receiver(v_sock, spin), bytearray(2048)
+    recv = _receiver(v_sock, spin)
     start = time.perf_counter()
+    v_sock.sendto(first, controller)
     for k in range(steps + 1):
-        v_sock.sendto(codec.pack_odometry_floats(k * period_us, floats), controller)
-        n = recv(buffer)
-        hot = codec.parse_hot(bytes(buffer[:n]))
-        assert hot is not None
+        n = recv(turn.received)
         if k < steps:
-            controls = actuator_controls.controls_from_actuator_fields(hot[1])[1]
-            x, rotors, floats, _ = advance(x, rotors, controls, constants, config.substeps)
+            status, length, x, rotors, _, _ = turn.run(
+                n, (k + 1) % 256, k * period_us, x, rotors, k * substeps
+            )
+            assert status == STEPPED
+            v_sock.sendto(turn.out[:length].tobytes(), controller)
     wall = time.perf_counter() - start
     _join(pid, pin_cpu)
     v_sock.close()

@@ -12,6 +12,10 @@ commands), and logs everything to MCAP.
 
 * Lockstep: the tracker runs once per new state; a resent state (same ``time_usec``) gets the
   same command again without stepping the tracker twice; an older state is stale (counted).
+  The usual turn (armed, a lone valid new state, Assumption 2 holding) is one compiled call
+  from the datagram to the command's bytes (:mod:`runtime.controller_turn`), the log and the
+  counters after the command has left; anything else takes the Python path below, which
+  makes the same bytes.
 * Real time: the tracker runs at its own rate on the latest state (a tick with no new state
   resends the last command); loop jitter is logged. The latency from a state's sample to its
   command acting on the vehicle is estimated from TIMESYNC exchanges on the vehicle link
@@ -52,11 +56,13 @@ import math
 import os
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from base.frames import enu_to_ned, flu_to_frd
 from base.loop import Command, ReferenceSample, VehicleState
@@ -79,6 +85,7 @@ from link.udp import AdaptiveSpin, Address, LinkError, ReadyWatch, UdpEndpoint, 
 from logs import schemas
 from logs.logsink import OffloadedWriter, step_objects
 from runtime.config import RunConfig
+from runtime.controller_turn import TAKEN, ControllerTurn
 from runtime.failsafe import LinkChange, LinkWatch, brake_hover, open_loop_hover
 from runtime.process import (
     StopFlag,
@@ -234,7 +241,17 @@ class Controller:
         self.report = ControllerReport()
         self.writer: OffloadedWriter | None = None
         self.armed = False
-        self.memory: TrackerMemory | None = None
+        self._turn: ControllerTurn | None = None
+        """The compiled lockstep turn (:meth:`_run_lockstep`), None in real time."""
+        self._in_turn = False
+        """The last step was the compiled turn's: its record, state, command and memory are
+        in the turn's arrays until someone asks (:meth:`_from_turn`)."""
+        self._memory_synced = False
+        """The turn's memory array holds :attr:`memory` (false once the Python path set it)."""
+        self._memory: TrackerMemory | None = None
+        self._last_record_v: tuple[float, ...] | None = None
+        self._last_state_v: VehicleState | None = None
+        self._last_command_v = ZERO_COMMAND
         # the estimator's state and the buffer its next one is written to (swapped each step)
         self._estimate, self._estimate_next = estimate_array(), estimate_array()
         self.last_t_us: int | None = None
@@ -254,8 +271,6 @@ class Controller:
         self._vehicle_diverged = False
         self._newest_t_us: int | None = None
         self._states_new = 0
-        self._last_record: tuple[float, ...] | None = None
-        """The step record of the last tracker step (:mod:`tracking.flat`)."""
         self._record_t_us: int | None = None
         """... and its simulated time [us]."""
         self._state_t_us: int | None = None
@@ -269,8 +284,6 @@ class Controller:
         self._objects: tuple[Any, ...] = ()
         self._objects_of: tuple[float, ...] | None = None
         """``step_objects`` of that record, and the record they were built from."""
-        self.last_state: VehicleState | None = None
-        self.last_command = ZERO_COMMAND
         self._pending_log: tuple[int, tuple[float, ...]] | None = None
         self._reference = (config.reference.kind, config.reference.coeffs())
         self._flight_cpu_start: float | None = None
@@ -294,6 +307,64 @@ class Controller:
         )
         if options.arm_on_start:
             self.armed = True
+
+    # -- the step's values, wherever the last step was made --------------------------------
+    def _from_turn(self) -> None:
+        """The compiled turn's last step as the Python path keeps it: built when first asked
+        (ground-station telemetry, the Python path's next step), not at every turn."""
+        turn = self._turn
+        if not self._in_turn or turn is None:
+            return
+        self._in_turn = False
+        record = tuple(turn.record.tolist())
+        state, _, command, _, _ = step_objects(record)
+        self._last_record_v, self._last_state_v, self._last_command_v = record, state, command
+        q0, h, applied = turn.memory_values()
+        self._memory = TrackerMemory(q0_wb=q0, h=h, applied=applied)
+
+    @property
+    def memory(self) -> TrackerMemory | None:
+        """The tracker's memory after the last step (None: fresh at the next state)."""
+        self._from_turn()
+        return self._memory
+
+    @memory.setter
+    def memory(self, memory: TrackerMemory | None) -> None:
+        self._from_turn()
+        self._memory, self._memory_synced = memory, False
+
+    @property
+    def _last_record(self) -> tuple[float, ...] | None:
+        """The step record of the last tracker step (:mod:`tracking.flat`)."""
+        self._from_turn()
+        return self._last_record_v
+
+    @_last_record.setter
+    def _last_record(self, record: tuple[float, ...] | None) -> None:
+        self._from_turn()
+        self._last_record_v = record
+
+    @property
+    def last_state(self) -> VehicleState | None:
+        """The last state answered, armed or not."""
+        self._from_turn()
+        return self._last_state_v
+
+    @last_state.setter
+    def last_state(self, state: VehicleState | None) -> None:
+        self._from_turn()
+        self._last_state_v = state
+
+    @property
+    def last_command(self) -> Command:
+        """The last command sent."""
+        self._from_turn()
+        return self._last_command_v
+
+    @last_command.setter
+    def last_command(self, command: Command) -> None:
+        self._from_turn()
+        self._last_command_v = command
 
     # -- ground-station callbacks ----------------------------------------------------------
     def _on_arm(self, armed: bool) -> tuple[bool, str]:
@@ -394,7 +465,7 @@ class Controller:
             state.v_w, state.q_wb, state.omega_b, p.mass_kg, p.gravity_m_s2, p.inertia_kg_m2
         )
 
-    def _count_states(self, states: list[tuple[int, VehicleState]]) -> None:
+    def _count_states(self, states: Sequence[tuple[int, object]]) -> None:
         """States lost on the way: gaps in ``time_usec`` (one state per control period)."""
         period_us = self.config.control_period_us
         if len(states) > 1:
@@ -562,11 +633,14 @@ class Controller:
             pending, self._pending_log = self._pending_log, None
             self._log_step(*pending)
 
-    def _log_step(self, t_us: int, record: tuple[float, ...]) -> None:
+    def _log_step(self, t_us: int, record: tuple[float, ...] | np.ndarray) -> None:
         if self.writer is None:
             return
         start = time.perf_counter()
-        self.writer.log_record(t_us, self.params.jump_rule, record)
+        if isinstance(record, np.ndarray):
+            self.writer.log_record_floats(t_us, self.params.jump_rule, record)
+        else:
+            self.writer.log_record(t_us, self.params.jump_rule, record)
         if record[flat.JUMPED_AT] != 0.0:
             h, h_before = int(record[flat.H_AT]), int(record[flat.H_BEFORE_AT])
             text = f"jump at t={t_us / 1e6:.3f}s: h {h_before:+d} -> {h:+d}"
@@ -581,11 +655,15 @@ class Controller:
         self._heard_states(states)
         return states
 
-    def _decode_vehicle_states(self) -> list[tuple[int, VehicleState]]:
-        """The states waiting now (refusals counted)."""
+    def _decode_vehicle_states(
+        self, datagrams: list[bytes] | None = None
+    ) -> list[tuple[int, VehicleState]]:
+        """The states waiting now, or in ``datagrams`` already read (refusals counted)."""
         start = time.perf_counter()
         states = []
-        for data, _sender in self.link.receive():
+        if datagrams is None:
+            datagrams = [data for data, _sender in self.link.receive()]
+        for data in datagrams:
             hot = self.codec.parse_hot_frames(data)  # the usual datagrams: no message objects
             if hot is not None:
                 for msg_id, fields in hot:  # the standard views ATTITUDE_QUATERNION, ...: not used
@@ -602,7 +680,7 @@ class Controller:
         self.report.time_wire_s += time.perf_counter() - start
         return states
 
-    def _heard_states(self, states: list[tuple[int, VehicleState]]) -> None:
+    def _heard_states(self, states: Sequence[tuple[int, object]]) -> None:
         """The link watch, the missed-state count and the vehicle's goodbye, after the
         states of one turn (in lockstep after they were answered: off the critical path)."""
         if states:
@@ -649,6 +727,72 @@ class Controller:
             self._vehicle_said_goodbye = True
         elif msg.system_status == ids.MAV_STATE_FLIGHT_TERMINATION:
             self._vehicle_diverged = True  # the goodbye that follows says why
+
+    def _lockstep_turn(self) -> ControllerTurn | None:
+        """The compiled turn, where it makes the Python path's bytes: a plain vehicle link
+        (no impairment, no signing)."""
+        if self.link.impaired is not None or not self.codec.unsigned:
+            return None
+        return ControllerTurn(
+            (VEHICLE_SYSID, VEHICLE_COMPID), (CONTROLLER_SYSID, CONTROLLER_COMPID),
+            self._reference, self.failsafe.min_thrust_accel_m_s2, self.scale.thrust_scale_n,
+            self.scale.torque_scale_nm,
+        )  # fmt: skip
+
+    def _receive_one(self, buffer: Any) -> int | None:
+        """One datagram of the vehicle link into ``buffer``: its length, None if none came."""
+        try:
+            n = self.link.sock.recv_into(buffer)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            return None  # nothing after all (or an ICMP error of an earlier send)
+        self.link.received += 1
+        return n
+
+    def _take_turn(self, turn: ControllerTurn, n: int) -> bool:
+        """:meth:`_on_state_lockstep` of the datagram ``turn.received[:n]`` in one compiled
+        call (:mod:`runtime.controller_turn`) when it is a new state the tracker answers, with
+        the bookkeeping after the command has left; False when the turn did not take it
+        (nothing done: the Python path's)."""
+        start = time.perf_counter()
+        if not self._memory_synced:
+            memory = self.memory or initial_memory(self.config.initial.h)
+            applied = memory.applied if memory.applied is not None else self._hover
+            turn.set_memory(memory.q0_wb, memory.h, applied)
+            self._memory_synced = True
+        seq = self.codec.mav.seq
+        status, t_us, length = turn.run(
+            n, seq, self.last_t_us, self._gains_vector, NO_COMMANDS_IN_FLIGHT, self._estimate,
+            self._estimate_next,
+        )  # fmt: skip
+        if status != TAKEN:
+            return False
+        stepped = time.perf_counter()
+        packet = turn.out[:length].tobytes()
+        self.link.send(packet, self.vehicle_addr)
+        self.codec.mav.seq = (seq + 1) % 256
+        self.report.time_wire_s += time.perf_counter() - stepped
+        # what control(), _pack and send_command keep of a step, after it left
+        self._in_turn = True  # the record, state, command and memory: the turn's from now
+        self._estimate, self._estimate_next = self._estimate_next, self._estimate
+        self.last_t_us, self.last_packet = t_us, packet
+        self._state_t_us = self._record_t_us = t_us
+        if self._flight_cpu_start is None:
+            self._flight_cpu_start = time.process_time()
+        record = turn.record
+        report = self.report
+        report.steps += 1
+        report.jumps += float(record[flat.JUMPED_AT]) != 0.0
+        report.time_tracker_s += stepped - start
+        peaks = self._peaks
+        peaks[0] = max(peaks[0], float(record[flat.POSITION_ERROR_AT]))
+        peaks[1] = max(peaks[1], float(record[flat.OMEGA_ERROR_AT]))
+        if self.mixer_watch is not None:
+            t = flat.THRUST_AT
+            command = Command(float(record[t]), tuple(record[t + 1 : t + 4].tolist()))
+            self.mixer_watch.add(actuator_controls.command_roundtrip(command, self.scale))
+        self._log_step(t_us, record)
+        self._heard_states(((t_us, None),))
+        return True
 
     def _on_state_lockstep(self, t_us: int, state: VehicleState) -> None:
         if self.last_t_us is not None and t_us == self.last_t_us and self.last_packet is not None:
@@ -881,16 +1025,19 @@ class Controller:
         next_gcs = 0.0
         spin_s = AdaptiveSpin(lockstep_spin_s(LOCKSTEP_SPIN_S))  # polls while polling pays
         watch = ReadyWatch([self.link, self.gcs])  # one epoll for both: cheaper than select
+        self._turn = turn = self._lockstep_turn()
         try:
             while not stop.requested:
                 ready = watch.wait(0.01, spin_s)
                 now = time.monotonic()
                 self._watch_vehicle(now)
                 if self.link in ready:
-                    states = self._decode_vehicle_states()
-                    for t_us, state in states:
-                        self._on_state_lockstep(t_us, state)
-                    self._heard_states(states)
+                    if turn is not None and self.armed and not self.assumption2_fault:
+                        n = self._receive_one(turn.received)
+                        if n is not None and not self._take_turn(turn, n):
+                            self._states_lockstep([turn.received[:n].tobytes()])
+                    else:
+                        self._states_lockstep()
                 # Ground stations are served on wall time: every 2 ms is enough for 50 Hz
                 # streams and keeps the fast lockstep turn-around free of it.
                 if self.gcs in ready or now >= next_gcs:
@@ -898,6 +1045,14 @@ class Controller:
                     next_gcs = now + 0.002
         finally:
             watch.close()
+
+    def _states_lockstep(self, datagrams: list[bytes] | None = None) -> None:
+        """The Python path of a lockstep turn: the states waiting (or in ``datagrams``)
+        decoded and answered, then the link's bookkeeping."""
+        states = self._decode_vehicle_states(datagrams)
+        for t_us, state in states:
+            self._on_state_lockstep(t_us, state)
+        self._heard_states(states)
 
     def _run_realtime(self, stop: StopFlag) -> None:
         """Step on each new state as it arrives, at most about ``rate_hz``.

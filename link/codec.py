@@ -132,6 +132,12 @@ class Codec:
         tx.signing.timestamp = timestamp
         self._tx = tx
 
+    @property
+    def unsigned(self) -> bool:
+        """Neither signs what it packs nor expects signatures: the frames of
+        :mod:`link.hotframes` are this codec's frames."""
+        return self._tx is self.mav and self.mav.signing.secret_key is None
+
     def keep_signing_clock(self, timestamp: int) -> None:
         """Move the signing timestamp up to ``timestamp`` [10 us since 2015-01-01 UTC] if it
         is behind (never back): a long-running station's frames then carry the wall time, so

@@ -39,6 +39,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from base.errors import HytrackError
 from base.loop import Command, ReferenceSample, VehicleState
 from logs import schemas
@@ -111,6 +113,9 @@ pack_step = _pack_step
 """``pack_step(t_us, rule_index, state, reference, command, applied, diagnostics)``: the
 bytes of a step record from the step's dataclasses (what the controller's record holds)."""
 STEP_WIDTH = _LAYOUT.width
+_STEP_HEAD = struct.Struct("<qB")
+"""The step record's head: what :data:`STEP_RECORD` packs before the floats."""
+assert _STEP_HEAD.size + 8 * STEP_WIDTH == _STEP_RECORD.size
 
 
 def step_objects(
@@ -228,6 +233,14 @@ class OffloadedWriter:
         """:meth:`log_step` of a step record already flat
         (:func:`tracking.flat.controller_step`): one ``struct`` pack."""
         self._record(_STEP, _STEP_RECORD.pack(t_us, _RULES.index(rule), *record))
+
+    def log_record_floats(self, t_us: int, rule: str, floats: np.ndarray) -> None:
+        """:meth:`log_record` of a step record in a float64 array (the compiled turn's,
+        :mod:`runtime.controller_turn`): the same bytes, without a float object per field."""
+        if floats.shape != (STEP_WIDTH,):
+            raise ValueError(f"a step record has {STEP_WIDTH} floats, got {floats.shape}")
+        data = np.ascontiguousarray(floats, "<f8").tobytes()  # no copy on a little-endian host
+        self._record(_STEP, _STEP_HEAD.pack(t_us, _RULES.index(rule)) + data)
 
     def log_state(self, topic: str, t_us: int, state: VehicleState) -> None:
         """``write(topic, t_us * 1000, telemetry.vehicle_state_message(...))`` in the log process

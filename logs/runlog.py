@@ -70,6 +70,12 @@ ended}`` (``ended``: ``closed``, ``producer died``, ``log process died`` or ``di
 full``)."""
 _FOLLOW_SLEEP_S = 0.02
 _READ_BYTES = 1 << 16
+DRAIN_QUIET_S = 0.25
+"""After the flight, a spool its log process has not ended yet is waited for while it grows:
+until it ends, or has not grown for this long [s] (the log process of a producer killed -9
+drains the pipe it was left, then ends the spool)."""
+DRAIN_MAX_S = 10.0
+"""... at most this long in all [s]."""
 
 
 class SpoolRecords:
@@ -124,6 +130,16 @@ class SpoolRecords:
         self._buffer = buf[pos:]
         self.records += len(queue) - before
         return len(queue) > before
+
+    @property
+    def finished(self) -> bool:
+        """Its log process wrote the spool's end (or cut it at a full disk): nothing follows."""
+        return self.ended or self.cut is not None
+
+    @property
+    def position(self) -> int:
+        """How far the spool has been read [bytes]."""
+        return self._file.tell()
 
     def how_it_ended(self) -> str:
         if self.closed_by_producer:
@@ -624,7 +640,7 @@ def _merge(
 ) -> None:
     """Write every record of the readers, the earliest first (equal times: the earlier
     reader); while ``follow()`` holds, a reader with nothing to read yet is waited for."""
-    following = follow is not None
+    following, draining = follow is not None, False
     n = len(readers)
     while True:
         for r in readers:
@@ -635,7 +651,10 @@ def _merge(
             if follow is not None and follow():
                 time.sleep(_FOLLOW_SLEEP_S)
                 continue
-            following = False  # the flight is over: what is in the spools is all there is
+            if follow is not None and not draining:
+                draining, follow = True, _still_growing(readers)  # the flight is over
+                continue
+            following = False  # what is in the spools is all there is
             continue
         live = [i for i in range(n) if readers[i].queue]
         if not live:
@@ -660,6 +679,25 @@ def _merge(
                 break
             _, kind, payload = queue.popleft()
             write(kind, payload)
+
+
+def _still_growing(readers: list[SpoolRecords]) -> Callable[[], bool]:
+    """A ``follow`` for after the flight: holds while a spool not finished yet grew within the
+    last :data:`DRAIN_QUIET_S`, at most :data:`DRAIN_MAX_S` (a log process whose producer was
+    killed may still be writing what its pipe held)."""
+    start = grew = time.monotonic()
+    seen = [r.position for r in readers]
+
+    def follow() -> bool:
+        nonlocal grew, seen
+        now = time.monotonic()
+        positions = [r.position for r in readers]
+        if positions != seen:
+            grew, seen = now, positions
+        unfinished = any(not r.finished for r in readers)
+        return unfinished and now - grew < DRAIN_QUIET_S and now - start < DRAIN_MAX_S
+
+    return follow
 
 
 def _merge_two(readers: list[SpoolRecords], logs: list[RecordLog]) -> None:

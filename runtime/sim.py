@@ -103,6 +103,7 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
     ic = config.initial
     x0 = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)
     advance(x0, hover_rotors(v), (0.5, 0.0, 0.0, 0.0), constants, 1, 0)
+    _warm_up_turns(config, constants, x0, hover_rotors(v))
     state, memory = result.final_state, result.final_memory
     assert state is not None and memory is not None and memory.q0_wb is not None
     controller_step_into(
@@ -113,6 +114,29 @@ def warm_up(config: RunConfig, *, pair: bool = True, quantize_wire: bool = True)
         hover_wrench(config.tracker), estimate_array(memory.estimate or NO_ESTIMATE),
         estimate_array(),
     )  # fmt: skip
+
+
+def _warm_up_turns(config: RunConfig, constants: np.ndarray, x0: Any, rotors: Any) -> None:
+    """The lockstep turns of both processes (:mod:`runtime.controller_turn`,
+    :mod:`runtime.vehicle_turn`), called with the argument types the processes give them."""
+    from link import wire
+    from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
+    from runtime.controller_turn import ControllerTurn
+    from runtime.vehicle_turn import VehicleTurn
+
+    controller, vehicle = (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID)
+    scale = wire.ActuatorScale.from_vehicle(config.vehicle)
+    reference = (config.reference.kind, config.reference.coeffs())
+    turn = ControllerTurn(
+        vehicle, controller, reference, config.failsafe.min_thrust_accel_m_s2,
+        scale.thrust_scale_n, scale.torque_scale_nm,
+    )  # fmt: skip
+    turn.run(
+        0, 0, None, gains_vector(config.tracker.gains), NO_COMMANDS_IN_FLIGHT, estimate_array(),
+        estimate_array(),
+    )  # fmt: skip
+    v_turn = VehicleTurn(controller, vehicle, constants, config.substeps, config.control_period_us)
+    v_turn.run(0, 0, 0, x0, rotors, 0)
 
 
 def simulate(

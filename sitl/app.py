@@ -16,7 +16,9 @@ Lockstep (default): the vehicle advances one control period only when the comman
 its last state (same ``time_usec``) has arrived. Nobody reads the wall clock for the dynamics,
 so a run is deterministic. A lost state or command is recovered by resending the state after
 ``resend_timeout_s`` (counted); stale and duplicate commands are recognized by ``time_usec``
-and dropped (counted).
+and dropped (counted). The usual turn (the armed answer to the state sent, the true state
+sent) is one compiled call from the command's datagram to the next state's bytes
+(:mod:`runtime.vehicle_turn`), the log after the state has left.
 
 Real time: the physics advances with the wall clock; the latest command applies from its
 arrival; latency (state sent -> command applied) is recorded.
@@ -83,6 +85,7 @@ from runtime.process import (
     lockstep_spin_s,
 )
 from runtime.shell import process_log, serve
+from runtime.vehicle_turn import TAKEN, VehicleTurn
 
 log = logging.getLogger(__name__)
 
@@ -373,24 +376,29 @@ class Vehicle:
         self.report.time_wire_s += time.perf_counter() - start
         return out
 
-    def answers(self) -> list[tuple[int, Controls, bool]]:
+    def answers(self, datagrams: list[bytes] | None = None) -> list[tuple[int, Controls, bool]]:
         """:meth:`commands` for the lockstep step: ``(time_usec, controls[0..3], armed)``, the
         controls as sent (:func:`plant.hotstep.advance` decodes them); same checks, same
-        counts."""
+        counts. ``datagrams``: these, already read, instead of what waits in the socket."""
         start = time.perf_counter()
-        out = self._received(_controls_of_fields, _controls_of_message)
+        out = self._received(_controls_of_fields, _controls_of_message, datagrams)
         self.report.time_wire_s += time.perf_counter() - start
         return out
 
     def _received(
-        self, hot_decode: Decoder[Sequence[Any], T], msg_decode: Decoder[Any, T]
+        self,
+        hot_decode: Decoder[Sequence[Any], T],
+        msg_decode: Decoder[Any, T],
+        datagrams: list[bytes] | None = None,
     ) -> list[tuple[int, T, bool]]:
-        """Every HIL_ACTUATOR_CONTROLS waiting now through ``hot_decode`` (a lone valid
-        frame: ``parse_hot`` fields) or ``msg_decode`` (``parse``, which counts what it drops);
-        refusals counted."""
+        """Every HIL_ACTUATOR_CONTROLS waiting now (or in ``datagrams``) through ``hot_decode``
+        (a lone valid frame: ``parse_hot`` fields) or ``msg_decode`` (``parse``, which counts
+        what it drops); refusals counted."""
         out: list[tuple[int, T, bool]] = []
         codec = self.codec
-        for data, _ in self.turnstile.receive():
+        if datagrams is None:
+            datagrams = [data for data, _ in self.turnstile.receive()]
+        for data in datagrams:
             hot = codec.parse_hot(data)
             if hot is not None:
                 if hot[0] == ids.HIL_ACTUATOR_CONTROLS_ID:
@@ -489,13 +497,44 @@ class Vehicle:
         physics_done = time.perf_counter()
         self.endpoint.send(self.codec.pack_odometry_floats(t_us, floats), self.controller)
         sent = time.perf_counter()
+        self._after_state_sent(t_us, controls, flags, start, physics_done, sent)
+        return sent
+
+    def _turn(self, turn: VehicleTurn, n: int) -> float | None:
+        """:meth:`lockstep_step` in one compiled call (:mod:`runtime.vehicle_turn`) when the
+        datagram ``turn.received[:n]`` is the armed answer to the state sent, with the
+        bookkeeping after the new state has left: the wall time it left, or None (nothing
+        done: the Python path takes the datagram)."""
+        start = time.perf_counter()
+        seq = self.codec.mav.seq
+        status, length, x, rotors, flags, controls = turn.run(
+            n, seq, self.t_us, self.x, self.rotors, self.k * self.substeps
+        )
+        if status != TAKEN:
+            return None
+        physics_done = time.perf_counter()
+        self.endpoint.send(turn.out[:length].tobytes(), self.controller)
+        sent = time.perf_counter()
+        self.codec.mav.seq = (seq + 1) % 256
+        self.x, self.rotors = x, rotors
+        self._heard_controller(time.monotonic())  # an answer to our state: alive
+        self._held = False
+        self.k += 1
+        self._after_state_sent(self.t_us, controls, flags, start, physics_done, sent)
+        return sent
+
+    def _after_state_sent(
+        self, t_us: int, controls: Controls, flags: int, start: float, stepped: float, sent: float
+    ) -> None:
+        """After a lockstep state left: the standard views when due, the ground truth, the
+        disturbance and the rotors logged, the step's times counted."""
         views_done = sent
         if self.k % STANDARD_VIEW_EVERY == 0:
             self.send_standard_views()
             views_done = time.perf_counter()
         report = self.report
-        report.time_physics_s += physics_done - start
-        report.time_wire_s += views_done - physics_done
+        report.time_physics_s += stepped - start
+        report.time_wire_s += views_done - stepped
         if self.writer is not None:
             self.writer.log_state_x(schemas.GROUND_TRUTH, t_us, self.x)
             self.log_disturbance(t_us)
@@ -505,7 +544,6 @@ class Vehicle:
                 )
                 self.log_rotors(t_us, Command(thrust, torque), flags)
             report.time_logging_s += time.perf_counter() - views_done
-        return sent
 
     def log_latency(self, t_us: int, latency_s: float) -> None:
         self.report.latencies_s.append(latency_s)
@@ -576,8 +614,36 @@ class Vehicle:
         )
         return self.writer
 
+    def _lockstep_turn(self) -> VehicleTurn | None:
+        """The compiled turn, where it makes the Python path's bytes: a plain link (no
+        impairment, no signing) and the true state sent (no ``[noise]``)."""
+        if self.endpoint.impaired is not None or not self.codec.unsigned or self._noise_on:
+            return None
+        return VehicleTurn(
+            (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID),
+            self._step_constants, self.substeps, self.period_us,
+        )  # fmt: skip
+
+    def _flying(self, n_steps: int) -> bool:
+        """Lockstep, armed and answered, not held nor in failsafe, with periods to fly: the
+        next answer may take the compiled turn."""
+        return (
+            self._armed_seen and not self._held and self.failsafe_since is None
+            and self.k < n_steps
+        )  # fmt: skip
+
+    def _receive_one(self, buffer: Any) -> int | None:
+        """One datagram into ``buffer``: its length, None when there was none after all."""
+        try:
+            n = self.endpoint.sock.recv_into(buffer)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            return None  # nothing (or an ICMP error of an earlier send): wait again
+        self.endpoint.received += 1
+        return n
+
     def _run_lockstep(self, stop: StopFlag) -> None:
         n_steps = self.config.n_steps
+        turn = self._lockstep_turn()
         spin_s = AdaptiveSpin(lockstep_spin_s(LOCKSTEP_SPIN_S))  # polls while polling pays
         self.log_truth(0)
         sent = self.send_state()
@@ -599,7 +665,17 @@ class Vehicle:
                 continue
             if not self.turnstile.wait(wait, spin_s):
                 continue
-            for t_us, controls, armed in self.answers():
+            datagrams = None
+            if turn is not None and self._flying(n_steps):
+                n = self._receive_one(turn.received)
+                if n is None:
+                    continue
+                step_sent = self._turn(turn, n)
+                if step_sent is not None:
+                    sent = step_sent
+                    continue
+                datagrams = [turn.received[:n].tobytes()]  # the Python path's
+            for t_us, controls, armed in self.answers(datagrams):
                 if t_us != self.t_us:
                     self.report.stale_commands += 1
                     continue

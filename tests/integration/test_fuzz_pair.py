@@ -1,6 +1,6 @@
 """A lockstep flight of the paper scenario under a flood of bad datagrams, on real loopback UDP.
 
-While ``hytrack fly`` flies 10 s of Section V, this test fires more than 100,000 seeded bad
+While ``hytrack fly`` flies 300 s of Section V, this test fires more than 100,000 seeded bad
 datagrams (``fuzzframes``) at the vehicle's port, the controller's vehicle-link port and its
 ground-station port, from the moment the flight starts (simulated time read from the
 controller's telemetry) as fast as the processes read them. Then:
@@ -36,7 +36,7 @@ from logs.reader import read_log
 from runtime.config import load
 from runtime.sim import simulate
 
-DURATION_S = 10.0
+DURATION_S = 300.0
 POOL = {"ctl": 2500, "sitl": 2500, "gcs": 1000}
 """Distinct datagrams per port; each pool is sent ``CYCLES[port]`` times."""
 CYCLES = {"ctl": 20, "sitl": 20, "gcs": 5}

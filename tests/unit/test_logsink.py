@@ -13,6 +13,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from base.loop import ReferenceSample, VehicleState
@@ -106,6 +107,25 @@ def test_offloaded_log_equals_a_log_written_in_place(tmp_path: Path) -> None:
     for topic in inline.topics:
         assert off.messages(topic) == inline.messages(topic), topic
     assert off.count(schemas.TRACKER) == 300
+
+
+def test_a_step_record_in_an_array_is_the_bytes_of_one_in_a_tuple(tmp_path: Path) -> None:
+    """The compiled turn's record (a float64 array) goes to the log as the same record."""
+    writer = OffloadedWriter(tmp_path / "a.mcap", metadata=META, config_toml=None, name="c")
+    sent: list[tuple[int, bytes]] = []
+    real_record = writer._record
+    writer._record = lambda kind, payload: sent.append((kind, payload))  # type: ignore[method-assign]
+    rng = random.Random(9)
+    for rule in logsink.RULES:
+        record = tuple(rng.uniform(-1e3, 1e3) for _ in range(logsink.STEP_WIDTH))
+        writer.log_record(123456, rule, record)
+        writer.log_record_floats(123456, rule, np.array(record))
+    with pytest.raises(ValueError, match="floats"):
+        writer.log_record_floats(1, logsink.RULES[0], np.zeros(3))
+    writer._record = real_record  # type: ignore[method-assign]
+    writer.close()
+    assert len(sent) == 2 * len(logsink.RULES)
+    assert all(a == b for a, b in zip(sent[::2], sent[1::2], strict=True))
 
 
 def test_a_refused_message_becomes_a_log_line(tmp_path: Path) -> None:
