@@ -1029,15 +1029,15 @@ class Controller:
         try:
             while not stop.requested:
                 ready = watch.wait(0.01, spin_s)
-                now = time.monotonic()
-                self._watch_vehicle(now)
-                if self.link in ready:
+                if self.link in ready:  # first the state: the vehicle waits for its answer
                     if turn is not None and self.armed and not self.assumption2_fault:
                         n = self._receive_one(turn.received)
                         if n is not None and not self._take_turn(turn, n):
                             self._states_lockstep([turn.received[:n].tobytes()])
                     else:
                         self._states_lockstep()
+                now = time.monotonic()
+                self._watch_vehicle(now)
                 # Ground stations are served on wall time: every 2 ms is enough for 50 Hz
                 # streams and keeps the fast lockstep turn-around free of it.
                 if self.gcs in ready or now >= next_gcs:
