@@ -185,9 +185,7 @@ def bare_pair_step_us(
     for k in range(steps + 1):
         n = recv(turn.received)
         if k < steps:
-            status, length, x, rotors, _, _ = turn.run(
-                n, (k + 1) % 256, k * period_us, x, rotors, k * substeps
-            )
+            status, length, x, rotors, _, _ = turn.run(n, (k + 1) % 256, k, x, rotors)
             assert status == STEPPED
             v_sock.sendto(turn.out[:length].tobytes(), controller)
     wall = time.perf_counter() - start

@@ -156,6 +156,9 @@ class ControllerOptions:
 @dataclass
 class ControllerReport:
     steps: int = 0
+    compiled_turns: int = 0
+    """Lockstep: steps made by the compiled turn (:mod:`runtime.controller_turn`); the rest
+    took the Python path (an impaired link, a refused or resent state, a fault)."""
     jumps: int = 0
     stale_states: int = 0
     duplicate_states: int = 0
@@ -781,6 +784,7 @@ class Controller:
         record = turn.record
         report = self.report
         report.steps += 1
+        report.compiled_turns += 1
         report.jumps += float(record[flat.JUMPED_AT]) != 0.0
         report.time_tracker_s += stepped - start
         peaks = self._peaks

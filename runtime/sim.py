@@ -135,8 +135,11 @@ def _warm_up_turns(config: RunConfig, constants: np.ndarray, x0: Any, rotors: An
         0, 0, None, gains_vector(config.tracker.gains), NO_COMMANDS_IN_FLIGHT, estimate_array(),
         estimate_array(),
     )  # fmt: skip
-    v_turn = VehicleTurn(controller, vehicle, constants, config.substeps, config.control_period_us)
-    v_turn.run(0, 0, 0, x0, rotors, 0)
+    noise = None if config.noise.is_off else config.noise.vector()
+    v_turn = VehicleTurn(
+        controller, vehicle, constants, config.substeps, config.control_period_us, noise
+    )
+    v_turn.run(0, 0, 0, x0, rotors)
 
 
 def simulate(

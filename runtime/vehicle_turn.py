@@ -15,7 +15,7 @@ Anything else (another message, a refused command, an answer to an older state, 
 answer, a state the wire cannot carry) changes nothing and says so (:data:`NOT_HOT`,
 :data:`NOT_ANSWER`, :data:`NOT_FLYABLE`): the vehicle's Python path handles the same datagram
 as before (counted, held, or the divergence reported). The same bytes on the wire as that
-path, bit for bit (tested).
+path, bit for bit (tested), with or without ``[noise]`` (the measured state is sent then).
 """
 
 from __future__ import annotations
@@ -31,9 +31,11 @@ from link.hotframes import (
     read_actuator_controls,
     write_odometry,
 )
+from link.odometry import state_to_wire_floats
 from link.udp import MAX_DATAGRAM
-from plant.dynamics import State
+from plant.dynamics import State, unpack
 from plant.hotstep import advance
+from plant.noise import NoiseVector, measured
 from plant.rotors import Rotors
 
 TAKEN = 0
@@ -72,18 +74,21 @@ def vehicle_turn(
     rotors: Rotors,
     constants: np.ndarray,
     substeps: int,
-    step0: int,
+    k: int,
+    noise: NoiseVector,
+    noise_on: bool,
     scratch: np.ndarray,
     payload: np.ndarray,
     out: np.ndarray,
 ) -> tuple[int, int, State, Rotors, int, tuple[float, float, float, float]]:
     """``(status, bytes written to out, x, rotors, actuator flags, controls[0..3])`` for the
-    datagram ``received[:n]`` answering the state of ``t_us`` [us].
+    datagram ``received[:n]`` answering the state of ``t_us`` [us], control step ``k``.
 
     On :data:`TAKEN`: the state and rotors one control period later (``substeps`` physics
-    steps from physics step ``step0``, :func:`plant.hotstep.advance`) and their ODOMETRY at
-    ``t_us + period_us`` in ``out`` (sequence number ``seq``); otherwise ``x`` and ``rotors``
-    as they were and nothing written but ``scratch``.
+    steps from physics step ``k * substeps``, :func:`plant.hotstep.advance`) and the ODOMETRY
+    of the state at ``t_us + period_us`` in ``out`` (sequence number ``seq``): the true state,
+    or with ``noise_on`` the state measured at step ``k + 1`` (:func:`plant.noise.measured`);
+    otherwise ``x`` and ``rotors`` as they were and nothing written but ``scratch``.
     """
     answered, armed, controls = read_actuator_controls(
         received, n, controller_ids[0], controller_ids[1], scratch
@@ -92,7 +97,12 @@ def vehicle_turn(
         return NOT_HOT, 0, x, rotors, 0, controls
     if answered != t_us or not armed:
         return NOT_ANSWER, 0, x, rotors, 0, controls
-    x_next, rotors_next, floats, flags = advance(x, rotors, controls, constants, substeps, step0)
+    x_next, rotors_next, floats, flags = advance(
+        x, rotors, controls, constants, substeps, k * substeps
+    )
+    if noise_on:  # the wire floats of the measured state, not the true one
+        p_w, v_w, q_wb, omega_b = unpack(x_next)
+        floats = state_to_wire_floats(*measured(p_w, v_w, q_wb, omega_b, k + 1, noise))
     if not _fits_the_wire(floats):
         return NOT_FLYABLE, 0, x, rotors, 0, controls
     written = write_odometry(out, seq, own_ids[0], own_ids[1], t_us + period_us, floats, payload)
@@ -113,9 +123,12 @@ class VehicleTurn:
         constants: np.ndarray,
         substeps: int,
         period_us: int,
+        noise: NoiseVector | None = None,
     ) -> None:
         self.controller_ids = controller_ids
         self.own_ids = own_ids
+        self.noise_on = noise is not None
+        self.noise: NoiseVector = noise if noise is not None else (0.0, 0.0, 0.0, 0.0, 0.0)
         self.constants = constants
         self.substeps = substeps
         self.period_us = period_us
@@ -125,11 +138,11 @@ class VehicleTurn:
         self.out = buffer()
 
     def run(
-        self, n: int, seq: int, t_us: int, x: State, rotors: Rotors, step0: int
+        self, n: int, seq: int, k: int, x: State, rotors: Rotors
     ) -> tuple[int, int, State, Rotors, int, tuple[float, float, float, float]]:
-        """:func:`vehicle_turn` of ``received[:n]``."""
+        """:func:`vehicle_turn` of ``received[:n]`` answering the state of control step ``k``."""
         return vehicle_turn(  # type: ignore[no-any-return]
-            self.received, n, self.controller_ids, self.own_ids, seq, t_us, self.period_us,
-            x, rotors, self.constants, self.substeps, step0, self.scratch, self.payload,
-            self.out,
+            self.received, n, self.controller_ids, self.own_ids, seq, k * self.period_us,
+            self.period_us, x, rotors, self.constants, self.substeps, k, self.noise,
+            self.noise_on, self.scratch, self.payload, self.out,
         )  # fmt: skip

@@ -16,9 +16,9 @@ Lockstep (default): the vehicle advances one control period only when the comman
 its last state (same ``time_usec``) has arrived. Nobody reads the wall clock for the dynamics,
 so a run is deterministic. A lost state or command is recovered by resending the state after
 ``resend_timeout_s`` (counted); stale and duplicate commands are recognized by ``time_usec``
-and dropped (counted). The usual turn (the armed answer to the state sent, the true state
-sent) is one compiled call from the command's datagram to the next state's bytes
-(:mod:`runtime.vehicle_turn`), the log after the state has left.
+and dropped (counted). The usual turn (the armed answer to the state sent) is one compiled
+call from the command's datagram to the next state's bytes (:mod:`runtime.vehicle_turn`),
+the log after the state has left.
 
 Real time: the physics advances with the wall clock; the latest command applies from its
 arrival; latency (state sent -> command applied) is recorded.
@@ -125,6 +125,9 @@ class VehicleOptions:
 @dataclass
 class VehicleReport:
     steps: int = 0
+    compiled_turns: int = 0
+    """Lockstep: control periods flown by the compiled turn (:mod:`runtime.vehicle_turn`); the
+    rest took the Python path (an impaired link, ``[noise]``, a refused or stale command)."""
     resends: int = 0
     stale_commands: int = 0
     rejected_commands: int = 0
@@ -507,9 +510,7 @@ class Vehicle:
         done: the Python path takes the datagram)."""
         start = time.perf_counter()
         seq = self.codec.mav.seq
-        status, length, x, rotors, flags, controls = turn.run(
-            n, seq, self.t_us, self.x, self.rotors, self.k * self.substeps
-        )
+        status, length, x, rotors, flags, controls = turn.run(n, seq, self.k, self.x, self.rotors)
         if status != TAKEN:
             return None
         physics_done = time.perf_counter()
@@ -520,6 +521,7 @@ class Vehicle:
         self._heard_controller(time.monotonic())  # an answer to our state: alive
         self._held = False
         self.k += 1
+        self.report.compiled_turns += 1
         self._after_state_sent(self.t_us, controls, flags, start, physics_done, sent)
         return sent
 
@@ -616,12 +618,13 @@ class Vehicle:
 
     def _lockstep_turn(self) -> VehicleTurn | None:
         """The compiled turn, where it makes the Python path's bytes: a plain link (no
-        impairment, no signing) and the true state sent (no ``[noise]``)."""
-        if self.endpoint.impaired is not None or not self.codec.unsigned or self._noise_on:
+        impairment, no signing)."""
+        if self.endpoint.impaired is not None or not self.codec.unsigned:
             return None
         return VehicleTurn(
             (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID),
             self._step_constants, self.substeps, self.period_us,
+            self._noise if self._noise_on else None,
         )  # fmt: skip
 
     def _flying(self, n_steps: int) -> bool:

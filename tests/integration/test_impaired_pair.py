@@ -86,8 +86,14 @@ def test_lossy_run_reports_what_the_impairment_did(clean_and_lossy) -> None:
     assert vehicle["finished"] and vehicle["resends"] > 10
     assert vehicle["bad_frames"] > 0  # the controller's corrupted commands, caught by the CRC
     assert controller["duplicate_states"] > 0  # resent states answered again
+    # an impaired link takes the Python path, the clean one the compiled turns: the same flight
+    assert vehicle["compiled_turns"] == controller["compiled_turns"] == 0
     clean_dir, _ = clean_and_lossy["clean"]
     assert _report(clean_dir, "sitl", "vehicle")["link_impairment"] is None
+    clean_vehicle = _report(clean_dir, "sitl", "vehicle")
+    clean_controller = _report(clean_dir, "ctl", "controller")
+    assert clean_vehicle["compiled_turns"] >= clean_vehicle["steps"] - 2
+    assert clean_controller["compiled_turns"] >= clean_controller["steps"] - 2
 
 
 def test_realtime_pair_converges_over_a_lossy_jittery_link(tmp_path: Path) -> None:
