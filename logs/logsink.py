@@ -51,7 +51,12 @@ from tracking.flat import STEP_LAYOUT
 
 FLUSH_INTERVAL_S = 0.05
 """Longest wall time a record waits in the producer before it goes down the pipe [s]."""
-_FLUSH_BYTES = 1 << 16
+_FLUSH_BYTES = 1 << 14
+"""Records buffered in the producer before they go down the pipe [bytes]. The controller's
+step records fill 16 kB in about 13 steps, the vehicle's states in about 130: on a disk that
+fills within the first thousand steps (a 2 MB run folder at the pair's pace), the vehicle's
+first records reach its spool before the controller's spool leaves no room (with 64 kB they
+often did not, and the log held none of the vehicle's telemetry)."""
 _PIPE_BYTES = 1 << 20
 
 OPEN, STEP, STATE, WRITE, LOG, CLOSE = b"OSVWLC"
