@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 from link import actuator_controls, odometry
 from link.codec import Codec
-from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
+from link.pair import VEHICLE_COMPID, VEHICLE_SYSID
 from link.udp import AdaptiveSpin
 from plant.actuators import ActuatorModel, hover_rotors
 from plant.dynamics import pack, unpack
@@ -40,7 +40,7 @@ from runtime.controller_turn import TAKEN, ControllerTurn
 from runtime.sim import warm_up
 from runtime.vehicle_turn import TAKEN as STEPPED
 from runtime.vehicle_turn import VehicleTurn
-from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
+from tracking.core import hover_wrench
 from tracking.estimator import estimate_array
 from tracking.gains import gains_vector
 
@@ -135,18 +135,17 @@ def _controller(
 ) -> None:
     scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
     turn = ControllerTurn(
-        (VEHICLE_SYSID, VEHICLE_COMPID), (CONTROLLER_SYSID, CONTROLLER_COMPID),
         (config.reference.kind, config.reference.coeffs()), config.failsafe.min_thrust_accel_m_s2,
         scale.thrust_scale_n, scale.torque_scale_nm,
     )  # fmt: skip
     turn.set_memory(None, config.initial.h, hover_wrench(config.tracker))
     gains = gains_vector(config.tracker.gains)
     estimate, estimate_next = estimate_array(), estimate_array()
-    recv, last_t_us = _receiver(sock, spin_s), None
+    recv, last_t_us = _receiver(sock, spin_s), -1
     for seq in range(steps + 1):
         n = recv(turn.received)
         status, last_t_us, length = turn.run(
-            n, seq % 256, last_t_us, gains, NO_COMMANDS_IN_FLIGHT, estimate, estimate_next
+            n, seq % 256, last_t_us, gains, estimate, estimate_next
         )
         assert status == TAKEN
         sock.sendto(turn.out[:length].tobytes(), vehicle)
@@ -169,10 +168,7 @@ def bare_pair_step_us(
         v.physics_dt_s,
     )
     period_us, substeps = config.control_period_us, config.substeps
-    turn = VehicleTurn(
-        (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID), constants,
-        substeps, period_us,
-    )  # fmt: skip
+    turn = VehicleTurn(constants, substeps, period_us)
     rotors = hover_rotors(v)
     ic = config.initial
     x = pack(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b)

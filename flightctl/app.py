@@ -737,7 +737,6 @@ class Controller:
         if self.link.impaired is not None or not self.codec.unsigned:
             return None
         return ControllerTurn(
-            (VEHICLE_SYSID, VEHICLE_COMPID), (CONTROLLER_SYSID, CONTROLLER_COMPID),
             self._reference, self.failsafe.min_thrust_accel_m_s2, self.scale.thrust_scale_n,
             self.scale.torque_scale_nm,
         )  # fmt: skip
@@ -763,8 +762,9 @@ class Controller:
             turn.set_memory(memory.q0_wb, memory.h, applied)
             self._memory_synced = True
         seq = self.codec.mav.seq
+        last = self.last_t_us
         status, t_us, length = turn.run(
-            n, seq, self.last_t_us, self._gains_vector, NO_COMMANDS_IN_FLIGHT, self._estimate,
+            n, seq, -1 if last is None else last, self._gains_vector, self._estimate,
             self._estimate_next,
         )  # fmt: skip
         if status != TAKEN:

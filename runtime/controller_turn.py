@@ -31,14 +31,17 @@ from base.frames import flu_to_frd
 from base.loop import MeasuredState
 from base.quat import IDENTITY
 from link.hotframes import (
+    ACTUATOR_BYTES,
+    MAX_FRAME_BYTES,
     ODOMETRY_BYTES,
     actuator_payload_template,
-    buffer,
     read_odometry,
     write_actuator_controls,
 )
 from link.odometry import _wire_to_state
+from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from link.udp import MAX_DATAGRAM
+from tracking.core import NO_COMMANDS_IN_FLIGHT
 from tracking.estimator import estimate_from, write_estimate
 from tracking.flat import (
     H_AT,
@@ -70,6 +73,19 @@ SETUP_FLOATS = 6 + N_COEFFS
 """What stays the same over a flight: reference kind, Assumption 2 margin [m/s^2], thrust scale
 [N], torque scales [N m] (3), the reference's coefficients."""
 
+# One float64 array holds the setup, the memory and the step record, one byte array the
+# scratch payload, the command's payload and its frame: each array costs the call from Python
+# (numba's dispatcher) about 0.05 us, and the turn runs tens of thousands of times a second.
+_MEMORY_AT = SETUP_FLOATS
+_RECORD_AT = _MEMORY_AT + MEMORY_FLOATS
+WORK_FLOATS = _RECORD_AT + STEP_LAYOUT.width
+_PAYLOAD_AT = 8 * ((ODOMETRY_BYTES + 7) // 8)
+_OUT_AT = 8 * ((_PAYLOAD_AT + ACTUATOR_BYTES + 7) // 8)
+FRAME_BYTES = _OUT_AT + MAX_FRAME_BYTES
+
+_IN_LOCKSTEP = NO_COMMANDS_IN_FLIGHT
+"""Lockstep: every command acts from its own state's time (none in flight)."""
+
 
 @kernel
 def _coeffs(setup: np.ndarray) -> tuple[float, ...]:
@@ -81,29 +97,31 @@ def _coeffs(setup: np.ndarray) -> tuple[float, ...]:
 def controller_turn(
     received: np.ndarray,
     n: int,
-    vehicle_ids: tuple[int, int],
-    own_ids: tuple[int, int],
     seq: int,
     last_t_us: int,
-    setup: np.ndarray,
+    work: np.ndarray,
     gains_vector: np.ndarray,
-    in_flight: np.ndarray,
-    memory: np.ndarray,
     estimate: np.ndarray,
     estimate_next: np.ndarray,
-    scratch: np.ndarray,
-    payload: np.ndarray,
-    out: np.ndarray,
-    record: np.ndarray,
+    frames: np.ndarray,
 ) -> tuple[int, int, int]:
-    """``(status, time_usec [us], bytes written to out)`` for the datagram ``received[:n]``.
+    """``(status, time_usec [us], bytes of the command's frame)`` for the datagram
+    ``received[:n]`` (from the vehicle's ids, :mod:`link.pair`).
 
-    ``last_t_us``: the time of the last state answered (-1: none). On :data:`TAKEN` the
-    command's frame is in ``out`` (sequence number ``seq``), the step record in ``record``
-    (:data:`tracking.flat.STEP_LAYOUT`), the memory after the step in ``memory`` and the
-    estimator's state in ``estimate_next``; otherwise nothing was written but ``scratch``.
+    ``last_t_us``: the time of the last state answered (-1: none). ``work``: the setup, the
+    memory and the step record (:class:`ControllerTurn` names the parts), ``frames``: the
+    scratch payload, the command's payload and its frame. On :data:`TAKEN` the command's frame
+    is written (sequence number ``seq``), the step record (:data:`tracking.flat.STEP_LAYOUT`),
+    the memory after the step and the estimator's state in ``estimate_next``; otherwise
+    nothing was written but the scratch.
     """
-    t_us, f = read_odometry(received, n, vehicle_ids[0], vehicle_ids[1], scratch)
+    setup = work[:SETUP_FLOATS]
+    memory = work[_MEMORY_AT:_RECORD_AT]
+    record = work[_RECORD_AT:]
+    scratch = frames[:_PAYLOAD_AT]
+    payload = frames[_PAYLOAD_AT : _PAYLOAD_AT + ACTUATOR_BYTES]
+    out = frames[_OUT_AT:]
+    t_us, f = read_odometry(received, n, VEHICLE_SYSID, VEHICLE_COMPID, scratch)
     if t_us < 0:
         return NOT_HOT, 0, 0
     if t_us <= last_t_us:
@@ -117,7 +135,7 @@ def controller_turn(
     flight = FlightSetup(int(setup[0]), _coeffs(setup), gains_vector, setup[1])
     state = MeasuredState(p_w, v_w, q_wb, omega_b)
     f_norm, r, applied_next, est = controller_step(
-        state, flight, t_us / 1e6, 0.0, in_flight, step_memory
+        state, flight, t_us / 1e6, 0.0, _IN_LOCKSTEP, step_memory
     )
     if not f_norm >= setup[1]:
         return NOT_TRACKED, t_us, 0
@@ -135,7 +153,9 @@ def controller_turn(
         and np.isfinite(controls[2]) and np.isfinite(controls[3])
     ):  # fmt: skip
         return NOT_TRACKED, t_us, 0
-    written = write_actuator_controls(out, seq, own_ids[0], own_ids[1], t_us, controls, payload)
+    written = write_actuator_controls(
+        out, seq, CONTROLLER_SYSID, CONTROLLER_COMPID, t_us, controls, payload
+    )
     for i in range(len(r)):
         record[i] = r[i]
     for i in range(4):
@@ -151,49 +171,46 @@ class ControllerTurn:
     """The buffers of :func:`controller_turn` for one controller, and the call.
 
     ``received`` takes the datagram (``socket.recv_into``: any datagram fits, so the Python
-    path gets it whole when the turn does not take it), ``out[:length]`` is the command.
+    path gets it whole when the turn does not take it), ``out[:length]`` is the command; the
+    setup, the memory and the record are views into the one array the kernel takes.
     """
 
     def __init__(
         self,
-        vehicle_ids: tuple[int, int],
-        own_ids: tuple[int, int],
         reference: tuple[int, tuple[float, ...]],
         margin_m_s2: float,
         thrust_scale_n: float,
         torque_scale_nm: tuple[float, float, float],
     ) -> None:
-        self.vehicle_ids = vehicle_ids
-        self.own_ids = own_ids
         kind, coeffs = reference
         if len(coeffs) != N_COEFFS:
             raise ValueError(f"a reference has {N_COEFFS} coefficients, got {len(coeffs)}")
-        self.setup = np.array(
-            [float(kind), margin_m_s2, thrust_scale_n, *torque_scale_nm, *coeffs], np.float64
-        )
+        self.work = np.zeros(WORK_FLOATS)
+        self.setup = self.work[:SETUP_FLOATS]
+        self.setup[:] = (float(kind), margin_m_s2, thrust_scale_n, *torque_scale_nm, *coeffs)
+        self.memory = self.work[_MEMORY_AT:_RECORD_AT]
+        self.record = self.work[_RECORD_AT:]
         self.received = np.zeros(MAX_DATAGRAM, np.uint8)
-        self.scratch = np.zeros(ODOMETRY_BYTES + 7, np.uint8)
-        self.payload = actuator_payload_template(armed=True, lockstep=True)
-        self.out = buffer()
-        self.record = np.zeros(STEP_LAYOUT.width)
-        self.memory = np.zeros(MEMORY_FLOATS)
+        self.frames = np.zeros(FRAME_BYTES, np.uint8)
+        self.frames[_PAYLOAD_AT : _PAYLOAD_AT + ACTUATOR_BYTES] = actuator_payload_template(
+            armed=True, lockstep=True
+        )
+        self.out = self.frames[_OUT_AT:]
 
     def run(
         self,
         n: int,
         seq: int,
-        last_t_us: int | None,
+        last_t_us: int,
         gains_vector: np.ndarray,
-        in_flight: np.ndarray,
         estimate: np.ndarray,
         estimate_next: np.ndarray,
     ) -> tuple[int, int, int]:
-        """:func:`controller_turn` of ``received[:n]``: ``(status, time_usec, length)``."""
+        """:func:`controller_turn` of ``received[:n]`` (``last_t_us`` -1: no state answered
+        yet): ``(status, time_usec, length)``."""
         return controller_turn(  # type: ignore[no-any-return]
-            self.received, n, self.vehicle_ids, self.own_ids, seq,
-            -1 if last_t_us is None else last_t_us, self.setup, gains_vector, in_flight,
-            self.memory, estimate, estimate_next, self.scratch, self.payload, self.out,
-            self.record,
+            self.received, n, seq, last_t_us, self.work, gains_vector, estimate,
+            estimate_next, self.frames,
         )  # fmt: skip
 
     def set_memory(self, q0_wb: tuple[float, ...] | None, h: int, applied: Wrench) -> None:

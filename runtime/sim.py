@@ -120,25 +120,18 @@ def _warm_up_turns(config: RunConfig, constants: np.ndarray, x0: Any, rotors: An
     """The lockstep turns of both processes (:mod:`runtime.controller_turn`,
     :mod:`runtime.vehicle_turn`), called with the argument types the processes give them."""
     from link import wire
-    from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
     from runtime.controller_turn import ControllerTurn
     from runtime.vehicle_turn import VehicleTurn
 
-    controller, vehicle = (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID)
     scale = wire.ActuatorScale.from_vehicle(config.vehicle)
     reference = (config.reference.kind, config.reference.coeffs())
     turn = ControllerTurn(
-        vehicle, controller, reference, config.failsafe.min_thrust_accel_m_s2,
-        scale.thrust_scale_n, scale.torque_scale_nm,
+        reference, config.failsafe.min_thrust_accel_m_s2, scale.thrust_scale_n,
+        scale.torque_scale_nm,
     )  # fmt: skip
-    turn.run(
-        0, 0, None, gains_vector(config.tracker.gains), NO_COMMANDS_IN_FLIGHT, estimate_array(),
-        estimate_array(),
-    )  # fmt: skip
+    turn.run(0, 0, -1, gains_vector(config.tracker.gains), estimate_array(), estimate_array())
     noise = None if config.noise.is_off else config.noise.vector()
-    v_turn = VehicleTurn(
-        controller, vehicle, constants, config.substeps, config.control_period_us, noise
-    )
+    v_turn = VehicleTurn(constants, config.substeps, config.control_period_us, noise)
     v_turn.run(0, 0, 0, x0, rotors)
 
 

@@ -26,12 +26,14 @@ from base._jit import kernel
 from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from link.hotframes import (
     ACTUATOR_BYTES,
-    buffer,
+    MAX_FRAME_BYTES,
+    ODOMETRY_BYTES,
     odometry_payload_template,
     read_actuator_controls,
     write_odometry,
 )
 from link.odometry import state_to_wire_floats
+from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from link.udp import MAX_DATAGRAM
 from plant.dynamics import State, unpack
 from plant.hotstep import advance
@@ -61,51 +63,63 @@ def _fits_the_wire(f: tuple[float, ...]) -> bool:
     )  # fmt: skip
 
 
+_PERIOD, _SUBSTEPS, _NOISE_ON, _NOISE = 0, 1, 2, 3
+SETUP_FLOATS = _NOISE + 5
+"""What stays the same over a flight: the control period [us], the physics steps in it,
+whether the state is sent measured and the noise (:data:`plant.noise.NoiseVector`)."""
+
+# One byte array holds the scratch payload, the state's payload and its frame: each array
+# costs the call from Python (numba's dispatcher) about 0.05 us.
+_PAYLOAD_AT = 8 * ((ACTUATOR_BYTES + 7) // 8)
+_OUT_AT = 8 * ((_PAYLOAD_AT + ODOMETRY_BYTES + 7) // 8)
+FRAME_BYTES = _OUT_AT + MAX_FRAME_BYTES
+
+
 @kernel
 def vehicle_turn(
     received: np.ndarray,
     n: int,
-    controller_ids: tuple[int, int],
-    own_ids: tuple[int, int],
     seq: int,
-    t_us: int,
-    period_us: int,
+    k: int,
     x: State,
     rotors: Rotors,
     constants: np.ndarray,
-    substeps: int,
-    k: int,
-    noise: NoiseVector,
-    noise_on: bool,
-    scratch: np.ndarray,
-    payload: np.ndarray,
-    out: np.ndarray,
+    setup: np.ndarray,
+    frames: np.ndarray,
 ) -> tuple[int, int, State, Rotors, int, tuple[float, float, float, float]]:
-    """``(status, bytes written to out, x, rotors, actuator flags, controls[0..3])`` for the
-    datagram ``received[:n]`` answering the state of ``t_us`` [us], control step ``k``.
+    """``(status, bytes of the state's frame, x, rotors, actuator flags, controls[0..3])``
+    for the datagram ``received[:n]`` (from the controller's ids, :mod:`link.pair`) answering
+    the state of control step ``k``.
 
-    On :data:`TAKEN`: the state and rotors one control period later (``substeps`` physics
-    steps from physics step ``k * substeps``, :func:`plant.hotstep.advance`) and the ODOMETRY
-    of the state at ``t_us + period_us`` in ``out`` (sequence number ``seq``): the true state,
-    or with ``noise_on`` the state measured at step ``k + 1`` (:func:`plant.noise.measured`);
-    otherwise ``x`` and ``rotors`` as they were and nothing written but ``scratch``.
+    On :data:`TAKEN`: the state and rotors one control period later (the setup's substeps of
+    eq. (2) from physics step ``k * substeps``, :func:`plant.hotstep.advance`) and the
+    ODOMETRY of the state of step ``k + 1`` written (sequence number ``seq``): the true state,
+    or with noise the state measured at step ``k + 1`` (:func:`plant.noise.measured`);
+    otherwise ``x`` and ``rotors`` as they were and nothing written but the scratch.
     """
+    scratch = frames[:_PAYLOAD_AT]
+    payload = frames[_PAYLOAD_AT : _PAYLOAD_AT + ODOMETRY_BYTES]
+    out = frames[_OUT_AT:]
+    period_us, substeps = int(setup[_PERIOD]), int(setup[_SUBSTEPS])
     answered, armed, controls = read_actuator_controls(
-        received, n, controller_ids[0], controller_ids[1], scratch
+        received, n, CONTROLLER_SYSID, CONTROLLER_COMPID, scratch
     )
     if answered < 0:
         return NOT_HOT, 0, x, rotors, 0, controls
-    if answered != t_us or not armed:
+    if answered != k * period_us or not armed:
         return NOT_ANSWER, 0, x, rotors, 0, controls
     x_next, rotors_next, floats, flags = advance(
         x, rotors, controls, constants, substeps, k * substeps
     )
-    if noise_on:  # the wire floats of the measured state, not the true one
+    if setup[_NOISE_ON] != 0.0:  # the wire floats of the measured state, not the true one
+        a = _NOISE
+        noise = (setup[a], setup[a + 1], setup[a + 2], setup[a + 3], setup[a + 4])
         p_w, v_w, q_wb, omega_b = unpack(x_next)
         floats = state_to_wire_floats(*measured(p_w, v_w, q_wb, omega_b, k + 1, noise))
     if not _fits_the_wire(floats):
         return NOT_FLYABLE, 0, x, rotors, 0, controls
-    written = write_odometry(out, seq, own_ids[0], own_ids[1], t_us + period_us, floats, payload)
+    t_next = (k + 1) * period_us
+    written = write_odometry(out, seq, VEHICLE_SYSID, VEHICLE_COMPID, t_next, floats, payload)
     return TAKEN, written, x_next, rotors_next, flags, controls
 
 
@@ -118,31 +132,26 @@ class VehicleTurn:
 
     def __init__(
         self,
-        controller_ids: tuple[int, int],
-        own_ids: tuple[int, int],
         constants: np.ndarray,
         substeps: int,
         period_us: int,
         noise: NoiseVector | None = None,
     ) -> None:
-        self.controller_ids = controller_ids
-        self.own_ids = own_ids
-        self.noise_on = noise is not None
-        self.noise: NoiseVector = noise if noise is not None else (0.0, 0.0, 0.0, 0.0, 0.0)
         self.constants = constants
-        self.substeps = substeps
-        self.period_us = period_us
+        self.setup = np.zeros(SETUP_FLOATS)
+        self.setup[_PERIOD], self.setup[_SUBSTEPS] = period_us, substeps
+        if noise is not None:
+            self.setup[_NOISE_ON] = 1.0
+            self.setup[_NOISE : _NOISE + 5] = noise
         self.received = np.zeros(MAX_DATAGRAM, np.uint8)
-        self.scratch = np.zeros(ACTUATOR_BYTES + 7, np.uint8)
-        self.payload = odometry_payload_template()
-        self.out = buffer()
+        self.frames = np.zeros(FRAME_BYTES, np.uint8)
+        self.frames[_PAYLOAD_AT : _PAYLOAD_AT + ODOMETRY_BYTES] = odometry_payload_template()
+        self.out = self.frames[_OUT_AT:]
 
     def run(
         self, n: int, seq: int, k: int, x: State, rotors: Rotors
     ) -> tuple[int, int, State, Rotors, int, tuple[float, float, float, float]]:
         """:func:`vehicle_turn` of ``received[:n]`` answering the state of control step ``k``."""
         return vehicle_turn(  # type: ignore[no-any-return]
-            self.received, n, self.controller_ids, self.own_ids, seq, k * self.period_us,
-            self.period_us, x, rotors, self.constants, self.substeps, k, self.noise,
-            self.noise_on, self.scratch, self.payload, self.out,
-        )  # fmt: skip
+            self.received, n, seq, k, x, rotors, self.constants, self.setup, self.frames
+        )

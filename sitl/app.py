@@ -622,7 +622,6 @@ class Vehicle:
         if self.endpoint.impaired is not None or not self.codec.unsigned:
             return None
         return VehicleTurn(
-            (CONTROLLER_SYSID, CONTROLLER_COMPID), (VEHICLE_SYSID, VEHICLE_COMPID),
             self._step_constants, self.substeps, self.period_us,
             self._noise if self._noise_on else None,
         )  # fmt: skip

@@ -12,6 +12,7 @@ from test_wire_fast import random_state
 from base.loop import VehicleState
 from link import actuator_controls, odometry
 from link.codec import Codec
+from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from runtime.config import build
 from runtime.controller_turn import NOT_HOT, NOT_NEW, NOT_TRACKED, TAKEN, ControllerTurn
 from tracking import flat
@@ -19,7 +20,7 @@ from tracking.core import NO_COMMANDS_IN_FLIGHT, hover_wrench
 from tracking.estimator import estimate_array
 from tracking.gains import gains_vector
 
-VEHICLE, CONTROLLER = (1, 191), (1, 1)
+VEHICLE, CONTROLLER = (VEHICLE_SYSID, VEHICLE_COMPID), (CONTROLLER_SYSID, CONTROLLER_COMPID)
 
 
 def near(rng: random.Random, state: VehicleState, scale: float) -> VehicleState:
@@ -57,7 +58,7 @@ def test_the_turn_is_the_python_path_bit_for_bit() -> None:
         config = build({"vehicle": vehicle})
         scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
         turn = ControllerTurn(
-            VEHICLE, CONTROLLER, (config.reference.kind, config.reference.coeffs()),
+            (config.reference.kind, config.reference.coeffs()),
             config.failsafe.min_thrust_accel_m_s2, scale.thrust_scale_n, scale.torque_scale_nm,
         )  # fmt: skip
         hover = hover_wrench(config.tracker)
@@ -80,9 +81,8 @@ def test_the_turn_is_the_python_path_bit_for_bit() -> None:
                 python_codec, frame, config, memory, est_py, est_py_next
             )
             status, t_us, n = turn.run(
-                len(frame), seq, (k - 1) * 4000 if k > 1 else None, vector,
-                NO_COMMANDS_IN_FLIGHT, est, est_next,
-            )  # fmt: skip
+                len(frame), seq, (k - 1) * 4000 if k > 1 else -1, vector, est, est_next
+            )
             assert (status, t_us) == (TAKEN, k * 4000)
             assert turn.out[:n].tobytes() == packet
             assert turn.record.tobytes() == np.array(record).tobytes()
@@ -98,27 +98,27 @@ def test_what_the_turn_does_not_take_it_leaves_as_it_was() -> None:
     config = build({})
     scale = actuator_controls.ActuatorScale.from_vehicle(config.vehicle)
     reference = (config.reference.kind, config.reference.coeffs())
-    turn = ControllerTurn(VEHICLE, CONTROLLER, reference, 1.0, 30.0, scale.torque_scale_nm)
+    turn = ControllerTurn(reference, 1.0, 30.0, scale.torque_scale_nm)
     turn.set_memory((1.0, 0.0, 0.0, 0.0), -1, (14.7, 0.0, 0.0, 0.0))
     ic = config.initial
     frame = Codec(*VEHICLE).pack_odometry(8000, VehicleState(ic.p_w, ic.v_w, ic.q_wb, ic.omega_b))
     est, est_next = estimate_array(), estimate_array()
     vector = gains_vector(config.tracker.gains)
 
-    def run(data: bytes, last: int | None, margin: float = 1.0) -> int:
+    def run(data: bytes, last: int, margin: float = 1.0) -> int:
         turn.received[: len(data)] = np.frombuffer(data, np.uint8)
         turn.setup[1] = margin
         before = (turn.memory.copy(), turn.record.copy(), est_next.copy())
-        status = turn.run(len(data), 0, last, vector, NO_COMMANDS_IN_FLIGHT, est, est_next)[0]
+        status = turn.run(len(data), 0, last, vector, est, est_next)[0]
         if status != TAKEN:
             after = (turn.memory, turn.record, est_next)
             assert all(a.tobytes() == b.tobytes() for a, b in zip(before, after, strict=True))
         return status
 
-    assert run(frame[:-2], None) == NOT_HOT  # cut
-    assert run(frame + frame, None) == NOT_HOT  # two frames
-    assert run(Codec(9, 9).pack_odometry(8000, random_state(random.Random(1))), None) == NOT_HOT
+    assert run(frame[:-2], -1) == NOT_HOT  # cut
+    assert run(frame + frame, -1) == NOT_HOT  # two frames
+    assert run(Codec(9, 9).pack_odometry(8000, random_state(random.Random(1))), -1) == NOT_HOT
     assert run(frame, 8000) == NOT_NEW  # resent
     assert run(frame, 12000) == NOT_NEW  # stale
-    assert run(frame, None, margin=1e9) == NOT_TRACKED  # Assumption 2 does not hold
+    assert run(frame, -1, margin=1e9) == NOT_TRACKED  # Assumption 2 does not hold
     assert run(frame, 4000) == TAKEN

@@ -10,6 +10,7 @@ import numpy as np
 from base.loop import Command
 from link import actuator_controls, odometry
 from link.codec import Codec
+from link.pair import CONTROLLER_COMPID, CONTROLLER_SYSID, VEHICLE_COMPID, VEHICLE_SYSID
 from plant.actuators import ActuatorModel, hover_rotors
 from plant.dynamics import pack, unpack
 from plant.hotstep import advance, step_constants
@@ -17,7 +18,7 @@ from plant.noise import measured
 from runtime.config import build
 from runtime.vehicle_turn import NOT_ANSWER, NOT_FLYABLE, NOT_HOT, TAKEN, VehicleTurn
 
-VEHICLE, CONTROLLER = (1, 191), (1, 1)
+VEHICLE, CONTROLLER = (VEHICLE_SYSID, VEHICLE_COMPID), (CONTROLLER_SYSID, CONTROLLER_COMPID)
 
 
 def setup(vehicle: dict, disturbance: dict | None = None, noise: dict | None = None):  # type: ignore[no-untyped-def]
@@ -29,9 +30,7 @@ def setup(vehicle: dict, disturbance: dict | None = None, noise: dict | None = N
         config.disturbance.vector(),
     )  # fmt: skip
     measured = None if config.noise.is_off else config.noise.vector()
-    turn = VehicleTurn(
-        CONTROLLER, VEHICLE, constants, config.substeps, config.control_period_us, measured
-    )
+    turn = VehicleTurn(constants, config.substeps, config.control_period_us, measured)
     return config, scale, constants, turn
 
 
