@@ -741,15 +741,6 @@ class Controller:
             self.scale.torque_scale_nm,
         )  # fmt: skip
 
-    def _receive_one(self, buffer: Any) -> int | None:
-        """One datagram of the vehicle link into ``buffer``: its length, None if none came."""
-        try:
-            n = self.link.sock.recv_into(buffer)
-        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-            return None  # nothing after all (or an ICMP error of an earlier send)
-        self.link.received += 1
-        return n
-
     def _take_turn(self, turn: ControllerTurn, n: int) -> bool:
         """:meth:`_on_state_lockstep` of the datagram ``turn.received[:n]`` in one compiled
         call (:mod:`runtime.controller_turn`) when it is a new state the tracker answers, with
@@ -1032,13 +1023,14 @@ class Controller:
         self._turn = turn = self._lockstep_turn()
         try:
             while not stop.requested:
-                ready = watch.wait(0.01, spin_s)
-                if self.link in ready:  # first the state: the vehicle waits for its answer
-                    if turn is not None and self.armed and not self.assumption2_fault:
-                        n = self._receive_one(turn.received)
-                        if n is not None and not self._take_turn(turn, n):
-                            self._states_lockstep([turn.received[:n].tobytes()])
-                    else:
+                if turn is not None and self.armed and not self.assumption2_fault:
+                    # first the state (the vehicle waits for its answer), read as it is found
+                    n, ready = watch.receive_first(self.link, turn.received, 0.01, spin_s)
+                    if n is not None and not self._take_turn(turn, n):
+                        self._states_lockstep([turn.received[:n].tobytes()])
+                else:
+                    ready = watch.wait(0.01, spin_s)
+                    if self.link in ready:
                         self._states_lockstep()
                 now = time.monotonic()
                 self._watch_vehicle(now)

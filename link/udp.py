@@ -13,6 +13,7 @@ import socket
 import time
 from collections.abc import Callable, Collection, Iterator
 from functools import partial
+from typing import Any
 
 from base.errors import HytrackError
 from link.impair import ImpairedSender, Impairment, ImpairmentCounters
@@ -313,6 +314,48 @@ def _spin_then_block(poll: Callable[[float], list], timeout_s: float, spin: Spin
     return poll(max(0.0, timeout_s))
 
 
+def _spin_then_receive(
+    endpoint: UdpEndpoint,
+    buffer: Any,
+    timeout_s: float,
+    spin: Spin,
+    wait: Callable[[float], bool],
+) -> int | None:
+    """One datagram of ``endpoint`` into ``buffer`` within ``timeout_s``: its length, None if
+    none came. For the poll (:func:`_spin_then_block`'s) the socket itself is read: a read
+    that finds the datagram is the read, where a poll of ``epoll`` that finds it needs one
+    more (about 0.9 us a turn on each side of the pair, measured); then ``wait(rest)`` tells
+    whether one came and it is read. Counted in ``endpoint.received``."""
+    adaptive = spin if isinstance(spin, AdaptiveSpin) else None
+    spin_s = spin if adaptive is None else adaptive.next_spin_s()
+    recv_into = endpoint.sock.recv_into
+    if spin_s > 0.0:
+        clock = time.perf_counter
+        end = clock() + min(spin_s, timeout_s)
+        while True:
+            try:
+                n = recv_into(buffer)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                if clock() >= end:
+                    break
+                continue
+            if adaptive is not None:
+                adaptive.turn(True)
+            endpoint.received += 1
+            return n
+        timeout_s -= spin_s
+    if not wait(max(0.0, timeout_s)):
+        return None
+    try:
+        n = recv_into(buffer)
+    except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+        return None  # nothing after all (or an ICMP error of an earlier send)
+    if spin_s > 0.0 and adaptive is not None:
+        adaptive.turn(False)
+    endpoint.received += 1
+    return n
+
+
 class Turnstile:
     """:func:`wait_readable` and :meth:`UdpEndpoint.receive` for one endpoint, cheaper per call.
 
@@ -337,6 +380,14 @@ class Turnstile:
         if self._epoll is None:
             return bool(wait_readable([self.endpoint], timeout_s, spin_s))
         return bool(_spin_then_block(self._epoll.poll, timeout_s, spin_s))
+
+    def receive_into(self, buffer: Any, timeout_s: float, spin: Spin = 0.0) -> int | None:
+        """One datagram into ``buffer`` within ``timeout_s`` [s], the socket itself polled for
+        ``spin`` first (:func:`_spin_then_receive`): its length, None if none came. Only
+        for an endpoint without impairment (its held datagrams are not read here)."""
+        return _spin_then_receive(
+            self.endpoint, buffer, timeout_s, spin, lambda rest: self.wait(rest)
+        )
 
     def receive(self, limit: int = 256) -> list[tuple[bytes, Address]]:
         """``list(endpoint.receive(limit))``: every datagram waiting now, without blocking."""
@@ -370,6 +421,21 @@ class ReadyWatch:
         events = _spin_then_block(self._epoll.poll, timeout_s, spin_s)
         by_fd = self._by_fd
         return [by_fd[fd] for fd, _ in events]
+
+    def receive_first(
+        self, endpoint: UdpEndpoint, buffer: Any, timeout_s: float, spin: Spin = 0.0
+    ) -> tuple[int | None, list[UdpEndpoint]]:
+        """A datagram of ``endpoint`` (one of the watched) into ``buffer`` within
+        ``timeout_s`` [s]: ``(its length or None, the endpoints found ready)``. While polling
+        only ``endpoint``'s socket is read (:func:`_spin_then_receive`); the others are told
+        only when the poll found nothing and the wait did. No impaired endpoints."""
+        ready: list[UdpEndpoint] = []
+
+        def wait(rest: float) -> bool:
+            ready.extend(self.wait(rest))
+            return endpoint in ready
+
+        return _spin_then_receive(endpoint, buffer, timeout_s, spin, wait), ready
 
     def close(self) -> None:
         if self._epoll is not None:

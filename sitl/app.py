@@ -634,15 +634,6 @@ class Vehicle:
             and self.k < n_steps
         )  # fmt: skip
 
-    def _receive_one(self, buffer: Any) -> int | None:
-        """One datagram into ``buffer``: its length, None when there was none after all."""
-        try:
-            n = self.endpoint.sock.recv_into(buffer)
-        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-            return None  # nothing (or an ICMP error of an earlier send): wait again
-        self.endpoint.received += 1
-        return n
-
     def _run_lockstep(self, stop: StopFlag) -> None:
         n_steps = self.config.n_steps
         turn = self._lockstep_turn()
@@ -665,11 +656,9 @@ class Vehicle:
                         self._event("resend", f"no command for t = {self.t_us} us")
                 sent = self.send_state()
                 continue
-            if not self.turnstile.wait(wait, spin_s):
-                continue
             datagrams = None
             if turn is not None and self._flying(n_steps):
-                n = self._receive_one(turn.received)
+                n = self.turnstile.receive_into(turn.received, wait, spin_s)  # read as found
                 if n is None:
                     continue
                 step_sent = self._turn(turn, n)
@@ -677,6 +666,8 @@ class Vehicle:
                     sent = step_sent
                     continue
                 datagrams = [turn.received[:n].tobytes()]  # the Python path's
+            elif not self.turnstile.wait(wait, spin_s):
+                continue
             for t_us, controls, armed in self.answers(datagrams):
                 if t_us != self.t_us:
                     self.report.stale_commands += 1

@@ -155,6 +155,7 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
         ctl1.wait(10)
         ctl2 = spawn_hytrack("ctl", "--log", str(ctl2_log), *common, cwd=tmp_path)
         _arm(gcs, base + 2)
+        rearmed_at = time.time()  # the vehicle held its failsafe until about now
         restarted_at = time.monotonic()
         t_arm = gcs.wait_for("NAMED_VALUE_FLOAT", 30, where=lambda m: m.name == "t").value
         _sim_time_reaches(gcs, t_arm + 4.0)
@@ -188,7 +189,10 @@ def test_realtime_kill_9_failsafe_restart_and_clean_stops(tmp_path: Path) -> Non
     assert not veh.truncated
     report = _report(sitl_out, "vehicle")
     assert report["controller_losses"] == names.count("controller_lost")
-    assert report["failsafe_wall_s"] > 0.5
+    # held from the loss (its STATUSTEXT goes out as the failsafe begins) until the restarted
+    # controller, started and armed, answered
+    held_at_least = 0.1 if detected_at is None else 0.8 * (rearmed_at - detected_at)
+    assert report["failsafe_wall_s"] > held_at_least
     assert not report["gave_up"]
 
     # The killed controller's log: readable, says it ended early, at most ~1 s short of the kill.
