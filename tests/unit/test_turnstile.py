@@ -3,6 +3,7 @@ loopback UDP."""
 
 from __future__ import annotations
 
+import threading
 import time
 
 from link.impair import Impairment
@@ -121,3 +122,50 @@ def test_an_adaptive_wait_counts_only_turns_that_were_answered() -> None:
     finally:
         a.close()
         b.close()
+
+
+def test_receive_into_reads_what_comes_while_polling_or_after_sleeping() -> None:
+    a, b = UdpEndpoint(), UdpEndpoint()
+    try:
+        gate, buffer = Turnstile(a), bytearray(65536)
+        start = time.perf_counter()
+        assert gate.receive_into(buffer, 0.01, 0.003) is None  # polled 3 ms, slept the rest
+        assert time.perf_counter() - start >= 0.01
+        spin = AdaptiveSpin(0.05)
+        b.send(b"polled", a.address)
+        n = gate.receive_into(buffer, 1.0, spin)
+        assert n is not None and bytes(buffer[:n]) == b"polled"
+        assert (spin._turns, spin._caught) == (1, 1)  # caught while polling
+        b.send(b"x" * 3000, a.address)  # read whole, however long
+        time.sleep(0.01)
+        n = gate.receive_into(buffer, 1.0, 0.0)
+        assert n == 3000 and a.received == 2
+        # after a poll that found nothing, the wait's datagram is read: not caught polling
+        spin = AdaptiveSpin(0.001)
+        sender = threading.Timer(0.05, lambda: b.send(b"late", a.address))
+        sender.start()
+        n = gate.receive_into(buffer, 1.0, spin)
+        sender.join()
+        assert n is not None and bytes(buffer[:n]) == b"late"
+        assert (spin._turns, spin._caught) == (1, 0)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_receive_first_reads_its_endpoint_and_tells_the_others() -> None:
+    link, gcs, peer = UdpEndpoint(), UdpEndpoint(), UdpEndpoint()
+    try:
+        watch, buffer = ReadyWatch([link, gcs]), bytearray(2048)
+        peer.send(b"command", gcs.address)
+        time.sleep(0.01)
+        n, ready = watch.receive_first(link, buffer, 0.02, 0.001)
+        assert n is None and ready == [gcs]  # nothing for the link; the other is told
+        peer.send(b"state", link.address)
+        n, ready = watch.receive_first(link, buffer, 1.0, 0.01)
+        assert n is not None and bytes(buffer[:n]) == b"state" and link.received == 1
+        assert watch.receive_first(link, buffer, 0.0, 0.0)[0] is None
+        watch.close()
+    finally:
+        for e in (link, gcs, peer):
+            e.close()
