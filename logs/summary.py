@@ -370,7 +370,9 @@ def _noisy(params: dict[str, Any]) -> bool:
     return any(noise.get(k) for k in ("position_m", "velocity_m_s", "attitude_rad", "rate_rad_s"))
 
 
-def _truth_lines(truth: dict[str, Any], params: dict[str, Any]) -> list[str]:
+def _truth_lines(
+    truth: dict[str, Any], params: dict[str, Any], duration_s: float | None = None
+) -> list[str]:
     """The true errors (a noisy run: the errors above are of what the tracker measured) and
     the late root mean squares of the body rate and the torque: what the noise costs."""
     lines = []
@@ -392,8 +394,11 @@ def _truth_lines(truth: dict[str, Any], params: dict[str, Any]) -> list[str]:
             if rate is not None
             else f"body rate {_num(measured, unit='rad/s')} (measured)"
         )
+        window = LATE_WINDOW_S
+        if duration_s is not None and duration_s < window:  # a log shorter than the window
+            window = duration_s
         lines.append(
-            f"  late rms     over the last {LATE_WINDOW_S:g} s: {body}, commanded torque"
+            f"  late rms     over the last {window:g} s: {body}, commanded torque"
             f" {_num(truth['torque_rms_nm'], unit='N m')}"
         )
     return lines
@@ -501,7 +506,7 @@ def _error_lines(summary: dict[str, Any], params: dict[str, Any]) -> list[str]:
             f"  late max     from t = {_num(pe['late_from_s'], '.3f')} s: |p - pd| "
             f"{_num(pe['late_max'], unit='m')}, |w - w0| {_num(we['late_max'], unit='rad/s')}"
         )
-    lines.extend(_truth_lines(summary.get("truth") or {}, params))
+    lines.extend(_truth_lines(summary.get("truth") or {}, params, summary.get("duration_s")))
     comp = summary.get("compensation")
     if comp is not None:
         lines.append("  compensation " + _compensation_text(comp))

@@ -518,3 +518,13 @@ def test_the_summary_names_what_sets_a_run_apart_from_the_papers() -> None:
     assert _unusual_setup(
         pushed["tracker"], pushed["vehicle"], pushed.get("noise"), pushed.get("disturbance")
     ) == ["disturbance force [0, 0.5, 0] N (world), gust 0.3 N, 0.005 N m over 2 s (seed 3)"]
+
+
+def test_the_late_rms_says_the_window_it_had() -> None:
+    """A log shorter than the late window says over how long its late rms was taken."""
+    from logs.summary import _truth_lines
+
+    truth = {"torque_rms_nm": 0.1, "rate_rms_true_rad_s": 1.0, "rate_rms_measured_rad_s": 1.0}
+    (short,) = _truth_lines(truth, {}, 3.96)
+    (whole,) = _truth_lines(truth, {}, 40.0)
+    assert "over the last 3.96 s:" in short and "over the last 5 s:" in whole
