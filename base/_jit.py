@@ -191,6 +191,22 @@ def _configure_cache() -> None:
 _configure_cache()
 
 
+def cached(compiled: Any) -> bool | None:
+    """Whether numba's disk cache holds an index of the kernel ``compiled`` (a first run
+    compiles it), None where this numba does not tell."""
+    try:
+        return os.path.exists(compiled._cache._cache_file._index_path)
+    except AttributeError:
+        return None
+
+
+COMPILING_NOTICE = (  # shown once per checkout and source change
+    "hytrack: compiling the math kernels into numba's cache: the first run of this checkout"
+    " takes about a minute, the next ones start in under a second"
+)
+"""What a command says before it compiles on a cold cache."""
+
+
 def kernel(fn: F) -> F:
     """Compile ``fn`` as a math kernel (nopython mode, cached, no fastmath, IEEE division)."""
     compiled = numba.njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(fn)

@@ -207,6 +207,12 @@ def sim_main(args: argparse.Namespace) -> int:
     log_path: Path = args.log or _default_log_path(config.scenario)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     show = not args.quiet and sys.stderr.isatty()
+    if not args.quiet:
+        from base._jit import COMPILING_NOTICE, cached
+        from runtime.simsteps import fly_steps
+
+        if cached(fly_steps) is False:
+            print(COMPILING_NOTICE, file=sys.stderr, flush=True)
     # compiles the kernels on a first run (cached afterwards); only those this run flies
     warm_up(config, pair=False, quantize_wire=args.quantize_wire)
     startup = process_age_s()
@@ -328,6 +334,7 @@ def fly_main(args: argparse.Namespace) -> int:
         pin_cpu=args.pin_cpu,
         rt_priority=args.rt_priority,
         show_progress=not args.quiet and sys.stderr.isatty(),
+        say_compiling=not args.quiet,
         impairment=impairment,
         origin=_origin(args),
         signing_key_file=args.signing_key,

@@ -80,6 +80,8 @@ class FlyOptions:
     """``--rt-priority``: the children run under SCHED_FIFO, the controller at this priority,
     the vehicle one above it."""
     show_progress: bool = True
+    say_compiling: bool = False
+    """Say on stderr when a cold cache makes the start-up compile (``fly`` without ``--quiet``)."""
     impairment: Impairment | None = None
     """``--impair``: each child gets it with its own seed derived from its seed and name."""
     origin: GeodeticOrigin = field(default_factory=GeodeticOrigin)
@@ -391,6 +393,8 @@ def fly(
     launched = time.perf_counter()
     run_dir = options.run_dir
     config_path = _prepare_run_dir(run_dir, config.to_toml())
+    if options.say_compiling:
+        _say_if_compiling()
     warm_up(config)  # compile once here on a cold cache; the children then only load it
 
     interrupt = _Interrupt()
@@ -524,6 +528,16 @@ def _arm(ground: GroundLink) -> None:
         if ground.arm():
             return
     raise FlightError("the controller did not accept arming")
+
+
+def _say_if_compiling() -> None:
+    """One line on stderr when the pair's kernels are not in the cache yet (a first run)."""
+    from base._jit import COMPILING_NOTICE, cached
+    from runtime.controller_turn import controller_turn
+    from runtime.vehicle_turn import vehicle_turn
+
+    if cached(controller_turn) is False or cached(vehicle_turn) is False:
+        print(COMPILING_NOTICE, file=sys.stderr, flush=True)
 
 
 def _watch_the_flight(

@@ -204,3 +204,28 @@ def test_a_cached_kernel_loads_without_the_compilers_registries() -> None:
     loaded_alone, total, _ = run()
     assert loaded_alone == "True"
     assert float(total) == 10.0
+
+
+def test_the_cache_tells_whether_a_kernel_was_compiled(tmp_path: Path) -> None:
+    """``cached`` (the first-run notice of fly and sim): False before a kernel's first compile
+    into a cache, True after it."""
+    code = (
+        "import os, sys\n"
+        "os.environ['NUMBA_CACHE_DIR'] = sys.argv[1]\n"
+        "from base._jit import cached, kernel\n"
+        "@kernel\n"
+        "def twice(x: float) -> float:\n"
+        "    return 2.0 * x\n"
+        "before = cached(twice)\n"
+        "twice(1.0)\n"
+        "print(before, cached(twice))\n"
+    )
+    script = tmp_path / "probe_cache.py"
+    script.write_text(code)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "cache")],
+        capture_output=True, text=True, env=env, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True"]
