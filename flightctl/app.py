@@ -204,6 +204,23 @@ class ControllerReport:
     """Why the log ended early (its process went away), None when it was written whole."""
 
 
+class _StepValue:
+    """A value of the controller's last step (``attr`` of :class:`Controller`, kept in
+    ``_attr_v``): the compiled turn's last step is taken back (:meth:`Controller._from_turn`)
+    before it is read or set."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = f"_{name.lstrip('_')}_v"
+
+    def __get__(self, controller: Any, owner: type | None = None) -> Any:
+        controller._from_turn()
+        return getattr(controller, self.slot)
+
+    def __set__(self, controller: Any, value: Any) -> None:
+        controller._from_turn()
+        setattr(controller, self.slot, value)
+
+
 class Controller:
     """The tracker behind its MAVLink links."""
 
@@ -336,38 +353,12 @@ class Controller:
         self._from_turn()
         self._memory, self._memory_synced = memory, False
 
-    @property
-    def _last_record(self) -> tuple[float, ...] | None:
-        """The step record of the last tracker step (:mod:`tracking.flat`)."""
-        self._from_turn()
-        return self._last_record_v
-
-    @_last_record.setter
-    def _last_record(self, record: tuple[float, ...] | None) -> None:
-        self._from_turn()
-        self._last_record_v = record
-
-    @property
-    def last_state(self) -> VehicleState | None:
-        """The last state answered, armed or not."""
-        self._from_turn()
-        return self._last_state_v
-
-    @last_state.setter
-    def last_state(self, state: VehicleState | None) -> None:
-        self._from_turn()
-        self._last_state_v = state
-
-    @property
-    def last_command(self) -> Command:
-        """The last command sent."""
-        self._from_turn()
-        return self._last_command_v
-
-    @last_command.setter
-    def last_command(self, command: Command) -> None:
-        self._from_turn()
-        self._last_command_v = command
+    _last_record = _StepValue()
+    """The step record of the last tracker step (:mod:`tracking.flat`)."""
+    last_state = _StepValue()
+    """The last state answered, armed or not."""
+    last_command = _StepValue()
+    """The last command sent."""
 
     # -- ground-station callbacks ----------------------------------------------------------
     def _on_arm(self, armed: bool) -> tuple[bool, str]:
@@ -782,8 +773,7 @@ class Controller:
         peaks[0] = max(peaks[0], float(record[flat.POSITION_ERROR_AT]))
         peaks[1] = max(peaks[1], float(record[flat.OMEGA_ERROR_AT]))
         if self.mixer_watch is not None:
-            t = flat.THRUST_AT
-            command = Command(float(record[t]), tuple(record[t + 1 : t + 4].tolist()))
+            command = flat.command_of(record)  # numpy's float64 is a float
             self.mixer_watch.add(actuator_controls.command_roundtrip(command, self.scale))
         self._log_step(t_us, record)
         self._heard_states(((t_us, None),))

@@ -242,16 +242,26 @@ def _checked_command(
 
 
 @kernel
-def command_roundtrip_kernel(
+def controls_of_command(
     thrust_n: float, torque_b_nm: Vec3, thrust_scale_n: float, torque_scale_nm: Vec3
-) -> tuple[float, Vec3]:
-    """:func:`command_roundtrip` as a kernel (same arithmetic and rounding, bit for bit)."""
+) -> tuple[float, float, float, float]:
+    """``controls[0..3]`` of a command, float32-rounded: :func:`encode_command_floats` as a
+    kernel (same arithmetic and rounding; no check: a value beyond float32 becomes
+    infinite, the caller tells)."""
     t_frd = flu_to_frd(torque_b_nm)
     s = torque_scale_nm
-    controls = (
+    return (
         f32(thrust_n / thrust_scale_n),
         f32(t_frd[0] / s[0]),
         f32(t_frd[1] / s[1]),
         f32(t_frd[2] / s[2]),
     )
+
+
+@kernel
+def command_roundtrip_kernel(
+    thrust_n: float, torque_b_nm: Vec3, thrust_scale_n: float, torque_scale_nm: Vec3
+) -> tuple[float, Vec3]:
+    """:func:`command_roundtrip` as a kernel (same arithmetic and rounding, bit for bit)."""
+    controls = controls_of_command(thrust_n, torque_b_nm, thrust_scale_n, torque_scale_nm)
     return command_of_controls(controls, thrust_scale_n, torque_scale_nm)

@@ -165,6 +165,18 @@ def _put_time_and_floats(
 
 
 @kernel
+def within_bounds(f: tuple[float, ...]) -> bool:
+    """Position, velocity and rate of the 13 ODOMETRY floats within the bounds the decoder
+    takes (:func:`link.odometry._in_range` in compiled code; false for NaN)."""
+    p_max, v_max, w_max = MAX_POSITION_M, MAX_SPEED_M_S, MAX_RATE_RAD_S
+    return (
+        abs(f[0]) <= p_max and abs(f[1]) <= p_max and abs(f[2]) <= p_max
+        and abs(f[7]) <= v_max and abs(f[8]) <= v_max and abs(f[9]) <= v_max
+        and abs(f[10]) <= w_max and abs(f[11]) <= w_max and abs(f[12]) <= w_max
+    )  # fmt: skip
+
+
+@kernel
 def read_odometry(
     buf: np.ndarray, n: int, system_id: int, component_id: int, payload: np.ndarray
 ) -> tuple[int, tuple[float, ...]]:
@@ -190,12 +202,7 @@ def read_odometry(
         _f32_at(payload, f0 + 36), _f32_at(payload, f0 + 40), _f32_at(payload, f0 + 44),
         _f32_at(payload, f0 + 48),
     )  # fmt: skip
-    p_max, v_max, w_max = MAX_POSITION_M, MAX_SPEED_M_S, MAX_RATE_RAD_S
-    if not (
-        abs(f[0]) <= p_max and abs(f[1]) <= p_max and abs(f[2]) <= p_max
-        and abs(f[7]) <= v_max and abs(f[8]) <= v_max and abs(f[9]) <= v_max
-        and abs(f[10]) <= w_max and abs(f[11]) <= w_max and abs(f[12]) <= w_max
-    ):  # fmt: skip
+    if not within_bounds(f):
         return -1, nothing
     norm = np.sqrt(f[3] * f[3] + f[4] * f[4] + f[5] * f[5] + f[6] * f[6])
     if not abs(norm - 1.0) <= QUAT_NORM_TOLERANCE:

@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 from base._jit import kernel
-from base.frames import flu_to_frd
 from base.loop import MeasuredState
 from base.quat import IDENTITY
+from link.actuator_controls import controls_of_command
 from link.hotframes import (
     ACTUATOR_BYTES,
     MAX_FRAME_BYTES,
@@ -140,13 +140,7 @@ def controller_turn(
     if not f_norm >= setup[1]:
         return NOT_TRACKED, t_us, 0
     thrust, torque = r[THRUST_AT], (r[TORQUE_AT], r[TORQUE_AT + 1], r[TORQUE_AT + 2])
-    t_frd = flu_to_frd(torque)
-    controls = (
-        np.float64(np.float32(thrust / setup[2])),
-        np.float64(np.float32(t_frd[0] / setup[3])),
-        np.float64(np.float32(t_frd[1] / setup[4])),
-        np.float64(np.float32(t_frd[2] / setup[5])),
-    )
+    controls = controls_of_command(thrust, torque, setup[2], (setup[3], setup[4], setup[5]))
     if not (
         np.isfinite(thrust) and np.isfinite(torque[0]) and np.isfinite(torque[1])
         and np.isfinite(torque[2]) and np.isfinite(controls[0]) and np.isfinite(controls[1])

@@ -23,13 +23,13 @@ from __future__ import annotations
 import numpy as np
 
 from base._jit import kernel
-from link.bounds import MAX_POSITION_M, MAX_RATE_RAD_S, MAX_SPEED_M_S
 from link.hotframes import (
     ACTUATOR_BYTES,
     MAX_FRAME_BYTES,
     ODOMETRY_BYTES,
     odometry_payload_template,
     read_actuator_controls,
+    within_bounds,
     write_odometry,
 )
 from link.odometry import state_to_wire_floats
@@ -53,12 +53,8 @@ NOT_FLYABLE = 3
 @kernel
 def _fits_the_wire(f: tuple[float, ...]) -> bool:
     """:func:`link.odometry.floats_fit_the_wire` (bounds, false for NaN; ``q`` finite)."""
-    p_max, v_max, w_max = MAX_POSITION_M, MAX_SPEED_M_S, MAX_RATE_RAD_S
     return (
-        abs(f[0]) <= p_max and abs(f[1]) <= p_max and abs(f[2]) <= p_max
-        and abs(f[7]) <= v_max and abs(f[8]) <= v_max and abs(f[9]) <= v_max
-        and abs(f[10]) <= w_max and abs(f[11]) <= w_max and abs(f[12]) <= w_max
-        and np.isfinite(f[3]) and np.isfinite(f[4]) and np.isfinite(f[5])
+        within_bounds(f) and np.isfinite(f[3]) and np.isfinite(f[4]) and np.isfinite(f[5])
         and np.isfinite(f[6])
     )  # fmt: skip
 

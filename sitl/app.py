@@ -127,7 +127,8 @@ class VehicleReport:
     steps: int = 0
     compiled_turns: int = 0
     """Lockstep: control periods flown by the compiled turn (:mod:`runtime.vehicle_turn`); the
-    rest took the Python path (an impaired link, ``[noise]``, a refused or stale command)."""
+    rest took the Python path (an impaired or signed link, a refused, stale or disarmed
+    command, a state the wire cannot carry)."""
     resends: int = 0
     stale_commands: int = 0
     rejected_commands: int = 0
